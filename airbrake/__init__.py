@@ -1,0 +1,1 @@
+"""The flight computer's apogee prediction and airbrake control (never imports `sim`)."""

@@ -1,0 +1,1 @@
+"""The flight computer's state estimators (never imports `sim`)."""

@@ -1,0 +1,285 @@
+"""The one boundary between tellsim (SI) and JSBSim (ft, lbf, slug, psf).
+
+`JsbsimRocket` owns one FGFDMExec flying one flight (JSBSim's rocket engine cannot be reset, so
+every flight gets a new executive). It sets the launch initial conditions, holds the rocket on
+the rail, writes the wind profile and the airbrake command, and reads the truth of each step
+through cached property nodes (the cheapest read, shared/notes/jsbsim.md section 7).
+
+The rail (shared/notes/jsbsim.md section 3): an external body-frame force cancels every force
+across the rail, and along it while the rocket rests on the rail stop; rotational integration is
+frozen until the rocket has travelled the rail length, then released.
+
+    R = -F_other - m v_body / (2 dt)     (lateral axes; axial only while resting on the stop)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim.atmosphere import Atmosphere, geopotential_m
+from sim.errors import TellsimError
+from sim.jsbsim_build import (
+    PROP_BRAKE_CMD,
+    PROP_BRAKE_POS,
+    PROP_GROUND_P,
+    PROP_GROUND_T,
+    PROP_LAPSE,
+    PROP_MACH,
+    PROP_P,
+    PROP_PAD_H,
+    PROP_QBAR_PA,
+    PROP_T,
+)
+from sim.wind import Wind
+
+M_PER_FT = 0.3048
+N_PER_LBF = 4.4482216152605
+KG_PER_SLUG = 14.59390293720636
+WGS84_A_M = 6378137.0
+WGS84_E2 = 6.69437999014e-3
+
+# Truth read every step, in this order (JSBSim units; converted in `TruthColumns`).
+READ_PROPERTIES = (
+    "simulation/sim-time-sec",
+    "position/lat-geod-rad",
+    "position/long-gc-rad",
+    "position/h-sl-meters",
+    "velocities/v-north-fps",
+    "velocities/v-east-fps",
+    "velocities/v-down-fps",
+    "velocities/p-rad_sec",
+    "velocities/q-rad_sec",
+    "velocities/r-rad_sec",
+    "forces/fbx-total-lbs",
+    "forces/fby-total-lbs",
+    "forces/fbz-total-lbs",
+    "inertia/mass-slugs",
+    PROP_P,
+    PROP_T,
+    PROP_MACH,
+    PROP_QBAR_PA,
+    "velocities/u-aero-fps",
+    "velocities/v-aero-fps",
+    "velocities/w-aero-fps",
+    "propulsion/engine/thrust-lbs",
+    PROP_BRAKE_CMD,
+    PROP_BRAKE_POS,
+    "atmosphere/total-wind-north-fps",
+    "atmosphere/total-wind-east-fps",
+    "atmosphere/total-wind-down-fps",
+    "velocities/u-fps",
+)
+N_TL2B = 9
+WRITE_PROPERTIES = (
+    "fcs/throttle-cmd-norm",
+    PROP_BRAKE_CMD,
+    "atmosphere/wind-north-fps",
+    "atmosphere/wind-east-fps",
+    "external_reactions/rail/magnitude",
+    "external_reactions/rail/x",
+    "external_reactions/rail/y",
+    "external_reactions/rail/z",
+    "simulation/integrator/rate/rotational",
+    "simulation/integrator/position/rotational",
+    PROP_GROUND_T,
+    PROP_GROUND_P,
+    PROP_LAPSE,
+    PROP_PAD_H,
+    "atmosphere/turb-type",
+    "atmosphere/turbulence/milspec/severity",
+    "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps",
+    "atmosphere/randomseed",
+)
+
+
+@dataclass(frozen=True)
+class LaunchConditions:
+    latitude_deg: float
+    longitude_deg: float
+    elevation_m: float
+    rail_length_m: float
+    rail_elevation_deg: float
+    rail_azimuth_deg: float
+    pad_cg_height_m: float
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not math.isfinite(value):
+                raise TellsimError(f"launch: {name} must be finite, got {value}")
+        if not 45.0 <= self.rail_elevation_deg <= 90.0:
+            raise TellsimError(f"launch: rail elevation must be 45..90 deg, got {self.rail_elevation_deg}")
+        if self.rail_length_m <= 0:
+            raise TellsimError(f"launch: rail length must be positive, got {self.rail_length_m}")
+
+    @property
+    def rail_direction_ned(self) -> np.ndarray:
+        el, az = math.radians(self.rail_elevation_deg), math.radians(self.rail_azimuth_deg)
+        return np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), -math.sin(el)])
+
+
+def local_ned_m(lat0_rad: float, lon0_rad: float, h0_m: float, lat_rad, lon_rad, h_m):
+    """North, east, down of a point relative to a reference, on WGS84 (local tangent, small offsets)."""
+    s = math.sin(lat0_rad)
+    w = math.sqrt(1.0 - WGS84_E2 * s * s)
+    r_meridian = WGS84_A_M * (1.0 - WGS84_E2) / w**3
+    r_normal = WGS84_A_M / w
+    north = (np.asarray(lat_rad) - lat0_rad) * (r_meridian + h0_m)
+    east = (np.asarray(lon_rad) - lon0_rad) * (r_normal + h0_m) * math.cos(lat0_rad)
+    down = -(np.asarray(h_m) - h0_m)
+    return north, east, down
+
+
+class JsbsimRocket:
+    """One JSBSim flight of a rocket model, stepped at a fixed dt."""
+
+    def __init__(
+        self,
+        jsbsim_root: Path,
+        model_name: str,
+        launch: LaunchConditions,
+        atmosphere: Atmosphere,
+        wind: Wind,
+        dt_s: float = 0.001,
+        turbulence_seed: int = 1,
+    ):
+        os.environ.setdefault("JSBSIM_DEBUG", "0")
+        import jsbsim  # imported here so that the banner setting above is in force
+
+        self.dt_s = dt_s
+        self.launch = launch
+        self.wind = wind
+        self._fdm = jsbsim.FGFDMExec(str(Path(jsbsim_root).resolve()))
+        self._fdm.set_dt(dt_s)  # before load: FCS components cache dt at construction
+        if not self._fdm.load_model(model_name):
+            raise TellsimError(f"JSBSim could not load model {model_name!r} from {jsbsim_root}")
+        pm = self._fdm.get_property_manager()
+        self._getters = []
+        for path in READ_PROPERTIES:
+            node = pm.get_node(path)
+            if node is None:
+                raise TellsimError(f"JSBSim model {model_name!r} lacks property {path}")
+            self._getters.append(node.get_double_value)
+        self._nodes = {}
+        for path in WRITE_PROPERTIES:
+            node = pm.get_node(path)
+            if node is None:
+                raise TellsimError(f"JSBSim model {model_name!r} lacks property {path}")
+            self._nodes[path] = node
+        self._set = {path: node.set_double_value for path, node in self._nodes.items()}
+        self._propagate = self._fdm.get_propagate()
+
+        self._set[PROP_GROUND_T](atmosphere.ground_temperature_k)
+        self._set[PROP_GROUND_P](atmosphere.ground_pressure_pa)
+        self._set[PROP_LAPSE](atmosphere.effective_lapse_rate_k_per_m)
+        self._set[PROP_PAD_H](geopotential_m(launch.elevation_m))
+        if wind.turbulence_severity > 0:
+            self._set["atmosphere/turb-type"](4)  # Tustin; Milspec (3) goes unstable at rocket speeds
+            self._set["atmosphere/turbulence/milspec/severity"](wind.turbulence_severity)
+            self._set["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"](wind.speed_mps / M_PER_FT)
+            self._set["atmosphere/randomseed"](turbulence_seed)
+
+        fdm = self._fdm
+        fdm["ic/lat-geod-deg"] = launch.latitude_deg
+        fdm["ic/long-gc-deg"] = launch.longitude_deg
+        fdm["ic/terrain-elevation-ft"] = launch.elevation_m / M_PER_FT
+        fdm["ic/h-agl-ft"] = launch.pad_cg_height_m / M_PER_FT
+        # Exactly 90 deg loses the heading in JSBSim's Euler setters (notes section 2).
+        fdm["ic/theta-deg"] = min(launch.rail_elevation_deg, 89.9999)
+        fdm["ic/psi-true-deg"] = launch.rail_azimuth_deg % 360.0
+        fdm["ic/phi-deg"] = 0.0
+        for axis in ("u", "v", "w"):
+            fdm[f"ic/{axis}-fps"] = 0.0
+        for axis in ("p", "q", "r"):
+            fdm[f"ic/{axis}-rad_sec"] = 0.0
+        self._write_wind(launch.pad_cg_height_m)
+        if not fdm.run_ic():
+            raise TellsimError("JSBSim failed to initialise the launch conditions")
+
+        self._lat0 = self._getters[1]()
+        self._lon0 = self._getters[2]()
+        self._h0 = self._getters[3]()
+        self.on_rail = True
+        self._rail_dir = launch.rail_direction_ned
+        self._rail_forces = [
+            pm.get_node(f"forces/fb{a}-{kind}-lbs").get_double_value
+            for a in ("x", "y", "z")
+            for kind in ("aero", "prop", "weight")
+        ]
+        self._uvw = [pm.get_node(f"velocities/{a}-fps").get_double_value for a in ("u", "v", "w")]
+        self._set["external_reactions/rail/magnitude"](1.0)
+        self._set["simulation/integrator/rate/rotational"](0)
+        self._set["simulation/integrator/position/rotational"](0)
+        self._apply_rail_force()
+
+    # -- commands ---------------------------------------------------------------------------
+    def ignite(self) -> None:
+        self._set["fcs/throttle-cmd-norm"](1.0)
+
+    def set_brake_command(self, deployment: float) -> None:
+        if not math.isfinite(deployment):
+            raise TellsimError(f"airbrake command must be finite, got {deployment}")
+        self._set[PROP_BRAKE_CMD](min(max(deployment, 0.0), 1.0))
+
+    # -- stepping ---------------------------------------------------------------------------
+    def rail_travel_m(self) -> float:
+        n, e, d = local_ned_m(self._lat0, self._lon0, self._h0, self._getters[1](), self._getters[2](), self._getters[3]())
+        return float(n * self._rail_dir[0] + e * self._rail_dir[1] + d * self._rail_dir[2])
+
+    def _apply_rail_force(self) -> None:
+        f = [g() for g in self._rail_forces]
+        fx, fy, fz = f[0] + f[1] + f[2], f[3] + f[4] + f[5], f[6] + f[7] + f[8]
+        m_slug = self._getters[13]()
+        k = m_slug / self.dt_s * 0.5
+        u, v, w = (g() for g in self._uvw)
+        travel = self.rail_travel_m()
+        rx = (-fx - k * u) if (fx <= 0.0 and travel <= 1e-4) else 0.0
+        self._set["external_reactions/rail/x"](rx)
+        self._set["external_reactions/rail/y"](-fy - k * v)
+        self._set["external_reactions/rail/z"](-fz - k * w)
+
+    def _release_rail(self) -> None:
+        self.on_rail = False
+        self._set["external_reactions/rail/magnitude"](0.0)
+        for axis in ("x", "y", "z"):
+            self._set[f"external_reactions/rail/{axis}"](0.0)
+        self._set["simulation/integrator/rate/rotational"](1)
+        self._set["simulation/integrator/position/rotational"](1)
+
+    def _write_wind(self, height_agl_m: float) -> None:
+        north, east = self.wind.velocity_ne_mps(height_agl_m)
+        self._set["atmosphere/wind-north-fps"](north / M_PER_FT)
+        self._set["atmosphere/wind-east-fps"](east / M_PER_FT)
+
+    def step(self) -> bool:
+        """Advance one dt. Returns True on the step the rocket leaves the rail."""
+        if not self.wind.is_uniform:
+            self._write_wind(self._getters[3]() - self._h0 + self.launch.pad_cg_height_m)
+        if not self._fdm.run():
+            raise TellsimError("JSBSim stopped the simulation unexpectedly")
+        if self.on_rail:
+            if self.rail_travel_m() >= self.launch.rail_length_m:
+                self._release_rail()
+                return True
+            self._apply_rail_force()
+        return False
+
+    # -- reading ----------------------------------------------------------------------------
+    def read_into(self, row: np.ndarray) -> None:
+        """Write this step's raw truth (READ_PROPERTIES, then Tl2b row-major) into `row`."""
+        n = len(self._getters)
+        row[:n] = [g() for g in self._getters]
+        row[n:] = np.asarray(self._propagate.get_Tl2b()).ravel()
+
+    @property
+    def pad_reference(self) -> tuple[float, float, float]:
+        """Geodetic latitude (rad), longitude (rad) and MSL height (m) of the CG on the pad."""
+        return self._lat0, self._lon0, self._h0
+
+    def property(self, path: str) -> float:
+        """Read any property (slow path, for tests and diagnostics)."""
+        return float(self._fdm[path])

@@ -1,0 +1,316 @@
+"""The rocket description: one TOML file validated once into an immutable record.
+
+It is the single source for the JSBSim files (`sim.jsbsim_build`) and, later, for the flight
+computer's own drag and mass model. Nothing about a particular rocket is written in Python.
+Lengths are from the nose tip, positive aft (JSBSim's structural frame, x aft).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim import barrowman
+from sim.config_reader import Section, read_toml
+from sim.errors import TellsimError
+from sim.motor import ThrustCurve, load_thrust_curve
+
+
+@dataclass(frozen=True)
+class Fins:
+    count: int
+    root_chord_m: float
+    tip_chord_m: float
+    span_m: float
+    sweep_m: float
+    root_leading_edge_m: float
+    thickness_m: float
+
+
+@dataclass(frozen=True)
+class Motor:
+    curve: ThrustCurve
+    total_mass_kg: float
+    propellant_mass_kg: float
+    length_m: float
+    diameter_m: float
+    aft_end_m: float
+    grain_bore_m: float
+    buildup_time_s: float
+
+    @property
+    def case_mass_kg(self) -> float:
+        return self.total_mass_kg - self.propellant_mass_kg
+
+    @property
+    def centre_m(self) -> float:
+        return self.aft_end_m - 0.5 * self.length_m
+
+
+@dataclass(frozen=True)
+class Airbrakes:
+    location_m: float
+    rate_limit_per_s: float
+    lag_time_constant_s: float
+    deployment: tuple[float, ...]
+    mach: tuple[float, ...]
+    delta_cd: tuple[tuple[float, ...], ...]  # [deployment][mach]
+
+    def delta_cd_at(self, deployment: float, mach: float) -> float:
+        """Bilinear interpolation, clamped at the table edges (as JSBSim's FGTable does)."""
+        col = [np.interp(mach, self.mach, row) for row in self.delta_cd]
+        return float(np.interp(deployment, self.deployment, col))
+
+
+@dataclass(frozen=True)
+class LaunchSite:
+    latitude_deg: float
+    longitude_deg: float
+    elevation_m: float
+    rail_length_m: float
+    rail_elevation_deg: float
+    rail_azimuth_deg: float
+
+
+def combined_cg_m(airframe_mass_kg: float, airframe_cg_m: float, motor: Motor, propellant_kg: float) -> float:
+    """CG of airframe + motor case + remaining propellant (both at the motor centre)."""
+    m_motor = motor.case_mass_kg + propellant_kg
+    return (airframe_mass_kg * airframe_cg_m + m_motor * motor.centre_m) / (airframe_mass_kg + m_motor)
+
+
+@dataclass(frozen=True)
+class Rocket:
+    """A validated rocket description (see aircraft/tell/rocket.toml for every field's meaning)."""
+
+    name: str
+    description: str
+    source: Path
+    target_apogee_agl_m: float
+    length_m: float
+    diameter_m: float
+    nose_shape: str
+    nose_length_m: float
+    fins: Fins
+    airframe_mass_kg: float
+    airframe_cg_m: float
+    airframe_ixx_kgm2: float
+    airframe_iyy_kgm2: float
+    motor: Motor
+    cd_mach: tuple[float, ...]
+    cd_power_off: tuple[float, ...]
+    cd_power_on: tuple[float, ...] | None
+    normal_force_slope_per_rad: float
+    cp_m: float
+    pitch_damping_cmq: float
+    roll_damping_clp: float
+    airbrakes: Airbrakes
+    launch: LaunchSite
+
+    @property
+    def reference_area_m2(self) -> float:
+        return math.pi * (0.5 * self.diameter_m) ** 2
+
+    @property
+    def liftoff_mass_kg(self) -> float:
+        return self.airframe_mass_kg + self.motor.total_mass_kg
+
+    @property
+    def burnout_mass_kg(self) -> float:
+        return self.liftoff_mass_kg - self.motor.propellant_mass_kg
+
+    def cg_m(self, propellant_kg: float) -> float:
+        """CG from the nose with `propellant_kg` left (propellant CG fixed at the motor centre)."""
+        return combined_cg_m(self.airframe_mass_kg, self.airframe_cg_m, self.motor, propellant_kg)
+
+    def static_margin_cal(self, propellant_kg: float) -> float:
+        return (self.cp_m - self.cg_m(propellant_kg)) / self.diameter_m
+
+    def cd_at(self, mach: float, burning: bool = False) -> float:
+        table = self.cd_power_on if (burning and self.cd_power_on is not None) else self.cd_power_off
+        return float(np.interp(mach, self.cd_mach, table))
+
+
+def _read_curve_file(path: Path, scale: float, name: str) -> tuple[list[float], list[float]]:
+    if not path.is_file():
+        raise TellsimError(f"{name}: drag curve file not found: {path}")
+    mach, cd = [], []
+    with path.open(newline="") as handle:
+        for row in csv.reader(handle):
+            cells = [c.strip() for c in row if c.strip()]
+            if len(cells) < 2:
+                continue
+            try:
+                m, c = float(cells[0]), float(cells[1])
+            except ValueError:
+                if mach:
+                    raise TellsimError(f"{path}: non-numeric row {row!r}") from None
+                continue
+            mach.append(m)
+            cd.append(c * scale)
+    if len(mach) < 2:
+        raise TellsimError(f"{path}: fewer than two (mach, cd) rows")
+    return mach, cd
+
+
+def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[float]]:
+    """A drag curve is either {file = "...", scale = x} or {mach = [...], cd = [...]}."""
+    sub = sec.section(key)
+    if sub.has("file"):
+        path = base / sub.string("file")
+        scale = sub.number("scale", positive=True, default=1.0)
+        mach, cd = _read_curve_file(path, scale, f"{sec._source}: {key}")
+    else:
+        mach, cd = sub.number_list("mach", min_length=2), sub.number_list("cd", min_length=2)
+        if len(mach) != len(cd):
+            raise sub.error("cd", "must have as many values as mach")
+    sub.finish()
+    if any(b <= a for a, b in zip(mach, mach[1:])):
+        raise sec.error(key, "Mach values must be strictly increasing")
+    if any(c <= 0 for c in cd):
+        raise sec.error(key, "drag coefficients must be positive")
+    return mach, cd
+
+
+def load_rocket(path: Path) -> Rocket:
+    """Read and validate a rocket description; raises `TellsimError` naming the bad key."""
+    path = Path(path).resolve() if Path(path).exists() else Path(path)
+    doc = Section(read_toml(path), "", path)
+    base = path.parent
+
+    r = doc.section("rocket")
+    name = r.string("name")
+    if not name.isidentifier():
+        raise r.error("name", f"must be a plain identifier (letters, digits, _), got {name!r}")
+    description = r.string("description", default="")
+    target = r.number("target_apogee_agl_m", positive=True)
+    r.finish()
+
+    g = doc.section("geometry")
+    length = g.number("length_m", positive=True)
+    diameter = g.number("diameter_m", positive=True)
+    n = g.section("nose")
+    nose_shape = n.string("shape", choices=tuple(barrowman.NOSE_CP_FRACTION))
+    nose_length = n.number("length_m", positive=True, maximum=length)
+    n.finish()
+    f = g.section("fins")
+    fins = Fins(
+        count=f.integer("count", minimum=2),
+        root_chord_m=f.number("root_chord_m", positive=True),
+        tip_chord_m=f.number("tip_chord_m", minimum=0.0),
+        span_m=f.number("span_m", positive=True),
+        sweep_m=f.number("sweep_m", minimum=0.0),
+        root_leading_edge_m=f.number("root_leading_edge_m", positive=True, maximum=length),
+        thickness_m=f.number("thickness_m", positive=True),
+    )
+    f.finish()
+    g.finish()
+
+    m = doc.section("mass")
+    a = m.section("airframe")
+    airframe_mass = a.number("mass_kg", positive=True)
+    airframe_cg = a.number("cg_m", minimum=0.0, maximum=length)
+    ixx = a.number("ixx_kgm2", positive=True)
+    iyy = a.number("iyy_kgm2", positive=True)
+    a.finish()
+    m.finish()
+
+    mo = doc.section("motor")
+    curve = load_thrust_curve(base / mo.string("thrust_curve"))
+    total_mass = mo.number("total_mass_kg", positive=True)
+    prop_mass = mo.number("propellant_mass_kg", positive=True)
+    if prop_mass >= total_mass:
+        raise mo.error("propellant_mass_kg", f"({prop_mass}) must be less than total_mass_kg ({total_mass})")
+    motor = Motor(
+        curve=curve,
+        total_mass_kg=total_mass,
+        propellant_mass_kg=prop_mass,
+        length_m=mo.number("length_m", positive=True),
+        diameter_m=mo.number("diameter_m", positive=True, maximum=diameter),
+        aft_end_m=mo.number("aft_end_m", positive=True, maximum=length),
+        grain_bore_m=mo.number("grain_bore_m", positive=True),
+        buildup_time_s=mo.number("buildup_time_s", minimum=0.0, maximum=1.0),
+    )
+    if motor.grain_bore_m >= motor.diameter_m:
+        raise mo.error("grain_bore_m", "must be smaller than the motor diameter")
+    mo.finish()
+
+    ae = doc.section("aerodynamics")
+    cd_mach, cd_off = _drag_curve(ae, "cd_power_off", base)
+    cd_on = None
+    if ae.has("cd_power_on"):
+        on_mach, on_cd = _drag_curve(ae, "cd_power_on", base)
+        cd_on = tuple(float(x) for x in np.interp(cd_mach, on_mach, on_cd))
+    components = [
+        barrowman.nose_component(nose_shape, nose_length),
+        barrowman.fin_component(
+            fins.count, fins.root_chord_m, fins.tip_chord_m, fins.span_m, fins.sweep_m,
+            fins.root_leading_edge_m, diameter,
+        ),
+    ]
+    cna_b, cp_b = barrowman.combine(components)
+    cna = ae.optional_number("normal_force_slope_per_rad", positive=True) or cna_b
+    cp = ae.optional_number("cp_m", minimum=0.0, maximum=length) or cp_b
+    # Damping about the mean of the lift-off and burnout CGs (the CG moves ~0.1 m in the burn).
+    mean_cg = 0.5 * (
+        combined_cg_m(airframe_mass, airframe_cg, motor, prop_mass)
+        + combined_cg_m(airframe_mass, airframe_cg, motor, 0.0)
+    )
+    cmq = ae.optional_number("pitch_damping_cmq", maximum=0.0)
+    if cmq is None:
+        cmq = barrowman.pitch_damping_cmq(components, mean_cg, diameter)
+    clp = ae.number("roll_damping_clp", maximum=0.0)
+    ae.finish()
+
+    b = doc.section("airbrakes")
+    deployment = b.number_list("deployment", min_length=2)
+    brake_mach = b.number_list("mach", min_length=2)
+    table = b.matrix("delta_cd", len(deployment), len(brake_mach))
+    if deployment[0] != 0.0 or deployment[-1] != 1.0 or any(y <= x for x, y in zip(deployment, deployment[1:])):
+        raise b.error("deployment", "must rise strictly from 0.0 to 1.0")
+    if any(y <= x for x, y in zip(brake_mach, brake_mach[1:])):
+        raise b.error("mach", "must be strictly increasing")
+    if any(v != 0.0 for v in table[0]):
+        raise b.error("delta_cd", "first row (deployment 0) must be all zero: stowed brakes add no drag")
+    if any(v < 0 for row in table for v in row):
+        raise b.error("delta_cd", "must not be negative")
+    airbrakes = Airbrakes(
+        location_m=b.number("location_m", minimum=0.0, maximum=length),
+        rate_limit_per_s=b.number("rate_limit_per_s", positive=True),
+        lag_time_constant_s=b.number("lag_time_constant_s", minimum=0.0),
+        deployment=tuple(deployment),
+        mach=tuple(brake_mach),
+        delta_cd=tuple(tuple(row) for row in table),
+    )
+    b.finish()
+
+    la = doc.section("launch")
+    launch = LaunchSite(
+        latitude_deg=la.number("latitude_deg", minimum=-89.0, maximum=89.0),
+        longitude_deg=la.number("longitude_deg", minimum=-180.0, maximum=360.0),
+        elevation_m=la.number("elevation_m", minimum=-400.0, maximum=8000.0),
+        rail_length_m=la.number("rail_length_m", positive=True),
+        rail_elevation_deg=la.number("rail_elevation_deg", minimum=45.0, maximum=90.0),
+        rail_azimuth_deg=la.number("rail_azimuth_deg", minimum=-360.0, maximum=360.0),
+    )
+    la.finish()
+    doc.finish()
+
+    rocket = Rocket(
+        name=name, description=description, source=path, target_apogee_agl_m=target,
+        length_m=length, diameter_m=diameter, nose_shape=nose_shape, nose_length_m=nose_length,
+        fins=fins, airframe_mass_kg=airframe_mass, airframe_cg_m=airframe_cg,
+        airframe_ixx_kgm2=ixx, airframe_iyy_kgm2=iyy, motor=motor,
+        cd_mach=tuple(cd_mach), cd_power_off=tuple(cd_off), cd_power_on=cd_on,
+        normal_force_slope_per_rad=cna, cp_m=cp, pitch_damping_cmq=cmq, roll_damping_clp=clp,
+        airbrakes=airbrakes, launch=launch,
+    )
+    if rocket.static_margin_cal(prop_mass) <= 0:
+        raise TellsimError(
+            f"{path}: rocket is statically unstable at lift-off: CP {cp:.3f} m is ahead of "
+            f"CG {rocket.cg_m(prop_mass):.3f} m"
+        )
+    return rocket

@@ -1,0 +1,232 @@
+"""Truth flight: JSBSim flies the rocket at 1 kHz and every step is recorded in SI units.
+
+Time convention: `time_s` is time since the ignition command; the pad phase before it is
+negative. Events (ignition, rail exit, burnout, apogee) are times on that same axis.
+
+Columns of a `TruthRecord` (each a NumPy array, SI units in the names):
+
+    time_s, north_m, east_m, up_m             position of the CG relative to its pad position
+    altitude_agl_m                            CG height gained since the pad (what an altimeter
+                                              zeroed on the pad reports; the scored quantity)
+    latitude_deg, longitude_deg, altitude_msl_m
+    v_north_mps, v_east_mps, v_down_mps       ground-relative velocity, NED
+    q_w, q_x, q_y, q_z                        attitude quaternion (scalar first): v_ned = R(q) v_body
+    roll_deg, pitch_deg, yaw_deg              Euler angles ZYX (meaningless near vertical: use the
+    pitch_from_vertical_deg                   quaternion, or this angle between body x and up)
+    p_rad_s, q_rad_s, r_rad_s                 body rates
+    specific_force_x_mps2 .. _z_mps2          (total force - gravity) / mass in body axes: what a
+                                              perfect accelerometer at the CG reads (+g on the pad)
+    pressure_pa, temperature_k                static air at the rocket
+    mach, dynamic_pressure_pa, angle_of_attack_deg, airspeed_mps
+    wind_north_mps, wind_east_mps, wind_down_mps
+    mass_kg, thrust_n, airbrake_cmd, airbrake_pos, on_rail
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from sim.atmosphere import Atmosphere
+from sim.errors import TellsimError
+from sim.jsbsim_adapter import (
+    KG_PER_SLUG,
+    M_PER_FT,
+    N_PER_LBF,
+    N_TL2B,
+    READ_PROPERTIES,
+    JsbsimRocket,
+    LaunchConditions,
+    local_ned_m,
+)
+from sim.wind import Wind
+
+_I = {name: i for i, name in enumerate(READ_PROPERTIES)}
+N_RAW = len(READ_PROPERTIES) + N_TL2B
+
+# A brake policy gets (time since ignition, events so far) and returns a deployment or None.
+BrakePolicy = Callable[[float, dict], "float | None"]
+
+# Burnout: thrust has fallen below this after ignition. JSBSim's table tail decays exponentially
+# (thrust is linear in propellant burned over the last row), so exact zero is never reached.
+BURNOUT_THRUST_N = 1.0
+
+
+@dataclass(frozen=True)
+class TruthScenario:
+    """Everything about one truth flight that is not the rocket itself."""
+
+    launch: LaunchConditions
+    atmosphere: Atmosphere
+    wind: Wind = field(default_factory=Wind)
+    dt_s: float = 0.001
+    pad_time_s: float = 1.0          # time on the pad before the ignition command
+    max_time_s: float = 200.0        # after ignition; a flight that has not reached apogee fails
+    time_after_apogee_s: float = 0.0
+    turbulence_seed: int = 1
+
+    def __post_init__(self) -> None:
+        if not (0 < self.dt_s <= 0.01):
+            raise TellsimError(f"time step must be in (0, 0.01] s, got {self.dt_s}")
+        if not (0 <= self.pad_time_s <= 600) or not math.isfinite(self.pad_time_s):
+            raise TellsimError(f"pad time must be 0..600 s, got {self.pad_time_s}")
+        if not (self.time_after_apogee_s >= 0) or not math.isfinite(self.time_after_apogee_s):
+            raise TellsimError(f"time after apogee must be >= 0 s, got {self.time_after_apogee_s}")
+
+
+def brakes_from_burnout(deployment: float) -> BrakePolicy:
+    """The truth-mode policy: airbrakes held at `deployment` from burnout on."""
+    if not (0.0 <= deployment <= 1.0):
+        raise TellsimError(f"brake deployment must be within 0..1, got {deployment}")
+
+    def policy(t_s: float, events: dict) -> float | None:
+        return deployment if "burnout_time_s" in events else None
+
+    return policy
+
+
+@dataclass
+class TruthRecord:
+    columns: dict[str, np.ndarray]
+    events: dict[str, float]
+    dt_s: float
+
+    def __len__(self) -> int:
+        return len(self.columns["time_s"])
+
+    @property
+    def apogee_index(self) -> int:
+        return int(np.argmax(self.columns["altitude_agl_m"]))
+
+    def at_event(self, column: str, event: str) -> float:
+        """Value of a column at the step nearest an event time."""
+        i = int(np.argmin(np.abs(self.columns["time_s"] - self.events[event])))
+        return float(self.columns[column][i])
+
+
+class TruthFlight:
+    """Steps one JSBSim flight and records raw truth; `record()` converts it to SI columns."""
+
+    def __init__(self, jsbsim_root, model_name: str, scenario: TruthScenario):
+        self.scenario = scenario
+        self.rocket = JsbsimRocket(
+            jsbsim_root, model_name, scenario.launch, scenario.atmosphere, scenario.wind,
+            dt_s=scenario.dt_s, turbulence_seed=scenario.turbulence_seed,
+        )
+        n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / scenario.dt_s)) + 2
+        self._raw = np.empty((n_max, N_RAW))
+        self._n = 0
+        self._ignition_sim_time_s = scenario.pad_time_s
+        self.events: dict[str, float] = {}
+        self._thrust_seen = False
+        self._ignited = False
+
+    @property
+    def time_s(self) -> float:
+        return float(self._raw[self._n - 1, _I["simulation/sim-time-sec"]]) - self._ignition_sim_time_s
+
+    def _record_step(self) -> None:
+        if self._n >= len(self._raw):
+            raise TellsimError(
+                f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"
+            )
+        row = self._raw[self._n]
+        self.rocket.read_into(row)
+        if not math.isfinite(row[_I["position/h-sl-meters"]]):
+            raise TellsimError(f"JSBSim state became NaN at t = {self.time_s:.3f} s")
+        self._n += 1
+
+    def step(self, brake_command: float | None = None) -> None:
+        """One dt: ignition when due, the brake command if given, JSBSim, events, recording."""
+        if not self._ignited and self.time_s + 0.5 * self.scenario.dt_s >= 0.0:
+            self.rocket.ignite()
+            self._ignited = True
+            self.events["ignition_time_s"] = 0.0
+        if brake_command is not None:
+            self.rocket.set_brake_command(brake_command)
+        left_rail = self.rocket.step()
+        self._record_step()
+        row = self._raw[self._n - 1]
+        t = self.time_s
+        if left_rail:
+            self.events["rail_exit_time_s"] = t
+            self.events["rail_exit_speed_mps"] = row[_I["velocities/u-fps"]] * M_PER_FT
+        thrust_n = row[_I["propulsion/engine/thrust-lbs"]] * N_PER_LBF
+        if thrust_n >= BURNOUT_THRUST_N:
+            self._thrust_seen = True
+        elif self._thrust_seen and "burnout_time_s" not in self.events:
+            self.events["burnout_time_s"] = t
+        if (
+            "burnout_time_s" in self.events
+            and "apogee_time_s" not in self.events
+            and row[_I["velocities/v-down-fps"]] >= 0.0
+        ):
+            self.events["apogee_time_s"] = t
+
+    @property
+    def finished(self) -> bool:
+        t_apogee = self.events.get("apogee_time_s")
+        return t_apogee is not None and self.time_s >= t_apogee + self.scenario.time_after_apogee_s - 1e-9
+
+    def record(self) -> TruthRecord:
+        return TruthRecord(self._convert(self._raw[: self._n]), dict(self.events), self.scenario.dt_s)
+
+    def _convert(self, raw: np.ndarray) -> dict[str, np.ndarray]:
+        c: dict[str, np.ndarray] = {}
+        col = lambda name: raw[:, _I[name]]  # noqa: E731
+        lat0, lon0, h0 = self.rocket.pad_reference
+        c["time_s"] = col("simulation/sim-time-sec") - self._ignition_sim_time_s
+        north, east, down = local_ned_m(lat0, lon0, h0, col("position/lat-geod-rad"), col("position/long-gc-rad"),
+                                        col("position/h-sl-meters"))
+        c["north_m"], c["east_m"], c["up_m"] = north, east, -down
+        c["altitude_agl_m"] = col("position/h-sl-meters") - h0
+        c["latitude_deg"] = np.degrees(col("position/lat-geod-rad"))
+        c["longitude_deg"] = np.degrees(col("position/long-gc-rad"))
+        c["altitude_msl_m"] = col("position/h-sl-meters")
+        for axis in ("north", "east", "down"):
+            c[f"v_{axis}_mps"] = col(f"velocities/v-{axis}-fps") * M_PER_FT
+        tl2b = raw[:, len(READ_PROPERTIES):].reshape(-1, 3, 3)
+        quat_xyzw = Rotation.from_matrix(np.transpose(tl2b, (0, 2, 1))).as_quat()
+        quat_xyzw *= np.where(quat_xyzw[:, 3:4] < 0, -1.0, 1.0)  # scalar part >= 0, continuous
+        c["q_w"], c["q_x"], c["q_y"], c["q_z"] = quat_xyzw[:, 3], quat_xyzw[:, 0], quat_xyzw[:, 1], quat_xyzw[:, 2]
+        c["roll_deg"] = np.degrees(np.arctan2(tl2b[:, 1, 2], tl2b[:, 2, 2]))
+        c["pitch_deg"] = np.degrees(np.arcsin(np.clip(-tl2b[:, 0, 2], -1.0, 1.0)))
+        c["yaw_deg"] = np.degrees(np.arctan2(tl2b[:, 0, 1], tl2b[:, 0, 0])) % 360.0
+        # body x in NED is the first row of Tl2b; its "down" component is tl2b[0, 2]
+        c["pitch_from_vertical_deg"] = np.degrees(np.arccos(np.clip(-tl2b[:, 0, 2], -1.0, 1.0)))
+        for axis in ("p", "q", "r"):
+            c[f"{axis}_rad_s"] = col(f"velocities/{axis}-rad_sec").copy()
+        mass_slug = col("inertia/mass-slugs")
+        for axis in ("x", "y", "z"):
+            c[f"specific_force_{axis}_mps2"] = col(f"forces/fb{axis}-total-lbs") / mass_slug * M_PER_FT
+        c["pressure_pa"] = col("tellsim/atmosphere/pressure-pa").copy()
+        c["temperature_k"] = col("tellsim/atmosphere/temperature-k").copy()
+        c["mach"] = col("tellsim/aero/mach").copy()
+        c["dynamic_pressure_pa"] = col("tellsim/aero/qbar-pa").copy()
+        u, v, w = (col(f"velocities/{a}-aero-fps") for a in ("u", "v", "w"))
+        c["angle_of_attack_deg"] = np.degrees(np.arctan2(np.hypot(v, w), u))
+        c["airspeed_mps"] = np.sqrt(u * u + v * v + w * w) * M_PER_FT
+        for axis in ("north", "east", "down"):
+            c[f"wind_{axis}_mps"] = col(f"atmosphere/total-wind-{axis}-fps") * M_PER_FT
+        c["mass_kg"] = mass_slug * KG_PER_SLUG
+        c["thrust_n"] = col("propulsion/engine/thrust-lbs") * N_PER_LBF
+        c["airbrake_cmd"] = col("fcs/airbrake-cmd-norm").copy()
+        c["airbrake_pos"] = col("fcs/airbrake-pos-norm").copy()
+        on_rail = np.ones(len(raw))
+        if "rail_exit_time_s" in self.events:
+            on_rail[c["time_s"] >= self.events["rail_exit_time_s"] - 1e-9] = 0.0
+        c["on_rail"] = on_rail
+        return c
+
+
+def fly_truth(jsbsim_root, model_name: str, scenario: TruthScenario, brake_policy: BrakePolicy | None = None) -> TruthRecord:
+    """Fly from the pad to apogee (plus `time_after_apogee_s`) with an optional brake policy."""
+    flight = TruthFlight(jsbsim_root, model_name, scenario)
+    while not flight.finished:
+        command = brake_policy(flight.time_s, flight.events) if brake_policy is not None else None
+        flight.step(command)
+    return flight.record()
