@@ -17,7 +17,8 @@ Columns of a `TruthRecord` (each a NumPy array, SI units in the names):
     specific_force_x_mps2 .. _z_mps2          (total force - gravity) / mass in body axes: what a
                                               perfect accelerometer at the CG reads (+g on the pad)
     pressure_pa, temperature_k                static air at the rocket
-    mach, dynamic_pressure_pa, angle_of_attack_deg, airspeed_mps
+    mach, dynamic_pressure_pa, airspeed_mps
+    angle_of_attack_deg                       total angle of attack (0 below 1 m/s airspeed)
     wind_north_mps, wind_east_mps, wind_down_mps
     mass_kg, thrust_n, airbrake_cmd, airbrake_pos, on_rail
 """
@@ -208,8 +209,11 @@ class TruthFlight:
         c["mach"] = col("tellsim/aero/mach").copy()
         c["dynamic_pressure_pa"] = col("tellsim/aero/qbar-pa").copy()
         u, v, w = (col(f"velocities/{a}-aero-fps") for a in ("u", "v", "w"))
-        c["angle_of_attack_deg"] = np.degrees(np.arctan2(np.hypot(v, w), u))
         c["airspeed_mps"] = np.sqrt(u * u + v * v + w * w) * M_PER_FT
+        # Undefined without airflow: reported as 0 below 1 m/s airspeed (on the pad in calm air).
+        c["angle_of_attack_deg"] = np.where(
+            c["airspeed_mps"] >= 1.0, np.degrees(np.arctan2(np.hypot(v, w), u)), 0.0
+        )
         for axis in ("north", "east", "down"):
             c[f"wind_{axis}_mps"] = col(f"atmosphere/total-wind-{axis}-fps") * M_PER_FT
         c["mass_kg"] = mass_slug * KG_PER_SLUG

@@ -1,0 +1,222 @@
+"""`tellsim`: the command line. The only module that prints.
+
+    tellsim fly --mode truth [--brakes X] --out DIR    fly one flight, write results and plots
+    tellsim build [--rocket FILE] [--check]            write/check the JSBSim files of a rocket
+
+Bad input ends with one line `tellsim: error: ...` on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+from sim.errors import TellsimError
+
+EXIT_BAD_INPUT = 2
+MODES = ("truth",)  # issue 3-5 add open, closed (the future default) and oracle
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line and exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's signature
+        sys.stderr.write(f"tellsim: error: {message} (see 'tellsim {self.prog.split()[-1]} --help')\n")
+        sys.exit(EXIT_BAD_INPUT)
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = _finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must not be negative, got {text!r}")
+    return value
+
+
+def _deployment(text: str) -> float:
+    value = _finite(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"deployment must be within 0..1, got {text!r}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be a whole number, got {text!r}") from None
+    if not 0 <= value < 2**31:
+        raise argparse.ArgumentTypeError(f"seed must be within 0..2^31-1, got {text!r}")
+    return value
+
+
+def _parser() -> argparse.ArgumentParser:
+    from sim.model_files import DEFAULT_ROCKET
+
+    parser = _Parser(prog="tellsim", description="Flight co-simulation of a competition sounding rocket.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    fly = sub.add_parser("fly", help="fly one flight and write its results and plots")
+    fly.add_argument("--mode", choices=MODES, default="truth",
+                     help="truth: JSBSim alone (brakes stowed unless --brakes)")
+    fly.add_argument("--out", type=Path, default=Path("runs/flight"), help="output directory (default runs/flight)")
+    fly.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML (default: Tell)")
+    fly.add_argument("--brakes", type=_deployment, default=None, metavar="X",
+                     help="truth mode: hold the airbrakes at deployment X (0..1) from burnout on")
+    fly.add_argument("--wind-speed", type=_non_negative, default=0.0, metavar="M_PER_S",
+                     help="wind speed at the reference height (default 0)")
+    fly.add_argument("--wind-from", type=_finite, default=0.0, metavar="DEG",
+                     help="direction the wind blows from, degrees from north (default 0)")
+    fly.add_argument("--wind-reference-height", type=_finite, default=10.0, metavar="M",
+                     help="height of --wind-speed above ground (default 10 m)")
+    fly.add_argument("--wind-exponent", type=_non_negative, default=1.0 / 7.0, metavar="ALPHA",
+                     help="power-law wind profile exponent; 0 = uniform with height (default 1/7)")
+    fly.add_argument("--turbulence", type=int, default=0, metavar="SEVERITY",
+                     help="JSBSim Tustin turbulence severity 0 (off) .. 7")
+    fly.add_argument("--rail-elevation", type=_finite, default=None, metavar="DEG",
+                     help="rail elevation above horizontal (default: the rocket file's)")
+    fly.add_argument("--rail-azimuth", type=_finite, default=None, metavar="DEG",
+                     help="rail azimuth from north (default: the rocket file's)")
+    fly.add_argument("--ground-temperature", type=_finite, default=None, metavar="K",
+                     help="air temperature at the pad in kelvin (default ISA)")
+    fly.add_argument("--ground-pressure", type=_finite, default=None, metavar="PA",
+                     help="air pressure at the pad in pascal (default ISA)")
+    fly.add_argument("--lapse-rate", type=_finite, default=None, metavar="K_PER_M",
+                     help="temperature lapse rate, K per m, positive = cooler aloft (default 0.0065)")
+    fly.add_argument("--pad-time", type=_non_negative, default=1.0, metavar="S",
+                     help="time on the pad before ignition (default 1 s)")
+    fly.add_argument("--seed", type=_seed, default=1, help="random seed (turbulence) (default 1)")
+    fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+    build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
+    build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
+    build.add_argument("--out-dir", type=Path, default=None,
+                       help="aircraft directory to write (default: beside the TOML)")
+    build.add_argument("--check", action="store_true", help="only report whether the files are in sync")
+    return parser
+
+
+def _fly(args) -> int:
+    from sim.atmosphere import Atmosphere
+    from sim.flight_summary import truth_summary
+    from sim.model_files import model_files
+    from sim.plots import plot_ground_track, plot_truth_overview
+    from sim.results import staged_output, write_columns_csv, write_json
+    from sim.rocket import load_rocket
+    from sim.scenario import truth_scenario
+    from sim.truth import brakes_from_burnout, fly_truth
+    from sim.wind import Wind
+
+    rocket = load_rocket(args.rocket)
+    wind = Wind(
+        speed_mps=args.wind_speed, from_deg=args.wind_from, reference_height_m=args.wind_reference_height,
+        profile_exponent=args.wind_exponent, turbulence_severity=args.turbulence,
+    )
+    isa = Atmosphere.isa(rocket.launch.elevation_m)
+    atmosphere = Atmosphere(
+        ground_temperature_k=isa.ground_temperature_k if args.ground_temperature is None else args.ground_temperature,
+        ground_pressure_pa=isa.ground_pressure_pa if args.ground_pressure is None else args.ground_pressure,
+        lapse_rate_k_per_m=isa.lapse_rate_k_per_m if args.lapse_rate is None else args.lapse_rate,
+        pad_elevation_m=rocket.launch.elevation_m,
+    )
+    scenario = truth_scenario(
+        rocket, wind=wind, atmosphere=atmosphere, rail_elevation_deg=args.rail_elevation,
+        rail_azimuth_deg=args.rail_azimuth, pad_time_s=args.pad_time, turbulence_seed=args.seed,
+    )
+    policy = brakes_from_burnout(args.brakes) if args.brakes is not None else None
+
+    started = time.perf_counter()
+    with model_files(rocket) as files:
+        if files.stale:
+            print(f"note: JSBSim files beside {rocket.source} are out of date ({', '.join(files.stale)}); "
+                  "flying a fresh build. Run 'tellsim build' to update them.")
+        record = fly_truth(files.jsbsim_root, files.model_name, scenario, policy)
+    wall_s = time.perf_counter() - started
+
+    summary = truth_summary(record, rocket)
+    summary.update({
+        "mode": args.mode,
+        "brakes_from_burnout": args.brakes,
+        "wind_speed_mps": args.wind_speed,
+        "wind_from_deg": args.wind_from,
+        "wind_exponent": args.wind_exponent,
+        "turbulence_severity": args.turbulence,
+        "rail_elevation_deg": scenario.launch.rail_elevation_deg,
+        "rail_azimuth_deg": scenario.launch.rail_azimuth_deg,
+        "ground_temperature_k": atmosphere.ground_temperature_k,
+        "ground_pressure_pa": atmosphere.ground_pressure_pa,
+        "lapse_rate_k_per_m": atmosphere.lapse_rate_k_per_m,
+        "seed": args.seed,
+        "wall_time_s": wall_s,
+    })
+    title = (f"{rocket.description} - {args.mode}"
+             + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else "")
+             + (f", wind {args.wind_speed:g} m/s from {args.wind_from:g} deg" if args.wind_speed > 0 else ""))
+    with staged_output(args.out) as staging:
+        write_json(staging / "summary.json", summary)
+        write_columns_csv(staging / "truth.csv", record.columns)
+        if not args.no_plots:
+            plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m)
+            plot_ground_track(record, staging / "ground_track.png", title)
+
+    print(f"{rocket.name}: {args.mode} flight"
+          + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else ""))
+    print(f"  apogee      {summary['apogee_agl_m']:8.1f} m AGL at {summary['apogee_time_s']:.2f} s "
+          f"(target {summary['target_agl_m']:.0f} m, error {summary['apogee_error_m']:+.1f} m)")
+    print(f"  points      {summary['points']:8.1f} of 350")
+    print(f"  rail exit   {summary['rail_exit_speed_mps']:8.1f} m/s at {summary['rail_exit_time_s']:.3f} s")
+    print(f"  burnout     {summary['burnout_time_s']:8.3f} s at {summary['burnout_altitude_agl_m']:.0f} m, "
+          f"max Mach {summary['max_mach']:.3f}")
+    print(f"  wrote       {args.out}/ (summary.json, truth.csv" + ("" if args.no_plots else ", flight.png, ground_track.png")
+          + f") in {wall_s:.2f} s")
+    return 0
+
+
+def _build(args) -> int:
+    from sim.jsbsim_build import stale_files, write_files
+    from sim.rocket import load_rocket
+
+    rocket = load_rocket(args.rocket)
+    target = args.out_dir if args.out_dir is not None else rocket.source.parent
+    if args.check:
+        stale = stale_files(rocket, target)
+        if stale:
+            print(f"out of date in {target}: {', '.join(stale)} (run 'tellsim build')")
+            return 1
+        print(f"{target}: JSBSim files in sync with {rocket.source.name}")
+        return 0
+    for path in write_files(rocket, target):
+        print(f"wrote {path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "fly":
+            return _fly(args)
+        if args.command == "build":
+            return _build(args)
+    except TellsimError as exc:
+        sys.stderr.write(f"tellsim: error: {exc}\n")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        sys.stderr.write("tellsim: interrupted\n")
+        return 130
+    raise AssertionError(f"unhandled command {args.command}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

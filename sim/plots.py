@@ -1,0 +1,116 @@
+"""Plots of a truth flight that a team looks at after each run (PNG, matplotlib's Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sim.truth import TruthRecord  # noqa: E402
+
+G0 = 9.80665
+EVENT_STYLE = {
+    "rail_exit_time_s": ("rail exit", "tab:gray"),
+    "burnout_time_s": ("burnout", "tab:red"),
+    "apogee_time_s": ("apogee", "tab:green"),
+}
+
+
+def _mark_events(ax, events: dict, with_labels: bool) -> None:
+    for key, (label, colour) in EVENT_STYLE.items():
+        if key in events:
+            ax.axvline(events[key], color=colour, lw=0.8, ls="--", label=label if with_labels else None)
+
+
+def plot_truth_overview(record: TruthRecord, path: Path, title: str, target_agl_m: float) -> None:
+    c, ev = record.columns, record.events
+    flying = c["time_s"] >= -0.2
+    t = c["time_s"][flying]
+    col = {k: v[flying] for k, v in c.items()}
+    fig, axes = plt.subplots(3, 2, figsize=(13, 10.5), sharex=True)
+    fig.suptitle(title, fontsize=12)
+
+    ax = axes[0, 0]
+    ax.plot(t, col["altitude_agl_m"], label="altitude above pad")
+    ax.axhline(target_agl_m, color="k", lw=0.8, ls=":", label=f"target {target_agl_m:.0f} m")
+    i = record.apogee_index
+    ax.plot(c["time_s"][i], c["altitude_agl_m"][i], "o", color="tab:green")
+    ax.annotate(f"apogee {c['altitude_agl_m'][i]:.1f} m", (c["time_s"][i], c["altitude_agl_m"][i]),
+                textcoords="offset points", xytext=(-120, -40), arrowprops=dict(arrowstyle="-", lw=0.5))
+    ax.set_ylabel("altitude AGL [m]")
+
+    ax = axes[0, 1]
+    ax.plot(t, -col["v_down_mps"], label="vertical speed")
+    ax.plot(t, col["airspeed_mps"], lw=0.8, label="airspeed")
+    ax.set_ylabel("speed [m/s]")
+
+    ax = axes[1, 0]
+    ax.plot(t, col["specific_force_x_mps2"] / G0, label="specific force, body x (accelerometer)")
+    ax.plot(t, np.hypot(col["specific_force_y_mps2"], col["specific_force_z_mps2"]) / G0, lw=0.8,
+            label="specific force, lateral")
+    ax.set_ylabel("specific force [g]")
+
+    ax = axes[1, 1]
+    ax.plot(t, col["mach"], label="Mach")
+    ax.set_ylabel("Mach [-]")
+    ax2 = ax.twinx()
+    ax2.plot(t, col["dynamic_pressure_pa"] / 1000.0, color="tab:orange", lw=0.8)
+    ax2.set_ylabel("dynamic pressure [kPa]", color="tab:orange")
+
+    ax = axes[2, 0]
+    ax.plot(t, col["pitch_from_vertical_deg"], label="body axis from vertical")
+    ax.plot(t, col["angle_of_attack_deg"], lw=0.8, label="total angle of attack")
+    ax.set_ylabel("angle [deg]")
+    ax.set_xlabel("time since ignition [s]")
+
+    ax = axes[2, 1]
+    ax.plot(t, col["airbrake_cmd"], ls="--", label="command")
+    ax.plot(t, col["airbrake_pos"], label="position")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_ylabel("airbrake deployment [-]")
+    ax.set_xlabel("time since ignition [s]")
+
+    for k, ax in enumerate(axes.flat):
+        _mark_events(ax, ev, with_labels=(k == 0))
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_ground_track(record: TruthRecord, path: Path, title: str) -> None:
+    c = record.columns
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.5))
+    fig.suptitle(title, fontsize=12)
+    ax1.plot(c["east_m"], c["north_m"])
+    ax1.plot(0, 0, "k^", label="pad")
+    i = record.apogee_index
+    ax1.plot(c["east_m"][i], c["north_m"][i], "o", color="tab:green", label="apogee")
+    wn, we = c["wind_north_mps"][0], c["wind_east_mps"][0]
+    if np.hypot(wn, we) > 0.1:
+        span = max(np.ptp(c["east_m"]), np.ptp(c["north_m"]), 50.0)
+        scale = 0.15 * span / np.hypot(wn, we)
+        ax1.annotate("", xy=(we * scale, wn * scale), xytext=(0, 0),
+                     arrowprops=dict(arrowstyle="->", color="tab:blue"))
+        ax1.text(we * scale, wn * scale, f" wind {np.hypot(wn, we):.1f} m/s (surface)", color="tab:blue", fontsize=8)
+    ax1.set_xlabel("east of pad [m]")
+    ax1.set_ylabel("north of pad [m]")
+    ax1.set_aspect("equal", adjustable="datalim")
+    ax1.set_title("ground track")
+    ax1.grid(True, alpha=0.3)
+    ax1.legend(fontsize=8)
+    downrange = np.hypot(c["north_m"], c["east_m"])
+    ax2.plot(downrange, c["altitude_agl_m"])
+    ax2.plot(downrange[i], c["altitude_agl_m"][i], "o", color="tab:green")
+    ax2.set_xlabel("distance from pad [m]")
+    ax2.set_ylabel("altitude AGL [m]")
+    ax2.set_title("side view")
+    ax2.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
