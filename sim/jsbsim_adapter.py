@@ -7,7 +7,8 @@ through cached property nodes (the cheapest read, shared/notes/jsbsim.md section
 
 The rail (shared/notes/jsbsim.md section 3): an external body-frame force cancels every force
 across the rail, and along it while the rocket rests on the rail stop; rotational integration is
-frozen until the rocket has travelled the rail length, then released.
+frozen until the rocket has travelled the rail length, then released. (Frozen in inertial space:
+the Earth turns under it by 0.004 deg/s, negligible over a pad time of seconds.)
 
     R = -F_other - m v_body / (2 dt)     (lateral axes; axial only while resting on the stop)
 """
@@ -40,6 +41,7 @@ from sim.wind import Wind
 M_PER_FT = 0.3048
 N_PER_LBF = 4.4482216152605
 KG_PER_SLUG = 14.59390293720636
+SETTLE_TIME_S = 0.1
 WGS84_A_M = 6378137.0
 WGS84_E2 = 6.69437999014e-3
 
@@ -196,9 +198,9 @@ class JsbsimRocket:
             fdm[f"ic/{axis}-fps"] = 0.0
         for axis in ("p", "q", "r"):
             fdm[f"ic/{axis}-rad_sec"] = 0.0
-        self._write_wind(launch.pad_cg_height_m)
         if not fdm.run_ic():
             raise TellsimError("JSBSim failed to initialise the launch conditions")
+        self._write_wind(launch.pad_cg_height_m)  # after run_ic, which resets the wind
 
         self._lat0 = self._getters[1]()
         self._lon0 = self._getters[2]()
@@ -215,6 +217,11 @@ class JsbsimRocket:
         self._set["simulation/integrator/rate/rotational"](0)
         self._set["simulation/integrator/position/rotational"](0)
         self._apply_rail_force()
+        # Let the rail reaction settle (the multistep integrator needs ~40 steps) before anyone
+        # looks: the flight's record starts at `start_time_s`.
+        for _ in range(int(round(SETTLE_TIME_S / dt_s))):
+            self.step()
+        self.start_time_s = float(self._getters[0]())
 
     # -- commands ---------------------------------------------------------------------------
     def ignite(self) -> None:

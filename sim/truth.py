@@ -121,7 +121,7 @@ class TruthFlight:
         n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / scenario.dt_s)) + 2
         self._raw = np.empty((n_max, N_RAW))
         self._n = 0
-        self._ignition_sim_time_s = scenario.pad_time_s
+        self._ignition_sim_time_s = self.rocket.start_time_s + scenario.pad_time_s
         self.events: dict[str, float] = {}
         self._thrust_seen = False
         self._ignited = False

@@ -1,0 +1,40 @@
+"""Shared fixtures: the Tell description and a cache of truth flights (each flight ~0.3 s)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from sim.model_files import DEFAULT_ROCKET
+from sim.rocket import load_rocket
+from sim.scenario import truth_scenario
+from sim.truth import brakes_from_burnout, fly_truth
+from sim.wind import Wind
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="session")
+def tell():
+    return load_rocket(DEFAULT_ROCKET)
+
+
+@pytest.fixture(scope="session")
+def flights(tell):
+    """fly(key) -> TruthRecord for a few named flights, each flown once per test session."""
+    cases = {
+        "nominal": (dict(), None),
+        "vertical": (dict(rail_elevation_deg=90.0), None),
+        "full_brakes": (dict(), brakes_from_burnout(1.0)),
+        "crosswind_7": (dict(wind=Wind(speed_mps=7.0, from_deg=90.0, profile_exponent=0.0)), None),
+    }
+    cache = {}
+
+    def fly(key):
+        if key not in cache:
+            options, policy = cases[key]
+            cache[key] = fly_truth(REPO, "tell", truth_scenario(tell, **options), policy)
+        return cache[key]
+
+    return fly
