@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -47,7 +48,9 @@ class Section:
     def raw(self, key: str) -> Any:
         self._used.add(key)
         if key not in self._data:
-            raise TellsimError(f"{self._name(key)} is missing")
+            close = difflib.get_close_matches(key, [k for k in self._data if k not in self._used], n=1)
+            hint = f" (found unknown key {close[0]!r}: misspelt?)" if close else ""
+            raise TellsimError(f"{self._name(key)} is missing{hint}")
         return self._data[key]
 
     def section(self, key: str) -> "Section":

@@ -1,0 +1,110 @@
+"""`tellsim fly` end to end, and bad input: one clear line, exit 2, no traceback, nothing written."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sim.results import read_columns_csv
+from tests.conftest import REPO
+
+TELL_TOML = REPO / "aircraft/tell/rocket.toml"
+
+
+def tellsim(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "sim.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd or REPO, timeout=300)
+
+
+def test_fly_truth_writes_summary_csv_and_plots(tmp_path):
+    out = tmp_path / "run"
+    result = tellsim("fly", "--mode", "truth", "--out", out)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("apogee_agl_m", "apogee_time_s", "burnout_time_s", "rail_exit_speed_mps", "max_mach",
+                "target_agl_m", "points"):
+        assert isinstance(summary[key], float), key
+    truth = read_columns_csv(out / "truth.csv")
+    assert summary["apogee_agl_m"] == pytest.approx(truth["altitude_agl_m"].max(), abs=1e-3)
+    assert summary["points"] == pytest.approx(350 - 350 / (0.3 * 3048) * abs(3048 - summary["apogee_agl_m"]))
+    assert np.all(np.diff(truth["time_s"]) > 0)
+    assert np.median(np.diff(truth["time_s"])) == pytest.approx(0.001, rel=1e-6)
+    for name in ("flight.png", "ground_track.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "apogee" in result.stdout and "points" in result.stdout
+
+
+def test_fly_with_brakes_and_wind_changes_the_flight(tmp_path):
+    base = tellsim("fly", "--mode", "truth", "--no-plots", "--out", tmp_path / "a")
+    braked = tellsim("fly", "--mode", "truth", "--brakes", "0.5", "--wind-speed", "5", "--wind-from", "270",
+                     "--no-plots", "--out", tmp_path / "b")
+    assert base.returncode == 0 and braked.returncode == 0, braked.stderr
+    a = json.loads((tmp_path / "a/summary.json").read_text())
+    b = json.loads((tmp_path / "b/summary.json").read_text())
+    assert b["apogee_agl_m"] < a["apogee_agl_m"] - 200
+    assert b["apogee_east_m"] < -50  # wind from the west: turned upwind, to the west
+    assert not (tmp_path / "a/flight.png").exists()
+
+
+def _bad_rocket(tmp_path, old, new):
+    text = TELL_TOML.read_text()
+    assert old in text
+    path = tmp_path / "rocket.toml"
+    path.write_text(text.replace(old, new).replace('"data/', f'"{REPO}/aircraft/tell/data/'))
+    return path
+
+
+@pytest.mark.parametrize("case, expect", [
+    ("missing", "not found"),
+    ("malformed", "not valid TOML"),
+    ("negative_mass", "mass_kg must be positive"),
+    ("unknown_motor", "thrust curve not found"),
+    ("unknown_key", "unknown key"),
+    ("wind_nan", "finite"),
+    ("brakes_range", "within 0..1"),
+])
+def test_bad_input_is_one_clear_line(tmp_path, case, expect):
+    out = tmp_path / "out"
+    args = ["fly", "--mode", "truth", "--no-plots", "--out", out]
+    if case == "missing":
+        args += ["--rocket", tmp_path / "nope.toml"]
+    elif case == "malformed":
+        (tmp_path / "bad.toml").write_text("[rocket\nname = 'x'\n")
+        args += ["--rocket", tmp_path / "bad.toml"]
+    elif case == "negative_mass":
+        args += ["--rocket", _bad_rocket(tmp_path, "mass_kg = 18.05", "mass_kg = -18.05")]
+    elif case == "unknown_motor":
+        args += ["--rocket", _bad_rocket(tmp_path, "AeroTech_M2400T.csv", "AeroTech_M9999.csv")]
+    elif case == "unknown_key":
+        args += ["--rocket", _bad_rocket(tmp_path, "rate_limit_per_s", "rate_limt_per_s")]
+    elif case == "wind_nan":
+        args += ["--wind-speed", "nan"]
+    elif case == "brakes_range":
+        args += ["--brakes", "1.5"]
+    result = tellsim(*args)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("tellsim: error:") and expect in lines[0]
+    assert "Traceback" not in result.stderr + result.stdout
+    assert not out.exists()
+
+
+def test_failed_run_leaves_earlier_results_untouched(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text('{"apogee_agl_m": 1}\n')
+    result = tellsim("fly", "--mode", "truth", "--out", out, "--rocket", tmp_path / "missing.toml")
+    assert result.returncode == 2
+    assert (out / "summary.json").read_text() == '{"apogee_agl_m": 1}\n'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no staging directory left behind
+
+
+def test_build_check_reports_sync():
+    result = tellsim("build", "--check")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "in sync" in result.stdout
