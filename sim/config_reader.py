@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import csv
 import difflib
 import math
 import tomllib
@@ -26,6 +27,22 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise TellsimError(f"{path}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise TellsimError(f"{path}: not a text (UTF-8) file") from None
+
+
+def read_number_pairs(path: Path) -> list[tuple[float, float]]:
+    """Rows of a CSV whose first two cells are numbers; header/comment rows before the data are skipped."""
+    pairs: list[tuple[float, float]] = []
+    with Path(path).open(newline="") as handle:
+        for row in csv.reader(handle):
+            cells = [c.strip() for c in row if c.strip()]
+            if len(cells) < 2:
+                continue
+            try:
+                pairs.append((float(cells[0]), float(cells[1])))
+            except ValueError:
+                if pairs:
+                    raise TellsimError(f"{path}: non-numeric row {row!r} after the data began") from None
+    return pairs
 
 
 class Section:

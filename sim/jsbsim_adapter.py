@@ -36,6 +36,7 @@ from sim.jsbsim_build import (
     PROP_QBAR_PA,
     PROP_T,
 )
+from sim.rocket import LaunchSite
 from sim.wind import Wind
 
 M_PER_FT = 0.3048
@@ -100,13 +101,9 @@ WRITE_PROPERTIES = (
 
 
 @dataclass(frozen=True)
-class LaunchConditions:
-    latitude_deg: float
-    longitude_deg: float
-    elevation_m: float
-    rail_length_m: float
-    rail_elevation_deg: float
-    rail_azimuth_deg: float
+class LaunchConditions(LaunchSite):
+    """The launch site and rail of one flight, and where the CG sits above the ground on the pad."""
+
     pad_cg_height_m: float
 
     def __post_init__(self) -> None:

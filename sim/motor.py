@@ -17,13 +17,13 @@ reproduce the curve's ramp, table values in that region are divided by that fact
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from sim.config_reader import read_number_pairs
 from sim.errors import TellsimError
 
 G0_MPS2 = 9.80665
@@ -82,23 +82,6 @@ def _read_pairs_eng(path: Path) -> list[tuple[float, float]]:
     return pairs
 
 
-def _read_pairs_csv(path: Path) -> list[tuple[float, float]]:
-    """CSV with optional header/comment lines; any row of two numbers is a (time, thrust) point."""
-    pairs: list[tuple[float, float]] = []
-    with path.open(newline="") as handle:
-        for row in csv.reader(handle):
-            cells = [c.strip() for c in row if c.strip()]
-            if len(cells) < 2:
-                continue
-            try:
-                pairs.append((float(cells[0]), float(cells[1])))
-            except ValueError:
-                if pairs:
-                    raise TellsimError(f"{path}: non-numeric row {row!r} after the data began") from None
-                continue  # header text before the data
-    return pairs
-
-
 def load_thrust_curve(path: Path) -> ThrustCurve:
     """Read a RASP `.eng` or a CSV thrust curve and check it is a usable solid-motor curve.
 
@@ -108,7 +91,7 @@ def load_thrust_curve(path: Path) -> ThrustCurve:
     path = Path(path)
     if not path.is_file():
         raise TellsimError(f"motor thrust curve not found: {path}")
-    pairs = _read_pairs_eng(path) if path.suffix.lower() == ".eng" else _read_pairs_csv(path)
+    pairs = _read_pairs_eng(path) if path.suffix.lower() == ".eng" else read_number_pairs(path)
     if len(pairs) < 2:
         raise TellsimError(f"{path}: fewer than two (time, thrust) points")
     t = np.array([p[0] for p in pairs])

@@ -7,7 +7,6 @@ Lengths are from the nose tip, positive aft (JSBSim's structural frame, x aft).
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from sim import barrowman
-from sim.config_reader import Section, read_toml
+from sim.config_reader import Section, read_number_pairs, read_toml
 from sim.errors import TellsimError
 from sim.motor import ThrustCurve, load_thrust_curve
 
@@ -137,20 +136,9 @@ class Rocket:
 def _read_curve_file(path: Path, scale: float, name: str) -> tuple[list[float], list[float]]:
     if not path.is_file():
         raise TellsimError(f"{name}: drag curve file not found: {path}")
-    mach, cd = [], []
-    with path.open(newline="") as handle:
-        for row in csv.reader(handle):
-            cells = [c.strip() for c in row if c.strip()]
-            if len(cells) < 2:
-                continue
-            try:
-                m, c = float(cells[0]), float(cells[1])
-            except ValueError:
-                if mach:
-                    raise TellsimError(f"{path}: non-numeric row {row!r}") from None
-                continue
-            mach.append(m)
-            cd.append(c * scale)
+    pairs = read_number_pairs(path)
+    mach = [m for m, _ in pairs]
+    cd = [c * scale for _, c in pairs]
     if len(mach) < 2:
         raise TellsimError(f"{path}: fewer than two (mach, cd) rows")
     return mach, cd
