@@ -1,0 +1,1 @@
+"""Sensor models: from JSBSim truth to the samples Tell's flight computer reads."""
