@@ -17,7 +17,7 @@ from pathlib import Path
 from sim.errors import TellsimError
 
 EXIT_BAD_INPUT = 2
-MODES = ("truth",)  # issue 3-5 add open, closed (the future default) and oracle
+MODES = ("truth", "open")  # issues 4-5 add estimation to open, closed (the future default) and oracle
 
 
 class _Parser(argparse.ArgumentParser):
@@ -70,7 +70,10 @@ def _parser() -> argparse.ArgumentParser:
 
     fly = sub.add_parser("fly", help="fly one flight and write its results and plots")
     fly.add_argument("--mode", choices=MODES, default="truth",
-                     help="truth: JSBSim alone (brakes stowed unless --brakes)")
+                     help="truth: JSBSim alone (brakes stowed unless --brakes); open: truth plus the "
+                          "sensor suite's samples in DIR/sensors/")
+    fly.add_argument("--sensors", type=Path, default=None, metavar="FILE",
+                     help="sensor suite TOML for --mode open (default: Tell 2018)")
     fly.add_argument("--out", type=Path, default=Path("runs/flight"), help="output directory (default runs/flight)")
     fly.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML (default: Tell)")
     fly.add_argument("--brakes", type=_deployment, default=None, metavar="X",
@@ -136,6 +139,13 @@ def _fly(args) -> int:
         rail_azimuth_deg=args.rail_azimuth, pad_time_s=args.pad_time, turbulence_seed=args.seed,
     )
     policy = brakes_from_burnout(args.brakes) if args.brakes is not None else None
+    suite = None
+    if args.mode == "open":
+        from sim.sensors.suite import DEFAULT_SUITE, load_suite
+
+        suite = load_suite(args.sensors or DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
+    elif args.sensors is not None:
+        raise TellsimError("--sensors needs --mode open")
 
     started = time.perf_counter()
     with model_files(rocket) as files:
@@ -143,6 +153,11 @@ def _fly(args) -> int:
             print(f"note: JSBSim files beside {rocket.source} are out of date ({', '.join(files.stale)}); "
                   "flying a fresh build. Run 'tellsim build' to update them.")
         record = fly_truth(files.jsbsim_root, files.model_name, scenario, policy)
+    samples = {}
+    if suite is not None:
+        from sim.sensors.sampling import sample_suite
+
+        samples = sample_suite(suite, record, args.seed)
     wall_s = time.perf_counter() - started
 
     summary = truth_summary(record, rocket)
@@ -167,6 +182,10 @@ def _fly(args) -> int:
     with staged_output(args.out) as staging:
         write_json(staging / "summary.json", summary)
         write_columns_csv(staging / "truth.csv", record.columns)
+        if samples:
+            (staging / "sensors").mkdir()
+            for sensor_id, columns in samples.items():
+                write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
         if not args.no_plots:
             plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m)
             plot_ground_track(record, staging / "ground_track.png", title)
@@ -179,6 +198,8 @@ def _fly(args) -> int:
     print(f"  rail exit   {summary['rail_exit_speed_mps']:8.1f} m/s at {summary['rail_exit_time_s']:.3f} s")
     print(f"  burnout     {summary['burnout_time_s']:8.3f} s at {summary['burnout_altitude_agl_m']:.0f} m, "
           f"max Mach {summary['max_mach']:.3f}")
+    for sensor_id, columns in samples.items():
+        print(f"  sensor      {sensor_id:8s} {len(columns['time_s']):6d} samples -> sensors/{sensor_id}.csv")
     print(f"  wrote       {args.out}/ (summary.json, truth.csv" + ("" if args.no_plots else ", flight.png, ground_track.png")
           + f") in {wall_s:.2f} s")
     return 0

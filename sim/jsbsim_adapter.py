@@ -76,6 +76,7 @@ READ_PROPERTIES = (
     "atmosphere/total-wind-east-fps",
     "atmosphere/total-wind-down-fps",
     "velocities/u-fps",
+    "inertia/cg-x-in",
 )
 N_TL2B = 9
 WRITE_PROPERTIES = (

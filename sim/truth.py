@@ -20,7 +20,7 @@ Columns of a `TruthRecord` (each a NumPy array, SI units in the names):
     mach, dynamic_pressure_pa, airspeed_mps
     angle_of_attack_deg                       total angle of attack (0 below 1 m/s airspeed)
     wind_north_mps, wind_east_mps, wind_down_mps
-    mass_kg, thrust_n, airbrake_cmd, airbrake_pos, on_rail
+    mass_kg, cg_x_m (CG from the nose tip), thrust_n, airbrake_cmd, airbrake_pos, on_rail
 """
 
 from __future__ import annotations
@@ -217,6 +217,7 @@ class TruthFlight:
         for axis in ("north", "east", "down"):
             c[f"wind_{axis}_mps"] = col(f"atmosphere/total-wind-{axis}-fps") * M_PER_FT
         c["mass_kg"] = mass_slug * KG_PER_SLUG
+        c["cg_x_m"] = col("inertia/cg-x-in") * (M_PER_FT / 12.0)
         c["thrust_n"] = col("propulsion/engine/thrust-lbs") * N_PER_LBF
         c["airbrake_cmd"] = col("fcs/airbrake-cmd-norm").copy()
         c["airbrake_pos"] = col("fcs/airbrake-pos-norm").copy()

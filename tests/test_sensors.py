@@ -1,0 +1,146 @@
+"""Sensor models against truth and closed forms; suite files; faults."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sim.errors import TellsimError
+from sim.sensors.faults import Fault, apply_faults
+from sim.sensors.models import KINDS
+from sim.sensors.sampling import sample_suite, sensor_rng
+from sim.sensors.suite import DEFAULT_SUITE, SUITES_DIR, load_suite
+
+G0 = 9.80665
+
+
+def write_suite(tmp_path, body, name="s.toml"):
+    path = tmp_path / name
+    path.write_text('[suite]\nname = "t"\n\n' + body)
+    return path
+
+
+WHITE_ACCEL = """
+[sensors.acc]
+kind = "accelerometer"
+rate_hz = 1000.0
+noise_density_per_rthz = 7.355e-4
+bandwidth_hz = 250.0
+range = 392.0
+"""
+
+
+def test_accelerometer_pad_and_coast(tmp_path, flights):
+    record = flights("nominal")
+    (acc,) = load_suite(write_suite(tmp_path, WHITE_ACCEL)).sensors
+    s = acc.sample(record, np.random.default_rng(5))
+    pad = s["time_s"] < -0.1
+    g = np.linalg.norm([record.columns[f"specific_force_{a}_mps2"][0] for a in "xyz"])
+    expected_x = g * math.sin(math.radians(84.0))
+    sigma = 7.355e-4 * math.sqrt(250.0)
+    assert s["accel_x_mps2"][pad].mean() == pytest.approx(expected_x, abs=5 * sigma / math.sqrt(pad.sum()))
+    coast = (s["time_s"] > 8.0) & (s["time_s"] < 9.0)
+    # coast: drag deceleration of a few m/s^2, nowhere near -1 g
+    assert -6.0 < s["accel_x_mps2"][coast].mean() < -0.5
+    ideal = acc.ideal(record, s["time_s"])
+    noise = s["accel_x_mps2"] - ideal["accel_x_mps2"]
+    assert np.std(noise) == pytest.approx(sigma, rel=0.10)
+
+
+def test_barometers_sample_at_their_rates_and_give_back_the_altitude(flights):
+    record = flights("nominal")
+    suite = load_suite(DEFAULT_SUITE)
+    samples = sample_suite(suite, record, seed=3)
+    for sensor in suite.sensors:
+        if sensor.spec.kind == "barometer":
+            t = samples[sensor.spec.id]["time_s"]
+            assert np.allclose(np.diff(t), 1.0 / sensor.spec.rate_hz, rtol=0, atol=1e-9)
+    baro = samples["baro3"]  # white noise only (no coloured model)
+    t_g, p_g = record.columns["temperature_k"][0], record.columns["pressure_pa"][0]
+    # invert p = p_g (T/T_g)^(g0 M/(R L)) with L = 0.0065 (the scenario's ISA)
+    exponent = G0 * 0.0289644 / (8.314462618 * 0.0065)
+    dH = t_g / 0.0065 * (1 - (baro["pressure_pa"] / p_g) ** (1 / exponent))  # geopotential
+    c = record.columns
+    r0, h0 = 6356766.0, c["altitude_msl_m"][0]  # p_g, T_g are the truth at the CG on the pad
+    H = r0 * h0 / (r0 + h0) + dH
+    height = r0 * H / (r0 - H) - h0  # geometric, above the CG's pad position
+    at = lambda col: np.interp(baro["time_s"], c["time_s"], c[col])  # noqa: E731
+    # the sensor sits (cg - 1.02 m) ahead of the CG along the body axis
+    truth = at("altitude_agl_m") + (at("cg_x_m") - 1.02) * np.cos(np.radians(at("pitch_from_vertical_deg")))
+    err = height - truth
+    # 1.3 Pa of white noise is ~0.12 m near the ground, ~0.17 m at 3 km
+    assert abs(np.mean(err)) < 0.05
+    assert np.std(err) < 0.25
+
+
+def test_same_seed_same_samples_and_independent_streams(flights):
+    record = flights("nominal")
+    suite = load_suite(DEFAULT_SUITE)
+    a, b, c = (sample_suite(suite, record, seed) for seed in (1, 1, 2))
+    assert all(np.array_equal(a["baro1"][k], b["baro1"][k]) for k in a["baro1"])
+    assert not np.array_equal(a["baro1"]["pressure_pa"], c["baro1"]["pressure_pa"])
+    assert not np.array_equal(sensor_rng(1, "baro1").random(3), sensor_rng(1, "baro2").random(3))
+
+
+def test_gps_has_no_fix_in_boost_and_a_slow_height_error(flights):
+    record = flights("nominal")
+    samples = sample_suite(load_suite(DEFAULT_SUITE), record, seed=4)["gps"]
+    t = samples["time_s"]
+    assert not np.any((t > 0.1) & (t < record.events["burnout_time_s"]))
+    assert np.any(t > record.events["burnout_time_s"] + 2)
+    assert np.all(np.diff(t) >= 1.0 - 1e-9)
+
+
+@pytest.mark.parametrize("kind", ["dropout", "stuck", "bias_step", "spikes", "nan", "saturation"])
+def test_every_fault_shows_exactly_from_its_start(kind):
+    t = np.arange(0, 10, 0.1)
+    clean = {"time_s": t, "x": np.sin(t)}
+    fault = Fault(kind, start_s=5.0, value=3.0, probability=1.0)
+    out = apply_faults(clean, [fault], {"x": (-2.0, 2.0)}, np.random.default_rng(0))
+    before = out["time_s"] < 5.0 - 1e-9
+    assert np.array_equal(out["x"][before], clean["x"][t < 5.0 - 1e-9])
+    after = ~before
+    if kind == "dropout":
+        assert out["time_s"].max() < 5.0 and not np.any(after)
+        return
+    x = out["x"][after]
+    expected = {"stuck": np.full(after.sum(), clean["x"][t < 5.0 - 1e-9][-1]),
+                "bias_step": clean["x"][after] + 3.0,
+                "saturation": np.full(after.sum(), 2.0)}
+    if kind == "nan":
+        assert np.all(np.isnan(x))
+    elif kind == "spikes":
+        assert np.allclose(np.abs(x - clean["x"][after]), 3.0)
+    else:
+        assert np.allclose(x, expected[kind])
+
+
+def test_dropout_from_the_suite_file_yields_no_samples(tmp_path, flights):
+    body = WHITE_ACCEL + 'faults = [{ kind = "dropout", start_s = 10.0, end_s = 12.0 }]\n'
+    (acc,) = load_suite(write_suite(tmp_path, body)).sensors
+    s = acc.sample(flights("nominal"), np.random.default_rng(0))
+    assert not np.any((s["time_s"] >= 10.0) & (s["time_s"] < 12.0))
+    assert np.any(s["time_s"] >= 12.0) and np.all(np.isfinite(s["accel_x_mps2"]))
+
+
+@pytest.mark.parametrize("edit, match", [
+    (("range = 392.0", "range = 392.0\nrnage = 1"), "unknown key"),
+    (("rate_hz = 1000.0", "rate_hz = -5.0"), "rate_hz must be positive"),
+    (("rate_hz = 1000.0", "rate_hz = 2000.0"), "above the truth rate"),
+    (("noise_density_per_rthz = 7.355e-4\n", ""), "noise_std is missing"),
+    (('kind = "accelerometer"', 'kind = "lidar"'), "must be one of"),
+])
+def test_malformed_suite_names_file_key_and_problem(tmp_path, edit, match):
+    path = write_suite(tmp_path, WHITE_ACCEL.replace(*edit))
+    with pytest.raises(TellsimError, match=match) as err:
+        load_suite(path)
+    assert str(path) in str(err.value)
+
+
+def test_shipped_suites_load_and_cover_the_kinds():
+    tell = load_suite(SUITES_DIR / "tell2018.toml")
+    cheap = load_suite(SUITES_DIR / "cheap.toml")
+    assert {s.spec.kind for s in tell.sensors} == set(KINDS)
+    assert sorted(s.spec.kind for s in cheap.sensors) == ["accelerometer", "barometer", "gyroscope"]
