@@ -103,6 +103,11 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--seed", type=_seed, default=1, help="random seed (turbulence) (default 1)")
     fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
 
+    fit = sub.add_parser("fit-noise", help="fit per-phase AR noise models from a CATS flight log")
+    fit.add_argument("log_dir", type=Path, help="directory with baro.csv, imu.csv, flightInfo.csv")
+    fit.add_argument("--out", type=Path, required=True, help="noise model TOML to write")
+    fit.add_argument("--max-order", type=int, default=12)
+
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
     build.add_argument("--out-dir", type=Path, default=None,
@@ -223,6 +228,17 @@ def _build(args) -> int:
     return 0
 
 
+def _fit_noise(args) -> int:
+    from sim.sensors.fit_noise import fit_log, noise_models_toml
+
+    fitted = fit_log(args.log_dir, args.max_order)
+    args.out.write_text(noise_models_toml(fitted, str(args.log_dir)))
+    for f in fitted:
+        print(f"  {f.channel:14s} {f.phase:6s} AR({f.model.order:2d})  std {f.residual_std:.4g}  ({f.samples} samples)")
+    print(f"wrote {args.out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -230,6 +246,8 @@ def main(argv: list[str] | None = None) -> int:
             return _fly(args)
         if args.command == "build":
             return _build(args)
+        if args.command == "fit-noise":
+            return _fit_noise(args)
     except TellsimError as exc:
         sys.stderr.write(f"tellsim: error: {exc}\n")
         return EXIT_BAD_INPUT

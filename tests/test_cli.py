@@ -108,3 +108,24 @@ def test_build_check_reports_sync():
     result = tellsim("build", "--check")
     assert result.returncode == 0, result.stdout + result.stderr
     assert "in sync" in result.stdout
+
+
+def test_open_mode_writes_one_csv_per_sensor_for_either_suite(tmp_path):
+    for suite, ids, baro_id in (("tell2018", ["accel", "baro1", "baro2", "baro3", "gps", "gyro"], "baro1"),
+                                ("cheap", ["baro", "imu_accel", "imu_gyro"], "baro")):
+        out = tmp_path / suite
+        result = tellsim("fly", "--mode", "open", "--no-plots", "--out", out,
+                         "--sensors", REPO / f"sim/sensors/suites/{suite}.toml")
+        assert result.returncode == 0, result.stderr
+        assert sorted(p.stem for p in (out / "sensors").glob("*.csv")) == ids
+        baro = read_columns_csv(out / "sensors" / f"{baro_id}.csv")
+        assert list(baro)[0] == "time_s" and "pressure_pa" in baro
+
+
+def test_bad_suite_file_is_one_line(tmp_path):
+    bad = tmp_path / "suite.toml"
+    bad.write_text('[suite]\nname = "x"\n[sensors.b]\nkind = "barometer"\nrate_hz = -1.0\n')
+    result = tellsim("fly", "--mode", "open", "--sensors", bad, "--out", tmp_path / "o")
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "rate_hz must be positive" in result.stderr
+    assert not (tmp_path / "o").exists()
