@@ -30,6 +30,7 @@ from sim.truth import TruthRecord
 
 G0 = 9.80665
 R_AIR = 287.05287  # J/(kg K), dry air
+M_PER_DEG_LAT = 111320.0  # metres per degree of latitude (spherical approximation, GPS noise only)
 
 
 @dataclass(frozen=True)
@@ -207,6 +208,11 @@ class Gps(Sensor):
             for k in range(1, n):
                 e[k] = phi * e[k - 1] + w[k]
             out["height_msl_m"] = out["height_msl_m"] + e
+        horizontal = self.spec.options.get("horizontal_std_m", 0.0)
+        if n and horizontal > 0:
+            lat = np.radians(out["latitude_deg"])
+            out["latitude_deg"] = out["latitude_deg"] + rng.normal(0.0, horizontal, n) / M_PER_DEG_LAT
+            out["longitude_deg"] = out["longitude_deg"] + rng.normal(0.0, horizontal, n) / (M_PER_DEG_LAT * np.cos(lat))
         return out
 
 

@@ -45,7 +45,6 @@ CHANNELS = {
     "gyroscope": ("gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s"),
     "barometer": ("pressure_pa",),
 }
-M_PER_DEG_LAT = 111320.0
 
 
 @dataclass(frozen=True)
@@ -126,11 +125,12 @@ def _sensor(sec: Section, sensor_id: str, truth_rate_hz: float) -> Sensor:
             "height_error_tau_s": sec.number("height_error_tau_s", positive=True),
             "max_acceleration_g": sec.number("max_acceleration_g", positive=True),
             "reacquire_s": sec.number("reacquire_s", minimum=0.0),
+            "horizontal_std_m": horizontal,
         }
         latency = sec.number("latency_s", minimum=0.0, default=0.0)
         channels = (
-            Channel("latitude_deg", white_std=horizontal / M_PER_DEG_LAT),
-            Channel("longitude_deg", white_std=horizontal / M_PER_DEG_LAT / math.cos(math.radians(32.94))),
+            Channel("latitude_deg"),   # horizontal noise is added in metres by Gps.sample
+            Channel("longitude_deg"),
             Channel("height_msl_m", white_std=sec.number("height_white_std_m", minimum=0.0, default=0.0)),
             Channel("v_north_mps", white_std=velocity),
             Channel("v_east_mps", white_std=velocity),
