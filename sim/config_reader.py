@@ -59,6 +59,17 @@ class Section:
     def _name(self, key: str) -> str:
         return f"{self._source}: {self._where}.{key}" if self._where else f"{self._source}: {key}"
 
+    @property
+    def source(self) -> Path:
+        return self._source
+
+    def keys(self) -> list[str]:
+        return list(self._data)
+
+    def item_section(self, key: str, index: int, data: Any) -> "Section":
+        """A table inside a list held under `key` (e.g. one fault of `faults`)."""
+        return Section(data, f"{self._where}.{key}[{index}]" if self._where else f"{key}[{index}]", self._source)
+
     def has(self, key: str) -> bool:
         return key in self._data
 

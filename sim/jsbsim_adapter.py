@@ -214,7 +214,7 @@ class JsbsimRocket:
         self._set["external_reactions/rail/magnitude"](1.0)
         self._set["simulation/integrator/rate/rotational"](0)
         self._set["simulation/integrator/position/rotational"](0)
-        self._apply_rail_force()
+        self._apply_rail_force(0.0)
         # Let the rail reaction settle (the multistep integrator needs ~40 steps) before anyone
         # looks: the flight's record starts at `start_time_s`.
         for _ in range(int(round(SETTLE_TIME_S / dt_s))):
@@ -235,13 +235,12 @@ class JsbsimRocket:
         n, e, d = local_ned_m(self._lat0, self._lon0, self._h0, self._getters[1](), self._getters[2](), self._getters[3]())
         return float(n * self._rail_dir[0] + e * self._rail_dir[1] + d * self._rail_dir[2])
 
-    def _apply_rail_force(self) -> None:
+    def _apply_rail_force(self, travel: float) -> None:
         f = [g() for g in self._rail_forces]
         fx, fy, fz = f[0] + f[1] + f[2], f[3] + f[4] + f[5], f[6] + f[7] + f[8]
         m_slug = self._getters[13]()
         k = m_slug / self.dt_s * 0.5
         u, v, w = (g() for g in self._uvw)
-        travel = self.rail_travel_m()
         rx = (-fx - k * u) if (fx <= 0.0 and travel <= 1e-4) else 0.0
         self._set["external_reactions/rail/x"](rx)
         self._set["external_reactions/rail/y"](-fy - k * v)
@@ -267,10 +266,11 @@ class JsbsimRocket:
         if not self._fdm.run():
             raise TellsimError("JSBSim stopped the simulation unexpectedly")
         if self.on_rail:
-            if self.rail_travel_m() >= self.launch.rail_length_m:
+            travel = self.rail_travel_m()
+            if travel >= self.launch.rail_length_m:
                 self._release_rail()
                 return True
-            self._apply_rail_force()
+            self._apply_rail_force(travel)
         return False
 
     # -- reading ----------------------------------------------------------------------------

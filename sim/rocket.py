@@ -150,7 +150,7 @@ def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[f
     if sub.has("file"):
         path = base / sub.string("file")
         scale = sub.number("scale", positive=True, default=1.0)
-        mach, cd = _read_curve_file(path, scale, f"{sec._source}: {key}")
+        mach, cd = _read_curve_file(path, scale, f"{sec.source}: {key}")
     else:
         mach, cd = sub.number_list("mach", min_length=2), sub.number_list("cd", min_length=2)
         if len(mach) != len(cd):

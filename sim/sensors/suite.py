@@ -96,12 +96,12 @@ def _faults(sec: Section) -> tuple[Fault, ...]:
         raise sec.error("faults", "must be a list of tables")
     out = []
     for i, item in enumerate(raw):
-        f = Section(item, f"{sec._where}.faults[{i}]", sec._source)
+        f = sec.item_section("faults", i, item)
         out.append(Fault(
             kind=f.string("kind", choices=FAULT_KINDS),
             start_s=f.number("start_s"),
-            end_s=f.number("end_s", default=math.inf) if f.has("end_s") else math.inf,
-            value=f.number("value", default=0.0) if f.has("value") else 0.0,
+            end_s=f.number("end_s") if f.has("end_s") else math.inf,
+            value=f.number("value", default=0.0),
             probability=f.number("probability", minimum=0.0, maximum=1.0) if f.has("probability") else 0.0,
         ))
         f.finish()
@@ -152,8 +152,6 @@ def _sensor(sec: Section, sensor_id: str, truth_rate_hz: float) -> Sensor:
                     range_max=hi, resolution=resolution, coloured=_coloured(sec, name))
             for name in CHANNELS[kind]
         )
-        if sec.has("coloured"):
-            sec.raw("coloured")
         if kind == "barometer":
             channels += (Channel(
                 "temperature_k",
@@ -174,7 +172,7 @@ def load_suite(path: Path, truth_rate_hz: float = 1000.0) -> SensorSuite:
     head.string("description", default="")
     head.finish()
     table = doc.section("sensors")
-    ids = [k for k in table._data]
+    ids = table.keys()
     if not ids:
         raise TellsimError(f"{path}: [sensors] has no sensor")
     sensors = []
