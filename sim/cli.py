@@ -52,6 +52,16 @@ def _deployment(text: str) -> float:
     return value
 
 
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must not be negative, got {text!r}")
+    return value
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -72,6 +82,11 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--mode", choices=MODES, default="truth",
                      help="truth: JSBSim alone (brakes stowed unless --brakes); open: truth plus the "
                           "sensor suite's samples in DIR/sensors/")
+    fly.add_argument("--fault", action="append", default=[], metavar="SENSOR:KIND@T[-T_END][=VALUE]",
+                     help="add a sensor fault (repeatable); kinds dropout, stuck, bias_step, spikes, nan, "
+                          "saturation; e.g. baro1:stuck@5, accel:bias_step@4=0.5")
+    fly.add_argument("--fail", action="append", default=[], metavar="SENSOR@TIME_S",
+                     help="the sensor stops giving samples from TIME_S (repeatable; same as SENSOR:dropout@TIME_S)")
     fly.add_argument("--sensors", type=Path, default=None, metavar="FILE",
                      help="sensor suite TOML for --mode open (default: Tell 2018)")
     fly.add_argument("--out", type=Path, default=Path("runs/flight"), help="output directory (default runs/flight)")
@@ -103,10 +118,14 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--seed", type=_seed, default=1, help="random seed (turbulence) (default 1)")
     fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
 
-    fit = sub.add_parser("fit-noise", help="fit per-phase AR noise models from a CATS flight log")
-    fit.add_argument("log_dir", type=Path, help="directory with baro.csv, imu.csv, flightInfo.csv")
+    fit = sub.add_parser("fit-noise", help="fit per-phase AR noise models from a real flight log")
+    fit.add_argument("log_dir", type=Path,
+                     help="log directory (cats: baro.csv, imu.csv, flightInfo.csv; rrc3: cots_altimeter.csv)")
+    fit.add_argument("--format", dest="log_format", choices=("cats", "rrc3"), default="cats",
+                     help="log format (default cats)")
     fit.add_argument("--out", type=Path, required=True, help="noise model TOML to write")
-    fit.add_argument("--max-order", type=int, default=12)
+    fit.add_argument("--source", default=None, help="provenance line for the TOML (default: the log path)")
+    fit.add_argument("--max-order", type=_non_negative_int, default=12, help="highest AR order tried (default 12)")
 
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
@@ -146,11 +165,12 @@ def _fly(args) -> int:
     policy = brakes_from_burnout(args.brakes) if args.brakes is not None else None
     suite = None
     if args.mode == "open":
-        from sim.sensors.suite import DEFAULT_SUITE, load_suite
+        from sim.sensors.suite import DEFAULT_SUITE, load_suite, with_faults
 
         suite = load_suite(args.sensors or DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
-    elif args.sensors is not None:
-        raise TellsimError("--sensors needs --mode open")
+        suite = with_faults(suite, _command_line_faults(args))
+    elif args.sensors is not None or args.fault or args.fail:
+        raise TellsimError("--sensors, --fault and --fail need --mode open")
 
     started = time.perf_counter()
     with model_files(rocket) as files:
@@ -158,11 +178,12 @@ def _fly(args) -> int:
             print(f"note: JSBSim files beside {rocket.source} are out of date ({', '.join(files.stale)}); "
                   "flying a fresh build. Run 'tellsim build' to update them.")
         record = fly_truth(files.jsbsim_root, files.model_name, scenario, policy)
-    samples = {}
+    samples, faults = {}, {}
     if suite is not None:
-        from sim.sensors.sampling import sample_suite
+        from sim.sensors.sampling import realised_faults, sample_suite
 
         samples = sample_suite(suite, record, args.seed)
+        faults = {sid: fs for sid, fs in realised_faults(suite, args.seed).items() if fs}
     wall_s = time.perf_counter() - started
 
     summary = truth_summary(record, rocket)
@@ -181,6 +202,13 @@ def _fly(args) -> int:
         "seed": args.seed,
         "wall_time_s": wall_s,
     })
+    if suite is not None:
+        summary["sensor_suite"] = str(suite.source)
+        summary["sensor_faults"] = {
+            sid: [{"kind": f.kind, "start_s": f.start_s, "end_s": f.end_s if math.isfinite(f.end_s) else None,
+                   "value": f.value} for f in fs]
+            for sid, fs in faults.items()
+        }
     title = (f"{rocket.description} - {args.mode}"
              + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else "")
              + (f", wind {args.wind_speed:g} m/s from {args.wind_from:g} deg" if args.wind_speed > 0 else ""))
@@ -194,6 +222,8 @@ def _fly(args) -> int:
         if not args.no_plots:
             plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m)
             plot_ground_track(record, staging / "ground_track.png", title)
+            if suite is not None:
+                _plot_sensors(suite, samples, record, staging / "sensors", args.seed)
 
     print(f"{rocket.name}: {args.mode} flight"
           + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else ""))
@@ -205,9 +235,34 @@ def _fly(args) -> int:
           f"max Mach {summary['max_mach']:.3f}")
     for sensor_id, columns in samples.items():
         print(f"  sensor      {sensor_id:8s} {len(columns['time_s']):6d} samples -> sensors/{sensor_id}.csv")
+        for f in faults.get(sensor_id, []):
+            until = f" until {f.end_s:g} s" if math.isfinite(f.end_s) else ""
+            print(f"    fault     {f.kind} from {f.start_s:g} s{until}" + (f", value {f.value:g}" if f.value else ""))
     print(f"  wrote       {args.out}/ (summary.json, truth.csv" + ("" if args.no_plots else ", flight.png, ground_track.png")
           + f") in {wall_s:.2f} s")
     return 0
+
+
+def _command_line_faults(args) -> list:
+    from sim.sensors.faults import parse_fault
+
+    faults = [parse_fault(text) for text in args.fault]
+    for text in args.fail:
+        sensor, _, time_s = text.partition("@")
+        if not sensor or not time_s:
+            raise TellsimError(f"--fail {text!r}: expected SENSOR@TIME_S, e.g. baro1@5")
+        faults.append(parse_fault(f"{sensor}:dropout@{time_s}"))
+    return faults
+
+
+def _plot_sensors(suite, samples, record, directory: Path, seed: int) -> None:
+    import numpy as np
+
+    from sim.sensors.plots import plot_noise_psd, plot_sensor
+
+    for sensor in suite.sensors:
+        plot_sensor(sensor, samples[sensor.spec.id], record, directory / f"{sensor.spec.id}.png")
+    plot_noise_psd(suite, directory / "noise_psd.png", np.random.default_rng(seed))
 
 
 def _build(args) -> int:
@@ -229,10 +284,12 @@ def _build(args) -> int:
 
 
 def _fit_noise(args) -> int:
-    from sim.sensors.fit_noise import fit_log, noise_models_toml
+    from sim.sensors.fit_noise import fit_log, noise_models_toml, read_log
 
-    fitted = fit_log(args.log_dir, args.max_order)
-    args.out.write_text(noise_models_toml(fitted, str(args.log_dir)))
+    fitted = fit_log(read_log(args.log_dir, args.log_format), args.max_order)
+    if not fitted:
+        raise TellsimError(f"{args.log_dir}: no phase long enough to fit")
+    args.out.write_text(noise_models_toml(fitted, args.source or str(args.log_dir), args.log_dir, args.log_format))
     for f in fitted:
         print(f"  {f.channel:14s} {f.phase:6s} AR({f.model.order:2d})  std {f.residual_std:.4g}  ({f.samples} samples)")
     print(f"wrote {args.out}")

@@ -124,6 +124,15 @@ class Section:
             raise TellsimError(f"{self._name(key)} must be at least {minimum}, got {value}")
         return value
 
+    def boolean(self, key: str, *, default: bool | None = None) -> bool:
+        if default is not None and key not in self._data:
+            self._used.add(key)
+            return default
+        value = self.raw(key)
+        if not isinstance(value, bool):
+            raise TellsimError(f"{self._name(key)} must be true or false, got {value!r}")
+        return value
+
     def string(self, key: str, *, choices: tuple[str, ...] | None = None, default: str | None = None) -> str:
         if default is not None and key not in self._data:
             self._used.add(key)

@@ -129,3 +129,41 @@ def test_bad_suite_file_is_one_line(tmp_path):
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "rate_hz must be positive" in result.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_open_mode_with_command_line_faults_writes_faulty_samples_and_plots(tmp_path):
+    out = tmp_path / "faulty"
+    result = tellsim("fly", "--mode", "open", "--out", out, "--fault", "baro1:stuck@5", "--fail", "baro2@8",
+                     "--fault", "accel:bias_step@6-7=2.5")
+    assert result.returncode == 0, result.stderr
+    baro1 = read_columns_csv(out / "sensors" / "baro1.csv")
+    after = baro1["time_s"] >= 5.0
+    assert np.ptp(baro1["pressure_pa"][after]) == 0.0 and np.ptp(baro1["pressure_pa"][~after]) > 1000.0
+    assert read_columns_csv(out / "sensors" / "baro2.csv")["time_s"].max() < 8.0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["sensor_faults"]["baro2"] == [{"kind": "dropout", "start_s": 8.0, "end_s": None, "value": 0.0}]
+    assert summary["sensor_faults"]["accel"][0]["end_s"] == 7.0
+    pngs = sorted(p.name for p in (out / "sensors").glob("*.png"))
+    assert pngs == ["accel.png", "baro1.png", "baro2.png", "baro3.png", "gps.png", "gyro.png", "noise_psd.png"]
+    assert all((out / "sensors" / name).stat().st_size > 20_000 for name in pngs)
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--mode", "open", "--fault", "baro9:stuck@5"], "unknown sensor 'baro9'"),
+    (["--mode", "open", "--fault", "baro1:melt@5"], "kind must be one of"),
+    (["--mode", "open", "--fail", "baro1"], "expected SENSOR@TIME_S"),
+    (["--mode", "truth", "--fail", "baro1@5"], "need --mode open"),
+])
+def test_bad_faults_are_one_line(tmp_path, args, expect):
+    result = tellsim("fly", "--no-plots", "--out", tmp_path / "o", *args)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1 and expect in result.stderr, result.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_fit_noise_writes_models_from_a_log(tmp_path):
+    out = tmp_path / "juno.toml"
+    result = tellsim("fit-noise", REPO / "sim/data/flights/juno3_2023", "--format", "rrc3", "--out", out)
+    assert result.returncode == 0, result.stderr
+    assert "[pressure_pa.coast]" in out.read_text()
+    missing = tellsim("fit-noise", tmp_path / "nolog", "--out", tmp_path / "x.toml")
+    assert missing.returncode == 2 and "not found" in missing.stderr and not (tmp_path / "x.toml").exists()

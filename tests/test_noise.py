@@ -43,3 +43,55 @@ def test_stationary_variance_is_the_closed_form_of_ar1():
     model = ARModel((-0.9,), 1.0, 100.0)
     assert model.stationary_variance == pytest.approx(1.0 / 0.19, rel=1e-6)
     assert model.scaled_to_std(2.0).stationary_variance == pytest.approx(4.0, rel=1e-6)
+
+
+# --- the shipped models against the real logs they were fitted from ---------------------------------
+import tomllib  # noqa: E402
+
+from scipy.signal import welch  # noqa: E402
+
+from sim.sensors.fit_noise import FLIGHT_LOGS_DIR, fit_log, phase_noise, read_log  # noqa: E402
+from sim.sensors.suite import NOISE_MODELS_DIR  # noqa: E402
+
+
+def shipped(name):
+    with (NOISE_MODELS_DIR / f"{name}.toml").open("rb") as handle:
+        return tomllib.load(handle)
+
+
+@pytest.mark.parametrize("name", ["hedy_2025", "juno3_2023"])
+def test_shipped_models_are_reproduced_from_the_shipped_logs(name):
+    doc = shipped(name)
+    fitted = fit_log(read_log(FLIGHT_LOGS_DIR / doc["log_dir"], doc["log_format"]))
+    assert {(f.channel, f.phase) for f in fitted} == {(c, p) for c, v in doc.items() if isinstance(v, dict) for p in v}
+    for f in fitted:
+        entry = doc[f.channel][f.phase]
+        assert np.allclose(f.model.a, entry["a"], atol=1e-7)
+        assert f.model.innovation_variance == pytest.approx(entry["innovation_variance"], rel=1e-6)
+
+
+def test_hedy_models_regenerate_the_spectrum_of_their_source_noise():
+    """Welch PSD (64-sample segments) of noise regenerated from each shipped model against the PSD of
+    the log's own noise record. The source estimate is noisy itself (802-2427 samples: 24-75
+    segments, ~1 dB per bin), so the bar is the band average: within 1 dB in coast (stationary)
+    and 2.5 dB in boost (vibration changes as the engine burns), total power within 1.5 dB."""
+    doc = shipped("hedy_2025")
+    log = read_log(FLIGHT_LOGS_DIR / doc["log_dir"], doc["log_format"])
+    rng = np.random.default_rng(11)
+    white_fails = cases = 0
+    for channel, phases in ((c, v) for c, v in doc.items() if isinstance(v, dict)):
+        for phase, entry in phases.items():
+            source, rate = phase_noise(log, channel, phase)
+            model = ARModel(tuple(entry["a"]), entry["innovation_variance"], entry["sample_rate_hz"])
+            _, p_src = welch(source, rate, nperseg=64)
+            _, p_gen = welch(model.generate(200_000, rng), rate, nperseg=64)
+            db = 10 * np.log10(p_gen[1:] / p_src[1:])
+            assert np.mean(np.abs(db)) < (1.0 if phase == "coast" else 2.5), (channel, phase)
+            assert abs(10 * np.log10(p_gen[1:].sum() / p_src[1:].sum())) < 1.5, (channel, phase)
+            # white noise of the same variance is further off: the models carry the colour
+            _, p_white = welch(rng.normal(0, np.std(source), 200_000), rate, nperseg=64)
+            white_db = np.mean(np.abs(10 * np.log10(p_white[1:] / p_src[1:])))
+            assert np.mean(np.abs(db)) < white_db, (channel, phase)
+            white_fails += white_db > 1.0
+            cases += 1
+    assert white_fails > cases / 2

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from sim.errors import TellsimError
-from sim.sensors.faults import Fault, apply_faults
+from sim.sensors.faults import Fault, apply_faults, parse_fault
 from sim.sensors.models import KINDS
-from sim.sensors.sampling import sample_suite, sensor_rng
-from sim.sensors.suite import DEFAULT_SUITE, SUITES_DIR, load_suite
+from sim.sensors.sampling import realised_faults, sample_suite, sensor_rng
+from sim.sensors.suite import DEFAULT_SUITE, SUITES_DIR, load_suite, with_faults
 
 G0 = 9.80665
 
@@ -142,5 +142,77 @@ def test_malformed_suite_names_file_key_and_problem(tmp_path, edit, match):
 def test_shipped_suites_load_and_cover_the_kinds():
     tell = load_suite(SUITES_DIR / "tell2018.toml")
     cheap = load_suite(SUITES_DIR / "cheap.toml")
-    assert {s.spec.kind for s in tell.sensors} == set(KINDS)
+    assert {s.spec.kind for s in tell.sensors} == set(KINDS) - {"magnetometer"}  # optional, shipped disabled
     assert sorted(s.spec.kind for s in cheap.sensors) == ["accelerometer", "barometer", "gyroscope"]
+
+
+def test_random_fault_happens_with_its_chance_and_in_its_window(tmp_path, flights):
+    body = WHITE_ACCEL + 'faults = [{ kind = "nan", chance = 0.3, start_window_s = [5.0, 15.0], duration_s = 2.0 }]\n'
+    suite = load_suite(write_suite(tmp_path, body))
+    drawn = [realised_faults(suite, seed)["acc"] for seed in range(400)]
+    happened = [f[0] for f in drawn if f]
+    # binomial(400, 0.3): 120 +- 9.2, allow 4 sigma
+    assert abs(len(happened) - 120) < 37
+    starts = np.array([f.start_s for f in happened])
+    assert starts.min() >= 5.0 and starts.max() <= 15.0 and np.ptp(starts) > 8.0
+    assert all(f.end_s == pytest.approx(f.start_s + 2.0) for f in happened)
+    # the samples show exactly the fault that realised_faults reports for that seed
+    seed = next(i for i, f in enumerate(drawn) if f)
+    fault = drawn[seed][0]
+    s = sample_suite(suite, flights("nominal"), seed)["acc"]
+    in_fault = (s["time_s"] >= fault.start_s) & (s["time_s"] < fault.end_s)
+    assert np.all(np.isnan(s["accel_x_mps2"][in_fault])) and np.all(np.isfinite(s["accel_x_mps2"][~in_fault]))
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("baro1:stuck@5", ("baro1", "stuck", 5.0, math.inf, 0.0)),
+    ("accel:bias_step@4.5=0.5", ("accel", "bias_step", 4.5, math.inf, 0.5)),
+    ("gps:dropout@10-20", ("gps", "dropout", 10.0, 20.0, 0.0)),
+    ("baro2:spikes@3=-200", ("baro2", "spikes", 3.0, math.inf, -200.0)),
+])
+def test_command_line_fault_parsing(text, expected):
+    sensor, f = parse_fault(text)
+    assert (sensor, f.kind, f.start_s, f.end_s, f.value) == expected
+
+
+@pytest.mark.parametrize("text", ["baro1:melt@5", "baro1@5", "baro1:stuck", "baro1:bias_step@5", "baro1:dropout@9-3"])
+def test_bad_command_line_faults_are_clear_errors(text):
+    with pytest.raises(TellsimError, match="fault"):
+        parse_fault(text)
+
+
+def test_faults_added_to_a_suite_by_sensor_id():
+    suite = load_suite(DEFAULT_SUITE)
+    faulty = with_faults(suite, [parse_fault("baro1:stuck@5")])
+    by_id = {s.spec.id: s for s in faulty.sensors}
+    assert by_id["baro1"].spec.faults[-1].kind == "stuck"
+    assert by_id["baro2"] is next(s for s in suite.sensors if s.spec.id == "baro2")
+    with pytest.raises(TellsimError, match="unknown sensor 'baro9'"):
+        with_faults(suite, [parse_fault("baro9:stuck@5")])
+
+
+def test_magnetometer_sees_the_site_field_through_the_attitude(tmp_path, flights):
+    text = DEFAULT_SUITE.read_text()
+    start = text.index("[sensors.mag]")
+    body = text[start:].replace("enabled = false", "enabled = true").replace("bias_std = 1.0e-6", "bias_std = 0.0")
+    (mag,) = load_suite(write_suite(tmp_path, body)).sensors
+    record = flights("crosswind_7")
+    s = mag.sample(record, np.random.default_rng(2))
+    field = np.array([23.6e-6, 3.4e-6, 41.9e-6])
+    b = np.column_stack([s[f"mag_{a}_t"] for a in "xyz"])
+    # a rotation keeps the field's magnitude (noise 0.32 uT per axis)
+    assert np.allclose(np.linalg.norm(b, axis=1), np.linalg.norm(field), atol=2e-6)
+    # on the pad the body x axis points along the rail: elevation 84 deg, azimuth 0 (north)
+    el = math.radians(84.0)
+    rail_axis_ned = np.array([math.cos(el), 0.0, -math.sin(el)])
+    pad = s["time_s"] < -0.2
+    assert np.mean(b[pad, 0]) == pytest.approx(field @ rail_axis_ned, abs=0.1e-6)
+    # in flight the field seen along the body axis follows the pitch angle from vertical
+    c = record.columns
+    t = s["time_s"]
+    up = np.interp(t, c["time_s"], np.cos(np.radians(c["pitch_from_vertical_deg"])))
+    flying = t > 1.0
+    # body x = up * (-down) + horizontal part; the down component of the field projects as -up * B_down
+    horizontal = np.sqrt(np.maximum(1.0 - up**2, 0.0))
+    bound = np.linalg.norm(field[:2]) * horizontal + 1.5e-6
+    assert np.all(np.abs(b[flying, 0] + up[flying] * field[2]) < bound[flying])

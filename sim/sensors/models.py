@@ -12,6 +12,7 @@ Kinds (one small class each, `ideal()` is all a new kind writes):
 - accelerometer: specific force at the mounting point, f = f_cg + alpha x r + w x (w x r)
 - gyroscope: body rates
 - barometer: static pressure at the mounting height (hydrostatic offset from the CG) and temperature
+- magnetometer: the site's Earth field (NED) rotated into body axes by the attitude quaternion
 - gps: position and height with a slow Gauss-Markov height error; no fix above the receiver's
   acceleration limit (u-blox airborne <4g) and for `reacquire_s` after it
 """
@@ -22,6 +23,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from sim.errors import TellsimError
 from sim.sensors.faults import Fault, apply_faults
@@ -45,7 +47,9 @@ class Channel:
     range_min: float = -math.inf
     range_max: float = math.inf
     resolution: float = 0.0
-    coloured: dict[str, ARModel] = field(default_factory=dict)  # phase -> AR model
+    coloured: dict[str, ARModel] = field(default_factory=dict)  # phase -> AR model (already scaled)
+    coloured_source: str = ""      # noise model name the AR models came from (noise_models/<name>.toml)
+    coloured_scale: float = 1.0    # amplitude scale applied to them
 
 
 @dataclass(frozen=True)
@@ -104,8 +108,16 @@ class Sensor:
         """Which samples the sensor produces at all (GPS fix); all by default."""
         return np.ones(len(times), dtype=bool)
 
+    def faults_for_flight(self, rng: np.random.Generator) -> list[Fault]:
+        """This flight's faults: scheduled ones, and random ones that came up. Must get the sensor's
+        fresh Generator (sample() calls it first), so the faults depend on the seed alone."""
+        fault_rng = np.random.default_rng(rng.integers(2**63))
+        realised = (fault.realise(fault_rng) for fault in self.spec.faults)
+        return [f for f in realised if f is not None]
+
     def sample(self, record: TruthRecord, rng: np.random.Generator) -> dict[str, np.ndarray]:
         spec = self.spec
+        faults = self.faults_for_flight(rng)
         if spec.rate_hz > 1.0 / record.dt_s + 1e-9:
             raise TellsimError(f"sensor {spec.id}: rate {spec.rate_hz} Hz is above the truth rate {1 / record.dt_s:g} Hz")
         times = sample_times(record, spec.rate_hz)
@@ -130,7 +142,7 @@ class Sensor:
                 y = np.round(y / ch.resolution) * ch.resolution
             out[ch.name] = y
         keep = self.valid(record, truth_times)
-        out = apply_faults(out, spec.faults, {ch.name: (ch.range_min, ch.range_max) for ch in spec.channels}, rng)
+        out = apply_faults(out, faults, {ch.name: (ch.range_min, ch.range_max) for ch in spec.channels}, rng)
         keep = keep[np.isin(times, out["time_s"])]
         return {k: v[keep] for k, v in out.items()}
 
@@ -169,6 +181,16 @@ class Barometer(Sensor):
         dh = (_interp(record, "cg_x_m", times) - self.spec.position_m[0]) * up
         p = p * np.exp(-G0 * dh / (R_AIR * t))
         return {"pressure_pa": p, "temperature_k": t}
+
+
+class Magnetometer(Sensor):
+    """Earth's field, fixed in NED at the site (`field_ned_t`), seen in body axes: b = R(q)^T m_ned."""
+
+    def ideal(self, record, times):
+        q = np.column_stack([_interp(record, f"q_{a}", times) for a in "xyzw"])  # scipy: scalar last
+        field_ned = np.asarray(self.spec.options["field_ned_t"], dtype=float)
+        b = Rotation.from_quat(q).inv().apply(field_ned)
+        return {"mag_x_t": b[:, 0], "mag_y_t": b[:, 1], "mag_z_t": b[:, 2]}
 
 
 class Gps(Sensor):
@@ -216,4 +238,5 @@ class Gps(Sensor):
         return out
 
 
-KINDS = {"accelerometer": Accelerometer, "gyroscope": Gyroscope, "barometer": Barometer, "gps": Gps}
+KINDS = {"accelerometer": Accelerometer, "gyroscope": Gyroscope, "barometer": Barometer, "gps": Gps,
+         "magnetometer": Magnetometer}

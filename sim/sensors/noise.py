@@ -99,10 +99,10 @@ def fit_ar(y: np.ndarray, order: int, sample_rate_hz: float) -> ARModel:
 
 
 def fit_ar_aic(y: np.ndarray, sample_rate_hz: float, max_order: int = 20) -> ARModel:
-    """Fit orders 0..max_order and keep the one with the smallest AIC."""
+    """Fit orders 0..max_order (at most len(y)/10 - 1) and keep the one with the smallest AIC."""
     n = len(y)
     best, best_aic = None, np.inf
-    for order in range(max_order + 1):
+    for order in range(min(max_order, n // 10 - 1) + 1):
         model = fit_ar(y, order, sample_rate_hz)
         aic = n * np.log(max(model.innovation_variance, 1e-300)) + 2 * order
         if aic < best_aic - 1e-9:

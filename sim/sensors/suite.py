@@ -19,6 +19,8 @@
     coloured = { model = "hedy_2025", scale = 1.0, phases = ["boost", "coast"] }
     faults = [{ kind = "dropout", start_s = 12.0 }]
 
+Any sensor takes `enabled = false` to leave it out (the optional magnetometer ships so).
+Magnetometers take field_ned_t = [north, east, down], the site's Earth field in tesla.
 Barometers add temperature_noise_std_k and temperature_resolution_k; GPS takes horizontal_std_m,
 velocity_std_mps, height_error_std_m, height_error_tau_s, max_acceleration_g, reacquire_s,
 latency_s. Units are those of the sensor's channels (SI: m/s^2, rad/s, Pa, K, m).
@@ -28,7 +30,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from sim.config_reader import Section, read_toml
@@ -44,6 +46,7 @@ CHANNELS = {
     "accelerometer": ("accel_x_mps2", "accel_y_mps2", "accel_z_mps2"),
     "gyroscope": ("gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s"),
     "barometer": ("pressure_pa",),
+    "magnetometer": ("mag_x_t", "mag_y_t", "mag_z_t"),
 }
 
 
@@ -63,11 +66,13 @@ def load_noise_models(name: str) -> dict:
         return tomllib.load(handle)
 
 
-def _coloured(sec: Section, channel: str) -> dict[str, ARModel]:
+def _coloured(sec: Section, channel: str) -> tuple[dict[str, ARModel], str, float]:
+    """Per-phase AR models of one channel, the noise model's name and the amplitude scale."""
     if not sec.has("coloured"):
-        return {}
+        return {}, "", 1.0
     sub = sec.section("coloured")
-    models = load_noise_models(sub.string("model"))
+    name = sub.string("model")
+    models = load_noise_models(name)
     scale = sub.number("scale", positive=True, default=1.0)
     phases = sub.raw("phases") if sub.has("phases") else ["pad", "boost", "coast"]
     sub.finish()
@@ -77,7 +82,7 @@ def _coloured(sec: Section, channel: str) -> dict[str, ARModel]:
         if entry is not None:
             base = ARModel(tuple(entry["a"]), entry["innovation_variance"], entry["sample_rate_hz"])
             out[phase] = ARModel(base.a, base.innovation_variance * scale**2, base.sample_rate_hz)
-    return out
+    return out, name, scale
 
 
 def _white_std(sec: Section) -> float:
@@ -97,12 +102,19 @@ def _faults(sec: Section) -> tuple[Fault, ...]:
     out = []
     for i, item in enumerate(raw):
         f = sec.item_section("faults", i, item)
+        window = tuple(f.number_list("start_window_s", min_length=2)[:2]) if f.has("start_window_s") else None
+        if window is None and not f.has("start_s"):
+            raise f.error("start_s", "is missing (give start_s, or start_window_s for a random start)")
+        start = f.number("start_s") if f.has("start_s") else window[0]
         out.append(Fault(
             kind=f.string("kind", choices=FAULT_KINDS),
-            start_s=f.number("start_s"),
-            end_s=f.number("end_s") if f.has("end_s") else math.inf,
+            start_s=start,
+            end_s=start + f.number("duration_s", positive=True) if f.has("duration_s")
+            else (f.number("end_s") if f.has("end_s") else math.inf),
             value=f.number("value", default=0.0),
             probability=f.number("probability", minimum=0.0, maximum=1.0) if f.has("probability") else 0.0,
+            chance=f.number("chance", minimum=0.0, maximum=1.0, default=1.0),
+            start_window_s=window,
         ))
         f.finish()
     return tuple(out)
@@ -137,6 +149,11 @@ def _sensor(sec: Section, sensor_id: str, truth_rate_hz: float) -> Sensor:
             Channel("v_down_mps", white_std=velocity),
         )
     else:
+        if kind == "magnetometer":
+            field = sec.number_list("field_ned_t", min_length=3)
+            if len(field) != 3:
+                raise sec.error("field_ned_t", f"needs 3 numbers (north, east, down) in tesla, got {len(field)}")
+            options = {"field_ned_t": tuple(field)}
         white = _white_std(sec)
         bias = sec.number("bias", default=0.0)
         bias_std = sec.number("bias_std", minimum=0.0, default=0.0)
@@ -147,11 +164,14 @@ def _sensor(sec: Section, sensor_id: str, truth_rate_hz: float) -> Sensor:
         else:
             hi = sec.number("range", positive=True)
             lo = -hi
-        channels = tuple(
-            Channel(name, white_std=white, bias=bias, bias_std=bias_std, bias_walk_per_rts=walk, range_min=lo,
-                    range_max=hi, resolution=resolution, coloured=_coloured(sec, name))
-            for name in CHANNELS[kind]
-        )
+        channels = []
+        for name in CHANNELS[kind]:
+            coloured, source, scale = _coloured(sec, name)
+            channels.append(Channel(
+                name, white_std=white, bias=bias, bias_std=bias_std, bias_walk_per_rts=walk, range_min=lo,
+                range_max=hi, resolution=resolution, coloured=coloured, coloured_source=source, coloured_scale=scale,
+            ))
+        channels = tuple(channels)
         if kind == "barometer":
             channels += (Channel(
                 "temperature_k",
@@ -162,6 +182,19 @@ def _sensor(sec: Section, sensor_id: str, truth_rate_hz: float) -> Sensor:
     spec = SensorSpec(sensor_id, kind, part, rate, channels, position, _faults(sec), latency, options)
     sec.finish()
     return KINDS[kind](spec)
+
+
+def with_faults(suite: SensorSuite, extra: list[tuple[str, Fault]]) -> SensorSuite:
+    """The suite with more faults (e.g. from the command line), by sensor id."""
+    ids = {s.spec.id for s in suite.sensors}
+    for sensor_id, _ in extra:
+        if sensor_id not in ids:
+            raise TellsimError(f"fault for unknown sensor {sensor_id!r}: suite {suite.name} has {', '.join(sorted(ids))}")
+    sensors = []
+    for sensor in suite.sensors:
+        added = tuple(f for sid, f in extra if sid == sensor.spec.id)
+        sensors.append(type(sensor)(replace(sensor.spec, faults=sensor.spec.faults + added)) if added else sensor)
+    return SensorSuite(suite.name, suite.source, tuple(sensors))
 
 
 def load_suite(path: Path, truth_rate_hz: float = 1000.0) -> SensorSuite:
@@ -179,7 +212,13 @@ def load_suite(path: Path, truth_rate_hz: float = 1000.0) -> SensorSuite:
     for sensor_id in ids:
         if not sensor_id.replace("_", "").isalnum():
             raise TellsimError(f"{path}: sensor id {sensor_id!r} must be letters, digits and _")
-        sensors.append(_sensor(table.section(sensor_id), sensor_id, truth_rate_hz))
+        sec = table.section(sensor_id)
+        enabled = sec.boolean("enabled", default=True)
+        sensor = _sensor(sec, sensor_id, truth_rate_hz)  # a disabled sensor is still checked
+        if enabled:
+            sensors.append(sensor)
+    if not sensors:
+        raise TellsimError(f"{path}: every sensor is disabled")
     table.finish()
     doc.finish()
     return SensorSuite(name, path, tuple(sensors))
