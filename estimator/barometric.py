@@ -1,0 +1,54 @@
+"""The barometric formula of a troposphere with a constant lapse rate (ICAO/ISA form).
+
+With pad pressure p0, pad temperature T0, lapse rate L, g0 and the gas constant of air R:
+
+    p(h) = p0 (1 - L h / T0)^(g0 / (R L))                                    (1)
+    h(p) = T0 / L (1 - (p / p0)^(R L / g0))                                  (2)
+    dp/dh = -g0 p / (R (T0 - L h)) = -rho g0                                 (3)
+
+h in (1)-(3) is the geopotential height H above the pad. The geometric height differs by
+(dh/dH - 1) = 2 H_msl / r0 + ..., about +4.7 m over a 3.3 km climb from a 1.4 km pad: far
+more than the 2 m the controller needs, so the estimators convert with the pad elevation h0:
+
+    H(h) = r0 (h0 + h) / (r0 + h0 + h) - r0 h0 / (r0 + h0)                   (4)
+    h(H) = r0 (Hp + H) / (r0 - Hp - H) - h0,   Hp = r0 h0 / (r0 + h0)          (5)
+
+with r0 = 6 356 766 m (the US Standard Atmosphere's Earth radius). The flight computer's own
+copy: it does not import the simulator's atmosphere.
+"""
+
+from __future__ import annotations
+
+G0 = 9.80665              # m/s^2
+R_AIR = 287.05287         # J/(kg K)
+ISA_LAPSE_K_PER_M = 0.0065
+EARTH_RADIUS_M = 6356766.0
+
+
+def pressure_at(height_m, p0_pa, t0_k, lapse_k_per_m=ISA_LAPSE_K_PER_M):
+    """Equation (1)."""
+    return p0_pa * (1.0 - lapse_k_per_m * height_m / t0_k) ** (G0 / (R_AIR * lapse_k_per_m))
+
+
+def height_at(pressure_pa, p0_pa, t0_k, lapse_k_per_m=ISA_LAPSE_K_PER_M):
+    """Equation (2)."""
+    return t0_k / lapse_k_per_m * (1.0 - (pressure_pa / p0_pa) ** (R_AIR * lapse_k_per_m / G0))
+
+
+def pressure_gradient(height_m, p0_pa, t0_k, lapse_k_per_m=ISA_LAPSE_K_PER_M):
+    """Equation (3), dp/dh in Pa/m."""
+    p = pressure_at(height_m, p0_pa, t0_k, lapse_k_per_m)
+    return -G0 * p / (R_AIR * (t0_k - lapse_k_per_m * height_m))
+
+
+def geopotential_above_pad(height_m, pad_elevation_m):
+    """Equation (4): geopotential height above the pad of a geometric height above the pad."""
+    r0, h0 = EARTH_RADIUS_M, pad_elevation_m
+    return r0 * (h0 + height_m) / (r0 + h0 + height_m) - r0 * h0 / (r0 + h0)
+
+
+def geometric_above_pad(geopotential_m, pad_elevation_m):
+    """Equation (5): the inverse of (4)."""
+    r0, h0 = EARTH_RADIUS_M, pad_elevation_m
+    big_h = r0 * h0 / (r0 + h0) + geopotential_m
+    return r0 * big_h / (r0 - big_h) - h0

@@ -1,0 +1,514 @@
+"""The flight computer's estimator loop: one `step(t_s, samples)` per 1 ms.
+
+Per step (the thesis's loop, listing 3.2, with what a flight needs around it):
+
+1. **Pad** (before lift-off): every sample feeds the calibration (accelerometer and gyro means,
+   each barometer's ground pressure p0 and the temperature T0, the GPS pad height) in 100 ms
+   blocks; the two newest blocks are dropped at lift-off so the motor's first push is not in it.
+   The filter runs with zero-velocity and zero-acceleration pseudo-measurements.
+2. **Lift-off** when the axial specific force exceeds `launch_accel_mps2` for 5 samples in a row
+   (or, without an accelerometer, the barometric height exceeds `launch_height_m`): the state is
+   reset to h = 0, v = 0, a from the accelerometer, a_off from the pad calibration, and the
+   attitude is aligned with the pad's mean specific force.
+3. **Time update** with the phase's Q (pad, boost, coast; optionally the Q schedule from truth
+   flights, `q_schedule`), the attitude integrated from the gyros.
+4. **Measurement updates**, sequential and scalar, with only the samples that arrived:
+   - the accelerometer's vertical specific force minus g: along the body axis ("axial", the
+     thesis), through the estimated pitch angle ("pitch"), or through the gyro-integrated
+     attitude quaternion ("attitude");
+   - each barometer: as height by the barometric formula (linear filters), as pressure (EKF, UKF,
+     and the pressure-state model);
+   - GPS height (against its pad height) and vertical speed, corrected for the receiver latency.
+   Each sample is checked first: NaN or infinite, out of range, saturated, stale (not newer than
+   the sensor's previous one) or stuck (flight values repeating exactly) is rejected. Then the
+   innovation gate: nu^2 / s above `gate_nis` rejects the sample. A source rejected
+   `drop_after` times in a row is dropped while another source of the same quantity agrees, and
+   taken back after `readmit_after` agreeing samples; when no other source agrees, the filter's
+   own model is what is wrong (burnout, a gust): its covariance is inflated and the sample used.
+   Barometers are de-weighted above `baro_deweight_mach` (transonic pressure errors at the static
+   ports; AltOS ignores them above 248 m/s).
+5. **Phase**: boost -> coast when the axial specific force stays below 0 (drag, no thrust) for 10
+   samples (or without accelerometer, the estimated acceleration below -g); apogee when the
+   vertical speed estimate turns negative in coast.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from estimator import barometric, fmath
+from estimator.config import EstimatorConfig
+from estimator.cores import CORES, Measurement
+from estimator.errors import EstimatorConfigError
+from estimator.models import MODELS
+from estimator.samples import SENSOR_KINDS, Sample, SensorInfo
+
+G0 = barometric.G0
+BLOCK_S = 0.1
+LAUNCH_SAMPLES = 5
+BURNOUT_SAMPLES = 10
+STUCK_SAMPLES = {"barometer": 10, "accelerometer": 25, "gyroscope": 25, "gps": 3}
+ZUPT_STD = 0.01
+
+
+@dataclass
+class SourceHealth:
+    info: SensorInfo
+    last_time_s: float = -math.inf
+    last_values: tuple = ()
+    repeats: int = 0
+    rejected_in_row: int = 0
+    agreeing_in_row: int = 0
+    dropped: bool = False
+    used: int = 0
+    rejected: int = 0
+    invalid: int = 0
+    last_accept_s: float = -math.inf
+    valid_now: bool = False                   # this step's sample passed the checks
+
+
+@dataclass
+class _Calibration:
+    blocks: list = field(default_factory=list)     # one dict of sums per 100 ms block
+    block_start_s: float | None = None
+
+    def add(self, t_s: float, key: str, values) -> None:
+        if self.block_start_s is None or t_s >= self.block_start_s + BLOCK_S:
+            self.blocks.append({})
+            self.block_start_s = t_s if self.block_start_s is None else self.block_start_s + BLOCK_S * math.floor(
+                (t_s - self.block_start_s) / BLOCK_S)
+        sums = self.blocks[-1]
+        entry = sums.get(key)
+        values = [float(v) for v in values]
+        if entry is None:
+            sums[key] = [1, values]
+        else:
+            entry[0] += 1
+            entry[1] = [a + b for a, b in zip(entry[1], values)]
+
+    def means(self, drop_newest: int = 2) -> dict[str, list[float]]:
+        use = self.blocks[:-drop_newest] if len(self.blocks) > drop_newest else self.blocks[:1]
+        totals: dict[str, list] = {}
+        for block in use:
+            for key, (n, values) in block.items():
+                if key in totals:
+                    totals[key][0] += n
+                    totals[key][1] = [a + b for a, b in zip(totals[key][1], values)]
+                else:
+                    totals[key] = [n, list(values)]
+        return {k: [v / n for v in values] for k, (n, values) in totals.items()}
+
+
+class FlightEstimator:
+    """One estimator (a config) over one set of sensors (ids and kinds, as the flight computer
+    knows its hardware). Read the estimate from `altitude_m`, `velocity_mps`, `x`, `P`."""
+
+    def __init__(self, config: EstimatorConfig, sensors: list[SensorInfo], gains: dict | None = None):
+        self.config = config
+        self.model = MODELS[config.model]()
+        ids = [s.id for s in sensors]
+        if len(set(ids)) != len(ids):
+            raise EstimatorConfigError(f"sensor ids must be unique, got {ids}")
+        for s in sensors:
+            if s.kind not in SENSOR_KINDS:
+                raise EstimatorConfigError(f"sensor {s.id}: kind must be one of {', '.join(SENSOR_KINDS)}")
+        self.sensors = {s.id: SourceHealth(s) for s in sensors}
+        n = self.model.n
+        x0 = np.zeros(n)
+        P0 = np.diag([1.0, 0.1, 1.0, 0.25, 0.01][:n])
+        if config.model == "pressure":
+            x0[3] = 101325.0
+            P0[3, 3] = 1e6
+        if config.filter == "steady_state":
+            if gains is None:
+                raise EstimatorConfigError("filter steady_state needs precomputed gains (estimator.steady_state)")
+            self.core = CORES["steady_state"](self.model, config, x0, P0, gains=gains)
+        else:
+            self.core = CORES[config.filter](self.model, config, x0, P0)
+        self.phase = "pad"
+        self.launch_time_s: float | None = None
+        self.burnout_time_s: float | None = None
+        self.apogee_time_s: float | None = None
+        self.time_s = -math.inf
+        self._cal = _Calibration()
+        self._pad: dict[str, list[float]] = {}
+        self._p0: dict[str, float] = {}
+        self._t0_k = 288.15
+        self._gps_h0: float | None = None
+        self._gyro_bias = (0.0, 0.0, 0.0)
+        self._q = np.array([1.0, 0.0, 0.0, 0.0])     # attitude, body -> NED, scalar first
+        self._launch_count = 0
+        self._burnout_count = 0
+        self._last_vertical_accel = 0.0
+        self._offset_pad = 0.0
+        self.used_this_step: list[str] = []
+        self.has_accel = any(s.kind == "accelerometer" for s in sensors)
+        self.has_gyro = any(s.kind == "gyroscope" for s in sensors)
+        if config.projection in ("attitude", "pitch") and not self.has_gyro:
+            raise EstimatorConfigError(f"projection {config.projection!r} needs a gyroscope in the sensor list")
+
+    # -- read-outs -----------------------------------------------------------------------------
+    @property
+    def x(self):
+        return self.core.x
+
+    @property
+    def P(self):
+        return self.core.P
+
+    @property
+    def altitude_m(self) -> float:
+        return float(self.core.x[0])
+
+    @property
+    def velocity_mps(self) -> float:
+        return float(self.core.x[1])
+
+    @property
+    def acceleration_mps2(self) -> float:
+        return float(self.core.x[2]) if "a" in self.model.states else self._last_vertical_accel
+
+    def health(self) -> dict[str, SourceHealth]:
+        return self.sensors
+
+    # -- the loop ------------------------------------------------------------------------------
+    def step(self, t_s: float, samples: list[Sample]) -> None:
+        cfg = self.config
+        self.time_s = t_s
+        self.used_this_step = []
+        dt = cfg.dt_s
+        gyro = None
+        for s in samples:
+            src = self.sensors.get(s.sensor_id)
+            if src is None or not self._valid(src, s):
+                continue
+            if src.info.kind == "gyroscope":
+                gyro = s.values
+                if self.launch_time_s is not None and self.config.projection != "axial":
+                    src.used += 1
+                    self.used_this_step.append(src.info.id)
+            if self.phase == "pad":
+                self._cal.add(t_s, s.sensor_id, s.values)
+                if src.info.kind == "accelerometer":
+                    self._check_launch(t_s, s.values[0])
+        if self.phase == "pad" and not self.has_accel:
+            self._check_baro_launch(t_s, samples)
+
+        # time update
+        if self.launch_time_s is not None and gyro is not None and cfg.projection != "axial":
+            self._integrate_attitude(gyro, dt)
+        u = self._last_vertical_accel if self.model.input_kind == "accel" else None
+        self.core.predict(self.phase, u, self._q_scale(t_s))
+
+        # measurement updates
+        if self.phase == "pad":
+            self._zupt()
+        for s in samples:
+            src = self.sensors.get(s.sensor_id)
+            if src is None or src.last_time_s != s.time_s or not src.valid_now:
+                continue
+            kind = src.info.kind
+            if kind == "accelerometer":
+                self._accel_update(src, s)
+            elif kind == "barometer":
+                self._baro_update(src, s)
+            elif kind == "gps":
+                self._gps_update(src, s)
+        if self.model.name == "pitch" and self.launch_time_s is not None:
+            self._pitch_update()
+        self.core.end_step()
+        self._check_phase(t_s, samples)
+
+    # -- checks --------------------------------------------------------------------------------
+    def _valid(self, src: SourceHealth, s: Sample) -> bool:
+        cfg = self.config
+        src.valid_now = False
+        kind = src.info.kind
+        if s.time_s <= src.last_time_s:
+            src.invalid += 1                      # stale: not newer than the previous sample
+            return False
+        if not all(fmath.isfinite(v) for v in s.values):
+            src.invalid += 1
+            src.last_time_s = s.time_s
+            return False
+        if kind == "accelerometer" and max(abs(float(v)) for v in s.values[:3]) >= 0.999 * cfg.accel_range_mps2:
+            src.invalid += 1                      # saturated
+            src.last_time_s = s.time_s
+            return False
+        if kind == "barometer" and not cfg.pressure_range_pa[0] < float(s.values[0]) < cfg.pressure_range_pa[1]:
+            src.invalid += 1
+            src.last_time_s = s.time_s
+            return False
+        values = tuple(float(v) for v in s.values)
+        if self.launch_time_s is not None and values == src.last_values:
+            src.repeats += 1
+        else:
+            src.repeats = 0
+        src.last_values = values
+        src.last_time_s = s.time_s
+        if src.repeats >= STUCK_SAMPLES.get(kind, 10):
+            src.invalid += 1                      # stuck: a flying sensor does not repeat itself
+            return False
+        src.valid_now = True
+        return True
+
+    def _gate(self, src: SourceHealth, m: Measurement, group: str) -> None:
+        nu, s, token = self.core.innovation(m)
+        nis = nu * nu / s
+        cfg = self.config
+        if nis <= cfg.gate_nis:
+            src.rejected_in_row = 0
+            if src.dropped:
+                src.agreeing_in_row += 1
+                if src.agreeing_in_row >= cfg.readmit_after:
+                    src.dropped = False
+                else:
+                    return
+            self.core.accept(token)
+            src.used += 1
+            src.last_accept_s = self.time_s
+            self.used_this_step.append(src.info.id)
+            return
+        src.rejected += 1
+        src.agreeing_in_row = 0
+        src.rejected_in_row += 1
+        if src.dropped or src.rejected_in_row < cfg.drop_after:
+            return
+        others_agree = any(o is not src and o.last_accept_s > self.time_s - 0.25 and _group(o.info.kind) == group
+                           for o in self.sensors.values())
+        if others_agree:
+            src.dropped = True
+            return
+        # nobody else measures it: the model is what is off; open the covariance along H and use it
+        _, H = self.core.predicted(m)
+        self.core.inflate(H, float(nu * nu) / max(float(H @ H), 1e-30))
+        nu, s, token = self.core.innovation(m)
+        self.core.accept(token)
+        src.rejected_in_row = 0
+        src.used += 1
+        src.last_accept_s = self.time_s
+        self.used_this_step.append(src.info.id)
+
+    # -- pad, lift-off, phases -----------------------------------------------------------------
+    def _check_launch(self, t_s: float, axial) -> None:
+        self._launch_count = self._launch_count + 1 if float(axial) > self.config.launch_accel_mps2 else 0
+        if self._launch_count >= LAUNCH_SAMPLES:
+            self._lift_off(t_s - (LAUNCH_SAMPLES - 1) * self.config.dt_s)
+
+    def _check_baro_launch(self, t_s: float, samples) -> None:
+        for s in samples:
+            src = self.sensors.get(s.sensor_id)
+            if src and src.info.kind == "barometer" and src.valid_now:
+                pad = self._cal.means(drop_newest=0).get(s.sensor_id)
+                if pad is None:
+                    continue
+                h = barometric.height_at(float(s.values[0]), pad[0], pad[1] if len(pad) > 1 else 288.15)
+                if h > self.config.launch_height_m:
+                    self._lift_off(t_s)
+                    return
+
+    def _lift_off(self, t_s: float) -> None:
+        self.phase = "boost"
+        self.launch_time_s = t_s
+        self._pad = self._cal.means()
+        temps = []
+        for sid, src in self.sensors.items():
+            pad = self._pad.get(sid)
+            if pad is None:
+                continue
+            if src.info.kind == "barometer":
+                self._p0[sid] = pad[0]
+                temps.append(pad[1])
+            elif src.info.kind == "gyroscope":
+                self._gyro_bias = tuple(pad[:3])
+            elif src.info.kind == "gps" and self._gps_h0 is None:
+                self._gps_h0 = pad[2]
+        if temps:
+            self._t0_k = sum(temps) / len(temps)
+        accel = next((self._pad[s] for s, src in self.sensors.items()
+                      if src.info.kind == "accelerometer" and s in self._pad), None)
+        if accel is not None:
+            norm = math.sqrt(sum(a * a for a in accel[:3]))
+            self._align(accel[:3], norm)
+            along = accel[0] if self.config.projection == "axial" else norm
+            self._offset_pad = along - G0
+        # reset the state at lift-off: the rocket is at the pad, at rest, now accelerating
+        core = self.core
+        x = np.array(core.x, dtype=float) * 0.0
+        if self.config.model == "pressure":
+            x[3] = next(iter(self._p0.values()), 101325.0)
+        if "a_off" in self.model.states:
+            x[self.model.index("a_off")] = self._offset_pad
+        if "phi" in self.model.states:
+            x[self.model.index("phi")] = self._pitch_from_attitude()
+        P = np.diag([0.01, 0.05, 25.0, 0.0025, 1e-4][: self.model.n])
+        if self.config.model == "pressure":
+            P[3, 3] = 4.0
+        core.x = _like(core.x, x)
+        core.P = _like(core.P, P)
+
+    def _check_phase(self, t_s: float, samples) -> None:
+        if self.phase == "boost":
+            axial = None
+            for s in samples:
+                src = self.sensors.get(s.sensor_id)
+                if src and src.info.kind == "accelerometer" and src.valid_now:
+                    axial = float(s.values[0])
+            if axial is not None:
+                self._burnout_count = self._burnout_count + 1 if axial < 0.0 else 0
+            elif not self.has_accel or t_s - max(
+                    (src.last_accept_s for src in self.sensors.values() if src.info.kind == "accelerometer"),
+                    default=-math.inf) > 0.1:
+                ok = t_s - self.launch_time_s > 1.0 and self.acceleration_mps2 < -G0
+                self._burnout_count = self._burnout_count + 1 if ok else 0
+            if self._burnout_count >= BURNOUT_SAMPLES:
+                self.phase = "coast"
+                self.burnout_time_s = t_s
+        elif self.phase == "coast" and self.apogee_time_s is None and self.velocity_mps < 0.0:
+            self.apogee_time_s = t_s
+
+    def _q_scale(self, t_s: float) -> float:
+        cfg = self.config
+        if not cfg.q_schedule_time_s or self.launch_time_s is None or "jerk" not in self.model.noise_inputs:
+            return 1.0
+        q = float(np.interp(t_s - self.launch_time_s, cfg.q_schedule_time_s, cfg.q_schedule_jerk))
+        return q / float(cfg.process_noise[self.phase]["jerk"])
+
+    # -- attitude ------------------------------------------------------------------------------
+    def _align(self, f_body, norm: float) -> None:
+        """Shortest rotation taking the pad's measured 'up' (f / |f|, body) onto NED up (0, 0, -1)."""
+        ub = [f / norm for f in f_body]
+        w = 1.0 - ub[2]                                      # 1 + ub . (0, 0, -1)
+        axis = (ub[1] * -1.0 - 0.0, 0.0 - ub[0] * -1.0, 0.0)  # ub x (0, 0, -1)
+        q = np.array([w, axis[0], axis[1], axis[2]])
+        if w < 1e-9:
+            q = np.array([0.0, 1.0, 0.0, 0.0])
+        self._q = _like(self._q, q / math.sqrt(float(q @ q)))
+
+    def _integrate_attitude(self, gyro, dt: float) -> None:
+        """q <- q + dt/2 q (x) (0, w), then normalised (first order; 1 kHz keeps it accurate)."""
+        bx, by, bz = self._gyro_bias
+        wx, wy, wz = gyro[0] - bx, gyro[1] - by, gyro[2] - bz
+        qw, qx, qy, qz = self._q
+        h = 0.5 * dt
+        nw = qw + h * (-qx * wx - qy * wy - qz * wz)
+        nx = qx + h * (qw * wx + qy * wz - qz * wy)
+        ny = qy + h * (qw * wy - qx * wz + qz * wx)
+        nz = qz + h * (qw * wz + qx * wy - qy * wx)
+        inv = 1.0 / fmath.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        self._q = np.array([nw * inv, nx * inv, ny * inv, nz * inv], dtype=self._q.dtype)
+
+    def _vertical_specific_force(self, f) -> float:
+        """Upward specific force: -(row 3 of R(q)) . f for the attitude, f_x cos(phi) for pitch."""
+        if self.config.projection == "axial" or self.launch_time_s is None:
+            return f[0]
+        if self.config.projection == "pitch":
+            return f[0] * fmath.cos(self.core.x[self.model.index("phi")])
+        qw, qx, qy, qz = self._q
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = qw * qw - qx * qx - qy * qy + qz * qz
+        return -(r20 * f[0] + r21 * f[1] + r22 * f[2])
+
+    def _pitch_from_attitude(self):
+        qw, qx, qy, qz = (float(v) for v in self._q)
+        cos_pitch = -2.0 * (qx * qz - qw * qy)               # body x . up
+        return math.acos(max(-1.0, min(1.0, cos_pitch)))
+
+    # -- measurements --------------------------------------------------------------------------
+    def _linear(self, state: str, z, r, source: str) -> Measurement:
+        c = np.zeros(self.model.n)
+        c[self.model.index(state)] = 1.0
+        return Measurement("linear", z, r, c, source)
+
+    def _zupt(self) -> None:
+        for state in ("v", "a"):
+            if state in self.model.states:
+                m = self._linear(state, 0.0, ZUPT_STD**2, f"zupt_{state}")
+                _, _, token = self.core.innovation(m)
+                self.core.accept(token)
+
+    def _accel_update(self, src: SourceHealth, s: Sample) -> None:
+        if self.launch_time_s is None:
+            return
+        f_up = self._vertical_specific_force(s.values)
+        if self.model.input_kind == "accel":
+            self._last_vertical_accel = f_up - G0 - self._offset_pad
+            src.used += 1
+            self.used_this_step.append(src.info.id)
+            return
+        r = self.config.r_std(self.phase, "accel_mps2") ** 2
+        m = Measurement("linear", f_up - G0, r, self.model.rows["accel"], src.info.id)
+        self._gate(src, m, "accel")
+
+    def _baro_update(self, src: SourceHealth, s: Sample) -> None:
+        cfg = self.config
+        p0 = self._p0.get(src.info.id)
+        if p0 is None:
+            if self.launch_time_s is not None:
+                return                           # never calibrated on the pad: no reference
+            pad = self._cal.means(drop_newest=0).get(src.info.id)
+            if pad is None:
+                return
+            p0 = pad[0]
+        p = s.values[0]
+        lapse = cfg.lapse_rate_k_per_m
+        h_est = self.core.x[0]
+        t_est = self._t0_k - lapse * h_est
+        std_p = cfg.r_std(self.phase, "baro_pa")
+        r_p = std_p * std_p
+        if self.phase != "pad":
+            speed_of_sound = fmath.sqrt(1.4 * barometric.R_AIR * t_est)
+            if abs(self.core.x[1]) > cfg.baro_deweight_mach * speed_of_sound:
+                r_p = r_p * cfg.baro_deweight_factor
+        if cfg.filter in ("ekf", "ukf"):
+            m = Measurement("pressure_nl", p, r_p, None, src.info.id, p0, self._t0_k, lapse, cfg.pad_elevation_m)
+        elif cfg.model == "pressure":
+            ref = next(iter(self._p0.values()), p0)
+            m = self._linear("p", p - (p0 - ref), r_p, src.info.id)
+            self.core.schedule_k = -G0 * p / (barometric.R_AIR * t_est)
+        else:
+            h = barometric.geometric_above_pad(barometric.height_at(p, p0, self._t0_k, lapse), cfg.pad_elevation_m)
+            dpdh = G0 * p / (barometric.R_AIR * t_est)
+            m = Measurement("linear", h, r_p / (dpdh * dpdh), self.model.rows["height"], src.info.id)
+        self._gate(src, m, "height")
+
+    def _gps_update(self, src: SourceHealth, s: Sample) -> None:
+        cfg = self.config
+        latency = cfg.gps_latency_s
+        height = s.values[2]
+        v_up = -s.values[5]
+        if self._gps_h0 is None:
+            self._gps_h0 = float(height) - (self.altitude_m - self.velocity_mps * latency)
+            return
+        z_h = height - self._gps_h0 + self.core.x[1] * latency
+        r_h = cfg.r_std(self.phase, "gps_height_m") ** 2
+        self._gate(src, Measurement("linear", z_h, r_h, self.model.rows["height"], src.info.id), "height")
+        a_est = self.core.x[2] if "a" in self.model.states else self._last_vertical_accel
+        r_v = cfg.r_std(self.phase, "gps_vz_mps") ** 2
+        m = self._linear("v", v_up + a_est * latency, r_v, src.info.id + "_vz")
+        nu, s_v, token = self.core.innovation(m)
+        if nu * nu / s_v <= cfg.gate_nis:
+            self.core.accept(token)
+
+    def _pitch_update(self) -> None:
+        r = self.config.r_std(self.phase, "pitch_rad") ** 2
+        m = self._linear("phi", self._pitch_from_attitude(), r, "gyro_pitch")
+        _, _, token = self.core.innovation(m)
+        self.core.accept(token)
+
+
+def _group(kind: str) -> str:
+    return {"barometer": "height", "gps": "height", "accelerometer": "accel"}.get(kind, kind)
+
+
+def _like(reference: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """values with the dtype of reference (object arrays of Counted stay counted)."""
+    if reference.dtype == object:
+        from estimator.flops import as_counted
+
+        return as_counted(values)
+    return np.asarray(values, dtype=float)

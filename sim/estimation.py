@@ -1,0 +1,121 @@
+"""Running a flight-computer estimator over a flight's sensor samples (open loop), and scoring it.
+
+The world side of the boundary: it turns the suite's samples into what the flight computer sees
+(estimator.samples.Sample, in arrival order per 1 ms step) and compares the estimate with truth.
+The estimator never sees the truth record.
+
+Errors are measured from burnout (truth) to apogee (truth), as the controller works there:
+- alt_rms_error_m, alt_max_error_m: height estimate minus truth altitude_agl_m;
+- vel_rms_error_mps: vertical speed estimate minus truth;
+- settling_time_s: from burnout until |altitude error| < 2 m for good (inf if never);
+- apogee_time_error_s: the estimator's apogee (vertical speed turning negative) minus truth's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.config import EstimatorConfig
+from estimator.flight import FlightEstimator
+from estimator.samples import Sample, SensorInfo
+from sim.sensors.suite import SensorSuite
+from sim.truth import TruthRecord
+
+PRECISION_M = 2.0
+CHANNEL_ORDER = {
+    "accelerometer": ("accel_x_mps2", "accel_y_mps2", "accel_z_mps2"),
+    "gyroscope": ("gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s"),
+    "barometer": ("pressure_pa", "temperature_k"),
+    "gps": ("latitude_deg", "longitude_deg", "height_msl_m", "v_north_mps", "v_east_mps", "v_down_mps"),
+    "magnetometer": ("mag_x_t", "mag_y_t", "mag_z_t"),
+}
+
+
+@dataclass(frozen=True)
+class EstimateRecord:
+    columns: dict[str, np.ndarray]      # time_s, one column per state and its variance, used
+    states: tuple[str, ...]
+    events: dict[str, float]
+    health: dict[str, dict]
+
+
+def sensor_infos(suite: SensorSuite) -> list[SensorInfo]:
+    return [SensorInfo(s.spec.id, s.spec.kind, s.spec.rate_hz) for s in suite.sensors]
+
+
+def samples_per_step(step_times_s: np.ndarray, suite: SensorSuite,
+                     samples: dict[str, dict[str, np.ndarray]]) -> list[list[Sample]]:
+    """Each sample goes to the first 1 ms step at or after its time stamp."""
+    per_step: list[list[Sample]] = [[] for _ in step_times_s]
+    for sensor in suite.sensors:
+        data = samples[sensor.spec.id]
+        names = CHANNEL_ORDER[sensor.spec.kind]
+        t = data["time_s"]
+        if len(t) == 0:
+            continue
+        values = np.column_stack([data[n] for n in names]).tolist()
+        index = np.searchsorted(step_times_s, t - 1e-9)
+        for i, tk, v in zip(index.tolist(), t.tolist(), values):
+            if i < len(per_step):
+                per_step[i].append(Sample(sensor.spec.id, tk, tuple(v)))
+    return per_step
+
+
+def run_estimator(config: EstimatorConfig, suite: SensorSuite, samples, record: TruthRecord,
+                  gains: dict | None = None) -> EstimateRecord:
+    t = record.columns["time_s"]
+    per_step = samples_per_step(t, suite, samples)
+    est = FlightEstimator(config, sensor_infos(suite), gains=gains)
+    n = est.model.n
+    x = np.empty((len(t), n))
+    var = np.empty((len(t), n))
+    used = []
+    for i, (ti, arrived) in enumerate(zip(t.tolist(), per_step)):
+        est.step(ti, arrived)
+        x[i] = est.x
+        var[i] = np.diag(est.P)
+        used.append("|".join(est.used_this_step))
+    columns = {"time_s": t}
+    for j, name in enumerate(est.model.states):
+        columns[f"{name}{_UNITS[name]}"] = x[:, j]
+    for j, name in enumerate(est.model.states):
+        columns[f"{name}_var"] = var[:, j]
+    columns["used"] = np.array(used, dtype=object)
+    events = {k: v for k, v in (("launch_time_s", est.launch_time_s), ("burnout_time_s", est.burnout_time_s),
+                                ("apogee_time_s", est.apogee_time_s)) if v is not None}
+    health = {sid: {"used": h.used, "rejected": h.rejected, "invalid": h.invalid, "dropped_at_end": h.dropped}
+              for sid, h in est.health().items()}
+    return EstimateRecord(columns, est.model.states, events, health)
+
+
+_UNITS = {"h": "_m", "v": "_mps", "a": "_mps2", "a_off": "_mps2", "p": "_pa", "phi": "_rad"}
+
+
+def estimate_metrics(est: EstimateRecord, record: TruthRecord) -> dict[str, float]:
+    c = record.columns
+    t = est.columns["time_s"]
+    burnout, apogee = record.events["burnout_time_s"], record.events["apogee_time_s"]
+    window = (t >= burnout) & (t <= apogee)
+    alt_err = est.columns["h_m"] - np.interp(t, c["time_s"], c["altitude_agl_m"])
+    vel_err = est.columns["v_mps"] - np.interp(t, c["time_s"], -c["v_down_mps"])
+    e, ev = alt_err[window], vel_err[window]
+    bad = np.nonzero(np.abs(e) >= PRECISION_M)[0]
+    if len(bad) == 0:
+        settling = 0.0
+    elif bad[-1] == len(e) - 1:
+        settling = math.inf
+    else:
+        settling = float(t[window][bad[-1] + 1] - burnout)
+    apogee_est = est.events.get("apogee_time_s")
+    return {
+        "alt_rms_error_m": float(np.sqrt(np.mean(e**2))),
+        "alt_max_error_m": float(np.max(np.abs(e))),
+        "vel_rms_error_mps": float(np.sqrt(np.mean(ev**2))),
+        "vel_max_error_mps": float(np.max(np.abs(ev))),
+        "settling_time_s": settling,
+        "apogee_time_error_s": float(apogee_est - apogee) if apogee_est is not None else math.inf,
+        "alt_error_at_apogee_m": float(np.interp(apogee, t, alt_err)),
+    }
