@@ -124,7 +124,10 @@ class FlightEstimator:
             P0[3, 3] = 1e6
         if config.filter == "steady_state":
             if gains is None:
-                raise EstimatorConfigError("filter steady_state needs precomputed gains (estimator.steady_state)")
+                from estimator.steady_state import steady_state_gains
+
+                gains = steady_state_gains(config, sensors)
+            self.gains = gains
             self.core = CORES["steady_state"](self.model, config, x0, P0, gains=gains)
         else:
             self.core = CORES[config.filter](self.model, config, x0, P0)

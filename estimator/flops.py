@@ -61,6 +61,8 @@ class Counted:
         return f"Counted({self.value!r})"
 
     def _op(self, other, fn):
+        if isinstance(other, np.ndarray):
+            return NotImplemented          # let numpy broadcast (it calls us element by element)
         _tick()
         return Counted(fn(self.value, _v(other)))
 
@@ -116,3 +118,26 @@ def as_counted(array) -> np.ndarray:
 def as_float(array) -> np.ndarray:
     a = np.asarray(array, dtype=object)
     return np.vectorize(lambda v: float(_v(v)), otypes=[float])(a) if a.size else a.astype(float)
+
+
+def count_step_flops(estimator, steps) -> list[int]:
+    """Flops of each FlightEstimator.step over `steps` = [(t_s, [Sample, ...]), ...].
+
+    Runs a deep copy of the estimator (its state as it is now) with its state, covariance and
+    attitude as Counted arrays and every sample value as a Counted, so everything the step
+    computes from data is counted, and the original estimator is left untouched."""
+    import copy
+
+    from estimator.samples import Sample
+
+    est = copy.deepcopy(estimator)
+    est.core.x = as_counted(est.core.x)
+    est.core.P = as_counted(est.core.P)
+    est._q = as_counted(est._q)
+    counts = []
+    for t_s, samples in steps:
+        counted = [Sample(s.sensor_id, s.time_s, tuple(Counted(v) for v in s.values)) for s in samples]
+        with counting() as counter:
+            est.step(t_s, counted)
+        counts.append(counter.count)
+    return counts

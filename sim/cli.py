@@ -87,6 +87,11 @@ def _parser() -> argparse.ArgumentParser:
                           "saturation; e.g. baro1:stuck@5, accel:bias_step@4=0.5")
     fly.add_argument("--fail", action="append", default=[], metavar="SENSOR@TIME_S",
                      help="the sensor stops giving samples from TIME_S (repeatable; same as SENSOR:dropout@TIME_S)")
+    fly.add_argument("--estimator", default=None, metavar="NAME",
+                     help="open mode: run this flight-computer estimator on the samples (see 'tellsim estimators "
+                          "--list'); writes estimate.csv and estimate.png")
+    fly.add_argument("--estimator-config", type=Path, default=None, metavar="FILE",
+                     help="TOML overriding the estimator's configuration (noise, gates, Q schedule)")
     fly.add_argument("--sensors", type=Path, default=None, metavar="FILE",
                      help="sensor suite TOML for --mode open (default: Tell 2018)")
     fly.add_argument("--out", type=Path, default=Path("runs/flight"), help="output directory (default runs/flight)")
@@ -169,8 +174,11 @@ def _fly(args) -> int:
 
         suite = load_suite(args.sensors or DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
         suite = with_faults(suite, _command_line_faults(args))
-    elif args.sensors is not None or args.fault or args.fail:
-        raise TellsimError("--sensors, --fault and --fail need --mode open")
+    elif args.sensors is not None or args.fault or args.fail or args.estimator or args.estimator_config:
+        raise TellsimError("--sensors, --fault, --fail and --estimator need --mode open")
+    estimator_config = None
+    if args.estimator or args.estimator_config:
+        estimator_config = estimator_configuration(args.estimator, args.estimator_config, rocket.launch.elevation_m)
 
     started = time.perf_counter()
     with model_files(rocket) as files:
@@ -184,6 +192,14 @@ def _fly(args) -> int:
 
         samples = sample_suite(suite, record, args.seed)
         faults = {sid: fs for sid, fs in realised_faults(suite, args.seed).items() if fs}
+    estimate = None
+    if estimator_config is not None:
+        from sim.estimation import estimate_metrics, flops_per_step, run_estimator
+
+        estimate = run_estimator(estimator_config, suite, samples, record)
+        metrics = estimate_metrics(estimate, record)
+        metrics["flops_per_step"], metrics["flops_max_per_step"] = flops_per_step(
+            estimator_config, suite, samples, record)
     wall_s = time.perf_counter() - started
 
     summary = truth_summary(record, rocket)
@@ -209,6 +225,13 @@ def _fly(args) -> int:
                    "value": f.value} for f in fs]
             for sid, fs in faults.items()
         }
+    if estimate is not None:
+        summary["estimator"] = {
+            "name": estimator_config.name, "model": estimator_config.model, "filter": estimator_config.filter,
+            "projection": estimator_config.projection,
+            **{k: (v if math.isfinite(v) else None) for k, v in metrics.items()},
+            "events": estimate.events, "sensors": estimate.health,
+        }
     title = (f"{rocket.description} - {args.mode}"
              + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else "")
              + (f", wind {args.wind_speed:g} m/s from {args.wind_from:g} deg" if args.wind_speed > 0 else ""))
@@ -224,6 +247,12 @@ def _fly(args) -> int:
             plot_ground_track(record, staging / "ground_track.png", title)
             if suite is not None:
                 _plot_sensors(suite, samples, record, staging / "sensors", args.seed)
+            if estimate is not None:
+                from sim.estimate_plots import plot_estimate
+
+                plot_estimate(estimate, record, staging / "estimate.png", f"{title} - estimator {estimator_config.name}")
+        if estimate is not None:
+            write_columns_csv(staging / "estimate.csv", estimate.columns)
 
     print(f"{rocket.name}: {args.mode} flight"
           + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else ""))
@@ -238,9 +267,32 @@ def _fly(args) -> int:
         for f in faults.get(sensor_id, []):
             until = f" until {f.end_s:g} s" if math.isfinite(f.end_s) else ""
             print(f"    fault     {f.kind} from {f.start_s:g} s{until}" + (f", value {f.value:g}" if f.value else ""))
+    if estimate is not None:
+        m = summary["estimator"]
+        print(f"  estimator   {estimator_config.name}: altitude error after burnout rms {m['alt_rms_error_m']:.2f} m, "
+              f"max {m['alt_max_error_m']:.2f} m; speed rms {m['vel_rms_error_mps']:.2f} m/s; "
+              f"{m['flops_per_step']:.0f} flops/step (max {m['flops_max_per_step']})")
     print(f"  wrote       {args.out}/ (summary.json, truth.csv" + ("" if args.no_plots else ", flight.png, ground_track.png")
           + f") in {wall_s:.2f} s")
     return 0
+
+
+def estimator_configuration(name: str | None, path: Path | None, pad_elevation_m: float):
+    """The named preset (default: the project's default estimator), a TOML file over it, and the
+    launch site's elevation (the flight computer is configured for its launch site)."""
+    from dataclasses import replace
+
+    from estimator.config import load_config
+    from estimator.errors import EstimatorConfigError
+    from estimator.presets import DEFAULT_ESTIMATOR, preset
+
+    try:
+        config = preset(name or DEFAULT_ESTIMATOR)
+        if path is not None:
+            config = load_config(path, base=config)
+        return replace(config, pad_elevation_m=pad_elevation_m)
+    except EstimatorConfigError as exc:
+        raise TellsimError(str(exc)) from None
 
 
 def _command_line_faults(args) -> list:

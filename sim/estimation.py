@@ -36,7 +36,7 @@ CHANNEL_ORDER = {
 
 @dataclass(frozen=True)
 class EstimateRecord:
-    columns: dict[str, np.ndarray]      # time_s, one column per state and its variance, used
+    columns: dict[str, np.ndarray]      # time_s, each state and its variance, used_<sensor> (1 = used)
     states: tuple[str, ...]
     events: dict[str, float]
     health: dict[str, dict]
@@ -72,18 +72,22 @@ def run_estimator(config: EstimatorConfig, suite: SensorSuite, samples, record: 
     n = est.model.n
     x = np.empty((len(t), n))
     var = np.empty((len(t), n))
-    used = []
+    ids = [s.spec.id for s in suite.sensors]
+    used = {sid: np.zeros(len(t)) for sid in ids}
     for i, (ti, arrived) in enumerate(zip(t.tolist(), per_step)):
         est.step(ti, arrived)
         x[i] = est.x
         var[i] = np.diag(est.P)
-        used.append("|".join(est.used_this_step))
+        for sid in est.used_this_step:
+            if sid in used:
+                used[sid][i] = 1.0
     columns = {"time_s": t}
     for j, name in enumerate(est.model.states):
         columns[f"{name}{_UNITS[name]}"] = x[:, j]
     for j, name in enumerate(est.model.states):
         columns[f"{name}_var"] = var[:, j]
-    columns["used"] = np.array(used, dtype=object)
+    for sid in ids:
+        columns[f"used_{sid}"] = used[sid]
     events = {k: v for k, v in (("launch_time_s", est.launch_time_s), ("burnout_time_s", est.burnout_time_s),
                                 ("apogee_time_s", est.apogee_time_s)) if v is not None}
     health = {sid: {"used": h.used, "rejected": h.rejected, "invalid": h.invalid, "dropped_at_end": h.dropped}
@@ -119,3 +123,23 @@ def estimate_metrics(est: EstimateRecord, record: TruthRecord) -> dict[str, floa
         "apogee_time_error_s": float(apogee_est - apogee) if apogee_est is not None else math.inf,
         "alt_error_at_apogee_m": float(np.interp(apogee, t, alt_err)),
     }
+
+
+def flops_per_step(config: EstimatorConfig, suite: SensorSuite, samples, record: TruthRecord,
+                   gains: dict | None = None, window_s: float = 1.0) -> tuple[float, int]:
+    """(mean, max) floating-point operations per 1 ms step, counted over `window_s` of coast just
+    after burnout, where every sensor reports (GPS has its fix back) and the controller needs the
+    estimate. The estimator is run normally up to there, then counted step by step."""
+    from estimator.flops import count_step_flops
+
+    t = record.columns["time_s"]
+    per_step = samples_per_step(t, suite, samples)
+    est = FlightEstimator(config, sensor_infos(suite), gains=gains)
+    start = record.events["burnout_time_s"] + 0.5
+    i = 0
+    while t[i] < start:
+        est.step(float(t[i]), per_step[i])
+        i += 1
+    n = int(round(window_s / record.dt_s))
+    counts = count_step_flops(est, [(float(t[j]), per_step[j]) for j in range(i, min(i + n, len(t)))])
+    return float(np.mean(counts)), int(np.max(counts))

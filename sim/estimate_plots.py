@@ -1,0 +1,105 @@
+"""Plots of an estimate against truth, and of the estimator comparison."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sim.estimation import PRECISION_M, EstimateRecord  # noqa: E402
+from sim.plots import _mark_events  # noqa: E402
+from sim.truth import TruthRecord  # noqa: E402
+
+
+def plot_estimate(est: EstimateRecord, record: TruthRecord, path: Path, title: str) -> None:
+    c = est.columns
+    t = c["time_s"]
+    flying = t >= -0.2
+    truth_h = np.interp(t, record.columns["time_s"], record.columns["altitude_agl_m"])
+    truth_v = np.interp(t, record.columns["time_s"], -record.columns["v_down_mps"])
+    fig, axes = plt.subplots(3, 1, figsize=(11, 10), sharex=True)
+    fig.suptitle(title, fontsize=11)
+    ax = axes[0]
+    ax.plot(t[flying], truth_h[flying], color="k", lw=1.0, label="truth (CG height above pad)")
+    ax.plot(t[flying], c["h_m"][flying], color="tab:blue", lw=0.8, ls="--", label="estimate")
+    ax.set_ylabel("altitude [m]")
+    for ax, err, var, unit, bound in (
+        (axes[1], c["h_m"] - truth_h, c["h_var"], "m", PRECISION_M),
+        (axes[2], c["v_mps"] - truth_v, c["v_var"], "m/s", None),
+    ):
+        sigma = np.sqrt(np.maximum(var, 0.0))
+        ax.fill_between(t[flying], -2 * sigma[flying], 2 * sigma[flying], color="tab:blue", alpha=0.2,
+                        label="estimated 2 sigma")
+        ax.plot(t[flying], err[flying], color="tab:red", lw=0.6, label="estimate - truth")
+        if bound is not None:
+            ax.axhline(bound, color="k", ls=":", lw=0.8, label=f"+-{bound:g} m requirement")
+            ax.axhline(-bound, color="k", ls=":", lw=0.8)
+        after = flying & (t > record.events["burnout_time_s"])
+        span = np.nanmax(np.abs(err[after])) if after.any() else 1.0
+        ax.set_ylim(-max(3 * span, 0.5), max(3 * span, 0.5))
+        ax.set_ylabel(f"error [{unit}]")
+    axes[1].set_title("altitude error (y range: 3x the largest error after burnout)", fontsize=9)
+    axes[2].set_title("vertical speed error", fontsize=9)
+    axes[2].set_xlabel("time since ignition [s]")
+    for k, ax in enumerate(axes):
+        _mark_events(ax, record.events, with_labels=(k == 0))
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_comparison(rows: list[dict], path: Path, title: str) -> None:
+    """Altitude RMS error after burnout per estimator and scenario (log scale), and flops per step."""
+    estimators = list(dict.fromkeys(r["estimator"] for r in rows))
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    grid = np.full((len(estimators), len(scenarios)), np.nan)
+    for r in rows:
+        grid[estimators.index(r["estimator"]), scenarios.index(r["scenario"])] = r["alt_rms_error_m"]
+    flops = [next(r["flops_per_step"] for r in rows if r["estimator"] == e) for e in estimators]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(15, 0.45 * len(estimators) + 3.5),
+                                   gridspec_kw={"width_ratios": [4, 1]})
+    fig.suptitle(title, fontsize=11)
+    shown = np.log10(np.clip(grid, 1e-2, 1e3))
+    im = ax1.imshow(shown, aspect="auto", cmap="RdYlGn_r", vmin=-1, vmax=1.5)
+    for i in range(len(estimators)):
+        for j in range(len(scenarios)):
+            if np.isfinite(grid[i, j]):
+                ax1.text(j, i, f"{grid[i, j]:.2g}", ha="center", va="center", fontsize=7)
+    ax1.set_xticks(range(len(scenarios)), scenarios, rotation=60, ha="right", fontsize=8)
+    ax1.set_yticks(range(len(estimators)), estimators, fontsize=8)
+    ax1.set_title("altitude RMS error from burnout to apogee [m]", fontsize=9)
+    fig.colorbar(im, ax=ax1, label="log10 RMS error [m]", shrink=0.8)
+    ax2.barh(range(len(estimators)), flops, color="tab:blue")
+    ax2.axvline(5000, color="tab:red", ls="--", label="budget 5000")
+    ax2.set_yticks(range(len(estimators)), [])
+    ax2.invert_yaxis()
+    ax2.set_xscale("log")
+    ax2.set_title("flops per 1 ms step (mean)", fontsize=9)
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_offset_experiment(rows: list[dict], path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name in dict.fromkeys(r["estimator"] for r in rows):
+        mine = [r for r in rows if r["estimator"] == name]
+        x = [r["offset_factor"] for r in mine]
+        ax.plot(x, [r["mean_error_m"] for r in mine], "o-", label=f"{name}: mean")
+        ax.plot(x, [r["median_error_m"] for r in mine], "s--", label=f"{name}: median")
+    ax.set_xlabel("accelerometer offset [x 0.1 m/s^2]")
+    ax.set_ylabel("altitude error over the flight [m]")
+    ax.set_yscale("log")
+    ax.set_title("thesis 4.1: accelerometer offset, point mass vs offset model", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
