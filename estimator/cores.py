@@ -68,7 +68,9 @@ class KalmanCore:
                 mats["dAd"] = d1.Ad - d0.Ad
                 mats["dGd"] = d1.Gd - d0.Gd
             self._phase_mats[phase] = mats
-        self._jerk_column = model.noise_inputs.index("jerk") if "jerk" in model.noise_inputs else None
+        # the noise input that a Q schedule or adaptation scales: jerk, or the acceleration input's noise
+        scaled = [i for i, name in enumerate(model.noise_inputs) if name in ("jerk", "accel_noise")]
+        self._jerk_column = scaled[0] if scaled else None
 
     # -- time update ------------------------------------------------------------------------
     def transition(self, phase: str):
@@ -209,7 +211,10 @@ class HinfCore(KalmanCore):
 
     def end_step(self) -> None:
         n = self.model.n
-        theta = self.config.hinf_theta
+        # keep I - theta P positive definite (the H-infinity existence condition) with a cheap bound:
+        # lambda_max(P) <= trace(P), so theta <= 0.5 / trace(P) leaves I - theta P >= I / 2
+        trace = sum(float(self.P[i, i]) for i in range(n))
+        theta = min(self.config.hinf_theta, 0.5 / trace) if trace > 0 else 0.0
         if not self._pending and theta == 0.0:
             return
         info = np.zeros((n, n), dtype=self.P.dtype)
@@ -275,8 +280,9 @@ class SteadyCore(KalmanCore):
 
     def __init__(self, *args, gains: dict, **kwargs):
         super().__init__(*args, **kwargs)
-        self.gains = gains        # (phase, source) -> (k, s): gain and steady innovation variance
+        self.gains = gains        # (set, phase, source) -> (k, s); set "all" or "no_accel"
         self.phase = "pad"
+        self.without_accel = False
 
     def predict(self, phase: str, u=None, q_scale: float = 1.0) -> None:
         self.phase = phase
@@ -288,7 +294,7 @@ class SteadyCore(KalmanCore):
     def innovation(self, m: Measurement):
         z_hat, _ = self.predicted(m)
         nu = m.z - z_hat
-        k, s = self.gains.get((self.phase, m.source), (None, m.r))
+        k, s = self.gains.get(("no_accel" if self.without_accel else "all", self.phase, m.source), (None, m.r))
         return nu, s, (nu, k)
 
     def accept(self, token) -> None:

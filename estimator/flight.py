@@ -52,6 +52,8 @@ LAUNCH_SAMPLES = 5
 BURNOUT_SAMPLES = 10
 STUCK_SAMPLES = {"barometer": 10, "accelerometer": 25, "gyroscope": 25, "gps": 3}
 ZUPT_STD = 0.01
+ACCEL_STALE_S = 0.02       # no accelerometer sample for this long: it is gone (for now)
+NO_ACCEL_Q_FACTOR = 1e3    # accel_input without its input: v becomes a random walk this much wider
 
 
 @dataclass
@@ -147,6 +149,7 @@ class FlightEstimator:
         self._burnout_count = 0
         self._last_vertical_accel = 0.0
         self._offset_pad = 0.0
+        self._last_accel_s = -math.inf
         self.used_this_step: list[str] = []
         self.has_accel = any(s.kind == "accelerometer" for s in sensors)
         self.has_gyro = any(s.kind == "gyroscope" for s in sensors)
@@ -203,8 +206,17 @@ class FlightEstimator:
         # time update
         if self.launch_time_s is not None and gyro is not None and cfg.projection != "axial":
             self._integrate_attitude(gyro, dt)
-        u = self._last_vertical_accel if self.model.input_kind == "accel" else None
-        self.core.predict(self.phase, u, self._q_scale(t_s))
+        q_scale = self._q_scale(t_s)
+        accel_fresh = t_s - self._last_accel_s <= ACCEL_STALE_S
+        u = None
+        if self.model.input_kind == "accel":
+            if accel_fresh or self.launch_time_s is None:
+                u = self._last_vertical_accel
+            else:
+                u, q_scale = 0.0, q_scale * NO_ACCEL_Q_FACTOR   # no input: a random walk in v
+        if self.config.filter == "steady_state":
+            self.core.without_accel = self.launch_time_s is not None and not accel_fresh
+        self.core.predict(self.phase, u, q_scale)
 
         # measurement updates
         if self.phase == "pad":
@@ -438,6 +450,7 @@ class FlightEstimator:
         if self.launch_time_s is None:
             return
         f_up = self._vertical_specific_force(s.values)
+        self._last_accel_s = s.time_s
         if self.model.input_kind == "accel":
             self._last_vertical_accel = f_up - G0 - self._offset_pad
             src.used += 1
@@ -460,7 +473,7 @@ class FlightEstimator:
         p = s.values[0]
         lapse = cfg.lapse_rate_k_per_m
         h_est = self.core.x[0]
-        t_est = self._t0_k - lapse * h_est
+        t_est = max(self._t0_k - lapse * h_est, 150.0)   # a wild estimate must not break the maths
         std_p = cfg.r_std(self.phase, "baro_pa")
         r_p = std_p * std_p
         if self.phase != "pad":
@@ -470,9 +483,15 @@ class FlightEstimator:
         if cfg.filter in ("ekf", "ukf"):
             m = Measurement("pressure_nl", p, r_p, None, src.info.id, p0, self._t0_k, lapse, cfg.pad_elevation_m)
         elif cfg.model == "pressure":
+            # the thesis's y: the pressure itself and the height from it; the same noise enters twice,
+            # so each gets twice the variance
             ref = next(iter(self._p0.values()), p0)
-            m = self._linear("p", p - (p0 - ref), r_p, src.info.id)
             self.core.schedule_k = -G0 * p / (barometric.R_AIR * t_est)
+            h = barometric.geometric_above_pad(barometric.height_at(p, p0, self._t0_k, lapse), cfg.pad_elevation_m)
+            dpdh = G0 * p / (barometric.R_AIR * t_est)
+            self._gate(src, Measurement("linear", h, 2.0 * r_p / (dpdh * dpdh), self.model.rows["height"],
+                                        src.info.id), "height")
+            m = self._linear("p", p - (p0 - ref), 2.0 * r_p, src.info.id)
         else:
             h = barometric.geometric_above_pad(barometric.height_at(p, p0, self._t0_k, lapse), cfg.pad_elevation_m)
             dpdh = G0 * p / (barometric.R_AIR * t_est)

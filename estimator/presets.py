@@ -15,6 +15,7 @@
 | rose              | offset       | rose         | attitude   | adaptive R and Q                                 |
 | steady_state      | offset       | steady_state | attitude   | precomputed gains: the cheapest                  |
 | offset_constant_q | offset       | kalman       | attitude   | one Q for the whole flight (no phases)           |
+| offset_q_schedule | offset       | kalman       | attitude   | Q from truth flights vs time (configs/q_schedule_tell.toml) |
 
 A Q schedule from truth flights (the thesis's section 3.2.4, `tellsim q-schedule`) is applied to
 any of them with `--estimator-config` (a TOML with [q_schedule]).
@@ -23,8 +24,9 @@ any of them with `--estimator-config` (a TOML with [q_schedule]).
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
-from estimator.config import DEFAULT_PROCESS_NOISE, EstimatorConfig
+from estimator.config import DEFAULT_PROCESS_NOISE, EstimatorConfig, load_config
 from estimator.errors import EstimatorConfigError
 
 DEFAULT_ESTIMATOR = "ekf"
@@ -45,7 +47,9 @@ PRESETS: dict[str, dict] = {
     "rose": dict(model="offset", filter="rose", projection="attitude"),
     "steady_state": dict(model="offset", filter="steady_state", projection="attitude"),
     "offset_constant_q": dict(model="offset", projection="attitude", process_noise=_CONSTANT_Q),
+    "offset_q_schedule": dict(model="offset", projection="attitude", config_file="q_schedule_tell.toml"),
 }
+CONFIGS_DIR = Path(__file__).resolve().parent / "configs"
 
 
 def preset(name: str, **overrides) -> EstimatorConfig:
@@ -53,6 +57,10 @@ def preset(name: str, **overrides) -> EstimatorConfig:
     if name not in PRESETS:
         raise EstimatorConfigError(f"unknown estimator {name!r} (known: {', '.join(PRESETS)})")
     fields = dict(PRESETS[name])
+    config_file = fields.pop("config_file", None)
     if "process_noise" in fields:
         fields["process_noise"] = {p: dict(v) for p, v in fields["process_noise"].items()}
-    return replace(EstimatorConfig(name=name, **fields), **overrides)
+    config = EstimatorConfig(name=name, **fields)
+    if config_file is not None:
+        config = replace(load_config(CONFIGS_DIR / config_file, base=config), name=name)
+    return replace(config, **overrides)

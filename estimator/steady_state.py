@@ -41,7 +41,17 @@ def _nominal_measurements(config: EstimatorConfig, model, sensor: SensorInfo, ph
 
 
 def steady_state_gains(config: EstimatorConfig, sensors: list[SensorInfo], settle_s: float = 5.0) -> dict:
-    """(phase, source id) -> (k, s): periodic steady-state gain and innovation variance."""
+    """(set, phase, source id) -> (k, s): periodic steady-state gain and innovation variance, for
+    the set "all" (every sensor) and "no_accel" (the accelerometer gone: the gains a flight
+    computer switches to when it stops hearing from it)."""
+    out = {}
+    for label, subset in (("all", sensors), ("no_accel", [s for s in sensors if s.kind != "accelerometer"])):
+        for (phase, source), value in _gains(config, subset, settle_s).items():
+            out[(label, phase, source)] = value
+    return out
+
+
+def _gains(config: EstimatorConfig, sensors: list[SensorInfo], settle_s: float) -> dict:
     model = MODELS[config.model]()
     out = {}
     steps_per_s = int(round(1.0 / config.dt_s))

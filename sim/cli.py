@@ -62,6 +62,13 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+def _positive_int(text: str) -> int:
+    value = _non_negative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
+    return value
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -131,6 +138,10 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--out", type=Path, required=True, help="noise model TOML to write")
     fit.add_argument("--source", default=None, help="provenance line for the TOML (default: the log path)")
     fit.add_argument("--max-order", type=_non_negative_int, default=12, help="highest AR order tried (default 12)")
+
+    from sim import cli_estimators
+
+    cli_estimators.add_commands(sub, {"positive_int": _positive_int, "non_negative": _non_negative})
 
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
@@ -253,6 +264,7 @@ def _fly(args) -> int:
                 plot_estimate(estimate, record, staging / "estimate.png", f"{title} - estimator {estimator_config.name}")
         if estimate is not None:
             write_columns_csv(staging / "estimate.csv", estimate.columns)
+        written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
 
     print(f"{rocket.name}: {args.mode} flight"
           + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else ""))
@@ -272,8 +284,7 @@ def _fly(args) -> int:
         print(f"  estimator   {estimator_config.name}: altitude error after burnout rms {m['alt_rms_error_m']:.2f} m, "
               f"max {m['alt_max_error_m']:.2f} m; speed rms {m['vel_rms_error_mps']:.2f} m/s; "
               f"{m['flops_per_step']:.0f} flops/step (max {m['flops_max_per_step']})")
-    print(f"  wrote       {args.out}/ (summary.json, truth.csv" + ("" if args.no_plots else ", flight.png, ground_track.png")
-          + f") in {wall_s:.2f} s")
+    print(f"  wrote       {args.out}/ ({', '.join(written)}) in {wall_s:.2f} s")
     return 0
 
 
@@ -357,6 +368,11 @@ def main(argv: list[str] | None = None) -> int:
             return _build(args)
         if args.command == "fit-noise":
             return _fit_noise(args)
+        if args.command in ("estimators", "q-schedule"):
+            from sim import cli_estimators
+
+            return {"estimators": cli_estimators.run_estimators,
+                    "q-schedule": cli_estimators.run_q_schedule}[args.command](args)
     except TellsimError as exc:
         sys.stderr.write(f"tellsim: error: {exc}\n")
         return EXIT_BAD_INPUT
