@@ -20,7 +20,7 @@ copy: it does not import the simulator's atmosphere.
 from __future__ import annotations
 
 G0 = 9.80665              # m/s^2
-R_AIR = 287.05287         # J/(kg K)
+R_AIR = 8.31446261815324 / 0.0289644   # J/(kg K): CODATA 2018 R over the ISA molar mass of air
 ISA_LAPSE_K_PER_M = 0.0065
 EARTH_RADIUS_M = 6356766.0
 

@@ -1,0 +1,186 @@
+"""Estimators on a simulated flight: the issue's acceptance bar, failures, and the boundary
+between the flight computer and the world."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from estimator import barometric
+from estimator.config import EstimatorConfig, config_from_mapping, load_config
+from estimator.errors import EstimatorConfigError
+from estimator.presets import DEFAULT_ESTIMATOR, PRESETS, preset
+from sim.atmosphere import Atmosphere
+from sim.estimation import estimate_metrics, flops_per_step, run_estimator
+from sim.estimator_study import offset_experiment
+from sim.sensors.faults import parse_fault
+from sim.sensors.sampling import sample_suite
+from sim.sensors.suite import DEFAULT_SUITE, load_suite, with_faults
+from tests.conftest import REPO
+
+PAD_M = 1401.0   # Tell's launch site (aircraft/tell/rocket.toml)
+
+
+@pytest.fixture(scope="module")
+def run(flights):
+    suite = load_suite(DEFAULT_SUITE)
+    record = flights("nominal")
+    cache = {}
+
+    def go(name=DEFAULT_ESTIMATOR, faults=(), **overrides):
+        key = (name, tuple(faults), tuple(sorted(overrides.items())))
+        if key not in cache:
+            faulty = with_faults(suite, [parse_fault(f) for f in faults])
+            samples = sample_suite(faulty, record, seed=1)
+            config = preset(name, pad_elevation_m=PAD_M, **overrides)
+            est = run_estimator(config, faulty, samples, record)
+            cache[key] = (est, faulty, samples, config)
+        return cache[key]
+
+    return go
+
+
+def window_errors(est, record, start_after_burnout_s=1.0):
+    c = record.columns
+    t = est.columns["time_s"]
+    window = (t >= record.events["burnout_time_s"] + start_after_burnout_s) & (t <= record.events["apogee_time_s"])
+    alt = est.columns["h_m"] - np.interp(t, c["time_s"], c["altitude_agl_m"])
+    vel = est.columns["v_mps"] - np.interp(t, c["time_s"], -c["v_down_mps"])
+    return np.abs(alt[window]), np.abs(vel[window])
+
+
+def test_default_estimator_meets_the_thesis_requirements(run, flights):
+    record = flights("nominal")
+    est, suite, samples, config = run()
+    alt, vel = window_errors(est, record)
+    assert alt.max() < 2.0 and vel.max() < 1.0
+    mean_flops, max_flops = flops_per_step(config, suite, samples, record)
+    assert 50 < mean_flops <= max_flops < 5000
+    # it finds the flight's events from the data alone
+    assert abs(est.events["launch_time_s"] - 0.0) < 0.05
+    assert abs(est.events["apogee_time_s"] - record.events["apogee_time_s"]) < 0.1
+
+
+def test_gps_and_a_barometer_failed_stays_within_5_m(run, flights):
+    est, *_ = run(faults=("gps:dropout@2", "baro1:dropout@2"))
+    alt, _ = window_errors(est, flights("nominal"), 0.0)
+    assert alt.max() < 5.0
+
+
+def test_accelerometer_failed_degrades_but_does_not_diverge(run, flights):
+    nominal, *_ = run()
+    est, *_ = run(faults=("accel:dropout@2",))
+    alt, vel = window_errors(est, flights("nominal"), 0.0)
+    alt_nominal, _ = window_errors(nominal, flights("nominal"), 0.0)
+    assert alt.max() < 30.0 and np.all(np.isfinite(est.columns["h_m"]))
+    assert alt.mean() > alt_nominal.mean()          # it does lose something
+    assert est.health["accel"]["used"] < nominal.health["accel"]["used"]
+
+
+@pytest.mark.parametrize("sensor", ["accel", "gyro", "baro1", "baro2", "baro3", "gps"])
+def test_nan_and_spikes_never_reach_the_state(run, flights, sensor):
+    record = flights("nominal")
+    nominal, *_ = run()
+    size = {"accel": 50.0, "gyro": 5.0, "gps": 200.0}.get(sensor, 500.0)
+    for fault in (f"{sensor}:nan@4", f"{sensor}:spikes@1={size:g}"):
+        est, *_ = run(faults=(fault,))
+        states = np.column_stack([est.columns[k] for k in est.columns if not k.startswith("used_")])
+        assert np.all(np.isfinite(states)), fault
+        alt, _ = window_errors(est, record, 0.0)
+        alt_nominal, _ = window_errors(nominal, record, 0.0)
+        assert alt.max() < alt_nominal.max() + 1.0, fault
+
+
+def test_h_infinity_with_theta_zero_is_the_kalman_filter(run):
+    # gating and transonic de-weighting off: the H-infinity core decides them on the prior of the
+    # step, the sequential Kalman core on the prior updated by the samples before; the maths is the same
+    same = dict(gate_nis=1e12, baro_deweight_mach=100.0)
+    kf, *_ = run("offset_attitude", **same)
+    hinf, *_ = run("hinf", hinf_theta=0.0, **same)
+    # information form (one inverse per step) vs sequential scalar updates: equal up to rounding
+    assert np.allclose(hinf.columns["h_m"], kf.columns["h_m"], rtol=1e-7, atol=1e-4)
+    assert np.allclose(hinf.columns["h_var"], kf.columns["h_var"], rtol=1e-5, atol=1e-10)
+    theta, *_ = run("hinf", **same)
+    assert not np.allclose(theta.columns["h_var"], kf.columns["h_var"], rtol=1e-3)  # theta > 0 differs
+
+
+def test_every_preset_flies_within_budget(run, flights):
+    record = flights("nominal")
+    for name in PRESETS:
+        est, suite, samples, config = run(name)
+        alt, _ = window_errors(est, record, 0.0)
+        assert alt.max() < 10.0, name
+    _, suite, samples, config = run("ukf")
+    assert flops_per_step(config, suite, samples, record)[1] < 5000
+
+
+def test_offset_experiment_shows_the_point_mass_degrading_and_the_offset_model_holding(flights):
+    rows = offset_experiment(load_suite(DEFAULT_SUITE), flights("nominal"), PAD_M)
+    by = {(r["estimator"], r["offset_factor"]): r["mean_error_m"] for r in rows}
+    assert by[("point_mass", 8)] > 3 * by[("point_mass", 1)]
+    assert by[("offset", 8)] < 1.5 * by[("offset", 1)] + 0.5
+    assert by[("offset", 8)] < by[("point_mass", 8)] / 3
+
+
+def test_barometric_formula_agrees_with_the_simulators_atmosphere():
+    """Two independent implementations: the flight computer's (estimator/barometric.py) and the
+    world's (sim/atmosphere.py), through geometric heights."""
+    atm = Atmosphere.isa(PAD_M)
+    p0, t0 = atm.pressure_pa(PAD_M), atm.temperature_k(PAD_M)
+    for h in (10.0, 500.0, 3300.0):
+        p = atm.pressure_pa(PAD_M + h)
+        big_h = barometric.height_at(p, p0, t0)
+        assert barometric.geometric_above_pad(big_h, PAD_M) == pytest.approx(h, rel=1e-9)
+        assert barometric.pressure_at(barometric.geopotential_above_pad(h, PAD_M), p0, t0) == pytest.approx(p, rel=1e-12)
+        # and without the geopotential conversion the height would be off by metres at apogee
+        if h > 3000:
+            assert abs(big_h - h) > 2.0
+
+
+@pytest.mark.parametrize("mapping, match", [
+    ({"estimator": {"modle": "offset"}}, "estimator.modle: unknown key"),
+    ({"estimator": {"model": "kite"}}, "model must be one of"),
+    ({"process_noise": {"coast": {"jerk": -1.0}}}, "process_noise.coast.jerk must be a positive"),
+    ({"process_noise": {"coast": {"matrix": [[1.0, 2.0], [2.0, 1.0]]}}}, "not|positive definite"),
+    ({"process_noise": {"coast": {"matrix": [[1.0]]}}}, "must be 2x2"),
+    ({"measurement_std": {"boost": {"baro_pa": 0.0}}}, "measurement_std.boost.baro_pa must be a positive"),
+    ({"measurement_std": {"landing": {"baro_pa": 1.0}}}, "unknown phase"),
+    ({"estimator": {"filter": "ukf", "model": "pitch", "projection": "pitch"}}, "must be offset or point_mass"),
+])
+def test_bad_estimator_configuration_is_a_clear_error(mapping, match):
+    with pytest.raises(EstimatorConfigError, match=match):
+        config_from_mapping(mapping, EstimatorConfig())
+
+
+def test_unknown_estimator_and_config_file_errors(tmp_path):
+    with pytest.raises(EstimatorConfigError, match="unknown estimator 'kalmann'"):
+        preset("kalmann")
+    with pytest.raises(EstimatorConfigError, match="not found"):
+        load_config(tmp_path / "none.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[estimator]\ngate_nis = -3.0\n")
+    with pytest.raises(EstimatorConfigError, match=f"{re.escape(str(bad))}: gate_nis must be a positive"):
+        load_config(bad)
+
+
+def test_the_q_schedule_preset_loads_its_shipped_file():
+    config = preset("offset_q_schedule")
+    assert len(config.q_schedule_time_s) > 100 and max(config.q_schedule_jerk) > 100 * min(config.q_schedule_jerk)
+
+
+def test_the_flight_computer_never_imports_the_world():
+    for package in ("estimator", "airbrake"):
+        for path in (REPO / package).rglob("*.py"):
+            text = path.read_text()
+            assert not re.search(r"^\s*(from|import)\s+sim\b", text, re.M), path
+
+
+def test_metrics_settling_time_is_inf_when_never_settled(run, flights):
+    est, *_ = run()
+    record = flights("nominal")
+    shifted = type(est)({**est.columns, "h_m": est.columns["h_m"] + 5.0}, est.states, est.events, est.health)
+    assert math.isinf(estimate_metrics(shifted, record)["settling_time_s"])
+    assert estimate_metrics(est, record)["settling_time_s"] < 1.0
