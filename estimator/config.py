@@ -76,6 +76,8 @@ class EstimatorConfig:
     pressure_range_pa: tuple[float, float] = (1000.0, 120000.0)
     lapse_rate_k_per_m: float = 0.0065
     pad_elevation_m: float = 0.0               # launch site above sea level (geometric <-> geopotential)
+    ground_temperature_k: float = 0.0          # air temperature at the pad; 0: the barometers' mean
+    max_accel_offset_mps2: float = 2.0         # |a_off| constraint (ADXL357: +-25 mg = 0.25 m/s^2 spec)
     hinf_theta: float = 1e-3                   # H-infinity performance bound parameter (1/gamma^2)
     rose_gamma: float = 0.002                  # ROSE: smoothing of the measurement-noise estimate
     rose_beta: float = 0.001                   # ROSE: smoothing of the process-noise scale
@@ -93,11 +95,11 @@ class EstimatorConfig:
         if self.projection == "pitch" and self.model != "pitch":
             raise EstimatorConfigError("projection 'pitch' needs model 'pitch' (the pitch angle is a state)")
         for key in ("dt_s", "gate_nis", "baro_deweight_factor", "launch_accel_mps2", "launch_height_m",
-                    "accel_range_mps2", "lapse_rate_k_per_m", "baro_deweight_mach"):
+                    "accel_range_mps2", "lapse_rate_k_per_m", "baro_deweight_mach", "max_accel_offset_mps2"):
             value = getattr(self, key)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise EstimatorConfigError(f"{key} must be a positive number, got {value!r}")
-        for key in ("hinf_theta", "rose_gamma", "rose_beta", "gps_latency_s"):
+        for key in ("hinf_theta", "rose_gamma", "rose_beta", "gps_latency_s", "ground_temperature_k"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
                 raise EstimatorConfigError(f"{key} must be a number >= 0, got {value!r}")

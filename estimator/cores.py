@@ -280,7 +280,7 @@ class SteadyCore(KalmanCore):
 
     def __init__(self, *args, gains: dict, **kwargs):
         super().__init__(*args, **kwargs)
-        self.gains = gains        # (set, phase, source) -> (k, s); set "all" or "no_accel"
+        self.gains = gains        # (set, phase, source) -> (k, s, r); set "all" or "no_accel"
         self.phase = "pad"
         self.without_accel = False
 
@@ -294,7 +294,13 @@ class SteadyCore(KalmanCore):
     def innovation(self, m: Measurement):
         z_hat, _ = self.predicted(m)
         nu = m.z - z_hat
-        k, s = self.gains.get(("no_accel" if self.without_accel else "all", self.phase, m.source), (None, m.r))
+        k, s, r = self.gains.get(("no_accel" if self.without_accel else "all", self.phase, m.source),
+                                 (None, m.r, m.r))
+        if k is not None and m.r > r:
+            # a de-weighted sample (e.g. transonic barometer): scale the gain like a scalar filter would,
+            # k ~ P c / (c P c + r), with c P c = s - r
+            k = k * (s / (s - r + m.r))
+            s = s - r + m.r
         return nu, s, (nu, k)
 
     def accept(self, token) -> None:

@@ -52,6 +52,7 @@ LAUNCH_SAMPLES = 5
 BURNOUT_SAMPLES = 10
 STUCK_SAMPLES = {"barometer": 10, "accelerometer": 25, "gyroscope": 25, "gps": 3}
 ZUPT_STD = 0.01
+STUCK_MIN_SPEED_MPS = 20.0
 ACCEL_STALE_S = 0.02       # no accelerometer sample for this long: it is gone (for now)
 NO_ACCEL_Q_FACTOR = 1e3    # accel_input without its input: v becomes a random walk this much wider
 
@@ -70,6 +71,7 @@ class SourceHealth:
     invalid: int = 0
     last_accept_s: float = -math.inf
     valid_now: bool = False                   # this step's sample passed the checks
+    forced: bool = False                      # used although rejected: no other source to trust
 
 
 @dataclass
@@ -92,7 +94,7 @@ class _Calibration:
             entry[1] = [a + b for a, b in zip(entry[1], values)]
 
     def means(self, drop_newest: int = 2) -> dict[str, list[float]]:
-        use = self.blocks[:-drop_newest] if len(self.blocks) > drop_newest else self.blocks[:1]
+        use = self.blocks[: len(self.blocks) - drop_newest] if len(self.blocks) > drop_newest else self.blocks[:1]
         totals: dict[str, list] = {}
         for block in use:
             for key, (n, values) in block.items():
@@ -235,6 +237,7 @@ class FlightEstimator:
         if self.model.name == "pitch" and self.launch_time_s is not None:
             self._pitch_update()
         self.core.end_step()
+        self._constrain_offset()
         self._check_phase(t_s, samples)
 
     # -- checks --------------------------------------------------------------------------------
@@ -258,7 +261,10 @@ class FlightEstimator:
             src.last_time_s = s.time_s
             return False
         values = tuple(float(v) for v in s.values)
-        if self.launch_time_s is not None and values == src.last_values:
+        # a repeating value means "stuck" only while the rocket moves fast enough that any working
+        # sensor must change between samples (at 20 m/s the pressure changes by ~2 Pa per 10 ms)
+        moving = self.launch_time_s is not None and abs(float(self.core.x[1])) > STUCK_MIN_SPEED_MPS
+        if moving and values == src.last_values:
             src.repeats += 1
         else:
             src.repeats = 0
@@ -276,16 +282,17 @@ class FlightEstimator:
         cfg = self.config
         if nis <= cfg.gate_nis:
             src.rejected_in_row = 0
+            src.forced = False
             if src.dropped:
                 src.agreeing_in_row += 1
                 if src.agreeing_in_row >= cfg.readmit_after:
                     src.dropped = False
                 else:
                     return
-            self.core.accept(token)
-            src.used += 1
-            src.last_accept_s = self.time_s
-            self.used_this_step.append(src.info.id)
+            self._use(src, token)
+            return
+        if src.forced:
+            self._use(src, token)          # the only source of its quantity: follow it until it agrees
             return
         src.rejected += 1
         src.agreeing_in_row = 0
@@ -301,8 +308,12 @@ class FlightEstimator:
         _, H = self.core.predicted(m)
         self.core.inflate(H, float(nu * nu) / max(float(H @ H), 1e-30))
         nu, s, token = self.core.innovation(m)
-        self.core.accept(token)
         src.rejected_in_row = 0
+        src.forced = True
+        self._use(src, token)
+
+    def _use(self, src: SourceHealth, token) -> None:
+        self.core.accept(token)
         src.used += 1
         src.last_accept_s = self.time_s
         self.used_this_step.append(src.info.id)
@@ -341,7 +352,9 @@ class FlightEstimator:
                 self._gyro_bias = tuple(pad[:3])
             elif src.info.kind == "gps" and self._gps_h0 is None:
                 self._gps_h0 = pad[2]
-        if temps:
+        if self.config.ground_temperature_k > 0:
+            self._t0_k = self.config.ground_temperature_k
+        elif temps and all(math.isfinite(t) for t in temps):
             self._t0_k = sum(temps) / len(temps)
         accel = next((self._pad[s] for s, src in self.sensors.items()
                       if src.info.kind == "accelerometer" and s in self._pad), None)
@@ -384,6 +397,19 @@ class FlightEstimator:
                 self.burnout_time_s = t_s
         elif self.phase == "coast" and self.apogee_time_s is None and self.velocity_mps < 0.0:
             self.apogee_time_s = t_s
+
+    def _constrain_offset(self) -> None:
+        """State constraint by projection (Simon 2006, 7.4): an accelerometer offset beyond what the
+        part can have is the filter explaining something else (a bad barometer, a model error)."""
+        if "a_off" not in self.model.states:
+            return
+        i = self.model.index("a_off")
+        limit = self.config.max_accel_offset_mps2
+        value = float(self.core.x[i])
+        if abs(value) > limit:
+            x = self.core.x.copy()
+            x[i] = x[i] * (limit / abs(value))
+            self.core.x = x
 
     def _q_scale(self, t_s: float) -> float:
         cfg = self.config

@@ -41,7 +41,8 @@ def _nominal_measurements(config: EstimatorConfig, model, sensor: SensorInfo, ph
 
 
 def steady_state_gains(config: EstimatorConfig, sensors: list[SensorInfo], settle_s: float = 5.0) -> dict:
-    """(set, phase, source id) -> (k, s): periodic steady-state gain and innovation variance, for
+    """(set, phase, source id) -> (k, s, r): periodic steady-state gain, innovation variance and the
+    measurement variance they assume, for
     the set "all" (every sensor) and "no_accel" (the accelerometer gone: the gains a flight
     computer switches to when it stops hearing from it)."""
     out = {}
@@ -78,11 +79,11 @@ def _gains(config: EstimatorConfig, sensors: list[SensorInfo], settle_s: float) 
                     nu, s, token = core.innovation(m)
                     if i >= total - steps_per_s:
                         k = token[2] / s
-                        entry = sums.setdefault(m.source, [0, np.zeros(model.n), 0.0])
+                        entry = sums.setdefault(m.source, [0, np.zeros(model.n), 0.0, m.r])
                         entry[0] += 1
                         entry[1] += k
                         entry[2] += s
                     core.accept(token)
-        for source, (count, k_sum, s_sum) in sums.items():
-            out[(phase, source)] = (k_sum / count, s_sum / count)
+        for source, (count, k_sum, s_sum, r) in sums.items():
+            out[(phase, source)] = (k_sum / count, s_sum / count, r)
     return out

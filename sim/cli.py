@@ -141,7 +141,9 @@ def _parser() -> argparse.ArgumentParser:
 
     from sim import cli_estimators
 
-    cli_estimators.add_commands(sub, {"positive_int": _positive_int, "non_negative": _non_negative})
+    helpers = {"positive_int": _positive_int, "non_negative": _non_negative, "finite": _finite}
+    cli_estimators.add_commands(sub, helpers)
+    cli_estimators.add_log_command(sub, helpers)
 
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
@@ -368,11 +370,11 @@ def main(argv: list[str] | None = None) -> int:
             return _build(args)
         if args.command == "fit-noise":
             return _fit_noise(args)
-        if args.command in ("estimators", "q-schedule"):
+        if args.command in ("estimators", "q-schedule", "estimate-log"):
             from sim import cli_estimators
 
-            return {"estimators": cli_estimators.run_estimators,
-                    "q-schedule": cli_estimators.run_q_schedule}[args.command](args)
+            return {"estimators": cli_estimators.run_estimators, "q-schedule": cli_estimators.run_q_schedule,
+                    "estimate-log": cli_estimators.run_estimate_log}[args.command](args)
     except TellsimError as exc:
         sys.stderr.write(f"tellsim: error: {exc}\n")
         return EXIT_BAD_INPUT

@@ -132,3 +132,80 @@ def run_q_schedule(args) -> int:
 
 
 
+
+
+def add_log_command(sub, helpers) -> None:
+    log = sub.add_parser("estimate-log", help="run an estimator on a real flight-computer log and compare")
+    log.add_argument("log", type=Path, help="log directory (cats) or CSV file (csv)")
+    log.add_argument("--format", dest="log_format", choices=("cats", "csv"), default="cats")
+    log.add_argument("--columns", default=None, metavar="MAPPING",
+                     help="csv: time=COL[:s|ms],pressure=COL[:pa|hpa|kpa],accel=COL[:mps2|g],height=COL[:m|ft]")
+    log.add_argument("--estimator", default=None, metavar="NAME", help="estimator (default: the project's default; "
+                                                                       "csv logs without gyro use 'offset')")
+    log.add_argument("--estimator-config", type=Path, default=None, metavar="FILE")
+    log.add_argument("--pad-elevation", type=helpers["finite"], default=0.0, metavar="M",
+                     help="launch site above sea level (default 0)")
+    log.add_argument("--ground-temperature", type=helpers["finite"], default=None, metavar="K",
+                     help="air temperature at the pad (default: ISA at --pad-elevation; CATS logs "
+                          "record the board's temperature, not the air's)")
+    log.add_argument("--accel-range", type=helpers["non_negative"], default=None, metavar="MPS2",
+                     help="accelerometer full scale (default: CATS 32 g)")
+    log.add_argument("--out", type=Path, default=Path("runs/log"), help="output directory")
+    log.add_argument("--no-plots", action="store_true")
+
+
+def run_estimate_log(args) -> int:
+    from dataclasses import replace
+
+    import numpy as np
+
+    from sim.cli import estimator_configuration
+    from sim.estimation import estimate_over
+    from sim.flight_logs import G0, parse_mapping, read_cats, read_generic_csv
+    from sim.results import staged_output, write_columns_csv, write_json
+
+    if args.log_format == "cats":
+        if args.columns:
+            raise TellsimError("--columns is for --format csv")
+        log = read_cats(args.log)
+        default_name = None
+    else:
+        if not args.columns:
+            raise TellsimError("--format csv needs --columns time=COL,pressure=COL[:UNIT],...")
+        log = read_generic_csv(args.log, parse_mapping(args.columns))
+        default_name = "offset"
+    config = estimator_configuration(args.estimator or default_name, args.estimator_config, args.pad_elevation)
+    dt = float(np.median(np.diff(log.step_times_s)))
+    isa_t = 288.15 - 0.0065 * args.pad_elevation
+    config = replace(config, dt_s=dt, ground_temperature_k=args.ground_temperature or isa_t,
+                     accel_range_mps2=args.accel_range or 32 * G0)
+    if not any(s.kind == "gyroscope" for s in log.sensors) and config.projection != "axial":
+        raise TellsimError(f"estimator {config.name} needs a gyroscope; this log has none (try --estimator offset)")
+    est = estimate_over(config, log.sensors, log.samples, log.step_times_s)
+    t, h = est.columns["time_s"], est.columns["h_m"]
+    i = int(np.argmax(h))
+    summary = {"log": str(args.log), "format": args.log_format, "estimator": config.name, "dt_s": dt,
+               "apogee_m": float(h[i]), "apogee_time_s": float(t[i]), "events": est.events, "sensors": est.health}
+    if log.log_height is not None:
+        tl, hl = log.log_height
+        j = int(np.nanargmax(hl))
+        summary.update({"log_apogee_m": float(hl[j]), "log_apogee_time_s": float(tl[j]),
+                        "apogee_difference_m": float(h[i] - hl[j]),
+                        "apogee_time_difference_s": float(t[i] - tl[j])})
+        up = (tl >= 0) & (tl <= tl[j])
+        summary["rms_difference_to_apogee_m"] = float(np.sqrt(np.mean((np.interp(tl[up], t, h) - hl[up]) ** 2)))
+    with staged_output(args.out) as staging:
+        write_columns_csv(staging / "estimate.csv", est.columns)
+        write_json(staging / "summary.json", summary)
+        if not args.no_plots:
+            from sim.estimate_plots import plot_log_estimate
+
+            plot_log_estimate(est, log, staging / "estimate_log.png", f"{log.name}: estimator {config.name}")
+    print(f"{log.name}: estimator {config.name} at {1 / dt:.0f} Hz")
+    print(f"  apogee      {summary['apogee_m']:8.1f} m at {summary['apogee_time_s']:.2f} s")
+    if "log_apogee_m" in summary:
+        print(f"  log's own   {summary['log_apogee_m']:8.1f} m at {summary['log_apogee_time_s']:.2f} s "
+              f"(difference {summary['apogee_difference_m']:+.1f} m, {summary['apogee_time_difference_s']:+.2f} s; "
+              f"rms {summary['rms_difference_to_apogee_m']:.1f} m up to apogee)")
+    print(f"  wrote       {args.out}/ (estimate.csv, summary.json" + ("" if args.no_plots else ", estimate_log.png") + ")")
+    return 0

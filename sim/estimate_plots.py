@@ -103,3 +103,35 @@ def plot_offset_experiment(rows: list[dict], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def plot_log_estimate(est: EstimateRecord, log, path: Path, title: str) -> None:
+    c = est.columns
+    t = c["time_s"]
+    end = est.events.get("apogee_time_s", t[-1]) + 5.0
+    keep = t <= end
+    fig, axes = plt.subplots(3, 1, figsize=(11, 9.5), sharex=True)
+    fig.suptitle(title, fontsize=11)
+    axes[0].plot(t[keep], c["h_m"][keep], label="tellsim estimate")
+    if log.log_height is not None:
+        tl, hl = log.log_height
+        axes[0].plot(tl[tl <= end], hl[tl <= end], ls="--", label="flight computer's own estimate")
+        axes[1].plot(tl[tl <= end], np.interp(tl[tl <= end], t, c["h_m"]) - hl[tl <= end], color="tab:red")
+        axes[1].set_ylabel("tellsim - log [m]")
+    axes[0].set_ylabel("altitude above pad [m]")
+    axes[2].plot(t[keep], c["v_mps"][keep], label="tellsim estimate")
+    if log.log_velocity is not None:
+        tv, vv = log.log_velocity
+        axes[2].plot(tv[tv <= end], vv[tv <= end], ls="--", label="flight computer's own estimate")
+    axes[2].set_ylabel("vertical speed [m/s]")
+    axes[2].set_xlabel("time [s] (log's clock)")
+    for key, colour in (("launch_time_s", "tab:gray"), ("burnout_time_s", "tab:red"), ("apogee_time_s", "tab:green")):
+        if key in est.events:
+            for ax in axes:
+                ax.axvline(est.events[key], color=colour, ls=":", lw=0.8)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8) if ax.get_legend_handles_labels()[0] else None
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

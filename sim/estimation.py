@@ -46,13 +46,13 @@ def sensor_infos(suite: SensorSuite) -> list[SensorInfo]:
     return [SensorInfo(s.spec.id, s.spec.kind, s.spec.rate_hz) for s in suite.sensors]
 
 
-def samples_per_step(step_times_s: np.ndarray, suite: SensorSuite,
+def samples_per_step(step_times_s: np.ndarray, sensors: list[SensorInfo],
                      samples: dict[str, dict[str, np.ndarray]]) -> list[list[Sample]]:
-    """Each sample goes to the first 1 ms step at or after its time stamp."""
+    """Each sample goes to the first step at or after its time stamp."""
     per_step: list[list[Sample]] = [[] for _ in step_times_s]
-    for sensor in suite.sensors:
-        data = samples[sensor.spec.id]
-        names = CHANNEL_ORDER[sensor.spec.kind]
+    for sensor in sensors:
+        data = samples[sensor.id]
+        names = CHANNEL_ORDER[sensor.kind]
         t = data["time_s"]
         if len(t) == 0:
             continue
@@ -60,19 +60,20 @@ def samples_per_step(step_times_s: np.ndarray, suite: SensorSuite,
         index = np.searchsorted(step_times_s, t - 1e-9)
         for i, tk, v in zip(index.tolist(), t.tolist(), values):
             if i < len(per_step):
-                per_step[i].append(Sample(sensor.spec.id, tk, tuple(v)))
+                per_step[i].append(Sample(sensor.id, tk, tuple(v)))
     return per_step
 
 
-def run_estimator(config: EstimatorConfig, suite: SensorSuite, samples, record: TruthRecord,
+def estimate_over(config: EstimatorConfig, sensors: list[SensorInfo], samples, step_times_s: np.ndarray,
                   gains: dict | None = None) -> EstimateRecord:
-    t = record.columns["time_s"]
-    per_step = samples_per_step(t, suite, samples)
-    est = FlightEstimator(config, sensor_infos(suite), gains=gains)
+    """Run the estimator one step per entry of step_times_s (the flight computer's loop)."""
+    t = np.asarray(step_times_s, dtype=float)
+    per_step = samples_per_step(t, sensors, samples)
+    est = FlightEstimator(config, sensors, gains=gains)
     n = est.model.n
     x = np.empty((len(t), n))
     var = np.empty((len(t), n))
-    ids = [s.spec.id for s in suite.sensors]
+    ids = [s.id for s in sensors]
     used = {sid: np.zeros(len(t)) for sid in ids}
     for i, (ti, arrived) in enumerate(zip(t.tolist(), per_step)):
         est.step(ti, arrived)
@@ -93,6 +94,12 @@ def run_estimator(config: EstimatorConfig, suite: SensorSuite, samples, record: 
     health = {sid: {"used": h.used, "rejected": h.rejected, "invalid": h.invalid, "dropped_at_end": h.dropped}
               for sid, h in est.health().items()}
     return EstimateRecord(columns, est.model.states, events, health)
+
+
+def run_estimator(config: EstimatorConfig, suite: SensorSuite, samples, record: TruthRecord,
+                  gains: dict | None = None) -> EstimateRecord:
+    """The estimator at the truth's 1 kHz steps over a simulated flight's samples."""
+    return estimate_over(config, sensor_infos(suite), samples, record.columns["time_s"], gains)
 
 
 _UNITS = {"h": "_m", "v": "_mps", "a": "_mps2", "a_off": "_mps2", "p": "_pa", "phi": "_rad"}
@@ -133,7 +140,7 @@ def flops_per_step(config: EstimatorConfig, suite: SensorSuite, samples, record:
     from estimator.flops import count_step_flops
 
     t = record.columns["time_s"]
-    per_step = samples_per_step(t, suite, samples)
+    per_step = samples_per_step(t, sensor_infos(suite), samples)
     est = FlightEstimator(config, sensor_infos(suite), gains=gains)
     start = record.events["burnout_time_s"] + 0.5
     i = 0

@@ -167,3 +167,71 @@ def test_fit_noise_writes_models_from_a_log(tmp_path):
     assert "[pressure_pa.coast]" in out.read_text()
     missing = tellsim("fit-noise", tmp_path / "nolog", "--out", tmp_path / "x.toml")
     assert missing.returncode == 2 and "not found" in missing.stderr and not (tmp_path / "x.toml").exists()
+
+
+def test_fly_open_with_estimator_writes_estimate_and_summary(tmp_path):
+    out = tmp_path / "est"
+    result = tellsim("fly", "--mode", "open", "--estimator", "ekf", "--fail", "gps@5", "--out", out)
+    assert result.returncode == 0, result.stderr
+    est = read_columns_csv(out / "estimate.csv")
+    assert {"time_s", "h_m", "v_mps", "h_var", "used_baro1", "used_gps"} <= set(est)
+    assert est["used_gps"][est["time_s"] > 5.5].sum() == 0 and est["used_baro1"].sum() > 1000
+    summary = json.loads((out / "summary.json").read_text())["estimator"]
+    for key in ("flops_per_step", "alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps", "settling_time_s",
+                "apogee_time_error_s"):
+        assert isinstance(summary[key], (int, float)), key
+    assert summary["alt_max_error_m"] < 2.0 and (out / "estimate.png").stat().st_size > 20_000
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--estimator", "kalmann"], "unknown estimator 'kalmann'"),
+    (["--estimator-config", "missing.toml"], "not found"),
+])
+def test_bad_estimator_on_the_command_line_is_one_line(tmp_path, args, expect):
+    result = tellsim("fly", "--mode", "open", "--no-plots", "--out", tmp_path / "o", *args)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1 and expect in result.stderr, result.stderr
+
+
+def test_estimators_table_has_the_issue_columns(tmp_path):
+    out = tmp_path / "table"
+    result = tellsim("estimators", "--estimators", "ekf,point_mass", "--scenarios", "nominal,fail_accel",
+                     "--no-offset-experiment", "--workers", "1", "--out", out)
+    assert result.returncode == 0, result.stderr
+    lines = (out / "estimators.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    for column in ("estimator", "scenario", "flops_per_step", "alt_rms_error_m", "alt_max_error_m",
+                   "vel_rms_error_mps", "settling_time_s", "apogee_time_error_s"):
+        assert column in header
+    rows = [dict(zip(header, line.split(","))) for line in lines[1:]]
+    assert {(r["estimator"], r["scenario"]) for r in rows} == {
+        ("ekf", "nominal"), ("ekf", "fail_accel"), ("point_mass", "nominal"), ("point_mass", "fail_accel")}
+    assert "| ekf | nominal |" in (out / "estimators.md").read_text()
+    bad = tellsim("estimators", "--scenarios", "nominal,moon", "--out", tmp_path / "bad")
+    assert bad.returncode == 2 and "unknown scenario 'moon'" in bad.stderr
+
+
+def test_estimate_log_on_the_hedy_flight(tmp_path):
+    out = tmp_path / "hedy"
+    result = tellsim("estimate-log", REPO / "sim/data/flights/hedy_2025", "--out", out)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    # the CATS computer's own apogee is 5230 m at 33.3 s; an independent estimate from the same raw
+    # data should land within 1 % and 0.5 s of it
+    assert abs(summary["apogee_m"] - summary["log_apogee_m"]) < 0.01 * summary["log_apogee_m"]
+    assert abs(summary["apogee_time_difference_s"]) < 0.5
+    assert (out / "estimate_log.png").exists()
+
+
+def test_estimate_log_generic_csv_with_a_column_mapping(tmp_path):
+    log = REPO / "sim/data/flights/juno3_2023/cots_altimeter.csv"
+    out = tmp_path / "juno"
+    result = tellsim("estimate-log", log, "--format", "csv", "--columns",
+                     "time=time,pressure=pressure:hpa,height=altitude", "--pad-elevation", "1480", "--out", out)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    # the RRC3's smooth peak is 3151.5 m at about 26 s (its maximum, 3213 m, is the ejection charge's
+    # pressure pulse); barometer-only at 20 Hz and 0.1 hPa should land within 1 %
+    assert abs(summary["apogee_m"] - 3151.5) < 32.0
+    assert 25.0 < summary["apogee_time_s"] < 27.5
+    bad = tellsim("estimate-log", log, "--format", "csv", "--columns", "time=time,pressure=nope", "--out", tmp_path / "x")
+    assert bad.returncode == 2 and "column 'nope' missing" in bad.stderr

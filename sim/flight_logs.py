@@ -1,0 +1,149 @@
+"""Readers of real flight-computer logs into what the estimators take: sensors, samples and the
+log's own estimate to compare with.
+
+- `cats`: the CATS flight computer export (Hedy, EuRoC 2025): baro.csv (ts, id, T deg C, P Pa),
+  imu.csv (ts, id, Ax, Ay, Az m/s^2, Gx, Gy, Gz deg/s), flightInfo.csv (ts, height, velocity,
+  acceleration: the computer's own estimate). The IMU's axes are mapped to body axes (x out of the
+  nose) from the pad: the axis that carries gravity on the pad, signed so that it reads +1 g, is
+  body x; the other two follow right-handed.
+- `csv`: any CSV with a header and a column mapping, e.g.
+  `time=t,pressure=p_hpa:hpa,accel=acc_g:g,height=alt_m` (accel is the axial specific force;
+  height, if given, is the log's own estimate).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from estimator.samples import SensorInfo
+from sim.errors import TellsimError
+
+G0 = 9.80665
+UNITS = {
+    "pressure": {"pa": 1.0, "hpa": 100.0, "mbar": 100.0, "kpa": 1000.0},
+    "accel": {"mps2": 1.0, "g": G0},
+    "height": {"m": 1.0, "ft": 0.3048},
+    "time": {"s": 1.0, "ms": 1e-3},
+}
+
+
+@dataclass(frozen=True)
+class FlightLog:
+    name: str
+    sensors: list[SensorInfo]
+    samples: dict[str, dict[str, np.ndarray]]     # sensor id -> columns (time_s + channels, SI)
+    step_times_s: np.ndarray                      # the log's own loop times
+    log_height: tuple[np.ndarray, np.ndarray] | None    # (time_s, height_m): the computer's estimate
+    log_velocity: tuple[np.ndarray, np.ndarray] | None
+
+
+def _read_csv(path: Path) -> np.ndarray:
+    if not path.is_file():
+        raise TellsimError(f"flight log file not found: {path}")
+    try:
+        data = np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding=None)
+    except ValueError as exc:
+        raise TellsimError(f"{path}: not a readable CSV ({exc})") from None
+    if data.dtype.names is None or data.size < 10:
+        raise TellsimError(f"{path}: needs a header line and at least 10 rows")
+    return np.atleast_1d(data)
+
+
+def _col(data: np.ndarray, name: str, path: Path) -> np.ndarray:
+    if name not in data.dtype.names:
+        raise TellsimError(f"{path}: column {name!r} missing (have {', '.join(data.dtype.names)})")
+    values = data[name].astype(float)
+    return values
+
+
+def body_axes_from_pad(pad_mean: np.ndarray) -> np.ndarray:
+    """3x3 matrix M with body = M @ sensor: the gravity-carrying axis, signed to read +1 g, is x."""
+    k = int(np.argmax(np.abs(pad_mean)))
+    s = 1.0 if pad_mean[k] > 0 else -1.0
+    e = np.eye(3)
+    if s > 0:
+        rows = (e[k], e[(k + 1) % 3], e[(k + 2) % 3])
+    else:
+        rows = (-e[k], e[(k + 2) % 3], e[(k + 1) % 3])
+    return np.array(rows)
+
+
+def read_cats(log_dir: Path) -> FlightLog:
+    log_dir = Path(log_dir)
+    baro = _read_csv(log_dir / "baro.csv")
+    imu = _read_csv(log_dir / "imu.csv")
+    info = _read_csv(log_dir / "flightInfo.csv")
+    t_b = _col(baro, "ts", log_dir / "baro.csv")
+    t_i = _col(imu, "ts", log_dir / "imu.csv")
+    acc = np.column_stack([_col(imu, f"A{a}", log_dir / "imu.csv") for a in "xyz"])
+    gyr = np.radians(np.column_stack([_col(imu, f"G{a}", log_dir / "imu.csv") for a in "xyz"]))
+    pad = t_i < min(0.0, t_i[0] + 0.5)
+    if pad.sum() < 5:
+        raise TellsimError(f"{log_dir}: the log has no pad segment (t < 0) to find the rocket's axis")
+    M = body_axes_from_pad(acc[pad].mean(axis=0))
+    acc, gyr = acc @ M.T, gyr @ M.T
+    samples = {
+        "baro": {"time_s": t_b, "pressure_pa": _col(baro, "P", log_dir / "baro.csv"),
+                 "temperature_k": _col(baro, "T", log_dir / "baro.csv") + 273.15},
+        "imu_accel": {"time_s": t_i, **{f"accel_{a}_mps2": acc[:, j] for j, a in enumerate("xyz")}},
+        "imu_gyro": {"time_s": t_i, **{f"gyro_{a}_rad_s": gyr[:, j] for j, a in enumerate("xyz")}},
+    }
+    rate = 1.0 / float(np.median(np.diff(t_i)))
+    sensors = [SensorInfo("imu_accel", "accelerometer", rate), SensorInfo("imu_gyro", "gyroscope", rate),
+               SensorInfo("baro", "barometer", 1.0 / float(np.median(np.diff(t_b))))]
+    t_info = _col(info, "ts", log_dir / "flightInfo.csv")
+    return FlightLog(f"cats:{log_dir.name}", sensors, samples, np.unique(np.concatenate([t_b, t_i])),
+                     (t_info, _col(info, "height", log_dir / "flightInfo.csv")),
+                     (t_info, _col(info, "velocity", log_dir / "flightInfo.csv")))
+
+
+def parse_mapping(text: str) -> dict[str, tuple[str, str]]:
+    """`time=t,pressure=p:hpa,accel=a:g,height=h` -> {role: (column, unit)}."""
+    out = {}
+    for item in text.split(","):
+        role, sep, rest = item.partition("=")
+        role = role.strip()
+        if not sep or role not in UNITS:
+            raise TellsimError(f"column mapping {item!r}: expected ROLE=COLUMN[:UNIT], roles {', '.join(UNITS)}")
+        column, _, unit = rest.partition(":")
+        unit = unit.strip().lower() or next(iter(UNITS[role]))
+        if unit not in UNITS[role]:
+            raise TellsimError(f"column mapping {item!r}: unit for {role} must be one of {', '.join(UNITS[role])}")
+        out[role] = (column.strip(), unit)
+    for needed in ("time", "pressure"):
+        if needed not in out:
+            raise TellsimError(f"column mapping needs {needed}=COLUMN (got {text!r})")
+    return out
+
+
+def read_generic_csv(path: Path, mapping: dict[str, tuple[str, str]]) -> FlightLog:
+    path = Path(path)
+    data = _read_csv(path)
+
+    def get(role):
+        column, unit = mapping[role]
+        return _col(data, column, path) * UNITS[role][unit]
+
+    t = get("time")
+    good = np.isfinite(t)
+    if np.any(np.diff(t[good]) <= 0):
+        raise TellsimError(f"{path}: time column {mapping['time'][0]!r} must increase")
+    rate = 1.0 / float(np.median(np.diff(t[good])))
+    samples = {"baro": {"time_s": t[good], "pressure_pa": get("pressure")[good],
+                        "temperature_k": np.full(good.sum(), 288.15)}}   # no sensor: see --ground-temperature
+    sensors = [SensorInfo("baro", "barometer", rate)]
+    if "accel" in mapping:
+        a = get("accel")[good]
+        samples["accel"] = {"time_s": t[good], "accel_x_mps2": a, "accel_y_mps2": 0 * a, "accel_z_mps2": 0 * a}
+        sensors.append(SensorInfo("accel", "accelerometer", rate))
+    height = None
+    if "height" in mapping:
+        h = get("height")[good]
+        # loggers write garbage at events (the RRC3 at drogue: 10700 m, -2490 m): drop jumps > 500 m
+        jump = np.concatenate([[False], np.abs(np.diff(h)) > 500.0])
+        bad = np.cumsum(jump) > 0
+        height = (t[good][~bad], h[~bad])
+    return FlightLog(f"csv:{path.name}", sensors, samples, t[good], height, None)
