@@ -67,8 +67,8 @@ class EstimatorConfig:
     gate_nis: float = 16.0                     # normalised innovation bound (chi-square 1 dof, ~4 sigma)
     drop_after: int = 20                       # consecutive rejections before a source is dropped
     readmit_after: int = 50                    # consecutive agreeing samples to take it back
-    baro_deweight_mach: float = 0.75           # above this estimated Mach, barometers are de-weighted
-    baro_deweight_factor: float = 400.0        # variance factor while de-weighted (20x the std)
+    baro_deweight_mach: float = 0.5            # above this estimated Mach, barometers are de-weighted
+    baro_deweight_factor: float = 1e4          # variance factor while de-weighted (100x the std)
     launch_accel_mps2: float = 25.0            # axial specific force that means lift-off
     launch_height_m: float = 30.0              # barometric lift-off detection without accelerometer
     gps_latency_s: float = 0.1

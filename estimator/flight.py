@@ -26,7 +26,8 @@ Per step (the thesis's loop, listing 3.2, with what a flight needs around it):
    taken back after `readmit_after` agreeing samples; when no other source agrees, the filter's
    own model is what is wrong (burnout, a gust): its covariance is inflated and the sample used.
    Barometers are de-weighted above `baro_deweight_mach` (transonic pressure errors at the static
-   ports; AltOS ignores them above 248 m/s).
+   ports; AltOS ignores them above 248 m/s), but only while the accelerometer reports: without
+   it a biased barometer is better than none. scripts/study_transonic_rule.py chose the default.
 5. **Phase**: boost -> coast when the axial specific force stays below 0 (drag, no thrust) for 10
    samples (or without accelerometer, the estimated acceleration below -g); apogee when the
    vertical speed estimate turns negative in coast.
@@ -152,6 +153,7 @@ class FlightEstimator:
         self._last_vertical_accel = 0.0
         self._offset_pad = 0.0
         self._last_accel_s = -math.inf
+        self._accel_fresh = False
         self.used_this_step: list[str] = []
         self.has_accel = any(s.kind == "accelerometer" for s in sensors)
         self.has_gyro = any(s.kind == "gyroscope" for s in sensors)
@@ -210,6 +212,7 @@ class FlightEstimator:
             self._integrate_attitude(gyro, dt)
         q_scale = self._q_scale(t_s)
         accel_fresh = t_s - self._last_accel_s <= ACCEL_STALE_S
+        self._accel_fresh = accel_fresh
         u = None
         if self.model.input_kind == "accel":
             if accel_fresh or self.launch_time_s is None:
@@ -502,7 +505,8 @@ class FlightEstimator:
         t_est = max(self._t0_k - lapse * h_est, 150.0)   # a wild estimate must not break the maths
         std_p = cfg.r_std(self.phase, "baro_pa")
         r_p = std_p * std_p
-        if self.phase != "pad":
+        if self.phase != "pad" and self._accel_fresh:
+            # only while the accelerometer carries the height: a biased barometer beats none
             speed_of_sound = fmath.sqrt(1.4 * barometric.R_AIR * t_est)
             if abs(self.core.x[1]) > cfg.baro_deweight_mach * speed_of_sound:
                 r_p = r_p * cfg.baro_deweight_factor

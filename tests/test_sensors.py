@@ -70,9 +70,35 @@ def test_barometers_sample_at_their_rates_and_give_back_the_altitude(flights):
     # the sensor sits (cg - 1.02 m) ahead of the CG along the body axis
     truth = at("altitude_agl_m") + (at("cg_x_m") - 1.02) * np.cos(np.radians(at("pitch_from_vertical_deg")))
     err = height - truth
-    # 1.3 Pa of white noise is ~0.12 m near the ground, ~0.17 m at 3 km
-    assert abs(np.mean(err)) < 0.05
-    assert np.std(err) < 0.25
+    # below Mach 0.5 the static-port error is zero (the suite's cp curve); 1.3 Pa of white noise
+    # is ~0.12 m near the ground, ~0.17 m at 3 km
+    subsonic = at("mach") < 0.5
+    assert subsonic.sum() > 400   # of 667 samples at 25 Hz
+    assert abs(np.mean(err[subsonic])) < 0.05
+    assert np.std(err[subsonic]) < 0.25
+
+
+def test_static_port_error_is_cp_times_dynamic_pressure(tmp_path, flights):
+    record = flights("nominal")
+    body = """
+[sensors.b]
+kind = "barometer"
+rate_hz = 100.0
+noise_std = 0.0
+range = [30000.0, 110000.0]
+temperature_noise_std_k = 0.0
+static_port = { mach = [0.0, 0.6, 1.0], cp = [0.0, 0.0, -0.02] }
+"""
+    (with_port,) = load_suite(write_suite(tmp_path, body)).sensors
+    (without,) = load_suite(write_suite(tmp_path, body.replace("static_port", "# static_port"), "b.toml")).sensors
+    a = with_port.sample(record, np.random.default_rng(0))
+    b = without.sample(record, np.random.default_rng(0))
+    c = record.columns
+    mach = np.interp(a["time_s"], c["time_s"], c["mach"])
+    qbar = np.interp(a["time_s"], c["time_s"], c["dynamic_pressure_pa"])
+    cp = np.where(mach > 0.6, -0.02 * (mach - 0.6) / 0.4, 0.0)   # the same table, written out
+    assert np.allclose(a["pressure_pa"] - b["pressure_pa"], cp * qbar, atol=1e-6)
+    assert (a["pressure_pa"] - b["pressure_pa"]).min() < -100.0     # Tell reaches Mach 0.87
 
 
 def test_same_seed_same_samples_and_independent_streams(flights):

@@ -11,7 +11,8 @@ t_k = t_first + k / rate (no zero-order hold onto 1 kHz):
 Kinds (one small class each, `ideal()` is all a new kind writes):
 - accelerometer: specific force at the mounting point, f = f_cg + alpha x r + w x (w x r)
 - gyroscope: body rates
-- barometer: static pressure at the mounting height (hydrostatic offset from the CG) and temperature
+- barometer: static pressure at the mounting height (hydrostatic offset from the CG) and temperature,
+  plus an optional static-port error cp(Mach) * dynamic pressure (transonic excursions)
 - magnetometer: the site's Earth field (NED) rotated into body axes by the attitude quaternion
 - gps: position and height with a slow Gauss-Markov height error; no fix above the receiver's
   acceleration limit (u-blox airborne <4g) and for `reacquire_s` after it
@@ -180,6 +181,11 @@ class Barometer(Sensor):
         up = np.cos(np.radians(_interp(record, "pitch_from_vertical_deg", times)))
         dh = (_interp(record, "cg_x_m", times) - self.spec.position_m[0]) * up
         p = p * np.exp(-G0 * dh / (R_AIR * t))
+        port = self.spec.options.get("static_port")
+        if port is not None:
+            # static-port error: the local flow over the ports, cp(Mach) times the dynamic pressure
+            mach = _interp(record, "mach", times)
+            p = p + np.interp(mach, port["mach"], port["cp"]) * _interp(record, "dynamic_pressure_pa", times)
         return {"pressure_pa": p, "temperature_k": t}
 
 

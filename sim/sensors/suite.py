@@ -21,6 +21,7 @@
 
 Any sensor takes `enabled = false` to leave it out (the optional magnetometer ships so).
 Magnetometers take field_ned_t = [north, east, down], the site's Earth field in tesla.
+Barometers may add static_port = { mach = [...], cp = [...] }: a pressure error cp(M) * qbar.
 Barometers add temperature_noise_std_k and temperature_resolution_k; GPS takes horizontal_std_m,
 velocity_std_mps, height_error_std_m, height_error_tau_s, max_acceleration_g, reacquire_s,
 latency_s. Units are those of the sensor's channels (SI: m/s^2, rad/s, Pa, K, m).
@@ -172,6 +173,14 @@ def _sensor(sec: Section, sensor_id: str, truth_rate_hz: float) -> Sensor:
                 range_max=hi, resolution=resolution, coloured=coloured, coloured_source=source, coloured_scale=scale,
             ))
         channels = tuple(channels)
+        if kind == "barometer" and sec.has("static_port"):
+            port = sec.section("static_port")
+            mach = port.number_list("mach", min_length=2)
+            cp = port.number_list("cp", min_length=2)
+            port.finish()
+            if len(mach) != len(cp) or any(b <= a for a, b in zip(mach, mach[1:])):
+                raise sec.error("static_port", "needs increasing mach and as many cp values")
+            options = {"static_port": {"mach": tuple(mach), "cp": tuple(cp)}}
         if kind == "barometer":
             channels += (Channel(
                 "temperature_k",
