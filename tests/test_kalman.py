@@ -154,3 +154,25 @@ def test_bad_covariances_are_named():
         kalman.check_covariance("Q", np.eye(3), size=2)
     with pytest.raises(EstimatorConfigError, match="symmetric"):
         kalman.check_covariance("P0", [[1.0, 0.5], [0.0, 1.0]])
+
+
+def test_steady_state_gains_are_the_riccati_gains_when_every_sensor_runs_at_the_loop_rate():
+    from estimator.samples import SensorInfo
+    from estimator.steady_state import steady_state_gains
+
+    config = EstimatorConfig(model="offset", filter="steady_state")
+    sensors = [SensorInfo("acc", "accelerometer", 1000.0), SensorInfo("bar", "barometer", 1000.0)]
+    gains = steady_state_gains(config, sensors, settle_s=20.0)
+    model = MODELS["offset"]()
+    core = KalmanCore(model, config, np.zeros(4), np.eye(4))
+    m = core._phase_mats["coast"]
+    C = np.vstack([model.rows["accel"], model.rows["height"]])
+    r_acc, r_bar = gains[("all", "coast", "acc")][2], gains[("all", "coast", "bar")][2]
+    P = solve_discrete_are(m["Ad"].T, C.T, m["GQG"], np.diag([r_acc, r_bar]))
+    # the accelerometer is processed first: its gain is the scalar gain on the a priori covariance
+    k_acc = P @ C[0] / (C[0] @ P @ C[0] + r_acc)
+    assert np.allclose(gains[("all", "coast", "acc")][0], k_acc, rtol=1e-4, atol=1e-12)
+    # and the barometer's comes from the covariance after the accelerometer's update
+    P1 = P - np.outer(k_acc, P @ C[0])
+    k_bar = P1 @ C[1] / (C[1] @ P1 @ C[1] + r_bar)
+    assert np.allclose(gains[("all", "coast", "bar")][0], k_bar, rtol=1e-4, atol=1e-12)
