@@ -124,7 +124,10 @@ def test_every_fault_shows_exactly_from_its_start(kind):
     t = np.arange(0, 10, 0.1)
     clean = {"time_s": t, "x": np.sin(t)}
     fault = Fault(kind, start_s=5.0, value=3.0, probability=1.0)
-    out = apply_faults(clean, [fault], {"x": (-2.0, 2.0)}, np.random.default_rng(0))
+    out = {k: v.copy() for k, v in clean.items()}
+    draws = {id(fault): (np.zeros(len(t)), np.where(np.arange(len(t)) % 2, 1.0, -1.0))}
+    keep = apply_faults(out, [fault], {"x": (-2.0, 2.0)}, draws, {})
+    out = {k: v[keep] for k, v in out.items()}
     before = out["time_s"] < 5.0 - 1e-9
     assert np.array_equal(out["x"][before], clean["x"][t < 5.0 - 1e-9])
     after = ~before
@@ -242,3 +245,29 @@ def test_magnetometer_sees_the_site_field_through_the_attitude(tmp_path, flights
     horizontal = np.sqrt(np.maximum(1.0 - up**2, 0.0))
     bound = np.linalg.norm(field[:2]) * horizontal + 1.5e-6
     assert np.all(np.abs(b[flying, 0] + up[flying] * field[2]) < bound[flying])
+
+
+def test_streaming_in_windows_gives_the_same_samples_as_the_whole_record(flights):
+    """The closed loop emits samples 10 ms at a time from the truth rows so far; that must be the
+    open-loop result to the last bit (noise planned up front, everything causal)."""
+    from sim.sensors.stream import SensorStream
+    from sim.truth import TruthRecord
+
+    record = flights("nominal")
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in (
+        "baro1:stuck@5", "accel:spikes@2=30", "gps:dropout@9-12", "baro2:nan@6-7", "gyro:bias_step@3=0.1")])
+    t = record.columns["time_s"]
+    whole = sample_suite(suite, record, seed=7)
+    history = 150   # rows kept before each window: more than the GPS latency (0.1 s)
+    for sensor in suite.sensors:
+        # planned for a longer flight than this one, as the closed loop must (it cannot know the end)
+        stream = SensorStream(sensor, sensor_rng(7, sensor.spec.id), float(t[0]), float(t[-1]) + 30.0)
+        parts = []
+        for end in range(10, len(t) + 10, 10):
+            end = min(end, len(t))
+            lo = max(0, end - 10 - history)
+            window = TruthRecord({k: v[lo:end] for k, v in record.columns.items()}, record.events, record.dt_s)
+            parts.append(stream.emit(window, float(t[end - 1])))
+        for name, values in whole[sensor.spec.id].items():
+            streamed = np.concatenate([p[name] for p in parts])
+            assert np.array_equal(streamed, values, equal_nan=True), (sensor.spec.id, name)

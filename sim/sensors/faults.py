@@ -97,31 +97,36 @@ def parse_fault(text: str) -> tuple[str, Fault]:
     return match["sensor"], Fault(kind, start, end, value, probability)
 
 
-def apply_faults(samples: dict[str, np.ndarray], faults, ranges: dict[str, tuple[float, float]],
-                 rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """Apply scheduled faults in order (realise random ones first, see Fault.realise)."""
-    out = {k: v.copy() for k, v in samples.items()}
+def apply_faults(out: dict[str, np.ndarray], faults, ranges: dict[str, tuple[float, float]],
+                 spike_draws: dict, held: dict[str, float]) -> np.ndarray:
+    """Apply scheduled faults in place to one window of samples `out` (time_s + channels).
+
+    spike_draws: id(fault) -> (uniform draws, signs) for the window's samples (planned up front);
+    held: channel -> the last value before the window (what "stuck" holds if the fault began
+    earlier). Returns the mask of samples that exist (dropout removes samples, not values)."""
+    times = out["time_s"]
+    keep = np.ones(len(times), dtype=bool)
     channels = [k for k in out if k != "time_s"]
     for fault in faults:
-        t = out["time_s"]
-        active = (t >= fault.start_s) & (t < fault.end_s)
+        active = (times >= fault.start_s) & (times < fault.end_s)
         if not active.any():
             continue
         if fault.kind == "dropout":
-            out = {k: v[~active] for k, v in out.items()}
+            keep &= ~active
             continue
         for ch in channels:
             y = out[ch]
             if fault.kind == "stuck":
-                before = np.nonzero(t < fault.start_s)[0]
-                y[active] = y[before[-1]] if len(before) else np.nan
+                before = np.nonzero(times < fault.start_s)[0]
+                y[active] = y[before[-1]] if len(before) else held.get(ch, np.nan)
             elif fault.kind == "bias_step":
                 y[active] += fault.value
             elif fault.kind == "spikes":
-                hit = active & (rng.random(len(y)) < fault.probability)
-                y[hit] += fault.value * rng.choice([-1.0, 1.0], hit.sum())
+                draw, sign = spike_draws[id(fault)]
+                hit = active & (draw < fault.probability)
+                y[hit] += fault.value * sign[hit]
             elif fault.kind == "nan":
                 y[active] = np.nan
             elif fault.kind == "saturation":
                 y[active] = ranges.get(ch, (-np.inf, np.inf))[1]
-    return out
+    return keep

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from sim.errors import TellsimError
-from sim.sensors.faults import Fault, apply_faults
+from sim.sensors.faults import Fault
 from sim.sensors.noise import ARModel
 from sim.truth import TruthRecord
 
@@ -105,10 +105,6 @@ class Sensor:
     def ideal(self, record: TruthRecord, times: np.ndarray) -> dict[str, np.ndarray]:
         raise NotImplementedError
 
-    def valid(self, record: TruthRecord, times: np.ndarray) -> np.ndarray:
-        """Which samples the sensor produces at all (GPS fix); all by default."""
-        return np.ones(len(times), dtype=bool)
-
     def faults_for_flight(self, rng: np.random.Generator) -> list[Fault]:
         """This flight's faults: scheduled ones, and random ones that came up. Must get the sensor's
         fresh Generator (sample() calls it first), so the faults depend on the seed alone."""
@@ -117,44 +113,28 @@ class Sensor:
         return [f for f in realised if f is not None]
 
     def sample(self, record: TruthRecord, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        spec = self.spec
-        faults = self.faults_for_flight(rng)
-        if spec.rate_hz > 1.0 / record.dt_s + 1e-9:
-            raise TellsimError(f"sensor {spec.id}: rate {spec.rate_hz} Hz is above the truth rate {1 / record.dt_s:g} Hz")
-        times = sample_times(record, spec.rate_hz)
-        truth_times = np.clip(times - spec.latency_s, record.columns["time_s"][0], None)
-        values = self.ideal(record, truth_times)
-        phase = flight_phase(truth_times, record.events)
-        dt = 1.0 / spec.rate_hz
-        out: dict[str, np.ndarray] = {"time_s": times}
-        for ch in spec.channels:
-            y = values[ch.name].astype(float).copy()
-            y += ch.bias + (rng.normal(0.0, ch.bias_std) if ch.bias_std > 0 else 0.0)
-            if ch.bias_walk_per_rts > 0:
-                y += np.cumsum(rng.normal(0.0, ch.bias_walk_per_rts * math.sqrt(dt), len(y)))
-            if ch.white_std > 0:
-                y += rng.normal(0.0, ch.white_std, len(y))
-            for name, model in ch.coloured.items():
-                mask = phase == name
-                if mask.any():
-                    y[mask] += _coloured(model, times[mask], rng)
-            y = np.clip(y, ch.range_min, ch.range_max)
-            if ch.resolution > 0:
-                y = np.round(y / ch.resolution) * ch.resolution
-            out[ch.name] = y
-        keep = self.valid(record, truth_times)
-        out = apply_faults(out, faults, {ch.name: (ch.range_min, ch.range_max) for ch in spec.channels}, rng)
-        keep = keep[np.isin(times, out["time_s"])]
-        return {k: v[keep] for k, v in out.items()}
+        """All samples over a whole truth record: the one-window case of SensorStream."""
+        from sim.sensors.stream import SensorStream
 
+        if self.spec.rate_hz > 1.0 / record.dt_s + 1e-9:
+            raise TellsimError(f"sensor {self.spec.id}: rate {self.spec.rate_hz} Hz is above the truth rate "
+                               f"{1 / record.dt_s:g} Hz")
+        t = record.columns["time_s"]
+        stream = SensorStream(self, rng, float(t[0]), float(t[-1]))
+        return stream.emit(record, float(t[-1]))
 
-def _coloured(model: ARModel, times: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """AR noise generated at the model's own rate over the span, interpolated to the sample times."""
-    span = times[-1] - times[0]
-    n = int(math.ceil(span * model.sample_rate_hz)) + 2
-    noise = model.generate(n, rng)
-    grid = times[0] + np.arange(n) / model.sample_rate_hz
-    return np.interp(times, grid, noise)
+    # hooks for kinds with more than the shared chain (GPS); the defaults do nothing
+    def plan_extra(self, times: np.ndarray, rng: np.random.Generator) -> dict:
+        return {}
+
+    def add_extra(self, values: dict, extra: dict, window: slice) -> dict:
+        return values
+
+    def observe_rows(self, stream, record: TruthRecord) -> None:
+        pass
+
+    def valid_now(self, stream, truth_times: np.ndarray) -> np.ndarray:
+        return np.ones(len(truth_times), dtype=bool)
 
 
 class Accelerometer(Sensor):
@@ -162,7 +142,10 @@ class Accelerometer(Sensor):
         c = record.columns
         f = np.column_stack([_interp(record, f"specific_force_{a}_mps2", times) for a in "xyz"])
         w = np.column_stack([_interp(record, f"{a}_rad_s", times) for a in "pqr"])
-        alpha = np.column_stack([np.interp(times, c["time_s"], np.gradient(c[f"{a}_rad_s"], c["time_s"])) for a in "pqr"])
+        # angular acceleration by a backward difference: causal, so a window of the flight gives the
+        # same values as the whole record
+        alpha = np.column_stack([np.interp(times, c["time_s"], _backward_difference(c[f"{a}_rad_s"], c["time_s"]))
+                                 for a in "pqr"])
         r = _body_lever_arm(self.spec, _interp(record, "cg_x_m", times))
         f = f + np.cross(alpha, r) + np.cross(w, np.cross(w, r))
         return {"accel_x_mps2": f[:, 0], "accel_y_mps2": f[:, 1], "accel_z_mps2": f[:, 2]}
@@ -210,38 +193,61 @@ class Gps(Sensor):
             out[f"v_{axis}_mps"] = _interp(record, f"v_{axis}_mps", times)
         return out
 
-    def valid(self, record, times):
-        limit = self.spec.options.get("max_acceleration_g", 4.0) * G0
-        reacquire = self.spec.options.get("reacquire_s", 1.0)
+    def observe_rows(self, stream, record):
+        """Remember when the acceleration was over the receiver's limit (from rows not seen yet)."""
         c = record.columns
-        accel = np.sqrt(sum(c[f"specific_force_{a}_mps2"] ** 2 for a in "xyz"))
-        over = c["time_s"][accel > limit]
-        if len(over) == 0:
-            return np.ones(len(times), dtype=bool)
-        lost_from, lost_until = over[0], over[-1] + reacquire
-        return ~((times >= lost_from) & (times < lost_until))
+        t = c["time_s"]
+        new = t > stream._rows_seen_until
+        limit = self.spec.options.get("max_acceleration_g", 4.0) * G0
+        accel = np.sqrt(sum(c[f"specific_force_{a}_mps2"][new] ** 2 for a in "xyz"))
+        stream.over_limit_times.extend(t[new][accel > limit].tolist())
+        if len(t):
+            stream._rows_seen_until = max(stream._rows_seen_until, float(t[-1]))
 
-    def sample(self, record, rng):
-        out = super().sample(record, rng)
-        # slow, correlated height error: first-order Gauss-Markov with time constant tau
+    def valid_now(self, stream, truth_times):
+        """No fix while an over-limit acceleration is less than reacquire_s old."""
+        reacquire = self.spec.options.get("reacquire_s", 1.0)
+        over = np.asarray(stream.over_limit_times)
+        if len(over) == 0:
+            return np.ones(len(truth_times), dtype=bool)
+        last = np.searchsorted(over, truth_times, side="right") - 1
+        recent = (last >= 0) & (truth_times - over[np.maximum(last, 0)] < reacquire)
+        return ~recent
+
+    def plan_extra(self, times, rng):
+        """Slow, correlated height error (first-order Gauss-Markov, time constant tau) and the
+        horizontal noise in metres, for every possible sample."""
+        n = len(times)
         tau = self.spec.options.get("height_error_tau_s", 60.0)
         sigma = self.spec.options.get("height_error_std_m", 3.0)
-        n = len(out["time_s"])
+        start_rng, walk_rng, north_rng, east_rng = (np.random.default_rng(rng.integers(2**63)) for _ in range(4))
+        e = np.zeros(n)
         if n and sigma > 0:
-            dt = 1.0 / self.spec.rate_hz
-            phi = math.exp(-dt / tau)
-            w = rng.normal(0.0, sigma * math.sqrt(1 - phi * phi), n)
-            e = np.empty(n)
-            e[0] = rng.normal(0.0, sigma)
+            phi = math.exp(-1.0 / (self.spec.rate_hz * tau))
+            w = walk_rng.normal(0.0, sigma * math.sqrt(1 - phi * phi), n)
+            e[0] = start_rng.normal(0.0, sigma)
             for k in range(1, n):
                 e[k] = phi * e[k - 1] + w[k]
-            out["height_msl_m"] = out["height_msl_m"] + e
         horizontal = self.spec.options.get("horizontal_std_m", 0.0)
-        if n and horizontal > 0:
-            lat = np.radians(out["latitude_deg"])
-            out["latitude_deg"] = out["latitude_deg"] + rng.normal(0.0, horizontal, n) / M_PER_DEG_LAT
-            out["longitude_deg"] = out["longitude_deg"] + rng.normal(0.0, horizontal, n) / (M_PER_DEG_LAT * np.cos(lat))
+        north = north_rng.normal(0.0, horizontal, n) if horizontal > 0 else np.zeros(n)
+        east = east_rng.normal(0.0, horizontal, n) if horizontal > 0 else np.zeros(n)
+        return {"height_m": e, "north_m": north, "east_m": east}
+
+    def add_extra(self, values, extra, window):
+        out = dict(values)
+        out["height_msl_m"] = values["height_msl_m"] + extra["height_m"][window]
+        lat = np.radians(values["latitude_deg"])
+        out["latitude_deg"] = values["latitude_deg"] + extra["north_m"][window] / M_PER_DEG_LAT
+        out["longitude_deg"] = values["longitude_deg"] + extra["east_m"][window] / (M_PER_DEG_LAT * np.cos(lat))
         return out
+
+
+def _backward_difference(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    d = np.zeros_like(y)
+    if len(y) > 1:
+        d[1:] = np.diff(y) / np.diff(t)
+        d[0] = d[1]
+    return d
 
 
 KINDS = {"accelerometer": Accelerometer, "gyroscope": Gyroscope, "barometer": Barometer, "gps": Gps,

@@ -1,0 +1,113 @@
+"""A sensor as the closed loop needs it: samples emitted window by window as the truth grows.
+
+Everything random is drawn up front, when the stream is made, for every sample time the flight can
+have (t_k = t_first + k / rate up to t_max): the per-flight bias, the drift, the white noise, one
+coloured-noise sequence per flight phase (each sample takes the one of its phase), the GPS height
+error and horizontal noise, the spikes. Emitting a window then only evaluates the ideal reading
+from the truth rows at hand and adds the planned error, so
+
+    stream.emit(whole record)  ==  emit(window 1) + emit(window 2) + ...
+
+to the last bit, and `Sensor.sample(record, rng)` (open loop) is the one-window case. Everything
+that depends on the flight is causal: faults from their start time, "stuck" holds the last value
+emitted, the GPS has no fix while an over-limit acceleration is less than `reacquire_s` old.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.sensors.faults import Fault, apply_faults
+from sim.truth import TruthRecord
+
+
+class SensorStream:
+    def __init__(self, sensor, rng: np.random.Generator, t_first_s: float, t_max_s: float):
+        spec = sensor.spec
+        self.sensor = sensor
+        self.faults: list[Fault] = sensor.faults_for_flight(rng)    # first draw: faults depend on the seed
+        n = int(math.floor((t_max_s - t_first_s) * spec.rate_hz + 1e-9)) + 1
+        self.times = t_first_s + np.arange(n) / spec.rate_hz
+        dt = 1.0 / spec.rate_hz
+        self.error: dict[str, np.ndarray] = {}
+        self.coloured: dict[str, dict[str, np.ndarray]] = {}
+        # one generator per component, drawn in a fixed order: a longer plan (a later t_max) then
+        # starts with the same numbers, so flights of different lengths share their noise
+        for ch in spec.channels:
+            bias_rng, walk_rng, white_rng = (_child(rng) for _ in range(3))
+            e = np.full(n, ch.bias + (bias_rng.normal(0.0, ch.bias_std) if ch.bias_std > 0 else 0.0))
+            if ch.bias_walk_per_rts > 0:
+                e += np.cumsum(walk_rng.normal(0.0, ch.bias_walk_per_rts * math.sqrt(dt), n))
+            if ch.white_std > 0:
+                e += white_rng.normal(0.0, ch.white_std, n)
+            self.error[ch.name] = e
+            self.coloured[ch.name] = {phase: _coloured(model, self.times, _child(rng))
+                                      for phase, model in ch.coloured.items()}
+        self.spike_draws = {}
+        for f in self.faults:
+            if f.kind == "spikes":
+                draw_rng, sign_rng = _child(rng), _child(rng)
+                self.spike_draws[id(f)] = (draw_rng.random(n), sign_rng.choice([-1.0, 1.0], n))
+        self.extra = sensor.plan_extra(self.times, _child(rng))      # kind-specific (GPS)
+        self.next_index = 0
+        self.last_value: dict[str, float] = {}
+        self.over_limit_times: list[float] = []
+        self._rows_seen_until = -math.inf
+
+    def emit(self, record: TruthRecord, t_until_s: float) -> dict[str, np.ndarray]:
+        """Samples with time in (previous t_until, t_until_s], from truth rows covering them (and
+        the sensor's latency before them)."""
+        spec = self.sensor.spec
+        self.sensor.observe_rows(self, record)
+        start = self.next_index
+        stop = int(np.searchsorted(self.times, t_until_s + 1e-9, side="right"))
+        self.next_index = max(stop, start)
+        times = self.times[start:stop]
+        out: dict[str, np.ndarray] = {"time_s": times}
+        if len(times) == 0:
+            return {"time_s": times, **{ch.name: np.empty(0) for ch in spec.channels}}
+        truth_times = np.clip(times - spec.latency_s, record.columns["time_s"][0], None)
+        values = self.sensor.ideal(record, truth_times)
+        values = self.sensor.add_extra(values, self.extra, slice(start, stop))
+        from sim.sensors.models import flight_phase
+
+        phase = flight_phase(truth_times, record.events)
+        for ch in spec.channels:
+            y = np.asarray(values[ch.name], dtype=float) + self.error[ch.name][start:stop]
+            for name, noise in self.coloured[ch.name].items():
+                mask = phase == name
+                y[mask] += noise[start:stop][mask]
+            y = np.clip(y, ch.range_min, ch.range_max)
+            if ch.resolution > 0:
+                y = np.round(y / ch.resolution) * ch.resolution
+            out[ch.name] = y
+        keep = self.sensor.valid_now(self, truth_times)
+        raw = {ch.name: out[ch.name].copy() for ch in spec.channels}
+        window_draws = {key: (d[start:stop], sg[start:stop]) for key, (d, sg) in self.spike_draws.items()}
+        keep &= apply_faults(out, self.faults, {ch.name: (ch.range_min, ch.range_max) for ch in spec.channels},
+                             window_draws, self.last_value)
+        # what "stuck" holds on to: the last value the sensor produced before the fault
+        unfaulted = np.ones(len(times), dtype=bool)
+        for fault in self.faults:
+            if fault.kind in ("stuck", "dropout"):
+                unfaulted &= ~((times >= fault.start_s) & (times < fault.end_s))
+        if unfaulted.any():
+            last = np.nonzero(unfaulted)[0][-1]
+            for ch in spec.channels:
+                self.last_value[ch.name] = out[ch.name][last] if not np.isnan(out[ch.name][last]) else raw[ch.name][last]
+        return {k: v[keep] for k, v in out.items()}
+
+
+def _child(rng: np.random.Generator) -> np.random.Generator:
+    return np.random.default_rng(rng.integers(2**63))
+
+
+def _coloured(model, times: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """AR noise generated at the model's own rate over the span, interpolated to the sample times."""
+    span = times[-1] - times[0] if len(times) else 0.0
+    n = int(math.ceil(span * model.sample_rate_hz)) + 2
+    noise = model.generate(n, rng)
+    grid = times[0] + np.arange(n) / model.sample_rate_hz if len(times) else np.arange(n)
+    return np.interp(times, grid, noise)
