@@ -181,6 +181,24 @@ class FlightEstimator:
     def acceleration_mps2(self) -> float:
         return float(self.core.x[2]) if "a" in self.model.states else self._last_vertical_accel
 
+    @property
+    def pitch_rad(self) -> float:
+        """Angle of the body axis from vertical: the pitch state, or from the gyro attitude."""
+        if "phi" in self.model.states:
+            return float(self.core.x[self.model.index("phi")])
+        if self.config.projection == "attitude" and self.launch_time_s is not None:
+            return self._pitch_from_attitude()
+        return 0.0
+
+    @property
+    def ground_pressure_pa(self) -> float | None:
+        """Mean pad pressure of the calibrated barometers (None before lift-off)."""
+        return sum(self._p0.values()) / len(self._p0) if self._p0 else None
+
+    @property
+    def ground_temperature_k(self) -> float:
+        return self._t0_k
+
     def health(self) -> dict[str, SourceHealth]:
         return self.sensors
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from sim.errors import TellsimError
 
 EXIT_BAD_INPUT = 2
-MODES = ("truth", "open")  # issues 4-5 add estimation to open, closed (the future default) and oracle
+MODES = ("closed", "oracle", "open", "truth")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,6 +49,13 @@ def _deployment(text: str) -> float:
     value = _finite(text)
     if not 0.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"deployment must be within 0..1, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = _finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
     return value
 
 
@@ -86,9 +93,24 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     fly = sub.add_parser("fly", help="fly one flight and write its results and plots")
-    fly.add_argument("--mode", choices=MODES, default="truth",
-                     help="truth: JSBSim alone (brakes stowed unless --brakes); open: truth plus the "
-                          "sensor suite's samples in DIR/sensors/")
+    fly.add_argument("--mode", choices=MODES, default="closed",
+                     help="closed (default): sensors -> estimator -> airbrake controller -> JSBSim; oracle: the "
+                          "controller fed the true state; open: sensors (and --estimator) without control; "
+                          "truth: JSBSim alone (brakes stowed unless --brakes)")
+    fly.add_argument("--controller", choices=("predictive", "pid", "bang_bang"), default="predictive",
+                     help="closed/oracle: airbrake controller (default predictive)")
+    fly.add_argument("--controller-rate", type=_positive_float, default=100.0, metavar="HZ",
+                     help="controller rate (default 100 Hz)")
+    fly.add_argument("--delay", type=_non_negative, default=None, metavar="S",
+                     help="decision -> actuator delay (default one controller period)")
+    fly.add_argument("--mach-limit", type=_positive_float, default=0.8, metavar="M",
+                     help="brakes stay closed above this estimated Mach (default 0.8)")
+    fly.add_argument("--drag-scale", type=_positive_float, default=1.0, metavar="X",
+                     help="true drag / the flight computer's (model mismatch; default 1)")
+    fly.add_argument("--impulse-scale", type=_positive_float, default=1.0, metavar="X",
+                     help="true motor impulse / nominal (default 1)")
+    fly.add_argument("--no-compare", action="store_true",
+                     help="closed/oracle: skip the unbraked and oracle comparison flights")
     fly.add_argument("--fault", action="append", default=[], metavar="SENSOR:KIND@T[-T_END][=VALUE]",
                      help="add a sensor fault (repeatable); kinds dropout, stuck, bias_step, spikes, nan, "
                           "saturation; e.g. baro1:stuck@5, accel:bias_step@4=0.5")
@@ -181,17 +203,23 @@ def _fly(args) -> int:
         rail_azimuth_deg=args.rail_azimuth, pad_time_s=args.pad_time, turbulence_seed=args.seed,
     )
     policy = brakes_from_burnout(args.brakes) if args.brakes is not None else None
+    if args.brakes is not None and args.mode != "truth":
+        raise TellsimError("--brakes holds the brakes open in --mode truth; the other modes have a controller")
     suite = None
-    if args.mode == "open":
+    if args.mode != "truth":
         from sim.sensors.suite import DEFAULT_SUITE, load_suite, with_faults
 
         suite = load_suite(args.sensors or DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
         suite = with_faults(suite, _command_line_faults(args))
     elif args.sensors is not None or args.fault or args.fail or args.estimator or args.estimator_config:
-        raise TellsimError("--sensors, --fault, --fail and --estimator need --mode open")
+        raise TellsimError("--sensors, --fault, --fail and --estimator need a mode with sensors (not truth)")
     estimator_config = None
-    if args.estimator or args.estimator_config:
+    if args.mode in ("closed", "oracle") or args.estimator or args.estimator_config:
         estimator_config = estimator_configuration(args.estimator, args.estimator_config, rocket.launch.elevation_m)
+    if args.mode in ("closed", "oracle"):
+        return _fly_closed(args, rocket, scenario, suite, estimator_config)
+    if args.drag_scale != 1.0 or args.impulse_scale != 1.0:
+        raise TellsimError("--drag-scale and --impulse-scale are model mismatch for --mode closed or oracle")
 
     started = time.perf_counter()
     with model_files(rocket) as files:
@@ -287,6 +315,68 @@ def _fly(args) -> int:
               f"max {m['alt_max_error_m']:.2f} m; speed rms {m['vel_rms_error_mps']:.2f} m/s; "
               f"{m['flops_per_step']:.0f} flops/step (max {m['flops_max_per_step']})")
     print(f"  wrote       {args.out}/ ({', '.join(written)}) in {wall_s:.2f} s")
+    return 0
+
+
+def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
+    from airbrake.controllers import ControllerConfig
+    from sim.closed_loop import closed_loop_flights, closed_loop_summary
+    from sim.estimate_plots import plot_closed_loop
+    from sim.flight_computer import vehicle_model
+    from sim.loop import FlightComputerSetup
+    from sim.plots import plot_ground_track, plot_truth_overview
+    from sim.results import staged_output, write_columns_csv, write_json
+
+    try:
+        controller = ControllerConfig(kind=args.controller, rate_hz=args.controller_rate,
+                                      delay_s=args.delay if args.delay is not None else 1.0 / args.controller_rate,
+                                      target_agl_m=rocket.target_apogee_agl_m, mach_limit=args.mach_limit)
+    except ValueError as exc:
+        raise TellsimError(str(exc)) from None
+    setup = FlightComputerSetup(estimator_config, controller, vehicle_model(rocket), rocket.launch.latitude_deg,
+                                rocket.launch.elevation_m)
+    started = time.perf_counter()
+    results = closed_loop_flights(rocket, scenario, suite, args.seed, setup, args.mode, args.impulse_scale,
+                                  args.drag_scale, compare=not args.no_compare)
+    wall_s = time.perf_counter() - started
+    summary = closed_loop_summary(results, rocket, args.mode)
+    summary.update({"mode": args.mode, "controller": args.controller, "estimator": estimator_config.name,
+                    "sensor_suite": str(suite.source), "seed": args.seed, "wind_speed_mps": args.wind_speed,
+                    "wind_from_deg": args.wind_from, "drag_scale": args.drag_scale,
+                    "impulse_scale": args.impulse_scale, "lapse_rate_k_per_m": scenario.atmosphere.lapse_rate_k_per_m,
+                    "wall_time_s": wall_s})
+    main = results[args.mode]
+    title = (f"{rocket.description} - {args.mode}, {args.controller}, estimator {estimator_config.name}"
+             + (f", wind {args.wind_speed:g} m/s" if args.wind_speed > 0 else ""))
+    with staged_output(args.out) as staging:
+        write_json(staging / "summary.json", summary)
+        write_columns_csv(staging / "truth.csv", main.record.columns)
+        write_columns_csv(staging / "estimate.csv", main.estimate.columns)
+        write_columns_csv(staging / "control.csv", {f"{k}" if k != "state" else "state_code": v
+                                                     for k, v in main.control.items()})
+        (staging / "sensors").mkdir()
+        for sensor_id, columns in main.samples.items():
+            write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
+        if not args.no_plots:
+            plot_closed_loop(results, args.mode, staging / "closed_loop.png", title, rocket.target_apogee_agl_m)
+            plot_truth_overview(main.record, staging / "flight.png", title, rocket.target_apogee_agl_m)
+            plot_ground_track(main.record, staging / "ground_track.png", title)
+        written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
+    print(f"{rocket.name}: {args.mode} loop, controller {args.controller}, estimator {estimator_config.name}")
+    print(f"  apogee      {summary['apogee_agl_m']:8.1f} m AGL at {summary['apogee_time_s']:.2f} s "
+          f"(target {summary['target_agl_m']:.0f} m, error {summary['apogee_error_m']:+.1f} m)")
+    print(f"  points      {summary['points']:8.1f} of 350")
+    if "points_unbraked" in summary:
+        print(f"  unbraked    {summary['apogee_unbraked_agl_m']:8.1f} m, {summary['points_unbraked']:.1f} points "
+              f"(the airbrakes win {summary['points_won_by_airbrakes']:+.1f})")
+    if "points_oracle" in summary:
+        print(f"  oracle      {summary['apogee_oracle_agl_m']:8.1f} m, {summary['points_oracle']:.1f} points "
+              f"(lost to estimation: {summary['points_lost_to_estimation']:+.2f})")
+    metrics = summary.get("estimator_metrics", {})
+    if metrics:
+        print(f"  estimator   altitude error after burnout rms {metrics['alt_rms_error_m']:.2f} m, "
+              f"max {metrics['alt_max_error_m']:.2f} m")
+    print(f"  wrote       {args.out}/ ({', '.join(written)}) in {wall_s:.1f} s")
     return 0
 
 

@@ -135,3 +135,55 @@ def plot_log_estimate(est: EstimateRecord, log, path: Path, title: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def plot_closed_loop(results: dict, mode: str, path: Path, title: str, target_m: float) -> None:
+    main = results[mode]
+    c = main.record.columns
+    t = c["time_s"]
+    fly_mask = t >= -0.2
+    fig, axes = plt.subplots(4, 1, figsize=(11, 13), sharex=True)
+    fig.suptitle(title, fontsize=11)
+    ax = axes[0]
+    ax.plot(t[fly_mask], c["altitude_agl_m"][fly_mask], color="k", label=f"truth ({mode})")
+    if "unbraked" in results:
+        u = results["unbraked"].record.columns
+        ax.plot(u["time_s"], u["altitude_agl_m"], color="tab:gray", ls=":", label="unbraked")
+    if main.estimate is not None:
+        e = main.estimate.columns
+        ax.plot(e["time_s"], e["h_m"], color="tab:blue", ls="--", lw=0.8, label="estimate")
+    ax.axhline(target_m, color="tab:green", lw=0.8, label=f"target {target_m:.0f} m")
+    ax.set_ylabel("altitude AGL [m]")
+    ax = axes[1]
+    ctl = main.control
+    if len(ctl.get("time_s", [])):
+        ok = np.isfinite(ctl["predicted_apogee_m"])
+        ax.plot(ctl["time_s"][ok], ctl["predicted_apogee_m"][ok], color="tab:blue", label="predicted apogee")
+    ax.axhline(target_m, color="tab:green", lw=0.8, label="target")
+    ax.axhline(float(np.max(c["altitude_agl_m"])), color="k", ls="--", lw=0.8, label="true apogee")
+    ax.set_ylim(target_m - 150, target_m + 300)
+    ax.set_ylabel("apogee [m]")
+    ax = axes[2]
+    ax.plot(t[fly_mask], c["airbrake_cmd"][fly_mask], ls="--", label="command (at the actuator)")
+    ax.plot(t[fly_mask], c["airbrake_pos"][fly_mask], label="position")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_ylabel("airbrake deployment [-]")
+    ax = axes[3]
+    if main.estimate is not None:
+        e = main.estimate.columns
+        err = e["h_m"] - np.interp(e["time_s"], t, c["altitude_agl_m"])
+        sigma = np.sqrt(np.maximum(e["h_var"], 0.0))
+        ax.fill_between(e["time_s"], -2 * sigma, 2 * sigma, alpha=0.2, label="estimated 2 sigma")
+        ax.plot(e["time_s"], err, color="tab:red", lw=0.6, label="estimate - truth")
+        after = e["time_s"] > main.record.events.get("burnout_time_s", 0)
+        span = np.max(np.abs(err[after])) if after.any() else 1.0
+        ax.set_ylim(-3 * span - 0.5, 3 * span + 0.5)
+    ax.set_ylabel("altitude error [m]")
+    ax.set_xlabel("time since ignition [s]")
+    for k, ax in enumerate(axes):
+        _mark_events(ax, main.record.events, with_labels=(k == 0))
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -176,7 +176,18 @@ class TruthFlight:
     def record(self) -> TruthRecord:
         return TruthRecord(self._convert(self._raw[: self._n]), dict(self.events), self.scenario.dt_s)
 
-    def _convert(self, raw: np.ndarray) -> dict[str, np.ndarray]:
+    @property
+    def rows(self) -> int:
+        return self._n
+
+    def window(self, start_row: int, with_quaternion: bool = True) -> TruthRecord:
+        """The rows from start_row to now as a TruthRecord (what the closed loop's sensors read).
+        without the quaternion and Euler angles (the costliest columns) when nothing needs them."""
+        start = max(0, min(start_row, self._n - 1))
+        return TruthRecord(self._convert(self._raw[start: self._n], with_quaternion), dict(self.events),
+                           self.scenario.dt_s)
+
+    def _convert(self, raw: np.ndarray, with_quaternion: bool = True) -> dict[str, np.ndarray]:
         c: dict[str, np.ndarray] = {}
         col = lambda name: raw[:, _I[name]]  # noqa: E731
         lat0, lon0, h0 = self.rocket.pad_reference
@@ -191,12 +202,13 @@ class TruthFlight:
         for axis in ("north", "east", "down"):
             c[f"v_{axis}_mps"] = col(f"velocities/v-{axis}-fps") * M_PER_FT
         tl2b = raw[:, len(READ_PROPERTIES):].reshape(-1, 3, 3)
-        quat_xyzw = Rotation.from_matrix(np.transpose(tl2b, (0, 2, 1))).as_quat()
-        quat_xyzw *= np.where(quat_xyzw[:, 3:4] < 0, -1.0, 1.0)  # scalar part >= 0, continuous
-        c["q_w"], c["q_x"], c["q_y"], c["q_z"] = quat_xyzw[:, 3], quat_xyzw[:, 0], quat_xyzw[:, 1], quat_xyzw[:, 2]
-        c["roll_deg"] = np.degrees(np.arctan2(tl2b[:, 1, 2], tl2b[:, 2, 2]))
-        c["pitch_deg"] = np.degrees(np.arcsin(np.clip(-tl2b[:, 0, 2], -1.0, 1.0)))
-        c["yaw_deg"] = np.degrees(np.arctan2(tl2b[:, 0, 1], tl2b[:, 0, 0])) % 360.0
+        if with_quaternion:
+            quat_xyzw = Rotation.from_matrix(np.transpose(tl2b, (0, 2, 1))).as_quat()
+            quat_xyzw *= np.where(quat_xyzw[:, 3:4] < 0, -1.0, 1.0)  # scalar part >= 0, continuous
+            c["q_w"], c["q_x"], c["q_y"], c["q_z"] = quat_xyzw[:, 3], quat_xyzw[:, 0], quat_xyzw[:, 1], quat_xyzw[:, 2]
+            c["roll_deg"] = np.degrees(np.arctan2(tl2b[:, 1, 2], tl2b[:, 2, 2]))
+            c["pitch_deg"] = np.degrees(np.arcsin(np.clip(-tl2b[:, 0, 2], -1.0, 1.0)))
+            c["yaw_deg"] = np.degrees(np.arctan2(tl2b[:, 0, 1], tl2b[:, 0, 0])) % 360.0
         # body x in NED is the first row of Tl2b; its "down" component is tl2b[0, 2]
         c["pitch_from_vertical_deg"] = np.degrees(np.arccos(np.clip(-tl2b[:, 0, 2], -1.0, 1.0)))
         for axis in ("p", "q", "r"):

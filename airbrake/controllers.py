@@ -1,0 +1,89 @@
+"""Airbrake controllers: from the predicted apogee to a deployment command in [0, 1].
+
+Every controller sees only the flight computer's estimate (FlightState), its own models and the
+time; it is called at its own rate by airbrake.computer.AirbrakeComputer, which also decides when
+it may act at all (after burnout, below the Mach limit, not in the last seconds before apogee).
+
+| controller  | law                                                                                     |
+|-------------|------------------------------------------------------------------------------------------|
+| bang_bang   | 1 if the apogee predicted with the brakes closed is above target, else 0 (baseline)      |
+| pid         | u = Kp e + Ki int e dt + Kd de/dt on e = apogee(current deployment) - target, clipped, with |
+|             | anti-windup (the integral stops while u saturates)                                      |
+| predictive  | the deployment d* with apogee(d*) = target: bisection on the closed-form predictor,     |
+|             | corrected by the RK4 predictor's difference at the current deployment (model-predictive |
+|             | in one step; the actuator limits clip d* to [0, 1])                                     |
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from airbrake.model import AirModel, VehicleModel
+from airbrake.predictor import FlightState, apogee_closed_form, apogee_rk4
+
+CONTROLLERS = ("bang_bang", "pid", "predictive")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    kind: str = "predictive"
+    rate_hz: float = 100.0
+    delay_s: float = 0.01                 # decision -> actuator command (>= one period by default)
+    target_agl_m: float = 3048.0
+    mach_limit: float = 0.8               # brakes stay closed above this estimated Mach
+    retract_before_apogee_s: float = 1.0  # brakes close when the time to apogee (v_z / g) is below this
+    kp_per_m: float = 0.01                # PID gains on apogee error (deployment per metre)
+    ki_per_m_s: float = 0.002
+    kd_per_mps: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}; got {self.kind!r}")
+        if not self.rate_hz > 0:
+            raise ValueError(f"controller rate_hz must be positive, got {self.rate_hz}")
+        if not self.delay_s >= 0:
+            raise ValueError(f"controller delay_s must be >= 0, got {self.delay_s}")
+        if not 0 < self.mach_limit:
+            raise ValueError("controller mach_limit must be positive")
+
+
+class Controller:
+    def __init__(self, config: ControllerConfig, vehicle: VehicleModel):
+        self.config = config
+        self.vehicle = vehicle
+        self._integral = 0.0
+        self._last_error = None
+
+    def predicted_apogee(self, state: FlightState, deployment: float, air: AirModel) -> float:
+        return apogee_rk4(state, deployment, self.vehicle, air)
+
+    def command(self, state: FlightState, current: float, air: AirModel, dt_s: float) -> tuple[float, float]:
+        """(deployment command, apogee predicted at the current deployment)."""
+        cfg = self.config
+        predicted = self.predicted_apogee(state, current, air)
+        if cfg.kind == "bang_bang":
+            closed = predicted if current == 0.0 else self.predicted_apogee(state, 0.0, air)
+            return (1.0 if closed > cfg.target_agl_m else 0.0), predicted
+        if cfg.kind == "pid":
+            error = predicted - cfg.target_agl_m
+            derivative = 0.0 if self._last_error is None else (error - self._last_error) / dt_s
+            self._last_error = error
+            u = cfg.kp_per_m * error + cfg.ki_per_m_s * self._integral + cfg.kd_per_mps * derivative
+            if 0.0 < u < 1.0 or (u >= 1.0 and error < 0) or (u <= 0.0 and error > 0):
+                self._integral += error * dt_s
+            return min(max(u, 0.0), 1.0), predicted
+        # predictive: closed form + the RK4 correction at the current deployment
+        bias = predicted - apogee_closed_form(state, current, self.vehicle, air)
+        goal = cfg.target_agl_m - bias
+        lo, hi = 0.0, 1.0
+        if apogee_closed_form(state, 0.0, self.vehicle, air) <= goal:
+            return 0.0, predicted
+        if apogee_closed_form(state, 1.0, self.vehicle, air) >= goal:
+            return 1.0, predicted
+        for _ in range(12):   # deployment to 1/4096
+            mid = 0.5 * (lo + hi)
+            if apogee_closed_form(state, mid, self.vehicle, air) > goal:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi), predicted

@@ -1,0 +1,96 @@
+"""The flight computer's own model of its rocket and air, for apogee prediction.
+
+Configuration, not code: the sim passes the rocket description's tables in (and may pass them
+wrong on purpose, to study model mismatch). SI units.
+
+    drag:        D = 1/2 rho V^2 A (Cd(M) + dCd(deployment, M)),   bilinear in the tables
+    atmosphere:  p(h) = p0 (1 - L h / T0)^(g0 / (R L)),  T(h) = T0 - L h,  rho = p / (R T),
+                 a(h) = sqrt(gamma R T)          (h above the pad, from the estimator's pad calibration)
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+G0 = 9.80665
+R_AIR = 8.31446261815324 / 0.0289644
+GAMMA = 1.4
+
+
+def interp(x: float, xs: tuple[float, ...], ys: tuple[float, ...]) -> float:
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[-1]:
+        return ys[-1]
+    i = bisect.bisect_right(xs, x) - 1
+    f = (x - xs[i]) / (xs[i + 1] - xs[i])
+    return ys[i] + f * (ys[i + 1] - ys[i])
+
+
+@dataclass(frozen=True)
+class VehicleModel:
+    mach: tuple[float, ...]
+    cd: tuple[float, ...]                       # clean rocket, motor off
+    brake_deployment: tuple[float, ...]
+    brake_mach: tuple[float, ...]
+    brake_delta_cd: tuple[tuple[float, ...], ...]   # [deployment][mach]
+    reference_area_m2: float
+    coast_mass_kg: float
+    rate_limit_per_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (self.reference_area_m2 > 0 and self.coast_mass_kg > 0):
+            raise ValueError("vehicle model: reference area and coast mass must be positive")
+        if len(self.mach) != len(self.cd) or len(self.mach) < 2:
+            raise ValueError("vehicle model: mach and cd tables must have the same length (>= 2)")
+
+    def cd_total(self, mach: float, deployment: float) -> float:
+        return interp(mach, self.mach, self.cd) + self.delta_cd(mach, deployment)
+
+    def cd_curve(self, deployment: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Total Cd against Mach at one deployment, on the union of both Mach grids (exact for
+        the bilinear tables): one interpolation per evaluation inside a prediction."""
+        grid = tuple(sorted(set(self.mach) | set(self.brake_mach)))
+        return grid, tuple(self.cd_total(m, deployment) for m in grid)
+
+    def delta_cd(self, mach: float, deployment: float) -> float:
+        row = [interp(mach, self.brake_mach, r) for r in self.brake_delta_cd]
+        return interp(deployment, self.brake_deployment, tuple(row))
+
+
+def normal_gravity(latitude_deg: float, elevation_m: float) -> float:
+    """International gravity formula 1980 (Somigliana, GRS80) at the surface, minus the free-air
+    gradient 3.086e-6 s^-2 times the elevation. Spaceport America: 9.791 m/s^2, 0.16 % below g0:
+    about 5 m of a 3 km climb."""
+    s = math.sin(math.radians(latitude_deg))
+    s2 = math.sin(math.radians(2.0 * latitude_deg))
+    return 9.780327 * (1.0 + 0.0053024 * s * s - 0.0000058 * s2 * s2) - 3.086e-6 * elevation_m
+
+
+@dataclass(frozen=True)
+class AirModel:
+    """The air and gravity over the pad: pad pressure and temperature (the estimator's pad
+    calibration), lapse rate, and gravity at the pad (normal_gravity), falling off as
+    g(h) = g_pad (r / (r + h))^2 with r = 6371 km."""
+
+    p0_pa: float
+    t0_k: float
+    lapse_k_per_m: float = 0.0065
+    g_pad_mps2: float = G0
+
+    def gravity(self, h_m: float) -> float:
+        r = 6371000.0
+        return self.g_pad_mps2 * (r / (r + h_m)) ** 2
+
+    def temperature_k(self, h_m: float) -> float:
+        return max(self.t0_k - self.lapse_k_per_m * h_m, 150.0)
+
+    def density(self, h_m: float) -> float:
+        t = self.temperature_k(h_m)
+        p = self.p0_pa * (t / self.t0_k) ** (G0 / (R_AIR * self.lapse_k_per_m))
+        return p / (R_AIR * t)
+
+    def speed_of_sound(self, h_m: float) -> float:
+        return math.sqrt(GAMMA * R_AIR * self.temperature_k(h_m))

@@ -1,0 +1,79 @@
+"""A closed-loop flight and the flights it is compared with (same wind, same seeds):
+
+- the flight itself (`closed`: controller fed the estimate, or `oracle`: fed the truth);
+- `unbraked`: the same rocket and air with the brakes stowed (what the airbrakes are worth);
+- `oracle` (for a closed flight): the controller fed the true state (what estimation costs).
+
+    points_lost_to_estimation = points_oracle - points
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.estimation import estimate_metrics
+from sim.flight_summary import truth_summary
+from sim.loop import FlightComputerSetup, LoopResult, fly
+from sim.mismatch import true_rocket
+from sim.model_files import model_files
+from sim.rocket import Rocket
+from sim.scoring import apogee_points
+from sim.sensors.suite import SensorSuite
+from sim.truth import TruthScenario
+
+
+def closed_loop_flights(rocket: Rocket, scenario: TruthScenario, suite: SensorSuite, seed: int,
+                        setup: FlightComputerSetup, mode: str = "closed", impulse_scale: float = 1.0,
+                        drag_scale: float = 1.0, compare: bool = True) -> dict[str, LoopResult]:
+    truth_rocket = true_rocket(rocket, impulse_scale, drag_scale)
+    results = {}
+    with model_files(truth_rocket) as files:
+        results[mode] = fly(files.jsbsim_root, files.model_name, scenario, mode, suite, seed, setup)
+        if compare:
+            results["unbraked"] = fly(files.jsbsim_root, files.model_name, scenario, "truth")
+            if mode == "closed":
+                results["oracle"] = fly(files.jsbsim_root, files.model_name, scenario, "oracle", suite, seed, setup)
+    return results
+
+
+def predictor_errors(result: LoopResult) -> dict[str, float]:
+    """Predicted apogee (at the current deployment) minus the true apogee, while controlling."""
+    c = result.control
+    true_apogee = float(np.max(result.record.columns["altitude_agl_m"]))
+    active = (c["state"] == 3) & np.isfinite(c["predicted_apogee_m"])
+    if not active.any():
+        return {}
+    err = c["predicted_apogee_m"][active] - true_apogee
+    return {"predictor_error_first_m": float(err[0]), "predictor_error_rms_m": float(np.sqrt(np.mean(err**2)))}
+
+
+def closed_loop_summary(results: dict[str, LoopResult], rocket: Rocket, mode: str) -> dict:
+    main = results[mode]
+    summary = truth_summary(main.record, rocket)
+    c = main.control
+    summary["controller_max_command"] = float(np.max(c["command"])) if len(c["command"]) else 0.0
+    deployed = c["time_s"][c["command"] > 0.01] if len(c["command"]) else np.array([])
+    summary["brakes_first_open_s"] = float(deployed[0]) if len(deployed) else None
+    summary["brakes_last_open_s"] = float(deployed[-1]) if len(deployed) else None
+    summary.update(predictor_errors(main))
+    if main.estimate is not None:
+        metrics = estimate_metrics(main.estimate, main.record)
+        summary["estimator_metrics"] = {k: (v if math.isfinite(v) else None) for k, v in metrics.items()}
+        summary["estimator_events"] = main.estimate.events
+        summary["estimator_sensors"] = main.estimate.health
+    target = rocket.target_apogee_agl_m
+    for name in ("unbraked", "oracle"):
+        if name in results:
+            apogee = float(np.max(results[name].record.columns["altitude_agl_m"]))
+            summary[f"apogee_{name}_agl_m"] = apogee
+            summary[f"points_{name}"] = apogee_points(apogee, target)
+    if "oracle" in results:
+        summary["points_lost_to_estimation"] = summary["points_oracle"] - summary["points"]
+    if "unbraked" in results:
+        summary["points_won_by_airbrakes"] = summary["points"] - summary["points_unbraked"]
+    summary["faults"] = {sid: [{"kind": f.kind, "start_s": f.start_s,
+                                "end_s": f.end_s if math.isfinite(f.end_s) else None, "value": f.value}
+                               for f in fs] for sid, fs in main.faults.items()}
+    return summary

@@ -1,0 +1,26 @@
+"""The flight computer's configuration as the world hands it over: its model of the rocket
+(from the rocket description, optionally wrong on purpose) and the estimator's view of the air."""
+
+from __future__ import annotations
+
+from airbrake.model import AirModel, VehicleModel
+from sim.rocket import Rocket
+
+
+def vehicle_model(rocket: Rocket, drag_scale: float = 1.0) -> VehicleModel:
+    """drag_scale: the flight computer's drag relative to the rocket description's (1 = right)."""
+    brakes = rocket.airbrakes
+    return VehicleModel(
+        mach=tuple(rocket.cd_mach),
+        cd=tuple(drag_scale * c for c in rocket.cd_power_off),
+        brake_deployment=tuple(brakes.deployment),
+        brake_mach=tuple(brakes.mach),
+        brake_delta_cd=tuple(tuple(drag_scale * c for c in row) for row in brakes.delta_cd),
+        reference_area_m2=rocket.reference_area_m2,
+        coast_mass_kg=rocket.burnout_mass_kg,
+        rate_limit_per_s=brakes.rate_limit_per_s,
+    )
+
+
+def air_from_truth(record_row_pressure_pa: float, record_row_temperature_k: float) -> AirModel:
+    return AirModel(record_row_pressure_pa, record_row_temperature_k)

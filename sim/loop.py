@@ -1,0 +1,179 @@
+"""The co-simulation loop: JSBSim -> sensors -> estimator -> controller -> JSBSim's airbrake.
+
+One loop for every mode:
+
+| mode   | sensors | estimator | controller fed by | brakes                      |
+|--------|---------|-----------|-------------------|-----------------------------|
+| truth  | -       | -         | -                 | stowed (or a fixed policy)  |
+| open   | yes     | yes       | -                 | stowed                      |
+| closed | yes     | yes       | the estimate      | the controller's command    |
+| oracle | yes     | yes       | the true state    | the controller's command    |
+
+Time runs in controller periods (10 ms at 100 Hz): JSBSim steps through the period at 1 kHz,
+applying every command whose delay has passed; then each sensor emits the samples of the period
+from the truth rows (sim.sensors.stream: the same samples, bit for bit, as sampling the whole
+record afterwards); the estimator steps once per 1 ms with the samples that arrived; at the
+period's end the flight computer decides, and the command is queued with its computation delay
+(default one period). Commands never act on the period that produced them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from airbrake.computer import AirbrakeComputer
+from airbrake.controllers import ControllerConfig
+from airbrake.model import AirModel, VehicleModel, normal_gravity
+from airbrake.predictor import FlightState
+from estimator.config import EstimatorConfig
+from estimator.flight import FlightEstimator
+from estimator.samples import Sample
+from sim.errors import TellsimError
+from sim.estimation import CHANNEL_ORDER, EstimateRecord, sensor_infos
+from sim.sensors.sampling import sensor_rng
+from sim.sensors.stream import SensorStream
+from sim.sensors.suite import SensorSuite
+from sim.truth import TruthFlight, TruthRecord, TruthScenario
+
+MODES = ("truth", "open", "closed", "oracle")
+_STATE_CODES = {"off": 0, "boost": 1, "mach_limit": 2, "control": 3, "retract": 4}
+
+
+@dataclass
+class FlightComputerSetup:
+    estimator: EstimatorConfig
+    controller: ControllerConfig
+    vehicle: VehicleModel
+    latitude_deg: float
+    elevation_m: float
+
+
+@dataclass
+class LoopResult:
+    record: TruthRecord
+    estimate: EstimateRecord | None
+    control: dict[str, np.ndarray]                         # time_s, command, predicted_apogee_m, state
+    samples: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    faults: dict[str, list] = field(default_factory=dict)
+
+
+def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite: SensorSuite | None = None,
+        seed: int = 1, computer: FlightComputerSetup | None = None, brake_policy=None) -> LoopResult:
+    if mode not in MODES:
+        raise TellsimError(f"mode must be one of {', '.join(MODES)}; got {mode!r}")
+    if mode != "truth" and (suite is None or computer is None):
+        raise TellsimError(f"mode {mode} needs a sensor suite and a flight computer configuration")
+    flight = TruthFlight(jsbsim_root, model_name, scenario)
+    if mode == "truth":
+        while not flight.finished:
+            flight.step(brake_policy(flight.time_s, flight.events) if brake_policy is not None else None)
+        return LoopResult(flight.record(), None, {})
+
+    dt = scenario.dt_s
+    period_steps = max(1, int(round(1.0 / (computer.controller.rate_hz * dt))))
+    t_first = -scenario.pad_time_s
+    t_last = scenario.max_time_s
+    streams = {s.spec.id: SensorStream(s, sensor_rng(seed, s.spec.id), t_first + dt, t_last) for s in suite.sensors}
+    needs_quaternion = any(s.spec.kind == "magnetometer" for s in suite.sensors)
+    history = int(math.ceil(max(s.spec.latency_s for s in suite.sensors) / dt)) + 3
+    infos = sensor_infos(suite)
+    estimator = FlightEstimator(computer.estimator, infos)
+    brakes = AirbrakeComputer(computer.controller, computer.vehicle) if mode in ("closed", "oracle") else None
+    g_pad = normal_gravity(computer.latitude_deg, computer.elevation_m)
+
+    n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / dt)) + 2
+    n_states = estimator.model.n
+    est_x = np.empty((n_max, n_states))
+    est_var = np.empty((n_max, n_states))
+    est_t = np.empty(n_max)
+    used = {s.id: np.zeros(n_max) for s in infos}
+    emitted: dict[str, list] = {s.spec.id: [] for s in suite.sensors}
+    control = {"time_s": [], "command": [], "predicted_apogee_m": [], "state": []}
+    pending: deque = deque()
+    command = 0.0
+    truth_air = None
+    k = 0
+    while not flight.finished:
+        first_row = flight.rows
+        for _ in range(period_steps):
+            while pending and pending[0][0] <= flight.time_s + dt * 0.5 + 1e-9:
+                command = pending.popleft()[1]
+            flight.step(command if brakes is not None else None)
+            if flight.finished:
+                break
+        window = flight.window(first_row - history, with_quaternion=needs_quaternion)
+        t_now = flight.time_s
+        step_times = window.columns["time_s"][-(flight.rows - first_row):]
+        per_step: list[list[Sample]] = [[] for _ in step_times]
+        for sensor in suite.sensors:
+            out = streams[sensor.spec.id].emit(window, t_now)
+            emitted[sensor.spec.id].append(out)
+            if len(out["time_s"]) == 0:
+                continue
+            names = CHANNEL_ORDER[sensor.spec.kind]
+            values = np.column_stack([out[n] for n in names]).tolist()
+            index = np.searchsorted(step_times, out["time_s"] - 1e-9)
+            for i, tk, v in zip(index.tolist(), out["time_s"].tolist(), values):
+                per_step[min(i, len(per_step) - 1)].append(Sample(sensor.spec.id, tk, tuple(v)))
+        for ti, arrived in zip(step_times.tolist(), per_step):
+            estimator.step(ti, arrived)
+            est_t[k] = ti
+            est_x[k] = estimator.x
+            est_var[k] = np.diag(estimator.P)
+            for sid in estimator.used_this_step:
+                if sid in used:
+                    used[sid][k] = 1.0
+            k += 1
+        if brakes is None:
+            continue
+        if mode == "oracle":
+            c = window.columns
+            state = FlightState(float(c["altitude_agl_m"][-1]), float(-c["v_down_mps"][-1]),
+                                float(math.hypot(c["v_north_mps"][-1] - c["wind_north_mps"][-1],
+                                                 c["v_east_mps"][-1] - c["wind_east_mps"][-1])))
+            if truth_air is None:     # the oracle knows the true air at the pad, once
+                first = flight.window(0).columns
+                truth_air = AirModel(float(first["pressure_pa"][0]), float(first["temperature_k"][0]),
+                                     scenario.atmosphere.lapse_rate_k_per_m, g_pad)
+            air = truth_air
+            burnout = "burnout_time_s" in flight.events
+        else:
+            vz = estimator.velocity_mps
+            pitch = min(abs(estimator.pitch_rad), math.radians(80.0))
+            state = FlightState(estimator.altitude_m, vz, abs(vz) * math.tan(pitch))
+            p0 = estimator.ground_pressure_pa
+            air = AirModel(p0 if p0 else 101325.0, estimator.ground_temperature_k,
+                           computer.estimator.lapse_rate_k_per_m, g_pad)
+            burnout = estimator.burnout_time_s is not None
+        decision = brakes.decide(state, burnout, air)
+        pending.append((t_now + computer.controller.delay_s, decision.command))
+        control["time_s"].append(t_now)
+        control["command"].append(decision.command)
+        control["predicted_apogee_m"].append(decision.predicted_apogee_m)
+        control["state"].append(_STATE_CODES[decision.state])
+
+    record = flight.record()
+    columns = {"time_s": est_t[:k]}
+    from sim.estimation import _UNITS
+
+    for j, name in enumerate(estimator.model.states):
+        columns[f"{name}{_UNITS[name]}"] = est_x[:k, j]
+    for j, name in enumerate(estimator.model.states):
+        columns[f"{name}_var"] = est_var[:k, j]
+    for sid in used:
+        columns[f"used_{sid}"] = used[sid][:k]
+    events = {key: v for key, v in (("launch_time_s", estimator.launch_time_s),
+                                    ("burnout_time_s", estimator.burnout_time_s),
+                                    ("apogee_time_s", estimator.apogee_time_s)) if v is not None}
+    health = {sid: {"used": h.used, "rejected": h.rejected, "invalid": h.invalid, "dropped_at_end": h.dropped}
+              for sid, h in estimator.health().items()}
+    estimate = EstimateRecord(columns, estimator.model.states, events, health)
+    samples = {sid: {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
+               for sid, parts in emitted.items() if parts}
+    faults = {sid: stream.faults for sid, stream in streams.items() if stream.faults}
+    control_arrays = {key: np.asarray(v, dtype=float) for key, v in control.items()}
+    return LoopResult(record, estimate, control_arrays, samples, faults)
