@@ -1,0 +1,125 @@
+"""The closed loop against the issue's acceptance bar, and its parts against truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from airbrake.controllers import ControllerConfig
+from airbrake.model import AirModel, normal_gravity
+from airbrake.predictor import FlightState, apogee_closed_form, apogee_rk4
+from estimator.presets import DEFAULT_ESTIMATOR, preset
+from sim.closed_loop import closed_loop_flights, closed_loop_summary
+from sim.flight_computer import vehicle_model
+from sim.loop import FlightComputerSetup, fly
+from sim.scenario import truth_scenario
+from sim.sensors.faults import parse_fault
+from sim.sensors.sampling import sample_suite
+from sim.sensors.suite import DEFAULT_SUITE, load_suite, with_faults
+from sim.wind import Wind
+from tests.conftest import REPO
+
+
+def setup_for(tell, **controller):
+    return FlightComputerSetup(preset(DEFAULT_ESTIMATOR, pad_elevation_m=tell.launch.elevation_m),
+                               ControllerConfig(target_agl_m=tell.target_apogee_agl_m, **controller),
+                               vehicle_model(tell), tell.launch.latitude_deg, tell.launch.elevation_m)
+
+
+@pytest.fixture(scope="module")
+def acceptance(tell):
+    """The issue's three acceptance flights, each with its unbraked and oracle twins."""
+    suite = load_suite(DEFAULT_SUITE)
+    cases = {
+        "nominal": (truth_scenario(tell), suite, 1.0, 1.0),
+        # wind from the south, the rail tilted north (downwind): weathercocking straightens the flight.
+        # From the north the same mismatch leaves the unbraked apogee at 2979 m, below target.
+        "mismatch": (truth_scenario(tell, wind=Wind(speed_mps=5.0, from_deg=180.0)), suite, 0.97, 1.05),
+        "gps_baro1_failed": (truth_scenario(tell), with_faults(suite, [parse_fault("gps:dropout@5"),
+                                                                       parse_fault("baro1:dropout@5")]), 1.0, 1.0),
+    }
+    out = {}
+    for name, (scenario, s, impulse, drag) in cases.items():
+        results = closed_loop_flights(tell, scenario, s, 1, setup_for(tell), "closed", impulse, drag)
+        out[name] = (results, closed_loop_summary(results, tell, "closed"))
+    return out
+
+
+def test_nominal_flight_hits_the_target(acceptance):
+    _, s = acceptance["nominal"]
+    assert abs(s["apogee_agl_m"] - 3048.0) <= 3.0 and s["points"] >= 349.0
+    assert s["apogee_unbraked_agl_m"] - 3048.0 >= 150.0
+
+
+def test_wind_and_model_mismatch_within_10_m(acceptance):
+    _, s = acceptance["mismatch"]
+    assert abs(s["apogee_agl_m"] - 3048.0) <= 10.0
+    assert s["apogee_unbraked_agl_m"] > 3048.0 + 20.0      # the flight needed the brakes
+
+
+def test_gps_and_a_barometer_failed_mid_flight_within_15_m(acceptance):
+    results, s = acceptance["gps_baro1_failed"]
+    assert abs(s["apogee_agl_m"] - 3048.0) <= 15.0
+    est = results["closed"].estimate.columns
+    assert est["used_gps"][est["time_s"] > 5.1].sum() == 0 and est["used_baro1"][est["time_s"] > 5.1].sum() == 0
+
+
+def test_points_lost_to_estimation_is_reported_and_the_oracle_is_no_worse(acceptance):
+    closed, oracle = [], []
+    for _, s in acceptance.values():
+        assert s["points_lost_to_estimation"] == pytest.approx(s["points_oracle"] - s["points"])
+        closed.append(s["points"])
+        oracle.append(s["points_oracle"])
+    assert np.mean(oracle) >= np.mean(closed) - 1e-9
+
+
+def test_brakes_obey_the_flight_computer_rules(acceptance, tell):
+    results, _ = acceptance["nominal"]
+    main = results["closed"]
+    c = main.record.columns
+    burnout_est = main.estimate.events["burnout_time_s"]
+    # never during boost (until the estimator saw burnout, plus the actuator delay)
+    assert np.all(c["airbrake_cmd"][c["time_s"] < burnout_est] == 0.0)
+    # never above the Mach limit (the controller's 0.8; truth Mach, a little margin for estimation)
+    assert np.all(c["airbrake_cmd"][c["mach"] > 0.82] == 0.0)
+    # closed again before apogee
+    apogee = main.record.events["apogee_time_s"]
+    assert np.all(c["airbrake_pos"][c["time_s"] > apogee - 0.2] < 0.05)
+    assert c["airbrake_pos"].max() > 0.1
+
+
+def test_predictors_against_jsbsim_along_the_coast(flights, tell):
+    """From true states sampled along the coast (brakes stowed), each predictor's apogee error;
+    RK4 is within 5 m from burnout on, the closed form within 40 m."""
+    record = flights("nominal")
+    c = record.columns
+    veh = vehicle_model(tell)
+    air = AirModel(float(c["pressure_pa"][0]), float(c["temperature_k"][0]),
+                   g_pad_mps2=normal_gravity(tell.launch.latitude_deg, tell.launch.elevation_m))
+    apogee = float(c["altitude_agl_m"].max())
+    t = c["time_s"]
+    errors = {"rk4": [], "closed_form": []}
+    for ts in np.arange(record.events["burnout_time_s"], record.events["apogee_time_s"] - 0.5, 1.0):
+        i = int(np.argmin(np.abs(t - ts)))
+        vh = np.hypot(c["v_north_mps"][i] - c["wind_north_mps"][i], c["v_east_mps"][i] - c["wind_east_mps"][i])
+        state = FlightState(float(c["altitude_agl_m"][i]), float(-c["v_down_mps"][i]), float(vh))
+        errors["rk4"].append(apogee_rk4(state, 0.0, veh, air) - apogee)
+        errors["closed_form"].append(apogee_closed_form(state, 0.0, veh, air) - apogee)
+    assert max(abs(e) for e in errors["rk4"]) < 5.0
+    assert max(abs(e) for e in errors["closed_form"]) < 40.0
+    # and the RK4 prediction with brakes held open matches a flight with brakes held open
+    braked = flights("full_brakes")
+    b = braked.columns
+    i = int(np.argmin(np.abs(b["time_s"] - (braked.events["burnout_time_s"] + 1.0))))
+    state = FlightState(float(b["altitude_agl_m"][i]), float(-b["v_down_mps"][i]),
+                        float(np.hypot(b["v_north_mps"][i], b["v_east_mps"][i])))
+    assert apogee_rk4(state, 1.0, veh, air) == pytest.approx(float(b["altitude_agl_m"].max()), abs=5.0)
+
+
+def test_the_loop_in_open_mode_gives_the_post_hoc_samples(tell):
+    suite = load_suite(DEFAULT_SUITE)
+    result = fly(REPO, "tell", truth_scenario(tell), "open", suite, 3, setup_for(tell))
+    post_hoc = sample_suite(suite, result.record, 3)
+    for sid, columns in post_hoc.items():
+        for name, values in columns.items():
+            assert np.array_equal(result.samples[sid][name], values, equal_nan=True), (sid, name)
