@@ -10,8 +10,8 @@ it may act at all (after burnout, below the Mach limit, not in the last seconds 
 | pid         | u = Kp e + Ki int e dt + Kd de/dt on e = apogee(current deployment) - target, clipped, with |
 |             | anti-windup (the integral stops while u saturates)                                      |
 | predictive  | the deployment d* with apogee(d*) = target: bisection on the closed-form predictor,     |
-|             | corrected by the RK4 predictor's difference at the current deployment (model-predictive |
-|             | in one step; the actuator limits clip d* to [0, 1])                                     |
+|             | corrected by the RK4 predictor's difference at the current deployment (refreshed every  |
+|             | rk4_refresh_s; the actuator limits clip d* to [0, 1])                                   |
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ class ControllerConfig:
     kp_per_m: float = 0.01                # PID gains on apogee error (deployment per metre)
     ki_per_m_s: float = 0.002
     kd_per_mps: float = 0.0
+    rk4_refresh_s: float = 0.1            # predictive/PID: how often the RK4 prediction is refreshed
 
     def __post_init__(self) -> None:
         if self.kind not in CONTROLLERS:
@@ -53,14 +54,26 @@ class Controller:
         self.vehicle = vehicle
         self._integral = 0.0
         self._last_error = None
+        self._bias = 0.0
+        self._calls = 0
 
     def predicted_apogee(self, state: FlightState, deployment: float, air: AirModel) -> float:
         return apogee_rk4(state, deployment, self.vehicle, air)
 
+    def _prediction(self, state: FlightState, deployment: float, air: AirModel) -> float:
+        """RK4 every rk4_refresh_s; in between the closed form plus the last RK4 correction (the
+        correction changes slowly: it is the closed form's model error along the coast)."""
+        closed = apogee_closed_form(state, deployment, self.vehicle, air)
+        every = max(1, int(round(self.config.rk4_refresh_s * self.config.rate_hz)))
+        if self._calls % every == 0:
+            self._bias = self.predicted_apogee(state, deployment, air) - closed
+        self._calls += 1
+        return closed + self._bias
+
     def command(self, state: FlightState, current: float, air: AirModel, dt_s: float) -> tuple[float, float]:
         """(deployment command, apogee predicted at the current deployment)."""
         cfg = self.config
-        predicted = self.predicted_apogee(state, current, air)
+        predicted = self._prediction(state, current, air)
         if cfg.kind == "bang_bang":
             closed = predicted if current == 0.0 else self.predicted_apogee(state, 0.0, air)
             return (1.0 if closed > cfg.target_agl_m else 0.0), predicted
@@ -73,8 +86,7 @@ class Controller:
                 self._integral += error * dt_s
             return min(max(u, 0.0), 1.0), predicted
         # predictive: closed form + the RK4 correction at the current deployment
-        bias = predicted - apogee_closed_form(state, current, self.vehicle, air)
-        goal = cfg.target_agl_m - bias
+        goal = cfg.target_agl_m - self._bias
         lo, hi = 0.0, 1.0
         if apogee_closed_form(state, 0.0, self.vehicle, air) <= goal:
             return 0.0, predicted

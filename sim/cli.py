@@ -93,6 +93,11 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     fly = sub.add_parser("fly", help="fly one flight and write its results and plots")
+    parser.fly_parser = fly
+    fly.add_argument("--config", type=Path, default=None, metavar="FILE",
+                     help="run configuration TOML ([fly] table; flags override it); see sim/configs/fly.toml")
+    fly.add_argument("--print-config", action="store_true",
+                     help="print the effective configuration as TOML and exit (save it, fly it again with --config)")
     fly.add_argument("--mode", choices=MODES, default="closed",
                      help="closed (default): sensors -> estimator -> airbrake controller -> JSBSim; oracle: the "
                           "controller fed the true state; open: sensors (and --estimator) without control; "
@@ -451,8 +456,93 @@ def _fit_noise(args) -> int:
     return 0
 
 
+FLY_DEFAULTS = Path(__file__).resolve().parent / "configs" / "fly.toml"
+REPO_ROOT = Path(__file__).resolve().parent.parent
+_NOT_CONFIG = {"config", "print_config", "command"}
+
+
+def _fly_config_layer(fly, path: Path, relative_to: Path) -> dict:
+    """The [fly] table of a run configuration, checked against the options and their types."""
+    from sim.config_reader import read_toml
+
+    data = read_toml(path)
+    unknown_tables = set(data) - {"fly"}
+    if unknown_tables:
+        raise TellsimError(f"{path}: unknown table [{sorted(unknown_tables)[0]}] (a run configuration has [fly])")
+    table = data.get("fly", {})
+    actions = {a.dest: a for a in fly._actions if a.dest not in _NOT_CONFIG and a.dest != "help"}
+    out = {}
+    for key, value in table.items():
+        action = actions.get(key)
+        if action is None:
+            close = [k for k in actions if k.replace("_", "") == key.replace("_", "").replace("-", "")]
+            raise TellsimError(f"{path}: fly.{key}: unknown key" + (f" (did you mean {close[0]}?)" if close else ""))
+        if isinstance(action, argparse._StoreTrueAction):
+            if not isinstance(value, bool):
+                raise TellsimError(f"{path}: fly.{key} must be true or false")
+            out[key] = value
+            continue
+        if isinstance(action, argparse._AppendAction):
+            items = value if isinstance(value, list) else [value]
+            out[key] = [str(v) for v in items]
+            continue
+        try:
+            converted = action.type(str(value)) if action.type is not None else value
+        except (argparse.ArgumentTypeError, ValueError) as exc:
+            raise TellsimError(f"{path}: fly.{key}: {exc}") from None
+        if action.choices is not None and converted not in action.choices:
+            raise TellsimError(f"{path}: fly.{key} must be one of {', '.join(map(str, action.choices))}")
+        if (action.type is Path or isinstance(converted, Path)) and key != "out":
+            # input files: relative to where the configuration lives; the output: to where you run
+            converted = Path(converted) if Path(converted).is_absolute() else relative_to / converted
+        out[key] = converted
+    return out
+
+
+def _print_config(args) -> None:
+    from estimator.presets import DEFAULT_ESTIMATOR
+    from sim.sensors.suite import DEFAULT_SUITE
+
+    effective = dict(vars(args))
+    if args.mode != "truth":
+        effective["sensors"] = effective.get("sensors") or DEFAULT_SUITE
+        if args.mode != "open" and not effective.get("estimator"):
+            effective["estimator"] = DEFAULT_ESTIMATOR
+    lines = ["# tellsim fly: effective configuration (fly it again with --config THIS_FILE)", "[fly]"]
+    for key, value in sorted(effective.items()):
+        if key in _NOT_CONFIG or value is None or value == []:
+            continue
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, (int, float)):
+            text = repr(value)
+        elif isinstance(value, list):
+            text = "[" + ", ".join(f'"{v}"' for v in value) + "]"
+        else:
+            text = '"' + str(value).replace("\\", "/") + '"'
+        lines.append(f"{key} = {text}")
+    print("\n".join(lines))
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["fly"]:
+        try:
+            parser.fly_parser.set_defaults(**_fly_config_layer(parser.fly_parser, FLY_DEFAULTS, REPO_ROOT))
+            pre, _ = parser.parse_known_args(argv)
+            if pre.config is not None:
+                if not pre.config.is_file():
+                    raise TellsimError(f"run configuration not found: {pre.config}")
+                layer = _fly_config_layer(parser.fly_parser, pre.config, pre.config.resolve().parent)
+                parser.fly_parser.set_defaults(**layer)
+        except TellsimError as exc:
+            print(f"tellsim: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    args = parser.parse_args(argv)
+    if getattr(args, "print_config", False):
+        _print_config(args)
+        return 0
     try:
         if args.command == "fly":
             return _fly(args)

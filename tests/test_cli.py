@@ -152,7 +152,7 @@ def test_open_mode_with_command_line_faults_writes_faulty_samples_and_plots(tmp_
     (["--mode", "open", "--fault", "baro9:stuck@5"], "unknown sensor 'baro9'"),
     (["--mode", "open", "--fault", "baro1:melt@5"], "kind must be one of"),
     (["--mode", "open", "--fail", "baro1"], "expected SENSOR@TIME_S"),
-    (["--mode", "truth", "--fail", "baro1@5"], "need --mode open"),
+    (["--mode", "truth", "--fail", "baro1@5"], "need a mode with sensors"),
 ])
 def test_bad_faults_are_one_line(tmp_path, args, expect):
     result = tellsim("fly", "--no-plots", "--out", tmp_path / "o", *args)
@@ -235,3 +235,46 @@ def test_estimate_log_generic_csv_with_a_column_mapping(tmp_path):
     assert 25.0 < summary["apogee_time_s"] < 27.5
     bad = tellsim("estimate-log", log, "--format", "csv", "--columns", "time=time,pressure=nope", "--out", tmp_path / "x")
     assert bad.returncode == 2 and "column 'nope' missing" in bad.stderr
+
+
+def test_print_config_flies_again_to_the_same_result(tmp_path):
+    first = tmp_path / "a"
+    printed = tellsim("fly", "--print-config", "--wind-speed", "3", "--fail", "baro2@6", "--no-compare",
+                      "--no-plots", "--out", first)
+    assert printed.returncode == 0, printed.stderr
+    config = tmp_path / "run.toml"
+    config.write_text(printed.stdout)
+    assert 'estimator = "ekf"' in printed.stdout and "wind_speed = 3.0" in printed.stdout
+    assert tellsim("fly", "--config", config).returncode == 0
+    again = tellsim("fly", "--config", config, "--out", tmp_path / "b")
+    assert again.returncode == 0, again.stderr
+    a = json.loads((first / "summary.json").read_text())
+    b = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert a["apogee_agl_m"] == b["apogee_agl_m"] and a["wind_speed_mps"] == 3.0
+
+
+@pytest.mark.parametrize("text, expect", [
+    ("[fly]\nwind_sped = 3.0\n", "fly.wind_sped: unknown key"),
+    ("[fly]\nwind_speed = -3.0\n", "must not be negative"),
+    ("[fly]\nmode = 'warp'\n", "must be one of"),
+    ("[flight]\nmode = 'closed'\n", "unknown table [flight]"),
+])
+def test_bad_run_configuration_is_one_line(tmp_path, text, expect):
+    config = tmp_path / "run.toml"
+    config.write_text(text)
+    result = tellsim("fly", "--config", config, "--out", tmp_path / "o")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1 and expect in result.stderr, result.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_closed_loop_is_the_default_and_reports_the_comparisons(tmp_path):
+    out = tmp_path / "closed"
+    result = tellsim("fly", "--out", out)
+    assert result.returncode == 0, result.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["mode"] == "closed" and abs(s["apogee_error_m"]) < 3.0
+    for key in ("points", "points_unbraked", "points_oracle", "points_lost_to_estimation", "apogee_agl_m"):
+        assert isinstance(s[key], float), key
+    assert {"closed_loop.png", "estimate.csv", "control.csv", "truth.csv"} <= {p.name for p in out.iterdir()}
+    control = read_columns_csv(out / "control.csv")
+    assert {"time_s", "command", "predicted_apogee_m", "state_code"} <= set(control)
