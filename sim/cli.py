@@ -171,6 +171,9 @@ def _parser() -> argparse.ArgumentParser:
     helpers = {"positive_int": _positive_int, "non_negative": _non_negative, "finite": _finite}
     cli_estimators.add_commands(sub, helpers)
     cli_estimators.add_log_command(sub, helpers)
+    from sim import cli_campaign
+
+    cli_campaign.add_commands(sub, {**helpers, "seed": _seed})
 
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
@@ -178,6 +181,9 @@ def _parser() -> argparse.ArgumentParser:
                        help="aircraft directory to write (default: beside the TOML)")
     build.add_argument("--check", action="store_true", help="only report whether the files are in sync")
     return parser
+
+
+from sim.flight_computer import estimator_configuration  # noqa: E402  (the CLI and campaigns share it)
 
 
 def _fly(args) -> int:
@@ -385,24 +391,6 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
     return 0
 
 
-def estimator_configuration(name: str | None, path: Path | None, pad_elevation_m: float):
-    """The named preset (default: the project's default estimator), a TOML file over it, and the
-    launch site's elevation (the flight computer is configured for its launch site)."""
-    from dataclasses import replace
-
-    from estimator.config import load_config
-    from estimator.errors import EstimatorConfigError
-    from estimator.presets import DEFAULT_ESTIMATOR, preset
-
-    try:
-        config = preset(name or DEFAULT_ESTIMATOR)
-        if path is not None:
-            config = load_config(path, base=config)
-        return replace(config, pad_elevation_m=pad_elevation_m)
-    except EstimatorConfigError as exc:
-        raise TellsimError(str(exc)) from None
-
-
 def _command_line_faults(args) -> list:
     from sim.sensors.faults import parse_fault
 
@@ -550,6 +538,10 @@ def main(argv: list[str] | None = None) -> int:
             return _build(args)
         if args.command == "fit-noise":
             return _fit_noise(args)
+        if args.command == "score":
+            from sim import cli_campaign
+
+            return cli_campaign.run_score(args)
         if args.command in ("estimators", "q-schedule", "estimate-log"):
             from sim import cli_estimators
 

@@ -3,7 +3,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from airbrake.model import AirModel, VehicleModel
+from sim.errors import TellsimError
 from sim.rocket import Rocket
 
 
@@ -24,3 +27,21 @@ def vehicle_model(rocket: Rocket, drag_scale: float = 1.0) -> VehicleModel:
 
 def air_from_truth(record_row_pressure_pa: float, record_row_temperature_k: float) -> AirModel:
     return AirModel(record_row_pressure_pa, record_row_temperature_k)
+
+
+def estimator_configuration(name: str | None, path: Path | None, pad_elevation_m: float):
+    """The named preset (default: the project's default estimator), a TOML file over it, and the
+    launch site's elevation (the flight computer is configured for its launch site)."""
+    from dataclasses import replace
+
+    from estimator.config import load_config
+    from estimator.errors import EstimatorConfigError
+    from estimator.presets import DEFAULT_ESTIMATOR, preset
+
+    try:
+        config = preset(name or DEFAULT_ESTIMATOR)
+        if path is not None:
+            config = load_config(path, base=config)
+        return replace(config, pad_elevation_m=pad_elevation_m)
+    except EstimatorConfigError as exc:
+        raise TellsimError(str(exc)) from None

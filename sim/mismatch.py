@@ -18,19 +18,27 @@ from sim.motor import ThrustCurve
 from sim.rocket import Rocket
 
 
-def true_rocket(rocket: Rocket, impulse_scale: float = 1.0, drag_scale: float = 1.0) -> Rocket:
-    for name, value in (("impulse_scale", impulse_scale), ("drag_scale", drag_scale)):
+def true_rocket(rocket: Rocket, impulse_scale: float = 1.0, drag_scale: float = 1.0, burn_time_scale: float = 1.0,
+                mass_scale: float = 1.0, cg_shift_m: float = 0.0) -> Rocket:
+    """burn_time_scale stretches the curve in time at the same impulse; mass_scale and cg_shift_m
+    change the dry airframe (the flight computer keeps the nominal mass in its model)."""
+    for name, value in (("impulse_scale", impulse_scale), ("drag_scale", drag_scale),
+                        ("burn_time_scale", burn_time_scale), ("mass_scale", mass_scale)):
         if not (math.isfinite(value) and 0.5 <= value <= 2.0):
             raise TellsimError(f"{name} must be within 0.5..2, got {value}")
-    if impulse_scale == 1.0 and drag_scale == 1.0:
+    if not (math.isfinite(cg_shift_m) and abs(cg_shift_m) < 0.5):
+        raise TellsimError(f"cg_shift_m must be within +-0.5 m, got {cg_shift_m}")
+    if (impulse_scale, drag_scale, burn_time_scale, mass_scale, cg_shift_m) == (1.0, 1.0, 1.0, 1.0, 0.0):
         return rocket
     curve = rocket.motor.curve
-    motor = replace(rocket.motor, curve=ThrustCurve(curve.time_s, curve.thrust_n * impulse_scale,
-                                                    f"{curve.source} x{impulse_scale:g}"))
+    motor = replace(rocket.motor, curve=ThrustCurve(curve.time_s * burn_time_scale,
+                                                    curve.thrust_n * impulse_scale / burn_time_scale,
+                                                    f"{curve.source} x{impulse_scale:g} impulse x{burn_time_scale:g} time"))
     brakes = replace(rocket.airbrakes, delta_cd=tuple(tuple(c * drag_scale for c in row)
                                                        for row in rocket.airbrakes.delta_cd))
     return replace(
-        rocket, motor=motor, airbrakes=brakes,
+        rocket, motor=motor, airbrakes=brakes, airframe_mass_kg=rocket.airframe_mass_kg * mass_scale,
+        airframe_cg_m=rocket.airframe_cg_m + cg_shift_m,
         cd_power_off=tuple(c * drag_scale for c in rocket.cd_power_off),
         cd_power_on=None if rocket.cd_power_on is None else tuple(c * drag_scale for c in rocket.cd_power_on),
     )

@@ -1,0 +1,228 @@
+"""Scoring campaigns: many dispersed flights, on a process pool or a Dask cluster.
+
+A campaign is a `CampaignSpec` (what to fly: rocket, sensors, flight computer, dispersions, seed)
+and a set of flight indices. `fly_flight(spec, index)` is a pure function of the two: it draws
+the flight's conditions (sim.dispersions), flies the closed loop (and, unless switched off, the
+oracle twin on the same seeds), and returns one row. A flight that raises returns a row with
+`status = failed` and the error, so one bad flight never stops a campaign.
+
+`run_campaign` maps `fly_flight` over the indices with an executor (serial, a local process
+pool, or Dask) and yields rows as they finish; the CLI appends each to DIR/flights.csv at once,
+which is what makes `--resume` lose and repeat nothing.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import math
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from sim.dispersions import DispersionConfig, draw_flight
+from sim.errors import TellsimError
+
+ROW_KEYS = ("index", "status", "error", "wind_speed_mps", "wind_from_deg", "wind_exponent", "turbulence",
+            "impulse_scale", "burn_time_scale", "mass_scale", "cg_shift_m", "drag_scale", "rail_elevation_deg",
+            "rail_azimuth_deg", "ground_temperature_k", "lapse_rate_k_per_m", "sensor_seed", "failures",
+            "apogee_agl_m", "apogee_error_m", "points", "apogee_oracle_agl_m", "points_oracle",
+            "points_lost_to_estimation", "apogee_unbraked_agl_m", "alt_rms_error_m", "alt_max_error_m",
+            "vel_rms_error_mps", "wall_time_s")
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    rocket_path: str
+    suite_path: str
+    estimator: str
+    estimator_config_path: str | None
+    controller: str
+    controller_rate_hz: float
+    mach_limit: float
+    dispersions: DispersionConfig
+    seed: int
+    mode: str = "closed"            # closed | truth (dispersed truth flights, brakes stowed)
+    with_oracle: bool = True
+    label: str = "default"
+
+
+@functools.lru_cache(maxsize=8)
+def _load(rocket_path: str, suite_path: str):
+    from sim.rocket import load_rocket
+    from sim.sensors.suite import load_suite
+
+    return load_rocket(Path(rocket_path)), load_suite(Path(suite_path))
+
+
+def fly_flight(spec: CampaignSpec, index: int) -> dict:
+    """One dispersed flight -> one row (never raises: a failure is a row with its error)."""
+    started = time.perf_counter()
+    row = {key: "" for key in ROW_KEYS}
+    row.update({"index": index, "status": "ok"})
+    try:
+        rocket, suite = _load(spec.rocket_path, spec.suite_path)
+        params = draw_flight(spec.dispersions, spec.seed, index, tuple(s.spec.id for s in suite.sensors))
+        row.update(params.row())
+        row.update(_fly(spec, rocket, suite, params))
+    except Exception as exc:  # noqa: BLE001 - a campaign records every failure and goes on
+        row["status"] = "failed"
+        row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")[:300]
+        if not isinstance(exc, TellsimError):
+            row["error"] += " @ " + traceback.format_exc(limit=-1).strip().splitlines()[-2].strip()[:120]
+    row["wall_time_s"] = time.perf_counter() - started
+    return row
+
+
+def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
+    from airbrake.controllers import ControllerConfig
+    from sim.atmosphere import Atmosphere
+    from sim.estimation import estimate_metrics
+    from sim.flight_computer import estimator_configuration, vehicle_model
+    from sim.loop import FlightComputerSetup, fly
+    from sim.mismatch import true_rocket
+    from sim.model_files import model_files
+    from sim.scenario import truth_scenario
+    from sim.scoring import apogee_points
+    from sim.sensors.faults import parse_fault
+    from sim.sensors.suite import with_faults
+    from sim.wind import Wind
+
+    truth = true_rocket(rocket, p.impulse_scale, p.drag_scale, p.burn_time_scale, p.mass_scale, p.cg_shift_m)
+    isa = Atmosphere.isa(rocket.launch.elevation_m)
+    atmosphere = Atmosphere(p.ground_temperature_k, isa.ground_pressure_pa, p.lapse_rate_k_per_m,
+                            rocket.launch.elevation_m)
+    scenario = truth_scenario(truth, wind=Wind(speed_mps=p.wind_speed_mps, from_deg=p.wind_from_deg,
+                                               profile_exponent=p.wind_exponent, turbulence_severity=p.turbulence),
+                              atmosphere=atmosphere, rail_elevation_deg=p.rail_elevation_deg,
+                              rail_azimuth_deg=p.rail_azimuth_deg, turbulence_seed=p.sensor_seed % 100000 + 1)
+    faults = [parse_fault(f"{f.split('@')[0]}:dropout@{f.split('@')[1]}") for f in p.failures.split(";") if f]
+    suite = with_faults(suite, faults)
+    target = rocket.target_apogee_agl_m
+    out = {}
+    with model_files(truth) as files:
+        if spec.mode == "truth":
+            result = fly(files.jsbsim_root, files.model_name, scenario, "truth")
+            apogee = float(np.max(result.record.columns["altitude_agl_m"]))
+            return {"apogee_agl_m": apogee, "apogee_error_m": apogee - target, "points": apogee_points(apogee, target),
+                    "apogee_unbraked_agl_m": apogee}
+        estimator = estimator_configuration(spec.estimator, Path(spec.estimator_config_path)
+                                            if spec.estimator_config_path else None, rocket.launch.elevation_m)
+        setup = FlightComputerSetup(estimator, ControllerConfig(kind=spec.controller, rate_hz=spec.controller_rate_hz,
+                                                                delay_s=1.0 / spec.controller_rate_hz,
+                                                                target_agl_m=target, mach_limit=spec.mach_limit),
+                                    vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
+        result = fly(files.jsbsim_root, files.model_name, scenario, "closed", suite, p.sensor_seed, setup)
+        apogee = float(np.max(result.record.columns["altitude_agl_m"]))
+        out.update({"apogee_agl_m": apogee, "apogee_error_m": apogee - target, "points": apogee_points(apogee, target)})
+        metrics = estimate_metrics(result.estimate, result.record)
+        out.update({k: metrics[k] for k in ("alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps")})
+        if spec.with_oracle:
+            oracle = fly(files.jsbsim_root, files.model_name, scenario, "oracle", suite, p.sensor_seed, setup)
+            apogee_o = float(np.max(oracle.record.columns["altitude_agl_m"]))
+            out.update({"apogee_oracle_agl_m": apogee_o, "points_oracle": apogee_points(apogee_o, target),
+                        "points_lost_to_estimation": apogee_points(apogee_o, target) - out["points"]})
+    return out
+
+
+def run_campaign(spec: CampaignSpec, indices: list[int], workers: int = 1, scheduler: str | None = None,
+                 dask_local: bool = False) -> Iterator[dict]:
+    """Rows as flights finish (not in index order when parallel)."""
+    if scheduler or dask_local:
+        yield from _run_dask(spec, indices, scheduler, workers if dask_local else None)
+    elif workers <= 1:
+        for index in indices:
+            yield fly_flight(spec, index)
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(fly_flight, spec, i): i for i in indices}
+            for future in as_completed(futures):
+                try:
+                    yield future.result()
+                except Exception as exc:  # noqa: BLE001 - a dead worker: record and go on
+                    yield _failed_row(futures[future], f"worker died: {type(exc).__name__}: {exc}")
+
+
+def _run_dask(spec: CampaignSpec, indices: list[int], address: str | None, local_workers: int | None):
+    try:
+        from distributed import Client, LocalCluster, as_completed as dask_completed
+    except ImportError as exc:  # pragma: no cover - dask is a dependency
+        raise TellsimError(f"Dask is not installed ({exc})") from None
+    cluster = None
+    try:
+        if address:
+            try:
+                client = Client(address, timeout="10s")
+            except OSError as exc:
+                raise TellsimError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+        else:
+            cluster = LocalCluster(n_workers=max(1, local_workers or 2), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=50)
+            client = Client(cluster)
+        with client:
+            futures = [client.submit(fly_flight, spec, i, pure=False, key=f"flight-{spec.label}-{spec.seed}-{i}")
+                       for i in indices]
+            index_of = {f.key: i for f, i in zip(futures, indices)}
+            for future in dask_completed(futures):
+                try:
+                    yield future.result()
+                except Exception as exc:  # noqa: BLE001
+                    yield _failed_row(index_of[future.key], f"worker died: {type(exc).__name__}: {exc}")
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _failed_row(index: int, error: str) -> dict:
+    row = {key: "" for key in ROW_KEYS}
+    row.update({"index": index, "status": "failed", "error": error[:300]})
+    return row
+
+
+# -- flights.csv -------------------------------------------------------------------------------
+def read_rows(path: Path) -> list[dict]:
+    if not Path(path).is_file():
+        return []
+    with Path(path).open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def append_row(path: Path, row: dict) -> None:
+    """Append one row (writing the header first if the file is new) and flush it to disk."""
+    path = Path(path)
+    new = not path.exists() or path.stat().st_size == 0
+    with path.open("a", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(ROW_KEYS), extrasaction="ignore")
+        if new:
+            writer.writeheader()
+        writer.writerow({k: _fmt(row.get(k, "")) for k in ROW_KEYS})
+        handle.flush()
+
+
+def _fmt(value):
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    return value
+
+
+def done_indices(path: Path) -> set[int]:
+    return {int(r["index"]) for r in read_rows(path) if r.get("index", "").isdigit()}
+
+
+def numeric(rows: list[dict], key: str) -> np.ndarray:
+    values = []
+    for r in rows:
+        try:
+            values.append(float(r[key]))
+        except (KeyError, ValueError):
+            values.append(np.nan)
+    return np.asarray(values)
+
+
+def with_label(spec: CampaignSpec, label: str, **changes) -> CampaignSpec:
+    return replace(spec, label=label, **changes)

@@ -1,0 +1,218 @@
+"""`tellsim score`: a dispersed campaign (or several, on common random numbers) and its report."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from pathlib import Path
+
+import numpy as np
+
+from sim.errors import TellsimError
+
+
+def add_commands(sub, helpers) -> None:
+    sc = sub.add_parser("score", help="fly a dispersed campaign and report the points")
+    sc.add_argument("--runs", type=helpers["positive_int"], default=200, help="flights (default 200)")
+    sc.add_argument("--workers", type=helpers["positive_int"], default=1, help="local processes (default 1)")
+    sc.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
+    sc.add_argument("--dask-local", action="store_true", help="start a Dask LocalCluster with --workers processes")
+    sc.add_argument("--out", type=Path, default=Path("runs/campaign"), help="output directory")
+    sc.add_argument("--resume", action="store_true", help="keep DIR/flights.csv and fly only the missing flights")
+    sc.add_argument("--seed", type=helpers["seed"], default=1, help="campaign seed (default 1)")
+    sc.add_argument("--mode", choices=("closed", "truth"), default="closed",
+                    help="closed (default) or truth: dispersed flights with the brakes stowed")
+    sc.add_argument("--no-oracle", action="store_true", help="skip the oracle twin of each flight (half the cost)")
+    sc.add_argument("--dispersions", type=Path, default=None, metavar="FILE",
+                    help="dispersion TOML (default sim/configs/dispersions.toml)")
+    sc.add_argument("--rocket", type=Path, default=None)
+    sc.add_argument("--sensors", type=Path, default=None)
+    sc.add_argument("--estimator", default="ekf")
+    sc.add_argument("--estimator-config", type=Path, default=None)
+    sc.add_argument("--controller", choices=("predictive", "pid", "bang_bang"), default="predictive")
+    sc.add_argument("--controller-rate", type=float, default=100.0)
+    sc.add_argument("--mach-limit", type=float, default=0.8)
+    sc.add_argument("--compare", nargs="+", type=Path, default=None, metavar="CONFIG.toml",
+                    help="fly each configuration ([fly] keys: estimator, estimator_config, controller, "
+                         "controller_rate, mach_limit, sensors) on the same flights; paired differences")
+    sc.add_argument("--no-plots", action="store_true")
+
+
+def _spec(args, label="default", overrides=None):
+    from sim.campaign import CampaignSpec
+    from sim.dispersions import load_dispersions
+    from sim.model_files import DEFAULT_ROCKET
+    from sim.sensors.suite import DEFAULT_SUITE
+
+    o = overrides or {}
+    for path in (args.rocket, o.get("sensors") or args.sensors, o.get("estimator_config") or args.estimator_config):
+        if path is not None and not Path(path).is_file():
+            raise TellsimError(f"file not found: {path}")
+    spec = CampaignSpec(
+        rocket_path=str(Path(args.rocket or DEFAULT_ROCKET).resolve()),
+        suite_path=str(Path(o.get("sensors") or args.sensors or DEFAULT_SUITE).resolve()),
+        estimator=o.get("estimator", args.estimator),
+        estimator_config_path=str(Path(o["estimator_config"]).resolve()) if o.get("estimator_config") else
+        (str(args.estimator_config.resolve()) if args.estimator_config else None),
+        controller=o.get("controller", args.controller),
+        controller_rate_hz=float(o.get("controller_rate", args.controller_rate)),
+        mach_limit=float(o.get("mach_limit", args.mach_limit)),
+        dispersions=load_dispersions(args.dispersions),
+        seed=args.seed, mode=args.mode, with_oracle=not args.no_oracle, label=label,
+    )
+    _check_spec(spec)
+    return spec
+
+
+def _check_spec(spec) -> None:
+    """Fail early, before any flight, on what would fail every flight."""
+    from estimator.presets import PRESETS
+
+    if spec.estimator not in PRESETS:
+        raise TellsimError(f"unknown estimator {spec.estimator!r} (known: {', '.join(PRESETS)})")
+    if not (math.isfinite(spec.controller_rate_hz) and spec.controller_rate_hz > 0):
+        raise TellsimError("controller rate must be positive")
+
+
+def _compare_overrides(path: Path) -> dict:
+    from sim.config_reader import read_toml
+
+    data = read_toml(path)
+    table = data.get("fly", {})
+    allowed = {"estimator", "estimator_config", "controller", "controller_rate", "mach_limit", "sensors"}
+    unknown = set(table) - allowed
+    if unknown or set(data) - {"fly"}:
+        raise TellsimError(f"{path}: a --compare configuration has [fly] with {', '.join(sorted(allowed))}; "
+                           f"unknown: {', '.join(sorted(unknown | (set(data) - {'fly'})))}")
+    out = dict(table)
+    for key in ("estimator_config", "sensors"):
+        if key in out:
+            out[key] = str((path.parent / out[key]).resolve()) if not Path(out[key]).is_absolute() else out[key]
+    return out
+
+
+def run_score(args) -> int:
+    from sim.campaign import append_row, done_indices, read_rows, run_campaign
+
+    if args.scheduler and args.dask_local:
+        raise TellsimError("give --scheduler or --dask-local, not both")
+    specs = [(_spec(args), args.out)] if not args.compare else [
+        (_spec(args, path.stem, _compare_overrides(path)), args.out / path.stem) for path in args.compare]
+    if len({label for label, _ in ((s.label, o) for s, o in specs)}) != len(specs):
+        raise TellsimError("--compare configurations need different file names (they name the results)")
+    for spec, out in specs:
+        out.mkdir(parents=True, exist_ok=True)
+        flights = out / "flights.csv"
+        if flights.exists() and not args.resume:
+            raise TellsimError(f"{flights} exists: use --resume to continue it, or another --out")
+        done = done_indices(flights)
+        todo = [i for i in range(args.runs) if i not in done]
+        print(f"campaign {spec.label}: {args.runs} flights, {len(done)} already in {flights}, flying {len(todo)} "
+              f"({'dask ' + (args.scheduler or 'local') if args.scheduler or args.dask_local else f'{args.workers} worker(s)'})")
+        started = time.perf_counter()
+        for n, row in enumerate(run_campaign(spec, todo, args.workers, args.scheduler, args.dask_local), 1):
+            append_row(flights, row)
+            _progress(n, len(todo), started, row)
+        if todo:
+            sys.stderr.write("\n")
+        rows = [r for r in read_rows(flights) if int(r["index"]) < args.runs]
+        _report(rows, out, spec, args)
+    if args.compare:
+        _compare_report(specs, args)
+    return 0
+
+
+def _progress(n: int, total: int, started: float, row: dict) -> None:
+    elapsed = time.perf_counter() - started
+    rate = n / elapsed if elapsed > 0 else 0.0
+    eta = (total - n) / rate if rate > 0 else 0.0
+    width = 30
+    filled = int(width * n / max(total, 1))
+    status = "" if row.get("status") == "ok" else " (last failed)"
+    sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {n}/{total}  {rate * 60:.1f} flights/min  "
+                     f"ETA {int(eta // 60)}:{int(eta % 60):02d}{status}   ")
+    sys.stderr.flush()
+
+
+def summary_figures(rows: list[dict]) -> dict:
+    from sim.campaign import numeric
+
+    ok = [r for r in rows if r["status"] == "ok"]
+    points = numeric(ok, "points")
+    out = {"flights": len(rows), "failed": len(rows) - len(ok)}
+    if len(ok):
+        out.update({"mean_points": float(np.nanmean(points)), "median_points": float(np.nanmedian(points)),
+                    "p5_points": float(np.nanpercentile(points, 5)),
+                    "mean_abs_apogee_error_m": float(np.nanmean(np.abs(numeric(ok, "apogee_error_m"))))})
+        lost = numeric(ok, "points_lost_to_estimation")
+        if np.isfinite(lost).any():
+            out["mean_points_lost_to_estimation"] = float(np.nanmean(lost))
+            out["mean_points_oracle"] = float(np.nanmean(numeric(ok, "points_oracle")))
+    return out
+
+
+def _report(rows: list[dict], out: Path, spec, args) -> None:
+    from sim.campaign_plots import plot_campaign
+    from sim.results import write_json
+
+    figures = summary_figures(rows)
+    lines = [f"# Campaign {spec.label}: {figures['flights']} flights, seed {spec.seed}, mode {spec.mode}", "",
+             f"Estimator {spec.estimator}, controller {spec.controller} at {spec.controller_rate_hz:g} Hz; "
+             f"dispersions {args.dispersions or 'sim/configs/dispersions.toml'}.", ""]
+    for key in ("mean_points", "median_points", "p5_points", "mean_points_oracle", "mean_points_lost_to_estimation",
+                "mean_abs_apogee_error_m", "failed"):
+        if key in figures:
+            value = figures[key]
+            lines.append(f"- {key.replace('_', ' ')}: {value:.2f}" if isinstance(value, float) else
+                         f"- {key.replace('_', ' ')}: {value}")
+    failed = [r for r in rows if r["status"] != "ok"]
+    if failed:
+        lines += ["", "Failed flights:", ""] + [f"- {r['index']}: {r['error']}" for r in failed[:20]]
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    write_json(out / "summary.json", figures)
+    if not args.no_plots and figures.get("flights", 0) - figures.get("failed", 0) > 1:
+        plot_campaign(rows, out / "campaign.png", f"campaign {spec.label}: {figures['flights']} flights")
+    print(f"  {spec.label}: mean {figures.get('mean_points', float('nan')):.1f}, median "
+          f"{figures.get('median_points', float('nan')):.1f}, 5th percentile {figures.get('p5_points', float('nan')):.1f} "
+          f"points" + (f"; lost to estimation {figures['mean_points_lost_to_estimation']:.2f}"
+                       if "mean_points_lost_to_estimation" in figures else "")
+          + f"; {figures['failed']} failed -> {out}/report.md")
+
+
+def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float, int]:
+    """Mean of b - a over the flights both finished, and its 95 % half-width (t-distribution)."""
+    from scipy import stats
+
+    d = b - a
+    d = d[np.isfinite(d)]
+    n = len(d)
+    if n < 2:
+        return (float(d.mean()) if n else float("nan")), float("nan"), n
+    half = float(stats.t.ppf(0.975, n - 1) * d.std(ddof=1) / math.sqrt(n))
+    return float(d.mean()), half, n
+
+
+def _compare_report(specs, args) -> None:
+    from sim.campaign import numeric, read_rows
+
+    tables = {}
+    for spec, out in specs:
+        rows = {int(r["index"]): r for r in read_rows(out / "flights.csv") if r["status"] == "ok"}
+        tables[spec.label] = rows
+    base_label = specs[0][0].label
+    common = sorted(set.intersection(*(set(t) for t in tables.values())))
+    lines = [f"# Paired comparison on {len(common)} common flights (seed {args.seed})", "",
+             "| configuration | mean points | difference to " + base_label + " | 95 % CI |", "|---|---|---|---|"]
+    base = numeric([tables[base_label][i] for i in common], "points")
+    for spec, _ in specs:
+        pts = numeric([tables[spec.label][i] for i in common], "points")
+        diff, half, n = paired_difference(base, pts)
+        lines.append(f"| {spec.label} | {np.nanmean(pts):.2f} | {diff:+.2f} | +-{half:.2f} |")
+    (args.out / "comparison.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines[2:]))
+    print(f"  -> {args.out}/comparison.md")
+
+
+
