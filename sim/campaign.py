@@ -50,6 +50,8 @@ class CampaignSpec:
     mode: str = "closed"            # closed | truth (dispersed truth flights, brakes stowed)
     with_oracle: bool = True
     label: str = "default"
+    kp_per_m: float = 0.01              # PID gains (controller "pid")
+    ki_per_m_s: float = 0.002
 
 
 @functools.lru_cache(maxsize=8)
@@ -115,7 +117,8 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                                             if spec.estimator_config_path else None, rocket.launch.elevation_m)
         setup = FlightComputerSetup(estimator, ControllerConfig(kind=spec.controller, rate_hz=spec.controller_rate_hz,
                                                                 delay_s=1.0 / spec.controller_rate_hz,
-                                                                target_agl_m=target, mach_limit=spec.mach_limit),
+                                                                target_agl_m=target, mach_limit=spec.mach_limit,
+                                                                kp_per_m=spec.kp_per_m, ki_per_m_s=spec.ki_per_m_s),
                                     vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
         result = fly(files.jsbsim_root, files.model_name, scenario, "closed", suite, p.sensor_seed, setup)
         apogee = float(np.max(result.record.columns["altitude_agl_m"]))

@@ -174,6 +174,7 @@ def _parser() -> argparse.ArgumentParser:
     from sim import cli_campaign
 
     cli_campaign.add_commands(sub, {**helpers, "seed": _seed})
+    cli_campaign.add_tune_command(sub, {**helpers, "seed": _seed})
 
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
@@ -538,10 +539,10 @@ def main(argv: list[str] | None = None) -> int:
             return _build(args)
         if args.command == "fit-noise":
             return _fit_noise(args)
-        if args.command == "score":
+        if args.command in ("score", "tune"):
             from sim import cli_campaign
 
-            return cli_campaign.run_score(args)
+            return cli_campaign.run_score(args) if args.command == "score" else cli_campaign.run_tune(args)
         if args.command in ("estimators", "q-schedule", "estimate-log"):
             from sim import cli_estimators
 

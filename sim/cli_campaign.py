@@ -40,6 +40,57 @@ def add_commands(sub, helpers) -> None:
     sc.add_argument("--no-plots", action="store_true")
 
 
+def add_tune_command(sub, helpers) -> None:
+    tn = sub.add_parser("tune", help="co-tune estimator noise and controller for mean points (held-out check)")
+    tn.add_argument("--train", type=helpers["positive_int"], default=100, help="training flights (default 100)")
+    tn.add_argument("--holdout", type=helpers["positive_int"], default=100, help="held-out flights (default 100)")
+    tn.add_argument("--max-evaluations", type=helpers["positive_int"], default=30)
+    tn.add_argument("--quantile", type=float, default=None, help="maximise this percentile instead of the mean")
+    tn.add_argument("--workers", type=helpers["positive_int"], default=1)
+    tn.add_argument("--seed", type=helpers["seed"], default=1)
+    tn.add_argument("--out", type=Path, default=Path("runs/tune"))
+    tn.add_argument("--dispersions", type=Path, default=None)
+    tn.add_argument("--rocket", type=Path, default=None)
+    tn.add_argument("--sensors", type=Path, default=None)
+    tn.add_argument("--estimator", default="ekf")
+    tn.add_argument("--estimator-config", type=Path, default=None)
+    tn.add_argument("--controller", choices=("predictive", "pid", "bang_bang"), default="predictive")
+    tn.add_argument("--controller-rate", type=float, default=100.0)
+    tn.add_argument("--mach-limit", type=float, default=0.8)
+
+
+def run_tune(args) -> int:
+    from sim.tuning import estimator_config_text, run_config_text, tune
+
+    args.mode, args.no_oracle = "closed", True
+    spec = _spec(args, "tune")
+    train = list(range(args.train))
+    holdout = list(range(args.train, args.train + args.holdout))
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    def progress(n, params, score):
+        shown = ", ".join(f"{k} {v:.3g}" for k, v in params.items())
+        print(f"  evaluation {n:3d}: {score:7.2f} points  ({shown})", flush=True)
+
+    print(f"tuning {spec.estimator} + {spec.controller} on {args.train} flights, held out {args.holdout}")
+    result = tune(spec, train, holdout, args.out / "work", args.workers, args.max_evaluations, args.quantile, progress)
+    estimator_file = args.out / "estimator_tuned.toml"
+    estimator_file.write_text(estimator_config_text(spec.estimator, result.parameters))
+    (args.out / "tuned.toml").write_text(run_config_text(spec, estimator_file, result.parameters))
+    what = f"{args.quantile:g}th percentile" if args.quantile is not None else "mean"
+    report = [f"# Co-tuning: {spec.estimator} + {spec.controller}, {what} points", "",
+              f"{args.train} training flights (indices 0-{args.train - 1}), {args.holdout} held out, seed {args.seed}, "
+              f"{result.evaluations} evaluations.", "",
+              "| set | default | tuned |", "|---|---|---|",
+              f"| training | {result.train_default:.2f} | {result.train_tuned:.2f} |",
+              f"| held out | {result.holdout_default:.2f} | {result.holdout_tuned:.2f} |", "",
+              "Parameters: " + ", ".join(f"{k} = {v:.4g}" for k, v in result.parameters.items()), ""]
+    (args.out / "tune_report.md").write_text("\n".join(report))
+    print("\n".join(report[4:8]))
+    print(f"  -> {args.out}/tuned.toml (fly with --config), estimator_tuned.toml, tune_report.md")
+    return 0
+
+
 def _spec(args, label="default", overrides=None):
     from sim.campaign import CampaignSpec
     from sim.dispersions import load_dispersions

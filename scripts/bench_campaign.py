@@ -1,0 +1,44 @@
+"""Benchmark: campaign throughput with 1 and 2 local workers, and the Dask path's overhead.
+
+Flies the same dispersed flights (closed loop, no oracle twin) three ways and prints flights per
+minute: serial, a process pool of 2, a Dask LocalCluster of 2 worker processes. Flights are
+independent, so 2 workers on 2 cores should give close to 2x:
+    .venv/bin/python scripts/bench_campaign.py [--flights 12] [--mode closed|truth]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from sim.campaign import CampaignSpec, run_campaign  # noqa: E402
+from sim.dispersions import load_dispersions  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--flights", type=int, default=12)
+    parser.add_argument("--mode", choices=("closed", "truth"), default="closed")
+    args = parser.parse_args()
+    spec = CampaignSpec(str(REPO / "aircraft/tell/rocket.toml"), str(REPO / "sim/sensors/suites/tell2018.toml"), "ekf",
+                        None, "predictive", 100.0, 0.8, load_dispersions(), seed=2, mode=args.mode, with_oracle=False)
+    indices = list(range(args.flights))
+    timings = {}
+    for label, kwargs in (("serial", dict(workers=1)), ("pool x2", dict(workers=2)),
+                          ("dask local x2", dict(workers=2, dask_local=True))):
+        start = time.perf_counter()
+        rows = list(run_campaign(spec, indices, **kwargs))
+        timings[label] = time.perf_counter() - start
+        failed = sum(r["status"] != "ok" for r in rows)
+        print(f"{label:14s} {len(rows) / timings[label] * 60:7.1f} flights/min  ({timings[label]:.1f} s, {failed} failed)")
+    print(f"speed-up pool x2 / serial      {timings['serial'] / timings['pool x2']:.2f}")
+    print(f"dask overhead vs pool          {timings['dask local x2'] / timings['pool x2'] - 1:+.1%}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,127 @@
+"""Co-tuning of the estimator's noise and the controller together, for expected points.
+
+Parameters (a vector, searched in log space where they are scales):
+
+    baro_scale      the barometer measurement std, every phase, x this       (estimator R)
+    jerk_scale      the jerk process-noise density, every phase, x this      (estimator Q)
+    mach_limit      brakes closed above this estimated Mach                  (controller)
+    kp, ki          PID gains, when the controller is the PID                (controller)
+
+Objective: the mean points (or a quantile) over a fixed training set of dispersed flights:
+common random numbers, so every candidate meets the same launch days. scipy.optimize.minimize
+(Nelder-Mead, bounded by clipping) searches; the result is then flown on a held-out set of
+other flight indices, next to the untuned default.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize
+
+from estimator.config import PHASES
+from estimator.presets import preset
+from sim.campaign import CampaignSpec, numeric, run_campaign
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    parameters: dict[str, float]
+    train_default: float
+    train_tuned: float
+    holdout_default: float
+    holdout_tuned: float
+    evaluations: int
+
+
+def _names(controller: str) -> list[str]:
+    return ["baro_scale", "jerk_scale", "mach_limit"] + (["kp", "ki"] if controller == "pid" else [])
+
+
+def _decode(x: np.ndarray, names: list[str]) -> dict[str, float]:
+    out = {}
+    for name, value in zip(names, x):
+        if name == "mach_limit":
+            out[name] = float(np.clip(value, 0.4, 0.95))
+        else:
+            out[name] = float(math.exp(np.clip(value, -5.0, 5.0)))
+    return out
+
+
+def estimator_config_text(base_name: str, params: dict[str, float]) -> str:
+    """A TOML over the named preset with the scaled noise (loads with estimator.config.load_config)."""
+    base = preset(base_name)
+    lines = [f"# tuned by `tellsim tune` over preset {base_name}", ""]
+    for phase in PHASES:
+        lines.append(f"[measurement_std.{phase}]")
+        lines.append(f"baro_pa = {base.measurement_std[phase]['baro_pa'] * params['baro_scale']:.6g}")
+        lines.append("")
+        lines.append(f"[process_noise.{phase}]")
+        lines.append(f"jerk = {base.process_noise[phase]['jerk'] * params['jerk_scale']:.6g}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def run_config_text(spec: CampaignSpec, estimator_file: Path, params: dict[str, float]) -> str:
+    lines = ["# tuned by `tellsim tune`: fly it with `tellsim fly --config THIS_FILE`", "[fly]",
+             f'estimator = "{spec.estimator}"', f'estimator_config = "{estimator_file.name}"',
+             f'controller = "{spec.controller}"', f"mach_limit = {params['mach_limit']:.4f}"]
+    if "kp" in params:
+        lines += [f"# PID gains: kp = {params['kp']:.6g} /m, ki = {params['ki']:.6g} /(m s) (campaign option)"]
+    return "\n".join(lines) + "\n"
+
+
+def _score(spec: CampaignSpec, indices: list[int], workers: int, quantile: float | None) -> float:
+    rows = list(run_campaign(spec, indices, workers=workers))
+    points = numeric(rows, "points")
+    points = np.where(np.isfinite(points), points, 0.0)      # a failed flight scores nothing
+    return float(np.percentile(points, quantile) if quantile is not None else np.mean(points))
+
+
+def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Path, workers: int = 1,
+         max_evaluations: int = 30, quantile: float | None = None, progress=None) -> TuneResult:
+    names = _names(spec.controller)
+    x0 = np.array([0.0, 0.0, spec.mach_limit] + ([math.log(0.01), math.log(0.002)] if spec.controller == "pid" else []))
+    work_dir.mkdir(parents=True, exist_ok=True)
+    cache: dict[tuple, float] = {}
+    count = 0
+
+    def candidate(params: dict[str, float], tag: str) -> CampaignSpec:
+        path = work_dir / f"estimator_{tag}.toml"
+        path.write_text(estimator_config_text(spec.estimator, params))
+        return replace(spec, estimator_config_path=str(path), mach_limit=params["mach_limit"], with_oracle=False,
+                       label=f"tune-{tag}", kp_per_m=params.get("kp", spec.kp_per_m),
+                       ki_per_m_s=params.get("ki", spec.ki_per_m_s))
+
+    def objective(x: np.ndarray) -> float:
+        nonlocal count
+        params = _decode(x, names)
+        key = tuple(round(v, 6) for v in params.values())
+        if key not in cache:
+            count += 1
+            cache[key] = _score(candidate(params, "trial"), train, workers, quantile)
+            if progress is not None:
+                progress(count, params, cache[key])
+        return -cache[key]
+
+    default_params = _decode(x0, names)
+    train_default = -objective(x0)
+    result = minimize(objective, x0, method="Nelder-Mead",
+                      options={"maxfev": max_evaluations, "xatol": 0.02, "fatol": 0.05,
+                               "initial_simplex": _simplex(x0)})
+    best = _decode(result.x, names)
+    train_tuned = -objective(result.x)
+    if train_tuned < train_default:
+        best, train_tuned = default_params, train_default
+    holdout_default = _score(candidate(default_params, "default"), holdout, workers, quantile)
+    holdout_tuned = _score(candidate(best, "tuned"), holdout, workers, quantile)
+    return TuneResult(best, train_default, train_tuned, holdout_default, holdout_tuned, count)
+
+
+def _simplex(x0: np.ndarray) -> np.ndarray:
+    """Steps of a factor 2 in the scales, 0.05 in the Mach limit."""
+    steps = np.array([math.log(2.0), math.log(2.0), 0.05] + [math.log(2.0)] * (len(x0) - 3))
+    return np.vstack([x0] + [x0 + np.eye(len(x0))[i] * steps[i] for i in range(len(x0))])

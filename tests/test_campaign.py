@@ -1,0 +1,160 @@
+"""Campaigns: reproducible flights, the same rows on every executor, resume, failures recorded."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from sim.campaign import CampaignSpec, append_row, fly_flight, read_rows, run_campaign
+from sim.cli_campaign import paired_difference
+from sim.dispersions import DispersionConfig, draw_flight, load_dispersions
+from tests.conftest import REPO
+
+ROCKET = str(REPO / "aircraft/tell/rocket.toml")
+SUITE = str(REPO / "sim/sensors/suites/tell2018.toml")
+
+
+def spec(**changes):
+    base = dict(rocket_path=ROCKET, suite_path=SUITE, estimator="ekf", estimator_config_path=None,
+                controller="predictive", controller_rate_hz=100.0, mach_limit=0.8,
+                dispersions=load_dispersions(), seed=11, mode="truth")
+    base.update(changes)
+    return CampaignSpec(**base)
+
+
+def comparable(rows):
+    return sorted(({k: v for k, v in r.items() if k != "wall_time_s"} for r in rows), key=lambda r: r["index"])
+
+
+def test_a_flight_is_a_function_of_seed_and_index_alone():
+    d = load_dispersions()
+    a = draw_flight(d, 5, 17, ("baro1", "gps"))
+    assert a == draw_flight(d, 5, 17, ("baro1", "gps"))
+    assert a != draw_flight(d, 5, 18, ("baro1", "gps")) and a != draw_flight(d, 6, 17, ("baro1", "gps"))
+    # the draws follow the configuration: 400 flights' impulse scales have the configured spread
+    impulses = np.array([draw_flight(d, 1, i).impulse_scale for i in range(400)])
+    assert impulses.std() == pytest.approx(d.impulse_std, rel=0.15) and abs(impulses.mean() - 1.0) < 0.005
+    speeds = np.array([draw_flight(d, 1, i).wind_speed_mps for i in range(400)])
+    assert speeds.min() >= 0.0 and speeds.max() <= d.wind_speed_max_mps
+
+
+def test_same_rows_serially_with_a_pool_and_with_dask():
+    s = spec()
+    indices = [0, 1, 2, 3]
+    serial = comparable(run_campaign(s, indices, workers=1))
+    pool = comparable(run_campaign(s, indices, workers=2))
+    dask = comparable(run_campaign(s, indices, workers=2, dask_local=True))
+    assert all(r["status"] == "ok" for r in serial)
+    assert serial == pool == dask
+    # and a flight re-flown alone by its index is the same row
+    assert comparable([fly_flight(s, 2)]) == [serial[2]]
+
+
+def test_a_flight_that_raises_is_recorded_and_the_others_finish():
+    # drag spread so wide that some flights draw a drag scale outside 0.5..2 and raise
+    s = spec(dispersions=DispersionConfig(drag_std=0.6))
+    rows = list(run_campaign(s, list(range(8)), workers=2))
+    failed = [r for r in rows if r["status"] == "failed"]
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert failed and ok and len(rows) == 8
+    assert all("drag_scale must be within" in r["error"] for r in failed)
+    assert all(np.isfinite(float(r["points"])) for r in ok)
+
+
+def test_killed_campaign_resumes_to_exactly_n_rows(tmp_path):
+    out = tmp_path / "camp"
+    command = [sys.executable, "-m", "sim.cli", "score", "--runs", "10", "--mode", "truth", "--seed", "3",
+               "--no-plots", "--out", str(out)]
+    proc = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    flights = out / "flights.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(read_rows(flights)) < 3:
+        time.sleep(0.1)
+    proc.kill()
+    proc.wait()
+    before = len(read_rows(flights))
+    assert 3 <= before < 10
+    refused = subprocess.run(command, cwd=REPO, capture_output=True, text=True)
+    assert refused.returncode == 2 and "--resume" in refused.stderr
+    resumed = subprocess.run(command + ["--resume"], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    rows = read_rows(flights)
+    assert sorted(int(r["index"]) for r in rows) == list(range(10))
+    assert (out / "report.md").exists() and "median points" in (out / "report.md").read_text()
+
+
+def test_rows_are_on_disk_as_soon_as_written(tmp_path):
+    path = tmp_path / "flights.csv"
+    append_row(path, {"index": 0, "status": "ok", "points": 300.5})
+    append_row(path, {"index": 1, "status": "failed", "error": "boom, with a comma"})
+    rows = read_rows(path)
+    assert [r["index"] for r in rows] == ["0", "1"] and rows[1]["error"] == "boom, with a comma"
+    assert float(rows[0]["points"]) == 300.5
+
+
+def test_paired_difference_against_scipy_ttest():
+    from scipy import stats
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(300, 20, 50)
+    b = a + rng.normal(2.0, 1.0, 50)
+    diff, half, n = paired_difference(a, b)
+    t = stats.ttest_rel(b, a)
+    ci = t.confidence_interval(0.95)
+    assert n == 50 and diff == pytest.approx(np.mean(b - a))
+    assert diff - half == pytest.approx(ci.low) and diff + half == pytest.approx(ci.high)
+
+
+def test_closed_campaign_reports_points_lost_to_estimation(tmp_path):
+    out = tmp_path / "closed"
+    result = subprocess.run([sys.executable, "-m", "sim.cli", "score", "--runs", "2", "--seed", "4", "--out", str(out)],
+                            cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    text = (out / "report.md").read_text()
+    for figure in ("mean points", "median points", "p5 points", "points lost to estimation"):
+        assert figure in text
+    rows = read_rows(out / "flights.csv")
+    assert all(r["status"] == "ok" and r["points_oracle"] != "" for r in rows)
+    assert (out / "campaign.png").exists()
+
+
+def test_compare_flies_every_configuration_on_the_same_flights(tmp_path):
+    a, b = tmp_path / "ekf.toml", tmp_path / "steady.toml"
+    a.write_text('[fly]\nestimator = "ekf"\n')
+    b.write_text('[fly]\nestimator = "steady_state"\ncontroller = "pid"\n')
+    out = tmp_path / "cmp"
+    result = subprocess.run([sys.executable, "-m", "sim.cli", "score", "--runs", "2", "--no-oracle", "--no-plots",
+                             "--seed", "5", "--compare", str(a), str(b), "--out", str(out)],
+                            cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    rows_a, rows_b = read_rows(out / "ekf" / "flights.csv"), read_rows(out / "steady" / "flights.csv")
+    # common random numbers: the same dispersed conditions for both
+    for ra, rb in zip(sorted(rows_a, key=lambda r: r["index"]), sorted(rows_b, key=lambda r: r["index"])):
+        assert ra["wind_speed_mps"] == rb["wind_speed_mps"] and ra["sensor_seed"] == rb["sensor_seed"]
+        assert ra["points"] != rb["points"]
+    text = (out / "comparison.md").read_text()
+    assert "| steady |" in text and "95 % CI" in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[fly]\nwind_speed = 3.0\n')
+    refused = subprocess.run([sys.executable, "-m", "sim.cli", "score", "--runs", "1", "--compare", str(bad),
+                              "--out", str(tmp_path / "x")], cwd=REPO, capture_output=True, text=True)
+    assert refused.returncode == 2 and "unknown: wind_speed" in refused.stderr
+
+
+@pytest.mark.slow
+def test_tune_writes_a_configuration_that_flies(tmp_path):
+    out = tmp_path / "tune"
+    result = subprocess.run([sys.executable, "-m", "sim.cli", "tune", "--train", "2", "--holdout", "1",
+                             "--max-evaluations", "3", "--seed", "3", "--out", str(out)],
+                            cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stderr
+    report = (out / "tune_report.md").read_text()
+    assert "| training |" in report and "| held out |" in report
+    flown = subprocess.run([sys.executable, "-m", "sim.cli", "fly", "--config", str(out / "tuned.toml"), "--no-compare",
+                            "--no-plots", "--out", str(tmp_path / "f")], cwd=REPO, capture_output=True, text=True,
+                           timeout=300)
+    assert flown.returncode == 0, flown.stderr
