@@ -52,6 +52,15 @@ def _deployment(text: str) -> float:
     return value
 
 
+def _speed(text: str) -> float | None:
+    if text == "max":
+        return None
+    value = _finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"speed must be positive or 'max', got {text!r}")
+    return value
+
+
 def _positive_float(text: str) -> float:
     value = _finite(text)
     if value <= 0:
@@ -114,6 +123,13 @@ def _parser() -> argparse.ArgumentParser:
                      help="true drag / the flight computer's (model mismatch; default 1)")
     fly.add_argument("--impulse-scale", type=_positive_float, default=1.0, metavar="X",
                      help="true motor impulse / nominal (default 1)")
+    fly.add_argument("--mavlink", default=None, metavar="CONNECTION",
+                     help="closed/oracle: stream MAVLink 2 telemetry after the flight is simulated, e.g. "
+                          "udpout:127.0.0.1:14550 (also writes DIR/flight.tlog)")
+    fly.add_argument("--speed", type=_speed, default=1.0, metavar="X|max",
+                     help="telemetry pacing: X times real time, or max (default 1)")
+    fly.add_argument("--tlog", type=Path, default=None, metavar="FILE", help="closed/oracle: write a MAVLink .tlog")
+    fly.add_argument("--system-id", type=_positive_int, default=1, help="MAVLink system id (default 1)")
     fly.add_argument("--no-compare", action="store_true",
                      help="closed/oracle: skip the unbraked and oracle comparison flights")
     fly.add_argument("--fault", action="append", default=[], metavar="SENSOR:KIND@T[-T_END][=VALUE]",
@@ -176,6 +192,11 @@ def _parser() -> argparse.ArgumentParser:
     cli_campaign.add_commands(sub, {**helpers, "seed": _seed})
     cli_campaign.add_tune_command(sub, {**helpers, "seed": _seed})
 
+    replay = sub.add_parser("replay", help="re-stream a recorded .tlog to a ground station")
+    replay.add_argument("tlog", type=Path)
+    replay.add_argument("--mavlink", required=True, metavar="CONNECTION")
+    replay.add_argument("--speed", type=_speed, default=1.0, metavar="X|max")
+
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
     build.add_argument("--out-dir", type=Path, default=None,
@@ -228,8 +249,14 @@ def _fly(args) -> int:
     estimator_config = None
     if args.mode in ("closed", "oracle") or args.estimator or args.estimator_config:
         estimator_config = estimator_configuration(args.estimator, args.estimator_config, rocket.launch.elevation_m)
+    if args.mavlink:
+        from sim.telemetry.link import check_connection
+
+        check_connection(args.mavlink)
     if args.mode in ("closed", "oracle"):
         return _fly_closed(args, rocket, scenario, suite, estimator_config)
+    if args.mavlink or args.tlog:
+        raise TellsimError("--mavlink and --tlog stream closed or oracle flights")
     if args.drag_scale != 1.0 or args.impulse_scale != 1.0:
         raise TellsimError("--drag-scale and --impulse-scale are model mismatch for --mode closed or oracle")
 
@@ -373,7 +400,21 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
             plot_closed_loop(results, args.mode, staging / "closed_loop.png", title, rocket.target_apogee_agl_m)
             plot_truth_overview(main.record, staging / "flight.png", title, rocket.target_apogee_agl_m)
             plot_ground_track(main.record, staging / "ground_track.png", title)
+        messages = None
+        if args.mavlink or args.tlog:
+            from sim.telemetry.messages import flight_messages
+            from sim.telemetry.tlog import write_tlog
+
+            messages = flight_messages(main, rocket.launch.latitude_deg, rocket.launch.longitude_deg,
+                                       rocket.launch.elevation_m)
+            if args.mavlink:
+                write_tlog(staging / "flight.tlog", messages, args.system_id)
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
+    if args.tlog:
+        from sim.telemetry.tlog import write_tlog
+
+        args.tlog.parent.mkdir(parents=True, exist_ok=True)
+        print(f"  tlog        {write_tlog(args.tlog, messages, args.system_id)} packets -> {args.tlog}")
     print(f"{rocket.name}: {args.mode} loop, controller {args.controller}, estimator {estimator_config.name}")
     print(f"  apogee      {summary['apogee_agl_m']:8.1f} m AGL at {summary['apogee_time_s']:.2f} s "
           f"(target {summary['target_agl_m']:.0f} m, error {summary['apogee_error_m']:+.1f} m)")
@@ -412,6 +453,22 @@ def _plot_sensors(suite, samples, record, directory: Path, seed: int) -> None:
     for sensor in suite.sensors:
         plot_sensor(sensor, samples[sensor.spec.id], record, directory / f"{sensor.spec.id}.png")
     plot_noise_psd(suite, directory / "noise_psd.png", np.random.default_rng(seed))
+
+
+def _replay(args) -> int:
+    from sim.telemetry.link import check_connection, stream
+    from sim.telemetry.tlog import read_tlog
+
+    check_connection(args.mavlink)
+    packets = read_tlog(args.tlog)
+    if not packets:
+        raise TellsimError(f"{args.tlog}: no MAVLink packets")
+    system = packets[0][1].get_srcSystem()
+    report = stream(packets, args.mavlink, args.speed, system_id=system, component_id=packets[0][1].get_srcComponent())
+    if not report.connected:
+        raise TellsimError(f"cannot open {args.mavlink}: {report.error}")
+    print(f"replayed {report.sent} of {len(packets)} packets from {args.tlog} to {args.mavlink}")
+    return 0
 
 
 def _build(args) -> int:
@@ -539,6 +596,8 @@ def main(argv: list[str] | None = None) -> int:
             return _build(args)
         if args.command == "fit-noise":
             return _fit_noise(args)
+        if args.command == "replay":
+            return _replay(args)
         if args.command in ("score", "tune"):
             from sim import cli_campaign
 

@@ -1,0 +1,110 @@
+"""MAVLink telemetry: what is sent, the tlog, streaming that never changes the flight."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from sim.errors import TellsimError
+from sim.results import read_columns_csv
+from sim.telemetry.link import check_connection, stream
+from sim.telemetry.tlog import read_tlog
+from tests.conftest import REPO
+
+
+@pytest.fixture(scope="module")
+def streamed(tmp_path_factory):
+    """One closed-loop flight streamed unpaced to a UDP port nobody listens on, and one without."""
+    base = tmp_path_factory.mktemp("tm")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    run = lambda *extra, out: subprocess.run(  # noqa: E731
+        [sys.executable, "-m", "sim.cli", "fly", "--no-compare", "--no-plots", "--out", str(base / out), *extra],
+        cwd=REPO, capture_output=True, text=True, timeout=600)
+    with_link = run("--mavlink", f"udpout:127.0.0.1:{port}", "--speed", "max", out="link")
+    without = run(out="plain")
+    assert with_link.returncode == 0, with_link.stderr
+    assert without.returncode == 0, without.stderr
+    return base
+
+
+def test_streaming_to_nobody_leaves_the_flight_unchanged(streamed):
+    a = json.loads((streamed / "link" / "summary.json").read_text())
+    b = json.loads((streamed / "plain" / "summary.json").read_text())
+    drop = {"wall_time_s"}
+    assert {k: v for k, v in a.items() if k not in drop} == {k: v for k, v in b.items() if k not in drop}
+
+
+def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
+    tlog = streamed / "link" / "flight.tlog"
+    ours = read_tlog(tlog)
+    reader = mavutil.mavlink_connection(str(tlog), dialect="common")
+    theirs = []
+    while (msg := reader.recv_match()) is not None:
+        theirs.append(msg)
+    assert len(theirs) == len(ours) > 1000
+    assert [m.get_type() for m in theirs] == [m.get_type() for _, m in ours]
+    heartbeats = [m for m in theirs if m.get_type() == "HEARTBEAT"]
+    assert heartbeats[0] is theirs[0] and all(m.type == mavutil.mavlink.MAV_TYPE_ROCKET for m in heartbeats)
+    # about 1 Hz of simulation time
+    times = np.array([m._timestamp for m in heartbeats])
+    assert np.allclose(np.diff(times), 1.0, atol=1e-3)
+    # ALTITUDE peaks at the estimate's highest altitude (float32 in the message)
+    estimate = read_columns_csv(streamed / "link" / "estimate.csv")
+    peak = max(m.altitude_relative for m in theirs if m.get_type() == "ALTITUDE")
+    assert peak == pytest.approx(estimate["h_m"].max(), abs=0.5)
+    # the brake command values are the controller's commands
+    control = read_columns_csv(streamed / "link" / "control.csv")
+    sent = {round(m.value, 4) for m in theirs if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "brake_cmd"}
+    assert sent <= {round(v, 4) for v in control["command"]} | {0.0} and len(sent) > 10
+    # vertical speed in cm/s is clamped to int16, not wrapped
+    vz = [m.vz for m in theirs if m.get_type() == "GLOBAL_POSITION_INT"]
+    assert min(vz) >= -32768 and max(vz) <= 32767 and min(vz) < -20000
+    gps = [m.fix_type for m in theirs if m.get_type() == "GPS_RAW_INT"]
+    assert 1 in gps and 3 in gps
+    texts = [m.text for m in theirs if m.get_type() == "STATUSTEXT"]
+    assert any(t.startswith("apogee") for t in texts) and "burnout detected" in texts
+
+
+def test_a_listener_receives_the_stream():
+    received = []
+    listener = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="common")
+    port = listener.port.getsockname()[1]
+    from pymavlink.dialects.v20 import common as mav
+
+    messages = [(0.01 * i, mav.MAVLink_named_value_float_message(i, b"brake_cmd", float(i))) for i in range(50)]
+
+    def receive():
+        while len(received) < 50:
+            msg = listener.recv_match(blocking=True, timeout=5)
+            if msg is None:
+                return
+            received.append(msg)
+
+    thread = threading.Thread(target=receive)
+    thread.start()
+    report = stream(messages, f"udpout:127.0.0.1:{port}", speed=None)
+    thread.join(10)
+    assert report.sent == 50 and [m.value for m in received] == [float(i) for i in range(50)]
+
+
+@pytest.mark.parametrize("text", ["udpout:127.0.0.1", "http://x:80", "udpout:host:99999", "tcp:"])
+def test_bad_connection_strings_are_clear_errors(text):
+    with pytest.raises(TellsimError, match="--mavlink"):
+        check_connection(text)
+
+
+def test_unreadable_tlog_is_one_line(tmp_path):
+    bad = tmp_path / "bad.tlog"
+    bad.write_bytes(b"\x00" * 8 + b"not mavlink at all")
+    result = subprocess.run([sys.executable, "-m", "sim.cli", "replay", str(bad), "--mavlink", "udpout:127.0.0.1:14550"],
+                            cwd=REPO, capture_output=True, text=True)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1 and "not a MAVLink tlog" in result.stderr
