@@ -4,6 +4,7 @@ Parameters (a vector, searched in log space where they are scales):
 
     baro_scale      the barometer measurement std, every phase, x this       (estimator R)
     jerk_scale      the jerk process-noise density, every phase, x this      (estimator Q)
+    lapse_rate      the lapse rate the estimator assumes (K/m)               (estimator model)
     mach_limit      brakes closed above this estimated Mach                  (controller)
     kp, ki          PID gains, when the controller is the PID                (controller)
 
@@ -38,7 +39,7 @@ class TuneResult:
 
 
 def _names(controller: str) -> list[str]:
-    return ["baro_scale", "jerk_scale", "mach_limit"] + (["kp", "ki"] if controller == "pid" else [])
+    return ["baro_scale", "jerk_scale", "lapse_rate", "mach_limit"] + (["kp", "ki"] if controller == "pid" else [])
 
 
 def _decode(x: np.ndarray, names: list[str]) -> dict[str, float]:
@@ -46,6 +47,8 @@ def _decode(x: np.ndarray, names: list[str]) -> dict[str, float]:
     for name, value in zip(names, x):
         if name == "mach_limit":
             out[name] = float(np.clip(value, 0.4, 0.95))
+        elif name == "lapse_rate":
+            out[name] = float(np.clip(value, 0.0, 0.0095))
         else:
             out[name] = float(math.exp(np.clip(value, -5.0, 5.0)))
     return out
@@ -54,7 +57,8 @@ def _decode(x: np.ndarray, names: list[str]) -> dict[str, float]:
 def estimator_config_text(base_name: str, params: dict[str, float]) -> str:
     """A TOML over the named preset with the scaled noise (loads with estimator.config.load_config)."""
     base = preset(base_name)
-    lines = [f"# tuned by `tellsim tune` over preset {base_name}", ""]
+    lines = [f"# tuned by `tellsim tune` over preset {base_name}", "",
+             "[estimator]", f"lapse_rate_k_per_m = {params.get('lapse_rate', base.lapse_rate_k_per_m):.6g}", ""]
     for phase in PHASES:
         lines.append(f"[measurement_std.{phase}]")
         lines.append(f"baro_pa = {base.measurement_std[phase]['baro_pa'] * params['baro_scale']:.6g}")
@@ -84,7 +88,8 @@ def _score(spec: CampaignSpec, indices: list[int], workers: int, quantile: float
 def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Path, workers: int = 1,
          max_evaluations: int = 30, quantile: float | None = None, progress=None) -> TuneResult:
     names = _names(spec.controller)
-    x0 = np.array([0.0, 0.0, spec.mach_limit] + ([math.log(0.01), math.log(0.002)] if spec.controller == "pid" else []))
+    x0 = np.array([0.0, 0.0, 0.0065, spec.mach_limit]
+                  + ([math.log(0.01), math.log(0.002)] if spec.controller == "pid" else []))
     work_dir.mkdir(parents=True, exist_ok=True)
     cache: dict[tuple, float] = {}
     count = 0
@@ -122,6 +127,6 @@ def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Pat
 
 
 def _simplex(x0: np.ndarray) -> np.ndarray:
-    """Steps of a factor 2 in the scales, 0.05 in the Mach limit."""
-    steps = np.array([math.log(2.0), math.log(2.0), 0.05] + [math.log(2.0)] * (len(x0) - 3))
+    """Steps of a factor 2 in the scales, 0.001 K/m in the lapse rate, 0.05 in the Mach limit."""
+    steps = np.array([math.log(2.0), math.log(2.0), 0.001, 0.05] + [math.log(2.0)] * (len(x0) - 4))
     return np.vstack([x0] + [x0 + np.eye(len(x0))[i] * steps[i] for i in range(len(x0))])
