@@ -82,13 +82,19 @@ def estimate_over(config: EstimatorConfig, sensors: list[SensorInfo], samples, s
         for sid in est.used_this_step:
             if sid in used:
                 used[sid][i] = 1.0
+    return estimate_record(est, t, x, var, used)
+
+
+def estimate_record(est: FlightEstimator, t: np.ndarray, x: np.ndarray, var: np.ndarray,
+                    used: dict[str, np.ndarray]) -> EstimateRecord:
+    """The record of a finished estimator run: states, variances, used_<sensor>, events, health."""
     columns = {"time_s": t}
     for j, name in enumerate(est.model.states):
         columns[f"{name}{_UNITS[name]}"] = x[:, j]
     for j, name in enumerate(est.model.states):
         columns[f"{name}_var"] = var[:, j]
-    for sid in ids:
-        columns[f"used_{sid}"] = used[sid]
+    for sid, flags in used.items():
+        columns[f"used_{sid}"] = flags
     events = {k: v for k, v in (("launch_time_s", est.launch_time_s), ("burnout_time_s", est.burnout_time_s),
                                 ("apogee_time_s", est.apogee_time_s)) if v is not None}
     health = {sid: {"used": h.used, "rejected": h.rejected, "invalid": h.invalid, "dropped_at_end": h.dropped}

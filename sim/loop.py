@@ -33,7 +33,7 @@ from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator
 from estimator.samples import Sample
 from sim.errors import TellsimError
-from sim.estimation import CHANNEL_ORDER, EstimateRecord, sensor_infos
+from sim.estimation import CHANNEL_ORDER, EstimateRecord, estimate_record, sensor_infos
 from sim.sensors.sampling import sensor_rng
 from sim.sensors.stream import SensorStream
 from sim.sensors.suite import SensorSuite
@@ -157,21 +157,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
         control["state"].append(_STATE_CODES[decision.state])
 
     record = flight.record()
-    columns = {"time_s": est_t[:k]}
-    from sim.estimation import _UNITS
-
-    for j, name in enumerate(estimator.model.states):
-        columns[f"{name}{_UNITS[name]}"] = est_x[:k, j]
-    for j, name in enumerate(estimator.model.states):
-        columns[f"{name}_var"] = est_var[:k, j]
-    for sid in used:
-        columns[f"used_{sid}"] = used[sid][:k]
-    events = {key: v for key, v in (("launch_time_s", estimator.launch_time_s),
-                                    ("burnout_time_s", estimator.burnout_time_s),
-                                    ("apogee_time_s", estimator.apogee_time_s)) if v is not None}
-    health = {sid: {"used": h.used, "rejected": h.rejected, "invalid": h.invalid, "dropped_at_end": h.dropped}
-              for sid, h in estimator.health().items()}
-    estimate = EstimateRecord(columns, estimator.model.states, events, health)
+    estimate = estimate_record(estimator, est_t[:k], est_x[:k], est_var[:k], {sid: f[:k] for sid, f in used.items()})
     samples = {sid: {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
                for sid, parts in emitted.items() if parts}
     faults = {sid: stream.faults for sid, stream in streams.items() if stream.faults}
