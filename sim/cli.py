@@ -1,7 +1,11 @@
-"""`tellsim`: the command line. The only module that prints.
+"""`tellsim`: the command line. The CLI modules (cli*.py) are the only ones that print.
 
-    tellsim fly --mode truth [--brakes X] --out DIR    fly one flight, write results and plots
-    tellsim build [--rocket FILE] [--check]            write/check the JSBSim files of a rocket
+    tellsim fly [--mode closed|oracle|open|truth] --out DIR   one flight, its results and plots
+    tellsim estimators | estimate-log | q-schedule            the estimator family (cli_estimators)
+    tellsim score | tune                                      campaigns and co-tuning (cli_campaign)
+    tellsim replay FILE.tlog --mavlink CONN                   re-stream recorded telemetry
+    tellsim fit-noise LOG --out FILE                          AR noise models from a real log
+    tellsim build [--rocket FILE] [--check]                   write/check the JSBSim files of a rocket
 
 Bad input ends with one line `tellsim: error: ...` on stderr and exit status 2.
 """

@@ -159,7 +159,7 @@ def run_estimate_log(args) -> int:
 
     import numpy as np
 
-    from sim.cli import estimator_configuration
+    from sim.flight_computer import estimator_configuration
     from sim.estimation import estimate_over
     from sim.flight_logs import G0, parse_mapping, read_cats, read_generic_csv
     from sim.results import staged_output, write_columns_csv, write_json
