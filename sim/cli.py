@@ -134,6 +134,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="telemetry pacing: X times real time, or max (default 1)")
     fly.add_argument("--tlog", type=Path, default=None, metavar="FILE", help="closed/oracle: write a MAVLink .tlog")
     fly.add_argument("--system-id", type=_positive_int, default=1, help="MAVLink system id (default 1)")
+    fly.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                     help="sign the telemetry (MAVLink 2) with this 32-byte key (raw or hex)")
+    fly.add_argument("--signing-passphrase", default=None, metavar="TEXT",
+                     help="sign the telemetry with SHA-256(TEXT) as the key")
     fly.add_argument("--no-compare", action="store_true",
                      help="closed/oracle: skip the unbraked and oracle comparison flights")
     fly.add_argument("--fault", action="append", default=[], metavar="SENSOR:KIND@T[-T_END][=VALUE]",
@@ -257,6 +261,7 @@ def _fly(args) -> int:
         from sim.telemetry.link import check_connection
 
         check_connection(args.mavlink)
+    args.signing = _signing_key(args)
     if args.mode in ("closed", "oracle"):
         return _fly_closed(args, rocket, scenario, suite, estimator_config)
     if args.mavlink or args.tlog:
@@ -412,13 +417,14 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
             messages = flight_messages(main, rocket.launch.latitude_deg, rocket.launch.longitude_deg,
                                        rocket.launch.elevation_m)
             if args.mavlink:
-                write_tlog(staging / "flight.tlog", messages, args.system_id)
+                write_tlog(staging / "flight.tlog", messages, args.system_id, signing_key=args.signing)
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
     if args.tlog:
         from sim.telemetry.tlog import write_tlog
 
         args.tlog.parent.mkdir(parents=True, exist_ok=True)
-        print(f"  tlog        {write_tlog(args.tlog, messages, args.system_id)} packets -> {args.tlog}")
+        print(f"  tlog        {write_tlog(args.tlog, messages, args.system_id, signing_key=args.signing)} packets "
+              f"-> {args.tlog}")
     print(f"{rocket.name}: {args.mode} loop, controller {args.controller}, estimator {estimator_config.name}")
     print(f"  apogee      {summary['apogee_agl_m']:8.1f} m AGL at {summary['apogee_time_s']:.2f} s "
           f"(target {summary['target_agl_m']:.0f} m, error {summary['apogee_error_m']:+.1f} m)")
@@ -457,6 +463,18 @@ def _plot_sensors(suite, samples, record, directory: Path, seed: int) -> None:
     for sensor in suite.sensors:
         plot_sensor(sensor, samples[sensor.spec.id], record, directory / f"{sensor.spec.id}.png")
     plot_noise_psd(suite, directory / "noise_psd.png", np.random.default_rng(seed))
+
+
+def _signing_key(args) -> bytes | None:
+    from sim.telemetry.signing import key_from_file, key_from_passphrase
+
+    if args.signing_key is not None and args.signing_passphrase is not None:
+        raise TellsimError("give --signing-key or --signing-passphrase, not both")
+    if args.signing_key is not None:
+        return key_from_file(args.signing_key)
+    if args.signing_passphrase is not None:
+        return key_from_passphrase(args.signing_passphrase)
+    return None
 
 
 def _replay(args) -> int:
@@ -508,7 +526,7 @@ def _fit_noise(args) -> int:
 
 FLY_DEFAULTS = Path(__file__).resolve().parent / "configs" / "fly.toml"
 REPO_ROOT = Path(__file__).resolve().parent.parent
-_NOT_CONFIG = {"config", "print_config", "command"}
+_NOT_CONFIG = {"config", "print_config", "command", "signing_passphrase"}   # no secrets in printed configs
 
 
 def _fly_config_layer(fly, path: Path, relative_to: Path) -> dict:

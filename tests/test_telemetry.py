@@ -108,3 +108,45 @@ def test_unreadable_tlog_is_one_line(tmp_path):
     result = subprocess.run([sys.executable, "-m", "sim.cli", "replay", str(bad), "--mavlink", "udpout:127.0.0.1:14550"],
                             cwd=REPO, capture_output=True, text=True)
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and "not a MAVLink tlog" in result.stderr
+
+
+@pytest.mark.parametrize("receiver_key, expected", [(b"k" * 32, 30), (b"w" * 32, 0)])
+def test_signed_stream_is_accepted_with_the_right_key_only(receiver_key, expected):
+    from pymavlink.dialects.v20 import common as mav
+
+    listener = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="common")
+    listener.setup_signing(receiver_key, sign_outgoing=False)
+    port = listener.port.getsockname()[1]
+    messages = [(0.01 * i, mav.MAVLink_named_value_float_message(i, b"apo_pred", float(i))) for i in range(30)]
+    received = []
+
+    def receive():
+        quiet = 0
+        while len(received) < 30 and quiet < 20:
+            try:
+                msg = listener.recv_match(blocking=True, timeout=0.1)
+            except Exception:  # noqa: BLE001 - pymavlink raises on a bad signature
+                continue
+            if msg is None:
+                quiet += 1
+            elif msg.get_type() == "NAMED_VALUE_FLOAT":
+                received.append(msg)
+
+    thread = threading.Thread(target=receive)
+    thread.start()
+    report = stream(messages, f"udpout:127.0.0.1:{port}", speed=None, signing_key=b"k" * 32)
+    thread.join(10)
+    assert report.sent == 30 and len(received) == expected
+
+
+def test_signing_keys_from_file_and_passphrase(tmp_path):
+    from sim.telemetry.signing import key_from_file, key_from_passphrase
+
+    hexfile = tmp_path / "key.hex"
+    hexfile.write_text("ab" * 32 + "\n")
+    assert key_from_file(hexfile) == bytes.fromhex("ab" * 32)
+    assert len(key_from_passphrase("tell")) == 32 and key_from_passphrase("tell") != key_from_passphrase("Tell")
+    short = tmp_path / "short.key"
+    short.write_text("1234")
+    with pytest.raises(TellsimError, match="32 raw bytes or 64 hex"):
+        key_from_file(short)

@@ -47,8 +47,9 @@ class StreamReport:
 
 
 def stream(messages, connection: str, speed: float | None = 1.0, system_id: int = 1, component_id: int = 1,
-           clock=time.monotonic, sleep=time.sleep) -> StreamReport:
-    """Send [(sim time s, message)] paced at `speed` x real time (None: as fast as possible)."""
+           clock=time.monotonic, sleep=time.sleep, signing_key: bytes | None = None) -> StreamReport:
+    """Send [(sim time s, message)] paced at `speed` x real time (None: as fast as possible),
+    signed with `signing_key` (MAVLink 2 signing) if given."""
     report = StreamReport()
     try:
         link = mavutil.mavlink_connection(check_connection(connection), source_system=system_id,
@@ -58,6 +59,11 @@ def stream(messages, connection: str, speed: float | None = 1.0, system_id: int 
     except Exception as exc:  # noqa: BLE001 - a refused TCP port must not break the run
         report.connected, report.error = False, f"{type(exc).__name__}: {exc}"
         return report
+    if signing_key is not None:
+        from sim.telemetry.messages import EPOCH_UNIX_S
+        from sim.telemetry.signing import enable
+
+        enable(link.mav, signing_key, EPOCH_UNIX_S + (messages[0][0] if messages else 0.0))
     try:
         start_wall = clock()
         t_first = messages[0][0] if messages else 0.0

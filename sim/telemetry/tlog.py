@@ -18,9 +18,14 @@ def packer(system_id: int = 1, component_id: int = 1) -> "mav.MAVLink":
     return link
 
 
-def write_tlog(path: Path, messages, system_id: int = 1, component_id: int = 1) -> int:
-    """Write [(sim time s, message)] as a tlog; returns the number of packets."""
+def write_tlog(path: Path, messages, system_id: int = 1, component_id: int = 1,
+               signing_key: bytes | None = None) -> int:
+    """Write [(sim time s, message)] as a tlog (signed if a key is given); returns the packets."""
     link = packer(system_id, component_id)
+    if signing_key is not None:
+        from sim.telemetry.signing import enable
+
+        enable(link, signing_key, EPOCH_UNIX_S + (messages[0][0] if messages else 0.0))
     n = 0
     with Path(path).open("wb") as handle:
         for ts, message in messages:
