@@ -150,3 +150,42 @@ def test_signing_keys_from_file_and_passphrase(tmp_path):
     short.write_text("1234")
     with pytest.raises(TellsimError, match="32 raw bytes or 64 hex"):
         key_from_file(short)
+
+
+def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_path):
+    """MAVProxy headless on a loopback port receives a stream of the flight's tlog at 10x."""
+    import shutil
+    import time
+
+    mavproxy = shutil.which("mavproxy.py") or str(REPO / ".venv" / "bin" / "mavproxy.py")
+    if not (REPO / ".venv" / "bin" / "mavproxy.py").exists() and shutil.which("mavproxy.py") is None:
+        pytest.skip("MAVProxy is not installed (./tellsim installs it)")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    log = tmp_path / "mavproxy.tlog"
+    proc = subprocess.Popen([sys.executable, mavproxy, f"--master=udpin:127.0.0.1:{port}", "--daemon",
+                             "--non-interactive", "--default-modules=log", f"--state-basedir={tmp_path}",
+                             f"--logfile={log}"], cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(3.0)
+        replay = subprocess.run([sys.executable, "-m", "sim.cli", "replay", str(streamed / "link" / "flight.tlog"),
+                                 "--mavlink", f"udpout:127.0.0.1:{port}", "--speed", "10"],
+                                cwd=REPO, capture_output=True, text=True, timeout=120)
+        assert replay.returncode == 0, replay.stderr
+        time.sleep(1.5)
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    reader = mavutil.mavlink_connection(str(log), dialect="common")
+    got = []
+    while (msg := reader.recv_match()) is not None:
+        got.append(msg)
+    heartbeats = [m for m in got if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1]
+    assert heartbeats and all(m.type == mavutil.mavlink.MAV_TYPE_ROCKET for m in heartbeats)
+    estimate = read_columns_csv(streamed / "link" / "estimate.csv")
+    peak = max(m.altitude_relative for m in got if m.get_type() == "ALTITUDE")
+    assert peak == pytest.approx(estimate["h_m"].max(), abs=0.5)
+    control = read_columns_csv(streamed / "link" / "control.csv")
+    commands = {round(m.value, 4) for m in got if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "brake_cmd"}
+    assert commands and commands <= {round(v, 4) for v in control["command"]} | {0.0}
