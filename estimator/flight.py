@@ -155,6 +155,8 @@ class FlightEstimator:
         self._last_accel_s = -math.inf
         self._accel_fresh = False
         self.used_this_step: list[str] = []
+        # last test ratio sqrt(nu^2 / s / gate) per measured quantity (1 = on the gate): ESTIMATOR_STATUS
+        self.innovation_ratio = {"height": 0.0, "velocity": 0.0, "accel": 0.0}
         self.has_accel = any(s.kind == "accelerometer" for s in sensors)
         self.has_gyro = any(s.kind == "gyroscope" for s in sensors)
         if config.projection in ("attitude", "pitch") and not self.has_gyro:
@@ -301,6 +303,7 @@ class FlightEstimator:
         nu, s, token = self.core.innovation(m)
         nis = nu * nu / s
         cfg = self.config
+        self.innovation_ratio[group] = float(nis / cfg.gate_nis) ** 0.5
         if nis <= cfg.gate_nis:
             src.rejected_in_row = 0
             src.forced = False
@@ -561,6 +564,7 @@ class FlightEstimator:
         r_v = cfg.r_std(self.phase, "gps_vz_mps") ** 2
         m = self._linear("v", v_up + a_est * latency, r_v, src.info.id + "_vz")
         nu, s_v, token = self.core.innovation(m)
+        self.innovation_ratio["velocity"] = float(nu * nu / s_v / cfg.gate_nis) ** 0.5
         if nu * nu / s_v <= cfg.gate_nis:
             self.core.accept(token)
 

@@ -75,6 +75,7 @@ def estimate_over(config: EstimatorConfig, sensors: list[SensorInfo], samples, s
     var = np.empty((len(t), n))
     ids = [s.id for s in sensors]
     used = {sid: np.zeros(len(t)) for sid in ids}
+    ratios = {k: np.zeros(len(t)) for k in RATIO_COLUMNS}
     for i, (ti, arrived) in enumerate(zip(t.tolist(), per_step)):
         est.step(ti, arrived)
         x[i] = est.x
@@ -82,11 +83,16 @@ def estimate_over(config: EstimatorConfig, sensors: list[SensorInfo], samples, s
         for sid in est.used_this_step:
             if sid in used:
                 used[sid][i] = 1.0
-    return estimate_record(est, t, x, var, used)
+        for k, group in RATIO_COLUMNS.items():
+            ratios[k][i] = est.innovation_ratio[group]
+    return estimate_record(est, t, x, var, used, ratios)
+
+
+RATIO_COLUMNS = {"test_ratio_height": "height", "test_ratio_velocity": "velocity", "test_ratio_accel": "accel"}
 
 
 def estimate_record(est: FlightEstimator, t: np.ndarray, x: np.ndarray, var: np.ndarray,
-                    used: dict[str, np.ndarray]) -> EstimateRecord:
+                    used: dict[str, np.ndarray], ratios: dict[str, np.ndarray] | None = None) -> EstimateRecord:
     """The record of a finished estimator run: states, variances, used_<sensor>, events, health."""
     columns = {"time_s": t}
     for j, name in enumerate(est.model.states):
@@ -95,6 +101,7 @@ def estimate_record(est: FlightEstimator, t: np.ndarray, x: np.ndarray, var: np.
         columns[f"{name}_var"] = var[:, j]
     for sid, flags in used.items():
         columns[f"used_{sid}"] = flags
+    columns.update(ratios or {})
     events = {k: v for k, v in (("launch_time_s", est.launch_time_s), ("burnout_time_s", est.burnout_time_s),
                                 ("apogee_time_s", est.apogee_time_s)) if v is not None}
     health = {sid: {"used": h.used, "rejected": h.rejected, "invalid": h.invalid, "dropped_at_end": h.dropped}

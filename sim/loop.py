@@ -33,7 +33,7 @@ from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator
 from estimator.samples import Sample
 from sim.errors import TellsimError
-from sim.estimation import CHANNEL_ORDER, EstimateRecord, estimate_record, sensor_infos
+from sim.estimation import CHANNEL_ORDER, RATIO_COLUMNS, EstimateRecord, estimate_record, sensor_infos
 from sim.sensors.sampling import sensor_rng
 from sim.sensors.stream import SensorStream
 from sim.sensors.suite import SensorSuite
@@ -91,6 +91,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     est_var = np.empty((n_max, n_states))
     est_t = np.empty(n_max)
     used = {s.id: np.zeros(n_max) for s in infos}
+    ratios = {k: np.zeros(n_max) for k in RATIO_COLUMNS}
     emitted: dict[str, list] = {s.spec.id: [] for s in suite.sensors}
     control = {"time_s": [], "command": [], "predicted_apogee_m": [], "state": []}
     pending: deque = deque()
@@ -127,6 +128,8 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
             for sid in estimator.used_this_step:
                 if sid in used:
                     used[sid][k] = 1.0
+            for key, group in RATIO_COLUMNS.items():
+                ratios[key][k] = estimator.innovation_ratio[group]
             k += 1
         if brakes is None:
             continue
@@ -157,7 +160,8 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
         control["state"].append(_STATE_CODES[decision.state])
 
     record = flight.record()
-    estimate = estimate_record(estimator, est_t[:k], est_x[:k], est_var[:k], {sid: f[:k] for sid, f in used.items()})
+    estimate = estimate_record(estimator, est_t[:k], est_x[:k], est_var[:k], {sid: f[:k] for sid, f in used.items()},
+                               {key: r[:k] for key, r in ratios.items()})
     samples = {sid: {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
                for sid, parts in emitted.items() if parts}
     faults = {sid: stream.faults for sid, stream in streams.items() if stream.faults}

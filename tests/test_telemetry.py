@@ -70,6 +70,8 @@ def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
     assert min(vz) >= -32768 and max(vz) <= 32767 and min(vz) < -20000
     gps = [m.fix_type for m in theirs if m.get_type() == "GPS_RAW_INT"]
     assert 1 in gps and 3 in gps
+    ratios = [m.pos_vert_ratio for m in theirs if m.get_type() == "ESTIMATOR_STATUS"]
+    assert max(ratios) > 0.0 and np.median(ratios) < 1.0      # height innovations mostly inside the gate
     texts = [m.text for m in theirs if m.get_type() == "STATUSTEXT"]
     assert any(t.startswith("apogee") for t in texts) and "burnout detected" in texts
 
@@ -121,15 +123,15 @@ def test_signed_stream_is_accepted_with_the_right_key_only(receiver_key, expecte
     received = []
 
     def receive():
-        quiet = 0
-        while len(received) < 30 and quiet < 20:
+        import time
+
+        deadline = time.monotonic() + 5.0      # the wrong key waits this long for nothing
+        while len(received) < 30 and time.monotonic() < deadline:
             try:
                 msg = listener.recv_match(blocking=True, timeout=0.1)
             except Exception:  # noqa: BLE001 - pymavlink raises on a bad signature
                 continue
-            if msg is None:
-                quiet += 1
-            elif msg.get_type() == "NAMED_VALUE_FLOAT":
+            if msg is not None and msg.get_type() == "NAMED_VALUE_FLOAT":
                 received.append(msg)
 
     thread = threading.Thread(target=receive)

@@ -16,7 +16,7 @@ simulation time since boot (the first recorded step); integer fields are clamped
 | HIGHRES_IMU          | `rate_hz`       | accelerometer, gyro, first barometer samples                 |
 | SCALED_PRESSURE(2,3) | each barometer  | every sample of the first three barometers                   |
 | GPS_RAW_INT          | the GPS rate    | fix 3 when the receiver gave a sample that second, else 1 (no fix, boost) |
-| ESTIMATOR_STATUS     | `rate_hz`       | vertical position accuracy from the estimate's covariance    |
+| ESTIMATOR_STATUS     | `rate_hz`       | test ratios sqrt(NIS / gate) of height (pos_vert, hagl) and GPS vertical speed (vel); vertical accuracy |
 | NAMED_VALUE_FLOAT    | `rate_hz`       | brake_cmd, brake_pos, apo_pred                               |
 | STATUSTEXT           | on each event   | lift-off, rail exit, burnout, brakes enabled, apogee (with its altitude) |
 """
@@ -98,8 +98,12 @@ def flight_messages(result, pad_latitude_deg: float, pad_longitude_deg: float, p
                                                     _u16(100 if ts < burnout and ts >= launch else 0), pad_elevation_m + h, v)))
         if e is not None:
             sigma = math.sqrt(max(at("h_var", ts, e, e["time_s"]), 0.0))
-            out.append((ts, mav.MAVLink_estimator_status_message(int((ts - t0) * 1e6), 0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                                                 0.0, 0.0, sigma)))
+            i_e = min(int(np.searchsorted(e["time_s"], ts)), len(e["time_s"]) - 1)
+            ratio = (lambda k: float(e[k][i_e]) if k in e else 0.0)  # noqa: E731 - last value, not interpolated
+            flags = mav.ESTIMATOR_ATTITUDE | mav.ESTIMATOR_VELOCITY_VERT | mav.ESTIMATOR_POS_VERT_ABS
+            out.append((ts, mav.MAVLink_estimator_status_message(
+                int((ts - t0) * 1e6), flags, ratio("test_ratio_velocity"), 0.0, ratio("test_ratio_height"), 0.0,
+                ratio("test_ratio_height"), 0.0, 0.0, sigma)))
         if len(ctl.get("time_s", [])):
             i = int(np.searchsorted(ctl["time_s"], ts, side="right")) - 1
             command = float(ctl["command"][i]) if i >= 0 else 0.0
