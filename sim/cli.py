@@ -13,6 +13,8 @@ Bad input ends with one line `tellsim: error: ...` on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import math
 import sys
 import time
@@ -384,8 +386,15 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
     setup = FlightComputerSetup(estimator_config, controller, vehicle_model(rocket), rocket.launch.latitude_deg,
                                 rocket.launch.elevation_m)
     started = time.perf_counter()
-    results = closed_loop_flights(rocket, scenario, suite, args.seed, setup, args.mode, args.impulse_scale,
-                                  args.drag_scale, compare=not args.no_compare)
+    telemetry = _telemetry(args, rocket)
+    try:
+        results = closed_loop_flights(rocket, scenario, suite, args.seed, setup, args.mode, args.impulse_scale,
+                                      args.drag_scale, compare=not args.no_compare,
+                                      observer=telemetry["observer"] if telemetry else None)
+    finally:
+        if telemetry:
+            telemetry["packets"] = telemetry["tlog"].close()
+            telemetry["report"] = telemetry["streamer"].close() if telemetry["streamer"] else None
     wall_s = time.perf_counter() - started
     summary = closed_loop_summary(results, rocket, args.mode)
     summary.update({"mode": args.mode, "controller": args.controller, "estimator": estimator_config.name,
@@ -409,22 +418,15 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
             plot_closed_loop(results, args.mode, staging / "closed_loop.png", title, rocket.target_apogee_agl_m)
             plot_truth_overview(main.record, staging / "flight.png", title, rocket.target_apogee_agl_m)
             plot_ground_track(main.record, staging / "ground_track.png", title)
-        messages = None
-        if args.mavlink or args.tlog:
-            from sim.telemetry.messages import flight_messages
-            from sim.telemetry.tlog import write_tlog
-
-            messages = flight_messages(main, rocket.launch.latitude_deg, rocket.launch.longitude_deg,
-                                       rocket.launch.elevation_m)
-            if args.mavlink:
-                write_tlog(staging / "flight.tlog", messages, args.system_id, signing_key=args.signing)
+        if telemetry and args.mavlink:
+            shutil.copyfile(telemetry["path"], staging / "flight.tlog")
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
-    if args.tlog:
-        from sim.telemetry.tlog import write_tlog
-
-        args.tlog.parent.mkdir(parents=True, exist_ok=True)
-        print(f"  tlog        {write_tlog(args.tlog, messages, args.system_id, signing_key=args.signing)} packets "
-              f"-> {args.tlog}")
+    if telemetry:
+        if args.tlog:
+            args.tlog.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(telemetry["path"], args.tlog)
+            print(f"  tlog        {telemetry['packets']} packets -> {args.tlog}")
+        telemetry["path"].unlink(missing_ok=True)
     print(f"{rocket.name}: {args.mode} loop, controller {args.controller}, estimator {estimator_config.name}")
     print(f"  apogee      {summary['apogee_agl_m']:8.1f} m AGL at {summary['apogee_time_s']:.2f} s "
           f"(target {summary['target_agl_m']:.0f} m, error {summary['apogee_error_m']:+.1f} m)")
@@ -440,7 +442,38 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
         print(f"  estimator   altitude error after burnout rms {metrics['alt_rms_error_m']:.2f} m, "
               f"max {metrics['alt_max_error_m']:.2f} m")
     print(f"  wrote       {args.out}/ ({', '.join(written)}) in {wall_s:.1f} s")
+    if telemetry and telemetry["report"] is not None:
+        report = telemetry["report"]
+        if not report.connected:
+            print(f"  mavlink     not connected ({report.error}); the flight and flight.tlog are unaffected")
+        else:
+            print(f"  mavlink     streamed live to {args.mavlink}: sent {report.sent}, failed {report.failed}, "
+                  f"answered {report.answered} requests")
     return 0
+
+
+def _telemetry(args, rocket) -> dict | None:
+    """Live telemetry for the main flight: a tlog written packet by packet (to a temporary file,
+    copied into place when the run succeeds) and, with --mavlink, a paced stream."""
+    if not (args.mavlink or args.tlog):
+        return None
+    import tempfile
+
+    from sim.telemetry.link import Streamer
+    from sim.telemetry.live import LiveTelemetry, TlogSink
+
+    handle, name = tempfile.mkstemp(prefix="tellsim-", suffix=".tlog")
+    os.close(handle)
+    tlog = TlogSink(name, args.system_id, signing_key=args.signing)
+    streamer = None
+    if args.mavlink:
+        pace = "unpaced" if args.speed is None else f"at {args.speed:g}x real time"
+        print(f"  mavlink     streaming to {args.mavlink} {pace} while the flight is simulated", flush=True)
+        streamer = Streamer(args.mavlink, args.speed, args.system_id, signing_key=args.signing,
+                            first_time_s=-args.pad_time)
+    sinks = [tlog] + ([streamer] if streamer else [])
+    observer = LiveTelemetry(sinks, rocket.launch.latitude_deg, rocket.launch.longitude_deg, rocket.launch.elevation_m)
+    return {"observer": observer, "tlog": tlog, "streamer": streamer, "path": Path(name)}
 
 
 def _command_line_faults(args) -> list:

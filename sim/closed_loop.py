@@ -26,11 +26,12 @@ from sim.truth import TruthScenario
 
 def closed_loop_flights(rocket: Rocket, scenario: TruthScenario, suite: SensorSuite, seed: int,
                         setup: FlightComputerSetup, mode: str = "closed", impulse_scale: float = 1.0,
-                        drag_scale: float = 1.0, compare: bool = True) -> dict[str, LoopResult]:
+                        drag_scale: float = 1.0, compare: bool = True, observer=None) -> dict[str, LoopResult]:
+    """observer (telemetry) watches the main flight only."""
     truth_rocket = true_rocket(rocket, impulse_scale, drag_scale)
     results = {}
     with model_files(truth_rocket) as files:
-        results[mode] = fly(files.jsbsim_root, files.model_name, scenario, mode, suite, seed, setup)
+        results[mode] = fly(files.jsbsim_root, files.model_name, scenario, mode, suite, seed, setup, observer=observer)
         if compare:
             results["unbraked"] = fly(files.jsbsim_root, files.model_name, scenario, "truth")
             if mode == "closed":

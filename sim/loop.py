@@ -61,8 +61,23 @@ class LoopResult:
     faults: dict[str, list] = field(default_factory=dict)
 
 
+@dataclass
+class PeriodView:
+    """What an observer (telemetry) sees at the end of each controller period. Read only."""
+
+    t_s: float
+    window: TruthRecord
+    estimator: FlightEstimator
+    emitted: dict[str, dict[str, np.ndarray]]
+    command: float
+    predicted_apogee_m: float
+    control_state: str
+
+
 def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite: SensorSuite | None = None,
-        seed: int = 1, computer: FlightComputerSetup | None = None, brake_policy=None) -> LoopResult:
+        seed: int = 1, computer: FlightComputerSetup | None = None, brake_policy=None, observer=None) -> LoopResult:
+    """One flight. `observer(PeriodView)`, if given, is called after every controller period; it
+    must not (and cannot, short of mutating the objects it is shown) change the flight."""
     if mode not in MODES:
         raise TellsimError(f"mode must be one of {', '.join(MODES)}; got {mode!r}")
     if mode != "truth" and (suite is None or computer is None):
@@ -78,7 +93,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     t_first = -scenario.pad_time_s
     t_last = scenario.max_time_s
     streams = {s.spec.id: SensorStream(s, sensor_rng(seed, s.spec.id), t_first + dt, t_last) for s in suite.sensors}
-    needs_quaternion = any(s.spec.kind == "magnetometer" for s in suite.sensors)
+    needs_quaternion = observer is not None or any(s.spec.kind == "magnetometer" for s in suite.sensors)
     history = int(math.ceil(max(s.spec.latency_s for s in suite.sensors) / dt)) + 3
     infos = sensor_infos(suite)
     estimator = FlightEstimator(computer.estimator, infos)
@@ -110,9 +125,11 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
         t_now = flight.time_s
         step_times = window.columns["time_s"][-(flight.rows - first_row):]
         per_step: list[list[Sample]] = [[] for _ in step_times]
+        period_samples = {}
         for sensor in suite.sensors:
             out = streams[sensor.spec.id].emit(window, t_now)
             emitted[sensor.spec.id].append(out)
+            period_samples[sensor.spec.id] = out
             if len(out["time_s"]) == 0:
                 continue
             names = CHANNEL_ORDER[sensor.spec.kind]
@@ -132,6 +149,8 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
                 ratios[key][k] = estimator.innovation_ratio[group]
             k += 1
         if brakes is None:
+            if observer is not None:
+                observer(PeriodView(t_now, window, estimator, period_samples, 0.0, float("nan"), "off"))
             continue
         if mode == "oracle":
             c = window.columns
@@ -158,6 +177,9 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
         control["command"].append(decision.command)
         control["predicted_apogee_m"].append(decision.predicted_apogee_m)
         control["state"].append(_STATE_CODES[decision.state])
+        if observer is not None:
+            observer(PeriodView(t_now, window, estimator, period_samples, decision.command,
+                                decision.predicted_apogee_m, decision.state))
 
     record = flight.record()
     estimate = estimate_record(estimator, est_t[:k], est_x[:k], est_var[:k], {sid: f[:k] for sid, f in used.items()},

@@ -6,8 +6,9 @@ fails (no listener, a refused port, a full buffer) is counted and skipped; what 
 without blocking and the usual requests are answered (parameter list: one read-only parameter;
 mission list: empty; commands: unsupported), so a ground station settles down.
 
-The flight is simulated first and then streamed in order, so a slow or absent listener cannot
-change it (`summary.json` is the same with or without streaming).
+During a flight the loop's observer (sim.telemetry.live) sends each message as the simulation
+produces it; nothing the link does reaches back into the flight (`summary.json` is the same with
+or without streaming), and pacing only makes the run take real time.
 """
 
 from __future__ import annotations
@@ -46,44 +47,65 @@ class StreamReport:
     error: str = ""
 
 
+class Streamer:
+    """An open link: send(ts, message) paces to `speed` x real time (None: unpaced) from the first
+    message's time, counts failures instead of raising, and answers requests without blocking."""
+
+    def __init__(self, connection: str, speed: float | None = 1.0, system_id: int = 1, component_id: int = 1,
+                 signing_key: bytes | None = None, clock=time.monotonic, sleep=time.sleep, first_time_s: float = 0.0):
+        self.report = StreamReport()
+        self.speed, self.clock, self.sleep = speed, clock, sleep
+        self._t_first: float | None = None
+        self._wall_first = 0.0
+        try:
+            self.link = mavutil.mavlink_connection(check_connection(connection), source_system=system_id,
+                                                   source_component=component_id, dialect="common",
+                                                   autoreconnect=False)
+        except TellsimError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a refused TCP port must not break the run
+            self.link = None
+            self.report.connected, self.report.error = False, f"{type(exc).__name__}: {exc}"
+            return
+        if signing_key is not None:
+            from sim.telemetry.signing import enable
+
+            enable(self.link.mav, signing_key)
+
+    def send(self, ts: float, message) -> None:
+        if self.link is None:
+            return
+        if self._t_first is None:
+            self._t_first, self._wall_first = ts, self.clock()
+        if self.speed is not None:
+            delay = self._wall_first + (ts - self._t_first) / self.speed - self.clock()
+            if delay > 0:
+                self.sleep(delay)
+        try:
+            self.link.mav.send(message)
+            self.report.sent += 1
+        except OSError:
+            self.report.failed += 1
+        self.report.answered += _answer(self.link)
+
+    def close(self) -> StreamReport:
+        if self.link is not None:
+            try:
+                self.link.close()
+            except Exception:  # noqa: BLE001
+                pass
+        return self.report
+
+
 def stream(messages, connection: str, speed: float | None = 1.0, system_id: int = 1, component_id: int = 1,
            clock=time.monotonic, sleep=time.sleep, signing_key: bytes | None = None) -> StreamReport:
     """Send [(sim time s, message)] paced at `speed` x real time (None: as fast as possible),
     signed with `signing_key` (MAVLink 2 signing) if given."""
-    report = StreamReport()
-    try:
-        link = mavutil.mavlink_connection(check_connection(connection), source_system=system_id,
-                                          source_component=component_id, dialect="common", autoreconnect=False)
-    except TellsimError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - a refused TCP port must not break the run
-        report.connected, report.error = False, f"{type(exc).__name__}: {exc}"
-        return report
-    if signing_key is not None:
-        from sim.telemetry.messages import EPOCH_UNIX_S
-        from sim.telemetry.signing import enable
-
-        enable(link.mav, signing_key, EPOCH_UNIX_S + (messages[0][0] if messages else 0.0))
-    try:
-        start_wall = clock()
-        t_first = messages[0][0] if messages else 0.0
-        for ts, message in messages:
-            if speed is not None:
-                delay = start_wall + (ts - t_first) / speed - clock()
-                if delay > 0:
-                    sleep(delay)
-            try:
-                link.mav.send(message)
-                report.sent += 1
-            except OSError:
-                report.failed += 1
-            report.answered += _answer(link)
-    finally:
-        try:
-            link.close()
-        except Exception:  # noqa: BLE001
-            pass
-    return report
+    streamer = Streamer(connection, speed, system_id, component_id, signing_key, clock, sleep,
+                        messages[0][0] if messages else 0.0)
+    for ts, message in messages:
+        streamer.send(ts, message)
+    return streamer.close()
 
 
 def _answer(link) -> int:

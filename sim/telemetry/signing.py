@@ -3,8 +3,9 @@
     key = the file's 32 bytes (raw), or its 64 hex characters, or SHA-256(passphrase)
 
 (SHA-256 of a passphrase is how MAVProxy's `signing setup` and QGroundControl derive a key.)
-The signature's timestamp starts at the message's own simulated time in 10 us units since
-2015-01-01, as the MAVLink 2 signing specification counts it.
+The signature's timestamp is wall-clock time in 10 us units since 2015-01-01, as the MAVLink 2
+signing specification counts it: a receiver accepts a new stream only if its timestamp is at
+most a minute behind its own clock, so it cannot be the simulated time.
 """
 
 from __future__ import annotations
@@ -39,8 +40,11 @@ def key_from_file(path: Path) -> bytes:
     return key
 
 
-def enable(link_mav, key: bytes, unix_time_s: float, link_id: int = 0) -> None:
-    """Sign everything this pymavlink MAVLink object sends from now on."""
+def enable(link_mav, key: bytes, unix_time_s: float | None = None, link_id: int = 0) -> None:
+    """Sign everything this pymavlink MAVLink object sends from now on (timestamps from now)."""
+    import time
+
+    unix_time_s = time.time() if unix_time_s is None else unix_time_s
     link_mav.signing.secret_key = key
     link_mav.signing.sign_outgoing = True
     link_mav.signing.link_id = link_id

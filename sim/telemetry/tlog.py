@@ -25,7 +25,7 @@ def write_tlog(path: Path, messages, system_id: int = 1, component_id: int = 1,
     if signing_key is not None:
         from sim.telemetry.signing import enable
 
-        enable(link, signing_key, EPOCH_UNIX_S + (messages[0][0] if messages else 0.0))
+        enable(link, signing_key)
     n = 0
     with Path(path).open("wb") as handle:
         for ts, message in messages:
