@@ -136,6 +136,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="telemetry pacing: X times real time, or max (default 1)")
     fly.add_argument("--tlog", type=Path, default=None, metavar="FILE", help="closed/oracle: write a MAVLink .tlog")
     fly.add_argument("--system-id", type=_positive_int, default=1, help="MAVLink system id (default 1)")
+    fly.add_argument("--telemetry-rate", type=_positive_float, default=20.0, metavar="HZ",
+                     help="rate of the position, attitude and brake messages (default 20 Hz)")
     fly.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
                      help="sign the telemetry (MAVLink 2) with this 32-byte key (raw or hex)")
     fly.add_argument("--signing-passphrase", default=None, metavar="TEXT",
@@ -472,7 +474,10 @@ def _telemetry(args, rocket) -> dict | None:
         streamer = Streamer(args.mavlink, args.speed, args.system_id, signing_key=args.signing,
                             first_time_s=-args.pad_time)
     sinks = [tlog] + ([streamer] if streamer else [])
-    observer = LiveTelemetry(sinks, rocket.launch.latitude_deg, rocket.launch.longitude_deg, rocket.launch.elevation_m)
+    from sim.telemetry.messages import TelemetryRates
+
+    observer = LiveTelemetry(sinks, rocket.launch.latitude_deg, rocket.launch.longitude_deg, rocket.launch.elevation_m,
+                             TelemetryRates(args.telemetry_rate))
     return {"observer": observer, "tlog": tlog, "streamer": streamer, "path": Path(name)}
 
 

@@ -51,6 +51,11 @@ def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
     while (msg := reader.recv_match()) is not None:
         theirs.append(msg)
     assert len(theirs) == len(ours) > 1000
+    # and pymavlink's own mavlogdump.py prints the same ALTITUDE messages
+    dump = subprocess.run([sys.executable, str(REPO / ".venv" / "bin" / "mavlogdump.py"), "--types", "ALTITUDE",
+                           str(tlog)], capture_output=True, text=True, timeout=120)
+    if dump.returncode == 0:
+        assert dump.stdout.count("ALTITUDE") == sum(1 for _, m in ours if m.get_type() == "ALTITUDE")
     assert [m.get_type() for m in theirs] == [m.get_type() for _, m in ours]
     heartbeats = [m for m in theirs if m.get_type() == "HEARTBEAT"]
     assert heartbeats[0] is theirs[0] and all(m.type == mavutil.mavlink.MAV_TYPE_ROCKET for m in heartbeats)
@@ -186,6 +191,10 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
         got.append(msg)
     heartbeats = [m for m in got if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1]
     assert heartbeats and all(m.type == mavutil.mavlink.MAV_TYPE_ROCKET for m in heartbeats)
+    # about 1 Hz of simulation time: as many heartbeats as the flight lasted in seconds
+    truth = read_columns_csv(tmp_path / "live" / "truth.csv")
+    duration = truth["time_s"][-1] - truth["time_s"][0]
+    assert abs(len(heartbeats) - duration) <= 2.0
     estimate = read_columns_csv(tmp_path / "live" / "estimate.csv")
     peak = max(m.altitude_relative for m in got if m.get_type() == "ALTITUDE")
     assert peak == pytest.approx(estimate["h_m"].max(), abs=0.5)
