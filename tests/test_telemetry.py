@@ -54,8 +54,8 @@ def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
     # and pymavlink's own mavlogdump.py prints the same ALTITUDE messages
     dump = subprocess.run([sys.executable, str(REPO / ".venv" / "bin" / "mavlogdump.py"), "--types", "ALTITUDE",
                            str(tlog)], capture_output=True, text=True, timeout=120)
-    if dump.returncode == 0:
-        assert dump.stdout.count("ALTITUDE") == sum(1 for _, m in ours if m.get_type() == "ALTITUDE")
+    assert dump.returncode == 0, dump.stderr
+    assert dump.stdout.count("ALTITUDE") == sum(1 for _, m in ours if m.get_type() == "ALTITUDE")
     assert [m.get_type() for m in theirs] == [m.get_type() for _, m in ours]
     heartbeats = [m for m in theirs if m.get_type() == "HEARTBEAT"]
     assert heartbeats[0] is theirs[0] and all(m.type == mavutil.mavlink.MAV_TYPE_ROCKET for m in heartbeats)
