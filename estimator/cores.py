@@ -276,13 +276,32 @@ class SteadyCore(KalmanCore):
 
     The gains come from `steady_state_gains`: the covariance recursion (P2), (C1')-(C3') run on
     the sensors' nominal schedule until it repeats (periodic steady state), the gain of each
-    source averaged over the last period. No covariance at run time: the cheapest option."""
+    source averaged over the last period. No covariance at run time: the cheapest option. When
+    sensors stop reporting, the table for the sensors still working is used (fixed gains tuned
+    for three barometers diverge on one)."""
 
-    def __init__(self, *args, gains: dict, **kwargs):
+    def __init__(self, *args, gains: dict, sensors=(), **kwargs):
         super().__init__(*args, **kwargs)
-        self.gains = gains        # (set, phase, source) -> (k, s, r); set "all" or "no_accel"
+        self.gains = gains        # (set, phase, source) -> (k, s, r); set "all" or "no_accel" (precomputed)
         self.phase = "pad"
-        self.without_accel = False
+        self.sensors = tuple(sensors)
+        self._tables: dict[frozenset, dict] = {}
+        self._current: dict | None = None     # (phase, source) -> (k, s, r) for the working sensors
+
+    def set_working(self, ids: frozenset) -> None:
+        """Switch to the gain table of the sensors that work now (computed once per subset)."""
+        if ids not in self._tables:
+            all_ids = frozenset(s.id for s in self.sensors if s.kind in ("accelerometer", "barometer", "gps"))
+            no_accel = frozenset(s.id for s in self.sensors if s.kind in ("barometer", "gps"))
+            label = "all" if ids == all_ids else "no_accel" if ids == no_accel else None
+            if label is not None:
+                table = {(ph, src): v for (lab, ph, src), v in self.gains.items() if lab == label}
+            else:
+                from estimator.steady_state import subset_gains
+
+                table = subset_gains(self.config, [s for s in self.sensors if s.id in ids])
+            self._tables[ids] = table
+        self._current = self._tables[ids]
 
     def predict(self, phase: str, u=None, q_scale: float = 1.0) -> None:
         self.phase = phase
@@ -294,8 +313,10 @@ class SteadyCore(KalmanCore):
     def innovation(self, m: Measurement):
         z_hat, _ = self.predicted(m)
         nu = m.z - z_hat
-        k, s, r = self.gains.get(("no_accel" if self.without_accel else "all", self.phase, m.source),
-                                 (None, m.r, m.r))
+        if self._current is not None:
+            k, s, r = self._current.get((self.phase, m.source), (None, m.r, m.r))
+        else:
+            k, s, r = self.gains.get(("all", self.phase, m.source), (None, m.r, m.r))
         if k is not None and m.r > r:
             # a de-weighted sample (e.g. transonic barometer): scale the gain like a scalar filter would,
             # k ~ P c / (c P c + r), with c P c = s - r

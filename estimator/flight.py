@@ -73,6 +73,7 @@ class SourceHealth:
     last_accept_s: float = -math.inf
     valid_now: bool = False                   # this step's sample passed the checks
     forced: bool = False                      # used although rejected: no other source to trust
+    last_valid_s: float = -math.inf           # time of the last sample that passed the checks
 
 
 @dataclass
@@ -133,7 +134,7 @@ class FlightEstimator:
 
                 gains = steady_state_gains(config, sensors)
             self.gains = gains
-            self.core = CORES["steady_state"](self.model, config, x0, P0, gains=gains)
+            self.core = CORES["steady_state"](self.model, config, x0, P0, gains=gains, sensors=sensors)
         else:
             self.core = CORES[config.filter](self.model, config, x0, P0)
         self.phase = "pad"
@@ -239,8 +240,8 @@ class FlightEstimator:
                 u = self._last_vertical_accel
             else:
                 u, q_scale = 0.0, q_scale * NO_ACCEL_Q_FACTOR   # no input: a random walk in v
-        if self.config.filter == "steady_state":
-            self.core.without_accel = self.launch_time_s is not None and not accel_fresh
+        if self.config.filter == "steady_state" and self.launch_time_s is not None:
+            self.core.set_working(self._working_sensors(t_s))
         self.core.predict(self.phase, u, q_scale)
 
         # measurement updates
@@ -297,13 +298,19 @@ class FlightEstimator:
             src.invalid += 1                      # stuck: a flying sensor does not repeat itself
             return False
         src.valid_now = True
+        src.last_valid_s = s.time_s
         return True
 
     def _gate(self, src: SourceHealth, m: Measurement, group: str) -> None:
         nu, s, token = self.core.innovation(m)
         nis = nu * nu / s
         cfg = self.config
-        self.innovation_ratio[group] = float(nis / cfg.gate_nis) ** 0.5
+        self.innovation_ratio[group] = float(fmath.sqrt(nis / cfg.gate_nis))   # counted: it runs on board
+        if cfg.filter == "steady_state" and self.launch_time_s is not None and not self._accel_fresh:
+            # fixed gains without the accelerometer: no covariance to judge by, and the barometers are
+            # all there is; dropping one of them leaves gains tuned for three on one (it diverged)
+            self._use(src, token)
+            return
         if nis <= cfg.gate_nis:
             src.rejected_in_row = 0
             src.forced = False
@@ -421,6 +428,12 @@ class FlightEstimator:
                 self.burnout_time_s = t_s
         elif self.phase == "coast" and self.apogee_time_s is None and self.velocity_mps < 0.0:
             self.apogee_time_s = t_s
+
+    def _working_sensors(self, t_s: float) -> frozenset:
+        """Measuring sensors that gave a valid sample within two of their periods (plus 50 ms)."""
+        return frozenset(sid for sid, src in self.sensors.items()
+                         if src.info.kind in ("accelerometer", "barometer", "gps")
+                         and not src.dropped and t_s - src.last_valid_s <= 2.0 / src.info.rate_hz + 0.05)
 
     def _constrain_offset(self) -> None:
         """State constraint by projection (Simon 2006, 7.4): an accelerometer offset beyond what the
@@ -564,7 +577,7 @@ class FlightEstimator:
         r_v = cfg.r_std(self.phase, "gps_vz_mps") ** 2
         m = self._linear("v", v_up + a_est * latency, r_v, src.info.id + "_vz")
         nu, s_v, token = self.core.innovation(m)
-        self.innovation_ratio["velocity"] = float(nu * nu / s_v / cfg.gate_nis) ** 0.5
+        self.innovation_ratio["velocity"] = float(fmath.sqrt(nu * nu / s_v / cfg.gate_nis))
         if nu * nu / s_v <= cfg.gate_nis:
             self.core.accept(token)
 

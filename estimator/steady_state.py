@@ -52,6 +52,12 @@ def steady_state_gains(config: EstimatorConfig, sensors: list[SensorInfo], settl
     return out
 
 
+def subset_gains(config: EstimatorConfig, sensors: list[SensorInfo], settle_s: float = 5.0) -> dict:
+    """(phase, source id) -> (k, s, r) for the sensors that are working (a gain table per subset,
+    as a flight computer would store one for each failure case it plans for)."""
+    return _gains(config, sensors, settle_s)
+
+
 def _gains(config: EstimatorConfig, sensors: list[SensorInfo], settle_s: float) -> dict:
     model = MODELS[config.model]()
     out = {}
