@@ -75,9 +75,9 @@ def apogee_rk4(state: FlightState, deployment: float, vehicle: VehicleModel, air
     for _ in range(4 * steps):
         az1, ax1 = accel(h, vz, vh)
         az2, ax2 = accel(h + 0.5 * dt * vz, vz + 0.5 * dt * az1, vh + 0.5 * dt * ax1)
-        vz2, vh2 = vz + 0.5 * dt * az1, vh + 0.5 * dt * ax1
+        vz2 = vz + 0.5 * dt * az1
         az3, ax3 = accel(h + 0.5 * dt * vz2, vz + 0.5 * dt * az2, vh + 0.5 * dt * ax2)
-        vz3, vh3 = vz + 0.5 * dt * az2, vh + 0.5 * dt * ax2
+        vz3 = vz + 0.5 * dt * az2
         az4, ax4 = accel(h + dt * vz3, vz + dt * az3, vh + dt * ax3)
         vz4 = vz + dt * az3
         h_new = h + dt / 6.0 * (vz + 2 * vz2 + 2 * vz3 + vz4)

@@ -19,7 +19,7 @@ import math
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
@@ -225,7 +225,3 @@ def numeric(rows: list[dict], key: str) -> np.ndarray:
         except (KeyError, ValueError):
             values.append(np.nan)
     return np.asarray(values)
-
-
-def with_label(spec: CampaignSpec, label: str, **changes) -> CampaignSpec:
-    return replace(spec, label=label, **changes)

@@ -46,22 +46,58 @@ def sensor_infos(suite: SensorSuite) -> list[SensorInfo]:
     return [SensorInfo(s.spec.id, s.spec.kind, s.spec.rate_hz) for s in suite.sensors]
 
 
+def add_samples(per_step: list[list[Sample]], step_times_s: np.ndarray, sensor: SensorInfo,
+                data: dict[str, np.ndarray]) -> None:
+    """Each of one sensor's samples goes to the first step at or after its time stamp (samples after
+    the last step are left out)."""
+    t = data["time_s"]
+    if len(t) == 0:
+        return
+    values = np.column_stack([data[n] for n in CHANNEL_ORDER[sensor.kind]]).tolist()
+    index = np.searchsorted(step_times_s, t - 1e-9)
+    for i, tk, v in zip(index.tolist(), t.tolist(), values):
+        if i < len(per_step):
+            per_step[i].append(Sample(sensor.id, tk, tuple(v)))
+
+
 def samples_per_step(step_times_s: np.ndarray, sensors: list[SensorInfo],
                      samples: dict[str, dict[str, np.ndarray]]) -> list[list[Sample]]:
-    """Each sample goes to the first step at or after its time stamp."""
     per_step: list[list[Sample]] = [[] for _ in step_times_s]
     for sensor in sensors:
-        data = samples[sensor.id]
-        names = CHANNEL_ORDER[sensor.kind]
-        t = data["time_s"]
-        if len(t) == 0:
-            continue
-        values = np.column_stack([data[n] for n in names]).tolist()
-        index = np.searchsorted(step_times_s, t - 1e-9)
-        for i, tk, v in zip(index.tolist(), t.tolist(), values):
-            if i < len(per_step):
-                per_step[i].append(Sample(sensor.id, tk, tuple(v)))
+        add_samples(per_step, step_times_s, sensor, samples[sensor.id])
     return per_step
+
+
+class EstimateRecorder:
+    """What the estimator holds after each 1 ms step (state, covariance diagonal, which sensors it
+    used, innovation test ratios), into preallocated arrays; `record()` gives the EstimateRecord."""
+
+    def __init__(self, est: FlightEstimator, sensor_ids: list[str], n_max: int):
+        self.est = est
+        self.t = np.empty(n_max)
+        self.x = np.empty((n_max, est.model.n))
+        self.var = np.empty((n_max, est.model.n))
+        self.used = {sid: np.zeros(n_max) for sid in sensor_ids}
+        self.ratios = {k: np.zeros(n_max) for k in RATIO_COLUMNS}
+        self.k = 0
+
+    def add(self, t_s: float) -> None:
+        est, k = self.est, self.k
+        self.t[k] = t_s
+        self.x[k] = est.x
+        self.var[k] = np.diag(est.P)
+        for sid in est.used_this_step:
+            if sid in self.used:
+                self.used[sid][k] = 1.0
+        for key, group in RATIO_COLUMNS.items():
+            self.ratios[key][k] = est.innovation_ratio[group]
+        self.k = k + 1
+
+    def record(self) -> "EstimateRecord":
+        k = self.k
+        return estimate_record(self.est, self.t[:k], self.x[:k], self.var[:k],
+                               {sid: f[:k] for sid, f in self.used.items()},
+                               {key: r[:k] for key, r in self.ratios.items()})
 
 
 def estimate_over(config: EstimatorConfig, sensors: list[SensorInfo], samples, step_times_s: np.ndarray,
@@ -70,22 +106,11 @@ def estimate_over(config: EstimatorConfig, sensors: list[SensorInfo], samples, s
     t = np.asarray(step_times_s, dtype=float)
     per_step = samples_per_step(t, sensors, samples)
     est = FlightEstimator(config, sensors, gains=gains)
-    n = est.model.n
-    x = np.empty((len(t), n))
-    var = np.empty((len(t), n))
-    ids = [s.id for s in sensors]
-    used = {sid: np.zeros(len(t)) for sid in ids}
-    ratios = {k: np.zeros(len(t)) for k in RATIO_COLUMNS}
-    for i, (ti, arrived) in enumerate(zip(t.tolist(), per_step)):
+    recorder = EstimateRecorder(est, [s.id for s in sensors], len(t))
+    for ti, arrived in zip(t.tolist(), per_step):
         est.step(ti, arrived)
-        x[i] = est.x
-        var[i] = np.diag(est.P)
-        for sid in est.used_this_step:
-            if sid in used:
-                used[sid][i] = 1.0
-        for k, group in RATIO_COLUMNS.items():
-            ratios[k][i] = est.innovation_ratio[group]
-    return estimate_record(est, t, x, var, used, ratios)
+        recorder.add(ti)
+    return recorder.record()
 
 
 RATIO_COLUMNS = {"test_ratio_height": "height", "test_ratio_velocity": "velocity", "test_ratio_accel": "accel"}

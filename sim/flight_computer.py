@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from airbrake.model import AirModel, VehicleModel
+from airbrake.model import VehicleModel
 from sim.errors import TellsimError
 from sim.rocket import Rocket
 
@@ -23,10 +23,6 @@ def vehicle_model(rocket: Rocket, drag_scale: float = 1.0) -> VehicleModel:
         coast_mass_kg=rocket.burnout_mass_kg,
         rate_limit_per_s=brakes.rate_limit_per_s,
     )
-
-
-def air_from_truth(record_row_pressure_pa: float, record_row_temperature_k: float) -> AirModel:
-    return AirModel(record_row_pressure_pa, record_row_temperature_k)
 
 
 def estimator_configuration(name: str | None, path: Path | None, pad_elevation_m: float):

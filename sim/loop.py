@@ -33,7 +33,7 @@ from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator
 from estimator.samples import Sample
 from sim.errors import TellsimError
-from sim.estimation import CHANNEL_ORDER, RATIO_COLUMNS, EstimateRecord, estimate_record, sensor_infos
+from sim.estimation import EstimateRecord, EstimateRecorder, add_samples, sensor_infos
 from sim.sensors.sampling import sensor_rng
 from sim.sensors.stream import SensorStream
 from sim.sensors.suite import SensorSuite
@@ -101,18 +101,12 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     g_pad = normal_gravity(computer.latitude_deg, computer.elevation_m)
 
     n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / dt)) + 2
-    n_states = estimator.model.n
-    est_x = np.empty((n_max, n_states))
-    est_var = np.empty((n_max, n_states))
-    est_t = np.empty(n_max)
-    used = {s.id: np.zeros(n_max) for s in infos}
-    ratios = {k: np.zeros(n_max) for k in RATIO_COLUMNS}
+    recorder = EstimateRecorder(estimator, [s.id for s in infos], n_max)
     emitted: dict[str, list] = {s.spec.id: [] for s in suite.sensors}
     control = {"time_s": [], "command": [], "predicted_apogee_m": [], "state": []}
     pending: deque = deque()
     command = 0.0
     truth_air = None
-    k = 0
     while not flight.finished:
         first_row = flight.rows
         for _ in range(period_steps):
@@ -126,28 +120,14 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
         step_times = window.columns["time_s"][-(flight.rows - first_row):]
         per_step: list[list[Sample]] = [[] for _ in step_times]
         period_samples = {}
-        for sensor in suite.sensors:
+        for sensor, info in zip(suite.sensors, infos):
             out = streams[sensor.spec.id].emit(window, t_now)
             emitted[sensor.spec.id].append(out)
             period_samples[sensor.spec.id] = out
-            if len(out["time_s"]) == 0:
-                continue
-            names = CHANNEL_ORDER[sensor.spec.kind]
-            values = np.column_stack([out[n] for n in names]).tolist()
-            index = np.searchsorted(step_times, out["time_s"] - 1e-9)
-            for i, tk, v in zip(index.tolist(), out["time_s"].tolist(), values):
-                per_step[min(i, len(per_step) - 1)].append(Sample(sensor.spec.id, tk, tuple(v)))
+            add_samples(per_step, step_times, info, out)
         for ti, arrived in zip(step_times.tolist(), per_step):
             estimator.step(ti, arrived)
-            est_t[k] = ti
-            est_x[k] = estimator.x
-            est_var[k] = np.diag(estimator.P)
-            for sid in estimator.used_this_step:
-                if sid in used:
-                    used[sid][k] = 1.0
-            for key, group in RATIO_COLUMNS.items():
-                ratios[key][k] = estimator.innovation_ratio[group]
-            k += 1
+            recorder.add(ti)
         if brakes is None:
             if observer is not None:
                 observer(PeriodView(t_now, window, estimator, period_samples, 0.0, float("nan"), "off"))
@@ -182,8 +162,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
                                 decision.predicted_apogee_m, decision.state))
 
     record = flight.record()
-    estimate = estimate_record(estimator, est_t[:k], est_x[:k], est_var[:k], {sid: f[:k] for sid, f in used.items()},
-                               {key: r[:k] for key, r in ratios.items()})
+    estimate = recorder.record()
     samples = {sid: {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
                for sid, parts in emitted.items() if parts}
     faults = {sid: stream.faults for sid, stream in streams.items() if stream.faults}

@@ -24,7 +24,6 @@ Log formats (`LOG_FORMATS`):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 

@@ -74,12 +74,6 @@ def flight_phase(time_s: np.ndarray, events: dict) -> np.ndarray:
     return phase
 
 
-def sample_times(record: TruthRecord, rate_hz: float) -> np.ndarray:
-    t = record.columns["time_s"]
-    n = int(math.floor((t[-1] - t[0]) * rate_hz + 1e-9)) + 1
-    return t[0] + np.arange(n) / rate_hz
-
-
 def _interp(record: TruthRecord, column: str, times: np.ndarray) -> np.ndarray:
     return np.interp(times, record.columns["time_s"], record.columns[column])
 
