@@ -56,8 +56,17 @@ class VehicleModel:
         return grid, tuple(self.cd_total(m, deployment) for m in grid)
 
     def delta_cd(self, mach: float, deployment: float) -> float:
-        row = [interp(mach, self.brake_mach, r) for r in self.brake_delta_cd]
-        return interp(deployment, self.brake_deployment, tuple(row))
+        """Bilinear in (deployment, Mach): the Mach interpolation of the two deployment rows around
+        `deployment` (or the end row outside the table), then between them."""
+        d, rows = self.brake_deployment, self.brake_delta_cd
+        if deployment <= d[0]:
+            return interp(mach, self.brake_mach, rows[0])
+        if deployment >= d[-1]:
+            return interp(mach, self.brake_mach, rows[-1])
+        i = bisect.bisect_right(d, deployment) - 1
+        below = interp(mach, self.brake_mach, rows[i])
+        above = interp(mach, self.brake_mach, rows[i + 1])
+        return below + (deployment - d[i]) / (d[i + 1] - d[i]) * (above - below)
 
 
 def normal_gravity(latitude_deg: float, elevation_m: float) -> float:

@@ -272,19 +272,13 @@ class FlightEstimator:
         if s.time_s <= src.last_time_s:
             src.invalid += 1                      # stale: not newer than the previous sample
             return False
-        if not all(fmath.isfinite(v) for v in s.values):
-            src.invalid += 1
+        values = tuple(map(float, s.values))      # checks are comparisons: no flops, even when counted
+        if (not all(map(math.isfinite, values))
+                or (kind == "accelerometer" and max(map(abs, values[:3])) >= 0.999 * cfg.accel_range_mps2)
+                or (kind == "barometer" and not cfg.pressure_range_pa[0] < values[0] < cfg.pressure_range_pa[1])):
+            src.invalid += 1                      # NaN or infinite, saturated, or out of range
             src.last_time_s = s.time_s
             return False
-        if kind == "accelerometer" and max(abs(float(v)) for v in s.values[:3]) >= 0.999 * cfg.accel_range_mps2:
-            src.invalid += 1                      # saturated
-            src.last_time_s = s.time_s
-            return False
-        if kind == "barometer" and not cfg.pressure_range_pa[0] < float(s.values[0]) < cfg.pressure_range_pa[1]:
-            src.invalid += 1
-            src.last_time_s = s.time_s
-            return False
-        values = tuple(float(v) for v in s.values)
         # a repeating value means "stuck" only while the rocket moves fast enough that any working
         # sensor must change between samples (at 20 m/s the pressure changes by ~2 Pa per 10 ms)
         moving = self.launch_time_s is not None and abs(float(self.core.x[1])) > STUCK_MIN_SPEED_MPS
@@ -470,7 +464,7 @@ class FlightEstimator:
         """q <- q + dt/2 q (x) (0, w), then normalised (first order; 1 kHz keeps it accurate)."""
         bx, by, bz = self._gyro_bias
         wx, wy, wz = gyro[0] - bx, gyro[1] - by, gyro[2] - bz
-        qw, qx, qy, qz = self._q
+        qw, qx, qy, qz = self._q.tolist()              # Python scalars: floats, or Counted when counting
         h = 0.5 * dt
         nw = qw + h * (-qx * wx - qy * wy - qz * wz)
         nx = qx + h * (qw * wx + qy * wz - qz * wy)
@@ -485,7 +479,7 @@ class FlightEstimator:
             return f[0]
         if self.config.projection == "pitch":
             return f[0] * fmath.cos(self.core.x[self.model.index("phi")])
-        qw, qx, qy, qz = self._q
+        qw, qx, qy, qz = self._q.tolist()
         r20 = 2.0 * (qx * qz - qw * qy)
         r21 = 2.0 * (qy * qz + qw * qx)
         r22 = qw * qw - qx * qx - qy * qy + qz * qz

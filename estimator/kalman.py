@@ -55,7 +55,7 @@ def update_scalar(x, P, nu, s, Pc):
     """(C1')-(C3') with the innovation from innovation_scalar: returns (x, P, k)."""
     k = Pc / s                                      # (C1') k = P c / s
     x = x + k * nu                                  # (C2')
-    P = P - np.outer(k, Pc)                         # (C3') P = P - k (P c)^T
+    P = P - k[:, None] * Pc[None, :]                # (C3') P = P - k (P c)^T  (outer product)
     return x, P, k
 
 

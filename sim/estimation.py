@@ -85,7 +85,7 @@ class EstimateRecorder:
         est, k = self.est, self.k
         self.t[k] = t_s
         self.x[k] = est.x
-        self.var[k] = np.diag(est.P)
+        self.var[k] = est.P.diagonal()
         for sid in est.used_this_step:
             if sid in self.used:
                 self.used[sid][k] = 1.0

@@ -78,14 +78,16 @@ def _interp(record: TruthRecord, column: str, times: np.ndarray) -> np.ndarray:
     return np.interp(times, record.columns["time_s"], record.columns[column])
 
 
-def _body_lever_arm(spec: SensorSpec, cg_x_m: np.ndarray) -> np.ndarray:
-    """Mounting point relative to the CG in body axes (x forward, y right, z down), per sample."""
+def _body_lever_arm(spec: SensorSpec, cg_x_m: np.ndarray) -> tuple:
+    """Mounting point relative to the CG in body axes (x forward, y right, z down), per sample:
+    components (x array, y, z)."""
     x, y, z = spec.position_m
-    r = np.empty((len(cg_x_m), 3))
-    r[:, 0] = cg_x_m - x
-    r[:, 1] = y
-    r[:, 2] = -z
-    return r
+    return cg_x_m - x, float(y), float(-z)
+
+
+def _cross(a, b) -> tuple:
+    """a x b, component by component (each an array or a scalar): np.cross's arithmetic."""
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
 
 
 class Sensor:
@@ -127,22 +129,22 @@ class Sensor:
     def observe_rows(self, stream, record: TruthRecord) -> None:
         pass
 
-    def valid_now(self, stream, truth_times: np.ndarray) -> np.ndarray:
-        return np.ones(len(truth_times), dtype=bool)
+    def valid_now(self, stream, truth_times: np.ndarray) -> np.ndarray | None:
+        """Mask of the samples the sensor can give now; None: all of them."""
+        return None
 
 
 class Accelerometer(Sensor):
     def ideal(self, record, times):
         c = record.columns
-        f = np.column_stack([_interp(record, f"specific_force_{a}_mps2", times) for a in "xyz"])
-        w = np.column_stack([_interp(record, f"{a}_rad_s", times) for a in "pqr"])
+        f = [_interp(record, f"specific_force_{a}_mps2", times) for a in "xyz"]
+        w = [_interp(record, f"{a}_rad_s", times) for a in "pqr"]
         # angular acceleration by a backward difference: causal, so a window of the flight gives the
         # same values as the whole record
-        alpha = np.column_stack([np.interp(times, c["time_s"], _backward_difference(c[f"{a}_rad_s"], c["time_s"]))
-                                 for a in "pqr"])
+        alpha = [np.interp(times, c["time_s"], _backward_difference(c[f"{a}_rad_s"], c["time_s"])) for a in "pqr"]
         r = _body_lever_arm(self.spec, _interp(record, "cg_x_m", times))
-        f = f + np.cross(alpha, r) + np.cross(w, np.cross(w, r))
-        return {"accel_x_mps2": f[:, 0], "accel_y_mps2": f[:, 1], "accel_z_mps2": f[:, 2]}
+        tangential, centripetal = _cross(alpha, r), _cross(w, _cross(w, r))
+        return {f"accel_{a}_mps2": f[i] + tangential[i] + centripetal[i] for i, a in enumerate("xyz")}
 
 
 class Gyroscope(Sensor):
@@ -203,7 +205,7 @@ class Gps(Sensor):
         reacquire = self.spec.options.get("reacquire_s", 1.0)
         over = np.asarray(stream.over_limit_times)
         if len(over) == 0:
-            return np.ones(len(truth_times), dtype=bool)
+            return None
         last = np.searchsorted(over, truth_times, side="right") - 1
         recent = (last >= 0) & (truth_times - over[np.maximum(last, 0)] < reacquire)
         return ~recent

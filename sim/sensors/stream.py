@@ -71,24 +71,35 @@ class SensorStream:
         truth_times = np.clip(times - spec.latency_s, record.columns["time_s"][0], None)
         values = self.sensor.ideal(record, truth_times)
         values = self.sensor.add_extra(values, self.extra, slice(start, stop))
-        from sim.sensors.models import flight_phase
-
-        phase = flight_phase(truth_times, record.events)
+        phases = _phase_masks(truth_times, record.events)
         for ch in spec.channels:
             y = np.asarray(values[ch.name], dtype=float) + self.error[ch.name][start:stop]
             for name, noise in self.coloured[ch.name].items():
-                mask = phase == name
-                y[mask] += noise[start:stop][mask]
+                mask = phases.get(name)
+                if mask is True:
+                    y += noise[start:stop]
+                elif mask is not None:
+                    y[mask] += noise[start:stop][mask]
             y = np.clip(y, ch.range_min, ch.range_max)
             if ch.resolution > 0:
                 y = np.round(y / ch.resolution) * ch.resolution
             out[ch.name] = y
         keep = self.sensor.valid_now(self, truth_times)
+        if self.faults:
+            exists = self._apply_faults(out, times, start, stop)
+            keep = exists if keep is None else keep & exists
+        if keep is None:
+            return out
+        return {k: v[keep] for k, v in out.items()}
+
+    def _apply_faults(self, out: dict[str, np.ndarray], times: np.ndarray, start: int, stop: int) -> np.ndarray:
+        """Faults on one window in place; remembers what "stuck" holds on to (the last value the
+        sensor produced before the fault). Returns the mask of samples that exist."""
+        spec = self.sensor.spec
         raw = {ch.name: out[ch.name].copy() for ch in spec.channels}
         window_draws = {key: (d[start:stop], sg[start:stop]) for key, (d, sg) in self.spike_draws.items()}
-        keep &= apply_faults(out, self.faults, {ch.name: (ch.range_min, ch.range_max) for ch in spec.channels},
-                             window_draws, self.last_value)
-        # what "stuck" holds on to: the last value the sensor produced before the fault
+        keep = apply_faults(out, self.faults, {ch.name: (ch.range_min, ch.range_max) for ch in spec.channels},
+                            window_draws, self.last_value)
         unfaulted = np.ones(len(times), dtype=bool)
         for fault in self.faults:
             if fault.kind in ("stuck", "dropout"):
@@ -97,7 +108,24 @@ class SensorStream:
             last = np.nonzero(unfaulted)[0][-1]
             for ch in spec.channels:
                 self.last_value[ch.name] = out[ch.name][last] if not np.isnan(out[ch.name][last]) else raw[ch.name][last]
-        return {k: v[keep] for k, v in out.items()}
+        return keep
+
+
+def _phase_masks(truth_times: np.ndarray, events: dict) -> dict:
+    """Flight phase of each sample (sim.sensors.models.flight_phase) as phase -> mask, or True when
+    the whole window is in that phase (the usual case: no mask needed)."""
+    burnout = events.get("burnout_time_s", math.inf)
+
+    def phase_of(t: float) -> str:
+        return "pad" if t < 0.0 else "boost" if t < burnout else "coast"
+
+    first, last = phase_of(float(truth_times[0])), phase_of(float(truth_times[-1]))
+    if first == last:
+        return {first: True}
+    from sim.sensors.models import flight_phase
+
+    phase = flight_phase(truth_times, events)
+    return {name: phase == name for name in ("pad", "boost", "coast")}
 
 
 def _child(rng: np.random.Generator) -> np.random.Generator:
