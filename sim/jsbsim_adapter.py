@@ -77,8 +77,13 @@ READ_PROPERTIES = (
     "atmosphere/total-wind-down-fps",
     "velocities/u-fps",
     "inertia/cg-x-in",
+    # attitude as JSBSim's Euler angles (ZYX, from its quaternion): three cheap reads, where
+    # get_propagate().get_Tl2b() costs more than a whole JSBSim step (it builds a numpy matrix);
+    # the matrix rebuilt from them matches Tl2b to 2e-9 (8e-7 within 0.4 deg of vertical)
+    "attitude/phi-rad",
+    "attitude/theta-rad",
+    "attitude/psi-rad",
 )
-N_TL2B = 9
 WRITE_PROPERTIES = (
     "fcs/throttle-cmd-norm",
     PROP_BRAKE_CMD,
@@ -171,7 +176,6 @@ class JsbsimRocket:
                 raise TellsimError(f"JSBSim model {model_name!r} lacks property {path}")
             self._nodes[path] = node
         self._set = {path: node.set_double_value for path, node in self._nodes.items()}
-        self._propagate = self._fdm.get_propagate()
 
         self._set[PROP_GROUND_T](atmosphere.ground_temperature_k)
         self._set[PROP_GROUND_P](atmosphere.ground_pressure_pa)
@@ -274,11 +278,11 @@ class JsbsimRocket:
         return False
 
     # -- reading ----------------------------------------------------------------------------
-    def read_into(self, row: np.ndarray) -> None:
-        """Write this step's raw truth (READ_PROPERTIES, then Tl2b row-major) into `row`."""
-        n = len(self._getters)
-        row[:n] = [g() for g in self._getters]
-        row[n:] = np.asarray(self._propagate.get_Tl2b()).ravel()
+    def read_into(self, row: np.ndarray) -> list[float]:
+        """Write this step's raw truth (READ_PROPERTIES, in order) into `row`; returns it as floats."""
+        values = [g() for g in self._getters]
+        row[:] = values
+        return values
 
     @property
     def pad_reference(self) -> tuple[float, float, float]:

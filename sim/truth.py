@@ -38,7 +38,6 @@ from sim.jsbsim_adapter import (
     KG_PER_SLUG,
     M_PER_FT,
     N_PER_LBF,
-    N_TL2B,
     READ_PROPERTIES,
     JsbsimRocket,
     LaunchConditions,
@@ -47,7 +46,9 @@ from sim.jsbsim_adapter import (
 from sim.wind import Wind
 
 _I = {name: i for i, name in enumerate(READ_PROPERTIES)}
-N_RAW = len(READ_PROPERTIES) + N_TL2B
+_SIM_TIME, _H_SL, _U_FPS = _I["simulation/sim-time-sec"], _I["position/h-sl-meters"], _I["velocities/u-fps"]
+_THRUST, _V_DOWN = _I["propulsion/engine/thrust-lbs"], _I["velocities/v-down-fps"]
+N_RAW = len(READ_PROPERTIES)
 
 # A brake policy gets (time since ignition, events so far) and returns a deployment or None.
 BrakePolicy = Callable[[float, dict], "float | None"]
@@ -124,54 +125,55 @@ class TruthFlight:
         self._ignition_sim_time_s = self.rocket.start_time_s + scenario.pad_time_s
         self.events: dict[str, float] = {}
         self._thrust_seen = False
+        self._burnt_out = False
+        self._apogee_time_s: float | None = None
         self._ignited = False
+        self._time_s = self.rocket.start_time_s - self._ignition_sim_time_s
 
     @property
     def time_s(self) -> float:
-        return float(self._raw[self._n - 1, _I["simulation/sim-time-sec"]]) - self._ignition_sim_time_s
+        return self._time_s
 
-    def _record_step(self) -> None:
+    def _record_step(self) -> list[float]:
         if self._n >= len(self._raw):
             raise TellsimError(
                 f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"
             )
-        row = self._raw[self._n]
-        self.rocket.read_into(row)
-        if not math.isfinite(row[_I["position/h-sl-meters"]]):
-            raise TellsimError(f"JSBSim state became NaN at t = {self.time_s:.3f} s")
+        values = self.rocket.read_into(self._raw[self._n])
         self._n += 1
+        self._time_s = values[_SIM_TIME] - self._ignition_sim_time_s
+        if not math.isfinite(values[_H_SL]):
+            raise TellsimError(f"JSBSim state became NaN at t = {self.time_s:.3f} s")
+        return values
 
     def step(self, brake_command: float | None = None) -> None:
         """One dt: ignition when due, the brake command if given, JSBSim, events, recording."""
-        if not self._ignited and self.time_s + 0.5 * self.scenario.dt_s >= 0.0:
+        if not self._ignited and self._time_s + 0.5 * self.scenario.dt_s >= 0.0:
             self.rocket.ignite()
             self._ignited = True
             self.events["ignition_time_s"] = 0.0
         if brake_command is not None:
             self.rocket.set_brake_command(brake_command)
         left_rail = self.rocket.step()
-        self._record_step()
-        row = self._raw[self._n - 1]
-        t = self.time_s
+        row = self._record_step()
+        t = self._time_s
         if left_rail:
             self.events["rail_exit_time_s"] = t
-            self.events["rail_exit_speed_mps"] = row[_I["velocities/u-fps"]] * M_PER_FT
-        thrust_n = row[_I["propulsion/engine/thrust-lbs"]] * N_PER_LBF
-        if thrust_n >= BURNOUT_THRUST_N:
-            self._thrust_seen = True
-        elif self._thrust_seen and "burnout_time_s" not in self.events:
-            self.events["burnout_time_s"] = t
-        if (
-            "burnout_time_s" in self.events
-            and "apogee_time_s" not in self.events
-            and row[_I["velocities/v-down-fps"]] >= 0.0
-        ):
+            self.events["rail_exit_speed_mps"] = row[_U_FPS] * M_PER_FT
+        if not self._burnt_out:
+            if row[_THRUST] * N_PER_LBF >= BURNOUT_THRUST_N:
+                self._thrust_seen = True
+            elif self._thrust_seen:
+                self._burnt_out = True
+                self.events["burnout_time_s"] = t
+        if self._burnt_out and self._apogee_time_s is None and row[_V_DOWN] >= 0.0:
+            self._apogee_time_s = t
             self.events["apogee_time_s"] = t
 
     @property
     def finished(self) -> bool:
-        t_apogee = self.events.get("apogee_time_s")
-        return t_apogee is not None and self.time_s >= t_apogee + self.scenario.time_after_apogee_s - 1e-9
+        t_apogee = self._apogee_time_s
+        return t_apogee is not None and self._time_s >= t_apogee + self.scenario.time_after_apogee_s - 1e-9
 
     def record(self) -> TruthRecord:
         return TruthRecord(self._convert(self._raw[: self._n]), dict(self.events), self.scenario.dt_s)
@@ -201,16 +203,17 @@ class TruthFlight:
         c["altitude_msl_m"] = col("position/h-sl-meters")
         for axis in ("north", "east", "down"):
             c[f"v_{axis}_mps"] = col(f"velocities/v-{axis}-fps") * M_PER_FT
-        tl2b = raw[:, len(READ_PROPERTIES):].reshape(-1, 3, 3)
+        phi, theta, psi = col("attitude/phi-rad"), col("attitude/theta-rad"), col("attitude/psi-rad")
         if with_quaternion:
-            quat_xyzw = Rotation.from_matrix(np.transpose(tl2b, (0, 2, 1))).as_quat()
+            # body -> NED is Rz(psi) Ry(theta) Rx(phi): scipy's intrinsic "ZYX"
+            quat_xyzw = Rotation.from_euler("ZYX", np.column_stack([psi, theta, phi])).as_quat()
             quat_xyzw *= np.where(quat_xyzw[:, 3:4] < 0, -1.0, 1.0)  # scalar part >= 0, continuous
             c["q_w"], c["q_x"], c["q_y"], c["q_z"] = quat_xyzw[:, 3], quat_xyzw[:, 0], quat_xyzw[:, 1], quat_xyzw[:, 2]
-            c["roll_deg"] = np.degrees(np.arctan2(tl2b[:, 1, 2], tl2b[:, 2, 2]))
-            c["pitch_deg"] = np.degrees(np.arcsin(np.clip(-tl2b[:, 0, 2], -1.0, 1.0)))
-            c["yaw_deg"] = np.degrees(np.arctan2(tl2b[:, 0, 1], tl2b[:, 0, 0])) % 360.0
-        # body x in NED is the first row of Tl2b; its "down" component is tl2b[0, 2]
-        c["pitch_from_vertical_deg"] = np.degrees(np.arccos(np.clip(-tl2b[:, 0, 2], -1.0, 1.0)))
+            c["roll_deg"] = np.degrees(phi)
+            c["pitch_deg"] = np.degrees(theta)
+            c["yaw_deg"] = np.degrees(psi) % 360.0
+        # angle between body x and up: 90 deg - theta (theta is within +-90 deg)
+        c["pitch_from_vertical_deg"] = 90.0 - np.degrees(theta)
         for axis in ("p", "q", "r"):
             c[f"{axis}_rad_s"] = col(f"velocities/{axis}-rad_sec").copy()
         mass_slug = col("inertia/mass-slugs")

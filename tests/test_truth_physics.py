@@ -220,3 +220,32 @@ def test_rail_holds_attitude_and_releases_at_rail_length(tell, flights):
     i_exit = np.argmax(~on)
     assert travel[i_exit - 1] < tell.launch.rail_length_m <= travel[i_exit] + 1e-6
     assert 25.0 < record.events["rail_exit_speed_mps"] < 40.0
+
+
+def test_attitude_columns_match_jsbsims_own_direction_cosine_matrix(tell):
+    """The record's quaternion, Euler angles and pitch from vertical (rebuilt from JSBSim's Euler
+    angles) against get_propagate().get_Tl2b() read at the same steps, in a crosswind so that
+    roll, pitch and yaw all move."""
+    from scipy.spatial.transform import Rotation
+
+    from sim.truth import TruthFlight
+    from sim.wind import Wind
+
+    scenario = truth_scenario(tell, wind=Wind(speed_mps=7.0, from_deg=90.0))
+    flight = TruthFlight(REPO, "tell", scenario)
+    propagate = flight.rocket._fdm.get_propagate()
+    tl2b = {}
+    while flight.time_s < 6.0:
+        flight.step()
+        if flight.rows % 97 == 0:
+            tl2b[flight.rows - 1] = np.array(propagate.get_Tl2b())
+    c = flight.record().columns
+    for row, matrix in tl2b.items():
+        quat = [c["q_x"][row], c["q_y"][row], c["q_z"][row], c["q_w"][row]]
+        body_to_ned = Rotation.from_quat(quat).as_matrix()
+        assert np.allclose(body_to_ned.T, matrix, atol=1e-6), row
+        body_x_up = -matrix[0, 2]
+        assert c["pitch_from_vertical_deg"][row] == pytest.approx(math.degrees(math.acos(body_x_up)), abs=1e-4)
+        assert c["roll_deg"][row] == pytest.approx(math.degrees(math.atan2(matrix[1, 2], matrix[2, 2])), abs=1e-4)
+        assert c["yaw_deg"][row] == pytest.approx(math.degrees(math.atan2(matrix[0, 1], matrix[0, 0])) % 360, abs=1e-4)
+    assert len(tl2b) > 50
