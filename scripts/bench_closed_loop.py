@@ -1,8 +1,14 @@
 """Benchmark: one closed-loop flight against JSBSim stepping the same model alone.
 
 The closed loop is everything: JSBSim at 1 kHz, six sensors, the default estimator at 1 kHz, the
-predictive controller at 100 Hz. Prints the wall time of each (median of N runs, same process,
-same number of steps), the ratio, and where the loop's time goes (one profiled run):
+predictive controller at 100 Hz. Printed, each as a multiple of JSBSim stepping alone (median of
+N runs, same process, same number of steps):
+
+- the closed loop (the issue's target: at most 2);
+- where its time goes, from timers around each part (median over the runs);
+- two floors that bound what any Python co-simulation of this design can reach: JSBSim stepping
+  plus reading the truth the sensors need each step (what the truth recorder must do), and the
+  cheapest Kalman step Python can run (3 states, one scalar update, unrolled in floats).
 
     .venv/bin/python scripts/bench_closed_loop.py [--runs 5]
 """
@@ -10,8 +16,7 @@ same number of steps), the ratio, and where the loop's time goes (one profiled r
 from __future__ import annotations
 
 import argparse
-import cProfile
-import pstats
+import collections
 import statistics
 import sys
 import time
@@ -20,6 +25,12 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+import airbrake.computer  # noqa: E402
+import estimator.flight  # noqa: E402
+import sim.estimation  # noqa: E402
+import sim.loop  # noqa: E402
+import sim.sensors.stream  # noqa: E402
+import sim.truth  # noqa: E402
 from airbrake.controllers import ControllerConfig  # noqa: E402
 from estimator.presets import DEFAULT_ESTIMATOR, preset  # noqa: E402
 from scripts.bench_truth import jsbsim_alone  # noqa: E402
@@ -30,11 +41,109 @@ from sim.rocket import load_rocket  # noqa: E402
 from sim.scenario import truth_scenario  # noqa: E402
 from sim.sensors.suite import DEFAULT_SUITE, load_suite  # noqa: E402
 
+PARTS = (("JSBSim step + truth recording", sim.truth.TruthFlight, "step"),
+         ("truth window to SI columns", sim.truth.TruthFlight, "window"),
+         ("sensor emission", sim.sensors.stream.SensorStream, "emit"),
+         ("estimator step", estimator.flight.FlightEstimator, "step"),
+         ("estimate recording", sim.estimation.EstimateRecorder, "add"),
+         ("controller", airbrake.computer.AirbrakeComputer, "decide"))
+
 
 def closed_loop(rocket, suite, setup) -> tuple[float, int]:
     start = time.perf_counter()
     result = fly(REPO, "tell", truth_scenario(rocket), "closed", suite, 1, setup)
     return time.perf_counter() - start, len(result.record)
+
+
+def timed_parts(seconds: collections.Counter):
+    """Wrap each part's method with a timer adding to `seconds`; returns a function undoing it."""
+    originals = []
+    for label, owner, name in PARTS:
+        method = getattr(owner, name)
+        originals.append((owner, name, method))
+
+        def timed(*args, _method=method, _label=label, **kwargs):
+            start = time.perf_counter()
+            try:
+                return _method(*args, **kwargs)
+            finally:
+                seconds[_label] += time.perf_counter() - start
+
+        setattr(owner, name, timed)
+    samples_in_loop = sim.loop.add_samples
+
+    def timed_add_samples(*args):
+        start = time.perf_counter()
+        samples_in_loop(*args)
+        seconds["samples to the estimator's steps"] += time.perf_counter() - start
+
+    sim.loop.add_samples = timed_add_samples
+
+    def undo():
+        for owner, name, method in originals:
+            setattr(owner, name, method)
+        sim.loop.add_samples = samples_in_loop
+
+    return undo
+
+
+def truth_reads_floor(steps: int) -> float:
+    """Seconds for `steps` of fdm.run() plus reading every property the truth record keeps into a
+    row (cached property nodes, the cheapest read there is): the least a truth recorder costs."""
+    import jsbsim
+    import numpy as np
+
+    from sim.jsbsim_adapter import READ_PROPERTIES
+
+    fdm = jsbsim.FGFDMExec(str(REPO))
+    fdm.set_dt(0.001)
+    fdm.load_model("tell")
+    fdm.load_ic("launch", True)
+    fdm.run_ic()
+    fdm["fcs/throttle-cmd-norm"] = 1.0
+    manager = fdm.get_property_manager()
+    getters = [manager.get_node(path).get_double_value for path in READ_PROPERTIES]
+    raw = np.empty((steps, len(getters)))
+    start = time.perf_counter()
+    for k in range(steps):
+        fdm.run()
+        raw[k] = [g() for g in getters]
+    return time.perf_counter() - start
+
+
+def python_kalman_floor(steps: int) -> float:
+    """Seconds for `steps` of the cheapest Kalman filter step Python runs: states (h, v, a) with a
+    constant-acceleration model, one scalar height update per step, every product unrolled in
+    floats (P symmetric, 6 entries). A real flight-computer step does far more than this."""
+    dt, q, r = 0.001, 1e-3, 0.25
+    h = v = a = 0.0
+    p_hh, p_hv, p_ha, p_vv, p_va, p_aa = 1.0, 0.0, 0.0, 1.0, 0.0, 1.0
+    half_dt2 = 0.5 * dt * dt
+    start = time.perf_counter()
+    for k in range(steps):
+        z = 0.001 * k
+        # x = Ad x
+        h, v = h + dt * v + half_dt2 * a, v + dt * a
+        # P = Ad P Ad^T + Q (jerk noise on a only)
+        p_ha2 = p_ha + dt * p_va + half_dt2 * p_aa
+        p_va2 = p_va + dt * p_aa
+        p_hv2 = p_hv + dt * p_vv + half_dt2 * p_va + dt * p_ha2
+        p_hh = p_hh + 2 * dt * p_hv + dt * dt * p_vv + 2 * half_dt2 * p_ha + 2 * dt * half_dt2 * p_va \
+            + half_dt2 * half_dt2 * p_aa
+        p_vv = p_vv + 2 * dt * p_va + dt * dt * p_aa
+        p_hv, p_ha, p_va, p_aa = p_hv2, p_ha2, p_va2, p_aa + q
+        # scalar update with c = (1, 0, 0)
+        s = p_hh + r
+        kh, kv, ka = p_hh / s, p_hv / s, p_ha / s
+        nu = z - h
+        h, v, a = h + kh * nu, v + kv * nu, a + ka * nu
+        p_aa -= ka * p_ha
+        p_va -= kv * p_ha
+        p_vv -= kv * p_hv
+        p_ha -= kh * p_ha
+        p_hv -= kh * p_hv
+        p_hh -= kh * p_hh
+    return time.perf_counter() - start
 
 
 def main() -> None:
@@ -47,29 +156,33 @@ def main() -> None:
                                 ControllerConfig(target_agl_m=rocket.target_apogee_agl_m), vehicle_model(rocket),
                                 rocket.launch.latitude_deg, rocket.launch.elevation_m)
     _, steps = closed_loop(rocket, suite, setup)   # warm-up; fixes the step count
-    alone, loop = [], []
+    alone, loop, reads, kalman, shares = [], [], [], [], []
     for _ in range(args.runs):
         alone.append(jsbsim_alone(steps))
         loop.append(closed_loop(rocket, suite, setup)[0])
-    t_alone, t_loop = statistics.median(alone), statistics.median(loop)
-    print(f"steps per flight                {steps}")
-    print(f"JSBSim stepping alone           {t_alone:8.3f} s  (median of {args.runs})")
-    print(f"closed loop                     {t_loop:8.3f} s  (median of {args.runs})")
-    print(f"cost ratio closed loop / JSBSim {t_loop / t_alone:8.1f}   (target <= 2)")
-    profiler = cProfile.Profile()
-    profiler.enable()
-    closed_loop(rocket, suite, setup)
-    profiler.disable()
-    stats = pstats.Stats(profiler)
-    total = stats.total_tt
-    print("\nshare of the loop's time (cumulative, one profiled run):")
-    for label, (module, name) in (("estimator step", ("estimator/flight.py", "step")),
-                                  ("sensor emission", ("stream.py", "emit")),
-                                  ("truth window conversion", ("truth.py", "window")),
-                                  ("controller", ("computer.py", "decide")),
-                                  ("JSBSim step + recording", ("truth.py", "step"))):
-        cum = sum(v[3] for k, v in stats.stats.items() if k[2] == name and k[0].endswith(module))
-        print(f"  {label:26s} {100 * cum / total:5.1f} %")
+        reads.append(truth_reads_floor(steps))
+        kalman.append(python_kalman_floor(steps))
+        seconds: collections.Counter = collections.Counter()
+        undo = timed_parts(seconds)
+        try:
+            timed_total = closed_loop(rocket, suite, setup)[0]
+        finally:
+            undo()
+        seconds["the loop itself (queues, samples, bookkeeping)"] = timed_total - sum(seconds.values())
+        shares.append({label: t / alone[-1] for label, t in seconds.items()})
+    t_alone = statistics.median(alone)
+    print(f"steps per flight                        {steps}")
+    print(f"JSBSim stepping alone                   {t_alone:8.3f} s  {1e6 * t_alone / steps:6.2f} us/step"
+          f"  (median of {args.runs})")
+    print(f"closed loop                             {statistics.median(loop):8.3f} s")
+    print(f"cost ratio closed loop / JSBSim         {statistics.median(l / a for l, a in zip(loop, alone)):8.1f}"
+          "   (target <= 2)")
+    print("\nwhere the closed loop's time goes, in units of JSBSim alone (timers, median of the runs):")
+    for label in shares[0]:
+        print(f"  {label:46s} {statistics.median(s[label] for s in shares):6.2f}")
+    print("\nfloors, in units of JSBSim alone:")
+    print(f"  JSBSim + reading the truth each step      {statistics.median(r / a for r, a in zip(reads, alone)):6.2f}")
+    print(f"  cheapest Python Kalman step (alone)       {statistics.median(k / a for k, a in zip(kalman, alone)):6.2f}")
 
 
 if __name__ == "__main__":
