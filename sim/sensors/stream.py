@@ -31,20 +31,29 @@ class SensorStream:
         n = int(math.floor((t_max_s - t_first_s) * spec.rate_hz + 1e-9)) + 1
         self.times = t_first_s + np.arange(n) / spec.rate_hz
         dt = 1.0 / spec.rate_hz
-        self.error: dict[str, np.ndarray] = {}
-        self.coloured: dict[str, dict[str, np.ndarray]] = {}
         # one generator per component, drawn in a fixed order: a longer plan (a later t_max) then
-        # starts with the same numbers, so flights of different lengths share their noise
-        for ch in spec.channels:
+        # starts with the same numbers, so flights of different lengths share their noise.
+        # The plan is kept as channels x samples arrays, so a window emits all channels at once:
+        # error (bias, drift, white) and, per flight phase, the coloured noise (0 where a channel
+        # has no model for that phase).
+        self._error_rows = np.empty((len(spec.channels), n))
+        coloured: dict[str, np.ndarray] = {}
+        for i, ch in enumerate(spec.channels):
             bias_rng, walk_rng, white_rng = (_child(rng) for _ in range(3))
-            e = np.full(n, ch.bias + (bias_rng.normal(0.0, ch.bias_std) if ch.bias_std > 0 else 0.0))
+            e = self._error_rows[i]
+            e[:] = ch.bias + (bias_rng.normal(0.0, ch.bias_std) if ch.bias_std > 0 else 0.0)
             if ch.bias_walk_per_rts > 0:
                 e += np.cumsum(walk_rng.normal(0.0, ch.bias_walk_per_rts * math.sqrt(dt), n))
             if ch.white_std > 0:
                 e += white_rng.normal(0.0, ch.white_std, n)
-            self.error[ch.name] = e
-            self.coloured[ch.name] = {phase: _coloured(model, self.times, _child(rng))
-                                      for phase, model in ch.coloured.items()}
+            for phase, model in ch.coloured.items():
+                coloured.setdefault(phase, np.zeros((len(spec.channels), n)))[i] = _coloured(model, self.times,
+                                                                                              _child(rng))
+        self._coloured_rows = coloured
+        self._range_min = np.array([ch.range_min for ch in spec.channels])[:, None]
+        self._range_max = np.array([ch.range_max for ch in spec.channels])[:, None]
+        self._quantised = [i for i, ch in enumerate(spec.channels) if ch.resolution > 0]
+        self._resolution = np.array([spec.channels[i].resolution for i in self._quantised])[:, None]
         self.spike_draws = {}
         for f in self.faults:
             if f.kind == "spikes":
@@ -72,18 +81,19 @@ class SensorStream:
         values = self.sensor.ideal(record, truth_times)
         values = self.sensor.add_extra(values, self.extra, slice(start, stop))
         phases = _phase_masks(truth_times, record.events)
-        for ch in spec.channels:
-            y = np.asarray(values[ch.name], dtype=float) + self.error[ch.name][start:stop]
-            for name, noise in self.coloured[ch.name].items():
-                mask = phases.get(name)
-                if mask is True:
-                    y += noise[start:stop]
-                elif mask is not None:
-                    y[mask] += noise[start:stop][mask]
-            y = np.clip(y, ch.range_min, ch.range_max)
-            if ch.resolution > 0:
-                y = np.round(y / ch.resolution) * ch.resolution
-            out[ch.name] = y
+        y = np.array([values[ch.name] for ch in spec.channels], dtype=float) + self._error_rows[:, start:stop]
+        for name, noise in self._coloured_rows.items():
+            mask = phases.get(name)
+            if mask is True:
+                y += noise[:, start:stop]
+            elif mask is not None:
+                y[:, mask] += noise[:, start:stop][:, mask]
+        y = np.clip(y, self._range_min, self._range_max)
+        if self._quantised:
+            q = self._quantised
+            y[q] = np.round(y[q] / self._resolution) * self._resolution
+        for i, ch in enumerate(spec.channels):
+            out[ch.name] = y[i]
         keep = self.sensor.valid_now(self, truth_times)
         if self.faults:
             exists = self._apply_faults(out, times, start, stop)
