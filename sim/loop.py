@@ -106,13 +106,18 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     control = {"time_s": [], "command": [], "predicted_apogee_m": [], "state": []}
     pending: deque = deque()
     command = 0.0
+    applied = None          # the command JSBSim holds (it keeps a property until it is set again)
     truth_air = None
     while not flight.finished:
         first_row = flight.rows
         for _ in range(period_steps):
             while pending and pending[0][0] <= flight.time_s + dt * 0.5 + 1e-9:
                 command = pending.popleft()[1]
-            flight.step(command if brakes is not None else None)
+            if brakes is not None and command != applied:
+                flight.step(command)
+                applied = command
+            else:
+                flight.step()
             if flight.finished:
                 break
         window = flight.window(first_row - history, with_quaternion=needs_quaternion)

@@ -141,7 +141,8 @@ class Accelerometer(Sensor):
         w = [_interp(record, f"{a}_rad_s", times) for a in "pqr"]
         # angular acceleration by a backward difference: causal, so a window of the flight gives the
         # same values as the whole record
-        alpha = [np.interp(times, c["time_s"], _backward_difference(c[f"{a}_rad_s"], c["time_s"])) for a in "pqr"]
+        rates = np.array([c["p_rad_s"], c["q_rad_s"], c["r_rad_s"]])
+        alpha = [np.interp(times, c["time_s"], d) for d in _backward_difference(rates, c["time_s"])]
         r = _body_lever_arm(self.spec, _interp(record, "cg_x_m", times))
         tangential, centripetal = _cross(alpha, r), _cross(w, _cross(w, r))
         return {f"accel_{a}_mps2": f[i] + tangential[i] + centripetal[i] for i, a in enumerate("xyz")}
@@ -239,10 +240,11 @@ class Gps(Sensor):
 
 
 def _backward_difference(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """dy/dt by backward differences along the last axis (the first sample takes the second's)."""
     d = np.zeros_like(y)
-    if len(y) > 1:
-        d[1:] = np.diff(y) / np.diff(t)
-        d[0] = d[1]
+    if y.shape[-1] > 1:
+        d[..., 1:] = np.diff(y) / np.diff(t)
+        d[..., 0] = d[..., 1]
     return d
 
 

@@ -89,7 +89,9 @@ class SensorStream:
             elif mask is not None:
                 y[:, mask] += noise[:, start:stop][:, mask]
         y = np.clip(y, self._range_min, self._range_max)
-        if self._quantised:
+        if len(self._quantised) == len(spec.channels):
+            y = np.round(y / self._resolution) * self._resolution
+        elif self._quantised:
             q = self._quantised
             y[q] = np.round(y[q] / self._resolution) * self._resolution
         for i, ch in enumerate(spec.channels):
