@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from airbrake.model import AirModel, VehicleModel
-from airbrake.predictor import FlightState, apogee_closed_form, apogee_rk4
+from airbrake.predictor import ClosedForm, FlightState, apogee_rk4
 
 CONTROLLERS = ("bang_bang", "pid", "predictive")
 
@@ -63,7 +63,7 @@ class Controller:
     def _prediction(self, state: FlightState, deployment: float, air: AirModel) -> float:
         """RK4 every rk4_refresh_s; in between the closed form plus the last RK4 correction (the
         correction changes slowly: it is the closed form's model error along the coast)."""
-        closed = apogee_closed_form(state, deployment, self.vehicle, air)
+        closed = ClosedForm(state, self.vehicle, air).apogee(deployment)
         every = max(1, int(round(self.config.rk4_refresh_s * self.config.rate_hz)))
         if self._calls % every == 0:
             self._bias = self.predicted_apogee(state, deployment, air) - closed
@@ -87,14 +87,15 @@ class Controller:
             return min(max(u, 0.0), 1.0), predicted
         # predictive: closed form + the RK4 correction at the current deployment
         goal = cfg.target_agl_m - self._bias
+        closed_form = ClosedForm(state, self.vehicle, air)
         lo, hi = 0.0, 1.0
-        if apogee_closed_form(state, 0.0, self.vehicle, air) <= goal:
+        if closed_form.apogee(0.0) <= goal:
             return 0.0, predicted
-        if apogee_closed_form(state, 1.0, self.vehicle, air) >= goal:
+        if closed_form.apogee(1.0) >= goal:
             return 1.0, predicted
         for _ in range(12):   # deployment to 1/4096
             mid = 0.5 * (lo + hi)
-            if apogee_closed_form(state, mid, self.vehicle, air) > goal:
+            if closed_form.apogee(mid) > goal:
                 lo = mid
             else:
                 hi = mid

@@ -34,26 +34,45 @@ class FlightState:
     vh_mps: float = 0.0
 
 
-def _k(state_h: float, v_rep: float, deployment: float, vehicle: VehicleModel, air: AirModel) -> float:
-    mach = v_rep / air.speed_of_sound(state_h)
-    return air.density(state_h) * vehicle.cd_total(mach, deployment) * vehicle.reference_area_m2 / (
-        2.0 * vehicle.coast_mass_kg)
+def _k(rho: float, mach: float, deployment: float, vehicle: VehicleModel) -> float:
+    return rho * vehicle.cd_total(mach, deployment) * vehicle.reference_area_m2 / (2.0 * vehicle.coast_mass_kg)
+
+
+class ClosedForm:
+    """`apogee_closed_form` for one state and air at many deployments (the controller's solve):
+    the vacuum climb and the first iteration's representative point depend on the state alone and
+    are computed once; each deployment then costs one drag lookup and the second iteration."""
+
+    def __init__(self, state: FlightState, vehicle: VehicleModel, air: AirModel):
+        self.state, self.vehicle, self.air = state, vehicle, air
+        vz = state.vz_mps
+        if vz <= 0.0:
+            return
+        speed = math.hypot(vz, state.vh_mps)
+        self.slant = vz / speed if speed > 0 else 1.0          # cos(pitch)
+        self.v_rep = REPRESENTATIVE_SPEED_FRACTION * speed
+        dh = vz * vz / (2.0 * air.gravity(state.h_m))         # the vacuum climb
+        h_rep = state.h_m + REPRESENTATIVE_HEIGHT_FRACTION * dh
+        self.g_first = air.gravity(state.h_m + 0.5 * dh)
+        self.rho_first = air.density(h_rep)
+        self.mach_first = self.v_rep / air.speed_of_sound(h_rep)
+
+    def apogee(self, deployment: float) -> float:
+        state, air = self.state, self.air
+        vz = state.vz_mps
+        if vz <= 0.0:
+            return state.h_m
+        k = _k(self.rho_first, self.mach_first, deployment, self.vehicle) / self.slant
+        dh = math.log1p(k * vz * vz / self.g_first) / (2.0 * k)
+        h_rep = state.h_m + REPRESENTATIVE_HEIGHT_FRACTION * dh
+        g = air.gravity(state.h_m + 0.5 * dh)
+        k = _k(air.density(h_rep), self.v_rep / air.speed_of_sound(h_rep), deployment, self.vehicle) / self.slant
+        dh = math.log1p(k * vz * vz / g) / (2.0 * k)
+        return state.h_m + dh
 
 
 def apogee_closed_form(state: FlightState, deployment: float, vehicle: VehicleModel, air: AirModel) -> float:
-    vz = state.vz_mps
-    if vz <= 0.0:
-        return state.h_m
-    speed = math.hypot(vz, state.vh_mps)
-    slant = vz / speed if speed > 0 else 1.0          # cos(pitch)
-    g = air.gravity(state.h_m)
-    dh = vz * vz / (2.0 * g)
-    for _ in range(2):
-        h_rep = state.h_m + REPRESENTATIVE_HEIGHT_FRACTION * dh
-        g = air.gravity(state.h_m + 0.5 * dh)
-        k = _k(h_rep, REPRESENTATIVE_SPEED_FRACTION * speed, deployment, vehicle, air) / slant
-        dh = math.log1p(k * vz * vz / g) / (2.0 * k)
-    return state.h_m + dh
+    return ClosedForm(state, vehicle, air).apogee(deployment)
 
 
 def apogee_rk4(state: FlightState, deployment: float, vehicle: VehicleModel, air: AirModel, steps: int = 16) -> float:
