@@ -28,6 +28,7 @@ class AirbrakeComputer:
         self.controller = Controller(config, vehicle)
         self.vehicle = vehicle
         self.commanded = 0.0
+        self.last_state = ""
 
     def decide(self, state: FlightState, burnout_detected: bool, air: AirModel) -> Decision:
         cfg = self.config
@@ -36,12 +37,17 @@ class AirbrakeComputer:
             return self._out(0.0, predicted, "boost")
         speed = (state.vz_mps ** 2 + state.vh_mps ** 2) ** 0.5
         if speed / air.speed_of_sound(state.h_m) > cfg.mach_limit:
-            return self._out(0.0, self.controller.predicted_apogee(state, 0.0, air), "mach_limit")
+            return self._closed(state, air, "mach_limit")
         if state.vz_mps / air.gravity(state.h_m) < cfg.retract_before_apogee_s:
-            return self._out(0.0, self.controller.predicted_apogee(state, 0.0, air), "retract")
+            return self._closed(state, air, "retract")
         command, predicted = self.controller.command(state, self.commanded, air, 1.0 / cfg.rate_hz)
         return self._out(command, predicted, "control")
 
+    def _closed(self, state: FlightState, air: AirModel, rule: str) -> Decision:
+        predicted = self.controller.closed_brakes_apogee(state, air, restart=self.last_state != rule)
+        return self._out(0.0, predicted, rule)
+
     def _out(self, command: float, predicted: float, state: str) -> Decision:
         self.commanded = command
+        self.last_state = state
         return Decision(command, predicted, state)

@@ -48,27 +48,48 @@ class ControllerConfig:
             raise ValueError("controller mach_limit must be positive")
 
 
+class RefreshedPrediction:
+    """Apogee predictions at a controller's rate: RK4 every `every` calls, in between the closed
+    form plus the last RK4 correction (the correction changes slowly: it is the closed form's model
+    error along the coast)."""
+
+    def __init__(self, vehicle: VehicleModel, every: int):
+        self.vehicle = vehicle
+        self.every = every
+        self.bias = 0.0
+        self._calls = 0
+
+    def restart(self) -> None:
+        """The next call refreshes with RK4 (after a gap, the last correction is stale)."""
+        self._calls = 0
+
+    def __call__(self, state: FlightState, deployment: float, air: AirModel) -> float:
+        closed = ClosedForm(state, self.vehicle, air).apogee(deployment)
+        if self._calls % self.every == 0:
+            self.bias = apogee_rk4(state, deployment, self.vehicle, air) - closed
+        self._calls += 1
+        return closed + self.bias
+
+
 class Controller:
     def __init__(self, config: ControllerConfig, vehicle: VehicleModel):
         self.config = config
         self.vehicle = vehicle
         self._integral = 0.0
         self._last_error = None
-        self._bias = 0.0
-        self._calls = 0
+        every = max(1, int(round(config.rk4_refresh_s * config.rate_hz)))
+        self._prediction = RefreshedPrediction(vehicle, every)
+        self._closed_prediction = RefreshedPrediction(vehicle, every)   # brakes held closed (reports)
 
     def predicted_apogee(self, state: FlightState, deployment: float, air: AirModel) -> float:
         return apogee_rk4(state, deployment, self.vehicle, air)
 
-    def _prediction(self, state: FlightState, deployment: float, air: AirModel) -> float:
-        """RK4 every rk4_refresh_s; in between the closed form plus the last RK4 correction (the
-        correction changes slowly: it is the closed form's model error along the coast)."""
-        closed = ClosedForm(state, self.vehicle, air).apogee(deployment)
-        every = max(1, int(round(self.config.rk4_refresh_s * self.config.rate_hz)))
-        if self._calls % every == 0:
-            self._bias = self.predicted_apogee(state, deployment, air) - closed
-        self._calls += 1
-        return closed + self._bias
+    def closed_brakes_apogee(self, state: FlightState, air: AirModel, restart: bool = False) -> float:
+        """The apogee reported while the rules keep the brakes closed (Mach limit, retract);
+        `restart` on the first call of such a stretch."""
+        if restart:
+            self._closed_prediction.restart()
+        return self._closed_prediction(state, 0.0, air)
 
     def command(self, state: FlightState, current: float, air: AirModel, dt_s: float) -> tuple[float, float]:
         """(deployment command, apogee predicted at the current deployment)."""
@@ -86,7 +107,7 @@ class Controller:
                 self._integral += error * dt_s
             return min(max(u, 0.0), 1.0), predicted
         # predictive: closed form + the RK4 correction at the current deployment
-        goal = cfg.target_agl_m - self._bias
+        goal = cfg.target_agl_m - self._prediction.bias
         closed_form = ClosedForm(state, self.vehicle, air)
         lo, hi = 0.0, 1.0
         if closed_form.apogee(0.0) <= goal:

@@ -103,3 +103,9 @@ class AirModel:
 
     def speed_of_sound(self, h_m: float) -> float:
         return math.sqrt(GAMMA * R_AIR * self.temperature_k(h_m))
+
+    def density_and_speed_of_sound(self, h_m: float) -> tuple[float, float]:
+        """Both at one height, from one temperature (the RK4 predictor's inner loop)."""
+        t = self.temperature_k(h_m)
+        p = self.p0_pa * (t / self.t0_k) ** (G0 / (R_AIR * self.lapse_k_per_m))
+        return p / (R_AIR * t), math.sqrt(GAMMA * R_AIR * t)

@@ -86,7 +86,8 @@ def apogee_rk4(state: FlightState, deployment: float, vehicle: VehicleModel, air
         speed = math.hypot(vz, vh)
         if speed <= 0.0:
             return -air.gravity(h), 0.0
-        drag = air.density(h) * interp(speed / air.speed_of_sound(h), mach_grid, cd_grid) * area_over_2m * speed
+        rho, speed_of_sound = air.density_and_speed_of_sound(h)
+        drag = rho * interp(speed / speed_of_sound, mach_grid, cd_grid) * area_over_2m * speed
         return -air.gravity(h) - drag * vz, -drag * vh
 
     # time to apogee is below the vacuum value vz / g: step over that span
