@@ -12,6 +12,7 @@ Body axes: x out of the nose, y right, z down.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 SENSOR_KINDS = ("accelerometer", "gyroscope", "barometer", "gps", "magnetometer")
 
@@ -23,8 +24,9 @@ class SensorInfo:
     rate_hz: float
 
 
-@dataclass(frozen=True)
-class Sample:
+class Sample(NamedTuple):
+    """One sample (a named tuple: a thousand and more are made per second of flight)."""
+
     sensor_id: str
     time_s: float
     values: tuple[float, ...]

@@ -93,7 +93,6 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     t_first = -scenario.pad_time_s
     t_last = scenario.max_time_s
     streams = {s.spec.id: SensorStream(s, sensor_rng(seed, s.spec.id), t_first + dt, t_last) for s in suite.sensors}
-    needs_quaternion = observer is not None or any(s.spec.kind == "magnetometer" for s in suite.sensors)
     history = int(math.ceil(max(s.spec.latency_s for s in suite.sensors) / dt)) + 3
     infos = sensor_infos(suite)
     estimator = FlightEstimator(computer.estimator, infos)
@@ -120,7 +119,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
                 flight.step()
             if flight.finished:
                 break
-        window = flight.window(first_row - history, with_quaternion=needs_quaternion)
+        window = flight.window(first_row - history)
         t_now = flight.time_s
         step_times = window.columns["time_s"][-(flight.rows - first_row):]
         per_step: list[list[Sample]] = [[] for _ in step_times]

@@ -26,6 +26,7 @@ Columns of a `TruthRecord` (each a NumPy array, SI units in the names):
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -93,7 +94,7 @@ def brakes_from_burnout(deployment: float) -> BrakePolicy:
 
 @dataclass
 class TruthRecord:
-    columns: dict[str, np.ndarray]
+    columns: Mapping[str, np.ndarray]     # a dict, or LazyColumns for a closed-loop window
     events: dict[str, float]
     dt_s: float
 
@@ -176,71 +177,159 @@ class TruthFlight:
         return t_apogee is not None and self._time_s >= t_apogee + self.scenario.time_after_apogee_s - 1e-9
 
     def record(self) -> TruthRecord:
-        return TruthRecord(self._convert(self._raw[: self._n]), dict(self.events), self.scenario.dt_s)
+        events = dict(self.events)
+        return TruthRecord(self._columns(self._raw[: self._n], events).all(), events, self.scenario.dt_s)
 
     @property
     def rows(self) -> int:
         return self._n
 
-    def window(self, start_row: int, with_quaternion: bool = True) -> TruthRecord:
+    def window(self, start_row: int) -> TruthRecord:
         """The rows from start_row to now as a TruthRecord (what the closed loop's sensors read).
-        without the quaternion and Euler angles (the costliest columns) when nothing needs them."""
+        Its columns are converted when first read: a window's readers need about half of them."""
         start = max(0, min(start_row, self._n - 1))
-        return TruthRecord(self._convert(self._raw[start: self._n], with_quaternion), dict(self.events),
+        events = dict(self.events)
+        return TruthRecord(LazyColumns(self._columns(self._raw[start: self._n], events)), events,
                            self.scenario.dt_s)
 
-    def _convert(self, raw: np.ndarray, with_quaternion: bool = True) -> dict[str, np.ndarray]:
-        c: dict[str, np.ndarray] = {}
-        col = lambda name: raw[:, _I[name]]  # noqa: E731
-        lat0, lon0, h0 = self.rocket.pad_reference
-        c["time_s"] = col("simulation/sim-time-sec") - self._ignition_sim_time_s
+    def _columns(self, raw: np.ndarray, events: dict) -> "_Conversion":
+        return _Conversion(raw, self.rocket.pad_reference, self._ignition_sim_time_s, events)
+
+
+class _Conversion:
+    """Raw JSBSim rows (READ_PROPERTIES) to the SI columns of a TruthRecord, in groups of columns
+    that are computed together; `all()` gives every column in the record's order."""
+
+    def __init__(self, raw: np.ndarray, pad_reference: tuple[float, float, float], ignition_sim_time_s: float,
+                 events: dict):
+        self.raw = raw
+        self.pad_reference = pad_reference
+        self.ignition_sim_time_s = ignition_sim_time_s
+        self.events = events
+
+    def col(self, name: str) -> np.ndarray:
+        return self.raw[:, _I[name]]
+
+    def time(self):
+        return {"time_s": self.col("simulation/sim-time-sec") - self.ignition_sim_time_s}
+
+    def position(self):
+        lat0, lon0, h0 = self.pad_reference
+        col = self.col
         north, east, down = local_ned_m(lat0, lon0, h0, col("position/lat-geod-rad"), col("position/long-gc-rad"),
                                         col("position/h-sl-meters"))
-        c["north_m"], c["east_m"], c["up_m"] = north, east, -down
-        c["altitude_agl_m"] = col("position/h-sl-meters") - h0
-        c["latitude_deg"] = np.degrees(col("position/lat-geod-rad"))
-        c["longitude_deg"] = np.degrees(col("position/long-gc-rad"))
-        c["altitude_msl_m"] = col("position/h-sl-meters")
-        for axis in ("north", "east", "down"):
-            c[f"v_{axis}_mps"] = col(f"velocities/v-{axis}-fps") * M_PER_FT
-        phi, theta, psi = col("attitude/phi-rad"), col("attitude/theta-rad"), col("attitude/psi-rad")
-        if with_quaternion:
-            # body -> NED is Rz(psi) Ry(theta) Rx(phi): scipy's intrinsic "ZYX"
-            quat_xyzw = Rotation.from_euler("ZYX", np.column_stack([psi, theta, phi])).as_quat()
-            quat_xyzw *= np.where(quat_xyzw[:, 3:4] < 0, -1.0, 1.0)  # scalar part >= 0, continuous
-            c["q_w"], c["q_x"], c["q_y"], c["q_z"] = quat_xyzw[:, 3], quat_xyzw[:, 0], quat_xyzw[:, 1], quat_xyzw[:, 2]
-            c["roll_deg"] = np.degrees(phi)
-            c["pitch_deg"] = np.degrees(theta)
-            c["yaw_deg"] = np.degrees(psi) % 360.0
+        return {"north_m": north, "east_m": east, "up_m": -down}
+
+    def geodetic(self):
+        col = self.col
+        return {"altitude_agl_m": col("position/h-sl-meters") - self.pad_reference[2],
+                "latitude_deg": np.degrees(col("position/lat-geod-rad")),
+                "longitude_deg": np.degrees(col("position/long-gc-rad")),
+                "altitude_msl_m": col("position/h-sl-meters")}
+
+    def velocity(self):
+        return {f"v_{axis}_mps": self.col(f"velocities/v-{axis}-fps") * M_PER_FT for axis in ("north", "east", "down")}
+
+    def attitude(self):
+        phi, theta, psi = self.col("attitude/phi-rad"), self.col("attitude/theta-rad"), self.col("attitude/psi-rad")
+        # body -> NED is Rz(psi) Ry(theta) Rx(phi): scipy's intrinsic "ZYX"
+        quat_xyzw = Rotation.from_euler("ZYX", np.column_stack([psi, theta, phi])).as_quat()
+        quat_xyzw *= np.where(quat_xyzw[:, 3:4] < 0, -1.0, 1.0)  # scalar part >= 0, continuous
+        return {"q_w": quat_xyzw[:, 3], "q_x": quat_xyzw[:, 0], "q_y": quat_xyzw[:, 1], "q_z": quat_xyzw[:, 2],
+                "roll_deg": np.degrees(phi), "pitch_deg": np.degrees(theta), "yaw_deg": np.degrees(psi) % 360.0}
+
+    def pitch_from_vertical(self):
         # angle between body x and up: 90 deg - theta (theta is within +-90 deg)
-        c["pitch_from_vertical_deg"] = 90.0 - np.degrees(theta)
-        for axis in ("p", "q", "r"):
-            c[f"{axis}_rad_s"] = col(f"velocities/{axis}-rad_sec").copy()
-        mass_slug = col("inertia/mass-slugs")
-        for axis in ("x", "y", "z"):
-            c[f"specific_force_{axis}_mps2"] = col(f"forces/fb{axis}-total-lbs") / mass_slug * M_PER_FT
-        c["pressure_pa"] = col("tellsim/atmosphere/pressure-pa").copy()
-        c["temperature_k"] = col("tellsim/atmosphere/temperature-k").copy()
-        c["mach"] = col("tellsim/aero/mach").copy()
-        c["dynamic_pressure_pa"] = col("tellsim/aero/qbar-pa").copy()
-        u, v, w = (col(f"velocities/{a}-aero-fps") for a in ("u", "v", "w"))
-        c["airspeed_mps"] = np.sqrt(u * u + v * v + w * w) * M_PER_FT
+        return {"pitch_from_vertical_deg": 90.0 - np.degrees(self.col("attitude/theta-rad"))}
+
+    def rates(self):
+        return {f"{axis}_rad_s": self.col(f"velocities/{axis}-rad_sec").copy() for axis in ("p", "q", "r")}
+
+    def specific_force(self):
+        mass_slug = self.col("inertia/mass-slugs")
+        return {f"specific_force_{axis}_mps2": self.col(f"forces/fb{axis}-total-lbs") / mass_slug * M_PER_FT
+                for axis in ("x", "y", "z")}
+
+    def air_data(self):
+        col = self.col
+        return {"pressure_pa": col("tellsim/atmosphere/pressure-pa").copy(),
+                "temperature_k": col("tellsim/atmosphere/temperature-k").copy(),
+                "mach": col("tellsim/aero/mach").copy(),
+                "dynamic_pressure_pa": col("tellsim/aero/qbar-pa").copy()}
+
+    def airflow(self):
+        u, v, w = (self.col(f"velocities/{a}-aero-fps") for a in ("u", "v", "w"))
+        airspeed = np.sqrt(u * u + v * v + w * w) * M_PER_FT
         # Undefined without airflow: reported as 0 below 1 m/s airspeed (on the pad in calm air).
-        c["angle_of_attack_deg"] = np.where(
-            c["airspeed_mps"] >= 1.0, np.degrees(np.arctan2(np.hypot(v, w), u)), 0.0
-        )
-        for axis in ("north", "east", "down"):
-            c[f"wind_{axis}_mps"] = col(f"atmosphere/total-wind-{axis}-fps") * M_PER_FT
-        c["mass_kg"] = mass_slug * KG_PER_SLUG
-        c["cg_x_m"] = col("inertia/cg-x-in") * (M_PER_FT / 12.0)
-        c["thrust_n"] = col("propulsion/engine/thrust-lbs") * N_PER_LBF
-        c["airbrake_cmd"] = col("fcs/airbrake-cmd-norm").copy()
-        c["airbrake_pos"] = col("fcs/airbrake-pos-norm").copy()
-        on_rail = np.ones(len(raw))
+        return {"airspeed_mps": airspeed,
+                "angle_of_attack_deg": np.where(airspeed >= 1.0, np.degrees(np.arctan2(np.hypot(v, w), u)), 0.0)}
+
+    def wind(self):
+        return {f"wind_{axis}_mps": self.col(f"atmosphere/total-wind-{axis}-fps") * M_PER_FT
+                for axis in ("north", "east", "down")}
+
+    def mass_and_motor(self):
+        col = self.col
+        return {"mass_kg": col("inertia/mass-slugs") * KG_PER_SLUG,
+                "cg_x_m": col("inertia/cg-x-in") * (M_PER_FT / 12.0),
+                "thrust_n": col("propulsion/engine/thrust-lbs") * N_PER_LBF}
+
+    def brakes_and_rail(self):
+        on_rail = np.ones(len(self.raw))
         if "rail_exit_time_s" in self.events:
-            on_rail[c["time_s"] >= self.events["rail_exit_time_s"] - 1e-9] = 0.0
-        c["on_rail"] = on_rail
+            on_rail[self.time()["time_s"] >= self.events["rail_exit_time_s"] - 1e-9] = 0.0
+        return {"airbrake_cmd": self.col("fcs/airbrake-cmd-norm").copy(),
+                "airbrake_pos": self.col("fcs/airbrake-pos-norm").copy(), "on_rail": on_rail}
+
+    GROUPS = (
+        ("time", ("time_s",)),
+        ("position", ("north_m", "east_m", "up_m")),
+        ("geodetic", ("altitude_agl_m", "latitude_deg", "longitude_deg", "altitude_msl_m")),
+        ("velocity", ("v_north_mps", "v_east_mps", "v_down_mps")),
+        ("attitude", ("q_w", "q_x", "q_y", "q_z", "roll_deg", "pitch_deg", "yaw_deg")),
+        ("pitch_from_vertical", ("pitch_from_vertical_deg",)),
+        ("rates", ("p_rad_s", "q_rad_s", "r_rad_s")),
+        ("specific_force", ("specific_force_x_mps2", "specific_force_y_mps2", "specific_force_z_mps2")),
+        ("air_data", ("pressure_pa", "temperature_k", "mach", "dynamic_pressure_pa")),
+        ("airflow", ("airspeed_mps", "angle_of_attack_deg")),
+        ("wind", ("wind_north_mps", "wind_east_mps", "wind_down_mps")),
+        ("mass_and_motor", ("mass_kg", "cg_x_m", "thrust_n")),
+        ("brakes_and_rail", ("airbrake_cmd", "airbrake_pos", "on_rail")),
+    )
+
+    def all(self) -> dict[str, np.ndarray]:
+        c: dict[str, np.ndarray] = {}
+        for group, _ in self.GROUPS:
+            c.update(getattr(self, group)())
         return c
+
+
+_GROUP_OF = {name: group for group, names in _Conversion.GROUPS for name in names}
+COLUMNS = tuple(_GROUP_OF)
+
+
+class LazyColumns(Mapping):
+    """A TruthRecord's columns, each group converted on first read (then kept)."""
+
+    def __init__(self, conversion: _Conversion):
+        self._conversion = conversion
+        self._done: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        column = self._done.get(name)
+        if column is None:
+            self._done.update(getattr(self._conversion, _GROUP_OF[name])())   # KeyError: no such column
+            column = self._done[name]
+        return column
+
+    def __contains__(self, name) -> bool:
+        return name in _GROUP_OF
+
+    def __iter__(self):
+        return iter(COLUMNS)
+
+    def __len__(self) -> int:
+        return len(COLUMNS)
 
 
 def fly_truth(jsbsim_root, model_name: str, scenario: TruthScenario, brake_policy: BrakePolicy | None = None) -> TruthRecord:

@@ -249,3 +249,24 @@ def test_attitude_columns_match_jsbsims_own_direction_cosine_matrix(tell):
         assert c["roll_deg"][row] == pytest.approx(math.degrees(math.atan2(matrix[1, 2], matrix[2, 2])), abs=1e-4)
         assert c["yaw_deg"][row] == pytest.approx(math.degrees(math.atan2(matrix[0, 1], matrix[0, 0])) % 360, abs=1e-4)
     assert len(tl2b) > 50
+
+
+def test_window_columns_converted_on_read_equal_the_whole_records(tell):
+    """A closed-loop window converts its columns lazily; each must equal the same rows of the
+    eagerly converted record, and the window must list the record's columns in order."""
+    from sim.truth import TruthFlight
+
+    flight = TruthFlight(REPO, "tell", truth_scenario(tell))
+    while flight.time_s < 1.5:        # past ignition and rail exit, so on_rail changes inside
+        flight.step()
+    start = flight.rows - 1600
+    assert 0 < start
+    window = flight.window(start).columns
+    whole = flight.record().columns
+    assert list(window) == list(whole)
+    assert window["on_rail"][0] == 1.0 and window["on_rail"][-1] == 0.0
+    assert "mach" in window and "no_such_column" not in window
+    for name in reversed(list(whole)):
+        assert np.array_equal(window[name], whole[name][start:]), name
+    with pytest.raises(KeyError):
+        window["no_such_column"]
