@@ -23,7 +23,7 @@ the UKF pushes through its sigma points.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,8 +33,9 @@ from estimator.discretize import discrete_q, discretize
 from estimator.models import ModelSpec
 
 
-@dataclass
-class Measurement:
+class Measurement(NamedTuple):
+    """One scalar measurement for a core (a named tuple: several are made per 1 ms step)."""
+
     kind: str                 # "linear" or "pressure_nl"
     z: float
     r: float                  # variance
