@@ -33,7 +33,7 @@ import sim.sensors.stream  # noqa: E402
 import sim.truth  # noqa: E402
 from airbrake.controllers import ControllerConfig  # noqa: E402
 from estimator.presets import DEFAULT_ESTIMATOR, preset  # noqa: E402
-from scripts.bench_truth import jsbsim_alone  # noqa: E402
+from scripts.bench_truth import ignited_model, jsbsim_alone  # noqa: E402
 from sim.flight_computer import vehicle_model  # noqa: E402
 from sim.loop import FlightComputerSetup, fly  # noqa: E402
 from sim.model_files import DEFAULT_ROCKET  # noqa: E402
@@ -90,17 +90,11 @@ def timed_parts(seconds: collections.Counter):
 def truth_reads_floor(steps: int) -> float:
     """Seconds for `steps` of fdm.run() plus reading every property the truth record keeps into a
     row (cached property nodes, the cheapest read there is): the least a truth recorder costs."""
-    import jsbsim
     import numpy as np
 
     from sim.jsbsim_adapter import READ_PROPERTIES
 
-    fdm = jsbsim.FGFDMExec(str(REPO))
-    fdm.set_dt(0.001)
-    fdm.load_model("tell")
-    fdm.load_ic("launch", True)
-    fdm.run_ic()
-    fdm["fcs/throttle-cmd-norm"] = 1.0
+    fdm = ignited_model()
     manager = fdm.get_property_manager()
     getters = [manager.get_node(path).get_double_value for path in READ_PROPERTIES]
     raw = np.empty((steps, len(getters)))

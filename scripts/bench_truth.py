@@ -27,14 +27,20 @@ from sim.scenario import truth_scenario  # noqa: E402
 from sim.truth import fly_truth  # noqa: E402
 
 
-def jsbsim_alone(steps: int) -> float:
-    """Seconds for `steps` bare fdm.run() calls of the ignited model (construction excluded)."""
+def ignited_model() -> jsbsim.FGFDMExec:
+    """Tell on the pad at dt = 1 ms with the motor lit, ready to step."""
     fdm = jsbsim.FGFDMExec(str(REPO))
     fdm.set_dt(0.001)
     fdm.load_model("tell")
     fdm.load_ic("launch", True)
     fdm.run_ic()
     fdm["fcs/throttle-cmd-norm"] = 1.0
+    return fdm
+
+
+def jsbsim_alone(steps: int) -> float:
+    """Seconds for `steps` bare fdm.run() calls of the ignited model (construction excluded)."""
+    fdm = ignited_model()
     start = time.perf_counter()
     for _ in range(steps):
         fdm.run()
