@@ -123,3 +123,32 @@ def test_the_loop_in_open_mode_gives_the_post_hoc_samples(tell):
     for sid, columns in post_hoc.items():
         for name, values in columns.items():
             assert np.array_equal(result.samples[sid][name], values, equal_nan=True), (sid, name)
+
+
+def test_reported_apogee_with_brakes_held_closed_follows_rk4(flights, tell):
+    """While the rules hold the brakes closed (Mach limit, retract), the reported apogee is the
+    refreshed prediction: RK4 at each stretch's first decision, then the closed form plus RK4's
+    last correction. Fed true states along a coast at 100 Hz and checked against RK4 computed here
+    (a correction carried over from the Mach-limit stretch into the retract one was 29 m off)."""
+    from airbrake.computer import AirbrakeComputer
+
+    record = flights("nominal")
+    c = record.columns
+    veh = vehicle_model(tell)
+    air = AirModel(float(c["pressure_pa"][0]), float(c["temperature_k"][0]),
+                   g_pad_mps2=normal_gravity(tell.launch.latitude_deg, tell.launch.elevation_m))
+    computer = AirbrakeComputer(ControllerConfig(target_agl_m=tell.target_apogee_agl_m), veh)
+    t = c["time_s"]
+    rows = np.nonzero((t >= record.events["burnout_time_s"]) & (t < record.events["apogee_time_s"]))[0][::10]
+    reports = {"mach_limit": [], "retract": []}
+    for i in rows:
+        vh = np.hypot(c["v_north_mps"][i] - c["wind_north_mps"][i], c["v_east_mps"][i] - c["wind_east_mps"][i])
+        state = FlightState(float(c["altitude_agl_m"][i]), float(-c["v_down_mps"][i]), float(vh))
+        decision = computer.decide(state, True, air)
+        if decision.state in reports:
+            reports[decision.state].append((decision.predicted_apogee_m, apogee_rk4(state, 0.0, veh, air)))
+    for rule, pairs in reports.items():
+        assert len(pairs) > 20, rule
+        reported, rk4 = np.array(pairs).T
+        assert reported[0] == pytest.approx(rk4[0], abs=1e-6), rule          # a stretch starts with RK4
+        assert np.max(np.abs(reported - rk4)) < 3.0, rule
