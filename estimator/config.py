@@ -72,7 +72,8 @@ class EstimatorConfig:
     launch_accel_mps2: float = 25.0            # axial specific force that means lift-off
     launch_height_m: float = 30.0              # barometric lift-off detection without accelerometer
     gps_latency_s: float = 0.1
-    accel_range_mps2: float = 392.0
+    accel_range_mps2: float = 392.0            # full scale: samples at it are saturated and dropped
+    gyro_range_rad_s: float = 69.8             # full scale of the gyroscope (+-4000 deg/s)
     pressure_range_pa: tuple[float, float] = (1000.0, 120000.0)
     lapse_rate_k_per_m: float = 0.0065
     pad_elevation_m: float = 0.0               # launch site above sea level (geometric <-> geopotential)
@@ -95,7 +96,8 @@ class EstimatorConfig:
         if self.projection == "pitch" and self.model != "pitch":
             raise EstimatorConfigError("projection 'pitch' needs model 'pitch' (the pitch angle is a state)")
         for key in ("dt_s", "gate_nis", "baro_deweight_factor", "launch_accel_mps2", "launch_height_m",
-                    "accel_range_mps2", "lapse_rate_k_per_m", "baro_deweight_mach", "max_accel_offset_mps2"):
+                    "accel_range_mps2", "gyro_range_rad_s", "lapse_rate_k_per_m", "baro_deweight_mach",
+                    "max_accel_offset_mps2"):
             value = getattr(self, key)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise EstimatorConfigError(f"{key} must be a positive number, got {value!r}")

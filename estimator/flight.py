@@ -19,8 +19,9 @@ Per step (the thesis's loop, listing 3.2, with what a flight needs around it):
    - each barometer: as height by the barometric formula (linear filters), as pressure (EKF, UKF,
      and the pressure-state model);
    - GPS height (against its pad height) and vertical speed, corrected for the receiver latency.
-   Each sample is checked first: NaN or infinite, out of range, saturated, stale (not newer than
-   the sensor's previous one) or stuck (flight values repeating exactly) is rejected. Then the
+   Each sample is checked first: NaN or infinite, out of range, saturated (accelerometer or gyro
+   at full scale), stale (not newer than the sensor's previous one) or stuck (flight values
+   repeating exactly) is rejected. Then the
    innovation gate: nu^2 / s above `gate_nis` rejects the sample. A source rejected
    `drop_after` times in a row is dropped while another source of the same quantity agrees, and
    taken back after `readmit_after` agreeing samples; when no other source agrees, the filter's
@@ -275,6 +276,7 @@ class FlightEstimator:
         values = tuple(map(float, s.values))      # checks are comparisons: no flops, even when counted
         if (not all(map(math.isfinite, values))
                 or (kind == "accelerometer" and max(map(abs, values[:3])) >= 0.999 * cfg.accel_range_mps2)
+                or (kind == "gyroscope" and max(map(abs, values[:3])) >= 0.999 * cfg.gyro_range_rad_s)
                 or (kind == "barometer" and not cfg.pressure_range_pa[0] < values[0] < cfg.pressure_range_pa[1])):
             src.invalid += 1                      # NaN or infinite, saturated, or out of range
             src.last_time_s = s.time_s

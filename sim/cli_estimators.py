@@ -150,6 +150,9 @@ def add_log_command(sub, helpers) -> None:
                           "record the board's temperature, not the air's)")
     log.add_argument("--accel-range", type=helpers["non_negative"], default=None, metavar="MPS2",
                      help="accelerometer full scale (default: CATS 32 g)")
+    log.add_argument("--gyro-range", type=helpers["non_negative"], default=None, metavar="RAD_S",
+                     help="gyroscope full scale; samples at it are dropped as saturated (default: the "
+                          "estimator's, 69.8 rad/s = 4000 deg/s)")
     log.add_argument("--out", type=Path, default=Path("runs/log"), help="output directory")
     log.add_argument("--no-plots", action="store_true")
 
@@ -178,7 +181,8 @@ def run_estimate_log(args) -> int:
     dt = float(np.median(np.diff(log.step_times_s)))
     isa_t = 288.15 - 0.0065 * args.pad_elevation
     config = replace(config, dt_s=dt, ground_temperature_k=args.ground_temperature or isa_t,
-                     accel_range_mps2=args.accel_range or 32 * G0)
+                     accel_range_mps2=args.accel_range or 32 * G0,
+                     gyro_range_rad_s=args.gyro_range or config.gyro_range_rad_s)
     if not any(s.kind == "gyroscope" for s in log.sensors) and config.projection != "axial":
         raise TellsimError(f"estimator {config.name} needs a gyroscope; this log has none (try --estimator offset)")
     est = estimate_over(config, log.sensors, log.samples, log.step_times_s)

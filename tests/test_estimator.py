@@ -81,17 +81,19 @@ def test_accelerometer_failed_degrades_but_does_not_diverge(run, flights):
 
 
 @pytest.mark.parametrize("sensor", ["accel", "gyro", "baro1", "baro2", "baro3", "gps"])
-def test_nan_and_spikes_never_reach_the_state(run, flights, sensor):
+def test_nan_spikes_and_saturation_never_reach_the_state(run, flights, sensor):
+    """NaN, spikes, and half a second pinned at full scale in the coast (a saturated sample says
+    nothing: a gyro at full scale for 25 ms turned the attitude by 100 degrees)."""
     record = flights("nominal")
     nominal, *_ = run()
     size = {"accel": 50.0, "gyro": 5.0, "gps": 200.0}.get(sensor, 500.0)
-    for fault in (f"{sensor}:nan@4", f"{sensor}:spikes@1={size:g}"):
+    for fault in (f"{sensor}:nan@4", f"{sensor}:spikes@1={size:g}", f"{sensor}:saturation@9-9.5"):
         est, *_ = run(faults=(fault,))
         states = np.column_stack([est.columns[k] for k in est.columns if not k.startswith("used_")])
         assert np.all(np.isfinite(states)), fault
         alt, _ = window_errors(est, record, 0.0)
         alt_nominal, _ = window_errors(nominal, record, 0.0)
-        if fault.startswith("accel:nan"):
+        if fault.startswith(("accel:nan", "accel:saturation")):
             # NaN from the only accelerometer is losing it: the accelerometer-failed bound applies
             assert alt.max() < 30.0, fault
         else:
