@@ -3,20 +3,23 @@
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
-
 from pathlib import Path
 
 import numpy as np
 
 from sim.errors import TellsimError
 
+DEFAULT_WORKERS = os.cpu_count() or 1      # flights are independent: a process pool by default
+
 
 def add_commands(sub, helpers) -> None:
     sc = sub.add_parser("score", help="fly a dispersed campaign and report the points")
     sc.add_argument("--runs", type=helpers["positive_int"], default=200, help="flights (default 200)")
-    sc.add_argument("--workers", type=helpers["positive_int"], default=1, help="local processes (default 1)")
+    sc.add_argument("--workers", type=helpers["positive_int"], default=DEFAULT_WORKERS,
+                    help=f"local processes (default: one per core, {DEFAULT_WORKERS} here)")
     sc.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
     sc.add_argument("--dask-local", action="store_true", help="start a Dask LocalCluster with --workers processes")
     sc.add_argument("--out", type=Path, default=Path("runs/campaign"), help="output directory")
@@ -46,7 +49,8 @@ def add_tune_command(sub, helpers) -> None:
     tn.add_argument("--holdout", type=helpers["positive_int"], default=100, help="held-out flights (default 100)")
     tn.add_argument("--max-evaluations", type=helpers["positive_int"], default=30)
     tn.add_argument("--quantile", type=float, default=None, help="maximise this percentile instead of the mean")
-    tn.add_argument("--workers", type=helpers["positive_int"], default=1)
+    tn.add_argument("--workers", type=helpers["positive_int"], default=DEFAULT_WORKERS,
+                    help=f"local processes (default: one per core, {DEFAULT_WORKERS} here)")
     tn.add_argument("--seed", type=helpers["seed"], default=1)
     tn.add_argument("--out", type=Path, default=Path("runs/tune"))
     tn.add_argument("--dispersions", type=Path, default=None)
