@@ -31,7 +31,7 @@ from sim.errors import TellsimError
 ROW_KEYS = ("index", "status", "error", "wind_speed_mps", "wind_from_deg", "wind_exponent", "turbulence",
             "impulse_scale", "burn_time_scale", "mass_scale", "cg_shift_m", "drag_scale", "rail_elevation_deg",
             "rail_azimuth_deg", "ground_temperature_k", "lapse_rate_k_per_m", "sensor_seed", "failures",
-            "apogee_agl_m", "apogee_error_m", "points", "apogee_oracle_agl_m", "points_oracle",
+            "sensor_faults", "apogee_agl_m", "apogee_error_m", "points", "apogee_oracle_agl_m", "points_oracle",
             "points_lost_to_estimation", "apogee_unbraked_agl_m", "alt_rms_error_m", "alt_max_error_m",
             "vel_rms_error_mps", "wall_time_s")
 
@@ -91,7 +91,7 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
     from sim.model_files import model_files
     from sim.scenario import truth_scenario
     from sim.scoring import apogee_points
-    from sim.sensors.faults import parse_fault
+    from sim.sensors.faults import fault_text, parse_fault
     from sim.sensors.suite import with_faults
     from sim.wind import Wind
 
@@ -122,7 +122,9 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                                     vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
         result = fly(files.jsbsim_root, files.model_name, scenario, "closed", suite, p.sensor_seed, setup)
         apogee = float(np.max(result.record.columns["altitude_agl_m"]))
-        out.update({"apogee_agl_m": apogee, "apogee_error_m": apogee - target, "points": apogee_points(apogee, target)})
+        out.update({"apogee_agl_m": apogee, "apogee_error_m": apogee - target, "points": apogee_points(apogee, target),
+                    "sensor_faults": ";".join(fault_text(sensor_id, fault) for sensor_id, faults in result.faults.items()
+                                              for fault in faults)})
         metrics = estimate_metrics(result.estimate, result.record)
         out.update({k: metrics[k] for k in ("alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps")})
         if spec.with_oracle:
@@ -199,6 +201,12 @@ def append_row(path: Path, row: dict) -> None:
     """Append one row (writing the header first if the file is new) and flush it to disk."""
     path = Path(path)
     new = not path.exists() or path.stat().st_size == 0
+    if not new:
+        with path.open(newline="") as handle:
+            header = next(csv.reader(handle), [])
+        if header != list(ROW_KEYS):
+            raise TellsimError(f"{path}: its columns are not this version's ({len(header)} against "
+                               f"{len(ROW_KEYS)}); fly into a new --out directory")
     with path.open("a", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(ROW_KEYS), extrasaction="ignore")
         if new:

@@ -158,3 +158,43 @@ def test_tune_writes_a_configuration_that_flies(tmp_path):
                             "--no-plots", "--out", str(tmp_path / "f")], cwd=REPO, capture_output=True, text=True,
                            timeout=300)
     assert flown.returncode == 0, flown.stderr
+
+
+def test_rows_name_the_faults_that_happened_in_the_command_line_form(tmp_path):
+    """A suite with a random accelerometer fault: each closed-loop row lists the faults its flight
+    drew, as --fault text that parses back to the same fault, and the flights without one say so."""
+    from sim.sensors.faults import fault_text, parse_fault
+    from sim.sensors.sampling import realised_faults
+    from sim.sensors.suite import load_suite
+
+    text = (REPO / "sim/sensors/suites/tell2018.toml").read_text()
+    marker = 'coloured = { model = "hedy_2025", scale = 0.5, phases = ["boost", "coast"] }\n\n[sensors.gyro]'
+    assert marker in text
+    faulty = tmp_path / "suite.toml"
+    faulty.write_text(text.replace(marker, marker.replace(
+        "\n\n[sensors.gyro]",
+        '\nfaults = [{ kind = "bias_step", value = 0.5, chance = 0.5, start_window_s = [10.0, 12.0] }]'
+        "\n\n[sensors.gyro]")))
+    s = spec(suite_path=str(faulty), mode="closed", with_oracle=False, seed=1)
+    suite = load_suite(faulty)
+    seen = set()
+    for index in range(4):
+        row = fly_flight(s, index)
+        assert row["status"] == "ok", row["error"]
+        seed = draw_flight(s.dispersions, s.seed, index, tuple(x.spec.id for x in suite.sensors)).sensor_seed
+        drawn = realised_faults(suite, seed).get("accel", [])
+        assert row["sensor_faults"] == ";".join(fault_text("accel", f) for f in drawn)
+        for item in filter(None, row["sensor_faults"].split(";")):
+            sensor, fault = parse_fault(item)
+            assert sensor == "accel" and fault.kind == "bias_step" and fault.value == 0.5
+            assert 10.0 <= fault.start_s <= 12.0
+        seen.add(bool(drawn))
+    assert seen == {True, False}
+
+
+def test_a_flights_csv_with_other_columns_is_refused_and_kept(tmp_path):
+    path = tmp_path / "flights.csv"
+    path.write_text("index,status,points\n0,ok,300.0\n")
+    with pytest.raises(Exception, match="columns"):
+        append_row(path, {"index": 1, "status": "ok", "points": 310.0})
+    assert path.read_text() == "index,status,points\n0,ok,300.0\n"

@@ -97,6 +97,16 @@ def parse_fault(text: str) -> tuple[str, Fault]:
     return match["sensor"], Fault(kind, start, end, value, probability)
 
 
+def fault_text(sensor_id: str, fault: Fault) -> str:
+    """The command-line form of a fault that happened (parse_fault's input): SENSOR:KIND@START[-END][=VALUE]."""
+    text = f"{sensor_id}:{fault.kind}@{fault.start_s:.3f}"
+    if math.isfinite(fault.end_s):
+        text += f"-{fault.end_s:.3f}"
+    if fault.kind in ("bias_step", "spikes"):
+        text += f"={fault.value:g}"
+    return text
+
+
 def apply_faults(out: dict[str, np.ndarray], faults, ranges: dict[str, tuple[float, float]],
                  spike_draws: dict, held: dict[str, float]) -> np.ndarray:
     """Apply scheduled faults in place to one window of samples `out` (time_s + channels).
