@@ -208,6 +208,26 @@ def summary_figures(rows: list[dict]) -> dict:
     return out
 
 
+def points_by_fault(rows: list[dict]) -> list[tuple[str, int, float, float]]:
+    """(group, flights, mean points, mean apogee error) for the finished flights without any
+    sensor fault and for each SENSOR:KIND that happened (scheduled failures are dropouts); a flight
+    with two faults counts in both. Empty when no flight had a fault."""
+    from sim.campaign import numeric
+
+    ok = [r for r in rows if r["status"] == "ok"]
+    groups: dict[str, list[dict]] = {}
+    for row in ok:
+        kinds = {item.split("@")[0] for item in row.get("sensor_faults", "").split(";") if item}
+        kinds |= {item.split("@")[0] + ":dropout" for item in row.get("failures", "").split(";") if item}
+        for kind in sorted(kinds) or ["no fault"]:
+            groups.setdefault(kind, []).append(row)
+    if set(groups) <= {"no fault"}:
+        return []
+    order = ["no fault"] * ("no fault" in groups) + sorted(k for k in groups if k != "no fault")
+    return [(k, len(groups[k]), float(np.mean(numeric(groups[k], "points"))),
+             float(np.mean(numeric(groups[k], "apogee_error_m")))) for k in order]
+
+
 def _report(rows: list[dict], out: Path, spec, args) -> None:
     from sim.campaign_plots import plot_campaign
     from sim.results import write_json
@@ -222,6 +242,11 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
             value = figures[key]
             lines.append(f"- {key.replace('_', ' ')}: {value:.2f}" if isinstance(value, float) else
                          f"- {key.replace('_', ' ')}: {value}")
+    by_fault = points_by_fault(rows)
+    if by_fault:
+        lines += ["", "Points by sensor fault (a flight with two faults counts in both):", "",
+                  "| fault | flights | mean points | mean apogee error [m] |", "|---|---|---|---|"]
+        lines += [f"| {k} | {n} | {p:.2f} | {e:+.1f} |" for k, n, p, e in by_fault]
     failed = [r for r in rows if r["status"] != "ok"]
     if failed:
         lines += ["", "Failed flights:", ""] + [f"- {r['index']}: {r['error']}" for r in failed[:20]]

@@ -198,3 +198,22 @@ def test_a_flights_csv_with_other_columns_is_refused_and_kept(tmp_path):
     with pytest.raises(Exception, match="columns"):
         append_row(path, {"index": 1, "status": "ok", "points": 310.0})
     assert path.read_text() == "index,status,points\n0,ok,300.0\n"
+
+
+def test_points_by_fault_groups_flights_by_what_failed():
+    from sim.cli_campaign import points_by_fault
+
+    rows = [
+        {"status": "ok", "points": "340.0", "apogee_error_m": "5.0", "sensor_faults": "", "failures": ""},
+        {"status": "ok", "points": "330.0", "apogee_error_m": "-20.0",
+         "sensor_faults": "accel:bias_step@1.500=1", "failures": "gps@4.000"},
+        {"status": "ok", "points": "320.0", "apogee_error_m": "-40.0",
+         "sensor_faults": "accel:bias_step@2.100=1", "failures": ""},
+        {"status": "failed", "points": "", "apogee_error_m": "", "sensor_faults": "", "failures": "baro1@3.0"},
+    ]
+    table = {name: (n, p, e) for name, n, p, e in points_by_fault(rows)}
+    assert list(table) == ["no fault", "accel:bias_step", "gps:dropout"]
+    assert table["no fault"] == (1, 340.0, 5.0)
+    assert table["accel:bias_step"] == (2, pytest.approx(np.mean([330.0, 320.0])), pytest.approx(-30.0))
+    assert table["gps:dropout"] == (1, 330.0, -20.0)
+    assert points_by_fault(rows[:1]) == []
