@@ -96,10 +96,12 @@ class AirModel:
     def temperature_k(self, h_m: float) -> float:
         return max(self.t0_k - self.lapse_k_per_m * h_m, 150.0)
 
+    def _density_at(self, t_k: float) -> float:
+        p = self.p0_pa * (t_k / self.t0_k) ** (G0 / (R_AIR * self.lapse_k_per_m))
+        return p / (R_AIR * t_k)
+
     def density(self, h_m: float) -> float:
-        t = self.temperature_k(h_m)
-        p = self.p0_pa * (t / self.t0_k) ** (G0 / (R_AIR * self.lapse_k_per_m))
-        return p / (R_AIR * t)
+        return self._density_at(self.temperature_k(h_m))
 
     def speed_of_sound(self, h_m: float) -> float:
         return math.sqrt(GAMMA * R_AIR * self.temperature_k(h_m))
@@ -107,5 +109,4 @@ class AirModel:
     def density_and_speed_of_sound(self, h_m: float) -> tuple[float, float]:
         """Both at one height, from one temperature (the RK4 predictor's inner loop)."""
         t = self.temperature_k(h_m)
-        p = self.p0_pa * (t / self.t0_k) ** (G0 / (R_AIR * self.lapse_k_per_m))
-        return p / (R_AIR * t), math.sqrt(GAMMA * R_AIR * t)
+        return self._density_at(t), math.sqrt(GAMMA * R_AIR * t)

@@ -18,25 +18,14 @@ DEFAULT_WORKERS = os.cpu_count() or 1      # flights are independent: a process 
 def add_commands(sub, helpers) -> None:
     sc = sub.add_parser("score", help="fly a dispersed campaign and report the points")
     sc.add_argument("--runs", type=helpers["positive_int"], default=200, help="flights (default 200)")
-    sc.add_argument("--workers", type=helpers["positive_int"], default=DEFAULT_WORKERS,
-                    help=f"local processes (default: one per core, {DEFAULT_WORKERS} here)")
     sc.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
     sc.add_argument("--dask-local", action="store_true", help="start a Dask LocalCluster with --workers processes")
     sc.add_argument("--out", type=Path, default=Path("runs/campaign"), help="output directory")
     sc.add_argument("--resume", action="store_true", help="keep DIR/flights.csv and fly only the missing flights")
-    sc.add_argument("--seed", type=helpers["seed"], default=1, help="campaign seed (default 1)")
     sc.add_argument("--mode", choices=("closed", "truth"), default="closed",
                     help="closed (default) or truth: dispersed flights with the brakes stowed")
     sc.add_argument("--no-oracle", action="store_true", help="skip the oracle twin of each flight (half the cost)")
-    sc.add_argument("--dispersions", type=Path, default=None, metavar="FILE",
-                    help="dispersion TOML (default sim/configs/dispersions.toml)")
-    sc.add_argument("--rocket", type=Path, default=None)
-    sc.add_argument("--sensors", type=Path, default=None)
-    sc.add_argument("--estimator", default="ekf")
-    sc.add_argument("--estimator-config", type=Path, default=None)
-    sc.add_argument("--controller", choices=("predictive", "pid", "bang_bang"), default="predictive")
-    sc.add_argument("--controller-rate", type=float, default=100.0)
-    sc.add_argument("--mach-limit", type=float, default=0.8)
+    _add_campaign_arguments(sc, helpers)
     sc.add_argument("--compare", nargs="+", type=Path, default=None, metavar="CONFIG.toml",
                     help="fly each configuration ([fly] keys: estimator, estimator_config, controller, "
                          "controller_rate, mach_limit, sensors) on the same flights; paired differences")
@@ -49,18 +38,24 @@ def add_tune_command(sub, helpers) -> None:
     tn.add_argument("--holdout", type=helpers["positive_int"], default=100, help="held-out flights (default 100)")
     tn.add_argument("--max-evaluations", type=helpers["positive_int"], default=30)
     tn.add_argument("--quantile", type=float, default=None, help="maximise this percentile instead of the mean")
-    tn.add_argument("--workers", type=helpers["positive_int"], default=DEFAULT_WORKERS,
-                    help=f"local processes (default: one per core, {DEFAULT_WORKERS} here)")
-    tn.add_argument("--seed", type=helpers["seed"], default=1)
     tn.add_argument("--out", type=Path, default=Path("runs/tune"))
-    tn.add_argument("--dispersions", type=Path, default=None)
-    tn.add_argument("--rocket", type=Path, default=None)
-    tn.add_argument("--sensors", type=Path, default=None)
-    tn.add_argument("--estimator", default="ekf")
-    tn.add_argument("--estimator-config", type=Path, default=None)
-    tn.add_argument("--controller", choices=("predictive", "pid", "bang_bang"), default="predictive")
-    tn.add_argument("--controller-rate", type=float, default=100.0)
-    tn.add_argument("--mach-limit", type=float, default=0.8)
+    _add_campaign_arguments(tn, helpers)
+
+
+def _add_campaign_arguments(parser, helpers) -> None:
+    """What score and tune share: the executor, the seed, the dispersions and the flight computer."""
+    parser.add_argument("--workers", type=helpers["positive_int"], default=DEFAULT_WORKERS,
+                        help=f"local processes (default: one per core, {DEFAULT_WORKERS} here)")
+    parser.add_argument("--seed", type=helpers["seed"], default=1, help="campaign seed (default 1)")
+    parser.add_argument("--dispersions", type=Path, default=None, metavar="FILE",
+                        help="dispersion TOML (default sim/configs/dispersions.toml)")
+    parser.add_argument("--rocket", type=Path, default=None)
+    parser.add_argument("--sensors", type=Path, default=None)
+    parser.add_argument("--estimator", default="ekf")
+    parser.add_argument("--estimator-config", type=Path, default=None)
+    parser.add_argument("--controller", choices=("predictive", "pid", "bang_bang"), default="predictive")
+    parser.add_argument("--controller-rate", type=float, default=100.0)
+    parser.add_argument("--mach-limit", type=float, default=0.8)
 
 
 def run_tune(args) -> int:
