@@ -271,3 +271,41 @@ def test_streaming_in_windows_gives_the_same_samples_as_the_whole_record(flights
         for name, values in whole[sensor.spec.id].items():
             streamed = np.concatenate([p[name] for p in parts])
             assert np.array_equal(streamed, values, equal_nan=True), (sensor.spec.id, name)
+
+
+def test_compiled_interpolation_is_numpy_interp_bit_for_bit():
+    from sim.sensors.kernels import interp
+
+    rng = np.random.default_rng(3)
+    xp = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 200))
+    fp = rng.normal(0.0, 50.0, 200)
+    x = np.sort(np.concatenate([rng.uniform(xp[0] - 0.01, xp[-1] + 0.01, 500), xp[::7], [xp[0], xp[-1]]]))
+    assert np.array_equal(interp(x, xp, fp), np.interp(x, xp, fp))
+    assert np.isnan(interp(np.array([np.nan]), xp, fp)[0])
+
+
+def test_accelerometer_off_the_cg_adds_the_lever_arm_terms(tmp_path, flights):
+    """f = f_cg + alpha x r + w x (w x r) (rigid body), computed here with numpy's cross product on
+    the truth rows, against the sensor model; the crosswind flight pitches, so the terms are not 0."""
+    record = flights("crosswind_7")
+    body = WHITE_ACCEL.replace("noise_density_per_rthz = 7.355e-4\nbandwidth_hz = 250.0\n", "noise_std = 0.0\n")
+    (acc,) = load_suite(write_suite(tmp_path, body + "position_m = [0.3, 0.02, -0.05]\n")).sensors
+    c = record.columns
+    t = c["time_s"]
+    rows = slice(3000, 9000)
+    w = np.column_stack([c[f"{a}_rad_s"] for a in "pqr"])
+    alpha = np.vstack([np.zeros(3), np.diff(w, axis=0) / np.diff(t)[:, None]])
+    alpha[0] = alpha[1]
+    r = np.column_stack([c["cg_x_m"] - 0.3, np.full(len(t), 0.02), np.full(len(t), 0.05)])
+    f_cg = np.column_stack([c[f"specific_force_{a}_mps2"] for a in "xyz"])
+    expected = f_cg + np.cross(alpha, r) + np.cross(w, np.cross(w, r))
+    got = acc.ideal(record, t[rows])
+    for i, axis in enumerate("xyz"):
+        assert np.allclose(got[f"accel_{axis}_mps2"], expected[rows, i], rtol=0, atol=1e-9)
+    assert np.abs(expected[rows] - f_cg[rows]).max() > 1e-4      # the lever arm matters in this flight
+
+
+def test_coloured_noise_phases_must_be_flight_phases(tmp_path):
+    body = WHITE_ACCEL + '\n[sensors.acc.coloured]\nmodel = "hedy_2025"\nphases = ["boost", "apogee"]\n'
+    with pytest.raises(TellsimError, match="phases must be a list of flight phases"):
+        load_suite(write_suite(tmp_path, body))

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from sim.errors import TellsimError
+from sim.sensors import kernels
 from sim.sensors.faults import Fault
 from sim.sensors.noise import ARModel
 from sim.truth import TruthRecord
@@ -78,18 +79,6 @@ def _interp(record: TruthRecord, column: str, times: np.ndarray) -> np.ndarray:
     return np.interp(times, record.columns["time_s"], record.columns[column])
 
 
-def _body_lever_arm(spec: SensorSpec, cg_x_m: np.ndarray) -> tuple:
-    """Mounting point relative to the CG in body axes (x forward, y right, z down), per sample:
-    components (x array, y, z)."""
-    x, y, z = spec.position_m
-    return cg_x_m - x, float(y), float(-z)
-
-
-def _cross(a, b) -> tuple:
-    """a x b, component by component (each an array or a scalar): np.cross's arithmetic."""
-    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
-
-
 class Sensor:
     """Base class: the shared noise/fault chain. Subclasses give `ideal(record, times)`."""
 
@@ -99,7 +88,20 @@ class Sensor:
         self.spec = spec
 
     def ideal(self, record: TruthRecord, times: np.ndarray) -> dict[str, np.ndarray]:
-        raise NotImplementedError
+        """Error-free readings at `times`, channel name -> values. A kind gives this or `ideal_rows`."""
+        rows = self.ideal_rows(record, times)
+        return {ch.name: rows[i] for i, ch in enumerate(self.spec.channels)}
+
+    def ideal_rows(self, record: TruthRecord, times: np.ndarray, extra: dict | None = None,
+                   window: slice | None = None) -> np.ndarray:
+        """The ideal readings as channels x samples (channel order of the spec), with the kind's
+        planned extra error (`plan_extra`) of samples `window` added when given."""
+        if type(self).ideal is Sensor.ideal:
+            raise NotImplementedError(f"{type(self).__name__} gives neither ideal() nor ideal_rows()")
+        values = self.ideal(record, times)
+        if extra is not None:
+            values = self.add_extra(values, extra, window)
+        return np.array([values[ch.name] for ch in self.spec.channels], dtype=float)
 
     def faults_for_flight(self, rng: np.random.Generator) -> list[Fault]:
         """This flight's faults: scheduled ones, and random ones that came up. Must get the sensor's
@@ -135,38 +137,43 @@ class Sensor:
 
 
 class Accelerometer(Sensor):
-    def ideal(self, record, times):
+    """f = f_cg + alpha x r + w x (w x r) at the mounting point r from the CG (body axes), alpha
+    from the rates by a backward difference: causal, so a window of the flight gives the same
+    values as the whole record (arithmetic in sim.sensors.kernels.accelerometer)."""
+
+    def ideal_rows(self, record, times, extra=None, window=None):
         c = record.columns
-        f = [_interp(record, f"specific_force_{a}_mps2", times) for a in "xyz"]
-        w = [_interp(record, f"{a}_rad_s", times) for a in "pqr"]
-        # angular acceleration by a backward difference: causal, so a window of the flight gives the
-        # same values as the whole record
-        rates = np.array([c["p_rad_s"], c["q_rad_s"], c["r_rad_s"]])
-        alpha = [np.interp(times, c["time_s"], d) for d in _backward_difference(rates, c["time_s"])]
-        r = _body_lever_arm(self.spec, _interp(record, "cg_x_m", times))
-        tangential, centripetal = _cross(alpha, r), _cross(w, _cross(w, r))
-        return {f"accel_{a}_mps2": f[i] + tangential[i] + centripetal[i] for i, a in enumerate("xyz")}
+        x, y, z = self.spec.position_m
+        return kernels.accelerometer(times, c["time_s"], c["specific_force_x_mps2"], c["specific_force_y_mps2"],
+                                     c["specific_force_z_mps2"], c["p_rad_s"], c["q_rad_s"], c["r_rad_s"],
+                                     c["cg_x_m"], float(x), float(y), float(z))
 
 
 class Gyroscope(Sensor):
-    def ideal(self, record, times):
-        return {f"gyro_{a}_rad_s": _interp(record, f"{b}_rad_s", times) for a, b in zip("xyz", "pqr")}
+    def ideal_rows(self, record, times, extra=None, window=None):
+        c = record.columns
+        return kernels.gyroscope(times, c["time_s"], c["p_rad_s"], c["q_rad_s"], c["r_rad_s"])
 
 
 class Barometer(Sensor):
-    def ideal(self, record, times):
-        p = _interp(record, "pressure_pa", times)
-        t = _interp(record, "temperature_k", times)
-        # height of the sensor above the CG: body-x "up" component times the offset along the axis
-        up = np.cos(np.radians(_interp(record, "pitch_from_vertical_deg", times)))
-        dh = (_interp(record, "cg_x_m", times) - self.spec.position_m[0]) * up
-        p = p * np.exp(-G0 * dh / (R_AIR * t))
+    """Static pressure at the sensor's height: p_cg exp(-g0 dh / (R T)), dh the mounting point's
+    height above the CG (its body-x offset times the cosine of the pitch from vertical), plus the
+    static-port error cp(Mach) q when configured (arithmetic in sim.sensors.kernels.barometer)."""
+
+    _NO_PORT = np.empty(0)
+
+    def ideal_rows(self, record, times, extra=None, window=None):
+        c = record.columns
         port = self.spec.options.get("static_port")
+        port_mach, port_cp = ((np.asarray(port["mach"], dtype=float), np.asarray(port["cp"], dtype=float))
+                              if port is not None else (self._NO_PORT, self._NO_PORT))
         if port is not None:
-            # static-port error: the local flow over the ports, cp(Mach) times the dynamic pressure
-            mach = _interp(record, "mach", times)
-            p = p + np.interp(mach, port["mach"], port["cp"]) * _interp(record, "dynamic_pressure_pa", times)
-        return {"pressure_pa": p, "temperature_k": t}
+            mach, qbar = c["mach"], c["dynamic_pressure_pa"]
+        else:
+            mach = qbar = self._NO_PORT
+        return kernels.barometer(times, c["time_s"], c["pressure_pa"], c["temperature_k"],
+                                 c["pitch_from_vertical_deg"], c["cg_x_m"], float(self.spec.position_m[0]), G0,
+                                 R_AIR, port_mach, port_cp, mach, qbar)
 
 
 class Magnetometer(Sensor):
@@ -237,15 +244,6 @@ class Gps(Sensor):
         out["latitude_deg"] = values["latitude_deg"] + extra["north_m"][window] / M_PER_DEG_LAT
         out["longitude_deg"] = values["longitude_deg"] + extra["east_m"][window] / (M_PER_DEG_LAT * np.cos(lat))
         return out
-
-
-def _backward_difference(y: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """dy/dt by backward differences along the last axis (the first sample takes the second's)."""
-    d = np.zeros_like(y)
-    if y.shape[-1] > 1:
-        d[..., 1:] = np.diff(y) / np.diff(t)
-        d[..., 0] = d[..., 1]
-    return d
 
 
 KINDS = {"accelerometer": Accelerometer, "gyroscope": Gyroscope, "barometer": Barometer, "gps": Gps,

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from sim.sensors import kernels
 from sim.sensors.faults import Fault, apply_faults
 from sim.truth import TruthRecord
 
@@ -49,11 +50,12 @@ class SensorStream:
             for phase, model in ch.coloured.items():
                 coloured.setdefault(phase, np.zeros((len(spec.channels), n)))[i] = _coloured(model, self.times,
                                                                                               _child(rng))
-        self._coloured_rows = coloured
-        self._range_min = np.array([ch.range_min for ch in spec.channels])[:, None]
-        self._range_max = np.array([ch.range_max for ch in spec.channels])[:, None]
-        self._quantised = [i for i, ch in enumerate(spec.channels) if ch.resolution > 0]
-        self._resolution = np.array([spec.channels[i].resolution for i in self._quantised])[:, None]
+        no_model = np.empty((0, n))
+        self._coloured_by_phase = tuple(coloured.get(phase, no_model) for phase in ("pad", "boost", "coast"))
+        self._range_min = np.array([ch.range_min for ch in spec.channels], dtype=float)
+        self._range_max = np.array([ch.range_max for ch in spec.channels], dtype=float)
+        self._quantised = np.array([ch.resolution > 0 for ch in spec.channels])
+        self._resolution = np.array([ch.resolution for ch in spec.channels], dtype=float)
         self.spike_draws = {}
         for f in self.faults:
             if f.kind == "spikes":
@@ -78,22 +80,10 @@ class SensorStream:
         if len(times) == 0:
             return {"time_s": times, **{ch.name: np.empty(0) for ch in spec.channels}}
         truth_times = np.clip(times - spec.latency_s, record.columns["time_s"][0], None)
-        values = self.sensor.ideal(record, truth_times)
-        values = self.sensor.add_extra(values, self.extra, slice(start, stop))
-        phases = _phase_masks(truth_times, record.events)
-        y = np.array([values[ch.name] for ch in spec.channels], dtype=float) + self._error_rows[:, start:stop]
-        for name, noise in self._coloured_rows.items():
-            mask = phases.get(name)
-            if mask is True:
-                y += noise[:, start:stop]
-            elif mask is not None:
-                y[:, mask] += noise[:, start:stop][:, mask]
-        y = np.clip(y, self._range_min, self._range_max)
-        if len(self._quantised) == len(spec.channels):
-            y = np.round(y / self._resolution) * self._resolution
-        elif self._quantised:
-            q = self._quantised
-            y[q] = np.round(y[q] / self._resolution) * self._resolution
+        ideal = self.sensor.ideal_rows(record, truth_times, self.extra, slice(start, stop))
+        y = kernels.add_planned_error(ideal, self._error_rows, start, truth_times,
+                                      record.events.get("burnout_time_s", math.inf), *self._coloured_by_phase,
+                                      self._range_min, self._range_max, self._quantised, self._resolution)
         for i, ch in enumerate(spec.channels):
             out[ch.name] = y[i]
         keep = self.sensor.valid_now(self, truth_times)
@@ -121,23 +111,6 @@ class SensorStream:
             for ch in spec.channels:
                 self.last_value[ch.name] = out[ch.name][last] if not np.isnan(out[ch.name][last]) else raw[ch.name][last]
         return keep
-
-
-def _phase_masks(truth_times: np.ndarray, events: dict) -> dict:
-    """Flight phase of each sample (sim.sensors.models.flight_phase) as phase -> mask, or True when
-    the whole window is in that phase (the usual case: no mask needed)."""
-    burnout = events.get("burnout_time_s", math.inf)
-
-    def phase_of(t: float) -> str:
-        return "pad" if t < 0.0 else "boost" if t < burnout else "coast"
-
-    first, last = phase_of(float(truth_times[0])), phase_of(float(truth_times[-1]))
-    if first == last:
-        return {first: True}
-    from sim.sensors.models import flight_phase
-
-    phase = flight_phase(truth_times, events)
-    return {name: phase == name for name in ("pad", "boost", "coast")}
 
 
 def _child(rng: np.random.Generator) -> np.random.Generator:

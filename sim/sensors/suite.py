@@ -76,6 +76,8 @@ def _coloured(sec: Section, channel: str) -> tuple[dict[str, ARModel], str, floa
     models = load_noise_models(name)
     scale = sub.number("scale", positive=True, default=1.0)
     phases = sub.raw("phases") if sub.has("phases") else ["pad", "boost", "coast"]
+    if not isinstance(phases, list) or any(phase not in ("pad", "boost", "coast") for phase in phases):
+        raise sub.error("phases", f"must be a list of flight phases out of pad, boost and coast, got {phases!r}")
     sub.finish()
     out = {}
     for phase in phases:
