@@ -176,3 +176,32 @@ def test_steady_state_gains_are_the_riccati_gains_when_every_sensor_runs_at_the_
     P1 = P - np.outer(k_acc, P @ C[0])
     k_bar = P1 @ C[1] / (C[1] @ P1 @ C[1] + r_bar)
     assert np.allclose(gains[("all", "coast", "bar")][0], k_bar, rtol=1e-4, atol=1e-12)
+
+
+def test_compiled_steps_equal_the_numpy_equations():
+    """estimator.kalman_kernels (what float arrays run) against the numpy expressions of
+    estimator.kalman (what the FLOP count runs), written out here: P1-P2 and C1'-C3'."""
+    from estimator import kalman_kernels
+
+    rng = np.random.default_rng(7)
+    for n in (2, 3, 4, 5):
+        Ad = np.eye(n) + 0.01 * rng.normal(size=(n, n))
+        M = rng.normal(size=(n, n))
+        P = M @ M.T + np.eye(n)
+        GQG = np.diag(rng.uniform(1e-6, 1e-3, n))
+        x, Bd, u = rng.normal(size=n), rng.normal(size=(n, 1)), np.array([0.7])
+        x1, P1 = kalman.predict(x, P, Ad, GQG, Bd, u)
+        assert np.allclose(x1, Ad @ x + Bd @ u, rtol=1e-13, atol=1e-15)
+        assert np.allclose(P1, Ad @ P @ Ad.T + GQG, rtol=1e-13, atol=1e-15)
+        x0, _ = kalman.predict(x, P, Ad, GQG)
+        assert np.allclose(x0, Ad @ x, rtol=1e-13, atol=1e-15)
+        c = rng.normal(size=n)
+        nu, s, Pc = kalman.innovation_scalar(x, P, 1.5, c, 0.2)
+        assert nu == pytest.approx(1.5 - c @ x, rel=1e-13) and s == pytest.approx(c @ P @ c + 0.2, rel=1e-13)
+        assert kalman.innovation_scalar(x, P, 1.5, c, 0.2, predicted=0.25)[0] == pytest.approx(1.25, rel=1e-15)
+        x2, P2, k = kalman.update_scalar(x, P, nu, s, Pc)
+        assert np.allclose(k, P @ c / s, rtol=1e-13)
+        assert np.allclose(x2, x + k * nu, rtol=1e-13, atol=1e-15)
+        assert np.allclose(P2, P - np.outer(k, P @ c), rtol=1e-12, atol=1e-14)
+        # float arrays run the compiled step (bit for bit what the kernel gives)
+        assert np.array_equal(P1, kalman_kernels.predict(x, P, Ad, GQG, Bd, u)[1])

@@ -1,0 +1,84 @@
+"""The Kalman filter steps of estimator.kalman, compiled with numba, for float arrays.
+
+Same equations, same notation (thesis 2.6.1):
+
+    x = Ad x + Bd u                          (P1)
+    P = Ad P Ad^T + Gd Q Gd^T                (P2)
+    s = c^T P c + r,  k = P c / s            (C1')
+    x = x + k nu                             (C2')
+    P = P - k (P c)^T                        (C3')
+
+estimator.kalman calls these for float arrays and keeps its numpy expressions for the object
+arrays of estimator.flops (the FLOP count). The sums run in index order, so results can differ
+from numpy's BLAS-backed products in the last bit, never more (tests/test_kalman.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def predict(x, P, Ad, GQG, Bd, u):
+    """(P1)-(P2); Bd and u of size 0 mean no input."""
+    n = len(x)
+    x_new = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += Ad[i, j] * x[j]
+        if len(u) > 0:
+            bu = 0.0
+            for j in range(len(u)):
+                bu += Bd[i, j] * u[j]
+            acc = acc + bu
+        x_new[i] = acc
+    AP = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += Ad[i, k] * P[k, j]
+            AP[i, j] = acc
+    P_new = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += AP[i, k] * Ad[j, k]
+            P_new[i, j] = acc + GQG[i, j]
+    return x_new, P_new
+
+
+@njit(cache=True)
+def innovation_scalar(x, P, y, c, r, predicted, use_predicted):
+    """(nu, s, P c) for one scalar measurement; nu = y - c^T x, or y - predicted (an EKF's h(x))."""
+    n = len(x)
+    Pc = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += P[i, j] * c[j]
+        Pc[i] = acc
+    cPc = 0.0
+    cx = 0.0
+    for i in range(n):
+        cPc += c[i] * Pc[i]
+        cx += c[i] * x[i]
+    s = cPc + r
+    nu = y - (predicted if use_predicted else cx)
+    return nu, s, Pc
+
+
+@njit(cache=True)
+def update_scalar(x, P, nu, s, Pc):
+    """(C1')-(C3'): returns (x, P, k)."""
+    n = len(x)
+    k = Pc / s
+    x_new = x + k * nu
+    P_new = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            P_new[i, j] = P[i, j] - k[i] * Pc[j]
+    return x_new, P_new, k
