@@ -149,3 +149,16 @@ def add_planned_error(ideal, error_rows, start, truth_times, burnout_s, coloured
                 v = np.rint(v / resolution[i]) * resolution[i]
             y[i, k] = v
     return y
+
+
+@njit(cache=True)
+def over_limit_times(t, fx, fy, fz, after_s, limit):
+    """Times after `after_s` where |f| = sqrt(fx^2 + fy^2 + fz^2) exceeds `limit` (the GPS's
+    acceleration limit, sim.sensors.models.Gps)."""
+    out = np.empty(len(t))
+    n = 0
+    for k in range(len(t)):
+        if t[k] > after_s and math.sqrt(fx[k] * fx[k] + fy[k] * fy[k] + fz[k] * fz[k]) > limit:
+            out[n] = t[k]
+            n += 1
+    return out[:n]

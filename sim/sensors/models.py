@@ -201,10 +201,10 @@ class Gps(Sensor):
         """Remember when the acceleration was over the receiver's limit (from rows not seen yet)."""
         c = record.columns
         t = c["time_s"]
-        new = t > stream._rows_seen_until
         limit = self.spec.options.get("max_acceleration_g", 4.0) * G0
-        accel = np.sqrt(sum(c[f"specific_force_{a}_mps2"][new] ** 2 for a in "xyz"))
-        stream.over_limit_times.extend(t[new][accel > limit].tolist())
+        stream.over_limit_times.extend(kernels.over_limit_times(
+            t, c["specific_force_x_mps2"], c["specific_force_y_mps2"], c["specific_force_z_mps2"],
+            stream._rows_seen_until, limit).tolist())
         if len(t):
             stream._rows_seen_until = max(stream._rows_seen_until, float(t[-1]))
 
