@@ -11,8 +11,11 @@ wrong on purpose, to study model mismatch). SI units.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 G0 = 9.80665
 R_AIR = 8.31446261815324 / 0.0289644
@@ -49,11 +52,28 @@ class VehicleModel:
     def cd_total(self, mach: float, deployment: float) -> float:
         return interp(mach, self.mach, self.cd) + self.delta_cd(mach, deployment)
 
-    def cd_curve(self, deployment: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """Total Cd against Mach at one deployment, on the union of both Mach grids (exact for
-        the bilinear tables): one interpolation per evaluation inside a prediction."""
+    @functools.cached_property
+    def _grid_tables(self) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        """cd_curve's Mach grid, the clean Cd on it and each deployment row's dCd on it (the
+        deployment interpolation is then the same arithmetic as delta_cd's)."""
         grid = tuple(sorted(set(self.mach) | set(self.brake_mach)))
-        return grid, tuple(self.cd_total(m, deployment) for m in grid)
+        clean = np.array([interp(m, self.mach, self.cd) for m in grid])
+        rows = tuple(np.array([interp(m, self.brake_mach, row) for m in grid]) for row in self.brake_delta_cd)
+        return np.array(grid), clean, rows
+
+    def cd_curve(self, deployment: float) -> tuple[np.ndarray, np.ndarray]:
+        """Total Cd against Mach at one deployment, on the union of both Mach grids (exact for the
+        bilinear tables): one interpolation per evaluation inside a prediction."""
+        grid, clean, rows = self._grid_tables
+        d = self.brake_deployment
+        if deployment <= d[0]:
+            delta = rows[0]
+        elif deployment >= d[-1]:
+            delta = rows[-1]
+        else:
+            i = bisect.bisect_right(d, deployment) - 1
+            delta = rows[i] + (deployment - d[i]) / (d[i + 1] - d[i]) * (rows[i + 1] - rows[i])
+        return grid, clean + delta
 
     def delta_cd(self, mach: float, deployment: float) -> float:
         """Bilinear in (deployment, Mach): the Mach interpolation of the two deployment rows around

@@ -21,7 +21,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from airbrake.model import AirModel, VehicleModel, interp
+from airbrake import rk4_kernel
+from airbrake.model import AirModel, VehicleModel
 
 REPRESENTATIVE_HEIGHT_FRACTION = 1.0 / 3.0
 REPRESENTATIVE_SPEED_FRACTION = 0.5
@@ -76,36 +77,11 @@ def apogee_closed_form(state: FlightState, deployment: float, vehicle: VehicleMo
 
 
 def apogee_rk4(state: FlightState, deployment: float, vehicle: VehicleModel, air: AirModel, steps: int = 16) -> float:
-    h, vz, vh = state.h_m, state.vz_mps, state.vh_mps
-    if vz <= 0.0:
-        return h
-    area_over_2m = vehicle.reference_area_m2 / (2.0 * vehicle.coast_mass_kg)
+    """RK4 on (h, v_z, v_h) with dv_z/dt = -g(h) - D v_z, dv_h/dt = -D v_h,
+    D = rho(h) Cd(M, deployment) A |v| / (2 m): steps of (vacuum time to apogee) / steps, the last
+    one cut where v_z crosses 0 (v_z falls almost linearly over it: it reaches 0 after tau, having
+    climbed v_z tau / 2). The integration runs compiled (airbrake.rk4_kernel)."""
     mach_grid, cd_grid = vehicle.cd_curve(deployment)
-
-    def accel(h, vz, vh):
-        speed = math.hypot(vz, vh)
-        if speed <= 0.0:
-            return -air.gravity(h), 0.0
-        rho, speed_of_sound = air.density_and_speed_of_sound(h)
-        drag = rho * interp(speed / speed_of_sound, mach_grid, cd_grid) * area_over_2m * speed
-        return -air.gravity(h) - drag * vz, -drag * vh
-
-    # time to apogee is below the vacuum value vz / g: step over that span
-    dt = vz / air.gravity(h) / steps
-    for _ in range(4 * steps):
-        az1, ax1 = accel(h, vz, vh)
-        az2, ax2 = accel(h + 0.5 * dt * vz, vz + 0.5 * dt * az1, vh + 0.5 * dt * ax1)
-        vz2 = vz + 0.5 * dt * az1
-        az3, ax3 = accel(h + 0.5 * dt * vz2, vz + 0.5 * dt * az2, vh + 0.5 * dt * ax2)
-        vz3 = vz + 0.5 * dt * az2
-        az4, ax4 = accel(h + dt * vz3, vz + dt * az3, vh + dt * ax3)
-        vz4 = vz + dt * az3
-        h_new = h + dt / 6.0 * (vz + 2 * vz2 + 2 * vz3 + vz4)
-        vz_new = vz + dt / 6.0 * (az1 + 2 * az2 + 2 * az3 + az4)
-        vh_new = vh + dt / 6.0 * (ax1 + 2 * ax2 + 2 * ax3 + ax4)
-        if vz_new <= 0.0:
-            # v_z falls almost linearly over the last step: it reaches 0 after tau, climbing vz tau / 2
-            tau = dt * vz / (vz - vz_new)
-            return h + 0.5 * vz * tau
-        h, vz, vh = h_new, vz_new, vh_new
-    return h
+    return rk4_kernel.apogee_rk4(state.h_m, state.vz_mps, state.vh_mps, steps, mach_grid, cd_grid,
+                                 vehicle.reference_area_m2 / (2.0 * vehicle.coast_mass_kg), air.p0_pa, air.t0_k,
+                                 air.lapse_k_per_m, air.g_pad_mps2)

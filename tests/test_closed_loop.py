@@ -152,3 +152,31 @@ def test_reported_apogee_with_brakes_held_closed_follows_rk4(flights, tell):
         reported, rk4 = np.array(pairs).T
         assert reported[0] == pytest.approx(rk4[0], abs=1e-6), rule          # a stretch starts with RK4
         assert np.max(np.abs(reported - rk4)) < 3.0, rule
+
+
+@pytest.mark.parametrize("deployment", [0.0, 0.35, 1.0])
+def test_rk4_predictor_agrees_with_an_adaptive_integration_of_its_model(tell, deployment):
+    """The compiled RK4 (16 coarse steps) against scipy's adaptive RK45 at tight tolerance on the
+    same point-mass model (the flight computer's drag table, air and gravity), stopped at v_z = 0."""
+    import math
+
+    from scipy.integrate import solve_ivp
+
+    veh = vehicle_model(tell)
+    air = AirModel(86500.0, 305.0, 0.0065, 9.791)
+
+    def rhs(_, y):
+        h, vz, vh = y
+        speed = math.hypot(vz, vh)
+        mach = speed / air.speed_of_sound(h)
+        drag = air.density(h) * veh.cd_total(mach, deployment) * veh.reference_area_m2 / (2 * veh.coast_mass_kg)
+        return [vz, -air.gravity(h) - drag * speed * vz, -drag * speed * vh]
+
+    def top(_, y):
+        return y[1]
+
+    top.terminal, top.direction = True, -1
+    for state in (FlightState(400.0, 250.0, 30.0), FlightState(1500.0, 150.0, 40.0), FlightState(2600.0, 60.0, 25.0)):
+        exact = solve_ivp(rhs, (0.0, 60.0), [state.h_m, state.vz_mps, state.vh_mps], events=top,
+                          rtol=1e-10, atol=1e-8).y_events[0][0][0]
+        assert apogee_rk4(state, deployment, veh, air) == pytest.approx(exact, abs=0.3)
