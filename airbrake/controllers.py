@@ -108,16 +108,4 @@ class Controller:
             return min(max(u, 0.0), 1.0), predicted
         # predictive: closed form + the RK4 correction at the current deployment
         goal = cfg.target_agl_m - self._prediction.bias
-        closed_form = ClosedForm(state, self.vehicle, air)
-        lo, hi = 0.0, 1.0
-        if closed_form.apogee(0.0) <= goal:
-            return 0.0, predicted
-        if closed_form.apogee(1.0) >= goal:
-            return 1.0, predicted
-        for _ in range(12):   # deployment to 1/4096
-            mid = 0.5 * (lo + hi)
-            if closed_form.apogee(mid) > goal:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi), predicted
+        return ClosedForm(state, self.vehicle, air).deployment_for(goal), predicted

@@ -53,6 +53,13 @@ class VehicleModel:
         return interp(mach, self.mach, self.cd) + self.delta_cd(mach, deployment)
 
     @functools.cached_property
+    def drag_tables(self) -> tuple[np.ndarray, ...]:
+        """(mach, cd, brake_deployment, brake_mach, brake_delta_cd) as arrays, for compiled code."""
+        return (np.array(self.mach, dtype=float), np.array(self.cd, dtype=float),
+                np.array(self.brake_deployment, dtype=float), np.array(self.brake_mach, dtype=float),
+                np.array(self.brake_delta_cd, dtype=float))
+
+    @functools.cached_property
     def _grid_tables(self) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
         """cd_curve's Mach grid, the clean Cd on it and each deployment row's dCd on it (the
         deployment interpolation is then the same arithmetic as delta_cd's)."""

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from airbrake import rk4_kernel
+from airbrake import kernels
 from airbrake.model import AirModel, VehicleModel
 
 REPRESENTATIVE_HEIGHT_FRACTION = 1.0 / 3.0
@@ -33,10 +33,6 @@ class FlightState:
     h_m: float
     vz_mps: float
     vh_mps: float = 0.0
-
-
-def _k(rho: float, mach: float, deployment: float, vehicle: VehicleModel) -> float:
-    return rho * vehicle.cd_total(mach, deployment) * vehicle.reference_area_m2 / (2.0 * vehicle.coast_mass_kg)
 
 
 class ClosedForm:
@@ -57,20 +53,22 @@ class ClosedForm:
         self.g_first = air.gravity(state.h_m + 0.5 * dh)
         self.rho_first = air.density(h_rep)
         self.mach_first = self.v_rep / air.speed_of_sound(h_rep)
+        self._args = (state.h_m, vz, self.slant, self.v_rep, self.g_first, self.rho_first, self.mach_first,
+                      *vehicle.drag_tables, vehicle.reference_area_m2, vehicle.coast_mass_kg, air.p0_pa, air.t0_k,
+                      air.lapse_k_per_m, air.g_pad_mps2)
 
     def apogee(self, deployment: float) -> float:
-        state, air = self.state, self.air
-        vz = state.vz_mps
-        if vz <= 0.0:
-            return state.h_m
-        k = _k(self.rho_first, self.mach_first, deployment, self.vehicle) / self.slant
-        dh = math.log1p(k * vz * vz / self.g_first) / (2.0 * k)
-        h_rep = state.h_m + REPRESENTATIVE_HEIGHT_FRACTION * dh
-        g = air.gravity(state.h_m + 0.5 * dh)
-        k = _k(air.density(h_rep), self.v_rep / air.speed_of_sound(h_rep), deployment, self.vehicle) / self.slant
-        dh = math.log1p(k * vz * vz / g) / (2.0 * k)
-        return state.h_m + dh
+        """The second iteration at `deployment` (compiled: airbrake.kernels.closed_form_apogee)."""
+        if self.state.vz_mps <= 0.0:
+            return self.state.h_m
+        return kernels.closed_form_apogee(deployment, *self._args)
 
+    def deployment_for(self, goal_m: float, bisections: int = 12) -> float:
+        """The deployment whose apogee is `goal_m`, by bisection to 2^-bisections (0 if even closed
+        brakes stay under the goal, 1 if full brakes stay over it): the predictive controller's solve."""
+        if self.state.vz_mps <= 0.0:         # at or past apogee: the apogee is the height now
+            return 0.0 if self.state.h_m <= goal_m else 1.0
+        return kernels.closed_form_deployment(goal_m, bisections, *self._args)
 
 def apogee_closed_form(state: FlightState, deployment: float, vehicle: VehicleModel, air: AirModel) -> float:
     return ClosedForm(state, vehicle, air).apogee(deployment)
@@ -80,8 +78,8 @@ def apogee_rk4(state: FlightState, deployment: float, vehicle: VehicleModel, air
     """RK4 on (h, v_z, v_h) with dv_z/dt = -g(h) - D v_z, dv_h/dt = -D v_h,
     D = rho(h) Cd(M, deployment) A |v| / (2 m): steps of (vacuum time to apogee) / steps, the last
     one cut where v_z crosses 0 (v_z falls almost linearly over it: it reaches 0 after tau, having
-    climbed v_z tau / 2). The integration runs compiled (airbrake.rk4_kernel)."""
+    climbed v_z tau / 2). The integration runs compiled (airbrake.kernels)."""
     mach_grid, cd_grid = vehicle.cd_curve(deployment)
-    return rk4_kernel.apogee_rk4(state.h_m, state.vz_mps, state.vh_mps, steps, mach_grid, cd_grid,
+    return kernels.apogee_rk4(state.h_m, state.vz_mps, state.vh_mps, steps, mach_grid, cd_grid,
                                  vehicle.reference_area_m2 / (2.0 * vehicle.coast_mass_kg), air.p0_pa, air.t0_k,
                                  air.lapse_k_per_m, air.g_pad_mps2)

@@ -1,0 +1,151 @@
+"""The RK4 apogee predictor's integration (airbrake.predictor.apogee_rk4), compiled with numba.
+
+The arithmetic of airbrake.predictor.apogee_rk4 and airbrake.model (AirModel, interp), in the same
+order, so the compiled and the Python forms give the same apogee to the last bit; the equations
+and their sources are documented there. Called once per RK4 refresh of the controller: 64 steps of
+four drag evaluations, which in Python cost more than the rest of a controller decision.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from airbrake.model import G0, GAMMA, R_AIR
+
+EARTH_RADIUS_M = 6371000.0
+
+
+@njit(cache=True)
+def _interp(x, xs, ys):
+    """airbrake.model.interp on arrays: clamped at both ends, linear in between."""
+    n = len(xs)
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[n - 1]:
+        return ys[n - 1]
+    i = 0
+    while xs[i + 1] <= x:          # bisect_right(xs, x) - 1
+        i += 1
+    f = (x - xs[i]) / (xs[i + 1] - xs[i])
+    return ys[i] + f * (ys[i + 1] - ys[i])
+
+
+@njit(cache=True)
+def _accel(h, vz, vh, mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad):
+    """(dvz/dt, dvh/dt) of the point mass: gravity g(h) and drag along the velocity."""
+    g = g_pad * (EARTH_RADIUS_M / (EARTH_RADIUS_M + h)) ** 2
+    speed = math.hypot(vz, vh)
+    if speed <= 0.0:
+        return -g, 0.0
+    t = max(t0 - lapse * h, 150.0)
+    rho = p0 * (t / t0) ** (G0 / (R_AIR * lapse)) / (R_AIR * t)
+    speed_of_sound = math.sqrt(GAMMA * R_AIR * t)
+    drag = rho * _interp(speed / speed_of_sound, mach_grid, cd_grid) * area_over_2m * speed
+    return -g - drag * vz, -drag * vh
+
+
+@njit(cache=True)
+def apogee_rk4(h, vz, vh, steps, mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad):
+    """Height where v_z reaches 0, from (h, v_z, v_h); see airbrake.predictor.apogee_rk4."""
+    if vz <= 0.0:
+        return h
+    g = g_pad * (EARTH_RADIUS_M / (EARTH_RADIUS_M + h)) ** 2
+    dt = vz / g / steps
+    for _ in range(4 * steps):
+        az1, ax1 = _accel(h, vz, vh, mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad)
+        az2, ax2 = _accel(h + 0.5 * dt * vz, vz + 0.5 * dt * az1, vh + 0.5 * dt * ax1,
+                          mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad)
+        vz2 = vz + 0.5 * dt * az1
+        az3, ax3 = _accel(h + 0.5 * dt * vz2, vz + 0.5 * dt * az2, vh + 0.5 * dt * ax2,
+                          mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad)
+        vz3 = vz + 0.5 * dt * az2
+        az4, ax4 = _accel(h + dt * vz3, vz + dt * az3, vh + dt * ax3,
+                          mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad)
+        vz4 = vz + dt * az3
+        h_new = h + dt / 6.0 * (vz + 2.0 * vz2 + 2.0 * vz3 + vz4)
+        vz_new = vz + dt / 6.0 * (az1 + 2.0 * az2 + 2.0 * az3 + az4)
+        vh_new = vh + dt / 6.0 * (ax1 + 2.0 * ax2 + 2.0 * ax3 + ax4)
+        if vz_new <= 0.0:
+            tau = dt * vz / (vz - vz_new)
+            return h + 0.5 * vz * tau
+        h, vz, vh = h_new, vz_new, vh_new
+    return h
+
+
+@njit(cache=True)
+def _gravity(h, g_pad):
+    return g_pad * (EARTH_RADIUS_M / (EARTH_RADIUS_M + h)) ** 2
+
+
+@njit(cache=True)
+def _temperature(h, t0, lapse):
+    return max(t0 - lapse * h, 150.0)
+
+
+@njit(cache=True)
+def _density(h, p0, t0, lapse):
+    t = _temperature(h, t0, lapse)
+    return p0 * (t / t0) ** (G0 / (R_AIR * lapse)) / (R_AIR * t)
+
+
+@njit(cache=True)
+def _cd_total(mach, deployment, mach_tab, cd_tab, deployment_tab, brake_mach, brake_rows):
+    """airbrake.model.VehicleModel.cd_total: clean Cd(M) + dCd bilinear in (deployment, M)."""
+    clean = _interp(mach, mach_tab, cd_tab)
+    n = len(deployment_tab)
+    if deployment <= deployment_tab[0]:
+        return clean + _interp(mach, brake_mach, brake_rows[0])
+    if deployment >= deployment_tab[n - 1]:
+        return clean + _interp(mach, brake_mach, brake_rows[n - 1])
+    i = 0
+    while deployment_tab[i + 1] <= deployment:
+        i += 1
+    below = _interp(mach, brake_mach, brake_rows[i])
+    above = _interp(mach, brake_mach, brake_rows[i + 1])
+    return clean + (below + (deployment - deployment_tab[i]) / (deployment_tab[i + 1] - deployment_tab[i])
+                    * (above - below))
+
+
+@njit(cache=True)
+def closed_form_apogee(deployment, h, vz, slant, v_rep, g_first, rho_first, mach_first, mach_tab, cd_tab,
+                       deployment_tab, brake_mach, brake_rows, area_m2, mass_kg, p0, t0, lapse, g_pad):
+    """airbrake.predictor.ClosedForm.apogee: the second iteration of the quadratic-drag climb
+    dh = ln(1 + k v^2 / g) / (2 k) from the state-only first point (slant ... mach_first)."""
+    if vz <= 0.0:
+        return h
+    cd = _cd_total(mach_first, deployment, mach_tab, cd_tab, deployment_tab, brake_mach, brake_rows)
+    k = rho_first * cd * area_m2 / (2.0 * mass_kg) / slant
+    dh = math.log1p(k * vz * vz / g_first) / (2.0 * k)
+    h_rep = h + (1.0 / 3.0) * dh
+    g = _gravity(h + 0.5 * dh, g_pad)
+    rho = _density(h_rep, p0, t0, lapse)
+    mach = v_rep / math.sqrt(GAMMA * R_AIR * _temperature(h_rep, t0, lapse))
+    cd = _cd_total(mach, deployment, mach_tab, cd_tab, deployment_tab, brake_mach, brake_rows)
+    k = rho * cd * area_m2 / (2.0 * mass_kg) / slant
+    dh = math.log1p(k * vz * vz / g) / (2.0 * k)
+    return h + dh
+
+
+@njit(cache=True)
+def closed_form_deployment(goal, bisections, h, vz, slant, v_rep, g_first, rho_first, mach_first, mach_tab,
+                           cd_tab, deployment_tab, brake_mach, brake_rows, area_m2, mass_kg, p0, t0, lapse, g_pad):
+    """The deployment in [0, 1] whose closed-form apogee is `goal`, by bisection (0 when even
+    closed brakes stay under it, 1 when full brakes stay over it)."""
+    if closed_form_apogee(0.0, h, vz, slant, v_rep, g_first, rho_first, mach_first, mach_tab, cd_tab,
+                          deployment_tab, brake_mach, brake_rows, area_m2, mass_kg, p0, t0, lapse, g_pad) <= goal:
+        return 0.0
+    if closed_form_apogee(1.0, h, vz, slant, v_rep, g_first, rho_first, mach_first, mach_tab, cd_tab,
+                          deployment_tab, brake_mach, brake_rows, area_m2, mass_kg, p0, t0, lapse, g_pad) >= goal:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(bisections):
+        mid = 0.5 * (lo + hi)
+        if closed_form_apogee(mid, h, vz, slant, v_rep, g_first, rho_first, mach_first, mach_tab, cd_tab,
+                              deployment_tab, brake_mach, brake_rows, area_m2, mass_kg, p0, t0, lapse,
+                              g_pad) > goal:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
