@@ -19,9 +19,7 @@ of N runs in one process:
    - the closed-form apogee, and a 12-step bisection for the deployment that puts it on target.
 3. Case 1 with all 30 truth properties read each step, as the truth record reads them today.
 
-Needs numba, which is not a tellsim dependency:
-
-    .venv/bin/pip install numba && .venv/bin/python scripts/study_compiled_floor.py [--runs 5]
+    .venv/bin/python scripts/study_compiled_floor.py [--runs 5]
 """
 
 from __future__ import annotations
@@ -40,10 +38,7 @@ import numpy as np  # noqa: E402
 from scripts.bench_truth import ignited_model, jsbsim_alone  # noqa: E402
 from sim.jsbsim_adapter import READ_PROPERTIES  # noqa: E402
 
-try:
-    import numba
-except ImportError:
-    numba = None
+import numba  # noqa: E402
 
 IMU_PROPERTIES = ("forces/fbx-total-lbs", "forces/fby-total-lbs", "forces/fbz-total-lbs", "inertia/mass-slugs",
                   "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec")
@@ -126,8 +121,6 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5)
     args = parser.parse_args()
-    if numba is None:
-        sys.exit("this study needs numba, which tellsim does not depend on: .venv/bin/pip install numba")
     period = numba.njit(_flight_computer_period)
     reads_floor(IMU_PROPERTIES[:1] * 7, period)       # compiles the kernel before any timing
     cases = {"JSBSim + the IMU's 7 reads": lambda: reads_floor(IMU_PROPERTIES),
