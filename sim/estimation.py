@@ -53,11 +53,13 @@ def add_samples(per_step: list[list[Sample]], step_times_s: np.ndarray, sensor: 
     t = data["time_s"]
     if len(t) == 0:
         return
-    values = np.column_stack([data[n] for n in CHANNEL_ORDER[sensor.kind]]).tolist()
+    values = zip(*(data[n].tolist() for n in CHANNEL_ORDER[sensor.kind]))   # one tuple of floats per sample
     index = np.searchsorted(step_times_s, t - 1e-9)
+    steps = len(per_step)
+    sensor_id = sensor.id
     for i, tk, v in zip(index.tolist(), t.tolist(), values):
-        if i < len(per_step):
-            per_step[i].append(Sample(sensor.id, tk, tuple(v)))
+        if i < steps:
+            per_step[i].append(Sample(sensor_id, tk, v))
 
 
 def samples_per_step(step_times_s: np.ndarray, sensors: list[SensorInfo],
