@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from numba import njit
 from scipy.spatial.transform import Rotation
 
 from sim.atmosphere import Atmosphere
@@ -57,6 +58,47 @@ BrakePolicy = Callable[[float, dict], "float | None"]
 # Burnout: thrust has fallen below this after ignition. JSBSim's table tail decays exponentially
 # (thrust is linear in propellant burned over the last row), so exact zero is never reached.
 BURNOUT_THRUST_N = 1.0
+
+
+@njit(cache=True)
+def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf):
+    """The columns every sensor reads each controller period, from raw JSBSim rows in one pass
+    (the closed loop converts a window per period; numpy took a call per column). `columns` are
+    the raw indices of sim time, fbx, fby, fbz, mass, p, q, r, cg x, thrust, pressure,
+    temperature, Mach, qbar and theta; the rows out, in _FAST_COLUMNS order, are what the
+    _Conversion groups compute: f / m * m_per_ft, m * kg_per_slug, 90 - degrees(theta), ..."""
+    n = raw.shape[0]
+    out = np.empty((15, n))
+    cg_scale = m_per_ft / 12.0
+    for k in range(n):
+        row = raw[k]
+        mass_slug = row[columns[4]]
+        out[0, k] = row[columns[0]] - ignition_sim_time_s
+        out[1, k] = row[columns[1]] / mass_slug * m_per_ft
+        out[2, k] = row[columns[2]] / mass_slug * m_per_ft
+        out[3, k] = row[columns[3]] / mass_slug * m_per_ft
+        out[4, k] = row[columns[5]]
+        out[5, k] = row[columns[6]]
+        out[6, k] = row[columns[7]]
+        out[7, k] = mass_slug * kg_per_slug
+        out[8, k] = row[columns[8]] * cg_scale
+        out[9, k] = row[columns[9]] * n_per_lbf
+        out[10, k] = row[columns[10]]
+        out[11, k] = row[columns[11]]
+        out[12, k] = row[columns[12]]
+        out[13, k] = row[columns[13]]
+        out[14, k] = 90.0 - row[columns[14]] * (180.0 / math.pi)
+    return out
+
+
+_FAST_COLUMNS = ("time_s", "specific_force_x_mps2", "specific_force_y_mps2", "specific_force_z_mps2",
+                 "p_rad_s", "q_rad_s", "r_rad_s", "mass_kg", "cg_x_m", "thrust_n", "pressure_pa", "temperature_k",
+                 "mach", "dynamic_pressure_pa", "pitch_from_vertical_deg")
+_FAST_RAW = np.array([_I[name] for name in (
+    "simulation/sim-time-sec", "forces/fbx-total-lbs", "forces/fby-total-lbs", "forces/fbz-total-lbs",
+    "inertia/mass-slugs", "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
+    "inertia/cg-x-in", "propulsion/engine/thrust-lbs", "tellsim/atmosphere/pressure-pa",
+    "tellsim/atmosphere/temperature-k", "tellsim/aero/mach", "tellsim/aero/qbar-pa", "attitude/theta-rad")])
 
 
 @dataclass(frozen=True)
@@ -206,12 +248,24 @@ class _Conversion:
         self.pad_reference = pad_reference
         self.ignition_sim_time_s = ignition_sim_time_s
         self.events = events
+        self._fast_columns: dict[str, np.ndarray] | None = None
 
     def col(self, name: str) -> np.ndarray:
         return self.raw[:, _I[name]]
 
+    def _fast(self) -> dict[str, np.ndarray]:
+        """The sensors' columns, converted together (_sensor_columns), once."""
+        if self._fast_columns is None:
+            rows = _sensor_columns(self.raw, _FAST_RAW, self.ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
+            self._fast_columns = {name: rows[i] for i, name in enumerate(_FAST_COLUMNS)}
+        return self._fast_columns
+
+    def _pick(self, *names: str) -> dict[str, np.ndarray]:
+        fast = self._fast()
+        return {name: fast[name] for name in names}
+
     def time(self):
-        return {"time_s": self.col("simulation/sim-time-sec") - self.ignition_sim_time_s}
+        return self._pick("time_s")
 
     def position(self):
         lat0, lon0, h0 = self.pad_reference
@@ -240,22 +294,17 @@ class _Conversion:
 
     def pitch_from_vertical(self):
         # angle between body x and up: 90 deg - theta (theta is within +-90 deg)
-        return {"pitch_from_vertical_deg": 90.0 - np.degrees(self.col("attitude/theta-rad"))}
+        return self._pick("pitch_from_vertical_deg")
 
     def rates(self):
-        return {f"{axis}_rad_s": self.col(f"velocities/{axis}-rad_sec").copy() for axis in ("p", "q", "r")}
+        return self._pick("p_rad_s", "q_rad_s", "r_rad_s")
 
     def specific_force(self):
-        mass_slug = self.col("inertia/mass-slugs")
-        return {f"specific_force_{axis}_mps2": self.col(f"forces/fb{axis}-total-lbs") / mass_slug * M_PER_FT
-                for axis in ("x", "y", "z")}
+        # (total force - gravity) / mass, body axes: f / m * m_per_ft (lbf / slug = ft/s^2)
+        return self._pick("specific_force_x_mps2", "specific_force_y_mps2", "specific_force_z_mps2")
 
     def air_data(self):
-        col = self.col
-        return {"pressure_pa": col("tellsim/atmosphere/pressure-pa").copy(),
-                "temperature_k": col("tellsim/atmosphere/temperature-k").copy(),
-                "mach": col("tellsim/aero/mach").copy(),
-                "dynamic_pressure_pa": col("tellsim/aero/qbar-pa").copy()}
+        return self._pick("pressure_pa", "temperature_k", "mach", "dynamic_pressure_pa")
 
     def airflow(self):
         u, v, w = (self.col(f"velocities/{a}-aero-fps") for a in ("u", "v", "w"))
@@ -269,10 +318,7 @@ class _Conversion:
                 for axis in ("north", "east", "down")}
 
     def mass_and_motor(self):
-        col = self.col
-        return {"mass_kg": col("inertia/mass-slugs") * KG_PER_SLUG,
-                "cg_x_m": col("inertia/cg-x-in") * (M_PER_FT / 12.0),
-                "thrust_n": col("propulsion/engine/thrust-lbs") * N_PER_LBF}
+        return self._pick("mass_kg", "cg_x_m", "thrust_n")
 
     def brakes_and_rail(self):
         on_rail = np.ones(len(self.raw))
