@@ -36,14 +36,15 @@ Per step (the thesis's loop, listing 3.2, with what a flight needs around it):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from estimator import barometric, fmath
+from estimator import barometric, fmath, imu_kernel
 from estimator.config import EstimatorConfig
-from estimator.cores import CORES, Measurement
+from estimator.cores import CORES, EkfCore, KalmanCore, Measurement
 from estimator.errors import EstimatorConfigError
 from estimator.models import MODELS
 from estimator.samples import SENSOR_KINDS, Sample, SensorInfo
@@ -112,6 +113,8 @@ class _Calibration:
 class FlightEstimator:
     """One estimator (a config) over one set of sensors (ids and kinds, as the flight computer
     knows its hardware). Read the estimate from `altitude_m`, `velocity_mps`, `x`, `P`."""
+
+    compiled_imu_steps = True     # imu_steps may run the plain IMU steps compiled (False: always `step`)
 
     def __init__(self, config: EstimatorConfig, sensors: list[SensorInfo], gains: dict | None = None):
         self.config = config
@@ -205,6 +208,97 @@ class FlightEstimator:
 
     def health(self) -> dict[str, SourceHealth]:
         return self.sensors
+
+    # -- the loop, compiled for its common case -------------------------------------------------------
+    def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, x_out: np.ndarray,
+                  var_out: np.ndarray, ratio_out: np.ndarray) -> tuple[int, tuple[str, str]]:
+        """Steps start, start + 1, ... as `step` would run them, compiled (estimator.imu_kernel),
+        for as long as each is the plain IMU case: in flight, exactly one accelerometer and one gyro
+        sample, both good, the accelerometer within its gate. Row i of x_out, var_out (P's diagonal)
+        and ratio_out (the accelerometer's test ratio) gets step start + i. Returns the number of
+        steps run (0: hand step `start` to `step`) and the (accelerometer, gyro) ids they used."""
+        plan = self._imu_plan if self.compiled_imu_steps else None
+        if plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast"):
+            return 0, ("", "")
+        first = per_step[start]
+        if len(first) != 2:
+            return 0, ("", "")
+        kinds = {self.sensors[s.sensor_id].info.kind: s.sensor_id for s in first if s.sensor_id in self.sensors}
+        accel_id, gyro_id = kinds.get("accelerometer"), kinds.get("gyroscope")
+        if accel_id is None or gyro_id is None or self.sensors[accel_id].dropped:
+            return 0, ("", "")
+        stop = start
+        while stop < len(per_step):
+            samples = per_step[stop]
+            if len(samples) != 2 or {samples[0].sensor_id, samples[1].sensor_id} != {accel_id, gyro_id}:
+                break
+            stop += 1
+        accel_samples, gyro_samples = [], []
+        for samples in per_step[start:stop]:
+            a, g = samples if samples[0].sensor_id == accel_id else samples[::-1]
+            accel_samples.append(a)
+            gyro_samples.append(g)
+        acc, gyr = self.sensors[accel_id], self.sensors[gyro_id]
+        sc = np.empty(imu_kernel.N_SCALARS)
+        sc[imu_kernel.ACC_LAST_T], sc[imu_kernel.ACC_REPEATS] = acc.last_time_s, acc.repeats
+        sc[imu_kernel.ACC_USED], sc[imu_kernel.ACC_LAST_ACCEPT] = acc.used, acc.last_accept_s
+        sc[imu_kernel.GYRO_LAST_T], sc[imu_kernel.GYRO_REPEATS], sc[imu_kernel.GYRO_USED] = (
+            gyr.last_time_s, gyr.repeats, gyr.used)
+        sc[imu_kernel.LAST_ACCEL_S], sc[imu_kernel.BURNOUT_COUNT] = self._last_accel_s, self._burnout_count
+        sc[imu_kernel.PHASE] = imu_kernel.BOOST if self.phase == "boost" else imu_kernel.COAST
+        sc[imu_kernel.BURNOUT_T] = math.nan if self.burnout_time_s is None else self.burnout_time_s
+        sc[imu_kernel.APOGEE_T] = math.nan if self.apogee_time_s is None else self.apogee_time_s
+        sc[imu_kernel.RATIO_ACCEL] = self.innovation_ratio["accel"]
+        sc[imu_kernel.ACCEL_FRESH] = 1.0 if self._accel_fresh else 0.0
+        accel_last = np.array(acc.last_values[:3] if len(acc.last_values) == 3 else (math.nan,) * 3)
+        gyro_last = np.array(gyr.last_values[:3] if len(gyr.last_values) == 3 else (math.nan,) * 3)
+        q = np.array(self._q, dtype=float)
+        done, x, P = imu_kernel.imu_steps(
+            np.array(times[start:stop], dtype=float), np.array([s.values for s in accel_samples], dtype=float),
+            np.array([s.time_s for s in accel_samples]), np.array([s.values for s in gyro_samples], dtype=float),
+            np.array([s.time_s for s in gyro_samples]), self.core.x, self.core.P, q, sc, accel_last, gyro_last,
+            np.array(self._gyro_bias, dtype=float), *plan, x_out, var_out, ratio_out)
+        if done == 0:
+            return 0, ("", "")
+        self.core.x, self.core.P, self._q = x, P, q
+        last_accel, last_gyro = accel_samples[done - 1], gyro_samples[done - 1]
+        acc.last_time_s, acc.repeats = last_accel.time_s, int(sc[imu_kernel.ACC_REPEATS])
+        acc.used, acc.last_accept_s = int(sc[imu_kernel.ACC_USED]), float(sc[imu_kernel.ACC_LAST_ACCEPT])
+        acc.last_values, acc.valid_now, acc.last_valid_s = tuple(map(float, last_accel.values)), True, last_accel.time_s
+        acc.rejected_in_row, acc.forced = 0, False
+        gyr.last_time_s, gyr.repeats, gyr.used = last_gyro.time_s, int(sc[imu_kernel.GYRO_REPEATS]), int(
+            sc[imu_kernel.GYRO_USED])
+        gyr.last_values, gyr.valid_now, gyr.last_valid_s = tuple(map(float, last_gyro.values)), True, last_gyro.time_s
+        self._last_accel_s = last_accel.time_s
+        self._accel_fresh = bool(sc[imu_kernel.ACCEL_FRESH])
+        self._burnout_count = int(sc[imu_kernel.BURNOUT_COUNT])
+        self.innovation_ratio["accel"] = float(sc[imu_kernel.RATIO_ACCEL])
+        if sc[imu_kernel.PHASE] == imu_kernel.COAST and self.phase == "boost":
+            self.phase, self.burnout_time_s = "coast", float(sc[imu_kernel.BURNOUT_T])
+        if self.apogee_time_s is None and not math.isnan(sc[imu_kernel.APOGEE_T]):
+            self.apogee_time_s = float(sc[imu_kernel.APOGEE_T])
+        self.time_s = times[start + done - 1]
+        self.used_this_step = [gyro_id, accel_id]
+        return done, (accel_id, gyro_id)
+
+    @functools.cached_property
+    def _imu_plan(self) -> tuple | None:
+        """The fixed arguments of estimator.imu_kernel.imu_steps after the sample arrays and the
+        state, or None when this estimator is not the case it covers (attitude projection, a
+        KF or EKF core, no input, no Q schedule, no pitch state, an accelerometer row)."""
+        cfg, model = self.config, self.model
+        if (type(self.core) not in (KalmanCore, EkfCore) or cfg.projection != "attitude" or model.input_kind
+                or model.name == "pitch" or cfg.q_schedule_time_s or "accel" not in model.rows
+                or any("dAd" in self.core._phase_mats[phase] for phase in ("boost", "coast"))
+                or self.x.dtype != np.float64):
+            return None
+        mats = self.core._phase_mats
+        offset_index = model.index("a_off") if "a_off" in model.states else -1
+        return (cfg.dt_s, mats["boost"]["Ad"], mats["boost"]["GQG"], mats["coast"]["Ad"], mats["coast"]["GQG"],
+                np.asarray(model.rows["accel"], dtype=float), cfg.r_std("boost", "accel_mps2") ** 2,
+                cfg.r_std("coast", "accel_mps2") ** 2, G0, cfg.gate_nis, cfg.accel_range_mps2, cfg.gyro_range_rad_s,
+                STUCK_MIN_SPEED_MPS, STUCK_SAMPLES["accelerometer"], STUCK_SAMPLES["gyroscope"], ACCEL_STALE_S,
+                offset_index, cfg.max_accel_offset_mps2, BURNOUT_SAMPLES)
 
     # -- the loop ------------------------------------------------------------------------------
     def step(self, t_s: float, samples: list[Sample]) -> None:

@@ -44,7 +44,8 @@ from sim.sensors.suite import DEFAULT_SUITE, load_suite  # noqa: E402
 PARTS = (("JSBSim step + truth recording", sim.truth.TruthFlight, "step"),
          ("truth window to SI columns", sim.truth.TruthFlight, "window"),
          ("sensor emission", sim.sensors.stream.SensorStream, "emit"),
-         ("estimator step", estimator.flight.FlightEstimator, "step"),
+         ("estimator step (Python loop)", estimator.flight.FlightEstimator, "step"),
+         ("estimator steps (compiled IMU runs)", estimator.flight.FlightEstimator, "imu_steps"),
          ("estimate recording", sim.estimation.EstimateRecorder, "add"),
          ("controller", airbrake.computer.AirbrakeComputer, "decide"))
 

@@ -95,6 +95,29 @@ class EstimateRecorder:
             self.ratios[key][k] = est.innovation_ratio[group]
         self.k = k + 1
 
+    def run(self, times: list[float], per_step: list[list[Sample]]) -> None:
+        """est.step(t, samples) then add(t) for each step, the plain IMU steps compiled in runs
+        (FlightEstimator.imu_steps: the same estimate; `step` is its reference)."""
+        est, i, n = self.est, 0, len(times)
+        accel_ratio = self.ratios["test_ratio_accel"]
+        while i < n:
+            k = self.k
+            done, (accel_id, gyro_id) = est.imu_steps(times, per_step, i, self.x[k:], self.var[k:], accel_ratio[k:])
+            if done:
+                self.t[k:k + done] = times[i:i + done]
+                for sid in (accel_id, gyro_id):
+                    if sid in self.used:
+                        self.used[sid][k:k + done] = 1.0
+                for key, group in RATIO_COLUMNS.items():
+                    if group != "accel":
+                        self.ratios[key][k:k + done] = est.innovation_ratio[group]
+                self.k = k + done
+                i += done
+                continue
+            est.step(times[i], per_step[i])
+            self.add(times[i])
+            i += 1
+
     def record(self) -> "EstimateRecord":
         k = self.k
         return estimate_record(self.est, self.t[:k], self.x[:k], self.var[:k],
@@ -109,9 +132,7 @@ def estimate_over(config: EstimatorConfig, sensors: list[SensorInfo], samples, s
     per_step = samples_per_step(t, sensors, samples)
     est = FlightEstimator(config, sensors, gains=gains)
     recorder = EstimateRecorder(est, [s.id for s in sensors], len(t))
-    for ti, arrived in zip(t.tolist(), per_step):
-        est.step(ti, arrived)
-        recorder.add(ti)
+    recorder.run(t.tolist(), per_step)
     return recorder.record()
 
 

@@ -129,9 +129,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
             emitted[sensor.spec.id].append(out)
             period_samples[sensor.spec.id] = out
             add_samples(per_step, step_times, info, out)
-        for ti, arrived in zip(step_times.tolist(), per_step):
-            estimator.step(ti, arrived)
-            recorder.add(ti)
+        recorder.run(step_times.tolist(), per_step)
         if brakes is None:
             if observer is not None:
                 observer(PeriodView(t_now, window, estimator, period_samples, 0.0, float("nan"), "off"))

@@ -192,3 +192,26 @@ def test_metrics_settling_time_is_inf_when_never_settled(run, flights):
     shifted = type(est)({**est.columns, "h_m": est.columns["h_m"] + 5.0}, est.states, est.events, est.health)
     assert math.isinf(estimate_metrics(shifted, record)["settling_time_s"])
     assert estimate_metrics(est, record)["settling_time_s"] < 1.0
+
+
+@pytest.mark.parametrize("name, faults", [
+    (DEFAULT_ESTIMATOR, ()),
+    (DEFAULT_ESTIMATOR, ("accel:spikes@2-20=5", "gyro:stuck@9-9.5", "accel:bias_step@1.5=2", "gyro:nan@12-12.2")),
+    ("offset_attitude", ("gps:dropout@5-30", "accel:saturation@3-3.1")),
+])
+def test_compiled_imu_steps_give_the_python_loops_estimate_bit_for_bit(flights, monkeypatch, name, faults):
+    """estimator.imu_kernel runs the plain IMU steps; FlightEstimator.step is its reference. Both
+    over the same samples, with faults that send steps back and forth between them."""
+    from estimator.flight import FlightEstimator
+
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
+    record = flights("crosswind_7")
+    samples = sample_suite(suite, record, seed=4)
+    config = preset(name, pad_elevation_m=PAD_M)
+    compiled = run_estimator(config, suite, samples, record)
+    monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
+    python = run_estimator(config, suite, samples, record)
+    assert compiled.columns.keys() == python.columns.keys()
+    for key, values in python.columns.items():
+        assert np.array_equal(compiled.columns[key], values, equal_nan=True), key
+    assert compiled.events == python.events and compiled.health == python.health
