@@ -210,35 +210,51 @@ class FlightEstimator:
         return self.sensors
 
     # -- the loop, compiled for its common case -------------------------------------------------------
-    def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, x_out: np.ndarray,
-                  var_out: np.ndarray, ratio_out: np.ndarray) -> tuple[int, tuple[str, str]]:
+    def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, log: dict) -> tuple[int, list]:
         """Steps start, start + 1, ... as `step` would run them, compiled (estimator.imu_kernel),
-        for as long as each is the plain IMU case: in flight, exactly one accelerometer and one gyro
-        sample, both good, the accelerometer within its gate. Row i of x_out, var_out (P's diagonal)
-        and ratio_out (the accelerometer's test ratio) gets step start + i. Returns the number of
-        steps run (0: hand step `start` to `step`) and the (accelerometer, gyro) ids they used."""
+        for as long as each is the plain case: in flight, one accelerometer and one gyro sample
+        (first, in either order) and, with the EKF, barometer samples after them, all good and
+        within their gates. Row i of the arrays in `log` ("x", "var": P's diagonal, "ratio_accel",
+        "ratio_height", "baro_used": a column per barometer of `baro_ids`) gets step start + i.
+        Returns the number of steps run (0: hand step `start` to `step`) and the ids they used."""
         plan = self._imu_plan if self.compiled_imu_steps else None
         if plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast"):
-            return 0, ("", "")
-        first = per_step[start]
-        if len(first) != 2:
-            return 0, ("", "")
-        kinds = {self.sensors[s.sensor_id].info.kind: s.sensor_id for s in first if s.sensor_id in self.sensors}
-        accel_id, gyro_id = kinds.get("accelerometer"), kinds.get("gyroscope")
-        if accel_id is None or gyro_id is None or self.sensors[accel_id].dropped:
-            return 0, ("", "")
-        stop = start
-        while stop < len(per_step):
+            return 0, []
+        args, accel_id, gyro_id, baro_ids = plan
+        sensors = self.sensors
+        if sensors[accel_id].dropped:
+            return 0, []
+        column = {sid: j for j, sid in enumerate(baro_ids) if not sensors[sid].dropped}
+        stop, limit = start, len(per_step)
+        while stop < limit:
             samples = per_step[stop]
-            if len(samples) != 2 or {samples[0].sensor_id, samples[1].sensor_id} != {accel_id, gyro_id}:
+            if len(samples) < 2 or {samples[0].sensor_id, samples[1].sensor_id} != {accel_id, gyro_id}:
                 break
-            stop += 1
-        accel_samples, gyro_samples = [], []
-        for samples in per_step[start:stop]:
-            a, g = samples if samples[0].sensor_id == accel_id else samples[::-1]
-            accel_samples.append(a)
-            gyro_samples.append(g)
-        acc, gyr = self.sensors[accel_id], self.sensors[gyro_id]
+            previous = -1
+            for extra in samples[2:]:
+                j = column.get(extra.sensor_id, -1)
+                if j <= previous:
+                    break
+                previous = j
+            else:
+                stop += 1
+                continue
+            break
+        if stop == start:
+            return 0, []
+        m, n_baro = stop - start, len(baro_ids)
+        accel, accel_t = np.empty((m, 3)), np.empty(m)
+        gyro, gyro_t = np.empty((m, 3)), np.empty(m)
+        baro, baro_t = np.zeros((m, n_baro, 2)), np.zeros((m, n_baro))
+        present = np.zeros((m, n_baro), dtype=np.bool_)
+        for i, samples in enumerate(per_step[start:stop]):
+            a, g = (samples[0], samples[1]) if samples[0].sensor_id == accel_id else (samples[1], samples[0])
+            accel[i], accel_t[i] = a.values[:3], a.time_s
+            gyro[i], gyro_t[i] = g.values[:3], g.time_s
+            for b in samples[2:]:
+                j = column[b.sensor_id]
+                baro[i, j], baro_t[i, j], present[i, j] = b.values[:2], b.time_s, True
+        acc, gyr = sensors[accel_id], sensors[gyro_id]
         sc = np.empty(imu_kernel.N_SCALARS)
         sc[imu_kernel.ACC_LAST_T], sc[imu_kernel.ACC_REPEATS] = acc.last_time_s, acc.repeats
         sc[imu_kernel.ACC_USED], sc[imu_kernel.ACC_LAST_ACCEPT] = acc.used, acc.last_accept_s
@@ -249,56 +265,93 @@ class FlightEstimator:
         sc[imu_kernel.BURNOUT_T] = math.nan if self.burnout_time_s is None else self.burnout_time_s
         sc[imu_kernel.APOGEE_T] = math.nan if self.apogee_time_s is None else self.apogee_time_s
         sc[imu_kernel.RATIO_ACCEL] = self.innovation_ratio["accel"]
+        sc[imu_kernel.RATIO_HEIGHT] = self.innovation_ratio["height"]
         sc[imu_kernel.ACCEL_FRESH] = 1.0 if self._accel_fresh else 0.0
-        accel_last = np.array(acc.last_values[:3] if len(acc.last_values) == 3 else (math.nan,) * 3)
-        gyro_last = np.array(gyr.last_values[:3] if len(gyr.last_values) == 3 else (math.nan,) * 3)
+        baro_state = np.empty((n_baro, imu_kernel.N_BARO))
+        for j, sid in enumerate(baro_ids):
+            src = sensors[sid]
+            last = src.last_values if len(src.last_values) == 2 else (math.nan, math.nan)
+            baro_state[j] = (src.last_time_s, src.repeats, src.used, src.last_accept_s, last[0], last[1],
+                             self._p0.get(sid, math.nan))
+        accel_last = np.array(acc.last_values if len(acc.last_values) == 3 else (math.nan,) * 3)
+        gyro_last = np.array(gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3)
         q = np.array(self._q, dtype=float)
         done, x, P = imu_kernel.imu_steps(
-            np.array(times[start:stop], dtype=float), np.array([s.values for s in accel_samples], dtype=float),
-            np.array([s.time_s for s in accel_samples]), np.array([s.values for s in gyro_samples], dtype=float),
-            np.array([s.time_s for s in gyro_samples]), self.core.x, self.core.P, q, sc, accel_last, gyro_last,
-            np.array(self._gyro_bias, dtype=float), *plan, x_out, var_out, ratio_out)
+            np.array(times[start:stop], dtype=float), accel, accel_t, gyro, gyro_t, baro, baro_t, present,
+            self.core.x, self.core.P, q, sc, accel_last, gyro_last, baro_state, np.array(self._gyro_bias, dtype=float),
+            *args[0], self._t0_k, *args[1], log["x"], log["var"], log["ratio_accel"], log["ratio_height"],
+            log["baro_used"])
         if done == 0:
-            return 0, ("", "")
+            return 0, []
         self.core.x, self.core.P, self._q = x, P, q
-        last_accel, last_gyro = accel_samples[done - 1], gyro_samples[done - 1]
-        acc.last_time_s, acc.repeats = last_accel.time_s, int(sc[imu_kernel.ACC_REPEATS])
-        acc.used, acc.last_accept_s = int(sc[imu_kernel.ACC_USED]), float(sc[imu_kernel.ACC_LAST_ACCEPT])
-        acc.last_values, acc.valid_now, acc.last_valid_s = tuple(map(float, last_accel.values)), True, last_accel.time_s
-        acc.rejected_in_row, acc.forced = 0, False
-        gyr.last_time_s, gyr.repeats, gyr.used = last_gyro.time_s, int(sc[imu_kernel.GYRO_REPEATS]), int(
+        acc.last_time_s, acc.repeats, acc.used = accel_t[done - 1], int(sc[imu_kernel.ACC_REPEATS]), int(
+            sc[imu_kernel.ACC_USED])
+        acc.last_accept_s, acc.last_values = float(sc[imu_kernel.ACC_LAST_ACCEPT]), tuple(accel[done - 1].tolist())
+        acc.valid_now, acc.last_valid_s, acc.rejected_in_row, acc.forced = True, acc.last_time_s, 0, False
+        gyr.last_time_s, gyr.repeats, gyr.used = gyro_t[done - 1], int(sc[imu_kernel.GYRO_REPEATS]), int(
             sc[imu_kernel.GYRO_USED])
-        gyr.last_values, gyr.valid_now, gyr.last_valid_s = tuple(map(float, last_gyro.values)), True, last_gyro.time_s
-        self._last_accel_s = last_accel.time_s
+        gyr.last_values, gyr.valid_now, gyr.last_valid_s = tuple(gyro[done - 1].tolist()), True, gyr.last_time_s
+        used = [gyro_id, accel_id]
+        for j, sid in enumerate(baro_ids):
+            if not present[:done, j].any():
+                continue
+            src, row = sensors[sid], baro_state[j]
+            src.last_time_s = src.last_valid_s = float(row[imu_kernel.BARO_LAST_T])
+            src.repeats, src.used = int(row[imu_kernel.BARO_REPEATS]), int(row[imu_kernel.BARO_USED])
+            src.last_accept_s = float(row[imu_kernel.BARO_LAST_ACCEPT])
+            src.last_values = (float(row[imu_kernel.BARO_LAST_P]), float(row[imu_kernel.BARO_LAST_T_K]))
+            src.valid_now = True
+            if sid in self._p0:
+                src.rejected_in_row, src.forced = 0, False
+            if present[done - 1, j] and sid in self._p0:
+                used.append(sid)
+        self._last_accel_s = float(sc[imu_kernel.LAST_ACCEL_S])
         self._accel_fresh = bool(sc[imu_kernel.ACCEL_FRESH])
         self._burnout_count = int(sc[imu_kernel.BURNOUT_COUNT])
         self.innovation_ratio["accel"] = float(sc[imu_kernel.RATIO_ACCEL])
+        self.innovation_ratio["height"] = float(sc[imu_kernel.RATIO_HEIGHT])
         if sc[imu_kernel.PHASE] == imu_kernel.COAST and self.phase == "boost":
             self.phase, self.burnout_time_s = "coast", float(sc[imu_kernel.BURNOUT_T])
         if self.apogee_time_s is None and not math.isnan(sc[imu_kernel.APOGEE_T]):
             self.apogee_time_s = float(sc[imu_kernel.APOGEE_T])
         self.time_s = times[start + done - 1]
-        self.used_this_step = [gyro_id, accel_id]
-        return done, (accel_id, gyro_id)
+        self.used_this_step = used
+        return done, [accel_id, gyro_id]
+
+    @property
+    def compiled_baro_ids(self) -> list[str]:
+        """The barometers, in the order of the "baro_used" columns of imu_steps' log."""
+        plan = self._imu_plan
+        return list(plan[3]) if plan is not None else []
 
     @functools.cached_property
     def _imu_plan(self) -> tuple | None:
-        """The fixed arguments of estimator.imu_kernel.imu_steps after the sample arrays and the
-        state, or None when this estimator is not the case it covers (attitude projection, a
-        KF or EKF core, no input, no Q schedule, no pitch state, an accelerometer row)."""
+        """(fixed arguments of estimator.imu_kernel.imu_steps, accelerometer id, gyro id,
+        barometer ids), or None when this estimator is not the case it covers: the attitude
+        projection, a KF or EKF core, no input, no Q schedule, no pitch state, one accelerometer
+        and a gyro. Barometer samples are compiled with the EKF only (the KF measures height)."""
         cfg, model = self.config, self.model
+        accels = [sid for sid, src in self.sensors.items() if src.info.kind == "accelerometer"]
+        gyros = [sid for sid, src in self.sensors.items() if src.info.kind == "gyroscope"]
         if (type(self.core) not in (KalmanCore, EkfCore) or cfg.projection != "attitude" or model.input_kind
                 or model.name == "pitch" or cfg.q_schedule_time_s or "accel" not in model.rows
                 or any("dAd" in self.core._phase_mats[phase] for phase in ("boost", "coast"))
-                or self.x.dtype != np.float64):
+                or self.x.dtype != np.float64 or len(accels) != 1 or len(gyros) != 1):
             return None
+        baro_ids = ([sid for sid, src in self.sensors.items() if src.info.kind == "barometer"]
+                    if cfg.filter == "ekf" else [])
         mats = self.core._phase_mats
         offset_index = model.index("a_off") if "a_off" in model.states else -1
-        return (cfg.dt_s, mats["boost"]["Ad"], mats["boost"]["GQG"], mats["coast"]["Ad"], mats["coast"]["GQG"],
+        baro_r = [cfg.r_std(phase, "baro_pa") * cfg.r_std(phase, "baro_pa") for phase in ("boost", "coast")]
+        args = (cfg.dt_s, mats["boost"]["Ad"], mats["boost"]["GQG"], mats["coast"]["Ad"], mats["coast"]["GQG"],
                 np.asarray(model.rows["accel"], dtype=float), cfg.r_std("boost", "accel_mps2") ** 2,
                 cfg.r_std("coast", "accel_mps2") ** 2, G0, cfg.gate_nis, cfg.accel_range_mps2, cfg.gyro_range_rad_s,
                 STUCK_MIN_SPEED_MPS, STUCK_SAMPLES["accelerometer"], STUCK_SAMPLES["gyroscope"], ACCEL_STALE_S,
-                offset_index, cfg.max_accel_offset_mps2, BURNOUT_SAMPLES)
+                offset_index, cfg.max_accel_offset_mps2, BURNOUT_SAMPLES, baro_r[0], baro_r[1])
+        args_after_t0 = (cfg.lapse_rate_k_per_m, cfg.pad_elevation_m, barometric.R_AIR, barometric.EARTH_RADIUS_M,
+                         cfg.baro_deweight_mach, cfg.baro_deweight_factor, cfg.pressure_range_pa[0],
+                         cfg.pressure_range_pa[1], STUCK_SAMPLES["barometer"])
+        return (args, args_after_t0), accels[0], gyros[0], baro_ids
 
     # -- the loop ------------------------------------------------------------------------------
     def step(self, t_s: float, samples: list[Sample]) -> None:

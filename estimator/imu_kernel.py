@@ -1,8 +1,9 @@
-"""FlightEstimator.step compiled for its most frequent case: a 1 ms step in flight whose only
-samples are one accelerometer and one gyro sample, both good, the accelerometer passing its gate.
+"""FlightEstimator.step compiled for its most frequent case: a 1 ms step in flight whose samples
+are one accelerometer and one gyro sample and, with the EKF, any of the barometers, all good and
+all passing their gates.
 
-That is nine steps in ten of a flight (the barometers and the GPS come at 100 Hz and below), and
-in Python it was the largest cost of the co-simulation. `imu_steps` runs such steps back to back
+That is nearly every step of a flight (the GPS comes at 1 Hz), and in Python it was the largest
+cost of the co-simulation. `imu_steps` runs such steps back to back
 with the same arithmetic in the same order as estimator.flight (the Python loop stays the
 reference, and what runs every other case and the FLOP count):
 
@@ -12,6 +13,9 @@ reference, and what runs every other case and the FLOP count):
 3. time update x = Ad x, P = Ad P Ad^T + Gd Q Gd^T (estimator.kalman_kernels.predict);
 4. the accelerometer's vertical specific force f_up = -(row 3 of R(q)) . f, measured as
    z = f_up - g0 with row c: innovation, the gate nu^2 / s <= gate_nis, the scalar update;
+4b. each barometer present (EKF): pressure through the barometric formula at the estimate,
+   p = p0 (1 - L H / T0)^(g0 / (R L)) with H the geopotential height, H row dp/dh, R from the
+   phase, times baro_deweight_factor above baro_deweight_mach while the accelerometer reports;
 5. the accelerometer-offset constraint, and the phase: burnout after BURNOUT_SAMPLES negative
    axial samples in boost, apogee at the first negative vertical speed in coast.
 
@@ -33,11 +37,13 @@ from estimator.kalman_kernels import innovation_scalar, predict, update_scalar
 
 # indices into the scalars array
 (ACC_LAST_T, ACC_REPEATS, ACC_USED, ACC_LAST_ACCEPT, GYRO_LAST_T, GYRO_REPEATS, GYRO_USED, LAST_ACCEL_S,
- BURNOUT_COUNT, PHASE, BURNOUT_T, APOGEE_T, RATIO_ACCEL, ACCEL_FRESH, N_SCALARS) = range(15)
+ BURNOUT_COUNT, PHASE, BURNOUT_T, APOGEE_T, RATIO_ACCEL, ACCEL_FRESH, RATIO_HEIGHT, N_SCALARS) = range(16)
 BOOST, COAST = 1.0, 2.0
 __doc__ += "    " + ", ".join(("ACC_LAST_T", "ACC_REPEATS", "ACC_USED", "ACC_LAST_ACCEPT", "GYRO_LAST_T",
                                "GYRO_REPEATS", "GYRO_USED", "LAST_ACCEL_S", "BURNOUT_COUNT", "PHASE", "BURNOUT_T",
-                               "APOGEE_T (NaN: not yet)", "RATIO_ACCEL", "ACCEL_FRESH")) + "\n"
+                               "APOGEE_T (NaN: not yet)", "RATIO_ACCEL", "ACCEL_FRESH", "RATIO_HEIGHT")) + "\n"
+# per barometer, rows of `baro_state`
+(BARO_LAST_T, BARO_REPEATS, BARO_USED, BARO_LAST_ACCEPT, BARO_LAST_P, BARO_LAST_T_K, BARO_P0, N_BARO) = range(8)
 
 
 @njit(cache=True)
@@ -59,16 +65,31 @@ def _sample_ok(values, last_values, t, last_t, full_scale, moving, stuck_samples
 
 
 @njit(cache=True)
-def imu_steps(times, accel, accel_t, gyro, gyro_t, x, P, q, scalars, accel_last, gyro_last, gyro_bias, dt,
-              Ad_boost, GQG_boost, Ad_coast, GQG_coast, c_accel, r_boost, r_coast, g0, gate_nis, accel_range,
-              gyro_range, stuck_min_speed, accel_stuck_samples, gyro_stuck_samples, accel_stale_s, offset_index,
-              offset_limit, burnout_samples, x_out, var_out, ratio_out):
-    """Run steps 0, 1, ... of `times` while each is the plain IMU case; returns (steps run, x, P).
-    `q`, `scalars`, `accel_last` and `gyro_last` (the last sample values) are updated in place; row k of
-    x_out, var_out (P's diagonal) and ratio_out (the accelerometer's test ratio) gets step k."""
+def _baro_ok(p, temp, last_p, last_temp, t, last_t, p_min, p_max, moving, stuck_samples, repeats):
+    """_valid for one barometer sample (pressure, temperature): (ok, repeats after it)."""
+    if t <= last_t or not (math.isfinite(p) and math.isfinite(temp)) or not (p_min < p < p_max):
+        return False, repeats
+    repeats = repeats + 1 if (moving and p == last_p and temp == last_temp) else 0
+    return repeats < stuck_samples, repeats
+
+
+@njit(cache=True)
+def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x, P, q, scalars, accel_last,
+              gyro_last, baro_state, gyro_bias, dt, Ad_boost, GQG_boost, Ad_coast, GQG_coast, c_accel, r_boost,
+              r_coast, g0, gate_nis, accel_range, gyro_range, stuck_min_speed, accel_stuck_samples,
+              gyro_stuck_samples, accel_stale_s, offset_index, offset_limit, burnout_samples, baro_r_boost,
+              baro_r_coast, t0_k, lapse, pad_elevation_m, r_air, earth_radius_m, deweight_mach, deweight_factor,
+              p_min, p_max, baro_stuck_samples, x_out, var_out, ratio_out, ratio_height_out, baro_used_out):
+    """Run steps 0, 1, ... of `times` while each is the plain case; returns (steps run, x, P).
+    Barometer j's sample of step k is baro[k, j] = (pressure, temperature) at baro_t[k, j] where
+    baro_present[k, j]. `q`, `scalars`, `accel_last`, `gyro_last` (the last sample values) and
+    `baro_state` (rows BARO_*) are updated in place; row k of x_out, var_out (P's diagonal),
+    ratio_out and ratio_height_out (test ratios) and baro_used_out gets step k."""
     n = len(x)
+    n_baro = baro.shape[1]
     empty_b = np.empty((0, 0))
     empty_u = np.empty(0)
+    baro_repeats = np.empty(n_baro, dtype=np.int64)
     done = 0
     for k in range(len(times)):
         t = times[k]
@@ -79,6 +100,16 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, x, P, q, scalars, accel_last,
         ok_g, rep_g = _sample_ok(gyro[k], gyro_last, gyro_t[k], scalars[GYRO_LAST_T], gyro_range, moving,
                                  gyro_stuck_samples, int(scalars[GYRO_REPEATS]))
         if not (ok_a and ok_g):
+            break
+        ok_b = True
+        for j in range(n_baro):
+            baro_repeats[j] = int(baro_state[j, BARO_REPEATS])
+            if baro_present[k, j]:
+                ok, baro_repeats[j] = _baro_ok(baro[k, j, 0], baro[k, j, 1], baro_state[j, BARO_LAST_P],
+                                               baro_state[j, BARO_LAST_T_K], baro_t[k, j], baro_state[j, BARO_LAST_T],
+                                               p_min, p_max, moving, baro_stuck_samples, baro_repeats[j])
+                ok_b = ok_b and ok
+        if not ok_b:
             break
         # 2. attitude
         wx = gyro[k, 0] - gyro_bias[0]
@@ -96,9 +127,9 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, x, P, q, scalars, accel_last,
         accel_fresh = t - scalars[LAST_ACCEL_S] <= accel_stale_s
         boost = scalars[PHASE] == BOOST
         if boost:
-            x_p, P_p = predict(x, P, Ad_boost, GQG_boost, empty_b, empty_u)
+            x_u, P_u = predict(x, P, Ad_boost, GQG_boost, empty_b, empty_u)
         else:
-            x_p, P_p = predict(x, P, Ad_coast, GQG_coast, empty_b, empty_u)
+            x_u, P_u = predict(x, P, Ad_coast, GQG_coast, empty_b, empty_u)
         # 4. the accelerometer
         f0, f1, f2 = accel[k, 0], accel[k, 1], accel[k, 2]
         r20 = 2.0 * (qx * qz - qw * qy)
@@ -107,12 +138,41 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, x, P, q, scalars, accel_last,
         f_up = -(r20 * f0 + r21 * f1 + r22 * f2)
         predicted = 0.0
         for i in range(n):
-            predicted += c_accel[i] * x_p[i]
-        nu, s, Pc = innovation_scalar(x_p, P_p, f_up - g0, c_accel, r_boost if boost else r_coast, predicted, True)
+            predicted += c_accel[i] * x_u[i]
+        nu, s, Pc = innovation_scalar(x_u, P_u, f_up - g0, c_accel, r_boost if boost else r_coast, predicted, True)
         nis = nu * nu / s
         if nis > gate_nis:
             break
-        x_u, P_u, _ = update_scalar(x_p, P_p, nu, s, Pc)
+        ratio_accel = math.sqrt(nis / gate_nis)
+        x_u, P_u, _ = update_scalar(x_u, P_u, nu, s, Pc)
+        # 4b. the barometers, in order
+        ratio_height = scalars[RATIO_HEIGHT]
+        rejected = False
+        for j in range(n_baro):
+            if not baro_present[k, j] or math.isnan(baro_state[j, BARO_P0]):
+                continue                       # no sample, or never calibrated: nothing to use
+            p0 = baro_state[j, BARO_P0]
+            t_est = max(t0_k - lapse * x_u[0], 150.0)
+            r_p = baro_r_boost if boost else baro_r_coast
+            if accel_fresh:
+                speed_of_sound = math.sqrt(1.4 * r_air * t_est)
+                if abs(x_u[1]) > deweight_mach * speed_of_sound:
+                    r_p = r_p * deweight_factor
+            h0 = pad_elevation_m
+            big_h = earth_radius_m * (h0 + x_u[0]) / (earth_radius_m + h0 + x_u[0]) - earth_radius_m * h0 / (
+                earth_radius_m + h0)
+            p_hat = p0 * (1.0 - lapse * big_h / t0_k) ** (g0 / (r_air * lapse))
+            H = np.zeros(n)
+            H[0] = -g0 * p_hat / (r_air * (t0_k - lapse * big_h))
+            nu, s, Pc = innovation_scalar(x_u, P_u, baro[k, j, 0], H, r_p, p_hat, True)
+            nis = nu * nu / s
+            if nis > gate_nis:
+                rejected = True
+                break
+            ratio_height = math.sqrt(nis / gate_nis)
+            x_u, P_u, _ = update_scalar(x_u, P_u, nu, s, Pc)
+        if rejected:
+            break
         # 5. constraint and phase
         if offset_index >= 0:
             value = x_u[offset_index]
@@ -134,7 +194,19 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, x, P, q, scalars, accel_last,
         scalars[ACC_LAST_ACCEPT] = t
         scalars[LAST_ACCEL_S] = accel_t[k]
         scalars[ACCEL_FRESH] = 1.0 if accel_fresh else 0.0
-        scalars[RATIO_ACCEL] = math.sqrt(nis / gate_nis)
+        scalars[RATIO_ACCEL] = ratio_accel
+        scalars[RATIO_HEIGHT] = ratio_height
+        for j in range(n_baro):
+            baro_used_out[k, j] = 0.0
+            if baro_present[k, j]:
+                baro_state[j, BARO_LAST_T] = baro_t[k, j]
+                baro_state[j, BARO_REPEATS] = baro_repeats[j]
+                baro_state[j, BARO_LAST_P] = baro[k, j, 0]
+                baro_state[j, BARO_LAST_T_K] = baro[k, j, 1]
+                if not math.isnan(baro_state[j, BARO_P0]):
+                    baro_state[j, BARO_USED] += 1.0
+                    baro_state[j, BARO_LAST_ACCEPT] = t
+                    baro_used_out[k, j] = 1.0
         if boost:
             scalars[BURNOUT_COUNT] = scalars[BURNOUT_COUNT] + 1.0 if f0 < 0.0 else 0.0
             if scalars[BURNOUT_COUNT] >= burnout_samples:
@@ -145,6 +217,7 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, x, P, q, scalars, accel_last,
         for i in range(n):
             x_out[k, i] = x[i]
             var_out[k, i] = P[i, i]
-        ratio_out[k] = scalars[RATIO_ACCEL]
+        ratio_out[k] = ratio_accel
+        ratio_height_out[k] = ratio_height
         done = k + 1
     return done, x, P

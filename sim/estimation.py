@@ -81,6 +81,7 @@ class EstimateRecorder:
         self.var = np.empty((n_max, est.model.n))
         self.used = {sid: np.zeros(n_max) for sid in sensor_ids}
         self.ratios = {k: np.zeros(n_max) for k in RATIO_COLUMNS}
+        self._baro_used: np.ndarray | None = None     # imu_steps' barometer columns
         self.k = 0
 
     def add(self, t_s: float) -> None:
@@ -96,21 +97,26 @@ class EstimateRecorder:
         self.k = k + 1
 
     def run(self, times: list[float], per_step: list[list[Sample]]) -> None:
-        """est.step(t, samples) then add(t) for each step, the plain IMU steps compiled in runs
+        """est.step(t, samples) then add(t) for each step, the plain steps compiled in runs
         (FlightEstimator.imu_steps: the same estimate; `step` is its reference)."""
         est, i, n = self.est, 0, len(times)
-        accel_ratio = self.ratios["test_ratio_accel"]
+        baro_ids = est.compiled_baro_ids
+        if self._baro_used is None or self._baro_used.shape[1] != len(baro_ids):
+            self._baro_used = np.zeros((len(self.t), len(baro_ids)))
         while i < n:
             k = self.k
-            done, (accel_id, gyro_id) = est.imu_steps(times, per_step, i, self.x[k:], self.var[k:], accel_ratio[k:])
+            log = {"x": self.x[k:], "var": self.var[k:], "ratio_accel": self.ratios["test_ratio_accel"][k:],
+                   "ratio_height": self.ratios["test_ratio_height"][k:], "baro_used": self._baro_used[k:]}
+            done, imu_ids = est.imu_steps(times, per_step, i, log)
             if done:
                 self.t[k:k + done] = times[i:i + done]
-                for sid in (accel_id, gyro_id):
+                for sid in imu_ids:
                     if sid in self.used:
                         self.used[sid][k:k + done] = 1.0
-                for key, group in RATIO_COLUMNS.items():
-                    if group != "accel":
-                        self.ratios[key][k:k + done] = est.innovation_ratio[group]
+                for j, sid in enumerate(baro_ids):
+                    if sid in self.used:
+                        self.used[sid][k:k + done] = self._baro_used[k:k + done, j]
+                self.ratios["test_ratio_velocity"][k:k + done] = est.innovation_ratio["velocity"]
                 self.k = k + done
                 i += done
                 continue
