@@ -39,6 +39,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -108,6 +109,17 @@ class _Calibration:
                 else:
                     totals[key] = [n, list(values)]
         return {k: [v / n for v in values] for k, (n, values) in totals.items()}
+
+
+class _ImuPlan(NamedTuple):
+    """FlightEstimator._imu_plan: the kernel's fixed arguments around the pad temperature (which
+    is known only from lift-off), and the sensors it covers."""
+
+    before_t0: tuple
+    after_t0: tuple
+    accel_id: str
+    gyro_id: str
+    baro_ids: tuple[str, ...]
 
 
 class FlightEstimator:
@@ -220,7 +232,7 @@ class FlightEstimator:
         plan = self._imu_plan if self.compiled_imu_steps else None
         if plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast"):
             return 0, []
-        args, accel_id, gyro_id, baro_ids = plan
+        accel_id, gyro_id, baro_ids = plan.accel_id, plan.gyro_id, plan.baro_ids
         sensors = self.sensors
         if sensors[accel_id].dropped:
             return 0, []
@@ -243,15 +255,15 @@ class FlightEstimator:
         if stop == start:
             return 0, []
         m, n_baro = stop - start, len(baro_ids)
-        accel, accel_t = np.empty((m, 3)), np.empty(m)
-        gyro, gyro_t = np.empty((m, 3)), np.empty(m)
+        imu = [(s[0], s[1]) if s[0].sensor_id == accel_id else (s[1], s[0]) for s in per_step[start:stop]]
+        accel = np.array([a.values for a, _ in imu], dtype=float)
+        gyro = np.array([g.values for _, g in imu], dtype=float)
+        accel_t = np.array([a.time_s for a, _ in imu])
+        gyro_t = np.array([g.time_s for _, g in imu])
         baro, baro_t = np.zeros((m, n_baro, 2)), np.zeros((m, n_baro))
         present = np.zeros((m, n_baro), dtype=np.bool_)
-        for i, samples in enumerate(per_step[start:stop]):
-            a, g = (samples[0], samples[1]) if samples[0].sensor_id == accel_id else (samples[1], samples[0])
-            accel[i], accel_t[i] = a.values[:3], a.time_s
-            gyro[i], gyro_t[i] = g.values[:3], g.time_s
-            for b in samples[2:]:
+        for i in range(m):
+            for b in per_step[start + i][2:]:
                 j = column[b.sensor_id]
                 baro[i, j], baro_t[i, j], present[i, j] = b.values[:2], b.time_s, True
         acc, gyr = sensors[accel_id], sensors[gyro_id]
@@ -279,8 +291,8 @@ class FlightEstimator:
         done, x, P = imu_kernel.imu_steps(
             np.array(times[start:stop], dtype=float), accel, accel_t, gyro, gyro_t, baro, baro_t, present,
             self.core.x, self.core.P, q, sc, accel_last, gyro_last, baro_state, np.array(self._gyro_bias, dtype=float),
-            *args[0], self._t0_k, *args[1], log["x"], log["var"], log["ratio_accel"], log["ratio_height"],
-            log["baro_used"])
+            *plan.before_t0, self._t0_k, *plan.after_t0, log["x"], log["var"], log["ratio_accel"],
+            log["ratio_height"], log["baro_used"])
         if done == 0:
             return 0, []
         self.core.x, self.core.P, self._q = x, P, q
@@ -322,12 +334,12 @@ class FlightEstimator:
     def compiled_baro_ids(self) -> list[str]:
         """The barometers, in the order of the "baro_used" columns of imu_steps' log."""
         plan = self._imu_plan
-        return list(plan[3]) if plan is not None else []
+        return list(plan.baro_ids) if plan is not None else []
 
     @functools.cached_property
-    def _imu_plan(self) -> tuple | None:
-        """(fixed arguments of estimator.imu_kernel.imu_steps, accelerometer id, gyro id,
-        barometer ids), or None when this estimator is not the case it covers: the attitude
+    def _imu_plan(self) -> "_ImuPlan | None":
+        """What estimator.imu_kernel.imu_steps needs that is fixed for the flight, or None when
+        this estimator is not the case it covers: the attitude
         projection, a KF or EKF core, no input, no Q schedule, no pitch state, one accelerometer
         and a gyro. Barometer samples are compiled with the EKF only (the KF measures height)."""
         cfg, model = self.config, self.model
@@ -343,15 +355,15 @@ class FlightEstimator:
         mats = self.core._phase_mats
         offset_index = model.index("a_off") if "a_off" in model.states else -1
         baro_r = [cfg.r_std(phase, "baro_pa") * cfg.r_std(phase, "baro_pa") for phase in ("boost", "coast")]
-        args = (cfg.dt_s, mats["boost"]["Ad"], mats["boost"]["GQG"], mats["coast"]["Ad"], mats["coast"]["GQG"],
+        before_t0 = (cfg.dt_s, mats["boost"]["Ad"], mats["boost"]["GQG"], mats["coast"]["Ad"], mats["coast"]["GQG"],
                 np.asarray(model.rows["accel"], dtype=float), cfg.r_std("boost", "accel_mps2") ** 2,
                 cfg.r_std("coast", "accel_mps2") ** 2, G0, cfg.gate_nis, cfg.accel_range_mps2, cfg.gyro_range_rad_s,
                 STUCK_MIN_SPEED_MPS, STUCK_SAMPLES["accelerometer"], STUCK_SAMPLES["gyroscope"], ACCEL_STALE_S,
                 offset_index, cfg.max_accel_offset_mps2, BURNOUT_SAMPLES, baro_r[0], baro_r[1])
-        args_after_t0 = (cfg.lapse_rate_k_per_m, cfg.pad_elevation_m, barometric.R_AIR, barometric.EARTH_RADIUS_M,
+        after_t0 = (cfg.lapse_rate_k_per_m, cfg.pad_elevation_m, barometric.R_AIR, barometric.EARTH_RADIUS_M,
                          cfg.baro_deweight_mach, cfg.baro_deweight_factor, cfg.pressure_range_pa[0],
                          cfg.pressure_range_pa[1], STUCK_SAMPLES["barometer"])
-        return (args, args_after_t0), accels[0], gyros[0], baro_ids
+        return _ImuPlan(before_t0, after_t0, accels[0], gyros[0], tuple(baro_ids))
 
     # -- the loop ------------------------------------------------------------------------------
     def step(self, t_s: float, samples: list[Sample]) -> None:

@@ -3,9 +3,9 @@ are one accelerometer and one gyro sample and, with the EKF, any of the baromete
 all passing their gates.
 
 That is nearly every step of a flight (the GPS comes at 1 Hz), and in Python it was the largest
-cost of the co-simulation. `imu_steps` runs such steps back to back
-with the same arithmetic in the same order as estimator.flight (the Python loop stays the
-reference, and what runs every other case and the FLOP count):
+cost of the co-simulation. `imu_steps` runs such steps back to back with the same arithmetic in
+the same order as estimator.flight (the Python loop stays the reference, and is what runs every
+other case and the FLOP count):
 
 1. checks of both samples (newer than the last, finite, below 0.999 full scale, not stuck while
    moving faster than STUCK_MIN_SPEED_MPS);
@@ -23,7 +23,11 @@ It stops before the first step that needs anything else (a bad sample, a rejecti
 how many steps it ran; the caller hands that step to the Python loop. Nothing of a step it did
 not finish is kept.
 
-State in `scalars` (floats), read and written back by estimator.flight:
+The estimator's bookkeeping travels in two float arrays, read and written back by
+estimator.flight.FlightEstimator.imu_steps: `scalars` (indices ACC_* for the accelerometer's
+health, GYRO_*, LAST_ACCEL_S, BURNOUT_COUNT, PHASE (BOOST or COAST), BURNOUT_T and APOGEE_T (NaN
+until they happen), the test ratios RATIO_*, ACCEL_FRESH) and `baro_state` (a row per barometer,
+columns BARO_*; BARO_P0 is NaN for a barometer never calibrated on the pad).
 """
 
 from __future__ import annotations
@@ -39,9 +43,6 @@ from estimator.kalman_kernels import innovation_scalar, predict, update_scalar
 (ACC_LAST_T, ACC_REPEATS, ACC_USED, ACC_LAST_ACCEPT, GYRO_LAST_T, GYRO_REPEATS, GYRO_USED, LAST_ACCEL_S,
  BURNOUT_COUNT, PHASE, BURNOUT_T, APOGEE_T, RATIO_ACCEL, ACCEL_FRESH, RATIO_HEIGHT, N_SCALARS) = range(16)
 BOOST, COAST = 1.0, 2.0
-__doc__ += "    " + ", ".join(("ACC_LAST_T", "ACC_REPEATS", "ACC_USED", "ACC_LAST_ACCEPT", "GYRO_LAST_T",
-                               "GYRO_REPEATS", "GYRO_USED", "LAST_ACCEL_S", "BURNOUT_COUNT", "PHASE", "BURNOUT_T",
-                               "APOGEE_T (NaN: not yet)", "RATIO_ACCEL", "ACCEL_FRESH", "RATIO_HEIGHT")) + "\n"
 # per barometer, rows of `baro_state`
 (BARO_LAST_T, BARO_REPEATS, BARO_USED, BARO_LAST_ACCEPT, BARO_LAST_P, BARO_LAST_T_K, BARO_P0, N_BARO) = range(8)
 
