@@ -158,6 +158,7 @@ class JsbsimRocket:
         self.dt_s = dt_s
         self.launch = launch
         self.wind = wind
+        self._wind_varies = not wind.is_uniform     # a height profile: written every step
         self._fdm = jsbsim.FGFDMExec(str(Path(jsbsim_root).resolve()))
         self._fdm.set_dt(dt_s)  # before load: FCS components cache dt at construction
         if not self._fdm.load_model(model_name):
@@ -265,7 +266,7 @@ class JsbsimRocket:
 
     def step(self) -> bool:
         """Advance one dt. Returns True on the step the rocket leaves the rail."""
-        if not self.wind.is_uniform:
+        if self._wind_varies:
             self._write_wind(self._getters[3]() - self._h0 + self.launch.pad_cg_height_m)
         if not self._fdm.run():
             raise TellsimError("JSBSim stopped the simulation unexpectedly")
@@ -278,11 +279,9 @@ class JsbsimRocket:
         return False
 
     # -- reading ----------------------------------------------------------------------------
-    def read_into(self, row: np.ndarray) -> list[float]:
-        """Write this step's raw truth (READ_PROPERTIES, in order) into `row`; returns it as floats."""
-        values = [g() for g in self._getters]
-        row[:] = values
-        return values
+    def read(self) -> list[float]:
+        """This step's raw truth: READ_PROPERTIES, in order."""
+        return [g() for g in self._getters]
 
     @property
     def pad_reference(self) -> tuple[float, float, float]:

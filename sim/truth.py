@@ -58,6 +58,7 @@ BrakePolicy = Callable[[float, dict], "float | None"]
 # Burnout: thrust has fallen below this after ignition. JSBSim's table tail decays exponentially
 # (thrust is linear in propellant burned over the last row), so exact zero is never reached.
 BURNOUT_THRUST_N = 1.0
+STORE_EVERY_ROWS = 50      # rows read are kept as lists at most this long (many lists cost the GC)
 
 
 @njit(cache=True)
@@ -164,6 +165,8 @@ class TruthFlight:
         )
         n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / scenario.dt_s)) + 2
         self._raw = np.empty((n_max, N_RAW))
+        self._unstored: list[list[float]] = []     # rows read but not yet in _raw
+        self._stored = 0
         self._n = 0
         self._ignition_sim_time_s = self.rocket.start_time_s + scenario.pad_time_s
         self.events: dict[str, float] = {}
@@ -182,8 +185,11 @@ class TruthFlight:
             raise TellsimError(
                 f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"
             )
-        values = self.rocket.read_into(self._raw[self._n])
+        values = self.rocket.read()
+        self._unstored.append(values)      # into _raw by _store(), a period at a time: one numpy call
         self._n += 1
+        if len(self._unstored) >= STORE_EVERY_ROWS:
+            self._store()
         self._time_s = values[_SIM_TIME] - self._ignition_sim_time_s
         if not math.isfinite(values[_H_SL]):
             raise TellsimError(f"JSBSim state became NaN at t = {self.time_s:.3f} s")
@@ -218,7 +224,14 @@ class TruthFlight:
         t_apogee = self._apogee_time_s
         return t_apogee is not None and self._time_s >= t_apogee + self.scenario.time_after_apogee_s - 1e-9
 
+    def _store(self) -> None:
+        if self._unstored:
+            self._raw[self._stored: self._n] = self._unstored
+            self._stored = self._n
+            self._unstored = []
+
     def record(self) -> TruthRecord:
+        self._store()
         events = dict(self.events)
         return TruthRecord(self._columns(self._raw[: self._n], events).all(), events, self.scenario.dt_s)
 
@@ -229,6 +242,7 @@ class TruthFlight:
     def window(self, start_row: int) -> TruthRecord:
         """The rows from start_row to now as a TruthRecord (what the closed loop's sensors read).
         Its columns are converted when first read: a window's readers need about half of them."""
+        self._store()
         start = max(0, min(start_row, self._n - 1))
         events = dict(self.events)
         return TruthRecord(LazyColumns(self._columns(self._raw[start: self._n], events)), events,
