@@ -227,108 +227,93 @@ class FlightEstimator:
         for as long as each is the plain case: in flight, one accelerometer and one gyro sample
         (first, in either order) and, with the EKF, barometer samples after them, all good and
         within their gates. Row i of the arrays in `log` ("x", "var": P's diagonal, "ratio_accel",
-        "ratio_height", "baro_used": a column per barometer of `baro_ids`) gets step start + i.
-        Returns the number of steps run (0: hand step `start` to `step`) and the ids they used."""
+        "ratio_height", "baro_used": a column per barometer of `compiled_baro_ids`) gets step
+        start + i. Returns the number of steps run (0: hand step `start` to `step`) and the
+        accelerometer's and gyro's ids."""
         plan = self._imu_plan if self.compiled_imu_steps else None
-        if plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast"):
+        if (plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast")
+                or self.sensors[plan.accel_id].dropped):
             return 0, []
-        accel_id, gyro_id, baro_ids = plan.accel_id, plan.gyro_id, plan.baro_ids
-        sensors = self.sensors
-        if sensors[accel_id].dropped:
-            return 0, []
-        column = {sid: j for j, sid in enumerate(baro_ids) if not sensors[sid].dropped}
-        stop, limit = start, len(per_step)
-        while stop < limit:
-            samples = per_step[stop]
-            if len(samples) < 2 or {samples[0].sensor_id, samples[1].sensor_id} != {accel_id, gyro_id}:
-                break
-            previous = -1
-            for extra in samples[2:]:
-                j = column.get(extra.sensor_id, -1)
-                if j <= previous:
-                    break
-                previous = j
-            else:
-                stop += 1
-                continue
-            break
+        column = {sid: j for j, sid in enumerate(plan.baro_ids) if not self.sensors[sid].dropped}
+        stop = _plain_run_end(per_step, start, plan.accel_id, plan.gyro_id, column)
         if stop == start:
             return 0, []
-        m, n_baro = stop - start, len(baro_ids)
-        imu = [(s[0], s[1]) if s[0].sensor_id == accel_id else (s[1], s[0]) for s in per_step[start:stop]]
-        accel = np.array([a.values for a, _ in imu], dtype=float)
-        gyro = np.array([g.values for _, g in imu], dtype=float)
-        accel_t = np.array([a.time_s for a, _ in imu])
-        gyro_t = np.array([g.time_s for _, g in imu])
-        baro, baro_t = np.zeros((m, n_baro, 2)), np.zeros((m, n_baro))
-        present = np.zeros((m, n_baro), dtype=np.bool_)
-        for i in range(m):
-            for b in per_step[start + i][2:]:
-                j = column[b.sensor_id]
-                baro[i, j], baro_t[i, j], present[i, j] = b.values[:2], b.time_s, True
-        acc, gyr = sensors[accel_id], sensors[gyro_id]
-        sc = np.empty(imu_kernel.N_SCALARS)
-        sc[imu_kernel.ACC_LAST_T], sc[imu_kernel.ACC_REPEATS] = acc.last_time_s, acc.repeats
-        sc[imu_kernel.ACC_USED], sc[imu_kernel.ACC_LAST_ACCEPT] = acc.used, acc.last_accept_s
-        sc[imu_kernel.GYRO_LAST_T], sc[imu_kernel.GYRO_REPEATS], sc[imu_kernel.GYRO_USED] = (
-            gyr.last_time_s, gyr.repeats, gyr.used)
-        sc[imu_kernel.LAST_ACCEL_S], sc[imu_kernel.BURNOUT_COUNT] = self._last_accel_s, self._burnout_count
-        sc[imu_kernel.PHASE] = imu_kernel.BOOST if self.phase == "boost" else imu_kernel.COAST
-        sc[imu_kernel.BURNOUT_T] = math.nan if self.burnout_time_s is None else self.burnout_time_s
-        sc[imu_kernel.APOGEE_T] = math.nan if self.apogee_time_s is None else self.apogee_time_s
-        sc[imu_kernel.RATIO_ACCEL] = self.innovation_ratio["accel"]
-        sc[imu_kernel.RATIO_HEIGHT] = self.innovation_ratio["height"]
-        sc[imu_kernel.ACCEL_FRESH] = 1.0 if self._accel_fresh else 0.0
-        baro_state = np.empty((n_baro, imu_kernel.N_BARO))
-        for j, sid in enumerate(baro_ids):
-            src = sensors[sid]
+        samples = _ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids))
+        state = self._imu_state(plan)
+        done, x, P = imu_kernel.imu_steps(
+            np.array(times[start:stop], dtype=float), samples.accel, samples.accel_t, samples.gyro, samples.gyro_t,
+            samples.baro, samples.baro_t, samples.present, self.core.x, self.core.P, *state,
+            np.array(self._gyro_bias, dtype=float), *plan.before_t0, self._t0_k, *plan.after_t0, log["x"],
+            log["var"], log["ratio_accel"], log["ratio_height"], log["baro_used"])
+        if done:
+            self.core.x, self.core.P = x, P
+            self._take_imu_state(plan, state, samples, done)
+            self.time_s = times[start + done - 1]
+        return done, ([plan.accel_id, plan.gyro_id] if done else [])
+
+    def _imu_state(self, plan: "_ImuPlan") -> tuple:
+        """The state imu_kernel.imu_steps reads and updates in place: (q, scalars, the accelerometer's
+        and the gyro's last values, baro_state); see imu_kernel for the layout."""
+        acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
+        k = imu_kernel
+        sc = np.empty(k.N_SCALARS)
+        sc[k.ACC_LAST_T], sc[k.ACC_REPEATS], sc[k.ACC_USED] = acc.last_time_s, acc.repeats, acc.used
+        sc[k.ACC_LAST_ACCEPT] = acc.last_accept_s
+        sc[k.GYRO_LAST_T], sc[k.GYRO_REPEATS], sc[k.GYRO_USED] = gyr.last_time_s, gyr.repeats, gyr.used
+        sc[k.LAST_ACCEL_S], sc[k.BURNOUT_COUNT] = self._last_accel_s, self._burnout_count
+        sc[k.PHASE] = k.BOOST if self.phase == "boost" else k.COAST
+        sc[k.BURNOUT_T] = math.nan if self.burnout_time_s is None else self.burnout_time_s
+        sc[k.APOGEE_T] = math.nan if self.apogee_time_s is None else self.apogee_time_s
+        sc[k.RATIO_ACCEL], sc[k.RATIO_HEIGHT] = self.innovation_ratio["accel"], self.innovation_ratio["height"]
+        sc[k.ACCEL_FRESH] = 1.0 if self._accel_fresh else 0.0
+        baro_state = np.empty((len(plan.baro_ids), k.N_BARO))
+        for j, sid in enumerate(plan.baro_ids):
+            src = self.sensors[sid]
             last = src.last_values if len(src.last_values) == 2 else (math.nan, math.nan)
             baro_state[j] = (src.last_time_s, src.repeats, src.used, src.last_accept_s, last[0], last[1],
                              self._p0.get(sid, math.nan))
         accel_last = np.array(acc.last_values if len(acc.last_values) == 3 else (math.nan,) * 3)
         gyro_last = np.array(gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3)
-        q = np.array(self._q, dtype=float)
-        done, x, P = imu_kernel.imu_steps(
-            np.array(times[start:stop], dtype=float), accel, accel_t, gyro, gyro_t, baro, baro_t, present,
-            self.core.x, self.core.P, q, sc, accel_last, gyro_last, baro_state, np.array(self._gyro_bias, dtype=float),
-            *plan.before_t0, self._t0_k, *plan.after_t0, log["x"], log["var"], log["ratio_accel"],
-            log["ratio_height"], log["baro_used"])
-        if done == 0:
-            return 0, []
-        self.core.x, self.core.P, self._q = x, P, q
-        acc.last_time_s, acc.repeats, acc.used = accel_t[done - 1], int(sc[imu_kernel.ACC_REPEATS]), int(
-            sc[imu_kernel.ACC_USED])
-        acc.last_accept_s, acc.last_values = float(sc[imu_kernel.ACC_LAST_ACCEPT]), tuple(accel[done - 1].tolist())
-        acc.valid_now, acc.last_valid_s, acc.rejected_in_row, acc.forced = True, acc.last_time_s, 0, False
-        gyr.last_time_s, gyr.repeats, gyr.used = gyro_t[done - 1], int(sc[imu_kernel.GYRO_REPEATS]), int(
-            sc[imu_kernel.GYRO_USED])
-        gyr.last_values, gyr.valid_now, gyr.last_valid_s = tuple(gyro[done - 1].tolist()), True, gyr.last_time_s
-        used = [gyro_id, accel_id]
-        for j, sid in enumerate(baro_ids):
-            if not present[:done, j].any():
+        return np.array(self._q, dtype=float), sc, accel_last, gyro_last, baro_state
+
+    def _take_imu_state(self, plan: "_ImuPlan", state: tuple, samples: "_ImuSamples", done: int) -> None:
+        """Back from the kernel's arrays into the estimator and its sources' health, as `step`
+        would have left them after the last of the `done` steps."""
+        q, sc, _, _, baro_state = state
+        k = imu_kernel
+        self._q = q
+        acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
+        acc.last_time_s = acc.last_valid_s = float(samples.accel_t[done - 1])
+        acc.repeats, acc.used = int(sc[k.ACC_REPEATS]), int(sc[k.ACC_USED])
+        acc.last_accept_s, acc.last_values = float(sc[k.ACC_LAST_ACCEPT]), tuple(samples.accel[done - 1].tolist())
+        acc.valid_now, acc.rejected_in_row, acc.forced = True, 0, False
+        gyr.last_time_s = gyr.last_valid_s = float(samples.gyro_t[done - 1])
+        gyr.repeats, gyr.used = int(sc[k.GYRO_REPEATS]), int(sc[k.GYRO_USED])
+        gyr.last_values, gyr.valid_now = tuple(samples.gyro[done - 1].tolist()), True
+        used = [plan.gyro_id, plan.accel_id]
+        for j, sid in enumerate(plan.baro_ids):
+            if not samples.present[:done, j].any():
                 continue
-            src, row = sensors[sid], baro_state[j]
-            src.last_time_s = src.last_valid_s = float(row[imu_kernel.BARO_LAST_T])
-            src.repeats, src.used = int(row[imu_kernel.BARO_REPEATS]), int(row[imu_kernel.BARO_USED])
-            src.last_accept_s = float(row[imu_kernel.BARO_LAST_ACCEPT])
-            src.last_values = (float(row[imu_kernel.BARO_LAST_P]), float(row[imu_kernel.BARO_LAST_T_K]))
+            src, row = self.sensors[sid], baro_state[j]
+            src.last_time_s = src.last_valid_s = float(row[k.BARO_LAST_T])
+            src.repeats, src.used = int(row[k.BARO_REPEATS]), int(row[k.BARO_USED])
+            src.last_accept_s = float(row[k.BARO_LAST_ACCEPT])
+            src.last_values = (float(row[k.BARO_LAST_P]), float(row[k.BARO_LAST_T_K]))
             src.valid_now = True
             if sid in self._p0:
                 src.rejected_in_row, src.forced = 0, False
-            if present[done - 1, j] and sid in self._p0:
-                used.append(sid)
-        self._last_accel_s = float(sc[imu_kernel.LAST_ACCEL_S])
-        self._accel_fresh = bool(sc[imu_kernel.ACCEL_FRESH])
-        self._burnout_count = int(sc[imu_kernel.BURNOUT_COUNT])
-        self.innovation_ratio["accel"] = float(sc[imu_kernel.RATIO_ACCEL])
-        self.innovation_ratio["height"] = float(sc[imu_kernel.RATIO_HEIGHT])
-        if sc[imu_kernel.PHASE] == imu_kernel.COAST and self.phase == "boost":
-            self.phase, self.burnout_time_s = "coast", float(sc[imu_kernel.BURNOUT_T])
-        if self.apogee_time_s is None and not math.isnan(sc[imu_kernel.APOGEE_T]):
-            self.apogee_time_s = float(sc[imu_kernel.APOGEE_T])
-        self.time_s = times[start + done - 1]
+                if samples.present[done - 1, j]:
+                    used.append(sid)
+        self._last_accel_s = float(sc[k.LAST_ACCEL_S])
+        self._accel_fresh = bool(sc[k.ACCEL_FRESH])
+        self._burnout_count = int(sc[k.BURNOUT_COUNT])
+        self.innovation_ratio["accel"] = float(sc[k.RATIO_ACCEL])
+        self.innovation_ratio["height"] = float(sc[k.RATIO_HEIGHT])
+        if sc[k.PHASE] == k.COAST and self.phase == "boost":
+            self.phase, self.burnout_time_s = "coast", float(sc[k.BURNOUT_T])
+        if self.apogee_time_s is None and not math.isnan(sc[k.APOGEE_T]):
+            self.apogee_time_s = float(sc[k.APOGEE_T])
         self.used_this_step = used
-        return done, [accel_id, gyro_id]
 
     @property
     def compiled_baro_ids(self) -> list[str]:
@@ -754,3 +739,47 @@ def _like(reference: np.ndarray, values: np.ndarray) -> np.ndarray:
 
         return as_counted(values)
     return np.asarray(values, dtype=float)
+
+
+def _plain_run_end(per_step: list[list[Sample]], start: int, accel_id: str, gyro_id: str, column: dict) -> int:
+    """The first step from `start` on that is not the compiled case: the accelerometer's and the
+    gyro's sample first (either order), then at most one sample of each barometer in `column`
+    (id -> column, usable ones only), in column order, and nothing else."""
+    imu = {accel_id, gyro_id}
+    stop = start
+    for samples in per_step[start:]:
+        if len(samples) < 2 or {samples[0].sensor_id, samples[1].sensor_id} != imu:
+            break
+        previous = -1
+        for extra in samples[2:]:
+            j = column.get(extra.sensor_id, -1)
+            if j <= previous:
+                return stop
+            previous = j
+        stop += 1
+    return stop
+
+
+class _ImuSamples(NamedTuple):
+    """The samples of a run of compiled steps as the kernel takes them (row = step)."""
+
+    accel: np.ndarray
+    accel_t: np.ndarray
+    gyro: np.ndarray
+    gyro_t: np.ndarray
+    baro: np.ndarray            # (steps, barometers, (pressure, temperature))
+    baro_t: np.ndarray
+    present: np.ndarray         # (steps, barometers): a sample of that barometer in that step
+
+    @classmethod
+    def of(cls, run: list[list[Sample]], accel_id: str, column: dict, n_baro: int) -> "_ImuSamples":
+        imu = [(s[0], s[1]) if s[0].sensor_id == accel_id else (s[1], s[0]) for s in run]
+        baro, baro_t = np.zeros((len(run), n_baro, 2)), np.zeros((len(run), n_baro))
+        present = np.zeros((len(run), n_baro), dtype=np.bool_)
+        for i, samples in enumerate(run):
+            for b in samples[2:]:
+                j = column[b.sensor_id]
+                baro[i, j], baro_t[i, j], present[i, j] = b.values[:2], b.time_s, True
+        return cls(np.array([a.values for a, _ in imu], dtype=float), np.array([a.time_s for a, _ in imu]),
+                   np.array([g.values for _, g in imu], dtype=float), np.array([g.time_s for _, g in imu]),
+                   baro, baro_t, present)
