@@ -112,11 +112,10 @@ class _Calibration:
 
 
 class _ImuPlan(NamedTuple):
-    """FlightEstimator._imu_plan: the kernel's fixed arguments around the pad temperature (which
-    is known only from lift-off), and the sensors it covers."""
+    """FlightEstimator._imu_plan: the kernel's constants (the pad temperature, known only from
+    lift-off, is filled in per call) and the sensors it covers."""
 
-    before_t0: tuple
-    after_t0: tuple
+    constants: imu_kernel.ImuConstants
     accel_id: str
     gyro_id: str
     baro_ids: tuple[str, ...]
@@ -243,13 +242,18 @@ class FlightEstimator:
         done, x, P = imu_kernel.imu_steps(
             np.array(times[start:stop], dtype=float), samples.accel, samples.accel_t, samples.gyro, samples.gyro_t,
             samples.baro, samples.baro_t, samples.present, self.core.x, self.core.P, *state,
-            np.array(self._gyro_bias, dtype=float), *plan.before_t0, self._t0_k, *plan.after_t0, log["x"],
-            log["var"], log["ratio_accel"], log["ratio_height"], log["baro_used"])
+            np.array(self._gyro_bias, dtype=float), self._imu_constants(plan), log["x"], log["var"],
+            log["ratio_accel"], log["ratio_height"], log["baro_used"])
         if done:
             self.core.x, self.core.P = x, P
             self._take_imu_state(plan, state, samples, done)
             self.time_s = times[start + done - 1]
         return done, ([plan.accel_id, plan.gyro_id] if done else [])
+
+    def _imu_constants(self, plan: "_ImuPlan") -> imu_kernel.ImuConstants:
+        if plan.constants.t0_k != self._t0_k:          # once, after lift-off
+            self._imu_plan = plan = plan._replace(constants=plan.constants._replace(t0_k=float(self._t0_k)))
+        return plan.constants
 
     def _imu_state(self, plan: "_ImuPlan") -> tuple:
         """The state imu_kernel.imu_steps reads and updates in place: (q, scalars, the accelerometer's
@@ -338,17 +342,22 @@ class FlightEstimator:
         baro_ids = ([sid for sid, src in self.sensors.items() if src.info.kind == "barometer"]
                     if cfg.filter == "ekf" else [])
         mats = self.core._phase_mats
-        offset_index = model.index("a_off") if "a_off" in model.states else -1
         baro_r = [cfg.r_std(phase, "baro_pa") * cfg.r_std(phase, "baro_pa") for phase in ("boost", "coast")]
-        before_t0 = (cfg.dt_s, mats["boost"]["Ad"], mats["boost"]["GQG"], mats["coast"]["Ad"], mats["coast"]["GQG"],
-                np.asarray(model.rows["accel"], dtype=float), cfg.r_std("boost", "accel_mps2") ** 2,
-                cfg.r_std("coast", "accel_mps2") ** 2, G0, cfg.gate_nis, cfg.accel_range_mps2, cfg.gyro_range_rad_s,
-                STUCK_MIN_SPEED_MPS, STUCK_SAMPLES["accelerometer"], STUCK_SAMPLES["gyroscope"], ACCEL_STALE_S,
-                offset_index, cfg.max_accel_offset_mps2, BURNOUT_SAMPLES, baro_r[0], baro_r[1])
-        after_t0 = (cfg.lapse_rate_k_per_m, cfg.pad_elevation_m, barometric.R_AIR, barometric.EARTH_RADIUS_M,
-                         cfg.baro_deweight_mach, cfg.baro_deweight_factor, cfg.pressure_range_pa[0],
-                         cfg.pressure_range_pa[1], STUCK_SAMPLES["barometer"])
-        return _ImuPlan(before_t0, after_t0, accels[0], gyros[0], tuple(baro_ids))
+        constants = imu_kernel.ImuConstants(
+            dt=cfg.dt_s, Ad_boost=mats["boost"]["Ad"], GQG_boost=mats["boost"]["GQG"], Ad_coast=mats["coast"]["Ad"],
+            GQG_coast=mats["coast"]["GQG"], c_accel=np.asarray(model.rows["accel"], dtype=float),
+            r_accel_boost=cfg.r_std("boost", "accel_mps2") ** 2, r_accel_coast=cfg.r_std("coast", "accel_mps2") ** 2,
+            g0=G0, gate_nis=float(cfg.gate_nis), accel_range=float(cfg.accel_range_mps2),
+            gyro_range=float(cfg.gyro_range_rad_s), stuck_min_speed=STUCK_MIN_SPEED_MPS,
+            accel_stuck_samples=STUCK_SAMPLES["accelerometer"], gyro_stuck_samples=STUCK_SAMPLES["gyroscope"],
+            accel_stale_s=ACCEL_STALE_S, offset_index=model.index("a_off") if "a_off" in model.states else -1,
+            offset_limit=float(cfg.max_accel_offset_mps2), burnout_samples=BURNOUT_SAMPLES,
+            baro_r_boost=baro_r[0], baro_r_coast=baro_r[1], t0_k=math.nan, lapse=float(cfg.lapse_rate_k_per_m),
+            pad_elevation_m=float(cfg.pad_elevation_m), r_air=barometric.R_AIR,
+            earth_radius_m=barometric.EARTH_RADIUS_M, deweight_mach=float(cfg.baro_deweight_mach),
+            deweight_factor=float(cfg.baro_deweight_factor), p_min=float(cfg.pressure_range_pa[0]),
+            p_max=float(cfg.pressure_range_pa[1]), baro_stuck_samples=STUCK_SAMPLES["barometer"])
+        return _ImuPlan(constants, accels[0], gyros[0], tuple(baro_ids))
 
     # -- the loop ------------------------------------------------------------------------------
     def step(self, t_s: float, samples: list[Sample]) -> None:

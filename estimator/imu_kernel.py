@@ -33,6 +33,7 @@ columns BARO_*; BARO_P0 is NaN for a barometer never calibrated on the pad).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -43,6 +44,43 @@ from estimator.kalman_kernels import innovation_scalar, predict, update_scalar
 (ACC_LAST_T, ACC_REPEATS, ACC_USED, ACC_LAST_ACCEPT, GYRO_LAST_T, GYRO_REPEATS, GYRO_USED, LAST_ACCEL_S,
  BURNOUT_COUNT, PHASE, BURNOUT_T, APOGEE_T, RATIO_ACCEL, ACCEL_FRESH, RATIO_HEIGHT, N_SCALARS) = range(16)
 BOOST, COAST = 1.0, 2.0
+
+
+class ImuConstants(NamedTuple):
+    """What imu_steps needs that is fixed for a flight (estimator.flight.FlightEstimator._imu_plan)."""
+
+    dt: float
+    Ad_boost: np.ndarray            # the phases' Ad and Gd Q Gd^T
+    GQG_boost: np.ndarray
+    Ad_coast: np.ndarray
+    GQG_coast: np.ndarray
+    c_accel: np.ndarray             # the accelerometer's C row
+    r_accel_boost: float            # its R per phase
+    r_accel_coast: float
+    g0: float
+    gate_nis: float
+    accel_range: float
+    gyro_range: float
+    stuck_min_speed: float
+    accel_stuck_samples: int
+    gyro_stuck_samples: int
+    accel_stale_s: float
+    offset_index: int               # of a_off in x, -1 without one
+    offset_limit: float
+    burnout_samples: int
+    baro_r_boost: float             # a barometer's R (Pa^2) per phase
+    baro_r_coast: float
+    t0_k: float                     # pad temperature (from lift-off)
+    lapse: float
+    pad_elevation_m: float
+    r_air: float
+    earth_radius_m: float
+    deweight_mach: float
+    deweight_factor: float
+    p_min: float                    # the pressure range a barometer sample must be in
+    p_max: float
+    baro_stuck_samples: int
+
 # per barometer, rows of `baro_state`
 (BARO_LAST_T, BARO_REPEATS, BARO_USED, BARO_LAST_ACCEPT, BARO_LAST_P, BARO_LAST_T_K, BARO_P0, N_BARO) = range(8)
 
@@ -76,11 +114,7 @@ def _baro_ok(p, temp, last_p, last_temp, t, last_t, p_min, p_max, moving, stuck_
 
 @njit(cache=True)
 def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x, P, q, scalars, accel_last,
-              gyro_last, baro_state, gyro_bias, dt, Ad_boost, GQG_boost, Ad_coast, GQG_coast, c_accel, r_boost,
-              r_coast, g0, gate_nis, accel_range, gyro_range, stuck_min_speed, accel_stuck_samples,
-              gyro_stuck_samples, accel_stale_s, offset_index, offset_limit, burnout_samples, baro_r_boost,
-              baro_r_coast, t0_k, lapse, pad_elevation_m, r_air, earth_radius_m, deweight_mach, deweight_factor,
-              p_min, p_max, baro_stuck_samples, x_out, var_out, ratio_out, ratio_height_out, baro_used_out):
+              gyro_last, baro_state, gyro_bias, c, x_out, var_out, ratio_out, ratio_height_out, baro_used_out):
     """Run steps 0, 1, ... of `times` while each is the plain case; returns (steps run, x, P).
     Barometer j's sample of step k is baro[k, j] = (pressure, temperature) at baro_t[k, j] where
     baro_present[k, j]. `q`, `scalars`, `accel_last`, `gyro_last` (the last sample values) and
@@ -95,11 +129,11 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
     for k in range(len(times)):
         t = times[k]
         # 1. checks (on the estimate before this step, as the Python loop)
-        moving = abs(x[1]) > stuck_min_speed
-        ok_a, rep_a = _sample_ok(accel[k], accel_last, accel_t[k], scalars[ACC_LAST_T], accel_range, moving,
-                                 accel_stuck_samples, int(scalars[ACC_REPEATS]))
-        ok_g, rep_g = _sample_ok(gyro[k], gyro_last, gyro_t[k], scalars[GYRO_LAST_T], gyro_range, moving,
-                                 gyro_stuck_samples, int(scalars[GYRO_REPEATS]))
+        moving = abs(x[1]) > c.stuck_min_speed
+        ok_a, rep_a = _sample_ok(accel[k], accel_last, accel_t[k], scalars[ACC_LAST_T], c.accel_range, moving,
+                                 c.accel_stuck_samples, int(scalars[ACC_REPEATS]))
+        ok_g, rep_g = _sample_ok(gyro[k], gyro_last, gyro_t[k], scalars[GYRO_LAST_T], c.gyro_range, moving,
+                                 c.gyro_stuck_samples, int(scalars[GYRO_REPEATS]))
         if not (ok_a and ok_g):
             break
         ok_b = True
@@ -108,7 +142,7 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
             if baro_present[k, j]:
                 ok, baro_repeats[j] = _baro_ok(baro[k, j, 0], baro[k, j, 1], baro_state[j, BARO_LAST_P],
                                                baro_state[j, BARO_LAST_T_K], baro_t[k, j], baro_state[j, BARO_LAST_T],
-                                               p_min, p_max, moving, baro_stuck_samples, baro_repeats[j])
+                                               c.p_min, c.p_max, moving, c.baro_stuck_samples, baro_repeats[j])
                 ok_b = ok_b and ok
         if not ok_b:
             break
@@ -117,7 +151,7 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
         wy = gyro[k, 1] - gyro_bias[1]
         wz = gyro[k, 2] - gyro_bias[2]
         qw, qx, qy, qz = q[0], q[1], q[2], q[3]
-        h = 0.5 * dt
+        h = 0.5 * c.dt
         nw = qw + h * (-qx * wx - qy * wy - qz * wz)
         nx = qx + h * (qw * wx + qy * wz - qz * wy)
         ny = qy + h * (qw * wy - qx * wz + qz * wx)
@@ -125,12 +159,12 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
         inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
         qw, qx, qy, qz = nw * inv, nx * inv, ny * inv, nz * inv
         # 3. time update
-        accel_fresh = t - scalars[LAST_ACCEL_S] <= accel_stale_s
+        accel_fresh = t - scalars[LAST_ACCEL_S] <= c.accel_stale_s
         boost = scalars[PHASE] == BOOST
         if boost:
-            x_u, P_u = predict(x, P, Ad_boost, GQG_boost, empty_b, empty_u)
+            x_u, P_u = predict(x, P, c.Ad_boost, c.GQG_boost, empty_b, empty_u)
         else:
-            x_u, P_u = predict(x, P, Ad_coast, GQG_coast, empty_b, empty_u)
+            x_u, P_u = predict(x, P, c.Ad_coast, c.GQG_coast, empty_b, empty_u)
         # 4. the accelerometer
         f0, f1, f2 = accel[k, 0], accel[k, 1], accel[k, 2]
         r20 = 2.0 * (qx * qz - qw * qy)
@@ -139,12 +173,12 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
         f_up = -(r20 * f0 + r21 * f1 + r22 * f2)
         predicted = 0.0
         for i in range(n):
-            predicted += c_accel[i] * x_u[i]
-        nu, s, Pc = innovation_scalar(x_u, P_u, f_up - g0, c_accel, r_boost if boost else r_coast, predicted, True)
+            predicted += c.c_accel[i] * x_u[i]
+        nu, s, Pc = innovation_scalar(x_u, P_u, f_up - c.g0, c.c_accel, c.r_accel_boost if boost else c.r_accel_coast, predicted, True)
         nis = nu * nu / s
-        if nis > gate_nis:
+        if nis > c.gate_nis:
             break
-        ratio_accel = math.sqrt(nis / gate_nis)
+        ratio_accel = math.sqrt(nis / c.gate_nis)
         x_u, P_u, _ = update_scalar(x_u, P_u, nu, s, Pc)
         # 4b. the barometers, in order
         ratio_height = scalars[RATIO_HEIGHT]
@@ -153,33 +187,33 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
             if not baro_present[k, j] or math.isnan(baro_state[j, BARO_P0]):
                 continue                       # no sample, or never calibrated: nothing to use
             p0 = baro_state[j, BARO_P0]
-            t_est = max(t0_k - lapse * x_u[0], 150.0)
-            r_p = baro_r_boost if boost else baro_r_coast
+            t_est = max(c.t0_k - c.lapse * x_u[0], 150.0)
+            r_p = c.baro_r_boost if boost else c.baro_r_coast
             if accel_fresh:
-                speed_of_sound = math.sqrt(1.4 * r_air * t_est)
-                if abs(x_u[1]) > deweight_mach * speed_of_sound:
-                    r_p = r_p * deweight_factor
-            h0 = pad_elevation_m
-            big_h = earth_radius_m * (h0 + x_u[0]) / (earth_radius_m + h0 + x_u[0]) - earth_radius_m * h0 / (
-                earth_radius_m + h0)
-            p_hat = p0 * (1.0 - lapse * big_h / t0_k) ** (g0 / (r_air * lapse))
+                speed_of_sound = math.sqrt(1.4 * c.r_air * t_est)
+                if abs(x_u[1]) > c.deweight_mach * speed_of_sound:
+                    r_p = r_p * c.deweight_factor
+            h0 = c.pad_elevation_m
+            big_h = c.earth_radius_m * (h0 + x_u[0]) / (c.earth_radius_m + h0 + x_u[0]) - c.earth_radius_m * h0 / (
+                c.earth_radius_m + h0)
+            p_hat = p0 * (1.0 - c.lapse * big_h / c.t0_k) ** (c.g0 / (c.r_air * c.lapse))
             H = np.zeros(n)
-            H[0] = -g0 * p_hat / (r_air * (t0_k - lapse * big_h))
+            H[0] = -c.g0 * p_hat / (c.r_air * (c.t0_k - c.lapse * big_h))
             nu, s, Pc = innovation_scalar(x_u, P_u, baro[k, j, 0], H, r_p, p_hat, True)
             nis = nu * nu / s
-            if nis > gate_nis:
+            if nis > c.gate_nis:
                 rejected = True
                 break
-            ratio_height = math.sqrt(nis / gate_nis)
+            ratio_height = math.sqrt(nis / c.gate_nis)
             x_u, P_u, _ = update_scalar(x_u, P_u, nu, s, Pc)
         if rejected:
             break
         # 5. constraint and phase
-        if offset_index >= 0:
-            value = x_u[offset_index]
-            if abs(value) > offset_limit:
+        if c.offset_index >= 0:
+            value = x_u[c.offset_index]
+            if abs(value) > c.offset_limit:
                 x_u = x_u.copy()
-                x_u[offset_index] = x_u[offset_index] * (offset_limit / abs(value))
+                x_u[c.offset_index] = x_u[c.offset_index] * (c.offset_limit / abs(value))
         # commit the step
         x, P = x_u, P_u
         q[0], q[1], q[2], q[3] = qw, qx, qy, qz
@@ -210,7 +244,7 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
                     baro_used_out[k, j] = 1.0
         if boost:
             scalars[BURNOUT_COUNT] = scalars[BURNOUT_COUNT] + 1.0 if f0 < 0.0 else 0.0
-            if scalars[BURNOUT_COUNT] >= burnout_samples:
+            if scalars[BURNOUT_COUNT] >= c.burnout_samples:
                 scalars[PHASE] = COAST
                 scalars[BURNOUT_T] = t
         elif math.isnan(scalars[APOGEE_T]) and x[1] < 0.0:
