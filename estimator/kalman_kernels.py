@@ -20,34 +20,43 @@ from numba import njit
 
 
 @njit(cache=True)
+def _mat_vec(M, v):
+    """M v, each row summed in index order."""
+    out = np.empty(M.shape[0])
+    for i in range(M.shape[0]):
+        acc = 0.0
+        for j in range(len(v)):
+            acc += M[i, j] * v[j]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True)
+def _mat_mat(A, B, b_transposed):
+    """A B, or A B^T when b_transposed, each entry summed in index order."""
+    rows, inner = A.shape
+    cols = B.shape[0] if b_transposed else B.shape[1]
+    out = np.empty((rows, cols))
+    for i in range(rows):
+        for j in range(cols):
+            acc = 0.0
+            if b_transposed:
+                for k in range(inner):
+                    acc += A[i, k] * B[j, k]
+            else:
+                for k in range(inner):
+                    acc += A[i, k] * B[k, j]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True)
 def predict(x, P, Ad, GQG, Bd, u):
     """(P1)-(P2); Bd and u of size 0 mean no input."""
-    n = len(x)
-    x_new = np.empty(n)
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += Ad[i, j] * x[j]
-        if len(u) > 0:
-            bu = 0.0
-            for j in range(len(u)):
-                bu += Bd[i, j] * u[j]
-            acc = acc + bu
-        x_new[i] = acc
-    AP = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += Ad[i, k] * P[k, j]
-            AP[i, j] = acc
-    P_new = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += AP[i, k] * Ad[j, k]
-            P_new[i, j] = acc + GQG[i, j]
+    x_new = _mat_vec(Ad, x)
+    if len(u) > 0:
+        x_new = x_new + _mat_vec(Bd, u)
+    P_new = _mat_mat(_mat_mat(Ad, P, False), Ad, True) + GQG
     return x_new, P_new
 
 
@@ -55,12 +64,7 @@ def predict(x, P, Ad, GQG, Bd, u):
 def innovation_scalar(x, P, y, c, r, predicted, use_predicted):
     """(nu, s, P c) for one scalar measurement; nu = y - c^T x, or y - predicted (an EKF's h(x))."""
     n = len(x)
-    Pc = np.empty(n)
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += P[i, j] * c[j]
-        Pc[i] = acc
+    Pc = _mat_vec(P, c)
     cPc = 0.0
     cx = 0.0
     for i in range(n):
