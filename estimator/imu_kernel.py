@@ -119,7 +119,8 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
     Barometer j's sample of step k is baro[k, j] = (pressure, temperature) at baro_t[k, j] where
     baro_present[k, j]. `q`, `scalars`, `accel_last`, `gyro_last` (the last sample values) and
     `baro_state` (rows BARO_*) are updated in place; row k of x_out, var_out (P's diagonal),
-    ratio_out and ratio_height_out (test ratios) and baro_used_out gets step k."""
+    ratio_out and ratio_height_out (test ratios) and baro_used_out gets step k. `c` holds the
+    flight's constants (ImuConstants)."""
     n = len(x)
     n_baro = baro.shape[1]
     empty_b = np.empty((0, 0))
@@ -174,7 +175,8 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
         predicted = 0.0
         for i in range(n):
             predicted += c.c_accel[i] * x_u[i]
-        nu, s, Pc = innovation_scalar(x_u, P_u, f_up - c.g0, c.c_accel, c.r_accel_boost if boost else c.r_accel_coast, predicted, True)
+        r_accel = c.r_accel_boost if boost else c.r_accel_coast
+        nu, s, Pc = innovation_scalar(x_u, P_u, f_up - c.g0, c.c_accel, r_accel, predicted, True)
         nis = nu * nu / s
         if nis > c.gate_nis:
             break
