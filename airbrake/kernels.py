@@ -1,8 +1,10 @@
-"""The RK4 apogee predictor's integration (airbrake.predictor.apogee_rk4), compiled with numba.
+"""The flight computer's apogee predictions, compiled with numba: the RK4 integration
+(airbrake.predictor.apogee_rk4), the closed form's second iteration (ClosedForm.apogee) and the
+predictive controller's bisection (ClosedForm.deployment_for).
 
-The arithmetic of airbrake.predictor.apogee_rk4 and airbrake.model (AirModel, interp), in the same
+The arithmetic of airbrake.predictor and airbrake.model (AirModel, interp, cd_total), in the same
 order, so the compiled and the Python forms give the same apogee to the last bit; the equations
-and their sources are documented there. Called once per RK4 refresh of the controller: 64 steps of
+and their sources are documented there. RK4 runs once per refresh of the controller: 64 steps of
 four drag evaluations, which in Python cost more than the rest of a controller decision.
 """
 
@@ -33,14 +35,32 @@ def _interp(x, xs, ys):
 
 
 @njit(cache=True)
+def _gravity(h, g_pad):
+    """AirModel.gravity: g_pad (r / (r + h))^2."""
+    return g_pad * (EARTH_RADIUS_M / (EARTH_RADIUS_M + h)) ** 2
+
+
+@njit(cache=True)
+def _temperature(h, t0, lapse):
+    """AirModel.temperature_k: T0 - L h, at least 150 K."""
+    return max(t0 - lapse * h, 150.0)
+
+
+@njit(cache=True)
+def _density_at(t, p0, t0, lapse):
+    """AirModel._density_at: rho = p0 (T / T0)^(g0 / (R L)) / (R T)."""
+    return p0 * (t / t0) ** (G0 / (R_AIR * lapse)) / (R_AIR * t)
+
+
+@njit(cache=True)
 def _accel(h, vz, vh, mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad):
     """(dvz/dt, dvh/dt) of the point mass: gravity g(h) and drag along the velocity."""
-    g = g_pad * (EARTH_RADIUS_M / (EARTH_RADIUS_M + h)) ** 2
+    g = _gravity(h, g_pad)
     speed = math.hypot(vz, vh)
     if speed <= 0.0:
         return -g, 0.0
-    t = max(t0 - lapse * h, 150.0)
-    rho = p0 * (t / t0) ** (G0 / (R_AIR * lapse)) / (R_AIR * t)
+    t = _temperature(h, t0, lapse)
+    rho = _density_at(t, p0, t0, lapse)
     speed_of_sound = math.sqrt(GAMMA * R_AIR * t)
     drag = rho * _interp(speed / speed_of_sound, mach_grid, cd_grid) * area_over_2m * speed
     return -g - drag * vz, -drag * vh
@@ -51,8 +71,7 @@ def apogee_rk4(h, vz, vh, steps, mach_grid, cd_grid, area_over_2m, p0, t0, lapse
     """Height where v_z reaches 0, from (h, v_z, v_h); see airbrake.predictor.apogee_rk4."""
     if vz <= 0.0:
         return h
-    g = g_pad * (EARTH_RADIUS_M / (EARTH_RADIUS_M + h)) ** 2
-    dt = vz / g / steps
+    dt = vz / _gravity(h, g_pad) / steps
     for _ in range(4 * steps):
         az1, ax1 = _accel(h, vz, vh, mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad)
         az2, ax2 = _accel(h + 0.5 * dt * vz, vz + 0.5 * dt * az1, vh + 0.5 * dt * ax1,
@@ -72,22 +91,6 @@ def apogee_rk4(h, vz, vh, steps, mach_grid, cd_grid, area_over_2m, p0, t0, lapse
             return h + 0.5 * vz * tau
         h, vz, vh = h_new, vz_new, vh_new
     return h
-
-
-@njit(cache=True)
-def _gravity(h, g_pad):
-    return g_pad * (EARTH_RADIUS_M / (EARTH_RADIUS_M + h)) ** 2
-
-
-@njit(cache=True)
-def _temperature(h, t0, lapse):
-    return max(t0 - lapse * h, 150.0)
-
-
-@njit(cache=True)
-def _density(h, p0, t0, lapse):
-    t = _temperature(h, t0, lapse)
-    return p0 * (t / t0) ** (G0 / (R_AIR * lapse)) / (R_AIR * t)
 
 
 @njit(cache=True)
@@ -120,8 +123,9 @@ def closed_form_apogee(deployment, h, vz, slant, v_rep, g_first, rho_first, mach
     dh = math.log1p(k * vz * vz / g_first) / (2.0 * k)
     h_rep = h + (1.0 / 3.0) * dh
     g = _gravity(h + 0.5 * dh, g_pad)
-    rho = _density(h_rep, p0, t0, lapse)
-    mach = v_rep / math.sqrt(GAMMA * R_AIR * _temperature(h_rep, t0, lapse))
+    t_rep = _temperature(h_rep, t0, lapse)
+    rho = _density_at(t_rep, p0, t0, lapse)
+    mach = v_rep / math.sqrt(GAMMA * R_AIR * t_rep)
     cd = _cd_total(mach, deployment, mach_tab, cd_tab, deployment_tab, brake_mach, brake_rows)
     k = rho * cd * area_m2 / (2.0 * mass_kg) / slant
     dh = math.log1p(k * vz * vz / g) / (2.0 * k)

@@ -221,13 +221,14 @@ class FlightEstimator:
         return self.sensors
 
     # -- the loop, compiled for its common case -------------------------------------------------------
-    def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, log: dict) -> tuple[int, list]:
+    def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, log: dict,
+                  row: int) -> tuple[int, list]:
         """Steps start, start + 1, ... as `step` would run them, compiled (estimator.imu_kernel),
         for as long as each is the plain case: in flight, one accelerometer and one gyro sample
         (first, in either order) and, with the EKF, barometer samples after them, all good and
-        within their gates. Row i of the arrays in `log` ("x", "var": P's diagonal, "ratio_accel",
-        "ratio_height", "baro_used": a column per barometer of `compiled_baro_ids`) gets step
-        start + i. Returns the number of steps run (0: hand step `start` to `step`) and the
+        within their gates. Row `row` + i of the arrays in `log` ("x", "var": P's diagonal,
+        "ratio_accel", "ratio_height", "baro_used": a column per barometer of `compiled_baro_ids`)
+        gets step start + i. Returns the number of steps run (0: hand step `start` to `step`) and the
         accelerometer's and gyro's ids."""
         plan = self._imu_plan if self.compiled_imu_steps else None
         if (plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast")
@@ -242,8 +243,8 @@ class FlightEstimator:
         done, x, P = imu_kernel.imu_steps(
             np.array(times[start:stop], dtype=float), samples.accel, samples.accel_t, samples.gyro, samples.gyro_t,
             samples.baro, samples.baro_t, samples.present, self.core.x, self.core.P, *state,
-            np.array(self._gyro_bias, dtype=float), self._imu_constants(plan), log["x"], log["var"],
-            log["ratio_accel"], log["ratio_height"], log["baro_used"])
+            np.array(self._gyro_bias, dtype=float), self._imu_constants(plan),
+            *(log[name][row:] for name in ("x", "var", "ratio_accel", "ratio_height", "baro_used")))
         if done:
             self.core.x, self.core.P = x, P
             self._take_imu_state(plan, state, samples, done)

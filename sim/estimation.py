@@ -81,7 +81,7 @@ class EstimateRecorder:
         self.var = np.empty((n_max, est.model.n))
         self.used = {sid: np.zeros(n_max) for sid in sensor_ids}
         self.ratios = {k: np.zeros(n_max) for k in RATIO_COLUMNS}
-        self._baro_used: np.ndarray | None = None     # imu_steps' barometer columns
+        self._baro_used = np.zeros((n_max, len(est.compiled_baro_ids)))     # imu_steps' barometer columns
         self.k = 0
 
     def add(self, t_s: float) -> None:
@@ -101,13 +101,11 @@ class EstimateRecorder:
         (FlightEstimator.imu_steps: the same estimate; `step` is its reference)."""
         est, i, n = self.est, 0, len(times)
         baro_ids = est.compiled_baro_ids
-        if self._baro_used is None or self._baro_used.shape[1] != len(baro_ids):
-            self._baro_used = np.zeros((len(self.t), len(baro_ids)))
+        log = {"x": self.x, "var": self.var, "ratio_accel": self.ratios["test_ratio_accel"],
+               "ratio_height": self.ratios["test_ratio_height"], "baro_used": self._baro_used}
         while i < n:
             k = self.k
-            log = {"x": self.x[k:], "var": self.var[k:], "ratio_accel": self.ratios["test_ratio_accel"][k:],
-                   "ratio_height": self.ratios["test_ratio_height"][k:], "baro_used": self._baro_used[k:]}
-            done, imu_ids = est.imu_steps(times, per_step, i, log)
+            done, imu_ids = est.imu_steps(times, per_step, i, log, k)
             if done:
                 self.t[k:k + done] = times[i:i + done]
                 for sid in imu_ids:

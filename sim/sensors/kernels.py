@@ -130,8 +130,9 @@ def barometer(times, t, pressure, temperature, pitch_from_vertical_deg, cg_x, mo
 @njit(cache=True)
 def add_planned_error(ideal, error_rows, start, truth_times, burnout_s, coloured_pad, coloured_boost,
                       coloured_coast, range_min, range_max, quantised, resolution) -> np.ndarray:
-    """y = ideal + error[:, start + k] + coloured noise of the sample's flight phase (a coloured
-    array with no rows: no model for that phase), clipped to [range_min, range_max] per channel and
+    """y = ideal + error[:, start + k] + coloured noise of the sample's flight phase (pad before
+    ignition, t < 0; boost until burnout; then coast; a coloured array with no rows: no model for
+    that phase), clipped to [range_min, range_max] per channel and
     rounded to `resolution` on the channels flagged in `quantised`."""
     channels, n = ideal.shape
     y = np.empty((channels, n))

@@ -67,14 +67,6 @@ class SensorSpec:
     options: dict = field(default_factory=dict)
 
 
-def flight_phase(time_s: np.ndarray, events: dict) -> np.ndarray:
-    """'pad' before ignition, 'boost' until burnout, then 'coast'."""
-    phase = np.full(len(time_s), "coast", dtype=object)
-    phase[time_s < events.get("burnout_time_s", np.inf)] = "boost"
-    phase[time_s < 0.0] = "pad"
-    return phase
-
-
 def _interp(record: TruthRecord, column: str, times: np.ndarray) -> np.ndarray:
     return np.interp(times, record.columns["time_s"], record.columns[column])
 
@@ -165,12 +157,11 @@ class Barometer(Sensor):
     def ideal_rows(self, record, times, extra=None, window=None):
         c = record.columns
         port = self.spec.options.get("static_port")
-        port_mach, port_cp = ((np.asarray(port["mach"], dtype=float), np.asarray(port["cp"], dtype=float))
-                              if port is not None else (self._NO_PORT, self._NO_PORT))
         if port is not None:
+            port_mach, port_cp = np.asarray(port["mach"], dtype=float), np.asarray(port["cp"], dtype=float)
             mach, qbar = c["mach"], c["dynamic_pressure_pa"]
         else:
-            mach = qbar = self._NO_PORT
+            port_mach = port_cp = mach = qbar = self._NO_PORT
         return kernels.barometer(times, c["time_s"], c["pressure_pa"], c["temperature_k"],
                                  c["pitch_from_vertical_deg"], c["cg_x_m"], float(self.spec.position_m[0]), G0,
                                  R_AIR, port_mach, port_cp, mach, qbar)

@@ -63,7 +63,6 @@ class SensorStream:
                 self.spike_draws[id(f)] = (draw_rng.random(n), sign_rng.choice([-1.0, 1.0], n))
         self.extra = sensor.plan_extra(self.times, _child(rng))      # kind-specific (GPS)
         self.next_index = 0
-        self._times_list = self.times.tolist()
         self._names = ("time_s", *(ch.name for ch in spec.channels))
         self.last_value: dict[str, float] = {}
         self.over_limit_times: list[float] = []
@@ -75,7 +74,7 @@ class SensorStream:
         spec = self.sensor.spec
         self.sensor.observe_rows(self, record)
         start = self.next_index
-        if start >= len(self.times) or self._times_list[start] > t_until_s + 1e-9:
+        if start >= len(self.times) or self.times[start] > t_until_s + 1e-9:
             return {name: np.empty(0) for name in self._names}      # nothing due (most periods at low rates)
         stop = int(np.searchsorted(self.times, t_until_s + 1e-9, side="right"))
         self.next_index = max(stop, start)
