@@ -238,18 +238,41 @@ class FlightEstimator:
         stop = _plain_run_end(per_step, start, plan.accel_id, plan.gyro_id, column)
         if stop == start:
             return 0, []
-        samples = _ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids))
+        samples = ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids))
+        done = self._run_imu_kernel(plan, np.array(times[start:stop], dtype=float), samples, log, row)
+        return done, ([plan.accel_id, plan.gyro_id] if done else [])
+
+    @property
+    def compiled_imu_ids(self) -> tuple[str, str] | None:
+        """(accelerometer id, gyro id) of the compiled steps (imu_steps), None when they do not apply."""
+        plan = self._imu_plan if self.compiled_imu_steps else None
+        return (plan.accel_id, plan.gyro_id) if plan is not None else None
+
+    def imu_steps_from_arrays(self, times: np.ndarray, samples: "ImuSamples", log: dict, row: int) -> int:
+        """`imu_steps` with the samples already in arrays (row = step; the barometers in the
+        columns of `compiled_baro_ids`), for a caller that has them so (the closed loop's sensor
+        bank). Every step must have exactly its accelerometer and gyro sample and at most one of
+        each barometer, which is what the Python loop would get as [accel, gyro, barometers...].
+        Runs the plain steps from the first on and returns how many ran (the rest go to `step`)."""
+        plan = self._imu_plan if self.compiled_imu_steps else None
+        if (plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast")
+                or self.sensors[plan.accel_id].dropped or any(self.sensors[sid].dropped for sid in plan.baro_ids)):
+            return 0
+        return self._run_imu_kernel(plan, times, samples, log, row)
+
+    def _run_imu_kernel(self, plan: "_ImuPlan", times: np.ndarray, samples: "ImuSamples", log: dict,
+                        row: int) -> int:
         state = self._imu_state(plan)
         done, x, P = imu_kernel.imu_steps(
-            np.array(times[start:stop], dtype=float), samples.accel, samples.accel_t, samples.gyro, samples.gyro_t,
+            times, samples.accel, samples.accel_t, samples.gyro, samples.gyro_t,
             samples.baro, samples.baro_t, samples.present, self.core.x, self.core.P, *state,
             np.array(self._gyro_bias, dtype=float), self._imu_constants(plan),
             *(log[name][row:] for name in ("x", "var", "ratio_accel", "ratio_height", "baro_used")))
         if done:
             self.core.x, self.core.P = x, P
             self._take_imu_state(plan, state, samples, done)
-            self.time_s = times[start + done - 1]
-        return done, ([plan.accel_id, plan.gyro_id] if done else [])
+            self.time_s = float(times[done - 1])
+        return done
 
     def _imu_constants(self, plan: "_ImuPlan") -> imu_kernel.ImuConstants:
         if plan.constants.t0_k != self._t0_k:          # once, after lift-off
@@ -281,7 +304,7 @@ class FlightEstimator:
         gyro_last = np.array(gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3)
         return np.array(self._q, dtype=float), sc, accel_last, gyro_last, baro_state
 
-    def _take_imu_state(self, plan: "_ImuPlan", state: tuple, samples: "_ImuSamples", done: int) -> None:
+    def _take_imu_state(self, plan: "_ImuPlan", state: tuple, samples: "ImuSamples", done: int) -> None:
         """Back from the kernel's arrays into the estimator and its sources' health, as `step`
         would have left them after the last of the `done` steps."""
         q, sc, _, _, baro_state = state
@@ -770,7 +793,7 @@ def _plain_run_end(per_step: list[list[Sample]], start: int, accel_id: str, gyro
     return stop
 
 
-class _ImuSamples(NamedTuple):
+class ImuSamples(NamedTuple):
     """The samples of a run of compiled steps as the kernel takes them (row = step)."""
 
     accel: np.ndarray
@@ -782,7 +805,7 @@ class _ImuSamples(NamedTuple):
     present: np.ndarray         # (steps, barometers): a sample of that barometer in that step
 
     @classmethod
-    def of(cls, run: list[list[Sample]], accel_id: str, column: dict, n_baro: int) -> "_ImuSamples":
+    def of(cls, run: list[list[Sample]], accel_id: str, column: dict, n_baro: int) -> "ImuSamples":
         imu = [(s[0], s[1]) if s[0].sensor_id == accel_id else (s[1], s[0]) for s in run]
         baro, baro_t = np.zeros((len(run), n_baro, 2)), np.zeros((len(run), n_baro))
         present = np.zeros((len(run), n_baro), dtype=np.bool_)

@@ -29,6 +29,8 @@ import airbrake.computer  # noqa: E402
 import estimator.flight  # noqa: E402
 import sim.estimation  # noqa: E402
 import sim.loop  # noqa: E402
+import sim.sensor_feed  # noqa: E402
+import sim.sensors.bank  # noqa: E402
 import sim.sensors.stream  # noqa: E402
 import sim.truth  # noqa: E402
 from airbrake.controllers import ControllerConfig  # noqa: E402
@@ -41,11 +43,16 @@ from sim.rocket import load_rocket  # noqa: E402
 from sim.scenario import truth_scenario  # noqa: E402
 from sim.sensors.suite import DEFAULT_SUITE, load_suite  # noqa: E402
 
-PARTS = (("JSBSim step + truth recording", sim.truth.TruthFlight, "step"),
-         ("truth window to SI columns", sim.truth.TruthFlight, "window"),
-         ("sensor emission", sim.sensors.stream.SensorStream, "emit"),
+PARTS = (("JSBSim steps + truth recording", sim.truth.TruthFlight, "advance"),
+         ("truth columns for the sensors", sim.truth.TruthFlight, "sensor_columns"),
+         ("truth window (GPS, oracle)", sim.truth.TruthFlight, "window"),
+         ("plain sensors (one bank)", sim.sensors.bank.SensorBank, "emit"),
+         ("other sensors (GPS, faulted)", sim.sensors.stream.SensorStream, "emit"),
+         ("bank samples to step arrays", sim.sensors.bank.SensorBank, "imu_step_samples"),
+         ("samples to Sample lists", sim.sensor_feed.SensorFeed, "_samples_per_step"),
          ("estimator step (Python loop)", estimator.flight.FlightEstimator, "step"),
-         ("estimator steps (compiled IMU runs)", estimator.flight.FlightEstimator, "imu_steps"),
+         ("estimator steps (compiled, from Samples)", estimator.flight.FlightEstimator, "imu_steps"),
+         ("estimator steps (compiled, from arrays)", estimator.flight.FlightEstimator, "imu_steps_from_arrays"),
          ("estimate recording", sim.estimation.EstimateRecorder, "add"),
          ("controller", airbrake.computer.AirbrakeComputer, "decide"))
 
@@ -71,19 +78,10 @@ def timed_parts(seconds: collections.Counter):
                 seconds[_label] += time.perf_counter() - start
 
         setattr(owner, name, timed)
-    samples_in_loop = sim.loop.add_samples
-
-    def timed_add_samples(*args):
-        start = time.perf_counter()
-        samples_in_loop(*args)
-        seconds["samples to the estimator's steps"] += time.perf_counter() - start
-
-    sim.loop.add_samples = timed_add_samples
 
     def undo():
         for owner, name, method in originals:
             setattr(owner, name, method)
-        sim.loop.add_samples = samples_in_loop
 
     return undo
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimator.config import EstimatorConfig
-from estimator.flight import FlightEstimator
+from estimator.flight import FlightEstimator, ImuSamples
 from estimator.samples import Sample, SensorInfo
 from sim.sensors.suite import SensorSuite
 from sim.truth import TruthRecord
@@ -81,7 +81,10 @@ class EstimateRecorder:
         self.var = np.empty((n_max, est.model.n))
         self.used = {sid: np.zeros(n_max) for sid in sensor_ids}
         self.ratios = {k: np.zeros(n_max) for k in RATIO_COLUMNS}
-        self._baro_used = np.zeros((n_max, len(est.compiled_baro_ids)))     # imu_steps' barometer columns
+        self._baro_ids = est.compiled_baro_ids
+        self._baro_used = np.zeros((n_max, len(self._baro_ids)))     # imu_steps' barometer columns
+        self._log = {"x": self.x, "var": self.var, "ratio_accel": self.ratios["test_ratio_accel"],
+                     "ratio_height": self.ratios["test_ratio_height"], "baro_used": self._baro_used}
         self.k = 0
 
     def add(self, t_s: float) -> None:
@@ -100,27 +103,36 @@ class EstimateRecorder:
         """est.step(t, samples) then add(t) for each step, the plain steps compiled in runs
         (FlightEstimator.imu_steps: the same estimate; `step` is its reference)."""
         est, i, n = self.est, 0, len(times)
-        baro_ids = est.compiled_baro_ids
-        log = {"x": self.x, "var": self.var, "ratio_accel": self.ratios["test_ratio_accel"],
-               "ratio_height": self.ratios["test_ratio_height"], "baro_used": self._baro_used}
         while i < n:
-            k = self.k
-            done, imu_ids = est.imu_steps(times, per_step, i, log, k)
+            done, imu_ids = est.imu_steps(times, per_step, i, self._log, self.k)
             if done:
-                self.t[k:k + done] = times[i:i + done]
-                for sid in imu_ids:
-                    if sid in self.used:
-                        self.used[sid][k:k + done] = 1.0
-                for j, sid in enumerate(baro_ids):
-                    if sid in self.used:
-                        self.used[sid][k:k + done] = self._baro_used[k:k + done, j]
-                self.ratios["test_ratio_velocity"][k:k + done] = est.innovation_ratio["velocity"]
-                self.k = k + done
+                self._took_compiled(times[i:i + done], imu_ids)
                 i += done
                 continue
             est.step(times[i], per_step[i])
             self.add(times[i])
             i += 1
+
+    def run_arrays(self, times: np.ndarray, samples: ImuSamples) -> int:
+        """The compiled steps over samples already in arrays (FlightEstimator.imu_steps_from_arrays):
+        returns how many of `times` ran; the caller runs the rest with `run`."""
+        done = self.est.imu_steps_from_arrays(times, samples, self._log, self.k)
+        if done:
+            self._took_compiled(times[:done], self.est.compiled_imu_ids)
+        return done
+
+    def _took_compiled(self, times, imu_ids) -> None:
+        """Bookkeeping after len(times) compiled steps logged their rows from self.k on."""
+        est, k, done = self.est, self.k, len(times)
+        self.t[k:k + done] = times
+        for sid in imu_ids:
+            if sid in self.used:
+                self.used[sid][k:k + done] = 1.0
+        for j, sid in enumerate(self._baro_ids):
+            if sid in self.used:
+                self.used[sid][k:k + done] = self._baro_used[k:k + done, j]
+        self.ratios["test_ratio_velocity"][k:k + done] = est.innovation_ratio["velocity"]
+        self.k = k + done
 
     def record(self) -> "EstimateRecord":
         k = self.k

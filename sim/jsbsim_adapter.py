@@ -278,6 +278,17 @@ class JsbsimRocket:
             self._apply_rail_force(travel)
         return False
 
+    @property
+    def plain_stepping(self) -> bool:
+        """True once a step is only fdm.run(): off the rail, with a wind that does not vary with
+        height (then `stepper()` may stand in for `step()`)."""
+        return not self.on_rail and not self._wind_varies
+
+    def stepper(self):
+        """(run, getters): JSBSim's run() (False: it stopped) and the READ_PROPERTIES getters, for
+        callers that step many times in a row while `plain_stepping` (TruthFlight.advance)."""
+        return self._fdm.run, self._getters
+
     # -- reading ----------------------------------------------------------------------------
     def read(self) -> list[float]:
         """This step's raw truth: READ_PROPERTIES, in order."""

@@ -31,9 +31,9 @@ from airbrake.model import AirModel, VehicleModel, normal_gravity
 from airbrake.predictor import FlightState
 from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator
-from estimator.samples import Sample
 from sim.errors import TellsimError
-from sim.estimation import EstimateRecord, EstimateRecorder, add_samples, sensor_infos
+from sim.estimation import EstimateRecord, EstimateRecorder, sensor_infos
+from sim.sensor_feed import SensorFeed
 from sim.sensors.sampling import sensor_rng
 from sim.sensors.stream import SensorStream
 from sim.sensors.suite import SensorSuite
@@ -101,38 +101,18 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
 
     n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / dt)) + 2
     recorder = EstimateRecorder(estimator, [s.id for s in infos], n_max)
-    emitted: dict[str, list] = {s.spec.id: [] for s in suite.sensors}
+    feed = SensorFeed([streams[s.spec.id] for s in suite.sensors], infos, estimator, recorder, history)
     control = {"time_s": [], "command": [], "predicted_apogee_m": [], "state": []}
-    pending: deque = deque()
-    command = 0.0
-    applied = None          # the command JSBSim holds (it keeps a property until it is set again)
+    pending: deque = deque()     # (time_s, command) once its computation delay has passed
     truth_air = None
     while not flight.finished:
         first_row = flight.rows
-        for _ in range(period_steps):
-            while pending and pending[0][0] <= flight.time_s + dt * 0.5 + 1e-9:
-                command = pending.popleft()[1]
-            if brakes is not None and command != applied:
-                flight.step(command)
-                applied = command
-            else:
-                flight.step()
-            if flight.finished:
-                break
-        window = flight.window(first_row - history)
+        flight.advance(period_steps, pending if brakes is not None else None)
+        window, period_samples = feed.period(flight, first_row, need_window=observer is not None or mode == "oracle")
         t_now = flight.time_s
-        step_times = window.columns["time_s"][-(flight.rows - first_row):]
-        per_step: list[list[Sample]] = [[] for _ in step_times]
-        period_samples = {}
-        for sensor, info in zip(suite.sensors, infos):
-            out = streams[sensor.spec.id].emit(window, t_now)
-            emitted[sensor.spec.id].append(out)
-            period_samples[sensor.spec.id] = out
-            add_samples(per_step, step_times, info, out)
-        recorder.run(step_times.tolist(), per_step)
         if brakes is None:
             if observer is not None:
-                observer(PeriodView(t_now, window, estimator, period_samples, 0.0, float("nan"), "off"))
+                observer(PeriodView(t_now, window, estimator, period_samples(), 0.0, float("nan"), "off"))
             continue
         if mode == "oracle":
             c = window.columns
@@ -160,13 +140,12 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
         control["predicted_apogee_m"].append(decision.predicted_apogee_m)
         control["state"].append(_STATE_CODES[decision.state])
         if observer is not None:
-            observer(PeriodView(t_now, window, estimator, period_samples, decision.command,
+            observer(PeriodView(t_now, window, estimator, period_samples(), decision.command,
                                 decision.predicted_apogee_m, decision.state))
 
     record = flight.record()
     estimate = recorder.record()
-    samples = {sid: {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
-               for sid, parts in emitted.items() if parts}
+    samples = feed.samples()
     faults = {sid: stream.faults for sid, stream in streams.items() if stream.faults}
     control_arrays = {key: np.asarray(v, dtype=float) for key, v in control.items()}
     return LoopResult(record, estimate, control_arrays, samples, faults)

@@ -26,6 +26,7 @@ Columns of a `TruthRecord` (each a NumPy array, SI units in the names):
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Callable
@@ -95,6 +96,7 @@ def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_
 _FAST_COLUMNS = ("time_s", "specific_force_x_mps2", "specific_force_y_mps2", "specific_force_z_mps2",
                  "p_rad_s", "q_rad_s", "r_rad_s", "mass_kg", "cg_x_m", "thrust_n", "pressure_pa", "temperature_k",
                  "mach", "dynamic_pressure_pa", "pitch_from_vertical_deg")
+SENSOR_COLUMNS = _FAST_COLUMNS         # the rows of TruthFlight.sensor_columns
 _FAST_RAW = np.array([_I[name] for name in (
     "simulation/sim-time-sec", "forces/fbx-total-lbs", "forces/fby-total-lbs", "forces/fbz-total-lbs",
     "inertia/mass-slugs", "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
@@ -175,6 +177,8 @@ class TruthFlight:
         self._apogee_time_s: float | None = None
         self._ignited = False
         self._time_s = self.rocket.start_time_s - self._ignition_sim_time_s
+        self._command = 0.0              # advance(): the brake command in force, and the one JSBSim holds
+        self._applied: float | None = None
 
     @property
     def time_s(self) -> float:
@@ -219,6 +223,75 @@ class TruthFlight:
             self._apogee_time_s = t
             self.events["apogee_time_s"] = t
 
+    def advance(self, steps: int, commands: "deque | None" = None) -> int:
+        """Up to `steps` steps (fewer when the flight finishes); returns how many were taken.
+
+        `commands`, if given, is the airbrake command queue: (time_s, deployment) pairs in time
+        order, each in force from the first step that starts at or after its time (within half a
+        step); the command in force (0 until the first) is set on JSBSim whenever it changes.
+        The same steps as calling `step` (with the command when it changed), with the per-step
+        work done in one loop once the rocket is off the rail (JsbsimRocket.stepper)."""
+        half_step = 0.5 * self.scenario.dt_s + 1e-9
+        done = 0
+        while done < steps and not self.finished:
+            if self._ignited and self.rocket.plain_stepping:
+                return done + self._advance_plain(steps - done, commands, half_step)
+            command = self._due_command(commands, half_step)
+            self.step(command)
+            done += 1
+        return done
+
+    def _due_command(self, commands, half_step: float) -> float | None:
+        """The command to set before this step (None: JSBSim already holds it)."""
+        if commands is None:
+            return None
+        while commands and commands[0][0] <= self._time_s + half_step:
+            self._command = commands.popleft()[1]
+        if self._command != self._applied:
+            self._applied = self._command
+            return self._command
+        return None
+
+    def _advance_plain(self, steps: int, commands, half_step: float) -> int:
+        """`advance` off the rail: fdm.run(), the reads and the event checks inline."""
+        run, getters = self.rocket.stepper()
+        raw, unstored = self._raw, self._unstored
+        ignition = self._ignition_sim_time_s
+        end_after_apogee = self.scenario.time_after_apogee_s - 1e-9
+        done = 0
+        while done < steps:
+            if commands is not None and (commands or self._command != self._applied):
+                command = self._due_command(commands, half_step)
+                if command is not None:
+                    self.rocket.set_brake_command(command)
+            if not run():
+                raise TellsimError("JSBSim stopped the simulation unexpectedly")
+            if self._n >= len(raw):
+                raise TellsimError(
+                    f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition")
+            values = [g() for g in getters]
+            unstored.append(values)
+            self._n += 1
+            if len(unstored) >= STORE_EVERY_ROWS:
+                self._store()
+                unstored = self._unstored
+            t = self._time_s = values[_SIM_TIME] - ignition
+            if not math.isfinite(values[_H_SL]):
+                raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
+            done += 1
+            if not self._burnt_out:
+                if values[_THRUST] * N_PER_LBF >= BURNOUT_THRUST_N:
+                    self._thrust_seen = True
+                elif self._thrust_seen:
+                    self._burnt_out = True
+                    self.events["burnout_time_s"] = t
+            if self._burnt_out and self._apogee_time_s is None and values[_V_DOWN] >= 0.0:
+                self._apogee_time_s = t
+                self.events["apogee_time_s"] = t
+            if self._apogee_time_s is not None and t >= self._apogee_time_s + end_after_apogee:
+                break
+        return done
+
     @property
     def finished(self) -> bool:
         t_apogee = self._apogee_time_s
@@ -239,14 +312,25 @@ class TruthFlight:
     def rows(self) -> int:
         return self._n
 
-    def window(self, start_row: int) -> TruthRecord:
+    def window(self, start_row: int, sensor_columns: np.ndarray | None = None) -> TruthRecord:
         """The rows from start_row to now as a TruthRecord (what the closed loop's sensors read).
-        Its columns are converted when first read: a window's readers need about half of them."""
+        Its columns are converted when first read: a window's readers need about half of them.
+        `sensor_columns`, if given, is `self.sensor_columns(start_row)`, already computed."""
         self._store()
         start = max(0, min(start_row, self._n - 1))
         events = dict(self.events)
-        return TruthRecord(LazyColumns(self._columns(self._raw[start: self._n], events)), events,
-                           self.scenario.dt_s)
+        conversion = self._columns(self._raw[start: self._n], events)
+        if sensor_columns is not None:
+            conversion.take_sensor_columns(sensor_columns)
+        return TruthRecord(LazyColumns(conversion), events, self.scenario.dt_s)
+
+    def sensor_columns(self, start_row: int) -> np.ndarray:
+        """The SENSOR_COLUMNS of the rows from start_row to now (as `window` clips it), one row
+        per column: what every IMU and barometer reads, in one compiled pass."""
+        self._store()
+        start = max(0, min(start_row, self._n - 1))
+        return _sensor_columns(self._raw[start: self._n], _FAST_RAW, self._ignition_sim_time_s, M_PER_FT,
+                               KG_PER_SLUG, N_PER_LBF)
 
     def _columns(self, raw: np.ndarray, events: dict) -> "_Conversion":
         return _Conversion(raw, self.rocket.pad_reference, self._ignition_sim_time_s, events)
@@ -273,6 +357,10 @@ class _Conversion:
             rows = _sensor_columns(self.raw, _FAST_RAW, self.ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
             self._fast_columns = {name: rows[i] for i, name in enumerate(_FAST_COLUMNS)}
         return self._fast_columns
+
+    def take_sensor_columns(self, rows: np.ndarray) -> None:
+        """Use rows already computed by _sensor_columns for these raw rows."""
+        self._fast_columns = {name: rows[i] for i, name in enumerate(_FAST_COLUMNS)}
 
     def _pick(self, *names: str) -> dict[str, np.ndarray]:
         fast = self._fast()

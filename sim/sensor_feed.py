@@ -1,0 +1,130 @@
+"""The closed loop's sensor side of one controller period: truth rows -> samples -> estimator steps.
+
+Each period, every sensor emits its samples with time up to now, and the estimator runs one step
+per truth step with the samples that arrived (each at the first step at or after its time stamp).
+Two ways, the same estimate to the bit:
+
+- the common period: only the plain sensors (sim.sensors.bank) have samples and each step has
+  one accelerometer and one gyro sample (plus barometers): the bank's arrays go straight to the
+  compiled steps (FlightEstimator.imu_steps_from_arrays), with no Sample objects made;
+- any other period (the pad, a GPS fix, a faulted sensor, a rejected sample, an estimator the
+  compiled steps do not cover): the samples as estimator.samples.Sample lists per step, in the
+  suite's sensor order, through EstimateRecorder.run (which compiles what it can).
+
+tests/test_sensor_feed.py flies both ways over the same flight and requires the same estimate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from estimator.flight import FlightEstimator, ImuSamples
+from estimator.samples import Sample, SensorInfo
+from sim.estimation import CHANNEL_ORDER, EstimateRecorder, add_samples
+from sim.sensors.bank import SensorBank, is_plain
+from sim.sensors.stream import SensorStream
+from sim.truth import TruthFlight, TruthRecord
+
+_ACCEL, _GYRO, _NOT_COMPILED = -1, -2, -3
+
+
+class SensorFeed:
+    """A flight's sensors (their SensorStreams, in the suite's order) feeding one estimator."""
+
+    arrays_to_compiled_steps = True     # False: every period as Sample lists (the reference way)
+
+    def __init__(self, streams: list[SensorStream], infos: list[SensorInfo], estimator: FlightEstimator,
+                 recorder: EstimateRecorder, history_rows: int):
+        self.streams = streams
+        self.infos = infos
+        self.recorder = recorder
+        self.history_rows = history_rows
+        plain = [is_plain(s) for s in streams]
+        self.bank = SensorBank([s for s, p in zip(streams, plain) if p])
+        self._slot = {}                  # suite index -> bank index, for the plain sensors
+        for i, p in enumerate(plain):
+            if p:
+                self._slot[i] = len(self._slot)
+        self._others = [i for i, p in enumerate(plain) if not p]
+        self._emitted_others: dict[int, list] = {i: [] for i in self._others}
+        self._roles, self._channel_rows = self._compiled_layout(estimator)
+
+    def _compiled_layout(self, est: FlightEstimator) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """What each bank sensor is to the compiled steps (None: they cannot take this suite). The
+        Python loop gets a step's samples in suite order and compiles the step only if the
+        accelerometer and the gyro come first, so the arrays may stand in only when the suite
+        lists both before every barometer."""
+        ids = est.compiled_imu_ids
+        if ids is None:
+            return None, None
+        baro_column = {sid: j for j, sid in enumerate(est.compiled_baro_ids)}
+        roles, rows = [], []
+        imu_seen = 0
+        for i, stream in enumerate(self.streams):
+            sid, kind = stream.sensor.spec.id, stream.sensor.spec.kind
+            if sid in ids:
+                imu_seen += 1
+            elif kind == "barometer" and imu_seen < 2:
+                return None, None
+            if i not in self._slot:
+                continue
+            roles.append(_ACCEL if sid == ids[0] else _GYRO if sid == ids[1] else baro_column.get(sid, _NOT_COMPILED))
+            names = [ch.name for ch in stream.sensor.spec.channels]
+            order = [names.index(n) for n in CHANNEL_ORDER[kind]]
+            rows.append(order + [0] * (3 - len(order)))
+        return np.array(roles, dtype=np.int64), np.array(rows, dtype=np.int64)
+
+    def period(self, flight: TruthFlight, first_row: int, need_window: bool) -> tuple[TruthRecord | None, dict]:
+        """Emit the samples of the steps from first_row to now and run the estimator over them.
+        Returns the truth window (None unless asked for or a sensor needed it) and a function
+        giving this period's samples per sensor id (for an observer)."""
+        start_row = first_row - self.history_rows
+        columns = flight.sensor_columns(start_row)
+        steps = flight.rows - first_row
+        step_times = columns[0][len(columns[0]) - steps:]
+        t_now = flight.time_s
+        starts = self.bank.emit(columns, t_now, flight.events.get("burnout_time_s", math.inf))
+        window = flight.window(start_row, columns) if (need_window or self._others) else None
+        other_out = {}
+        others_quiet = True
+        for i in self._others:
+            out = self.streams[i].emit(window, t_now)
+            self._emitted_others[i].append(out)
+            other_out[i] = out
+            others_quiet = others_quiet and len(out["time_s"]) == 0
+        done = 0
+        if others_quiet and self._roles is not None and self.arrays_to_compiled_steps:
+            ok, *arrays = self.bank.imu_step_samples(step_times, starts, self._roles, self._channel_rows)
+            if ok:
+                done = self.recorder.run_arrays(step_times, ImuSamples(*arrays))
+        if done < steps:
+            per_step = self._samples_per_step(step_times, starts, other_out)
+            self.recorder.run(step_times[done:].tolist(), per_step[done:])
+
+        def period_samples() -> dict[str, dict[str, np.ndarray]]:
+            return {self.infos[i].id: (other_out[i] if i in other_out else self.bank.window(self._slot[i], starts[self._slot[i]]))
+                    for i in range(len(self.streams))}
+
+        return window, period_samples
+
+    def _samples_per_step(self, step_times: np.ndarray, starts: np.ndarray, other_out: dict) -> list[list[Sample]]:
+        per_step: list[list[Sample]] = [[] for _ in step_times]
+        for i, info in enumerate(self.infos):
+            out = other_out[i] if i in other_out else self.bank.window(self._slot[i], int(starts[self._slot[i]]))
+            add_samples(per_step, step_times, info, out)
+        return per_step
+
+    def samples(self) -> dict[str, dict[str, np.ndarray]]:
+        """Every sensor's samples of the flight, by id, in the suite's order."""
+        bank = self.bank.samples()
+        out = {}
+        for i, info in enumerate(self.infos):
+            if i in self._slot:
+                out[info.id] = bank[info.id]
+            else:
+                parts = self._emitted_others[i]
+                if parts:
+                    out[info.id] = {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
+        return out

@@ -1,0 +1,44 @@
+"""The closed loop's fast sensor path against its reference, flight by flight, bit for bit.
+
+sim.sensor_feed hands the plain sensors' samples to the compiled estimator steps as arrays; the
+reference hands every sample over as a Sample object per step (EstimateRecorder.run). The
+faults here send periods back and forth between the two (spikes rejected at the gate, a
+barometer that stops, the GPS), and a wind puts a height profile on the truth's stepping.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.loop import fly
+from sim.scenario import truth_scenario
+from sim.sensor_feed import SensorFeed
+from sim.sensors.faults import parse_fault
+from sim.sensors.suite import DEFAULT_SUITE, load_suite, with_faults
+from sim.wind import Wind
+from tests.conftest import REPO
+from tests.test_closed_loop import setup_for
+
+
+@pytest.mark.parametrize("faults, wind", [
+    ((), None),
+    (("accel:spikes@2-20=5", "baro1:dropout@5", "gps:dropout@8"), Wind(speed_mps=6.0, from_deg=200.0)),
+])
+def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeypatch, faults, wind):
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
+    scenario = truth_scenario(tell, **({"wind": wind} if wind is not None else {}))
+    fast = fly(REPO, "tell", scenario, "closed", suite, 2, setup_for(tell))
+    monkeypatch.setattr(SensorFeed, "arrays_to_compiled_steps", False)
+    reference = fly(REPO, "tell", scenario, "closed", suite, 2, setup_for(tell))
+    for name, values in reference.estimate.columns.items():
+        assert np.array_equal(fast.estimate.columns[name], values, equal_nan=True), name
+    assert fast.estimate.events == reference.estimate.events
+    assert fast.estimate.health == reference.estimate.health
+    for name, values in reference.control.items():
+        assert np.array_equal(fast.control[name], values, equal_nan=True), name
+    for name, values in reference.record.columns.items():
+        assert np.array_equal(fast.record.columns[name], values, equal_nan=True), name
+    for sid, columns in reference.samples.items():
+        for name, values in columns.items():
+            assert np.array_equal(fast.samples[sid][name], values, equal_nan=True), (sid, name)
