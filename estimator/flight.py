@@ -119,6 +119,18 @@ class _ImuPlan(NamedTuple):
     accel_id: str
     gyro_id: str
     baro_ids: tuple[str, ...]
+    packed: tuple | None = None          # imu_kernel.pack(constants), once t0_k is known
+
+
+class _CompiledState(NamedTuple):
+    """imu_kernel.imu_steps' in-place arrays (see there for the layouts)."""
+
+    q: np.ndarray
+    scalars: np.ndarray
+    accel_last: np.ndarray
+    gyro_last: np.ndarray
+    baro_state: np.ndarray
+    gyro_bias: np.ndarray
 
 
 class FlightEstimator:
@@ -173,6 +185,7 @@ class FlightEstimator:
         self.used_this_step: list[str] = []
         # last test ratio sqrt(nu^2 / s / gate) per measured quantity (1 = on the gate): ESTIMATOR_STATUS
         self.innovation_ratio = {"height": 0.0, "velocity": 0.0, "accel": 0.0}
+        self._compiled: _CompiledState | None = None     # the kernel's arrays, while they hold the state
         self.has_accel = any(s.kind == "accelerometer" for s in sensors)
         self.has_gyro = any(s.kind == "gyroscope" for s in sensors)
         if config.projection in ("attitude", "pitch") and not self.has_gyro:
@@ -218,6 +231,7 @@ class FlightEstimator:
         return self._t0_k
 
     def health(self) -> dict[str, SourceHealth]:
+        self._leave_compiled()
         return self.sensors
 
     # -- the loop, compiled for its common case -------------------------------------------------------
@@ -262,22 +276,37 @@ class FlightEstimator:
 
     def _run_imu_kernel(self, plan: "_ImuPlan", times: np.ndarray, samples: "ImuSamples", log: dict,
                         row: int) -> int:
-        state = self._imu_state(plan)
+        """The kernel over `samples`. From the first call on, the kernel's arrays (_CompiledState)
+        hold the attitude and the sources' bookkeeping, across calls; the estimate, the phase and
+        the test ratios are copied out after each call, the rest only when Python needs it
+        (`_leave_compiled`: before a Python step, and for `health()`)."""
+        live = self._compiled
+        if live is None:
+            live = self._compiled = _CompiledState(*self._imu_state(plan), np.array(self._gyro_bias, dtype=float))
+            self._q = live.q                         # the kernel turns it in place
         done, x, P = imu_kernel.imu_steps(
             times, samples.accel, samples.accel_t, samples.gyro, samples.gyro_t,
-            samples.baro, samples.baro_t, samples.present, self.core.x, self.core.P, *state,
-            np.array(self._gyro_bias, dtype=float), self._imu_constants(plan),
+            samples.baro, samples.baro_t, samples.present, self.core.x, self.core.P, *live,
+            *self._imu_constants(plan),
             *(log[name][row:] for name in ("x", "var", "ratio_accel", "ratio_height", "baro_used")))
         if done:
+            k, sc = imu_kernel, live.scalars
             self.core.x, self.core.P = x, P
-            self._take_imu_state(plan, state, samples, done)
             self.time_s = float(times[done - 1])
+            self.innovation_ratio["accel"] = float(sc[k.RATIO_ACCEL])
+            self.innovation_ratio["height"] = float(sc[k.RATIO_HEIGHT])
+            if sc[k.PHASE] == k.COAST and self.phase == "boost":
+                self.phase, self.burnout_time_s = "coast", float(sc[k.BURNOUT_T])
+            if self.apogee_time_s is None and not math.isnan(sc[k.APOGEE_T]):
+                self.apogee_time_s = float(sc[k.APOGEE_T])
         return done
 
-    def _imu_constants(self, plan: "_ImuPlan") -> imu_kernel.ImuConstants:
-        if plan.constants.t0_k != self._t0_k:          # once, after lift-off
-            self._imu_plan = plan = plan._replace(constants=plan.constants._replace(t0_k=float(self._t0_k)))
-        return plan.constants
+    def _imu_constants(self, plan: "_ImuPlan") -> tuple:
+        """The kernel's constants, packed (imu_kernel.pack); the pad temperature is known from lift-off."""
+        if plan.packed is None or plan.constants.t0_k != self._t0_k:
+            constants = plan.constants._replace(t0_k=float(self._t0_k))
+            self._imu_plan = plan = plan._replace(constants=constants, packed=imu_kernel.pack(constants))
+        return plan.packed
 
     def _imu_state(self, plan: "_ImuPlan") -> tuple:
         """The state imu_kernel.imu_steps reads and updates in place: (q, scalars, the accelerometer's
@@ -304,25 +333,29 @@ class FlightEstimator:
         gyro_last = np.array(gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3)
         return np.array(self._q, dtype=float), sc, accel_last, gyro_last, baro_state
 
-    def _take_imu_state(self, plan: "_ImuPlan", state: tuple, samples: "ImuSamples", done: int) -> None:
+    def _leave_compiled(self) -> None:
         """Back from the kernel's arrays into the estimator and its sources' health, as `step`
-        would have left them after the last of the `done` steps."""
-        q, sc, _, _, baro_state = state
-        k = imu_kernel
-        self._q = q
+        would have left them after the last compiled step; the Python loop holds the state again."""
+        live, self._compiled = self._compiled, None
+        if live is None:
+            return
+        plan, k = self._imu_plan, imu_kernel
+        sc, baro_state = live.scalars, live.baro_state
         acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
-        acc.last_time_s = acc.last_valid_s = float(samples.accel_t[done - 1])
+        if int(sc[k.ACC_USED]) == acc.used:
+            return                                   # no compiled step ran
+        acc.last_time_s = acc.last_valid_s = float(sc[k.ACC_LAST_T])
         acc.repeats, acc.used = int(sc[k.ACC_REPEATS]), int(sc[k.ACC_USED])
-        acc.last_accept_s, acc.last_values = float(sc[k.ACC_LAST_ACCEPT]), tuple(samples.accel[done - 1].tolist())
+        acc.last_accept_s, acc.last_values = float(sc[k.ACC_LAST_ACCEPT]), tuple(live.accel_last.tolist())
         acc.valid_now, acc.rejected_in_row, acc.forced = True, 0, False
-        gyr.last_time_s = gyr.last_valid_s = float(samples.gyro_t[done - 1])
+        gyr.last_time_s = gyr.last_valid_s = float(sc[k.GYRO_LAST_T])
         gyr.repeats, gyr.used = int(sc[k.GYRO_REPEATS]), int(sc[k.GYRO_USED])
-        gyr.last_values, gyr.valid_now = tuple(samples.gyro[done - 1].tolist()), True
+        gyr.last_values, gyr.valid_now = tuple(live.gyro_last.tolist()), True
         used = [plan.gyro_id, plan.accel_id]
         for j, sid in enumerate(plan.baro_ids):
-            if not samples.present[:done, j].any():
-                continue
             src, row = self.sensors[sid], baro_state[j]
+            if float(row[k.BARO_LAST_T]) == src.last_time_s:
+                continue                             # no sample of it in the compiled steps
             src.last_time_s = src.last_valid_s = float(row[k.BARO_LAST_T])
             src.repeats, src.used = int(row[k.BARO_REPEATS]), int(row[k.BARO_USED])
             src.last_accept_s = float(row[k.BARO_LAST_ACCEPT])
@@ -330,17 +363,11 @@ class FlightEstimator:
             src.valid_now = True
             if sid in self._p0:
                 src.rejected_in_row, src.forced = 0, False
-                if samples.present[done - 1, j]:
+                if src.last_accept_s == self.time_s:      # used in the last step
                     used.append(sid)
         self._last_accel_s = float(sc[k.LAST_ACCEL_S])
         self._accel_fresh = bool(sc[k.ACCEL_FRESH])
         self._burnout_count = int(sc[k.BURNOUT_COUNT])
-        self.innovation_ratio["accel"] = float(sc[k.RATIO_ACCEL])
-        self.innovation_ratio["height"] = float(sc[k.RATIO_HEIGHT])
-        if sc[k.PHASE] == k.COAST and self.phase == "boost":
-            self.phase, self.burnout_time_s = "coast", float(sc[k.BURNOUT_T])
-        if self.apogee_time_s is None and not math.isnan(sc[k.APOGEE_T]):
-            self.apogee_time_s = float(sc[k.APOGEE_T])
         self.used_this_step = used
 
     @property
@@ -385,6 +412,7 @@ class FlightEstimator:
 
     # -- the loop ------------------------------------------------------------------------------
     def step(self, t_s: float, samples: list[Sample]) -> None:
+        self._leave_compiled()
         cfg = self.config
         self.time_s = t_s
         self.used_this_step = []

@@ -81,6 +81,24 @@ class ImuConstants(NamedTuple):
     p_max: float
     baro_stuck_samples: int
 
+# ImuConstants as imu_steps takes them: one array of the scalars (SCALAR_FIELDS order; imu_steps
+# unpacks them by position) and the matrices. A NamedTuple argument costs numba some 4 us per call
+# to unbox, more than ten compiled steps.
+MATRIX_FIELDS = ('Ad_boost', 'GQG_boost', 'Ad_coast', 'GQG_coast', 'c_accel')
+SCALAR_FIELDS = ('dt', 'r_accel_boost', 'r_accel_coast', 'g0', 'gate_nis', 'accel_range', 'gyro_range',
+                 'stuck_min_speed', 'accel_stuck_samples', 'gyro_stuck_samples', 'accel_stale_s',
+                 'offset_index', 'offset_limit', 'burnout_samples', 'baro_r_boost', 'baro_r_coast', 't0_k',
+                 'lapse', 'pad_elevation_m', 'r_air', 'earth_radius_m', 'deweight_mach', 'deweight_factor',
+                 'p_min', 'p_max', 'baro_stuck_samples')
+assert set(SCALAR_FIELDS) | set(MATRIX_FIELDS) == set(ImuConstants._fields)
+
+
+def pack(c: ImuConstants) -> tuple:
+    """The constants as imu_steps' c_ arguments."""
+    return (np.array([float(getattr(c, name)) for name in SCALAR_FIELDS]),
+            *(np.ascontiguousarray(getattr(c, name), dtype=float) for name in MATRIX_FIELDS))
+
+
 # per barometer, rows of `baro_state`
 (BARO_LAST_T, BARO_REPEATS, BARO_USED, BARO_LAST_ACCEPT, BARO_LAST_P, BARO_LAST_T_K, BARO_P0, N_BARO) = range(8)
 
@@ -114,13 +132,40 @@ def _baro_ok(p, temp, last_p, last_temp, t, last_t, p_min, p_max, moving, stuck_
 
 @njit(cache=True)
 def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x, P, q, scalars, accel_last,
-              gyro_last, baro_state, gyro_bias, c, x_out, var_out, ratio_out, ratio_height_out, baro_used_out):
+              gyro_last, baro_state, gyro_bias, c_scalars, c_Ad_boost,
+              c_GQG_boost, c_Ad_coast, c_GQG_coast, c_c_accel, x_out, var_out, ratio_out, ratio_height_out, baro_used_out):
     """Run steps 0, 1, ... of `times` while each is the plain case; returns (steps run, x, P).
     Barometer j's sample of step k is baro[k, j] = (pressure, temperature) at baro_t[k, j] where
     baro_present[k, j]. `q`, `scalars`, `accel_last`, `gyro_last` (the last sample values) and
     `baro_state` (rows BARO_*) are updated in place; row k of x_out, var_out (P's diagonal),
-    ratio_out and ratio_height_out (test ratios) and baro_used_out gets step k. `c` holds the
-    flight's constants (ImuConstants)."""
+    ratio_out and ratio_height_out (test ratios) and baro_used_out gets step k. The c_ arguments
+    are the flight's constants (ImuConstants), as `pack` gives them."""
+    c_dt = c_scalars[0]
+    c_r_accel_boost = c_scalars[1]
+    c_r_accel_coast = c_scalars[2]
+    c_g0 = c_scalars[3]
+    c_gate_nis = c_scalars[4]
+    c_accel_range = c_scalars[5]
+    c_gyro_range = c_scalars[6]
+    c_stuck_min_speed = c_scalars[7]
+    c_accel_stuck_samples = int(c_scalars[8])
+    c_gyro_stuck_samples = int(c_scalars[9])
+    c_accel_stale_s = c_scalars[10]
+    c_offset_index = int(c_scalars[11])
+    c_offset_limit = c_scalars[12]
+    c_burnout_samples = int(c_scalars[13])
+    c_baro_r_boost = c_scalars[14]
+    c_baro_r_coast = c_scalars[15]
+    c_t0_k = c_scalars[16]
+    c_lapse = c_scalars[17]
+    c_pad_elevation_m = c_scalars[18]
+    c_r_air = c_scalars[19]
+    c_earth_radius_m = c_scalars[20]
+    c_deweight_mach = c_scalars[21]
+    c_deweight_factor = c_scalars[22]
+    c_p_min = c_scalars[23]
+    c_p_max = c_scalars[24]
+    c_baro_stuck_samples = int(c_scalars[25])
     n = len(x)
     n_baro = baro.shape[1]
     empty_b = np.empty((0, 0))
@@ -130,11 +175,11 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
     for k in range(len(times)):
         t = times[k]
         # 1. checks (on the estimate before this step, as the Python loop)
-        moving = abs(x[1]) > c.stuck_min_speed
-        ok_a, rep_a = _sample_ok(accel[k], accel_last, accel_t[k], scalars[ACC_LAST_T], c.accel_range, moving,
-                                 c.accel_stuck_samples, int(scalars[ACC_REPEATS]))
-        ok_g, rep_g = _sample_ok(gyro[k], gyro_last, gyro_t[k], scalars[GYRO_LAST_T], c.gyro_range, moving,
-                                 c.gyro_stuck_samples, int(scalars[GYRO_REPEATS]))
+        moving = abs(x[1]) > c_stuck_min_speed
+        ok_a, rep_a = _sample_ok(accel[k], accel_last, accel_t[k], scalars[ACC_LAST_T], c_accel_range, moving,
+                                 c_accel_stuck_samples, int(scalars[ACC_REPEATS]))
+        ok_g, rep_g = _sample_ok(gyro[k], gyro_last, gyro_t[k], scalars[GYRO_LAST_T], c_gyro_range, moving,
+                                 c_gyro_stuck_samples, int(scalars[GYRO_REPEATS]))
         if not (ok_a and ok_g):
             break
         ok_b = True
@@ -143,7 +188,7 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
             if baro_present[k, j]:
                 ok, baro_repeats[j] = _baro_ok(baro[k, j, 0], baro[k, j, 1], baro_state[j, BARO_LAST_P],
                                                baro_state[j, BARO_LAST_T_K], baro_t[k, j], baro_state[j, BARO_LAST_T],
-                                               c.p_min, c.p_max, moving, c.baro_stuck_samples, baro_repeats[j])
+                                               c_p_min, c_p_max, moving, c_baro_stuck_samples, baro_repeats[j])
                 ok_b = ok_b and ok
         if not ok_b:
             break
@@ -152,7 +197,7 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
         wy = gyro[k, 1] - gyro_bias[1]
         wz = gyro[k, 2] - gyro_bias[2]
         qw, qx, qy, qz = q[0], q[1], q[2], q[3]
-        h = 0.5 * c.dt
+        h = 0.5 * c_dt
         nw = qw + h * (-qx * wx - qy * wy - qz * wz)
         nx = qx + h * (qw * wx + qy * wz - qz * wy)
         ny = qy + h * (qw * wy - qx * wz + qz * wx)
@@ -160,12 +205,12 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
         inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
         qw, qx, qy, qz = nw * inv, nx * inv, ny * inv, nz * inv
         # 3. time update
-        accel_fresh = t - scalars[LAST_ACCEL_S] <= c.accel_stale_s
+        accel_fresh = t - scalars[LAST_ACCEL_S] <= c_accel_stale_s
         boost = scalars[PHASE] == BOOST
         if boost:
-            x_u, P_u = predict(x, P, c.Ad_boost, c.GQG_boost, empty_b, empty_u)
+            x_u, P_u = predict(x, P, c_Ad_boost, c_GQG_boost, empty_b, empty_u)
         else:
-            x_u, P_u = predict(x, P, c.Ad_coast, c.GQG_coast, empty_b, empty_u)
+            x_u, P_u = predict(x, P, c_Ad_coast, c_GQG_coast, empty_b, empty_u)
         # 4. the accelerometer
         f0, f1, f2 = accel[k, 0], accel[k, 1], accel[k, 2]
         r20 = 2.0 * (qx * qz - qw * qy)
@@ -174,13 +219,13 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
         f_up = -(r20 * f0 + r21 * f1 + r22 * f2)
         predicted = 0.0
         for i in range(n):
-            predicted += c.c_accel[i] * x_u[i]
-        r_accel = c.r_accel_boost if boost else c.r_accel_coast
-        nu, s, Pc = innovation_scalar(x_u, P_u, f_up - c.g0, c.c_accel, r_accel, predicted, True)
+            predicted += c_c_accel[i] * x_u[i]
+        r_accel = c_r_accel_boost if boost else c_r_accel_coast
+        nu, s, Pc = innovation_scalar(x_u, P_u, f_up - c_g0, c_c_accel, r_accel, predicted, True)
         nis = nu * nu / s
-        if nis > c.gate_nis:
+        if nis > c_gate_nis:
             break
-        ratio_accel = math.sqrt(nis / c.gate_nis)
+        ratio_accel = math.sqrt(nis / c_gate_nis)
         x_u, P_u, _ = update_scalar(x_u, P_u, nu, s, Pc)
         # 4b. the barometers, in order
         ratio_height = scalars[RATIO_HEIGHT]
@@ -189,33 +234,33 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
             if not baro_present[k, j] or math.isnan(baro_state[j, BARO_P0]):
                 continue                       # no sample, or never calibrated: nothing to use
             p0 = baro_state[j, BARO_P0]
-            t_est = max(c.t0_k - c.lapse * x_u[0], 150.0)
-            r_p = c.baro_r_boost if boost else c.baro_r_coast
+            t_est = max(c_t0_k - c_lapse * x_u[0], 150.0)
+            r_p = c_baro_r_boost if boost else c_baro_r_coast
             if accel_fresh:
-                speed_of_sound = math.sqrt(1.4 * c.r_air * t_est)
-                if abs(x_u[1]) > c.deweight_mach * speed_of_sound:
-                    r_p = r_p * c.deweight_factor
-            h0 = c.pad_elevation_m
-            big_h = c.earth_radius_m * (h0 + x_u[0]) / (c.earth_radius_m + h0 + x_u[0]) - c.earth_radius_m * h0 / (
-                c.earth_radius_m + h0)
-            p_hat = p0 * (1.0 - c.lapse * big_h / c.t0_k) ** (c.g0 / (c.r_air * c.lapse))
+                speed_of_sound = math.sqrt(1.4 * c_r_air * t_est)
+                if abs(x_u[1]) > c_deweight_mach * speed_of_sound:
+                    r_p = r_p * c_deweight_factor
+            h0 = c_pad_elevation_m
+            big_h = c_earth_radius_m * (h0 + x_u[0]) / (c_earth_radius_m + h0 + x_u[0]) - c_earth_radius_m * h0 / (
+                c_earth_radius_m + h0)
+            p_hat = p0 * (1.0 - c_lapse * big_h / c_t0_k) ** (c_g0 / (c_r_air * c_lapse))
             H = np.zeros(n)
-            H[0] = -c.g0 * p_hat / (c.r_air * (c.t0_k - c.lapse * big_h))
+            H[0] = -c_g0 * p_hat / (c_r_air * (c_t0_k - c_lapse * big_h))
             nu, s, Pc = innovation_scalar(x_u, P_u, baro[k, j, 0], H, r_p, p_hat, True)
             nis = nu * nu / s
-            if nis > c.gate_nis:
+            if nis > c_gate_nis:
                 rejected = True
                 break
-            ratio_height = math.sqrt(nis / c.gate_nis)
+            ratio_height = math.sqrt(nis / c_gate_nis)
             x_u, P_u, _ = update_scalar(x_u, P_u, nu, s, Pc)
         if rejected:
             break
         # 5. constraint and phase
-        if c.offset_index >= 0:
-            value = x_u[c.offset_index]
-            if abs(value) > c.offset_limit:
+        if c_offset_index >= 0:
+            value = x_u[c_offset_index]
+            if abs(value) > c_offset_limit:
                 x_u = x_u.copy()
-                x_u[c.offset_index] = x_u[c.offset_index] * (c.offset_limit / abs(value))
+                x_u[c_offset_index] = x_u[c_offset_index] * (c_offset_limit / abs(value))
         # commit the step
         x, P = x_u, P_u
         q[0], q[1], q[2], q[3] = qw, qx, qy, qz
@@ -246,7 +291,7 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
                     baro_used_out[k, j] = 1.0
         if boost:
             scalars[BURNOUT_COUNT] = scalars[BURNOUT_COUNT] + 1.0 if f0 < 0.0 else 0.0
-            if scalars[BURNOUT_COUNT] >= c.burnout_samples:
+            if scalars[BURNOUT_COUNT] >= c_burnout_samples:
                 scalars[PHASE] = COAST
                 scalars[BURNOUT_T] = t
         elif math.isnan(scalars[APOGEE_T]) and x[1] < 0.0:

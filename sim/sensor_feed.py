@@ -49,6 +49,7 @@ class SensorFeed:
                 self._slot[i] = len(self._slot)
         self._others = [i for i, p in enumerate(plain) if not p]
         self._emitted_others: dict[int, list] = {i: [] for i in self._others}
+        self._seen_rows = {i: 0 for i in self._others}     # flight rows when each last emitted
         self._roles, self._channel_rows = self._compiled_layout(estimator)
 
     def _compiled_layout(self, est: FlightEstimator) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -86,15 +87,10 @@ class SensorFeed:
         step_times = columns[0][len(columns[0]) - steps:]
         t_now = flight.time_s
         starts = self.bank.emit(columns, t_now, flight.events.get("burnout_time_s", math.inf))
-        window = flight.window(start_row, columns) if (need_window or self._others) else None
-        other_out = {}
-        others_quiet = True
-        for i in self._others:
-            out = self.streams[i].emit(window, t_now)
-            self._emitted_others[i].append(out)
-            other_out[i] = out
-            others_quiet = others_quiet and len(out["time_s"]) == 0
+        window = flight.window(start_row, columns) if need_window else None
+        other_out = self._emit_others(flight, t_now)
         done = 0
+        others_quiet = all(len(out["time_s"]) == 0 for out in other_out.values())
         if others_quiet and self._roles is not None and self.arrays_to_compiled_steps:
             ok, *arrays = self.bank.imu_step_samples(step_times, starts, self._roles, self._channel_rows)
             if ok:
@@ -104,17 +100,37 @@ class SensorFeed:
             self.recorder.run(step_times[done:].tolist(), per_step[done:])
 
         def period_samples() -> dict[str, dict[str, np.ndarray]]:
-            return {self.infos[i].id: (other_out[i] if i in other_out else self.bank.window(self._slot[i], starts[self._slot[i]]))
-                    for i in range(len(self.streams))}
+            return {self.infos[i].id: self._period_out(i, starts, other_out) for i in range(len(self.streams))}
 
         return window, period_samples
+
+    def _emit_others(self, flight: TruthFlight, t_now: float) -> dict[int, dict[str, np.ndarray]]:
+        """The other sensors that have a sample due by now, emitted from a window of the rows
+        since each last emitted (so the GPS sees every row's acceleration): {suite index: samples}."""
+        due = [i for i in self._others if self.streams[i].next_time_s <= t_now + 1e-9]
+        if not due:
+            return {}
+        window = flight.window(min(self._seen_rows[i] for i in due) - self.history_rows)
+        out = {}
+        for i in due:
+            out[i] = self.streams[i].emit(window, t_now)
+            self._emitted_others[i].append(out[i])
+            self._seen_rows[i] = flight.rows
+        return out
 
     def _samples_per_step(self, step_times: np.ndarray, starts: np.ndarray, other_out: dict) -> list[list[Sample]]:
         per_step: list[list[Sample]] = [[] for _ in step_times]
         for i, info in enumerate(self.infos):
-            out = other_out[i] if i in other_out else self.bank.window(self._slot[i], int(starts[self._slot[i]]))
-            add_samples(per_step, step_times, info, out)
+            add_samples(per_step, step_times, info, self._period_out(i, starts, other_out))
         return per_step
+
+    def _period_out(self, i: int, starts: np.ndarray, other_out: dict) -> dict[str, np.ndarray]:
+        """Sensor i's samples of this period (SensorStream.emit's form)."""
+        if i in self._slot:
+            return self.bank.window(self._slot[i], int(starts[self._slot[i]]))
+        if i in other_out:
+            return other_out[i]
+        return {name: np.empty(0) for name in ("time_s", *(ch.name for ch in self.streams[i].sensor.spec.channels))}
 
     def samples(self) -> dict[str, dict[str, np.ndarray]]:
         """Every sensor's samples of the flight, by id, in the suite's order."""

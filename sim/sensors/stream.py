@@ -68,6 +68,11 @@ class SensorStream:
         self.over_limit_times: list[float] = []
         self._rows_seen_until = -math.inf
 
+    @property
+    def next_time_s(self) -> float:
+        """Time of the next sample to emit (inf when the plan is used up)."""
+        return float(self.times[self.next_index]) if self.next_index < len(self.times) else math.inf
+
     def emit(self, record: TruthRecord, t_until_s: float) -> dict[str, np.ndarray]:
         """Samples with time in (previous t_until, t_until_s], from truth rows covering them (and
         the sensor's latency before them)."""
