@@ -119,18 +119,23 @@ class _ImuPlan(NamedTuple):
     accel_id: str
     gyro_id: str
     baro_ids: tuple[str, ...]
-    packed: tuple | None = None          # imu_kernel.pack(constants), once t0_k is known
+    packed: np.ndarray | None = None     # imu_kernel.pack_constants(constants), once t0_k is known
 
 
-class _CompiledState(NamedTuple):
-    """imu_kernel.imu_steps' in-place arrays (see there for the layouts)."""
+class _CompiledState:
+    """imu_kernel.imu_steps' in-place arrays, as views of one block of memory
+    (imu_kernel.memory_layout; see imu_kernel for what each holds)."""
 
-    q: np.ndarray
-    scalars: np.ndarray
-    accel_last: np.ndarray
-    gyro_last: np.ndarray
-    baro_state: np.ndarray
-    gyro_bias: np.ndarray
+    def __init__(self, q, scalars, accel_last, gyro_last, baro_state, gyro_bias):
+        o_q, o_sc, o_al, o_gl, o_baro, o_bias, size = imu_kernel.memory_layout(len(baro_state))
+        self.memory = np.empty(size)
+        m = self.memory
+        self.q, self.scalars = m[o_q:o_q + 4], m[o_sc:o_sc + imu_kernel.N_SCALARS]
+        self.accel_last, self.gyro_last = m[o_al:o_al + 3], m[o_gl:o_gl + 3]
+        self.baro_state = m[o_baro:o_bias].reshape((len(baro_state), imu_kernel.N_BARO))
+        self.gyro_bias = m[o_bias:o_bias + 3]
+        self.q[:], self.scalars[:], self.accel_last[:], self.gyro_last[:] = q, scalars, accel_last, gyro_last
+        self.baro_state[:], self.gyro_bias[:] = baro_state, gyro_bias
 
 
 class FlightEstimator:
@@ -235,14 +240,14 @@ class FlightEstimator:
         return self.sensors
 
     # -- the loop, compiled for its common case -------------------------------------------------------
-    def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, log: dict,
+    def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, log: np.ndarray,
                   row: int) -> tuple[int, list]:
         """Steps start, start + 1, ... as `step` would run them, compiled (estimator.imu_kernel),
         for as long as each is the plain case: in flight, one accelerometer and one gyro sample
         (first, in either order) and, with the EKF, barometer samples after them, all good and
-        within their gates. Row `row` + i of the arrays in `log` ("x", "var": P's diagonal,
-        "ratio_accel", "ratio_height", "baro_used": a column per barometer of `compiled_baro_ids`)
-        gets step start + i. Returns the number of steps run (0: hand step `start` to `step`) and the
+        within their gates. Row `row` + i of `log` (imu_kernel.log_width columns: x, P's diagonal,
+        the accelerometer's and the height's test ratios, a used flag per barometer of
+        `compiled_baro_ids`) gets step start + i. Returns the number of steps run (0: hand step `start` to `step`) and the
         accelerometer's and gyro's ids."""
         plan = self._imu_plan if self.compiled_imu_steps else None
         if (plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast")
@@ -262,7 +267,7 @@ class FlightEstimator:
         plan = self._imu_plan if self.compiled_imu_steps else None
         return (plan.accel_id, plan.gyro_id) if plan is not None else None
 
-    def imu_steps_from_arrays(self, times: np.ndarray, samples: "ImuSamples", log: dict, row: int) -> int:
+    def imu_steps_from_arrays(self, times: np.ndarray, samples: "ImuSamples", log: np.ndarray, row: int) -> int:
         """`imu_steps` with the samples already in arrays (row = step; the barometers in the
         columns of `compiled_baro_ids`), for a caller that has them so (the closed loop's sensor
         bank). Every step must have exactly its accelerometer and gyro sample and at most one of
@@ -274,7 +279,7 @@ class FlightEstimator:
             return 0
         return self._run_imu_kernel(plan, times, samples, log, row)
 
-    def _run_imu_kernel(self, plan: "_ImuPlan", times: np.ndarray, samples: "ImuSamples", log: dict,
+    def _run_imu_kernel(self, plan: "_ImuPlan", times: np.ndarray, samples: "ImuSamples", log: np.ndarray,
                         row: int) -> int:
         """The kernel over `samples`. From the first call on, the kernel's arrays (_CompiledState)
         hold the attitude and the sources' bookkeeping, across calls; the estimate, the phase and
@@ -284,11 +289,9 @@ class FlightEstimator:
         if live is None:
             live = self._compiled = _CompiledState(*self._imu_state(plan), np.array(self._gyro_bias, dtype=float))
             self._q = live.q                         # the kernel turns it in place
-        done, x, P = imu_kernel.imu_steps(
-            times, samples.accel, samples.accel_t, samples.gyro, samples.gyro_t,
-            samples.baro, samples.baro_t, samples.present, self.core.x, self.core.P, *live,
-            *self._imu_constants(plan),
-            *(log[name][row:] for name in ("x", "var", "ratio_accel", "ratio_height", "baro_used")))
+        done, x, P = imu_kernel.imu_steps_in_memory(
+            times, samples.accel, samples.accel_t, samples.gyro, samples.gyro_t, samples.baro, samples.baro_t,
+            samples.present, self.core.x, self.core.P, live.memory, self._imu_constants(plan), log, row)
         if done:
             k, sc = imu_kernel, live.scalars
             self.core.x, self.core.P = x, P
@@ -301,11 +304,12 @@ class FlightEstimator:
                 self.apogee_time_s = float(sc[k.APOGEE_T])
         return done
 
-    def _imu_constants(self, plan: "_ImuPlan") -> tuple:
-        """The kernel's constants, packed (imu_kernel.pack); the pad temperature is known from lift-off."""
+    def _imu_constants(self, plan: "_ImuPlan") -> np.ndarray:
+        """The kernel's constants in one array (imu_kernel.pack_constants); the pad temperature is
+        known from lift-off."""
         if plan.packed is None or plan.constants.t0_k != self._t0_k:
             constants = plan.constants._replace(t0_k=float(self._t0_k))
-            self._imu_plan = plan = plan._replace(constants=constants, packed=imu_kernel.pack(constants))
+            self._imu_plan = plan = plan._replace(constants=constants, packed=imu_kernel.pack_constants(constants))
         return plan.packed
 
     def _imu_state(self, plan: "_ImuPlan") -> tuple:

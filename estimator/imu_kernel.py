@@ -303,3 +303,49 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
         ratio_height_out[k] = ratio_height
         done = k + 1
     return done, x, P
+
+
+# -- the same steps with everything in three arrays (a numba call costs ~0.5 us per array) --------
+@njit(cache=True)
+def memory_layout(n_baro):
+    """Offsets in the state memory of q (4), the scalars (N_SCALARS), the accelerometer's and the
+    gyro's last values (3 each), baro_state (n_baro x N_BARO) and the gyro bias (3), and its size
+    (x and P travel on their own: imu_steps returns them anew)."""
+    o_q = 0
+    o_scalars = o_q + 4
+    o_accel_last = o_scalars + N_SCALARS
+    o_gyro_last = o_accel_last + 3
+    o_baro = o_gyro_last + 3
+    o_bias = o_baro + n_baro * N_BARO
+    return o_q, o_scalars, o_accel_last, o_gyro_last, o_baro, o_bias, o_bias + 3
+
+
+def pack_constants(c: ImuConstants) -> np.ndarray:
+    """The constants as one array: SCALAR_FIELDS, then each of MATRIX_FIELDS flattened."""
+    return np.concatenate([pack(c)[0]] + [np.ravel(getattr(c, name)).astype(float) for name in MATRIX_FIELDS])
+
+
+def log_width(n, n_baro):
+    """Columns of the steps' log: x (n), P's diagonal (n), the accelerometer's and the height's
+    test ratios, and a used flag per barometer (n_baro)."""
+    return 2 * n + 2 + n_baro
+
+
+@njit(cache=True)
+def imu_steps_in_memory(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants,
+                        log, row):
+    """imu_steps with its in-place state in `memory` (memory_layout), its constants in
+    `constants` (pack_constants) and row row + k of `log` (log_width columns) for step k."""
+    n = len(x)
+    n_baro = baro.shape[1]
+    o_q, o_sc, o_al, o_gl, o_baro, o_bias, _ = memory_layout(n_baro)
+    n_sc = len(SCALAR_FIELDS)
+    m = n * n
+    return imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory[o_q:o_q + 4],
+                     memory[o_sc:o_sc + N_SCALARS], memory[o_al:o_al + 3], memory[o_gl:o_gl + 3],
+                     memory[o_baro:o_bias].reshape((n_baro, N_BARO)), memory[o_bias:o_bias + 3],
+                     constants[:n_sc], constants[n_sc:n_sc + m].reshape((n, n)),
+                     constants[n_sc + m:n_sc + 2 * m].reshape((n, n)), constants[n_sc + 2 * m:n_sc + 3 * m].reshape((n, n)),
+                     constants[n_sc + 3 * m:n_sc + 4 * m].reshape((n, n)), constants[n_sc + 4 * m:n_sc + 4 * m + n],
+                     log[row:, 0:n], log[row:, n:2 * n], log[row:, 2 * n], log[row:, 2 * n + 1],
+                     log[row:, 2 * n + 2:2 * n + 2 + n_baro])

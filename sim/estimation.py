@@ -20,6 +20,7 @@ import numpy as np
 
 from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator, ImuSamples
+from estimator.imu_kernel import log_width
 from estimator.samples import Sample, SensorInfo
 from sim.sensors.suite import SensorSuite
 from sim.truth import TruthRecord
@@ -77,14 +78,15 @@ class EstimateRecorder:
     def __init__(self, est: FlightEstimator, sensor_ids: list[str], n_max: int):
         self.est = est
         self.t = np.empty(n_max)
-        self.x = np.empty((n_max, est.model.n))
-        self.var = np.empty((n_max, est.model.n))
-        self.used = {sid: np.zeros(n_max) for sid in sensor_ids}
-        self.ratios = {k: np.zeros(n_max) for k in RATIO_COLUMNS}
+        n = est.model.n
         self._baro_ids = est.compiled_baro_ids
-        self._baro_used = np.zeros((n_max, len(self._baro_ids)))     # imu_steps' barometer columns
-        self._log = {"x": self.x, "var": self.var, "ratio_accel": self.ratios["test_ratio_accel"],
-                     "ratio_height": self.ratios["test_ratio_height"], "baro_used": self._baro_used}
+        # the compiled steps' log (imu_kernel.log_width); x, var and two of the ratios are its columns
+        self._log = np.zeros((n_max, log_width(n, len(self._baro_ids))))
+        self.x, self.var = self._log[:, :n], self._log[:, n:2 * n]
+        self.used = {sid: np.zeros(n_max) for sid in sensor_ids}
+        self.ratios = {"test_ratio_height": self._log[:, 2 * n + 1], "test_ratio_velocity": np.zeros(n_max),
+                       "test_ratio_accel": self._log[:, 2 * n]}
+        self._baro_used = self._log[:, 2 * n + 2:]     # the compiled steps' barometer flags
         self.k = 0
 
     def add(self, t_s: float) -> None:

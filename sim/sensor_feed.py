@@ -51,6 +51,7 @@ class SensorFeed:
         self._emitted_others: dict[int, list] = {i: [] for i in self._others}
         self._seen_rows = {i: 0 for i in self._others}     # flight rows when each last emitted
         self._roles, self._channel_rows = self._compiled_layout(estimator)
+        self._n_baro = len(estimator.compiled_baro_ids)
 
     def _compiled_layout(self, est: FlightEstimator) -> tuple[np.ndarray | None, np.ndarray | None]:
         """What each bank sensor is to the compiled steps (None: they cannot take this suite). The
@@ -92,7 +93,8 @@ class SensorFeed:
         done = 0
         others_quiet = all(len(out["time_s"]) == 0 for out in other_out.values())
         if others_quiet and self._roles is not None and self.arrays_to_compiled_steps:
-            ok, *arrays = self.bank.imu_step_samples(step_times, starts, self._roles, self._channel_rows)
+            ok, *arrays = self.bank.imu_step_samples(step_times, starts, self._roles, self._channel_rows,
+                                                     self._n_baro)
             if ok:
                 done = self.recorder.run_arrays(step_times, ImuSamples(*arrays))
         if done < steps:

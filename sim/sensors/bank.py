@@ -12,8 +12,8 @@ last bit as the stream's (tests/test_sensor_bank.py holds both to that):
     truth time  t_k - latency (not before the window's first row)
     y = add_planned_error(ideal(truth rows at the truth time), the stream's plan)
 
-The samples go into one preallocated (channels x samples) array per sensor, which is also the
-flight's sample record (`samples()`). The GPS and faulted sensors stay SensorStreams: they need
+The samples go into one preallocated (channels x samples) array shared by all of them, which is
+also the flight's sample record (`samples()`). The GPS and faulted sensors stay SensorStreams: they need
 the flight's history (the acceleration limit, what a stuck sensor holds), not just its rows.
 """
 
@@ -33,7 +33,6 @@ _KIND = {Accelerometer: ACCEL, Gyroscope: GYRO, Barometer: BARO}
 (_T, _FX, _FY, _FZ, _P, _Q, _R, _CG, _PRESSURE, _TEMPERATURE, _MACH, _QBAR, _PITCH) = (SENSOR_COLUMNS.index(name) for name in (
     "time_s", "specific_force_x_mps2", "specific_force_y_mps2", "specific_force_z_mps2", "p_rad_s", "q_rad_s",
     "r_rad_s", "cg_x_m", "pressure_pa", "temperature_k", "mach", "dynamic_pressure_pa", "pitch_from_vertical_deg"))
-_NO_PORT = np.empty(0)
 
 
 def is_plain(stream: SensorStream) -> bool:
@@ -41,62 +40,70 @@ def is_plain(stream: SensorStream) -> bool:
     return type(stream.sensor) in _KIND and not stream.faults
 
 
+# columns of SensorBank.params, one row per sensor
+(P_KIND, P_LATENCY, P_MOUNT_X, P_MOUNT_Y, P_MOUNT_Z, P_CHANNELS, P_OFFSET, P_SAMPLES, P_HAS_COLOURED,
+ P_RANGE_MIN, P_RANGE_MAX, P_QUANTISED, P_RESOLUTION, P_PORT_OFFSET, P_PORT_LEN, N_PARAMS) = (
+    0, 1, 2, 3, 4, 5, 6, 7, 8, 11, 14, 17, 20, 23, 24, 25)       # the 3-wide ones: a value per channel/phase
+
+
 @njit(cache=True)
-def _emit(columns, t_until, burnout_s, kinds, latency, mount, port_mach, port_cp, times, error_rows,
-          coloured_pad, coloured_boost, coloured_coast, range_min, range_max, quantised, resolution,
-          next_index, out, g0, r_air):
-    """Every sensor's samples with time in (its previous t_until, t_until] into out[s][:, k];
+def emit(columns, t_until, burnout_s, params, ports, times, error, coloured, next_index, out, g0, r_air):
+    """Every sensor's samples with time in (its previous t_until, t_until] into out[:, offset + k]
+    (sensor s's samples sit at params[s, P_OFFSET] on in times, error, coloured and out);
     next_index is advanced in place. Returns each sensor's first new sample index."""
-    n_sensors = len(kinds)
+    n_sensors = params.shape[0]
     starts = np.empty(n_sensors, dtype=np.int64)
     t = columns[_T]
     t_first = t[0]
     for s in range(n_sensors):
-        ts = times[s]
+        p = params[s]
+        off, n_s, ch = int(p[P_OFFSET]), int(p[P_SAMPLES]), int(p[P_CHANNELS])
+        ts = times[off: off + n_s]
         start = next_index[s]
         starts[s] = start
         stop = start
-        while stop < len(ts) and ts[stop] <= t_until + 1e-9:
+        while stop < n_s and ts[stop] <= t_until + 1e-9:
             stop += 1
         if stop == start:
             continue
         next_index[s] = stop
         truth_times = np.empty(stop - start)
         for k in range(stop - start):
-            truth_times[k] = max(ts[start + k] - latency[s], t_first)
-        kind = kinds[s]
+            truth_times[k] = max(ts[start + k] - p[P_LATENCY], t_first)
+        kind = int(p[P_KIND])
         if kind == ACCEL:
             ideal = kernels.accelerometer(truth_times, t, columns[_FX], columns[_FY], columns[_FZ], columns[_P],
-                                          columns[_Q], columns[_R], columns[_CG], mount[s, 0], mount[s, 1],
-                                          mount[s, 2])
+                                          columns[_Q], columns[_R], columns[_CG], p[P_MOUNT_X], p[P_MOUNT_Y],
+                                          p[P_MOUNT_Z])
         elif kind == GYRO:
             ideal = kernels.gyroscope(truth_times, t, columns[_P], columns[_Q], columns[_R])
         else:
+            po, pn = int(p[P_PORT_OFFSET]), int(p[P_PORT_LEN])
             ideal = kernels.barometer(truth_times, t, columns[_PRESSURE], columns[_TEMPERATURE], columns[_PITCH],
-                                      columns[_CG], mount[s, 0], g0, r_air, port_mach[s], port_cp[s],
-                                      columns[_MACH], columns[_QBAR])
-        y = kernels.add_planned_error(ideal, error_rows[s], start, truth_times, burnout_s, coloured_pad[s],
-                                      coloured_boost[s], coloured_coast[s], range_min[s], range_max[s],
-                                      quantised[s], resolution[s])
-        o = out[s]
-        for i in range(y.shape[0]):
-            for k in range(y.shape[1]):
-                o[i, start + k] = y[i, k]
+                                      columns[_CG], p[P_MOUNT_X], g0, r_air, ports[0, po: po + pn],
+                                      ports[1, po: po + pn], columns[_MACH], columns[_QBAR])
+        rows = error[:ch, off: off + n_s]
+        pad = coloured[0, :ch if p[P_HAS_COLOURED] else 0, off: off + n_s]
+        boost = coloured[1, :ch if p[P_HAS_COLOURED + 1] else 0, off: off + n_s]
+        coast = coloured[2, :ch if p[P_HAS_COLOURED + 2] else 0, off: off + n_s]
+        y = kernels.add_planned_error(ideal, rows, start, truth_times, burnout_s, pad, boost, coast,
+                                      p[P_RANGE_MIN: P_RANGE_MIN + ch], p[P_RANGE_MAX: P_RANGE_MAX + ch],
+                                      p[P_QUANTISED: P_QUANTISED + ch], p[P_RESOLUTION: P_RESOLUTION + ch])
+        for i in range(ch):
+            for k in range(stop - start):
+                out[i, off + start + k] = y[i, k]
     return starts
 
 
 @njit(cache=True)
-def _imu_step_samples(step_times, times, out, starts, stops, roles, channel_rows):
+def _imu_step_samples(step_times, times, out, offsets, starts, stops, roles, channel_rows, n_baro):
     """The period's samples per estimator step (each to the first step at or after its time, as
     sim.estimation.add_samples): (ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present).
     roles[s] is -1 for the accelerometer, -2 for the gyro, j >= 0 for barometer column j, and
-    -3 for a sensor the compiled steps cannot take; channel_rows[s] are the rows of out[s] in
-    the estimator's channel order. ok is False unless every step has exactly one accelerometer
+    -3 for a sensor the compiled steps cannot take (of n_baro barometer columns); channel_rows[s]
+    are the rows of sensor s's samples in out in the estimator's channel order. ok is False unless every step has exactly one accelerometer
     and one gyro sample, at most one of each barometer and nothing else."""
     n = len(step_times)
-    n_baro = 0
-    for s in range(len(roles)):
-        n_baro = max(n_baro, roles[s] + 1)
     accel, accel_t = np.empty((n, 3)), np.empty(n)
     gyro, gyro_t = np.empty((n, 3)), np.empty(n)
     baro, baro_t = np.zeros((n, n_baro, 2)), np.zeros((n, n_baro))
@@ -107,32 +114,33 @@ def _imu_step_samples(step_times, times, out, starts, stops, roles, channel_rows
     for s in range(len(roles)):
         role = roles[s]
         i = 0
+        off = offsets[s]
         for k in range(starts[s], stops[s]):
-            t = times[s][k]
+            t = times[off + k]
             while i < n and step_times[i] < t - 1e-9:
                 i += 1
             if i >= n or role == -3:
                 ok = False
                 break
-            o, rows = out[s], channel_rows[s]
+            rows = channel_rows[s]
             if role == -1:
                 n_accel[i] += 1
                 accel_t[i] = t
                 for c in range(3):
-                    accel[i, c] = o[rows[c], k]
+                    accel[i, c] = out[rows[c], off + k]
             elif role == -2:
                 n_gyro[i] += 1
                 gyro_t[i] = t
                 for c in range(3):
-                    gyro[i, c] = o[rows[c], k]
+                    gyro[i, c] = out[rows[c], off + k]
             else:
                 if present[i, role]:
                     ok = False
                     break
                 present[i, role] = True
                 baro_t[i, role] = t
-                baro[i, role, 0] = o[rows[0], k]
-                baro[i, role, 1] = o[rows[1], k]
+                baro[i, role, 0] = out[rows[0], off + k]
+                baro[i, role, 1] = out[rows[1], off + k]
         if not ok:
             break
     for i in range(n):
@@ -142,7 +150,9 @@ def _imu_step_samples(step_times, times, out, starts, stops, roles, channel_rows
 
 
 class SensorBank:
-    """The plain sensors of a flight (is_plain), from their SensorStreams' plans."""
+    """The plain sensors of a flight (is_plain), from their SensorStreams' plans, laid out flat
+    (a numba call costs about half a microsecond per array it is given): sensor s's samples are
+    columns params[s, P_OFFSET] on of `times`, `error`, `coloured` and `out`."""
 
     def __init__(self, streams: list[SensorStream]):
         if not all(is_plain(s) for s in streams):
@@ -150,40 +160,62 @@ class SensorBank:
         self.streams = list(streams)
         self.ids = [s.sensor.spec.id for s in streams]
         self.channels = [tuple(ch.name for ch in s.sensor.spec.channels) for s in streams]
-        self._kinds = np.array([_KIND[type(s.sensor)] for s in streams], dtype=np.int64)
-        self._latency = np.array([s.sensor.spec.latency_s for s in streams], dtype=float)
-        self._mount = np.array([[float(v) for v in s.sensor.spec.position_m] for s in streams], dtype=float)
-        mach, cp = [], []
-        for s in streams:
-            port = s.sensor.spec.options.get("static_port") if self._kinds[len(mach)] == BARO else None
-            mach.append(np.asarray(port["mach"], dtype=float) if port is not None else _NO_PORT)
-            cp.append(np.asarray(port["cp"], dtype=float) if port is not None else _NO_PORT)
-        self._port = (tuple(mach), tuple(cp))
-        self._plans = (tuple(s.times for s in streams), tuple(s._error_rows for s in streams),
-                       *(tuple(s._coloured_by_phase[p] for s in streams) for p in range(3)),
-                       tuple(s._range_min for s in streams), tuple(s._range_max for s in streams),
-                       tuple(s._quantised for s in streams), tuple(s._resolution for s in streams))
+        if any(len(ch) > 3 for ch in self.channels):
+            raise ValueError("SensorBank takes sensors of at most three channels")
+        sizes = [len(s.times) for s in streams]
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        total = int(self.offsets[-1])
+        self.times = np.empty(total)
+        self.error = np.zeros((3, total))
+        self.coloured = np.zeros((3, 3, total))
+        self.out = np.zeros((3, total))
+        self.params = np.zeros((len(streams), N_PARAMS))
+        port_mach, port_cp = [], []
+        for s, stream in enumerate(streams):
+            spec, off, n = stream.sensor.spec, int(self.offsets[s]), sizes[s]
+            ch = len(self.channels[s])
+            p = self.params[s]
+            p[P_KIND], p[P_LATENCY] = _KIND[type(stream.sensor)], spec.latency_s
+            p[P_MOUNT_X: P_MOUNT_Z + 1] = [float(v) for v in spec.position_m]
+            p[P_CHANNELS], p[P_OFFSET], p[P_SAMPLES] = ch, off, n
+            self.times[off: off + n] = stream.times
+            self.error[:ch, off: off + n] = stream._error_rows
+            for phase, rows in enumerate(stream._coloured_by_phase):
+                if rows.shape[0] > 0:
+                    p[P_HAS_COLOURED + phase] = 1.0
+                    self.coloured[phase, :ch, off: off + n] = rows
+            p[P_RANGE_MIN: P_RANGE_MIN + ch] = stream._range_min
+            p[P_RANGE_MAX: P_RANGE_MAX + ch] = stream._range_max
+            p[P_QUANTISED: P_QUANTISED + ch] = stream._quantised
+            p[P_RESOLUTION: P_RESOLUTION + ch] = stream._resolution
+            port = spec.options.get("static_port") if p[P_KIND] == BARO else None
+            if port is not None:
+                p[P_PORT_OFFSET], p[P_PORT_LEN] = sum(len(m) for m in port_mach), len(port["mach"])
+                port_mach.append(np.asarray(port["mach"], dtype=float))
+                port_cp.append(np.asarray(port["cp"], dtype=float))
+        self.ports = (np.array([np.concatenate(port_mach), np.concatenate(port_cp)]) if port_mach
+                      else np.zeros((2, 0)))
         self.next_index = np.zeros(len(streams), dtype=np.int64)
-        self.out = tuple(np.empty((len(ch), len(s.times))) for ch, s in zip(self.channels, streams))
 
     def emit(self, columns: np.ndarray, t_until_s: float, burnout_s: float) -> np.ndarray:
-        """The samples up to t_until_s from the truth columns of a window (sim.truth's sensor
-        columns: rows time_s, specific force, rates, ...). Returns each sensor's first new sample;
-        its samples are now out[s][:, start:next_index[s]]."""
-        return _emit(columns, t_until_s, burnout_s, self._kinds, self._latency, self._mount, *self._port,
-                     *self._plans, self.next_index, self.out, G0, R_AIR)
+        """The samples up to t_until_s from the truth columns of a window (TruthFlight's
+        sensor_columns). Returns each sensor's first new sample; `window` gives them."""
+        return emit(columns, t_until_s, burnout_s, self.params, self.ports, self.times, self.error, self.coloured,
+                    self.next_index, self.out, G0, R_AIR)
 
     def imu_step_samples(self, step_times: np.ndarray, starts: np.ndarray, roles: np.ndarray,
-                         channel_rows: np.ndarray) -> tuple:
+                         channel_rows: np.ndarray, n_baro: int) -> tuple:
         """The samples emitted from `starts` on, per estimator step (see _imu_step_samples)."""
-        return _imu_step_samples(step_times, self._plans[0], self.out, starts, self.next_index, roles, channel_rows)
+        return _imu_step_samples(step_times, self.times, self.out, self.offsets, starts, self.next_index, roles,
+                                 channel_rows, n_baro)
 
     def window(self, s: int, start: int) -> dict[str, np.ndarray]:
         """Sensor s's samples from index `start` to the last emitted, as SensorStream.emit gives them."""
-        stop = int(self.next_index[s])
-        out = {"time_s": self.streams[s].times[start:stop]}
+        off = int(self.offsets[s])
+        a, b = off + start, off + int(self.next_index[s])
+        out = {"time_s": self.times[a:b]}
         for i, name in enumerate(self.channels[s]):
-            out[name] = self.out[s][i, start:stop]
+            out[name] = self.out[i, a:b]
         return out
 
     def samples(self) -> dict[str, dict[str, np.ndarray]]:
