@@ -40,6 +40,8 @@ from sim.sensors.suite import SensorSuite
 from sim.truth import TruthFlight, TruthRecord, TruthScenario
 
 MODES = ("truth", "open", "closed", "oracle")
+PLAN_HORIZON_S = 60.0       # sensor noise first drawn this far after ignition (Tell reaches apogee at ~25 s)
+REPLAN_MARGIN_S = 1.0       # planned on when the flight is this close to the horizon
 _STATE_CODES = {"off": 0, "boost": 1, "mach_limit": 2, "control": 3, "retract": 4}
 
 
@@ -92,7 +94,11 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     period_steps = max(1, int(round(1.0 / (computer.controller.rate_hz * dt))))
     t_first = -scenario.pad_time_s
     t_last = scenario.max_time_s
-    streams = {s.spec.id: SensorStream(s, sensor_rng(seed, s.spec.id), t_first + dt, t_last) for s in suite.sensors}
+    # The sensors' noise is drawn up front for PLAN_HORIZON_S, then planned on further if the flight
+    # lasts longer (the same numbers: SensorStream.replanned); drawing it for max_time_s at once
+    # cost more than the flight.
+    horizon = min(t_last, PLAN_HORIZON_S)
+    streams = {s.spec.id: SensorStream(s, sensor_rng(seed, s.spec.id), t_first + dt, horizon) for s in suite.sensors}
     history = int(math.ceil(max(s.spec.latency_s for s in suite.sensors) / dt)) + 3
     infos = sensor_infos(suite)
     estimator = FlightEstimator(computer.estimator, infos)
@@ -108,6 +114,10 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     while not flight.finished:
         first_row = flight.rows
         flight.advance(period_steps, pending if brakes is not None else None)
+        if flight.time_s > horizon - REPLAN_MARGIN_S and horizon < t_last:
+            horizon = min(t_last, 2.0 * horizon)
+            feed.replan([stream.replanned(sensor_rng(seed, sid), horizon) for sid, stream in
+                         zip((s.spec.id for s in suite.sensors), feed.streams)])
         window, period_samples = feed.period(flight, first_row, need_window=observer is not None or mode == "oracle")
         t_now = flight.time_s
         if brakes is None:
@@ -146,6 +156,6 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     record = flight.record()
     estimate = recorder.record()
     samples = feed.samples()
-    faults = {sid: stream.faults for sid, stream in streams.items() if stream.faults}
+    faults = {stream.sensor.spec.id: stream.faults for stream in feed.streams if stream.faults}
     control_arrays = {key: np.asarray(v, dtype=float) for key, v in control.items()}
     return LoopResult(record, estimate, control_arrays, samples, faults)

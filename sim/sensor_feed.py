@@ -106,6 +106,17 @@ class SensorFeed:
 
         return window, period_samples
 
+    def replan(self, streams: list[SensorStream]) -> None:
+        """Carry on with longer plans of the same streams (SensorStream.replanned, same order)."""
+        old_bank = self.bank
+        self.streams = streams
+        self.bank = SensorBank([s for i, s in enumerate(streams) if i in self._slot])
+        self.bank.next_index[:] = old_bank.next_index
+        for s in range(len(self.bank.ids)):
+            a, n = int(old_bank.offsets[s]), int(old_bank.next_index[s])
+            b = int(self.bank.offsets[s])
+            self.bank.out[:, b:b + n] = old_bank.out[:, a:a + n]
+
     def _emit_others(self, flight: TruthFlight, t_now: float) -> dict[int, dict[str, np.ndarray]]:
         """The other sensors that have a sample due by now, emitted from a window of the rows
         since each last emitted (so the GPS sees every row's acceleration): {suite index: samples}."""

@@ -42,3 +42,22 @@ def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeyp
     for sid, columns in reference.samples.items():
         for name, values in columns.items():
             assert np.array_equal(fast.samples[sid][name], values, equal_nan=True), (sid, name)
+
+
+def test_noise_planned_on_in_flight_gives_the_same_flight(tell, monkeypatch):
+    """The loop draws the sensors' noise for a horizon and plans on when the flight gets there;
+    with a horizon of 3 s (planned on at 2, 5, 11 and 23 s) the flight is the one planned whole."""
+    import sim.loop
+
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault("gps:dropout@8"), parse_fault("accel:spikes@2-20=5")])
+    whole = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 5, setup_for(tell))
+    monkeypatch.setattr(sim.loop, "PLAN_HORIZON_S", 3.0)
+    replanned = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 5, setup_for(tell))
+    for name, values in whole.estimate.columns.items():
+        assert np.array_equal(replanned.estimate.columns[name], values, equal_nan=True), name
+    for name, values in whole.control.items():
+        assert np.array_equal(replanned.control[name], values, equal_nan=True), name
+    for sid, columns in whole.samples.items():
+        for name, values in columns.items():
+            assert np.array_equal(replanned.samples[sid][name], values, equal_nan=True), (sid, name)
+    assert replanned.faults.keys() == whole.faults.keys()

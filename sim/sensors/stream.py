@@ -68,6 +68,18 @@ class SensorStream:
         self.over_limit_times: list[float] = []
         self._rows_seen_until = -math.inf
 
+    def replanned(self, rng: np.random.Generator, t_max_s: float) -> "SensorStream":
+        """This stream planned on to t_max_s: `rng` must be a fresh generator of the same seed
+        (a longer plan starts with the same numbers), and what was emitted so far carries over."""
+        longer = SensorStream(self.sensor, rng, float(self.times[0]), t_max_s)
+        if len(longer.times) < len(self.times) or not np.array_equal(longer.times[:len(self.times)], self.times):
+            raise ValueError("replanned() needs a later t_max_s and the stream's first sample time")
+        longer.next_index = self.next_index
+        longer.last_value = dict(self.last_value)
+        longer.over_limit_times = list(self.over_limit_times)
+        longer._rows_seen_until = self._rows_seen_until
+        return longer
+
     @property
     def next_time_s(self) -> float:
         """Time of the next sample to emit (inf when the plan is used up)."""
