@@ -33,7 +33,6 @@ from typing import Callable
 
 import numpy as np
 from numba import njit
-from scipy.spatial.transform import Rotation
 
 from sim.atmosphere import Atmosphere
 from sim.errors import TellsimError
@@ -90,6 +89,28 @@ def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_
         out[12, k] = row[columns[12]]
         out[13, k] = row[columns[13]]
         out[14, k] = 90.0 - row[columns[14]] * (180.0 / math.pi)
+    return out
+
+
+@njit(cache=True)
+def euler_zyx_to_quaternion(phi, theta, psi):
+    """Rows (w, x, y, z) of the attitude quaternion, body -> NED, from JSBSim's Euler angles:
+    q = qz(psi) (x) qy(theta) (x) qx(phi) with q_axis(a) = (cos a/2, sin a/2 axis), multiplied out;
+    the sign is chosen so that w >= 0. (scipy's Rotation.from_euler("ZYX") gives the same bits;
+    tests/test_truth_physics.py holds it to that. It cost more than a third of a flight.)"""
+    n = len(phi)
+    out = np.empty((4, n))
+    for k in range(n):
+        cr, sr = math.cos(0.5 * phi[k]), math.sin(0.5 * phi[k])
+        cp, sp = math.cos(0.5 * theta[k]), math.sin(0.5 * theta[k])
+        cy, sy = math.cos(0.5 * psi[k]), math.sin(0.5 * psi[k])
+        w = cy * cp * cr + sy * sp * sr
+        x = cy * cp * sr - sy * sp * cr
+        y = cy * sp * cr + sy * cp * sr
+        z = sy * cp * cr - cy * sp * sr
+        if w < 0.0:
+            w, x, y, z = -w, -x, -y, -z
+        out[0, k], out[1, k], out[2, k], out[3, k] = w, x, y, z
     return out
 
 
@@ -388,10 +409,9 @@ class _Conversion:
 
     def attitude(self):
         phi, theta, psi = self.col("attitude/phi-rad"), self.col("attitude/theta-rad"), self.col("attitude/psi-rad")
-        # body -> NED is Rz(psi) Ry(theta) Rx(phi): scipy's intrinsic "ZYX"
-        quat_xyzw = Rotation.from_euler("ZYX", np.column_stack([psi, theta, phi])).as_quat()
-        quat_xyzw *= np.where(quat_xyzw[:, 3:4] < 0, -1.0, 1.0)  # scalar part >= 0, continuous
-        return {"q_w": quat_xyzw[:, 3], "q_x": quat_xyzw[:, 0], "q_y": quat_xyzw[:, 1], "q_z": quat_xyzw[:, 2],
+        # body -> NED is Rz(psi) Ry(theta) Rx(phi); scalar part >= 0, continuous
+        q = euler_zyx_to_quaternion(np.ascontiguousarray(phi), np.ascontiguousarray(theta), np.ascontiguousarray(psi))
+        return {"q_w": q[0], "q_x": q[1], "q_y": q[2], "q_z": q[3],
                 "roll_deg": np.degrees(phi), "pitch_deg": np.degrees(theta), "yaw_deg": np.degrees(psi) % 360.0}
 
     def pitch_from_vertical(self):

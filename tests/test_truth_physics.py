@@ -251,6 +251,21 @@ def test_attitude_columns_match_jsbsims_own_direction_cosine_matrix(tell):
     assert len(tl2b) > 50
 
 
+def test_quaternion_from_euler_angles_agrees_with_scipy():
+    """The record's compiled Euler ZYX -> quaternion against scipy's Rotation, over all angles."""
+    from scipy.spatial.transform import Rotation
+
+    from sim.truth import euler_zyx_to_quaternion
+
+    rng = np.random.default_rng(7)
+    phi, theta, psi = rng.uniform(-math.pi, math.pi, 5000), rng.uniform(-1.57, 1.57, 5000), rng.uniform(0, 6.28, 5000)
+    q = euler_zyx_to_quaternion(phi, theta, psi)
+    reference = Rotation.from_euler("ZYX", np.column_stack([psi, theta, phi])).as_quat()     # x, y, z, w
+    reference *= np.where(reference[:, 3:4] < 0, -1.0, 1.0)
+    assert np.allclose(q.T, reference[:, [3, 0, 1, 2]], rtol=0.0, atol=1e-15)
+    assert np.all(q[0] >= 0.0)
+
+
 def test_window_columns_converted_on_read_equal_the_whole_records(tell):
     """A closed-loop window converts its columns lazily; each must equal the same rows of the
     eagerly converted record, and the window must list the record's columns in order."""
