@@ -257,7 +257,7 @@ class FlightEstimator:
         stop = _plain_run_end(per_step, start, plan.accel_id, plan.gyro_id, column)
         if stop == start:
             return 0, []
-        samples = ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids))
+        samples = _ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids))
         done = self._run_imu_kernel(plan, np.array(times[start:stop], dtype=float), samples, log, row)
         return done, ([plan.accel_id, plan.gyro_id] if done else [])
 
@@ -267,41 +267,51 @@ class FlightEstimator:
         plan = self._imu_plan if self.compiled_imu_steps else None
         return (plan.accel_id, plan.gyro_id) if plan is not None else None
 
-    def imu_steps_from_arrays(self, times: np.ndarray, samples: "ImuSamples", log: np.ndarray, row: int) -> int:
-        """`imu_steps` with the samples already in arrays (row = step; the barometers in the
-        columns of `compiled_baro_ids`), for a caller that has them so (the closed loop's sensor
-        bank). Every step must have exactly its accelerometer and gyro sample and at most one of
-        each barometer, which is what the Python loop would get as [accel, gyro, barometers...].
-        Runs the plain steps from the first on and returns how many ran (the rest go to `step`)."""
+    def compiled_entry(self) -> tuple | None:
+        """(x, P, memory, constants): the arguments of imu_kernel.imu_steps_in_memory for compiled
+        steps from now on, or None when the next step is not one for the kernel (before lift-off,
+        a dropped source, an estimator it does not cover). For a caller that has the samples in
+        arrays already (the closed loop's sensor bank, sim.sensor_feed): every step must have
+        exactly its accelerometer and gyro sample and at most one of each barometer (in the
+        columns of `compiled_baro_ids`), which is what `step` would get as [accel, gyro,
+        barometers...]. The caller runs the kernel and hands its result to `compiled_exit`."""
         plan = self._imu_plan if self.compiled_imu_steps else None
         if (plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast")
                 or self.sensors[plan.accel_id].dropped or any(self.sensors[sid].dropped for sid in plan.baro_ids)):
-            return 0
-        return self._run_imu_kernel(plan, times, samples, log, row)
+            return None
+        return self._compiled_args(plan)
 
-    def _run_imu_kernel(self, plan: "_ImuPlan", times: np.ndarray, samples: "ImuSamples", log: np.ndarray,
-                        row: int) -> int:
-        """The kernel over `samples`. From the first call on, the kernel's arrays (_CompiledState)
-        hold the attitude and the sources' bookkeeping, across calls; the estimate, the phase and
-        the test ratios are copied out after each call, the rest only when Python needs it
+    def _compiled_args(self, plan: "_ImuPlan") -> tuple:
+        """From the first compiled step on, the kernel's arrays (_CompiledState) hold the attitude
+        and the sources' bookkeeping, across calls; the estimate, the phase and the test ratios
+        are copied out after each call (compiled_exit), the rest only when Python needs it
         (`_leave_compiled`: before a Python step, and for `health()`)."""
         live = self._compiled
         if live is None:
             live = self._compiled = _CompiledState(*self._imu_state(plan), np.array(self._gyro_bias, dtype=float))
             self._q = live.q                         # the kernel turns it in place
+        return self.core.x, self.core.P, live.memory, self._imu_constants(plan)
+
+    def compiled_exit(self, done: int, x: np.ndarray, P: np.ndarray, times: np.ndarray) -> None:
+        """After `done` compiled steps at `times`: the estimate, the time, the test ratios, the phase."""
+        if not done:
+            return
+        k, sc = imu_kernel, self._compiled.scalars
+        self.core.x, self.core.P = x, P
+        self.time_s = float(times[done - 1])
+        self.innovation_ratio["accel"] = float(sc[k.RATIO_ACCEL])
+        self.innovation_ratio["height"] = float(sc[k.RATIO_HEIGHT])
+        if sc[k.PHASE] == k.COAST and self.phase == "boost":
+            self.phase, self.burnout_time_s = "coast", float(sc[k.BURNOUT_T])
+        if self.apogee_time_s is None and not math.isnan(sc[k.APOGEE_T]):
+            self.apogee_time_s = float(sc[k.APOGEE_T])
+
+    def _run_imu_kernel(self, plan: "_ImuPlan", times: np.ndarray, samples: "_ImuSamples", log: np.ndarray,
+                        row: int) -> int:
         done, x, P = imu_kernel.imu_steps_in_memory(
             times, samples.accel, samples.accel_t, samples.gyro, samples.gyro_t, samples.baro, samples.baro_t,
-            samples.present, self.core.x, self.core.P, live.memory, self._imu_constants(plan), log, row)
-        if done:
-            k, sc = imu_kernel, live.scalars
-            self.core.x, self.core.P = x, P
-            self.time_s = float(times[done - 1])
-            self.innovation_ratio["accel"] = float(sc[k.RATIO_ACCEL])
-            self.innovation_ratio["height"] = float(sc[k.RATIO_HEIGHT])
-            if sc[k.PHASE] == k.COAST and self.phase == "boost":
-                self.phase, self.burnout_time_s = "coast", float(sc[k.BURNOUT_T])
-            if self.apogee_time_s is None and not math.isnan(sc[k.APOGEE_T]):
-                self.apogee_time_s = float(sc[k.APOGEE_T])
+            samples.present, *self._compiled_args(plan), log, row)
+        self.compiled_exit(done, x, P, times)
         return done
 
     def _imu_constants(self, plan: "_ImuPlan") -> np.ndarray:
@@ -825,7 +835,7 @@ def _plain_run_end(per_step: list[list[Sample]], start: int, accel_id: str, gyro
     return stop
 
 
-class ImuSamples(NamedTuple):
+class _ImuSamples(NamedTuple):
     """The samples of a run of compiled steps as the kernel takes them (row = step)."""
 
     accel: np.ndarray
@@ -837,7 +847,7 @@ class ImuSamples(NamedTuple):
     present: np.ndarray         # (steps, barometers): a sample of that barometer in that step
 
     @classmethod
-    def of(cls, run: list[list[Sample]], accel_id: str, column: dict, n_baro: int) -> "ImuSamples":
+    def of(cls, run: list[list[Sample]], accel_id: str, column: dict, n_baro: int) -> "_ImuSamples":
         imu = [(s[0], s[1]) if s[0].sensor_id == accel_id else (s[1], s[0]) for s in run]
         baro, baro_t = np.zeros((len(run), n_baro, 2)), np.zeros((len(run), n_baro))
         present = np.zeros((len(run), n_baro), dtype=np.bool_)

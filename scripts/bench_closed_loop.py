@@ -30,7 +30,6 @@ import estimator.flight  # noqa: E402
 import sim.estimation  # noqa: E402
 import sim.loop  # noqa: E402
 import sim.sensor_feed  # noqa: E402
-import sim.sensors.bank  # noqa: E402
 import sim.sensors.stream  # noqa: E402
 import sim.truth  # noqa: E402
 from airbrake.controllers import ControllerConfig  # noqa: E402
@@ -44,15 +43,12 @@ from sim.scenario import truth_scenario  # noqa: E402
 from sim.sensors.suite import DEFAULT_SUITE, load_suite  # noqa: E402
 
 PARTS = (("JSBSim steps + truth recording", sim.truth.TruthFlight, "advance"),
-         ("truth columns for the sensors", sim.truth.TruthFlight, "sensor_columns"),
-         ("truth window (GPS, oracle)", sim.truth.TruthFlight, "window"),
-         ("plain sensors (one bank)", sim.sensors.bank.SensorBank, "emit"),
+         ("sensors + compiled estimator (one call a period)", sim.sensor_feed, "_period_kernel"),
          ("other sensors (GPS, faulted)", sim.sensors.stream.SensorStream, "emit"),
-         ("bank samples to step arrays", sim.sensors.bank.SensorBank, "imu_step_samples"),
+         ("truth window (GPS, oracle)", sim.truth.TruthFlight, "window"),
          ("samples to Sample lists", sim.sensor_feed.SensorFeed, "_samples_per_step"),
          ("estimator step (Python loop)", estimator.flight.FlightEstimator, "step"),
          ("estimator steps (compiled, from Samples)", estimator.flight.FlightEstimator, "imu_steps"),
-         ("estimator steps (compiled, from arrays)", estimator.flight.FlightEstimator, "imu_steps_from_arrays"),
          ("estimate recording", sim.estimation.EstimateRecorder, "add"),
          ("controller", airbrake.computer.AirbrakeComputer, "decide"))
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimator.config import EstimatorConfig
-from estimator.flight import FlightEstimator, ImuSamples
+from estimator.flight import FlightEstimator
 from estimator.imu_kernel import log_width
 from estimator.samples import Sample, SensorInfo
 from sim.sensors.suite import SensorSuite
@@ -81,12 +81,12 @@ class EstimateRecorder:
         n = est.model.n
         self._baro_ids = est.compiled_baro_ids
         # the compiled steps' log (imu_kernel.log_width); x, var and two of the ratios are its columns
-        self._log = np.zeros((n_max, log_width(n, len(self._baro_ids))))
-        self.x, self.var = self._log[:, :n], self._log[:, n:2 * n]
+        self.log = np.zeros((n_max, log_width(n, len(self._baro_ids))))
+        self.x, self.var = self.log[:, :n], self.log[:, n:2 * n]
         self.used = {sid: np.zeros(n_max) for sid in sensor_ids}
-        self.ratios = {"test_ratio_height": self._log[:, 2 * n + 1], "test_ratio_velocity": np.zeros(n_max),
-                       "test_ratio_accel": self._log[:, 2 * n]}
-        self._baro_used = self._log[:, 2 * n + 2:]     # the compiled steps' barometer flags
+        self.ratios = {"test_ratio_height": self.log[:, 2 * n + 1], "test_ratio_velocity": np.zeros(n_max),
+                       "test_ratio_accel": self.log[:, 2 * n]}
+        self._baro_used = self.log[:, 2 * n + 2:]     # the compiled steps' barometer flags
         self.k = 0
 
     def add(self, t_s: float) -> None:
@@ -106,25 +106,17 @@ class EstimateRecorder:
         (FlightEstimator.imu_steps: the same estimate; `step` is its reference)."""
         est, i, n = self.est, 0, len(times)
         while i < n:
-            done, imu_ids = est.imu_steps(times, per_step, i, self._log, self.k)
+            done, imu_ids = est.imu_steps(times, per_step, i, self.log, self.k)
             if done:
-                self._took_compiled(times[i:i + done], imu_ids)
+                self.took_compiled(times[i:i + done], imu_ids)
                 i += done
                 continue
             est.step(times[i], per_step[i])
             self.add(times[i])
             i += 1
 
-    def run_arrays(self, times: np.ndarray, samples: ImuSamples) -> int:
-        """The compiled steps over samples already in arrays (FlightEstimator.imu_steps_from_arrays):
-        returns how many of `times` ran; the caller runs the rest with `run`."""
-        done = self.est.imu_steps_from_arrays(times, samples, self._log, self.k)
-        if done:
-            self._took_compiled(times[:done], self.est.compiled_imu_ids)
-        return done
-
-    def _took_compiled(self, times, imu_ids) -> None:
-        """Bookkeeping after len(times) compiled steps logged their rows from self.k on."""
+    def took_compiled(self, times, imu_ids) -> None:
+        """Bookkeeping after len(times) compiled steps logged their rows in `log` from row k on."""
         est, k, done = self.est, self.k, len(times)
         self.t[k:k + done] = times
         for sid in imu_ids:

@@ -5,8 +5,9 @@ per truth step with the samples that arrived (each at the first step at or after
 Two ways, the same estimate to the bit:
 
 - the common period: only the plain sensors (sim.sensors.bank) have samples and each step has
-  one accelerometer and one gyro sample (plus barometers): the bank's arrays go straight to the
-  compiled steps (FlightEstimator.imu_steps_from_arrays), with no Sample objects made;
+  one accelerometer and one gyro sample (plus barometers): one compiled call (_period_kernel)
+  emits them and runs the compiled estimator steps on them (FlightEstimator.compiled_entry),
+  with no Sample objects made;
 - any other period (the pad, a GPS fix, a faulted sensor, a rejected sample, an estimator the
   compiled steps do not cover): the samples as estimator.samples.Sample lists per step, in the
   suite's sensor order, through EstimateRecorder.run (which compiles what it can).
@@ -20,14 +21,44 @@ import math
 
 import numpy as np
 
-from estimator.flight import FlightEstimator, ImuSamples
+from numba import njit
+
+from estimator.flight import FlightEstimator
+from estimator.imu_kernel import imu_steps_in_memory
 from estimator.samples import Sample, SensorInfo
 from sim.estimation import CHANNEL_ORDER, EstimateRecorder, add_samples
-from sim.sensors.bank import SensorBank, is_plain
+from sim.sensors.bank import M_COLOURED, M_ERROR, M_OUT, M_TIMES, SensorBank, emit, imu_step_samples, is_plain
+from sim.sensors.models import G0, R_AIR
 from sim.sensors.stream import SensorStream
-from sim.truth import TruthFlight, TruthRecord
+from sim.truth import TruthFlight, TruthRecord, sensor_columns_kernel
 
 _ACCEL, _GYRO, _NOT_COMPILED = -1, -2, -3
+_NO_ROLES = np.zeros(0, dtype=np.int64)
+_NO_ROWS = np.zeros((0, 3), dtype=np.int64)
+
+
+@njit(cache=True)
+def _period_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf, steps, t_until,
+                   burnout_s, params, ports, bank_memory, next_index, offsets, roles, channel_rows, n_baro, estimate,
+                   x, P, memory, constants, log, row, g0, r_air):
+    """One period's sensor side in one call: the truth rows to the sensors' columns
+    (sim.truth.sensor_columns_kernel), the plain sensors' samples (sim.sensors.bank.emit) and, if
+    `estimate`, the compiled estimator steps over them (estimator.imu_kernel.imu_steps_in_memory)
+    when every step is the plain case (sim.sensors.bank.imu_step_samples). Returns the columns,
+    each bank sensor's first new sample, the steps run, x and P."""
+    columns = sensor_columns_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf)
+    step_times = columns[0, columns.shape[1] - steps:]
+    starts = emit(columns, t_until, burnout_s, params, ports, bank_memory[M_TIMES], bank_memory[M_ERROR:M_ERROR + 3],
+                  bank_memory[M_COLOURED:M_COLOURED + 9], next_index, bank_memory[M_OUT:M_OUT + 3], g0, r_air)
+    done = 0
+    if estimate:
+        ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present = imu_step_samples(
+            step_times, bank_memory[M_TIMES], bank_memory[M_OUT:M_OUT + 3], offsets, starts, next_index, roles,
+            channel_rows, n_baro)
+        if ok:
+            done, x, P = imu_steps_in_memory(step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
+                                             memory, constants, log, row)
+    return columns, starts, done, x, P
 
 
 class SensorFeed:
@@ -50,8 +81,12 @@ class SensorFeed:
         self._others = [i for i, p in enumerate(plain) if not p]
         self._emitted_others: dict[int, list] = {i: [] for i in self._others}
         self._seen_rows = {i: 0 for i in self._others}     # flight rows when each last emitted
+        self.estimator = estimator
         self._roles, self._channel_rows = self._compiled_layout(estimator)
         self._n_baro = len(estimator.compiled_baro_ids)
+        self._imu_ids = estimator.compiled_imu_ids
+        n = estimator.model.n
+        self._no_entry = (np.zeros(n), np.zeros((n, n)), np.zeros(1), np.zeros(1))   # typed stand-ins
 
     def _compiled_layout(self, est: FlightEstimator) -> tuple[np.ndarray | None, np.ndarray | None]:
         """What each bank sensor is to the compiled steps (None: they cannot take this suite). The
@@ -80,26 +115,31 @@ class SensorFeed:
 
     def period(self, flight: TruthFlight, first_row: int, need_window: bool) -> tuple[TruthRecord | None, dict]:
         """Emit the samples of the steps from first_row to now and run the estimator over them.
-        Returns the truth window (None unless asked for or a sensor needed it) and a function
-        giving this period's samples per sensor id (for an observer)."""
+        Returns the truth window (None unless asked for) and a function giving this period's
+        samples per sensor id (for an observer)."""
         start_row = first_row - self.history_rows
-        columns = flight.sensor_columns(start_row)
         steps = flight.rows - first_row
-        step_times = columns[0][len(columns[0]) - steps:]
         t_now = flight.time_s
-        starts = self.bank.emit(columns, t_now, flight.events.get("burnout_time_s", math.inf))
-        window = flight.window(start_row, columns) if need_window else None
         other_out = self._emit_others(flight, t_now)
-        done = 0
-        others_quiet = all(len(out["time_s"]) == 0 for out in other_out.values())
-        if others_quiet and self._roles is not None and self.arrays_to_compiled_steps:
-            ok, *arrays = self.bank.imu_step_samples(step_times, starts, self._roles, self._channel_rows,
-                                                     self._n_baro)
-            if ok:
-                done = self.recorder.run_arrays(step_times, ImuSamples(*arrays))
+        entry = None
+        if (self._roles is not None and self.arrays_to_compiled_steps
+                and all(len(out["time_s"]) == 0 for out in other_out.values())):
+            entry = self.estimator.compiled_entry()
+        raw, conversion = flight.raw_window(start_row)
+        bank, recorder = self.bank, self.recorder
+        columns, starts, done, x, P = _period_kernel(
+            raw, *conversion, steps, t_now, flight.events.get("burnout_time_s", math.inf), bank.params, bank.ports,
+            bank.memory, bank.next_index, bank.offsets, self._roles if self._roles is not None else _NO_ROLES,
+            self._channel_rows if self._roles is not None else _NO_ROWS, self._n_baro, entry is not None,
+            *(entry if entry is not None else self._no_entry), recorder.log, recorder.k, G0, R_AIR)
+        step_times = columns[0][len(columns[0]) - steps:]
+        if done:
+            self.estimator.compiled_exit(done, x, P, step_times)
+            recorder.took_compiled(step_times[:done], self._imu_ids)
         if done < steps:
             per_step = self._samples_per_step(step_times, starts, other_out)
-            self.recorder.run(step_times[done:].tolist(), per_step[done:])
+            recorder.run(step_times[done:].tolist(), per_step[done:])
+        window = flight.window(start_row, columns) if need_window else None
 
         def period_samples() -> dict[str, dict[str, np.ndarray]]:
             return {self.infos[i].id: self._period_out(i, starts, other_out) for i in range(len(self.streams))}

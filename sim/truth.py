@@ -118,6 +118,7 @@ _FAST_COLUMNS = ("time_s", "specific_force_x_mps2", "specific_force_y_mps2", "sp
                  "p_rad_s", "q_rad_s", "r_rad_s", "mass_kg", "cg_x_m", "thrust_n", "pressure_pa", "temperature_k",
                  "mach", "dynamic_pressure_pa", "pitch_from_vertical_deg")
 SENSOR_COLUMNS = _FAST_COLUMNS         # the rows of TruthFlight.sensor_columns
+sensor_columns_kernel = _sensor_columns   # for compiled callers (TruthFlight.raw_window gives its arguments)
 _FAST_RAW = np.array([_I[name] for name in (
     "simulation/sim-time-sec", "forces/fbx-total-lbs", "forces/fby-total-lbs", "forces/fbz-total-lbs",
     "inertia/mass-slugs", "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
@@ -344,6 +345,14 @@ class TruthFlight:
         if sensor_columns is not None:
             conversion.take_sensor_columns(sensor_columns)
         return TruthRecord(LazyColumns(conversion), events, self.scenario.dt_s)
+
+    def raw_window(self, start_row: int) -> tuple[np.ndarray, tuple]:
+        """The raw rows from start_row to now (as `window` clips them) and what turns them into the
+        SENSOR_COLUMNS: (rows, (raw indices, ignition sim time, m/ft, kg/slug, N/lbf)), the
+        arguments of sensor_columns_kernel after the rows."""
+        self._store()
+        start = max(0, min(start_row, self._n - 1))
+        return self._raw[start: self._n], (_FAST_RAW, self._ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
 
     def sensor_columns(self, start_row: int) -> np.ndarray:
         """The SENSOR_COLUMNS of the rows from start_row to now (as `window` clips it), one row

@@ -4,7 +4,7 @@ A *plain* sensor is an accelerometer, gyroscope or barometer with no faults plan
 flight: what it emits depends only on the truth rows and on the error its SensorStream drew up
 front. SensorStream.emit does that one sensor at a time in some twenty numpy and numba calls; at
 five sensors and 100 periods a second, the calls, not the arithmetic, were a fifth of the closed
-loop's cost. `SensorBank.emit` runs the same kernels (sim.sensors.kernels, in the same order on
+loop's cost. `emit` runs the same kernels (sim.sensors.kernels, in the same order on
 the same inputs) for all of them in one compiled function, so every sample is the same to the
 last bit as the stream's (tests/test_sensor_bank.py holds both to that):
 
@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from sim.sensors import kernels
-from sim.sensors.models import G0, R_AIR, Accelerometer, Barometer, Gyroscope
+from sim.sensors.models import Accelerometer, Barometer, Gyroscope
 from sim.sensors.stream import SensorStream
 from sim.truth import SENSOR_COLUMNS
 
@@ -49,8 +49,9 @@ def is_plain(stream: SensorStream) -> bool:
 @njit(cache=True)
 def emit(columns, t_until, burnout_s, params, ports, times, error, coloured, next_index, out, g0, r_air):
     """Every sensor's samples with time in (its previous t_until, t_until] into out[:, offset + k]
-    (sensor s's samples sit at params[s, P_OFFSET] on in times, error, coloured and out);
-    next_index is advanced in place. Returns each sensor's first new sample index."""
+    (sensor s's samples sit at params[s, P_OFFSET] on in times, error, coloured and out; coloured
+    row 3 phase + channel is the phase's coloured noise); next_index is advanced in place. Returns
+    each sensor's first new sample index."""
     n_sensors = params.shape[0]
     starts = np.empty(n_sensors, dtype=np.int64)
     t = columns[_T]
@@ -83,9 +84,9 @@ def emit(columns, t_until, burnout_s, params, ports, times, error, coloured, nex
                                       columns[_CG], p[P_MOUNT_X], g0, r_air, ports[0, po: po + pn],
                                       ports[1, po: po + pn], columns[_MACH], columns[_QBAR])
         rows = error[:ch, off: off + n_s]
-        pad = coloured[0, :ch if p[P_HAS_COLOURED] else 0, off: off + n_s]
-        boost = coloured[1, :ch if p[P_HAS_COLOURED + 1] else 0, off: off + n_s]
-        coast = coloured[2, :ch if p[P_HAS_COLOURED + 2] else 0, off: off + n_s]
+        pad = coloured[0:ch if p[P_HAS_COLOURED] else 0, off: off + n_s]
+        boost = coloured[3:3 + ch if p[P_HAS_COLOURED + 1] else 3, off: off + n_s]
+        coast = coloured[6:6 + ch if p[P_HAS_COLOURED + 2] else 6, off: off + n_s]
         y = kernels.add_planned_error(ideal, rows, start, truth_times, burnout_s, pad, boost, coast,
                                       p[P_RANGE_MIN: P_RANGE_MIN + ch], p[P_RANGE_MAX: P_RANGE_MAX + ch],
                                       p[P_QUANTISED: P_QUANTISED + ch], p[P_RESOLUTION: P_RESOLUTION + ch])
@@ -96,7 +97,7 @@ def emit(columns, t_until, burnout_s, params, ports, times, error, coloured, nex
 
 
 @njit(cache=True)
-def _imu_step_samples(step_times, times, out, offsets, starts, stops, roles, channel_rows, n_baro):
+def imu_step_samples(step_times, times, out, offsets, starts, stops, roles, channel_rows, n_baro):
     """The period's samples per estimator step (each to the first step at or after its time, as
     sim.estimation.add_samples): (ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present).
     roles[s] is -1 for the accelerometer, -2 for the gyro, j >= 0 for barometer column j, and
@@ -149,10 +150,15 @@ def _imu_step_samples(step_times, times, out, offsets, starts, stops, roles, cha
     return ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present
 
 
+# rows of SensorBank.memory
+M_TIMES, M_ERROR, M_COLOURED, M_OUT, N_MEMORY_ROWS = 0, 1, 4, 13, 16
+
+
 class SensorBank:
     """The plain sensors of a flight (is_plain), from their SensorStreams' plans, laid out flat
     (a numba call costs about half a microsecond per array it is given): sensor s's samples are
-    columns params[s, P_OFFSET] on of `times`, `error`, `coloured` and `out`."""
+    columns params[s, P_OFFSET] on of `times`, `error`, `coloured` and `out`, which are rows of one
+    array, `memory` (M_TIMES, M_ERROR.., M_COLOURED.., M_OUT..)."""
 
     def __init__(self, streams: list[SensorStream]):
         if not all(is_plain(s) for s in streams):
@@ -165,10 +171,11 @@ class SensorBank:
         sizes = [len(s.times) for s in streams]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         total = int(self.offsets[-1])
-        self.times = np.empty(total)
-        self.error = np.zeros((3, total))
-        self.coloured = np.zeros((3, 3, total))
-        self.out = np.zeros((3, total))
+        self.memory = np.zeros((N_MEMORY_ROWS, total))
+        self.times = self.memory[M_TIMES]
+        self.error = self.memory[M_ERROR:M_ERROR + 3]
+        self.coloured = self.memory[M_COLOURED:M_COLOURED + 9]
+        self.out = self.memory[M_OUT:M_OUT + 3]
         self.params = np.zeros((len(streams), N_PARAMS))
         port_mach, port_cp = [], []
         for s, stream in enumerate(streams):
@@ -183,7 +190,7 @@ class SensorBank:
             for phase, rows in enumerate(stream._coloured_by_phase):
                 if rows.shape[0] > 0:
                     p[P_HAS_COLOURED + phase] = 1.0
-                    self.coloured[phase, :ch, off: off + n] = rows
+                    self.coloured[3 * phase: 3 * phase + ch, off: off + n] = rows
             p[P_RANGE_MIN: P_RANGE_MIN + ch] = stream._range_min
             p[P_RANGE_MAX: P_RANGE_MAX + ch] = stream._range_max
             p[P_QUANTISED: P_QUANTISED + ch] = stream._quantised
@@ -196,18 +203,6 @@ class SensorBank:
         self.ports = (np.array([np.concatenate(port_mach), np.concatenate(port_cp)]) if port_mach
                       else np.zeros((2, 0)))
         self.next_index = np.zeros(len(streams), dtype=np.int64)
-
-    def emit(self, columns: np.ndarray, t_until_s: float, burnout_s: float) -> np.ndarray:
-        """The samples up to t_until_s from the truth columns of a window (TruthFlight's
-        sensor_columns). Returns each sensor's first new sample; `window` gives them."""
-        return emit(columns, t_until_s, burnout_s, self.params, self.ports, self.times, self.error, self.coloured,
-                    self.next_index, self.out, G0, R_AIR)
-
-    def imu_step_samples(self, step_times: np.ndarray, starts: np.ndarray, roles: np.ndarray,
-                         channel_rows: np.ndarray, n_baro: int) -> tuple:
-        """The samples emitted from `starts` on, per estimator step (see _imu_step_samples)."""
-        return _imu_step_samples(step_times, self.times, self.out, self.offsets, starts, self.next_index, roles,
-                                 channel_rows, n_baro)
 
     def window(self, s: int, start: int) -> dict[str, np.ndarray]:
         """Sensor s's samples from index `start` to the last emitted, as SensorStream.emit gives them."""
