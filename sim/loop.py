@@ -99,7 +99,6 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     # cost more than the flight.
     horizon = min(t_last, PLAN_HORIZON_S)
     streams = {s.spec.id: SensorStream(s, sensor_rng(seed, s.spec.id), t_first + dt, horizon) for s in suite.sensors}
-    history = int(math.ceil(max(s.spec.latency_s for s in suite.sensors) / dt)) + 3
     infos = sensor_infos(suite)
     estimator = FlightEstimator(computer.estimator, infos)
     brakes = AirbrakeComputer(computer.controller, computer.vehicle) if mode in ("closed", "oracle") else None
@@ -107,7 +106,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
 
     n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / dt)) + 2
     recorder = EstimateRecorder(estimator, [s.id for s in infos], n_max)
-    feed = SensorFeed([streams[s.spec.id] for s in suite.sensors], infos, estimator, recorder, history)
+    feed = SensorFeed([streams[s.spec.id] for s in suite.sensors], infos, estimator, recorder, dt)
     control = {"time_s": [], "command": [], "predicted_apogee_m": [], "state": []}
     pending: deque = deque()     # (time_s, command) once its computation delay has passed
     truth_air = None

@@ -61,17 +61,24 @@ def _period_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug,
     return columns, starts, done, x, P
 
 
+def _history_rows(latencies_s: list[float], dt_s: float) -> int:
+    return int(math.ceil(max(latencies_s, default=0.0) / dt_s)) + 3
+
+
 class SensorFeed:
     """A flight's sensors (their SensorStreams, in the suite's order) feeding one estimator."""
 
     arrays_to_compiled_steps = True     # False: every period as Sample lists (the reference way)
 
     def __init__(self, streams: list[SensorStream], infos: list[SensorInfo], estimator: FlightEstimator,
-                 recorder: EstimateRecorder, history_rows: int):
+                 recorder: EstimateRecorder, dt_s: float):
         self.streams = streams
         self.infos = infos
         self.recorder = recorder
-        self.history_rows = history_rows
+        # rows before a period's first that a window needs: the sensor's latency, plus the bracket
+        # of the first sample and the accelerometer's backward difference
+        self.history_rows = _history_rows([s.sensor.spec.latency_s for s in streams], dt_s)
+        self._bank_history_rows = _history_rows([s.sensor.spec.latency_s for s in streams if is_plain(s)], dt_s)
         plain = [is_plain(s) for s in streams]
         self.bank = SensorBank([s for s, p in zip(streams, plain) if p])
         self._slot = {}                  # suite index -> bank index, for the plain sensors
@@ -117,7 +124,7 @@ class SensorFeed:
         """Emit the samples of the steps from first_row to now and run the estimator over them.
         Returns the truth window (None unless asked for) and a function giving this period's
         samples per sensor id (for an observer)."""
-        start_row = first_row - self.history_rows
+        start_row = first_row - self._bank_history_rows
         steps = flight.rows - first_row
         t_now = flight.time_s
         other_out = self._emit_others(flight, t_now)

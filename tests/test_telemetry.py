@@ -160,8 +160,9 @@ def test_signing_keys_from_file_and_passphrase(tmp_path):
 
 
 def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_path):
-    """MAVProxy headless on a loopback port receives a flight streamed live at --speed max, and a
-    replay of its tlog at 10x; both land in MAVProxy's own log."""
+    """MAVProxy headless on a loopback port receives a flight streamed live at --speed 5, and a
+    replay of its tlog at 10x; both land in MAVProxy's own log. (Faster, some 7000 messages a
+    second at 20x, MAVProxy no longer drains its UDP socket and drops heartbeats.)"""
     import shutil
     import time
 
@@ -178,7 +179,7 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
     try:
         time.sleep(3.0)
         live = subprocess.run([sys.executable, "-m", "sim.cli", "fly", "--no-compare", "--no-plots", "--out",
-                               str(tmp_path / "live"), "--mavlink", f"udpout:127.0.0.1:{port}", "--speed", "max"],
+                               str(tmp_path / "live"), "--mavlink", f"udpout:127.0.0.1:{port}", "--speed", "5"],
                               cwd=REPO, capture_output=True, text=True, timeout=300)
         assert live.returncode == 0, live.stderr
         time.sleep(1.5)
