@@ -241,25 +241,23 @@ class FlightEstimator:
 
     # -- the loop, compiled for its common case -------------------------------------------------------
     def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, log: np.ndarray,
-                  row: int) -> tuple[int, list]:
+                  row: int) -> int:
         """Steps start, start + 1, ... as `step` would run them, compiled (estimator.imu_kernel),
         for as long as each is the plain case: in flight, one accelerometer and one gyro sample
         (first, in either order) and, with the EKF, barometer samples after them, all good and
         within their gates. Row `row` + i of `log` (imu_kernel.log_width columns: x, P's diagonal,
-        the accelerometer's and the height's test ratios, a used flag per barometer of
-        `compiled_baro_ids`) gets step start + i. Returns the number of steps run (0: hand step `start` to `step`) and the
-        accelerometer's and gyro's ids."""
+        the test ratios, the used flags, the time) gets step start + i. Returns the number of
+        steps run (0: hand step `start` to `step`)."""
         plan = self._imu_plan if self.compiled_imu_steps else None
         if (plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast")
                 or self.sensors[plan.accel_id].dropped):
-            return 0, []
+            return 0
         column = {sid: j for j, sid in enumerate(plan.baro_ids) if not self.sensors[sid].dropped}
         stop = _plain_run_end(per_step, start, plan.accel_id, plan.gyro_id, column)
         if stop == start:
-            return 0, []
+            return 0
         samples = _ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids))
-        done = self._run_imu_kernel(plan, np.array(times[start:stop], dtype=float), samples, log, row)
-        return done, ([plan.accel_id, plan.gyro_id] if done else [])
+        return self._run_imu_kernel(plan, np.array(times[start:stop], dtype=float), samples, log, row)
 
     @property
     def compiled_imu_ids(self) -> tuple[str, str] | None:

@@ -327,7 +327,12 @@ def pack_constants(c: ImuConstants) -> np.ndarray:
 
 def log_width(n, n_baro):
     """Columns of the steps' log: x (n), P's diagonal (n), the accelerometer's and the height's
-    test ratios, and a used flag per barometer (n_baro)."""
+    test ratios, a used flag per barometer (n_baro), then the step's time and the accelerometer's
+    and the gyro's used flags (log_time_column on)."""
+    return 2 * n + 2 + n_baro + 3
+
+
+def log_time_column(n, n_baro):
     return 2 * n + 2 + n_baro
 
 
@@ -336,6 +341,19 @@ def imu_steps_in_memory(times, accel, accel_t, gyro, gyro_t, baro, baro_t, prese
                         log, row):
     """imu_steps with its in-place state in `memory` (memory_layout), its constants in
     `constants` (pack_constants) and row row + k of `log` (log_width columns) for step k."""
+    done, x, P = _imu_steps_in_memory(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory,
+                                      constants, log, row)
+    c_time = 2 * len(x) + 2 + baro.shape[1]
+    for k in range(done):
+        log[row + k, c_time] = times[k]
+        log[row + k, c_time + 1] = 1.0
+        log[row + k, c_time + 2] = 1.0
+    return done, x, P
+
+
+@njit(cache=True)
+def _imu_steps_in_memory(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants,
+                         log, row):
     n = len(x)
     n_baro = baro.shape[1]
     o_q, o_sc, o_al, o_gl, o_baro, o_bias, _ = memory_layout(n_baro)

@@ -20,7 +20,7 @@ import numpy as np
 
 from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator
-from estimator.imu_kernel import log_width
+from estimator.imu_kernel import log_time_column, log_width
 from estimator.samples import Sample, SensorInfo
 from sim.sensors.suite import SensorSuite
 from sim.truth import TruthRecord
@@ -77,16 +77,22 @@ class EstimateRecorder:
 
     def __init__(self, est: FlightEstimator, sensor_ids: list[str], n_max: int):
         self.est = est
-        self.t = np.empty(n_max)
         n = est.model.n
-        self._baro_ids = est.compiled_baro_ids
-        # the compiled steps' log (imu_kernel.log_width); x, var and two of the ratios are its columns
-        self.log = np.zeros((n_max, log_width(n, len(self._baro_ids))))
+        baro_ids = est.compiled_baro_ids
+        # the compiled steps' log (imu_kernel.log_width): most of what is recorded is its columns
+        self.log = np.zeros((n_max, log_width(n, len(baro_ids))))
+        c_time = log_time_column(n, len(baro_ids))
+        self.t = self.log[:, c_time]
         self.x, self.var = self.log[:, :n], self.log[:, n:2 * n]
         self.used = {sid: np.zeros(n_max) for sid in sensor_ids}
+        for j, sid in enumerate(baro_ids):
+            if sid in self.used:
+                self.used[sid] = self.log[:, 2 * n + 2 + j]
+        for j, sid in enumerate(est.compiled_imu_ids or ()):
+            if sid in self.used:
+                self.used[sid] = self.log[:, c_time + 1 + j]
         self.ratios = {"test_ratio_height": self.log[:, 2 * n + 1], "test_ratio_velocity": np.zeros(n_max),
                        "test_ratio_accel": self.log[:, 2 * n]}
-        self._baro_used = self.log[:, 2 * n + 2:]     # the compiled steps' barometer flags
         self.k = 0
 
     def add(self, t_s: float) -> None:
@@ -106,26 +112,20 @@ class EstimateRecorder:
         (FlightEstimator.imu_steps: the same estimate; `step` is its reference)."""
         est, i, n = self.est, 0, len(times)
         while i < n:
-            done, imu_ids = est.imu_steps(times, per_step, i, self.log, self.k)
+            done = est.imu_steps(times, per_step, i, self.log, self.k)
             if done:
-                self.took_compiled(times[i:i + done], imu_ids)
+                self.took_compiled(done)
                 i += done
                 continue
             est.step(times[i], per_step[i])
             self.add(times[i])
             i += 1
 
-    def took_compiled(self, times, imu_ids) -> None:
-        """Bookkeeping after len(times) compiled steps logged their rows in `log` from row k on."""
-        est, k, done = self.est, self.k, len(times)
-        self.t[k:k + done] = times
-        for sid in imu_ids:
-            if sid in self.used:
-                self.used[sid][k:k + done] = 1.0
-        for j, sid in enumerate(self._baro_ids):
-            if sid in self.used:
-                self.used[sid][k:k + done] = self._baro_used[k:k + done, j]
-        self.ratios["test_ratio_velocity"][k:k + done] = est.innovation_ratio["velocity"]
+    def took_compiled(self, done: int) -> None:
+        """After `done` compiled steps logged their rows (time, state, used flags, ratios) in `log`
+        from row k on: the velocity's test ratio, which only the GPS (Python steps) changes."""
+        k = self.k
+        self.ratios["test_ratio_velocity"][k:k + done] = self.est.innovation_ratio["velocity"]
         self.k = k + done
 
     def record(self) -> "EstimateRecord":

@@ -91,7 +91,6 @@ class SensorFeed:
         self.estimator = estimator
         self._roles, self._channel_rows = self._compiled_layout(estimator)
         self._n_baro = len(estimator.compiled_baro_ids)
-        self._imu_ids = estimator.compiled_imu_ids
         n = estimator.model.n
         self._no_entry = (np.zeros(n), np.zeros((n, n)), np.zeros(1), np.zeros(1))   # typed stand-ins
 
@@ -142,7 +141,7 @@ class SensorFeed:
         step_times = columns[0][len(columns[0]) - steps:]
         if done:
             self.estimator.compiled_exit(done, x, P, step_times)
-            recorder.took_compiled(step_times[:done], self._imu_ids)
+            recorder.took_compiled(done)
         if done < steps:
             per_step = self._samples_per_step(step_times, starts, other_out)
             recorder.run(step_times[done:].tolist(), per_step[done:])
