@@ -40,7 +40,7 @@ from sim.sensors.suite import SensorSuite
 from sim.truth import TruthFlight, TruthRecord, TruthScenario
 
 MODES = ("truth", "open", "closed", "oracle")
-PLAN_HORIZON_S = 60.0       # sensor noise first drawn this far after ignition (Tell reaches apogee at ~25 s)
+PLAN_HORIZON_S = 32.0       # sensor noise first drawn this far after ignition (Tell reaches apogee at ~25 s)
 REPLAN_MARGIN_S = 1.0       # planned on when the flight is this close to the horizon
 _STATE_CODES = {"off": 0, "boost": 1, "mach_limit": 2, "control": 3, "retract": 4}
 

@@ -275,43 +275,50 @@ class TruthFlight:
         return None
 
     def _advance_plain(self, steps: int, commands, half_step: float) -> int:
-        """`advance` off the rail: fdm.run(), the reads and the event checks inline."""
+        """`advance` off the rail: fdm.run(), the reads and the event checks inline, the flight's
+        counters in locals (written back however the loop ends)."""
         run, getters = self.rocket.stepper()
         raw, unstored = self._raw, self._unstored
+        capacity = len(raw)
         ignition = self._ignition_sim_time_s
         end_after_apogee = self.scenario.time_after_apogee_s - 1e-9
+        n, thrust_seen, burnt_out, apogee = self._n, self._thrust_seen, self._burnt_out, self._apogee_time_s
         done = 0
-        while done < steps:
-            if commands is not None and (commands or self._command != self._applied):
-                command = self._due_command(commands, half_step)
-                if command is not None:
-                    self.rocket.set_brake_command(command)
-            if not run():
-                raise TellsimError("JSBSim stopped the simulation unexpectedly")
-            if self._n >= len(raw):
-                raise TellsimError(
-                    f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition")
-            values = [g() for g in getters]
-            unstored.append(values)
-            self._n += 1
-            if len(unstored) >= STORE_EVERY_ROWS:
-                self._store()
-                unstored = self._unstored
-            t = self._time_s = values[_SIM_TIME] - ignition
-            if not math.isfinite(values[_H_SL]):
-                raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
-            done += 1
-            if not self._burnt_out:
-                if values[_THRUST] * N_PER_LBF >= BURNOUT_THRUST_N:
-                    self._thrust_seen = True
-                elif self._thrust_seen:
-                    self._burnt_out = True
-                    self.events["burnout_time_s"] = t
-            if self._burnt_out and self._apogee_time_s is None and values[_V_DOWN] >= 0.0:
-                self._apogee_time_s = t
-                self.events["apogee_time_s"] = t
-            if self._apogee_time_s is not None and t >= self._apogee_time_s + end_after_apogee:
-                break
+        try:
+            while done < steps:
+                if commands is not None and (commands or self._command != self._applied):
+                    command = self._due_command(commands, half_step)
+                    if command is not None:
+                        self.rocket.set_brake_command(command)
+                if not run():
+                    raise TellsimError("JSBSim stopped the simulation unexpectedly")
+                if n >= capacity:
+                    raise TellsimError(f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s "
+                                       "after ignition")
+                values = [g() for g in getters]
+                unstored.append(values)
+                n += 1
+                if len(unstored) >= STORE_EVERY_ROWS:
+                    self._n = n
+                    self._store()
+                    unstored = self._unstored
+                t = self._time_s = values[_SIM_TIME] - ignition
+                if not math.isfinite(values[_H_SL]):
+                    raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
+                done += 1
+                if not burnt_out:
+                    if values[_THRUST] * N_PER_LBF >= BURNOUT_THRUST_N:
+                        thrust_seen = True
+                    elif thrust_seen:
+                        burnt_out = True
+                        self.events["burnout_time_s"] = t
+                if burnt_out and apogee is None and values[_V_DOWN] >= 0.0:
+                    apogee = t
+                    self.events["apogee_time_s"] = t
+                if apogee is not None and t >= apogee + end_after_apogee:
+                    break
+        finally:
+            self._n, self._thrust_seen, self._burnt_out, self._apogee_time_s = n, thrust_seen, burnt_out, apogee
         return done
 
     @property
