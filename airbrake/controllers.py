@@ -63,8 +63,9 @@ class RefreshedPrediction:
         """The next call refreshes with RK4 (after a gap, the last correction is stale)."""
         self._calls = 0
 
-    def __call__(self, state: FlightState, deployment: float, air: AirModel) -> float:
-        closed = ClosedForm(state, self.vehicle, air).apogee(deployment)
+    def __call__(self, state: FlightState, deployment: float, air: AirModel, form: ClosedForm | None = None) -> float:
+        """`form`, if given, is ClosedForm(state, vehicle, air), already made."""
+        closed = (form if form is not None else ClosedForm(state, self.vehicle, air)).apogee(deployment)
         if self._calls % self.every == 0:
             self.bias = apogee_rk4(state, deployment, self.vehicle, air) - closed
         self._calls += 1
@@ -94,7 +95,8 @@ class Controller:
     def command(self, state: FlightState, current: float, air: AirModel, dt_s: float) -> tuple[float, float]:
         """(deployment command, apogee predicted at the current deployment)."""
         cfg = self.config
-        predicted = self._prediction(state, current, air)
+        form = ClosedForm(state, self.vehicle, air)
+        predicted = self._prediction(state, current, air, form)
         if cfg.kind == "bang_bang":
             closed = predicted if current == 0.0 else self.predicted_apogee(state, 0.0, air)
             return (1.0 if closed > cfg.target_agl_m else 0.0), predicted
@@ -108,4 +110,4 @@ class Controller:
             return min(max(u, 0.0), 1.0), predicted
         # predictive: closed form + the RK4 correction at the current deployment
         goal = cfg.target_agl_m - self._prediction.bias
-        return ClosedForm(state, self.vehicle, air).deployment_for(goal), predicted
+        return form.deployment_for(goal), predicted

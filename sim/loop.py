@@ -110,6 +110,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     control = {"time_s": [], "command": [], "predicted_apogee_m": [], "state": []}
     pending: deque = deque()     # (time_s, command) once its computation delay has passed
     truth_air = None
+    estimated_air, estimated_air_key = None, None
     while not flight.finished:
         first_row = flight.rows
         flight.advance(period_steps, pending if brakes is not None else None)
@@ -139,8 +140,12 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
             pitch = min(abs(estimator.pitch_rad), math.radians(80.0))
             state = FlightState(estimator.altitude_m, vz, abs(vz) * math.tan(pitch))
             p0 = estimator.ground_pressure_pa
-            air = AirModel(p0 if p0 else 101325.0, estimator.ground_temperature_k,
-                           computer.estimator.lapse_rate_k_per_m, g_pad)
+            air_key = (p0, estimator.ground_temperature_k)
+            if air_key != estimated_air_key:     # the pad calibration: fixed from lift-off on
+                estimated_air_key = air_key
+                estimated_air = AirModel(p0 if p0 else 101325.0, estimator.ground_temperature_k,
+                                         computer.estimator.lapse_rate_k_per_m, g_pad)
+            air = estimated_air
             burnout = estimator.burnout_time_s is not None
         decision = brakes.decide(state, burnout, air)
         pending.append((t_now + computer.controller.delay_s, decision.command))
