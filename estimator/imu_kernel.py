@@ -131,6 +131,19 @@ def _baro_ok(p, temp, last_p, last_temp, t, last_t, p_min, p_max, moving, stuck_
 
 
 @njit(cache=True)
+def pressure_row(h, n, p0, t0_k, lapse, pad_elevation_m, g0, r_air, earth_radius_m):
+    """(p, H): a barometer's pressure at the estimated height h (estimator.barometric: the
+    geopotential height above the pad, then p = p0 (1 - L H / T0)^(g0 / (R L))) and its H row,
+    dp/dh in the first of n columns."""
+    h0 = pad_elevation_m
+    big_h = earth_radius_m * (h0 + h) / (earth_radius_m + h0 + h) - earth_radius_m * h0 / (earth_radius_m + h0)
+    p_hat = p0 * (1.0 - lapse * big_h / t0_k) ** (g0 / (r_air * lapse))
+    H = np.zeros(n)
+    H[0] = -g0 * p_hat / (r_air * (t0_k - lapse * big_h))
+    return p_hat, H
+
+
+@njit(cache=True)
 def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x, P, q, scalars, accel_last,
               gyro_last, baro_state, gyro_bias, c_scalars, c_Ad_boost,
               c_GQG_boost, c_Ad_coast, c_GQG_coast, c_c_accel, x_out, var_out, ratio_out, ratio_height_out, baro_used_out):
@@ -240,12 +253,8 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
                 speed_of_sound = math.sqrt(1.4 * c_r_air * t_est)
                 if abs(x_u[1]) > c_deweight_mach * speed_of_sound:
                     r_p = r_p * c_deweight_factor
-            h0 = c_pad_elevation_m
-            big_h = c_earth_radius_m * (h0 + x_u[0]) / (c_earth_radius_m + h0 + x_u[0]) - c_earth_radius_m * h0 / (
-                c_earth_radius_m + h0)
-            p_hat = p0 * (1.0 - c_lapse * big_h / c_t0_k) ** (c_g0 / (c_r_air * c_lapse))
-            H = np.zeros(n)
-            H[0] = -c_g0 * p_hat / (c_r_air * (c_t0_k - c_lapse * big_h))
+            p_hat, H = pressure_row(x_u[0], n, p0, c_t0_k, c_lapse, c_pad_elevation_m, c_g0, c_r_air,
+                                    c_earth_radius_m)
             nu, s, Pc = innovation_scalar(x_u, P_u, baro[k, j, 0], H, r_p, p_hat, True)
             nis = nu * nu / s
             if nis > c_gate_nis:
