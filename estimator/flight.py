@@ -43,7 +43,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from estimator import barometric, fmath, imu_kernel
+from estimator import barometric, fmath, imu_kernel, pad_kernel
 from estimator.config import EstimatorConfig
 from estimator.cores import CORES, EkfCore, KalmanCore, Measurement
 from estimator.errors import EstimatorConfigError
@@ -51,6 +51,7 @@ from estimator.models import MODELS
 from estimator.samples import SENSOR_KINDS, Sample, SensorInfo
 
 G0 = barometric.G0
+COMPILED_FLIGHT, COMPILED_PAD = 1, 2     # FlightEstimator.compiled_entry: which kernel
 BLOCK_S = 0.1
 LAUNCH_SAMPLES = 5
 BURNOUT_SAMPLES = 10
@@ -274,10 +275,23 @@ class FlightEstimator:
         columns of `compiled_baro_ids`), which is what `step` would get as [accel, gyro,
         barometers...]. The caller runs the kernel and hands its result to `compiled_exit`."""
         plan = self._imu_plan if self.compiled_imu_steps else None
-        if (plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast")
-                or self.sensors[plan.accel_id].dropped or any(self.sensors[sid].dropped for sid in plan.baro_ids)):
+        if (plan is None or self.sensors[plan.accel_id].dropped
+                or any(self.sensors[sid].dropped for sid in plan.baro_ids)):
             return None
-        return self._compiled_args(plan)
+        if self.launch_time_s is None and self.phase == "pad":
+            return (COMPILED_PAD, *self._pad_args(plan))
+        if self.launch_time_s is None or self.phase not in ("boost", "coast"):
+            return None
+        return (COMPILED_FLIGHT, *self._compiled_args(plan))
+
+    def _pad_args(self, plan: "_ImuPlan") -> tuple:
+        """The pad kernel's arguments (estimator.pad_kernel), its state made from Python's on the
+        first call; `_leave_compiled` hands it back."""
+        live = self._compiled
+        if not isinstance(live, _PadState):
+            self._leave_compiled()
+            live = self._compiled = _PadState(self, plan)
+        return self.core.x, self.core.P, live.memory, live.constants
 
     def _compiled_args(self, plan: "_ImuPlan") -> tuple:
         """From the first compiled step on, the kernel's arrays (_CompiledState) hold the attitude
@@ -285,7 +299,8 @@ class FlightEstimator:
         are copied out after each call (compiled_exit), the rest only when Python needs it
         (`_leave_compiled`: before a Python step, and for `health()`)."""
         live = self._compiled
-        if live is None:
+        if not isinstance(live, _CompiledState):
+            self._leave_compiled()
             live = self._compiled = _CompiledState(*self._imu_state(plan), np.array(self._gyro_bias, dtype=float))
             self._q = live.q                         # the kernel turns it in place
         return self.core.x, self.core.P, live.memory, self._imu_constants(plan)
@@ -294,9 +309,12 @@ class FlightEstimator:
         """After `done` compiled steps at `times`: the estimate, the time, the test ratios, the phase."""
         if not done:
             return
-        k, sc = imu_kernel, self._compiled.scalars
         self.core.x, self.core.P = x, P
         self.time_s = float(times[done - 1])
+        if isinstance(self._compiled, _PadState):
+            self.innovation_ratio["height"] = float(self._compiled.scalars[pad_kernel.PAD_RATIO_HEIGHT])
+            return
+        k, sc = imu_kernel, self._compiled.scalars
         self.innovation_ratio["accel"] = float(sc[k.RATIO_ACCEL])
         self.innovation_ratio["height"] = float(sc[k.RATIO_HEIGHT])
         if sc[k.PHASE] == k.COAST and self.phase == "boost":
@@ -350,6 +368,9 @@ class FlightEstimator:
         would have left them after the last compiled step; the Python loop holds the state again."""
         live, self._compiled = self._compiled, None
         if live is None:
+            return
+        if isinstance(live, _PadState):
+            live.hand_back(self)
             return
         plan, k = self._imu_plan, imu_kernel
         sc, baro_state = live.scalars, live.baro_state
@@ -799,6 +820,100 @@ class FlightEstimator:
         m = self._linear("phi", self._pitch_from_attitude(), r, "gyro_pitch")
         _, _, token = self.core.innovation(m)
         self.core.accept(token)
+
+
+class _PadState:
+    """estimator.pad_kernel.pad_steps' in-place arrays, as views of one block of memory
+    (pad_kernel.pad_memory_layout), made from the estimator's Python state and handed back to it."""
+
+    SPARE_BLOCKS = 64        # calibration blocks the kernel may open before Python takes over
+
+    def __init__(self, est: "FlightEstimator", plan: "_ImuPlan"):
+        pk, cfg = pad_kernel, est.config
+        self.keys = [plan.accel_id, plan.gyro_id, *plan.baro_ids]
+        n_baro, blocks = len(plan.baro_ids), est._cal.blocks
+        self.capacity = len(blocks) + self.SPARE_BLOCKS
+        o_accel, o_gyro, o_baro_last, o_baro, o_counts, o_sums, size = pk.pad_memory_layout(n_baro, self.capacity)
+        self.memory = m = np.empty(size)
+        self.scalars = m[:pk.N_PAD_SCALARS]
+        self.accel_last, self.gyro_last = m[o_accel:o_accel + 3], m[o_gyro:o_gyro + 3]
+        self.baro_last = m[o_baro_last:o_baro].reshape((n_baro, 2))
+        self.baro_state = m[o_baro:o_counts].reshape((n_baro, pk.N_PAD_BARO))
+        self.counts = m[o_counts:o_sums].reshape((self.capacity, len(self.keys)))
+        self.sums = m[o_sums:].reshape((self.capacity, len(self.keys), 3))
+        acc, gyr = est.sensors[plan.accel_id], est.sensors[plan.gyro_id]
+        sc = self.scalars
+        sc[pk.PAD_ACC_LAST_T], sc[pk.PAD_GYRO_LAST_T] = acc.last_time_s, gyr.last_time_s
+        sc[pk.PAD_LAUNCH_COUNT] = est._launch_count
+        sc[pk.PAD_BLOCK_START] = math.nan if est._cal.block_start_s is None else est._cal.block_start_s
+        sc[pk.PAD_N_BLOCKS] = len(blocks)
+        sc[pk.PAD_RATIO_HEIGHT] = est.innovation_ratio["height"]
+        self.accel_last[:] = acc.last_values if len(acc.last_values) == 3 else (math.nan,) * 3
+        self.gyro_last[:] = gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3
+        for j, sid in enumerate(plan.baro_ids):
+            src = est.sensors[sid]
+            self.baro_last[j] = src.last_values if len(src.last_values) == 2 else (math.nan, math.nan)
+            self.baro_state[j] = (src.last_time_s, src.used, src.last_accept_s)
+        self.counts[:] = 0.0
+        self.sums[:] = 0.0
+        for b, block in enumerate(blocks):
+            for i, key in enumerate(self.keys):
+                if key in block:
+                    count, values = block[key]
+                    self.counts[b, i] = count
+                    self.sums[b, i, :len(values)] = values
+        mats = est.core._phase_mats["pad"]
+        n = est.model.n
+        k = np.zeros(pk.N_PAD_SCALAR_CONSTANTS)
+        k[pk.PK_DT_BLOCK], k[pk.PK_LAUNCH_ACCEL], k[pk.PK_LAUNCH_SAMPLES] = BLOCK_S, cfg.launch_accel_mps2, LAUNCH_SAMPLES
+        k[pk.PK_ACCEL_RANGE], k[pk.PK_GYRO_RANGE] = cfg.accel_range_mps2, cfg.gyro_range_rad_s
+        k[pk.PK_P_MIN], k[pk.PK_P_MAX] = cfg.pressure_range_pa
+        k[pk.PK_ZUPT_R] = ZUPT_STD**2
+        k[pk.PK_V_INDEX] = est.model.index("v") if "v" in est.model.states else -1
+        k[pk.PK_A_INDEX] = est.model.index("a") if "a" in est.model.states else -1
+        k[pk.PK_BARO_R] = cfg.r_std("pad", "baro_pa") * cfg.r_std("pad", "baro_pa")
+        k[pk.PK_GATE], k[pk.PK_T0], k[pk.PK_LAPSE] = cfg.gate_nis, est._t0_k, cfg.lapse_rate_k_per_m
+        k[pk.PK_PAD_ELEVATION], k[pk.PK_G0], k[pk.PK_R_AIR] = cfg.pad_elevation_m, G0, barometric.R_AIR
+        k[pk.PK_EARTH_R] = barometric.EARTH_RADIUS_M
+        k[pk.PK_OFFSET_INDEX] = est.model.index("a_off") if "a_off" in est.model.states else -1
+        k[pk.PK_OFFSET_LIMIT], k[pk.PK_CAPACITY] = cfg.max_accel_offset_mps2, self.capacity
+        self.constants = np.concatenate([k, np.ravel(mats["Ad"]), np.ravel(mats["GQG"])]).astype(float)
+        if n * n != mats["Ad"].size:
+            raise EstimatorConfigError("pad kernel: Ad is not n x n")
+
+    def hand_back(self, est: "FlightEstimator") -> None:
+        """The state of the last pad step the kernel ran, into the estimator, as `step` leaves it."""
+        pk, sc = pad_kernel, self.scalars
+        acc, gyr = est.sensors[self.keys[0]], est.sensors[self.keys[1]]
+        if float(sc[pk.PAD_ACC_LAST_T]) == acc.last_time_s:
+            return                                   # no step ran
+        for src, last, t in ((acc, self.accel_last, sc[pk.PAD_ACC_LAST_T]), (gyr, self.gyro_last, sc[pk.PAD_GYRO_LAST_T])):
+            src.last_time_s = src.last_valid_s = float(t)
+            src.last_values, src.repeats, src.valid_now = tuple(last.tolist()), 0, True
+        used = []
+        for j, sid in enumerate(self.keys[2:]):
+            src, row = est.sensors[sid], self.baro_state[j]
+            if float(row[pk.PB_LAST_T]) == src.last_time_s:
+                continue
+            src.last_time_s = src.last_valid_s = float(row[pk.PB_LAST_T])
+            src.last_values = (float(self.baro_last[j, 0]), float(self.baro_last[j, 1]))
+            src.repeats, src.valid_now, src.used = 0, True, int(row[pk.PB_USED])
+            src.last_accept_s, src.rejected_in_row, src.forced = float(row[pk.PB_LAST_ACCEPT]), 0, False
+            if src.last_accept_s == est.time_s:
+                used.append(sid)
+        est._launch_count = int(sc[pk.PAD_LAUNCH_COUNT])
+        est.innovation_ratio["height"] = float(sc[pk.PAD_RATIO_HEIGHT])
+        cal = est._cal
+        cal.block_start_s = float(sc[pk.PAD_BLOCK_START])
+        for b in range(int(sc[pk.PAD_N_BLOCKS])):
+            if b >= len(cal.blocks):
+                cal.blocks.append({})
+            for i, key in enumerate(self.keys):
+                count = int(self.counts[b, i])
+                if count:
+                    width = 2 if i >= 2 else 3
+                    cal.blocks[b][key] = [count, [float(v) for v in self.sums[b, i, :width]]]
+        est.used_this_step = used
 
 
 def _group(kind: str) -> str:

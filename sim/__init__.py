@@ -2,3 +2,7 @@
 
 The flight computer lives in `estimator/` and `airbrake/` and never imports this package.
 """
+
+from estimator.numba_cache import configure as _configure_numba_cache
+
+_configure_numba_cache()

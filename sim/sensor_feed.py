@@ -23,8 +23,9 @@ import numpy as np
 
 from numba import njit
 
-from estimator.flight import FlightEstimator
+from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD, FlightEstimator
 from estimator.imu_kernel import imu_steps_in_memory
+from estimator.pad_kernel import pad_steps_in_memory
 from estimator.samples import Sample, SensorInfo
 from sim.estimation import CHANNEL_ORDER, EstimateRecorder, add_samples
 from sim.sensors.bank import M_COLOURED, M_ERROR, M_OUT, M_TIMES, SensorBank, emit, imu_step_samples, is_plain
@@ -39,24 +40,28 @@ _NO_ROWS = np.zeros((0, 3), dtype=np.int64)
 
 @njit(cache=True)
 def _period_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf, steps, t_until,
-                   burnout_s, params, ports, bank_memory, next_index, offsets, roles, channel_rows, n_baro, estimate,
+                   burnout_s, params, ports, bank_memory, next_index, offsets, roles, channel_rows, n_baro, mode,
                    x, P, memory, constants, log, row, g0, r_air):
     """One period's sensor side in one call: the truth rows to the sensors' columns
-    (sim.truth.sensor_columns_kernel), the plain sensors' samples (sim.sensors.bank.emit) and, if
-    `estimate`, the compiled estimator steps over them (estimator.imu_kernel.imu_steps_in_memory)
-    when every step is the plain case (sim.sensors.bank.imu_step_samples). Returns the columns,
-    each bank sensor's first new sample, the steps run, x and P."""
+    (sim.truth.sensor_columns_kernel), the plain sensors' samples (sim.sensors.bank.emit) and the
+    compiled estimator steps over them when every step is the plain case
+    (sim.sensors.bank.imu_step_samples): `mode` is FlightEstimator.compiled_entry's, COMPILED_FLIGHT
+    (estimator.imu_kernel.imu_steps_in_memory), COMPILED_PAD (estimator.pad_kernel) or 0 (none).
+    Returns the columns, each bank sensor's first new sample, the steps run, x and P."""
     columns = sensor_columns_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf)
     step_times = columns[0, columns.shape[1] - steps:]
     starts = emit(columns, t_until, burnout_s, params, ports, bank_memory[M_TIMES], bank_memory[M_ERROR:M_ERROR + 3],
                   bank_memory[M_COLOURED:M_COLOURED + 9], next_index, bank_memory[M_OUT:M_OUT + 3], g0, r_air)
     done = 0
-    if estimate:
+    if mode != 0:
         ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present = imu_step_samples(
             step_times, bank_memory[M_TIMES], bank_memory[M_OUT:M_OUT + 3], offsets, starts, next_index, roles,
             channel_rows, n_baro)
-        if ok:
+        if ok and mode == COMPILED_FLIGHT:
             done, x, P = imu_steps_in_memory(step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
+                                             memory, constants, log, row)
+        elif ok and mode == COMPILED_PAD:
+            done, x, P = pad_steps_in_memory(step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
                                              memory, constants, log, row)
     return columns, starts, done, x, P
 
@@ -92,7 +97,7 @@ class SensorFeed:
         self._roles, self._channel_rows = self._compiled_layout(estimator)
         self._n_baro = len(estimator.compiled_baro_ids)
         n = estimator.model.n
-        self._no_entry = (np.zeros(n), np.zeros((n, n)), np.zeros(1), np.zeros(1))   # typed stand-ins
+        self._no_entry = (0, np.zeros(n), np.zeros((n, n)), np.zeros(1), np.zeros(1))   # typed stand-ins
 
     def _compiled_layout(self, est: FlightEstimator) -> tuple[np.ndarray | None, np.ndarray | None]:
         """What each bank sensor is to the compiled steps (None: they cannot take this suite). The
@@ -136,7 +141,7 @@ class SensorFeed:
         columns, starts, done, x, P = _period_kernel(
             raw, *conversion, steps, t_now, flight.events.get("burnout_time_s", math.inf), bank.params, bank.ports,
             bank.memory, bank.next_index, bank.offsets, self._roles if self._roles is not None else _NO_ROLES,
-            self._channel_rows if self._roles is not None else _NO_ROWS, self._n_baro, entry is not None,
+            self._channel_rows if self._roles is not None else _NO_ROWS, self._n_baro,
             *(entry if entry is not None else self._no_entry), recorder.log, recorder.k, G0, R_AIR)
         step_times = columns[0][len(columns[0]) - steps:]
         if done:

@@ -21,13 +21,17 @@ from tests.conftest import REPO
 from tests.test_closed_loop import setup_for
 
 
-@pytest.mark.parametrize("faults, wind", [
-    ((), None),
-    (("accel:spikes@2-20=5", "baro1:dropout@5", "gps:dropout@8"), Wind(speed_mps=6.0, from_deg=200.0)),
+@pytest.mark.parametrize("faults, wind, pad_time_s", [
+    ((), None, 1.0),
+    (("accel:spikes@2-20=5", "baro1:dropout@5", "gps:dropout@8"), Wind(speed_mps=6.0, from_deg=200.0), 1.0),
+    # 8 s on the pad: 80 calibration blocks, more than the pad kernel's state holds at once
+    ((), None, 8.0),
 ])
-def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeypatch, faults, wind):
+def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeypatch, faults, wind, pad_time_s):
+    """The compiled pad and flight steps (estimator.pad_kernel, estimator.imu_kernel) against the
+    Python loop (FlightEstimator.step) fed Sample lists."""
     suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
-    scenario = truth_scenario(tell, **({"wind": wind} if wind is not None else {}))
+    scenario = truth_scenario(tell, pad_time_s=pad_time_s, **({"wind": wind} if wind is not None else {}))
     fast = fly(REPO, "tell", scenario, "closed", suite, 2, setup_for(tell))
     monkeypatch.setattr(SensorFeed, "arrays_to_compiled_steps", False)
     reference = fly(REPO, "tell", scenario, "closed", suite, 2, setup_for(tell))

@@ -1,0 +1,65 @@
+"""Where numba keeps the compiled kernels: a directory named after the kernels' source.
+
+numba caches each compiled function on disk and checks only the file that defines it. A kernel
+that calls kernels of other files (sim.sensor_feed._period_kernel calls the sensor, estimator and
+pad kernels; numba compiles them into it) is reused from its cache after one of those files
+changed, running the old code: a silent wrong answer after an edit or a `git pull`. So the cache
+directory is keyed by a hash of every kernel file of the project (every .py under estimator/,
+airbrake/ and sim/ that uses numba): any change to any of them compiles afresh, into
+.numba_cache/<hash> at the repository root. Older directories there are removed.
+
+Each of the three packages calls `configure()` on import, before any of its kernels exists.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("estimator", "airbrake", "sim")
+CACHE_ROOT = ROOT / ".numba_cache"
+_configured: str | None = None
+
+
+def kernel_files() -> list[Path]:
+    """The project's source files that define or call numba kernels."""
+    files = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            if b"numba" in path.read_bytes():
+                files.append(path)
+    return files
+
+
+def source_digest() -> str:
+    digest = hashlib.sha256()
+    for path in kernel_files():
+        digest.update(path.relative_to(ROOT).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def configure() -> str:
+    """Point numba's cache at .numba_cache/<digest of the kernel sources>; returns that directory."""
+    global _configured
+    if _configured is not None:
+        return _configured
+    import numba.core.config
+
+    directory = CACHE_ROOT / source_digest()
+    if os.environ.get("NUMBA_CACHE_DIR") not in (None, "", str(directory)) and not os.environ.get(
+            "TELLSIM_NUMBA_CACHE_SET"):
+        _configured = os.environ["NUMBA_CACHE_DIR"]      # the user chose a cache: theirs to manage
+        return _configured
+    os.environ["NUMBA_CACHE_DIR"] = str(directory)      # worker processes inherit it
+    os.environ["TELLSIM_NUMBA_CACHE_SET"] = "1"
+    numba.core.config.CACHE_DIR = str(directory)
+    if CACHE_ROOT.is_dir():
+        for old in CACHE_ROOT.iterdir():
+            if old.is_dir() and old.name != directory.name:
+                shutil.rmtree(old, ignore_errors=True)
+    _configured = str(directory)
+    return _configured
