@@ -8,8 +8,12 @@ to apogee v_z / g is under `retract_before_apogee_s` (the recovery system deploy
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from airbrake import kernels
 from airbrake.controllers import Controller, ControllerConfig
 from airbrake.model import AirModel, VehicleModel
 from airbrake.predictor import FlightState
@@ -22,15 +26,43 @@ class Decision:
     state: str            # boost, mach_limit, control, retract
 
 
+_STATE_NAMES = {kernels.S_BOOST: "boost", kernels.S_MACH_LIMIT: "mach_limit", kernels.S_CONTROL: "control",
+                kernels.S_RETRACT: "retract"}
+
+
 class AirbrakeComputer:
+    """The rules and the controller. The predictive controller's decisions run compiled
+    (airbrake.kernels.predictive_decision, the same arithmetic); `compiled_predictive = False`
+    runs the Python below, which stays the reference."""
+
+    compiled_predictive = True
+
     def __init__(self, config: ControllerConfig, vehicle: VehicleModel):
         self.config = config
         self.controller = Controller(config, vehicle)
         self.vehicle = vehicle
         self.commanded = 0.0
         self.last_state = ""
+        self._compiled = None
+        if config.kind == "predictive" and self.compiled_predictive:
+            state = np.zeros(kernels.N_DECISION_STATE)
+            state[kernels.D_LAST_STATE] = -1.0            # no state yet
+            grid, clean, rows = vehicle._grid_tables
+            every = max(1, int(round(config.rk4_refresh_s * config.rate_hz)))
+            self._compiled = (state, (float(config.mach_limit), float(config.retract_before_apogee_s),
+                                      float(config.target_agl_m), every, *vehicle.drag_tables, grid, clean,
+                                      np.array(rows, dtype=float), float(vehicle.reference_area_m2),
+                                      float(vehicle.coast_mass_kg)))
 
     def decide(self, state: FlightState, burnout_detected: bool, air: AirModel) -> Decision:
+        if self._compiled is not None:
+            memory, constants = self._compiled
+            command, predicted, code = kernels.predictive_decision(
+                memory, float(state.h_m), float(state.vz_mps), float(state.vh_mps),
+                math.hypot(state.vz_mps, state.vh_mps), bool(burnout_detected),
+                *constants, float(air.p0_pa), float(air.t0_k), float(air.lapse_k_per_m), float(air.g_pad_mps2))
+            self.commanded, self.last_state = command, _STATE_NAMES[code]
+            return Decision(command, predicted, self.last_state)
         cfg = self.config
         predicted = float("nan")
         if not burnout_detected:

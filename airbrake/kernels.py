@@ -153,3 +153,97 @@ def closed_form_deployment(goal, bisections, h, vz, slant, v_rep, g_first, rho_f
         else:
             hi = mid
     return 0.5 * (lo + hi)
+
+
+# -- the whole predictive decision (airbrake.computer.AirbrakeComputer.decide) -------------------
+# rows of its state array
+(D_COMMANDED, D_LAST_STATE, D_CALLS, D_BIAS, D_CLOSED_CALLS, D_CLOSED_BIAS, N_DECISION_STATE) = range(7)
+# state codes (sim.loop's control.csv codes)
+S_OFF, S_BOOST, S_MACH_LIMIT, S_CONTROL, S_RETRACT = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def _cd_curve(deployment, clean, rows, deployment_tab):
+    """VehicleModel.cd_curve's Cd on its Mach grid: clean + the rows interpolated in deployment."""
+    n = len(deployment_tab)
+    if deployment <= deployment_tab[0]:
+        return clean + rows[0]
+    if deployment >= deployment_tab[n - 1]:
+        return clean + rows[n - 1]
+    i = 0
+    while deployment_tab[i + 1] <= deployment:      # bisect_right - 1
+        i += 1
+    f = (deployment - deployment_tab[i]) / (deployment_tab[i + 1] - deployment_tab[i])
+    return clean + (rows[i] + f * (rows[i + 1] - rows[i]))
+
+
+@njit(cache=True)
+def _refreshed(deployment, calls, bias, every, h, vz, vh, slant, v_rep, g_first, rho_first, mach_first, mach_tab,
+               cd_tab, deployment_tab, brake_mach, brake_rows, grid, clean, grid_rows, area_m2, mass_kg, p0, t0,
+               lapse, g_pad):
+    """airbrake.controllers.RefreshedPrediction: the closed form, corrected by RK4 every `every`
+    calls; returns (prediction, calls, bias)."""
+    if vz <= 0.0:
+        closed = h
+    else:
+        closed = closed_form_apogee(deployment, h, vz, slant, v_rep, g_first, rho_first, mach_first, mach_tab,
+                                    cd_tab, deployment_tab, brake_mach, brake_rows, area_m2, mass_kg, p0, t0, lapse,
+                                    g_pad)
+    if calls % every == 0:
+        cd_grid = _cd_curve(deployment, clean, grid_rows, deployment_tab)
+        bias = apogee_rk4(h, vz, vh, 16, grid, cd_grid, area_m2 / (2.0 * mass_kg), p0, t0, lapse, g_pad) - closed
+    return closed + bias, calls + 1, bias
+
+
+@njit(cache=True)
+def predictive_decision(state, h, vz, vh, speed_hypot, burnout, mach_limit, retract_s, target, every, mach_tab, cd_tab,
+                        deployment_tab, brake_mach, brake_rows, grid, clean, grid_rows, area_m2, mass_kg, p0, t0,
+                        lapse, g_pad):
+    """AirbrakeComputer.decide for the predictive controller, compiled: the rules (boost, the Mach
+    limit, retract before apogee), the refreshed predictions and the bisection for the deployment.
+    `state` (D_* rows) is updated in place; returns (command, predicted apogee, state code).
+    speed_hypot is Python's math.hypot(vz, vh), as ClosedForm computes it (CPython's hypot is its
+    own, and can differ from the C library's, which numba calls, in the last bit)."""
+    if not burnout:
+        state[D_COMMANDED], state[D_LAST_STATE] = 0.0, S_BOOST
+        return 0.0, math.nan, S_BOOST
+    # ClosedForm's state-only first point (airbrake.predictor)
+    slant = v_rep = g_first = rho_first = mach_first = 0.0
+    if vz > 0.0:
+        speed_h = speed_hypot
+        slant = vz / speed_h if speed_h > 0 else 1.0
+        v_rep = 0.5 * speed_h
+        dh = vz * vz / (2.0 * _gravity(h, g_pad))
+        h_rep = h + (1.0 / 3.0) * dh
+        g_first = _gravity(h + 0.5 * dh, g_pad)
+        t_rep = _temperature(h_rep, t0, lapse)
+        rho_first = _density_at(t_rep, p0, t0, lapse)
+        mach_first = v_rep / math.sqrt(GAMMA * R_AIR * t_rep)
+    speed = (vz ** 2 + vh ** 2) ** 0.5
+    rule = S_CONTROL
+    if speed / math.sqrt(GAMMA * R_AIR * _temperature(h, t0, lapse)) > mach_limit:
+        rule = S_MACH_LIMIT
+    elif vz / _gravity(h, g_pad) < retract_s:
+        rule = S_RETRACT
+    if rule != S_CONTROL:
+        calls = 0.0 if state[D_LAST_STATE] != rule else state[D_CLOSED_CALLS]
+        predicted, calls, bias = _refreshed(0.0, calls, state[D_CLOSED_BIAS], every, h, vz, vh, slant, v_rep, g_first,
+                                            rho_first, mach_first, mach_tab, cd_tab, deployment_tab, brake_mach,
+                                            brake_rows, grid, clean, grid_rows, area_m2, mass_kg, p0, t0, lapse, g_pad)
+        state[D_CLOSED_CALLS], state[D_CLOSED_BIAS] = calls, bias
+        state[D_COMMANDED], state[D_LAST_STATE] = 0.0, rule
+        return 0.0, predicted, rule
+    predicted, calls, bias = _refreshed(state[D_COMMANDED], state[D_CALLS], state[D_BIAS], every, h, vz, vh, slant,
+                                        v_rep, g_first, rho_first, mach_first, mach_tab, cd_tab, deployment_tab,
+                                        brake_mach, brake_rows, grid, clean, grid_rows, area_m2, mass_kg, p0, t0, lapse,
+                                        g_pad)
+    state[D_CALLS], state[D_BIAS] = calls, bias
+    goal = target - bias
+    if vz <= 0.0:
+        command = 0.0 if h <= goal else 1.0
+    else:
+        command = closed_form_deployment(goal, 12, h, vz, slant, v_rep, g_first, rho_first, mach_first, mach_tab,
+                                         cd_tab, deployment_tab, brake_mach, brake_rows, area_m2, mass_kg, p0, t0,
+                                         lapse, g_pad)
+    state[D_COMMANDED], state[D_LAST_STATE] = command, S_CONTROL
+    return command, predicted, S_CONTROL
