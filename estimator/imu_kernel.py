@@ -38,7 +38,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from estimator.kalman_kernels import innovation_scalar, predict, update_scalar
+from estimator.kalman_kernels import innovation_into, predict_into, update_in_place
 
 # indices into the scalars array
 (ACC_LAST_T, ACC_REPEATS, ACC_USED, ACC_LAST_ACCEPT, GYRO_LAST_T, GYRO_REPEATS, GYRO_USED, LAST_ACCEL_S,
@@ -131,16 +131,15 @@ def _baro_ok(p, temp, last_p, last_temp, t, last_t, p_min, p_max, moving, stuck_
 
 
 @njit(cache=True)
-def pressure_row(h, n, p0, t0_k, lapse, pad_elevation_m, g0, r_air, earth_radius_m):
-    """(p, H): a barometer's pressure at the estimated height h (estimator.barometric: the
-    geopotential height above the pad, then p = p0 (1 - L H / T0)^(g0 / (R L))) and its H row,
-    dp/dh in the first of n columns."""
+def pressure_row(h, H, p0, t0_k, lapse, pad_elevation_m, g0, r_air, earth_radius_m):
+    """A barometer's pressure at the estimated height h (estimator.barometric: the geopotential
+    height above the pad, then p = p0 (1 - L H / T0)^(g0 / (R L))); its H row, dp/dh, goes into
+    H[0] (the rest of H stays 0)."""
     h0 = pad_elevation_m
     big_h = earth_radius_m * (h0 + h) / (earth_radius_m + h0 + h) - earth_radius_m * h0 / (earth_radius_m + h0)
     p_hat = p0 * (1.0 - lapse * big_h / t0_k) ** (g0 / (r_air * lapse))
-    H = np.zeros(n)
     H[0] = -g0 * p_hat / (r_air * (t0_k - lapse * big_h))
-    return p_hat, H
+    return p_hat
 
 
 @njit(cache=True)
@@ -181,8 +180,8 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
     c_baro_stuck_samples = int(c_scalars[25])
     n = len(x)
     n_baro = baro.shape[1]
-    empty_b = np.empty((0, 0))
-    empty_u = np.empty(0)
+    x, P = x.copy(), P.copy()                 # the committed estimate; x_u, P_u the step's
+    x_u, P_u, AP, Pc, H = np.empty(n), np.empty((n, n)), np.empty((n, n)), np.empty(n), np.zeros(n)
     baro_repeats = np.empty(n_baro, dtype=np.int64)
     done = 0
     for k in range(len(times)):
@@ -221,9 +220,9 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
         accel_fresh = t - scalars[LAST_ACCEL_S] <= c_accel_stale_s
         boost = scalars[PHASE] == BOOST
         if boost:
-            x_u, P_u = predict(x, P, c_Ad_boost, c_GQG_boost, empty_b, empty_u)
+            predict_into(x, P, c_Ad_boost, c_GQG_boost, x_u, P_u, AP)
         else:
-            x_u, P_u = predict(x, P, c_Ad_coast, c_GQG_coast, empty_b, empty_u)
+            predict_into(x, P, c_Ad_coast, c_GQG_coast, x_u, P_u, AP)
         # 4. the accelerometer
         f0, f1, f2 = accel[k, 0], accel[k, 1], accel[k, 2]
         r20 = 2.0 * (qx * qz - qw * qy)
@@ -234,12 +233,12 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
         for i in range(n):
             predicted += c_c_accel[i] * x_u[i]
         r_accel = c_r_accel_boost if boost else c_r_accel_coast
-        nu, s, Pc = innovation_scalar(x_u, P_u, f_up - c_g0, c_c_accel, r_accel, predicted, True)
+        nu, s = innovation_into(x_u, P_u, f_up - c_g0, c_c_accel, r_accel, predicted, Pc)
         nis = nu * nu / s
         if nis > c_gate_nis:
             break
         ratio_accel = math.sqrt(nis / c_gate_nis)
-        x_u, P_u, _ = update_scalar(x_u, P_u, nu, s, Pc)
+        update_in_place(x_u, P_u, nu, s, Pc)
         # 4b. the barometers, in order
         ratio_height = scalars[RATIO_HEIGHT]
         rejected = False
@@ -253,25 +252,24 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
                 speed_of_sound = math.sqrt(1.4 * c_r_air * t_est)
                 if abs(x_u[1]) > c_deweight_mach * speed_of_sound:
                     r_p = r_p * c_deweight_factor
-            p_hat, H = pressure_row(x_u[0], n, p0, c_t0_k, c_lapse, c_pad_elevation_m, c_g0, c_r_air,
-                                    c_earth_radius_m)
-            nu, s, Pc = innovation_scalar(x_u, P_u, baro[k, j, 0], H, r_p, p_hat, True)
+            p_hat = pressure_row(x_u[0], H, p0, c_t0_k, c_lapse, c_pad_elevation_m, c_g0, c_r_air, c_earth_radius_m)
+            nu, s = innovation_into(x_u, P_u, baro[k, j, 0], H, r_p, p_hat, Pc)
             nis = nu * nu / s
             if nis > c_gate_nis:
                 rejected = True
                 break
             ratio_height = math.sqrt(nis / c_gate_nis)
-            x_u, P_u, _ = update_scalar(x_u, P_u, nu, s, Pc)
+            update_in_place(x_u, P_u, nu, s, Pc)
         if rejected:
             break
         # 5. constraint and phase
         if c_offset_index >= 0:
             value = x_u[c_offset_index]
             if abs(value) > c_offset_limit:
-                x_u = x_u.copy()
                 x_u[c_offset_index] = x_u[c_offset_index] * (c_offset_limit / abs(value))
-        # commit the step
-        x, P = x_u, P_u
+        # commit the step (the buffers swap: the next step's x_u, P_u are free)
+        x, x_u = x_u, x
+        P, P_u = P_u, P
         q[0], q[1], q[2], q[3] = qw, qx, qy, qz
         for i in range(3):
             accel_last[i] = accel[k, i]

@@ -86,3 +86,55 @@ def update_scalar(x, P, nu, s, Pc):
         for j in range(n):
             P_new[i, j] = P[i, j] - k[i] * Pc[j]
     return x_new, P_new, k
+
+
+# -- the same steps into buffers the caller owns (no allocation: the compiled loops of
+#    estimator.imu_kernel and estimator.pad_kernel run them ten times a period) ----------------
+@njit(cache=True)
+def predict_into(x, P, Ad, GQG, x_out, P_out, AP):
+    """`predict` without input into x_out, P_out; AP is scratch (n x n). The same sums in the same
+    order: x_out = Ad x, AP = Ad P, P_out = AP Ad^T + GQG."""
+    n = len(x)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += Ad[i, j] * x[j]
+        x_out[i] = acc
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += Ad[i, k] * P[k, j]
+            AP[i, j] = acc
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += AP[i, k] * Ad[j, k]
+            P_out[i, j] = acc + GQG[i, j]
+
+
+@njit(cache=True)
+def innovation_into(x, P, y, c, r, predicted, Pc):
+    """`innovation_scalar` with the prediction given (an EKF's h(x)), P c into Pc: (nu, s)."""
+    n = len(x)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += P[i, j] * c[j]
+        Pc[i] = acc
+    cPc = 0.0
+    for i in range(n):
+        cPc += c[i] * Pc[i]
+    return y - predicted, cPc + r
+
+
+@njit(cache=True)
+def update_in_place(x, P, nu, s, Pc):
+    """`update_scalar` on x and P themselves: k = Pc / s, x += k nu, P -= k Pc^T."""
+    n = len(x)
+    for i in range(n):
+        k = Pc[i] / s
+        x[i] = x[i] + k * nu
+        for j in range(n):
+            P[i, j] = P[i, j] - k * Pc[j]

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from estimator.imu_kernel import pressure_row
-from estimator.kalman_kernels import innovation_scalar, predict, update_scalar
+from estimator.kalman_kernels import innovation_into, predict_into, update_in_place
 
 # the scalars array of pad_steps
 (PAD_ACC_LAST_T, PAD_GYRO_LAST_T, PAD_LAUNCH_COUNT, PAD_BLOCK_START, PAD_N_BLOCKS, PAD_RATIO_HEIGHT,
@@ -93,6 +93,8 @@ def pad_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, 
     block_s = k[PK_DT_BLOCK]
     capacity = counts.shape[0]
     c_unit = np.zeros(n)
+    x, P = x.copy(), P.copy()                 # the committed estimate; x_u, P_u the step's
+    x_u, P_u, AP, Pc, H = np.empty(n), np.empty((n, n)), np.empty((n, n)), np.empty(n), np.zeros(n)
     done = 0
     for step in range(len(times)):
         t = times[step]
@@ -132,7 +134,7 @@ def pad_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, 
             if present[step, j]:
                 _add(counts, sums, block, 2 + j, baro[step, j], 2)
         # 3. time update, 4. zero-velocity and zero-acceleration updates
-        x_u, P_u = predict(x, P, Ad, GQG, np.empty((0, 0)), np.empty(0))
+        predict_into(x, P, Ad, GQG, x_u, P_u, AP)
         for index in (int(k[PK_V_INDEX]), int(k[PK_A_INDEX])):
             if index < 0:
                 continue
@@ -141,8 +143,8 @@ def pad_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, 
             z_hat = 0.0
             for i in range(n):
                 z_hat += c_unit[i] * x_u[i]
-            nu, s, Pc = innovation_scalar(x_u, P_u, 0.0, c_unit, k[PK_ZUPT_R], z_hat, True)
-            x_u, P_u, _ = update_scalar(x_u, P_u, nu, s, Pc)
+            nu, s = innovation_into(x_u, P_u, 0.0, c_unit, k[PK_ZUPT_R], z_hat, Pc)
+            update_in_place(x_u, P_u, nu, s, Pc)
         # 5. the barometers, in order
         ratio_height = scalars[PAD_RATIO_HEIGHT]
         rejected = False
@@ -150,15 +152,15 @@ def pad_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, 
             if not present[step, j]:
                 continue
             p0 = _mean_first(counts, sums, n_blocks, 2 + j)
-            p_hat, H = pressure_row(x_u[0], n, p0, k[PK_T0], k[PK_LAPSE], k[PK_PAD_ELEVATION], k[PK_G0], k[PK_R_AIR],
-                                    k[PK_EARTH_R])
-            nu, s, Pc = innovation_scalar(x_u, P_u, baro[step, j, 0], H, k[PK_BARO_R], p_hat, True)
+            p_hat = pressure_row(x_u[0], H, p0, k[PK_T0], k[PK_LAPSE], k[PK_PAD_ELEVATION], k[PK_G0], k[PK_R_AIR],
+                                 k[PK_EARTH_R])
+            nu, s = innovation_into(x_u, P_u, baro[step, j, 0], H, k[PK_BARO_R], p_hat, Pc)
             nis = nu * nu / s
             if nis > k[PK_GATE]:
                 rejected = True
                 break
             ratio_height = math.sqrt(nis / k[PK_GATE])
-            x_u, P_u, _ = update_scalar(x_u, P_u, nu, s, Pc)
+            update_in_place(x_u, P_u, nu, s, Pc)
         if rejected:
             counts[block] = saved_counts
             sums[block] = saved_sums
@@ -166,10 +168,10 @@ def pad_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, 
         # 6. the offset constraint
         oi = int(k[PK_OFFSET_INDEX])
         if oi >= 0 and abs(x_u[oi]) > k[PK_OFFSET_LIMIT]:
-            x_u = x_u.copy()
             x_u[oi] = x_u[oi] * (k[PK_OFFSET_LIMIT] / abs(x_u[oi]))
-        # commit
-        x, P = x_u, P_u
+        # commit (the buffers swap)
+        x, x_u = x_u, x
+        P, P_u = P_u, P
         scalars[PAD_ACC_LAST_T] = accel_t[step]
         scalars[PAD_GYRO_LAST_T] = gyro_t[step]
         scalars[PAD_LAUNCH_COUNT] = count
