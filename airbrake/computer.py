@@ -9,7 +9,7 @@ to apogee v_z / g is under `retract_before_apogee_s` (the recovery system deploy
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -19,8 +19,7 @@ from airbrake.model import AirModel, VehicleModel
 from airbrake.predictor import FlightState
 
 
-@dataclass(frozen=True)
-class Decision:
+class Decision(NamedTuple):
     command: float
     predicted_apogee_m: float
     state: str            # boost, mach_limit, control, retract

@@ -125,7 +125,10 @@ class _ImuPlan(NamedTuple):
 
 class _CompiledState:
     """imu_kernel.imu_steps' in-place arrays, as views of one block of memory
-    (imu_kernel.memory_layout; see imu_kernel for what each holds)."""
+    (imu_kernel.memory_layout; see imu_kernel for what each holds), and the kernel's constants."""
+
+    entry_kind = COMPILED_FLIGHT
+    constants: np.ndarray
 
     def __init__(self, q, scalars, accel_last, gyro_last, baro_state, gyro_bias):
         o_q, o_sc, o_al, o_gl, o_baro, o_bias, size = imu_kernel.memory_layout(len(baro_state))
@@ -274,6 +277,9 @@ class FlightEstimator:
         exactly its accelerometer and gyro sample and at most one of each barometer (in the
         columns of `compiled_baro_ids`), which is what `step` would get as [accel, gyro,
         barometers...]. The caller runs the kernel and hands its result to `compiled_exit`."""
+        live = self._compiled
+        if live is not None:          # no Python step since the last compiled call: nothing else changed
+            return live.entry_kind, self.core.x, self.core.P, live.memory, live.constants
         plan = self._imu_plan if self.compiled_imu_steps else None
         if (plan is None or self.sensors[plan.accel_id].dropped
                 or any(self.sensors[sid].dropped for sid in plan.baro_ids)):
@@ -303,7 +309,8 @@ class FlightEstimator:
             self._leave_compiled()
             live = self._compiled = _CompiledState(*self._imu_state(plan), np.array(self._gyro_bias, dtype=float))
             self._q = live.q                         # the kernel turns it in place
-        return self.core.x, self.core.P, live.memory, self._imu_constants(plan)
+            live.constants = self._imu_constants(plan)
+        return self.core.x, self.core.P, live.memory, live.constants
 
     def compiled_exit(self, done: int, x: np.ndarray, P: np.ndarray, times: np.ndarray) -> None:
         """After `done` compiled steps at `times`: the estimate, the time, the test ratios, the phase."""
@@ -827,6 +834,7 @@ class _PadState:
     (pad_kernel.pad_memory_layout), made from the estimator's Python state and handed back to it."""
 
     SPARE_BLOCKS = 64        # calibration blocks the kernel may open before Python takes over
+    entry_kind = COMPILED_PAD
 
     def __init__(self, est: "FlightEstimator", plan: "_ImuPlan"):
         pk, cfg = pad_kernel, est.config

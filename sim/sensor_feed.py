@@ -93,6 +93,7 @@ class SensorFeed:
         self._others = [i for i, p in enumerate(plain) if not p]
         self._emitted_others: dict[int, list] = {i: [] for i in self._others}
         self._seen_rows = {i: 0 for i in self._others}     # flight rows when each last emitted
+        self._next_other_s = min((streams[i].next_time_s for i in self._others), default=math.inf)
         self.estimator = estimator
         self._roles, self._channel_rows = self._compiled_layout(estimator)
         self._n_baro = len(estimator.compiled_baro_ids)
@@ -161,6 +162,7 @@ class SensorFeed:
         """Carry on with longer plans of the same streams (SensorStream.replanned, same order)."""
         old_bank = self.bank
         self.streams = streams
+        self._next_other_s = min((streams[i].next_time_s for i in self._others), default=math.inf)
         self.bank = SensorBank([s for i, s in enumerate(streams) if i in self._slot])
         self.bank.next_index[:] = old_bank.next_index
         for s in range(len(self.bank.ids)):
@@ -171,15 +173,16 @@ class SensorFeed:
     def _emit_others(self, flight: TruthFlight, t_now: float) -> dict[int, dict[str, np.ndarray]]:
         """The other sensors that have a sample due by now, emitted from a window of the rows
         since each last emitted (so the GPS sees every row's acceleration): {suite index: samples}."""
-        due = [i for i in self._others if self.streams[i].next_time_s <= t_now + 1e-9]
-        if not due:
+        if self._next_other_s > t_now + 1e-9:
             return {}
+        due = [i for i in self._others if self.streams[i].next_time_s <= t_now + 1e-9]
         window = flight.window(min(self._seen_rows[i] for i in due) - self.history_rows)
         out = {}
         for i in due:
             out[i] = self.streams[i].emit(window, t_now)
             self._emitted_others[i].append(out[i])
             self._seen_rows[i] = flight.rows
+        self._next_other_s = min((self.streams[i].next_time_s for i in self._others), default=math.inf)
         return out
 
     def _samples_per_step(self, step_times: np.ndarray, starts: np.ndarray, other_out: dict) -> list[list[Sample]]:
