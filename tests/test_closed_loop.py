@@ -116,8 +116,11 @@ def test_predictors_against_jsbsim_along_the_coast(flights, tell):
     assert apogee_rk4(state, 1.0, veh, air) == pytest.approx(float(b["altitude_agl_m"].max()), abs=5.0)
 
 
-def test_the_loop_in_open_mode_gives_the_post_hoc_samples(tell):
-    suite = load_suite(DEFAULT_SUITE)
+@pytest.mark.parametrize("suite_file", [DEFAULT_SUITE, DEFAULT_SUITE.parent / "cheap.toml"])
+def test_the_loop_in_open_mode_gives_the_post_hoc_samples(tell, suite_file):
+    """The loop's samples (the plain sensors emitted sample by sample, sim.sensors.bank) are the
+    stream's (sim.sensors.stream, on arrays, over the whole record), bit for bit."""
+    suite = load_suite(suite_file)
     result = fly(REPO, "tell", truth_scenario(tell), "open", suite, 3, setup_for(tell))
     post_hoc = sample_suite(suite, result.record, 3)
     for sid, columns in post_hoc.items():

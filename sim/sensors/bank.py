@@ -19,10 +19,11 @@ the flight's history (the acceleration limit, what a stuck sensor holds), not ju
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
-from sim.sensors import kernels
 from sim.sensors.models import Accelerometer, Barometer, Gyroscope
 from sim.sensors.stream import SensorStream
 from sim.truth import SENSOR_COLUMNS
@@ -47,52 +48,145 @@ def is_plain(stream: SensorStream) -> bool:
 
 
 @njit(cache=True)
+def _bracket(x, xp, j):
+    """numpy.interp's bracket for x in increasing xp, searched from j (a sorted caller's last):
+    (j, case) with case -1 below xp[0], 1 above xp[-1], 2 exactly on xp[j] (or at its end), 0
+    inside [xp[j], xp[j + 1])."""
+    m = len(xp)
+    if x < xp[0]:
+        return 0, -1
+    if x > xp[m - 1]:
+        return m - 1, 1
+    if j >= m or xp[j] > x:
+        j = 0
+    while j + 1 < m and xp[j + 1] <= x:
+        j += 1
+    if j == m - 1 or xp[j] == x:
+        return j, 2
+    return j, 0
+
+
+@njit(cache=True)
+def _at(x, xp, fp0, fp1, xj, xj1, case):
+    """numpy.interp's value from the bracket: fp0 = fp[j], fp1 = fp[j + 1] (sim.sensors.kernels.interp)."""
+    if case == -1 or case == 1 or case == 2:
+        return fp0
+    slope = (fp1 - fp0) / (xj1 - xj)
+    f = slope * (x - xj) + fp0
+    if math.isnan(f):
+        f = slope * (x - xj1) + fp1
+        if math.isnan(f) and fp0 == fp1:
+            f = fp0
+    return f
+
+
+@njit(cache=True)
+def _lerp(x, t, y, j, case):
+    """interp(x, t, y) at a bracket of t."""
+    m = len(t)
+    if case == -1:
+        return y[0]
+    if case == 1:
+        return y[m - 1]
+    return _at(x, t, y[j], y[j + 1] if j + 1 < m else y[j], t[j], t[j + 1] if j + 1 < m else t[j], case)
+
+
+@njit(cache=True)
+def _rate(y, t, k):
+    """kernels._backward_difference(y, t)[k]: (y[k] - y[k-1]) / (t[k] - t[k-1]), row 0 as row 1."""
+    if len(y) < 2:
+        return 0.0
+    if k == 0:
+        k = 1
+    return (y[k] - y[k - 1]) / (t[k] - t[k - 1])
+
+
+@njit(cache=True)
+def _lerp_rate(x, t, y, j, case):
+    """interp(x, t, _backward_difference(y, t)) at a bracket of t."""
+    m = len(t)
+    if case == -1:
+        return _rate(y, t, 0)
+    if case == 1:
+        return _rate(y, t, m - 1)
+    if case == 2:
+        return _rate(y, t, j)
+    return _at(x, t, _rate(y, t, j), _rate(y, t, j + 1), t[j], t[j + 1], case)
+
+
+@njit(cache=True)
 def emit(columns, t_until, burnout_s, params, ports, times, error, coloured, next_index, out, g0, r_air):
     """Every sensor's samples with time in (its previous t_until, t_until] into out[:, offset + k]
     (sensor s's samples sit at params[s, P_OFFSET] on in times, error, coloured and out; coloured
     row 3 phase + channel is the phase's coloured noise); next_index is advanced in place. Returns
-    each sensor's first new sample index."""
+    each sensor's first new sample index.
+
+    Sample by sample, with no arrays made: the arithmetic of sim.sensors.kernels (accelerometer,
+    gyroscope, barometer, add_planned_error) on one truth time at a time, which the stream path
+    (SensorStream.emit) runs on arrays; tests hold the two to the same bits."""
     n_sensors = params.shape[0]
     starts = np.empty(n_sensors, dtype=np.int64)
     t = columns[_T]
     t_first = t[0]
+    ideal = np.empty(3)
     for s in range(n_sensors):
         p = params[s]
         off, n_s, ch = int(p[P_OFFSET]), int(p[P_SAMPLES]), int(p[P_CHANNELS])
-        ts = times[off: off + n_s]
         start = next_index[s]
         starts[s] = start
         stop = start
-        while stop < n_s and ts[stop] <= t_until + 1e-9:
+        while stop < n_s and times[off + stop] <= t_until + 1e-9:
             stop += 1
         if stop == start:
             continue
         next_index[s] = stop
-        truth_times = np.empty(stop - start)
-        for k in range(stop - start):
-            truth_times[k] = max(ts[start + k] - p[P_LATENCY], t_first)
         kind = int(p[P_KIND])
-        if kind == ACCEL:
-            ideal = kernels.accelerometer(truth_times, t, columns[_FX], columns[_FY], columns[_FZ], columns[_P],
-                                          columns[_Q], columns[_R], columns[_CG], p[P_MOUNT_X], p[P_MOUNT_Y],
-                                          p[P_MOUNT_Z])
-        elif kind == GYRO:
-            ideal = kernels.gyroscope(truth_times, t, columns[_P], columns[_Q], columns[_R])
-        else:
-            po, pn = int(p[P_PORT_OFFSET]), int(p[P_PORT_LEN])
-            ideal = kernels.barometer(truth_times, t, columns[_PRESSURE], columns[_TEMPERATURE], columns[_PITCH],
-                                      columns[_CG], p[P_MOUNT_X], g0, r_air, ports[0, po: po + pn],
-                                      ports[1, po: po + pn], columns[_MACH], columns[_QBAR])
-        rows = error[:ch, off: off + n_s]
-        pad = coloured[0:ch if p[P_HAS_COLOURED] else 0, off: off + n_s]
-        boost = coloured[3:3 + ch if p[P_HAS_COLOURED + 1] else 3, off: off + n_s]
-        coast = coloured[6:6 + ch if p[P_HAS_COLOURED + 2] else 6, off: off + n_s]
-        y = kernels.add_planned_error(ideal, rows, start, truth_times, burnout_s, pad, boost, coast,
-                                      p[P_RANGE_MIN: P_RANGE_MIN + ch], p[P_RANGE_MAX: P_RANGE_MAX + ch],
-                                      p[P_QUANTISED: P_QUANTISED + ch], p[P_RESOLUTION: P_RESOLUTION + ch])
-        for i in range(ch):
-            for k in range(stop - start):
-                out[i, off + start + k] = y[i, k]
+        po, pn = int(p[P_PORT_OFFSET]), int(p[P_PORT_LEN])
+        j = 0
+        for k in range(start, stop):
+            tt = max(times[off + k] - p[P_LATENCY], t_first)
+            j, case = _bracket(tt, t, j)
+            if kind == ACCEL:
+                r1, r2 = p[P_MOUNT_Y], -p[P_MOUNT_Z]
+                rk = _lerp(tt, t, columns[_CG], j, case) - p[P_MOUNT_X]
+                w0, w1, w2 = (_lerp(tt, t, columns[_P], j, case), _lerp(tt, t, columns[_Q], j, case),
+                              _lerp(tt, t, columns[_R], j, case))
+                a0, a1, a2 = (_lerp_rate(tt, t, columns[_P], j, case), _lerp_rate(tt, t, columns[_Q], j, case),
+                              _lerp_rate(tt, t, columns[_R], j, case))
+                t0, t1, t2 = a1 * r2 - a2 * r1, a2 * rk - a0 * r2, a0 * r1 - a1 * rk
+                c0, c1, c2 = w1 * r2 - w2 * r1, w2 * rk - w0 * r2, w0 * r1 - w1 * rk
+                ideal[0] = _lerp(tt, t, columns[_FX], j, case) + t0 + (w1 * c2 - w2 * c1)
+                ideal[1] = _lerp(tt, t, columns[_FY], j, case) + t1 + (w2 * c0 - w0 * c2)
+                ideal[2] = _lerp(tt, t, columns[_FZ], j, case) + t2 + (w0 * c1 - w1 * c0)
+            elif kind == GYRO:
+                ideal[0] = _lerp(tt, t, columns[_P], j, case)
+                ideal[1] = _lerp(tt, t, columns[_Q], j, case)
+                ideal[2] = _lerp(tt, t, columns[_R], j, case)
+            else:
+                temp = _lerp(tt, t, columns[_TEMPERATURE], j, case)
+                pressure = _lerp(tt, t, columns[_PRESSURE], j, case)
+                up = np.cos(np.radians(_lerp(tt, t, columns[_PITCH], j, case)))
+                dh = (_lerp(tt, t, columns[_CG], j, case) - p[P_MOUNT_X]) * up
+                pressure = pressure * np.exp(-g0 * dh / (r_air * temp))
+                if pn > 0:
+                    mach = _lerp(tt, t, columns[_MACH], j, case)
+                    port_mach = ports[0, po: po + pn]
+                    pj, pcase = _bracket(mach, port_mach, 0)
+                    cp = _lerp(mach, port_mach, ports[1, po: po + pn], pj, pcase)
+                    pressure = pressure + cp * _lerp(tt, t, columns[_QBAR], j, case)
+                ideal[0], ideal[1] = pressure, temp
+            # the planned error (kernels.add_planned_error)
+            phase_row = 0 if tt < 0.0 else 3 if tt < burnout_s else 6
+            has = p[P_HAS_COLOURED + phase_row // 3] != 0.0
+            for i in range(ch):
+                v = ideal[i] + error[i, off + k]
+                if has:
+                    v = v + coloured[phase_row + i, off + k]
+                if not math.isnan(v):
+                    v = min(max(v, p[P_RANGE_MIN + i]), p[P_RANGE_MAX + i])
+                if p[P_QUANTISED + i]:
+                    v = np.rint(v / p[P_RESOLUTION + i]) * p[P_RESOLUTION + i]
+                out[i, off + k] = v
     return starts
 
 
