@@ -19,7 +19,7 @@ from airbrake.model import G0, GAMMA, R_AIR
 EARTH_RADIUS_M = 6371000.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _interp(x, xs, ys):
     """airbrake.model.interp on arrays: clamped at both ends, linear in between."""
     n = len(xs)
@@ -34,25 +34,25 @@ def _interp(x, xs, ys):
     return ys[i] + f * (ys[i + 1] - ys[i])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gravity(h, g_pad):
     """AirModel.gravity: g_pad (r / (r + h))^2."""
     return g_pad * (EARTH_RADIUS_M / (EARTH_RADIUS_M + h)) ** 2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _temperature(h, t0, lapse):
     """AirModel.temperature_k: T0 - L h, at least 150 K."""
     return max(t0 - lapse * h, 150.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _density_at(t, p0, t0, lapse):
     """AirModel._density_at: rho = p0 (T / T0)^(g0 / (R L)) / (R T)."""
     return p0 * (t / t0) ** (G0 / (R_AIR * lapse)) / (R_AIR * t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _accel(h, vz, vh, mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad):
     """(dvz/dt, dvh/dt) of the point mass: gravity g(h) and drag along the velocity."""
     g = _gravity(h, g_pad)
@@ -93,7 +93,7 @@ def apogee_rk4(h, vz, vh, steps, mach_grid, cd_grid, area_over_2m, p0, t0, lapse
     return h
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cd_total(mach, deployment, mach_tab, cd_tab, deployment_tab, brake_mach, brake_rows):
     """airbrake.model.VehicleModel.cd_total: clean Cd(M) + dCd bilinear in (deployment, M)."""
     clean = _interp(mach, mach_tab, cd_tab)
@@ -162,7 +162,7 @@ def closed_form_deployment(goal, bisections, h, vz, slant, v_rep, g_first, rho_f
 S_OFF, S_BOOST, S_MACH_LIMIT, S_CONTROL, S_RETRACT = 0, 1, 2, 3, 4
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cd_curve(deployment, clean, rows, deployment_tab):
     """VehicleModel.cd_curve's Cd on its Mach grid: clean + the rows interpolated in deployment."""
     n = len(deployment_tab)

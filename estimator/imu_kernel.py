@@ -103,7 +103,7 @@ def pack(c: ImuConstants) -> tuple:
 (BARO_LAST_T, BARO_REPEATS, BARO_USED, BARO_LAST_ACCEPT, BARO_LAST_P, BARO_LAST_T_K, BARO_P0, N_BARO) = range(8)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sample_ok(values, last_values, t, last_t, full_scale, moving, stuck_samples, repeats):
     """estimator.flight.FlightEstimator._valid for one IMU sample: (ok, repeats after it)."""
     if t <= last_t:
@@ -121,7 +121,7 @@ def _sample_ok(values, last_values, t, last_t, full_scale, moving, stuck_samples
     return repeats < stuck_samples, repeats
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _baro_ok(p, temp, last_p, last_temp, t, last_t, p_min, p_max, moving, stuck_samples, repeats):
     """_valid for one barometer sample (pressure, temperature): (ok, repeats after it)."""
     if t <= last_t or not (math.isfinite(p) and math.isfinite(temp)) or not (p_min < p < p_max):
@@ -130,7 +130,7 @@ def _baro_ok(p, temp, last_p, last_temp, t, last_t, p_min, p_max, moving, stuck_
     return repeats < stuck_samples, repeats
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pressure_row(h, H, p0, t0_k, lapse, pad_elevation_m, g0, r_air, earth_radius_m):
     """A barometer's pressure at the estimated height h (estimator.barometric: the geopotential
     height above the pad, then p = p0 (1 - L H / T0)^(g0 / (R L))); its H row, dp/dh, goes into

@@ -90,7 +90,7 @@ def update_scalar(x, P, nu, s, Pc):
 
 # -- the same steps into buffers the caller owns (no allocation: the compiled loops of
 #    estimator.imu_kernel and estimator.pad_kernel run them ten times a period) ----------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def predict_into(x, P, Ad, GQG, x_out, P_out, AP):
     """`predict` without input into x_out, P_out; AP is scratch (n x n). The same sums in the same
     order: x_out = Ad x, AP = Ad P, P_out = AP Ad^T + GQG."""
@@ -114,7 +114,7 @@ def predict_into(x, P, Ad, GQG, x_out, P_out, AP):
             P_out[i, j] = acc + GQG[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def innovation_into(x, P, y, c, r, predicted, Pc):
     """`innovation_scalar` with the prediction given (an EKF's h(x)), P c into Pc: (nu, s)."""
     n = len(x)
@@ -129,7 +129,7 @@ def innovation_into(x, P, y, c, r, predicted, Pc):
     return y - predicted, cPc + r
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def update_in_place(x, P, nu, s, Pc):
     """`update_scalar` on x and P themselves: k = Pc / s, x += k nu, P -= k Pc^T."""
     n = len(x)

@@ -42,7 +42,7 @@ PB_LAST_T, PB_USED, PB_LAST_ACCEPT, N_PAD_BARO = range(4)
  PK_OFFSET_INDEX, PK_OFFSET_LIMIT, N_PAD_CONSTANTS) = range(21)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _finite_below(values, n, full_scale):
     worst = 0.0
     for i in range(n):
@@ -53,7 +53,7 @@ def _finite_below(values, n, full_scale):
     return worst < 0.999 * full_scale
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add(counts, sums, block, key, values, n):
     """One sample into its block's sums, in the order _Calibration.add sums them."""
     if counts[block, key] == 0:
@@ -65,7 +65,7 @@ def _add(counts, sums, block, key, values, n):
     counts[block, key] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mean_first(counts, sums, n_blocks, key):
     """_Calibration.means(drop_newest=0)[key][0]: the totals over the blocks, block by block."""
     total = 0.0

@@ -47,7 +47,7 @@ def is_plain(stream: SensorStream) -> bool:
     0, 1, 2, 3, 4, 5, 6, 7, 8, 11, 14, 17, 20, 23, 24, 25)       # the 3-wide ones: a value per channel/phase
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bracket(x, xp, j):
     """numpy.interp's bracket for x in increasing xp, searched from j (a sorted caller's last):
     (j, case) with case -1 below xp[0], 1 above xp[-1], 2 exactly on xp[j] (or at its end), 0
@@ -66,7 +66,7 @@ def _bracket(x, xp, j):
     return j, 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _at(x, xp, fp0, fp1, xj, xj1, case):
     """numpy.interp's value from the bracket: fp0 = fp[j], fp1 = fp[j + 1] (sim.sensors.kernels.interp)."""
     if case == -1 or case == 1 or case == 2:
@@ -80,7 +80,7 @@ def _at(x, xp, fp0, fp1, xj, xj1, case):
     return f
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _lerp(x, t, y, j, case):
     """interp(x, t, y) at a bracket of t."""
     m = len(t)
@@ -91,7 +91,7 @@ def _lerp(x, t, y, j, case):
     return _at(x, t, y[j], y[j + 1] if j + 1 < m else y[j], t[j], t[j + 1] if j + 1 < m else t[j], case)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rate(y, t, k):
     """kernels._backward_difference(y, t)[k]: (y[k] - y[k-1]) / (t[k] - t[k-1]), row 0 as row 1."""
     if len(y) < 2:
@@ -101,7 +101,7 @@ def _rate(y, t, k):
     return (y[k] - y[k - 1]) / (t[k] - t[k - 1])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _lerp_rate(x, t, y, j, case):
     """interp(x, t, _backward_difference(y, t)) at a bracket of t."""
     m = len(t)
@@ -126,7 +126,11 @@ def emit(columns, t_until, burnout_s, params, ports, times, error, coloured, nex
     (SensorStream.emit) runs on arrays; tests hold the two to the same bits."""
     n_sensors = params.shape[0]
     starts = np.empty(n_sensors, dtype=np.int64)
-    t = columns[_T]
+    # each column's view made once (a view costs numba a reference count, about 20 ns)
+    t, fx, fy, fz = columns[_T], columns[_FX], columns[_FY], columns[_FZ]
+    rate_p, rate_q, rate_r, cg = columns[_P], columns[_Q], columns[_R], columns[_CG]
+    pressure_col, temperature_col, pitch_col = columns[_PRESSURE], columns[_TEMPERATURE], columns[_PITCH]
+    mach_col, qbar_col = columns[_MACH], columns[_QBAR]
     t_first = t[0]
     ideal = np.empty(3)
     for s in range(n_sensors):
@@ -142,38 +146,38 @@ def emit(columns, t_until, burnout_s, params, ports, times, error, coloured, nex
         next_index[s] = stop
         kind = int(p[P_KIND])
         po, pn = int(p[P_PORT_OFFSET]), int(p[P_PORT_LEN])
+        port_mach, port_cp = ports[0, po: po + pn], ports[1, po: po + pn]
         j = 0
         for k in range(start, stop):
             tt = max(times[off + k] - p[P_LATENCY], t_first)
             j, case = _bracket(tt, t, j)
             if kind == ACCEL:
                 r1, r2 = p[P_MOUNT_Y], -p[P_MOUNT_Z]
-                rk = _lerp(tt, t, columns[_CG], j, case) - p[P_MOUNT_X]
-                w0, w1, w2 = (_lerp(tt, t, columns[_P], j, case), _lerp(tt, t, columns[_Q], j, case),
-                              _lerp(tt, t, columns[_R], j, case))
-                a0, a1, a2 = (_lerp_rate(tt, t, columns[_P], j, case), _lerp_rate(tt, t, columns[_Q], j, case),
-                              _lerp_rate(tt, t, columns[_R], j, case))
+                rk = _lerp(tt, t, cg, j, case) - p[P_MOUNT_X]
+                w0, w1, w2 = (_lerp(tt, t, rate_p, j, case), _lerp(tt, t, rate_q, j, case),
+                              _lerp(tt, t, rate_r, j, case))
+                a0, a1, a2 = (_lerp_rate(tt, t, rate_p, j, case), _lerp_rate(tt, t, rate_q, j, case),
+                              _lerp_rate(tt, t, rate_r, j, case))
                 t0, t1, t2 = a1 * r2 - a2 * r1, a2 * rk - a0 * r2, a0 * r1 - a1 * rk
                 c0, c1, c2 = w1 * r2 - w2 * r1, w2 * rk - w0 * r2, w0 * r1 - w1 * rk
-                ideal[0] = _lerp(tt, t, columns[_FX], j, case) + t0 + (w1 * c2 - w2 * c1)
-                ideal[1] = _lerp(tt, t, columns[_FY], j, case) + t1 + (w2 * c0 - w0 * c2)
-                ideal[2] = _lerp(tt, t, columns[_FZ], j, case) + t2 + (w0 * c1 - w1 * c0)
+                ideal[0] = _lerp(tt, t, fx, j, case) + t0 + (w1 * c2 - w2 * c1)
+                ideal[1] = _lerp(tt, t, fy, j, case) + t1 + (w2 * c0 - w0 * c2)
+                ideal[2] = _lerp(tt, t, fz, j, case) + t2 + (w0 * c1 - w1 * c0)
             elif kind == GYRO:
-                ideal[0] = _lerp(tt, t, columns[_P], j, case)
-                ideal[1] = _lerp(tt, t, columns[_Q], j, case)
-                ideal[2] = _lerp(tt, t, columns[_R], j, case)
+                ideal[0] = _lerp(tt, t, rate_p, j, case)
+                ideal[1] = _lerp(tt, t, rate_q, j, case)
+                ideal[2] = _lerp(tt, t, rate_r, j, case)
             else:
-                temp = _lerp(tt, t, columns[_TEMPERATURE], j, case)
-                pressure = _lerp(tt, t, columns[_PRESSURE], j, case)
-                up = np.cos(np.radians(_lerp(tt, t, columns[_PITCH], j, case)))
-                dh = (_lerp(tt, t, columns[_CG], j, case) - p[P_MOUNT_X]) * up
+                temp = _lerp(tt, t, temperature_col, j, case)
+                pressure = _lerp(tt, t, pressure_col, j, case)
+                up = np.cos(np.radians(_lerp(tt, t, pitch_col, j, case)))
+                dh = (_lerp(tt, t, cg, j, case) - p[P_MOUNT_X]) * up
                 pressure = pressure * np.exp(-g0 * dh / (r_air * temp))
                 if pn > 0:
-                    mach = _lerp(tt, t, columns[_MACH], j, case)
-                    port_mach = ports[0, po: po + pn]
+                    mach = _lerp(tt, t, mach_col, j, case)
                     pj, pcase = _bracket(mach, port_mach, 0)
-                    cp = _lerp(mach, port_mach, ports[1, po: po + pn], pj, pcase)
-                    pressure = pressure + cp * _lerp(tt, t, columns[_QBAR], j, case)
+                    cp = _lerp(mach, port_mach, port_cp, pj, pcase)
+                    pressure = pressure + cp * _lerp(tt, t, qbar_col, j, case)
                 ideal[0], ideal[1] = pressure, temp
             # the planned error (kernels.add_planned_error)
             phase_row = 0 if tt < 0.0 else 3 if tt < burnout_s else 6
