@@ -19,7 +19,7 @@ angle: v_h = v_z tan(pitch)); drag along the velocity, no wind (the flight compu
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from airbrake import kernels
 from airbrake.model import AirModel, VehicleModel
@@ -28,8 +28,10 @@ REPRESENTATIVE_HEIGHT_FRACTION = 1.0 / 3.0
 REPRESENTATIVE_SPEED_FRACTION = 0.5
 
 
-@dataclass(frozen=True)
-class FlightState:
+class FlightState(NamedTuple):
+    """What the predictors and the controller know of the flight: height above the pad, vertical
+    and horizontal speed (a NamedTuple: the loop makes one per controller period)."""
+
     h_m: float
     vz_mps: float
     vh_mps: float = 0.0

@@ -733,7 +733,8 @@ class FlightEstimator:
         return -(r20 * f[0] + r21 * f[1] + r22 * f[2])
 
     def _pitch_from_attitude(self):
-        qw, qx, qy, qz = (float(v) for v in self._q)
+        q = self._q
+        qw, qx, qy, qz = q.tolist() if q.dtype != object else (float(v) for v in q)   # floats, even when counting
         cos_pitch = -2.0 * (qx * qz - qw * qy)               # body x . up
         return math.acos(max(-1.0, min(1.0, cos_pitch)))
 
