@@ -91,15 +91,21 @@ def update_scalar(x, P, nu, s, Pc):
 # -- the same steps into buffers the caller owns (no allocation: the compiled loops of
 #    estimator.imu_kernel and estimator.pad_kernel run them ten times a period) ----------------
 @njit(cache=True, inline="always")
+def _mat_vec_into(M, v, out):
+    """out = M v, each row summed in index order (as _mat_vec)."""
+    for i in range(M.shape[0]):
+        acc = 0.0
+        for j in range(len(v)):
+            acc += M[i, j] * v[j]
+        out[i] = acc
+
+
+@njit(cache=True, inline="always")
 def predict_into(x, P, Ad, GQG, x_out, P_out, AP):
     """`predict` without input into x_out, P_out; AP is scratch (n x n). The same sums in the same
     order: x_out = Ad x, AP = Ad P, P_out = AP Ad^T + GQG."""
     n = len(x)
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += Ad[i, j] * x[j]
-        x_out[i] = acc
+    _mat_vec_into(Ad, x, x_out)
     for i in range(n):
         for j in range(n):
             acc = 0.0
@@ -118,11 +124,7 @@ def predict_into(x, P, Ad, GQG, x_out, P_out, AP):
 def innovation_into(x, P, y, c, r, predicted, Pc):
     """`innovation_scalar` with the prediction given (an EKF's h(x)), P c into Pc: (nu, s)."""
     n = len(x)
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += P[i, j] * c[j]
-        Pc[i] = acc
+    _mat_vec_into(P, c, Pc)
     cPc = 0.0
     for i in range(n):
         cPc += c[i] * Pc[i]

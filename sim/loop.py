@@ -9,12 +9,13 @@ One loop for every mode:
 | closed | yes     | yes       | the estimate      | the controller's command    |
 | oracle | yes     | yes       | the true state    | the controller's command    |
 
-Time runs in controller periods (10 ms at 100 Hz): JSBSim steps through the period at 1 kHz,
-applying every command whose delay has passed; then each sensor emits the samples of the period
-from the truth rows (sim.sensors.stream: the same samples, bit for bit, as sampling the whole
-record afterwards); the estimator steps once per 1 ms with the samples that arrived; at the
-period's end the flight computer decides, and the command is queued with its computation delay
-(default one period). Commands never act on the period that produced them.
+Time runs in controller periods (10 ms at 100 Hz): JSBSim steps through the period at 1 kHz
+(TruthFlight.advance), applying every command whose delay has passed; then each sensor emits the
+samples of the period from the truth rows (the same samples, bit for bit, as sampling the whole
+record afterwards) and the estimator steps once per 1 ms with the samples that arrived, both in
+sim.sensor_feed (one compiled call for the common period); at the period's end the flight
+computer decides, and the command is queued with its computation delay (default one period).
+Commands never act on the period that produced them.
 """
 
 from __future__ import annotations
