@@ -129,6 +129,7 @@ class _CompiledState:
 
     entry_kind = COMPILED_FLIGHT
     constants: np.ndarray
+    entry_checked = False     # made through compiled_entry (the Sample path's imu_steps also makes one)
 
     def __init__(self, q, scalars, accel_last, gyro_last, baro_state, gyro_bias):
         o_q, o_sc, o_al, o_gl, o_baro, o_bias, size = imu_kernel.memory_layout(len(baro_state))
@@ -278,17 +279,22 @@ class FlightEstimator:
         columns of `compiled_baro_ids`), which is what `step` would get as [accel, gyro,
         barometers...]. The caller runs the kernel and hands its result to `compiled_exit`."""
         live = self._compiled
-        if live is not None:          # no Python step since the last compiled call: nothing else changed
+        if live is not None and live.entry_checked:
+            # checked when made, and no Python step since (a step leaves the compiled state): the
+            # checks below still hold
             return live.entry_kind, self.core.x, self.core.P, live.memory, live.constants
         plan = self._imu_plan if self.compiled_imu_steps else None
         if (plan is None or self.sensors[plan.accel_id].dropped
                 or any(self.sensors[sid].dropped for sid in plan.baro_ids)):
             return None
         if self.launch_time_s is None and self.phase == "pad":
-            return (COMPILED_PAD, *self._pad_args(plan))
-        if self.launch_time_s is None or self.phase not in ("boost", "coast"):
+            entry = (COMPILED_PAD, *self._pad_args(plan))
+        elif self.launch_time_s is None or self.phase not in ("boost", "coast"):
             return None
-        return (COMPILED_FLIGHT, *self._compiled_args(plan))
+        else:
+            entry = (COMPILED_FLIGHT, *self._compiled_args(plan))
+        self._compiled.entry_checked = True
+        return entry
 
     def _pad_args(self, plan: "_ImuPlan") -> tuple:
         """The pad kernel's arguments (estimator.pad_kernel), its state made from Python's on the
@@ -836,6 +842,7 @@ class _PadState:
 
     SPARE_BLOCKS = 64        # calibration blocks the kernel may open before Python takes over
     entry_kind = COMPILED_PAD
+    entry_checked = False
 
     def __init__(self, est: "FlightEstimator", plan: "_ImuPlan"):
         pk, cfg = pad_kernel, est.config

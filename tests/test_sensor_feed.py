@@ -65,3 +65,21 @@ def test_noise_planned_on_in_flight_gives_the_same_flight(tell, monkeypatch):
         for name, values in columns.items():
             assert np.array_equal(replanned.samples[sid][name], values, equal_nan=True), (sid, name)
     assert replanned.faults.keys() == whole.faults.keys()
+
+
+def test_a_dispersed_flight_whose_gate_drops_a_barometer_flies_the_same(monkeypatch):
+    """Campaign flight 3 (default dispersions, seed 1): baro1, a plain sensor, is rejected at the
+    gate 41 times and dropped for a while. While it is dropped its samples must go to the Python
+    steps; a compiled entry reused past the drop once fed them to the kernel (0.03 m of apogee)."""
+    from sim.campaign import CampaignSpec, fly_flight
+    from sim.dispersions import load_dispersions
+    from sim.model_files import DEFAULT_ROCKET
+
+    spec = CampaignSpec(str(DEFAULT_ROCKET), str(DEFAULT_SUITE), "ekf", None, "predictive", 100.0, 0.8,
+                        load_dispersions(), seed=1, with_oracle=False)
+    fast = fly_flight(spec, 3)
+    monkeypatch.setattr(SensorFeed, "arrays_to_compiled_steps", False)
+    reference = fly_flight(spec, 3)
+    assert fast["status"] == reference["status"] == "ok"
+    for key in ("apogee_agl_m", "points", "alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps"):
+        assert fast[key] == reference[key], key
