@@ -88,7 +88,10 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     flight = TruthFlight(jsbsim_root, model_name, scenario)
     if mode == "truth":
         while not flight.finished:
-            flight.step(brake_policy(flight.time_s, flight.events) if brake_policy is not None else None)
+            if brake_policy is None:
+                flight.advance(1000)
+                continue
+            flight.step(brake_policy(flight.time_s, flight.events))
         return LoopResult(flight.record(), None, {})
 
     dt = scenario.dt_s

@@ -520,6 +520,8 @@ def fly_truth(jsbsim_root, model_name: str, scenario: TruthScenario, brake_polic
     """Fly from the pad to apogee (plus `time_after_apogee_s`) with an optional brake policy."""
     flight = TruthFlight(jsbsim_root, model_name, scenario)
     while not flight.finished:
-        command = brake_policy(flight.time_s, flight.events) if brake_policy is not None else None
-        flight.step(command)
+        if brake_policy is None:
+            flight.advance(1000)            # the same steps, in TruthFlight's own loop
+            continue
+        flight.step(brake_policy(flight.time_s, flight.events))
     return flight.record()
