@@ -30,7 +30,9 @@ class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line and exit status 2."""
 
     def error(self, message: str):  # noqa: D401 - argparse's signature
-        sys.stderr.write(f"tellsim: error: {message} (see 'tellsim {self.prog.split()[-1]} --help')\n")
+        words = self.prog.split()        # "tellsim" or "tellsim fly"
+        hint = f"tellsim {words[-1]} --help" if len(words) > 1 else "tellsim --help"
+        sys.stderr.write(f"tellsim: error: {message} (see '{hint}')\n")
         sys.exit(EXIT_BAD_INPUT)
 
 
