@@ -1,5 +1,9 @@
 """The flight computer's state estimators (never imports `sim`)."""
 
-from estimator.numba_cache import configure as _configure_numba_cache
+from estimator.blas_threads import limit as _limit_blas_threads
+
+_limit_blas_threads()
+
+from estimator.numba_cache import configure as _configure_numba_cache  # noqa: E402
 
 _configure_numba_cache()

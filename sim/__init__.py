@@ -3,6 +3,10 @@
 The flight computer lives in `estimator/` and `airbrake/` and never imports this package.
 """
 
-from estimator.numba_cache import configure as _configure_numba_cache
+from estimator.blas_threads import limit as _limit_blas_threads
+
+_limit_blas_threads()
+
+from estimator.numba_cache import configure as _configure_numba_cache  # noqa: E402
 
 _configure_numba_cache()
