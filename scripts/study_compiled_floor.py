@@ -17,7 +17,7 @@ of N runs in one process:
    - 10 Kalman steps on (h, v, a_offset): predict with the accelerometer as input, P = Ad P Ad^T + Q,
      and one scalar barometer update per period;
    - the closed-form apogee, and a 12-step bisection for the deployment that puts it on target.
-3. Case 1 with all 30 truth properties read each step, as the truth record reads them today.
+3. Case 1 with all 32 truth properties read each step, as the truth record reads them today.
 
     .venv/bin/python scripts/study_compiled_floor.py [--runs 5]
 """
@@ -125,7 +125,7 @@ def main() -> None:
     reads_floor(IMU_PROPERTIES[:1] * 7, period)       # compiles the kernel before any timing
     cases = {"JSBSim + the IMU's 7 reads": lambda: reads_floor(IMU_PROPERTIES),
              "  + a compiled flight computer per 10 ms": lambda: reads_floor(IMU_PROPERTIES, period),
-             "JSBSim + all 30 truth reads": lambda: reads_floor(READ_PROPERTIES)}
+             "JSBSim + all 32 truth reads": lambda: reads_floor(READ_PROPERTIES)}
     ratios: dict[str, list[float]] = {label: [] for label in cases}
     alone = []
     for _ in range(args.runs):
