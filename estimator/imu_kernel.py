@@ -93,11 +93,6 @@ SCALAR_FIELDS = ('dt', 'r_accel_boost', 'r_accel_coast', 'g0', 'gate_nis', 'acce
 assert set(SCALAR_FIELDS) | set(MATRIX_FIELDS) == set(ImuConstants._fields)
 
 
-def pack(c: ImuConstants) -> tuple:
-    """The constants as imu_steps' c_ arguments."""
-    return (np.array([float(getattr(c, name)) for name in SCALAR_FIELDS]),
-            *(np.ascontiguousarray(getattr(c, name), dtype=float) for name in MATRIX_FIELDS))
-
 
 # per barometer, rows of `baro_state`
 (BARO_LAST_T, BARO_REPEATS, BARO_USED, BARO_LAST_ACCEPT, BARO_LAST_P, BARO_LAST_T_K, BARO_P0, N_BARO) = range(8)
@@ -151,7 +146,8 @@ def imu_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, baro_present, x
     baro_present[k, j]. `q`, `scalars`, `accel_last`, `gyro_last` (the last sample values) and
     `baro_state` (rows BARO_*) are updated in place; row k of x_out, var_out (P's diagonal),
     ratio_out and ratio_height_out (test ratios) and baro_used_out gets step k. The c_ arguments
-    are the flight's constants (ImuConstants), as `pack` gives them."""
+    are the flight's constants (ImuConstants), as imu_steps_in_memory unpacks them from
+    pack_constants' array."""
     c_dt = c_scalars[0]
     c_r_accel_boost = c_scalars[1]
     c_r_accel_coast = c_scalars[2]
@@ -329,7 +325,8 @@ def memory_layout(n_baro):
 
 def pack_constants(c: ImuConstants) -> np.ndarray:
     """The constants as one array: SCALAR_FIELDS, then each of MATRIX_FIELDS flattened."""
-    return np.concatenate([pack(c)[0]] + [np.ravel(getattr(c, name)).astype(float) for name in MATRIX_FIELDS])
+    return np.concatenate([np.array([float(getattr(c, name)) for name in SCALAR_FIELDS])]
+                          + [np.ravel(getattr(c, name)).astype(float) for name in MATRIX_FIELDS])
 
 
 def log_width(n, n_baro):

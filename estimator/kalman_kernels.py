@@ -19,24 +19,21 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
-def _mat_vec(M, v):
-    """M v, each row summed in index order."""
-    out = np.empty(M.shape[0])
+@njit(cache=True, inline="always")
+def _mat_vec_into(M, v, out):
+    """out = M v, each row summed in index order."""
     for i in range(M.shape[0]):
         acc = 0.0
         for j in range(len(v)):
             acc += M[i, j] * v[j]
         out[i] = acc
-    return out
 
 
-@njit(cache=True)
-def _mat_mat(A, B, b_transposed):
-    """A B, or A B^T when b_transposed, each entry summed in index order."""
+@njit(cache=True, inline="always")
+def _mat_mat_into(A, B, b_transposed, out):
+    """out = A B, or A B^T when b_transposed, each entry summed in index order."""
     rows, inner = A.shape
     cols = B.shape[0] if b_transposed else B.shape[1]
-    out = np.empty((rows, cols))
     for i in range(rows):
         for j in range(cols):
             acc = 0.0
@@ -47,6 +44,19 @@ def _mat_mat(A, B, b_transposed):
                 for k in range(inner):
                     acc += A[i, k] * B[k, j]
             out[i, j] = acc
+
+
+@njit(cache=True)
+def _mat_vec(M, v):
+    out = np.empty(M.shape[0])
+    _mat_vec_into(M, v, out)
+    return out
+
+
+@njit(cache=True)
+def _mat_mat(A, B, b_transposed):
+    out = np.empty((A.shape[0], B.shape[0] if b_transposed else B.shape[1]))
+    _mat_mat_into(A, B, b_transposed, out)
     return out
 
 
@@ -91,33 +101,16 @@ def update_scalar(x, P, nu, s, Pc):
 # -- the same steps into buffers the caller owns (no allocation: the compiled loops of
 #    estimator.imu_kernel and estimator.pad_kernel run them ten times a period) ----------------
 @njit(cache=True, inline="always")
-def _mat_vec_into(M, v, out):
-    """out = M v, each row summed in index order (as _mat_vec)."""
-    for i in range(M.shape[0]):
-        acc = 0.0
-        for j in range(len(v)):
-            acc += M[i, j] * v[j]
-        out[i] = acc
-
-
-@njit(cache=True, inline="always")
 def predict_into(x, P, Ad, GQG, x_out, P_out, AP):
     """`predict` without input into x_out, P_out; AP is scratch (n x n). The same sums in the same
     order: x_out = Ad x, AP = Ad P, P_out = AP Ad^T + GQG."""
     n = len(x)
     _mat_vec_into(Ad, x, x_out)
+    _mat_mat_into(Ad, P, False, AP)
+    _mat_mat_into(AP, Ad, True, P_out)
     for i in range(n):
         for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += Ad[i, k] * P[k, j]
-            AP[i, j] = acc
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += AP[i, k] * Ad[j, k]
-            P_out[i, j] = acc + GQG[i, j]
+            P_out[i, j] = P_out[i, j] + GQG[i, j]
 
 
 @njit(cache=True, inline="always")

@@ -82,9 +82,9 @@ class SensorFeed:
         self.recorder = recorder
         # rows before a period's first that a window needs: the sensor's latency, plus the bracket
         # of the first sample and the accelerometer's backward difference
-        self.history_rows = _history_rows([s.sensor.spec.latency_s for s in streams], dt_s)
-        self._bank_history_rows = _history_rows([s.sensor.spec.latency_s for s in streams if is_plain(s)], dt_s)
         plain = [is_plain(s) for s in streams]
+        self.history_rows = _history_rows([s.sensor.spec.latency_s for s in streams], dt_s)
+        self._bank_history_rows = _history_rows([s.sensor.spec.latency_s for s, p in zip(streams, plain) if p], dt_s)
         self.bank = SensorBank([s for s, p in zip(streams, plain) if p])
         self._slot = {}                  # suite index -> bank index, for the plain sensors
         for i, p in enumerate(plain):

@@ -117,7 +117,7 @@ def euler_zyx_to_quaternion(phi, theta, psi):
 _FAST_COLUMNS = ("time_s", "specific_force_x_mps2", "specific_force_y_mps2", "specific_force_z_mps2",
                  "p_rad_s", "q_rad_s", "r_rad_s", "mass_kg", "cg_x_m", "thrust_n", "pressure_pa", "temperature_k",
                  "mach", "dynamic_pressure_pa", "pitch_from_vertical_deg")
-SENSOR_COLUMNS = _FAST_COLUMNS         # the rows of TruthFlight.sensor_columns
+SENSOR_COLUMNS = _FAST_COLUMNS         # the rows sensor_columns_kernel gives
 sensor_columns_kernel = _sensor_columns   # for compiled callers (TruthFlight.raw_window gives its arguments)
 _FAST_RAW = np.array([_I[name] for name in (
     "simulation/sim-time-sec", "forces/fbx-total-lbs", "forces/fby-total-lbs", "forces/fbz-total-lbs",
@@ -344,7 +344,8 @@ class TruthFlight:
     def window(self, start_row: int, sensor_columns: np.ndarray | None = None) -> TruthRecord:
         """The rows from start_row to now as a TruthRecord (what the closed loop's sensors read).
         Its columns are converted when first read: a window's readers need about half of them.
-        `sensor_columns`, if given, is `self.sensor_columns(start_row)`, already computed."""
+        `sensor_columns`, if given, are these rows' SENSOR_COLUMNS, already computed
+        (sensor_columns_kernel on raw_window's rows)."""
         self._store()
         start = max(0, min(start_row, self._n - 1))
         events = dict(self.events)
@@ -360,14 +361,6 @@ class TruthFlight:
         self._store()
         start = max(0, min(start_row, self._n - 1))
         return self._raw[start: self._n], (_FAST_RAW, self._ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
-
-    def sensor_columns(self, start_row: int) -> np.ndarray:
-        """The SENSOR_COLUMNS of the rows from start_row to now (as `window` clips it), one row
-        per column: what every IMU and barometer reads, in one compiled pass."""
-        self._store()
-        start = max(0, min(start_row, self._n - 1))
-        return _sensor_columns(self._raw[start: self._n], _FAST_RAW, self._ignition_sim_time_s, M_PER_FT,
-                               KG_PER_SLUG, N_PER_LBF)
 
     def _columns(self, raw: np.ndarray, events: dict) -> "_Conversion":
         return _Conversion(raw, self.rocket.pad_reference, self._ignition_sim_time_s, events)

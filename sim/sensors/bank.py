@@ -30,7 +30,7 @@ from sim.truth import SENSOR_COLUMNS
 
 ACCEL, GYRO, BARO = 0, 1, 2
 _KIND = {Accelerometer: ACCEL, Gyroscope: GYRO, Barometer: BARO}
-# the rows of TruthFlight.sensor_columns the kernels read
+# the rows of sim.truth.sensor_columns_kernel the kernels read
 (_T, _FX, _FY, _FZ, _P, _Q, _R, _CG, _PRESSURE, _TEMPERATURE, _MACH, _QBAR, _PITCH) = (SENSOR_COLUMNS.index(name) for name in (
     "time_s", "specific_force_x_mps2", "specific_force_y_mps2", "specific_force_z_mps2", "p_rad_s", "q_rad_s",
     "r_rad_s", "cg_x_m", "pressure_pa", "temperature_k", "mach", "dynamic_pressure_pa", "pitch_from_vertical_deg"))
