@@ -164,7 +164,7 @@ def main() -> None:
     print(f"JSBSim stepping alone                   {t_alone:8.3f} s  {1e6 * t_alone / steps:6.2f} us/step"
           f"  (median of {args.runs})")
     print(f"closed loop                             {statistics.median(loop):8.3f} s")
-    print(f"cost ratio closed loop / JSBSim         {statistics.median(l / a for l, a in zip(loop, alone)):8.1f}"
+    print(f"cost ratio closed loop / JSBSim         {statistics.median(l / a for l, a in zip(loop, alone)):8.2f}"
           "   (target <= 2)")
     print("\nwhere the closed loop's time goes, in units of JSBSim alone (timers, median of the runs):")
     for label in shares[0]:

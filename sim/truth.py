@@ -26,6 +26,7 @@ Columns of a `TruthRecord` (each a NumPy array, SI units in the names):
 from __future__ import annotations
 
 import math
+import struct
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -58,7 +59,6 @@ BrakePolicy = Callable[[float, dict], "float | None"]
 # Burnout: thrust has fallen below this after ignition. JSBSim's table tail decays exponentially
 # (thrust is linear in propellant burned over the last row), so exact zero is never reached.
 BURNOUT_THRUST_N = 1.0
-STORE_EVERY_ROWS = 50      # rows read are kept as lists at most this long (many lists cost the GC)
 
 
 @njit(cache=True)
@@ -90,6 +90,32 @@ def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_
         out[13, k] = row[columns[13]]
         out[14, k] = 90.0 - row[columns[14]] * (180.0 / math.pi)
     return out
+
+
+@njit(cache=True)
+def _scan_events(raw, first, stop, ignition_sim_time_s, n_per_lbf, thrust_seen, burnt_out, apogee_s, end_after_apogee_s):
+    """TruthFlight.step's per-step checks over rows first..stop-1 of raw, in one pass: a NaN height
+    stops the scan; thrust at or above BURNOUT_THRUST_N is seen, and the first row below it after
+    that is burnout; the first row after burnout with v_down >= 0 is apogee; the flight ends at
+    the first row with t >= apogee + end_after_apogee_s. Returns (rows kept, NaN row or -1,
+    thrust_seen, burnt_out, burnout time or NaN, apogee time or NaN)."""
+    burnout_s = math.nan
+    for k in range(first, stop):
+        row = raw[k]
+        t = row[_SIM_TIME] - ignition_sim_time_s
+        if not math.isfinite(row[_H_SL]):
+            return k + 1 - first, k, thrust_seen, burnt_out, burnout_s, apogee_s
+        if not burnt_out:
+            if row[_THRUST] * n_per_lbf >= BURNOUT_THRUST_N:
+                thrust_seen = True
+            elif thrust_seen:
+                burnt_out = True
+                burnout_s = t
+        if burnt_out and math.isnan(apogee_s) and row[_V_DOWN] >= 0.0:
+            apogee_s = t
+        if not math.isnan(apogee_s) and t >= apogee_s + end_after_apogee_s:
+            return k + 1 - first, -1, thrust_seen, burnt_out, burnout_s, apogee_s
+    return stop - first, -1, thrust_seen, burnt_out, burnout_s, apogee_s
 
 
 @njit(cache=True)
@@ -189,8 +215,11 @@ class TruthFlight:
         )
         n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / scenario.dt_s)) + 2
         self._raw = np.empty((n_max, N_RAW))
-        self._unstored: list[list[float]] = []     # rows read but not yet in _raw
-        self._stored = 0
+        # each step's row goes straight into _raw: one struct.pack_into of the values read (a
+        # numpy assignment per row, or lists stored a period at a time, cost twice as much)
+        self._raw_bytes = memoryview(self._raw).cast("B")
+        self._pack_row = struct.Struct(f"{N_RAW}d").pack_into
+        self._row_bytes = 8 * N_RAW
         self._n = 0
         self._ignition_sim_time_s = self.rocket.start_time_s + scenario.pad_time_s
         self.events: dict[str, float] = {}
@@ -212,10 +241,8 @@ class TruthFlight:
                 f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"
             )
         values = self.rocket.read()
-        self._unstored.append(values)      # into _raw by _store(), a period at a time: one numpy call
+        self._pack_row(self._raw_bytes, self._n * self._row_bytes, *values)
         self._n += 1
-        if len(self._unstored) >= STORE_EVERY_ROWS:
-            self._store()
         self._time_s = values[_SIM_TIME] - self._ignition_sim_time_s
         if not math.isfinite(values[_H_SL]):
             raise TellsimError(f"JSBSim state became NaN at t = {self.time_s:.3f} s")
@@ -275,65 +302,62 @@ class TruthFlight:
         return None
 
     def _advance_plain(self, steps: int, commands, half_step: float) -> int:
-        """`advance` off the rail: fdm.run(), the reads and the event checks inline, the flight's
-        counters in locals (written back however the loop ends)."""
+        """`advance` off the rail, in runs of steps between brake commands: each step is fdm.run()
+        and its row packed into _raw, nothing else; the events, the NaN check and the flight's end
+        are then found in the run's rows (_scan_rows). A run that passes the flight's end is cut
+        back to it (the record ends where step-by-step would have stopped; JSBSim, already past
+        it, is not stepped again)."""
         run, getters = self.rocket.stepper()
-        raw, unstored = self._raw, self._unstored
-        capacity = len(raw)
-        ignition = self._ignition_sim_time_s
-        end_after_apogee = self.scenario.time_after_apogee_s - 1e-9
-        n, thrust_seen, burnt_out, apogee = self._n, self._thrust_seen, self._burnt_out, self._apogee_time_s
+        pack, buffer, row_bytes = self._pack_row, self._raw_bytes, self._row_bytes
+        dt = self.scenario.dt_s
         done = 0
-        try:
-            while done < steps:
-                if commands is not None and (commands or self._command != self._applied):
-                    command = self._due_command(commands, half_step)
-                    if command is not None:
-                        self.rocket.set_brake_command(command)
+        while done < steps and not self.finished:
+            if commands is not None:
+                command = self._due_command(commands, half_step)
+                if command is not None:
+                    self.rocket.set_brake_command(command)
+            n = self._n
+            todo = steps - done
+            if commands:     # up to the step before the next command can be due (checked then, as above)
+                todo = min(todo, max(1, int((commands[0][0] - half_step - self._time_s) / dt)))
+            if n + todo > len(self._raw):
+                raise TellsimError(f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s "
+                                   "after ignition")
+            offset = n * row_bytes
+            for _ in range(todo):
                 if not run():
                     raise TellsimError("JSBSim stopped the simulation unexpectedly")
-                if n >= capacity:
-                    raise TellsimError(f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s "
-                                       "after ignition")
-                values = [g() for g in getters]
-                unstored.append(values)
-                n += 1
-                if len(unstored) >= STORE_EVERY_ROWS:
-                    self._n = n
-                    self._store()
-                    unstored = self._unstored
-                t = self._time_s = values[_SIM_TIME] - ignition
-                if not math.isfinite(values[_H_SL]):
-                    raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
-                done += 1
-                if not burnt_out:
-                    if values[_THRUST] * N_PER_LBF >= BURNOUT_THRUST_N:
-                        thrust_seen = True
-                    elif thrust_seen:
-                        burnt_out = True
-                        self.events["burnout_time_s"] = t
-                if burnt_out and apogee is None and values[_V_DOWN] >= 0.0:
-                    apogee = t
-                    self.events["apogee_time_s"] = t
-                if apogee is not None and t >= apogee + end_after_apogee:
-                    break
-        finally:
-            self._n, self._thrust_seen, self._burnt_out, self._apogee_time_s = n, thrust_seen, burnt_out, apogee
+                pack(buffer, offset, *[g() for g in getters])
+                offset += row_bytes
+            done += self._scan_rows(n, n + todo)
         return done
+
+    def _scan_rows(self, first: int, stop: int) -> int:
+        """Take the rows first..stop-1 just stepped: the NaN check, burnout and apogee as `step`
+        finds them, the end of the flight (rows past it dropped). Returns the rows kept."""
+        state = _scan_events(self._raw, first, stop, self._ignition_sim_time_s, N_PER_LBF, self._thrust_seen, self._burnt_out,
+                             math.nan if self._apogee_time_s is None else self._apogee_time_s,
+                             self.scenario.time_after_apogee_s - 1e-9)
+        kept, nan_row, self._thrust_seen, self._burnt_out, burnout_s, apogee_s = state
+        if nan_row >= 0:
+            self._n = nan_row + 1
+            t = self._raw[nan_row, _SIM_TIME] - self._ignition_sim_time_s
+            raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
+        if math.isfinite(burnout_s):
+            self.events["burnout_time_s"] = burnout_s
+        if math.isfinite(apogee_s) and self._apogee_time_s is None:
+            self._apogee_time_s = apogee_s
+            self.events["apogee_time_s"] = apogee_s
+        self._n = first + kept
+        self._time_s = self._raw[self._n - 1, _SIM_TIME] - self._ignition_sim_time_s
+        return kept
 
     @property
     def finished(self) -> bool:
         t_apogee = self._apogee_time_s
         return t_apogee is not None and self._time_s >= t_apogee + self.scenario.time_after_apogee_s - 1e-9
 
-    def _store(self) -> None:
-        if self._unstored:
-            self._raw[self._stored: self._n] = self._unstored
-            self._stored = self._n
-            self._unstored = []
-
     def record(self) -> TruthRecord:
-        self._store()
         events = dict(self.events)
         return TruthRecord(self._columns(self._raw[: self._n], events).all(), events, self.scenario.dt_s)
 
@@ -346,7 +370,6 @@ class TruthFlight:
         Its columns are converted when first read: a window's readers need about half of them.
         `sensor_columns`, if given, are these rows' SENSOR_COLUMNS, already computed
         (sensor_columns_kernel on raw_window's rows)."""
-        self._store()
         start = max(0, min(start_row, self._n - 1))
         events = dict(self.events)
         conversion = self._columns(self._raw[start: self._n], events)
@@ -358,7 +381,6 @@ class TruthFlight:
         """The raw rows from start_row to now (as `window` clips them) and what turns them into the
         SENSOR_COLUMNS: (rows, (raw indices, ignition sim time, m/ft, kg/slug, N/lbf)), the
         arguments of sensor_columns_kernel after the rows."""
-        self._store()
         start = max(0, min(start_row, self._n - 1))
         return self._raw[start: self._n], (_FAST_RAW, self._ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
 

@@ -1,0 +1,107 @@
+"""TruthFlight.advance (runs of fdm.run() between brake commands, events found in the rows
+afterwards) against stepping one step at a time (TruthFlight.step, JsbsimRocket.step), and the
+per-row event rules on rows made up by hand."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.errors import TellsimError
+from sim.jsbsim_adapter import N_PER_LBF, READ_PROPERTIES
+from sim.scenario import truth_scenario
+from sim.truth import TruthFlight, _scan_events
+
+REPO = Path(__file__).resolve().parent.parent
+COL = {name: i for i, name in enumerate(READ_PROPERTIES)}
+
+
+def brake_commands(dt_s: float) -> list[tuple[float, float]]:
+    """Commands every 7 steps from 4 s on (so they fall inside the 10-step runs), deployment
+    going up and down."""
+    return [(4.0 + 7 * k * dt_s, 0.5 + 0.5 * math.sin(0.05 * k)) for k in range(1500)]
+
+
+def test_advance_in_runs_equals_stepping_one_step_at_a_time(tell):
+    scenario = truth_scenario(tell, time_after_apogee_s=0.0123)
+    dt = scenario.dt_s
+    commands = brake_commands(dt)
+
+    by_runs = TruthFlight(REPO, "tell", scenario)
+    queue = deque(commands)
+    while not by_runs.finished:
+        by_runs.advance(10, queue)
+
+    by_steps = TruthFlight(REPO, "tell", scenario)
+    left = deque(commands)
+    held = None
+    while not by_steps.finished:
+        due = None
+        while left and left[0][0] <= by_steps.time_s + 0.5 * dt + 1e-9:
+            due = left.popleft()[1]
+        if due is not None and due != held:
+            held = due
+            by_steps.step(due)
+        else:
+            by_steps.step()
+
+    a, b = by_runs.record(), by_steps.record()
+    assert a.events == b.events
+    assert set(a.events) >= {"burnout_time_s", "apogee_time_s", "rail_exit_time_s"}
+    assert a.events["apogee_time_s"] + 0.0123 - 1e-9 <= a.columns["time_s"][-1] < a.events["apogee_time_s"] + 0.0123 + dt
+    assert np.max(a.columns["airbrake_cmd"]) > 0.9      # the commands did reach JSBSim
+    for name in a.columns:
+        assert np.array_equal(a.columns[name], b.columns[name], equal_nan=True), name
+
+
+def rows(thrust_lbf, v_down_fps, h_m=None, t0=10.0, dt=0.001) -> np.ndarray:
+    n = len(thrust_lbf)
+    raw = np.zeros((n, len(READ_PROPERTIES)))
+    raw[:, COL["simulation/sim-time-sec"]] = t0 + dt * np.arange(1, n + 1)
+    raw[:, COL["propulsion/engine/thrust-lbs"]] = thrust_lbf
+    raw[:, COL["velocities/v-down-fps"]] = v_down_fps
+    raw[:, COL["position/h-sl-meters"]] = 1000.0 if h_m is None else h_m
+    return raw
+
+
+def test_event_rules_on_made_up_rows():
+    one_newton_lbf = 1.0 / N_PER_LBF
+    thrust = [0.0, 0.0, 2.0, 300.0, 1.5 * one_newton_lbf, 0.9 * one_newton_lbf, 0.0, 0.0, 0.0, 0.0]
+    v_down = [0.0, 0.0, -1.0, -50.0, -40.0, -3.0, -1.0, 0.5, 1.0, 2.0]
+    raw = rows(thrust, v_down)
+    # all at once: burnout at row 5 (first below 1 N after thrust was seen), apogee at row 7
+    kept, nan_row, seen, burnt, burnout_s, apogee_s = _scan_events(raw, 0, 10, 10.0, N_PER_LBF, False, False,
+                                                                   math.nan, 0.0015)
+    assert (nan_row, seen, burnt) == (-1, True, True)
+    assert burnout_s == pytest.approx(0.006) and apogee_s == pytest.approx(0.008)
+    assert kept == 10     # the flight ends at t >= apogee + 1.5 ms: row 9 (t = 10 ms)
+    kept_short = _scan_events(raw, 0, 10, 10.0, N_PER_LBF, False, False, math.nan, 0.0)[0]
+    assert kept_short == 8   # ends on the apogee row itself
+
+    # in two pieces, the state carried over, the same events
+    first = _scan_events(raw, 0, 4, 10.0, N_PER_LBF, False, False, math.nan, 0.0)
+    assert first == (4, -1, True, False, first[4], first[5]) and math.isnan(first[4]) and math.isnan(first[5])
+    second = _scan_events(raw, 4, 10, 10.0, N_PER_LBF, True, False, math.nan, 0.0)
+    assert second[0] == 4 and second[4] == pytest.approx(0.006) and second[5] == pytest.approx(0.008)
+
+    # ascending before any thrust: no burnout, so no apogee either
+    none = _scan_events(rows([0.0] * 5, [1.0] * 5), 0, 5, 10.0, N_PER_LBF, False, False, math.nan, 0.0)
+    assert none[:4] == (5, -1, False, False) and math.isnan(none[5])
+
+    # a NaN height stops the scan at its row
+    h = np.full(10, 1000.0)
+    h[3] = math.nan
+    assert _scan_events(rows(thrust, v_down, h), 0, 10, 10.0, N_PER_LBF, False, False, math.nan, 0.0)[:2] == (4, 3)
+
+
+def test_a_flight_too_short_to_reach_apogee_is_a_clear_error(tell):
+    flight = TruthFlight(REPO, "tell", truth_scenario(tell, max_time_s=5.0))
+    with pytest.raises(TellsimError, match="did not reach apogee within max_time_s = 5.0 s"):
+        while not flight.finished:
+            flight.advance(10)
+    assert 4.9 < flight.time_s <= 5.0 + 1e-9        # every row it could hold was flown and kept
+    assert len(flight.record()) == flight.rows
