@@ -127,14 +127,21 @@ class LaunchConditions(LaunchSite):
         return np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), -math.sin(el)])
 
 
-def local_ned_m(lat0_rad: float, lon0_rad: float, h0_m: float, lat_rad, lon_rad, h_m):
-    """North, east, down of a point relative to a reference, on WGS84 (local tangent, small offsets)."""
+def ned_factors(lat0_rad: float, h0_m: float) -> tuple[float, float, float]:
+    """(metres north per radian of latitude, metres east per radian of longitude before the
+    cos(latitude) factor, cos(latitude)) at a reference point on WGS84 (local_ned_m's factors)."""
     s = math.sin(lat0_rad)
     w = math.sqrt(1.0 - WGS84_E2 * s * s)
     r_meridian = WGS84_A_M * (1.0 - WGS84_E2) / w**3
     r_normal = WGS84_A_M / w
-    north = (np.asarray(lat_rad) - lat0_rad) * (r_meridian + h0_m)
-    east = (np.asarray(lon_rad) - lon0_rad) * (r_normal + h0_m) * math.cos(lat0_rad)
+    return r_meridian + h0_m, r_normal + h0_m, math.cos(lat0_rad)
+
+
+def local_ned_m(lat0_rad: float, lon0_rad: float, h0_m: float, lat_rad, lon_rad, h_m):
+    """North, east, down of a point relative to a reference, on WGS84 (local tangent, small offsets)."""
+    north_per_rad, east_per_rad, cos_lat0 = ned_factors(lat0_rad, h0_m)
+    north = (np.asarray(lat_rad) - lat0_rad) * north_per_rad
+    east = (np.asarray(lon_rad) - lon0_rad) * east_per_rad * cos_lat0
     down = -(np.asarray(h_m) - h0_m)
     return north, east, down
 
@@ -159,6 +166,8 @@ class JsbsimRocket:
         self.launch = launch
         self.wind = wind
         self._wind_varies = not wind.is_uniform     # a height profile: written every step
+        towards = math.radians(wind.from_deg) + math.pi   # the direction the air moves, from north
+        self._wind_north_east = (math.cos(towards), math.sin(towards))
         self._fdm = jsbsim.FGFDMExec(str(Path(jsbsim_root).resolve()))
         self._fdm.set_dt(dt_s)  # before load: FCS components cache dt at construction
         if not self._fdm.load_model(model_name):
@@ -209,7 +218,8 @@ class JsbsimRocket:
         self._lon0 = self._getters[2]()
         self._h0 = self._getters[3]()
         self.on_rail = True
-        self._rail_dir = launch.rail_direction_ned
+        self._rail_dir_floats = tuple(float(c) for c in launch.rail_direction_ned)
+        self._ned_factors = ned_factors(self._lat0, self._h0)
         self._rail_forces = [
             pm.get_node(f"forces/fb{a}-{kind}-lbs").get_double_value
             for a in ("x", "y", "z")
@@ -237,15 +247,22 @@ class JsbsimRocket:
 
     # -- stepping ---------------------------------------------------------------------------
     def rail_travel_m(self) -> float:
-        n, e, d = local_ned_m(self._lat0, self._lon0, self._h0, self._getters[1](), self._getters[2](), self._getters[3]())
-        return float(n * self._rail_dir[0] + e * self._rail_dir[1] + d * self._rail_dir[2])
+        """Distance the CG has moved along the rail: local_ned_m from the pad, projected on the rail
+        (its factors kept from the pad: the same arithmetic, in floats rather than arrays)."""
+        lat0, lon0, h0 = self._lat0, self._lon0, self._h0
+        north_per_rad, east_per_rad, cos_lat0 = self._ned_factors
+        north = (self._getters[1]() - lat0) * north_per_rad
+        east = (self._getters[2]() - lon0) * east_per_rad * cos_lat0
+        down = -(self._getters[3]() - h0)
+        d = self._rail_dir_floats
+        return north * d[0] + east * d[1] + down * d[2]
 
     def _apply_rail_force(self, travel: float) -> None:
         f = [g() for g in self._rail_forces]
         fx, fy, fz = f[0] + f[1] + f[2], f[3] + f[4] + f[5], f[6] + f[7] + f[8]
         m_slug = self._getters[13]()
         k = m_slug / self.dt_s * 0.5
-        u, v, w = (g() for g in self._uvw)
+        u, v, w = [g() for g in self._uvw]
         rx = (-fx - k * u) if (fx <= 0.0 and travel <= 1e-4) else 0.0
         self._set["external_reactions/rail/x"](rx)
         self._set["external_reactions/rail/y"](-fy - k * v)
@@ -260,14 +277,19 @@ class JsbsimRocket:
         self._set["simulation/integrator/position/rotational"](1)
 
     def _write_wind(self, height_agl_m: float) -> None:
-        north, east = self.wind.velocity_ne_mps(height_agl_m)
-        self._set["atmosphere/wind-north-fps"](north / M_PER_FT)
-        self._set["atmosphere/wind-east-fps"](east / M_PER_FT)
+        """The wind at a height (Wind.velocity_ne_mps, its direction's cosines kept) into JSBSim."""
+        speed = self.wind.speed_at(height_agl_m)
+        self._set["atmosphere/wind-north-fps"](speed * self._wind_north_east[0] / M_PER_FT)
+        self._set["atmosphere/wind-east-fps"](speed * self._wind_north_east[1] / M_PER_FT)
+
+    def _write_wind_here(self) -> None:
+        """The wind at the CG's height now (what the next step flies through)."""
+        self._write_wind(self._getters[3]() - self._h0 + self.launch.pad_cg_height_m)
 
     def step(self) -> bool:
         """Advance one dt. Returns True on the step the rocket leaves the rail."""
         if self._wind_varies:
-            self._write_wind(self._getters[3]() - self._h0 + self.launch.pad_cg_height_m)
+            self._write_wind_here()
         if not self._fdm.run():
             raise TellsimError("JSBSim stopped the simulation unexpectedly")
         if self.on_rail:
@@ -280,14 +302,16 @@ class JsbsimRocket:
 
     @property
     def plain_stepping(self) -> bool:
-        """True once a step is only fdm.run(): off the rail, with a wind that does not vary with
-        height (then `stepper()` may stand in for `step()`)."""
-        return not self.on_rail and not self._wind_varies
+        """True once a step is only fdm.run(), after writing the wind when it varies with height:
+        off the rail (then `stepper()` may stand in for `step()`)."""
+        return not self.on_rail
 
     def stepper(self):
-        """(run, getters): JSBSim's run() (False: it stopped) and the READ_PROPERTIES getters, for
-        callers that step many times in a row while `plain_stepping` (TruthFlight.advance)."""
-        return self._fdm.run, self._getters
+        """(run, getters, before_run) for callers that step many times in a row while
+        `plain_stepping` (TruthFlight.advance): JSBSim's run() (False: it stopped), the
+        READ_PROPERTIES getters, and what to call before each run() (None: nothing; else it
+        writes the wind at the current height, as `step` does)."""
+        return self._fdm.run, self._getters, (self._write_wind_here if self._wind_varies else None)
 
     # -- reading ----------------------------------------------------------------------------
     def read(self) -> list[float]:

@@ -307,7 +307,7 @@ class TruthFlight:
         are then found in the run's rows (_scan_rows). A run that passes the flight's end is cut
         back to it (the record ends where step-by-step would have stopped; JSBSim, already past
         it, is not stepped again)."""
-        run, getters = self.rocket.stepper()
+        run, getters, before_run = self.rocket.stepper()
         pack, buffer, row_bytes = self._pack_row, self._raw_bytes, self._row_bytes
         dt = self.scenario.dt_s
         done = 0
@@ -324,11 +324,19 @@ class TruthFlight:
                 raise TellsimError(f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s "
                                    "after ignition")
             offset = n * row_bytes
-            for _ in range(todo):
-                if not run():
-                    raise TellsimError("JSBSim stopped the simulation unexpectedly")
-                pack(buffer, offset, *[g() for g in getters])
-                offset += row_bytes
+            if before_run is None:
+                for _ in range(todo):
+                    if not run():
+                        raise TellsimError("JSBSim stopped the simulation unexpectedly")
+                    pack(buffer, offset, *[g() for g in getters])
+                    offset += row_bytes
+            else:
+                for _ in range(todo):
+                    before_run()
+                    if not run():
+                        raise TellsimError("JSBSim stopped the simulation unexpectedly")
+                    pack(buffer, offset, *[g() for g in getters])
+                    offset += row_bytes
             done += self._scan_rows(n, n + todo)
         return done
 

@@ -15,6 +15,7 @@ from sim.errors import TellsimError
 from sim.jsbsim_adapter import N_PER_LBF, READ_PROPERTIES
 from sim.scenario import truth_scenario
 from sim.truth import TruthFlight, _scan_events
+from sim.wind import Wind
 
 REPO = Path(__file__).resolve().parent.parent
 COL = {name: i for i, name in enumerate(READ_PROPERTIES)}
@@ -26,8 +27,11 @@ def brake_commands(dt_s: float) -> list[tuple[float, float]]:
     return [(4.0 + 7 * k * dt_s, 0.5 + 0.5 * math.sin(0.05 * k)) for k in range(1500)]
 
 
-def test_advance_in_runs_equals_stepping_one_step_at_a_time(tell):
-    scenario = truth_scenario(tell, time_after_apogee_s=0.0123)
+@pytest.mark.parametrize("wind", [None, Wind(speed_mps=6.0, from_deg=250.0, profile_exponent=0.15)],
+                         ids=["calm", "wind_growing_with_height"])
+def test_advance_in_runs_equals_stepping_one_step_at_a_time(tell, wind):
+    """advance() writes the height-dependent wind before each run() as step() does."""
+    scenario = truth_scenario(tell, wind=wind, time_after_apogee_s=0.0123)
     dt = scenario.dt_s
     commands = brake_commands(dt)
 
@@ -54,6 +58,8 @@ def test_advance_in_runs_equals_stepping_one_step_at_a_time(tell):
     assert set(a.events) >= {"burnout_time_s", "apogee_time_s", "rail_exit_time_s"}
     assert a.events["apogee_time_s"] + 0.0123 - 1e-9 <= a.columns["time_s"][-1] < a.events["apogee_time_s"] + 0.0123 + dt
     assert np.max(a.columns["airbrake_cmd"]) > 0.9      # the commands did reach JSBSim
+    if wind is not None:     # and so did the wind: stronger aloft than at 10 m
+        assert np.hypot(a.columns["wind_north_mps"][-1], a.columns["wind_east_mps"][-1]) > 1.5 * wind.speed_mps
     for name in a.columns:
         assert np.array_equal(a.columns[name], b.columns[name], equal_nan=True), name
 
