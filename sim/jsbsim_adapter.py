@@ -36,8 +36,9 @@ from sim.jsbsim_build import (
     PROP_QBAR_PA,
     PROP_T,
 )
+from sim.jsbsim_native import NativeStepper, native_stepper
 from sim.rocket import LaunchSite
-from sim.wind import Wind
+from sim.wind import PROFILE_FLOOR_M, Wind
 
 M_PER_FT = 0.3048
 N_PER_LBF = 4.4482216152605
@@ -174,11 +175,13 @@ class JsbsimRocket:
             raise TellsimError(f"JSBSim could not load model {model_name!r} from {jsbsim_root}")
         pm = self._fdm.get_property_manager()
         self._getters = []
+        self._read_nodes = []
         for path in READ_PROPERTIES:
             node = pm.get_node(path)
             if node is None:
                 raise TellsimError(f"JSBSim model {model_name!r} lacks property {path}")
             self._getters.append(node.get_double_value)
+            self._read_nodes.append(node)
         self._nodes = {}
         for path in WRITE_PROPERTIES:
             node = pm.get_node(path)
@@ -235,6 +238,18 @@ class JsbsimRocket:
         for _ in range(int(round(SETTLE_TIME_S / dt_s))):
             self.step()
         self.start_time_s = float(self._getters[0]())
+        self.native, self.native_unavailable = self._native_stepper()
+
+    def _native_stepper(self) -> tuple[NativeStepper | None, str]:
+        """JSBSim stepped from compiled code (sim.jsbsim_native), or (None, why not)."""
+        if not self._wind_varies:
+            return native_stepper(self._fdm, self._read_nodes)
+        wind = self.wind
+        rows = [wind.speed_mps, wind.reference_height_m, wind.profile_exponent, PROFILE_FLOOR_M,
+                *self._wind_north_east, self._h0, self.launch.pad_cg_height_m, M_PER_FT]
+        return native_stepper(self._fdm, self._read_nodes,
+                              (self._nodes["atmosphere/wind-north-fps"], self._nodes["atmosphere/wind-east-fps"]),
+                              self._read_nodes[READ_PROPERTIES.index("position/h-sl-meters")], np.array(rows))
 
     # -- commands ---------------------------------------------------------------------------
     def ignite(self) -> None:

@@ -204,6 +204,16 @@ class TruthRecord:
         return float(self.columns[column][i])
 
 
+def _steps_before(lead_s: float, dt_s: float) -> int:
+    """How many steps, the first starting now, start more than `lead_s` before a command's due
+    time less half a step (step i starts at now + i dt; it is not due while i < lead_s / dt). At
+    least 1; one fewer when lead_s / dt lies within 1e-3 of a whole number, where the rounding of
+    JSBSim's clock could decide (the step after is then checked against the clock itself)."""
+    x = lead_s / dt_s
+    whole = math.floor(x)
+    return max(1, math.ceil(x) if x - whole > 1e-3 else whole)
+
+
 class TruthFlight:
     """Steps one JSBSim flight and records raw truth; `record()` converts it to SI columns."""
 
@@ -302,11 +312,14 @@ class TruthFlight:
         return None
 
     def _advance_plain(self, steps: int, commands, half_step: float) -> int:
-        """`advance` off the rail, in runs of steps between brake commands: each step is fdm.run()
-        and its row packed into _raw, nothing else; the events, the NaN check and the flight's end
-        are then found in the run's rows (_scan_rows). A run that passes the flight's end is cut
-        back to it (the record ends where step-by-step would have stopped; JSBSim, already past
-        it, is not stepped again)."""
+        """`advance` off the rail, in runs of steps between brake commands. A run is JSBSim stepped
+        from compiled code (sim.jsbsim_native: run() and the reads into _raw, the height-dependent
+        wind written before each run() as `step` does), or, where that is not available, the same
+        from Python: fdm.run() and the row packed into _raw. The events, the NaN check and the
+        flight's end are then found in the run's rows (_scan_rows). A run that passes the flight's
+        end is cut back to it (the record ends where step-by-step would have stopped; JSBSim,
+        already past it, is not stepped again)."""
+        native = self.rocket.native
         run, getters, before_run = self.rocket.stepper()
         pack, buffer, row_bytes = self._pack_row, self._raw_bytes, self._row_bytes
         dt = self.scenario.dt_s
@@ -319,25 +332,26 @@ class TruthFlight:
             n = self._n
             todo = steps - done
             if commands:     # up to the step before the next command can be due (checked then, as above)
-                todo = min(todo, max(1, int((commands[0][0] - half_step - self._time_s) / dt)))
+                todo = min(todo, _steps_before(commands[0][0] - half_step - self._time_s, dt))
             if n + todo > len(self._raw):
                 raise TellsimError(f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s "
                                    "after ignition")
-            offset = n * row_bytes
-            if before_run is None:
-                for _ in range(todo):
-                    if not run():
-                        raise TellsimError("JSBSim stopped the simulation unexpectedly")
-                    pack(buffer, offset, *[g() for g in getters])
-                    offset += row_bytes
+            if native is not None:
+                taken = native.run(self._raw, n, todo)
             else:
-                for _ in range(todo):
-                    before_run()
+                taken = 0
+                offset = n * row_bytes
+                while taken < todo:
+                    if before_run is not None:
+                        before_run()
                     if not run():
-                        raise TellsimError("JSBSim stopped the simulation unexpectedly")
+                        break
                     pack(buffer, offset, *[g() for g in getters])
                     offset += row_bytes
-            done += self._scan_rows(n, n + todo)
+                    taken += 1
+            done += self._scan_rows(n, n + taken)
+            if taken < todo and not self.finished:
+                raise TellsimError("JSBSim stopped the simulation unexpectedly")
         return done
 
     def _scan_rows(self, first: int, stop: int) -> int:

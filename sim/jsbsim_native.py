@@ -1,0 +1,184 @@
+"""JSBSim stepped from compiled code: fdm.run() and the truth reads without Python in between.
+
+Stepping JSBSim from Python costs a call per run() and one per property read (about 50 ns each,
+32 reads a step): the truth record alone came to 1.5-1.6x JSBSim's own time, more than the
+closed loop's whole budget of 2x leaves. The jsbsim wheel exports its C++ symbols, so a numba
+kernel can call the very functions the Python methods call:
+
+    fdm.run()                     -> bool   JSBSim::FGFDMExec::Run()
+    node.get_double_value()       -> double SGPropertyNode::getDoubleValue() const
+    node.set_double_value(v)      -> bool   SGPropertyNode::setDoubleValue(double)
+
+each called with the object as its first argument (the Itanium C++ ABI of member functions). The
+objects are the C++ instances behind the Python wrappers: jsbsim 1.3.3's FGFDMExec holds
+`baseptr` and `thisptr` (the same pointer) after the object header; FGPropertyNode holds its
+vtable pointer and then the node (python/jsbsim.pyx.in of the jsbsim 1.3.3 sdist). The same
+functions on the same objects give the same numbers, bit for bit (tests/test_jsbsim_native.py
+flies both ways).
+
+That layout is jsbsim's private business, so `native_stepper` checks everything it relies on
+before a flight uses it, and returns None (the flight steps from Python, as before) when any
+check fails: the jsbsim version the layout was read from, the exported symbols, the object sizes,
+baseptr == thisptr, one vtable for every node, and every node read through the compiled path
+equal to its Python read. TELLSIM_JSBSIM_NATIVE=0 in the environment turns it off.
+
+Function addresses are arguments, not constants, so the cached machine code is valid in every
+process (the library loads at a different address each time).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
+
+LAYOUT_VERSION = "1.3.3"       # the jsbsim release whose Cython object layout this reads
+SYMBOLS = {"run": "_ZN6JSBSim9FGFDMExec3RunEv",                  # bool FGFDMExec::Run()
+           "get": "_ZNK14SGPropertyNode14getDoubleValueEv",      # double SGPropertyNode::getDoubleValue() const
+           "set": "_ZN14SGPropertyNode14setDoubleValueEd"}       # bool SGPropertyNode::setDoubleValue(double)
+FDM_OBJECT_BYTES, NODE_OBJECT_BYTES = 40, 32
+ENV_SWITCH = "TELLSIM_JSBSIM_NATIVE"
+
+# rows of the handles array (uint64)
+H_RUN, H_GET, H_SET, H_FDM, H_WIND_NORTH, H_WIND_EAST, H_HEIGHT = range(7)
+# rows of the wind array (float64): Wind.speed_at and JsbsimRocket._write_wind's arithmetic
+W_SPEED, W_REF_HEIGHT, W_EXPONENT, W_FLOOR, W_NORTH, W_EAST, W_H0, W_PAD_CG, W_M_PER_FT = range(9)
+
+_BYTE_PTR = ir.IntType(8).as_pointer()
+
+
+@intrinsic
+def _call_bool(typingctx, function, instance):
+    """bool function(instance*): a C++ member function returning bool, at a runtime address."""
+    def codegen(context, builder, signature, args):
+        fn_type = ir.FunctionType(ir.IntType(8), [_BYTE_PTR])
+        fn = builder.inttoptr(args[0], fn_type.as_pointer())
+        result = builder.call(fn, [builder.inttoptr(args[1], _BYTE_PTR)])
+        return builder.icmp_unsigned("!=", builder.and_(result, ir.Constant(ir.IntType(8), 1)),
+                                     ir.Constant(ir.IntType(8), 0))
+    return types.boolean(types.uint64, types.uint64), codegen
+
+
+@intrinsic
+def _call_double(typingctx, function, instance):
+    """double function(instance*)."""
+    def codegen(context, builder, signature, args):
+        fn_type = ir.FunctionType(ir.DoubleType(), [_BYTE_PTR])
+        fn = builder.inttoptr(args[0], fn_type.as_pointer())
+        return builder.call(fn, [builder.inttoptr(args[1], _BYTE_PTR)])
+    return types.float64(types.uint64, types.uint64), codegen
+
+
+@intrinsic
+def _call_set_double(typingctx, function, instance, value):
+    """bool function(instance*, double), its result ignored (SGPropertyNode::setDoubleValue)."""
+    def codegen(context, builder, signature, args):
+        fn_type = ir.FunctionType(ir.IntType(8), [_BYTE_PTR, ir.DoubleType()])
+        fn = builder.inttoptr(args[0], fn_type.as_pointer())
+        builder.call(fn, [builder.inttoptr(args[1], _BYTE_PTR), args[2]])
+        return context.get_dummy_value()
+    return types.none(types.uint64, types.uint64, types.float64), codegen
+
+
+@njit(cache=True)
+def run_steps(handles, nodes, raw, first_row, steps, wind_varies, wind):
+    """`steps` JSBSim steps, each row of `nodes` read into raw[first_row + k] after its run().
+    With wind_varies, before each run() the wind at the CG's height is written as
+    JsbsimRocket._write_wind_here does: h = h_sl - h0 + pad_cg, V = V_ref (max(h, floor) /
+    h_ref)^alpha, north/east = V cos/sin(towards) / m_per_ft. Returns the steps taken (fewer when
+    Run() returned false: JSBSim stopped)."""
+    run, get, set_value, fdm = handles[H_RUN], handles[H_GET], handles[H_SET], handles[H_FDM]
+    n_nodes = nodes.shape[0]
+    for k in range(steps):
+        if wind_varies:
+            h = _call_double(get, handles[H_HEIGHT]) - wind[W_H0] + wind[W_PAD_CG]
+            speed = wind[W_SPEED] * (max(h, wind[W_FLOOR]) / wind[W_REF_HEIGHT]) ** wind[W_EXPONENT]
+            _call_set_double(set_value, handles[H_WIND_NORTH], speed * wind[W_NORTH] / wind[W_M_PER_FT])
+            _call_set_double(set_value, handles[H_WIND_EAST], speed * wind[W_EAST] / wind[W_M_PER_FT])
+        if not _call_bool(run, fdm):
+            return k
+        row = raw[first_row + k]
+        for j in range(n_nodes):
+            row[j] = _call_double(get, nodes[j])
+    return steps
+
+
+@dataclass
+class NativeStepper:
+    """What run_steps needs for one JSBSim instance; `keep` holds the Python wrappers that own the
+    C++ objects, so they live as long as this."""
+
+    handles: np.ndarray
+    nodes: np.ndarray
+    wind_varies: bool
+    wind: np.ndarray
+    keep: tuple
+
+    def run(self, raw: np.ndarray, first_row: int, steps: int) -> int:
+        return run_steps(self.handles, self.nodes, raw, first_row, steps, self.wind_varies, self.wind)
+
+
+def _words(obj, count: int) -> list[int]:
+    """The first `count` machine words of a Python object (within its type's fixed size)."""
+    return [ctypes.c_uint64.from_address(id(obj) + 8 * i).value for i in range(count)]
+
+
+def _same_bits(a: float, b: float) -> bool:
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
+def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, height_node=None,
+                   wind: np.ndarray | None = None) -> tuple[NativeStepper | None, str]:
+    """(stepper, "") when every check passes, else (None, why). read_nodes are the jsbsim
+    FGPropertyNode objects read each step, in raw-row order; wind_nodes (north, east), height_node
+    and wind (the W_* rows) only when the wind is written each step."""
+    if os.environ.get(ENV_SWITCH, "1") == "0":
+        return None, f"{ENV_SWITCH}=0"
+    import jsbsim
+
+    if jsbsim.__version__ != LAYOUT_VERSION:
+        return None, f"jsbsim {jsbsim.__version__}: the object layout was read from {LAYOUT_VERSION}"
+    if not (ctypes.sizeof(ctypes.c_void_p) == 8 and hasattr(jsbsim, "_jsbsim")):
+        return None, "not a 64-bit jsbsim extension module"
+    try:
+        library = ctypes.CDLL(jsbsim._jsbsim.__file__)
+        addresses = {name: ctypes.cast(getattr(library, symbol), ctypes.c_void_p).value
+                     for name, symbol in SYMBOLS.items()}
+    except (OSError, AttributeError) as error:
+        return None, f"jsbsim's C++ symbols are not reachable: {error}"
+
+    if type(fdm).__basicsize__ != FDM_OBJECT_BYTES:
+        return None, "unexpected FGFDMExec object size"
+    base_ptr, this_ptr = _words(fdm, 4)[2:4]
+    if base_ptr == 0 or base_ptr != this_ptr:
+        return None, "FGFDMExec object does not hold baseptr == thisptr"
+    wind_list = list(wind_nodes or ()) + ([height_node] if height_node is not None else [])
+    all_nodes = list(read_nodes) + wind_list
+    if any(type(node).__basicsize__ != NODE_OBJECT_BYTES for node in all_nodes):
+        return None, "unexpected FGPropertyNode object size"
+    words = [_words(node, 4) for node in all_nodes]
+    if len({w[2] for w in words}) != 1 or any(w[3] == 0 for w in words):
+        return None, "FGPropertyNode objects do not hold one vtable and a node"
+
+    get = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p)(addresses["get"])
+    for node, w in zip(all_nodes, words):
+        if not _same_bits(get(w[3]), node.get_double_value()):
+            return None, f"compiled read of {node.get_fully_qualified_name()} differs from Python's"
+
+    pointers = [w[3] for w in words]
+    handles = np.zeros(7, dtype=np.uint64)
+    handles[H_RUN], handles[H_GET], handles[H_SET], handles[H_FDM] = (addresses["run"], addresses["get"],
+                                                                      addresses["set"], this_ptr)
+    wind_varies = wind_nodes is not None
+    if wind_varies:
+        n = len(read_nodes)
+        handles[H_WIND_NORTH], handles[H_WIND_EAST], handles[H_HEIGHT] = pointers[n], pointers[n + 1], pointers[n + 2]
+    nodes = np.array(pointers[: len(read_nodes)], dtype=np.uint64)
+    wind_rows = np.zeros(9) if wind is None else np.asarray(wind, dtype=float)
+    return NativeStepper(handles, nodes, wind_varies, wind_rows, (fdm, tuple(all_nodes))), ""
