@@ -8,7 +8,6 @@ to apogee v_z / g is under `retract_before_apogee_s` (the recovery system deploy
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -57,8 +56,7 @@ class AirbrakeComputer:
         if self._compiled is not None:
             memory, constants = self._compiled
             command, predicted, code = kernels.predictive_decision(
-                memory, float(state.h_m), float(state.vz_mps), float(state.vh_mps),
-                math.hypot(state.vz_mps, state.vh_mps), bool(burnout_detected),
+                memory, float(state.h_m), float(state.vz_mps), float(state.vh_mps), bool(burnout_detected),
                 *constants, float(air.p0_pa), float(air.t0_k), float(air.lapse_k_per_m), float(air.g_pad_mps2))
             self.commanded, self.last_state = command, _STATE_NAMES[code]
             return Decision(command, predicted, self.last_state)

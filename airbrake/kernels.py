@@ -196,21 +196,19 @@ def _refreshed(deployment, calls, bias, every, h, vz, vh, slant, v_rep, g_first,
 
 
 @njit(cache=True)
-def predictive_decision(state, h, vz, vh, speed_hypot, burnout, mach_limit, retract_s, target, every, mach_tab, cd_tab,
+def predictive_decision(state, h, vz, vh, burnout, mach_limit, retract_s, target, every, mach_tab, cd_tab,
                         deployment_tab, brake_mach, brake_rows, grid, clean, grid_rows, area_m2, mass_kg, p0, t0,
                         lapse, g_pad):
     """AirbrakeComputer.decide for the predictive controller, compiled: the rules (boost, the Mach
     limit, retract before apogee), the refreshed predictions and the bisection for the deployment.
-    `state` (D_* rows) is updated in place; returns (command, predicted apogee, state code).
-    speed_hypot is Python's math.hypot(vz, vh), as ClosedForm computes it (CPython's hypot is its
-    own, and can differ from the C library's, which numba calls, in the last bit)."""
+    `state` (D_* rows) is updated in place; returns (command, predicted apogee, state code)."""
     if not burnout:
         state[D_COMMANDED], state[D_LAST_STATE] = 0.0, S_BOOST
         return 0.0, math.nan, S_BOOST
     # ClosedForm's state-only first point (airbrake.predictor)
     slant = v_rep = g_first = rho_first = mach_first = 0.0
     if vz > 0.0:
-        speed_h = speed_hypot
+        speed_h = math.sqrt(vz * vz + vh * vh)       # as ClosedForm
         slant = vz / speed_h if speed_h > 0 else 1.0
         v_rep = 0.5 * speed_h
         dh = vz * vz / (2.0 * _gravity(h, g_pad))

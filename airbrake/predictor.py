@@ -47,7 +47,10 @@ class ClosedForm:
         vz = state.vz_mps
         if vz <= 0.0:
             return
-        speed = math.hypot(vz, state.vh_mps)
+        # the speed as sqrt(vz^2 + vh^2), not math.hypot: the same bits in Python and in compiled
+        # code (CPython's hypot is its own algorithm and can differ from the C library's in the
+        # last bit); no overflow is possible at a rocket's speeds
+        speed = math.sqrt(vz * vz + state.vh_mps * state.vh_mps)
         self.slant = vz / speed if speed > 0 else 1.0          # cos(pitch)
         self.v_rep = REPRESENTATIVE_SPEED_FRACTION * speed
         dh = vz * vz / (2.0 * air.gravity(state.h_m))         # the vacuum climb
