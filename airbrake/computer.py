@@ -52,6 +52,12 @@ class AirbrakeComputer:
                                       np.array(rows, dtype=float), float(vehicle.reference_area_m2),
                                       float(vehicle.coast_mass_kg)))
 
+    @property
+    def compiled(self) -> tuple | None:
+        """(state, constants) of the compiled predictive decision (kernels.predictive_decision's
+        arguments around the flight state and the air), None when decisions run in Python."""
+        return self._compiled
+
     def decide(self, state: FlightState, burnout_detected: bool, air: AirModel) -> Decision:
         if self._compiled is not None:
             memory, constants = self._compiled

@@ -242,18 +242,22 @@ class JsbsimRocket:
 
     def _native_stepper(self) -> tuple[NativeStepper | None, str]:
         """JSBSim stepped from compiled code (sim.jsbsim_native), or (None, why not)."""
+        writes = {PROP_BRAKE_CMD: self._nodes[PROP_BRAKE_CMD]}
         if not self._wind_varies:
-            return native_stepper(self._fdm, self._read_nodes)
+            return native_stepper(self._fdm, self._read_nodes, write_nodes=writes)
         wind = self.wind
         rows = [wind.speed_mps, wind.reference_height_m, wind.profile_exponent, PROFILE_FLOOR_M,
                 *self._wind_north_east, self._h0, self.launch.pad_cg_height_m, M_PER_FT]
         return native_stepper(self._fdm, self._read_nodes,
                               (self._nodes["atmosphere/wind-north-fps"], self._nodes["atmosphere/wind-east-fps"]),
-                              self._read_nodes[READ_PROPERTIES.index("position/h-sl-meters")], np.array(rows))
+                              self._read_nodes[READ_PROPERTIES.index("position/h-sl-meters")], np.array(rows),
+                              write_nodes=writes)
 
     # -- commands ---------------------------------------------------------------------------
     def ignite(self) -> None:
         self._set["fcs/throttle-cmd-norm"](1.0)
+
+    brake_command_property = PROP_BRAKE_CMD
 
     def set_brake_command(self, deployment: float) -> None:
         if not math.isfinite(deployment):

@@ -34,6 +34,7 @@ from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator
 from sim.errors import TellsimError
 from sim.estimation import EstimateRecord, EstimateRecorder, sensor_infos
+from sim.compiled_periods import CompiledPeriods
 from sim.sensor_feed import SensorFeed
 from sim.sensors.sampling import sensor_rng
 from sim.sensors.stream import SensorStream
@@ -113,9 +114,57 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     feed = SensorFeed([streams[s.spec.id] for s in suite.sensors], infos, estimator, recorder, dt)
     control = {"time_s": [], "command": [], "predicted_apogee_m": [], "state": []}
     pending: deque = deque()     # (time_s, command) once its computation delay has passed
-    truth_air = None
-    estimated_air, estimated_air_key = None, None
+    air_cache = {}               # the flight computer's AirModel by its pad calibration; the oracle's
+
+    def decide(t_now: float, window: TruthRecord | None) -> None:
+        """The period's decision from the estimate (or, for the oracle, the truth), queued with its delay."""
+        if mode == "oracle":
+            c = window.columns
+            state = FlightState(float(c["altitude_agl_m"][-1]), float(-c["v_down_mps"][-1]),
+                                float(math.hypot(c["v_north_mps"][-1] - c["wind_north_mps"][-1],
+                                                 c["v_east_mps"][-1] - c["wind_east_mps"][-1])))
+            if "truth" not in air_cache:     # the oracle knows the true air at the pad, once
+                first = flight.window(0).columns
+                air_cache["truth"] = AirModel(float(first["pressure_pa"][0]), float(first["temperature_k"][0]),
+                                              scenario.atmosphere.lapse_rate_k_per_m, g_pad)
+            air = air_cache["truth"]
+            burnout = "burnout_time_s" in flight.events
+        else:
+            vz = estimator.velocity_mps
+            pitch = min(abs(estimator.pitch_rad), math.radians(80.0))
+            state = FlightState(estimator.altitude_m, vz, abs(vz) * math.tan(pitch))
+            p0 = estimator.ground_pressure_pa
+            air_key = (p0, estimator.ground_temperature_k)
+            if air_key not in air_cache:     # the pad calibration: fixed from lift-off on
+                air_cache[air_key] = AirModel(p0 if p0 else 101325.0, estimator.ground_temperature_k,
+                                              computer.estimator.lapse_rate_k_per_m, g_pad)
+            air = air_cache[air_key]
+            burnout = estimator.burnout_time_s is not None
+        decision = brakes.decide(state, burnout, air)
+        pending.append((t_now + computer.controller.delay_s, decision.command))
+        control["time_s"].append(t_now)
+        control["command"].append(decision.command)
+        control["predicted_apogee_m"].append(decision.predicted_apogee_m)
+        control["state"].append(_STATE_CODES[decision.state])
+        if observer is not None:
+            observer(PeriodView(t_now, window, estimator, period_samples(), decision.command,
+                                decision.predicted_apogee_m, decision.state))
+
+    # many periods in one compiled call where nothing needs Python (sim.compiled_periods)
+    stretches = None
+    if mode == "closed" and observer is None and CompiledPeriods.enabled:
+        stretches = CompiledPeriods.for_flight(flight, feed, estimator, recorder, brakes, computer, period_steps,
+                                               g_pad, n_max // period_steps + 2)
+    period_samples = None
     while not flight.finished:
+        if stretches is not None:
+            stop = min(feed.next_other_time_s, horizon - REPLAN_MARGIN_S if horizon < t_last else math.inf)
+            flown, partial = stretches.run(pending, control, stop)
+            if partial is not None:
+                feed.finish_period(partial.step_times, partial.starts, partial.done, {})
+                decide(flight.time_s, None)
+            if flown:
+                continue
         first_row = flight.rows
         flight.advance(period_steps, pending if brakes is not None else None)
         if flight.time_s > horizon - REPLAN_MARGIN_S and horizon < t_last:
@@ -128,38 +177,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
             if observer is not None:
                 observer(PeriodView(t_now, window, estimator, period_samples(), 0.0, float("nan"), "off"))
             continue
-        if mode == "oracle":
-            c = window.columns
-            state = FlightState(float(c["altitude_agl_m"][-1]), float(-c["v_down_mps"][-1]),
-                                float(math.hypot(c["v_north_mps"][-1] - c["wind_north_mps"][-1],
-                                                 c["v_east_mps"][-1] - c["wind_east_mps"][-1])))
-            if truth_air is None:     # the oracle knows the true air at the pad, once
-                first = flight.window(0).columns
-                truth_air = AirModel(float(first["pressure_pa"][0]), float(first["temperature_k"][0]),
-                                     scenario.atmosphere.lapse_rate_k_per_m, g_pad)
-            air = truth_air
-            burnout = "burnout_time_s" in flight.events
-        else:
-            vz = estimator.velocity_mps
-            pitch = min(abs(estimator.pitch_rad), math.radians(80.0))
-            state = FlightState(estimator.altitude_m, vz, abs(vz) * math.tan(pitch))
-            p0 = estimator.ground_pressure_pa
-            air_key = (p0, estimator.ground_temperature_k)
-            if air_key != estimated_air_key:     # the pad calibration: fixed from lift-off on
-                estimated_air_key = air_key
-                estimated_air = AirModel(p0 if p0 else 101325.0, estimator.ground_temperature_k,
-                                         computer.estimator.lapse_rate_k_per_m, g_pad)
-            air = estimated_air
-            burnout = estimator.burnout_time_s is not None
-        decision = brakes.decide(state, burnout, air)
-        pending.append((t_now + computer.controller.delay_s, decision.command))
-        control["time_s"].append(t_now)
-        control["command"].append(decision.command)
-        control["predicted_apogee_m"].append(decision.predicted_apogee_m)
-        control["state"].append(_STATE_CODES[decision.state])
-        if observer is not None:
-            observer(PeriodView(t_now, window, estimator, period_samples(), decision.command,
-                                decision.predicted_apogee_m, decision.state))
+        decide(t_now, window)
 
     record = flight.record()
     estimate = recorder.record()

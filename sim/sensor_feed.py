@@ -149,14 +149,44 @@ class SensorFeed:
             self.estimator.compiled_exit(done, x, P, step_times)
             recorder.took_compiled(done)
         if done < steps:
-            per_step = self._samples_per_step(step_times, starts, other_out)
-            recorder.run(step_times[done:].tolist(), per_step[done:])
+            self.finish_period(step_times, starts, done, other_out)
         window = flight.window(start_row, columns) if need_window else None
 
         def period_samples() -> dict[str, dict[str, np.ndarray]]:
             return {self.infos[i].id: self._period_out(i, starts, other_out) for i in range(len(self.streams))}
 
         return window, period_samples
+
+    def finish_period(self, step_times: np.ndarray, starts: np.ndarray, done: int, other_out: dict) -> None:
+        """The period's steps from `done` on, which the compiled steps left, from Sample lists."""
+        per_step = self._samples_per_step(step_times, starts, other_out)
+        self.recorder.run(step_times[done:].tolist(), per_step[done:])
+
+    @property
+    def compiled_periods_possible(self) -> bool:
+        """Whether the bank's samples may go to the compiled estimator steps (sim.compiled_periods)."""
+        return self._roles is not None and self.arrays_to_compiled_steps
+
+    @property
+    def compiled_roles(self) -> np.ndarray:
+        return self._roles
+
+    @property
+    def compiled_channel_rows(self) -> np.ndarray:
+        return self._channel_rows
+
+    @property
+    def compiled_n_baro(self) -> int:
+        return self._n_baro
+
+    @property
+    def bank_history_rows(self) -> int:
+        return self._bank_history_rows
+
+    @property
+    def next_other_time_s(self) -> float:
+        """When the next sensor outside the bank (GPS, faulted sensors) has a sample due."""
+        return self._next_other_s
 
     def replan(self, streams: list[SensorStream]) -> None:
         """Carry on with longer plans of the same streams (SensorStream.replanned, same order)."""

@@ -387,6 +387,37 @@ class TruthFlight:
     def rows(self) -> int:
         return self._n
 
+    @property
+    def ignited(self) -> bool:
+        return self._ignited
+
+    @property
+    def raw_buffer(self) -> np.ndarray:
+        """The whole raw record, rows beyond `rows` not yet flown (for compiled callers that step
+        the flight on: sim.compiled_periods)."""
+        return self._raw
+
+    def loop_state(self) -> tuple[float, float, float, float, float, float, float]:
+        """What a compiled caller carries the flight on from (sim.compiled_periods): time_s, thrust
+        seen, burnt out (1/0), apogee time, true burnout time (NaN until found), the brake command
+        in force and the one JSBSim holds (NaN: none set yet)."""
+        nan = math.nan
+        return (self._time_s, float(self._thrust_seen), float(self._burnt_out),
+                nan if self._apogee_time_s is None else self._apogee_time_s, self.events.get("burnout_time_s", nan),
+                self._command, nan if self._applied is None else self._applied)
+
+    def resume(self, rows: int, time_s: float, thrust_seen: float, burnt_out: float, apogee_s: float,
+               burnout_s: float, command: float, applied: float) -> None:
+        """Take the flight back from a compiled caller that flew it on to `rows` (loop_state's values)."""
+        self._n, self._time_s = rows, time_s
+        self._thrust_seen, self._burnt_out = thrust_seen != 0.0, burnt_out != 0.0
+        if not math.isnan(burnout_s):
+            self.events["burnout_time_s"] = burnout_s
+        if not math.isnan(apogee_s) and self._apogee_time_s is None:
+            self._apogee_time_s = apogee_s
+            self.events["apogee_time_s"] = apogee_s
+        self._command, self._applied = command, (None if math.isnan(applied) else applied)
+
     def window(self, start_row: int, sensor_columns: np.ndarray | None = None) -> TruthRecord:
         """The rows from start_row to now as a TruthRecord (what the closed loop's sensors read).
         Its columns are converted when first read: a window's readers need about half of them.

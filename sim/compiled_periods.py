@@ -1,0 +1,308 @@
+"""The closed loop's common periods, many in one compiled call: a stretch of flight without Python.
+
+A closed-loop period is JSBSim's ten steps, the sensors' samples, the estimator's ten steps and
+one controller decision. Each part is compiled already (sim.jsbsim_native, sim.sensor_feed,
+estimator.imu_kernel, airbrake.kernels); what was left was the Python between them, about 20 us a
+period: more than the sensors, the estimator and the controller together. `run_stretch` runs
+period after period in one call, the same parts in the same order as sim.loop.fly's Python:
+
+    for each step: the brake commands due (TruthFlight._due_command), JSBSim's step and its row
+    the events and the flight's end in the new rows (sim.truth._scan_events)
+    the sensors and the estimator (sim.sensor_feed._period_kernel)
+    the decision from the estimate (fly: FlightState from altitude, velocity and pitch;
+    AirbrakeComputer.decide, compiled), queued with its delay and logged
+
+and returns to Python as soon as a period needs it (CompiledPeriods.run tells which):
+
+- the next period would reach a sample of a sensor outside the bank (the GPS, a faulted sensor)
+  or the end of the sensors' noise plan (STOP: Python flies that period);
+- the estimator's kernel stopped inside the period (a rejected or bad sample, lift-off: PARTIAL,
+  Python finishes the period's steps and decides);
+- the flight ended (FINISHED), or an error (JSBSim stopped, NaN, the record full, a command that
+  is not finite), which Python turns into the error the step-by-step loop raises.
+
+tests/test_compiled_periods.py flies both ways and requires every record to be the same.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from airbrake.kernels import D_COMMANDED, D_LAST_STATE, predictive_decision
+from estimator.flight import COMPILED_FLIGHT
+from estimator.imu_kernel import COAST, PHASE, memory_layout
+from sim.errors import TellsimError
+from sim.jsbsim_native import H_SET, _call_set_double, run_steps
+from sim.sensors.models import G0, R_AIR
+from sim.sensor_feed import _period_kernel
+from sim.truth import _SIM_TIME, _scan_events
+
+# statuses
+RAN_ALL, STOP, PARTIAL, FINISHED, E_STOPPED, E_NAN, E_COMMAND = range(7)
+# rows of the flight's float state (truth_f)
+T_TIME, T_THRUST_SEEN, T_BURNT_OUT, T_APOGEE, T_BURNOUT, T_COMMAND, T_APPLIED, T_EST_TIME, N_TRUTH_F = range(9)
+# rows of the int state (counts)
+C_ROWS, C_LOG_ROW, C_QUEUE_HEAD, C_QUEUE_COUNT, C_CONTROL, C_DONE, C_NAN_ROW, N_COUNTS = range(8)
+# rows of the loop's constants (loop_f)
+(L_IGNITION, L_N_PER_LBF, L_END_AFTER, L_HALF_STEP, L_DT, L_STOP_TIME, L_DELAY, L_G0, L_R_AIR, L_M_PER_FT,
+ L_KG_PER_SLUG, L_HISTORY_ROWS, L_PERIOD_STEPS, L_BRAKE_NODE, N_LOOP_F) = range(15)
+# rows of the decision's scalars (decision_f): ControllerConfig's, the vehicle's, the air's, the pitch's
+(P_MACH_LIMIT, P_RETRACT, P_TARGET, P_EVERY, P_AREA, P_MASS, P_P0, P_T0, P_LAPSE, P_G_PAD, P_PITCH_MODE,
+ P_PHI_INDEX, P_BURNOUT_KNOWN, N_DECISION_F) = range(14)
+PITCH_NONE, PITCH_STATE, PITCH_ATTITUDE = 0, 1, 2
+MAX_80_DEG = math.radians(80.0)
+_NO_INTS = np.zeros(0, dtype=np.int64)
+
+
+@njit(cache=True)
+def _due_command(truth_f, queue, counts, half_step):
+    """TruthFlight._due_command: pop every queued (time, command) due by the step starting now;
+    returns (whether to set it, the command), not when JSBSim already holds it."""
+    cap = queue.shape[1]
+    while counts[C_QUEUE_COUNT] > 0 and queue[0, counts[C_QUEUE_HEAD]] <= truth_f[T_TIME] + half_step:
+        truth_f[T_COMMAND] = queue[1, counts[C_QUEUE_HEAD]]
+        counts[C_QUEUE_HEAD] = (counts[C_QUEUE_HEAD] + 1) % cap
+        counts[C_QUEUE_COUNT] -= 1
+    if truth_f[T_COMMAND] != truth_f[T_APPLIED]:      # NaN (nothing applied yet) differs from everything
+        truth_f[T_APPLIED] = truth_f[T_COMMAND]
+        return True, truth_f[T_COMMAND]
+    return False, 0.0
+
+
+@njit(cache=True)
+def _pitch_rad(x, memory, mode, decision_f, o_q):
+    """FlightEstimator.pitch_rad: the pitch state, the gyro attitude's angle from vertical once
+    launched (the compiled flight steps), else 0."""
+    pitch_mode = decision_f[P_PITCH_MODE]
+    if pitch_mode == PITCH_STATE:
+        return x[int(decision_f[P_PHI_INDEX])]
+    if pitch_mode == PITCH_ATTITUDE and mode == COMPILED_FLIGHT:
+        qw, qx, qy, qz = memory[o_q], memory[o_q + 1], memory[o_q + 2], memory[o_q + 3]
+        cos_pitch = -2.0 * (qx * qz - qw * qy)
+        c = 1.0 if not cos_pitch < 1.0 else cos_pitch         # Python's min(1.0, c), max(-1.0, .)
+        c = -1.0 if not c > -1.0 else c
+        return math.acos(c)
+    return 0.0
+
+
+@njit(cache=True)
+def run_stretch(max_periods, handles, nodes, wind_varies, wind, raw, truth_f, counts, loop_f, queue,
+                raw_columns, params, ports, bank_memory, next_index, offsets, roles, channel_rows, n_baro, mode,
+                x, P, memory, constants, log, decision_state, decision_f, mach_tab, cd_tab, deployment_tab,
+                brake_mach, brake_rows, grid, clean, grid_rows, control):
+    """Up to max_periods closed-loop periods (module docstring). The state arrays (truth_f,
+    counts, queue, the bank's and the estimator's, decision_state, control) carry everything in
+    place; returns (status, x, P, the last period's sensor columns, its bank starts, the
+    estimator steps it ran, its truth steps)."""
+    half_step, dt = loop_f[L_HALF_STEP], loop_f[L_DT]
+    period_steps = int(loop_f[L_PERIOD_STEPS])
+    brake_node = handles[int(loop_f[L_BRAKE_NODE])]
+    o_q, o_scalars = memory_layout(n_baro)[:2]
+    columns = np.empty((0, 0))
+    starts = _NO_INTS
+    done = 0
+    steps = 0
+    cap = queue.shape[1]
+    for _ in range(max_periods):
+        first = counts[C_ROWS]
+        if (truth_f[T_TIME] + period_steps * dt + 0.5 * dt >= loop_f[L_STOP_TIME]
+                or first + period_steps > raw.shape[0] or counts[C_QUEUE_COUNT] >= cap):
+            return STOP, x, P, columns, starts, done, steps    # Python flies it (and raises if the record is full)
+        # -- JSBSim's steps, each after the commands due (TruthFlight._advance_plain)
+        taken = 0
+        while taken < period_steps:
+            due, command = _due_command(truth_f, queue, counts, half_step)
+            if due:
+                if not math.isfinite(command):
+                    return E_COMMAND, x, P, columns, starts, done, steps
+                v = 0.0 if 0.0 > command else command           # JsbsimRocket.set_brake_command
+                v = 1.0 if 1.0 < v else v
+                _call_set_double(handles[H_SET], brake_node, v)
+            if run_steps(handles, nodes, raw, first + taken, 1, wind_varies, wind) < 1:
+                break
+            taken += 1
+            truth_f[T_TIME] = raw[first + taken - 1, _SIM_TIME] - loop_f[L_IGNITION]
+        kept, nan_row, seen, burnt, burnout_s, apogee_s = _scan_events(
+            raw, first, first + taken, loop_f[L_IGNITION], loop_f[L_N_PER_LBF], truth_f[T_THRUST_SEEN] != 0.0,
+            truth_f[T_BURNT_OUT] != 0.0, truth_f[T_APOGEE], loop_f[L_END_AFTER])
+        truth_f[T_THRUST_SEEN], truth_f[T_BURNT_OUT], truth_f[T_APOGEE] = (1.0 if seen else 0.0), (1.0 if burnt else 0.0), apogee_s
+        if not math.isnan(burnout_s):
+            truth_f[T_BURNOUT] = burnout_s
+        counts[C_ROWS] = first + kept
+        if nan_row >= 0:
+            counts[C_NAN_ROW] = nan_row
+            return E_NAN, x, P, columns, starts, done, steps
+        n = counts[C_ROWS]
+        truth_f[T_TIME] = raw[n - 1, _SIM_TIME] - loop_f[L_IGNITION]
+        finished = not math.isnan(apogee_s) and truth_f[T_TIME] >= apogee_s + loop_f[L_END_AFTER]
+        if taken < period_steps and not finished:
+            return E_STOPPED, x, P, columns, starts, done, steps
+        # -- the sensors and the estimator (SensorFeed.period)
+        steps = kept
+        start = max(0, min(first - int(loop_f[L_HISTORY_ROWS]), n - 1))
+        t_now = truth_f[T_TIME]
+        burnout_true = truth_f[T_BURNOUT] if not math.isnan(truth_f[T_BURNOUT]) else math.inf
+        columns, starts, done, x, P = _period_kernel(
+            raw[start:n], raw_columns, loop_f[L_IGNITION], loop_f[L_M_PER_FT], loop_f[L_KG_PER_SLUG],
+            loop_f[L_N_PER_LBF], steps, t_now, burnout_true, params, ports, bank_memory, next_index, offsets, roles,
+            channel_rows, n_baro, mode, x, P, memory, constants, log, counts[C_LOG_ROW], loop_f[L_G0], loop_f[L_R_AIR])
+        counts[C_LOG_ROW] += done
+        counts[C_DONE] += done
+        if done > 0:
+            truth_f[T_EST_TIME] = columns[0, columns.shape[1] - steps + done - 1]
+        if done < steps:
+            return PARTIAL, x, P, columns, starts, done, steps
+        # -- the decision from the estimate (fly), queued with its delay
+        vz = x[1]
+        pitch = abs(_pitch_rad(x, memory, mode, decision_f, o_q))
+        pitch = MAX_80_DEG if MAX_80_DEG < pitch else pitch       # Python's min(|pitch|, 80 deg)
+        burnout = decision_f[P_BURNOUT_KNOWN] != 0.0 or (mode == COMPILED_FLIGHT and memory[o_scalars + PHASE] == COAST)
+        command, predicted, code = predictive_decision(
+            decision_state, x[0], vz, abs(vz) * math.tan(pitch), burnout, decision_f[P_MACH_LIMIT],
+            decision_f[P_RETRACT], decision_f[P_TARGET], int(decision_f[P_EVERY]), mach_tab, cd_tab, deployment_tab,
+            brake_mach, brake_rows, grid, clean, grid_rows, decision_f[P_AREA], decision_f[P_MASS], decision_f[P_P0],
+            decision_f[P_T0], decision_f[P_LAPSE], decision_f[P_G_PAD])
+        tail = (counts[C_QUEUE_HEAD] + counts[C_QUEUE_COUNT]) % cap
+        queue[0, tail], queue[1, tail] = t_now + loop_f[L_DELAY], command
+        counts[C_QUEUE_COUNT] += 1
+        k = counts[C_CONTROL]
+        control[0, k], control[1, k], control[2, k], control[3, k] = t_now, command, predicted, code
+        counts[C_CONTROL] = k + 1
+        if finished:
+            return FINISHED, x, P, columns, starts, done, steps
+    return RAN_ALL, x, P, columns, starts, done, steps
+
+
+
+_STATE_NAMES = {1: "boost", 2: "mach_limit", 3: "control", 4: "retract"}
+
+
+@dataclass
+class Partial:
+    """A period the compiled estimator steps left unfinished: its step times, each bank sensor's
+    first sample of the period (SensorFeed._period_out's `starts`) and the steps done."""
+
+    step_times: np.ndarray
+    starts: np.ndarray
+    done: int
+
+
+class CompiledPeriods:
+    """One closed-loop flight's stretches of compiled periods (sim.loop.fly): `for_flight` gives
+    None when the flight's parts do not allow them (then every period is flown from Python)."""
+
+    enabled = True      # False: every period from Python (the reference way)
+
+    def __init__(self, flight, feed, estimator, recorder, brakes, computer, period_steps: int, g_pad: float,
+                 n_periods_max: int):
+        self.flight, self.feed, self.estimator, self.recorder, self.brakes = flight, feed, estimator, recorder, brakes
+        self.computer = computer
+        native = flight.rocket.native
+        self.native = native
+        cfg = computer.controller
+        cap = int(math.ceil(cfg.delay_s * cfg.rate_hz)) + 8        # commands waiting out their delay
+        self.queue = np.zeros((2, cap))
+        self.counts = np.zeros(N_COUNTS, dtype=np.int64)
+        self.truth_f = np.zeros(N_TRUTH_F)
+        self.control = np.zeros((4, n_periods_max))
+        raw_columns, ignition, m_per_ft, kg_per_slug, n_per_lbf = flight.raw_window(0)[1]
+        self.raw_columns = raw_columns
+        loop_f = np.zeros(N_LOOP_F)
+        loop_f[L_IGNITION], loop_f[L_N_PER_LBF], loop_f[L_M_PER_FT], loop_f[L_KG_PER_SLUG] = (
+            ignition, n_per_lbf, m_per_ft, kg_per_slug)
+        dt = flight.scenario.dt_s
+        loop_f[L_END_AFTER] = flight.scenario.time_after_apogee_s - 1e-9
+        loop_f[L_HALF_STEP], loop_f[L_DT] = 0.5 * dt + 1e-9, dt
+        loop_f[L_DELAY], loop_f[L_HISTORY_ROWS], loop_f[L_PERIOD_STEPS] = cfg.delay_s, feed.bank_history_rows, period_steps
+        loop_f[L_BRAKE_NODE] = native.written[flight.rocket.brake_command_property]
+        loop_f[L_G0], loop_f[L_R_AIR] = G0, R_AIR
+        self.loop_f = loop_f
+        state, constants = brakes.compiled
+        mach_limit, retract, target, every, *tables, area, mass = constants
+        self.decision_state, self.tables = state, tuple(tables)
+        decision_f = np.zeros(N_DECISION_F)
+        decision_f[P_MACH_LIMIT], decision_f[P_RETRACT], decision_f[P_TARGET] = mach_limit, retract, target
+        decision_f[P_EVERY], decision_f[P_AREA], decision_f[P_MASS] = every, area, mass
+        decision_f[P_LAPSE], decision_f[P_G_PAD] = computer.estimator.lapse_rate_k_per_m, g_pad
+        model = estimator.model
+        if "phi" in model.states:
+            decision_f[P_PITCH_MODE], decision_f[P_PHI_INDEX] = PITCH_STATE, model.index("phi")
+        elif estimator.config.projection == "attitude":
+            decision_f[P_PITCH_MODE] = PITCH_ATTITUDE
+        self.decision_f = decision_f
+
+    @classmethod
+    def for_flight(cls, flight, feed, estimator, recorder, brakes, computer, period_steps: int, g_pad: float,
+                   n_periods_max: int) -> "CompiledPeriods | None":
+        if (flight.rocket.native is None or brakes is None or brakes.compiled is None
+                or not feed.compiled_periods_possible):
+            return None
+        return cls(flight, feed, estimator, recorder, brakes, computer, period_steps, g_pad, n_periods_max)
+
+    def run(self, pending, control: dict, stop_time_s: float) -> tuple[int, Partial | None]:
+        """Fly compiled periods from now while each allows it (module docstring), ending before a
+        period would reach stop_time_s (the next sample from outside the bank, the end of the noise
+        plan). Returns (periods flown, the unfinished last period or None): with (0, None)
+        nothing was flown, and the caller flies the next period from Python."""
+        flight, feed, est = self.flight, self.feed, self.estimator
+        if not (flight.ignited and flight.rocket.plain_stepping):
+            return 0, None
+        entry = est.compiled_entry()
+        if entry is None:
+            return 0, None
+        mode, x, P, memory, constants = entry
+        truth_f, counts, queue = self.truth_f, self.counts, self.queue
+        truth_f[:T_EST_TIME] = flight.loop_state()
+        truth_f[T_EST_TIME] = math.nan
+        counts[:] = 0
+        counts[C_ROWS], counts[C_LOG_ROW], counts[C_NAN_ROW] = flight.rows, self.recorder.k, -1
+        if len(pending) > queue.shape[1]:
+            return 0, None
+        for k, (t, command) in enumerate(pending):
+            queue[0, k], queue[1, k] = t, command
+        counts[C_QUEUE_COUNT] = len(pending)
+        self.loop_f[L_STOP_TIME] = stop_time_s
+        p0 = est.ground_pressure_pa             # fly's AirModel: fixed from lift-off on, unused before burnout
+        self.decision_f[P_P0], self.decision_f[P_T0] = (p0 if p0 else 101325.0), est.ground_temperature_k
+        self.decision_f[P_BURNOUT_KNOWN] = est.burnout_time_s is not None
+        bank = feed.bank
+        status, x, P, columns, starts, done, steps = run_stretch(
+            self.control.shape[1], self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind,
+            flight.raw_buffer, truth_f, counts, self.loop_f, queue, self.raw_columns, bank.params, bank.ports, bank.memory,
+            bank.next_index, bank.offsets, feed.compiled_roles, feed.compiled_channel_rows, feed.compiled_n_baro, mode,
+            x, P, memory, constants, self.recorder.log, self.decision_state, self.decision_f, *self.tables,
+            self.control)
+
+        flight.resume(int(counts[C_ROWS]), *truth_f[:T_EST_TIME].tolist())
+        pending.clear()
+        head, cap = int(counts[C_QUEUE_HEAD]), queue.shape[1]
+        for k in range(int(counts[C_QUEUE_COUNT])):
+            j = (head + k) % cap
+            pending.append((float(queue[0, j]), float(queue[1, j])))
+        periods = int(counts[C_CONTROL])
+        if periods:
+            c = self.control
+            control["time_s"].extend(c[0, :periods].tolist())
+            control["command"].extend(c[1, :periods].tolist())
+            control["predicted_apogee_m"].extend(c[2, :periods].tolist())
+            control["state"].extend(int(v) for v in c[3, :periods])
+            self.brakes.commanded = float(self.decision_state[D_COMMANDED])
+            self.brakes.last_state = _STATE_NAMES[int(self.decision_state[D_LAST_STATE])]
+        total_done = int(counts[C_DONE])
+        if total_done:
+            est.compiled_exit(1, x, P, np.array([truth_f[T_EST_TIME]]))
+            self.recorder.took_compiled(total_done)
+        if status == E_NAN:
+            t = flight.raw_buffer[int(counts[C_NAN_ROW]), _SIM_TIME] - self.loop_f[L_IGNITION]
+            raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
+        if status == E_STOPPED:
+            raise TellsimError("JSBSim stopped the simulation unexpectedly")
+        if status == E_COMMAND:
+            raise TellsimError(f"airbrake command must be finite, got {truth_f[T_COMMAND]}")
+        if status == PARTIAL:
+            return periods + 1, Partial(columns[0][columns.shape[1] - steps:], starts, done)
+        return periods, None
