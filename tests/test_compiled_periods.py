@@ -1,0 +1,119 @@
+"""Compiled stretches of closed-loop periods (sim.compiled_periods) against flying every period
+from Python (CompiledPeriods.enabled = False), bit for bit: the truth, the samples, the estimate
+and the control. The cases send the loop in and out of the stretches every way it can go: GPS
+fixes, a GPS that stops, a command delay that lands inside a period, no delay at all, a slower
+controller, a short noise plan, dispersed campaign flights (one with a barometer rejected at the
+gate inside stretches: unfinished periods), and faulted sensors (no stretches at all)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sim.loop
+from sim.compiled_periods import CompiledPeriods
+from sim.loop import fly
+from sim.scenario import truth_scenario
+from sim.sensors.faults import parse_fault
+from sim.sensors.suite import DEFAULT_SUITE, load_suite, with_faults
+from sim.wind import Wind
+from tests.conftest import REPO
+from tests.test_closed_loop import setup_for
+
+
+def counted(monkeypatch) -> dict:
+    """Count what the stretches do during the next flights."""
+    seen = {"stretches": 0, "periods": 0, "unfinished": 0}
+    run = CompiledPeriods.run
+
+    def counting(self, *args):
+        flown, partial = run(self, *args)
+        seen["stretches"] += flown > 0
+        seen["periods"] += flown
+        seen["unfinished"] += partial is not None
+        return flown, partial
+
+    monkeypatch.setattr(CompiledPeriods, "run", counting)
+    return seen
+
+
+def assert_same_flight(fast, reference) -> None:
+    for name, values in reference.record.columns.items():
+        assert np.array_equal(fast.record.columns[name], values, equal_nan=True), name
+    assert fast.record.events == reference.record.events
+    for name, values in reference.control.items():
+        assert np.array_equal(fast.control[name], values, equal_nan=True), name
+    for name, values in reference.estimate.columns.items():
+        assert np.array_equal(fast.estimate.columns[name], values, equal_nan=True), name
+    assert fast.estimate.events == reference.estimate.events
+    assert fast.estimate.health == reference.estimate.health
+    for sid, columns in reference.samples.items():
+        for name, values in columns.items():
+            assert np.array_equal(fast.samples[sid][name], values, equal_nan=True), (sid, name)
+
+
+CASES = {
+    "nominal": ((), {}, {}),
+    "gps_lost_in_wind": (("gps:dropout@8",), {"wind": Wind(speed_mps=6.0, from_deg=200.0)}, {}),
+    "delay_inside_a_period": ((), {}, {"delay_s": 0.0153}),      # off the 1 ms grid, too
+    "no_delay": ((), {}, {"delay_s": 0.0}),
+    "controller_at_50_hz": ((), {"time_after_apogee_s": 0.3}, {"rate_hz": 50.0, "delay_s": 0.02}),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_stretches_fly_the_python_loops_flight(tell, monkeypatch, case):
+    faults, scenario_options, controller = CASES[case]
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
+    scenario = truth_scenario(tell, **scenario_options)
+    seen = counted(monkeypatch)
+    fast = fly(REPO, "tell", scenario, "closed", suite, 3, setup_for(tell, **controller))
+    monkeypatch.setattr(CompiledPeriods, "enabled", False)
+    reference = fly(REPO, "tell", scenario, "closed", suite, 3, setup_for(tell, **controller))
+    assert_same_flight(fast, reference)
+    periods = len(reference.control["time_s"])
+    assert seen["periods"] > 0.8 * periods          # most of the flight was flown in stretches
+    assert seen["stretches"] >= (5 if faults else 20)   # broken by each GPS fix (about 1 Hz)
+
+
+def test_faulted_sensors_keep_every_period_in_python(tell, monkeypatch):
+    """A faulted sensor is emitted by its own stream every sample, outside the bank: no stretch
+    may start, and the flight is the Python loop's."""
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in ("accel:spikes@2-20=5", "baro1:dropout@5")])
+    seen = counted(monkeypatch)
+    fast = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
+    monkeypatch.setattr(CompiledPeriods, "enabled", False)
+    reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
+    assert_same_flight(fast, reference)
+    assert seen["periods"] == 0
+
+
+def test_a_short_noise_plan_ends_stretches_where_it_is_planned_on(tell, monkeypatch):
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault("gps:dropout@3")])   # no GPS fix after 3 s
+    monkeypatch.setattr(sim.loop, "PLAN_HORIZON_S", 3.0)
+    seen = counted(monkeypatch)
+    fast = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 5, setup_for(tell))
+    monkeypatch.setattr(CompiledPeriods, "enabled", False)
+    reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 5, setup_for(tell))
+    assert_same_flight(fast, reference)
+    assert seen["periods"] > 0.8 * len(reference.control["time_s"])
+
+
+def test_a_dispersed_campaign_flight_flies_the_same(monkeypatch):
+    from sim.campaign import CampaignSpec, fly_flight
+    from sim.dispersions import load_dispersions
+    from sim.model_files import DEFAULT_ROCKET
+
+    spec = CampaignSpec(str(DEFAULT_ROCKET), str(DEFAULT_SUITE), "ekf", None, "predictive", 100.0, 0.8,
+                        load_dispersions(), seed=1, with_oracle=False)
+    for index in (0, 3):
+        seen = counted(monkeypatch)
+        fast = fly_flight(spec, index)
+        if index == 3:       # baro1 is rejected at the gate 41 times: inside stretches, finished in Python
+            assert seen["unfinished"] > 5 and seen["periods"] > 1500
+        monkeypatch.setattr(CompiledPeriods, "enabled", False)
+        reference = fly_flight(spec, index)
+        monkeypatch.setattr(CompiledPeriods, "enabled", True)
+        assert fast["status"] == reference["status"] == "ok"
+        for key in ("apogee_agl_m", "points", "alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps"):
+            assert fast[key] == reference[key], (index, key)
