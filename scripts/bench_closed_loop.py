@@ -1,14 +1,16 @@
 """Benchmark: one closed-loop flight against JSBSim stepping the same model alone.
 
 The closed loop is everything: JSBSim at 1 kHz, six sensors, the default estimator at 1 kHz, the
-predictive controller at 100 Hz. Printed, each as a multiple of JSBSim stepping alone (median of
-N runs, same process, same number of steps):
+predictive controller at 100 Hz. Printed, each as a multiple of JSBSim stepping alone (bare
+fdm.run() from Python, the same number of steps; median of N runs, same process):
 
 - the closed loop (the issue's target: at most 2);
-- where its time goes, from timers around each part (median over the runs);
-- two floors that bound what any Python co-simulation of this design can reach: JSBSim stepping
-  plus reading the truth the sensors need each step (what the truth recorder must do), and the
-  cheapest Kalman step Python can run (3 states, one scalar update, unrolled in floats).
+- where its time goes, from timers around each part (median over the runs): the compiled
+  stretches (sim.compiled_periods) fly most periods, the rest (the pad, the rail, the GPS
+  periods) goes through the Python parts below them;
+- floors: JSBSim plus the truth record's 32 reads each step, from Python and from compiled code
+  (sim.jsbsim_native), and the cheapest Kalman step Python can run (3 states, one scalar update,
+  unrolled in floats).
 
     .venv/bin/python scripts/bench_closed_loop.py [--runs 5]
 """
@@ -26,6 +28,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 import airbrake.computer  # noqa: E402
+import sim.compiled_periods  # noqa: E402
 import estimator.flight  # noqa: E402
 import sim.estimation  # noqa: E402
 import sim.loop  # noqa: E402
@@ -42,7 +45,9 @@ from sim.rocket import load_rocket  # noqa: E402
 from sim.scenario import truth_scenario  # noqa: E402
 from sim.sensors.suite import DEFAULT_SUITE, load_suite  # noqa: E402
 
-PARTS = (("JSBSim steps + truth recording", sim.truth.TruthFlight, "advance"),
+PARTS = (("compiled stretches (JSBSim, sensors, estimator, controller)", sim.compiled_periods.CompiledPeriods,
+          "run"),
+         ("JSBSim steps + truth recording (Python periods)", sim.truth.TruthFlight, "advance"),
          ("sensors + compiled estimator (one call a period)", sim.sensor_feed, "_period_kernel"),
          ("other sensors (GPS, faulted)", sim.sensors.stream.SensorStream, "emit"),
          ("truth window (GPS, oracle)", sim.truth.TruthFlight, "window"),
@@ -82,17 +87,29 @@ def timed_parts(seconds: collections.Counter):
     return undo
 
 
-def truth_reads_floor(steps: int) -> float:
+def truth_reads_floor(steps: int, compiled: bool = False) -> float:
     """Seconds for `steps` of fdm.run() plus reading every property the truth record keeps into a
-    row (cached property nodes, the cheapest read there is): the least a truth recorder costs."""
+    row: from Python (cached property nodes, the cheapest read there is) or, with `compiled`, from
+    compiled code (sim.jsbsim_native.run_steps, called per 10 steps as the loop does)."""
     import numpy as np
 
     from sim.jsbsim_adapter import READ_PROPERTIES
+    from sim.jsbsim_native import native_stepper
 
     fdm = ignited_model()
     manager = fdm.get_property_manager()
-    getters = [manager.get_node(path).get_double_value for path in READ_PROPERTIES]
+    nodes = [manager.get_node(path) for path in READ_PROPERTIES]
+    getters = [node.get_double_value for node in nodes]
     raw = np.empty((steps, len(getters)))
+    if compiled:
+        stepper, why = native_stepper(fdm, nodes)
+        if stepper is None:
+            sys.exit(f"JSBSim cannot be stepped from compiled code here: {why}")
+        stepper.run(raw, 0, 1)
+        start = time.perf_counter()
+        for k in range(1, steps, 10):
+            stepper.run(raw, k, min(10, steps - k))
+        return time.perf_counter() - start
     start = time.perf_counter()
     for k in range(steps):
         fdm.run()
@@ -145,11 +162,12 @@ def main() -> None:
                                 ControllerConfig(target_agl_m=rocket.target_apogee_agl_m), vehicle_model(rocket),
                                 rocket.launch.latitude_deg, rocket.launch.elevation_m)
     _, steps = closed_loop(rocket, suite, setup)   # warm-up; fixes the step count
-    alone, loop, reads, kalman, shares = [], [], [], [], []
+    alone, loop, reads, native_reads, kalman, shares = [], [], [], [], [], []
     for _ in range(args.runs):
         alone.append(jsbsim_alone(steps))
         loop.append(closed_loop(rocket, suite, setup)[0])
         reads.append(truth_reads_floor(steps))
+        native_reads.append(truth_reads_floor(steps, compiled=True))
         kalman.append(python_kalman_floor(steps))
         seconds: collections.Counter = collections.Counter()
         undo = timed_parts(seconds)
@@ -168,9 +186,11 @@ def main() -> None:
           "   (target <= 2)")
     print("\nwhere the closed loop's time goes, in units of JSBSim alone (timers, median of the runs):")
     for label in shares[0]:
-        print(f"  {label:46s} {statistics.median(s[label] for s in shares):6.2f}")
+        print(f"  {label:62s} {statistics.median(s[label] for s in shares):6.2f}")
     print("\nfloors, in units of JSBSim alone:")
-    print(f"  JSBSim + reading the truth each step      {statistics.median(r / a for r, a in zip(reads, alone)):6.2f}")
+    print(f"  JSBSim + the truth's 32 reads, Python     {statistics.median(r / a for r, a in zip(reads, alone)):6.2f}")
+    print(f"  the same from compiled code               "
+          f"{statistics.median(r / a for r, a in zip(native_reads, alone)):6.2f}")
     print(f"  cheapest Python Kalman step (alone)       {statistics.median(k / a for k, a in zip(kalman, alone)):6.2f}")
 
 
