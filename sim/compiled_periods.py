@@ -36,15 +36,23 @@ from airbrake.kernels import D_COMMANDED, D_LAST_STATE, predictive_decision
 from estimator.flight import COMPILED_FLIGHT
 from estimator.imu_kernel import COAST, PHASE, memory_layout
 from sim.errors import TellsimError
-from sim.jsbsim_native import H_SET, _call_set_double, run_steps
+from sim.jsbsim_adapter import BODY_VELOCITY_PROPERTIES, M_PER_FT, RAIL_FORCE_PROPERTIES, RAIL_WRITES, READ_PROPERTIES
+from sim.jsbsim_native import H_GET, H_SET, _call_double, _call_set_double, run_steps
 from sim.sensors.models import G0, R_AIR
 from sim.sensor_feed import _period_kernel
-from sim.truth import _SIM_TIME, _scan_events
+from sim.truth import _H_SL, _SIM_TIME, _U_FPS, _scan_events
 
 # statuses
 RAN_ALL, STOP, PARTIAL, FINISHED, E_STOPPED, E_NAN, E_COMMAND = range(7)
 # rows of the flight's float state (truth_f)
-T_TIME, T_THRUST_SEEN, T_BURNT_OUT, T_APOGEE, T_BURNOUT, T_COMMAND, T_APPLIED, T_EST_TIME, N_TRUTH_F = range(9)
+(T_TIME, T_THRUST_SEEN, T_BURNT_OUT, T_APOGEE, T_BURNOUT, T_COMMAND, T_APPLIED, T_IGNITED, T_ON_RAIL, T_RAIL_EXIT,
+ T_RAIL_SPEED, T_EST_TIME, N_TRUTH_F) = range(13)
+# rows of rail_rows: the handles rows of what the rail hold and ignition set and read (RAIL_WRITES, the
+# body forces, the body velocities), and of rail_f (JsbsimRocket.rail_constants)
+(R_THROTTLE, R_MAGNITUDE, R_X, R_Y, R_Z, R_RATE_ROT, R_POSITION_ROT, R_FORCES) = range(8)
+R_UVW = R_FORCES + 9
+(F_LENGTH, F_DIR_N, F_DIR_E, F_DIR_D, F_NORTH_PER_RAD, F_EAST_PER_RAD, F_COS_LAT0, F_LAT0, F_LON0, F_H0,
+ F_DT) = range(11)
 # rows of the int state (counts)
 C_ROWS, C_LOG_ROW, C_QUEUE_HEAD, C_QUEUE_COUNT, C_CONTROL, C_DONE, C_NAN_ROW, N_COUNTS = range(8)
 # rows of the loop's constants (loop_f)
@@ -54,6 +62,8 @@ C_ROWS, C_LOG_ROW, C_QUEUE_HEAD, C_QUEUE_COUNT, C_CONTROL, C_DONE, C_NAN_ROW, N_
 (P_MACH_LIMIT, P_RETRACT, P_TARGET, P_EVERY, P_AREA, P_MASS, P_P0, P_T0, P_LAPSE, P_G_PAD, P_PITCH_MODE,
  P_PHI_INDEX, P_BURNOUT_KNOWN, N_DECISION_F) = range(14)
 PITCH_NONE, PITCH_STATE, PITCH_ATTITUDE = 0, 1, 2
+_LAT, _LON = READ_PROPERTIES.index("position/lat-geod-rad"), READ_PROPERTIES.index("position/long-gc-rad")
+_MASS = READ_PROPERTIES.index("inertia/mass-slugs")
 MAX_80_DEG = math.radians(80.0)
 _NO_INTS = np.zeros(0, dtype=np.int64)
 
@@ -90,7 +100,42 @@ def _pitch_rad(x, memory, mode, decision_f, o_q):
 
 
 @njit(cache=True)
-def run_stretch(max_periods, handles, nodes, wind_varies, wind, raw, truth_f, counts, loop_f, queue,
+def _rail_hold(handles, rail_rows, rail_f, row, truth_f):
+    """JsbsimRocket.step's rail, after the step whose row this is: the travel along the rail
+    (rail_travel_m, from the row's latitude, longitude and height); past the rail's length the
+    rail lets go (_release_rail; the rail exit's time and speed into truth_f), else it holds
+    (_apply_rail_force: cancel the forces across the rail, and along it while on the stop)."""
+    set_value, get = handles[H_SET], handles[H_GET]
+    north = (row[_LAT] - rail_f[F_LAT0]) * rail_f[F_NORTH_PER_RAD]
+    east = (row[_LON] - rail_f[F_LON0]) * rail_f[F_EAST_PER_RAD] * rail_f[F_COS_LAT0]
+    down = -(row[_H_SL] - rail_f[F_H0])
+    travel = north * rail_f[F_DIR_N] + east * rail_f[F_DIR_E] + down * rail_f[F_DIR_D]
+    if travel >= rail_f[F_LENGTH]:
+        _call_set_double(set_value, handles[rail_rows[R_MAGNITUDE]], 0.0)
+        for r in (R_X, R_Y, R_Z):
+            _call_set_double(set_value, handles[rail_rows[r]], 0.0)
+        _call_set_double(set_value, handles[rail_rows[R_RATE_ROT]], 1.0)
+        _call_set_double(set_value, handles[rail_rows[R_POSITION_ROT]], 1.0)
+        truth_f[T_ON_RAIL] = 0.0
+        truth_f[T_RAIL_EXIT] = truth_f[T_TIME]
+        truth_f[T_RAIL_SPEED] = row[_U_FPS] * M_PER_FT
+        return
+    f = np.empty(9)
+    for i in range(9):
+        f[i] = _call_double(get, handles[rail_rows[R_FORCES + i]])
+    fx, fy, fz = f[0] + f[1] + f[2], f[3] + f[4] + f[5], f[6] + f[7] + f[8]
+    k = row[_MASS] / rail_f[F_DT] * 0.5
+    u = _call_double(get, handles[rail_rows[R_UVW]])
+    v = _call_double(get, handles[rail_rows[R_UVW + 1]])
+    w = _call_double(get, handles[rail_rows[R_UVW + 2]])
+    rx = (-fx - k * u) if (fx <= 0.0 and travel <= 1e-4) else 0.0
+    _call_set_double(set_value, handles[rail_rows[R_X]], rx)
+    _call_set_double(set_value, handles[rail_rows[R_Y]], -fy - k * v)
+    _call_set_double(set_value, handles[rail_rows[R_Z]], -fz - k * w)
+
+
+@njit(cache=True)
+def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_f, raw, truth_f, counts, loop_f, queue,
                 raw_columns, params, ports, bank_memory, next_index, offsets, roles, channel_rows, n_baro, mode,
                 x, P, memory, constants, log, decision_state, decision_f, mach_tab, cd_tab, deployment_tab,
                 brake_mach, brake_rows, grid, clean, grid_rows, control):
@@ -115,6 +160,9 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, raw, truth_f, co
         # -- JSBSim's steps, each after the commands due (TruthFlight._advance_plain)
         taken = 0
         while taken < period_steps:
+            if truth_f[T_IGNITED] == 0.0 and truth_f[T_TIME] + 0.5 * rail_f[F_DT] >= 0.0:    # TruthFlight.step
+                _call_set_double(handles[H_SET], handles[rail_rows[R_THROTTLE]], 1.0)
+                truth_f[T_IGNITED] = 1.0
             due, command = _due_command(truth_f, queue, counts, half_step)
             if due:
                 if not math.isfinite(command):
@@ -124,8 +172,11 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, raw, truth_f, co
                 _call_set_double(handles[H_SET], brake_node, v)
             if run_steps(handles, nodes, raw, first + taken, 1, wind_varies, wind) < 1:
                 break
+            row = raw[first + taken]
             taken += 1
-            truth_f[T_TIME] = raw[first + taken - 1, _SIM_TIME] - loop_f[L_IGNITION]
+            truth_f[T_TIME] = row[_SIM_TIME] - loop_f[L_IGNITION]
+            if truth_f[T_ON_RAIL] != 0.0:
+                _rail_hold(handles, rail_rows, rail_f, row, truth_f)
         kept, nan_row, seen, burnt, burnout_s, apogee_s = _scan_events(
             raw, first, first + taken, loop_f[L_IGNITION], loop_f[L_N_PER_LBF], truth_f[T_THRUST_SEEN] != 0.0,
             truth_f[T_BURNT_OUT] != 0.0, truth_f[T_APOGEE], loop_f[L_END_AFTER])
@@ -218,7 +269,11 @@ class CompiledPeriods:
         loop_f[L_END_AFTER] = flight.scenario.time_after_apogee_s - 1e-9
         loop_f[L_HALF_STEP], loop_f[L_DT] = 0.5 * dt + 1e-9, dt
         loop_f[L_DELAY], loop_f[L_HISTORY_ROWS], loop_f[L_PERIOD_STEPS] = cfg.delay_s, feed.bank_history_rows, period_steps
-        loop_f[L_BRAKE_NODE] = native.written[flight.rocket.brake_command_property]
+        loop_f[L_BRAKE_NODE] = native.node_rows[flight.rocket.brake_command_property]
+        rows = native.node_rows
+        self.rail_rows = np.array([rows[p] for p in (*RAIL_WRITES, *RAIL_FORCE_PROPERTIES, *BODY_VELOCITY_PROPERTIES)],
+                                  dtype=np.int64)
+        self.rail_f = np.array(flight.rocket.rail_constants(), dtype=float)
         loop_f[L_G0], loop_f[L_R_AIR] = G0, R_AIR
         self.loop_f = loop_f
         state, constants = brakes.compiled
@@ -249,8 +304,6 @@ class CompiledPeriods:
         plan). Returns (periods flown, the unfinished last period or None): with (0, None)
         nothing was flown, and the caller flies the next period from Python."""
         flight, feed, est = self.flight, self.feed, self.estimator
-        if not (flight.ignited and flight.rocket.plain_stepping):
-            return 0, None
         entry = est.compiled_entry()
         if entry is None:
             return 0, None
@@ -272,7 +325,7 @@ class CompiledPeriods:
         bank = feed.bank
         status, x, P, columns, starts, done, steps = run_stretch(
             self.control.shape[1], self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind,
-            flight.raw_buffer, truth_f, counts, self.loop_f, queue, self.raw_columns, bank.params, bank.ports, bank.memory,
+            self.rail_rows, self.rail_f, flight.raw_buffer, truth_f, counts, self.loop_f, queue, self.raw_columns, bank.params, bank.ports, bank.memory,
             bank.next_index, bank.offsets, feed.compiled_roles, feed.compiled_channel_rows, feed.compiled_n_baro, mode,
             x, P, memory, constants, self.recorder.log, self.decision_state, self.decision_f, *self.tables,
             self.control)

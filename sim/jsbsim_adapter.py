@@ -85,6 +85,12 @@ READ_PROPERTIES = (
     "attitude/theta-rad",
     "attitude/psi-rad",
 )
+RAIL_FORCE_PROPERTIES = tuple(f"forces/fb{a}-{kind}-lbs" for a in ("x", "y", "z") for kind in ("aero", "prop", "weight"))
+BODY_VELOCITY_PROPERTIES = tuple(f"velocities/{a}-fps" for a in ("u", "v", "w"))
+# what the rail hold sets (JsbsimRocket._apply_rail_force, _release_rail) and ignition
+RAIL_WRITES = ("fcs/throttle-cmd-norm", "external_reactions/rail/magnitude", "external_reactions/rail/x",
+               "external_reactions/rail/y", "external_reactions/rail/z", "simulation/integrator/rate/rotational",
+               "simulation/integrator/position/rotational")
 WRITE_PROPERTIES = (
     "fcs/throttle-cmd-norm",
     PROP_BRAKE_CMD,
@@ -223,12 +229,10 @@ class JsbsimRocket:
         self.on_rail = True
         self._rail_dir_floats = tuple(float(c) for c in launch.rail_direction_ned)
         self._ned_factors = ned_factors(self._lat0, self._h0)
-        self._rail_forces = [
-            pm.get_node(f"forces/fb{a}-{kind}-lbs").get_double_value
-            for a in ("x", "y", "z")
-            for kind in ("aero", "prop", "weight")
-        ]
-        self._uvw = [pm.get_node(f"velocities/{a}-fps").get_double_value for a in ("u", "v", "w")]
+        self._rail_force_nodes = {path: pm.get_node(path) for path in RAIL_FORCE_PROPERTIES}
+        self._uvw_nodes = {path: pm.get_node(path) for path in BODY_VELOCITY_PROPERTIES}
+        self._rail_forces = [node.get_double_value for node in self._rail_force_nodes.values()]
+        self._uvw = [node.get_double_value for node in self._uvw_nodes.values()]
         self._set["external_reactions/rail/magnitude"](1.0)
         self._set["simulation/integrator/rate/rotational"](0)
         self._set["simulation/integrator/position/rotational"](0)
@@ -242,16 +246,17 @@ class JsbsimRocket:
 
     def _native_stepper(self) -> tuple[NativeStepper | None, str]:
         """JSBSim stepped from compiled code (sim.jsbsim_native), or (None, why not)."""
-        writes = {PROP_BRAKE_CMD: self._nodes[PROP_BRAKE_CMD]}
+        writes = {PROP_BRAKE_CMD: self._nodes[PROP_BRAKE_CMD], **{path: self._nodes[path] for path in RAIL_WRITES},
+                  **self._rail_force_nodes, **self._uvw_nodes}
         if not self._wind_varies:
-            return native_stepper(self._fdm, self._read_nodes, write_nodes=writes)
+            return native_stepper(self._fdm, self._read_nodes, other_nodes=writes)
         wind = self.wind
         rows = [wind.speed_mps, wind.reference_height_m, wind.profile_exponent, PROFILE_FLOOR_M,
                 *self._wind_north_east, self._h0, self.launch.pad_cg_height_m, M_PER_FT]
         return native_stepper(self._fdm, self._read_nodes,
                               (self._nodes["atmosphere/wind-north-fps"], self._nodes["atmosphere/wind-east-fps"]),
                               self._read_nodes[READ_PROPERTIES.index("position/h-sl-meters")], np.array(rows),
-                              write_nodes=writes)
+                              other_nodes=writes)
 
     # -- commands ---------------------------------------------------------------------------
     def ignite(self) -> None:
@@ -275,6 +280,13 @@ class JsbsimRocket:
         down = -(self._getters[3]() - h0)
         d = self._rail_dir_floats
         return north * d[0] + east * d[1] + down * d[2]
+
+    def rail_constants(self) -> tuple[float, ...]:
+        """What the rail hold computes with, for compiled callers (sim.compiled_periods): rail
+        length, the rail direction (NED), ned_factors, the pad's latitude, longitude and height,
+        and dt."""
+        return (self.launch.rail_length_m, *self._rail_dir_floats, *self._ned_factors, self._lat0, self._lon0,
+                self._h0, self.dt_s)
 
     def _apply_rail_force(self, travel: float) -> None:
         f = [g() for g in self._rail_forces]

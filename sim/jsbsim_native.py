@@ -119,7 +119,7 @@ class NativeStepper:
     wind_varies: bool
     wind: np.ndarray
     keep: tuple
-    written: dict          # property path -> row of `handles` holding its node (write_nodes)
+    node_rows: dict        # property path -> row of `handles` holding its node (other_nodes)
 
     def run(self, raw: np.ndarray, first_row: int, steps: int) -> int:
         return run_steps(self.handles, self.nodes, raw, first_row, steps, self.wind_varies, self.wind)
@@ -135,12 +135,12 @@ def _same_bits(a: float, b: float) -> bool:
 
 
 def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, height_node=None,
-                   wind: np.ndarray | None = None, write_nodes: dict | None = None) -> tuple[NativeStepper | None, str]:
+                   wind: np.ndarray | None = None, other_nodes: dict | None = None) -> tuple[NativeStepper | None, str]:
     """(stepper, "") when every check passes, else (None, why). read_nodes are the jsbsim
     FGPropertyNode objects read each step, in raw-row order; wind_nodes (north, east), height_node
-    and wind (the W_* rows) only when the wind is written each step; write_nodes ({path: node})
-    are nodes compiled callers set (sim.compiled_periods: the brake command), found in `handles`
-    at the rows of `written`."""
+    and wind (the W_* rows) only when the wind is written each step; other_nodes ({path: node})
+    are nodes compiled callers read or set (sim.compiled_periods: the brake command, the rail),
+    found in `handles` at the rows of `node_rows`."""
     if os.environ.get(ENV_SWITCH, "1") == "0":
         return None, f"{ENV_SWITCH}=0"
     import jsbsim
@@ -162,8 +162,8 @@ def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, heigh
     if base_ptr == 0 or base_ptr != this_ptr:
         return None, "FGFDMExec object does not hold baseptr == thisptr"
     wind_list = list(wind_nodes or ()) + ([height_node] if height_node is not None else [])
-    written = dict(write_nodes or {})
-    all_nodes = list(read_nodes) + wind_list + list(written.values())
+    others = dict(other_nodes or {})
+    all_nodes = list(read_nodes) + wind_list + list(others.values())
     if any(type(node).__basicsize__ != NODE_OBJECT_BYTES for node in all_nodes):
         return None, "unexpected FGPropertyNode object size"
     words = [_words(node, 4) for node in all_nodes]
@@ -176,7 +176,7 @@ def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, heigh
             return None, f"compiled read of {node.get_fully_qualified_name()} differs from Python's"
 
     pointers = [w[3] for w in words]
-    handles = np.zeros(N_FIXED_HANDLES + len(written), dtype=np.uint64)
+    handles = np.zeros(N_FIXED_HANDLES + len(others), dtype=np.uint64)
     handles[H_RUN], handles[H_GET], handles[H_SET], handles[H_FDM] = (addresses["run"], addresses["get"],
                                                                       addresses["set"], this_ptr)
     wind_varies = wind_nodes is not None
@@ -184,7 +184,7 @@ def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, heigh
         n = len(read_nodes)
         handles[H_WIND_NORTH], handles[H_WIND_EAST], handles[H_HEIGHT] = pointers[n], pointers[n + 1], pointers[n + 2]
     rows = {}
-    for k, path in enumerate(written):
+    for k, path in enumerate(others):
         rows[path] = N_FIXED_HANDLES + k
         handles[rows[path]] = pointers[len(read_nodes) + len(wind_list) + k]
     nodes = np.array(pointers[: len(read_nodes)], dtype=np.uint64)

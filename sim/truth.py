@@ -397,19 +397,31 @@ class TruthFlight:
         the flight on: sim.compiled_periods)."""
         return self._raw
 
-    def loop_state(self) -> tuple[float, float, float, float, float, float, float]:
+    def loop_state(self) -> tuple[float, ...]:
         """What a compiled caller carries the flight on from (sim.compiled_periods): time_s, thrust
         seen, burnt out (1/0), apogee time, true burnout time (NaN until found), the brake command
-        in force and the one JSBSim holds (NaN: none set yet)."""
+        in force and the one JSBSim holds (NaN: none set yet), ignited, on the rail (1/0), the
+        rail exit's time and speed (NaN until then)."""
         nan = math.nan
         return (self._time_s, float(self._thrust_seen), float(self._burnt_out),
                 nan if self._apogee_time_s is None else self._apogee_time_s, self.events.get("burnout_time_s", nan),
-                self._command, nan if self._applied is None else self._applied)
+                self._command, nan if self._applied is None else self._applied, float(self._ignited),
+                float(self.rocket.on_rail), self.events.get("rail_exit_time_s", nan),
+                self.events.get("rail_exit_speed_mps", nan))
 
     def resume(self, rows: int, time_s: float, thrust_seen: float, burnt_out: float, apogee_s: float,
-               burnout_s: float, command: float, applied: float) -> None:
-        """Take the flight back from a compiled caller that flew it on to `rows` (loop_state's values)."""
+               burnout_s: float, command: float, applied: float, ignited: float, on_rail: float,
+               rail_exit_s: float, rail_exit_speed_mps: float) -> None:
+        """Take the flight back from a compiled caller that flew it on to `rows` (loop_state's
+        values; the events in the order `step` adds them)."""
         self._n, self._time_s = rows, time_s
+        if ignited != 0.0 and not self._ignited:
+            self._ignited = True
+            self.events["ignition_time_s"] = 0.0
+        if on_rail == 0.0 and self.rocket.on_rail:
+            self.rocket.on_rail = False
+            self.events["rail_exit_time_s"] = rail_exit_s
+            self.events["rail_exit_speed_mps"] = rail_exit_speed_mps
         self._thrust_seen, self._burnt_out = thrust_seen != 0.0, burnt_out != 0.0
         if not math.isnan(burnout_s):
             self.events["burnout_time_s"] = burnout_s

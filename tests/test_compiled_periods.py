@@ -1,7 +1,7 @@
 """Compiled stretches of closed-loop periods (sim.compiled_periods) against flying every period
 from Python (CompiledPeriods.enabled = False), bit for bit: the truth, the samples, the estimate
 and the control. The cases send the loop in and out of the stretches every way it can go: GPS
-fixes, a GPS that stops, a command delay that lands inside a period, no delay at all, a slower
+fixes, a GPS that stops, the pad and the rail, a command delay that lands inside a period, no delay at all, a slower
 controller, a short noise plan, dispersed campaign flights (one with a barometer rejected at the
 gate inside stretches: unfinished periods), and faulted sensors (no stretches at all)."""
 
@@ -58,6 +58,8 @@ CASES = {
     "delay_inside_a_period": ((), {}, {"delay_s": 0.0153}),      # off the 1 ms grid, too
     "no_delay": ((), {}, {"delay_s": 0.0}),
     "controller_at_50_hz": ((), {"time_after_apogee_s": 0.3}, {"rate_hz": 50.0, "delay_s": 0.02}),
+    # the pad and the rail are flown in stretches too: a longer pad, a vertical rail
+    "vertical_rail_long_pad": ((), {"rail_elevation_deg": 90.0, "pad_time_s": 3.0}, {}),
 }
 
 
