@@ -87,10 +87,10 @@ def timed_parts(seconds: collections.Counter):
     return undo
 
 
-def truth_reads_floor(steps: int, compiled: bool = False) -> float:
+def truth_reads_floor(steps: int, compiled: bool = False) -> float | None:
     """Seconds for `steps` of fdm.run() plus reading every property the truth record keeps into a
     row: from Python (cached property nodes, the cheapest read there is) or, with `compiled`, from
-    compiled code (sim.jsbsim_native.run_steps, called per 10 steps as the loop does)."""
+    compiled code (sim.jsbsim_native.run_steps, called per 10 steps; None where it is not available)."""
     import numpy as np
 
     from sim.jsbsim_adapter import READ_PROPERTIES
@@ -104,7 +104,8 @@ def truth_reads_floor(steps: int, compiled: bool = False) -> float:
     if compiled:
         stepper, why = native_stepper(fdm, nodes)
         if stepper is None:
-            sys.exit(f"JSBSim cannot be stepped from compiled code here: {why}")
+            print(f"(JSBSim cannot be stepped from compiled code here: {why})")
+            return None
         stepper.run(raw, 0, 1)
         start = time.perf_counter()
         for k in range(1, steps, 10):
@@ -189,8 +190,9 @@ def main() -> None:
         print(f"  {label:62s} {statistics.median(s[label] for s in shares):6.2f}")
     print("\nfloors, in units of JSBSim alone:")
     print(f"  JSBSim + the truth's 32 reads, Python     {statistics.median(r / a for r, a in zip(reads, alone)):6.2f}")
-    print(f"  the same from compiled code               "
-          f"{statistics.median(r / a for r, a in zip(native_reads, alone)):6.2f}")
+    if None not in native_reads:
+        print(f"  the same from compiled code               "
+              f"{statistics.median(r / a for r, a in zip(native_reads, alone)):6.2f}")
     print(f"  cheapest Python Kalman step (alone)       {statistics.median(k / a for k, a in zip(kalman, alone)):6.2f}")
 
 

@@ -16,6 +16,11 @@ record afterwards) and the estimator steps once per 1 ms with the samples that a
 sim.sensor_feed (one compiled call for the common period); at the period's end the flight
 computer decides, and the command is queued with its computation delay (default one period).
 Commands never act on the period that produced them.
+
+A closed-loop flight with the predictive controller flies most of its periods in compiled
+stretches (sim.compiled_periods: the same steps in the same order, many periods per call) and
+comes back to the Python below for the periods that need it: a GPS fix, a faulted sensor, the
+end of the noise plan, an estimator step the kernels do not take.
 """
 
 from __future__ import annotations
