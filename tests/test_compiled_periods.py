@@ -119,3 +119,12 @@ def test_a_dispersed_campaign_flight_flies_the_same(monkeypatch):
         assert fast["status"] == reference["status"] == "ok"
         for key in ("apogee_agl_m", "points", "alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps"):
             assert fast[key] == reference[key], (index, key)
+
+
+def test_a_closed_flight_too_short_for_apogee_is_a_clear_error(tell):
+    """The stretch hands the period that would overfill the record to Python, which raises."""
+    from sim.errors import TellsimError
+
+    with pytest.raises(TellsimError, match="did not reach apogee within max_time_s = 6.0 s"):
+        fly(REPO, "tell", truth_scenario(tell, max_time_s=6.0), "closed", load_suite(DEFAULT_SUITE), 3,
+            setup_for(tell))
