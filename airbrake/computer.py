@@ -24,7 +24,7 @@ class Decision(NamedTuple):
     state: str            # boost, mach_limit, control, retract
 
 
-_STATE_NAMES = {kernels.S_BOOST: "boost", kernels.S_MACH_LIMIT: "mach_limit", kernels.S_CONTROL: "control",
+STATE_NAMES = {kernels.S_BOOST: "boost", kernels.S_MACH_LIMIT: "mach_limit", kernels.S_CONTROL: "control",
                 kernels.S_RETRACT: "retract"}
 
 
@@ -64,7 +64,7 @@ class AirbrakeComputer:
             command, predicted, code = kernels.predictive_decision(
                 memory, float(state.h_m), float(state.vz_mps), float(state.vh_mps), bool(burnout_detected),
                 *constants, float(air.p0_pa), float(air.t0_k), float(air.lapse_k_per_m), float(air.g_pad_mps2))
-            self.commanded, self.last_state = command, _STATE_NAMES[code]
+            self.commanded, self.last_state = command, STATE_NAMES[code]
             return Decision(command, predicted, self.last_state)
         cfg = self.config
         predicted = float("nan")

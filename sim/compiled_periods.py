@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from airbrake.computer import STATE_NAMES
 from airbrake.kernels import D_COMMANDED, D_LAST_STATE, predictive_decision
 from estimator.flight import COMPILED_FLIGHT
 from estimator.imu_kernel import COAST, PHASE, memory_layout
@@ -229,9 +230,6 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
 
 
 
-_STATE_NAMES = {1: "boost", 2: "mach_limit", 3: "control", 4: "retract"}
-
-
 @dataclass
 class Partial:
     """A period the compiled estimator steps left unfinished: its step times, each bank sensor's
@@ -344,7 +342,7 @@ class CompiledPeriods:
             control["predicted_apogee_m"].extend(c[2, :periods].tolist())
             control["state"].extend(int(v) for v in c[3, :periods])
             self.brakes.commanded = float(self.decision_state[D_COMMANDED])
-            self.brakes.last_state = _STATE_NAMES[int(self.decision_state[D_LAST_STATE])]
+            self.brakes.last_state = STATE_NAMES[int(self.decision_state[D_LAST_STATE])]
         total_done = int(counts[C_DONE])
         if total_done:
             est.compiled_exit(1, x, P, np.array([truth_f[T_EST_TIME]]))
