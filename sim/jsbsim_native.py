@@ -19,8 +19,8 @@ flies both ways).
 That layout is jsbsim's private business, so `native_stepper` checks everything it relies on
 before a flight uses it, and returns None (the flight steps from Python, as before) when any
 check fails: the jsbsim version the layout was read from, the exported symbols, the object sizes,
-baseptr == thisptr, one vtable for every node, and every node read through the compiled path
-equal to its Python read. TELLSIM_JSBSIM_NATIVE=0 in the environment turns it off.
+baseptr == thisptr, one vtable for every node and a node pointer of its own for each, and every
+node read through the compiled path equal to its Python read. TELLSIM_JSBSIM_NATIVE=0 in the environment turns it off.
 
 Function addresses are arguments, not constants, so the cached machine code is valid in every
 process (the library loads at a different address each time).
@@ -167,8 +167,10 @@ def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, heigh
     if any(type(node).__basicsize__ != NODE_OBJECT_BYTES for node in all_nodes):
         return None, "unexpected FGPropertyNode object size"
     words = [_words(node, 4) for node in all_nodes]
-    if len({w[2] for w in words}) != 1 or any(w[3] == 0 for w in words):
-        return None, "FGPropertyNode objects do not hold one vtable and a node"
+    distinct_properties = len({node.get_fully_qualified_name() for node in all_nodes})
+    if (len({w[2] for w in words}) != 1 or any(w[3] == 0 for w in words)
+            or len({w[3] for w in words}) != distinct_properties):
+        return None, "FGPropertyNode objects do not hold one vtable and a node each"
 
     get = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p)(addresses["get"])
     for node, w in zip(all_nodes, words):

@@ -102,3 +102,19 @@ def test_the_checks_refuse_what_they_do_not_know(tell, monkeypatch):
     monkeypatch.setitem(native.SYMBOLS, "get", "_ZNK14SGPropertyNode13noSuchFunctionEv")
     stepper, why = native.native_stepper(rocket._fdm, rocket._read_nodes)
     assert stepper is None and "symbols" in why
+
+
+def test_two_properties_behind_one_pointer_are_refused(tell, monkeypatch):
+    """Each property must have a node of its own: words read from the wrong place would not."""
+    rocket = TruthFlight(REPO, "tell", truth_scenario(tell)).rocket
+    real_words = native._words
+
+    def same_node_everywhere(obj, count):
+        words = real_words(obj, count)
+        if type(obj).__basicsize__ == native.NODE_OBJECT_BYTES:
+            words[3] = real_words(rocket._read_nodes[0], count)[3]
+        return words
+
+    monkeypatch.setattr(native, "_words", same_node_everywhere)
+    stepper, why = native.native_stepper(rocket._fdm, rocket._read_nodes[:4])
+    assert stepper is None and "a node each" in why
