@@ -10,7 +10,8 @@ period after period in one call, the same parts in the same order as sim.loop.fl
     the events and the flight's end in the new rows (sim.truth._scan_events)
     the sensors and the estimator (sim.sensor_feed._period_kernel)
     the decision from the estimate (fly: FlightState from altitude, velocity and pitch;
-    AirbrakeComputer.decide, compiled), queued with its delay and logged
+    AirbrakeComputer.decide, compiled), or for the oracle from the truth's last row, queued with
+    its delay and logged
 
 and returns to Python as soon as a period needs it (CompiledPeriods.run tells which):
 
@@ -37,7 +38,15 @@ from airbrake.kernels import D_COMMANDED, D_LAST_STATE, predictive_decision
 from estimator.flight import COMPILED_FLIGHT
 from estimator.imu_kernel import COAST, PHASE, memory_layout
 from sim.errors import TellsimError
-from sim.jsbsim_adapter import BODY_VELOCITY_PROPERTIES, M_PER_FT, RAIL_FORCE_PROPERTIES, RAIL_WRITES, READ_PROPERTIES
+from sim.jsbsim_adapter import (
+    BODY_VELOCITY_PROPERTIES,
+    M_PER_FT,
+    PROP_P,
+    PROP_T,
+    RAIL_FORCE_PROPERTIES,
+    RAIL_WRITES,
+    READ_PROPERTIES,
+)
 from sim.jsbsim_native import H_GET, H_SET, _call_double, _call_set_double, run_steps
 from sim.sensors.models import G0, R_AIR
 from sim.sensor_feed import _period_kernel
@@ -61,10 +70,13 @@ C_ROWS, C_LOG_ROW, C_QUEUE_HEAD, C_QUEUE_COUNT, C_CONTROL, C_DONE, C_NAN_ROW, N_
  L_KG_PER_SLUG, L_HISTORY_ROWS, L_PERIOD_STEPS, L_BRAKE_NODE, N_LOOP_F) = range(15)
 # rows of the decision's scalars (decision_f): ControllerConfig's, the vehicle's, the air's, the pitch's
 (P_MACH_LIMIT, P_RETRACT, P_TARGET, P_EVERY, P_AREA, P_MASS, P_P0, P_T0, P_LAPSE, P_G_PAD, P_PITCH_MODE,
- P_PHI_INDEX, P_BURNOUT_KNOWN, N_DECISION_F) = range(14)
+ P_PHI_INDEX, P_BURNOUT_KNOWN, P_ORACLE, P_PAD_H, N_DECISION_F) = range(16)
 PITCH_NONE, PITCH_STATE, PITCH_ATTITUDE = 0, 1, 2
 _LAT, _LON = READ_PROPERTIES.index("position/lat-geod-rad"), READ_PROPERTIES.index("position/long-gc-rad")
 _MASS = READ_PROPERTIES.index("inertia/mass-slugs")
+_V_NORTH, _V_EAST, _V_DOWN = (READ_PROPERTIES.index(f"velocities/v-{axis}-fps") for axis in ("north", "east", "down"))
+_WIND_NORTH, _WIND_EAST = (READ_PROPERTIES.index(f"atmosphere/total-wind-{axis}-fps") for axis in ("north", "east"))
+_PRESSURE, _TEMPERATURE = READ_PROPERTIES.index(PROP_P), READ_PROPERTIES.index(PROP_T)
 MAX_80_DEG = math.radians(80.0)
 _NO_INTS = np.zeros(0, dtype=np.int64)
 
@@ -208,16 +220,29 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
             truth_f[T_EST_TIME] = columns[0, columns.shape[1] - steps + done - 1]
         if done < steps:
             return PARTIAL, x, P, columns, starts, done, steps
-        # -- the decision from the estimate (fly), queued with its delay
-        vz = x[1]
-        pitch = abs(_pitch_rad(x, memory, mode, decision_f, o_q))
-        pitch = MAX_80_DEG if MAX_80_DEG < pitch else pitch       # Python's min(|pitch|, 80 deg)
-        burnout = decision_f[P_BURNOUT_KNOWN] != 0.0 or (mode == COMPILED_FLIGHT and memory[o_scalars + PHASE] == COAST)
+        # -- the decision (fly): from the estimate, or for the oracle from the truth; queued with its delay
+        if decision_f[P_ORACLE] != 0.0:
+            last = raw[n - 1]
+            h = last[_H_SL] - decision_f[P_PAD_H]
+            vz = -(last[_V_DOWN] * M_PER_FT)
+            dn = last[_V_NORTH] * M_PER_FT - last[_WIND_NORTH] * M_PER_FT
+            de = last[_V_EAST] * M_PER_FT - last[_WIND_EAST] * M_PER_FT
+            vh = math.sqrt(dn * dn + de * de)
+            burnout = not math.isnan(truth_f[T_BURNOUT])
+            p0, t0 = raw[0, _PRESSURE], raw[0, _TEMPERATURE]     # the true air at the pad
+        else:
+            h, vz = x[0], x[1]
+            pitch = abs(_pitch_rad(x, memory, mode, decision_f, o_q))
+            pitch = MAX_80_DEG if MAX_80_DEG < pitch else pitch       # Python's min(|pitch|, 80 deg)
+            vh = abs(vz) * math.tan(pitch)
+            burnout = decision_f[P_BURNOUT_KNOWN] != 0.0 or (mode == COMPILED_FLIGHT
+                                                             and memory[o_scalars + PHASE] == COAST)
+            p0, t0 = decision_f[P_P0], decision_f[P_T0]
         command, predicted, code = predictive_decision(
-            decision_state, x[0], vz, abs(vz) * math.tan(pitch), burnout, decision_f[P_MACH_LIMIT],
+            decision_state, h, vz, vh, burnout, decision_f[P_MACH_LIMIT],
             decision_f[P_RETRACT], decision_f[P_TARGET], int(decision_f[P_EVERY]), mach_tab, cd_tab, deployment_tab,
-            brake_mach, brake_rows, grid, clean, grid_rows, decision_f[P_AREA], decision_f[P_MASS], decision_f[P_P0],
-            decision_f[P_T0], decision_f[P_LAPSE], decision_f[P_G_PAD])
+            brake_mach, brake_rows, grid, clean, grid_rows, decision_f[P_AREA], decision_f[P_MASS], p0, t0,
+            decision_f[P_LAPSE], decision_f[P_G_PAD])
         tail = (counts[C_QUEUE_HEAD] + counts[C_QUEUE_COUNT]) % cap
         queue[0, tail], queue[1, tail] = t_now + loop_f[L_DELAY], command
         counts[C_QUEUE_COUNT] += 1
@@ -247,7 +272,7 @@ class CompiledPeriods:
     enabled = True      # False: every period from Python (the reference way)
 
     def __init__(self, flight, feed, estimator, recorder, brakes, computer, period_steps: int, g_pad: float,
-                 n_periods_max: int):
+                 n_periods_max: int, oracle: bool = False):
         self.flight, self.feed, self.estimator, self.recorder, self.brakes = flight, feed, estimator, recorder, brakes
         self.computer = computer
         native = flight.rocket.native
@@ -281,6 +306,10 @@ class CompiledPeriods:
         decision_f[P_MACH_LIMIT], decision_f[P_RETRACT], decision_f[P_TARGET] = mach_limit, retract, target
         decision_f[P_EVERY], decision_f[P_AREA], decision_f[P_MASS] = every, area, mass
         decision_f[P_LAPSE], decision_f[P_G_PAD] = computer.estimator.lapse_rate_k_per_m, g_pad
+        if oracle:     # the controller fed the truth, and the true air at the pad (fly)
+            decision_f[P_ORACLE], decision_f[P_PAD_H] = 1.0, flight.rocket.pad_reference[2]
+            decision_f[P_LAPSE] = flight.scenario.atmosphere.lapse_rate_k_per_m
+        self.oracle = oracle
         model = estimator.model
         if "phi" in model.states:
             decision_f[P_PITCH_MODE], decision_f[P_PHI_INDEX] = PITCH_STATE, model.index("phi")
@@ -290,11 +319,11 @@ class CompiledPeriods:
 
     @classmethod
     def for_flight(cls, flight, feed, estimator, recorder, brakes, computer, period_steps: int, g_pad: float,
-                   n_periods_max: int) -> "CompiledPeriods | None":
+                   n_periods_max: int, oracle: bool = False) -> "CompiledPeriods | None":
         if (flight.rocket.native is None or brakes is None or brakes.compiled is None
                 or not feed.compiled_periods_possible):
             return None
-        return cls(flight, feed, estimator, recorder, brakes, computer, period_steps, g_pad, n_periods_max)
+        return cls(flight, feed, estimator, recorder, brakes, computer, period_steps, g_pad, n_periods_max, oracle)
 
     def run(self, pending, control: dict, stop_time_s: float) -> tuple[int, Partial | None]:
         """Fly compiled periods from now while each allows it (module docstring), ending before a

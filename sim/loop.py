@@ -17,7 +17,7 @@ sim.sensor_feed (one compiled call for the common period); at the period's end t
 computer decides, and the command is queued with its computation delay (default one period).
 Commands never act on the period that produced them.
 
-A closed-loop flight with the predictive controller flies most of its periods in compiled
+A closed-loop or oracle flight with the predictive controller flies most of its periods in compiled
 stretches (sim.compiled_periods: the same steps in the same order, many periods per call) and
 comes back to the Python below for the periods that need it: a GPS fix, a faulted sensor, the
 end of the noise plan, an estimator step the kernels do not take.
@@ -125,9 +125,10 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
         """The period's decision from the estimate (or, for the oracle, the truth), queued with its delay."""
         if mode == "oracle":
             c = window.columns
-            state = FlightState(float(c["altitude_agl_m"][-1]), float(-c["v_down_mps"][-1]),
-                                float(math.hypot(c["v_north_mps"][-1] - c["wind_north_mps"][-1],
-                                                 c["v_east_mps"][-1] - c["wind_east_mps"][-1])))
+            # the horizontal airspeed as sqrt(dn^2 + de^2), not math.hypot: compiled code gets the same bits
+            dn = float(c["v_north_mps"][-1] - c["wind_north_mps"][-1])
+            de = float(c["v_east_mps"][-1] - c["wind_east_mps"][-1])
+            state = FlightState(float(c["altitude_agl_m"][-1]), float(-c["v_down_mps"][-1]), math.sqrt(dn * dn + de * de))
             if "truth" not in air_cache:     # the oracle knows the true air at the pad, once
                 first = flight.window(0).columns
                 air_cache["truth"] = AirModel(float(first["pressure_pa"][0]), float(first["temperature_k"][0]),
@@ -157,9 +158,9 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
 
     # many periods in one compiled call where nothing needs Python (sim.compiled_periods)
     stretches = None
-    if mode == "closed" and observer is None and CompiledPeriods.enabled:
+    if mode in ("closed", "oracle") and observer is None and CompiledPeriods.enabled:
         stretches = CompiledPeriods.for_flight(flight, feed, estimator, recorder, brakes, computer, period_steps,
-                                               g_pad, n_max // period_steps + 2)
+                                               g_pad, n_max // period_steps + 2, mode == "oracle")
     period_samples = None
     while not flight.finished:
         if stretches is not None:
@@ -167,7 +168,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
             flown, partial = stretches.run(pending, control, stop)
             if partial is not None:
                 feed.finish_period(partial.step_times, partial.starts, partial.done, {})
-                decide(flight.time_s, None)
+                decide(flight.time_s, flight.window(flight.rows - 1) if mode == "oracle" else None)
             if flown:
                 continue
         first_row = flight.rows

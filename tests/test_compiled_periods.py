@@ -128,3 +128,18 @@ def test_a_closed_flight_too_short_for_apogee_is_a_clear_error(tell):
     with pytest.raises(TellsimError, match="did not reach apogee within max_time_s = 6.0 s"):
         fly(REPO, "tell", truth_scenario(tell, max_time_s=6.0), "closed", load_suite(DEFAULT_SUITE), 3,
             setup_for(tell))
+
+
+@pytest.mark.parametrize("wind", [None, Wind(speed_mps=7.0, from_deg=120.0)], ids=["calm", "wind"])
+def test_oracle_stretches_fly_the_python_loops_flight(tell, monkeypatch, wind):
+    """The oracle's decision from the truth's last row (height above the pad, vertical speed, the
+    horizontal airspeed) and the true pad air, compiled."""
+    suite = load_suite(DEFAULT_SUITE)
+    scenario = truth_scenario(tell, **({"wind": wind} if wind is not None else {}))
+    seen = counted(monkeypatch)
+    fast = fly(REPO, "tell", scenario, "oracle", suite, 3, setup_for(tell))
+    monkeypatch.setattr(CompiledPeriods, "enabled", False)
+    reference = fly(REPO, "tell", scenario, "oracle", suite, 3, setup_for(tell))
+    assert_same_flight(fast, reference)
+    assert seen["periods"] > 0.8 * len(reference.control["time_s"])
+    assert np.max(fast.control["command"]) > 0.2
