@@ -40,7 +40,9 @@ from estimator.imu_kernel import COAST, PHASE, memory_layout
 from sim.errors import TellsimError
 from sim.jsbsim_adapter import (
     BODY_VELOCITY_PROPERTIES,
+    KG_PER_SLUG,
     M_PER_FT,
+    N_PER_LBF,
     PROP_P,
     PROP_T,
     RAIL_FORCE_PROPERTIES,
@@ -66,8 +68,8 @@ R_UVW = R_FORCES + 9
 # rows of the int state (counts)
 C_ROWS, C_LOG_ROW, C_QUEUE_HEAD, C_QUEUE_COUNT, C_CONTROL, C_DONE, C_NAN_ROW, N_COUNTS = range(8)
 # rows of the loop's constants (loop_f)
-(L_IGNITION, L_N_PER_LBF, L_END_AFTER, L_HALF_STEP, L_DT, L_STOP_TIME, L_DELAY, L_G0, L_R_AIR, L_M_PER_FT,
- L_KG_PER_SLUG, L_HISTORY_ROWS, L_PERIOD_STEPS, L_BRAKE_NODE, N_LOOP_F) = range(15)
+(L_IGNITION, L_END_AFTER, L_HALF_STEP, L_DT, L_STOP_TIME, L_DELAY, L_HISTORY_ROWS, L_PERIOD_STEPS, L_BRAKE_NODE,
+ N_LOOP_F) = range(10)
 # rows of the decision's scalars (decision_f): ControllerConfig's, the vehicle's, the air's, the pitch's
 (P_MACH_LIMIT, P_RETRACT, P_TARGET, P_EVERY, P_AREA, P_MASS, P_P0, P_T0, P_LAPSE, P_G_PAD, P_PITCH_MODE,
  P_PHI_INDEX, P_BURNOUT_KNOWN, P_ORACLE, P_PAD_H, N_DECISION_F) = range(16)
@@ -112,6 +114,13 @@ def _pitch_rad(x, memory, mode, decision_f, o_q):
     return 0.0
 
 
+@njit(cache=True, inline="always")
+def _rail_force_sum(get, handles, rail_rows, first):
+    """aero + prop + weight of one body axis, summed in _apply_rail_force's order."""
+    return (_call_double(get, handles[rail_rows[first]]) + _call_double(get, handles[rail_rows[first + 1]])
+            + _call_double(get, handles[rail_rows[first + 2]]))
+
+
 @njit(cache=True)
 def _rail_hold(handles, rail_rows, rail_f, row, truth_f):
     """JsbsimRocket.step's rail, after the step whose row this is: the travel along the rail
@@ -133,10 +142,9 @@ def _rail_hold(handles, rail_rows, rail_f, row, truth_f):
         truth_f[T_RAIL_EXIT] = truth_f[T_TIME]
         truth_f[T_RAIL_SPEED] = row[_U_FPS] * M_PER_FT
         return
-    f = np.empty(9)
-    for i in range(9):
-        f[i] = _call_double(get, handles[rail_rows[R_FORCES + i]])
-    fx, fy, fz = f[0] + f[1] + f[2], f[3] + f[4] + f[5], f[6] + f[7] + f[8]
+    fx = _rail_force_sum(get, handles, rail_rows, R_FORCES)
+    fy = _rail_force_sum(get, handles, rail_rows, R_FORCES + 3)
+    fz = _rail_force_sum(get, handles, rail_rows, R_FORCES + 6)
     k = row[_MASS] / rail_f[F_DT] * 0.5
     u = _call_double(get, handles[rail_rows[R_UVW]])
     v = _call_double(get, handles[rail_rows[R_UVW + 1]])
@@ -191,7 +199,7 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
             if truth_f[T_ON_RAIL] != 0.0:
                 _rail_hold(handles, rail_rows, rail_f, row, truth_f)
         kept, nan_row, seen, burnt, burnout_s, apogee_s = _scan_events(
-            raw, first, first + taken, loop_f[L_IGNITION], loop_f[L_N_PER_LBF], truth_f[T_THRUST_SEEN] != 0.0,
+            raw, first, first + taken, loop_f[L_IGNITION], N_PER_LBF, truth_f[T_THRUST_SEEN] != 0.0,
             truth_f[T_BURNT_OUT] != 0.0, truth_f[T_APOGEE], loop_f[L_END_AFTER])
         truth_f[T_THRUST_SEEN], truth_f[T_BURNT_OUT], truth_f[T_APOGEE] = (1.0 if seen else 0.0), (1.0 if burnt else 0.0), apogee_s
         if not math.isnan(burnout_s):
@@ -211,9 +219,9 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
         t_now = truth_f[T_TIME]
         burnout_true = truth_f[T_BURNOUT] if not math.isnan(truth_f[T_BURNOUT]) else math.inf
         columns, starts, done, x, P = _period_kernel(
-            raw[start:n], raw_columns, loop_f[L_IGNITION], loop_f[L_M_PER_FT], loop_f[L_KG_PER_SLUG],
-            loop_f[L_N_PER_LBF], steps, t_now, burnout_true, params, ports, bank_memory, next_index, offsets, roles,
-            channel_rows, n_baro, mode, x, P, memory, constants, log, counts[C_LOG_ROW], loop_f[L_G0], loop_f[L_R_AIR])
+            raw[start:n], raw_columns, loop_f[L_IGNITION], M_PER_FT, KG_PER_SLUG, N_PER_LBF, steps, t_now,
+            burnout_true, params, ports, bank_memory, next_index, offsets, roles, channel_rows, n_baro, mode, x, P,
+            memory, constants, log, counts[C_LOG_ROW], G0, R_AIR)
         counts[C_LOG_ROW] += done
         counts[C_DONE] += done
         if done > 0:
@@ -274,7 +282,6 @@ class CompiledPeriods:
     def __init__(self, flight, feed, estimator, recorder, brakes, computer, period_steps: int, g_pad: float,
                  n_periods_max: int, oracle: bool = False):
         self.flight, self.feed, self.estimator, self.recorder, self.brakes = flight, feed, estimator, recorder, brakes
-        self.computer = computer
         native = flight.rocket.native
         self.native = native
         cfg = computer.controller
@@ -283,11 +290,9 @@ class CompiledPeriods:
         self.counts = np.zeros(N_COUNTS, dtype=np.int64)
         self.truth_f = np.zeros(N_TRUTH_F)
         self.control = np.zeros((4, n_periods_max))
-        raw_columns, ignition, m_per_ft, kg_per_slug, n_per_lbf = flight.raw_window(0)[1]
-        self.raw_columns = raw_columns
+        self.raw_columns, ignition = flight.raw_window(0)[1][:2]
         loop_f = np.zeros(N_LOOP_F)
-        loop_f[L_IGNITION], loop_f[L_N_PER_LBF], loop_f[L_M_PER_FT], loop_f[L_KG_PER_SLUG] = (
-            ignition, n_per_lbf, m_per_ft, kg_per_slug)
+        loop_f[L_IGNITION] = ignition
         dt = flight.scenario.dt_s
         loop_f[L_END_AFTER] = flight.scenario.time_after_apogee_s - 1e-9
         loop_f[L_HALF_STEP], loop_f[L_DT] = 0.5 * dt + 1e-9, dt
@@ -297,7 +302,6 @@ class CompiledPeriods:
         self.rail_rows = np.array([rows[p] for p in (*RAIL_WRITES, *RAIL_FORCE_PROPERTIES, *BODY_VELOCITY_PROPERTIES)],
                                   dtype=np.int64)
         self.rail_f = np.array(flight.rocket.rail_constants(), dtype=float)
-        loop_f[L_G0], loop_f[L_R_AIR] = G0, R_AIR
         self.loop_f = loop_f
         state, constants = brakes.compiled
         mach_limit, retract, target, every, *tables, area, mass = constants
@@ -309,7 +313,6 @@ class CompiledPeriods:
         if oracle:     # the controller fed the truth, and the true air at the pad (fly)
             decision_f[P_ORACLE], decision_f[P_PAD_H] = 1.0, flight.rocket.pad_reference[2]
             decision_f[P_LAPSE] = flight.scenario.atmosphere.lapse_rate_k_per_m
-        self.oracle = oracle
         model = estimator.model
         if "phi" in model.states:
             decision_f[P_PITCH_MODE], decision_f[P_PHI_INDEX] = PITCH_STATE, model.index("phi")

@@ -365,14 +365,18 @@ class TruthFlight:
             self._n = nan_row + 1
             t = self._raw[nan_row, _SIM_TIME] - self._ignition_sim_time_s
             raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
-        if math.isfinite(burnout_s):
-            self.events["burnout_time_s"] = burnout_s
-        if math.isfinite(apogee_s) and self._apogee_time_s is None:
-            self._apogee_time_s = apogee_s
-            self.events["apogee_time_s"] = apogee_s
+        self._take_events(burnout_s, apogee_s)
         self._n = first + kept
         self._time_s = self._raw[self._n - 1, _SIM_TIME] - self._ignition_sim_time_s
         return kept
+
+    def _take_events(self, burnout_s: float, apogee_s: float) -> None:
+        """Burnout and apogee times found in rows (NaN: not found there)."""
+        if not math.isnan(burnout_s):
+            self.events["burnout_time_s"] = burnout_s
+        if not math.isnan(apogee_s) and self._apogee_time_s is None:
+            self._apogee_time_s = apogee_s
+            self.events["apogee_time_s"] = apogee_s
 
     @property
     def finished(self) -> bool:
@@ -386,10 +390,6 @@ class TruthFlight:
     @property
     def rows(self) -> int:
         return self._n
-
-    @property
-    def ignited(self) -> bool:
-        return self._ignited
 
     @property
     def raw_buffer(self) -> np.ndarray:
@@ -423,11 +423,7 @@ class TruthFlight:
             self.events["rail_exit_time_s"] = rail_exit_s
             self.events["rail_exit_speed_mps"] = rail_exit_speed_mps
         self._thrust_seen, self._burnt_out = thrust_seen != 0.0, burnt_out != 0.0
-        if not math.isnan(burnout_s):
-            self.events["burnout_time_s"] = burnout_s
-        if not math.isnan(apogee_s) and self._apogee_time_s is None:
-            self._apogee_time_s = apogee_s
-            self.events["apogee_time_s"] = apogee_s
+        self._take_events(burnout_s, apogee_s)
         self._command, self._applied = command, (None if math.isnan(applied) else applied)
 
     def window(self, start_row: int, sensor_columns: np.ndarray | None = None) -> TruthRecord:
