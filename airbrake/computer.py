@@ -8,11 +8,13 @@ to apogee v_z / g is under `retract_before_apogee_s` (the recovery system deploy
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 
 from airbrake import kernels
+from airbrake.aim import geometric_target_m
 from airbrake.controllers import Controller, ControllerConfig
 from airbrake.model import AirModel, VehicleModel
 from airbrake.predictor import FlightState
@@ -35,8 +37,11 @@ class AirbrakeComputer:
 
     compiled_predictive = True
 
-    def __init__(self, config: ControllerConfig, vehicle: VehicleModel):
+    def __init__(self, config: ControllerConfig, vehicle: VehicleModel, pad_elevation_m: float = 0.0):
         self.config = config
+        self.pad_elevation_m = pad_elevation_m
+        self.fixed_target_m: float | None = None    # set: aim here whatever the air (the oracle's truth)
+        self._targets: dict[tuple, float] = {}
         self.controller = Controller(config, vehicle)
         self.vehicle = vehicle
         self.commanded = 0.0
@@ -58,24 +63,41 @@ class AirbrakeComputer:
         arguments around the flight state and the air), None when decisions run in Python."""
         return self._compiled
 
+    def target_m(self, p0_pa: float, t0_k: float, lapse_k_per_m: float) -> float:
+        """The geometric target in the flight computer's frame for this pad calibration and air
+        model (airbrake.aim; the configured target itself when aiming geometric)."""
+        if self.fixed_target_m is not None:
+            return self.fixed_target_m
+        if not (math.isfinite(p0_pa) and math.isfinite(t0_k)):
+            return math.nan        # no pad calibration yet: no target (none is needed before burnout)
+        key = (p0_pa, t0_k, lapse_k_per_m)
+        if key not in self._targets:
+            cfg = self.config
+            self._targets[key] = geometric_target_m(cfg.target_agl_m, cfg.aim, p0_pa, t0_k, lapse_k_per_m,
+                                                    self.pad_elevation_m)
+        return self._targets[key]
+
     def decide(self, state: FlightState, burnout_detected: bool, air: AirModel) -> Decision:
+        target = self.target_m(air.p0_pa, air.t0_k, air.lapse_k_per_m)
         if self._compiled is not None:
             memory, constants = self._compiled
+            mach_limit, retract, _, *rest = constants
             command, predicted, code = kernels.predictive_decision(
                 memory, float(state.h_m), float(state.vz_mps), float(state.vh_mps), bool(burnout_detected),
-                *constants, float(air.p0_pa), float(air.t0_k), float(air.lapse_k_per_m), float(air.g_pad_mps2))
+                mach_limit, retract, float(target), *rest, float(air.p0_pa), float(air.t0_k),
+                float(air.lapse_k_per_m), float(air.g_pad_mps2))
             self.commanded, self.last_state = command, STATE_NAMES[code]
             return Decision(command, predicted, self.last_state)
         cfg = self.config
         predicted = float("nan")
         if not burnout_detected:
             return self._out(0.0, predicted, "boost")
-        speed = (state.vz_mps ** 2 + state.vh_mps ** 2) ** 0.5
+        speed = math.sqrt(state.vz_mps * state.vz_mps + state.vh_mps * state.vh_mps)   # as the kernel
         if speed / air.speed_of_sound(state.h_m) > cfg.mach_limit:
             return self._closed(state, air, "mach_limit")
         if state.vz_mps / air.gravity(state.h_m) < cfg.retract_before_apogee_s:
             return self._closed(state, air, "retract")
-        command, predicted = self.controller.command(state, self.commanded, air, 1.0 / cfg.rate_hz)
+        command, predicted = self.controller.command(state, self.commanded, air, 1.0 / cfg.rate_hz, target)
         return self._out(command, predicted, "control")
 
     def _closed(self, state: FlightState, air: AirModel, rule: str) -> Decision:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from airbrake.aim import AIMS
 from airbrake.model import AirModel, VehicleModel
 from airbrake.predictor import ClosedForm, FlightState, apogee_rk4
 
@@ -29,7 +30,8 @@ class ControllerConfig:
     kind: str = "predictive"
     rate_hz: float = 100.0
     delay_s: float = 0.01                 # decision -> actuator command (>= one period by default)
-    target_agl_m: float = 3048.0
+    target_agl_m: float = 3048.0          # on the scale of `aim`
+    aim: str = "official"                 # official: the COTS altimeter's reading (airbrake.aim); geometric
     mach_limit: float = 0.8               # brakes stay closed above this estimated Mach
     retract_before_apogee_s: float = 1.0  # brakes close when the time to apogee (v_z / g) is below this
     kp_per_m: float = 0.01                # PID gains on apogee error (deployment per metre)
@@ -46,6 +48,8 @@ class ControllerConfig:
             raise ValueError(f"controller delay_s must be >= 0, got {self.delay_s}")
         if not 0 < self.mach_limit:
             raise ValueError("controller mach_limit must be positive")
+        if self.aim not in AIMS:
+            raise ValueError(f"controller aim must be one of {', '.join(AIMS)}; got {self.aim!r}")
 
 
 class RefreshedPrediction:
@@ -92,16 +96,18 @@ class Controller:
             self._closed_prediction.restart()
         return self._closed_prediction(state, 0.0, air)
 
-    def command(self, state: FlightState, current: float, air: AirModel, dt_s: float) -> tuple[float, float]:
-        """(deployment command, apogee predicted at the current deployment)."""
+    def command(self, state: FlightState, current: float, air: AirModel, dt_s: float,
+                target_m: float) -> tuple[float, float]:
+        """(deployment command, apogee predicted at the current deployment); target_m is the
+        geometric target in the flight computer's frame (airbrake.aim)."""
         cfg = self.config
         form = ClosedForm(state, self.vehicle, air)
         predicted = self._prediction(state, current, air, form)
         if cfg.kind == "bang_bang":
             closed = predicted if current == 0.0 else self.predicted_apogee(state, 0.0, air)
-            return (1.0 if closed > cfg.target_agl_m else 0.0), predicted
+            return (1.0 if closed > target_m else 0.0), predicted
         if cfg.kind == "pid":
-            error = predicted - cfg.target_agl_m
+            error = predicted - target_m
             derivative = 0.0 if self._last_error is None else (error - self._last_error) / dt_s
             self._last_error = error
             u = cfg.kp_per_m * error + cfg.ki_per_m_s * self._integral + cfg.kd_per_mps * derivative
@@ -109,5 +115,5 @@ class Controller:
                 self._integral += error * dt_s
             return min(max(u, 0.0), 1.0), predicted
         # predictive: closed form + the RK4 correction at the current deployment
-        goal = cfg.target_agl_m - self._prediction.bias
+        goal = target_m - self._prediction.bias
         return form.deployment_for(goal), predicted

@@ -37,7 +37,8 @@ def _interp(x, xs, ys):
 @njit(cache=True, inline="always")
 def _gravity(h, g_pad):
     """AirModel.gravity: g_pad (r / (r + h))^2."""
-    return g_pad * (EARTH_RADIUS_M / (EARTH_RADIUS_M + h)) ** 2
+    ratio = EARTH_RADIUS_M / (EARTH_RADIUS_M + h)
+    return g_pad * (ratio * ratio)
 
 
 @njit(cache=True, inline="always")
@@ -217,7 +218,7 @@ def predictive_decision(state, h, vz, vh, burnout, mach_limit, retract_s, target
         t_rep = _temperature(h_rep, t0, lapse)
         rho_first = _density_at(t_rep, p0, t0, lapse)
         mach_first = v_rep / math.sqrt(GAMMA * R_AIR * t_rep)
-    speed = (vz ** 2 + vh ** 2) ** 0.5
+    speed = math.sqrt(vz * vz + vh * vh)
     rule = S_CONTROL
     if speed / math.sqrt(GAMMA * R_AIR * _temperature(h, t0, lapse)) > mach_limit:
         rule = S_MACH_LIMIT

@@ -118,7 +118,8 @@ class AirModel:
 
     def gravity(self, h_m: float) -> float:
         r = 6371000.0
-        return self.g_pad_mps2 * (r / (r + h_m)) ** 2
+        ratio = r / (r + h_m)
+        return self.g_pad_mps2 * (ratio * ratio)     # not ** 2: C's pow(x, 2) may differ from x * x in the last bit
 
     def temperature_k(self, h_m: float) -> float:
         return max(self.t0_k - self.lapse_k_per_m * h_m, 150.0)

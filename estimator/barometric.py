@@ -15,6 +15,16 @@ more than the 2 m the controller needs, so the estimators convert with the pad e
 
 with r0 = 6 356 766 m (the US Standard Atmosphere's Earth radius). The flight computer's own
 copy: it does not import the simulator's atmosphere.
+
+The official COTS altimeter the judges read converts with the U.S. Standard Atmosphere 1976
+(sea-level 288.15 K and 101 325 Pa, -6.5 K/km, R* = 8.31432 J/(mol K); NOAA-S/T 76-1562, eq. 33a),
+in geopotential metres and without converting to geometric height:
+
+    H_std(p) = T_s / L_s (1 - (p / p_s)^(R_s L_s / g0)),   p_std(H) = p_s (1 - L_s H / T_s)^(g0 / (R_s L_s))   (6)
+
+and reports H_std(p) - H_std(p_pad). The flight computer knows this (it is the judges' rule, not
+the day's air), so it can aim at the reading: `standard_altitude_m` and `standard_pressure_pa`
+are (6), valid in the troposphere (below 11 km geopotential), where a 10k ft flight stays.
 """
 
 from __future__ import annotations
@@ -23,6 +33,22 @@ G0 = 9.80665              # m/s^2
 R_AIR = 8.31446261815324 / 0.0289644   # J/(kg K): CODATA 2018 R over the ISA molar mass of air
 ISA_LAPSE_K_PER_M = 0.0065
 EARTH_RADIUS_M = 6356766.0
+
+
+STD_T_K = 288.15
+STD_P_PA = 101325.0
+STD_LAPSE_K_PER_M = 0.0065
+STD_R_AIR = 8.31432 / 0.0289644       # the 1976 standard's gas constant over its molar mass
+
+
+def standard_altitude_m(pressure_pa):
+    """Equation (6): the standard-atmosphere altitude a COTS altimeter gives a pressure."""
+    return STD_T_K / STD_LAPSE_K_PER_M * (1.0 - (pressure_pa / STD_P_PA) ** (STD_R_AIR * STD_LAPSE_K_PER_M / G0))
+
+
+def standard_pressure_pa(altitude_m):
+    """Equation (6), inverse: the standard-atmosphere pressure at a geopotential altitude."""
+    return STD_P_PA * (1.0 - STD_LAPSE_K_PER_M * altitude_m / STD_T_K) ** (G0 / (STD_R_AIR * STD_LAPSE_K_PER_M))
 
 
 def pressure_at(height_m, p0_pa, t0_k, lapse_k_per_m=ISA_LAPSE_K_PER_M):

@@ -30,10 +30,12 @@ from sim.errors import TellsimError
 
 ROW_KEYS = ("index", "status", "error", "wind_speed_mps", "wind_from_deg", "wind_exponent", "turbulence",
             "impulse_scale", "burn_time_scale", "mass_scale", "cg_shift_m", "drag_scale", "rail_elevation_deg",
-            "rail_azimuth_deg", "ground_temperature_k", "lapse_rate_k_per_m", "sensor_seed", "failures",
-            "sensor_faults", "apogee_agl_m", "apogee_error_m", "points", "apogee_oracle_agl_m", "points_oracle",
-            "points_lost_to_estimation", "apogee_unbraked_agl_m", "alt_rms_error_m", "alt_max_error_m",
-            "vel_rms_error_mps", "wall_time_s")
+            "rail_azimuth_deg", "launch_hour", "ground_temperature_k", "ground_pressure_anomaly_pa", "lapse_rate_k_per_m",
+            "sensor_seed", "failures", "sensor_faults", "scoring", "apogee_agl_m", "apogee_official_agl_m",
+            "apogee_error_m", "points", "points_official", "points_geometric", "apogee_oracle_agl_m",
+            "apogee_oracle_official_agl_m", "points_oracle", "points_lost_to_estimation", "apogee_unbraked_agl_m",
+            "apogee_unbraked_official_agl_m", "points_unbraked", "alt_rms_error_m", "alt_max_error_m",
+            "vel_rms_error_mps", "official_prediction_error_first_m", "wall_time_s")
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,9 @@ class CampaignSpec:
     label: str = "default"
     kp_per_m: float = 0.01              # PID gains (controller "pid")
     ki_per_m_s: float = 0.002
+    scoring: str = "official"           # sim.scoring; the flight computer aims at the same scale
+    altimeter: str | None = None        # the official altimeter product (None: the rocket file's)
+    ejection_transients: bool | None = None
 
 
 @functools.lru_cache(maxsize=8)
@@ -83,22 +88,24 @@ def fly_flight(spec: CampaignSpec, index: int) -> dict:
 
 def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
     from airbrake.controllers import ControllerConfig
-    from sim.atmosphere import Atmosphere
+    from sim.altimeter_products import load_product, product_path
+    from sim.closed_loop import predictor_errors
+    from sim.dispersions import day_atmosphere
     from sim.estimation import estimate_metrics
     from sim.flight_computer import estimator_configuration, vehicle_model
     from sim.loop import FlightComputerSetup, fly
     from sim.mismatch import true_rocket
     from sim.model_files import model_files
+    from sim.official_altimeter import official_reading
     from sim.scenario import truth_scenario
-    from sim.scoring import apogee_points
+    from sim.scoring import apogee_points, scored_apogee_m
     from sim.sensors.faults import fault_text, parse_fault
     from sim.sensors.suite import with_faults
     from sim.wind import Wind
 
     truth = true_rocket(rocket, p.impulse_scale, p.drag_scale, p.burn_time_scale, p.mass_scale, p.cg_shift_m)
-    isa = Atmosphere.isa(rocket.launch.elevation_m)
-    atmosphere = Atmosphere(p.ground_temperature_k, isa.ground_pressure_pa, p.lapse_rate_k_per_m,
-                            rocket.launch.elevation_m)
+    atmosphere = day_atmosphere(p.ground_temperature_k, p.ground_pressure_anomaly_pa, p.lapse_rate_k_per_m,
+                                rocket.launch.elevation_m)
     scenario = truth_scenario(truth, wind=Wind(speed_mps=p.wind_speed_mps, from_deg=p.wind_from_deg,
                                                profile_exponent=p.wind_exponent, turbulence_severity=p.turbulence),
                               atmosphere=atmosphere, rail_elevation_deg=p.rail_elevation_deg,
@@ -106,31 +113,50 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
     faults = [parse_fault(f"{f.split('@')[0]}:dropout@{f.split('@')[1]}") for f in p.failures.split(";") if f]
     suite = with_faults(suite, faults)
     target = rocket.target_apogee_agl_m
-    out = {}
+    product = load_product(product_path(spec.altimeter)) if spec.altimeter else None
+
+    def scored(result) -> tuple[float, float, float]:
+        """(geometric apogee, official reading, the apogee the scoring takes)."""
+        geometric = float(np.max(result.record.columns["altitude_agl_m"]))
+        result.official = official_reading(result.record, rocket, atmosphere, p.sensor_seed, product,
+                                           spec.ejection_transients)
+        official = result.official.apogee_agl_m
+        return geometric, official, scored_apogee_m(geometric, official, spec.scoring)
+
+    out = {"scoring": spec.scoring}
     with model_files(truth) as files:
         if spec.mode == "truth":
-            result = fly(files.jsbsim_root, files.model_name, scenario, "truth")
-            apogee = float(np.max(result.record.columns["altitude_agl_m"]))
-            return {"apogee_agl_m": apogee, "apogee_error_m": apogee - target, "points": apogee_points(apogee, target),
-                    "apogee_unbraked_agl_m": apogee}
+            geometric, official, apogee = scored(fly(files.jsbsim_root, files.model_name, scenario, "truth"))
+            return {**out, "apogee_agl_m": geometric, "apogee_official_agl_m": official,
+                    "apogee_error_m": apogee - target, "points": apogee_points(apogee, target),
+                    "points_official": apogee_points(official, target),
+                    "points_geometric": apogee_points(geometric, target),
+                    "apogee_unbraked_agl_m": geometric, "apogee_unbraked_official_agl_m": official,
+                    "points_unbraked": apogee_points(apogee, target)}
         estimator = estimator_configuration(spec.estimator, Path(spec.estimator_config_path)
-                                            if spec.estimator_config_path else None, rocket.launch.elevation_m)
+                                            if spec.estimator_config_path else None, rocket.launch.elevation_m,
+                                            spec.dispersions.mean_day()[2])
         setup = FlightComputerSetup(estimator, ControllerConfig(kind=spec.controller, rate_hz=spec.controller_rate_hz,
                                                                 delay_s=1.0 / spec.controller_rate_hz,
                                                                 target_agl_m=target, mach_limit=spec.mach_limit,
-                                                                kp_per_m=spec.kp_per_m, ki_per_m_s=spec.ki_per_m_s),
+                                                                kp_per_m=spec.kp_per_m, ki_per_m_s=spec.ki_per_m_s,
+                                                                aim=spec.scoring),
                                     vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
         result = fly(files.jsbsim_root, files.model_name, scenario, "closed", suite, p.sensor_seed, setup)
-        apogee = float(np.max(result.record.columns["altitude_agl_m"]))
-        out.update({"apogee_agl_m": apogee, "apogee_error_m": apogee - target, "points": apogee_points(apogee, target),
+        geometric, official, apogee = scored(result)
+        out.update({"apogee_agl_m": geometric, "apogee_official_agl_m": official, "apogee_error_m": apogee - target,
+                    "points": apogee_points(apogee, target), "points_official": apogee_points(official, target),
+                    "points_geometric": apogee_points(geometric, target),
                     "sensor_faults": ";".join(fault_text(sensor_id, fault) for sensor_id, faults in result.faults.items()
                                               for fault in faults)})
         metrics = estimate_metrics(result.estimate, result.record)
         out.update({k: metrics[k] for k in ("alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps")})
+        out["official_prediction_error_first_m"] = predictor_errors(result).get("official_prediction_error_first_m", "")
         if spec.with_oracle:
             oracle = fly(files.jsbsim_root, files.model_name, scenario, "oracle", suite, p.sensor_seed, setup)
-            apogee_o = float(np.max(oracle.record.columns["altitude_agl_m"]))
-            out.update({"apogee_oracle_agl_m": apogee_o, "points_oracle": apogee_points(apogee_o, target),
+            geometric_o, official_o, apogee_o = scored(oracle)
+            out.update({"apogee_oracle_agl_m": geometric_o, "apogee_oracle_official_agl_m": official_o,
+                        "points_oracle": apogee_points(apogee_o, target),
                         "points_lost_to_estimation": apogee_points(apogee_o, target) - out["points"]})
     return out
 

@@ -24,6 +24,7 @@ from sim.errors import TellsimError
 
 EXIT_BAD_INPUT = 2
 MODES = ("closed", "oracle", "open", "truth")
+SCORINGS = ("official", "geometric")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -177,11 +178,24 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--rail-azimuth", type=_finite, default=None, metavar="DEG",
                      help="rail azimuth from north (default: the rocket file's)")
     fly.add_argument("--ground-temperature", type=_finite, default=None, metavar="K",
-                     help="air temperature at the pad in kelvin (default ISA)")
+                     help="air temperature at the pad in kelvin (default: the campaign's mean launch day at "
+                          "Spaceport America, 300.1 K; sim/configs/dispersions.toml)")
     fly.add_argument("--ground-pressure", type=_finite, default=None, metavar="PA",
-                     help="air pressure at the pad in pascal (default ISA)")
+                     help="air pressure at the pad in pascal (default: ISA at the pad + 540 Pa, the mean day's)")
     fly.add_argument("--lapse-rate", type=_finite, default=None, metavar="K_PER_M",
-                     help="temperature lapse rate, K per m, positive = cooler aloft (default 0.0065)")
+                     help="temperature lapse rate, K per m, positive = cooler aloft (default: the mean day's "
+                          "0.00836; ISA is 0.0065)")
+    fly.add_argument("--isa", action="store_true",
+                     help="fly the ISA day at the pad instead (the default before the official altimeter)")
+    fly.add_argument("--scoring", choices=SCORINGS, default="official",
+                     help="official (default): points from the COTS altimeter's reading, and the flight computer "
+                          "aims at it; geometric: from the geometric apogee, aimed at it (the old behaviour)")
+    fly.add_argument("--altimeter", default=None, metavar="PRODUCT",
+                     help="the official altimeter: rrc3, altos or a product .toml (default: the rocket file's "
+                          "[official_altimeter], rrc3 for Tell)")
+    fly.add_argument("--ejection-transients", choices=("on", "off"), default=None,
+                     help="record the ejection's bay pressure transients (Juno III's) on the official altimeter "
+                          "(default: the rocket file's, off for Tell)")
     fly.add_argument("--pad-time", type=_non_negative, default=1.0, metavar="S",
                      help="time on the pad before ignition (default 1 s)")
     fly.add_argument("--seed", type=_seed, default=1, help="random seed (turbulence) (default 1)")
@@ -222,9 +236,40 @@ def _parser() -> argparse.ArgumentParser:
 from sim.flight_computer import estimator_configuration  # noqa: E402  (the CLI and campaigns share it)
 
 
-def _fly(args) -> int:
+def launch_day(args, pad_elevation_m: float):
+    """The flight's Atmosphere: the options given, the rest from the campaign's mean launch day
+    (sim.dispersions, DispersionConfig.mean_day), or ISA at the pad with --isa."""
     from sim.atmosphere import Atmosphere
+    from sim.dispersions import day_atmosphere, load_dispersions
+
+    if args.isa:
+        base = Atmosphere.isa(pad_elevation_m)
+    else:
+        temperature, anomaly, lapse = load_dispersions().mean_day()
+        base = day_atmosphere(temperature, anomaly, lapse, pad_elevation_m)
+    return Atmosphere(
+        ground_temperature_k=base.ground_temperature_k if args.ground_temperature is None else args.ground_temperature,
+        ground_pressure_pa=base.ground_pressure_pa if args.ground_pressure is None else args.ground_pressure,
+        lapse_rate_k_per_m=base.lapse_rate_k_per_m if args.lapse_rate is None else args.lapse_rate,
+        pad_elevation_m=pad_elevation_m,
+    )
+
+
+def _altimeter_product(text: str | None):
+    """--altimeter: a product by name or file (relative to the working directory), or None."""
+    from sim.altimeter_products import load_product, product_path
+
+    if text is None:
+        return None
+    path = product_path(text, Path.cwd())
+    if not path.is_file():
+        raise TellsimError(f"official altimeter product file not found: {path}")
+    return load_product(path.resolve())
+
+
+def _fly(args) -> int:
     from sim.flight_summary import truth_summary
+    from sim.official_altimeter import official_reading
     from sim.model_files import model_files
     from sim.plots import plot_ground_track, plot_truth_overview
     from sim.results import staged_output, write_columns_csv, write_json
@@ -238,13 +283,9 @@ def _fly(args) -> int:
         speed_mps=args.wind_speed, from_deg=args.wind_from, reference_height_m=args.wind_reference_height,
         profile_exponent=args.wind_exponent, turbulence_severity=args.turbulence,
     )
-    isa = Atmosphere.isa(rocket.launch.elevation_m)
-    atmosphere = Atmosphere(
-        ground_temperature_k=isa.ground_temperature_k if args.ground_temperature is None else args.ground_temperature,
-        ground_pressure_pa=isa.ground_pressure_pa if args.ground_pressure is None else args.ground_pressure,
-        lapse_rate_k_per_m=isa.lapse_rate_k_per_m if args.lapse_rate is None else args.lapse_rate,
-        pad_elevation_m=rocket.launch.elevation_m,
-    )
+    atmosphere = launch_day(args, rocket.launch.elevation_m)
+    args.altimeter_product = _altimeter_product(args.altimeter)
+    args.transients = None if args.ejection_transients is None else args.ejection_transients == "on"
     scenario = truth_scenario(
         rocket, wind=wind, atmosphere=atmosphere, rail_elevation_deg=args.rail_elevation,
         rail_azimuth_deg=args.rail_azimuth, pad_time_s=args.pad_time, turbulence_seed=args.seed,
@@ -262,7 +303,10 @@ def _fly(args) -> int:
         raise TellsimError("--sensors, --fault, --fail and --estimator need a mode with sensors (not truth)")
     estimator_config = None
     if args.mode in ("closed", "oracle") or args.estimator or args.estimator_config:
-        estimator_config = estimator_configuration(args.estimator, args.estimator_config, rocket.launch.elevation_m)
+        from sim.flight_computer import site_lapse_rate_k_per_m
+
+        estimator_config = estimator_configuration(args.estimator, args.estimator_config, rocket.launch.elevation_m,
+                                                   site_lapse_rate_k_per_m(isa=args.isa))
     if args.mavlink:
         from sim.telemetry.link import check_connection
 
@@ -281,6 +325,7 @@ def _fly(args) -> int:
             print(f"note: JSBSim files beside {rocket.source} are out of date ({', '.join(files.stale)}); "
                   "flying a fresh build. Run 'tellsim build' to update them.")
         record = fly_truth(files.jsbsim_root, files.model_name, scenario, policy)
+    official = official_reading(record, rocket, atmosphere, args.seed, args.altimeter_product, args.transients)
     samples, faults = {}, {}
     if suite is not None:
         from sim.sensors.sampling import realised_faults, sample_suite
@@ -297,7 +342,7 @@ def _fly(args) -> int:
             estimator_config, suite, samples, record)
     wall_s = time.perf_counter() - started
 
-    summary = truth_summary(record, rocket)
+    summary = truth_summary(record, rocket, official, args.scoring)
     summary.update({
         "mode": args.mode,
         "brakes_from_burnout": args.brakes,
@@ -333,6 +378,7 @@ def _fly(args) -> int:
     with staged_output(args.out) as staging:
         write_json(staging / "summary.json", summary)
         write_columns_csv(staging / "truth.csv", record.columns)
+        write_columns_csv(staging / "altimeter.csv", official.samples)
         if samples:
             (staging / "sensors").mkdir()
             for sensor_id, columns in samples.items():
@@ -352,9 +398,7 @@ def _fly(args) -> int:
 
     print(f"{rocket.name}: {args.mode} flight"
           + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else ""))
-    print(f"  apogee      {summary['apogee_agl_m']:8.1f} m AGL at {summary['apogee_time_s']:.2f} s "
-          f"(target {summary['target_agl_m']:.0f} m, error {summary['apogee_error_m']:+.1f} m)")
-    print(f"  points      {summary['points']:8.1f} of 350")
+    _print_apogee(summary)
     print(f"  rail exit   {summary['rail_exit_speed_mps']:8.1f} m/s at {summary['rail_exit_time_s']:.3f} s")
     print(f"  burnout     {summary['burnout_time_s']:8.3f} s at {summary['burnout_altitude_agl_m']:.0f} m, "
           f"max Mach {summary['max_mach']:.3f}")
@@ -373,6 +417,8 @@ def _fly(args) -> int:
 
 
 def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
+    import numpy as np
+
     from airbrake.controllers import ControllerConfig
     from sim.closed_loop import closed_loop_flights, closed_loop_summary
     from sim.estimate_plots import plot_closed_loop
@@ -384,7 +430,8 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
     try:
         controller = ControllerConfig(kind=args.controller, rate_hz=args.controller_rate,
                                       delay_s=args.delay if args.delay is not None else 1.0 / args.controller_rate,
-                                      target_agl_m=rocket.target_apogee_agl_m, mach_limit=args.mach_limit)
+                                      target_agl_m=rocket.target_apogee_agl_m, mach_limit=args.mach_limit,
+                                      aim=args.scoring)
     except ValueError as exc:
         raise TellsimError(str(exc)) from None
     setup = FlightComputerSetup(estimator_config, controller, vehicle_model(rocket), rocket.launch.latitude_deg,
@@ -394,17 +441,26 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
     try:
         results = closed_loop_flights(rocket, scenario, suite, args.seed, setup, args.mode, args.impulse_scale,
                                       args.drag_scale, compare=not args.no_compare,
-                                      observer=telemetry["observer"] if telemetry else None)
+                                      observer=telemetry["observer"] if telemetry else None,
+                                      altimeter_product=args.altimeter_product, ejection_transients=args.transients)
+        if telemetry:
+            main_flight = results[args.mode]
+            telemetry["observer"].finish(main_flight.official,
+                                         float(np.max(main_flight.record.columns["altitude_agl_m"])),
+                                         float(main_flight.record.columns["time_s"][-1]))
     finally:
         if telemetry:
             telemetry["packets"] = telemetry["tlog"].close()
             telemetry["report"] = telemetry["streamer"].close() if telemetry["streamer"] else None
     wall_s = time.perf_counter() - started
-    summary = closed_loop_summary(results, rocket, args.mode)
+    summary = closed_loop_summary(results, rocket, args.mode, args.scoring)
     summary.update({"mode": args.mode, "controller": args.controller, "estimator": estimator_config.name,
                     "sensor_suite": str(suite.source), "seed": args.seed, "wind_speed_mps": args.wind_speed,
                     "wind_from_deg": args.wind_from, "drag_scale": args.drag_scale,
-                    "impulse_scale": args.impulse_scale, "lapse_rate_k_per_m": scenario.atmosphere.lapse_rate_k_per_m,
+                    "impulse_scale": args.impulse_scale,
+                    "ground_temperature_k": scenario.atmosphere.ground_temperature_k,
+                    "ground_pressure_pa": scenario.atmosphere.ground_pressure_pa,
+                    "lapse_rate_k_per_m": scenario.atmosphere.lapse_rate_k_per_m,
                     "wall_time_s": wall_s})
     main = results[args.mode]
     title = (f"{rocket.description} - {args.mode}, {args.controller}, estimator {estimator_config.name}"
@@ -412,6 +468,7 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
     with staged_output(args.out) as staging:
         write_json(staging / "summary.json", summary)
         write_columns_csv(staging / "truth.csv", main.record.columns)
+        write_columns_csv(staging / "altimeter.csv", main.official.samples)
         write_columns_csv(staging / "estimate.csv", main.estimate.columns)
         write_columns_csv(staging / "control.csv", {f"{k}" if k != "state" else "state_code": v
                                                      for k, v in main.control.items()})
@@ -432,15 +489,15 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
             print(f"  tlog        {telemetry['packets']} packets -> {args.tlog}")
         telemetry["path"].unlink(missing_ok=True)
     print(f"{rocket.name}: {args.mode} loop, controller {args.controller}, estimator {estimator_config.name}")
-    print(f"  apogee      {summary['apogee_agl_m']:8.1f} m AGL at {summary['apogee_time_s']:.2f} s "
-          f"(target {summary['target_agl_m']:.0f} m, error {summary['apogee_error_m']:+.1f} m)")
-    print(f"  points      {summary['points']:8.1f} of 350")
-    if "points_unbraked" in summary:
-        print(f"  unbraked    {summary['apogee_unbraked_agl_m']:8.1f} m, {summary['points_unbraked']:.1f} points "
-              f"(the airbrakes win {summary['points_won_by_airbrakes']:+.1f})")
-    if "points_oracle" in summary:
-        print(f"  oracle      {summary['apogee_oracle_agl_m']:8.1f} m, {summary['points_oracle']:.1f} points "
-              f"(lost to estimation: {summary['points_lost_to_estimation']:+.2f})")
+    _print_apogee(summary)
+    scale = "official" if args.scoring == "official" else "geometric"
+    for name in ("unbraked", "oracle"):
+        if f"points_{name}" not in summary:
+            continue
+        shown = summary[f"apogee_{name}_official_agl_m" if scale == "official" else f"apogee_{name}_agl_m"]
+        gain = (f"the airbrakes win {summary['points_won_by_airbrakes']:+.1f}" if name == "unbraked" else
+                f"lost to estimation: {summary['points_lost_to_estimation']:+.2f}")
+        print(f"  {name:11s} {shown:8.1f} m {scale}, {summary[f'points_{name}']:.1f} points ({gain})")
     metrics = summary.get("estimator_metrics", {})
     if metrics:
         print(f"  estimator   altitude error after burnout rms {metrics['alt_rms_error_m']:.2f} m, "
@@ -454,6 +511,16 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
             print(f"  mavlink     streamed live to {args.mavlink}: sent {report.sent}, failed {report.failed}, "
                   f"answered {report.answered} requests")
     return 0
+
+
+def _print_apogee(summary: dict) -> None:
+    """Both apogees, which one is scored, and the points."""
+    official, geometric = summary["apogee_official_agl_m"], summary["apogee_agl_m"]
+    print(f"  apogee      {official:8.1f} m on the official altimeter ({summary['official_altimeter']['product']}), "
+          f"{geometric:.1f} m geometric at {summary['apogee_time_s']:.2f} s "
+          f"(official - geometric {official - geometric:+.1f} m, {100 * (official / geometric - 1):+.2f} %)")
+    print(f"  points      {summary['points']:8.1f} of 350, scored on the {summary['scoring']} apogee "
+          f"(target {summary['target_agl_m']:.0f} m, error {summary['apogee_error_m']:+.1f} m)")
 
 
 def _telemetry(args, rocket) -> dict | None:

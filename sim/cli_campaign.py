@@ -56,6 +56,14 @@ def _add_campaign_arguments(parser, helpers) -> None:
     parser.add_argument("--controller", choices=("predictive", "pid", "bang_bang"), default="predictive")
     parser.add_argument("--controller-rate", type=float, default=100.0)
     parser.add_argument("--mach-limit", type=float, default=0.8)
+    parser.add_argument("--scoring", choices=("official", "geometric"), default="official",
+                        help="score the official COTS altimeter's reading (default), or the geometric apogee as "
+                             "before; the flight computer aims at the same scale")
+    parser.add_argument("--altimeter", default=None, metavar="PRODUCT",
+                        help="official altimeter: rrc3, altos or a product .toml (default: the rocket file's)")
+    parser.add_argument("--ejection-transients", choices=("on", "off"), default=None,
+                        help="record the ejection's bay pressure transients on the official altimeter (default: "
+                             "the rocket file's, off for Tell)")
 
 
 def run_tune(args) -> int:
@@ -111,9 +119,24 @@ def _spec(args, label="default", overrides=None):
         mach_limit=float(o.get("mach_limit", args.mach_limit)),
         dispersions=load_dispersions(args.dispersions),
         seed=args.seed, mode=args.mode, with_oracle=not args.no_oracle, label=label,
+        scoring=args.scoring, altimeter=_altimeter_path(args.altimeter),
+        ejection_transients=None if args.ejection_transients is None else args.ejection_transients == "on",
     )
     _check_spec(spec)
     return spec
+
+
+def _altimeter_path(text: str | None) -> str | None:
+    """A product name or file given on the command line, checked, as an absolute file path."""
+    from sim.altimeter_products import load_product, product_path
+
+    if text is None:
+        return None
+    path = product_path(text, Path.cwd())
+    if not path.is_file():
+        raise TellsimError(f"official altimeter product file not found: {path}")
+    load_product(path.resolve())
+    return str(path.resolve())
 
 
 def _check_spec(spec) -> None:
@@ -193,13 +216,25 @@ def summary_figures(rows: list[dict]) -> dict:
     points = numeric(ok, "points")
     out = {"flights": len(rows), "failed": len(rows) - len(ok)}
     if len(ok):
-        out.update({"mean_points": float(np.nanmean(points)), "median_points": float(np.nanmedian(points)),
+        out.update({"scoring": ok[0].get("scoring", ""),
+                    "mean_points": float(np.nanmean(points)), "median_points": float(np.nanmedian(points)),
                     "p5_points": float(np.nanpercentile(points, 5)),
                     "mean_abs_apogee_error_m": float(np.nanmean(np.abs(numeric(ok, "apogee_error_m"))))})
         lost = numeric(ok, "points_lost_to_estimation")
         if np.isfinite(lost).any():
             out["mean_points_lost_to_estimation"] = float(np.nanmean(lost))
             out["mean_points_oracle"] = float(np.nanmean(numeric(ok, "points_oracle")))
+        for scale in ("official", "geometric"):
+            pts = numeric(ok, f"points_{scale}")
+            if np.isfinite(pts).any():
+                out[f"{scale}_scoring"] = {"mean_points": float(np.nanmean(pts)),
+                                           "median_points": float(np.nanmedian(pts)),
+                                           "p5_points": float(np.nanpercentile(pts, 5))}
+        ratio = numeric(ok, "apogee_official_agl_m") / numeric(ok, "apogee_agl_m")
+        if np.isfinite(ratio).any():
+            out["official_to_geometric_ratio"] = {"mean": float(np.nanmean(ratio)), "std": float(np.nanstd(ratio)),
+                                                  "p5": float(np.nanpercentile(ratio, 5)),
+                                                  "p95": float(np.nanpercentile(ratio, 95))}
     return out
 
 
@@ -237,6 +272,17 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
             value = figures[key]
             lines.append(f"- {key.replace('_', ' ')}: {value:.2f}" if isinstance(value, float) else
                          f"- {key.replace('_', ' ')}: {value}")
+    if "official_scoring" in figures and "geometric_scoring" in figures:
+        lines += ["", f"The same flights under both rules (the flight computer aimed at the {figures['scoring']} "
+                      "apogee; `points` above are scored by that rule):", "",
+                  "| scored by | mean points | median | 5th percentile |", "|---|---|---|---|"]
+        for scale in ("official", "geometric"):
+            s = figures[f"{scale}_scoring"]
+            lines.append(f"| {scale} apogee | {s['mean_points']:.2f} | {s['median_points']:.2f} | {s['p5_points']:.2f} |")
+    if "official_to_geometric_ratio" in figures:
+        r = figures["official_to_geometric_ratio"]
+        lines += ["", f"Official reading / geometric apogee: mean {r['mean']:.4f}, std {r['std']:.4f}, "
+                      f"5th-95th percentile {r['p5']:.4f}-{r['p95']:.4f}."]
     by_fault = points_by_fault(rows)
     if by_fault:
         lines += ["", "Points by sensor fault (a flight with two faults counts in both):", "",

@@ -13,21 +13,26 @@ import math
 
 import numpy as np
 
+from airbrake.aim import official_reading_m
 from sim.estimation import estimate_metrics
 from sim.flight_summary import truth_summary
 from sim.loop import FlightComputerSetup, LoopResult, fly
 from sim.mismatch import true_rocket
 from sim.model_files import model_files
 from sim.rocket import Rocket
-from sim.scoring import apogee_points
+from sim.official_altimeter import official_reading
+from sim.scoring import DEFAULT_SCORING, apogee_points, scored_apogee_m
 from sim.sensors.suite import SensorSuite
 from sim.truth import TruthScenario
 
 
 def closed_loop_flights(rocket: Rocket, scenario: TruthScenario, suite: SensorSuite, seed: int,
                         setup: FlightComputerSetup, mode: str = "closed", impulse_scale: float = 1.0,
-                        drag_scale: float = 1.0, compare: bool = True, observer=None) -> dict[str, LoopResult]:
-    """observer (telemetry) watches the main flight only."""
+                        drag_scale: float = 1.0, compare: bool = True, observer=None,
+                        altimeter_product=None, ejection_transients: bool | None = None) -> dict[str, LoopResult]:
+    """observer (telemetry) watches the main flight only. Each flight's official altimeter reading
+    (sim.official_altimeter; `altimeter_product` and `ejection_transients` override the rocket
+    file's) is in its LoopResult.official, on the same noise for all three flights."""
     truth_rocket = true_rocket(rocket, impulse_scale, drag_scale)
     results = {}
     with model_files(truth_rocket) as files:
@@ -36,23 +41,36 @@ def closed_loop_flights(rocket: Rocket, scenario: TruthScenario, suite: SensorSu
             results["unbraked"] = fly(files.jsbsim_root, files.model_name, scenario, "truth")
             if mode == "closed":
                 results["oracle"] = fly(files.jsbsim_root, files.model_name, scenario, "oracle", suite, seed, setup)
+    for result in results.values():
+        result.official = official_reading(result.record, rocket, scenario.atmosphere, seed, altimeter_product,
+                                           ejection_transients)
     return results
 
 
 def predictor_errors(result: LoopResult) -> dict[str, float]:
-    """Predicted apogee (at the current deployment) minus the true apogee, while controlling."""
+    """Predicted apogee (at the current deployment) minus the true apogee, while controlling; and
+    the official reading that prediction stands for (airbrake.aim.official_reading_m in the flight
+    computer's frame) minus the official altimeter's actual reading."""
     c = result.control
     true_apogee = float(np.max(result.record.columns["altitude_agl_m"]))
     active = (c["state"] == 3) & np.isfinite(c["predicted_apogee_m"])
     if not active.any():
         return {}
-    err = c["predicted_apogee_m"][active] - true_apogee
-    return {"predictor_error_first_m": float(err[0]), "predictor_error_rms_m": float(np.sqrt(np.mean(err**2)))}
+    predicted = c["predicted_apogee_m"][active]
+    err = predicted - true_apogee
+    out = {"predictor_error_first_m": float(err[0]), "predictor_error_rms_m": float(np.sqrt(np.mean(err**2)))}
+    if result.official is not None and result.air is not None and all(map(math.isfinite, result.air)):
+        official = official_reading_m(predicted, *result.air)
+        err = official - result.official.apogee_agl_m
+        out.update({"official_prediction_error_first_m": float(err[0]),
+                    "official_prediction_error_rms_m": float(np.sqrt(np.mean(err**2)))})
+    return out
 
 
-def closed_loop_summary(results: dict[str, LoopResult], rocket: Rocket, mode: str) -> dict:
+def closed_loop_summary(results: dict[str, LoopResult], rocket: Rocket, mode: str,
+                        scoring: str = DEFAULT_SCORING) -> dict:
     main = results[mode]
-    summary = truth_summary(main.record, rocket)
+    summary = truth_summary(main.record, rocket, main.official, scoring)
     c = main.control
     summary["controller_max_command"] = float(np.max(c["command"])) if len(c["command"]) else 0.0
     deployed = c["time_s"][c["command"] > 0.01] if len(c["command"]) else np.array([])
@@ -68,8 +86,10 @@ def closed_loop_summary(results: dict[str, LoopResult], rocket: Rocket, mode: st
     for name in ("unbraked", "oracle"):
         if name in results:
             apogee = float(np.max(results[name].record.columns["altitude_agl_m"]))
+            official = results[name].official.apogee_agl_m
             summary[f"apogee_{name}_agl_m"] = apogee
-            summary[f"points_{name}"] = apogee_points(apogee, target)
+            summary[f"apogee_{name}_official_agl_m"] = official
+            summary[f"points_{name}"] = apogee_points(scored_apogee_m(apogee, official, scoring), target)
     if "oracle" in results:
         summary["points_lost_to_estimation"] = summary["points_oracle"] - summary["points"]
     if "unbraked" in results:

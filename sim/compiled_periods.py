@@ -351,6 +351,8 @@ class CompiledPeriods:
         self.loop_f[L_STOP_TIME] = stop_time_s
         p0 = est.ground_pressure_pa             # fly's AirModel: fixed from lift-off on, unused before burnout
         self.decision_f[P_P0], self.decision_f[P_T0] = (p0 if p0 else 101325.0), est.ground_temperature_k
+        self.decision_f[P_TARGET] = self.brakes.target_m(self.decision_f[P_P0], self.decision_f[P_T0],
+                                                         self.decision_f[P_LAPSE])
         self.decision_f[P_BURNOUT_KNOWN] = est.burnout_time_s is not None
         bank = feed.bank
         status, x, P, columns, starts, done, steps = run_stretch(

@@ -25,9 +25,12 @@ def vehicle_model(rocket: Rocket, drag_scale: float = 1.0) -> VehicleModel:
     )
 
 
-def estimator_configuration(name: str | None, path: Path | None, pad_elevation_m: float):
-    """The named preset (default: the project's default estimator), a TOML file over it, and the
-    launch site's elevation (the flight computer is configured for its launch site)."""
+def estimator_configuration(name: str | None, path: Path | None, pad_elevation_m: float,
+                            lapse_rate_k_per_m: float | None = None):
+    """The named preset (default: the project's default estimator) configured for its launch site
+    (the pad's elevation and, if given, the lapse rate the team expects there: the campaign's
+    mean launch day, DispersionConfig.mean_day), then a TOML file over it (its own lapse rate,
+    if it sets one, wins)."""
     from dataclasses import replace
 
     from estimator.config import load_config
@@ -36,8 +39,20 @@ def estimator_configuration(name: str | None, path: Path | None, pad_elevation_m
 
     try:
         config = preset(name or DEFAULT_ESTIMATOR)
+        if lapse_rate_k_per_m is not None:
+            config = replace(config, lapse_rate_k_per_m=lapse_rate_k_per_m)
         if path is not None:
             config = load_config(path, base=config)
         return replace(config, pad_elevation_m=pad_elevation_m)
     except EstimatorConfigError as exc:
         raise TellsimError(str(exc)) from None
+
+
+def site_lapse_rate_k_per_m(dispersions=None, isa: bool = False) -> float:
+    """The lapse rate the flight computer is configured with: the mean launch day's of the
+    dispersions (the default ones unless given), or the standard 0.0065 K/m for an ISA day."""
+    from sim.dispersions import load_dispersions
+
+    if isa:
+        return 0.0065
+    return (dispersions or load_dispersions()).mean_day()[2]

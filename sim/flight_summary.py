@@ -5,24 +5,45 @@ from __future__ import annotations
 import numpy as np
 
 from sim.rocket import Rocket
-from sim.scoring import apogee_points
+from sim.scoring import DEFAULT_SCORING, apogee_points, scored_apogee_m
 from sim.truth import TruthRecord
 
 G0_MPS2 = 9.80665
 
 
-def truth_summary(record: TruthRecord, rocket: Rocket) -> dict:
+def official_summary(official, geometric_m: float) -> dict:
+    """The official altimeter's reading beside the geometric apogee (sim.official_altimeter)."""
+    return {
+        "apogee_official_agl_m": official.apogee_agl_m,
+        "official_minus_geometric_m": official.apogee_agl_m - geometric_m,
+        "official_to_geometric_ratio": official.apogee_agl_m / geometric_m if geometric_m > 0 else None,
+        "official_altimeter": {"product": official.product, "apogee_time_s": official.apogee_time_s,
+                               "ground_pressure_pa": official.ground_pressure_pa,
+                               "ejection_transients": official.transients,
+                               "ejection_time_s": official.ejection_time_s},
+    }
+
+
+def truth_summary(record: TruthRecord, rocket: Rocket, official, scoring: str = DEFAULT_SCORING) -> dict:
+    """`official`: the flight's OfficialReading. `apogee_agl_m` is always the geometric apogee;
+    `points` and `apogee_error_m` are of the apogee `scoring` takes (sim.scoring)."""
     c, ev = record.columns, record.events
     i = record.apogee_index
     apogee = float(c["altitude_agl_m"][i])
+    scored = scored_apogee_m(apogee, official.apogee_agl_m, scoring)
     target = rocket.target_apogee_agl_m
     flying = c["time_s"] >= 0
     return {
         "rocket": rocket.name,
         "target_agl_m": target,
+        "scoring": scoring,
         "apogee_agl_m": apogee,
-        "apogee_error_m": apogee - target,
-        "points": apogee_points(apogee, target),
+        **official_summary(official, apogee),
+        "scored_apogee_agl_m": scored,
+        "apogee_error_m": scored - target,
+        "points": apogee_points(scored, target),
+        "points_official": apogee_points(official.apogee_agl_m, target),
+        "points_geometric": apogee_points(apogee, target),
         "apogee_time_s": float(c["time_s"][i]),
         "ignition_time_s": ev.get("ignition_time_s"),
         "rail_exit_time_s": ev.get("rail_exit_time_s"),

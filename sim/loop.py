@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from airbrake.aim import geometric_target_m
 from airbrake.computer import AirbrakeComputer
 from airbrake.controllers import ControllerConfig
 from airbrake.model import AirModel, VehicleModel, normal_gravity
@@ -68,6 +69,10 @@ class LoopResult:
     control: dict[str, np.ndarray]                         # time_s, command, predicted_apogee_m, state
     samples: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     faults: dict[str, list] = field(default_factory=dict)
+    official: object | None = None          # sim.official_altimeter.OfficialReading, set by the caller
+    # the flight computer's frame of the control record's heights: (p0_pa, t0_k, lapse_k_per_m,
+    # pad_elevation_m) of its pad calibration and air model (the oracle's: the true air at the pad)
+    air: tuple[float, float, float, float] | None = None
 
 
 @dataclass
@@ -81,6 +86,16 @@ class PeriodView:
     command: float
     predicted_apogee_m: float
     control_state: str
+
+
+def oracle_target_m(controller: ControllerConfig, scenario: TruthScenario) -> float:
+    """The oracle's geometric target: the height above the pad (of the CG) at which the true air
+    has the pressure that reads the target on the official altimeter (airbrake.aim with the true
+    atmosphere at the pad's CG, where the truth's altitude_agl_m is zero)."""
+    atmosphere = scenario.atmosphere
+    pad_m = scenario.launch.elevation_m + scenario.launch.pad_cg_height_m
+    return geometric_target_m(controller.target_agl_m, controller.aim, atmosphere.pressure_pa(pad_m),
+                              atmosphere.temperature_k(pad_m), atmosphere.effective_lapse_rate_k_per_m, pad_m)
 
 
 def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite: SensorSuite | None = None,
@@ -111,7 +126,10 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     streams = {s.spec.id: SensorStream(s, sensor_rng(seed, s.spec.id), t_first + dt, horizon) for s in suite.sensors}
     infos = sensor_infos(suite)
     estimator = FlightEstimator(computer.estimator, infos)
-    brakes = AirbrakeComputer(computer.controller, computer.vehicle) if mode in ("closed", "oracle") else None
+    brakes = (AirbrakeComputer(computer.controller, computer.vehicle, computer.elevation_m)
+              if mode in ("closed", "oracle") else None)
+    if mode == "oracle":        # the oracle knows the day's air: it aims at the official reading exactly
+        brakes.fixed_target_m = oracle_target_m(computer.controller, scenario)
     g_pad = normal_gravity(computer.latitude_deg, computer.elevation_m)
 
     n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / dt)) + 2
@@ -190,4 +208,12 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     samples = feed.samples()
     faults = {stream.sensor.spec.id: stream.faults for stream in feed.streams if stream.faults}
     control_arrays = {key: np.asarray(v, dtype=float) for key, v in control.items()}
-    return LoopResult(record, estimate, control_arrays, samples, faults)
+    if mode == "oracle":
+        atmosphere, pad_m = scenario.atmosphere, scenario.launch.elevation_m + scenario.launch.pad_cg_height_m
+        air = (atmosphere.pressure_pa(pad_m), atmosphere.temperature_k(pad_m),
+               atmosphere.effective_lapse_rate_k_per_m, pad_m)
+    else:
+        p0 = estimator.ground_pressure_pa
+        air = (p0 if p0 else math.nan, estimator.ground_temperature_k, computer.estimator.lapse_rate_k_per_m,
+               computer.elevation_m)
+    return LoopResult(record, estimate, control_arrays, samples, faults, air=air)

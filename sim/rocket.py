@@ -66,6 +66,26 @@ class Airbrakes:
 
 
 @dataclass(frozen=True)
+class OfficialAltimeterMount:
+    """The official (COTS) altimeter as flown: which product (sim/altimeters/, or a product TOML
+    relative to the rocket file), where its bay's static port is, the bay's pressure lag, an
+    optional port error cp(Mach) q, and whether its ejection's bay pressure transients are
+    recorded (sim.official_altimeter)."""
+
+    product: str
+    position_m: float
+    port_lag_s: float = 0.0
+    static_port_mach: tuple[float, ...] = ()
+    static_port_cp: tuple[float, ...] = ()
+    ejection_transients: bool = False
+
+    def product_path(self, relative_to: Path):
+        from sim.altimeter_products import product_path
+
+        return product_path(self.product, relative_to)
+
+
+@dataclass(frozen=True)
 class LaunchSite:
     latitude_deg: float
     longitude_deg: float
@@ -108,6 +128,7 @@ class Rocket:
     roll_damping_clp: float
     airbrakes: Airbrakes
     launch: LaunchSite
+    official_altimeter: OfficialAltimeterMount
 
     @property
     def reference_area_m2(self) -> float:
@@ -161,6 +182,41 @@ def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[f
     if any(c <= 0 for c in cd):
         raise sec.error(key, "drag coefficients must be positive")
     return mach, cd
+
+
+def _official_altimeter(doc: Section, base: Path, length_m: float, airframe_cg_m: float) -> OfficialAltimeterMount:
+    """[official_altimeter] (optional): the default is an RRC3 at the airframe's CG, no lag."""
+    from sim.altimeter_products import DEFAULT_PRODUCT, load_product, product_path
+
+    if not doc.has("official_altimeter"):
+        return OfficialAltimeterMount(DEFAULT_PRODUCT, airframe_cg_m)
+    s = doc.section("official_altimeter")
+    product = s.string("product", default=DEFAULT_PRODUCT)
+    try:
+        path = product_path(product, base)
+        if not path.is_file():
+            raise TellsimError(f"official altimeter product file not found: {path}")
+        load_product(path)
+    except TellsimError as exc:
+        raise TellsimError(f"{doc.source}: official_altimeter.product: {exc}") from None
+    mach, cp = (), ()
+    if s.has("static_port"):
+        port = s.section("static_port")
+        mach, cp = port.number_list("mach", min_length=2), port.number_list("cp", min_length=2)
+        if len(mach) != len(cp):
+            raise port.error("cp", "must have as many values as mach")
+        if any(b <= a for a, b in zip(mach, mach[1:])):
+            raise port.error("mach", "must be strictly increasing")
+        port.finish()
+    mount = OfficialAltimeterMount(
+        product=product,
+        position_m=s.number("position_m", minimum=0.0, maximum=length_m, default=airframe_cg_m),
+        port_lag_s=s.number("port_lag_s", minimum=0.0, maximum=5.0, default=0.0),
+        static_port_mach=tuple(mach), static_port_cp=tuple(cp),
+        ejection_transients=s.boolean("ejection_transients", default=False),
+    )
+    s.finish()
+    return mount
 
 
 def load_rocket(path: Path) -> Rocket:
@@ -285,6 +341,7 @@ def load_rocket(path: Path) -> Rocket:
         rail_azimuth_deg=la.number("rail_azimuth_deg", minimum=-360.0, maximum=360.0),
     )
     la.finish()
+    altimeter = _official_altimeter(doc, base, length, airframe_cg)
     doc.finish()
 
     rocket = Rocket(
@@ -294,7 +351,7 @@ def load_rocket(path: Path) -> Rocket:
         airframe_ixx_kgm2=ixx, airframe_iyy_kgm2=iyy, motor=motor,
         cd_mach=tuple(cd_mach), cd_power_off=tuple(cd_off), cd_power_on=cd_on,
         normal_force_slope_per_rad=cna, cp_m=cp, pitch_damping_cmq=cmq, roll_damping_clp=clp,
-        airbrakes=airbrakes, launch=launch,
+        airbrakes=airbrakes, launch=launch, official_altimeter=altimeter,
     )
     if rocket.static_margin_cal(prop_mass) <= 0:
         raise TellsimError(

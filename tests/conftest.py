@@ -22,9 +22,15 @@ def tell():
 
 @pytest.fixture(scope="session")
 def flights(tell):
-    """fly(key) -> TruthRecord for a few named flights, each flown once per test session."""
+    """fly(key) -> TruthRecord for a few named flights, each flown once per test session (ISA at
+    the site unless the key says "mean_day": the campaign's mean launch day, fly's default)."""
+    from sim.dispersions import day_atmosphere, load_dispersions
+
+    mean_day = dict(atmosphere=day_atmosphere(*load_dispersions().mean_day(), tell.launch.elevation_m))
     cases = {
         "nominal": (dict(), None),
+        "mean_day": (mean_day, None),
+        "mean_day_full_brakes": (mean_day, brakes_from_burnout(1.0)),
         "vertical": (dict(rail_elevation_deg=90.0), None),
         "full_brakes": (dict(), brakes_from_burnout(1.0)),
         "crosswind_7": (dict(wind=Wind(speed_mps=7.0, from_deg=90.0, profile_exponent=0.0)), None),

@@ -30,7 +30,13 @@ def test_fly_truth_writes_summary_csv_and_plots(tmp_path):
         assert isinstance(summary[key], float), key
     truth = read_columns_csv(out / "truth.csv")
     assert summary["apogee_agl_m"] == pytest.approx(truth["altitude_agl_m"].max(), abs=1e-3)
-    assert summary["points"] == pytest.approx(350 - 350 / (0.3 * 3048) * abs(3048 - summary["apogee_agl_m"]))
+    # scored on the official altimeter's reading by default, both apogees in the summary
+    assert summary["scoring"] == "official"
+    assert summary["points"] == pytest.approx(350 - 350 / (0.3 * 3048) * abs(3048 - summary["apogee_official_agl_m"]))
+    assert summary["official_minus_geometric_m"] == pytest.approx(summary["apogee_official_agl_m"]
+                                                                  - summary["apogee_agl_m"])
+    altimeter = read_columns_csv(out / "altimeter.csv")
+    assert np.nanmax(altimeter["altitude_agl_m"]) == pytest.approx(summary["apogee_official_agl_m"])
     assert np.all(np.diff(truth["time_s"]) > 0)
     assert np.median(np.diff(truth["time_s"])) == pytest.approx(0.001, rel=1e-6)
     for name in ("flight.png", "ground_track.png"):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ from airbrake.model import AirModel, normal_gravity
 from airbrake.predictor import FlightState, apogee_closed_form, apogee_rk4
 from estimator.presets import DEFAULT_ESTIMATOR, preset
 from sim.closed_loop import closed_loop_flights, closed_loop_summary
+from sim.dispersions import day_atmosphere, load_dispersions
 from sim.flight_computer import vehicle_model
 from sim.loop import FlightComputerSetup, fly
 from sim.scenario import truth_scenario
@@ -20,46 +23,61 @@ from sim.wind import Wind
 from tests.conftest import REPO
 
 
-def setup_for(tell, **controller):
-    return FlightComputerSetup(preset(DEFAULT_ESTIMATOR, pad_elevation_m=tell.launch.elevation_m),
-                               ControllerConfig(target_agl_m=tell.target_apogee_agl_m, **controller),
+def setup_for(tell, lapse_rate_k_per_m: float | None = None, **controller):
+    """The default flight computer; `lapse_rate_k_per_m` the atmosphere it is configured for
+    (default: the standard 0.0065, for the ISA day of truth_scenario's default)."""
+    estimator = preset(DEFAULT_ESTIMATOR, pad_elevation_m=tell.launch.elevation_m)
+    if lapse_rate_k_per_m is not None:
+        estimator = replace(estimator, lapse_rate_k_per_m=lapse_rate_k_per_m)
+    return FlightComputerSetup(estimator, ControllerConfig(target_agl_m=tell.target_apogee_agl_m, **controller),
                                vehicle_model(tell), tell.launch.latitude_deg, tell.launch.elevation_m)
+
+
+def default_day(tell, **options):
+    """A scenario on fly's default day: the campaign's mean launch day (sim.dispersions)."""
+    return truth_scenario(tell, atmosphere=day_atmosphere(*load_dispersions().mean_day(), tell.launch.elevation_m),
+                          **options)
 
 
 @pytest.fixture(scope="module")
 def acceptance(tell):
-    """The issue's three acceptance flights, each with its unbraked and oracle twins."""
+    """The acceptance flights on the default day, each with its unbraked and oracle twins; the
+    flight computer configured for the site's mean day, as `tellsim fly` flies it."""
     suite = load_suite(DEFAULT_SUITE)
     cases = {
-        "nominal": (truth_scenario(tell), suite, 1.0, 1.0),
+        "nominal": (default_day(tell), suite, 1.0, 1.0),
         # wind from the south, the rail tilted north (downwind): weathercocking straightens the flight.
-        # From the north the same mismatch leaves the unbraked apogee at 2979 m, below target.
-        "mismatch": (truth_scenario(tell, wind=Wind(speed_mps=5.0, from_deg=180.0)), suite, 0.97, 1.05),
-        "gps_baro1_failed": (truth_scenario(tell), with_faults(suite, [parse_fault("gps:dropout@5"),
-                                                                       parse_fault("baro1:dropout@5")]), 1.0, 1.0),
+        "mismatch": (default_day(tell, wind=Wind(speed_mps=5.0, from_deg=180.0)), suite, 0.97, 1.05),
+        "gps_baro1_failed": (default_day(tell), with_faults(suite, [parse_fault("gps:dropout@5"),
+                                                                    parse_fault("baro1:dropout@5")]), 1.0, 1.0),
     }
+    setup = setup_for(tell, load_dispersions().mean_day()[2])
     out = {}
     for name, (scenario, s, impulse, drag) in cases.items():
-        results = closed_loop_flights(tell, scenario, s, 1, setup_for(tell), "closed", impulse, drag)
+        results = closed_loop_flights(tell, scenario, s, 1, setup, "closed", impulse, drag)
         out[name] = (results, closed_loop_summary(results, tell, "closed"))
     return out
 
 
-def test_nominal_flight_hits_the_target(acceptance):
+def test_nominal_flight_hits_the_target_on_the_official_altimeter(acceptance):
     _, s = acceptance["nominal"]
-    assert abs(s["apogee_agl_m"] - 3048.0) <= 3.0 and s["points"] >= 349.0
-    assert s["apogee_unbraked_agl_m"] - 3048.0 >= 150.0
+    assert s["scoring"] == "official"
+    assert abs(s["apogee_official_agl_m"] - 3048.0) <= 3.0 and s["points"] >= 349.0
+    assert s["points"] == pytest.approx(350 - 350 / (0.3 * 3048) * abs(3048 - s["apogee_official_agl_m"]))
+    assert 1.05 * 3048.0 <= s["apogee_unbraked_official_agl_m"] <= 1.10 * 3048.0
+    # the geometric apogee is 6 % higher on this warm day: the flight computer aimed at the reading
+    assert s["apogee_agl_m"] > 3048.0 + 150.0
 
 
 def test_wind_and_model_mismatch_within_10_m(acceptance):
     _, s = acceptance["mismatch"]
-    assert abs(s["apogee_agl_m"] - 3048.0) <= 10.0
-    assert s["apogee_unbraked_agl_m"] > 3048.0 + 20.0      # the flight needed the brakes
+    assert abs(s["apogee_official_agl_m"] - 3048.0) <= 10.0
+    assert s["apogee_unbraked_official_agl_m"] > 3048.0 + 20.0      # the flight needed the brakes
 
 
 def test_gps_and_a_barometer_failed_mid_flight_within_15_m(acceptance):
     results, s = acceptance["gps_baro1_failed"]
-    assert abs(s["apogee_agl_m"] - 3048.0) <= 15.0
+    assert abs(s["apogee_official_agl_m"] - 3048.0) <= 15.0
     est = results["closed"].estimate.columns
     assert est["used_gps"][est["time_s"] > 5.1].sum() == 0 and est["used_baro1"][est["time_s"] > 5.1].sum() == 0
 

@@ -108,16 +108,17 @@ def test_a_dispersed_campaign_flight_flies_the_same(monkeypatch):
 
     spec = CampaignSpec(str(DEFAULT_ROCKET), str(DEFAULT_SUITE), "ekf", None, "predictive", 100.0, 0.8,
                         load_dispersions(), seed=1, with_oracle=False)
-    for index in (0, 3):
+    for index in (0, 4):
         seen = counted(monkeypatch)
         fast = fly_flight(spec, index)
-        if index == 3:       # baro1 is rejected at the gate 41 times: inside stretches, finished in Python
+        if index == 4:       # 22 periods left unfinished inside stretches (samples rejected at the gate), finished in Python
             assert seen["unfinished"] > 5 and seen["periods"] > 1500
         monkeypatch.setattr(CompiledPeriods, "enabled", False)
         reference = fly_flight(spec, index)
         monkeypatch.setattr(CompiledPeriods, "enabled", True)
         assert fast["status"] == reference["status"] == "ok"
-        for key in ("apogee_agl_m", "points", "alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps"):
+        for key in ("apogee_agl_m", "apogee_official_agl_m", "points", "alt_rms_error_m", "alt_max_error_m",
+                    "vel_rms_error_mps"):
             assert fast[key] == reference[key], (index, key)
 
 

@@ -173,14 +173,22 @@ def test_air_data_follow_the_barometric_formula_with_custom_lapse_rate(tell):
     assert np.allclose(c["dynamic_pressure_pa"], 0.5 * rho * c["airspeed_mps"] ** 2, rtol=1e-6, atol=1e-6)
 
 
-def test_unbraked_nominal_apogee_is_5_to_10_percent_above_target(tell, flights):
-    apogee = flights("nominal").columns["altitude_agl_m"].max()
+def _official(tell, record) -> float:
+    from sim.dispersions import day_atmosphere, load_dispersions
+    from sim.official_altimeter import official_reading
+
+    day = day_atmosphere(*load_dispersions().mean_day(), tell.launch.elevation_m)
+    return official_reading(record, tell, day, 1).apogee_agl_m
+
+
+def test_unbraked_apogee_reads_5_to_10_percent_above_target_on_the_mean_day(tell, flights):
+    apogee = _official(tell, flights("mean_day"))
     assert 1.05 * tell.target_apogee_agl_m <= apogee <= 1.10 * tell.target_apogee_agl_m
 
 
-def test_full_brakes_from_burnout_lower_apogee_by_15_percent(tell, flights):
-    unbraked = flights("nominal").columns["altitude_agl_m"].max()
-    braked = flights("full_brakes").columns["altitude_agl_m"].max()
+def test_full_brakes_from_burnout_lower_the_official_apogee_by_15_percent(tell, flights):
+    unbraked = _official(tell, flights("mean_day"))
+    braked = _official(tell, flights("mean_day_full_brakes"))
     assert braked <= 0.85 * unbraked
     assert braked < tell.target_apogee_agl_m - 300.0  # "well below" target: authority to spare
 

@@ -163,3 +163,15 @@ def over_limit_times(t, fx, fy, fz, after_s, limit):
             out[n] = t[k]
             n += 1
     return out[:n]
+
+
+@njit(cache=True)
+def first_order_lag(x: np.ndarray, alpha: float) -> np.ndarray:
+    """y_k = y_{k-1} + alpha (x_k - y_{k-1}), y_0 = x_0: a first-order lag of time constant tau at step
+    dt with alpha = 1 - exp(-dt / tau) (exact for an input held constant over each step)."""
+    y = np.empty_like(x)
+    acc = x[0]
+    for k in range(len(x)):
+        acc += alpha * (x[k] - acc)
+        y[k] = acc
+    return y

@@ -132,6 +132,19 @@ class LiveTelemetry:
             self._send(ts, mav.MAVLink_highres_imu_message(int((ts - self.t0) * 1e6), *accel, *gyro, 0.0, 0.0, 0.0,
                                                            pressure, 0.0, 0.0, temp, 0b1110111111111))
 
+    def finish(self, official, geometric_apogee_m: float, t_s: float) -> None:
+        """After the flight: the official altimeter's reading (the apogee the judges score) and the
+        geometric apogee as NAMED_VALUE_FLOAT `apo_offic` and `apo_geo`, and a STATUSTEXT saying it.
+        The reading is known only once the altimeter's record is complete, so it comes last."""
+        if self.t0 is None:
+            return
+        ts = max(float(t_s), self.t0)
+        ms = self._ms(ts)
+        for name, value in (("apo_offic", official.apogee_agl_m), ("apo_geo", geometric_apogee_m)):
+            self._send(ts, mav.MAVLink_named_value_float_message(ms, name.encode(), float(value)))
+        text = f"official {official.apogee_agl_m:.1f} m ({official.product}), geometric {geometric_apogee_m:.1f} m"
+        self._send(ts, mav.MAVLink_statustext_message(mav.MAV_SEVERITY_NOTICE, text.encode()[:50]))
+
     def _samples(self, view) -> None:
         makers = (mav.MAVLink_scaled_pressure_message, mav.MAVLink_scaled_pressure2_message,
                   mav.MAVLink_scaled_pressure3_message)

@@ -17,6 +17,7 @@ in boost).
 | GPS_RAW_INT          | the GPS rate    | fix 3 when the receiver gave a sample that second, else 1 (no fix, boost) |
 | ESTIMATOR_STATUS     | `rate_hz`       | test ratios sqrt(NIS / gate) of height (pos_vert, hagl) and GPS vertical speed (vel); vertical accuracy |
 | NAMED_VALUE_FLOAT    | `rate_hz`       | brake_cmd, brake_pos, apo_pred                               |
+| NAMED_VALUE_FLOAT    | once, at the end | apo_offic (the official altimeter's apogee), apo_geo (geometric) |
 | STATUSTEXT           | on each event   | lift-off, rail exit, burnout, brakes enabled, apogee (with its altitude) |
 """
 
