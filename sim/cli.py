@@ -384,7 +384,7 @@ def _fly(args) -> int:
             for sensor_id, columns in samples.items():
                 write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
         if not args.no_plots:
-            plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m)
+            plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m, official)
             plot_ground_track(record, staging / "ground_track.png", title)
             if suite is not None:
                 _plot_sensors(suite, samples, record, staging / "sensors", args.seed)
@@ -476,8 +476,9 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
         for sensor_id, columns in main.samples.items():
             write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
         if not args.no_plots:
-            plot_closed_loop(results, args.mode, staging / "closed_loop.png", title, rocket.target_apogee_agl_m)
-            plot_truth_overview(main.record, staging / "flight.png", title, rocket.target_apogee_agl_m)
+            plot_closed_loop(results, args.mode, staging / "closed_loop.png", title, rocket.target_apogee_agl_m,
+                             args.scoring)
+            plot_truth_overview(main.record, staging / "flight.png", title, rocket.target_apogee_agl_m, main.official)
             plot_ground_track(main.record, staging / "ground_track.png", title)
         if telemetry and args.mavlink:
             shutil.copyfile(telemetry["path"], staging / "flight.tlog")

@@ -137,32 +137,50 @@ def plot_log_estimate(est: EstimateRecord, log, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def plot_closed_loop(results: dict, mode: str, path: Path, title: str, target_m: float) -> None:
+def plot_closed_loop(results: dict, mode: str, path: Path, title: str, target_m: float,
+                     scoring: str = "official") -> None:
+    """Altitude (truth, the official altimeter's samples, the estimate), the predicted apogee on
+    the scoring's scale against the target and the result, the brakes, the estimate's error."""
+    from airbrake.aim import official_reading_m
+
     main = results[mode]
     c = main.record.columns
     t = c["time_s"]
     fly_mask = t >= -0.2
+    official = main.official
     fig, axes = plt.subplots(4, 1, figsize=(11, 13), sharex=True)
     fig.suptitle(title, fontsize=11)
     ax = axes[0]
-    ax.plot(t[fly_mask], c["altitude_agl_m"][fly_mask], color="k", label=f"truth ({mode})")
+    ax.plot(t[fly_mask], c["altitude_agl_m"][fly_mask], color="k", label=f"truth, geometric ({mode})")
+    if official is not None:
+        a = official.samples
+        shown = a["time_s"] >= -0.2
+        ax.plot(a["time_s"][shown], a["altitude_agl_m"][shown], color="tab:orange", lw=0.9,
+                label=f"official altimeter ({official.product}): {official.apogee_agl_m:.1f} m")
     if "unbraked" in results:
         u = results["unbraked"].record.columns
-        ax.plot(u["time_s"], u["altitude_agl_m"], color="tab:gray", ls=":", label="unbraked")
+        ax.plot(u["time_s"], u["altitude_agl_m"], color="tab:gray", ls=":", label="unbraked, geometric")
     if main.estimate is not None:
         e = main.estimate.columns
-        ax.plot(e["time_s"], e["h_m"], color="tab:blue", ls="--", lw=0.8, label="estimate")
-    ax.axhline(target_m, color="tab:green", lw=0.8, label=f"target {target_m:.0f} m")
+        ax.plot(e["time_s"], e["h_m"], color="tab:blue", ls="--", lw=0.8, label="estimate (flight computer's frame)")
+    ax.axhline(target_m, color="tab:green", lw=0.8, label=f"target {target_m:.0f} m ({scoring} apogee)")
     ax.set_ylabel("altitude AGL [m]")
     ax = axes[1]
     ctl = main.control
+    on_official = scoring == "official" and official is not None and main.air is not None \
+        and all(np.isfinite(main.air))
     if len(ctl.get("time_s", [])):
         ok = np.isfinite(ctl["predicted_apogee_m"])
-        ax.plot(ctl["time_s"][ok], ctl["predicted_apogee_m"][ok], color="tab:blue", label="predicted apogee")
+        predicted = ctl["predicted_apogee_m"][ok]
+        if on_official:
+            predicted = official_reading_m(predicted, *main.air)
+        ax.plot(ctl["time_s"][ok], predicted, color="tab:blue",
+                label="predicted apogee" + (", as the official altimeter will read it" if on_official else ""))
     ax.axhline(target_m, color="tab:green", lw=0.8, label="target")
-    ax.axhline(float(np.max(c["altitude_agl_m"])), color="k", ls="--", lw=0.8, label="true apogee")
+    result = official.apogee_agl_m if on_official else float(np.max(c["altitude_agl_m"]))
+    ax.axhline(result, color="k", ls="--", lw=0.8, label="official reading" if on_official else "true apogee")
     ax.set_ylim(target_m - 150, target_m + 300)
-    ax.set_ylabel("apogee [m]")
+    ax.set_ylabel(f"apogee, {'official reading' if on_official else 'geometric'} [m]")
     ax = axes[2]
     ax.plot(t[fly_mask], c["airbrake_cmd"][fly_mask], ls="--", label="command (at the actuator)")
     ax.plot(t[fly_mask], c["airbrake_pos"][fly_mask], label="position")

@@ -26,7 +26,8 @@ def _mark_events(ax, events: dict, with_labels: bool) -> None:
             ax.axvline(events[key], color=colour, lw=0.8, ls="--", label=label if with_labels else None)
 
 
-def plot_truth_overview(record: TruthRecord, path: Path, title: str, target_agl_m: float) -> None:
+def plot_truth_overview(record: TruthRecord, path: Path, title: str, target_agl_m: float, official=None) -> None:
+    """`official`: the flight's sim.official_altimeter.OfficialReading, drawn beside the truth."""
     c, ev = record.columns, record.events
     flying = c["time_s"] >= -0.2
     t = c["time_s"][flying]
@@ -35,12 +36,20 @@ def plot_truth_overview(record: TruthRecord, path: Path, title: str, target_agl_
     fig.suptitle(title, fontsize=12)
 
     ax = axes[0, 0]
-    ax.plot(t, col["altitude_agl_m"], label="altitude above pad")
+    ax.plot(t, col["altitude_agl_m"], label="altitude above pad (geometric)")
+    if official is not None:
+        a = official.samples
+        shown = a["time_s"] >= -0.2
+        ax.plot(a["time_s"][shown], a["altitude_agl_m"][shown], color="tab:orange", lw=0.9,
+                label=f"official altimeter ({official.product})")
+        ax.plot(official.apogee_time_s, official.apogee_agl_m, "o", color="tab:orange")
+        ax.annotate(f"official {official.apogee_agl_m:.1f} m", (official.apogee_time_s, official.apogee_agl_m),
+                    textcoords="offset points", xytext=(-120, -60), arrowprops=dict(arrowstyle="-", lw=0.5))
     ax.axhline(target_agl_m, color="k", lw=0.8, ls=":", label=f"target {target_agl_m:.0f} m")
     i = record.apogee_index
     ax.plot(c["time_s"][i], c["altitude_agl_m"][i], "o", color="tab:green")
     ax.annotate(f"apogee {c['altitude_agl_m'][i]:.1f} m", (c["time_s"][i], c["altitude_agl_m"][i]),
-                textcoords="offset points", xytext=(-120, -40), arrowprops=dict(arrowstyle="-", lw=0.5))
+                textcoords="offset points", xytext=(-120, -30), arrowprops=dict(arrowstyle="-", lw=0.5))
     ax.set_ylabel("altitude AGL [m]")
 
     ax = axes[0, 1]

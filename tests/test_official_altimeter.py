@@ -204,3 +204,101 @@ def test_an_altimeter_with_no_pressure_is_a_clear_error(calm_truth):
     with pytest.raises(TellsimError, match="no positive pressure"):
         read_altimeter(empty, OfficialAltimeterMount("ideal", position_m=1.0), _ideal_product(), hot,
                        np.random.default_rng(1))
+
+
+# -- the command line -------------------------------------------------------------------------------
+def _tellsim(*args):
+    from tests.test_cli import tellsim
+
+    return tellsim(*args)
+
+
+def test_scoring_geometric_on_the_old_design_and_day_reproduces_the_geometric_era(tmp_path):
+    """The README's figures before the official altimeter (3048.5 m, 349.8 points, unbraked
+    3270.6 m, oracle 349.9) from the old design on an ISA day, scored and aimed geometric."""
+    import json
+
+    result = _tellsim("fly", "--rocket", ROOT / "tests/data/tell_geometric_era.toml", "--isa", "--scoring",
+                      "geometric", "--no-plots", "--out", tmp_path / "old")
+    assert result.returncode == 0, result.stderr
+    s = json.loads((tmp_path / "old" / "summary.json").read_text())
+    assert s["scoring"] == "geometric"
+    assert s["apogee_agl_m"] == pytest.approx(3048.5, abs=0.05)
+    assert round(s["points"], 1) == 349.8 and round(s["points_oracle"], 1) == 349.9
+    assert s["apogee_unbraked_agl_m"] == pytest.approx(3270.6, abs=0.05)
+    assert s["points"] == pytest.approx(350 - 350 / (0.3 * 3048) * abs(3048 - s["apogee_agl_m"]))
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--scoring", "nonsense"), "invalid choice: 'nonsense'"),
+    (("--altimeter", "nonsense"), "unknown official altimeter 'nonsense'"),
+    (("--altimeter", "missing.toml"), "official altimeter product file not found"),
+    (("--ejection-transients", "maybe"), "invalid choice: 'maybe'"),
+])
+def test_bad_altimeter_and_scoring_options_are_one_line_errors(tmp_path, args, message):
+    out = tmp_path / "run"
+    result = _tellsim("fly", "--mode", "truth", "--no-plots", "--out", out, *args)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("tellsim: error:") and message in result.stderr
+    assert not out.exists()
+
+
+def test_a_rocket_file_naming_an_unknown_altimeter_is_a_one_line_error(tmp_path):
+    text = (ROOT / "aircraft/tell/rocket.toml").read_text().replace('product = "rrc3"', 'product = "stratologger"')
+    text = text.replace('"data/', f'"{ROOT}/aircraft/tell/data/')
+    (tmp_path / "r.toml").write_text(text)
+    result = _tellsim("fly", "--mode", "truth", "--rocket", tmp_path / "r.toml", "--out", tmp_path / "run")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1
+    assert "official_altimeter.product" in result.stderr and "stratologger" in result.stderr
+
+
+def test_score_rejects_an_unknown_altimeter_before_flying(tmp_path):
+    result = _tellsim("score", "--runs", "2", "--altimeter", "nonsense", "--out", tmp_path / "c")
+    assert result.returncode == 2 and "unknown official altimeter" in result.stderr
+    assert not (tmp_path / "c" / "flights.csv").exists()
+
+
+# -- the flight computer aims at the reading -------------------------------------------------------
+def test_a_flight_computer_with_the_wrong_air_loses_official_points_on_a_hot_day(tell):
+    """A hot day (305 K, 0.0085 K/m). Configured for it, the flight computer reads the target; with
+    its pad temperature 10 K off and the standard lapse rate it aims with the wrong air and lands
+    lower (README: the points it costs)."""
+    from sim.closed_loop import closed_loop_flights, closed_loop_summary
+    from sim.scenario import truth_scenario
+    from sim.sensors.suite import DEFAULT_SUITE, load_suite
+    from tests.test_closed_loop import setup_for
+
+    hot = Atmosphere(305.0, 86130.0, 0.0085, tell.launch.elevation_m)
+    scenario = truth_scenario(tell, atmosphere=hot)
+    suite = load_suite(DEFAULT_SUITE)
+    right = setup_for(tell, 0.0085)
+    wrong = replace(right, estimator=replace(right.estimator, lapse_rate_k_per_m=0.0065, ground_temperature_k=315.0))
+    summaries = {}
+    for name, setup in (("right", right), ("wrong", wrong)):
+        results = closed_loop_flights(tell, scenario, suite, 1, setup, "closed")
+        summaries[name] = closed_loop_summary(results, tell, "closed")
+    assert abs(summaries["right"]["apogee_official_agl_m"] - 3048.0) < 3.0
+    assert summaries["right"]["points_lost_to_estimation"] < 1.0
+    lost = summaries["right"]["points"] - summaries["wrong"]["points"]
+    assert lost > 4.0                                               # 8.3 points on this tree
+    assert summaries["wrong"]["apogee_official_agl_m"] < 3048.0 - 10.0
+    # the oracle knows the air either way: its reading is the target
+    assert abs(summaries["wrong"]["apogee_oracle_official_agl_m"] - 3048.0) < 3.0
+
+
+def test_the_aim_converts_the_official_target_with_the_flight_computers_air():
+    """airbrake.aim against the closed forms written here: on a standard day the aim is the
+    target in geopotential metres turned geometric; on any day the reading of the aim is the target."""
+    from airbrake.aim import geometric_target_m, official_reading_m
+
+    p0 = float(sa.pressure_pa(1401.0 * 6356766.0 / (6356766.0 + 1401.0)))
+    t0 = 288.15 - 0.0065 * 1401.0 * 6356766.0 / (6356766.0 + 1401.0)
+    standard = geometric_target_m(3048.0, "official", p0, t0, 0.0065, 1401.0)
+    r0, hp = 6356766.0, 6356766.0 * 1401.0 / (6356766.0 + 1401.0)
+    # within 0.1 m: the flight computer's gas constant is CODATA's 8.314463, the standard's 8.31432
+    assert standard == pytest.approx(r0 * (hp + 3048.0) / (r0 - hp - 3048.0) - 1401.0, abs=0.1)
+    for t, lapse in ((300.0, 0.0084), (305.0, 0.0098), (290.0, 0.004)):
+        aim = geometric_target_m(3048.0, "official", 86130.0, t, lapse, 1401.0)
+        assert official_reading_m(aim, 86130.0, t, lapse, 1401.0) == pytest.approx(3048.0, abs=1e-6)
+        assert aim > 3048.0                                     # a warm day: more metres for the same reading
+    assert geometric_target_m(3048.0, "geometric", 86130.0, 300.0, 0.0084, 1401.0) == 3048.0

@@ -79,6 +79,11 @@ def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
     assert max(ratios) > 0.0 and np.median(ratios) < 1.0      # height innovations mostly inside the gate
     texts = [m.text for m in theirs if m.get_type() == "STATUSTEXT"]
     assert any(t.startswith("apogee") for t in texts) and "burnout detected" in texts
+    # the official altimeter's reading, the apogee the judges score, once at the end (float32)
+    summary = json.loads((streamed / "link" / "summary.json").read_text())
+    official = [m.value for m in theirs if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "apo_offic"]
+    assert official == [pytest.approx(summary["apogee_official_agl_m"], abs=1e-3)]
+    assert theirs[-1].get_type() == "STATUSTEXT" and theirs[-1].text.startswith("official ")
 
 
 def test_a_listener_receives_the_stream():
