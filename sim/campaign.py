@@ -35,7 +35,7 @@ ROW_KEYS = ("index", "status", "error", "wind_speed_mps", "wind_from_deg", "wind
             "apogee_error_m", "points", "points_official", "points_geometric", "apogee_oracle_agl_m",
             "apogee_oracle_official_agl_m", "points_oracle", "points_lost_to_estimation", "apogee_unbraked_agl_m",
             "apogee_unbraked_official_agl_m", "points_unbraked", "alt_rms_error_m", "alt_max_error_m",
-            "vel_rms_error_mps", "official_prediction_error_first_m", "wall_time_s")
+            "vel_rms_error_mps", "official_prediction_error_at_retract_m", "wall_time_s")
 
 
 @dataclass(frozen=True)
@@ -151,7 +151,7 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                                               for fault in faults)})
         metrics = estimate_metrics(result.estimate, result.record)
         out.update({k: metrics[k] for k in ("alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps")})
-        out["official_prediction_error_first_m"] = predictor_errors(result).get("official_prediction_error_first_m", "")
+        out["official_prediction_error_at_retract_m"] = predictor_errors(result).get("official_prediction_error_at_retract_m", "")
         if spec.with_oracle:
             oracle = fly(files.jsbsim_root, files.model_name, scenario, "oracle", suite, p.sensor_seed, setup)
             geometric_o, official_o, apogee_o = scored(oracle)

@@ -49,8 +49,10 @@ def closed_loop_flights(rocket: Rocket, scenario: TruthScenario, suite: SensorSu
 
 def predictor_errors(result: LoopResult) -> dict[str, float]:
     """Predicted apogee (at the current deployment) minus the true apogee, while controlling; and
-    the official reading that prediction stands for (airbrake.aim.official_reading_m in the flight
-    computer's frame) minus the official altimeter's actual reading."""
+    the official reading the flight computer predicts (airbrake.aim.official_reading_m in its own
+    frame) minus the official altimeter's actual reading, at the first decision of the retract
+    rule (brakes closed for the rest of the climb, time to apogee under a second: the flight
+    computer's last word on what the judges will read)."""
     c = result.control
     true_apogee = float(np.max(result.record.columns["altitude_agl_m"]))
     active = (c["state"] == 3) & np.isfinite(c["predicted_apogee_m"])
@@ -59,11 +61,11 @@ def predictor_errors(result: LoopResult) -> dict[str, float]:
     predicted = c["predicted_apogee_m"][active]
     err = predicted - true_apogee
     out = {"predictor_error_first_m": float(err[0]), "predictor_error_rms_m": float(np.sqrt(np.mean(err**2)))}
-    if result.official is not None and result.air is not None and all(map(math.isfinite, result.air)):
-        official = official_reading_m(predicted, *result.air)
-        err = official - result.official.apogee_agl_m
-        out.update({"official_prediction_error_first_m": float(err[0]),
-                    "official_prediction_error_rms_m": float(np.sqrt(np.mean(err**2)))})
+    retract = np.flatnonzero((c["state"] == 4) & np.isfinite(c["predicted_apogee_m"]))
+    if (len(retract) and result.official is not None and result.air is not None
+            and all(map(math.isfinite, result.air))):
+        official = official_reading_m(float(c["predicted_apogee_m"][retract[0]]), *result.air)
+        out["official_prediction_error_at_retract_m"] = official - result.official.apogee_agl_m
     return out
 
 
