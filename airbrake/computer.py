@@ -3,7 +3,9 @@ of the closed loop.
 
 Rules (the issue's, and what a range safety officer wants): closed during boost (until the
 estimator has seen burnout), closed above `mach_limit` (estimated), closed again once the time
-to apogee v_z / g is under `retract_before_apogee_s` (the recovery system deploys at apogee).
+to apogee v_z / g is under `retract_before_apogee_s` (the recovery system deploys at apogee), and
+closed when the estimator has accepted no sample for `no_data_timeout_s` (every sensor failed:
+nothing to trust; `hold_closed`).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ class Decision(NamedTuple):
 
 
 STATE_NAMES = {kernels.S_BOOST: "boost", kernels.S_MACH_LIMIT: "mach_limit", kernels.S_CONTROL: "control",
-                kernels.S_RETRACT: "retract"}
+                kernels.S_RETRACT: "retract", kernels.S_NO_DATA: "no_data"}
 
 
 class AirbrakeComputer:
@@ -99,6 +101,14 @@ class AirbrakeComputer:
             return self._closed(state, air, "retract")
         command, predicted = self.controller.command(state, self.commanded, air, 1.0 / cfg.rate_hz, target)
         return self._out(command, predicted, "control")
+
+    def hold_closed(self, rule: str = "no_data") -> Decision:
+        """Brakes closed and no prediction: the estimate has had no sample to lean on for longer
+        than `no_data_timeout_s` (every sensor failed), so nothing it says is worth braking on."""
+        if self._compiled is not None:
+            memory = self._compiled[0]
+            memory[kernels.D_COMMANDED], memory[kernels.D_LAST_STATE] = 0.0, kernels.S_NO_DATA
+        return self._out(0.0, float("nan"), rule)
 
     def _closed(self, state: FlightState, air: AirModel, rule: str) -> Decision:
         predicted = self.controller.closed_brakes_apogee(state, air, restart=self.last_state != rule)

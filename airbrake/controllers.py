@@ -38,6 +38,7 @@ class ControllerConfig:
     ki_per_m_s: float = 0.002
     kd_per_mps: float = 0.0
     rk4_refresh_s: float = 0.1            # predictive/PID: how often the RK4 prediction is refreshed
+    no_data_timeout_s: float = 1.5        # brakes closed after this long without an accepted sample (> GPS period)
 
     def __post_init__(self) -> None:
         if self.kind not in CONTROLLERS:

@@ -160,7 +160,7 @@ def closed_form_deployment(goal, bisections, h, vz, slant, v_rep, g_first, rho_f
 # rows of its state array
 (D_COMMANDED, D_LAST_STATE, D_CALLS, D_BIAS, D_CLOSED_CALLS, D_CLOSED_BIAS, N_DECISION_STATE) = range(7)
 # state codes (sim.loop's control.csv codes)
-S_OFF, S_BOOST, S_MACH_LIMIT, S_CONTROL, S_RETRACT = 0, 1, 2, 3, 4
+S_OFF, S_BOOST, S_MACH_LIMIT, S_CONTROL, S_RETRACT, S_NO_DATA = 0, 1, 2, 3, 4, 5
 
 
 @njit(cache=True, inline="always")

@@ -240,6 +240,21 @@ class FlightEstimator:
     def ground_temperature_k(self) -> float:
         return self._t0_k
 
+    @property
+    def last_measurement_s(self) -> float:
+        """When a sample was last accepted into the estimate (-inf before any): what the flight
+        computer checks before it trusts the estimate. Read from the compiled steps' arrays while
+        they hold the state, without leaving them."""
+        latest = max((s.last_accept_s for s in self.sensors.values()), default=-math.inf)
+        live = self._compiled
+        if isinstance(live, _PadState):
+            return max(latest, self.time_s)      # on the pad the brakes stay closed anyway
+        if live is not None:
+            k = imu_kernel
+            latest = max(latest, float(live.scalars[k.ACC_LAST_ACCEPT]),
+                         *(float(row[k.BARO_LAST_ACCEPT]) for row in live.baro_state))
+        return latest
+
     def health(self) -> dict[str, SourceHealth]:
         self._leave_compiled()
         return self.sensors

@@ -148,7 +148,8 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                     "points": apogee_points(apogee, target), "points_official": apogee_points(official, target),
                     "points_geometric": apogee_points(geometric, target),
                     "sensor_faults": ";".join(fault_text(sensor_id, fault) for sensor_id, faults in result.faults.items()
-                                              for fault in faults)})
+                                              for fault in faults
+                                              if fault.start_s <= result.record.columns["time_s"][-1])})
         metrics = estimate_metrics(result.estimate, result.record)
         out.update({k: metrics[k] for k in ("alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps")})
         out["official_prediction_error_at_retract_m"] = predictor_errors(result).get("official_prediction_error_at_retract_m", "")
@@ -224,24 +225,22 @@ def read_rows(path: Path) -> list[dict]:
 
 
 def append_row(path: Path, row: dict) -> None:
-    """Append one row (writing the header first if the file is new) and flush it to disk."""
+    """Append one row (writing the header first if the file is new), flushed and fsync'ed; a file
+    with other columns is refused and kept (`tellsim score` appends through its locked
+    sim.campaign_store.CampaignDirectory)."""
+    from sim.campaign_store import append_csv_row
+
     path = Path(path)
-    new = not path.exists() or path.stat().st_size == 0
-    if not new:
+    if path.exists() and path.stat().st_size > 0:
         with path.open(newline="") as handle:
             header = next(csv.reader(handle), [])
         if header != list(ROW_KEYS):
             raise TellsimError(f"{path}: its columns are not this version's ({len(header)} against "
                                f"{len(ROW_KEYS)}); fly into a new --out directory")
-    with path.open("a", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(ROW_KEYS), extrasaction="ignore")
-        if new:
-            writer.writeheader()
-        writer.writerow({k: _fmt(row.get(k, "")) for k in ROW_KEYS})
-        handle.flush()
+    append_csv_row(path, ROW_KEYS, row, format_cell)
 
 
-def _fmt(value):
+def format_cell(value):
     if isinstance(value, float):
         return "" if math.isnan(value) else repr(value)
     return value

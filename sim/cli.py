@@ -94,6 +94,20 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _system_id(text: str) -> int:
+    value = _positive_int(text)
+    if value > 255:
+        raise argparse.ArgumentTypeError(f"a MAVLink system id is 1..255, got {text!r}")
+    return value
+
+
+def _percentile(text: str) -> float:
+    value = _finite(text)
+    if not 0.0 <= value <= 100.0:
+        raise argparse.ArgumentTypeError(f"must be a percentile within 0..100, got {text!r}")
+    return value
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -138,7 +152,7 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--speed", type=_speed, default=1.0, metavar="X|max",
                      help="telemetry pacing: X times real time, or max (default 1)")
     fly.add_argument("--tlog", type=Path, default=None, metavar="FILE", help="closed/oracle: write a MAVLink .tlog")
-    fly.add_argument("--system-id", type=_positive_int, default=1, help="MAVLink system id (default 1)")
+    fly.add_argument("--system-id", type=_system_id, default=1, help="MAVLink system id 1..255 (default 1)")
     fly.add_argument("--telemetry-rate", type=_positive_float, default=20.0, metavar="HZ",
                      help="rate of the position, attitude and brake messages (default 20 Hz)")
     fly.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
@@ -212,7 +226,8 @@ def _parser() -> argparse.ArgumentParser:
 
     from sim import cli_estimators
 
-    helpers = {"positive_int": _positive_int, "non_negative": _non_negative, "finite": _finite}
+    helpers = {"positive_int": _positive_int, "non_negative": _non_negative, "finite": _finite,
+               "positive_float": _positive_float, "percentile": _percentile}
     cli_estimators.add_commands(sub, helpers)
     cli_estimators.add_log_command(sub, helpers)
     from sim import cli_campaign
@@ -272,13 +287,14 @@ def _fly(args) -> int:
     from sim.official_altimeter import official_reading
     from sim.model_files import model_files
     from sim.plots import plot_ground_track, plot_truth_overview
-    from sim.results import staged_output, write_columns_csv, write_json
+    from sim.results import FLY_RESULT_NAMES, staged_output, write_columns_csv, write_json
     from sim.rocket import load_rocket
     from sim.scenario import truth_scenario
     from sim.truth import brakes_from_burnout, fly_truth
     from sim.wind import Wind
 
     rocket = load_rocket(args.rocket)
+    _note_clipped_thrust(rocket)
     wind = Wind(
         speed_mps=args.wind_speed, from_deg=args.wind_from, reference_height_m=args.wind_reference_height,
         profile_exponent=args.wind_exponent, turbulence_severity=args.turbulence,
@@ -307,10 +323,16 @@ def _fly(args) -> int:
 
         estimator_config = estimator_configuration(args.estimator, args.estimator_config, rocket.launch.elevation_m,
                                                    site_lapse_rate_k_per_m(isa=args.isa))
+    if estimator_config is not None and suite is not None:
+        from sim.flight_computer import check_flight_computer
+
+        check_flight_computer(estimator_config, suite)
     if args.mavlink:
         from sim.telemetry.link import check_connection
 
         check_connection(args.mavlink)
+    if args.tlog is not None:
+        _check_output_file(args.tlog, "--tlog")
     args.signing = _signing_key(args)
     if args.mode in ("closed", "oracle"):
         return _fly_closed(args, rocket, scenario, suite, estimator_config)
@@ -331,7 +353,9 @@ def _fly(args) -> int:
         from sim.sensors.sampling import realised_faults, sample_suite
 
         samples = sample_suite(suite, record, args.seed)
-        faults = {sid: fs for sid, fs in realised_faults(suite, args.seed).items() if fs}
+        end_s = float(record.columns["time_s"][-1])
+        faults = {sid: [f for f in fs if f.start_s <= end_s] for sid, fs in realised_faults(suite, args.seed).items()}
+        faults = {sid: fs for sid, fs in faults.items() if fs}        # only the faults that happened
     estimate = None
     if estimator_config is not None:
         from sim.estimation import estimate_metrics, flops_per_step, run_estimator
@@ -375,7 +399,7 @@ def _fly(args) -> int:
     title = (f"{rocket.description} - {args.mode}"
              + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else "")
              + (f", wind {args.wind_speed:g} m/s from {args.wind_from:g} deg" if args.wind_speed > 0 else ""))
-    with staged_output(args.out) as staging:
+    with staged_output(args.out, FLY_RESULT_NAMES) as staging:
         write_json(staging / "summary.json", summary)
         write_columns_csv(staging / "truth.csv", record.columns)
         write_columns_csv(staging / "altimeter.csv", official.samples)
@@ -417,16 +441,15 @@ def _fly(args) -> int:
 
 
 def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
-    import numpy as np
-
     from airbrake.controllers import ControllerConfig
-    from sim.closed_loop import closed_loop_flights, closed_loop_summary
-    from sim.estimate_plots import plot_closed_loop
     from sim.flight_computer import vehicle_model
-    from sim.loop import FlightComputerSetup
-    from sim.plots import plot_ground_track, plot_truth_overview
-    from sim.results import staged_output, write_columns_csv, write_json
+    from sim.loop import FlightComputerSetup, check_controller_rate
 
+    check_controller_rate(args.controller_rate)
+    if args.telemetry_rate > args.controller_rate:
+        print(f"note: --telemetry-rate {args.telemetry_rate:g} Hz is above the controller rate; the loop produces "
+              f"one state per controller period, so telemetry goes at {args.controller_rate:g} Hz")
+        args.telemetry_rate = args.controller_rate
     try:
         controller = ControllerConfig(kind=args.controller, rate_hz=args.controller_rate,
                                       delay_s=args.delay if args.delay is not None else 1.0 / args.controller_rate,
@@ -436,8 +459,23 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
         raise TellsimError(str(exc)) from None
     setup = FlightComputerSetup(estimator_config, controller, vehicle_model(rocket), rocket.launch.latitude_deg,
                                 rocket.launch.elevation_m)
-    started = time.perf_counter()
     telemetry = _telemetry(args, rocket)
+    try:
+        return _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, telemetry)
+    finally:
+        if telemetry:                   # the temporary tlog goes, whatever happened
+            telemetry["path"].unlink(missing_ok=True)
+
+
+def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, telemetry) -> int:
+    import numpy as np
+
+    from sim.closed_loop import closed_loop_flights, closed_loop_summary
+    from sim.estimate_plots import plot_closed_loop
+    from sim.plots import plot_ground_track, plot_truth_overview
+    from sim.results import FLY_RESULT_NAMES, staged_output, write_columns_csv, write_json
+
+    started = time.perf_counter()
     try:
         results = closed_loop_flights(rocket, scenario, suite, args.seed, setup, args.mode, args.impulse_scale,
                                       args.drag_scale, compare=not args.no_compare,
@@ -465,7 +503,7 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
     main = results[args.mode]
     title = (f"{rocket.description} - {args.mode}, {args.controller}, estimator {estimator_config.name}"
              + (f", wind {args.wind_speed:g} m/s" if args.wind_speed > 0 else ""))
-    with staged_output(args.out) as staging:
+    with staged_output(args.out, FLY_RESULT_NAMES) as staging:
         write_json(staging / "summary.json", summary)
         write_columns_csv(staging / "truth.csv", main.record.columns)
         write_columns_csv(staging / "altimeter.csv", main.official.samples)
@@ -488,7 +526,6 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
             args.tlog.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(telemetry["path"], args.tlog)
             print(f"  tlog        {telemetry['packets']} packets -> {args.tlog}")
-        telemetry["path"].unlink(missing_ok=True)
     print(f"{rocket.name}: {args.mode} loop, controller {args.controller}, estimator {estimator_config.name}")
     _print_apogee(summary)
     scale = "official" if args.scoring == "official" else "geometric"
@@ -514,8 +551,28 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
     return 0
 
 
+def _check_output_file(path: Path, option: str) -> None:
+    """A file the run will write: not a directory, a name the file system takes, a parent that exists
+    or can be made. Checked before flying, so a bad name fails before anything is written."""
+    if path.is_dir():
+        raise TellsimError(f"{option} {path} is a directory; give a file name")
+    parent = path.parent if str(path.parent) else Path(".")
+    try:
+        limit = os.pathconf(parent if parent.exists() else ".", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(path.name.encode()) > limit:
+        raise TellsimError(f"{option}: the file name is {len(path.name.encode())} bytes, the file system takes {limit}")
+    if parent.exists() and not parent.is_dir():
+        raise TellsimError(f"{option} {path}: {parent} is not a directory")
+
+
 def _print_apogee(summary: dict) -> None:
-    """Both apogees, which one is scored, and the points."""
+    """Both apogees, which one is scored, and the points (and a note when JSBSim was stepped from
+    Python: the same flight at about twice the cost)."""
+    if summary.get("jsbsim_stepping", "compiled") != "compiled":
+        print(f"note: JSBSim stepped from Python ({summary['jsbsim_stepping'].removeprefix('python: ')}); "
+              "the flight is the same, at about twice the cost")
     official, geometric = summary["apogee_official_agl_m"], summary["apogee_agl_m"]
     print(f"  apogee      {official:8.1f} m on the official altimeter ({summary['official_altimeter']['product']}), "
           f"{geometric:.1f} m geometric at {summary['apogee_time_s']:.2f} s "
@@ -601,11 +658,19 @@ def _replay(args) -> int:
     return 0
 
 
+def _note_clipped_thrust(rocket) -> None:
+    curve = rocket.motor.curve
+    if curve.clipped_points:
+        print(f"note: {curve.clipped_points} slightly negative thrust point(s) of {curve.source} set to zero "
+              "(logging noise, under 1 % of the peak)")
+
+
 def _build(args) -> int:
     from sim.jsbsim_build import stale_files, write_files
     from sim.rocket import load_rocket
 
     rocket = load_rocket(args.rocket)
+    _note_clipped_thrust(rocket)
     target = args.out_dir if args.out_dir is not None else rocket.source.parent
     if args.check:
         stale = stale_files(rocket, target)
@@ -700,7 +765,20 @@ def _print_config(args) -> None:
     print("\n".join(lines))
 
 
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _terminate(signum, frame) -> None:
+    """SIGTERM unwinds like Ctrl-C: staging directories and temporary files are removed."""
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
+    if signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, None):
+        signal.signal(signal.SIGTERM, _terminate)
     parser = _parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["fly"]:
@@ -738,7 +816,11 @@ def main(argv: list[str] | None = None) -> int:
             return {"estimators": cli_estimators.run_estimators, "q-schedule": cli_estimators.run_q_schedule,
                     "estimate-log": cli_estimators.run_estimate_log}[args.command](args)
     except TellsimError as exc:
-        sys.stderr.write(f"tellsim: error: {exc}\n")
+        sys.stderr.write(f"tellsim: error: {_one_line(str(exc))}\n")
+        return EXIT_BAD_INPUT
+    except OSError as exc:              # a full disk, a name too long, a path that cannot be written
+        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        sys.stderr.write(f"tellsim: error: {_one_line(exc.strerror or str(exc))}{where}\n")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         sys.stderr.write("tellsim: interrupted\n")

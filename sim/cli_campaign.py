@@ -37,7 +37,8 @@ def add_tune_command(sub, helpers) -> None:
     tn.add_argument("--train", type=helpers["positive_int"], default=100, help="training flights (default 100)")
     tn.add_argument("--holdout", type=helpers["positive_int"], default=100, help="held-out flights (default 100)")
     tn.add_argument("--max-evaluations", type=helpers["positive_int"], default=30)
-    tn.add_argument("--quantile", type=float, default=None, help="maximise this percentile instead of the mean")
+    tn.add_argument("--quantile", type=helpers["percentile"], default=None,
+                    help="maximise this percentile (0-100) instead of the mean")
     tn.add_argument("--out", type=Path, default=Path("runs/tune"))
     _add_campaign_arguments(tn, helpers)
 
@@ -54,8 +55,9 @@ def _add_campaign_arguments(parser, helpers) -> None:
     parser.add_argument("--estimator", default="ekf")
     parser.add_argument("--estimator-config", type=Path, default=None)
     parser.add_argument("--controller", choices=("predictive", "pid", "bang_bang"), default="predictive")
-    parser.add_argument("--controller-rate", type=float, default=100.0)
-    parser.add_argument("--mach-limit", type=float, default=0.8)
+    parser.add_argument("--controller-rate", type=helpers["positive_float"], default=100.0, metavar="HZ",
+                        help="controller rate: 1000 Hz / a whole number (default 100)")
+    parser.add_argument("--mach-limit", type=helpers["positive_float"], default=0.8, metavar="M")
     parser.add_argument("--scoring", choices=("official", "geometric"), default="official",
                         help="score the official COTS altimeter's reading (default), or the geometric apogee as "
                              "before; the flight computer aims at the same scale")
@@ -140,13 +142,22 @@ def _altimeter_path(text: str | None) -> str | None:
 
 
 def _check_spec(spec) -> None:
-    """Fail early, before any flight, on what would fail every flight."""
+    """Fail early, before any flight, on what would fail every flight: the checks `fly` makes."""
     from estimator.presets import PRESETS
+    from sim.flight_computer import check_flight_computer, estimator_configuration
+    from sim.loop import check_controller_rate
+    from sim.rocket import load_rocket
+    from sim.sensors.suite import load_suite
 
     if spec.estimator not in PRESETS:
         raise TellsimError(f"unknown estimator {spec.estimator!r} (known: {', '.join(PRESETS)})")
-    if not (math.isfinite(spec.controller_rate_hz) and spec.controller_rate_hz > 0):
-        raise TellsimError("controller rate must be positive")
+    check_controller_rate(spec.controller_rate_hz)
+    rocket = load_rocket(Path(spec.rocket_path))
+    if spec.mode != "truth":
+        suite = load_suite(Path(spec.suite_path))
+        config = estimator_configuration(spec.estimator, Path(spec.estimator_config_path)
+                                         if spec.estimator_config_path else None, rocket.launch.elevation_m)
+        check_flight_computer(config, suite)
 
 
 def _compare_overrides(path: Path) -> dict:
@@ -167,46 +178,115 @@ def _compare_overrides(path: Path) -> dict:
 
 
 def run_score(args) -> int:
-    from sim.campaign import append_row, done_indices, read_rows, run_campaign
+    from sim.campaign import ROW_KEYS, format_cell, run_campaign
+    from sim.campaign_store import CampaignDirectory
 
     if args.scheduler and args.dask_local:
         raise TellsimError("give --scheduler or --dask-local, not both")
+    if args.scheduler:
+        _check_scheduler_address(args.scheduler)
     specs = [(_spec(args), args.out)] if not args.compare else [
         (_spec(args, path.stem, _compare_overrides(path)), args.out / path.stem) for path in args.compare]
     if len({label for label, _ in ((s.label, o) for s, o in specs)}) != len(specs):
         raise TellsimError("--compare configurations need different file names (they name the results)")
+    all_failed = []
     for spec, out in specs:
-        out.mkdir(parents=True, exist_ok=True)
-        flights = out / "flights.csv"
-        if flights.exists() and not args.resume:
-            raise TellsimError(f"{flights} exists: use --resume to continue it, or another --out")
-        done = done_indices(flights)
-        todo = [i for i in range(args.runs) if i not in done]
-        print(f"campaign {spec.label}: {args.runs} flights, {len(done)} already in {flights}, flying {len(todo)} "
-              f"({'dask ' + (args.scheduler or 'local') if args.scheduler or args.dask_local else f'{args.workers} worker(s)'})")
-        started = time.perf_counter()
-        for n, row in enumerate(run_campaign(spec, todo, args.workers, args.scheduler, args.dask_local), 1):
-            append_row(flights, row)
-            _progress(n, len(todo), started, row)
-        if todo:
-            sys.stderr.write("\n")
-        rows = [r for r in read_rows(flights) if int(r["index"]) < args.runs]
-        _report(rows, out, spec, args)
+        with CampaignDirectory(out, campaign_configuration(spec, args), args.resume) as store:
+            done = {int(r["index"]) for r in store.read_rows(ROW_KEYS)}
+            todo = [i for i in range(args.runs) if i not in done]
+            workers = max(1, min(args.workers, len(todo)))
+            where = ("dask " + (args.scheduler or "local") if args.scheduler or args.dask_local
+                     else f"{workers} worker(s)")
+            print(f"campaign {spec.label}: {args.runs} flights, {len(done)} already in {store.flights}, flying "
+                  f"{len(todo)} ({where})", flush=True)
+            progress = _Progress(len(todo), time.perf_counter())
+            for n, row in enumerate(run_campaign(spec, todo, workers, args.scheduler, args.dask_local), 1):
+                store.append_row(ROW_KEYS, row, format_cell)
+                progress(n, row)
+            progress.finish()
+            rows = [r for r in store.read_rows(ROW_KEYS) if int(r["index"]) < args.runs]
+            _report(rows, out, spec, args)
+            if rows and all(r["status"] != "ok" for r in rows):
+                all_failed.append((spec.label, rows))
     if args.compare:
         _compare_report(specs, args)
+    if all_failed:
+        label, rows = all_failed[0]
+        error, count = _errors_by_count(rows)[0]
+        raise TellsimError(f"campaign {label}: every one of its {len(rows)} flights failed, {count} of them with "
+                           f"{error!r}; see its report.md")
     return 0
 
 
-def _progress(n: int, total: int, started: float, row: dict) -> None:
-    elapsed = time.perf_counter() - started
-    rate = n / elapsed if elapsed > 0 else 0.0
-    eta = (total - n) / rate if rate > 0 else 0.0
-    width = 30
-    filled = int(width * n / max(total, 1))
-    status = "" if row.get("status") == "ok" else " (last failed)"
-    sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {n}/{total}  {rate * 60:.1f} flights/min  "
-                     f"ETA {int(eta // 60)}:{int(eta % 60):02d}{status}   ")
-    sys.stderr.flush()
+def campaign_configuration(spec, args) -> dict:
+    """Everything that changes a campaign's flights, with a hash of the bytes of each input file,
+    as DIR/campaign.json keeps it; --runs and --workers are kept too but may change on resume."""
+    from dataclasses import asdict
+
+    from sim.campaign_store import file_digest
+
+    config = asdict(spec)
+    for key in ("rocket_path", "suite_path", "estimator_config_path", "altimeter"):
+        config[key.replace("_path", "") + "_sha256"] = file_digest(config[key])
+    config["dispersions_sha256"] = file_digest(args.dispersions) if args.dispersions else None
+    config["runs"], config["workers"] = args.runs, args.workers
+    return _json_safe(config)
+
+
+def _json_safe(value):
+    """Tuples as lists (JSON has none), so a configuration equals itself after a round trip."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def _check_scheduler_address(address: str) -> None:
+    """A Dask scheduler address is PROTOCOL://HOST[:PORT]."""
+    import re
+
+    if not re.fullmatch(r"(tcp|tls|inproc|ucx|ws|wss)://[^\s:/]+(:\d{1,5})?", address):
+        raise TellsimError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+
+
+class _Progress:
+    """A progress bar on a terminal; a line every 10 % otherwise (a log file stays readable)."""
+
+    def __init__(self, total: int, started: float):
+        self.total, self.started = total, started
+        self.tty = sys.stderr.isatty()
+        self.next_line = 0.1
+
+    def __call__(self, n: int, row: dict) -> None:
+        elapsed = time.perf_counter() - self.started
+        rate = n / elapsed if elapsed > 0 else 0.0
+        eta = (self.total - n) / rate if rate > 0 else 0.0
+        status = "" if row.get("status") == "ok" else " (last failed)"
+        text = f"{n}/{self.total}  {rate * 60:.1f} flights/min  ETA {int(eta // 60)}:{int(eta % 60):02d}{status}"
+        if self.tty:
+            filled = int(30 * n / max(self.total, 1))
+            sys.stderr.write(f"\r  [{'#' * filled}{'.' * (30 - filled)}] {text}   ")
+            sys.stderr.flush()
+        elif n >= self.next_line * self.total - 1e-9:
+            sys.stderr.write(f"  {text}\n")
+            sys.stderr.flush()
+            while self.next_line * self.total <= n + 1e-9:
+                self.next_line += 0.1
+
+    def finish(self) -> None:
+        if self.tty and self.total:
+            sys.stderr.write("\n")
+
+
+def _errors_by_count(rows: list[dict]) -> list[tuple[str, int]]:
+    """The failed flights' errors, most frequent first, numbers replaced by # (one cause, one line)."""
+    import re
+    from collections import Counter
+
+    counts = Counter(re.sub(r"[-+]?\d[\d.]*(e[-+]?\d+)?", "#", r.get("error") or "unknown").strip()
+                     for r in rows if r["status"] != "ok")
+    return counts.most_common()
 
 
 def summary_figures(rows: list[dict]) -> dict:
@@ -259,8 +339,10 @@ def points_by_fault(rows: list[dict]) -> list[tuple[str, int, float, float]]:
 
 
 def _report(rows: list[dict], out: Path, spec, args) -> None:
+    import json
+
     from sim.campaign_plots import plot_campaign
-    from sim.results import write_json
+    from sim.campaign_store import write_atomically
 
     figures = summary_figures(rows)
     lines = [f"# Campaign {spec.label}: {figures['flights']} flights, seed {spec.seed}, mode {spec.mode}", "",
@@ -290,15 +372,24 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
         lines += [f"| {k} | {n} | {p:.2f} | {e:+.1f} |" for k, n, p, e in by_fault]
     failed = [r for r in rows if r["status"] != "ok"]
     if failed:
-        lines += ["", "Failed flights:", ""] + [f"- {r['index']}: {r['error']}" for r in failed[:20]]
-    (out / "report.md").write_text("\n".join(lines) + "\n")
-    write_json(out / "summary.json", figures)
+        groups = _errors_by_count(rows)
+        figures["failures"] = [{"error": e, "flights": n} for e, n in groups]
+        lines += ["", f"Failed flights: {len(failed)} of {len(rows)}, by error (numbers as #):", "",
+                  "| flights | error |", "|---|---|"] + [f"| {n} | {e} |" for e, n in groups]
+        lines += ["", "The first of them:", ""] + [f"- {r['index']}: {r['error']}" for r in failed[:20]]
+    else:
+        lines += ["", f"Failed flights: 0 of {len(rows)}."]
+    write_atomically(out / "report.md", "\n".join(lines) + "\n")
+    write_atomically(out / "summary.json", json.dumps(figures, indent=2, allow_nan=False) + "\n")
     if not args.no_plots and figures.get("flights", 0) - figures.get("failed", 0) > 1:
         plot_campaign(rows, out / "campaign.png", f"campaign {spec.label}: {figures['flights']} flights")
-    print(f"  {spec.label}: mean {figures.get('mean_points', float('nan')):.1f}, median "
-          f"{figures.get('median_points', float('nan')):.1f}, 5th percentile {figures.get('p5_points', float('nan')):.1f} "
-          f"points" + (f"; lost to estimation {figures['mean_points_lost_to_estimation']:.2f}"
-                       if "mean_points_lost_to_estimation" in figures else "")
+    if "mean_points" not in figures:
+        print(f"  {spec.label}: no flight finished; {figures['failed']} failed -> {out}/report.md")
+        return
+    print(f"  {spec.label}: mean {figures['mean_points']:.1f}, median {figures['median_points']:.1f}, 5th percentile "
+          f"{figures['p5_points']:.1f} points ({figures.get('scoring', '')} scoring)"
+          + (f"; lost to estimation {figures['mean_points_lost_to_estimation']:.2f}"
+             if "mean_points_lost_to_estimation" in figures else "")
           + f"; {figures['failed']} failed -> {out}/report.md")
 
 
@@ -331,7 +422,9 @@ def _compare_report(specs, args) -> None:
         pts = numeric([tables[spec.label][i] for i in common], "points")
         diff, half, n = paired_difference(base, pts)
         lines.append(f"| {spec.label} | {np.nanmean(pts):.2f} | {diff:+.2f} | +-{half:.2f} |")
-    (args.out / "comparison.md").write_text("\n".join(lines) + "\n")
+    from sim.campaign_store import write_atomically
+
+    write_atomically(args.out / "comparison.md", "\n".join(lines) + "\n")
     print("\n".join(lines[2:]))
     print(f"  -> {args.out}/comparison.md")
 

@@ -185,8 +185,14 @@ def run_estimate_log(args) -> int:
                      gyro_range_rad_s=args.gyro_range or config.gyro_range_rad_s)
     if not any(s.kind == "gyroscope" for s in log.sensors) and config.projection != "axial":
         raise TellsimError(f"estimator {config.name} needs a gyroscope; this log has none (try --estimator offset)")
+    pressure = log.samples["baro"]["pressure_pa"]
+    if not np.any(np.isfinite(pressure) & (pressure > 0)):
+        raise TellsimError(f"{args.log}: the log holds no valid pressure")
     est = estimate_over(config, log.sensors, log.samples, log.step_times_s)
     t, h = est.columns["time_s"], est.columns["h_m"]
+    if est.events.get("launch_time_s") is None or not np.any(np.isfinite(h)):
+        raise TellsimError(f"{args.log}: the estimator found no lift-off in the log (no climb in its pressure "
+                           "or acceleration)")
     i = int(np.argmax(h))
     summary = {"log": str(args.log), "format": args.log_format, "estimator": config.name, "dt_s": dt,
                "apogee_m": float(h[i]), "apogee_time_s": float(t[i]), "events": est.events, "sensors": est.health}

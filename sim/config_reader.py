@@ -32,16 +32,23 @@ def read_toml(path: Path) -> dict[str, Any]:
 def read_number_pairs(path: Path) -> list[tuple[float, float]]:
     """Rows of a CSV whose first two cells are numbers; header/comment rows before the data are skipped."""
     pairs: list[tuple[float, float]] = []
-    with Path(path).open(newline="") as handle:
-        for row in csv.reader(handle):
-            cells = [c.strip() for c in row if c.strip()]
-            if len(cells) < 2:
-                continue
-            try:
-                pairs.append((float(cells[0]), float(cells[1])))
-            except ValueError:
-                if pairs:
-                    raise TellsimError(f"{path}: non-numeric row {row!r} after the data began") from None
+    try:
+        with Path(path).open(newline="") as handle:
+            for row in csv.reader(handle):
+                cells = [c.strip() for c in row if c.strip()]
+                if len(cells) < 2:
+                    continue
+                try:
+                    pair = (float(cells[0]), float(cells[1]))
+                except ValueError:
+                    if pairs:
+                        raise TellsimError(f"{path}: non-numeric row {row!r} after the data began") from None
+                    continue
+                if not all(map(math.isfinite, pair)):
+                    raise TellsimError(f"{path}: row {row!r} is not finite (NaN or infinity)")
+                pairs.append(pair)
+    except UnicodeDecodeError:
+        raise TellsimError(f"{path}: not a text (UTF-8) file") from None
     return pairs
 
 

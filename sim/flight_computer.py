@@ -56,3 +56,16 @@ def site_lapse_rate_k_per_m(dispersions=None, isa: bool = False) -> float:
     if isa:
         return 0.0065
     return (dispersions or load_dispersions()).mean_day()[2]
+
+
+def check_flight_computer(config, suite) -> None:
+    """The estimator can fly on this suite's sensors (a gyroscope for the attitude projection, ...):
+    a clear error before any flight instead of one per flight."""
+    from estimator.errors import EstimatorConfigError
+    from estimator.flight import FlightEstimator
+    from sim.estimation import sensor_infos
+
+    try:
+        FlightEstimator(config, sensor_infos(suite))
+    except EstimatorConfigError as exc:
+        raise TellsimError(f"estimator {config.name} on the sensor suite {suite.source}: {exc}") from None

@@ -41,15 +41,38 @@ class FlightLog:
 
 
 def _read_csv(path: Path) -> np.ndarray:
+    import warnings
+
     if not path.is_file():
         raise TellsimError(f"flight log file not found: {path}")
+    if path.stat().st_size == 0:
+        raise TellsimError(f"{path}: the file is empty")
     try:
-        data = np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding=None)
-    except ValueError as exc:
-        raise TellsimError(f"{path}: not a readable CSV ({exc})") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")          # numpy warns on an empty or headless file
+            data = np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding="utf-8")
+    except (ValueError, UnicodeDecodeError, IndexError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise TellsimError(f"{path}: not a readable CSV ({first}); a truncated or damaged file?") from None
     if data.dtype.names is None or data.size < 10:
         raise TellsimError(f"{path}: needs a header line and at least 10 rows")
     return np.atleast_1d(data)
+
+
+def increasing_times(t: np.ndarray, path: Path, column: str) -> np.ndarray:
+    """The rows to keep of a log's time column: time must not run backwards (one rule for every
+    format); a repeated stamp (AltOS exports repeat them) keeps its first row only."""
+    finite = np.isfinite(t)
+    step = np.diff(t[finite])
+    if np.any(step < 0):
+        k = int(np.flatnonzero(step < 0)[0])
+        raise TellsimError(f"{path}: time column {column!r} runs backwards ({t[finite][k]:g} s, then "
+                           f"{t[finite][k + 1]:g} s)")
+    keep = finite.copy()
+    keep[np.flatnonzero(finite)[1:][step == 0]] = False
+    if keep.sum() < 10:
+        raise TellsimError(f"{path}: fewer than 10 rows with distinct times")
+    return keep
 
 
 def _col(data: np.ndarray, name: str, path: Path) -> np.ndarray:
@@ -76,10 +99,14 @@ def read_cats(log_dir: Path) -> FlightLog:
     baro = _read_csv(log_dir / "baro.csv")
     imu = _read_csv(log_dir / "imu.csv")
     info = _read_csv(log_dir / "flightInfo.csv")
+    keep_b = increasing_times(_col(baro, "ts", log_dir / "baro.csv"), log_dir / "baro.csv", "ts")
+    keep_i = increasing_times(_col(imu, "ts", log_dir / "imu.csv"), log_dir / "imu.csv", "ts")
+    baro, imu = baro[keep_b], imu[keep_i]
     t_b = _col(baro, "ts", log_dir / "baro.csv")
     t_i = _col(imu, "ts", log_dir / "imu.csv")
     acc = np.column_stack([_col(imu, f"A{a}", log_dir / "imu.csv") for a in "xyz"])
     gyr = np.radians(np.column_stack([_col(imu, f"G{a}", log_dir / "imu.csv") for a in "xyz"]))
+    _check_sees_gravity(acc[t_i < min(0.0, t_i[0] + 0.5)], log_dir / "imu.csv")
     pad = t_i < min(0.0, t_i[0] + 0.5)
     if pad.sum() < 5:
         raise TellsimError(f"{log_dir}: the log has no pad segment (t < 0) to find the rocket's axis")
@@ -100,8 +127,22 @@ def read_cats(log_dir: Path) -> FlightLog:
                      (t_info, _col(info, "velocity", log_dir / "flightInfo.csv")))
 
 
+def _check_sees_gravity(pad_accel: np.ndarray, path: Path) -> None:
+    """On the pad an accelerometer reads +1 g along the rocket; one that reads about zero has had
+    gravity removed (AltOS's `acceleration` column), and the estimators cannot align on it."""
+    if len(pad_accel) == 0:
+        return
+    mean = np.atleast_2d(pad_accel).mean(axis=0) if np.ndim(pad_accel) > 1 else np.array([np.mean(pad_accel)])
+    magnitude = float(np.linalg.norm(mean))
+    if not magnitude > 0.5 * G0:
+        raise TellsimError(f"{path}: the accelerometer reads {magnitude:.2f} m/s^2 on the pad, not 1 g: is gravity "
+                           "removed from it? (map it as accel=COLUMN:UNIT:gravity_removed)")
+
+
 def parse_mapping(text: str) -> dict[str, tuple[str, str]]:
-    """`time=t,pressure=p:hpa,accel=a:g,height=h` -> {role: (column, unit)}."""
+    """`time=t,pressure=p:hpa,accel=a:g,height=h` -> {role: (column, unit)}; an accelerometer
+    column without gravity (AltOS's `acceleration`) is `accel=a:mps2:gravity_removed` (its unit
+    then reads `mps2+g`: gravity is added back)."""
     out = {}
     for item in text.split(","):
         role, sep, rest = item.partition("=")
@@ -109,10 +150,14 @@ def parse_mapping(text: str) -> dict[str, tuple[str, str]]:
         if not sep or role not in UNITS:
             raise TellsimError(f"column mapping {item!r}: expected ROLE=COLUMN[:UNIT], roles {', '.join(UNITS)}")
         column, _, unit = rest.partition(":")
+        unit, _, flag = unit.partition(":")
         unit = unit.strip().lower() or next(iter(UNITS[role]))
         if unit not in UNITS[role]:
             raise TellsimError(f"column mapping {item!r}: unit for {role} must be one of {', '.join(UNITS[role])}")
-        out[role] = (column.strip(), unit)
+        flag = flag.strip().lower()
+        if flag and not (role == "accel" and flag == "gravity_removed"):
+            raise TellsimError(f"column mapping {item!r}: the only flag is accel=COLUMN:UNIT:gravity_removed")
+        out[role] = (column.strip(), unit + ("+g" if flag else ""))
     for needed in ("time", "pressure"):
         if needed not in out:
             raise TellsimError(f"column mapping needs {needed}=COLUMN (got {text!r})")
@@ -125,18 +170,23 @@ def read_generic_csv(path: Path, mapping: dict[str, tuple[str, str]]) -> FlightL
 
     def get(role):
         column, unit = mapping[role]
-        return _col(data, column, path) * UNITS[role][unit]
+        gravity = unit.endswith("+g")
+        values = _col(data, column, path) * UNITS[role][unit.removesuffix("+g")]
+        return values + G0 if gravity else values
 
+    good = increasing_times(get("time"), path, mapping["time"][0])
     t = get("time")
-    good = np.isfinite(t)
-    if np.any(np.diff(t[good]) <= 0):
-        raise TellsimError(f"{path}: time column {mapping['time'][0]!r} must increase")
+    pressure = get("pressure")[good]
+    if not np.any(np.isfinite(pressure) & (pressure > 0)):
+        raise TellsimError(f"{path}: column {mapping['pressure'][0]!r} holds no valid pressure")
     rate = 1.0 / float(np.median(np.diff(t[good])))
-    samples = {"baro": {"time_s": t[good], "pressure_pa": get("pressure")[good],
+    samples = {"baro": {"time_s": t[good], "pressure_pa": pressure,
                         "temperature_k": np.full(good.sum(), 288.15)}}   # no sensor: see --ground-temperature
     sensors = [SensorInfo("baro", "barometer", rate)]
     if "accel" in mapping:
         a = get("accel")[good]
+        tg = t[good]
+        _check_sees_gravity(a[(tg < 0.0) if np.any(tg < 0.0) else slice(0, 10)], path)
         samples["accel"] = {"time_s": t[good], "accel_x_mps2": a, "accel_y_mps2": 0 * a, "accel_z_mps2": 0 * a}
         sensors.append(SensorInfo("accel", "accelerometer", rate))
     height = None

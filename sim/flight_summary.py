@@ -62,4 +62,5 @@ def truth_summary(record: TruthRecord, rocket: Rocket, official, scoring: str = 
         "static_margin_burnout_cal": rocket.static_margin_cal(0.0),
         "flight_steps": len(record),
         "dt_s": record.dt_s,
+        "jsbsim_stepping": record.jsbsim_stepping,
     }

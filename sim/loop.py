@@ -45,12 +45,12 @@ from sim.sensor_feed import SensorFeed
 from sim.sensors.sampling import sensor_rng
 from sim.sensors.stream import SensorStream
 from sim.sensors.suite import SensorSuite
-from sim.truth import TruthFlight, TruthRecord, TruthScenario
+from sim.truth import TruthFlight, TruthRecord, TruthScenario, check_flew
 
 MODES = ("truth", "open", "closed", "oracle")
 PLAN_HORIZON_S = 32.0       # sensor noise first drawn this far after ignition (Tell reaches apogee at ~25 s)
 REPLAN_MARGIN_S = 1.0       # planned on when the flight is this close to the horizon
-_STATE_CODES = {"off": 0, "boost": 1, "mach_limit": 2, "control": 3, "retract": 4}
+_STATE_CODES = {"off": 0, "boost": 1, "mach_limit": 2, "control": 3, "retract": 4, "no_data": 5}
 
 
 @dataclass
@@ -88,6 +88,21 @@ class PeriodView:
     control_state: str
 
 
+TRUTH_RATE_HZ = 1000.0
+
+
+def check_controller_rate(rate_hz: float, dt_s: float = 1.0 / TRUTH_RATE_HZ) -> int:
+    """The truth steps per controller period; the rate must be the truth rate over a whole number
+    (the loop decides at the end of whole periods: 1000, 500, 250, 200, 100, 50 ... Hz at 1 kHz)."""
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise TellsimError(f"controller rate must be a positive number of Hz, got {rate_hz}")
+    steps = 1.0 / (rate_hz * dt_s)
+    if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-6 * steps:
+        raise TellsimError(f"controller rate {rate_hz:g} Hz: the loop runs whole {dt_s * 1e3:g} ms truth steps, so "
+                           f"the rate must be {1.0 / dt_s:g} Hz divided by a whole number (e.g. 100, 200, 250, 500)")
+    return int(round(steps))
+
+
 def oracle_target_m(controller: ControllerConfig, scenario: TruthScenario) -> float:
     """The oracle's geometric target: the height above the pad (of the CG) at which the true air
     has the pressure that reads the target on the official altimeter (airbrake.aim with the true
@@ -113,10 +128,10 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
                 flight.advance(1000)
                 continue
             flight.step(brake_policy(flight.time_s, flight.events))
-        return LoopResult(flight.record(), None, {})
+        return LoopResult(check_flew(flight.record()), None, {})
 
     dt = scenario.dt_s
-    period_steps = max(1, int(round(1.0 / (computer.controller.rate_hz * dt))))
+    period_steps = check_controller_rate(computer.controller.rate_hz, dt)
     t_first = -scenario.pad_time_s
     t_last = scenario.max_time_s
     # The sensors' noise is drawn up front for PLAN_HORIZON_S, then planned on further if the flight
@@ -164,7 +179,11 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
                                               computer.estimator.lapse_rate_k_per_m, g_pad)
             air = air_cache[air_key]
             burnout = estimator.burnout_time_s is not None
-        decision = brakes.decide(state, burnout, air)
+        if (mode != "oracle" and burnout
+                and t_now - estimator.last_measurement_s > computer.controller.no_data_timeout_s):
+            decision = brakes.hold_closed()
+        else:
+            decision = brakes.decide(state, burnout, air)
         pending.append((t_now + computer.controller.delay_s, decision.command))
         control["time_s"].append(t_now)
         control["command"].append(decision.command)
@@ -183,6 +202,10 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     while not flight.finished:
         if stretches is not None:
             stop = min(feed.next_other_time_s, horizon - REPLAN_MARGIN_S if horizon < t_last else math.inf)
+            if not feed.bank_measures and mode != "oracle":
+                # no sensor of the bank measures (all of them faulted): stop where the flight
+                # computer's no-data rule would close the brakes, so Python applies it
+                stop = min(stop, estimator.last_measurement_s + computer.controller.no_data_timeout_s)
             flown, partial = stretches.run(pending, control, stop)
             if partial is not None:
                 feed.finish_period(partial.step_times, partial.starts, partial.done, {})
@@ -203,7 +226,7 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
             continue
         decide(t_now, window)
 
-    record = flight.record()
+    record = check_flew(flight.record())
     estimate = recorder.record()
     samples = feed.samples()
     faults = {stream.sensor.spec.id: stream.faults for stream in feed.streams if stream.faults}

@@ -8,6 +8,8 @@ into a temporary directory that lives for the flight: nothing is written beside 
 
 from __future__ import annotations
 
+import os
+import shutil
 import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -28,6 +30,30 @@ class ModelFiles:
     stale: tuple[str, ...]  # committed files that were out of date (empty when in sync)
 
 
+MODEL_DIR_PREFIX = "tellsim-model-"
+_stale_checked = False
+
+
+def _remove_stale_model_dirs() -> None:
+    """Temporary model directories of processes that no longer run (killed with -9, which no
+    `finally` survives): removed at the next start, once per process. The directory names carry
+    the owner's process id."""
+    global _stale_checked
+    if _stale_checked:
+        return
+    _stale_checked = True
+    for path in Path(tempfile.gettempdir()).glob(f"{MODEL_DIR_PREFIX}*-*"):
+        pid_text = path.name[len(MODEL_DIR_PREFIX):].split("-", 1)[0]
+        if not pid_text.isdigit() or int(pid_text) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid_text), 0)
+        except ProcessLookupError:
+            shutil.rmtree(path, ignore_errors=True)
+        except OSError:
+            pass                     # alive, someone else's
+
+
 @contextmanager
 def model_files(rocket: Rocket) -> Iterator[ModelFiles]:
     aircraft_dir = rocket.source.parent
@@ -36,6 +62,7 @@ def model_files(rocket: Rocket) -> Iterator[ModelFiles]:
     if beside and not stale:
         yield ModelFiles(aircraft_dir.parent.parent, rocket.name, False, ())
         return
-    with tempfile.TemporaryDirectory(prefix="tellsim-model-") as tmp:
+    _remove_stale_model_dirs()
+    with tempfile.TemporaryDirectory(prefix=f"{MODEL_DIR_PREFIX}{os.getpid()}-") as tmp:
         write_files(rocket, Path(tmp) / "aircraft" / rocket.name)
         yield ModelFiles(Path(tmp), rocket.name, True, stale)

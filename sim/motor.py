@@ -36,6 +36,7 @@ class ThrustCurve:
     time_s: np.ndarray
     thrust_n: np.ndarray
     source: str
+    clipped_points: int = 0          # small negative points (logging noise) set to zero; see load_thrust_curve
 
     @property
     def total_impulse_ns(self) -> float:
@@ -65,7 +66,11 @@ class ThrustCurve:
 def _read_pairs_eng(path: Path) -> list[tuple[float, float]]:
     pairs: list[tuple[float, float]] = []
     header_seen = False
-    for lineno, raw in enumerate(path.read_text().splitlines(), start=1):
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise TellsimError(f"{path}: not a text (UTF-8) file") from None
+    for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.split(";", 1)[0].strip()
         if not line:
             continue
@@ -82,11 +87,16 @@ def _read_pairs_eng(path: Path) -> list[tuple[float, float]]:
     return pairs
 
 
+NEGATIVE_NOISE_FRACTION = 0.01
+
+
 def load_thrust_curve(path: Path) -> ThrustCurve:
     """Read a RASP `.eng` or a CSV thrust curve and check it is a usable solid-motor curve.
 
-    An implicit (0 s, 0 N) start is added if the file does not begin at t = 0; small negative
-    thrust values (logging noise in static tests) are clipped to zero.
+    An implicit (0 s, 0 N) start is added if the file does not begin at t = 0. Negative thrust
+    down to NEGATIVE_NOISE_FRACTION of the peak (logging noise of static tests, e.g. the tail of the
+    Juno III motor's curve) is set to zero and counted in `clipped_points`, which `tellsim fly` and
+    `tellsim build` report; a more negative point is refused.
     """
     path = Path(path)
     if not path.is_file():
@@ -95,9 +105,15 @@ def load_thrust_curve(path: Path) -> ThrustCurve:
     if len(pairs) < 2:
         raise TellsimError(f"{path}: fewer than two (time, thrust) points")
     t = np.array([p[0] for p in pairs])
-    f = np.clip(np.array([p[1] for p in pairs]), 0.0, None)
+    f = np.array([p[1] for p in pairs])
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(f))):
         raise TellsimError(f"{path}: thrust curve contains NaN or infinite values")
+    negative = f < 0.0
+    if np.any(f < -NEGATIVE_NOISE_FRACTION * max(f.max(), 0.0)):
+        i = int(np.argmin(f))
+        raise TellsimError(f"{path}: thrust {f[i]:g} N at {t[i]:g} s is negative beyond logging noise "
+                           f"({100 * NEGATIVE_NOISE_FRACTION:g} % of the peak); fix the curve")
+    f = np.where(negative, 0.0, f)
     if np.any(np.diff(t) <= 0):
         raise TellsimError(f"{path}: thrust curve times must be strictly increasing")
     if t[0] < 0:
@@ -109,7 +125,7 @@ def load_thrust_curve(path: Path) -> ThrustCurve:
         raise TellsimError(f"{path}: thrust curve must end at zero thrust (last point {f[-1]} N)")
     if f.max() <= 0:
         raise TellsimError(f"{path}: thrust curve has no positive thrust")
-    return ThrustCurve(time_s=t, thrust_n=f, source=str(path))
+    return ThrustCurve(time_s=t, thrust_n=f, source=str(path), clipped_points=int(np.count_nonzero(negative)))
 
 
 @dataclass(frozen=True)

@@ -165,6 +165,11 @@ def _read_curve_file(path: Path, scale: float, name: str) -> tuple[list[float], 
     return mach, cd
 
 
+MAX_FIN_SPAN_CALIBRES = 5.0  # a fin reaching out further than five body diameters is a typo, not a design
+MAX_RAIL_M = 30.0            # the longest launch towers are about 20 m
+MIN_PLAUSIBLE_CD = 0.05       # a whole rocket below this is a corrupt table row, not a real drag coefficient
+
+
 def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[float]]:
     """A drag curve is either {file = "...", scale = x} or {mach = [...], cd = [...]}."""
     sub = sec.section(key)
@@ -179,8 +184,12 @@ def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[f
     sub.finish()
     if any(b <= a for a, b in zip(mach, mach[1:])):
         raise sec.error(key, "Mach values must be strictly increasing")
-    if any(c <= 0 for c in cd):
-        raise sec.error(key, "drag coefficients must be positive")
+    for m, c in zip(mach, cd):
+        if not c >= MIN_PLAUSIBLE_CD:
+            raise sec.error(key, f"drag coefficient {c:g} at Mach {m:g} is not drag (below {MIN_PLAUSIBLE_CD}): "
+                                 "a corrupt row? (the Juno III file's rows above Mach 1 are; drop them)")
+    if any(m < 0 for m in mach):
+        raise sec.error(key, "Mach values must not be negative")
     return mach, cd
 
 
@@ -250,6 +259,13 @@ def load_rocket(path: Path) -> Rocket:
         root_leading_edge_m=f.number("root_leading_edge_m", positive=True, maximum=length),
         thickness_m=f.number("thickness_m", positive=True),
     )
+    if fins.root_leading_edge_m + fins.root_chord_m > length + 1e-9:
+        raise f.error("root_leading_edge_m", f"+ root_chord_m = {fins.root_leading_edge_m + fins.root_chord_m:g} m "
+                                             f"puts the fins past the tail ({length:g} m)")
+    if fins.span_m > MAX_FIN_SPAN_CALIBRES * diameter:
+        raise f.error("span_m", f"{fins.span_m:g} m is more than {MAX_FIN_SPAN_CALIBRES} body diameters: a typo?")
+    if fins.sweep_m + fins.tip_chord_m > length:
+        raise f.error("sweep_m", "+ tip_chord_m is longer than the rocket")
     f.finish()
     g.finish()
 
@@ -336,7 +352,7 @@ def load_rocket(path: Path) -> Rocket:
         latitude_deg=la.number("latitude_deg", minimum=-89.0, maximum=89.0),
         longitude_deg=la.number("longitude_deg", minimum=-180.0, maximum=360.0),
         elevation_m=la.number("elevation_m", minimum=-400.0, maximum=8000.0),
-        rail_length_m=la.number("rail_length_m", positive=True),
+        rail_length_m=la.number("rail_length_m", minimum=0.5, maximum=MAX_RAIL_M),
         rail_elevation_deg=la.number("rail_elevation_deg", minimum=45.0, maximum=90.0),
         rail_azimuth_deg=la.number("rail_azimuth_deg", minimum=-360.0, maximum=360.0),
     )

@@ -123,7 +123,7 @@ class SensorFeed:
             names = [ch.name for ch in stream.sensor.spec.channels]
             order = [names.index(n) for n in CHANNEL_ORDER[kind]]
             rows.append(order + [0] * (3 - len(order)))
-        return np.array(roles, dtype=np.int64), np.array(rows, dtype=np.int64)
+        return np.array(roles, dtype=np.int64), np.array(rows, dtype=np.int64).reshape(-1, 3)   # (0, 3) with no bank sensor
 
     def period(self, flight: TruthFlight, first_row: int, need_window: bool) -> tuple[TruthRecord | None, dict]:
         """Emit the samples of the steps from first_row to now and run the estimator over them.
@@ -166,6 +166,11 @@ class SensorFeed:
     def compiled_periods_possible(self) -> bool:
         """Whether the bank's samples may go to the compiled estimator steps (sim.compiled_periods)."""
         return self._roles is not None and self.arrays_to_compiled_steps
+
+    @property
+    def bank_measures(self) -> bool:
+        """Whether a sensor of the compiled bank feeds the estimate (an accelerometer or barometer)."""
+        return self._roles is not None and bool(np.any((self._roles == _ACCEL) | (self._roles >= 0)))
 
     @property
     def compiled_roles(self) -> np.ndarray:

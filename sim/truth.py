@@ -190,6 +190,7 @@ class TruthRecord:
     columns: Mapping[str, np.ndarray]     # a dict, or LazyColumns for a closed-loop window
     events: dict[str, float]
     dt_s: float
+    jsbsim_stepping: str = "compiled"     # or "python: <why compiled stepping was unavailable>"
 
     def __len__(self) -> int:
         return len(self.columns["time_s"])
@@ -385,7 +386,9 @@ class TruthFlight:
 
     def record(self) -> TruthRecord:
         events = dict(self.events)
-        return TruthRecord(self._columns(self._raw[: self._n], events).all(), events, self.scenario.dt_s)
+        why = self.rocket.native_unavailable
+        return TruthRecord(self._columns(self._raw[: self._n], events).all(), events, self.scenario.dt_s,
+                           "compiled" if self.rocket.native is not None else f"python: {why}")
 
     @property
     def rows(self) -> int:
@@ -592,6 +595,22 @@ class LazyColumns(Mapping):
         return len(COLUMNS)
 
 
+def check_flew(record: TruthRecord) -> TruthRecord:
+    """A flight that did not fly is an error, never a score: it must have left the rail (with a
+    speed), burnt out, and reached apogee, each named in the error if it did not."""
+    ev = record.events
+    speed = ev.get("rail_exit_speed_mps")
+    if ev.get("rail_exit_time_s") is None or speed is None or not math.isfinite(speed) or speed <= 0.0:
+        peak = float(np.max(record.columns["altitude_agl_m"])) if len(record) else 0.0
+        raise TellsimError(f"the rocket never left the rail (highest {peak:.2f} m above the pad): is the thrust "
+                           "below the weight, or the rail too short to leave?")
+    if ev.get("burnout_time_s") is None:
+        raise TellsimError("the motor never burnt out before the flight ended")
+    if ev.get("apogee_time_s") is None:
+        raise TellsimError("the flight never reached apogee")
+    return record
+
+
 def fly_truth(jsbsim_root, model_name: str, scenario: TruthScenario, brake_policy: BrakePolicy | None = None) -> TruthRecord:
     """Fly from the pad to apogee (plus `time_after_apogee_s`) with an optional brake policy."""
     flight = TruthFlight(jsbsim_root, model_name, scenario)
@@ -600,4 +619,4 @@ def fly_truth(jsbsim_root, model_name: str, scenario: TruthScenario, brake_polic
             flight.advance(1000)            # the same steps, in TruthFlight's own loop
             continue
         flight.step(brake_policy(flight.time_s, flight.events))
-    return flight.record()
+    return check_flew(flight.record())

@@ -22,8 +22,27 @@ from sim.wind import Wind
 REPO = Path(__file__).resolve().parent.parent
 
 
+def platform_cannot_have_it() -> str | None:
+    """Why this platform cannot step natively, or None: the layout was read for jsbsim's Linux
+    x86-64 wheel of one release (sim/jsbsim_native.py)."""
+    import platform
+    import sys
+
+    import jsbsim
+
+    if sys.platform != "linux" or platform.machine() != "x86_64":
+        return f"the native layout is read for Linux x86-64, this is {sys.platform} {platform.machine()}"
+    if jsbsim.__version__ != native.LAYOUT_VERSION:
+        return f"the native layout is read for jsbsim {native.LAYOUT_VERSION}, this is {jsbsim.__version__}"
+    return None
+
+
 def test_the_compiled_path_is_taken_on_this_machine(tell):
-    """CI's machine (Linux x86-64, jsbsim 1.3.3) must step natively, for wind-free and windy flights."""
+    """CI's machine (Linux x86-64, jsbsim 1.3.3) must step natively, for wind-free and windy flights;
+    a platform that cannot have it skips, saying why."""
+    reason = platform_cannot_have_it()
+    if reason:
+        pytest.skip(reason)
     for wind in (None, Wind(speed_mps=5.0, from_deg=200.0)):
         flight = TruthFlight(REPO, "tell", truth_scenario(tell, wind=wind))
         assert flight.rocket.native is not None, flight.rocket.native_unavailable

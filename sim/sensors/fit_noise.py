@@ -59,12 +59,9 @@ class FittedNoise:
 
 
 def _read(path: Path) -> np.ndarray:
-    if not path.is_file():
-        raise TellsimError(f"flight log file not found: {path}")
-    try:
-        return np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding=None)
-    except ValueError as exc:
-        raise TellsimError(f"{path}: not a readable CSV log ({exc})") from None
+    from sim.flight_logs import _read_csv
+
+    return _read_csv(path)          # one reader of log CSVs: empty, truncated and non-UTF-8 files refused
 
 
 def _column(table: np.ndarray, name: str, path: Path) -> np.ndarray:

@@ -164,6 +164,9 @@ def _sensor(sec: Section, sensor_id: str, truth_rate_hz: float) -> Sensor:
         resolution = sec.number("resolution", minimum=0.0, default=0.0)
         if kind == "barometer":
             lo, hi = sec.number_list("range", min_length=2)[:2]
+            if not 0.0 <= lo < hi:
+                raise sec.error("range", f"must be [lowest, highest] pressure with 0 <= lowest < highest, got "
+                                         f"[{lo:g}, {hi:g}]")
         else:
             hi = sec.number("range", positive=True)
             lo = -hi

@@ -50,14 +50,21 @@ def read_tlog(path: Path) -> list[tuple[float, object]]:
         start = i
         if data[i] not in (0xFD, 0xFE):
             raise TellsimError(f"{path}: not a MAVLink tlog (no packet start at byte {start})")
+        if i + 3 > len(data):
+            raise TellsimError(f"{path}: truncated at byte {start}, after {len(out)} messages")
         length = data[i + 1] + (12 if data[i] == 0xFD else 8)
         if data[i] == 0xFD and data[i + 2] & 0x01:
             length += 13          # signature
         packet = data[i:i + length]
+        if len(packet) < length:
+            raise TellsimError(f"{path}: truncated at byte {start} (a packet of {length} bytes has {len(packet)}), "
+                               f"after {len(out)} messages")
         i += length
         try:
             messages = link.parse_buffer(packet) or []
         except Exception as exc:  # noqa: BLE001 - pymavlink raises its own types
             raise TellsimError(f"{path}: unreadable packet at byte {start} ({exc})") from None
         out.extend((stamp / 1e6, m) for m in messages)
+    if i < len(data):
+        raise TellsimError(f"{path}: truncated at byte {i} (a torn last record), after {len(out)} messages")
     return out
