@@ -48,6 +48,7 @@ from sim.jsbsim_adapter import (
     RAIL_FORCE_PROPERTIES,
     RAIL_WRITES,
     READ_PROPERTIES,
+    jsbsim_stopped,
 )
 from sim.jsbsim_native import H_GET, H_SET, _call_double, _call_set_double, run_steps
 from sim.sensors.models import G0, R_AIR
@@ -385,7 +386,7 @@ class CompiledPeriods:
             t = flight.raw_buffer[int(counts[C_NAN_ROW]), _SIM_TIME] - self.loop_f[L_IGNITION]
             raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
         if status == E_STOPPED:
-            raise TellsimError("JSBSim stopped the simulation unexpectedly")
+            raise jsbsim_stopped()
         if status == E_COMMAND:
             raise TellsimError(f"airbrake command must be finite, got {truth_f[T_COMMAND]}")
         if status == PARTIAL:

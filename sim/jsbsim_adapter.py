@@ -153,6 +153,23 @@ def local_ned_m(lat0_rad: float, lon0_rad: float, h0_m: float, lat_rad, lon_rad,
     return north, east, down
 
 
+def jsbsim_failed(exc: BaseException) -> TellsimError:
+    """A C++ exception of JSBSim (through its Python wrapper) as one line for people."""
+    message = " ".join(str(exc).split()) or type(exc).__name__
+    return TellsimError(f"JSBSim failed during the flight: {message}")
+
+
+def jsbsim_stopped() -> TellsimError:
+    """Run() returned false: JSBSim stopped, or (compiled stepping) a C++ exception was caught in
+    sim/native/safe_run.cpp, whose message this names."""
+    from sim.jsbsim_native import last_jsbsim_error
+
+    caught = last_jsbsim_error()
+    if caught:
+        return TellsimError(f"JSBSim failed during the flight: {' '.join(caught.split())}")
+    return TellsimError("JSBSim stopped the simulation unexpectedly")
+
+
 class JsbsimRocket:
     """One JSBSim flight of a rocket model, stepped at a fixed dt."""
 
@@ -321,8 +338,12 @@ class JsbsimRocket:
         """Advance one dt. Returns True on the step the rocket leaves the rail."""
         if self._wind_varies:
             self._write_wind_here()
-        if not self._fdm.run():
-            raise TellsimError("JSBSim stopped the simulation unexpectedly")
+        try:
+            running = self._fdm.run()
+        except Exception as exc:  # noqa: BLE001 - jsbsim's Cython wrapper raises its own exception types
+            raise jsbsim_failed(exc) from None
+        if not running:
+            raise jsbsim_stopped()
         if self.on_rail:
             travel = self.rail_travel_m()
             if travel >= self.launch.rail_length_m:
@@ -337,12 +358,19 @@ class JsbsimRocket:
         off the rail (then `stepper()` may stand in for `step()`)."""
         return not self.on_rail
 
+    def safe_run(self) -> bool:
+        """fdm.run() with jsbsim's exceptions as TellsimError (the Python stepping's Run())."""
+        try:
+            return self._fdm.run()
+        except Exception as exc:  # noqa: BLE001 - jsbsim's Cython wrapper raises its own exception types
+            raise jsbsim_failed(exc) from None
+
     def stepper(self):
         """(run, getters, before_run) for callers that step many times in a row while
         `plain_stepping` (TruthFlight.advance): JSBSim's run() (False: it stopped), the
         READ_PROPERTIES getters, and what to call before each run() (None: nothing; else it
         writes the wind at the current height, as `step` does)."""
-        return self._fdm.run, self._getters, (self._write_wind_here if self._wind_varies else None)
+        return self.safe_run, self._getters, (self._write_wind_here if self._wind_varies else None)
 
     # -- reading ----------------------------------------------------------------------------
     def read(self) -> list[float]:

@@ -32,6 +32,7 @@ import ctypes
 import math
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from llvmlite import ir
@@ -134,6 +135,58 @@ def _same_bits(a: float, b: float) -> bool:
     return a == b or (math.isnan(a) and math.isnan(b))
 
 
+SAFE_RUN_SOURCE = Path(__file__).resolve().parent / "native" / "safe_run.cpp"
+_safe_run: "ctypes.CDLL | str | None" = None       # the loaded shim, or why it could not be built
+
+
+def safe_run_library() -> "ctypes.CDLL | str":
+    """sim/native/safe_run.cpp built and loaded (once per process): FGFDMExec::Run() with its C++
+    exceptions caught, for numba to call instead of Run(). A string says why it is unavailable (no
+    C++ compiler): then the flight steps JSBSim from Python."""
+    global _safe_run
+    if _safe_run is not None:
+        return _safe_run
+    import hashlib
+    import shutil
+    import subprocess
+    import tempfile
+
+    from estimator.numba_cache import configure
+
+    source = SAFE_RUN_SOURCE.read_bytes()
+    target = Path(configure()) / f"safe_run_{hashlib.sha256(source).hexdigest()[:12]}.so"   # beside the kernels
+    if not target.is_file():
+        compiler = shutil.which(os.environ.get("CXX", "c++")) or shutil.which("g++")
+        if compiler is None:
+            _safe_run = "no C++ compiler (c++ or g++) to build sim/native/safe_run.cpp"
+            return _safe_run
+        target.parent.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(suffix=".so", dir=target.parent)
+        os.close(handle)
+        result = subprocess.run([compiler, "-O2", "-shared", "-fPIC", "-o", temporary, str(SAFE_RUN_SOURCE)],
+                                capture_output=True, text=True)
+        if result.returncode != 0:
+            os.unlink(temporary)
+            _safe_run = f"building sim/native/safe_run.cpp failed: {result.stderr.strip()[:200]}"
+            return _safe_run
+        os.replace(temporary, target)                # atomic: another process may build it at once
+    library = ctypes.CDLL(str(target))
+    library.tellsim_set_run.argtypes = [ctypes.c_void_p]
+    library.tellsim_last_error.restype = ctypes.c_char_p
+    _safe_run = library
+    return library
+
+
+def last_jsbsim_error() -> str:
+    """The message of the C++ exception the shim last caught (empty: none), and clear it."""
+    library = _safe_run
+    if not isinstance(library, ctypes.CDLL):
+        return ""
+    message = library.tellsim_last_error().decode(errors="replace")
+    library.tellsim_clear_error()
+    return message
+
+
 def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, height_node=None,
                    wind: np.ndarray | None = None, other_nodes: dict | None = None) -> tuple[NativeStepper | None, str]:
     """(stepper, "") when every check passes, else (None, why). read_nodes are the jsbsim
@@ -155,6 +208,11 @@ def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, heigh
                      for name, symbol in SYMBOLS.items()}
     except (OSError, AttributeError) as error:
         return None, f"jsbsim's C++ symbols are not reachable: {error}"
+    shim = safe_run_library()
+    if isinstance(shim, str):
+        return None, shim
+    shim.tellsim_set_run(addresses["run"])
+    addresses["run"] = ctypes.cast(shim.tellsim_safe_run, ctypes.c_void_p).value   # Run() inside a try/catch
 
     if type(fdm).__basicsize__ != FDM_OBJECT_BYTES:
         return None, "unexpected FGFDMExec object size"

@@ -44,6 +44,7 @@ from sim.jsbsim_adapter import (
     READ_PROPERTIES,
     JsbsimRocket,
     LaunchConditions,
+    jsbsim_stopped,
     local_ned_m,
 )
 from sim.wind import Wind
@@ -352,7 +353,7 @@ class TruthFlight:
                     taken += 1
             done += self._scan_rows(n, n + taken)
             if taken < todo and not self.finished:
-                raise TellsimError("JSBSim stopped the simulation unexpectedly")
+                raise jsbsim_stopped()
         return done
 
     def _scan_rows(self, first: int, stop: int) -> int:

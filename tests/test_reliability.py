@@ -568,3 +568,50 @@ def test_stepping_jsbsim_from_python_is_said_on_the_console_and_in_the_summary(t
     monkeypatch.delenv(native.ENV_SWITCH)
     assert run("fly", "--mode", "truth", "--no-plots", "--out", tmp_path / "g") == 0
     assert json.loads((tmp_path / "g" / "summary.json").read_text())["jsbsim_stepping"] == "compiled"
+
+
+THROWING_MODEL = '''
+import sys
+from pathlib import Path
+
+from sim.jsbsim_build import write_files
+from sim.loop import fly
+from sim.rocket import load_rocket
+from sim.scenario import truth_scenario
+from sim.sensors.suite import DEFAULT_SUITE, load_suite
+from sim.errors import TellsimError
+from tests.test_closed_loop import setup_for
+
+root, mode = Path(sys.argv[1]), sys.argv[2]
+rocket = load_rocket(Path("aircraft/tell/rocket.toml"))
+write_files(rocket, root / "aircraft" / "tell")
+system = root / "aircraft" / "tell" / "systems" / "airbrake.xml"
+# a function whose second branch names a property that does not exist: JSBSim throws a C++
+# exception the first time it evaluates it, 3 s into the flight, inside FGFDMExec::Run()
+system.write_text(system.read_text().replace("</system>", """<channel name="boom">
+    <fcs_function name="tellsim/test/boom"><function><ifthen>
+      <gt><property>simulation/sim-time-sec</property><value>3.0</value></gt>
+      <property>no/such-property</property><value>0.0</value>
+    </ifthen></function></fcs_function></channel></system>"""))
+suite = load_suite(DEFAULT_SUITE)
+try:
+    if mode == "truth":
+        fly(root, "tell", truth_scenario(rocket), "truth")
+    else:
+        fly(root, "tell", truth_scenario(rocket), "closed", suite, 1, setup_for(rocket))
+except TellsimError as exc:
+    print("contained:", exc)
+'''
+
+
+@pytest.mark.parametrize("mode", ["truth", "closed"])
+def test_a_cpp_exception_inside_jsbsim_is_a_clear_error_not_a_dead_process(tmp_path, mode):
+    """JSBSim stepped from compiled code: the exception is caught in sim/native/safe_run.cpp and
+    raised as a TellsimError (without the shim the process died with `terminate called`)."""
+    script = tmp_path / "throwing.py"
+    script.write_text(THROWING_MODEL)
+    result = subprocess.run([sys.executable, str(script), str(tmp_path / "model"), mode], cwd=REPO,
+                            capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "contained: JSBSim failed during the flight" in result.stdout and "no/such-property" in result.stdout
+    assert "terminate called" not in result.stderr
