@@ -193,8 +193,17 @@ def _run_dask(spec: CampaignSpec, indices: list[int], address: str | None, local
             except OSError as exc:
                 raise TellsimError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
         else:
-            cluster = LocalCluster(n_workers=max(1, local_workers or 2), threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=50)
+            import signal
+
+            # the workers start with Ctrl-C ignored (an ignored signal stays ignored in a child, and
+            # Python then installs no KeyboardInterrupt of its own): Ctrl-C interrupts this process,
+            # which closes the cluster, instead of printing a traceback from every worker
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                cluster = LocalCluster(n_workers=max(1, local_workers or 2), threads_per_worker=1, processes=True,
+                                       dashboard_address=None, silence_logs=50)
+            finally:
+                signal.signal(signal.SIGINT, previous)
             client = Client(cluster)
         with client:
             futures = [client.submit(fly_flight, spec, i, pure=False, key=f"flight-{spec.label}-{spec.seed}-{i}")

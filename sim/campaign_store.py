@@ -1,6 +1,6 @@
 """A campaign's directory: what makes `tellsim score` unable to report a wrong result.
 
-- **One writer.** An exclusive lock (flock) on DIR/.tellsim-campaign.lock for as long as the
+- **One writer.** An exclusive lock (lockf) on DIR/.tellsim-campaign.lock for as long as the
   campaign runs; a second `score` on the same directory is refused at once.
 - **One configuration.** DIR/campaign.json holds the campaign's effective configuration (every
   option that changes a flight, and a SHA-256 of each input file's bytes) and its hash. `--resume`
@@ -93,9 +93,11 @@ class CampaignDirectory:
             raise TellsimError(f"{out} holds another command's results ({', '.join(others) or 'summary.json'}); "
                                "give the campaign a directory of its own")
         try:
+            # a POSIX record lock, not flock: it belongs to this process alone, so the worker
+            # processes it forks do not hold it on, and it goes when this process dies (kill -9)
             self._lock = open(out / LOCK, "a")  # noqa: SIM115 - held until __exit__
-            fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+            fcntl.lockf(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except (BlockingIOError, PermissionError):
             self._lock.close()
             self._lock = None
             raise TellsimError(f"another campaign is writing into {out} right now; wait for it or use another --out") \
@@ -111,7 +113,7 @@ class CampaignDirectory:
 
     def __exit__(self, *exc) -> None:
         if self._lock is not None:
-            fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
+            fcntl.lockf(self._lock.fileno(), fcntl.LOCK_UN)
             self._lock.close()
             self._lock = None
 

@@ -125,11 +125,18 @@ def test_resume_of_a_campaign_whose_rocket_file_changed_is_refused(tmp_path, cap
 
 # -- 3. two campaigns on one --out ---------------------------------------------------------------------
 def test_a_second_campaign_on_the_same_directory_is_refused(tmp_path, capsys):
-    from sim.campaign_store import CampaignDirectory
-
+    """The lock is a process's: another process holds it here, as a running campaign would."""
     out = tmp_path / "camp"
-    with CampaignDirectory(out, {"seed": 1}, resume=False):
-        one_line_error(capsys, truth_campaign(out, 2), "another campaign is writing into")
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\nfrom sim.campaign_store import CampaignDirectory\n"
+         f"with CampaignDirectory({str(out)!r}, {{}}, resume=False):\n    print('held', flush=True)\n"
+         "    time.sleep(60)\n"], cwd=REPO, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        one_line_error(capsys, truth_campaign(out, 2, "--resume"), "another campaign is writing into")
+    finally:
+        holder.kill()
+        holder.wait()
     assert not (out / "flights.csv").exists()
 
 
@@ -615,3 +622,19 @@ def test_a_cpp_exception_inside_jsbsim_is_a_clear_error_not_a_dead_process(tmp_p
     assert result.returncode == 0, result.stderr[-2000:]
     assert "contained: JSBSim failed during the flight" in result.stdout and "no/such-property" in result.stdout
     assert "terminate called" not in result.stderr
+
+
+def test_ctrl_c_during_a_dask_campaign_prints_no_worker_tracebacks(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "camp"
+    proc = subprocess.Popen([sys.executable, "-m", "sim.cli", "score", "--runs", "20", "--mode", "truth",
+                             "--dask-local", "--workers", "2", "--no-plots", "--out", str(out)], cwd=REPO,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(read_rows(out / "flights.csv")) < 2:
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)          # Ctrl-C: the whole process group, workers included
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "Traceback" not in err and err.rstrip().endswith("tellsim: interrupted")
