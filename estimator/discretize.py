@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from estimator.errors import EstimatorConfigError
@@ -47,6 +46,8 @@ def discretize(A, B, G, dt_s: float, method: str = "zoh") -> DiscreteModel:
     if method not in METHODS:
         raise EstimatorConfigError(f"discretisation must be one of {', '.join(METHODS)}; got {method!r}")
     inputs = np.hstack([B, G])
+    import control      # here, not at import: python-control loads matplotlib.pyplot (over 2 s)
+
     sys_d = control.c2d(control.ss(A, inputs, np.eye(n), np.zeros((n, inputs.shape[1]))), dt_s, method="zoh")
     Ad = np.asarray(sys_d.A)
     if method == "zoh":

@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -47,8 +48,6 @@ def configure() -> str:
     global _configured
     if _configured is not None:
         return _configured
-    import numba.core.config
-
     directory = CACHE_ROOT / source_digest()
     if os.environ.get("NUMBA_CACHE_DIR") not in (None, "", str(directory)) and not os.environ.get(
             "TELLSIM_NUMBA_CACHE_SET"):
@@ -56,7 +55,9 @@ def configure() -> str:
         return _configured
     os.environ["NUMBA_CACHE_DIR"] = str(directory)      # worker processes inherit it
     os.environ["TELLSIM_NUMBA_CACHE_SET"] = "1"
-    numba.core.config.CACHE_DIR = str(directory)
+    config = sys.modules.get("numba.core.config")      # numba reads the variable when it loads;
+    if config is not None:                              # if it already has, tell it (importing numba
+        config.CACHE_DIR = str(directory)               # here would cost every command 0.5 s)
     if CACHE_ROOT.is_dir():
         for old in CACHE_ROOT.iterdir():
             if old.is_dir() and old.name != directory.name:

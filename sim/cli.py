@@ -119,7 +119,7 @@ def _seed(text: str) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from sim.model_files import DEFAULT_ROCKET
+    from sim.paths import DEFAULT_ROCKET
 
     parser = _Parser(prog="tellsim", description="Flight co-simulation of a competition sounding rocket.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -248,7 +248,6 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-from sim.flight_computer import estimator_configuration  # noqa: E402  (the CLI and campaigns share it)
 
 
 def launch_day(args, pad_elevation_m: float):
@@ -286,7 +285,6 @@ def _fly(args) -> int:
     from sim.flight_summary import truth_summary
     from sim.official_altimeter import official_reading
     from sim.model_files import model_files
-    from sim.plots import plot_ground_track, plot_truth_overview
     from sim.results import FLY_RESULT_NAMES, staged_output, write_columns_csv, write_json
     from sim.rocket import load_rocket
     from sim.scenario import truth_scenario
@@ -319,7 +317,7 @@ def _fly(args) -> int:
         raise TellsimError("--sensors, --fault, --fail and --estimator need a mode with sensors (not truth)")
     estimator_config = None
     if args.mode in ("closed", "oracle") or args.estimator or args.estimator_config:
-        from sim.flight_computer import site_lapse_rate_k_per_m
+        from sim.flight_computer import estimator_configuration, site_lapse_rate_k_per_m
 
         estimator_config = estimator_configuration(args.estimator, args.estimator_config, rocket.launch.elevation_m,
                                                    site_lapse_rate_k_per_m(isa=args.isa))
@@ -408,6 +406,8 @@ def _fly(args) -> int:
             for sensor_id, columns in samples.items():
                 write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
         if not args.no_plots:
+            from sim.plots import plot_ground_track, plot_truth_overview    # matplotlib: only to draw
+
             plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m, official)
             plot_ground_track(record, staging / "ground_track.png", title)
             if suite is not None:
@@ -471,8 +471,6 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
     import numpy as np
 
     from sim.closed_loop import closed_loop_flights, closed_loop_summary
-    from sim.estimate_plots import plot_closed_loop
-    from sim.plots import plot_ground_track, plot_truth_overview
     from sim.results import FLY_RESULT_NAMES, staged_output, write_columns_csv, write_json
 
     started = time.perf_counter()
@@ -514,6 +512,9 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
         for sensor_id, columns in main.samples.items():
             write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
         if not args.no_plots:
+            from sim.estimate_plots import plot_closed_loop                 # matplotlib: only to draw
+            from sim.plots import plot_ground_track, plot_truth_overview
+
             plot_closed_loop(results, args.mode, staging / "closed_loop.png", title, rocket.target_apogee_agl_m,
                              args.scoring)
             plot_truth_overview(main.record, staging / "flight.png", title, rocket.target_apogee_agl_m, main.official)

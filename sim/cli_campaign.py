@@ -8,8 +8,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from sim.errors import TellsimError
 
 DEFAULT_WORKERS = os.cpu_count() or 1      # flights are independent: a process pool by default
@@ -69,6 +67,8 @@ def _add_campaign_arguments(parser, helpers) -> None:
 
 
 def run_tune(args) -> int:
+    import numpy as np
+
     from sim.tuning import estimator_config_text, run_config_text, tune
 
     args.mode, args.no_oracle = "closed", True
@@ -290,6 +290,8 @@ def _errors_by_count(rows: list[dict]) -> list[tuple[str, int]]:
 
 
 def summary_figures(rows: list[dict]) -> dict:
+    import numpy as np
+
     from sim.campaign import numeric
 
     ok = [r for r in rows if r["status"] == "ok"]
@@ -322,6 +324,8 @@ def points_by_fault(rows: list[dict]) -> list[tuple[str, int, float, float]]:
     """(group, flights, mean points, mean apogee error) for the finished flights without any
     sensor fault and for each SENSOR:KIND that happened (scheduled failures are dropouts); a flight
     with two faults counts in both. Empty when no flight had a fault."""
+    import numpy as np
+
     from sim.campaign import numeric
 
     ok = [r for r in rows if r["status"] == "ok"]
@@ -339,6 +343,8 @@ def points_by_fault(rows: list[dict]) -> list[tuple[str, int, float, float]]:
 
 
 def _report(rows: list[dict], out: Path, spec, args) -> None:
+    import numpy as np
+
     import json
 
     from sim.campaign_plots import plot_campaign
@@ -395,6 +401,8 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
 
 def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float, int]:
     """Mean of b - a over the flights both finished, and its 95 % half-width (t-distribution)."""
+    import numpy as np
+
     from scipy import stats
 
     d = b - a
@@ -407,6 +415,8 @@ def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float, int]:
 
 
 def _compare_report(specs, args) -> None:
+    import numpy as np
+
     from sim.campaign import numeric, read_rows
 
     tables = {}

@@ -19,7 +19,7 @@ from typing import Iterator
 from sim.jsbsim_build import stale_files, write_files
 from sim.rocket import Rocket
 
-DEFAULT_ROCKET = Path(__file__).resolve().parent.parent / "aircraft" / "tell" / "rocket.toml"
+from sim.paths import DEFAULT_ROCKET  # noqa: E402,F401  (re-exported: where it always was)
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from sim.errors import TellsimError
 from sim.sensors import kernels
@@ -173,6 +172,8 @@ class Magnetometer(Sensor):
     def ideal(self, record, times):
         q = np.column_stack([_interp(record, f"q_{a}", times) for a in "xyzw"])  # scipy: scalar last
         field_ned = np.asarray(self.spec.options["field_ned_t"], dtype=float)
+        from scipy.spatial.transform import Rotation      # here: scipy.spatial costs 0.4 s to import
+
         b = Rotation.from_quat(q).inv().apply(field_ned)
         return {"mag_x_t": b[:, 0], "mag_y_t": b[:, 1], "mag_z_t": b[:, 2]}
 

@@ -22,8 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_toeplitz
-from scipy.signal import lfilter
 
 from sim.errors import TellsimError
 
@@ -55,6 +53,8 @@ class ARModel:
 
     def generate(self, n: int, rng: np.random.Generator, burn_in: int = 2000) -> np.ndarray:
         w = rng.normal(0.0, np.sqrt(self.innovation_variance), n + burn_in)
+        from scipy.signal import lfilter       # here: scipy.signal costs 1.9 s to import
+
         y = lfilter([1.0], np.concatenate([[1.0], self.a]), w)
         return y[burn_in:]
 
@@ -69,6 +69,8 @@ def _power_gain(a: np.ndarray) -> float:
         return 1.0
     impulse = np.zeros(20000)
     impulse[0] = 1.0
+    from scipy.signal import lfilter
+
     h = lfilter([1.0], np.concatenate([[1.0], a]), impulse)
     return float(np.sum(h * h))
 
@@ -93,6 +95,8 @@ def fit_ar(y: np.ndarray, order: int, sample_rate_hz: float) -> ARModel:
         raise TellsimError("noise record has zero variance")
     if order == 0:
         return ARModel((), float(r[0]), sample_rate_hz)
+    from scipy.linalg import solve_toeplitz
+
     a = solve_toeplitz(r[:order], -r[1 : order + 1])
     variance = float(r[0] + np.dot(a, r[1 : order + 1]))
     return ARModel(tuple(float(x) for x in a), max(variance, 0.0), sample_rate_hz)

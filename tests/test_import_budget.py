@@ -1,0 +1,35 @@
+"""The import budget (issue 22): the command line starts without the heavy libraries it does not need.
+
+Measured with `python -X importtime`: scipy.signal 1.9 s, python-control (which loads
+matplotlib.pyplot) 2.4-2.7 s, matplotlib.pyplot 1.1 s, numba 0.6 s, numpy 0.1 s. Each is imported
+where it is used: signal processing in fit-noise and the sensor noise, discretisation when an
+estimator model is built, matplotlib when a plot is drawn.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from tests.conftest import REPO
+
+HEAVY = ("matplotlib", "scipy.signal", "control", "numba", "numpy", "jsbsim", "scipy.spatial")
+
+
+def modules_after(code: str) -> set[str]:
+    out = subprocess.run([sys.executable, "-c", f"import sys\n{code}\nprint(' '.join(sys.modules))"], cwd=REPO,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return set(out.stdout.split())
+
+
+def test_importing_the_cli_and_building_its_parser_imports_nothing_heavy():
+    loaded = modules_after("import sim.cli\nsim.cli._parser()")
+    assert not loaded & set(HEAVY), sorted(loaded & set(HEAVY))
+
+
+def test_a_truth_flight_without_plots_imports_no_plotting_signal_processing_or_control():
+    loaded = modules_after("import tempfile\nfrom sim.cli import main\n"
+                           "main(['fly', '--mode', 'truth', '--no-plots', '--out', tempfile.mkdtemp() + '/run'])")
+    assert not loaded & {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial"}, \
+        sorted(loaded & {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial"})
