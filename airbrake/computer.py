@@ -55,7 +55,8 @@ class AirbrakeComputer:
             grid, clean, rows = vehicle._grid_tables
             every = max(1, int(round(config.rk4_refresh_s * config.rate_hz)))
             self._compiled = (state, (float(config.mach_limit), float(config.retract_before_apogee_s),
-                                      float(config.target_agl_m), every, *vehicle.drag_tables, grid, clean,
+                                      float(config.target_agl_m), every, float(config.hold_deadband_m),
+                                      float(config.hold_authority_m), *vehicle.drag_tables, grid, clean,
                                       np.array(rows, dtype=float), float(vehicle.reference_area_m2),
                                       float(vehicle.coast_mass_kg)))
 

@@ -39,6 +39,14 @@ class ControllerConfig:
     kd_per_mps: float = 0.0
     rk4_refresh_s: float = 0.1            # predictive/PID: how often the RK4 prediction is refreshed
     no_data_timeout_s: float = 1.5        # brakes closed after this long without an accepted sample (> GPS period)
+    # predictive: hold the deployment (no new command) while the predicted apogee is within
+    # hold_deadband_m of the target, or while the brakes' whole authority (apogee closed minus
+    # apogee full, closed form) is under hold_authority_m: small errors where the brakes can do
+    # almost nothing would otherwise swing them through full strokes (0 = off). Measured on the
+    # 200-flight campaign (README, "An airbrake a servo can fly"): a 1 m deadband cuts the median
+    # travel from 2.0 to 0.9 strokes and the reversals from 161 to 5, for 0.10 points.
+    hold_deadband_m: float = 1.0
+    hold_authority_m: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in CONTROLLERS:
@@ -49,6 +57,8 @@ class ControllerConfig:
             raise ValueError(f"controller delay_s must be >= 0, got {self.delay_s}")
         if not 0 < self.mach_limit:
             raise ValueError("controller mach_limit must be positive")
+        if not (self.hold_deadband_m >= 0 and self.hold_authority_m >= 0):
+            raise ValueError("controller hold_deadband_m and hold_authority_m must be >= 0")
         if self.aim not in AIMS:
             raise ValueError(f"controller aim must be one of {', '.join(AIMS)}; got {self.aim!r}")
 
@@ -116,5 +126,14 @@ class Controller:
                 self._integral += error * dt_s
             return min(max(u, 0.0), 1.0), predicted
         # predictive: closed form + the RK4 correction at the current deployment
+        if self._holds(form, predicted, target_m):
+            return current, predicted
         goal = target_m - self._prediction.bias
         return form.deployment_for(goal), predicted
+
+    def _holds(self, form: ClosedForm, predicted: float, target_m: float) -> bool:
+        """The hold rules (ControllerConfig.hold_deadband_m, hold_authority_m), as the kernel."""
+        cfg = self.config
+        if cfg.hold_deadband_m > 0.0 and abs(predicted - target_m) < cfg.hold_deadband_m:
+            return True
+        return cfg.hold_authority_m > 0.0 and form.authority_m() < cfg.hold_authority_m

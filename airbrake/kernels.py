@@ -197,9 +197,9 @@ def _refreshed(deployment, calls, bias, every, h, vz, vh, slant, v_rep, g_first,
 
 
 @njit(cache=True)
-def predictive_decision(state, h, vz, vh, burnout, mach_limit, retract_s, target, every, mach_tab, cd_tab,
-                        deployment_tab, brake_mach, brake_rows, grid, clean, grid_rows, area_m2, mass_kg, p0, t0,
-                        lapse, g_pad):
+def predictive_decision(state, h, vz, vh, burnout, mach_limit, retract_s, target, every, hold_deadband_m,
+                        hold_authority_m, mach_tab, cd_tab, deployment_tab, brake_mach, brake_rows, grid, clean,
+                        grid_rows, area_m2, mass_kg, p0, t0, lapse, g_pad):
     """AirbrakeComputer.decide for the predictive controller, compiled: the rules (boost, the Mach
     limit, retract before apogee), the refreshed predictions and the bisection for the deployment.
     `state` (D_* rows) is updated in place; returns (command, predicted apogee, state code)."""
@@ -237,6 +237,21 @@ def predictive_decision(state, h, vz, vh, burnout, mach_limit, retract_s, target
                                         brake_mach, brake_rows, grid, clean, grid_rows, area_m2, mass_kg, p0, t0, lapse,
                                         g_pad)
     state[D_CALLS], state[D_BIAS] = calls, bias
+    if hold_deadband_m > 0.0 and abs(predicted - target) < hold_deadband_m:
+        state[D_LAST_STATE] = S_CONTROL                 # hold: the command stays what it was
+        return state[D_COMMANDED], predicted, S_CONTROL
+    if hold_authority_m > 0.0:
+        authority = 0.0
+        if vz > 0.0:
+            authority = (closed_form_apogee(0.0, h, vz, slant, v_rep, g_first, rho_first, mach_first, mach_tab,
+                                            cd_tab, deployment_tab, brake_mach, brake_rows, area_m2, mass_kg, p0, t0,
+                                            lapse, g_pad)
+                         - closed_form_apogee(1.0, h, vz, slant, v_rep, g_first, rho_first, mach_first, mach_tab,
+                                              cd_tab, deployment_tab, brake_mach, brake_rows, area_m2, mass_kg, p0,
+                                              t0, lapse, g_pad))
+        if authority < hold_authority_m:
+            state[D_LAST_STATE] = S_CONTROL
+            return state[D_COMMANDED], predicted, S_CONTROL
     goal = target - bias
     if vz <= 0.0:
         command = 0.0 if h <= goal else 1.0

@@ -68,6 +68,13 @@ class ClosedForm:
             return self.state.h_m
         return kernels.closed_form_apogee(deployment, *self._args)
 
+    def authority_m(self) -> float:
+        """The brakes' whole authority now: apogee closed minus apogee fully open (closed form;
+        0 at or past apogee)."""
+        if self.state.vz_mps <= 0.0:
+            return 0.0
+        return kernels.closed_form_apogee(0.0, *self._args) - kernels.closed_form_apogee(1.0, *self._args)
+
     def deployment_for(self, goal_m: float, bisections: int = 12) -> float:
         """The deployment whose apogee is `goal_m`, by bisection to 2^-bisections (0 if even closed
         brakes stay under the goal, 1 if full brakes stay over it): the predictive controller's solve."""

@@ -35,7 +35,8 @@ ROW_KEYS = ("index", "status", "error", "wind_speed_mps", "wind_from_deg", "wind
             "apogee_error_m", "points", "points_official", "points_geometric", "apogee_oracle_agl_m",
             "apogee_oracle_official_agl_m", "points_oracle", "points_lost_to_estimation", "apogee_unbraked_agl_m",
             "apogee_unbraked_official_agl_m", "points_unbraked", "alt_rms_error_m", "alt_max_error_m",
-            "vel_rms_error_mps", "official_prediction_error_at_retract_m", "wall_time_s")
+            "vel_rms_error_mps", "official_prediction_error_at_retract_m", "brake_travel_strokes", "brake_reversals",
+            "brake_time_at_rate_limit_s", "wall_time_s")
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,8 @@ class CampaignSpec:
     kp_per_m: float = 0.01              # PID gains (controller "pid")
     ki_per_m_s: float = 0.002
     scoring: str = "official"           # sim.scoring; the flight computer aims at the same scale
+    hold_deadband_m: float = 0.0        # the predictive controller's hold rules (ControllerConfig)
+    hold_authority_m: float = 0.0
     altimeter: str | None = None        # the official altimeter product (None: the rocket file's)
     ejection_transients: bool | None = None
 
@@ -89,6 +92,7 @@ def fly_flight(spec: CampaignSpec, index: int) -> dict:
 def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
     from airbrake.controllers import ControllerConfig
     from sim.altimeter_products import load_product, product_path
+    from sim.actuator_metrics import actuator_metrics
     from sim.closed_loop import predictor_errors
     from sim.dispersions import day_atmosphere
     from sim.estimation import estimate_metrics
@@ -140,6 +144,8 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                                                                 delay_s=1.0 / spec.controller_rate_hz,
                                                                 target_agl_m=target, mach_limit=spec.mach_limit,
                                                                 kp_per_m=spec.kp_per_m, ki_per_m_s=spec.ki_per_m_s,
+                                                                hold_deadband_m=spec.hold_deadband_m,
+                                                                hold_authority_m=spec.hold_authority_m,
                                                                 aim=spec.scoring),
                                     vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
         result = fly(files.jsbsim_root, files.model_name, scenario, "closed", suite, p.sensor_seed, setup)
@@ -150,6 +156,8 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                     "sensor_faults": ";".join(fault_text(sensor_id, fault) for sensor_id, faults in result.faults.items()
                                               for fault in faults
                                               if fault.start_s <= result.record.columns["time_s"][-1])})
+        out.update(actuator_metrics(result.record.columns["airbrake_pos"], result.record.dt_s,
+                                    rocket.airbrakes.rate_limit_per_s))
         metrics = estimate_metrics(result.estimate, result.record)
         out.update({k: metrics[k] for k in ("alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps")})
         out["official_prediction_error_at_retract_m"] = predictor_errors(result).get("official_prediction_error_at_retract_m", "")

@@ -140,6 +140,11 @@ def _parser() -> argparse.ArgumentParser:
                      help="controller rate (default 100 Hz)")
     fly.add_argument("--delay", type=_non_negative, default=None, metavar="S",
                      help="decision -> actuator delay (default one controller period)")
+    fly.add_argument("--hold-deadband", type=_non_negative, default=None, metavar="M",
+                     help="predictive: hold the brakes while the predicted apogee is within M of the target "
+                          "(default: the controller's, see airbrake/controllers.py)")
+    fly.add_argument("--hold-authority", type=_non_negative, default=None, metavar="M",
+                     help="predictive: hold the brakes while full brakes would change the apogee by less than M")
     fly.add_argument("--mach-limit", type=_positive_float, default=0.8, metavar="M",
                      help="brakes stay closed above this estimated Mach (default 0.8)")
     fly.add_argument("--drag-scale", type=_positive_float, default=1.0, metavar="X",
@@ -440,6 +445,16 @@ def _fly(args) -> int:
     return 0
 
 
+def _hold_options(args) -> dict:
+    """--hold-deadband / --hold-authority as ControllerConfig fields (absent: its defaults)."""
+    out = {}
+    if getattr(args, "hold_deadband", None) is not None:
+        out["hold_deadband_m"] = args.hold_deadband
+    if getattr(args, "hold_authority", None) is not None:
+        out["hold_authority_m"] = args.hold_authority
+    return out
+
+
 def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
     from airbrake.controllers import ControllerConfig
     from sim.flight_computer import vehicle_model
@@ -454,7 +469,7 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
         controller = ControllerConfig(kind=args.controller, rate_hz=args.controller_rate,
                                       delay_s=args.delay if args.delay is not None else 1.0 / args.controller_rate,
                                       target_agl_m=rocket.target_apogee_agl_m, mach_limit=args.mach_limit,
-                                      aim=args.scoring)
+                                      aim=args.scoring, **_hold_options(args))
     except ValueError as exc:
         raise TellsimError(str(exc)) from None
     setup = FlightComputerSetup(estimator_config, controller, vehicle_model(rocket), rocket.launch.latitude_deg,
@@ -537,6 +552,8 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
         gain = (f"the airbrakes win {summary['points_won_by_airbrakes']:+.1f}" if name == "unbraked" else
                 f"lost to estimation: {summary['points_lost_to_estimation']:+.2f}")
         print(f"  {name:11s} {shown:8.1f} m {scale}, {summary[f'points_{name}']:.1f} points ({gain})")
+    print(f"  brakes      {summary['brake_travel_strokes']:8.2f} strokes of travel, {summary['brake_reversals']} "
+          f"reversals, {summary['brake_time_at_rate_limit_s']:.2f} s at the rate limit")
     metrics = summary.get("estimator_metrics", {})
     if metrics:
         print(f"  estimator   altitude error after burnout rms {metrics['alt_rms_error_m']:.2f} m, "

@@ -56,6 +56,10 @@ def _add_campaign_arguments(parser, helpers) -> None:
     parser.add_argument("--controller-rate", type=helpers["positive_float"], default=100.0, metavar="HZ",
                         help="controller rate: 1000 Hz / a whole number (default 100)")
     parser.add_argument("--mach-limit", type=helpers["positive_float"], default=0.8, metavar="M")
+    parser.add_argument("--hold-deadband", type=helpers["non_negative"], default=None, metavar="M",
+                        help="predictive: hold the brakes within M of the target (default: the controller's)")
+    parser.add_argument("--hold-authority", type=helpers["non_negative"], default=None, metavar="M",
+                        help="predictive: hold the brakes while their authority is under M")
     parser.add_argument("--scoring", choices=("official", "geometric"), default="official",
                         help="score the official COTS altimeter's reading (default), or the geometric apogee as "
                              "before; the flight computer aims at the same scale")
@@ -101,6 +105,7 @@ def run_tune(args) -> int:
 
 
 def _spec(args, label="default", overrides=None):
+    from airbrake.controllers import ControllerConfig
     from sim.campaign import CampaignSpec
     from sim.dispersions import load_dispersions
     from sim.model_files import DEFAULT_ROCKET
@@ -122,6 +127,10 @@ def _spec(args, label="default", overrides=None):
         dispersions=load_dispersions(args.dispersions),
         seed=args.seed, mode=args.mode, with_oracle=not args.no_oracle, label=label,
         scoring=args.scoring, altimeter=_altimeter_path(args.altimeter),
+        hold_deadband_m=float(o.get("hold_deadband", args.hold_deadband if args.hold_deadband is not None
+                                    else ControllerConfig.hold_deadband_m)),
+        hold_authority_m=float(o.get("hold_authority", args.hold_authority if args.hold_authority is not None
+                                     else ControllerConfig.hold_authority_m)),
         ejection_transients=None if args.ejection_transients is None else args.ejection_transients == "on",
     )
     _check_spec(spec)
@@ -165,7 +174,8 @@ def _compare_overrides(path: Path) -> dict:
 
     data = read_toml(path)
     table = data.get("fly", {})
-    allowed = {"estimator", "estimator_config", "controller", "controller_rate", "mach_limit", "sensors"}
+    allowed = {"estimator", "estimator_config", "controller", "controller_rate", "mach_limit", "sensors",
+               "hold_deadband", "hold_authority"}
     unknown = set(table) - allowed
     if unknown or set(data) - {"fly"}:
         raise TellsimError(f"{path}: a --compare configuration has [fly] with {', '.join(sorted(allowed))}; "
@@ -312,6 +322,10 @@ def summary_figures(rows: list[dict]) -> dict:
                 out[f"{scale}_scoring"] = {"mean_points": float(np.nanmean(pts)),
                                            "median_points": float(np.nanmedian(pts)),
                                            "p5_points": float(np.nanpercentile(pts, 5))}
+        for key in ("brake_travel_strokes", "brake_reversals"):
+            values = numeric(ok, key)
+            if np.isfinite(values).any():
+                out[key] = {"median": float(np.nanmedian(values)), "p95": float(np.nanpercentile(values, 95))}
         ratio = numeric(ok, "apogee_official_agl_m") / numeric(ok, "apogee_agl_m")
         if np.isfinite(ratio).any():
             out["official_to_geometric_ratio"] = {"mean": float(np.nanmean(ratio)), "std": float(np.nanstd(ratio)),
@@ -352,7 +366,8 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
 
     figures = summary_figures(rows)
     lines = [f"# Campaign {spec.label}: {figures['flights']} flights, seed {spec.seed}, mode {spec.mode}", "",
-             f"Estimator {spec.estimator}, controller {spec.controller} at {spec.controller_rate_hz:g} Hz; "
+             f"Estimator {spec.estimator}, controller {spec.controller} at {spec.controller_rate_hz:g} Hz "
+             f"(hold deadband {spec.hold_deadband_m:g} m, authority {spec.hold_authority_m:g} m); "
              f"dispersions {args.dispersions or 'sim/configs/dispersions.toml'}.", ""]
     for key in ("mean_points", "median_points", "p5_points", "mean_points_oracle", "mean_points_lost_to_estimation",
                 "mean_abs_apogee_error_m", "failed"):
@@ -367,6 +382,10 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
         for scale in ("official", "geometric"):
             s = figures[f"{scale}_scoring"]
             lines.append(f"| {scale} apogee | {s['mean_points']:.2f} | {s['median_points']:.2f} | {s['p5_points']:.2f} |")
+    if "brake_travel_strokes" in figures:
+        t, r = figures["brake_travel_strokes"], figures["brake_reversals"]
+        lines += ["", f"Airbrake: travel median {t['median']:.2f} strokes (95th percentile {t['p95']:.2f}), "
+                      f"reversals median {r['median']:.0f} (95th percentile {r['p95']:.0f})."]
     if "official_to_geometric_ratio" in figures:
         r = figures["official_to_geometric_ratio"]
         lines += ["", f"Official reading / geometric apogee: mean {r['mean']:.4f}, std {r['std']:.4f}, "

@@ -73,7 +73,7 @@ C_ROWS, C_LOG_ROW, C_QUEUE_HEAD, C_QUEUE_COUNT, C_CONTROL, C_DONE, C_NAN_ROW, N_
  N_LOOP_F) = range(10)
 # rows of the decision's scalars (decision_f): ControllerConfig's, the vehicle's, the air's, the pitch's
 (P_MACH_LIMIT, P_RETRACT, P_TARGET, P_EVERY, P_AREA, P_MASS, P_P0, P_T0, P_LAPSE, P_G_PAD, P_PITCH_MODE,
- P_PHI_INDEX, P_BURNOUT_KNOWN, P_ORACLE, P_PAD_H, N_DECISION_F) = range(16)
+ P_PHI_INDEX, P_BURNOUT_KNOWN, P_ORACLE, P_PAD_H, P_HOLD_DEADBAND, P_HOLD_AUTHORITY, N_DECISION_F) = range(18)
 PITCH_NONE, PITCH_STATE, PITCH_ATTITUDE = 0, 1, 2
 _LAT, _LON = READ_PROPERTIES.index("position/lat-geod-rad"), READ_PROPERTIES.index("position/long-gc-rad")
 _MASS = READ_PROPERTIES.index("inertia/mass-slugs")
@@ -249,7 +249,8 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
             p0, t0 = decision_f[P_P0], decision_f[P_T0]
         command, predicted, code = predictive_decision(
             decision_state, h, vz, vh, burnout, decision_f[P_MACH_LIMIT],
-            decision_f[P_RETRACT], decision_f[P_TARGET], int(decision_f[P_EVERY]), mach_tab, cd_tab, deployment_tab,
+            decision_f[P_RETRACT], decision_f[P_TARGET], int(decision_f[P_EVERY]), decision_f[P_HOLD_DEADBAND],
+            decision_f[P_HOLD_AUTHORITY], mach_tab, cd_tab, deployment_tab,
             brake_mach, brake_rows, grid, clean, grid_rows, decision_f[P_AREA], decision_f[P_MASS], p0, t0,
             decision_f[P_LAPSE], decision_f[P_G_PAD])
         tail = (counts[C_QUEUE_HEAD] + counts[C_QUEUE_COUNT]) % cap
@@ -305,10 +306,11 @@ class CompiledPeriods:
         self.rail_f = np.array(flight.rocket.rail_constants(), dtype=float)
         self.loop_f = loop_f
         state, constants = brakes.compiled
-        mach_limit, retract, target, every, *tables, area, mass = constants
+        mach_limit, retract, target, every, hold_deadband, hold_authority, *tables, area, mass = constants
         self.decision_state, self.tables = state, tuple(tables)
         decision_f = np.zeros(N_DECISION_F)
         decision_f[P_MACH_LIMIT], decision_f[P_RETRACT], decision_f[P_TARGET] = mach_limit, retract, target
+        decision_f[P_HOLD_DEADBAND], decision_f[P_HOLD_AUTHORITY] = hold_deadband, hold_authority
         decision_f[P_EVERY], decision_f[P_AREA], decision_f[P_MASS] = every, area, mass
         decision_f[P_LAPSE], decision_f[P_G_PAD] = computer.estimator.lapse_rate_k_per_m, g_pad
         if oracle:     # the controller fed the truth, and the true air at the pad (fly)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from airbrake.computer import AirbrakeComputer
 from airbrake.controllers import ControllerConfig
@@ -20,10 +21,12 @@ from tests.conftest import REPO
 from tests.test_closed_loop import setup_for
 
 
-def test_compiled_decisions_equal_the_python_ones_along_made_up_coasts(tell, monkeypatch):
-    """Coasts from many starts, with the rules switching (boost, Mach limit, control, retract)
-    and the estimate jumping about, through both, decision for decision to the bit."""
-    config = ControllerConfig(target_agl_m=tell.target_apogee_agl_m)
+@pytest.mark.parametrize("holds", [dict(), dict(hold_deadband_m=0.0), dict(hold_deadband_m=0.3, hold_authority_m=20.0)],
+                         ids=["default_holds", "no_holds", "deadband_and_authority"])
+def test_compiled_decisions_equal_the_python_ones_along_made_up_coasts(tell, monkeypatch, holds):
+    """Coasts from many starts, with the rules switching (boost, Mach limit, control, retract, the
+    hold rules) and the estimate jumping about, through both, decision for decision to the bit."""
+    config = ControllerConfig(target_agl_m=tell.target_apogee_agl_m, **holds)
     vehicle = vehicle_model(tell)
     rng = np.random.default_rng(11)
     for _ in range(20):
