@@ -43,10 +43,11 @@ class ControllerConfig:
     # hold_deadband_m of the target, or while the brakes' whole authority (apogee closed minus
     # apogee full, closed form) is under hold_authority_m: small errors where the brakes can do
     # almost nothing would otherwise swing them through full strokes (0 = off). Measured on the
-    # 200-flight campaign (README, "An airbrake a servo can fly"): a 1 m deadband cuts the median
-    # travel from 2.0 to 0.9 strokes and the reversals from 161 to 5, for 0.10 points.
+    # 200-flight campaign with the servo model (README, "An airbrake a servo can fly"): a 1 m
+    # deadband and a 1 m authority floor cut the median travel from 1.78 to 0.86 strokes and the
+    # reversals from 39 to 3, for 0.13 points.
     hold_deadband_m: float = 1.0
-    hold_authority_m: float = 0.0
+    hold_authority_m: float = 1.0
 
     def __post_init__(self) -> None:
         if self.kind not in CONTROLLERS:

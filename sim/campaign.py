@@ -30,13 +30,13 @@ from sim.errors import TellsimError
 
 ROW_KEYS = ("index", "status", "error", "wind_speed_mps", "wind_from_deg", "wind_exponent", "turbulence",
             "impulse_scale", "burn_time_scale", "mass_scale", "cg_shift_m", "drag_scale", "rail_elevation_deg",
-            "rail_azimuth_deg", "launch_hour", "ground_temperature_k", "ground_pressure_anomaly_pa", "lapse_rate_k_per_m",
+            "rail_azimuth_deg", "servo_rate_scale", "servo_torque_scale", "servo_backlash", "launch_hour", "ground_temperature_k", "ground_pressure_anomaly_pa", "lapse_rate_k_per_m",
             "sensor_seed", "failures", "sensor_faults", "scoring", "apogee_agl_m", "apogee_official_agl_m",
             "apogee_error_m", "points", "points_official", "points_geometric", "apogee_oracle_agl_m",
             "apogee_oracle_official_agl_m", "points_oracle", "points_lost_to_estimation", "apogee_unbraked_agl_m",
             "apogee_unbraked_official_agl_m", "points_unbraked", "alt_rms_error_m", "alt_max_error_m",
             "vel_rms_error_mps", "official_prediction_error_at_retract_m", "brake_travel_strokes", "brake_reversals",
-            "brake_time_at_rate_limit_s", "wall_time_s")
+            "brake_time_at_rate_limit_s", "brake_peak_hinge_to_stall", "brake_stalled_s", "wall_time_s")
 
 
 @dataclass(frozen=True)
@@ -107,7 +107,8 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
     from sim.sensors.suite import with_faults
     from sim.wind import Wind
 
-    truth = true_rocket(rocket, p.impulse_scale, p.drag_scale, p.burn_time_scale, p.mass_scale, p.cg_shift_m)
+    truth = true_rocket(rocket, p.impulse_scale, p.drag_scale, p.burn_time_scale, p.mass_scale, p.cg_shift_m,
+                        p.servo_rate_scale, p.servo_torque_scale, p.servo_backlash)
     atmosphere = day_atmosphere(p.ground_temperature_k, p.ground_pressure_anomaly_pa, p.lapse_rate_k_per_m,
                                 rocket.launch.elevation_m)
     scenario = truth_scenario(truth, wind=Wind(speed_mps=p.wind_speed_mps, from_deg=p.wind_from_deg,
@@ -156,8 +157,7 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                     "sensor_faults": ";".join(fault_text(sensor_id, fault) for sensor_id, faults in result.faults.items()
                                               for fault in faults
                                               if fault.start_s <= result.record.columns["time_s"][-1])})
-        out.update(actuator_metrics(result.record.columns["airbrake_pos"], result.record.dt_s,
-                                    rocket.airbrakes.rate_limit_per_s))
+        out.update(actuator_metrics(result.record, truth))
         metrics = estimate_metrics(result.estimate, result.record)
         out.update({k: metrics[k] for k in ("alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps")})
         out["official_prediction_error_at_retract_m"] = predictor_errors(result).get("official_prediction_error_at_retract_m", "")

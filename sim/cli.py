@@ -552,8 +552,11 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
         gain = (f"the airbrakes win {summary['points_won_by_airbrakes']:+.1f}" if name == "unbraked" else
                 f"lost to estimation: {summary['points_lost_to_estimation']:+.2f}")
         print(f"  {name:11s} {shown:8.1f} m {scale}, {summary[f'points_{name}']:.1f} points ({gain})")
+    servo = (f"; peak hinge moment {summary['brake_peak_hinge_moment_nm']:.2f} N m "
+             f"({100 * summary['brake_peak_hinge_to_stall']:.0f} % of stall), stalled {summary['brake_stalled_s']:.2f} s"
+             if "brake_peak_hinge_moment_nm" in summary else "")
     print(f"  brakes      {summary['brake_travel_strokes']:8.2f} strokes of travel, {summary['brake_reversals']} "
-          f"reversals, {summary['brake_time_at_rate_limit_s']:.2f} s at the rate limit")
+          f"reversals, {summary['brake_time_at_rate_limit_s']:.2f} s at the rate limit{servo}")
     metrics = summary.get("estimator_metrics", {})
     if metrics:
         print(f"  estimator   altitude error after burnout rms {metrics['alt_rms_error_m']:.2f} m, "

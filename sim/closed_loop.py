@@ -75,13 +75,12 @@ def closed_loop_summary(results: dict[str, LoopResult], rocket: Rocket, mode: st
     main = results[mode]
     summary = truth_summary(main.record, rocket, main.official, scoring)
     c = main.control
-    c_truth = main.record.columns
     summary["controller_max_command"] = float(np.max(c["command"])) if len(c["command"]) else 0.0
     deployed = c["time_s"][c["command"] > 0.01] if len(c["command"]) else np.array([])
     summary["brakes_first_open_s"] = float(deployed[0]) if len(deployed) else None
     summary["brakes_last_open_s"] = float(deployed[-1]) if len(deployed) else None
     summary.update(predictor_errors(main))
-    summary.update(actuator_metrics(c_truth["airbrake_pos"], main.record.dt_s, rocket.airbrakes.rate_limit_per_s))
+    summary.update(actuator_metrics(main.record, rocket))
     if main.estimate is not None:
         metrics = estimate_metrics(main.estimate, main.record)
         summary["estimator_metrics"] = {k: (v if math.isfinite(v) else None) for k, v in metrics.items()}

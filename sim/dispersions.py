@@ -62,6 +62,9 @@ class DispersionConfig:
         profile at the mean launch hour and the mean anomaly (the default day of `tellsim fly`)."""
         temperature, lapse = self.profile_at(0.5 * (self.launch_hour[0] + self.launch_hour[1]))
         return temperature, self.ground_pressure_anomaly_pa, lapse
+    servo_rate_std: float = 0.05           # the servo's no-load rate / nominal, 1 sigma
+    servo_torque_std: float = 0.10         # its stall torque / nominal, 1 sigma
+    servo_backlash: tuple[float, float] = (0.002, 0.006)   # uniform
     failure_probability: float = 0.0
     failure_window_s: tuple[float, float] = (0.0, 20.0)
 
@@ -86,6 +89,9 @@ class FlightParameters:
     lapse_rate_k_per_m: float
     sensor_seed: int
     failures: str                  # "sensor@time;sensor@time" (empty: none)
+    servo_rate_scale: float = 1.0
+    servo_torque_scale: float = 1.0
+    servo_backlash: float = 0.004
 
     def row(self) -> dict:
         return asdict(self)
@@ -131,6 +137,8 @@ def load_dispersions(path: Path | None = None) -> DispersionConfig:
         ("atmosphere", {"launch_hour": "launch_hour", "temperature_std_k": "temperature_std_k",
                         "lapse_rate_std_k_per_m": "lapse_rate_std_k_per_m", "ground_pressure_anomaly_pa": "ground_pressure_anomaly_pa",
                         "ground_pressure_std_pa": "ground_pressure_std_pa"}),
+        ("airbrake_servo", {"rate_std": "servo_rate_std", "torque_std": "servo_torque_std",
+                            "backlash": "servo_backlash"}),
         ("failures", {"probability": "failure_probability", "window_s": "failure_window_s"}),
     ):
         if not doc.has(table):
@@ -195,5 +203,9 @@ def draw_flight(config: DispersionConfig, campaign_seed: int, index: int, sensor
         lapse_rate_k_per_m=float(np.clip(rng.normal(mean_lapse, c.lapse_rate_std_k_per_m), 0.0, DRY_ADIABATIC_K_PER_M)),
         sensor_seed=int(rng.integers(2**31)),
         failures=";".join(failures),
+        # drawn last: the earlier draws keep their values for a configuration without a servo
+        servo_rate_scale=float(np.clip(rng.normal(1.0, c.servo_rate_std), 0.5, 2.0)),
+        servo_torque_scale=float(np.clip(rng.normal(1.0, c.servo_torque_std), 0.5, 2.0)),
+        servo_backlash=float(rng.uniform(*c.servo_backlash)),
     )
 

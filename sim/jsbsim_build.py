@@ -375,22 +375,64 @@ DIRECT_THRUSTER_XML = f"""<?xml version="1.0"?>
 """
 
 
+PROP_HINGE_MOMENT = "fcs/airbrake-hinge-moment-nm"
+PROP_OPENING_RATE = "fcs/airbrake-opening-rate"
+
+
 def airbrake_xml(rocket: Rocket) -> str:
+    """The actuator: lag, then a rate limit; with a servo ([airbrakes.servo]) the opening rate
+    follows the torque-speed line against the hinge moment (sim.rocket.Servo), computed here
+    from the previous step's dynamic pressure and Mach (FCS runs before the aerodynamics), and
+    a reversal crosses the backlash first (JSBSim's hysteresis)."""
     ab = rocket.airbrakes
     lag = (
         f"\n      <lag> {1.0 / ab.lag_time_constant_s:.6f} </lag>  <!-- C/(s+C), tau = {ab.lag_time_constant_s} s -->"
         if ab.lag_time_constant_s > 0
         else ""
     )
+    servo = ab.servo
+    if servo is None:
+        functions = ""
+        rate = f"\n      <rate_limit> {ab.rate_limit_per_s} </rate_limit>"
+        backlash = ""
+    else:
+        functions = f"""
+    <fcs_function name="{PROP_HINGE_MOMENT}">
+      <description>M_h = q S_ref dCd(deployment, Mach) lever (sim.rocket.Servo)</description>
+      <function>
+        <product>
+          <property>{PROP_QBAR_PA}</property>
+          <value>{rocket.reference_area_m2 * servo.hinge_lever_m!r}</value>
+{_brake_table(rocket, "          ")}
+        </product>
+      </function>
+    </fcs_function>
+    <fcs_function name="{PROP_OPENING_RATE}">
+      <description>rate = no-load rate (1 - M_h / M_stall), 0 when stalled</description>
+      <function>
+        <product>
+          <value>{ab.rate_limit_per_s!r}</value>
+          <max>
+            <value>0.0</value>
+            <difference>
+              <value>1.0</value>
+              <quotient><property>{PROP_HINGE_MOMENT}</property><value>{servo.stall_torque_nm!r}</value></quotient>
+            </difference>
+          </max>
+        </product>
+      </function>
+    </fcs_function>"""
+        rate = (f"\n      <rate_limit sense=\"incr\"> {PROP_OPENING_RATE} </rate_limit>"
+                f"\n      <rate_limit sense=\"decr\"> {ab.rate_limit_per_s} </rate_limit>")
+        backlash = f"\n      <hysteresis_width> {servo.backlash!r} </hysteresis_width>" if servo.backlash > 0 else ""
     return f"""<?xml version="1.0"?>
 <!-- {GENERATED_NOTE} -->
 <system name="airbrake">
   <!-- Airbrake actuator: normalised command 0..1 -> position, lag then rate limit -->
   <property value="0"> {PROP_BRAKE_CMD} </property>
-  <channel name="airbrake">
+  <channel name="airbrake">{functions}
     <actuator name="fcs/airbrake-actuator">
-      <input> {PROP_BRAKE_CMD} </input>{lag}
-      <rate_limit> {ab.rate_limit_per_s} </rate_limit>
+      <input> {PROP_BRAKE_CMD} </input>{lag}{rate}{backlash}
       <clipto><min> 0 </min><max> 1 </max></clipto>
       <output> {PROP_BRAKE_POS} </output>
     </actuator>

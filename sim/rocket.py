@@ -51,13 +51,38 @@ class Motor:
 
 
 @dataclass(frozen=True)
+class Servo:
+    """The airbrake's servo against the flaps' hinge moment ([airbrakes.servo]).
+
+    Hinge moment, from the flaps' drag increment acting at an effective lever arm at the servo:
+        M_h = q S_ref dCd(deployment, Mach) lever                                     [N m]
+    A DC servo's torque-speed line: opening against M_h it moves at
+        rate = no_load_rate (1 - M_h / M_stall), 0 from M_stall on (stalled);
+    closing, the load helps: the no-load rate (CHOICE: conservative). Backlash is JSBSim's
+    actuator hysteresis: a reversal first crosses `backlash` of free play."""
+
+    stall_torque_nm: float
+    hinge_lever_m: float
+    backlash: float = 0.0
+
+    def hinge_moment_nm(self, qbar_pa, delta_cd, reference_area_m2: float):
+        return qbar_pa * reference_area_m2 * delta_cd * self.hinge_lever_m
+
+    def opening_rate_per_s(self, no_load_rate_per_s: float, hinge_moment_nm):
+        import numpy as np
+
+        return no_load_rate_per_s * np.maximum(0.0, 1.0 - np.asarray(hinge_moment_nm) / self.stall_torque_nm)
+
+
+@dataclass(frozen=True)
 class Airbrakes:
     location_m: float
-    rate_limit_per_s: float
+    rate_limit_per_s: float                  # the no-load rate with a servo
     lag_time_constant_s: float
     deployment: tuple[float, ...]
     mach: tuple[float, ...]
     delta_cd: tuple[tuple[float, ...], ...]  # [deployment][mach]
+    servo: Servo | None = None               # None: a constant rate limit
 
     def delta_cd_at(self, deployment: float, mach: float) -> float:
         """Bilinear interpolation, clamped at the table edges (as JSBSim's FGTable does)."""
@@ -337,6 +362,13 @@ def load_rocket(path: Path) -> Rocket:
         raise b.error("delta_cd", "first row (deployment 0) must be all zero: stowed brakes add no drag")
     if any(v < 0 for row in table for v in row):
         raise b.error("delta_cd", "must not be negative")
+    servo = None
+    if b.has("servo"):
+        sv = b.section("servo")
+        servo = Servo(stall_torque_nm=sv.number("stall_torque_nm", positive=True, maximum=1000.0),
+                      hinge_lever_m=sv.number("hinge_lever_m", positive=True, maximum=1.0),
+                      backlash=sv.number("backlash", minimum=0.0, maximum=0.2, default=0.0))
+        sv.finish()
     airbrakes = Airbrakes(
         location_m=b.number("location_m", minimum=0.0, maximum=length),
         rate_limit_per_s=b.number("rate_limit_per_s", positive=True),
@@ -344,6 +376,7 @@ def load_rocket(path: Path) -> Rocket:
         deployment=tuple(deployment),
         mach=tuple(brake_mach),
         delta_cd=tuple(tuple(row) for row in table),
+        servo=servo,
     )
     b.finish()
 

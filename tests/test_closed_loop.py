@@ -126,7 +126,7 @@ def test_predictors_against_jsbsim_along_the_coast(flights, tell):
     assert max(abs(e) for e in errors["rk4"]) < 5.0
     assert max(abs(e) for e in errors["closed_form"]) < 40.0
     # and the RK4 prediction with brakes held open matches a flight with brakes held open
-    braked = flights("full_brakes")
+    braked = flights("full_brakes_constant_rate")      # fully open a second after burnout
     b = braked.columns
     i = int(np.argmin(np.abs(b["time_s"] - (braked.events["burnout_time_s"] + 1.0))))
     state = FlightState(float(b["altitude_agl_m"][i]), float(-b["v_down_mps"][i]),

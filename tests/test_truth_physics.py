@@ -194,7 +194,11 @@ def test_full_brakes_from_burnout_lower_the_official_apogee_by_15_percent(tell, 
 
 
 def test_airbrake_actuator_never_exceeds_its_rate_limit(tell, flights):
-    record = flights("full_brakes")
+    """The actuator without a servo (a constant rate limit; the servo's loaded rate is checked in
+    tests/test_airbrake_travel.py); with it, never above the no-load rate either."""
+    servo = flights("full_brakes").columns["airbrake_pos"]
+    assert np.max(np.abs(np.diff(servo))) / 0.001 <= tell.airbrakes.rate_limit_per_s * (1 + 1e-9)
+    record = flights("full_brakes_constant_rate")
     c = record.columns
     rate = np.abs(np.diff(c["airbrake_pos"])) / record.dt_s
     assert rate.max() <= tell.airbrakes.rate_limit_per_s * (1 + 1e-9)

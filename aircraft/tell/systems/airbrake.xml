@@ -4,10 +4,48 @@
   <!-- Airbrake actuator: normalised command 0..1 -> position, lag then rate limit -->
   <property value="0"> fcs/airbrake-cmd-norm </property>
   <channel name="airbrake">
+    <fcs_function name="fcs/airbrake-hinge-moment-nm">
+      <description>M_h = q S_ref dCd(deployment, Mach) lever (sim.rocket.Servo)</description>
+      <function>
+        <product>
+          <property>tellsim/aero/qbar-pa</property>
+          <value>0.00035342917352885176</value>
+          <table>
+            <independentVar lookup="row">fcs/airbrake-pos-norm</independentVar>
+            <independentVar lookup="column">tellsim/aero/mach</independentVar>
+            <tableData>
+                  0.000    0.300    0.500    0.700    0.800    0.900    1.000    1.200
+              0.000  0.0000   0.0000   0.0000   0.0000   0.0000   0.0000   0.0000   0.0000
+              0.250  0.1600   0.1550   0.1500   0.1430   0.1400   0.1450   0.1600   0.1650
+              0.500  0.3200   0.3100   0.3000   0.2850   0.2800   0.2900   0.3200   0.3300
+              0.750  0.4700   0.4550   0.4400   0.4200   0.4100   0.4250   0.4700   0.4850
+              1.000  0.6200   0.6000   0.5800   0.5500   0.5400   0.5600   0.6200   0.6400
+            </tableData>
+          </table>
+        </product>
+      </function>
+    </fcs_function>
+    <fcs_function name="fcs/airbrake-opening-rate">
+      <description>rate = no-load rate (1 - M_h / M_stall), 0 when stalled</description>
+      <function>
+        <product>
+          <value>2.0</value>
+          <max>
+            <value>0.0</value>
+            <difference>
+              <value>1.0</value>
+              <quotient><property>fcs/airbrake-hinge-moment-nm</property><value>4.0</value></quotient>
+            </difference>
+          </max>
+        </product>
+      </function>
+    </fcs_function>
     <actuator name="fcs/airbrake-actuator">
       <input> fcs/airbrake-cmd-norm </input>
       <lag> 50.000000 </lag>  <!-- C/(s+C), tau = 0.02 s -->
-      <rate_limit> 2.0 </rate_limit>
+      <rate_limit sense="incr"> fcs/airbrake-opening-rate </rate_limit>
+      <rate_limit sense="decr"> 2.0 </rate_limit>
+      <hysteresis_width> 0.004 </hysteresis_width>
       <clipto><min> 0 </min><max> 1 </max></clipto>
       <output> fcs/airbrake-pos-norm </output>
     </actuator>
