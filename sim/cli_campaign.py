@@ -37,6 +37,8 @@ def add_tune_command(sub, helpers) -> None:
     tn.add_argument("--max-evaluations", type=helpers["positive_int"], default=30)
     tn.add_argument("--quantile", type=helpers["percentile"], default=None,
                     help="maximise this percentile (0-100) instead of the mean")
+    tn.add_argument("--travel-weight", type=helpers["non_negative"], default=0.0, metavar="POINTS_PER_STROKE",
+                    help="subtract this many points per stroke of mean airbrake travel (the servo's wear; default 0)")
     tn.add_argument("--out", type=Path, default=Path("runs/tune"))
     _add_campaign_arguments(tn, helpers)
 
@@ -86,11 +88,14 @@ def run_tune(args) -> int:
         print(f"  evaluation {n:3d}: {score:7.2f} points  ({shown})", flush=True)
 
     print(f"tuning {spec.estimator} + {spec.controller} on {args.train} flights, held out {args.holdout}")
-    result = tune(spec, train, holdout, args.out / "work", args.workers, args.max_evaluations, args.quantile, progress)
+    result = tune(spec, train, holdout, args.out / "work", args.workers, args.max_evaluations, args.quantile, progress,
+                  args.travel_weight)
     estimator_file = args.out / "estimator_tuned.toml"
     estimator_file.write_text(estimator_config_text(spec.estimator, result.parameters))
     (args.out / "tuned.toml").write_text(run_config_text(spec, estimator_file, result.parameters))
     what = f"{args.quantile:g}th percentile" if args.quantile is not None else "mean"
+    if args.travel_weight:
+        what += f" less {args.travel_weight:g} per stroke of mean airbrake travel"
     report = [f"# Co-tuning: {spec.estimator} + {spec.controller}, {what} points", "",
               f"{args.train} training flights (indices 0-{args.train - 1}), {args.holdout} held out, seed {args.seed}, "
               f"{result.evaluations} evaluations.", "",

@@ -6,9 +6,12 @@ Parameters (a vector, searched in log space where they are scales):
     jerk_scale      the jerk process-noise density, every phase, x this      (estimator Q)
     lapse_rate      the lapse rate the estimator assumes (K/m)               (estimator model)
     mach_limit      brakes closed above this estimated Mach                  (controller)
+    hold_deadband   the predictive controller's hold deadband (m)            (controller)
     kp, ki          PID gains, when the controller is the PID                (controller)
 
-Objective: the mean points (or a quantile) over a fixed training set of dispersed flights:
+Objective: the mean points (or a quantile), less `travel_weight` points per stroke of the
+airbrake's mean travel (the servo's wear, at a weight the team states), over a fixed training
+set of dispersed flights:
 common random numbers, so every candidate meets the same launch days. scipy.optimize.minimize
 (Nelder-Mead, bounded by clipping) searches; the result is then flown on a held-out set of
 other flight indices, next to the untuned default.
@@ -39,7 +42,8 @@ class TuneResult:
 
 
 def _names(controller: str) -> list[str]:
-    return ["baro_scale", "jerk_scale", "lapse_rate", "mach_limit"] + (["kp", "ki"] if controller == "pid" else [])
+    extra = ["kp", "ki"] if controller == "pid" else ["hold_deadband"] if controller == "predictive" else []
+    return ["baro_scale", "jerk_scale", "lapse_rate", "mach_limit"] + extra
 
 
 def _decode(x: np.ndarray, names: list[str]) -> dict[str, float]:
@@ -49,6 +53,8 @@ def _decode(x: np.ndarray, names: list[str]) -> dict[str, float]:
             out[name] = float(np.clip(value, 0.4, 0.95))
         elif name == "lapse_rate":
             out[name] = float(np.clip(value, 0.0, 0.0095))
+        elif name == "hold_deadband":
+            out[name] = float(np.clip(value, 0.0, 5.0))
         else:
             out[name] = float(math.exp(np.clip(value, -5.0, 5.0)))
     return out
@@ -73,23 +79,31 @@ def run_config_text(spec: CampaignSpec, estimator_file: Path, params: dict[str, 
     lines = ["# tuned by `tellsim tune`: fly it with `tellsim fly --config THIS_FILE`", "[fly]",
              f'estimator = "{spec.estimator}"', f'estimator_config = "{estimator_file.name}"',
              f'controller = "{spec.controller}"', f"mach_limit = {params['mach_limit']:.4f}"]
+    if "hold_deadband" in params:
+        lines.append(f"hold_deadband = {params['hold_deadband']:.3f}")
     if "kp" in params:
         lines += [f"# PID gains: kp = {params['kp']:.6g} /m, ki = {params['ki']:.6g} /(m s) (campaign option)"]
     return "\n".join(lines) + "\n"
 
 
-def _score(spec: CampaignSpec, indices: list[int], workers: int, quantile: float | None) -> float:
+def _score(spec: CampaignSpec, indices: list[int], workers: int, quantile: float | None,
+           travel_weight: float = 0.0) -> float:
     rows = list(run_campaign(spec, indices, workers=workers))
     points = numeric(rows, "points")
     points = np.where(np.isfinite(points), points, 0.0)      # a failed flight scores nothing
-    return float(np.percentile(points, quantile) if quantile is not None else np.mean(points))
+    score = float(np.percentile(points, quantile) if quantile is not None else np.mean(points))
+    if travel_weight:
+        travel = numeric(rows, "brake_travel_strokes")
+        score -= travel_weight * float(np.nanmean(travel)) if np.isfinite(travel).any() else 0.0
+    return score
 
 
 def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Path, workers: int = 1,
-         max_evaluations: int = 30, quantile: float | None = None, progress=None) -> TuneResult:
+         max_evaluations: int = 30, quantile: float | None = None, progress=None,
+         travel_weight: float = 0.0) -> TuneResult:
     names = _names(spec.controller)
-    x0 = np.array([0.0, 0.0, 0.0065, spec.mach_limit]
-                  + ([math.log(0.01), math.log(0.002)] if spec.controller == "pid" else []))
+    extra = {"pid": [math.log(0.01), math.log(0.002)], "predictive": [spec.hold_deadband_m]}.get(spec.controller, [])
+    x0 = np.array([0.0, 0.0, spec.dispersions.mean_day()[2], spec.mach_limit] + extra)
     work_dir.mkdir(parents=True, exist_ok=True)
     cache: dict[tuple, float] = {}
     count = 0
@@ -99,7 +113,8 @@ def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Pat
         path.write_text(estimator_config_text(spec.estimator, params))
         return replace(spec, estimator_config_path=str(path), mach_limit=params["mach_limit"], with_oracle=False,
                        label=f"tune-{tag}", kp_per_m=params.get("kp", spec.kp_per_m),
-                       ki_per_m_s=params.get("ki", spec.ki_per_m_s))
+                       ki_per_m_s=params.get("ki", spec.ki_per_m_s),
+                       hold_deadband_m=params.get("hold_deadband", spec.hold_deadband_m))
 
     def objective(x: np.ndarray) -> float:
         nonlocal count
@@ -107,7 +122,7 @@ def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Pat
         key = tuple(round(v, 6) for v in params.values())
         if key not in cache:
             count += 1
-            cache[key] = _score(candidate(params, "trial"), train, workers, quantile)
+            cache[key] = _score(candidate(params, "trial"), train, workers, quantile, travel_weight)
             if progress is not None:
                 progress(count, params, cache[key])
         return -cache[key]
@@ -121,12 +136,14 @@ def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Pat
     train_tuned = -objective(result.x)
     if train_tuned < train_default:
         best, train_tuned = default_params, train_default
-    holdout_default = _score(candidate(default_params, "default"), holdout, workers, quantile)
-    holdout_tuned = _score(candidate(best, "tuned"), holdout, workers, quantile)
+    holdout_default = _score(candidate(default_params, "default"), holdout, workers, quantile, travel_weight)
+    holdout_tuned = _score(candidate(best, "tuned"), holdout, workers, quantile, travel_weight)
     return TuneResult(best, train_default, train_tuned, holdout_default, holdout_tuned, count)
 
 
 def _simplex(x0: np.ndarray) -> np.ndarray:
     """Steps of a factor 2 in the scales, 0.001 K/m in the lapse rate, 0.05 in the Mach limit."""
     steps = np.array([math.log(2.0), math.log(2.0), 0.001, 0.05] + [math.log(2.0)] * (len(x0) - 4))
+    if len(x0) == 5:                 # the predictive controller's hold deadband: 0.5 m
+        steps[4] = 0.5
     return np.vstack([x0] + [x0 + np.eye(len(x0))[i] * steps[i] for i in range(len(x0))])

@@ -112,3 +112,13 @@ def test_a_servo_too_weak_for_the_hinge_moment_stalls_and_costs_points(tell):
     assert nominal["brake_stalled_s"] == 0.0 and nominal["brake_peak_hinge_to_stall"] < 1.0
     assert weak_s["apogee_official_agl_m"] > nominal["apogee_official_agl_m"] + 5.0
     assert weak_s["points"] < nominal["points"] - 2.0
+
+
+def test_tune_trades_points_against_travel_at_the_stated_weight(monkeypatch):
+    from sim import tuning
+
+    rows = [{"points": "349.0", "brake_travel_strokes": "1.0"}, {"points": "347.0", "brake_travel_strokes": "3.0"}]
+    monkeypatch.setattr(tuning, "run_campaign", lambda *args, **kwargs: rows)
+    assert tuning._score(None, [0, 1], 1, None) == pytest.approx(348.0)
+    assert tuning._score(None, [0, 1], 1, None, travel_weight=0.5) == pytest.approx(348.0 - 0.5 * 2.0)
+    assert "hold_deadband" in tuning._names("predictive") and "hold_deadband" not in tuning._names("pid")
