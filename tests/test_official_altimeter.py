@@ -215,11 +215,12 @@ def _tellsim(*args):
 
 def test_scoring_geometric_on_the_old_design_and_day_reproduces_the_geometric_era(tmp_path):
     """The README's figures before the official altimeter (3048.5 m, 349.8 points, unbraked
-    3270.6 m, oracle 349.9) from the old design on an ISA day, scored and aimed geometric."""
+    3270.6 m, oracle 349.9) from the old design on an ISA day, scored and aimed geometric, the
+    controller without its hold rules (issue 21)."""
     import json
 
     result = _tellsim("fly", "--rocket", ROOT / "tests/data/tell_geometric_era.toml", "--isa", "--scoring",
-                      "geometric", "--no-plots", "--out", tmp_path / "old")
+                      "geometric", "--hold-deadband", "0", "--hold-authority", "0", "--no-plots", "--out", tmp_path / "old")
     assert result.returncode == 0, result.stderr
     s = json.loads((tmp_path / "old" / "summary.json").read_text())
     assert s["scoring"] == "geometric"
