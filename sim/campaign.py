@@ -36,7 +36,13 @@ ROW_KEYS = ("index", "status", "error", "wind_speed_mps", "wind_from_deg", "wind
             "apogee_oracle_official_agl_m", "points_oracle", "points_lost_to_estimation", "apogee_unbraked_agl_m",
             "apogee_unbraked_official_agl_m", "points_unbraked", "alt_rms_error_m", "alt_max_error_m",
             "vel_rms_error_mps", "official_prediction_error_at_retract_m", "brake_travel_strokes", "brake_reversals",
-            "brake_time_at_rate_limit_s", "brake_peak_hinge_to_stall", "brake_stalled_s", "wall_time_s")
+            "brake_time_at_rate_limit_s", "brake_peak_hinge_to_stall", "brake_stalled_s", "recovered",
+            "recovery_problems", "drogue_fired_by", "drogue_after_apogee_s", "drogue_opening_speed_mps",
+            "main_height_error_m", "drogue_peak_load_n", "main_peak_load_n", "landing_north_m", "landing_east_m",
+            "drift_m", "descent_time_s", "wall_time_s")
+RECOVERY_KEYS = ("recovered", "recovery_problems", "drogue_fired_by", "drogue_after_apogee_s", "drogue_opening_speed_mps",
+                 "main_height_error_m", "drogue_peak_load_n", "main_peak_load_n", "landing_north_m", "landing_east_m",
+                 "drift_m", "descent_time_s")
 
 
 @dataclass(frozen=True)
@@ -93,7 +99,9 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
     from airbrake.controllers import ControllerConfig
     from sim.altimeter_products import load_product, product_path
     from sim.actuator_metrics import actuator_metrics
+    from airbrake.model import normal_gravity
     from sim.closed_loop import predictor_errors
+    from sim.recovery import fly_recovery
     from sim.dispersions import day_atmosphere
     from sim.estimation import estimate_metrics
     from sim.flight_computer import estimator_configuration, vehicle_model
@@ -151,6 +159,10 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                                     vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
         result = fly(files.jsbsim_root, files.model_name, scenario, "closed", suite, p.sensor_seed, setup)
         geometric, official, apogee = scored(result)
+        if rocket.recovery is not None:
+            _, figures = fly_recovery(result, truth, scenario, normal_gravity(rocket.launch.latitude_deg,
+                                                                              rocket.launch.elevation_m))
+            out.update({key: figures[key] for key in RECOVERY_KEYS})
         out.update({"apogee_agl_m": geometric, "apogee_official_agl_m": official, "apogee_error_m": apogee - target,
                     "points": apogee_points(apogee, target), "points_official": apogee_points(official, target),
                     "points_geometric": apogee_points(geometric, target),

@@ -218,6 +218,8 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--pad-time", type=_non_negative, default=1.0, metavar="S",
                      help="time on the pad before ignition (default 1 s)")
     fly.add_argument("--seed", type=_seed, default=1, help="random seed (turbulence) (default 1)")
+    fly.add_argument("--fail-drogue", action="store_true",
+                     help="the drogue fires but does not open (a recovery fault): the flight is not recovered")
     fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
 
     fit = sub.add_parser("fit-noise", help="fit per-phase AR noise models from a real flight log")
@@ -351,6 +353,16 @@ def _fly(args) -> int:
                   "flying a fresh build. Run 'tellsim build' to update them.")
         record = fly_truth(files.jsbsim_root, files.model_name, scenario, policy)
     official = official_reading(record, rocket, atmosphere, args.seed, args.altimeter_product, args.transients)
+    descent = recovery = None
+    if rocket.recovery is not None:       # an ideal altimeter fires the charges in these modes
+        from types import SimpleNamespace
+
+        from airbrake.model import normal_gravity
+        from sim.recovery import fly_recovery
+
+        descent, recovery = fly_recovery(SimpleNamespace(record=record, estimate=None, air=None), rocket, scenario,
+                                         normal_gravity(rocket.launch.latitude_deg, rocket.launch.elevation_m),
+                                         not args.fail_drogue)
     samples, faults = {}, {}
     if suite is not None:
         from sim.sensors.sampling import realised_faults, sample_suite
@@ -370,6 +382,8 @@ def _fly(args) -> int:
     wall_s = time.perf_counter() - started
 
     summary = truth_summary(record, rocket, official, args.scoring)
+    if recovery is not None:
+        summary["recovery"] = recovery
     summary.update({
         "mode": args.mode,
         "brakes_from_burnout": args.brakes,
@@ -406,6 +420,8 @@ def _fly(args) -> int:
         write_json(staging / "summary.json", summary)
         write_columns_csv(staging / "truth.csv", record.columns)
         write_columns_csv(staging / "altimeter.csv", official.samples)
+        if descent is not None:
+            write_columns_csv(staging / "descent.csv", descent.columns)
         if samples:
             (staging / "sensors").mkdir()
             for sensor_id, columns in samples.items():
@@ -414,7 +430,7 @@ def _fly(args) -> int:
             from sim.plots import plot_ground_track, plot_truth_overview    # matplotlib: only to draw
 
             plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m, official)
-            plot_ground_track(record, staging / "ground_track.png", title)
+            plot_ground_track(record, staging / "ground_track.png", title, descent)
             if suite is not None:
                 _plot_sensors(suite, samples, record, staging / "sensors", args.seed)
             if estimate is not None:
@@ -428,6 +444,7 @@ def _fly(args) -> int:
     print(f"{rocket.name}: {args.mode} flight"
           + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else ""))
     _print_apogee(summary)
+    _print_recovery(summary)
     print(f"  rail exit   {summary['rail_exit_speed_mps']:8.1f} m/s at {summary['rail_exit_time_s']:.3f} s")
     print(f"  burnout     {summary['burnout_time_s']:8.3f} s at {summary['burnout_altitude_agl_m']:.0f} m, "
           f"max Mach {summary['max_mach']:.3f}")
@@ -493,9 +510,12 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
         results = closed_loop_flights(rocket, scenario, suite, args.seed, setup, args.mode, args.impulse_scale,
                                       args.drag_scale, compare=not args.no_compare,
                                       observer=telemetry["observer"] if telemetry else None,
-                                      altimeter_product=args.altimeter_product, ejection_transients=args.transients)
+                                      altimeter_product=args.altimeter_product, ejection_transients=args.transients,
+                                      drogue_works=not args.fail_drogue)
         if telemetry:
             main_flight = results[args.mode]
+            if main_flight.descent is not None:
+                telemetry["observer"].descent(main_flight.descent, float(main_flight.record.columns["time_s"][-1]))
             telemetry["observer"].finish(main_flight.official,
                                          float(np.max(main_flight.record.columns["altitude_agl_m"])),
                                          float(main_flight.record.columns["time_s"][-1]))
@@ -520,6 +540,8 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
         write_json(staging / "summary.json", summary)
         write_columns_csv(staging / "truth.csv", main.record.columns)
         write_columns_csv(staging / "altimeter.csv", main.official.samples)
+        if main.descent is not None:
+            write_columns_csv(staging / "descent.csv", main.descent.columns)
         write_columns_csv(staging / "estimate.csv", main.estimate.columns)
         write_columns_csv(staging / "control.csv", {f"{k}" if k != "state" else "state_code": v
                                                      for k, v in main.control.items()})
@@ -533,7 +555,7 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
             plot_closed_loop(results, args.mode, staging / "closed_loop.png", title, rocket.target_apogee_agl_m,
                              args.scoring)
             plot_truth_overview(main.record, staging / "flight.png", title, rocket.target_apogee_agl_m, main.official)
-            plot_ground_track(main.record, staging / "ground_track.png", title)
+            plot_ground_track(main.record, staging / "ground_track.png", title, main.descent)
         if telemetry and args.mavlink:
             shutil.copyfile(telemetry["path"], staging / "flight.tlog")
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
@@ -544,6 +566,7 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
             print(f"  tlog        {telemetry['packets']} packets -> {args.tlog}")
     print(f"{rocket.name}: {args.mode} loop, controller {args.controller}, estimator {estimator_config.name}")
     _print_apogee(summary)
+    _print_recovery(summary)
     scale = "official" if args.scoring == "official" else "geometric"
     for name in ("unbraked", "oracle"):
         if f"points_{name}" not in summary:
@@ -570,6 +593,16 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
             print(f"  mavlink     streamed live to {args.mavlink}: sent {report.sent}, failed {report.failed}, "
                   f"answered {report.answered} requests")
     return 0
+
+
+def _print_recovery(summary: dict) -> None:
+    r = summary.get("recovery")
+    if not r:
+        return
+    verdict = "recovered" if r["recovered"] else f"NOT recovered: {r['recovery_problems']}"
+    print(f"  recovery    drogue at {r['drogue_fire_s']:.2f} s ({r['drogue_fired_by']}, {r['drogue_after_apogee_s']:+.2f} s "
+          f"after apogee, {r['drogue_opening_speed_mps']:.0f} m/s), main at {r['main_fire_height_agl_m']:.0f} m "
+          f"({r['main_fired_by']}); landed {r['drift_m']:.0f} m from the pad after {r['descent_time_s']:.0f} s: {verdict}")
 
 
 def _check_output_file(path: Path, option: str) -> None:

@@ -331,6 +331,18 @@ def summary_figures(rows: list[dict]) -> dict:
             values = numeric(ok, key)
             if np.isfinite(values).any():
                 out[key] = {"median": float(np.nanmedian(values)), "p95": float(np.nanpercentile(values, 95))}
+        recovered = [r.get("recovered", "") for r in ok]
+        if any(recovered):
+            drift = numeric(ok, "drift_m")
+            problems: dict[str, int] = {}
+            for r in ok:
+                for p in filter(None, (r.get("recovery_problems") or "").split("; ")):
+                    key = p.split(" at ")[0].split(" (")[0]
+                    problems[key] = problems.get(key, 0) + 1
+            out["recovered"] = {"flights": sum(v == "True" for v in recovered), "of": len(ok),
+                                "drift_median_m": float(np.nanmedian(drift)),
+                                "drift_p95_m": float(np.nanpercentile(drift, 95)),
+                                "problems": sorted(problems.items(), key=lambda kv: -kv[1])}
         ratio = numeric(ok, "apogee_official_agl_m") / numeric(ok, "apogee_agl_m")
         if np.isfinite(ratio).any():
             out["official_to_geometric_ratio"] = {"mean": float(np.nanmean(ratio)), "std": float(np.nanstd(ratio)),
@@ -391,6 +403,12 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
         t, r = figures["brake_travel_strokes"], figures["brake_reversals"]
         lines += ["", f"Airbrake: travel median {t['median']:.2f} strokes (95th percentile {t['p95']:.2f}), "
                       f"reversals median {r['median']:.0f} (95th percentile {r['p95']:.0f})."]
+    if "recovered" in figures:
+        r = figures["recovered"]
+        lines += ["", f"Recovery: {r['flights']} of {r['of']} flights recovered; drift median {r['drift_median_m']:.0f} m "
+                      f"(95th percentile {r['drift_p95_m']:.0f} m); landing ellipses in landing.png and landing.kml."]
+        if r.get("problems"):
+            lines += [f"- {n} x {p}" for p, n in r["problems"]]
     if "official_to_geometric_ratio" in figures:
         r = figures["official_to_geometric_ratio"]
         lines += ["", f"Official reading / geometric apogee: mean {r['mean']:.4f}, std {r['std']:.4f}, "
@@ -413,6 +431,8 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
     write_atomically(out / "summary.json", json.dumps(figures, indent=2, allow_nan=False) + "\n")
     if not args.no_plots and figures.get("flights", 0) - figures.get("failed", 0) > 1:
         plot_campaign(rows, out / "campaign.png", f"campaign {spec.label}: {figures['flights']} flights")
+    if "recovered" in figures:
+        _landing_outputs(rows, out, spec, args.no_plots)
     if "mean_points" not in figures:
         print(f"  {spec.label}: no flight finished; {figures['failed']} failed -> {out}/report.md")
         return
@@ -421,6 +441,29 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
           + (f"; lost to estimation {figures['mean_points_lost_to_estimation']:.2f}"
              if "mean_points_lost_to_estimation" in figures else "")
           + f"; {figures['failed']} failed -> {out}/report.md")
+
+
+def _landing_outputs(rows: list[dict], out: Path, spec, no_plots: bool) -> None:
+    """landing.kml (always: it is a briefing document) and landing.png of the recorded landings."""
+    import numpy as np
+
+    from sim.campaign import numeric
+    from sim.campaign_store import write_atomically
+    from sim.landing import landing_kml, plot_landings
+    from sim.rocket import load_rocket
+
+    ok = [r for r in rows if r["status"] == "ok" and r.get("landing_north_m", "") != ""]
+    if not ok:
+        return
+    rocket = load_rocket(Path(spec.rocket_path))
+    north, east = numeric(ok, "landing_north_m"), numeric(ok, "landing_east_m")
+    recovered = np.array([r.get("recovered") == "True" for r in ok])
+    radius = rocket.recovery.range_radius_m if rocket.recovery else None
+    title = f"campaign {spec.label}: {len(ok)} landings, {recovered.sum()} recovered"
+    write_atomically(out / "landing.kml", landing_kml(north, east, rocket.launch.latitude_deg,
+                                                      rocket.launch.longitude_deg, title, radius))
+    if not no_plots:
+        plot_landings(north, east, out / "landing.png", title, radius, recovered)
 
 
 def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float, int]:

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from airbrake.aim import official_reading_m
+from airbrake.model import normal_gravity
 from sim.actuator_metrics import actuator_metrics
 from sim.estimation import estimate_metrics
 from sim.flight_summary import truth_summary
@@ -22,6 +23,7 @@ from sim.mismatch import true_rocket
 from sim.model_files import model_files
 from sim.rocket import Rocket
 from sim.official_altimeter import official_reading
+from sim.recovery import fly_recovery
 from sim.scoring import DEFAULT_SCORING, apogee_points, scored_apogee_m
 from sim.sensors.suite import SensorSuite
 from sim.truth import TruthScenario
@@ -30,7 +32,8 @@ from sim.truth import TruthScenario
 def closed_loop_flights(rocket: Rocket, scenario: TruthScenario, suite: SensorSuite, seed: int,
                         setup: FlightComputerSetup, mode: str = "closed", impulse_scale: float = 1.0,
                         drag_scale: float = 1.0, compare: bool = True, observer=None,
-                        altimeter_product=None, ejection_transients: bool | None = None) -> dict[str, LoopResult]:
+                        altimeter_product=None, ejection_transients: bool | None = None,
+                        drogue_works: bool = True) -> dict[str, LoopResult]:
     """observer (telemetry) watches the main flight only. Each flight's official altimeter reading
     (sim.official_altimeter; `altimeter_product` and `ejection_transients` override the rocket
     file's) is in its LoopResult.official, on the same noise for all three flights."""
@@ -45,6 +48,11 @@ def closed_loop_flights(rocket: Rocket, scenario: TruthScenario, suite: SensorSu
     for result in results.values():
         result.official = official_reading(result.record, rocket, scenario.atmosphere, seed, altimeter_product,
                                            ejection_transients)
+    if rocket.recovery is not None:           # the main flight lands (sim.recovery), the twins stop at apogee
+        main = results[mode]
+        main.descent, main.recovery = fly_recovery(main, rocket, scenario,
+                                                   normal_gravity(rocket.launch.latitude_deg, rocket.launch.elevation_m),
+                                                   drogue_works)
     return results
 
 
@@ -81,6 +89,8 @@ def closed_loop_summary(results: dict[str, LoopResult], rocket: Rocket, mode: st
     summary["brakes_last_open_s"] = float(deployed[-1]) if len(deployed) else None
     summary.update(predictor_errors(main))
     summary.update(actuator_metrics(main.record, rocket))
+    if main.recovery is not None:
+        summary["recovery"] = main.recovery
     if main.estimate is not None:
         metrics = estimate_metrics(main.estimate, main.record)
         summary["estimator_metrics"] = {k: (v if math.isfinite(v) else None) for k, v in metrics.items()}

@@ -73,6 +73,8 @@ class LoopResult:
     # the flight computer's frame of the control record's heights: (p0_pa, t0_k, lapse_k_per_m,
     # pad_elevation_m) of its pad calibration and air model (the oracle's: the true air at the pad)
     air: tuple[float, float, float, float] | None = None
+    descent: object | None = None           # sim.descent.Descent, set by the caller (sim.recovery)
+    recovery: dict | None = None            # its figures (sim.recovery.fly_recovery)
 
 
 @dataclass

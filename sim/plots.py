@@ -92,14 +92,24 @@ def plot_truth_overview(record: TruthRecord, path: Path, title: str, target_agl_
     plt.close(fig)
 
 
-def plot_ground_track(record: TruthRecord, path: Path, title: str) -> None:
+def plot_ground_track(record: TruthRecord, path: Path, title: str, descent=None) -> None:
+    """The climb (and, with a sim.descent.Descent, the descent to the landing point) from above
+    and from the side."""
     c = record.columns
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.5))
     fig.suptitle(title, fontsize=12)
-    ax1.plot(c["east_m"], c["north_m"])
+    ax1.plot(c["east_m"], c["north_m"], label="climb")
     ax1.plot(0, 0, "k^", label="pad")
     i = record.apogee_index
     ax1.plot(c["east_m"][i], c["north_m"][i], "o", color="tab:green", label="apogee")
+    if descent is not None:
+        d = descent.columns
+        ax1.plot(d["east_m"], d["north_m"], color="tab:orange", lw=1.0, label="descent")
+        ax1.plot(descent.landing_east_m, descent.landing_north_m, "X", color="tab:red", ms=9,
+                 label=f"landing, {descent.drift_m:.0f} m from the pad")
+        downrange_d = np.hypot(d["north_m"], d["east_m"])
+        ax2.plot(downrange_d, d["altitude_agl_m"], color="tab:orange", lw=1.0)
+        ax2.plot(np.hypot(descent.landing_north_m, descent.landing_east_m), 0.0, "X", color="tab:red", ms=9)
     wn, we = c["wind_north_mps"][0], c["wind_east_mps"][0]
     if np.hypot(wn, we) > 0.1:
         span = max(np.ptp(c["east_m"]), np.ptp(c["north_m"]), 50.0)

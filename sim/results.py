@@ -24,7 +24,7 @@ from sim.errors import TellsimError
 
 
 # what a `tellsim fly` result directory may hold (an earlier run is replaced whole)
-FLY_RESULT_NAMES = frozenset({"summary.json", "truth.csv", "altimeter.csv", "estimate.csv", "control.csv", "sensors",
+FLY_RESULT_NAMES = frozenset({"summary.json", "truth.csv", "altimeter.csv", "descent.csv", "estimate.csv", "control.csv", "sensors",
                     "flight.png", "ground_track.png", "closed_loop.png", "estimate.png", "flight.tlog"})
 
 
@@ -75,12 +75,24 @@ def staged_output(out_dir: Path, one_run: frozenset[str] | None = None) -> Itera
 
 
 def write_json(path: Path, data: dict) -> None:
+    """JSON of a summary; a number that is not finite (a figure the flight could not give, NaN)
+    is written as null: JSON has no NaN."""
     def default(value):
         if isinstance(value, (np.floating, np.integer)):
             return value.item()
         raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
-    Path(path).write_text(json.dumps(data, indent=2, default=default, allow_nan=False) + "\n")
+    Path(path).write_text(json.dumps(_finite_or_null(data), indent=2, default=default, allow_nan=False) + "\n")
+
+
+def _finite_or_null(value):
+    if isinstance(value, dict):
+        return {k: _finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_null(v) for v in value]
+    if isinstance(value, (float, np.floating)) and not np.isfinite(value):
+        return None
+    return value
 
 
 def write_columns_csv(path: Path, columns: dict[str, np.ndarray]) -> None:

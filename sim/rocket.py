@@ -154,6 +154,7 @@ class Rocket:
     airbrakes: Airbrakes
     launch: LaunchSite
     official_altimeter: OfficialAltimeterMount
+    recovery: "Recovery | None" = None       # sim.recovery: parachutes (None: the flight ends at apogee)
 
     @property
     def reference_area_m2(self) -> float:
@@ -391,6 +392,9 @@ def load_rocket(path: Path) -> Rocket:
     )
     la.finish()
     altimeter = _official_altimeter(doc, base, length, airframe_cg)
+    from sim.recovery import read_recovery
+
+    recovery = read_recovery(doc)
     doc.finish()
 
     rocket = Rocket(
@@ -400,7 +404,7 @@ def load_rocket(path: Path) -> Rocket:
         airframe_ixx_kgm2=ixx, airframe_iyy_kgm2=iyy, motor=motor,
         cd_mach=tuple(cd_mach), cd_power_off=tuple(cd_off), cd_power_on=cd_on,
         normal_force_slope_per_rad=cna, cp_m=cp, pitch_damping_cmq=cmq, roll_damping_clp=clp,
-        airbrakes=airbrakes, launch=launch, official_altimeter=altimeter,
+        airbrakes=airbrakes, launch=launch, official_altimeter=altimeter, recovery=recovery,
     )
     if rocket.static_margin_cal(prop_mass) <= 0:
         raise TellsimError(

@@ -457,7 +457,7 @@ def test_a_fly_in_another_mode_leaves_only_its_own_files(tmp_path):
     assert run("fly", "--no-plots", "--no-compare", "--out", out) == 0
     assert (out / "control.csv").exists() and (out / "sensors").is_dir()
     assert run("fly", "--mode", "truth", "--no-plots", "--out", out) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["altimeter.csv", "summary.json", "truth.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["altimeter.csv", "descent.csv", "summary.json", "truth.csv"]
 
 
 # -- 17. smaller gaps ---------------------------------------------------------------------------------------------

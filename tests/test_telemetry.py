@@ -197,10 +197,12 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
         got.append(msg)
     heartbeats = [m for m in got if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1]
     assert heartbeats and all(m.type == mavutil.mavlink.MAV_TYPE_ROCKET for m in heartbeats)
-    # about 1 Hz of simulation time: as many heartbeats as the flight lasted in seconds
+    # about 1 Hz of simulation time: as many heartbeats as the flight lasted in seconds, to touchdown
     truth = read_columns_csv(tmp_path / "live" / "truth.csv")
-    duration = truth["time_s"][-1] - truth["time_s"][0]
-    assert abs(len(heartbeats) - duration) <= 2.0
+    descent = read_columns_csv(tmp_path / "live" / "descent.csv")
+    duration = descent["time_s"][-1] - truth["time_s"][0]
+    assert abs(len(heartbeats) - duration) <= 3.0
+    assert heartbeats[-1].custom_mode == 4                      # landed
     estimate = read_columns_csv(tmp_path / "live" / "estimate.csv")
     peak = max(m.altitude_relative for m in got if m.get_type() == "ALTITUDE")
     assert peak == pytest.approx(estimate["h_m"].max(), abs=0.5)

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 import struct
 
+import numpy as np
+
 from pymavlink.dialects.v20 import common as mav
 
 from sim.telemetry.messages import EPOCH_UNIX_S, PHASES, TelemetryRates, _clamp, _i16, _i32, _u16
@@ -131,6 +133,45 @@ class LiveTelemetry:
             pressure, temp = (baro[0] / 100.0, baro[1] - 273.15) if baro is not None else (0.0, 0.0)
             self._send(ts, mav.MAVLink_highres_imu_message(int((ts - self.t0) * 1e6), *accel, *gyro, 0.0, 0.0, 0.0,
                                                            pressure, 0.0, 0.0, temp, 0b1110111111111))
+
+    def descent(self, descent, t_s: float) -> None:
+        """The descent to the landing (sim.descent.Descent): at 1 Hz a HEARTBEAT (phase descent,
+        then landed), GLOBAL_POSITION_INT and GPS_RAW_INT of the position (a GPS fix under
+        canopy), ALTITUDE; a STATUSTEXT at each deployment and at touchdown."""
+        if self.t0 is None:
+            return
+        from sim.landing import to_lat_lon
+
+        c = descent.columns
+        events = [(descent.drogue_fire_s, "drogue fired"), (descent.main_fire_s, "main fired"),
+                  (descent.touchdown_s, f"landed {descent.drift_m:.0f} m from the pad")]
+        said = set()
+        ts = self.next_slow                 # on the heartbeat's 1 Hz grid, where the flight left it
+        while ts <= descent.touchdown_s + 1.0:
+            k = min(int(np.searchsorted(c["time_s"], ts)), len(c["time_s"]) - 1)
+            for when, text in events:
+                if math.isfinite(when) and when <= ts and text not in said:
+                    said.add(text)
+                    self._send(max(when, self.t0), mav.MAVLink_statustext_message(mav.MAV_SEVERITY_NOTICE, text.encode()[:50]))
+            landed = ts >= descent.touchdown_s
+            h = 0.0 if landed else float(c["altitude_agl_m"][k])
+            lat, lon = to_lat_lon(float(c["north_m"][k]), float(c["east_m"][k]), self.lat, self.lon)
+            ms = self._ms(ts)
+            self._send(ts, mav.MAVLink_heartbeat_message(
+                mav.MAV_TYPE_ROCKET, mav.MAV_AUTOPILOT_GENERIC,
+                mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (0 if landed else mav.MAV_MODE_FLAG_SAFETY_ARMED),
+                PHASES["landed" if landed else "descent"], mav.MAV_STATE_STANDBY if landed else mav.MAV_STATE_ACTIVE, 3))
+            vz = 0.0 if landed else float(c["v_down_mps"][k])
+            self._send(ts, mav.MAVLink_global_position_int_message(
+                ms, _i32(float(lat) * 1e7), _i32(float(lon) * 1e7), _i32((self.elev + h) * 1000), _i32(h * 1000),
+                _i16(float(c["v_north_mps"][k]) * 100), _i16(float(c["v_east_mps"][k]) * 100), _i16(vz * 100), 65535))
+            self._send(ts, mav.MAVLink_gps_raw_int_message(int((ts - self.t0) * 1e6), 3, _i32(float(lat) * 1e7),
+                                                           _i32(float(lon) * 1e7), _i32((self.elev + h) * 1000), 120,
+                                                           200, 0, 65535, 12))
+            self._send(ts, mav.MAVLink_altitude_message(int((ts - self.t0) * 1e6), self.elev + h, self.elev + h, h, h,
+                                                        h, -1.0))
+            ts += 1.0
+        self.next_slow = ts
 
     def finish(self, official, geometric_apogee_m: float, t_s: float) -> None:
         """After the flight: the official altimeter's reading (the apogee the judges score) and the

@@ -19,6 +19,7 @@ in boost).
 | NAMED_VALUE_FLOAT    | `rate_hz`       | brake_cmd, brake_pos, apo_pred                               |
 | NAMED_VALUE_FLOAT    | once, at the end | apo_offic (the official altimeter's apogee), apo_geo (geometric) |
 | STATUSTEXT           | on each event   | lift-off, rail exit, burnout, brakes enabled, apogee (with its altitude) |
+| descent (1 Hz)       | after apogee    | HEARTBEAT (descent, landed), GLOBAL_POSITION_INT, GPS_RAW_INT, ALTITUDE; STATUSTEXT at the drogue, the main, touchdown |
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import math
 from dataclasses import dataclass
 
 EPOCH_UNIX_S = 1528977600.0      # 2018-06-14 12:00 UTC: Tell's Spaceport America Cup
-PHASES = {"pad": 0, "boost": 1, "coast": 2, "descent": 3}
+PHASES = {"pad": 0, "boost": 1, "coast": 2, "descent": 3, "landed": 4}
 
 
 @dataclass(frozen=True)

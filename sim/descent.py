@@ -1,0 +1,192 @@
+"""Descent under canopy: from the truth's last row (apogee) to touchdown, every flight lands.
+
+A point mass under gravity and drag, in the day's air and wind, integrated by RK4 at `DT_S`:
+
+    m dv/dt = m g(h) down - 1/2 rho(h) |v - w(h)| (v - w(h)) (CdS_body + CdS_canopy(t))
+
+- g(h): normal gravity at the pad, falling off as (r / (r + h))^2 (airbrake.model.normal_gravity);
+- rho(h): the day's barometric atmosphere (sim.atmosphere), the truth's own;
+- w(h): the steady wind profile (sim.wind.Wind; turbulence is not flown in descent);
+- CdS_body: the rocket tumbling, its axial Cd at low Mach times its reference area (CHOICE:
+  a tumbling body drags more; it only matters in the seconds before the drogue opens);
+- CdS_canopy(t): 0 until a canopy is fired, then rising linearly over its inflation time to its
+  CdS (the drogue's, then the main's, which replaces it: the drogue is usually cut away or
+  shadowed). The opening load is the peak of 1/2 rho V_air^2 CdS_canopy during the inflation.
+
+The canopies fire on the flight computer's events, decided before the descent is flown
+(sim.recovery): the drogue at its apogee detection or its backup timer, the main where its
+barometric height reaches the deploy altitude (converted to a true height) or on its timer.
+
+Why not JSBSim: a descent of two or three minutes at 1 kHz would cost seven times the climb,
+and nothing under canopy needs a 6-DOF body. The point mass at 20 Hz costs about a millisecond
+compiled (README); tests check it against the closed-form terminal velocity
+v_t = sqrt(2 m g / (rho CdS)) at each height.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+DT_S = 0.05                 # 20 Hz; the main's inflation (about a second) spans 20 steps
+MAX_DESCENT_S = 1800.0
+EARTH_RADIUS_M = 6371000.0
+GAS_R = 8.31446261815324
+AIR_M = 0.0289644
+G0 = 9.80665
+R_GEOPOTENTIAL_M = 6356766.0
+
+# rows of the descent kernel's output, per step
+(O_T, O_N, O_E, O_H, O_VN, O_VE, O_VD, O_CDS, O_LOAD, N_OUT) = range(10)
+
+
+@njit(cache=True, inline="always")
+def _density(h_agl, pad_msl, t_g, p_g, lapse):
+    """rho of sim.atmosphere.Atmosphere at a height above the pad (geopotential, |L| >= 1e-6)."""
+    h = pad_msl + h_agl
+    dh = R_GEOPOTENTIAL_M * h / (R_GEOPOTENTIAL_M + h) - R_GEOPOTENTIAL_M * pad_msl / (R_GEOPOTENTIAL_M + pad_msl)
+    t = t_g - lapse * dh
+    p = p_g * (t / t_g) ** (G0 * AIR_M / (GAS_R * lapse))
+    return p * AIR_M / (GAS_R * t)
+
+
+@njit(cache=True, inline="always")
+def _wind_speed(h, w_speed, w_ref, w_alpha):
+    """sim.wind.Wind.speed_at: V_ref (max(h, 1 m) / h_ref)^alpha."""
+    if w_alpha != 0.0 and w_speed != 0.0:
+        return w_speed * (max(h, 1.0) / w_ref) ** w_alpha
+    return w_speed
+
+
+@njit(cache=True, inline="always")
+def _accel(h, vn, ve, vd, cds, mass, g_pad, pad_msl, t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin):
+    """(dvn, dve, dvd)/dt: gravity down, drag against the air-relative velocity."""
+    speed = _wind_speed(h, w_speed, w_ref, w_alpha)
+    an, ae = vn - speed * w_cos, ve - speed * w_sin
+    v_air = math.sqrt(an * an + ae * ae + vd * vd)
+    rho = _density(h, pad_msl, t_g, p_g, lapse)
+    k = 0.5 * rho * v_air * cds / mass
+    ratio = EARTH_RADIUS_M / (EARTH_RADIUS_M + h)
+    return -k * an, -k * ae, g_pad * ratio * ratio - k * vd
+
+
+@njit(cache=True)
+def descent_kernel(state, mass, g_pad, pad_msl, t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin,
+                   cds_body, drogue_s, drogue_cds, drogue_inflation_s, main_height_m, main_time_s, main_cds,
+                   main_inflation_s, dt, max_steps):
+    """RK4 from state (t, north, east, height above pad, v_north, v_east, v_down) to touchdown.
+    The main fires at the first step below main_height_m or at main_time_s (after the drogue).
+    Returns (rows (N_OUT, n), main fire time or NaN)."""
+    out = np.empty((N_OUT, max_steps + 1))
+    t, n, e, h, vn, ve, vd = state[0], state[1], state[2], state[3], state[4], state[5], state[6]
+    main_fired = math.nan
+    k = 0
+    while True:
+        # the canopy now: the drogue from its firing, the main (replacing it) from its own
+        if math.isnan(main_fired) and t >= drogue_s and (h <= main_height_m or t >= main_time_s):
+            main_fired = t
+        if not math.isnan(main_fired):
+            cds = main_cds * min(1.0, (t - main_fired) / main_inflation_s)
+        elif t >= drogue_s:
+            cds = drogue_cds * min(1.0, (t - drogue_s) / drogue_inflation_s)
+        else:
+            cds = 0.0
+        wind_here = _wind_speed(h, w_speed, w_ref, w_alpha)
+        v2 = (vn - wind_here * w_cos) ** 2 + (ve - wind_here * w_sin) ** 2 + vd * vd
+        out[O_T, k], out[O_N, k], out[O_E, k], out[O_H, k] = t, n, e, h
+        out[O_VN, k], out[O_VE, k], out[O_VD, k], out[O_CDS, k] = vn, ve, vd, cds
+        out[O_LOAD, k] = 0.5 * _density(h, pad_msl, t_g, p_g, lapse) * v2 * cds
+        if h <= 0.0 or k == max_steps:
+            break
+        c = cds + cds_body
+        a1 = _accel(h, vn, ve, vd, c, mass, g_pad, pad_msl, t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin)
+        h2 = h - 0.5 * dt * vd
+        a2 = _accel(h2, vn + 0.5 * dt * a1[0], ve + 0.5 * dt * a1[1], vd + 0.5 * dt * a1[2], c, mass, g_pad, pad_msl,
+                    t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin)
+        h3 = h - 0.5 * dt * (vd + 0.5 * dt * a1[2])
+        a3 = _accel(h3, vn + 0.5 * dt * a2[0], ve + 0.5 * dt * a2[1], vd + 0.5 * dt * a2[2], c, mass, g_pad, pad_msl,
+                    t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin)
+        h4 = h - dt * (vd + 0.5 * dt * a2[2])
+        a4 = _accel(h4, vn + dt * a3[0], ve + dt * a3[1], vd + dt * a3[2], c, mass, g_pad, pad_msl,
+                    t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin)
+        n += dt * (vn + dt / 6.0 * (a1[0] + a2[0] + a3[0]))
+        e += dt * (ve + dt / 6.0 * (a1[1] + a2[1] + a3[1]))
+        h -= dt * (vd + dt / 6.0 * (a1[2] + a2[2] + a3[2]))
+        vn += dt / 6.0 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0])
+        ve += dt / 6.0 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1])
+        vd += dt / 6.0 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2])
+        t += dt
+        k += 1
+    return out[:, :k + 1], main_fired
+
+
+@dataclass
+class Descent:
+    """A flight's descent (times since ignition, heights above the pad), its events and loads."""
+
+    columns: dict[str, np.ndarray] = field(repr=False)
+    drogue_fire_s: float
+    main_fire_s: float
+    touchdown_s: float
+    landing_north_m: float
+    landing_east_m: float
+    drogue_opening_speed_mps: float       # air speed when the drogue fires
+    main_fire_height_m: float
+    drogue_peak_load_n: float
+    main_peak_load_n: float
+    drogue_rate_mps: float                # steady descent rate under the drogue (at main fire)
+    main_rate_mps: float                  # at touchdown
+
+    @property
+    def drift_m(self) -> float:
+        return math.hypot(self.landing_north_m, self.landing_east_m)
+
+
+def fly_descent(record, atmosphere, wind, mass_kg: float, g_pad_mps2: float, cds_body_m2: float,
+                drogue_fire_s: float, drogue, main_height_m: float, main_time_s: float, main,
+                drogue_works: bool = True) -> Descent:
+    """The descent from the truth record's last row (see the module docstring). `drogue` and
+    `main` are sim.recovery.Canopy; `drogue_works` False: the drogue fires but does not open."""
+    c = record.columns
+    state = np.array([c["time_s"][-1], c["north_m"][-1], c["east_m"][-1], c["altitude_agl_m"][-1],
+                      c["v_north_mps"][-1], c["v_east_mps"][-1], c["v_down_mps"][-1]], dtype=float)
+    towards = math.radians(wind.from_deg) + math.pi
+    w_alpha = 0.0 if wind.is_uniform else wind.profile_exponent
+    rows, main_fired = descent_kernel(
+        state, float(mass_kg), float(g_pad_mps2), float(atmosphere.pad_elevation_m), float(atmosphere.ground_temperature_k),
+        float(atmosphere.ground_pressure_pa), float(atmosphere.effective_lapse_rate_k_per_m), float(wind.speed_mps),
+        float(wind.reference_height_m), float(w_alpha), math.cos(towards), math.sin(towards), float(cds_body_m2),
+        float(drogue_fire_s), float(drogue.cd_s_m2 if drogue_works else 0.0), float(drogue.inflation_s),
+        float(main_height_m), float(main_time_s), float(main.cd_s_m2), float(main.inflation_s), DT_S,
+        int(MAX_DESCENT_S / DT_S))
+    names = ("time_s", "north_m", "east_m", "altitude_agl_m", "v_north_mps", "v_east_mps", "v_down_mps", "cd_s_m2",
+             "canopy_load_n")
+    columns = {name: rows[i] for i, name in enumerate(names)}
+    t, h, vd, load = columns["time_s"], columns["altitude_agl_m"], columns["v_down_mps"], columns["canopy_load_n"]
+    # the last step ends below the ground: the touchdown by linear interpolation to h = 0
+    if len(t) > 1 and h[-1] < 0.0 <= h[-2]:
+        f = h[-2] / (h[-2] - h[-1])
+        touchdown = t[-2] + f * (t[-1] - t[-2])
+        land_n = columns["north_m"][-2] + f * (columns["north_m"][-1] - columns["north_m"][-2])
+        land_e = columns["east_m"][-2] + f * (columns["east_m"][-1] - columns["east_m"][-2])
+    else:
+        touchdown, land_n, land_e = float(t[-1]), float(columns["north_m"][-1]), float(columns["east_m"][-1])
+    under_drogue = (t >= drogue_fire_s) & (np.isnan(main_fired) | (t < main_fired))
+    under_main = ~np.isnan(main_fired) & (t >= main_fired)
+    fire_k = min(int(np.searchsorted(t, drogue_fire_s)), len(t) - 1)      # the last row if it never fired
+    wn, we = wind.velocity_ne_mps(max(float(h[fire_k]), 0.0))
+    opening = math.sqrt((columns["v_north_mps"][fire_k] - wn) ** 2 + (columns["v_east_mps"][fire_k] - we) ** 2
+                        + vd[fire_k] ** 2)
+    main_k = int(np.searchsorted(t, main_fired)) if not math.isnan(main_fired) else len(t) - 1
+    return Descent(
+        columns=columns, drogue_fire_s=float(drogue_fire_s), main_fire_s=float(main_fired), touchdown_s=float(touchdown),
+        landing_north_m=float(land_n), landing_east_m=float(land_e), drogue_opening_speed_mps=float(opening),
+        main_fire_height_m=float(h[main_k]) if not math.isnan(main_fired) else math.nan,
+        drogue_peak_load_n=float(np.max(load[under_drogue])) if under_drogue.any() else 0.0,
+        main_peak_load_n=float(np.max(load[under_main])) if under_main.any() else 0.0,
+        drogue_rate_mps=float(vd[main_k - 1]) if main_k > 0 else math.nan,
+        main_rate_mps=float(vd[-2]) if len(vd) > 1 else math.nan,
+    )
