@@ -36,7 +36,7 @@ ROW_KEYS = ("index", "status", "error", "wind_speed_mps", "wind_from_deg", "wind
             "apogee_oracle_official_agl_m", "points_oracle", "points_lost_to_estimation", "apogee_unbraked_agl_m",
             "apogee_unbraked_official_agl_m", "points_unbraked", "alt_rms_error_m", "alt_max_error_m",
             "vel_rms_error_mps", "official_prediction_error_at_retract_m", "brake_travel_strokes", "brake_reversals",
-            "brake_time_at_rate_limit_s", "brake_peak_hinge_to_stall", "brake_stalled_s", "recovered",
+            "brake_time_at_rate_limit_s", "brake_peak_hinge_to_stall", "brake_stalled_s", "recovered", "points_counted",
             "recovery_problems", "drogue_fired_by", "drogue_after_apogee_s", "drogue_opening_speed_mps",
             "main_height_error_m", "drogue_peak_load_n", "main_peak_load_n", "landing_north_m", "landing_east_m",
             "drift_m", "descent_time_s", "wall_time_s")
@@ -128,11 +128,11 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
     target = rocket.target_apogee_agl_m
     product = load_product(product_path(spec.altimeter)) if spec.altimeter else None
 
-    def scored(result) -> tuple[float, float, float]:
+    def scored(result, ejection_s: float | None = None) -> tuple[float, float, float]:
         """(geometric apogee, official reading, the apogee the scoring takes)."""
         geometric = float(np.max(result.record.columns["altitude_agl_m"]))
         result.official = official_reading(result.record, rocket, atmosphere, p.sensor_seed, product,
-                                           spec.ejection_transients)
+                                           spec.ejection_transients, ejection_s)
         official = result.official.apogee_agl_m
         return geometric, official, scored_apogee_m(geometric, official, spec.scoring)
 
@@ -158,14 +158,17 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                                                                 aim=spec.scoring),
                                     vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
         result = fly(files.jsbsim_root, files.model_name, scenario, "closed", suite, p.sensor_seed, setup)
-        geometric, official, apogee = scored(result)
+        figures = None
         if rocket.recovery is not None:
             _, figures = fly_recovery(result, truth, scenario, normal_gravity(rocket.launch.latitude_deg,
                                                                               rocket.launch.elevation_m))
             out.update({key: figures[key] for key in RECOVERY_KEYS})
+        geometric, official, apogee = scored(result, figures["drogue_fire_s"] if figures else None)
         out.update({"apogee_agl_m": geometric, "apogee_official_agl_m": official, "apogee_error_m": apogee - target,
                     "points": apogee_points(apogee, target), "points_official": apogee_points(official, target),
                     "points_geometric": apogee_points(geometric, target),
+                    "points_counted": (apogee_points(apogee, target) if figures is None or figures["recovered"]
+                                       else 0.0),
                     "sensor_faults": ";".join(fault_text(sensor_id, fault) for sensor_id, faults in result.faults.items()
                                               for fault in faults
                                               if fault.start_s <= result.record.columns["time_s"][-1])})

@@ -384,6 +384,7 @@ def _fly(args) -> int:
     summary = truth_summary(record, rocket, official, args.scoring)
     if recovery is not None:
         summary["recovery"] = recovery
+        summary["points_counted"] = summary["points"] if recovery["recovered"] else 0.0
     summary.update({
         "mode": args.mode,
         "brakes_from_burnout": args.brakes,
@@ -599,7 +600,8 @@ def _print_recovery(summary: dict) -> None:
     r = summary.get("recovery")
     if not r:
         return
-    verdict = "recovered" if r["recovered"] else f"NOT recovered: {r['recovery_problems']}"
+    verdict = ("recovered" if r["recovered"] else
+               f"NOT recovered: {r['recovery_problems']}; the {summary['points']:.1f} points do not count")
     print(f"  recovery    drogue at {r['drogue_fire_s']:.2f} s ({r['drogue_fired_by']}, {r['drogue_after_apogee_s']:+.2f} s "
           f"after apogee, {r['drogue_opening_speed_mps']:.0f} m/s), main at {r['main_fire_height_agl_m']:.0f} m "
           f"({r['main_fired_by']}); landed {r['drift_m']:.0f} m from the pad after {r['descent_time_s']:.0f} s: {verdict}")

@@ -45,14 +45,15 @@ def closed_loop_flights(rocket: Rocket, scenario: TruthScenario, suite: SensorSu
             results["unbraked"] = fly(files.jsbsim_root, files.model_name, scenario, "truth")
             if mode == "closed":
                 results["oracle"] = fly(files.jsbsim_root, files.model_name, scenario, "oracle", suite, seed, setup)
-    for result in results.values():
-        result.official = official_reading(result.record, rocket, scenario.atmosphere, seed, altimeter_product,
-                                           ejection_transients)
+    main = results[mode]
     if rocket.recovery is not None:           # the main flight lands (sim.recovery), the twins stop at apogee
-        main = results[mode]
         main.descent, main.recovery = fly_recovery(main, rocket, scenario,
                                                    normal_gravity(rocket.launch.latitude_deg, rocket.launch.elevation_m),
                                                    drogue_works)
+    for result in results.values():           # the main flight's ejection transients at its drogue's firing
+        ejection = main.recovery["drogue_fire_s"] if result is main and main.recovery else None
+        result.official = official_reading(result.record, rocket, scenario.atmosphere, seed, altimeter_product,
+                                           ejection_transients, ejection)
     return results
 
 
@@ -91,6 +92,7 @@ def closed_loop_summary(results: dict[str, LoopResult], rocket: Rocket, mode: st
     summary.update(actuator_metrics(main.record, rocket))
     if main.recovery is not None:
         summary["recovery"] = main.recovery
+        summary["points_counted"] = summary["points"] if main.recovery["recovered"] else 0.0
     if main.estimate is not None:
         metrics = estimate_metrics(main.estimate, main.record)
         summary["estimator_metrics"] = {k: (v if math.isfinite(v) else None) for k, v in metrics.items()}

@@ -72,8 +72,10 @@ class OfficialReading:
 
 
 def read_altimeter(record: TruthRecord, mount: OfficialAltimeterMount, product: AltimeterProduct,
-                   atmosphere: Atmosphere, rng: np.random.Generator) -> OfficialReading:
-    """The official reading of one flight (module docstring, steps 1-5)."""
+                   atmosphere: Atmosphere, rng: np.random.Generator, ejection_s: float | None = None) -> OfficialReading:
+    """The official reading of one flight (module docstring, steps 1-5); `ejection_s`, the time the
+    flight computer fired the drogue (sim.recovery), times the ejection transients when given,
+    else they follow the altimeter's own apogee."""
     times, port = _port_pressure(record, mount, atmosphere)
     period = 1.0 / product.sample_rate_hz
     first = -product.ground_average_s - period * rng.random()
@@ -92,7 +94,8 @@ def read_altimeter(record: TruthRecord, mount: OfficialAltimeterMount, product: 
     apogee_i = _apogee_index(sample_t, filtered)
     ejection = None
     if mount.ejection_transients:
-        ejection = float(sample_t[apogee_i] + JUNO3_EJECTION_DELAY_S)
+        ejection = (float(ejection_s) if ejection_s is not None and math.isfinite(ejection_s)
+                    else float(sample_t[apogee_i] + JUNO3_EJECTION_DELAY_S))
         pressure = _quantise(ideal + noise + ejection_transients(sample_t, ejection), product.pressure_resolution_pa)
         height, filtered = _heights(sample_t, pressure, ground, product)
         apogee_i = _apogee_index(sample_t, filtered)
@@ -158,7 +161,8 @@ def _apogee_index(times: np.ndarray, filtered: np.ndarray) -> int:
 
 
 def official_reading(record: TruthRecord, rocket, atmosphere: Atmosphere, seed: int,
-                     product: AltimeterProduct | None = None, ejection_transients: bool | None = None) -> OfficialReading:
+                     product: AltimeterProduct | None = None, ejection_transients: bool | None = None,
+                     ejection_s: float | None = None) -> OfficialReading:
     """The official altimeter of `rocket` (its [official_altimeter]) on one flight; `product` and
     `ejection_transients` override the rocket file's. Its noise comes from its own stream of the
     flight's seed, so a flight and its unbraked and oracle twins share it."""
@@ -172,4 +176,4 @@ def official_reading(record: TruthRecord, rocket, atmosphere: Atmosphere, seed: 
         mount = replace(mount, ejection_transients=ejection_transients)
     if product is None:
         product = load_product(mount.product_path(rocket.source.parent))
-    return read_altimeter(record, mount, product, atmosphere, sensor_rng(seed, "official_altimeter"))
+    return read_altimeter(record, mount, product, atmosphere, sensor_rng(seed, "official_altimeter"), ejection_s)

@@ -104,3 +104,20 @@ def test_ellipse_and_coordinates_against_hand_calculations():
     # 1 km is about 0.009 deg of latitude and 0.0107 deg of longitude at 32.9 deg
     assert float(lat) - 32.94 == pytest.approx(1000.0 / 110_900.0, rel=0.01)
     assert float(lon) + 106.91 == pytest.approx(1000.0 / (111_320.0 * math.cos(math.radians(32.94))), rel=0.01)
+
+
+def test_the_ejection_transients_follow_the_flight_computers_drogue(tell, nominal):
+    """With the transients on, the altimeter's spikes are timed from the drogue's firing (not from
+    its own apogee): a drogue fired 0.5 s late moves the spike 0.5 s later."""
+    from dataclasses import replace
+
+    from sim.official_altimeter import JUNO3_EJECTION_TRANSIENTS, official_reading
+
+    result, scenario = nominal
+    drogue = result.recovery["drogue_fire_s"]
+    for fired in (drogue, drogue + 0.5):
+        reading = official_reading(result.record, tell, scenario.atmosphere, 1, ejection_transients=True,
+                                   ejection_s=fired)
+        assert reading.ejection_time_s == pytest.approx(fired)
+        spike = max(JUNO3_EJECTION_TRANSIENTS, key=lambda tr: -tr[3])       # the pressure drop
+        assert reading.apogee_time_s == pytest.approx(fired + spike[1], abs=0.1)
