@@ -8,7 +8,12 @@ import sys
 import time
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 from sim.errors import TellsimError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 DEFAULT_WORKERS = os.cpu_count() or 1      # flights are independent: a process pool by default
 
@@ -73,8 +78,6 @@ def _add_campaign_arguments(parser, helpers) -> None:
 
 
 def run_tune(args) -> int:
-    import numpy as np
-
     from sim.tuning import estimator_config_text, run_config_text, tune
 
     args.mode, args.no_oracle = "closed", True
@@ -374,8 +377,6 @@ def points_by_fault(rows: list[dict]) -> list[tuple[str, int, float, float]]:
 
 
 def _report(rows: list[dict], out: Path, spec, args) -> None:
-    import numpy as np
-
     import json
 
     from sim.campaign_plots import plot_campaign

@@ -154,7 +154,7 @@ class Rocket:
     airbrakes: Airbrakes
     launch: LaunchSite
     official_altimeter: OfficialAltimeterMount
-    recovery: "Recovery | None" = None       # sim.recovery: parachutes (None: the flight ends at apogee)
+    recovery: object | None = None           # sim.recovery.Recovery: parachutes (None: the flight ends at apogee)
 
     @property
     def reference_area_m2(self) -> float:

@@ -109,8 +109,6 @@ def test_ellipse_and_coordinates_against_hand_calculations():
 def test_the_ejection_transients_follow_the_flight_computers_drogue(tell, nominal):
     """With the transients on, the altimeter's spikes are timed from the drogue's firing (not from
     its own apogee): a drogue fired 0.5 s late moves the spike 0.5 s later."""
-    from dataclasses import replace
-
     from sim.official_altimeter import JUNO3_EJECTION_TRANSIENTS, official_reading
 
     result, scenario = nominal

@@ -490,7 +490,7 @@ def test_workers_are_capped_at_the_flights_and_progress_is_a_line_per_10_percent
 def test_random_edits_to_the_input_files_give_a_clean_load_or_one_line_error(tmp_path):
     """Random TOML edits to the rocket, suite and run configuration readers (hypothesis): every
     outcome is a loaded record or a TellsimError, never another exception."""
-    hypothesis = pytest.importorskip("hypothesis")
+    pytest.importorskip("hypothesis")
     from hypothesis import given, settings, strategies as st
 
     from sim.cli import FLY_DEFAULTS, REPO_ROOT, _fly_config_layer, _parser
