@@ -247,6 +247,10 @@ def _parser() -> argparse.ArgumentParser:
     replay.add_argument("--mavlink", required=True, metavar="CONNECTION")
     replay.add_argument("--speed", type=_speed, default=1.0, metavar="X|max")
 
+    from sim import cli_rocket
+
+    cli_rocket.add_command(sub, _Parser)
+
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
     build.add_argument("--out-dir", type=Path, default=None,
@@ -314,6 +318,8 @@ def _fly(args) -> int:
     policy = brakes_from_burnout(args.brakes) if args.brakes is not None else None
     if args.brakes is not None and args.mode != "truth":
         raise TellsimError("--brakes holds the brakes open in --mode truth; the other modes have a controller")
+    if args.brakes is not None and not rocket.has_airbrakes:
+        raise TellsimError(f"{rocket.source} has no [airbrakes]: --brakes has nothing to open")
     suite = None
     if args.mode != "truth":
         from sim.sensors.suite import DEFAULT_SUITE, load_suite, with_faults
@@ -340,6 +346,9 @@ def _fly(args) -> int:
         _check_output_file(args.tlog, "--tlog")
     args.signing = _signing_key(args)
     if args.mode in ("closed", "oracle"):
+        if not rocket.has_airbrakes:
+            raise TellsimError(f"{rocket.source} has no [airbrakes]: a closed loop has nothing to control; "
+                               "fly it with --mode truth or --mode open")
         return _fly_closed(args, rocket, scenario, suite, estimator_config)
     if args.mavlink or args.tlog:
         raise TellsimError("--mavlink and --tlog stream closed or oracle flights")
@@ -858,6 +867,10 @@ def main(argv: list[str] | None = None) -> int:
             return _fly(args)
         if args.command == "build":
             return _build(args)
+        if args.command == "rocket":
+            from sim import cli_rocket
+
+            return cli_rocket.run_rocket(args)
         if args.command == "fit-noise":
             return _fit_noise(args)
         if args.command == "replay":

@@ -170,6 +170,9 @@ def _check_spec(spec) -> None:
         raise TellsimError(f"unknown estimator {spec.estimator!r} (known: {', '.join(PRESETS)})")
     check_controller_rate(spec.controller_rate_hz)
     rocket = load_rocket(Path(spec.rocket_path))
+    if spec.mode != "truth" and not rocket.has_airbrakes:
+        raise TellsimError(f"{rocket.source} has no [airbrakes]: a closed-loop campaign has nothing to control; "
+                           "use --mode truth")
     if spec.mode != "truth":
         suite = load_suite(Path(spec.suite_path))
         config = estimator_configuration(spec.estimator, Path(spec.estimator_config_path)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from sim import barrowman
-from sim.config_reader import Section, read_number_pairs, read_toml
+from sim.config_reader import Section, raise_problems, read_number_pairs, read_toml
 from sim.errors import TellsimError
 from sim.motor import ThrustCurve, load_thrust_curve
 
@@ -110,6 +110,10 @@ class OfficialAltimeterMount:
         return product_path(self.product, relative_to)
 
 
+NO_AIRBRAKES = Airbrakes(location_m=0.0, rate_limit_per_s=2.0, lag_time_constant_s=0.0, deployment=(0.0, 1.0),
+                         mach=(0.0, 2.0), delta_cd=((0.0, 0.0), (0.0, 0.0)))   # a rocket file without [airbrakes]
+
+
 @dataclass(frozen=True)
 class LaunchSite:
     latitude_deg: float
@@ -157,6 +161,10 @@ class Rocket:
     recovery: object | None = None           # sim.recovery.Recovery: parachutes (None: the flight ends at apogee)
 
     @property
+    def has_airbrakes(self) -> bool:
+        return any(v != 0.0 for row in self.airbrakes.delta_cd for v in row)
+
+    @property
     def reference_area_m2(self) -> float:
         return math.pi * (0.5 * self.diameter_m) ** 2
 
@@ -191,13 +199,22 @@ def _read_curve_file(path: Path, scale: float, name: str) -> tuple[list[float], 
     return mach, cd
 
 
+DEFAULT_TARGET_AGL_M = 3048.0  # the 10k ft category; a rocket file may give its own target
+GRAIN_BORE_FRACTION = 0.3      # CHOICE: a BATES core of 30 % of the motor's diameter (shapes the grain inertia only)
+DEFAULT_ROLL_DAMPING_CLP = -5.0  # CHOICE: untwisted fins; only keeps the roll bounded
 MAX_FIN_SPAN_CALIBRES = 5.0  # a fin reaching out further than five body diameters is a typo, not a design
 MAX_RAIL_M = 30.0            # the longest launch towers are about 20 m
 MIN_PLAUSIBLE_CD = 0.05       # a whole rocket below this is a corrupt table row, not a real drag coefficient
 
 
+DRAG_CURVE_FORMS = ('either { file = "cd.csv", scale = 1.0 } (a CSV of mach, cd rows) or '
+                    '{ mach = [0.1, 0.5, 0.9], cd = [0.40, 0.38, 0.45] }')
+
+
 def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[float]]:
     """A drag curve is either {file = "...", scale = x} or {mach = [...], cd = [...]}."""
+    if not isinstance(sec.raw(key), dict):
+        raise sec.error(key, f"must be a table: {DRAG_CURVE_FORMS}")
     sub = sec.section(key)
     if sub.has("file"):
         path = base / sub.string("file")
@@ -219,7 +236,7 @@ def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[f
     return mach, cd
 
 
-def _official_altimeter(doc: Section, base: Path, length_m: float, airframe_cg_m: float) -> OfficialAltimeterMount:
+def _official_altimeter(doc: Section, base: Path, length_m: float | None, airframe_cg_m: float) -> OfficialAltimeterMount:
     """[official_altimeter] (optional): the default is an RRC3 at the airframe's CG, no lag."""
     from sim.altimeter_products import DEFAULT_PRODUCT, load_product, product_path
 
@@ -254,103 +271,8 @@ def _official_altimeter(doc: Section, base: Path, length_m: float, airframe_cg_m
     return mount
 
 
-def load_rocket(path: Path) -> Rocket:
-    """Read and validate a rocket description; raises `TellsimError` naming the bad key."""
-    path = Path(path).resolve() if Path(path).exists() else Path(path)
-    doc = Section(read_toml(path), "", path)
-    base = path.parent
-
-    r = doc.section("rocket")
-    name = r.string("name")
-    if not name.isidentifier():
-        raise r.error("name", f"must be a plain identifier (letters, digits, _), got {name!r}")
-    description = r.string("description", default="")
-    target = r.number("target_apogee_agl_m", positive=True)
-    r.finish()
-
-    g = doc.section("geometry")
-    length = g.number("length_m", positive=True)
-    diameter = g.number("diameter_m", positive=True)
-    n = g.section("nose")
-    nose_shape = n.string("shape", choices=tuple(barrowman.NOSE_CP_FRACTION))
-    nose_length = n.number("length_m", positive=True, maximum=length)
-    n.finish()
-    f = g.section("fins")
-    fins = Fins(
-        count=f.integer("count", minimum=2),
-        root_chord_m=f.number("root_chord_m", positive=True),
-        tip_chord_m=f.number("tip_chord_m", minimum=0.0),
-        span_m=f.number("span_m", positive=True),
-        sweep_m=f.number("sweep_m", minimum=0.0),
-        root_leading_edge_m=f.number("root_leading_edge_m", positive=True, maximum=length),
-        thickness_m=f.number("thickness_m", positive=True),
-    )
-    if fins.root_leading_edge_m + fins.root_chord_m > length + 1e-9:
-        raise f.error("root_leading_edge_m", f"+ root_chord_m = {fins.root_leading_edge_m + fins.root_chord_m:g} m "
-                                             f"puts the fins past the tail ({length:g} m)")
-    if fins.span_m > MAX_FIN_SPAN_CALIBRES * diameter:
-        raise f.error("span_m", f"{fins.span_m:g} m is more than {MAX_FIN_SPAN_CALIBRES} body diameters: a typo?")
-    if fins.sweep_m + fins.tip_chord_m > length:
-        raise f.error("sweep_m", "+ tip_chord_m is longer than the rocket")
-    f.finish()
-    g.finish()
-
-    m = doc.section("mass")
-    a = m.section("airframe")
-    airframe_mass = a.number("mass_kg", positive=True)
-    airframe_cg = a.number("cg_m", minimum=0.0, maximum=length)
-    ixx = a.number("ixx_kgm2", positive=True)
-    iyy = a.number("iyy_kgm2", positive=True)
-    a.finish()
-    m.finish()
-
-    mo = doc.section("motor")
-    curve = load_thrust_curve(base / mo.string("thrust_curve"))
-    total_mass = mo.number("total_mass_kg", positive=True)
-    prop_mass = mo.number("propellant_mass_kg", positive=True)
-    if prop_mass >= total_mass:
-        raise mo.error("propellant_mass_kg", f"({prop_mass}) must be less than total_mass_kg ({total_mass})")
-    motor = Motor(
-        curve=curve,
-        total_mass_kg=total_mass,
-        propellant_mass_kg=prop_mass,
-        length_m=mo.number("length_m", positive=True),
-        diameter_m=mo.number("diameter_m", positive=True, maximum=diameter),
-        aft_end_m=mo.number("aft_end_m", positive=True, maximum=length),
-        grain_bore_m=mo.number("grain_bore_m", positive=True),
-        buildup_time_s=mo.number("buildup_time_s", minimum=0.0, maximum=1.0),
-    )
-    if motor.grain_bore_m >= motor.diameter_m:
-        raise mo.error("grain_bore_m", "must be smaller than the motor diameter")
-    mo.finish()
-
-    ae = doc.section("aerodynamics")
-    cd_mach, cd_off = _drag_curve(ae, "cd_power_off", base)
-    cd_on = None
-    if ae.has("cd_power_on"):
-        on_mach, on_cd = _drag_curve(ae, "cd_power_on", base)
-        cd_on = tuple(float(x) for x in np.interp(cd_mach, on_mach, on_cd))
-    components = [
-        barrowman.nose_component(nose_shape, nose_length),
-        barrowman.fin_component(
-            fins.count, fins.root_chord_m, fins.tip_chord_m, fins.span_m, fins.sweep_m,
-            fins.root_leading_edge_m, diameter,
-        ),
-    ]
-    cna_b, cp_b = barrowman.combine(components)
-    cna = ae.optional_number("normal_force_slope_per_rad", positive=True) or cna_b
-    cp = ae.optional_number("cp_m", minimum=0.0, maximum=length) or cp_b
-    # Damping about the mean of the lift-off and burnout CGs (the CG moves ~0.1 m in the burn).
-    mean_cg = 0.5 * (
-        combined_cg_m(airframe_mass, airframe_cg, motor, prop_mass)
-        + combined_cg_m(airframe_mass, airframe_cg, motor, 0.0)
-    )
-    cmq = ae.optional_number("pitch_damping_cmq", maximum=0.0)
-    if cmq is None:
-        cmq = barrowman.pitch_damping_cmq(components, mean_cg, diameter)
-    clp = ae.number("roll_damping_clp", maximum=0.0)
-    ae.finish()
-
+def _airbrakes(doc: Section, length: float | None) -> Airbrakes:
+    """[airbrakes]: the deployment x Mach table of dCd, the actuator and (optional) its servo."""
     b = doc.section("airbrakes")
     deployment = b.number_list("deployment", min_length=2)
     brake_mach = b.number_list("mach", min_length=2)
@@ -371,7 +293,7 @@ def load_rocket(path: Path) -> Rocket:
                       backlash=sv.number("backlash", minimum=0.0, maximum=0.2, default=0.0))
         sv.finish()
     airbrakes = Airbrakes(
-        location_m=b.number("location_m", minimum=0.0, maximum=length),
+        location_m=b.number("location_m", minimum=0.0, maximum=length, default=0.0),   # not used by the physics
         rate_limit_per_s=b.number("rate_limit_per_s", positive=True),
         lag_time_constant_s=b.number("lag_time_constant_s", minimum=0.0),
         deployment=tuple(deployment),
@@ -380,6 +302,86 @@ def load_rocket(path: Path) -> Rocket:
         servo=servo,
     )
     b.finish()
+
+    return airbrakes
+
+
+def _buildup_from(curve: ThrustCurve) -> float:
+    """JSBSim's thrust build-up time when the file gives none: the curve's first knot after zero,
+    held to 10-200 ms (the rise a RASP file resolves)."""
+    knots = curve.time_s[curve.time_s > 0]
+    return float(min(max(knots[0] if len(knots) else 0.05, 0.01), 0.2))
+
+
+def load_rocket(path: Path) -> Rocket:
+    """Read and validate a rocket description; raises one `TellsimError` naming every problem of
+    the file (keys missing, misspelt, of the wrong type or out of range, and checks between keys:
+    all of them in one line, as a compiler reports a file's errors)."""
+    path = Path(path).resolve() if Path(path).exists() else Path(path)
+    data = read_toml(path)
+    problems: list[str] = []
+    doc = Section(data, "", path, problems)
+    rocket = doc.attempt(lambda: _read_rocket(doc, path))
+    raise_problems(problems, path)
+    return rocket
+
+
+def _read_rocket(doc: Section, path: Path) -> Rocket | None:
+    """Each section is read on its own (`Section.attempt`), so a problem in one does not hide the
+    problems of the next; checks that need another section's values run only when it was clean."""
+    base = path.parent
+
+    r = doc.section("rocket")
+    name = r.string("name")
+    if name and not name.isidentifier():
+        doc.attempt(lambda: _raise(r.error("name", f"must be a plain identifier (letters, digits, _), got {name!r}")))
+    description = r.string("description", default="")
+    target = r.number("target_apogee_agl_m", positive=True, default=DEFAULT_TARGET_AGL_M)
+    r.finish()
+
+    before = doc.problem_count()
+    g = doc.section("geometry")
+    length = g.number("length_m", positive=True)
+    diameter = g.number("diameter_m", positive=True)
+    length_ok = doc.problem_count() == before
+    length_bound = length if length_ok else None
+    n = g.section("nose")
+    nose_shape = n.string("shape", choices=tuple(barrowman.NOSE_CP_FRACTION))
+    nose_length = n.number("length_m", positive=True, maximum=length_bound)
+    n.finish()
+    fins = doc.attempt(lambda: _fins(g.section("fins"), length, diameter, length_ok))
+    g.finish()
+    geometry_ok = doc.problem_count() == before
+
+    before = doc.problem_count()
+    m = doc.section("mass")
+    a = m.section("airframe")
+    airframe_mass = a.number("mass_kg", positive=True)
+    airframe_cg = a.number("cg_m", minimum=0.0, maximum=length_bound)
+    ixx = a.number("ixx_kgm2", positive=True)
+    iyy = a.number("iyy_kgm2", positive=True)
+    a.finish()
+    m.finish()
+    mass_ok = doc.problem_count() == before
+
+    before = doc.problem_count()
+    motor = doc.attempt(lambda: _motor(doc, base, length_bound, diameter if length_ok else None))
+    motor_ok = doc.problem_count() == before and motor is not None
+
+    ae = doc.section("aerodynamics")
+    drag = doc.attempt(lambda: _drag_curve(ae, "cd_power_off", base))
+    cd_on = None
+    if ae.has("cd_power_on"):
+        drag_on = doc.attempt(lambda: _drag_curve(ae, "cd_power_on", base))
+        if drag is not None and drag_on is not None:
+            cd_on = tuple(float(x) for x in np.interp(drag[0], *drag_on))
+    cna_given = ae.optional_number("normal_force_slope_per_rad", positive=True)
+    cp_given = ae.optional_number("cp_m", minimum=0.0, maximum=length_bound)
+    cmq = ae.optional_number("pitch_damping_cmq", maximum=0.0)
+    clp = ae.number("roll_damping_clp", maximum=0.0, default=DEFAULT_ROLL_DAMPING_CLP)
+    ae.finish()
+
+    airbrakes = doc.attempt(lambda: _airbrakes(doc, length_bound)) if doc.has("airbrakes") else NO_AIRBRAKES
 
     la = doc.section("launch")
     launch = LaunchSite(
@@ -391,12 +393,34 @@ def load_rocket(path: Path) -> Rocket:
         rail_azimuth_deg=la.number("rail_azimuth_deg", minimum=-360.0, maximum=360.0),
     )
     la.finish()
-    altimeter = _official_altimeter(doc, base, length, airframe_cg)
+    altimeter = doc.attempt(lambda: _official_altimeter(doc, base, length_bound, airframe_cg if mass_ok else 0.0))
     from sim.recovery import read_recovery
 
-    recovery = read_recovery(doc)
+    recovery = doc.attempt(lambda: read_recovery(doc))
     doc.finish()
+    if doc.problem_count() or not (geometry_ok and mass_ok and motor_ok):
+        return None
 
+    # Every key is good: the values that need several sections.
+    prop_mass = motor.propellant_mass_kg
+    components = [
+        barrowman.nose_component(nose_shape, nose_length),
+        barrowman.fin_component(
+            fins.count, fins.root_chord_m, fins.tip_chord_m, fins.span_m, fins.sweep_m,
+            fins.root_leading_edge_m, diameter,
+        ),
+    ]
+    cna_b, cp_b = barrowman.combine(components)
+    cna = cna_given or cna_b
+    cp = cp_given or cp_b
+    if cmq is None:
+        # Damping about the mean of the lift-off and burnout CGs (the CG moves ~0.1 m in the burn).
+        mean_cg = 0.5 * (
+            combined_cg_m(airframe_mass, airframe_cg, motor, prop_mass)
+            + combined_cg_m(airframe_mass, airframe_cg, motor, 0.0)
+        )
+        cmq = barrowman.pitch_damping_cmq(components, mean_cg, diameter)
+    cd_mach, cd_off = drag
     rocket = Rocket(
         name=name, description=description, source=path, target_apogee_agl_m=target,
         length_m=length, diameter_m=diameter, nose_shape=nose_shape, nose_length_m=nose_length,
@@ -412,3 +436,79 @@ def load_rocket(path: Path) -> Rocket:
             f"CG {rocket.cg_m(prop_mass):.3f} m"
         )
     return rocket
+
+
+def _raise(exc: Exception) -> None:
+    raise exc
+
+
+def _fin_sweep_m(f: Section, span_m: float) -> float:
+    """The leading edge's sweep as a length along the body (`sweep_m`) or as an angle from the
+    normal to the body (`sweep_angle_deg`, OpenRocket's and RocketPy's form): sweep = span tan(angle)."""
+    if not f.has("sweep_angle_deg"):
+        f.know("sweep_angle_deg")
+        return f.number("sweep_m", minimum=0.0)
+    if f.has("sweep_m"):
+        f.know("sweep_m")
+        f.attempt(lambda: _raise(f.error("sweep_angle_deg", "and sweep_m both given: give one of them")))
+    angle = f.number("sweep_angle_deg", minimum=0.0, maximum=80.0)
+    return span_m * math.tan(math.radians(angle))
+
+
+def _fins(f: Section, length: float, diameter: float, length_ok: bool) -> Fins:
+    """[geometry.fins]: one trapezoidal fin set, checked against the body it sits on."""
+    before = f.problem_count()
+    count = f.integer("count", minimum=2)
+    root_chord_m = f.number("root_chord_m", positive=True)
+    tip_chord_m = f.number("tip_chord_m", minimum=0.0)
+    span_m = f.number("span_m", positive=True)
+    fins = Fins(
+        count=count,
+        root_chord_m=root_chord_m,
+        tip_chord_m=tip_chord_m,
+        span_m=span_m,
+        sweep_m=_fin_sweep_m(f, span_m),
+        root_leading_edge_m=f.number("root_leading_edge_m", positive=True, maximum=length if length_ok else None),
+        thickness_m=f.number("thickness_m", positive=True, default=0.005),   # not used: Barrowman ignores it
+    )
+    f.finish()
+    if not length_ok or f.problem_count() != before:
+        return fins
+    if fins.root_leading_edge_m + fins.root_chord_m > length + 1e-9:
+        raise f.error("root_leading_edge_m", f"+ root_chord_m = {fins.root_leading_edge_m + fins.root_chord_m:g} m "
+                                             f"puts the fins past the tail ({length:g} m)")
+    if fins.span_m > MAX_FIN_SPAN_CALIBRES * diameter:
+        raise f.error("span_m", f"{fins.span_m:g} m is more than {MAX_FIN_SPAN_CALIBRES} body diameters: a typo?")
+    if fins.sweep_m + fins.tip_chord_m > length:
+        raise f.error("sweep_m", "+ tip_chord_m is longer than the rocket")
+    return fins
+
+
+def _motor(doc: Section, base: Path, length: float | None, diameter: float | None) -> Motor | None:
+    """[motor]: the thrust curve file and the motor's masses and size (None bounds: unknown body)."""
+    mo = doc.section("motor")
+    before = mo.problem_count()
+    curve_file = mo.string("thrust_curve")
+    curve = mo.attempt(lambda: load_thrust_curve(base / curve_file)) if curve_file else None
+    total_mass = mo.number("total_mass_kg", positive=True)
+    prop_mass = mo.number("propellant_mass_kg", positive=True)
+    motor_diameter = mo.number("diameter_m", positive=True, maximum=diameter)
+    motor = Motor(
+        curve=curve,
+        total_mass_kg=total_mass,
+        propellant_mass_kg=prop_mass,
+        length_m=mo.number("length_m", positive=True),
+        diameter_m=motor_diameter,
+        aft_end_m=mo.number("aft_end_m", positive=True, maximum=length),
+        grain_bore_m=mo.number("grain_bore_m", positive=True, default=GRAIN_BORE_FRACTION * motor_diameter),
+        buildup_time_s=mo.number("buildup_time_s", minimum=0.0, maximum=1.0,
+                                 default=_buildup_from(curve) if curve is not None else 0.05),
+    )
+    mo.finish()
+    if mo.problem_count() != before or curve is None:
+        return None
+    if prop_mass >= total_mass:
+        raise mo.error("propellant_mass_kg", f"({prop_mass}) must be less than total_mass_kg ({total_mass})")
+    if motor.grain_bore_m >= motor.diameter_m:
+        raise mo.error("grain_bore_m", "must be smaller than the motor diameter")
+    return motor

@@ -45,7 +45,7 @@ def test_missing_section_is_named(tmp_path):
     text = TELL_TOML.read_text()
     path = tmp_path / "r.toml"
     path.write_text(text.split("[airbrakes]")[0].replace('"data/', f'"{REPO}/aircraft/tell/data/'))
-    with pytest.raises(TellsimError, match="airbrakes is missing"):
+    with pytest.raises(TellsimError, match=r"\[launch\] is missing|launch is missing"):
         load_rocket(path)
 
 

@@ -1,0 +1,146 @@
+"""Writing a rocket file: optional keys, a rocket without airbrakes, and every problem in one message."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+
+import pytest
+
+from sim.errors import TellsimError
+from sim.rocket import load_rocket
+from tests.conftest import REPO
+
+TELL_TOML = REPO / "aircraft/tell/rocket.toml"
+OPTIONAL_LINES = ("target_apogee_agl_m", "thickness_m", "grain_bore_m", "buildup_time_s", "roll_damping_clp")
+
+
+def _tell_text() -> str:
+    return TELL_TOML.read_text().replace('"data/', f'"{REPO}/aircraft/tell/data/')
+
+
+def _drop_section(text: str, name: str) -> str:
+    """Remove [name] and its sub-tables up to the next table that is not one of them."""
+    out, skipping = [], False
+    for line in text.splitlines(keepends=True):
+        header = re.match(r"\[([A-Za-z_.]+)\]\s*(#.*)?$", line.strip())
+        if header:
+            skipping = header.group(1) == name or header.group(1).startswith(name + ".")
+        if not skipping:
+            out.append(line)
+    return "".join(out)
+
+
+def _plain_tell(tmp_path) -> object:
+    """Tell without its airbrakes and without any optional key: the file a team writes first."""
+    text = _drop_section(_tell_text(), "airbrakes")
+    text = "".join(line for line in text.splitlines(keepends=True)
+                   if not line.strip().startswith(OPTIONAL_LINES))
+    path = tmp_path / "plain.toml"
+    path.write_text(text)
+    return path
+
+
+def tellsim(*args):
+    return subprocess.run([sys.executable, "-m", "sim.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=REPO, timeout=300)
+
+
+def test_a_rocket_file_needs_no_airbrakes_and_no_optional_key(tmp_path):
+    path = _plain_tell(tmp_path)
+    for key in OPTIONAL_LINES:
+        assert key not in path.read_text()
+    plain, tell = load_rocket(path), load_rocket(TELL_TOML)
+    assert not plain.has_airbrakes and tell.has_airbrakes
+    assert plain.target_apogee_agl_m == 3048.0                       # the 10k ft category by default
+    assert plain.motor.grain_bore_m == pytest.approx(0.3 * plain.motor.diameter_m)
+    assert plain.motor.buildup_time_s == pytest.approx(0.07)          # the curve's first knot
+    assert plain.static_margin_cal(plain.motor.propellant_mass_kg) == pytest.approx(
+        tell.static_margin_cal(tell.motor.propellant_mass_kg))
+
+
+def test_a_rocket_without_airbrakes_flies_truth_and_refuses_a_closed_loop(tmp_path):
+    path = _plain_tell(tmp_path)
+    plain = tellsim("fly", "--rocket", path, "--mode", "truth", "--no-plots", "--out", tmp_path / "plain")
+    assert plain.returncode == 0, plain.stderr
+    tell = tellsim("fly", "--mode", "truth", "--no-plots", "--out", tmp_path / "tell")
+    a = json.loads((tmp_path / "plain/summary.json").read_text())
+    b = json.loads((tmp_path / "tell/summary.json").read_text())
+    # the defaults stand for Tell's own values (grain bore 29.4 mm for 30 mm moves only the grain's inertia)
+    assert a["apogee_agl_m"] == pytest.approx(b["apogee_agl_m"], abs=0.05)
+    closed = tellsim("fly", "--rocket", path, "--no-plots", "--out", tmp_path / "closed")
+    assert closed.returncode == 2
+    assert closed.stderr.count("\n") == 1 and "no [airbrakes]" in closed.stderr and "Traceback" not in closed.stderr
+    assert not (tmp_path / "closed").exists()
+    brakes = tellsim("fly", "--rocket", path, "--mode", "truth", "--brakes", "0.5", "--no-plots",
+                     "--out", tmp_path / "b")
+    assert brakes.returncode == 2 and "no [airbrakes]" in brakes.stderr
+
+
+FIVE_MISTAKES = (
+    ("length_m = 2.45", "lenght_m = 2.45"),
+    ("count = 4", 'count = "four"'),
+    ("mass_kg = 18.05", "mass_kg = -18.05"),
+    ("total_mass_kg = 6.451\n", ""),
+    ("rail_azimuth_deg = 0.0", "rail_azimuth_deg = 0.0\nrail_lenght = 3"),
+)
+
+
+def test_five_mistakes_are_reported_together_in_one_line(tmp_path):
+    text = _tell_text()
+    for old, new in FIVE_MISTAKES:
+        assert old in text
+        text = text.replace(old, new, 1)
+    path = tmp_path / "five.toml"
+    path.write_text(text)
+    with pytest.raises(TellsimError) as caught:
+        load_rocket(path)
+    message = str(caught.value)
+    assert "5 problems" in message and "\n" not in message
+    assert "geometry.length_m is missing (found unknown key 'lenght_m'" in message
+    assert "geometry.fins.count must be a whole number" in message
+    assert "mass.airframe.mass_kg must be positive" in message
+    assert "motor.total_mass_kg is missing" in message
+    assert "launch.rail_lenght: unknown key (did you mean 'rail_length_m'?)" in message
+    assert message.count("lenght_m") == 1                # the misspelling is named once, beside its key
+    result = tellsim("rocket", "check", path)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1 and "5 problems" in result.stderr
+
+
+def test_a_known_key_is_suggested_even_when_required_keys_are_missing(tmp_path):
+    text = _tell_text().replace("sweep_m = 0.16", "sweep_angel_deg = 30").replace("span_m = 0.13\n", "")
+    path = tmp_path / "r.toml"
+    path.write_text(text)
+    with pytest.raises(TellsimError) as caught:
+        load_rocket(path)
+    message = str(caught.value)
+    assert "geometry.fins.span_m is missing" in message
+    assert "sweep_angle_deg" in message
+
+
+def test_a_drag_curve_of_the_wrong_form_names_the_forms_accepted(tmp_path):
+    text = _tell_text()
+    text = re.sub(r"cd_power_off = \{[^}]*\}", "cd_power_off = 0.4", text)
+    path = tmp_path / "r.toml"
+    path.write_text(text)
+    with pytest.raises(TellsimError, match=r"cd_power_off.*file = .*mach = .*cd = "):
+        load_rocket(path)
+
+
+def test_rocket_check_prints_the_stability_a_hand_calculation_gives(tmp_path):
+    result = tellsim("rocket", "check", TELL_TOML, "--out", tmp_path / "check")
+    assert result.returncode == 0, result.stderr
+    report = json.loads((tmp_path / "check/rocket.json").read_text())
+    # Tell's file: airframe 18.05 kg at 1.17 m; motor 6.451 kg loaded, 3.69 kg propellant, 0.597 m long, aft end 2.45 m
+    motor_centre = 2.45 - 0.597 / 2
+    cg_liftoff = (18.05 * 1.17 + 6.451 * motor_centre) / (18.05 + 6.451)
+    cg_burnout = (18.05 * 1.17 + (6.451 - 3.69) * motor_centre) / (18.05 + 6.451 - 3.69)
+    assert report["liftoff_mass_kg"] == pytest.approx(24.501)
+    assert report["cg_liftoff_m"] == pytest.approx(cg_liftoff)
+    assert report["cg_burnout_m"] == pytest.approx(cg_burnout)
+    assert report["static_margin_liftoff_cal"] == pytest.approx((report["cp_m"] - cg_liftoff) / 0.15)
+    assert report["motor_class"] == "M"                          # 5120 < 7627 N s <= 10240
+    assert "static margin" in result.stdout and "M class" in result.stdout
+    assert (tmp_path / "check/drag.png").read_bytes()[:4] == b"\x89PNG"
