@@ -182,6 +182,8 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML (default: Tell)")
     fly.add_argument("--brakes", type=_deployment, default=None, metavar="X",
                      help="truth mode: hold the airbrakes at deployment X (0..1) from burnout on")
+    fly.add_argument("--brakes-schedule", type=Path, default=None, metavar="CSV",
+                     help="truth mode: replay a deployment history, rows of time_s since ignition, deployment 0..1")
     fly.add_argument("--wind-speed", type=_non_negative, default=0.0, metavar="M_PER_S",
                      help="wind speed at the reference height (default 0)")
     fly.add_argument("--wind-from", type=_finite, default=0.0, metavar="DEG",
@@ -292,6 +294,25 @@ def _altimeter_product(text: str | None):
     return load_product(path.resolve())
 
 
+def _truth_brake_policy(args, rocket):
+    """--brakes X (held from burnout) or --brakes-schedule CSV (replayed), truth mode only."""
+    from sim.truth import brakes_from_burnout, load_brake_schedule
+
+    given = [flag for flag, value in (("--brakes", args.brakes), ("--brakes-schedule", args.brakes_schedule))
+             if value is not None]
+    if not given:
+        return None
+    if len(given) > 1:
+        raise TellsimError("give --brakes or --brakes-schedule, not both")
+    if args.mode != "truth":
+        raise TellsimError(f"{given[0]} commands the brakes in --mode truth; the other modes have a controller")
+    if not rocket.has_airbrakes:
+        raise TellsimError(f"{rocket.source} has no [airbrakes]: {given[0]} has nothing to open")
+    if args.brakes is not None:
+        return brakes_from_burnout(args.brakes)
+    return load_brake_schedule(args.brakes_schedule).policy()
+
+
 def _fly(args) -> int:
     from sim.flight_summary import truth_summary
     from sim.official_altimeter import official_reading
@@ -315,11 +336,7 @@ def _fly(args) -> int:
         rocket, wind=wind, atmosphere=atmosphere, rail_elevation_deg=args.rail_elevation,
         rail_azimuth_deg=args.rail_azimuth, pad_time_s=args.pad_time, turbulence_seed=args.seed,
     )
-    policy = brakes_from_burnout(args.brakes) if args.brakes is not None else None
-    if args.brakes is not None and args.mode != "truth":
-        raise TellsimError("--brakes holds the brakes open in --mode truth; the other modes have a controller")
-    if args.brakes is not None and not rocket.has_airbrakes:
-        raise TellsimError(f"{rocket.source} has no [airbrakes]: --brakes has nothing to open")
+    policy = _truth_brake_policy(args, rocket)
     suite = None
     if args.mode != "truth":
         from sim.sensors.suite import DEFAULT_SUITE, load_suite, with_faults
@@ -397,6 +414,7 @@ def _fly(args) -> int:
     summary.update({
         "mode": args.mode,
         "brakes_from_burnout": args.brakes,
+        "brake_schedule": None if args.brakes_schedule is None else str(args.brakes_schedule),
         "wind_speed_mps": args.wind_speed,
         "wind_from_deg": args.wind_from,
         "wind_exponent": args.wind_exponent,
@@ -425,6 +443,7 @@ def _fly(args) -> int:
         }
     title = (f"{rocket.description} - {args.mode}"
              + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else "")
+             + (f", brakes replayed from {args.brakes_schedule.name}" if args.brakes_schedule is not None else "")
              + (f", wind {args.wind_speed:g} m/s from {args.wind_from:g} deg" if args.wind_speed > 0 else ""))
     with staged_output(args.out, FLY_RESULT_NAMES) as staging:
         write_json(staging / "summary.json", summary)
@@ -452,7 +471,8 @@ def _fly(args) -> int:
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
 
     print(f"{rocket.name}: {args.mode} flight"
-          + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else ""))
+          + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else "")
+          + (f", brakes replayed from {args.brakes_schedule}" if args.brakes_schedule is not None else ""))
     _print_apogee(summary)
     _print_recovery(summary)
     print(f"  rail exit   {summary['rail_exit_speed_mps']:8.1f} m/s at {summary['rail_exit_time_s']:.3f} s")

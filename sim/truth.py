@@ -30,6 +30,7 @@ import struct
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -184,6 +185,45 @@ def brakes_from_burnout(deployment: float) -> BrakePolicy:
         return deployment if "burnout_time_s" in events else None
 
     return policy
+
+
+@dataclass(frozen=True)
+class BrakeSchedule:
+    """A deployment history to replay: deployment(t) linear between the rows, the first row's
+    value before it and the last row's after it; t is time since ignition. The actuator model
+    (rate limit, servo) still acts on it, as it does on any command."""
+
+    time_s: tuple[float, ...]
+    deployment: tuple[float, ...]
+    source: str = ""
+
+    def __post_init__(self):
+        if len(self.time_s) == 0 or len(self.time_s) != len(self.deployment):
+            raise TellsimError(f"{self.source or 'brake schedule'}: needs rows of (time_s, deployment)")
+        if any(b < a for a, b in zip(self.time_s, self.time_s[1:])):
+            raise TellsimError(f"{self.source or 'brake schedule'}: time_s must not decrease")
+        if self.time_s[0] < 0.0:
+            raise TellsimError(f"{self.source or 'brake schedule'}: time_s starts at ignition (0), got {self.time_s[0]}")
+        bad = [d for d in self.deployment if not 0.0 <= d <= 1.0]
+        if bad:
+            raise TellsimError(f"{self.source or 'brake schedule'}: deployment must be within 0..1, got {bad[0]}")
+
+    def at(self, t_s: float) -> float:
+        return float(np.interp(t_s, self.time_s, self.deployment))
+
+    def policy(self) -> "BrakePolicy":
+        return lambda t_s, events: self.at(t_s)
+
+
+def load_brake_schedule(path: Path) -> BrakeSchedule:
+    """A CSV of time_s (since ignition), deployment (0..1) rows; a header row is skipped."""
+    from sim.config_reader import read_number_pairs
+
+    path = Path(path)
+    if not path.is_file():
+        raise TellsimError(f"brake schedule not found: {path}")
+    pairs = read_number_pairs(path)
+    return BrakeSchedule(tuple(t for t, _ in pairs), tuple(d for _, d in pairs), str(path))
 
 
 @dataclass

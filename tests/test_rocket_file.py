@@ -7,6 +7,7 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from sim.errors import TellsimError
@@ -144,3 +145,38 @@ def test_rocket_check_prints_the_stability_a_hand_calculation_gives(tmp_path):
     assert report["motor_class"] == "M"                          # 5120 < 7627 N s <= 10240
     assert "static margin" in result.stdout and "M class" in result.stdout
     assert (tmp_path / "check/drag.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_brake_schedule_is_replayed_as_the_command(tmp_path):
+    schedule = tmp_path / "schedule.csv"
+    schedule.write_text("time_s,deployment\n0,0\n4.0,0\n4.5,1\n10,1\n12,0.3\n")
+    result = tellsim("fly", "--mode", "truth", "--brakes-schedule", schedule, "--no-plots", "--out", tmp_path / "s")
+    assert result.returncode == 0, result.stderr
+    from sim.results import read_columns_csv
+
+    truth = read_columns_csv(tmp_path / "s/truth.csv")
+    t = truth["time_s"]
+    flying = t >= 0.0
+    expected = np.interp(t[flying], [0, 4.0, 4.5, 10, 12], [0, 0, 1, 1, 0.3])
+    # the command is the schedule, sampled each 1 ms step (held over the step it starts)
+    assert np.max(np.abs(truth["airbrake_cmd"][flying] - expected)) < 2.1 / 0.5 * 0.001
+    summary = json.loads((tmp_path / "s/summary.json").read_text())
+    assert summary["brake_schedule"] == str(schedule)
+    # the actuator still acts: the position lags the step at 4.0-4.5 s
+    at_45 = np.argmin(np.abs(t - 4.5))
+    assert truth["airbrake_pos"][at_45] < 0.9
+
+
+@pytest.mark.parametrize("rows, problem", [
+    ("0,0\n4,1.5\n", "deployment must be within 0..1"),
+    ("0,0\n5,1\n4,0\n", "time_s must not decrease"),
+    ("time_s,deployment\n", "needs rows"),
+])
+def test_a_bad_brake_schedule_is_one_line(tmp_path, rows, problem):
+    schedule = tmp_path / "schedule.csv"
+    schedule.write_text(rows)
+    result = tellsim("fly", "--mode", "truth", "--brakes-schedule", schedule, "--no-plots", "--out", tmp_path / "s")
+    assert result.returncode == 2 and problem in result.stderr and result.stderr.count("\n") == 1
+    assert not (tmp_path / "s").exists()
+    closed = tellsim("fly", "--brakes-schedule", schedule, "--no-plots", "--out", tmp_path / "c")
+    assert closed.returncode == 2 and "Traceback" not in closed.stderr
