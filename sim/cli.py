@@ -320,7 +320,7 @@ def _fly(args) -> int:
     from sim.results import FLY_RESULT_NAMES, staged_output, write_columns_csv, write_json
     from sim.rocket import load_rocket
     from sim.scenario import truth_scenario
-    from sim.truth import brakes_from_burnout, fly_truth
+    from sim.truth import fly_truth
     from sim.wind import Wind
 
     rocket = load_rocket(args.rocket)

@@ -66,7 +66,7 @@ def test_a_rocket_without_airbrakes_flies_truth_and_refuses_a_closed_loop(tmp_pa
     path = _plain_tell(tmp_path)
     plain = tellsim("fly", "--rocket", path, "--mode", "truth", "--no-plots", "--out", tmp_path / "plain")
     assert plain.returncode == 0, plain.stderr
-    tell = tellsim("fly", "--mode", "truth", "--no-plots", "--out", tmp_path / "tell")
+    assert tellsim("fly", "--mode", "truth", "--no-plots", "--out", tmp_path / "tell").returncode == 0
     a = json.loads((tmp_path / "plain/summary.json").read_text())
     b = json.loads((tmp_path / "tell/summary.json").read_text())
     # the defaults stand for Tell's own values (grain bore 29.4 mm for 30 mm moves only the grain's inertia)
