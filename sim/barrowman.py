@@ -9,6 +9,11 @@ Prediction of the Center of Pressure", NARAM-8 (1966). Per component i (referenc
 - fins:  CNa_f = (1 + r/(s + r)) * 4 N (s/d)^2 / (1 + sqrt(1 + (2 l_f / (a + b))^2))
   with root chord a, tip chord b, span s, mid-chord line length l_f, body radius r;
   X_f = X_b + m (a + 2b) / (3 (a + b)) + (a + b - a b / (a + b)) / 6, sweep length m
+- conical transition (shoulder or boat tail) from diameter d1 at X_t to d2 over length L:
+  CNa_t = 2 ((d2/d)^2 - (d1/d)^2)  (negative for a boat tail),
+  X_t' = X_t + L/3 (1 + (1 - d1/d2) / (1 - (d1/d2)^2)) = X_t + L/3 (1 + 1 / (1 + d1/d2))
+- fins on a body of diameter d_b other than the reference d: r = d_b / 2 in the interference
+  factor (1 + r/(s + r)); (s/d)^2 keeps the reference diameter
 - total: CNa = sum CNa_i,  X_cp = sum CNa_i X_i / CNa
 
 Static margin in calibres = (X_cp - X_cg) / d.
@@ -49,14 +54,25 @@ def fin_component(
     sweep_m: float,
     root_leading_edge_m: float,
     body_diameter_m: float,
+    reference_diameter_m: float | None = None,
 ) -> Component:
-    a, b, s, m, d = root_chord_m, tip_chord_m, span_m, sweep_m, body_diameter_m
-    r = 0.5 * d
+    a, b, s, m = root_chord_m, tip_chord_m, span_m, sweep_m
+    d = body_diameter_m if reference_diameter_m is None else reference_diameter_m
+    r = 0.5 * body_diameter_m
     mid_chord_m = math.hypot(s, m + 0.5 * b - 0.5 * a)
     cna = 4.0 * count * (s / d) ** 2 / (1.0 + math.sqrt(1.0 + (2.0 * mid_chord_m / (a + b)) ** 2))
     cna *= 1.0 + r / (s + r)
     cp = root_leading_edge_m + m * (a + 2 * b) / (3 * (a + b)) + (a + b - a * b / (a + b)) / 6.0
     return Component("fins", cna, cp)
+
+
+def transition_component(fore_m: float, length_m: float, fore_diameter_m: float, aft_diameter_m: float,
+                         reference_diameter_m: float) -> Component:
+    """A conical shoulder (aft wider) or boat tail (aft narrower) starting `fore_m` from the nose."""
+    d1, d2, d = fore_diameter_m, aft_diameter_m, reference_diameter_m
+    cna = 2.0 * ((d2 / d) ** 2 - (d1 / d) ** 2)
+    cp = fore_m + length_m / 3.0 * (1.0 + 1.0 / (1.0 + d1 / d2))
+    return Component("boat tail" if d2 < d1 else "transition", cna, cp)
 
 
 def combine(components: list[Component]) -> tuple[float, float]:

@@ -31,7 +31,6 @@ import math
 from pathlib import Path
 from xml.sax.saxutils import escape
 
-from sim import barrowman
 from sim.motor import jsbsim_thrust_table
 from sim.rocket import Rocket
 
@@ -191,13 +190,7 @@ def model_xml(rocket: Rocket) -> str:
     else:
         cd_function = cd_off
     grain_length = m.length_m * 0.92
-    comps = [
-        barrowman.nose_component(rocket.nose_shape, rocket.nose_length_m),
-        barrowman.fin_component(
-            rocket.fins.count, rocket.fins.root_chord_m, rocket.fins.tip_chord_m, rocket.fins.span_m,
-            rocket.fins.sweep_m, rocket.fins.root_leading_edge_m, d,
-        ),
-    ]
+    comps = rocket.barrowman_components()
     barrowman_note = "; ".join(f"{c.name}: CNa {c.cna_per_rad:.3f}/rad at {c.cp_m:.3f} m" for c in comps)
     return f"""<?xml version="1.0"?>
 <!-- {GENERATED_NOTE} -->

@@ -28,6 +28,17 @@ class Fins:
     sweep_m: float
     root_leading_edge_m: float
     thickness_m: float
+    body_diameter_m: float | None = None      # the body under the fins, when not the reference diameter
+
+
+@dataclass(frozen=True)
+class Transition:
+    """A conical shoulder or boat tail: fore end `position_m` from the nose tip."""
+
+    position_m: float
+    length_m: float
+    fore_diameter_m: float
+    aft_diameter_m: float
 
 
 @dataclass(frozen=True)
@@ -40,14 +51,17 @@ class Motor:
     aft_end_m: float
     grain_bore_m: float
     buildup_time_s: float
+    cg_m: float | None = None        # the loaded motor's CG from the nose, when not its case's centre
 
     @property
     def case_mass_kg(self) -> float:
+        """Zero when the file counts the case in the airframe's mass (total = propellant)."""
         return self.total_mass_kg - self.propellant_mass_kg
 
     @property
     def centre_m(self) -> float:
-        return self.aft_end_m - 0.5 * self.length_m
+        """Where the case and the propellant sit: `cg_m`, or the middle of the case."""
+        return self.cg_m if self.cg_m is not None else self.aft_end_m - 0.5 * self.length_m
 
 
 @dataclass(frozen=True)
@@ -159,6 +173,21 @@ class Rocket:
     launch: LaunchSite
     official_altimeter: OfficialAltimeterMount
     recovery: object | None = None           # sim.recovery.Recovery: parachutes (None: the flight ends at apogee)
+    transitions: tuple[Transition, ...] = ()
+    rail_button_aft_m: float | None = None   # the aft-most rail button, from the nose tip
+
+    @property
+    def rail_guided_travel_m(self) -> float:
+        """How far the rocket moves before it leaves the rail. With the aft rail button given, the
+        rocket stands on the rail's foot and leaves when that last button passes the rail's top:
+        travel = rail length - (length - aft button position). Without it, when the CG has moved
+        one rail length (an upper bound)."""
+        button = self.rail_button_aft_m
+        return self.launch.rail_length_m - (self.length_m - button) if button is not None \
+            else self.launch.rail_length_m
+
+    def barrowman_components(self) -> list:
+        return barrowman_components(self.nose_shape, self.nose_length_m, self.transitions, self.fins, self.diameter_m)
 
     @property
     def has_airbrakes(self) -> bool:
@@ -188,6 +217,20 @@ class Rocket:
         return float(np.interp(mach, self.cd_mach, table))
 
 
+def barrowman_components(nose_shape: str, nose_length_m: float, transitions, fins: Fins,
+                         diameter_m: float) -> list:
+    """Nose, transitions and fins as Barrowman components (sim/barrowman.py), reference diameter d."""
+    return [
+        barrowman.nose_component(nose_shape, nose_length_m),
+        *(barrowman.transition_component(t.position_m, t.length_m, t.fore_diameter_m, t.aft_diameter_m, diameter_m)
+          for t in transitions),
+        barrowman.fin_component(
+            fins.count, fins.root_chord_m, fins.tip_chord_m, fins.span_m, fins.sweep_m, fins.root_leading_edge_m,
+            fins.body_diameter_m or diameter_m, diameter_m,
+        ),
+    ]
+
+
 def _read_curve_file(path: Path, scale: float, name: str) -> tuple[list[float], list[float]]:
     if not path.is_file():
         raise TellsimError(f"{name}: drag curve file not found: {path}")
@@ -204,6 +247,7 @@ GRAIN_BORE_FRACTION = 0.3      # CHOICE: a BATES core of 30 % of the motor's dia
 DEFAULT_ROLL_DAMPING_CLP = -5.0  # CHOICE: untwisted fins; only keeps the roll bounded
 MAX_FIN_SPAN_CALIBRES = 5.0  # a fin reaching out further than five body diameters is a typo, not a design
 MAX_RAIL_M = 30.0            # the longest launch towers are about 20 m
+MIN_RAIL_TRAVEL_M = 0.5      # guided travel shorter than this is a typo, not a launcher
 MIN_PLAUSIBLE_CD = 0.05       # a whole rocket below this is a corrupt table row, not a real drag coefficient
 
 
@@ -350,6 +394,8 @@ def _read_rocket(doc: Section, path: Path) -> Rocket | None:
     nose_length = n.number("length_m", positive=True, maximum=length_bound)
     n.finish()
     fins = doc.attempt(lambda: _fins(g.section("fins"), length, diameter, length_ok))
+    transitions = _transitions(g, length, diameter, length_ok)
+    button = g.optional_number("rail_button_aft_m", positive=True, maximum=length_bound)
     g.finish()
     geometry_ok = doc.problem_count() == before
 
@@ -393,6 +439,10 @@ def _read_rocket(doc: Section, path: Path) -> Rocket | None:
         rail_azimuth_deg=la.number("rail_azimuth_deg", minimum=-360.0, maximum=360.0),
     )
     la.finish()
+    if button is not None and length_ok and launch.rail_length_m - (length - button) < MIN_RAIL_TRAVEL_M:
+        doc.attempt(lambda: _raise(g.error("rail_button_aft_m", f"is {length - button:g} m above the tail: the "
+                                           f"rocket would leave a {launch.rail_length_m:g} m rail within "
+                                           f"{MIN_RAIL_TRAVEL_M} m")))
     altimeter = doc.attempt(lambda: _official_altimeter(doc, base, length_bound, airframe_cg if mass_ok else 0.0))
     from sim.recovery import read_recovery
 
@@ -403,13 +453,7 @@ def _read_rocket(doc: Section, path: Path) -> Rocket | None:
 
     # Every key is good: the values that need several sections.
     prop_mass = motor.propellant_mass_kg
-    components = [
-        barrowman.nose_component(nose_shape, nose_length),
-        barrowman.fin_component(
-            fins.count, fins.root_chord_m, fins.tip_chord_m, fins.span_m, fins.sweep_m,
-            fins.root_leading_edge_m, diameter,
-        ),
-    ]
+    components = barrowman_components(nose_shape, nose_length, transitions, fins, diameter)
     cna_b, cp_b = barrowman.combine(components)
     cna = cna_given or cna_b
     cp = cp_given or cp_b
@@ -429,6 +473,7 @@ def _read_rocket(doc: Section, path: Path) -> Rocket | None:
         cd_mach=tuple(cd_mach), cd_power_off=tuple(cd_off), cd_power_on=cd_on,
         normal_force_slope_per_rad=cna, cp_m=cp, pitch_damping_cmq=cmq, roll_damping_clp=clp,
         airbrakes=airbrakes, launch=launch, official_altimeter=altimeter, recovery=recovery,
+        transitions=transitions, rail_button_aft_m=button,
     )
     if rocket.static_margin_cal(prop_mass) <= 0:
         raise TellsimError(
@@ -470,6 +515,7 @@ def _fins(f: Section, length: float, diameter: float, length_ok: bool) -> Fins:
         sweep_m=_fin_sweep_m(f, span_m),
         root_leading_edge_m=f.number("root_leading_edge_m", positive=True, maximum=length if length_ok else None),
         thickness_m=f.number("thickness_m", positive=True, default=0.005),   # not used: Barrowman ignores it
+        body_diameter_m=f.optional_number("body_diameter_m", positive=True, maximum=diameter),
     )
     f.finish()
     if not length_ok or f.problem_count() != before:
@@ -482,6 +528,34 @@ def _fins(f: Section, length: float, diameter: float, length_ok: bool) -> Fins:
     if fins.sweep_m + fins.tip_chord_m > length:
         raise f.error("sweep_m", "+ tip_chord_m is longer than the rocket")
     return fins
+
+
+def _transitions(g: Section, length: float, diameter: float, length_ok: bool) -> tuple[Transition, ...]:
+    """[[geometry.transitions]]: conical shoulders and boat tails (fore_diameter_m defaults to the body's)."""
+    if not g.has("transitions"):
+        return ()
+    items = g.raw("transitions")
+    if not isinstance(items, list):
+        g.attempt(lambda: _raise(g.error("transitions", "must be a list of tables: [[geometry.transitions]]")))
+        return ()
+    out = []
+    for i, item in enumerate(items):
+        t = g.item_section("transitions", i, item)
+        before = t.problem_count()
+        transition = Transition(
+            position_m=t.number("position_m", minimum=0.0, maximum=length if length_ok else None),
+            length_m=t.number("length_m", positive=True),
+            fore_diameter_m=t.number("fore_diameter_m", positive=True, default=diameter),
+            aft_diameter_m=t.number("aft_diameter_m", positive=True),
+        )
+        t.finish()
+        if t.problem_count() != before:
+            continue
+        if length_ok and transition.position_m + transition.length_m > length + 1e-9:
+            t.attempt(lambda: _raise(t.error("length_m", "puts the transition's aft end past the tail")))
+            continue
+        out.append(transition)
+    return tuple(out)
 
 
 def _motor(doc: Section, base: Path, length: float | None, diameter: float | None) -> Motor | None:
@@ -503,12 +577,17 @@ def _motor(doc: Section, base: Path, length: float | None, diameter: float | Non
         grain_bore_m=mo.number("grain_bore_m", positive=True, default=GRAIN_BORE_FRACTION * motor_diameter),
         buildup_time_s=mo.number("buildup_time_s", minimum=0.0, maximum=1.0,
                                  default=_buildup_from(curve) if curve is not None else 0.05),
+        cg_m=mo.optional_number("cg_m", positive=True, maximum=length),
     )
     mo.finish()
     if mo.problem_count() != before or curve is None:
         return None
-    if prop_mass >= total_mass:
-        raise mo.error("propellant_mass_kg", f"({prop_mass}) must be less than total_mass_kg ({total_mass})")
+    if prop_mass > total_mass:
+        raise mo.error("propellant_mass_kg", f"({prop_mass}) must not exceed total_mass_kg ({total_mass}); equal "
+                                             "means the case is counted in the airframe")
+    if motor.cg_m is not None and not motor.aft_end_m - motor.length_m <= motor.cg_m <= motor.aft_end_m:
+        raise mo.error("cg_m", f"({motor.cg_m:g} m) must lie within the motor ({motor.aft_end_m - motor.length_m:g}-"
+                               f"{motor.aft_end_m:g} m from the nose)")
     if motor.grain_bore_m >= motor.diameter_m:
         raise mo.error("grain_bore_m", "must be smaller than the motor diameter")
     return motor

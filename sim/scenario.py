@@ -20,7 +20,7 @@ def launch_conditions(
         latitude_deg=la.latitude_deg,
         longitude_deg=la.longitude_deg,
         elevation_m=la.elevation_m,
-        rail_length_m=la.rail_length_m,
+        rail_length_m=rocket.rail_guided_travel_m,
         rail_elevation_deg=elevation,
         rail_azimuth_deg=la.rail_azimuth_deg if rail_azimuth_deg is None else rail_azimuth_deg,
         pad_cg_height_m=pad_cg_height_m(rocket, elevation),

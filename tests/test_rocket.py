@@ -102,3 +102,36 @@ def test_thrust_table_burns_exactly_the_propellant(tell):
     burned = 3.69 * curve.impulse_at(t_check) / curve.total_impulse_ns
     assert np.interp(burned, table.propellant_burned_kg, table.thrust_n) == pytest.approx(
         np.interp(t_check, curve.time_s, curve.thrust_n), rel=2e-3)
+
+
+def test_barrowman_boat_tail_and_fins_on_a_smaller_body_by_hand():
+    # boat tail 0.15 -> 0.10 m over 0.06 m at 2.0 m, reference 0.15 m:
+    # CNa = 2 ((0.10/0.15)^2 - 1) = -10/9; X = 2.0 + 0.02 (1 + (1 - 1.5) / (1 - 2.25)) = 2.0 + 0.02 * 1.4
+    tail = barrowman.transition_component(2.0, 0.06, 0.15, 0.10, 0.15)
+    assert tail.cna_per_rad == pytest.approx(-10.0 / 9.0, rel=1e-12)
+    assert tail.cp_m == pytest.approx(2.028, rel=1e-12)
+    # a shoulder 0.10 -> 0.15 m: the same slope with the opposite sign
+    assert barrowman.transition_component(0.5, 0.06, 0.10, 0.15, 0.15).cna_per_rad == pytest.approx(10.0 / 9.0)
+    # fins on a 0.10 m body of a 0.15 m reference rocket: (s/d)^2 on the reference, r = 0.05 in the interference
+    lf = math.hypot(0.15, 0.1)
+    cna = 16 * (0.15 / 0.15) ** 2 / (1 + math.sqrt(1 + (2 * lf / 0.4) ** 2)) * (1 + 0.05 / 0.2)
+    assert barrowman.fin_component(4, 0.3, 0.1, 0.15, 0.2, 2.0, 0.10, 0.15).cna_per_rad == pytest.approx(cna)
+
+
+def test_a_boat_tail_in_the_rocket_file_moves_the_cp_forward(tmp_path):
+    text = TELL_TOML.read_text().replace('"data/', f'"{REPO}/aircraft/tell/data/')
+    text = text.replace("[mass.airframe]", "[[geometry.transitions]]\nposition_m = 2.40\nlength_m = 0.05\n"
+                                           "aft_diameter_m = 0.12\n\n[mass.airframe]")
+    path = tmp_path / "r.toml"
+    path.write_text(text)
+    tailed, plain = load_rocket(path), load_rocket(TELL_TOML)
+    nose, tail, fins = tailed.barrowman_components()
+    assert tail.name == "boat tail" and tail.cna_per_rad == pytest.approx(2 * (0.64 - 1.0))
+    moment = nose.cna_per_rad * nose.cp_m + tail.cna_per_rad * tail.cp_m + fins.cna_per_rad * fins.cp_m
+    assert tailed.normal_force_slope_per_rad == pytest.approx(plain.normal_force_slope_per_rad - 0.72)
+    assert tailed.cp_m == pytest.approx(moment / tailed.normal_force_slope_per_rad)
+    assert tailed.cp_m < plain.cp_m
+    bad = text.replace("length_m = 0.05\n", "length_m = 0.50\n", 1)
+    path.write_text(bad)
+    with pytest.raises(TellsimError, match="past the tail"):
+        load_rocket(path)

@@ -180,3 +180,47 @@ def test_a_bad_brake_schedule_is_one_line(tmp_path, rows, problem):
     assert not (tmp_path / "s").exists()
     closed = tellsim("fly", "--brakes-schedule", schedule, "--no-plots", "--out", tmp_path / "c")
     assert closed.returncode == 2 and "Traceback" not in closed.stderr
+
+
+def test_rail_exit_is_when_the_aft_rail_button_leaves(tmp_path):
+    """With the aft button 0.50 m above the tail the rocket leaves a 5.18 m rail after 4.68 m of
+    travel: its exit speed is the speed the button-less flight (which leaves after one rail length of
+    CG travel) has at 4.68 m along the rail; the same rail motion, read off the other flight."""
+    text = _tell_text().replace("diameter_m = 0.15\n", "diameter_m = 0.15\nrail_button_aft_m = 1.95\n", 1)
+    path = tmp_path / "buttons.toml"
+    path.write_text(text)
+    assert load_rocket(path).rail_guided_travel_m == pytest.approx(5.18 - 0.50)
+    for name, rocket in (("buttons", path), ("plain", TELL_TOML)):
+        result = tellsim("fly", "--rocket", rocket, "--mode", "truth", "--no-plots", "--out", tmp_path / name)
+        assert result.returncode == 0, result.stderr
+    from sim.results import read_columns_csv
+
+    plain = read_columns_csv(tmp_path / "plain/truth.csv")
+    buttons = json.loads((tmp_path / "buttons/summary.json").read_text())
+    plain_summary = json.loads((tmp_path / "plain/summary.json").read_text())
+    along = np.hypot(plain["north_m"], plain["up_m"] - plain["up_m"][0])       # rail points north
+    speed = np.sqrt(plain["v_north_mps"] ** 2 + plain["v_east_mps"] ** 2 + plain["v_down_mps"] ** 2)
+    on_rail = plain["time_s"] <= plain_summary["rail_exit_time_s"]
+    expected = np.interp(4.68, along[on_rail], speed[on_rail])
+    assert buttons["rail_exit_speed_mps"] == pytest.approx(expected, abs=0.05)
+    assert buttons["rail_exit_speed_mps"] < plain_summary["rail_exit_speed_mps"] - 0.5
+    path.write_text(text.replace("rail_button_aft_m = 1.95", "rail_button_aft_m = 0.2")
+                    .replace("rail_length_m = 5.18", "rail_length_m = 2.0"))
+    with pytest.raises(TellsimError, match="rail_button_aft_m is 2.25 m above the tail: the rocket would leave"):
+        load_rocket(path)
+
+
+def test_a_motor_case_counted_in_the_airframe_and_a_motor_cg_given(tmp_path):
+    text = _tell_text().replace("total_mass_kg = 6.451", "total_mass_kg = 3.69\ncg_m = 2.20") \
+        .replace("mass_kg = 18.05", "mass_kg = 20.811")
+    path = tmp_path / "r.toml"
+    path.write_text(text)
+    rocket = load_rocket(path)
+    assert rocket.motor.case_mass_kg == 0.0
+    assert rocket.cg_m(0.0) == pytest.approx(1.17)                                  # the airframe alone
+    assert rocket.cg_m(3.69) == pytest.approx((20.811 * 1.17 + 3.69 * 2.20) / 24.501)
+    result = tellsim("fly", "--rocket", path, "--mode", "truth", "--no-plots", "--out", tmp_path / "f")
+    assert result.returncode == 0, result.stderr
+    path.write_text(text.replace("cg_m = 2.20", "cg_m = 1.20"))
+    with pytest.raises(TellsimError, match=r"motor.cg_m \(1.2 m\) must lie within the motor"):
+        load_rocket(path)
