@@ -31,15 +31,20 @@ def read_toml(path: Path) -> dict[str, Any]:
 
 def read_number_pairs(path: Path) -> list[tuple[float, float]]:
     """Rows of a CSV whose first two cells are numbers; header/comment rows before the data are skipped."""
-    pairs: list[tuple[float, float]] = []
+    return read_number_rows(path, 2)
+
+
+def read_number_rows(path: Path, columns: int) -> list[tuple[float, ...]]:
+    """Rows of a CSV whose first `columns` cells are numbers; header/comment rows before the data are skipped."""
+    pairs: list[tuple[float, ...]] = []
     try:
         with Path(path).open(newline="") as handle:
             for row in csv.reader(handle):
                 cells = [c.strip() for c in row if c.strip()]
-                if len(cells) < 2:
+                if len(cells) < columns:
                     continue
                 try:
-                    pair = (float(cells[0]), float(cells[1]))
+                    pair = tuple(float(c) for c in cells[:columns])
                 except ValueError:
                     if pairs:
                         raise TellsimError(f"{path}: non-numeric row {row!r} after the data began") from None

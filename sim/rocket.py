@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from sim import barrowman
-from sim.config_reader import Section, raise_problems, read_number_pairs, read_toml
+from sim.config_reader import Section, raise_problems, read_number_pairs, read_number_rows, read_toml
 from sim.errors import TellsimError
 from sim.motor import ThrustCurve, load_thrust_curve
 
@@ -315,12 +315,48 @@ def _official_altimeter(doc: Section, base: Path, length_m: float | None, airfra
     return mount
 
 
-def _airbrakes(doc: Section, length: float | None) -> Airbrakes:
+def _whole_rocket_cd_table(b: Section, base: Path) -> tuple[list[float], list[float], list[list[float]]]:
+    """`cd_total = { file = "cd.csv" }`: the whole rocket's Cd on a deployment x Mach grid, rows of
+    (deployment, mach, cd), the form real teams' airbrake tables take (CFD or wind tunnel, e.g.
+    Camoes 2023). The increment is dCd(d, M) = Cd(d, M) - Cd(0, M); the clean curve stays the
+    file's cd_power_off. An increment below zero (the table's noise at small deployments) is zero."""
+    if not isinstance(b.raw("cd_total"), dict):
+        raise b.error("cd_total", 'must be a table: { file = "cd.csv" } with rows of deployment, mach, cd')
+    sub = b.section("cd_total")
+    path = base / sub.string("file")
+    sub.finish()
+    if not path.is_file():
+        raise b.error("cd_total", f"file not found: {path}")
+    rows = read_number_rows(path, 3)
+    deployment = sorted({d for d, _, _ in rows})
+    mach = sorted({m for _, m, _ in rows})
+    cd = {(d, m): c for d, m, c in rows}
+    if len(deployment) < 2 or len(mach) < 2:
+        raise b.error("cd_total", f"{path}: needs at least two deployments and two Mach numbers")
+    missing = [(d, m) for d in deployment for m in mach if (d, m) not in cd]
+    if missing:
+        raise b.error("cd_total", f"{path}: not a full grid: no row for deployment {missing[0][0]:g}, "
+                                  f"Mach {missing[0][1]:g}")
+    if deployment[0] != 0.0 or deployment[-1] != 1.0:
+        raise b.error("cd_total", f"{path}: deployments must run from 0 (stowed) to 1 (full)")
+    table = [[max(0.0, cd[(d, m)] - cd[(0.0, m)]) for m in mach] for d in deployment]
+    return deployment, mach, table
+
+
+def _airbrakes(doc: Section, length: float | None, base: Path) -> Airbrakes:
     """[airbrakes]: the deployment x Mach table of dCd, the actuator and (optional) its servo."""
     b = doc.section("airbrakes")
-    deployment = b.number_list("deployment", min_length=2)
-    brake_mach = b.number_list("mach", min_length=2)
-    table = b.matrix("delta_cd", len(deployment), len(brake_mach))
+    if b.has("cd_total"):
+        for key in ("deployment", "mach", "delta_cd"):
+            if b.has(key):
+                raise b.error(key, "and cd_total both given: give the increment table or the whole-rocket table")
+        b.know("deployment", "mach", "delta_cd")
+        deployment, brake_mach, table = _whole_rocket_cd_table(b, base)
+    else:
+        b.know("cd_total")
+        deployment = b.number_list("deployment", min_length=2)
+        brake_mach = b.number_list("mach", min_length=2)
+        table = b.matrix("delta_cd", len(deployment), len(brake_mach))
     if deployment[0] != 0.0 or deployment[-1] != 1.0 or any(y <= x for x, y in zip(deployment, deployment[1:])):
         raise b.error("deployment", "must rise strictly from 0.0 to 1.0")
     if any(y <= x for x, y in zip(brake_mach, brake_mach[1:])):
@@ -427,7 +463,7 @@ def _read_rocket(doc: Section, path: Path) -> Rocket | None:
     clp = ae.number("roll_damping_clp", maximum=0.0, default=DEFAULT_ROLL_DAMPING_CLP)
     ae.finish()
 
-    airbrakes = doc.attempt(lambda: _airbrakes(doc, length_bound)) if doc.has("airbrakes") else NO_AIRBRAKES
+    airbrakes = doc.attempt(lambda: _airbrakes(doc, length_bound, base)) if doc.has("airbrakes") else NO_AIRBRAKES
 
     la = doc.section("launch")
     launch = LaunchSite(

@@ -224,3 +224,28 @@ def test_a_motor_case_counted_in_the_airframe_and_a_motor_cg_given(tmp_path):
     path.write_text(text.replace("cg_m = 2.20", "cg_m = 1.20"))
     with pytest.raises(TellsimError, match=r"motor.cg_m \(1.2 m\) must lie within the motor"):
         load_rocket(path)
+
+
+def test_an_airbrake_table_given_as_whole_rocket_cd(tmp_path):
+    tell = load_rocket(TELL_TOML)
+    brakes = tell.airbrakes
+    clean = {m: 0.37 + 0.1 * m for m in brakes.mach}             # any clean curve: it cancels
+    rows = ["deployment_level, mach, cd"] + [
+        f"{d}, {m}, {clean[m] + brakes.delta_cd[i][j]!r}"
+        for i, d in enumerate(brakes.deployment) for j, m in enumerate(brakes.mach)]
+    (tmp_path / "whole.csv").write_text("\n".join(rows) + "\n")
+    text = _tell_text()
+    text = re.sub(r"deployment = \[.*?\]\nmach = \[.*?\]\ndelta_cd = \[.*?\n\]\n",
+                  f'cd_total = {{ file = "{tmp_path}/whole.csv" }}\n', text, flags=re.S)
+    assert "cd_total" in text and "delta_cd" not in text
+    path = tmp_path / "r.toml"
+    path.write_text(text)
+    whole = load_rocket(path).airbrakes
+    assert whole.deployment == brakes.deployment and whole.mach == brakes.mach
+    assert np.allclose(whole.delta_cd, brakes.delta_cd, atol=1e-12)
+    (tmp_path / "whole.csv").write_text("\n".join(rows[:-1]) + "\n")
+    with pytest.raises(TellsimError, match="not a full grid: no row for deployment 1, Mach 1.2"):
+        load_rocket(path)
+    path.write_text(text.replace("cd_total = {", "delta_cd = [[0.0]]\ncd_total = {"))
+    with pytest.raises(TellsimError, match="delta_cd and cd_total both given"):
+        load_rocket(path)
