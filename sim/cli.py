@@ -252,6 +252,9 @@ def _parser() -> argparse.ArgumentParser:
     from sim import cli_rocket
 
     cli_rocket.add_command(sub, _Parser)
+    from sim import cli_compare
+
+    cli_compare.add_command(sub)
 
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
@@ -787,12 +790,13 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 _NOT_CONFIG = {"config", "print_config", "command", "signing_passphrase"}   # no secrets in printed configs
 
 
-def _fly_config_layer(fly, path: Path, relative_to: Path) -> dict:
-    """The [fly] table of a run configuration, checked against the options and their types."""
+def _fly_config_layer(fly, path: Path, relative_to: Path, other_tables: tuple[str, ...] = ()) -> dict:
+    """The [fly] table of a run configuration, checked against the options and their types
+    (`other_tables`: tables another command reads from the same file, e.g. compare-log's [log])."""
     from sim.config_reader import read_toml
 
     data = read_toml(path)
-    unknown_tables = set(data) - {"fly"}
+    unknown_tables = set(data) - {"fly", *other_tables}
     if unknown_tables:
         raise TellsimError(f"{path}: unknown table [{sorted(unknown_tables)[0]}] (a run configuration has [fly])")
     table = data.get("fly", {})
@@ -891,6 +895,10 @@ def main(argv: list[str] | None = None) -> int:
             from sim import cli_rocket
 
             return cli_rocket.run_rocket(args)
+        if args.command == "compare-log":
+            from sim import cli_compare
+
+            return cli_compare.run_compare_log(args)
         if args.command == "fit-noise":
             return _fit_noise(args)
         if args.command == "replay":
