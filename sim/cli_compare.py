@@ -60,9 +60,14 @@ def _fly_case(case: Path, out_dir: Path, no_plots: bool) -> None:
 def run_compare_log(args) -> int:
     import numpy as np
 
-    from sim.log_compare import compare_with_log, plot_comparison, read_height_log, vertical_speed
-    from sim.results import read_columns_csv, staged_output
     from sim.errors import TellsimError
+    from sim.log_compare import (
+        compare_with_log,
+        plot_comparison,
+        read_height_log,
+        vertical_speed,
+    )
+    from sim.results import read_columns_csv, staged_output
 
     if not args.case.is_file():
         raise TellsimError(f"case file not found: {args.case}")

@@ -11,7 +11,13 @@ import numpy as np
 import pytest
 
 from sim.errors import TellsimError
-from sim.log_compare import best_time_shift, compare_with_log, read_height_log, vertical_speed, HeightLog
+from sim.log_compare import (
+    HeightLog,
+    best_time_shift,
+    compare_with_log,
+    read_height_log,
+    vertical_speed,
+)
 from tests.conftest import REPO
 
 FLIGHTS = REPO / "sim/data/flights"
