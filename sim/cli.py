@@ -747,10 +747,12 @@ def _replay(args) -> int:
 
 
 def _note_clipped_thrust(rocket) -> None:
+    from sim.motor import NEGATIVE_NOISE_FRACTION
+
     curve = rocket.motor.curve
     if curve.clipped_points:
         print(f"note: {curve.clipped_points} slightly negative thrust point(s) of {curve.source} set to zero "
-              "(logging noise, under 1 % of the peak)")
+              f"(logging noise, within {100 * NEGATIVE_NOISE_FRACTION:g} % of the peak)")
 
 
 def _build(args) -> int:

@@ -87,7 +87,7 @@ def _read_pairs_eng(path: Path) -> list[tuple[float, float]]:
     return pairs
 
 
-NEGATIVE_NOISE_FRACTION = 0.01
+NEGATIVE_NOISE_FRACTION = 0.02   # the Juno III static test's tail reaches -1.8 % of its peak
 
 
 def load_thrust_curve(path: Path) -> ThrustCurve:
@@ -126,6 +126,21 @@ def load_thrust_curve(path: Path) -> ThrustCurve:
     if f.max() <= 0:
         raise TellsimError(f"{path}: thrust curve has no positive thrust")
     return ThrustCurve(time_s=t, thrust_n=f, source=str(path), clipped_points=int(np.count_nonzero(negative)))
+
+
+def reshaped(curve: ThrustCurve, burn_time_s: float | None = None,
+             total_impulse_ns: float | None = None) -> ThrustCurve:
+    """The curve stretched in time to `burn_time_s` and scaled in thrust to `total_impulse_ns`
+    (either may be None: kept), the way teams quote a motor from a static test rescaled to its
+    measured burn and impulse (RocketPy's `reshape_thrust_curve`):
+
+        t' = t B / B0,    F' = F (I / I0) (B0 / B),    so that  integral F' dt' = I.
+    """
+    stretch = 1.0 if burn_time_s is None else burn_time_s / curve.burn_time_s
+    impulse = curve.total_impulse_ns if total_impulse_ns is None else total_impulse_ns
+    return ThrustCurve(time_s=curve.time_s * stretch,
+                       thrust_n=curve.thrust_n * (impulse / curve.total_impulse_ns) / stretch,
+                       source=curve.source, clipped_points=curve.clipped_points)
 
 
 @dataclass(frozen=True)

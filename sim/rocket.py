@@ -16,7 +16,7 @@ import numpy as np
 from sim import barrowman
 from sim.config_reader import Section, raise_problems, read_number_pairs, read_number_rows, read_toml
 from sim.errors import TellsimError
-from sim.motor import ThrustCurve, load_thrust_curve
+from sim.motor import ThrustCurve, load_thrust_curve, reshaped
 
 
 @dataclass(frozen=True)
@@ -251,7 +251,8 @@ MIN_RAIL_TRAVEL_M = 0.5      # guided travel shorter than this is a typo, not a 
 MIN_PLAUSIBLE_CD = 0.05       # a whole rocket below this is a corrupt table row, not a real drag coefficient
 
 
-DRAG_CURVE_FORMS = ('either { file = "cd.csv", scale = 1.0 } (a CSV of mach, cd rows) or '
+DRAG_CURVE_FORMS = ('either { file = "cd.csv", scale = 1.0, max_mach = 1.2 } (a CSV of mach, cd rows; scale and '
+                    'max_mach optional) or '
                     '{ mach = [0.1, 0.5, 0.9], cd = [0.40, 0.38, 0.45] }')
 
 
@@ -264,6 +265,10 @@ def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[f
         path = base / sub.string("file")
         scale = sub.number("scale", positive=True, default=1.0)
         mach, cd = _read_curve_file(path, scale, f"{sec.source}: {key}")
+        max_mach = sub.optional_number("max_mach", positive=True)
+        if max_mach is not None:                    # rows beyond it dropped (a table corrupt above)
+            kept = [(m, c) for m, c in zip(mach, cd) if m <= max_mach]
+            mach, cd = [m for m, _ in kept], [c for _, c in kept]
     else:
         mach, cd = sub.number_list("mach", min_length=2), sub.number_list("cd", min_length=2)
         if len(mach) != len(cd):
@@ -600,6 +605,10 @@ def _motor(doc: Section, base: Path, length: float | None, diameter: float | Non
     before = mo.problem_count()
     curve_file = mo.string("thrust_curve")
     curve = mo.attempt(lambda: load_thrust_curve(base / curve_file)) if curve_file else None
+    burn_time = mo.optional_number("burn_time_s", positive=True, maximum=60.0)
+    impulse = mo.optional_number("total_impulse_ns", positive=True, maximum=1e7)
+    if curve is not None and (burn_time is not None or impulse is not None):
+        curve = reshaped(curve, burn_time, impulse)      # the file's curve rescaled to the stated motor
     total_mass = mo.number("total_mass_kg", positive=True)
     prop_mass = mo.number("propellant_mass_kg", positive=True)
     motor_diameter = mo.number("diameter_m", positive=True, maximum=diameter)

@@ -75,7 +75,7 @@ def test_compare_log_flies_the_camoes_case_and_writes_its_comparison(tmp_path):
     out = tmp_path / "camoes"
     result = tellsim("compare-log", REPO / "aircraft/camoes_2023/validation.toml", "--out", out)
     assert result.returncode == 0, result.stderr
-    report = json.loads((out / "compare.json").read_text())
+    report = json.loads((out / "compare.json").read_text())["logs"][0]
     log = read_height_log(FLIGHTS / "camoes_2023/flight_data.csv", "csv", "time=ts,height=filtered_altitude_AGL")
     assert report["log_apogee_agl_m"] == pytest.approx(log.height_agl_m.max())
     flight = json.loads((out / "flight/summary.json").read_text())
@@ -83,7 +83,7 @@ def test_compare_log_flies_the_camoes_case_and_writes_its_comparison(tmp_path):
     assert flight["brake_schedule"].endswith("actuation.csv")
     assert report["official_apogee_agl_m"] == 3015.0
     assert abs(report["best_time_shift_s"]) < 3.0 and report["ascent_height_rms_shifted_m"] <= report["ascent_height_rms_m"]
-    assert (out / "compare.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "compare_barometric.png").read_bytes()[:4] == b"\x89PNG"
     assert "ascent RMS" in result.stdout
 
 
@@ -91,7 +91,7 @@ def test_a_bad_case_file_is_one_line(tmp_path):
     case = tmp_path / "case.toml"
     case.write_text('[fly]\nmode = "truth"\n')
     result = tellsim("compare-log", case, "--out", tmp_path / "o")
-    assert result.returncode == 2 and "log is missing" in result.stderr and result.stderr.count("\n") == 1
+    assert result.returncode == 2 and "[log] is missing" in result.stderr and result.stderr.count("\n") == 1
     case.write_text('[fly]\nmode = "truth"\n[log]\nfile = "x.csv"\nformat = "csv"\nheight = "barometric"\n'
                     'columns = "time=t,height=h"\n[extra]\n')
     result = tellsim("compare-log", case, "--out", tmp_path / "o")

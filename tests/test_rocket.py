@@ -26,7 +26,7 @@ def edited(tmp_path, old, new):
 
 @pytest.mark.parametrize("old, new, match", [
     ("mass_kg = 18.05", "mass_kg = -1", "airframe.mass_kg must be positive"),
-    ("propellant_mass_kg = 3.69", "propellant_mass_kg = 7.0", "must be less than total_mass_kg"),
+    ("propellant_mass_kg = 3.69", "propellant_mass_kg = 7.0", "must not exceed total_mass_kg"),
     ("count = 4", "count = 4.5", "whole number"),
     ('shape = "ogive"', 'shape = "banana"', "must be one of"),
     ("cg_m = 1.17", "cg_m = 2.4", "statically unstable"),

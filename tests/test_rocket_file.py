@@ -249,3 +249,19 @@ def test_an_airbrake_table_given_as_whole_rocket_cd(tmp_path):
     path.write_text(text.replace("cd_total = {", "delta_cd = [[0.0]]\ncd_total = {"))
     with pytest.raises(TellsimError, match="delta_cd and cd_total both given"):
         load_rocket(path)
+
+
+def test_a_static_test_curve_with_a_drifting_tail_loads_and_reshapes_to_the_stated_motor():
+    """Regression: the Juno III static test ends at -47 N (-1.8 % of its 2606 N peak), which the
+    1 % noise bound refused. Reshaped to 5.8 s and 8800 N s (t' = t B/B0, F' = F (I/I0)(B0/B))."""
+    from sim.motor import load_thrust_curve, reshaped
+
+    raw = load_thrust_curve(REPO / "aircraft/juno3_2023/data/mandioca_thrust_curve.csv")
+    assert raw.clipped_points > 0 and raw.thrust_n.min() == 0.0
+    motor = reshaped(raw, 5.8, 8800.0)
+    assert motor.burn_time_s == pytest.approx(5.8) and motor.total_impulse_ns == pytest.approx(8800.0)
+    assert motor.thrust_n.max() == pytest.approx(raw.thrust_n.max() * 8800.0 / raw.total_impulse_ns
+                                                 * raw.burn_time_s / 5.8)
+    rocket = load_rocket(REPO / "aircraft/juno3_2023/rocket.toml")
+    assert rocket.motor.curve.total_impulse_ns == pytest.approx(8800.0)
+    assert max(rocket.cd_mach) <= 1.0                                    # the corrupt rows dropped
