@@ -893,10 +893,10 @@ def main(argv: list[str] | None = None) -> int:
             return _fly(args)
         if args.command == "build":
             return _build(args)
-        if args.command == "rocket":
+        if args.command in ("rocket", "import-ork"):
             from sim import cli_rocket
 
-            return cli_rocket.run_rocket(args)
+            return cli_rocket.run_rocket(args) if args.command == "rocket" else cli_rocket.run_import_ork(args)
         if args.command == "compare-log":
             from sim import cli_compare
 
