@@ -5,7 +5,7 @@ log ([log]):
 
     [log]
     file = "flight/flight_data.csv"       # relative to the case file
-    format = "csv"                        # csv | rrc3 | gnss_ft_msl (sim/log_compare.py)
+    format = "csv"                        # csv | rrc3 | altos | altos_gps | gnss_ft_msl (sim/log_compare.py)
     columns = "time=ts,height=filtered_altitude_AGL"   # csv only
     height = "barometric"                 # barometric: against the official altimeter; geometric: GNSS
     official_apogee_agl_m = 3015.0        # optional: the flight card's number, reported beside

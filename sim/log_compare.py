@@ -13,8 +13,11 @@ compared with the simulated official altimeter's reading, sim/official_altimeter
 
 Log readers (`read_height_log`): `csv` (a column mapping `time=COL[:s|ms],height=COL[:m|ft],
 velocity=COL[:mps|fps],accel=COL[:mps2|g]`, header names as written), `rrc3` (the RRC3's CSV
-export: time, altitude, velocity), `gnss_ft_msl` (the Juno III COTS GNSS: time, ALT ft MSL,
-VERTV ft/s; times out of order are sorted). Rows with a blank cell in a mapped column are skipped
+export: time, altitude, velocity), `altos` and `altos_gps` (AltosUI's CSV export of a TeleMetrum,
+TeleMega or EasyMini: a `#version,serial,...` header, time from boost with repeated stamps, `height`
+m AGL, `baro_speed`, `acceleration` with gravity removed; the GPS `altitude` (m MSL, the second
+column of that name) where `locked`, less its pad value), `gnss_ft_msl` (the Juno III COTS GNSS: time,
+ALT ft MSL, VERTV ft/s; times out of order are sorted). Rows with a blank cell in a mapped column are skipped
 (NDRT's log holds two time bases side by side); an RRC3 writes garbage at events, so height jumps
 of more than 500 m between samples end the trace there.
 """
@@ -37,7 +40,7 @@ LOG_UNITS = {
     "velocity": {"mps": 1.0, "fps": FT_M},
     "accel": {"mps2": 1.0, "g": 9.80665},
 }
-LOG_FORMATS = ("csv", "rrc3", "gnss_ft_msl")
+LOG_FORMATS = ("csv", "rrc3", "altos", "altos_gps", "gnss_ft_msl")
 HEIGHT_KINDS = ("barometric", "geometric")
 MAX_SHIFT_S = 3.0
 EVENT_JUMP_M = 500.0
@@ -54,23 +57,42 @@ class HeightLog:
     accel_mps2: np.ndarray | None = None
 
 
-def _read_table(path: Path) -> tuple[list[str], list[list[str]]]:
+def _read_table(path: Path, header_prefix: str | None = None) -> tuple[list[str], list[list[str]]]:
+    """Header and rows; `#` lines are comments, except a header that starts with `header_prefix`
+    (AltOS writes `#version,serial,...`). A name that repeats gets `_2` (AltOS: GPS `altitude`)."""
     path = Path(path)
     if not path.is_file():
         raise TellsimError(f"flight log file not found: {path}")
+    header = None
+    rows = []
     try:
         with path.open(newline="", encoding="utf-8") as handle:
-            rows = [row for row in csv.reader(handle) if row and not row[0].lstrip().startswith("#")]
+            for row in csv.reader(handle):
+                if not row:
+                    continue
+                first = row[0].lstrip()
+                if header_prefix is not None and header is None and first.startswith(header_prefix):
+                    header = [first[1:]] + row[1:]
+                elif not first.startswith("#"):
+                    rows.append(row)
     except UnicodeDecodeError:
         raise TellsimError(f"{path}: not a text (UTF-8) file") from None
-    if len(rows) < 11:
+    if header is None:
+        if header_prefix is not None:
+            raise TellsimError(f"{path}: no header line starting with {header_prefix!r} (an AltOS CSV export?)")
+        header, rows = (rows[0], rows[1:]) if rows else ([], [])
+    if len(rows) < 10:
         raise TellsimError(f"{path}: needs a header line and at least 10 rows")
-    return [h.strip() for h in rows[0]], rows[1:]
+    names, seen = [], {}
+    for h in (h.strip() for h in header):
+        seen[h] = seen.get(h, 0) + 1
+        names.append(h if seen[h] == 1 else f"{h}_{seen[h]}")
+    return names, rows
 
 
-def _columns(path: Path, wanted: dict[str, str]) -> dict[str, np.ndarray]:
+def _columns(path: Path, wanted: dict[str, str], header_prefix: str | None = None) -> dict[str, np.ndarray]:
     """The named columns (role -> header) as floats, rows with any of them blank dropped."""
-    header, rows = _read_table(path)
+    header, rows = _read_table(path, header_prefix)
     index = {}
     for role, name in wanted.items():
         if name not in header:
@@ -132,6 +154,19 @@ def read_height_log(path: Path, log_format: str, mapping: str | None = None) -> 
         columns = {role: v * LOG_UNITS[role][roles[role][1]] for role, v in columns.items()}
     elif log_format == "rrc3":
         columns = _columns(path, {"time": "time", "height": "altitude", "velocity": "velocity"})
+    elif log_format == "altos":
+        columns = _columns(path, {"time": "time", "height": "height", "velocity": "baro_speed",
+                                  "accel": "acceleration"}, header_prefix="#version")
+    elif log_format == "altos_gps":
+        columns = _columns(path, {"time": "time", "height": "altitude_2", "locked": "locked"},
+                           header_prefix="#version")
+        fixed = columns.pop("locked") > 0.5
+        columns = {k: v[fixed] for k, v in columns.items()}
+        if len(columns["time"]) < 10:
+            raise TellsimError(f"{path}: fewer than 10 rows with a GPS lock")
+        pad = columns["time"] <= 0.0
+        columns["height"] = columns["height"] - float(np.median(columns["height"][pad] if np.any(pad)
+                                                                else columns["height"][:5]))
     elif log_format == "gnss_ft_msl":
         columns = _columns(path, {"time": "time", "height": "ALT", "velocity": "VERTV"})
         columns = {k: v * (FT_M if k != "time" else 1.0) for k, v in columns.items()}

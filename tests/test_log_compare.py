@@ -97,3 +97,31 @@ def test_a_bad_case_file_is_one_line(tmp_path):
     result = tellsim("compare-log", case, "--out", tmp_path / "o")
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_an_altos_csv_export_reads_its_barometric_and_gps_heights(tmp_path):
+    """An AltosUI export as its writer lays it out (altoslib AltosCSV): a `#version,...` header,
+    comment lines, time from boost with repeated stamps, `altitude` twice (baro MSL, then GPS MSL)."""
+    header = ("#version,serial,flight,call,time,clock,rssi,lqi,state,state_name,acceleration,pressure,altitude,"
+              "height,accel_speed,baro_speed,temperature,battery_voltage,drogue_voltage,main_voltage,"
+              "connected,locked,nsat,latitude,longitude,altitude,year,month,day,hour,minute,second,pad_dist,"
+              "pad_range,pad_az,pad_el,hdop")
+    lines = ["# comment: log from a TeleMega", header]
+    for i in range(-50, 300):
+        t = i * 0.1
+        h = max(0.0, 250 * t - 4.9 * t * t) if t > 0 else 0.0
+        for _ in range(2 if i % 10 == 0 else 1):                  # repeated timestamps
+            locked = 1 if i > -40 else 0
+            lines.append(f"5,1234,7,N0CALL,{t:8.2f},{t:8.2f},-70,10,3,boost,{-9.8:8.2f},{86000.0 - 9 * h:10.2f},"
+                         f"{1400 + h:8.2f},{h:8.2f},0,{250 - 9.8 * t:8.2f},20.0,3.9,3.8,3.8,1,{locked},8,"
+                         f"32.9,-106.9,{1405.0 + 1.02 * h:8.1f},2026,6,20,14,0,0,0,0,0,0,1.0")
+    path = tmp_path / "telemega.csv"
+    path.write_text("\n".join(lines) + "\n")
+    baro = read_height_log(path, "altos")
+    assert np.all(np.diff(baro.time_s) > 0)
+    assert baro.height_agl_m.max() == pytest.approx(250 ** 2 / (4 * 4.9), abs=1.0)
+    assert baro.vertical_speed_mps is not None and baro.accel_mps2 is not None
+    gps = read_height_log(path, "altos_gps")
+    assert gps.height_agl_m.max() == pytest.approx(1.02 * 250 ** 2 / (4 * 4.9), abs=1.5)   # less the pad's 1405 m
+    with pytest.raises(TellsimError, match="no header line starting with '#version'"):
+        read_height_log(FLIGHTS / "camoes_2023/flight_data.csv", "altos")
