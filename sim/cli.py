@@ -182,6 +182,9 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML (default: Tell)")
     fly.add_argument("--brakes", type=_deployment, default=None, metavar="X",
                      help="truth mode: hold the airbrakes at deployment X (0..1) from burnout on")
+    from sim import cli_flight_code
+
+    cli_flight_code.add_arguments(fly)
     fly.add_argument("--brakes-schedule", type=Path, default=None, metavar="CSV",
                      help="truth mode: replay a deployment history, rows of time_s since ignition, deployment 0..1")
     fly.add_argument("--wind-speed", type=_non_negative, default=0.0, metavar="M_PER_S",
@@ -365,6 +368,10 @@ def _fly(args) -> int:
     if args.tlog is not None:
         _check_output_file(args.tlog, "--tlog")
     args.signing = _signing_key(args)
+    if args.flight_code is not None:
+        from sim.cli_flight_code import fly_with_flight_code
+
+        return fly_with_flight_code(args, rocket, scenario, suite)
     if args.mode in ("closed", "oracle"):
         if not rocket.has_airbrakes:
             raise TellsimError(f"{rocket.source} has no [airbrakes]: a closed loop has nothing to control; "

@@ -25,7 +25,7 @@ from sim.errors import TellsimError
 
 # what a `tellsim fly` result directory may hold (an earlier run is replaced whole)
 FLY_RESULT_NAMES = frozenset({"summary.json", "truth.csv", "altimeter.csv", "descent.csv", "estimate.csv", "control.csv", "sensors",
-                    "flight.png", "ground_track.png", "closed_loop.png", "estimate.png", "flight.tlog"})
+                    "flight.png", "ground_track.png", "closed_loop.png", "estimate.png", "flight.tlog", "flight_code.png"})
 
 
 @contextmanager

@@ -1,0 +1,130 @@
+"""Flight code through the C ABI (airbrake/c/tellsim_flight.h): the example flies, every sample is
+fed once and in order, the command acts one period later, and broken code is a failed flight with
+a one-line reason while tellsim carries on."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sim.results import read_columns_csv
+from tests.conftest import REPO
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                                reason="needs a C compiler")
+EXAMPLES = REPO / "airbrake/c/examples"
+
+# Counts what it is fed and says it through the telemetry: height = barometer samples, vertical
+# speed = accelerometer samples, predicted apogee = samples out of time order (must stay 0).
+COUNTER = r"""
+#include <math.h>
+#include "tellsim_flight.h"
+static double n_baro, n_accel, disorder, last_t = -1e9;
+int ts_abi_version(void) { return TS_ABI_VERSION; }
+int ts_init(const ts_site *site, const char *config) { (void)site; (void)config; return 0; }
+void ts_feed(double t, int kind, int id, const double *v, int n) {
+    (void)v; (void)n;
+    if (t < last_t) disorder += 1;
+    last_t = t;
+    if (kind == TS_BAROMETER && id == 0) n_baro += 1;
+    if (kind == TS_ACCELEROMETER) n_accel += 1;
+}
+void ts_step(double t) { (void)t; }
+double ts_airbrake_command(void) { return last_t > 5.0 && last_t < 8.0 ? 0.5 : 0.0; }
+void ts_telemetry(ts_telemetry_state *out) {
+    out->height_agl_m = n_baro; out->vertical_speed_mps = n_accel; out->predicted_apogee_agl_m = disorder;
+    out->phase = TS_COAST;
+}
+"""
+
+
+def tellsim(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "sim.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=REPO, timeout=timeout)
+
+
+def test_the_example_flies_and_its_command_acts_one_period_later(tmp_path):
+    result = tellsim("fly", "--flight-code", EXAMPLES / "bang_bang.c", "--out", tmp_path / "f")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((tmp_path / "f/summary.json").read_text())
+    assert summary["flight_code"].endswith(".so") and summary["points"] > 0
+    assert summary["apogee_official_agl_m"] < summary["apogee_unbraked_official_agl_m"] - 100   # it brakes
+    control = read_columns_csv(tmp_path / "f/control.csv")
+    truth = read_columns_csv(tmp_path / "f/truth.csv")
+    # the command decided at t acts from t + 10 ms (one 100 Hz period) in JSBSim's airbrake command
+    for t, command in list(zip(control["time_s"], control["command"]))[::50]:
+        later = np.searchsorted(truth["time_s"], t + 0.010 + 1e-6)
+        if later + 5 < len(truth["time_s"]):
+            assert truth["airbrake_cmd"][later + 5] == pytest.approx(command)
+    for name in ("flight.png", "flight_code.png", "ground_track.png"):
+        assert (tmp_path / "f" / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_every_sample_is_fed_once_and_in_time_order(tmp_path):
+    source = tmp_path / "counter.c"
+    source.write_text(COUNTER)
+    result = tellsim("fly", "--flight-code", source, "--no-plots", "--no-compare", "--out", tmp_path / "f")
+    assert result.returncode == 0, result.stderr
+    control = read_columns_csv(tmp_path / "f/control.csv")
+    baro = read_columns_csv(tmp_path / "f/sensors/baro1.csv")
+    accel = read_columns_csv(tmp_path / "f/sensors/accel.csv")
+    assert control["predicted_apogee_m"][-1] == 0.0                       # never out of order
+    assert control["height_agl_m"][-1] == len(baro["time_s"])             # every barometer sample, once
+    assert control["vertical_speed_mps"][-1] == len(accel["time_s"])
+    # the counts grow as the samples' times pass: at each decision, those up to its time
+    for i in range(0, len(control["time_s"]), 97):
+        assert control["height_agl_m"][i] == np.count_nonzero(baro["time_s"] <= control["time_s"][i] + 1e-9)
+
+
+@pytest.mark.parametrize("mode, problem", [
+    ("crash", "the flight code crashed (signal SIGSEGV)"),
+    ("nan", "ts_airbrake_command returned nan"),
+    ("hang", "did not finish within 8 s"),
+    ("refuse", "ts_init refused"),
+])
+def test_broken_flight_code_is_a_failed_flight_with_a_reason(tmp_path, mode, problem):
+    result = tellsim("fly", "--flight-code", EXAMPLES / "broken.c", "--flight-code-config", mode,
+                     "--flight-code-timeout", "8", "--no-plots", "--out", tmp_path / "f")
+    assert result.returncode == 2, result.stdout
+    assert problem in result.stderr and result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert "broken.c" in result.stderr
+    assert not (tmp_path / "f").exists()
+
+
+def test_a_library_of_another_abi_or_none_is_refused(tmp_path):
+    wrong = tmp_path / "wrong.c"
+    wrong.write_text(COUNTER.replace("return TS_ABI_VERSION;", "return 99;"))
+    result = tellsim("fly", "--flight-code", wrong, "--no-plots", "--out", tmp_path / "f")
+    assert result.returncode == 2 and "ABI version 99" in result.stderr
+    empty = tmp_path / "empty.c"
+    empty.write_text("int nothing;\n")
+    result = tellsim("fly", "--flight-code", empty, "--no-plots", "--out", tmp_path / "f")
+    assert result.returncode == 2 and "missing ts_abi_version" in result.stderr
+    bad = tmp_path / "bad.c"
+    bad.write_text("int x = ;\n")
+    result = tellsim("fly", "--flight-code", bad, "--no-plots", "--out", tmp_path / "f")
+    assert result.returncode == 2 and "does not compile" in result.stderr
+    result = tellsim("fly", "--mode", "truth", "--flight-code", EXAMPLES / "bang_bang.c", "--out", tmp_path / "f")
+    assert result.returncode == 2
+
+
+def test_the_parent_carries_on_after_a_crash(tell):
+    """The crash is the child's: the same process then flies the example."""
+    from sim.errors import TellsimError
+    from sim.flight_code import flight_code_from, fly_flight_code
+    from sim.scenario import truth_scenario
+    from sim.sensors.suite import DEFAULT_SUITE, load_suite
+
+    suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1000.0)
+    site = {"latitude_deg": 32.94, "longitude_deg": -106.91, "elevation_m": 1401.0, "target_apogee_agl_m": 3048.0,
+            "controller_rate_hz": 100.0}
+    scenario = truth_scenario(tell)
+    with pytest.raises(TellsimError, match="crashed"):
+        fly_flight_code(REPO, "tell", scenario, suite, 1, flight_code_from(EXAMPLES / "broken.c", "crash"), site, 0.01)
+    result = fly_flight_code(REPO, "tell", scenario, suite, 1, flight_code_from(EXAMPLES / "bang_bang.c"), site, 0.01)
+    assert result.record.events["apogee_time_s"] > 20.0
