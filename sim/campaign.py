@@ -66,6 +66,10 @@ class CampaignSpec:
     hold_authority_m: float = 0.0
     altimeter: str | None = None        # the official altimeter product (None: the rocket file's)
     ejection_transients: bool | None = None
+    flight_code: str | None = None      # a flight-code library (sim.flight_code) instead of tellsim's computer
+    flight_code_config: str = ""
+    flight_code_timeout_s: float = 120.0
+    flight_code_source: str | None = None   # the .c file the library was built from (named in errors)
 
 
 @functools.lru_cache(maxsize=8)
@@ -157,7 +161,10 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                                                                 hold_authority_m=spec.hold_authority_m,
                                                                 aim=spec.scoring),
                                     vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
-        result = fly(files.jsbsim_root, files.model_name, scenario, "closed", suite, p.sensor_seed, setup)
+        if spec.flight_code is not None:
+            result = _fly_flight_code(spec, rocket, files, scenario, suite, p.sensor_seed)
+        else:
+            result = fly(files.jsbsim_root, files.model_name, scenario, "closed", suite, p.sensor_seed, setup)
         figures = None
         if rocket.recovery is not None:
             _, figures = fly_recovery(result, truth, scenario, normal_gravity(rocket.launch.latitude_deg,
@@ -173,8 +180,9 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                                               for fault in faults
                                               if fault.start_s <= result.record.columns["time_s"][-1])})
         out.update(actuator_metrics(result.record, truth))
-        metrics = estimate_metrics(result.estimate, result.record)
-        out.update({k: metrics[k] for k in ("alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps")})
+        if result.estimate is not None:
+            metrics = estimate_metrics(result.estimate, result.record)
+            out.update({k: metrics[k] for k in ("alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps")})
         out["official_prediction_error_at_retract_m"] = predictor_errors(result).get("official_prediction_error_at_retract_m", "")
         if spec.with_oracle:
             oracle = fly(files.jsbsim_root, files.model_name, scenario, "oracle", suite, p.sensor_seed, setup)
@@ -183,6 +191,21 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
                         "points_oracle": apogee_points(apogee_o, target),
                         "points_lost_to_estimation": apogee_points(apogee_o, target) - out["points"]})
     return out
+
+
+def _fly_flight_code(spec: CampaignSpec, rocket, files, scenario, suite, seed: int):
+    """The flight with the team's library as the flight computer (its own child process)."""
+    from sim.flight_code import FlightCode, fly_flight_code
+
+    code = FlightCode(Path(spec.flight_code), spec.flight_code_config, spec.flight_code_timeout_s,
+                      Path(spec.flight_code_source) if spec.flight_code_source else None)
+    site = {"latitude_deg": rocket.launch.latitude_deg, "longitude_deg": rocket.launch.longitude_deg,
+            "elevation_m": rocket.launch.elevation_m, "target_apogee_agl_m": rocket.target_apogee_agl_m,
+            "controller_rate_hz": spec.controller_rate_hz}
+    result = fly_flight_code(files.jsbsim_root, files.model_name, scenario, suite, seed, code, site,
+                             1.0 / spec.controller_rate_hz)
+    result.control["state"] = np.full(len(result.control["time_s"]), -1.0)     # no tellsim controller state
+    return result
 
 
 def run_campaign(spec: CampaignSpec, indices: list[int], workers: int = 1, scheduler: str | None = None,

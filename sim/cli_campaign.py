@@ -33,6 +33,9 @@ def add_commands(sub, helpers) -> None:
                     help="fly each configuration ([fly] keys: estimator, estimator_config, controller, "
                          "controller_rate, mach_limit, sensors) on the same flights; paired differences")
     sc.add_argument("--no-plots", action="store_true")
+    from sim.cli_flight_code import add_arguments as add_flight_code_arguments
+
+    add_flight_code_arguments(sc)
 
 
 def add_tune_command(sub, helpers) -> None:
@@ -133,16 +136,32 @@ def _spec(args, label="default", overrides=None):
         controller_rate_hz=float(o.get("controller_rate", args.controller_rate)),
         mach_limit=float(o.get("mach_limit", args.mach_limit)),
         dispersions=load_dispersions(args.dispersions),
-        seed=args.seed, mode=args.mode, with_oracle=not args.no_oracle, label=label,
+        seed=args.seed, mode=args.mode, with_oracle=not args.no_oracle and getattr(args, "flight_code", None) is None,
+        label=label,
         scoring=args.scoring, altimeter=_altimeter_path(args.altimeter),
         hold_deadband_m=float(o.get("hold_deadband", args.hold_deadband if args.hold_deadband is not None
                                     else ControllerConfig.hold_deadband_m)),
         hold_authority_m=float(o.get("hold_authority", args.hold_authority if args.hold_authority is not None
                                      else ControllerConfig.hold_authority_m)),
         ejection_transients=None if args.ejection_transients is None else args.ejection_transients == "on",
+        **_flight_code_fields(args),
     )
     _check_spec(spec)
     return spec
+
+
+def _flight_code_fields(args) -> dict:
+    """--flight-code for a campaign: built once here (a .c file), flown by path in every worker."""
+    if getattr(args, "flight_code", None) is None:
+        return {}
+    from sim.flight_code import flight_code_from
+
+    if args.mode != "closed":
+        raise TellsimError("--flight-code flies closed-loop campaigns (--mode closed)")
+    code = flight_code_from(args.flight_code, args.flight_code_config, args.flight_code_timeout)
+    return {"flight_code": str(code.library), "flight_code_config": code.config,
+            "flight_code_timeout_s": code.timeout_s,
+            "flight_code_source": str(code.source) if code.source is not None else None}
 
 
 def _altimeter_path(text: str | None) -> str | None:

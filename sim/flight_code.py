@@ -16,7 +16,6 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import math
-import multiprocessing
 import os
 import shutil
 import signal
@@ -211,47 +210,68 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
             "samples": {sid: {k: np.asarray(v) for k, v in cols.items()} for sid, cols in samples.items()}}
 
 
-def _child_main(connection, args) -> None:
+def _child(write_fd: int, args) -> None:
+    """The forked child: fly, send the pickled outcome, and leave without Python's exit handlers."""
     import faulthandler
+    import pickle
 
     faulthandler.disable()            # a crash of the library is reported by the parent, not dumped here
     try:
-        connection.send(("ok", _fly_in_child(*args)))
+        outcome = ("ok", _fly_in_child(*args))
     except TellsimError as exc:
-        connection.send(("error", str(exc)))
-    except Exception as exc:                   # a bug on tellsim's side in the child: said, not swallowed
-        connection.send(("error", f"the flight-code flight failed: {type(exc).__name__}: {exc}"))
+        outcome = ("error", str(exc))
+    except BaseException as exc:      # noqa: BLE001 - a bug on tellsim's side in the child: said, not swallowed
+        outcome = ("error", f"the flight-code flight failed: {type(exc).__name__}: {exc}")
+    try:
+        with os.fdopen(write_fd, "wb") as out:
+            out.write(pickle.dumps(outcome, protocol=pickle.HIGHEST_PROTOCOL))
     finally:
-        connection.close()
+        os._exit(0)
+
+
+def _read_outcome(read_fd: int, pid: int, code: FlightCode):
+    """The child's pickled outcome, or the reason there is none (a signal, the time limit)."""
+    import pickle
+    import select
+    import time
+
+    deadline = time.monotonic() + code.timeout_s
+    chunks = []
+    with os.fdopen(read_fd, "rb", buffering=0) as pipe:
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([pipe], [], [], left)[0]:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                raise TellsimError(f"{code.label}: the flight did not finish within {code.timeout_s:g} s "
+                                   "(a flight-code call that never returns?)")
+            chunk = pipe.read(1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+    _, status = os.waitpid(pid, 0)
+    if os.WIFSIGNALED(status):
+        raise TellsimError(f"{code.label}: the flight code crashed (signal {signal.Signals(os.WTERMSIG(status)).name})")
+    if not chunks:
+        raise TellsimError(f"{code.label}: the flight code ended the process (exit status {os.WEXITSTATUS(status)})")
+    return pickle.loads(b"".join(chunks))
 
 
 def fly_flight_code(jsbsim_root, model_name: str, scenario, suite, seed: int, code: FlightCode, site: dict,
                     delay_s: float):
-    """One closed-loop flight with `code` as the flight computer, in a child process; a LoopResult."""
+    """One closed-loop flight with `code` as the flight computer, in a forked child process (a
+    plain fork: it works inside daemonic pool and Dask workers, which may not use multiprocessing
+    children); a LoopResult."""
     from sim.loop import LoopResult
     from sim.truth import TruthRecord
 
-    context = multiprocessing.get_context("fork")
-    parent, child = context.Pipe(duplex=False)
-    process = context.Process(target=_child_main, args=(child, (jsbsim_root, model_name, scenario, suite, seed,
-                                                                code, site, delay_s)), daemon=True)
-    process.start()
-    child.close()
-    try:
-        if not parent.poll(code.timeout_s):
-            raise TellsimError(f"{code.label}: the flight did not finish within {code.timeout_s:g} s "
-                               "(a flight-code call that never returns?)")
-        status, payload = parent.recv()
-    except EOFError:
-        process.join(5.0)
-        code_ = process.exitcode
-        how = (f"signal {signal.Signals(-code_).name}" if code_ is not None and code_ < 0 else f"exit code {code_}")
-        raise TellsimError(f"{code.label}: the flight code crashed ({how})") from None
-    finally:
-        if process.is_alive():
-            process.kill()
-        process.join(5.0)
-        parent.close()
+    read_fd, write_fd = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read_fd)
+        _child(write_fd, (jsbsim_root, model_name, scenario, suite, seed, code, site, delay_s))
+    os.close(write_fd)
+    status, payload = _read_outcome(read_fd, pid, code)
     if status == "error":
         raise TellsimError(payload)
     record = TruthRecord(payload["columns"], payload["events"], payload["dt_s"])

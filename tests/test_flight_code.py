@@ -128,3 +128,17 @@ def test_the_parent_carries_on_after_a_crash(tell):
         fly_flight_code(REPO, "tell", scenario, suite, 1, flight_code_from(EXAMPLES / "broken.c", "crash"), site, 0.01)
     result = fly_flight_code(REPO, "tell", scenario, suite, 1, flight_code_from(EXAMPLES / "bang_bang.c"), site, 0.01)
     assert result.record.events["apogee_time_s"] > 20.0
+
+
+def test_a_campaign_flies_flight_code_and_goes_on_past_a_crashing_one(tmp_path):
+    good = tellsim("score", "--runs", "2", "--workers", "2", "--flight-code", EXAMPLES / "bang_bang.c",
+                   "--no-plots", "--out", tmp_path / "good")
+    assert good.returncode == 0, good.stderr
+    rows = (tmp_path / "good/flights.csv").read_text().splitlines()
+    assert len(rows) == 3 and all(",ok," in row for row in rows[1:])
+    bad = tellsim("score", "--runs", "3", "--workers", "2", "--flight-code", EXAMPLES / "broken.c",
+                  "--flight-code-config", "crash", "--no-plots", "--out", tmp_path / "bad")
+    rows = (tmp_path / "bad/flights.csv").read_text().splitlines()
+    assert len(rows) == 4                                                  # every flight recorded
+    assert all("broken.c: the flight code crashed (signal SIGSEGV)" in row for row in rows[1:])
+    assert bad.returncode == 2 and "every one of its 3 flights failed" in bad.stderr
