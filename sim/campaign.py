@@ -16,6 +16,9 @@ from __future__ import annotations
 import csv
 import functools
 import math
+import os
+import signal
+import sys
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -208,6 +211,21 @@ def _fly_flight_code(spec: CampaignSpec, rocket, files, scenario, suite, seed: i
     return result
 
 
+def die_with_parent(parent_pid: int) -> None:
+    """A pool worker's initializer: the kernel kills the worker when its parent dies (Linux
+    PR_SET_PDEATHSIG), so a campaign killed with SIGKILL leaves no workers behind blocked on
+    their queue (they did, for as long as the machine ran)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)      # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:       # the parent died before the request took effect
+        os._exit(1)
+
+
 def run_campaign(spec: CampaignSpec, indices: list[int], workers: int = 1, scheduler: str | None = None,
                  dask_local: bool = False) -> Iterator[dict]:
     """Rows as flights finish (not in index order when parallel)."""
@@ -217,7 +235,7 @@ def run_campaign(spec: CampaignSpec, indices: list[int], workers: int = 1, sched
         for index in indices:
             yield fly_flight(spec, index)
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(fly_flight, spec, i): i for i in indices}
             for future in as_completed(futures):
                 try:

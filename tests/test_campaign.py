@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -65,6 +66,26 @@ def test_a_flight_that_raises_is_recorded_and_the_others_finish():
     assert all(np.isfinite(float(r["points"])) for r in ok)
 
 
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 def test_killed_campaign_resumes_to_exactly_n_rows(tmp_path):
     out = tmp_path / "camp"
     command = [sys.executable, "-m", "sim.cli", "score", "--runs", "10", "--mode", "truth", "--seed", "3",
@@ -74,10 +95,17 @@ def test_killed_campaign_resumes_to_exactly_n_rows(tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline and len(read_rows(flights)) < 3:
         time.sleep(0.1)
+    workers = _children(proc.pid)
+    assert workers, "the campaign's pool workers"
     proc.kill()
     proc.wait()
     before = len(read_rows(flights))
     assert 3 <= before < 10
+    # regression: the workers of a campaign killed with SIGKILL used to stay, blocked on their queue
+    deadline = time.time() + 15
+    while time.time() < deadline and any(_alive(pid) for pid in workers):
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in workers), "the killed campaign's workers are still running"
     refused = subprocess.run(command, cwd=REPO, capture_output=True, text=True)
     assert refused.returncode == 2 and "--resume" in refused.stderr
     resumed = subprocess.run(command + ["--resume"], cwd=REPO, capture_output=True, text=True, timeout=300)
