@@ -255,9 +255,10 @@ def _parser() -> argparse.ArgumentParser:
     from sim import cli_rocket
 
     cli_rocket.add_command(sub, _Parser)
-    from sim import cli_compare
+    from sim import cli_compare, cli_target_bench
 
     cli_compare.add_command(sub)
+    cli_target_bench.add_command(sub)
 
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
@@ -904,6 +905,10 @@ def main(argv: list[str] | None = None) -> int:
             from sim import cli_rocket
 
             return cli_rocket.run_rocket(args) if args.command == "rocket" else cli_rocket.run_import_ork(args)
+        if args.command == "target-bench":
+            from sim import cli_target_bench
+
+            return cli_target_bench.run_target_bench(args)
         if args.command == "compare-log":
             from sim import cli_compare
 

@@ -12,23 +12,36 @@
  * Rule: in the coast, above 60 m/s below MAX_SPEED, open fully while the predicted apogee is over
  * the target, close otherwise, each decision held at least HOLD_S.
  * config: "target=3048" overrides the site's target (the height the barometer should read).
+ * The arithmetic type is a build choice: -DTS_REAL_FLOAT for float (the Cortex-M4F's FPU is single
+ * precision only), double by default.
  */
 #include <math.h>
 #include <stddef.h>
 #include "../tellsim_flight.h"
 
-#define G0 9.80665
-#define R_AIR 287.05287
-#define LAPSE 0.0065
-#define ALPHA 0.02
-#define BETA 0.0005
-#define HOLD_S 0.5
-#define MAX_SPEED 250.0
+#ifdef TS_REAL_FLOAT
+typedef float real;
+#define POW powf
+#define LOG logf
+#else
+typedef double real;
+#define POW pow
+#define LOG log
+#endif
+
+#define R(x) ((real)(x))           /* a literal in the build's type: no hidden double arithmetic */
+#define G0 R(9.80665)
+#define R_AIR R(287.05287)
+#define LAPSE R(0.0065)
+#define ALPHA R(0.02)
+#define BETA R(0.0005)
+#define HOLD_S R(0.5)
+#define MAX_SPEED R(250.0)
 
 static struct {
-    double target, p0_sum, t0_sum, p0, t0;
+    real target, p0_sum, t0_sum, p0, t0;
     int pad_samples, phase;
-    double h, v, ax, last_t, k, command, decided_at;
+    real h, v, ax, last_t, k, command, decided_at;
 } s;
 
 int ts_abi_version(void) { return TS_ABI_VERSION; }
@@ -56,78 +69,78 @@ static double parse_target(const char *config, double fallback) {
 }
 
 int ts_init(const ts_site *site, const char *config) {
-    s.target = parse_target(config, site->target_apogee_agl_m);
+    s.target = (real)parse_target(config, site->target_apogee_agl_m);
     s.p0_sum = s.t0_sum = 0.0;
     s.pad_samples = 0;
     s.phase = TS_PAD;
-    s.h = s.v = s.ax = s.k = s.command = 0.0;
-    s.last_t = NAN;
-    s.decided_at = -1e9;
-    return s.target > 0.0 ? 0 : 1;
+    s.h = s.v = s.ax = s.k = s.command = R(0.0);
+    s.last_t = R(NAN);
+    s.decided_at = R(-1e9);
+    return s.target > R(0.0) ? 0 : 1;
 }
 
-static double baro_height(double p) {
-    return s.t0 / LAPSE * (1.0 - pow(p / s.p0, R_AIR * LAPSE / G0));
+static real baro_height(real p) {
+    return s.t0 / LAPSE * (R(1.0) - POW(p / s.p0, R_AIR * LAPSE / G0));
 }
 
 void ts_feed(double t_s, int kind, int id, const double *values, int n_values) {
     if (kind == TS_ACCELEROMETER && n_values >= 1) {
-        s.ax = values[0];
+        s.ax = (real)values[0];
     } else if (kind == TS_BAROMETER && id == 0 && n_values >= 2) {
         if (t_s < 0.0) {
-            s.p0_sum += values[0];
-            s.t0_sum += values[1];
+            s.p0_sum += (real)values[0];
+            s.t0_sum += (real)values[1];
             s.pad_samples++;
         } else {
-            if (s.pad_samples > 0 && s.p0 == 0.0) {
-                s.p0 = s.p0_sum / s.pad_samples;
-                s.t0 = s.t0_sum / s.pad_samples;
+            if (s.pad_samples > 0 && s.p0 == R(0.0)) {
+                s.p0 = s.p0_sum / (real)s.pad_samples;
+                s.t0 = s.t0_sum / (real)s.pad_samples;
             }
-            if (s.p0 > 0.0) {
-                double r = baro_height(values[0]) - s.h;
+            if (s.p0 > R(0.0)) {
+                real r = baro_height((real)values[0]) - s.h;
                 s.h += ALPHA * r;
-                s.v += BETA * r / 0.001;
+                s.v += BETA * r / R(0.001);
             }
         }
     }
 }
 
 void ts_step(double t_s) {
-    double dt = isnan(s.last_t) ? 0.0 : t_s - s.last_t;
-    s.last_t = t_s;
+    real dt = isnan(s.last_t) ? R(0.0) : (real)t_s - s.last_t;
+    s.last_t = (real)t_s;
     if (t_s < 0.0) return;
-    if (s.phase == TS_PAD && s.ax > 3.0 * G0) s.phase = TS_BOOST;
-    if (s.phase == TS_BOOST && s.ax < 0.0) s.phase = TS_COAST;
-    if (s.phase == TS_COAST && s.v < 0.0) s.phase = TS_DESCENT;
+    if (s.phase == TS_PAD && s.ax > R(3.0) * G0) s.phase = TS_BOOST;
+    if (s.phase == TS_BOOST && s.ax < R(0.0)) s.phase = TS_COAST;
+    if (s.phase == TS_COAST && s.v < R(0.0)) s.phase = TS_DESCENT;
     if (s.phase != TS_PAD) {
         s.v += (s.ax - G0) * dt;
         s.h += s.v * dt;
     }
-    if (s.phase == TS_COAST && s.v > 1.0) s.k = -s.ax / (s.v * s.v);
+    if (s.phase == TS_COAST && s.v > R(1.0)) s.k = -s.ax / (s.v * s.v);
 }
 
-static double predicted_apogee(void) {
-    if (s.phase != TS_COAST || s.k <= 0.0) return NAN;
-    return s.h + log(1.0 + s.k * s.v * s.v / G0) / (2.0 * s.k);
+static real predicted_apogee(void) {
+    if (s.phase != TS_COAST || s.k <= R(0.0)) return R(NAN);
+    return s.h + LOG(R(1.0) + s.k * s.v * s.v / G0) / (R(2.0) * s.k);
 }
 
 double ts_airbrake_command(void) {
-    double apogee = predicted_apogee();
-    if (s.phase != TS_COAST || isnan(apogee) || s.v > MAX_SPEED || s.v < 60.0) {
-        s.command = 0.0;
+    real apogee = predicted_apogee();
+    if (s.phase != TS_COAST || isnan(apogee) || s.v > MAX_SPEED || s.v < R(60.0)) {
+        s.command = R(0.0);
     } else if (s.last_t - s.decided_at >= HOLD_S) {
-        double wanted = apogee > s.target ? 1.0 : 0.0;
+        real wanted = apogee > s.target ? R(1.0) : R(0.0);
         if (wanted != s.command) {
             s.command = wanted;
             s.decided_at = s.last_t;
         }
     }
-    return s.command;
+    return (double)s.command;
 }
 
 void ts_telemetry(ts_telemetry_state *out) {
-    out->height_agl_m = s.h;
-    out->vertical_speed_mps = s.v;
-    out->predicted_apogee_agl_m = predicted_apogee();
+    out->height_agl_m = (double)s.h;
+    out->vertical_speed_mps = (double)s.v;
+    out->predicted_apogee_agl_m = (double)predicted_apogee();
     out->phase = s.phase;
 }

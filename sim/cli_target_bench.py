@@ -1,0 +1,78 @@
+"""`tellsim target-bench`: flight code cross-compiled for the Cortex-M4F, run on an emulator over a
+recorded closed-loop flight's samples, in float and in double (sim/target_bench.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+DEFAULT_SOURCE = Path(__file__).resolve().parent.parent / "airbrake" / "c" / "examples" / "bang_bang.c"
+
+
+def add_command(sub) -> None:
+    tb = sub.add_parser("target-bench", help="instructions and cycles per 1 ms step on a Cortex-M4F (emulated)")
+    tb.add_argument("--flight-code", type=Path, default=DEFAULT_SOURCE, metavar="SRC.c",
+                    help="flight code source implementing airbrake/c/tellsim_flight.h (default: the example)")
+    tb.add_argument("--flight-code-config", default="", metavar="TEXT")
+    tb.add_argument("--precision", default="float,double", help="builds to measure: float, double or both")
+    tb.add_argument("--seconds", type=float, default=None, metavar="S",
+                    help="measure the first S seconds after ignition only (default: the whole flight)")
+    tb.add_argument("--seed", type=int, default=1)
+    tb.add_argument("--out", type=Path, default=Path("runs/target-bench"))
+
+
+def run_target_bench(args) -> int:
+    import numpy as np
+
+    from sim.errors import TellsimError
+    from sim.flight_code import HEADER, flight_code_from, fly_flight_code
+    from sim.model_files import DEFAULT_ROCKET, model_files
+    from sim.results import staged_output
+    from sim.rocket import load_rocket
+    from sim.scenario import truth_scenario
+    from sim.sensors.suite import DEFAULT_SUITE, load_suite
+    from sim.target_bench import BUDGET_CYCLES, CORE_HZ, bench, cross_compile, cross_compiler, sample_stream
+
+    precisions = [p.strip() for p in args.precision.split(",") if p.strip()]
+    if not precisions or any(p not in ("float", "double") for p in precisions):
+        raise TellsimError(f"--precision takes float, double or both, got {args.precision!r}")
+    if args.flight_code.suffix != ".c":
+        raise TellsimError("target-bench needs the flight code's C source (it is cross-compiled)")
+    cross_compiler()
+    code = flight_code_from(args.flight_code, args.flight_code_config)
+    rocket = load_rocket(DEFAULT_ROCKET)
+    suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1000.0)
+    scenario = truth_scenario(rocket)
+    site = {"latitude_deg": rocket.launch.latitude_deg, "longitude_deg": rocket.launch.longitude_deg,
+            "elevation_m": rocket.launch.elevation_m, "target_apogee_agl_m": rocket.target_apogee_agl_m,
+            "controller_rate_hz": 100.0}
+    with model_files(rocket) as files:
+        flight = fly_flight_code(files.jsbsim_root, files.model_name, scenario, suite, args.seed, code, site, 0.01)
+    step_times = np.asarray(flight.record.columns["time_s"])
+    if args.seconds is not None:
+        step_times = step_times[step_times <= args.seconds]
+    stream = sample_stream(flight.samples, suite, step_times)
+    results = []
+    with staged_output(args.out, frozenset({"target_bench.json", *(f"{args.flight_code.stem}-{p}.elf"
+                                                                     for p in ("float", "double"))})) as staging:
+        for real in precisions:
+            build = cross_compile(args.flight_code, real, staging, HEADER.parent)
+            results.append(bench(build, site, code.config, stream, step_times, 10))
+        host_commands = flight.control["command"][:len(results[0]["commands"])] if results else []
+        for r in results:
+            n = min(len(r["commands"]), len(host_commands))
+            r["commands_differing_from_host"] = int(np.count_nonzero(np.asarray(r["commands"][:n]) != host_commands[:n]))
+            r.pop("commands")
+        (staging / "target_bench.json").write_text(json.dumps({"source": str(args.flight_code),
+                                                               "budget_cycles": BUDGET_CYCLES, "core_hz": CORE_HZ,
+                                                               "builds": results}, indent=2) + "\n")
+    print(f"target-bench: {args.flight_code} on a Cortex-M4F at {CORE_HZ / 1e6:.0f} MHz (emulated), "
+          f"{len(step_times)} steps of 1 ms")
+    print(f"  {'build':<7} {'instr mean':>10} {'instr worst':>11} {'cycles mean':>11} {'cycles worst':>12} "
+          f"{'% of 84k (worst)':>17} {'code B':>7} {'RAM B':>6} {'commands != host':>17}")
+    for r in results:
+        print(f"  {r['real']:<7} {r['instructions_mean']:10.0f} {r['instructions_worst']:11.0f} "
+              f"{r['cycles_mean']:11.0f} {r['cycles_worst']:12.0f} {100 * r['budget_fraction_worst']:16.2f}% "
+              f"{r['code_bytes']:7d} {r['ram_bytes']:6d} {r['commands_differing_from_host']:17d}")
+    print(f"  wrote       {args.out}/target_bench.json")
+    return 0
