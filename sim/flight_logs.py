@@ -140,25 +140,31 @@ def _check_sees_gravity(pad_accel: np.ndarray, path: Path) -> None:
 
 
 def parse_mapping(text: str) -> dict[str, tuple[str, str]]:
-    """`time=t,pressure=p:hpa,accel=a:g,height=h` -> {role: (column, unit)}; an accelerometer
-    column without gravity (AltOS's `acceleration`) is `accel=a:mps2:gravity_removed` (its unit
-    then reads `mps2+g`: gravity is added back)."""
+    """`time=t,pressure=p:hpa,accel=a:g,height=h` -> {role: (column, unit)} for estimate-log."""
+    return parse_column_mapping(text, UNITS, ("time", "pressure"))
+
+
+def parse_column_mapping(text: str, units: dict[str, dict[str, float]],
+                         required: tuple[str, ...]) -> dict[str, tuple[str, str]]:
+    """`ROLE=COLUMN[:UNIT],...` -> {role: (column, unit)}, roles and units from `units`. An
+    accelerometer column without gravity (AltOS's `acceleration`) is `accel=a:mps2:gravity_removed`
+    (its unit then reads `mps2+g`: gravity is added back where the reader needs it)."""
     out = {}
     for item in text.split(","):
         role, sep, rest = item.partition("=")
         role = role.strip()
-        if not sep or role not in UNITS:
-            raise TellsimError(f"column mapping {item!r}: expected ROLE=COLUMN[:UNIT], roles {', '.join(UNITS)}")
+        if not sep or role not in units:
+            raise TellsimError(f"column mapping {item!r}: expected ROLE=COLUMN[:UNIT], roles {', '.join(units)}")
         column, _, unit = rest.partition(":")
         unit, _, flag = unit.partition(":")
-        unit = unit.strip().lower() or next(iter(UNITS[role]))
-        if unit not in UNITS[role]:
-            raise TellsimError(f"column mapping {item!r}: unit for {role} must be one of {', '.join(UNITS[role])}")
+        unit = unit.strip().lower() or next(iter(units[role]))
+        if unit not in units[role]:
+            raise TellsimError(f"column mapping {item!r}: unit for {role} must be one of {', '.join(units[role])}")
         flag = flag.strip().lower()
         if flag and not (role == "accel" and flag == "gravity_removed"):
             raise TellsimError(f"column mapping {item!r}: the only flag is accel=COLUMN:UNIT:gravity_removed")
         out[role] = (column.strip(), unit + ("+g" if flag else ""))
-    for needed in ("time", "pressure"):
+    for needed in required:
         if needed not in out:
             raise TellsimError(f"column mapping needs {needed}=COLUMN (got {text!r})")
     return out

@@ -125,23 +125,11 @@ def _until_event_garbage(columns: dict[str, np.ndarray]) -> dict[str, np.ndarray
 
 
 def parse_log_mapping(text: str) -> dict[str, tuple[str, str]]:
-    """`time=ts,height=alt:ft` -> {role: (header, unit)}; time and height are required."""
-    out = {}
-    for item in text.split(","):
-        role, sep, rest = item.partition("=")
-        role = role.strip()
-        if not sep or role not in LOG_UNITS:
-            raise TellsimError(f"log column mapping {item!r}: expected ROLE=COLUMN[:UNIT], roles {', '.join(LOG_UNITS)}")
-        column, _, unit = rest.rpartition(":") if ":" in rest else (rest, "", "")
-        unit = unit.strip().lower() or next(iter(LOG_UNITS[role]))
-        if unit not in LOG_UNITS[role]:
-            raise TellsimError(f"log column mapping {item!r}: unit for {role} must be one of "
-                               f"{', '.join(LOG_UNITS[role])}")
-        out[role] = (column.strip(), unit)
-    for needed in ("time", "height"):
-        if needed not in out:
-            raise TellsimError(f"log column mapping needs {needed}=COLUMN (got {text!r})")
-    return out
+    """`time=ts,height=alt:ft` -> {role: (header, unit)}; time and height are required (the
+    parser estimate-log uses, with this module's roles and units)."""
+    from sim.flight_logs import parse_column_mapping
+
+    return parse_column_mapping(text, LOG_UNITS, ("time", "height"))
 
 
 def read_height_log(path: Path, log_format: str, mapping: str | None = None) -> HeightLog:
@@ -151,7 +139,8 @@ def read_height_log(path: Path, log_format: str, mapping: str | None = None) -> 
             raise TellsimError("a csv log needs its column mapping, e.g. columns = \"time=ts,height=alt_m\"")
         roles = parse_log_mapping(mapping)
         columns = _columns(path, {role: column for role, (column, _) in roles.items()})
-        columns = {role: v * LOG_UNITS[role][roles[role][1]] for role, v in columns.items()}
+        # an acceleration "with gravity removed" is what the burnout rule reads: kinematic, as logged
+        columns = {role: v * LOG_UNITS[role][roles[role][1].removesuffix("+g")] for role, v in columns.items()}
     elif log_format == "rrc3":
         columns = _columns(path, {"time": "time", "height": "altitude", "velocity": "velocity"})
     elif log_format == "altos":
