@@ -137,7 +137,8 @@ def run_q_schedule(args) -> int:
 def add_log_command(sub, helpers) -> None:
     log = sub.add_parser("estimate-log", help="run an estimator on a real flight-computer log and compare")
     log.add_argument("log", type=Path, help="log directory (cats) or CSV file (csv)")
-    log.add_argument("--format", dest="log_format", choices=("cats", "csv"), default="cats")
+    log.add_argument("--format", dest="log_format", choices=("cats", "csv", "rrc3", "altos"), default="cats",
+                     help="cats (a directory), csv (with --columns), or the CSV export of an RRC3 or of AltosUI")
     log.add_argument("--columns", default=None, metavar="MAPPING",
                      help="csv: time=COL[:s|ms],pressure=COL[:pa|hpa|kpa],accel=COL[:mps2|g],height=COL[:m|ft]")
     log.add_argument("--estimator", default=None, metavar="NAME", help="estimator (default: the project's default; "
@@ -164,7 +165,7 @@ def run_estimate_log(args) -> int:
 
     from sim.flight_computer import estimator_configuration
     from sim.estimation import estimate_over
-    from sim.flight_logs import G0, parse_mapping, read_cats, read_generic_csv
+    from sim.flight_logs import G0, parse_mapping, read_cats, read_format, read_generic_csv
     from sim.results import staged_output, write_columns_csv, write_json
 
     if args.log_format == "cats":
@@ -172,6 +173,11 @@ def run_estimate_log(args) -> int:
             raise TellsimError("--columns is for --format csv")
         log = read_cats(args.log)
         default_name = None
+    elif args.log_format in ("rrc3", "altos"):
+        if args.columns:
+            raise TellsimError(f"--columns is for --format csv (--format {args.log_format} knows its columns)")
+        log = read_format(args.log, args.log_format)
+        default_name = "offset"
     else:
         if not args.columns:
             raise TellsimError("--format csv needs --columns time=COL,pressure=COL[:UNIT],...")

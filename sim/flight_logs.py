@@ -40,17 +40,27 @@ class FlightLog:
     log_velocity: tuple[np.ndarray, np.ndarray] | None
 
 
-def _read_csv(path: Path) -> np.ndarray:
+def _header_line(path: Path, prefix: str) -> int:
+    """Index of the line that starts with `prefix` (AltOS writes comments, then `#version,...`)."""
+    with path.open(encoding="utf-8", errors="replace") as handle:
+        for i, line in enumerate(handle):
+            if line.startswith(prefix):
+                return i
+    raise TellsimError(f"{path}: no header line starting with {prefix!r} (an AltOS CSV export?)")
+
+
+def _read_csv(path: Path, header_prefix: str | None = None) -> np.ndarray:
     import warnings
 
     if not path.is_file():
         raise TellsimError(f"flight log file not found: {path}")
     if path.stat().st_size == 0:
         raise TellsimError(f"{path}: the file is empty")
+    skip = _header_line(path, header_prefix) if header_prefix else 0
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")          # numpy warns on an empty or headless file
-            data = np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding="utf-8")
+            data = np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding="utf-8", skip_header=skip)
     except (ValueError, UnicodeDecodeError, IndexError) as exc:
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise TellsimError(f"{path}: not a readable CSV ({first}); a truncated or damaged file?") from None
@@ -170,9 +180,23 @@ def parse_column_mapping(text: str, units: dict[str, dict[str, float]],
     return out
 
 
-def read_generic_csv(path: Path, mapping: dict[str, tuple[str, str]]) -> FlightLog:
+# The column mappings of the logs the compare-log readers know (sim/log_compare.py), as estimate-log reads
+# them: the RRC3's CSV export (pressure in hPa) and AltosUI's (pressure in Pa, acceleration without gravity).
+FORMAT_MAPPINGS = {
+    "rrc3": ("time=time,pressure=pressure:hpa,height=altitude", None),
+    "altos": ("time=time,pressure=pressure:pa,accel=acceleration:mps2:gravity_removed,height=height", "#version"),
+}
+
+
+def read_format(path: Path, log_format: str) -> FlightLog:
+    """A log of a known product (FORMAT_MAPPINGS) read through its column mapping."""
+    mapping, header = FORMAT_MAPPINGS[log_format]
+    return read_generic_csv(path, parse_mapping(mapping), header)
+
+
+def read_generic_csv(path: Path, mapping: dict[str, tuple[str, str]], header_prefix: str | None = None) -> FlightLog:
     path = Path(path)
-    data = _read_csv(path)
+    data = _read_csv(path, header_prefix)
 
     def get(role):
         column, unit = mapping[role]

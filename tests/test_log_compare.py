@@ -99,9 +99,10 @@ def test_a_bad_case_file_is_one_line(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_an_altos_csv_export_reads_its_barometric_and_gps_heights(tmp_path):
-    """An AltosUI export as its writer lays it out (altoslib AltosCSV): a `#version,...` header,
-    comment lines, time from boost with repeated stamps, `altitude` twice (baro MSL, then GPS MSL)."""
+def write_altos_csv(path):
+    """An AltosUI export as its writer lays it out (altoslib AltosCSV): comment lines, a `#version,...`
+    header, time from boost with repeated stamps, `altitude` twice (baro MSL, then GPS MSL), pressure
+    in Pa from the ISA at a 1400 m pad (T0 279.05 K), acceleration with gravity removed."""
     header = ("#version,serial,flight,call,time,clock,rssi,lqi,state,state_name,acceleration,pressure,altitude,"
               "height,accel_speed,baro_speed,temperature,battery_voltage,drogue_voltage,main_voltage,"
               "connected,locked,nsat,latitude,longitude,altitude,year,month,day,hour,minute,second,pad_dist,"
@@ -109,19 +110,43 @@ def test_an_altos_csv_export_reads_its_barometric_and_gps_heights(tmp_path):
     lines = ["# comment: log from a TeleMega", header]
     for i in range(-50, 300):
         t = i * 0.1
-        h = max(0.0, 250 * t - 4.9 * t * t) if t > 0 else 0.0
+        # 3 s at 80 m/s^2, then a drag-free coast: apogee 360 + 240^2 / 19.6 = 3298.8 m at 27.5 s
+        h = 0.0 if t <= 0 else 40 * t * t if t <= 3 else 360 + 240 * (t - 3) - 4.9 * (t - 3) ** 2
+        v = 0.0 if t <= 0 else 80 * t if t <= 3 else 240 - 9.8 * (t - 3)
         for _ in range(2 if i % 10 == 0 else 1):                  # repeated timestamps
             locked = 1 if i > -40 else 0
-            lines.append(f"5,1234,7,N0CALL,{t:8.2f},{t:8.2f},-70,10,3,boost,{-9.8:8.2f},{86000.0 - 9 * h:10.2f},"
-                         f"{1400 + h:8.2f},{h:8.2f},0,{250 - 9.8 * t:8.2f},20.0,3.9,3.8,3.8,1,{locked},8,"
+            accel = 0.0 if t <= 0 else 80.0 if t <= 3 else -9.8
+            pressure = 86000.0 * (1 - 0.0065 * h / 279.05) ** 5.25588
+            lines.append(f"5,1234,7,N0CALL,{t:8.2f},{t:8.2f},-70,10,3,boost,{accel:8.2f},{pressure:10.2f},"
+                         f"{1400 + h:8.2f},{h:8.2f},0,{v:8.2f},20.0,3.9,3.8,3.8,1,{locked},8,"
                          f"32.9,-106.9,{1405.0 + 1.02 * h:8.1f},2026,6,20,14,0,0,0,0,0,0,1.0")
-    path = tmp_path / "telemega.csv"
     path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_an_altos_csv_export_reads_its_barometric_and_gps_heights(tmp_path):
+    path = write_altos_csv(tmp_path / "telemega.csv")
     baro = read_height_log(path, "altos")
     assert np.all(np.diff(baro.time_s) > 0)
-    assert baro.height_agl_m.max() == pytest.approx(250 ** 2 / (4 * 4.9), abs=1.0)
+    assert baro.height_agl_m.max() == pytest.approx(360 + 240 ** 2 / 19.6, abs=1.0)
     assert baro.vertical_speed_mps is not None and baro.accel_mps2 is not None
     gps = read_height_log(path, "altos_gps")
-    assert gps.height_agl_m.max() == pytest.approx(1.02 * 250 ** 2 / (4 * 4.9), abs=1.5)   # less the pad's 1405 m
+    assert gps.height_agl_m.max() == pytest.approx(1.02 * (360 + 240 ** 2 / 19.6), abs=1.5)   # less the pad's 1405 m
     with pytest.raises(TellsimError, match="no header line starting with '#version'"):
         read_height_log(FLIGHTS / "camoes_2023/flight_data.csv", "altos")
+
+
+def test_estimate_log_reads_the_rrc3_and_altos_exports_through_the_same_mappings(tmp_path):
+    rrc3 = subprocess.run([sys.executable, "-m", "sim.cli", "estimate-log", FLIGHTS / "juno3_2023/cots_altimeter.csv",
+                           "--format", "rrc3", "--pad-elevation", "1480", "--no-plots", "--out", tmp_path / "r"],
+                          capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert rrc3.returncode == 0, rrc3.stderr
+    apogee = json.loads((tmp_path / "r/summary.json").read_text())["apogee_m"]
+    assert 0.95 * 3213 < apogee < 1.02 * 3213
+    path = write_altos_csv(tmp_path / "telemega.csv")
+    altos = subprocess.run([sys.executable, "-m", "sim.cli", "estimate-log", path, "--format", "altos",
+                            "--pad-elevation", "1400", "--no-plots", "--out", tmp_path / "a"],
+                           capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert altos.returncode == 0, altos.stderr
+    apogee = json.loads((tmp_path / "a/summary.json").read_text())["apogee_m"]
+    assert apogee == pytest.approx(360 + 240 ** 2 / 19.6, rel=0.02)       # the pressure is ISA's for that height
