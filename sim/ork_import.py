@@ -228,7 +228,7 @@ class _Walker:
         self.d = design
 
     def subtree(self, el, parent_top: float, parent_length: float, parent_radius: float):
-        """Place and weigh every child of `el`; returns the parts added (for subtree overrides)."""
+        """Place and weigh every child of `el`, in order (a stage's children follow one another)."""
         sub = el.find("subcomponents")
         after = parent_top
         for child in [] if sub is None else list(sub):
