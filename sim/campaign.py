@@ -205,10 +205,8 @@ def _fly_flight_code(spec: CampaignSpec, rocket, files, scenario, suite, seed: i
     site = {"latitude_deg": rocket.launch.latitude_deg, "longitude_deg": rocket.launch.longitude_deg,
             "elevation_m": rocket.launch.elevation_m, "target_apogee_agl_m": rocket.target_apogee_agl_m,
             "controller_rate_hz": spec.controller_rate_hz}
-    result = fly_flight_code(files.jsbsim_root, files.model_name, scenario, suite, seed, code, site,
-                             1.0 / spec.controller_rate_hz)
-    result.control["state"] = np.full(len(result.control["time_s"]), -1.0)     # no tellsim controller state
-    return result
+    return fly_flight_code(files.jsbsim_root, files.model_name, scenario, suite, seed, code, site,
+                           1.0 / spec.controller_rate_hz)
 
 
 def die_with_parent(parent_pid: int) -> None:

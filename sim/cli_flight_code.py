@@ -50,7 +50,6 @@ def plot_flight_code(result, path: Path, title: str, target_m: float) -> None:
 
 
 def fly_with_flight_code(args, rocket, scenario, suite) -> int:
-    import numpy as np
 
     from sim.closed_loop import closed_loop_summary
     from sim.errors import TellsimError
@@ -87,7 +86,6 @@ def fly_with_flight_code(args, rocket, scenario, suite) -> int:
     for result in results.values():
         result.official = official_reading(result.record, rocket, scenario.atmosphere, args.seed,
                                            args.altimeter_product, args.transients, None)
-    main.control["state"] = np.full(len(main.control["time_s"]), -1.0)     # no tellsim controller state
     summary = closed_loop_summary(results, rocket, "closed", args.scoring)
     summary.update({"mode": "closed", "flight_code": str(code.library), "flight_code_config": code.config,
                     "sensor_suite": str(suite.source), "seed": args.seed, "wind_speed_mps": args.wind_speed,

@@ -160,7 +160,7 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
     channels = [[ch.name for ch in s.spec.channels] for s in sensors]
     history = int(math.ceil(max(s.spec.latency_s for s in sensors) / dt)) + 2
     samples = {s.spec.id: {name: [] for name in ["time_s", *channels[i]]} for i, s in enumerate(sensors)}
-    control = {name: [] for name in ("time_s", "command", "predicted_apogee_m", "state", "height_agl_m",
+    control = {name: [] for name in ("time_s", "command", "predicted_apogee_m", "state", "phase", "height_agl_m",
                                      "vertical_speed_mps")}
     pending: deque = deque()
     buffer = (ctypes.c_double * 8)()
@@ -199,7 +199,9 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
         lib.ts_telemetry(ctypes.byref(telemetry))
         pending.append((t_now + delay_s, command))
         for name, value in (("time_s", t_now), ("command", command),
-                            ("predicted_apogee_m", telemetry.predicted_apogee_agl_m), ("state", telemetry.phase),
+                            ("predicted_apogee_m", telemetry.predicted_apogee_agl_m),
+                            ("state", -1),          # no tellsim controller state: the library's phase is beside it
+                            ("phase", telemetry.phase),
                             ("height_agl_m", telemetry.height_agl_m),
                             ("vertical_speed_mps", telemetry.vertical_speed_mps)):
             control[name].append(float(value))

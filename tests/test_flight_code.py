@@ -56,6 +56,7 @@ def test_the_example_flies_and_its_command_acts_one_period_later(tmp_path):
     assert summary["apogee_official_agl_m"] < summary["apogee_unbraked_official_agl_m"] - 100   # it brakes
     control = read_columns_csv(tmp_path / "f/control.csv")
     truth = read_columns_csv(tmp_path / "f/truth.csv")
+    assert set(control["phase"]) == {0.0, 1.0, 2.0, 3.0}      # the library's pad, boost, coast, descent
     # the command decided at t acts from t + 10 ms (one 100 Hz period) in JSBSim's airbrake command
     for t, command in list(zip(control["time_s"], control["command"]))[::50]:
         later = np.searchsorted(truth["time_s"], t + 0.010 + 1e-6)
