@@ -22,6 +22,8 @@ def add_command(sub) -> None:
 
 
 def run_target_bench(args) -> int:
+    import math
+
     import numpy as np
 
     from sim.errors import TellsimError
@@ -33,6 +35,8 @@ def run_target_bench(args) -> int:
     from sim.sensors.suite import DEFAULT_SUITE, load_suite
     from sim.target_bench import BUDGET_CYCLES, CORE_HZ, bench, cross_compile, cross_compiler, sample_stream
 
+    if args.seconds is not None and not (args.seconds > 0 and math.isfinite(args.seconds)):
+        raise TellsimError(f"--seconds must be a positive number of seconds, got {args.seconds}")
     precisions = [p.strip() for p in args.precision.split(",") if p.strip()]
     if not precisions or any(p not in ("float", "double") for p in precisions):
         raise TellsimError(f"--precision takes float, double or both, got {args.precision!r}")

@@ -284,3 +284,14 @@ def test_closed_loop_is_the_default_and_reports_the_comparisons(tmp_path):
     assert {"closed_loop.png", "estimate.csv", "control.csv", "truth.csv"} <= {p.name for p in out.iterdir()}
     control = read_columns_csv(out / "control.csv")
     assert {"time_s", "command", "predicted_apogee_m", "state_code"} <= set(control)
+
+
+@pytest.mark.parametrize("args, problem", [
+    (("--seconds", "-1"), "--seconds must be a positive number"),     # was a numpy warning and exit 1
+    (("--precision", "quad"), "--precision takes float, double or both"),
+    (("--flight-code", "lib.so"), "needs the flight code's C source"),
+])
+def test_bad_target_bench_options_are_one_line(tmp_path, args, problem):
+    result = tellsim("target-bench", *args, "--out", tmp_path / "tb")
+    assert result.returncode == 2 and problem in result.stderr and result.stderr.count("\n") == 1
+    assert not (tmp_path / "tb").exists()
