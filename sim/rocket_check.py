@@ -123,7 +123,7 @@ def plot_rocket_drag(rocket, path: Path) -> None:
     ax.set_ylabel("Cd (on the body cross-section)")
     ax.set_ylim(bottom=0.0)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left")
+    ax.legend(loc="lower right")          # the curves sit above Cd 0.2: the corner below them is free
     ax.set_title(f"{rocket.name}: drag coefficient (extrapolated flat beyond the table)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
