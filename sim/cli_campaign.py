@@ -158,7 +158,8 @@ def _flight_code_fields(args) -> dict:
 
     if args.mode != "closed":
         raise TellsimError("--flight-code flies closed-loop campaigns (--mode closed)")
-    code = flight_code_from(args.flight_code, args.flight_code_config, args.flight_code_timeout)
+    code = flight_code_from(args.flight_code, args.flight_code_config, args.flight_code_timeout,
+                            tuple(args.flight_code_define))
     return {"flight_code": str(code.library), "flight_code_config": code.config,
             "flight_code_timeout_s": code.timeout_s,
             "flight_code_source": str(code.source) if code.source is not None else None}

@@ -13,6 +13,8 @@ def add_arguments(fly) -> None:
     fly.add_argument("--flight-code-config", default="", metavar="TEXT", help="text passed to the library's ts_init")
     fly.add_argument("--flight-code-timeout", type=float, default=120.0, metavar="S",
                      help="a flight-code flight that takes longer has failed (default 120 s)")
+    fly.add_argument("--flight-code-define", action="append", default=[], metavar="NAME[=VALUE]",
+                     help="a macro for compiling a .c flight code (repeatable), e.g. TS_REAL_FLOAT")
 
 
 def plot_flight_code(result, path: Path, title: str, target_m: float) -> None:
@@ -72,7 +74,8 @@ def fly_with_flight_code(args, rocket, scenario, suite) -> int:
     if args.mavlink or args.tlog:
         raise TellsimError("--mavlink and --tlog stream tellsim's own flight computer, not --flight-code")
     check_controller_rate(args.controller_rate)
-    code = flight_code_from(args.flight_code, args.flight_code_config, args.flight_code_timeout)
+    code = flight_code_from(args.flight_code, args.flight_code_config, args.flight_code_timeout,
+                            tuple(args.flight_code_define))
     site = {"latitude_deg": rocket.launch.latitude_deg, "longitude_deg": rocket.launch.longitude_deg,
             "elevation_m": rocket.launch.elevation_m, "target_apogee_agl_m": rocket.target_apogee_agl_m,
             "controller_rate_hz": args.controller_rate}

@@ -17,6 +17,7 @@ import ctypes
 import hashlib
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -75,11 +76,19 @@ def compiler() -> str:
     return cc
 
 
-def build_library(source: Path) -> Path:
+DEFINE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(=[A-Za-z0-9_.+-]*)?")
+
+
+def build_library(source: Path, defines: tuple[str, ...] = ()) -> Path:
     """A `.c` file compiled to a shared object in .flight_code_cache/, named by a hash of the
-    source, the ABI header and the command (an unchanged file is not compiled again)."""
+    source, the ABI header and the command (an unchanged file is not compiled again). `defines`
+    are NAME or NAME=VALUE macros (e.g. TS_REAL_FLOAT for the examples' float build)."""
     source = Path(source)
-    command = [compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-shared", "-fPIC", f"-I{HEADER.parent}"]
+    bad = [d for d in defines if not DEFINE.fullmatch(d)]
+    if bad:
+        raise TellsimError(f"--flight-code-define {bad[0]!r}: expected NAME or NAME=VALUE")
+    command = [compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-shared", "-fPIC", f"-I{HEADER.parent}",
+               *(f"-D{d}" for d in defines)]
     digest = hashlib.sha256(source.read_bytes() + HEADER.read_bytes() + " ".join(command).encode()).hexdigest()[:16]
     target = CACHE / f"{source.stem}-{digest}.so"
     if target.is_file():
@@ -95,13 +104,16 @@ def build_library(source: Path) -> Path:
     return target
 
 
-def flight_code_from(path: Path, config: str = "", timeout_s: float = DEFAULT_TIMEOUT_S) -> FlightCode:
+def flight_code_from(path: Path, config: str = "", timeout_s: float = DEFAULT_TIMEOUT_S,
+                     defines: tuple[str, ...] = ()) -> FlightCode:
     path = Path(path)
     if not path.is_file():
         raise TellsimError(f"flight code not found: {path}")
     if not (timeout_s > 0 and math.isfinite(timeout_s)):
         raise TellsimError(f"flight code time limit must be positive, got {timeout_s}")
-    library = build_library(path) if path.suffix == ".c" else path.resolve()
+    if defines and path.suffix != ".c":
+        raise TellsimError("--flight-code-define needs the flight code's C source")
+    library = build_library(path, tuple(defines)) if path.suffix == ".c" else path.resolve()
     return FlightCode(library, config, timeout_s, path.resolve() if path.suffix == ".c" else None)
 
 

@@ -112,6 +112,9 @@ def test_a_library_of_another_abi_or_none_is_refused(tmp_path):
     assert result.returncode == 2 and "does not compile" in result.stderr
     result = tellsim("fly", "--mode", "truth", "--flight-code", EXAMPLES / "bang_bang.c", "--out", tmp_path / "f")
     assert result.returncode == 2
+    result = tellsim("fly", "--flight-code", EXAMPLES / "bang_bang.c", "--flight-code-define", "X;rm -rf",
+                     "--out", tmp_path / "f")
+    assert result.returncode == 2 and "expected NAME or NAME=VALUE" in result.stderr
 
 
 def test_the_parent_carries_on_after_a_crash(tell):
