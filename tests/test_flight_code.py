@@ -146,3 +146,20 @@ def test_a_campaign_flies_flight_code_and_goes_on_past_a_crashing_one(tmp_path):
     assert len(rows) == 4                                                  # every flight recorded
     assert all("broken.c: the flight code crashed (signal SIGSEGV)" in row for row in rows[1:])
     assert bad.returncode == 2 and "every one of its 3 flights failed" in bad.stderr
+
+
+def test_flight_code_sees_the_samples_tellsims_computer_sees(tmp_path):
+    """Common random numbers: with the same seed the library is fed, sample for sample and bit for bit,
+    what tellsim's own flight computer reads, until their brake commands make the flights differ."""
+    builtin = tellsim("fly", "--no-plots", "--no-compare", "--out", tmp_path / "builtin")
+    code = tellsim("fly", "--flight-code", EXAMPLES / "bang_bang.c", "--no-plots", "--no-compare",
+                   "--out", tmp_path / "code")
+    assert builtin.returncode == 0 and code.returncode == 0, code.stderr
+    for sensor in ("accel", "gyro", "baro1", "baro2", "baro3", "gps"):
+        a = read_columns_csv(tmp_path / f"builtin/sensors/{sensor}.csv")
+        b = read_columns_csv(tmp_path / f"code/sensors/{sensor}.csv")
+        assert list(a) == list(b)
+        before = a["time_s"] < 3.5, b["time_s"] < 3.5          # burnout at 3.58 s: no brake yet
+        assert before[0].sum() == before[1].sum() > 0
+        for column in a:
+            assert np.array_equal(a[column][before[0]], b[column][before[1]]), (sensor, column)
