@@ -51,6 +51,7 @@ REFUSED = {
     "tubefinset": "tube fins cannot be mapped",
 }
 SHELL_POINTS = 400
+OPENROCKET_PARACHUTE_CD = 0.8          # OpenRocket's parachute Cd when the design says `auto`
 
 
 @dataclass
@@ -76,6 +77,7 @@ class Design:
     parts: list = field(default_factory=list)
     motor: dict | None = None
     rail_button_aft_m: float | None = None
+    parachutes: list = field(default_factory=list)       # (name, CdS m^2, deploy event, deploy altitude m)
     launch: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
@@ -351,6 +353,10 @@ class _Walker:
     def recovery(self, el, top, length):
         if el.tag == "parachute":
             d = _num(el, "diameter")
+            cd_text = _text(el, "cd", "auto")
+            cd = OPENROCKET_PARACHUTE_CD if cd_text.startswith("auto") else float(cd_text.split()[-1])
+            self.d.parachutes.append((_label(el).strip("'") or "parachute", cd * math.pi * d * d / 4,
+                                      _text(el, "deployevent", "apogee").lower(), _num(el, "deployaltitude", 0.0)))
             mass = math.pi * d * d / 4 * _density(el) + int(_num(el, "linecount", 0)) * _num(el, "linelength", 0.0) \
                 * (_density(el, "linematerial") if el.find("linematerial") is not None else 0.0)
         elif el.tag == "streamer":
@@ -454,6 +460,7 @@ def _motor_file_masses(path: Path) -> tuple[float, float] | None:
 def design_to_toml(design: Design, source: Path, motor_file: Path, cd: str, motor_masses=None) -> str:
     """The rocket file, every value not from the design marked ASSUMED."""
     mass, cg, ixx, iyy = mass_properties(design.parts)
+    recovery = _recovery_lines(design)           # first: it may add a note to the header
     fins = design.fins[-1]
     motor = design.motor
     masses = _motor_file_masses(motor_file) if motor_masses is None else motor_masses
@@ -487,6 +494,7 @@ def design_to_toml(design: Design, source: Path, motor_file: Path, cd: str, moto
     for position, length, fore, aft in design.transitions:
         lines += ["", "[[geometry.transitions]]", f"position_m = {position:.6g}", f"length_m = {length:.6g}",
                   f"fore_diameter_m = {fore:.6g}", f"aft_diameter_m = {aft:.6g}"]
+    lines += recovery
     lines += ["", "[mass.airframe]", "# everything but the motor",
               f"mass_kg = {mass:.6g}", f"cg_m = {cg:.6g}", f"ixx_kgm2 = {ixx:.6g}", f"iyy_kgm2 = {iyy:.6g}", "",
               "[motor]", f"# {motor['manufacturer']} {motor['designation']}",
@@ -506,6 +514,29 @@ def design_to_toml(design: Design, source: Path, motor_file: Path, cd: str, moto
     lines.append(f"rail_elevation_deg = {84.0 if angle is None else 90.0 - angle:.6g}"
                  + ("   # ASSUMED: 84 deg" if angle is None else ""))
     return "\n".join(lines) + "\n"
+
+
+def _recovery_lines(design: Design) -> list[str]:
+    """[recovery] from a dual-deployment design: the chute fired at apogee is the drogue, the one
+    fired at an altitude the main. Other designs get none (and a note): tellsim flies dual deployment."""
+    drogues = [p for p in design.parachutes if p[2] == "apogee"]
+    mains = [p for p in design.parachutes if p[2] == "altitude"]
+    if len(drogues) != 1 or len(mains) != 1:
+        if design.parachutes:
+            design.notes.append(f"{len(design.parachutes)} parachute(s), not one at apogee and one at an altitude: "
+                                "no [recovery] (flights end at apogee); add it by hand")
+        return []
+    (dn, dcds, _, _), (mn, mcds, _, main_alt) = drogues[0], mains[0]
+    return ["", "[recovery]", f"# drogue {dn!r} at apogee, main {mn!r} at {main_alt:g} m (from the design)",
+            f"main_deploy_agl_m = {main_alt:.6g}",
+            f"main_min_agl_m = {0.5 * main_alt:.6g}   # ASSUMED: half the main's altitude",
+            "drogue_backup_s = 60.0   # ASSUMED: set it to a few seconds after your apogee time",
+            "main_backup_s = 200.0    # ASSUMED: set it to a little more than the drogue's descent to the main",
+            "range_radius_m = 5000.0  # ASSUMED",
+            "[recovery.drogue]", f"cd_s_m2 = {dcds:.6g}",
+            "inflation_s = 0.5             # ASSUMED", "max_opening_speed_mps = 80.0  # ASSUMED",
+            "[recovery.main]", f"cd_s_m2 = {mcds:.6g}",
+            "inflation_s = 1.5             # ASSUMED", "max_opening_speed_mps = 40.0  # ASSUMED"]
 
 
 def _identifier(name: str) -> str:

@@ -55,8 +55,14 @@ def ork_text(fins=FINS_TRAPEZOID, nose=NOSE, extra=""):
     <packedradius>0.07</packedradius><mass>3.0</mass></masscomponent>
   <parachute><name>Main</name><position type="top">0.5</position><packedlength>0.15</packedlength>
     <packedradius>0.06</packedradius><material type="surface" density="0.067">Ripstop nylon</material>
-    <diameter>1.0</diameter><linecount>8</linecount><linelength>1.0</linelength>
-    <linematerial type="line" density="0.0013">Elastic cord</linematerial></parachute>
+    <cd>auto</cd><diameter>1.0</diameter><linecount>8</linecount><linelength>1.0</linelength>
+    <linematerial type="line" density="0.0013">Elastic cord</linematerial>
+    <deployevent>altitude</deployevent><deployaltitude>300</deployaltitude></parachute>
+  <parachute><name>Drogue</name><position type="top">0.7</position><packedlength>0.1</packedlength>
+    <packedradius>0.05</packedradius><material type="surface" density="0.067">Ripstop nylon</material>
+    <cd>1.5</cd><diameter>0.6</diameter><linecount>4</linecount><linelength>0.6</linelength>
+    <linematerial type="line" density="0.0013">Elastic cord</linematerial>
+    <deployevent>apogee</deployevent><deployaltitude>0</deployaltitude><deploydelay>0</deploydelay></parachute>
   <railbutton><name>Buttons</name><position type="top">0.9</position><instancecount>2</instancecount>
     <instanceseparation>0.8</instanceseparation></railbutton>
   {extra}
@@ -94,8 +100,9 @@ def hand_mass_and_cg():
     x_c = (0.26 ** 2 + 0.26 * 0.10 + 0.10 ** 2 + 0.16 * (0.26 + 2 * 0.10)) / (3 * (0.26 + 0.10))
     mount = 1850 * math.pi * (0.0505 ** 2 - 0.0485 ** 2) * 0.6
     chute = math.pi / 4 * 0.067 + 8 * 1.0 * 0.0013
+    drogue = math.pi * 0.36 / 4 * 0.067 + 4 * 0.6 * 0.0013
     parts = [(1.5, 0.40), (tube, 0.6 + 1.85 / 2), (fins, 2.17 + x_c), (mount, 2.45 - 0.3), (3.0, 0.95),
-             (chute, 0.6 + 0.5 + 0.075)]
+             (chute, 0.6 + 0.5 + 0.075), (drogue, 0.6 + 0.7 + 0.05)]
     mass = sum(m for m, _ in parts)
     return mass, sum(m * x for m, x in parts) / mass
 
@@ -125,6 +132,10 @@ def test_an_ork_round_trip_gives_the_hand_calculated_mass_cg_and_barrowman_cp(tm
     assert rocket.motor.aft_end_m == pytest.approx(2.45) and rocket.motor.length_m == pytest.approx(0.621)
     assert rocket.rail_button_aft_m == pytest.approx(0.6 + 0.9 + 0.8)
     assert rocket.launch.rail_elevation_deg == pytest.approx(84.0) and rocket.launch.rail_length_m == 5.18
+    # dual deployment: CdS = Cd pi d^2 / 4 (the main's Cd "auto" is OpenRocket's 0.8)
+    assert rocket.recovery.drogue.cd_s_m2 == pytest.approx(1.5 * math.pi * 0.36 / 4)
+    assert rocket.recovery.main.cd_s_m2 == pytest.approx(0.8 * math.pi / 4)
+    assert rocket.recovery.main_deploy_agl_m == 300.0
     check = subprocess.run([sys.executable, "-m", "sim.cli", "rocket", "check", toml, "--no-plots",
                             "--out", tmp_path / "check"], capture_output=True, text=True, cwd=REPO, timeout=120)
     assert check.returncode == 0, check.stderr
@@ -168,3 +179,20 @@ def test_a_filled_cone_shell_is_a_cone():
     assert cg == pytest.approx(0.45, rel=1e-5)
     with pytest.raises(TellsimError):
         shell_of_revolution("power", 0.5, 0.6, 0.0, 0.075, 0.002)
+
+
+def test_an_imported_dual_deployment_design_flies_to_the_ground_and_a_single_one_is_noted(tmp_path):
+    ork = write_ork(tmp_path, ork_text())
+    result = import_ork(ork, "--motor", MOTOR, "--cd", "0.45")
+    toml = tmp_path / "rocket.toml"
+    toml.write_text(result.stdout)
+    fly = subprocess.run([sys.executable, "-m", "sim.cli", "fly", "--rocket", toml, "--mode", "truth", "--no-plots",
+                          "--out", tmp_path / "f"], capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert fly.returncode == 0, fly.stderr
+    assert (tmp_path / "f/descent.csv").is_file() and "landed" in fly.stdout
+    (tmp_path / "single").mkdir()
+    single = write_ork(tmp_path / "single", ork_text().replace("<deployevent>apogee</deployevent>",
+                                                               "<deployevent>altitude</deployevent>"))
+    result = import_ork(single, "--motor", MOTOR, "--cd", "0.45")
+    assert result.returncode == 0 and "\n[recovery]" not in result.stdout                # no table
+    assert "no [recovery]" in result.stderr and "no [recovery]" in result.stdout      # a note, in both places
