@@ -198,15 +198,12 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
 
 def _fly_flight_code(spec: CampaignSpec, rocket, files, scenario, suite, seed: int):
     """The flight with the team's library as the flight computer (its own child process)."""
-    from sim.flight_code import FlightCode, fly_flight_code
+    from sim.flight_code import FlightCode, fly_flight_code, site_of
 
     code = FlightCode(Path(spec.flight_code), spec.flight_code_config, spec.flight_code_timeout_s,
                       Path(spec.flight_code_source) if spec.flight_code_source else None)
-    site = {"latitude_deg": rocket.launch.latitude_deg, "longitude_deg": rocket.launch.longitude_deg,
-            "elevation_m": rocket.launch.elevation_m, "target_apogee_agl_m": rocket.target_apogee_agl_m,
-            "controller_rate_hz": spec.controller_rate_hz}
-    return fly_flight_code(files.jsbsim_root, files.model_name, scenario, suite, seed, code, site,
-                           1.0 / spec.controller_rate_hz)
+    return fly_flight_code(files.jsbsim_root, files.model_name, scenario, suite, seed, code,
+                           site_of(rocket, spec.controller_rate_hz), 1.0 / spec.controller_rate_hz)
 
 
 def die_with_parent(parent_pid: int) -> None:

@@ -55,7 +55,7 @@ def fly_with_flight_code(args, rocket, scenario, suite) -> int:
 
     from sim.closed_loop import closed_loop_summary
     from sim.errors import TellsimError
-    from sim.flight_code import flight_code_from, fly_flight_code
+    from sim.flight_code import flight_code_from, fly_flight_code, site_of
     from sim.loop import check_controller_rate, fly
     from sim.mismatch import true_rocket
     from sim.model_files import model_files
@@ -76,9 +76,7 @@ def fly_with_flight_code(args, rocket, scenario, suite) -> int:
     check_controller_rate(args.controller_rate)
     code = flight_code_from(args.flight_code, args.flight_code_config, args.flight_code_timeout,
                             tuple(args.flight_code_define))
-    site = {"latitude_deg": rocket.launch.latitude_deg, "longitude_deg": rocket.launch.longitude_deg,
-            "elevation_m": rocket.launch.elevation_m, "target_apogee_agl_m": rocket.target_apogee_agl_m,
-            "controller_rate_hz": args.controller_rate}
+    site = site_of(rocket, args.controller_rate)
     delay = args.delay if args.delay is not None else 1.0 / args.controller_rate
     started = time.perf_counter()
     with model_files(true_rocket(rocket, args.impulse_scale, args.drag_scale)) as files:

@@ -27,7 +27,7 @@ def run_target_bench(args) -> int:
     import numpy as np
 
     from sim.errors import TellsimError
-    from sim.flight_code import HEADER, flight_code_from, fly_flight_code
+    from sim.flight_code import HEADER, flight_code_from, fly_flight_code, site_of
     from sim.model_files import DEFAULT_ROCKET, model_files
     from sim.results import staged_output
     from sim.rocket import load_rocket
@@ -47,9 +47,7 @@ def run_target_bench(args) -> int:
     rocket = load_rocket(DEFAULT_ROCKET)
     suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1000.0)
     scenario = truth_scenario(rocket)
-    site = {"latitude_deg": rocket.launch.latitude_deg, "longitude_deg": rocket.launch.longitude_deg,
-            "elevation_m": rocket.launch.elevation_m, "target_apogee_agl_m": rocket.target_apogee_agl_m,
-            "controller_rate_hz": 100.0}
+    site = site_of(rocket, 100.0)
     with model_files(rocket) as files:
         flight = fly_flight_code(files.jsbsim_root, files.model_name, scenario, suite, args.seed, code, site, 0.01)
     step_times = np.asarray(flight.record.columns["time_s"])

@@ -36,7 +36,6 @@ SYMBOLS = ("ts_abi_version", "ts_init", "ts_feed", "ts_step", "ts_airbrake_comma
 KIND_CODES = {"accelerometer": 1, "gyroscope": 2, "barometer": 3, "gps": 4, "magnetometer": 5}
 PHASES = ("pad", "boost", "coast", "descent")
 DEFAULT_TIMEOUT_S = 120.0
-PLAN_HORIZON_S = 32.0
 
 
 class _Site(ctypes.Structure):
@@ -67,6 +66,24 @@ class FlightCode:
     def label(self) -> Path:
         """What errors name: the source the user gave, or the library."""
         return self.source or self.library
+
+
+def site_of(rocket, controller_rate_hz: float) -> dict:
+    """What ts_init is told about the pad and the target (the ts_site of the ABI, less the loop rate)."""
+    return {"latitude_deg": rocket.launch.latitude_deg, "longitude_deg": rocket.launch.longitude_deg,
+            "elevation_m": rocket.launch.elevation_m, "target_apogee_agl_m": rocket.target_apogee_agl_m,
+            "controller_rate_hz": controller_rate_hz}
+
+
+def sensor_kinds_and_ids(sensors) -> tuple[list[int], list[int]]:
+    """The ABI's kind code of each sensor and its id: its number among the suite's sensors of that kind."""
+    kinds, ids, counts = [], [], {}
+    for s in sensors:
+        kind = KIND_CODES[s.spec.kind]
+        kinds.append(kind)
+        ids.append(counts.get(kind, 0))
+        counts[kind] = counts.get(kind, 0) + 1
+    return kinds, ids
 
 
 def compiler() -> str:
@@ -146,6 +163,7 @@ def _open(code: FlightCode):
 def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCode, site: dict,
                   delay_s: float) -> dict:
     """The flight, in the child process: JSBSim, the sensor streams and the library."""
+    from sim.loop import PLAN_HORIZON_S, REPLAN_MARGIN_S
     from sim.sensors.sampling import sensor_rng
     from sim.sensors.stream import SensorStream
     from sim.truth import TruthFlight, check_flew
@@ -163,12 +181,7 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
     horizon = min(t_last, PLAN_HORIZON_S)
     sensors = list(suite.sensors)
     streams = [SensorStream(s, sensor_rng(seed, s.spec.id), t_first + dt, horizon) for s in sensors]
-    kinds, ids, counts = [], [], {}
-    for s in sensors:
-        kind = KIND_CODES[s.spec.kind]
-        kinds.append(kind)
-        ids.append(counts.get(kind, 0))
-        counts[kind] = counts.get(kind, 0) + 1
+    kinds, ids = sensor_kinds_and_ids(sensors)
     channels = [[ch.name for ch in s.spec.channels] for s in sensors]
     history = int(math.ceil(max(s.spec.latency_s for s in sensors) / dt)) + 2
     samples = {s.spec.id: {name: [] for name in ["time_s", *channels[i]]} for i, s in enumerate(sensors)}
@@ -180,7 +193,7 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
     while not flight.finished:
         first_row = flight.rows
         flight.advance(period_steps, pending)
-        if flight.time_s > horizon - 1.0 and horizon < t_last:
+        if flight.time_s > horizon - REPLAN_MARGIN_S and horizon < t_last:
             horizon = min(t_last, 2.0 * horizon)
             streams = [stream.replanned(sensor_rng(seed, s.spec.id), horizon) for s, stream in zip(sensors, streams)]
         window = flight.window(max(0, first_row - history))

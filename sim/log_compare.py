@@ -32,14 +32,11 @@ from pathlib import Path
 import numpy as np
 
 from sim.errors import TellsimError
+from sim.flight_logs import UNITS, parse_column_mapping
 
-FT_M = 0.3048
-LOG_UNITS = {
-    "time": {"s": 1.0, "ms": 1e-3},
-    "height": {"m": 1.0, "ft": FT_M},
-    "velocity": {"mps": 1.0, "fps": FT_M},
-    "accel": {"mps2": 1.0, "g": 9.80665},
-}
+FT_M = UNITS["height"]["ft"]
+LOG_UNITS = {"time": UNITS["time"], "height": UNITS["height"], "velocity": {"mps": 1.0, "fps": FT_M},
+             "accel": UNITS["accel"]}
 LOG_FORMATS = ("csv", "rrc3", "altos", "altos_gps", "gnss_ft_msl")
 HEIGHT_KINDS = ("barometric", "geometric")
 MAX_SHIFT_S = 3.0
@@ -127,8 +124,6 @@ def _until_event_garbage(columns: dict[str, np.ndarray]) -> dict[str, np.ndarray
 def parse_log_mapping(text: str) -> dict[str, tuple[str, str]]:
     """`time=ts,height=alt:ft` -> {role: (header, unit)}; time and height are required (the
     parser estimate-log uses, with this module's roles and units)."""
-    from sim.flight_logs import parse_column_mapping
-
     return parse_column_mapping(text, LOG_UNITS, ("time", "height"))
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-G0_MPS2 = 9.80665
+from sim.motor import G0_MPS2
 MOTOR_CLASSES = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 STATIC_MARGIN_MIN_CAL = 1.0                # below this at lift-off: weathercocks poorly / unstable
 STATIC_MARGIN_HIGH_CAL = 4.0               # above this: strong weathercocking in wind

@@ -162,7 +162,6 @@ class Emulator:
         self.instructions = 0
         self.cycles = 0
         self.uc.hook_add(UC_HOOK_BLOCK, self._on_block)
-        self._mapped: list = []
 
     def _map(self, start: int, size: int) -> None:
         try:
@@ -209,14 +208,10 @@ class Emulator:
 
 def sample_stream(samples: dict, suite, step_times: np.ndarray) -> list[list[tuple]]:
     """Per 1 ms step, the (time, kind, id, values) samples that arrived in it, in time order."""
-    from sim.flight_code import KIND_CODES
+    from sim.flight_code import sensor_kinds_and_ids
 
     events = []
-    counts: dict[int, int] = {}
-    for s in suite.sensors:
-        kind = KIND_CODES[s.spec.kind]
-        sid = counts.get(kind, 0)
-        counts[kind] = sid + 1
+    for s, kind, sid in zip(suite.sensors, *sensor_kinds_and_ids(suite.sensors)):
         cols = samples.get(s.spec.id)
         if not cols or len(cols["time_s"]) == 0:
             continue

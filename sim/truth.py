@@ -208,11 +208,10 @@ class BrakeSchedule:
         if bad:
             raise TellsimError(f"{self.source or 'brake schedule'}: deployment must be within 0..1, got {bad[0]}")
 
-    def at(self, t_s: float) -> float:
-        return float(np.interp(t_s, self.time_s, self.deployment))
-
     def policy(self) -> "BrakePolicy":
-        return lambda t_s, events: self.at(t_s)
+        """Called every 1 ms step: the rows are turned into arrays once, here."""
+        times, deployments = np.asarray(self.time_s), np.asarray(self.deployment)
+        return lambda t_s, events: float(np.interp(t_s, times, deployments))
 
 
 def load_brake_schedule(path: Path) -> BrakeSchedule:
