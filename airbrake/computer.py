@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from airbrake import kernels
+from airbrake import c_calls as flight_code
 from airbrake.aim import geometric_target_m
 from airbrake.controllers import Controller, ControllerConfig
 from airbrake.model import AirModel, VehicleModel
@@ -28,14 +28,14 @@ class Decision(NamedTuple):
     state: str            # boost, mach_limit, control, retract
 
 
-STATE_NAMES = {kernels.S_BOOST: "boost", kernels.S_MACH_LIMIT: "mach_limit", kernels.S_CONTROL: "control",
-                kernels.S_RETRACT: "retract", kernels.S_NO_DATA: "no_data"}
+STATE_NAMES = {flight_code.S_BOOST: "boost", flight_code.S_MACH_LIMIT: "mach_limit",
+               flight_code.S_CONTROL: "control", flight_code.S_RETRACT: "retract", flight_code.S_NO_DATA: "no_data"}
 
 
 class AirbrakeComputer:
-    """The rules and the controller. The predictive controller's decisions run compiled
-    (airbrake.kernels.predictive_decision, the same arithmetic); `compiled_predictive = False`
-    runs the Python below, which stays the reference."""
+    """The rules and the controller. The predictive controller's decisions are the C flight code's
+    (airbrake/c/ts_predict.c: ts_predictive_decision, the same arithmetic); `compiled_predictive =
+    False` runs the Python below, which stays the reference."""
 
     compiled_predictive = True
 
@@ -50,20 +50,23 @@ class AirbrakeComputer:
         self.last_state = ""
         self._compiled = None
         if config.kind == "predictive" and self.compiled_predictive:
-            state = np.zeros(kernels.N_DECISION_STATE)
-            state[kernels.D_LAST_STATE] = -1.0            # no state yet
-            grid, clean, rows = vehicle._grid_tables
-            every = max(1, int(round(config.rk4_refresh_s * config.rate_hz)))
-            self._compiled = (state, (float(config.mach_limit), float(config.retract_before_apogee_s),
-                                      float(config.target_agl_m), every, float(config.hold_deadband_m),
-                                      float(config.hold_authority_m), *vehicle.drag_tables, grid, clean,
-                                      np.array(rows, dtype=float), float(vehicle.reference_area_m2),
-                                      float(vehicle.coast_mass_kg)))
+            fc = flight_code
+            state = np.zeros(fc.N_DECISION_STATE)
+            state[fc.DS_LAST_STATE] = -1.0            # no state yet
+            inputs = np.zeros(fc.N_DECISION_IN)       # the rules and the vehicle; the flight state and the air per call
+            inputs[fc.D_MACH_LIMIT], inputs[fc.D_RETRACT_S] = config.mach_limit, config.retract_before_apogee_s
+            inputs[fc.D_EVERY] = max(1, int(round(config.rk4_refresh_s * config.rate_hz)))
+            inputs[fc.D_HOLD_DEADBAND], inputs[fc.D_HOLD_AUTHORITY] = config.hold_deadband_m, config.hold_authority_m
+            inputs[fc.D_AIR + fc.A_AREA_M2] = vehicle.reference_area_m2
+            inputs[fc.D_AIR + fc.A_MASS_KG] = vehicle.coast_mass_kg
+            self._compiled = (state, inputs, vehicle.c_tables)
+            self._out_buffer = np.zeros(2)
 
     @property
     def compiled(self) -> tuple | None:
-        """(state, constants) of the compiled predictive decision (kernels.predictive_decision's
-        arguments around the flight state and the air), None when decisions run in Python."""
+        """(state, inputs, tables) of the C predictive decision (airbrake.c_calls.predictive_decision;
+        the inputs hold the rules and the vehicle, the caller fills in the flight state, the target
+        and the air), None when decisions run in Python."""
         return self._compiled
 
     def target_m(self, p0_pa: float, t0_k: float, lapse_k_per_m: float) -> float:
@@ -83,12 +86,13 @@ class AirbrakeComputer:
     def decide(self, state: FlightState, burnout_detected: bool, air: AirModel) -> Decision:
         target = self.target_m(air.p0_pa, air.t0_k, air.lapse_k_per_m)
         if self._compiled is not None:
-            memory, constants = self._compiled
-            mach_limit, retract, _, *rest = constants
-            command, predicted, code = kernels.predictive_decision(
-                memory, float(state.h_m), float(state.vz_mps), float(state.vh_mps), bool(burnout_detected),
-                mach_limit, retract, float(target), *rest, float(air.p0_pa), float(air.t0_k),
-                float(air.lapse_k_per_m), float(air.g_pad_mps2))
+            fc, (memory, inputs, tables), out = flight_code, self._compiled, self._out_buffer
+            inputs[fc.D_H], inputs[fc.D_VZ], inputs[fc.D_VH] = state.h_m, state.vz_mps, state.vh_mps
+            inputs[fc.D_BURNOUT], inputs[fc.D_TARGET] = bool(burnout_detected), target
+            inputs[fc.D_AIR + fc.A_P0], inputs[fc.D_AIR + fc.A_T0] = air.p0_pa, air.t0_k
+            inputs[fc.D_AIR + fc.A_LAPSE], inputs[fc.D_AIR + fc.A_G_PAD] = air.lapse_k_per_m, air.g_pad_mps2
+            code = fc.predictive_decision(memory, inputs, tables, out)
+            command, predicted = float(out[0]), float(out[1])
             self.commanded, self.last_state = command, STATE_NAMES[code]
             return Decision(command, predicted, self.last_state)
         cfg = self.config
@@ -108,7 +112,7 @@ class AirbrakeComputer:
         than `no_data_timeout_s` (every sensor failed), so nothing it says is worth braking on."""
         if self._compiled is not None:
             memory = self._compiled[0]
-            memory[kernels.D_COMMANDED], memory[kernels.D_LAST_STATE] = 0.0, kernels.S_NO_DATA
+            memory[flight_code.DS_COMMANDED], memory[flight_code.DS_LAST_STATE] = 0.0, flight_code.S_NO_DATA
         return self._out(0.0, float("nan"), rule)
 
     def _closed(self, state: FlightState, air: AirModel, rule: str) -> Decision:

@@ -60,6 +60,13 @@ class VehicleModel:
                 np.array(self.brake_delta_cd, dtype=float))
 
     @functools.cached_property
+    def c_tables(self) -> np.ndarray:
+        """The drag tables in the C flight code's layout (airbrake/c/ts_predict.h)."""
+        from airbrake.c_calls import pack_tables
+        grid, clean, rows = self._grid_tables
+        return pack_tables(*self.drag_tables, grid, clean, np.array(rows, dtype=float))
+
+    @functools.cached_property
     def _grid_tables(self) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
         """cd_curve's Mach grid, the clean Cd on it and each deployment row's dCd on it (the
         deployment interpolation is then the same arithmetic as delta_cd's)."""

@@ -21,7 +21,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from airbrake import kernels
+import numpy as np
+
+from airbrake import c_calls
 from airbrake.model import AirModel, VehicleModel
 
 REPRESENTATIVE_HEIGHT_FRACTION = 1.0 / 3.0
@@ -58,29 +60,32 @@ class ClosedForm:
         self.g_first = air.gravity(state.h_m + 0.5 * dh)
         self.rho_first = air.density(h_rep)
         self.mach_first = self.v_rep / air.speed_of_sound(h_rep)
-        self._args = (state.h_m, vz, self.slant, self.v_rep, self.g_first, self.rho_first, self.mach_first,
-                      *vehicle.drag_tables, vehicle.reference_area_m2, vehicle.coast_mass_kg, air.p0_pa, air.t0_k,
-                      air.lapse_k_per_m, air.g_pad_mps2)
+        self._first = np.array([state.h_m, vz, self.slant, self.v_rep, self.g_first, self.rho_first,
+                                self.mach_first], dtype=float)        # ts_predict.h's TS_F_* order
+        self._air = np.array([vehicle.reference_area_m2, vehicle.coast_mass_kg, air.p0_pa, air.t0_k,
+                              air.lapse_k_per_m, air.g_pad_mps2], dtype=float)   # TS_A_* order
+        self._tables = vehicle.c_tables
 
     def apogee(self, deployment: float) -> float:
-        """The second iteration at `deployment` (compiled: airbrake.kernels.closed_form_apogee)."""
+        """The second iteration at `deployment` (the flight code's ts_closed_form_apogee)."""
         if self.state.vz_mps <= 0.0:
             return self.state.h_m
-        return kernels.closed_form_apogee(deployment, *self._args)
+        return c_calls.closed_form_apogee(deployment, self._first, self._tables, self._air)
 
     def authority_m(self) -> float:
         """The brakes' whole authority now: apogee closed minus apogee fully open (closed form;
         0 at or past apogee)."""
         if self.state.vz_mps <= 0.0:
             return 0.0
-        return kernels.closed_form_apogee(0.0, *self._args) - kernels.closed_form_apogee(1.0, *self._args)
+        first, tables, air = self._first, self._tables, self._air
+        return c_calls.closed_form_apogee(0.0, first, tables, air) - c_calls.closed_form_apogee(1.0, first, tables, air)
 
     def deployment_for(self, goal_m: float, bisections: int = 12) -> float:
         """The deployment whose apogee is `goal_m`, by bisection to 2^-bisections (0 if even closed
         brakes stay under the goal, 1 if full brakes stay over it): the predictive controller's solve."""
         if self.state.vz_mps <= 0.0:         # at or past apogee: the apogee is the height now
             return 0.0 if self.state.h_m <= goal_m else 1.0
-        return kernels.closed_form_deployment(goal_m, bisections, *self._args)
+        return c_calls.closed_form_deployment(goal_m, bisections, self._first, self._tables, self._air)
 
 def apogee_closed_form(state: FlightState, deployment: float, vehicle: VehicleModel, air: AirModel) -> float:
     return ClosedForm(state, vehicle, air).apogee(deployment)
@@ -90,8 +95,8 @@ def apogee_rk4(state: FlightState, deployment: float, vehicle: VehicleModel, air
     """RK4 on (h, v_z, v_h) with dv_z/dt = -g(h) - D v_z, dv_h/dt = -D v_h,
     D = rho(h) Cd(M, deployment) A |v| / (2 m): steps of (vacuum time to apogee) / steps, the last
     one cut where v_z crosses 0 (v_z falls almost linearly over it: it reaches 0 after tau, having
-    climbed v_z tau / 2). The integration runs compiled (airbrake.kernels)."""
+    climbed v_z tau / 2). The integration is the flight code's (ts_apogee_rk4)."""
     mach_grid, cd_grid = vehicle.cd_curve(deployment)
-    return kernels.apogee_rk4(state.h_m, state.vz_mps, state.vh_mps, steps, mach_grid, cd_grid,
+    return c_calls.apogee_rk4(state.h_m, state.vz_mps, state.vh_mps, steps, mach_grid, cd_grid,
                                  vehicle.reference_area_m2 / (2.0 * vehicle.coast_mass_kg), air.p0_pa, air.t0_k,
                                  air.lapse_k_per_m, air.g_pad_mps2)

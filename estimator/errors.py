@@ -3,3 +3,7 @@
 
 class EstimatorConfigError(ValueError):
     """A bad estimator configuration: the message names the parameter and what was expected."""
+
+
+class FlightCodeBuildError(RuntimeError):
+    """tellsim's C flight code cannot be built or loaded (no compiler, a compile error, a stale build)."""

@@ -43,7 +43,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from estimator import barometric, fmath, imu_kernel, pad_kernel
+from estimator import barometric, c_calls, flight_layout, fmath
 from estimator.config import EstimatorConfig
 from estimator.cores import CORES, EkfCore, KalmanCore, Measurement
 from estimator.errors import EstimatorConfigError
@@ -116,28 +116,28 @@ class _ImuPlan(NamedTuple):
     """FlightEstimator._imu_plan: the kernel's constants (the pad temperature, known only from
     lift-off, is filled in per call) and the sensors it covers."""
 
-    constants: imu_kernel.ImuConstants
+    constants: flight_layout.ImuConstants
     accel_id: str
     gyro_id: str
     baro_ids: tuple[str, ...]
-    packed: np.ndarray | None = None     # imu_kernel.pack_constants(constants), once t0_k is known
+    packed: np.ndarray | None = None     # flight_layout.pack_constants(constants), once t0_k is known
 
 
 class _CompiledState:
-    """imu_kernel.imu_steps' in-place arrays, as views of one block of memory
-    (imu_kernel.memory_layout; see imu_kernel for what each holds), and the kernel's constants."""
+    """The C flight steps' state (ts_flight_steps, estimator/c/ts_estimator.h), as views of one
+    block of memory (flight_layout.memory_layout), and their constants."""
 
     entry_kind = COMPILED_FLIGHT
     constants: np.ndarray
     entry_checked = False     # made through compiled_entry (the Sample path's imu_steps also makes one)
 
     def __init__(self, q, scalars, accel_last, gyro_last, baro_state, gyro_bias):
-        o_q, o_sc, o_al, o_gl, o_baro, o_bias, size = imu_kernel.memory_layout(len(baro_state))
+        o_q, o_sc, o_al, o_gl, o_baro, o_bias, size = flight_layout.memory_layout(len(baro_state))
         self.memory = np.empty(size)
         m = self.memory
-        self.q, self.scalars = m[o_q:o_q + 4], m[o_sc:o_sc + imu_kernel.N_SCALARS]
+        self.q, self.scalars = m[o_q:o_q + 4], m[o_sc:o_sc + flight_layout.N_SCALARS]
         self.accel_last, self.gyro_last = m[o_al:o_al + 3], m[o_gl:o_gl + 3]
-        self.baro_state = m[o_baro:o_bias].reshape((len(baro_state), imu_kernel.N_BARO))
+        self.baro_state = m[o_baro:o_bias].reshape((len(baro_state), flight_layout.N_BARO))
         self.gyro_bias = m[o_bias:o_bias + 3]
         self.q[:], self.scalars[:], self.accel_last[:], self.gyro_last[:] = q, scalars, accel_last, gyro_last
         self.baro_state[:], self.gyro_bias[:] = baro_state, gyro_bias
@@ -250,7 +250,7 @@ class FlightEstimator:
         if isinstance(live, _PadState):
             return max(latest, self.time_s)      # on the pad the brakes stay closed anyway
         if live is not None:
-            k = imu_kernel
+            k = flight_layout
             latest = max(latest, float(live.scalars[k.ACC_LAST_ACCEPT]),
                          *(float(row[k.BARO_LAST_ACCEPT]) for row in live.baro_state))
         return latest
@@ -262,10 +262,10 @@ class FlightEstimator:
     # -- the loop, compiled for its common case -------------------------------------------------------
     def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, log: np.ndarray,
                   row: int) -> int:
-        """Steps start, start + 1, ... as `step` would run them, compiled (estimator.imu_kernel),
+        """Steps start, start + 1, ... as `step` would run them, by the C flight code (ts_flight_steps),
         for as long as each is the plain case: in flight, one accelerometer and one gyro sample
         (first, in either order) and, with the EKF, barometer samples after them, all good and
-        within their gates. Row `row` + i of `log` (imu_kernel.log_width columns: x, P's diagonal,
+        within their gates. Row `row` + i of `log` (flight_layout.log_width columns: x, P's diagonal,
         the test ratios, the used flags, the time) gets step start + i. Returns the number of
         steps run (0: hand step `start` to `step`)."""
         plan = self._imu_plan if self.compiled_imu_steps else None
@@ -277,7 +277,7 @@ class FlightEstimator:
         if stop == start:
             return 0
         samples = _ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids))
-        return self._run_imu_kernel(plan, np.array(times[start:stop], dtype=float), samples, log, row)
+        return self._run_flight_steps(plan, np.array(times[start:stop], dtype=float), samples, log, row)
 
     @property
     def compiled_imu_ids(self) -> tuple[str, str] | None:
@@ -286,7 +286,7 @@ class FlightEstimator:
         return (plan.accel_id, plan.gyro_id) if plan is not None else None
 
     def compiled_entry(self) -> tuple | None:
-        """(x, P, memory, constants): the arguments of imu_kernel.imu_steps_in_memory for compiled
+        """(x, P, memory, constants): the arguments of c_calls.flight_steps for compiled
         steps from now on, or None when the next step is not one for the kernel (before lift-off,
         a dropped source, an estimator it does not cover). For a caller that has the samples in
         arrays already (the closed loop's sensor bank, sim.sensor_feed): every step must have
@@ -312,7 +312,7 @@ class FlightEstimator:
         return entry
 
     def _pad_args(self, plan: "_ImuPlan") -> tuple:
-        """The pad kernel's arguments (estimator.pad_kernel), its state made from Python's on the
+        """The C pad steps' arguments (ts_pad_steps), its state made from Python's on the
         first call; `_leave_compiled` hands it back."""
         live = self._compiled
         if not isinstance(live, _PadState):
@@ -340,9 +340,9 @@ class FlightEstimator:
         self.core.x, self.core.P = x, P
         self.time_s = float(times[done - 1])
         if isinstance(self._compiled, _PadState):
-            self.innovation_ratio["height"] = float(self._compiled.scalars[pad_kernel.PAD_RATIO_HEIGHT])
+            self.innovation_ratio["height"] = float(self._compiled.scalars[flight_layout.PAD_RATIO_HEIGHT])
             return
-        k, sc = imu_kernel, self._compiled.scalars
+        k, sc = flight_layout, self._compiled.scalars
         self.innovation_ratio["accel"] = float(sc[k.RATIO_ACCEL])
         self.innovation_ratio["height"] = float(sc[k.RATIO_HEIGHT])
         if sc[k.PHASE] == k.COAST and self.phase == "boost":
@@ -350,27 +350,27 @@ class FlightEstimator:
         if self.apogee_time_s is None and not math.isnan(sc[k.APOGEE_T]):
             self.apogee_time_s = float(sc[k.APOGEE_T])
 
-    def _run_imu_kernel(self, plan: "_ImuPlan", times: np.ndarray, samples: "_ImuSamples", log: np.ndarray,
+    def _run_flight_steps(self, plan: "_ImuPlan", times: np.ndarray, samples: "_ImuSamples", log: np.ndarray,
                         row: int) -> int:
-        done, x, P = imu_kernel.imu_steps_in_memory(
+        done, x, P = c_calls.flight_steps(
             times, samples.accel, samples.accel_t, samples.gyro, samples.gyro_t, samples.baro, samples.baro_t,
             samples.present, *self._compiled_args(plan), log, row)
         self.compiled_exit(done, x, P, times)
         return done
 
     def _imu_constants(self, plan: "_ImuPlan") -> np.ndarray:
-        """The kernel's constants in one array (imu_kernel.pack_constants); the pad temperature is
+        """The kernel's constants in one array (flight_layout.pack_constants); the pad temperature is
         known from lift-off."""
         if plan.packed is None or plan.constants.t0_k != self._t0_k:
             constants = plan.constants._replace(t0_k=float(self._t0_k))
-            self._imu_plan = plan = plan._replace(constants=constants, packed=imu_kernel.pack_constants(constants))
+            self._imu_plan = plan = plan._replace(constants=constants, packed=flight_layout.pack_constants(constants))
         return plan.packed
 
     def _imu_state(self, plan: "_ImuPlan") -> tuple:
-        """The state imu_kernel.imu_steps reads and updates in place: (q, scalars, the accelerometer's
-        and the gyro's last values, baro_state); see imu_kernel for the layout."""
+        """The state ts_flight_steps reads and updates in place: (q, scalars, the accelerometer's
+        and the gyro's last values, baro_state); see estimator/c/ts_estimator.h for the layout."""
         acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
-        k = imu_kernel
+        k = flight_layout
         sc = np.empty(k.N_SCALARS)
         sc[k.ACC_LAST_T], sc[k.ACC_REPEATS], sc[k.ACC_USED] = acc.last_time_s, acc.repeats, acc.used
         sc[k.ACC_LAST_ACCEPT] = acc.last_accept_s
@@ -400,7 +400,7 @@ class FlightEstimator:
         if isinstance(live, _PadState):
             live.hand_back(self)
             return
-        plan, k = self._imu_plan, imu_kernel
+        plan, k = self._imu_plan, flight_layout
         sc, baro_state = live.scalars, live.baro_state
         acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
         if int(sc[k.ACC_USED]) == acc.used:
@@ -439,7 +439,7 @@ class FlightEstimator:
 
     @functools.cached_property
     def _imu_plan(self) -> "_ImuPlan | None":
-        """What estimator.imu_kernel.imu_steps needs that is fixed for the flight, or None when
+        """What the C flight steps need that is fixed for the flight, or None when
         this estimator is not the case it covers: the attitude
         projection, a KF or EKF core, no input, no Q schedule, no pitch state, one accelerometer
         and a gyro. Barometer samples are compiled with the EKF only (the KF measures height)."""
@@ -449,13 +449,16 @@ class FlightEstimator:
         if (type(self.core) not in (KalmanCore, EkfCore) or cfg.projection != "attitude" or model.input_kind
                 or model.name == "pitch" or cfg.q_schedule_time_s or "accel" not in model.rows
                 or any("dAd" in self.core._phase_mats[phase] for phase in ("boost", "coast"))
-                or self.x.dtype != np.float64 or len(accels) != 1 or len(gyros) != 1):
+                or self.x.dtype != np.float64 or len(accels) != 1 or len(gyros) != 1
+                or model.n > flight_layout.MAX_STATES):
             return None
         baro_ids = ([sid for sid, src in self.sensors.items() if src.info.kind == "barometer"]
                     if cfg.filter == "ekf" else [])
+        if len(baro_ids) > flight_layout.MAX_BARO:
+            return None
         mats = self.core._phase_mats
         baro_r = [cfg.r_std(phase, "baro_pa") * cfg.r_std(phase, "baro_pa") for phase in ("boost", "coast")]
-        constants = imu_kernel.ImuConstants(
+        constants = flight_layout.ImuConstants(
             dt=cfg.dt_s, Ad_boost=mats["boost"]["Ad"], GQG_boost=mats["boost"]["GQG"], Ad_coast=mats["coast"]["Ad"],
             GQG_coast=mats["coast"]["GQG"], c_accel=np.asarray(model.rows["accel"], dtype=float),
             r_accel_boost=cfg.r_std("boost", "accel_mps2") ** 2, r_accel_coast=cfg.r_std("coast", "accel_mps2") ** 2,
@@ -852,15 +855,15 @@ class FlightEstimator:
 
 
 class _PadState:
-    """estimator.pad_kernel.pad_steps' in-place arrays, as views of one block of memory
-    (pad_kernel.pad_memory_layout), made from the estimator's Python state and handed back to it."""
+    """The C pad steps' state (ts_pad_steps), as views of one block of memory
+    (flight_layout.pad_memory_layout), made from the estimator's Python state and handed back to it."""
 
     SPARE_BLOCKS = 64        # calibration blocks the kernel may open before Python takes over
     entry_kind = COMPILED_PAD
     entry_checked = False
 
     def __init__(self, est: "FlightEstimator", plan: "_ImuPlan"):
-        pk, cfg = pad_kernel, est.config
+        pk, cfg = flight_layout, est.config
         self.keys = [plan.accel_id, plan.gyro_id, *plan.baro_ids]
         n_baro, blocks = len(plan.baro_ids), est._cal.blocks
         self.capacity = len(blocks) + self.SPARE_BLOCKS
@@ -895,7 +898,7 @@ class _PadState:
                     self.sums[b, i, :len(values)] = values
         mats = est.core._phase_mats["pad"]
         n = est.model.n
-        k = np.zeros(pk.N_PAD_SCALAR_CONSTANTS)
+        k = np.zeros(pk.N_PAD_CONSTANTS)
         k[pk.PK_DT_BLOCK], k[pk.PK_LAUNCH_ACCEL], k[pk.PK_LAUNCH_SAMPLES] = BLOCK_S, cfg.launch_accel_mps2, LAUNCH_SAMPLES
         k[pk.PK_ACCEL_RANGE], k[pk.PK_GYRO_RANGE] = cfg.accel_range_mps2, cfg.gyro_range_rad_s
         k[pk.PK_P_MIN], k[pk.PK_P_MAX] = cfg.pressure_range_pa
@@ -914,7 +917,7 @@ class _PadState:
 
     def hand_back(self, est: "FlightEstimator") -> None:
         """The state of the last pad step the kernel ran, into the estimator, as `step` leaves it."""
-        pk, sc = pad_kernel, self.scalars
+        pk, sc = flight_layout, self.scalars
         acc, gyr = est.sensors[self.keys[0]], est.sensors[self.keys[1]]
         if float(sc[pk.PAD_ACC_LAST_T]) == acc.last_time_s:
             return                                   # no step ran

@@ -27,15 +27,15 @@ no matrix inverse: what runs on the flight computer):
 References: Marchthaler & Dingler, Kalman-Filter (Springer Vieweg 2017), ch. 5; Simon, Optimal
 State Estimation (Wiley 2006), ch. 5 and 6.1 (sequential processing of measurements).
 The functions work on float arrays and on object arrays of estimator.flops.Counted scalars. Float
-arrays go to the same steps compiled (estimator.kalman_kernels); the numpy expressions below are
-the reference, and what the FLOP count runs.
+arrays go to the flight code's C steps (estimator/c/ts_kalman.c, the sums in index order); the
+numpy expressions below are the same equations, and what the FLOP count runs.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from estimator import kalman_kernels
+from estimator import c_calls as flight_code
 
 _NO_INPUT = np.empty(0)
 _NO_INPUT_B = np.empty((0, 0))
@@ -45,8 +45,8 @@ def predict(x, P, Ad, GQG, Bd=None, u=None):
     """(P1)-(P2): returns (x, P)."""
     if x.dtype == np.float64 and P.dtype == np.float64:
         if Bd is None or u is None:
-            return kalman_kernels.predict(x, P, Ad, GQG, _NO_INPUT_B, _NO_INPUT)
-        return kalman_kernels.predict(x, P, Ad, GQG, Bd, np.asarray(u, dtype=float))
+            return flight_code.predict(x, P, Ad, GQG, _NO_INPUT_B, _NO_INPUT)
+        return flight_code.predict(x, P, Ad, GQG, np.asarray(Bd, dtype=float), np.asarray(u, dtype=float))
     x = Ad @ x                                      # (P1)
     if Bd is not None and u is not None:
         x = x + Bd @ u                              # (P1), input term
@@ -57,8 +57,8 @@ def predict(x, P, Ad, GQG, Bd=None, u=None):
 def innovation_scalar(x, P, y, c, r, predicted=None):
     """Innovation and its variance for one scalar measurement: (nu, s, P c)."""
     if x.dtype == np.float64 and P.dtype == np.float64 and isinstance(y, float) and isinstance(r, float):
-        return kalman_kernels.innovation_scalar(x, P, y, np.asarray(c, dtype=float), r,
-                                                0.0 if predicted is None else float(predicted), predicted is not None)
+        return flight_code.innovation_scalar(x, P, y, np.asarray(c, dtype=float), r,
+                                             0.0 if predicted is None else float(predicted), predicted is not None)
     Pc = P @ c                                      # P c
     s = c @ Pc + r                                  # (C1') s = c^T P c + r
     nu = y - (c @ x if predicted is None else predicted)  # y - c^T x (or h(x) for an EKF)
@@ -68,7 +68,7 @@ def innovation_scalar(x, P, y, c, r, predicted=None):
 def update_scalar(x, P, nu, s, Pc):
     """(C1')-(C3') with the innovation from innovation_scalar: returns (x, P, k)."""
     if x.dtype == np.float64 and P.dtype == np.float64 and isinstance(nu, float) and isinstance(s, float):
-        return kalman_kernels.update_scalar(x, P, nu, s, Pc)
+        return flight_code.update_scalar(x, P, nu, s, Pc)
     k = Pc / s                                      # (C1') k = P c / s
     x = x + k * nu                                  # (C2')
     P = P - k[:, None] * Pc[None, :]                # (C3') P = P - k (P c)^T  (outer product)

@@ -26,12 +26,16 @@ _configured: str | None = None
 
 
 def kernel_files() -> list[Path]:
-    """The project's source files that define or call numba kernels."""
+    """The project's source files that define or call numba kernels, and the C flight code's
+    headers (their enums are the state layouts, compiled into the kernels as constants; the C
+    functions themselves are linked by name when a kernel loads, so a change to a .c file needs no
+    new kernels)."""
     files = []
     for package in PACKAGES:
         for path in sorted((ROOT / package).rglob("*.py")):
             if b"numba" in path.read_bytes():
                 files.append(path)
+        files.extend(sorted((ROOT / package / "c").glob("*.h")))
     return files
 
 

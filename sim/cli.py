@@ -20,6 +20,7 @@ import sys
 import time
 from pathlib import Path
 
+from estimator.errors import FlightCodeBuildError
 from sim.errors import TellsimError
 
 EXIT_BAD_INPUT = 2
@@ -926,7 +927,7 @@ def main(argv: list[str] | None = None) -> int:
 
             return {"estimators": cli_estimators.run_estimators, "q-schedule": cli_estimators.run_q_schedule,
                     "estimate-log": cli_estimators.run_estimate_log}[args.command](args)
-    except TellsimError as exc:
+    except (TellsimError, FlightCodeBuildError) as exc:
         sys.stderr.write(f"tellsim: error: {_one_line(str(exc))}\n")
         return EXIT_BAD_INPUT
     except OSError as exc:              # a full disk, a name too long, a path that cannot be written

@@ -2,7 +2,7 @@
 
 A closed-loop period is JSBSim's ten steps, the sensors' samples, the estimator's ten steps and
 one controller decision. Each part is compiled already (sim.jsbsim_native, sim.sensor_feed,
-estimator.imu_kernel, airbrake.kernels); what was left was the Python between them, about 20 us a
+the C flight code through estimator.c_calls and airbrake.c_calls); what was left was the Python between them, about 20 us a
 period: more than the sensors, the estimator and the controller together. `run_stretch` runs
 period after period in one call, the same parts in the same order as sim.loop.fly's Python:
 
@@ -34,9 +34,10 @@ import numpy as np
 from numba import njit
 
 from airbrake.computer import STATE_NAMES
-from airbrake.kernels import D_COMMANDED, D_LAST_STATE, predictive_decision
+from airbrake import c_calls as fc
+from airbrake.c_calls import predictive_decision
 from estimator.flight import COMPILED_FLIGHT
-from estimator.imu_kernel import COAST, PHASE, memory_layout
+from estimator.flight_layout import COAST, O_Q, O_SCALARS, PHASE
 from sim.errors import TellsimError
 from sim.jsbsim_adapter import (
     BODY_VELOCITY_PROPERTIES,
@@ -71,9 +72,9 @@ C_ROWS, C_LOG_ROW, C_QUEUE_HEAD, C_QUEUE_COUNT, C_CONTROL, C_DONE, C_NAN_ROW, N_
 # rows of the loop's constants (loop_f)
 (L_IGNITION, L_END_AFTER, L_HALF_STEP, L_DT, L_STOP_TIME, L_DELAY, L_HISTORY_ROWS, L_PERIOD_STEPS, L_BRAKE_NODE,
  N_LOOP_F) = range(10)
-# rows of the decision's scalars (decision_f): ControllerConfig's, the vehicle's, the air's, the pitch's
-(P_MACH_LIMIT, P_RETRACT, P_TARGET, P_EVERY, P_AREA, P_MASS, P_P0, P_T0, P_LAPSE, P_G_PAD, P_PITCH_MODE,
- P_PHI_INDEX, P_BURNOUT_KNOWN, P_ORACLE, P_PAD_H, P_HOLD_DEADBAND, P_HOLD_AUTHORITY, N_DECISION_F) = range(18)
+# rows of what the loop needs around the decision (decision_f): the estimator's air at the pad, the
+# pitch's source, what the estimator knows, the oracle's (the C decision's own inputs: decision_in)
+(P_P0, P_T0, P_PITCH_MODE, P_PHI_INDEX, P_BURNOUT_KNOWN, P_ORACLE, P_PAD_H, N_DECISION_F) = range(8)
 PITCH_NONE, PITCH_STATE, PITCH_ATTITUDE = 0, 1, 2
 _LAT, _LON = READ_PROPERTIES.index("position/lat-geod-rad"), READ_PROPERTIES.index("position/long-gc-rad")
 _MASS = READ_PROPERTIES.index("inertia/mass-slugs")
@@ -159,16 +160,16 @@ def _rail_hold(handles, rail_rows, rail_f, row, truth_f):
 @njit(cache=True)
 def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_f, raw, truth_f, counts, loop_f, queue,
                 raw_columns, params, ports, bank_memory, next_index, offsets, roles, channel_rows, n_baro, mode,
-                x, P, memory, constants, log, decision_state, decision_f, mach_tab, cd_tab, deployment_tab,
-                brake_mach, brake_rows, grid, clean, grid_rows, control):
+                x, P, memory, constants, log, decision_state, decision_f, decision_in, tables, control):
     """Up to max_periods closed-loop periods (module docstring). The state arrays (truth_f,
     counts, queue, the bank's and the estimator's, decision_state, control) carry everything in
-    place; returns (status, x, P, the last period's sensor columns, its bank starts, the
+    place (decision_in: the C decision's inputs, airbrake.c_calls D_*, its rules, vehicle, target and
+    lapse rate filled in by the caller); returns (status, x, P, the last period's sensor columns, its bank starts, the
     estimator steps it ran, its truth steps)."""
     half_step, dt = loop_f[L_HALF_STEP], loop_f[L_DT]
     period_steps = int(loop_f[L_PERIOD_STEPS])
     brake_node = handles[int(loop_f[L_BRAKE_NODE])]
-    o_q, o_scalars = memory_layout(n_baro)[:2]
+    decision_out = np.zeros(2)
     columns = np.empty((0, 0))
     starts = _NO_INTS
     done = 0
@@ -241,18 +242,17 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
             p0, t0 = raw[0, _PRESSURE], raw[0, _TEMPERATURE]     # the true air at the pad
         else:
             h, vz = x[0], x[1]
-            pitch = abs(_pitch_rad(x, memory, mode, decision_f, o_q))
+            pitch = abs(_pitch_rad(x, memory, mode, decision_f, O_Q))
             pitch = MAX_80_DEG if MAX_80_DEG < pitch else pitch       # Python's min(|pitch|, 80 deg)
             vh = abs(vz) * math.tan(pitch)
             burnout = decision_f[P_BURNOUT_KNOWN] != 0.0 or (mode == COMPILED_FLIGHT
-                                                             and memory[o_scalars + PHASE] == COAST)
+                                                             and memory[O_SCALARS + PHASE] == COAST)
             p0, t0 = decision_f[P_P0], decision_f[P_T0]
-        command, predicted, code = predictive_decision(
-            decision_state, h, vz, vh, burnout, decision_f[P_MACH_LIMIT],
-            decision_f[P_RETRACT], decision_f[P_TARGET], int(decision_f[P_EVERY]), decision_f[P_HOLD_DEADBAND],
-            decision_f[P_HOLD_AUTHORITY], mach_tab, cd_tab, deployment_tab,
-            brake_mach, brake_rows, grid, clean, grid_rows, decision_f[P_AREA], decision_f[P_MASS], p0, t0,
-            decision_f[P_LAPSE], decision_f[P_G_PAD])
+        decision_in[fc.D_H], decision_in[fc.D_VZ], decision_in[fc.D_VH] = h, vz, vh
+        decision_in[fc.D_BURNOUT] = 1.0 if burnout else 0.0
+        decision_in[fc.D_AIR + fc.A_P0], decision_in[fc.D_AIR + fc.A_T0] = p0, t0
+        code = predictive_decision(decision_state, decision_in, tables, decision_out)
+        command, predicted = decision_out[0], decision_out[1]
         tail = (counts[C_QUEUE_HEAD] + counts[C_QUEUE_COUNT]) % cap
         queue[0, tail], queue[1, tail] = t_now + loop_f[L_DELAY], command
         counts[C_QUEUE_COUNT] += 1
@@ -305,17 +305,14 @@ class CompiledPeriods:
                                   dtype=np.int64)
         self.rail_f = np.array(flight.rocket.rail_constants(), dtype=float)
         self.loop_f = loop_f
-        state, constants = brakes.compiled
-        mach_limit, retract, target, every, hold_deadband, hold_authority, *tables, area, mass = constants
-        self.decision_state, self.tables = state, tuple(tables)
+        state, inputs, self.tables = brakes.compiled
+        self.decision_state, self.decision_in = state, inputs.copy()
         decision_f = np.zeros(N_DECISION_F)
-        decision_f[P_MACH_LIMIT], decision_f[P_RETRACT], decision_f[P_TARGET] = mach_limit, retract, target
-        decision_f[P_HOLD_DEADBAND], decision_f[P_HOLD_AUTHORITY] = hold_deadband, hold_authority
-        decision_f[P_EVERY], decision_f[P_AREA], decision_f[P_MASS] = every, area, mass
-        decision_f[P_LAPSE], decision_f[P_G_PAD] = computer.estimator.lapse_rate_k_per_m, g_pad
+        air = self.decision_in[fc.D_AIR:]
+        air[fc.A_LAPSE], air[fc.A_G_PAD] = computer.estimator.lapse_rate_k_per_m, g_pad
         if oracle:     # the controller fed the truth, and the true air at the pad (fly)
             decision_f[P_ORACLE], decision_f[P_PAD_H] = 1.0, flight.rocket.pad_reference[2]
-            decision_f[P_LAPSE] = flight.scenario.atmosphere.lapse_rate_k_per_m
+            air[fc.A_LAPSE] = flight.scenario.atmosphere.lapse_rate_k_per_m
         model = estimator.model
         if "phi" in model.states:
             decision_f[P_PITCH_MODE], decision_f[P_PHI_INDEX] = PITCH_STATE, model.index("phi")
@@ -354,16 +351,16 @@ class CompiledPeriods:
         self.loop_f[L_STOP_TIME] = stop_time_s
         p0 = est.ground_pressure_pa             # fly's AirModel: fixed from lift-off on, unused before burnout
         self.decision_f[P_P0], self.decision_f[P_T0] = (p0 if p0 else 101325.0), est.ground_temperature_k
-        self.decision_f[P_TARGET] = self.brakes.target_m(self.decision_f[P_P0], self.decision_f[P_T0],
-                                                         self.decision_f[P_LAPSE])
+        self.decision_in[fc.D_TARGET] = self.brakes.target_m(self.decision_f[P_P0], self.decision_f[P_T0],
+                                                             self.decision_in[fc.D_AIR + fc.A_LAPSE])
         self.decision_f[P_BURNOUT_KNOWN] = est.burnout_time_s is not None
         bank = feed.bank
         status, x, P, columns, starts, done, steps = run_stretch(
             self.control.shape[1], self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind,
             self.rail_rows, self.rail_f, flight.raw_buffer, truth_f, counts, self.loop_f, queue, self.raw_columns, bank.params, bank.ports, bank.memory,
             bank.next_index, bank.offsets, feed.compiled_roles, feed.compiled_channel_rows, feed.compiled_n_baro, mode,
-            x, P, memory, constants, self.recorder.log, self.decision_state, self.decision_f, *self.tables,
-            self.control)
+            x, P, memory, constants, self.recorder.log, self.decision_state, self.decision_f, self.decision_in,
+            self.tables, self.control)
 
         flight.resume(int(counts[C_ROWS]), *truth_f[:T_EST_TIME].tolist())
         pending.clear()
@@ -378,8 +375,8 @@ class CompiledPeriods:
             control["command"].extend(c[1, :periods].tolist())
             control["predicted_apogee_m"].extend(c[2, :periods].tolist())
             control["state"].extend(int(v) for v in c[3, :periods])
-            self.brakes.commanded = float(self.decision_state[D_COMMANDED])
-            self.brakes.last_state = STATE_NAMES[int(self.decision_state[D_LAST_STATE])]
+            self.brakes.commanded = float(self.decision_state[fc.DS_COMMANDED])
+            self.brakes.last_state = STATE_NAMES[int(self.decision_state[fc.DS_LAST_STATE])]
         total_done = int(counts[C_DONE])
         if total_done:
             est.compiled_exit(1, x, P, np.array([truth_f[T_EST_TIME]]))

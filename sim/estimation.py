@@ -20,7 +20,7 @@ import numpy as np
 
 from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator
-from estimator.imu_kernel import log_time_column, log_width
+from estimator.flight_layout import log_time_column, log_width
 from estimator.samples import Sample, SensorInfo
 from sim.sensors.suite import SensorSuite
 from sim.truth import TruthRecord
@@ -79,7 +79,7 @@ class EstimateRecorder:
         self.est = est
         n = est.model.n
         baro_ids = est.compiled_baro_ids
-        # the compiled steps' log (imu_kernel.log_width): most of what is recorded is its columns
+        # the compiled steps' log (estimator.flight_layout.log_width): most of what is recorded is its columns
         self.log = np.zeros((n_max, log_width(n, len(baro_ids))))
         c_time = log_time_column(n, len(baro_ids))
         self.t = self.log[:, c_time]

@@ -24,8 +24,7 @@ import numpy as np
 from numba import njit
 
 from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD, FlightEstimator
-from estimator.imu_kernel import imu_steps_in_memory
-from estimator.pad_kernel import pad_steps_in_memory
+from estimator.c_calls import flight_steps, pad_steps
 from estimator.samples import Sample, SensorInfo
 from sim.estimation import CHANNEL_ORDER, EstimateRecorder, add_samples
 from sim.sensors.bank import M_COLOURED, M_ERROR, M_OUT, M_TIMES, SensorBank, emit, imu_step_samples, is_plain
@@ -46,7 +45,7 @@ def _period_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug,
     (sim.truth.sensor_columns_kernel), the plain sensors' samples (sim.sensors.bank.emit) and the
     compiled estimator steps over them when every step is the plain case
     (sim.sensors.bank.imu_step_samples): `mode` is FlightEstimator.compiled_entry's, COMPILED_FLIGHT
-    (estimator.imu_kernel.imu_steps_in_memory), COMPILED_PAD (estimator.pad_kernel) or 0 (none).
+    (the C flight steps, estimator.c_calls.flight_steps), COMPILED_PAD (c_calls.pad_steps) or 0 (none).
     Returns the columns, each bank sensor's first new sample, the steps run, x and P."""
     columns = sensor_columns_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf)
     step_times = columns[0, columns.shape[1] - steps:]
@@ -58,10 +57,10 @@ def _period_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug,
             step_times, bank_memory[M_TIMES], bank_memory[M_OUT:M_OUT + 3], offsets, starts, next_index, roles,
             channel_rows, n_baro)
         if ok and mode == COMPILED_FLIGHT:
-            done, x, P = imu_steps_in_memory(step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
+            done, x, P = flight_steps(step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
                                              memory, constants, log, row)
         elif ok and mode == COMPILED_PAD:
-            done, x, P = pad_steps_in_memory(step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
+            done, x, P = pad_steps(step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
                                              memory, constants, log, row)
     return columns, starts, done, x, P
 

@@ -1,4 +1,4 @@
-"""The predictive controller's compiled decision (airbrake.kernels.predictive_decision) against the
+"""The predictive controller's decision in C (airbrake/c/ts_predict.c, ts_predictive_decision) against the
 Python rules and controller (airbrake.computer, airbrake.controllers), decision by decision."""
 
 from __future__ import annotations

@@ -200,7 +200,7 @@ def test_metrics_settling_time_is_inf_when_never_settled(run, flights):
     ("offset_attitude", ("gps:dropout@5-30", "accel:saturation@3-3.1")),
 ])
 def test_compiled_imu_steps_give_the_python_loops_estimate_bit_for_bit(flights, monkeypatch, name, faults):
-    """estimator.imu_kernel runs the plain IMU steps; FlightEstimator.step is its reference. Both
+    """The C flight code (ts_flight_steps) runs the plain IMU steps; FlightEstimator.step is its reference. Both
     over the same samples, with faults that send steps back and forth between them."""
     from estimator.flight import FlightEstimator
 

@@ -179,9 +179,14 @@ def test_steady_state_gains_are_the_riccati_gains_when_every_sensor_runs_at_the_
 
 
 def test_compiled_steps_equal_the_numpy_equations():
-    """estimator.kalman_kernels (what float arrays run) against the numpy expressions of
-    estimator.kalman (what the FLOP count runs), written out here: P1-P2 and C1'-C3'."""
-    from estimator import kalman_kernels
+    """The C steps (estimator/c/ts_kalman.c: what float arrays run) against the numpy expressions
+    of estimator.kalman (what the FLOP count runs), written out here: P1-P2 and C1'-C3'; and bit for
+    bit against the same sums written as Python loops in index order."""
+
+    def in_index_order(A, B, transposed):
+        n = len(A)
+        return np.array([[sum((A[i, k] * (B[j, k] if transposed else B[k, j]) for k in range(n)), 0.0)
+                          for j in range(n)] for i in range(n)])
 
     rng = np.random.default_rng(7)
     for n in (2, 3, 4, 5):
@@ -203,5 +208,5 @@ def test_compiled_steps_equal_the_numpy_equations():
         assert np.allclose(k, P @ c / s, rtol=1e-13)
         assert np.allclose(x2, x + k * nu, rtol=1e-13, atol=1e-15)
         assert np.allclose(P2, P - np.outer(k, P @ c), rtol=1e-12, atol=1e-14)
-        # float arrays run the compiled step (bit for bit what the kernel gives)
-        assert np.array_equal(P1, kalman_kernels.predict(x, P, Ad, GQG, Bd, u)[1])
+        # float arrays run the C step: P = (Ad P) Ad^T + GQG, each sum from 0.0 in index order
+        assert np.array_equal(P1, in_index_order(in_index_order(Ad, P, False), Ad, True) + GQG)

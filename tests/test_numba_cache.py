@@ -8,8 +8,8 @@ from estimator import numba_cache
 
 def test_every_kernel_file_is_hashed_and_any_edit_changes_the_cache_directory(tmp_path, monkeypatch):
     files = {p.relative_to(numba_cache.ROOT).as_posix() for p in numba_cache.kernel_files()}
-    for name in ("sim/sensor_feed.py", "estimator/pad_kernel.py", "estimator/imu_kernel.py", "sim/sensors/bank.py",
-                 "airbrake/kernels.py", "sim/truth.py"):
+    for name in ("sim/sensor_feed.py", "estimator/c_calls.py", "airbrake/c_calls.py", "sim/sensors/bank.py",
+                 "sim/truth.py", "estimator/c/ts_estimator.h", "airbrake/c/ts_predict.h"):
         assert name in files
     for package in numba_cache.PACKAGES:
         (tmp_path / package).mkdir()

@@ -28,7 +28,7 @@ from tests.test_closed_loop import setup_for
     ((), None, 8.0),
 ])
 def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeypatch, faults, wind, pad_time_s):
-    """The compiled pad and flight steps (estimator.pad_kernel, estimator.imu_kernel) against the
+    """The compiled pad and flight steps (the C flight code: ts_pad_steps, ts_flight_steps) against the
     Python loop (FlightEstimator.step) fed Sample lists."""
     suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
     scenario = truth_scenario(tell, pad_time_s=pad_time_s, **({"wind": wind} if wind is not None else {}))

@@ -1,0 +1,423 @@
+/* The default estimator's flight and pad steps: see ts_estimator.h. The arithmetic and its order are
+ * estimator/flight.py's (the Python reference), so both give the same bits. */
+#include "ts_estimator.h"
+#include "ts_kalman.h"
+
+#include <string.h>
+
+#define M_AT(A, cols, i, j) ((A)[(i) * (cols) + (j)])
+
+/* One IMU sample's checks (FlightEstimator._valid): 1 if good; *repeats is the stuck count after it. */
+static int imu_sample_ok(const ts_real *v, const ts_real *last, ts_real t, ts_real last_t, ts_real full_scale,
+                         int moving, long stuck_samples, long *repeats)
+{
+    if (t <= last_t)
+        return 0;
+    ts_real worst = R(0.0);
+    for (int i = 0; i < 3; i++) {
+        if (!isfinite(v[i]))
+            return 0;
+        worst = ts_max(worst, TS_FABS(v[i]));
+    }
+    if (worst >= R(0.999) * full_scale)
+        return 0;
+    int same = moving && v[0] == last[0] && v[1] == last[1] && v[2] == last[2];
+    *repeats = same ? *repeats + 1 : 0;
+    return *repeats < stuck_samples;
+}
+
+/* One barometer sample's checks (pressure, temperature). */
+static int baro_sample_ok(ts_real p, ts_real temp, ts_real last_p, ts_real last_temp, ts_real t, ts_real last_t,
+                          ts_real p_min, ts_real p_max, int moving, long stuck_samples, long *repeats)
+{
+    if (t <= last_t || !(isfinite(p) && isfinite(temp)) || !(p_min < p && p < p_max))
+        return 0;
+    *repeats = (moving && p == last_p && temp == last_temp) ? *repeats + 1 : 0;
+    return *repeats < stuck_samples;
+}
+
+ts_real ts_pressure_at(ts_real h, ts_real p0, ts_real t0_k, ts_real lapse, ts_real pad_elevation_m, ts_real g0,
+                       ts_real r_air, ts_real earth_radius_m, ts_real *dp_dh)
+{
+    /* geopotential height above the pad (estimator/barometric.py), then the barometric formula */
+    ts_real h0 = pad_elevation_m, re = earth_radius_m;
+    ts_real big_h = re * (h0 + h) / (re + h0 + h) - re * h0 / (re + h0);
+    ts_real p_hat = p0 * TS_POW(R(1.0) - lapse * big_h / t0_k, g0 / (r_air * lapse));
+    *dp_dh = -g0 * p_hat / (r_air * (t0_k - lapse * big_h));
+    return p_hat;
+}
+
+/* Row k's barometer j sample: pressure and temperature, its time and whether it is there. */
+#define BARO_P(k, j) baro[((k) * n_baro + (j)) * 2]
+#define BARO_TEMP(k, j) baro[((k) * n_baro + (j)) * 2 + 1]
+#define BARO_T(k, j) baro_t[(k) * n_baro + (j)]
+#define PRESENT(k, j) present[(k) * n_baro + (j)]
+
+long ts_flight_steps(long n_steps, long n, long n_baro, const ts_real *times, const ts_real *accel,
+                     const ts_real *accel_t, const ts_real *gyro, const ts_real *gyro_t, const ts_real *baro,
+                     const ts_real *baro_t, const unsigned char *present, ts_real *x_io, ts_real *P_io,
+                     ts_real *memory, const ts_real *constants, ts_real *log, long row)
+{
+    if (n > TS_MAX_STATES || n_baro > TS_MAX_BARO)
+        return 0;
+    const ts_real *k_ = constants;
+    const long m = n * n;
+    const ts_real *Ad_boost = constants + TS_N_CONSTANTS, *GQG_boost = Ad_boost + m;
+    const ts_real *Ad_coast = GQG_boost + m, *GQG_coast = Ad_coast + m, *c_accel = GQG_coast + m;
+    const long accel_stuck = (long)k_[TS_K_ACCEL_STUCK_SAMPLES], gyro_stuck = (long)k_[TS_K_GYRO_STUCK_SAMPLES];
+    const long baro_stuck = (long)k_[TS_K_BARO_STUCK_SAMPLES], offset_index = (long)k_[TS_K_OFFSET_INDEX];
+    const long burnout_samples = (long)k_[TS_K_BURNOUT_SAMPLES];
+    ts_real *q = memory, *sc = memory + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
+    ts_real *baro_state = gyro_last + 3, *gyro_bias = baro_state + n_baro * TS_N_BARO;
+    const long width = TS_LOG_WIDTH(n, n_baro), c_time = 2 * n + 2 + n_baro;
+
+    /* the committed estimate (x, P) and the step's (x_u, P_u): the buffers swap on commit */
+    ts_real xa[TS_MAX_STATES], xb[TS_MAX_STATES], Pa[TS_MAX_STATES * TS_MAX_STATES];
+    ts_real Pb[TS_MAX_STATES * TS_MAX_STATES], AP[TS_MAX_STATES * TS_MAX_STATES], Pc[TS_MAX_STATES];
+    ts_real H[TS_MAX_STATES] = {0};
+    long baro_repeats[TS_MAX_BARO];
+    ts_real *x = xa, *x_u = xb, *P = Pa, *P_u = Pb;
+    memcpy(x, x_io, (size_t)n * sizeof(ts_real));
+    memcpy(P, P_io, (size_t)m * sizeof(ts_real));
+    long done = 0;
+    for (long k = 0; k < n_steps; k++) {
+        const ts_real t = times[k];
+        const ts_real *a = accel + 3 * k, *w = gyro + 3 * k;
+        /* 1. checks, on the estimate before this step */
+        const int moving = TS_FABS(x[1]) > k_[TS_K_STUCK_MIN_SPEED];
+        long rep_a = (long)sc[TS_ACC_REPEATS], rep_g = (long)sc[TS_GYRO_REPEATS];
+        int ok_a = imu_sample_ok(a, accel_last, accel_t[k], sc[TS_ACC_LAST_T], k_[TS_K_ACCEL_RANGE], moving,
+                                 accel_stuck, &rep_a);
+        int ok_g = imu_sample_ok(w, gyro_last, gyro_t[k], sc[TS_GYRO_LAST_T], k_[TS_K_GYRO_RANGE], moving,
+                                 gyro_stuck, &rep_g);
+        if (!(ok_a && ok_g))
+            break;
+        int ok_b = 1;
+        for (long j = 0; j < n_baro; j++) {
+            baro_repeats[j] = (long)M_AT(baro_state, TS_N_BARO, j, TS_BARO_REPEATS);
+            if (PRESENT(k, j)) {
+                int ok = baro_sample_ok(BARO_P(k, j), BARO_TEMP(k, j), M_AT(baro_state, TS_N_BARO, j, TS_BARO_LAST_P),
+                                        M_AT(baro_state, TS_N_BARO, j, TS_BARO_LAST_T_K), BARO_T(k, j),
+                                        M_AT(baro_state, TS_N_BARO, j, TS_BARO_LAST_T), k_[TS_K_P_MIN],
+                                        k_[TS_K_P_MAX], moving, baro_stuck, &baro_repeats[j]);
+                ok_b = ok_b && ok;
+            }
+        }
+        if (!ok_b)
+            break;
+        /* 2. attitude */
+        const ts_real wx = w[0] - gyro_bias[0], wy = w[1] - gyro_bias[1], wz = w[2] - gyro_bias[2];
+        ts_real qw = q[0], qx = q[1], qy = q[2], qz = q[3];
+        const ts_real h = R(0.5) * k_[TS_K_DT];
+        const ts_real nw = qw + h * (-qx * wx - qy * wy - qz * wz);
+        const ts_real nx = qx + h * (qw * wx + qy * wz - qz * wy);
+        const ts_real ny = qy + h * (qw * wy - qx * wz + qz * wx);
+        const ts_real nz = qz + h * (qw * wz + qx * wy - qy * wx);
+        const ts_real inv = R(1.0) / TS_SQRT(nw * nw + nx * nx + ny * ny + nz * nz);
+        qw = nw * inv, qx = nx * inv, qy = ny * inv, qz = nz * inv;
+        /* 3. time update */
+        const int accel_fresh = t - sc[TS_LAST_ACCEL_S] <= k_[TS_K_ACCEL_STALE_S];
+        const int boost = sc[TS_PHASE] == TS_BOOST;
+        if (boost)
+            ts_predict_into(n, x, P, Ad_boost, GQG_boost, x_u, P_u, AP);
+        else
+            ts_predict_into(n, x, P, Ad_coast, GQG_coast, x_u, P_u, AP);
+        /* 4. the accelerometer */
+        const ts_real f0 = a[0], f1 = a[1], f2 = a[2];
+        const ts_real r20 = R(2.0) * (qx * qz - qw * qy);
+        const ts_real r21 = R(2.0) * (qy * qz + qw * qx);
+        const ts_real r22 = qw * qw - qx * qx - qy * qy + qz * qz;
+        const ts_real f_up = -(r20 * f0 + r21 * f1 + r22 * f2);
+        const ts_real predicted = ts_dot(n, c_accel, x_u);
+        const ts_real r_accel = boost ? k_[TS_K_R_ACCEL_BOOST] : k_[TS_K_R_ACCEL_COAST];
+        ts_real s = ts_innovation_variance(n, P_u, c_accel, r_accel, Pc);
+        ts_real nu = f_up - k_[TS_K_G0] - predicted;
+        ts_real nis = nu * nu / s;
+        if (nis > k_[TS_K_GATE_NIS])
+            break;
+        const ts_real ratio_accel = TS_SQRT(nis / k_[TS_K_GATE_NIS]);
+        ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+        /* 4b. the barometers, in order */
+        ts_real ratio_height = sc[TS_RATIO_HEIGHT];
+        int rejected = 0;
+        for (long j = 0; j < n_baro; j++) {
+            const ts_real p0 = M_AT(baro_state, TS_N_BARO, j, TS_BARO_P0);
+            if (!PRESENT(k, j) || isnan(p0))
+                continue;                          /* no sample, or never calibrated */
+            const ts_real t_est = ts_max(k_[TS_K_T0_K] - k_[TS_K_LAPSE] * x_u[0], R(150.0));
+            ts_real r_p = boost ? k_[TS_K_BARO_R_BOOST] : k_[TS_K_BARO_R_COAST];
+            if (accel_fresh) {
+                const ts_real speed_of_sound = TS_SQRT(R(1.4) * k_[TS_K_R_AIR] * t_est);
+                if (TS_FABS(x_u[1]) > k_[TS_K_DEWEIGHT_MACH] * speed_of_sound)
+                    r_p = r_p * k_[TS_K_DEWEIGHT_FACTOR];
+            }
+            const ts_real p_hat = ts_pressure_at(x_u[0], p0, k_[TS_K_T0_K], k_[TS_K_LAPSE], k_[TS_K_PAD_ELEVATION_M],
+                                                 k_[TS_K_G0], k_[TS_K_R_AIR], k_[TS_K_EARTH_RADIUS_M], &H[0]);
+            s = ts_innovation_variance(n, P_u, H, r_p, Pc);
+            nu = BARO_P(k, j) - p_hat;
+            nis = nu * nu / s;
+            if (nis > k_[TS_K_GATE_NIS]) {
+                rejected = 1;
+                break;
+            }
+            ratio_height = TS_SQRT(nis / k_[TS_K_GATE_NIS]);
+            ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+        }
+        if (rejected)
+            break;
+        /* 5. the offset constraint */
+        if (offset_index >= 0) {
+            const ts_real value = x_u[offset_index];
+            if (TS_FABS(value) > k_[TS_K_OFFSET_LIMIT])
+                x_u[offset_index] = x_u[offset_index] * (k_[TS_K_OFFSET_LIMIT] / TS_FABS(value));
+        }
+        /* commit the step */
+        ts_real *swap = x; x = x_u; x_u = swap;
+        swap = P; P = P_u; P_u = swap;
+        q[0] = qw, q[1] = qx, q[2] = qy, q[3] = qz;
+        for (int i = 0; i < 3; i++) {
+            accel_last[i] = a[i];
+            gyro_last[i] = w[i];
+        }
+        sc[TS_ACC_LAST_T] = accel_t[k];
+        sc[TS_ACC_REPEATS] = (ts_real)rep_a;
+        sc[TS_GYRO_LAST_T] = gyro_t[k];
+        sc[TS_GYRO_REPEATS] = (ts_real)rep_g;
+        sc[TS_GYRO_USED] += R(1.0);
+        sc[TS_ACC_USED] += R(1.0);
+        sc[TS_ACC_LAST_ACCEPT] = t;
+        sc[TS_LAST_ACCEL_S] = accel_t[k];
+        sc[TS_ACCEL_FRESH] = accel_fresh ? R(1.0) : R(0.0);
+        sc[TS_RATIO_ACCEL] = ratio_accel;
+        sc[TS_RATIO_HEIGHT] = ratio_height;
+        ts_real *log_row = log + (row + k) * width;
+        for (long j = 0; j < n_baro; j++) {
+            ts_real *b = baro_state + j * TS_N_BARO;
+            log_row[2 * n + 2 + j] = R(0.0);
+            if (PRESENT(k, j)) {
+                b[TS_BARO_LAST_T] = BARO_T(k, j);
+                b[TS_BARO_REPEATS] = (ts_real)baro_repeats[j];
+                b[TS_BARO_LAST_P] = BARO_P(k, j);
+                b[TS_BARO_LAST_T_K] = BARO_TEMP(k, j);
+                if (!isnan(b[TS_BARO_P0])) {
+                    b[TS_BARO_USED] += R(1.0);
+                    b[TS_BARO_LAST_ACCEPT] = t;
+                    log_row[2 * n + 2 + j] = R(1.0);
+                }
+            }
+        }
+        if (boost) {
+            sc[TS_BURNOUT_COUNT] = f0 < R(0.0) ? sc[TS_BURNOUT_COUNT] + R(1.0) : R(0.0);
+            if (sc[TS_BURNOUT_COUNT] >= (ts_real)burnout_samples) {
+                sc[TS_PHASE] = TS_COAST;
+                sc[TS_BURNOUT_T] = t;
+            }
+        } else if (isnan(sc[TS_APOGEE_T]) && x[1] < R(0.0)) {
+            sc[TS_APOGEE_T] = t;
+        }
+        for (long i = 0; i < n; i++) {
+            log_row[i] = x[i];
+            log_row[n + i] = P[i * n + i];
+        }
+        log_row[2 * n] = ratio_accel;
+        log_row[2 * n + 1] = ratio_height;
+        log_row[c_time] = t;
+        log_row[c_time + 1] = R(1.0);
+        log_row[c_time + 2] = R(1.0);
+        done = k + 1;
+    }
+    memcpy(x_io, x, (size_t)n * sizeof(ts_real));
+    memcpy(P_io, P, (size_t)m * sizeof(ts_real));
+    return done;
+}
+
+static int finite_below(const ts_real *v, int count, ts_real full_scale)
+{
+    ts_real worst = R(0.0);
+    for (int i = 0; i < count; i++) {
+        if (!isfinite(v[i]))
+            return 0;
+        worst = ts_max(worst, TS_FABS(v[i]));
+    }
+    return worst < R(0.999) * full_scale;
+}
+
+/* One sample into its block's sums, in the order the calibration sums them. */
+static void calibration_add(ts_real *counts, ts_real *sums, long keys, long block, long key, const ts_real *v, int count)
+{
+    ts_real *s = sums + (block * keys + key) * 3;
+    if (counts[block * keys + key] == R(0.0))
+        for (int i = 0; i < count; i++)
+            s[i] = v[i];
+    else
+        for (int i = 0; i < count; i++)
+            s[i] = s[i] + v[i];
+    counts[block * keys + key] += R(1.0);
+}
+
+/* The mean of a key's first value over the blocks so far, block by block. */
+static ts_real calibration_mean_first(const ts_real *counts, const ts_real *sums, long keys, long n_blocks, long key)
+{
+    ts_real total = R(0.0), count = R(0.0);
+    int seen = 0;
+    for (long b = 0; b < n_blocks; b++) {
+        if (counts[b * keys + key] == R(0.0))
+            continue;
+        total = seen ? total + sums[(b * keys + key) * 3] : sums[(b * keys + key) * 3];
+        seen = 1;
+        count += counts[b * keys + key];
+    }
+    return total / count;
+}
+
+long ts_pad_steps(long n_steps, long n, long n_baro, const ts_real *times, const ts_real *accel,
+                  const ts_real *accel_t, const ts_real *gyro, const ts_real *gyro_t, const ts_real *baro,
+                  const ts_real *baro_t, const unsigned char *present, ts_real *x_io, ts_real *P_io, ts_real *memory,
+                  const ts_real *constants, ts_real *log, long row)
+{
+    if (n > TS_MAX_STATES || n_baro > TS_MAX_BARO)
+        return 0;
+    const ts_real *k_ = constants;
+    const long m = n * n, keys = 2 + n_baro, capacity = (long)k_[TS_PK_CAPACITY];
+    const ts_real *Ad = constants + TS_N_PAD_CONSTANTS, *GQG = Ad + m;
+    const ts_real block_s = k_[TS_PK_DT_BLOCK];
+    ts_real *sc = memory, *accel_last = sc + TS_N_PAD_SCALARS, *gyro_last = accel_last + 3;
+    ts_real *baro_last = gyro_last + 3, *baro_state = baro_last + 2 * n_baro;
+    ts_real *counts = baro_state + TS_N_PAD_BARO * n_baro, *sums = counts + capacity * keys;
+    const long width = TS_LOG_WIDTH(n, n_baro), c_time = 2 * n + 2 + n_baro;
+    const long zupt[2] = {(long)k_[TS_PK_V_INDEX], (long)k_[TS_PK_A_INDEX]};
+    const long offset_index = (long)k_[TS_PK_OFFSET_INDEX];
+
+    ts_real xa[TS_MAX_STATES], xb[TS_MAX_STATES], Pa[TS_MAX_STATES * TS_MAX_STATES];
+    ts_real Pb[TS_MAX_STATES * TS_MAX_STATES], AP[TS_MAX_STATES * TS_MAX_STATES], Pc[TS_MAX_STATES];
+    ts_real H[TS_MAX_STATES] = {0}, c_unit[TS_MAX_STATES];
+    ts_real saved_counts[TS_MAX_KEYS], saved_sums[3 * TS_MAX_KEYS];
+    ts_real *x = xa, *x_u = xb, *P = Pa, *P_u = Pb;
+    memcpy(x, x_io, (size_t)n * sizeof(ts_real));
+    memcpy(P, P_io, (size_t)m * sizeof(ts_real));
+    long done = 0;
+    for (long step = 0; step < n_steps; step++) {
+        const ts_real t = times[step];
+        const ts_real *a = accel + 3 * step, *w = gyro + 3 * step;
+        /* 1. checks */
+        if (accel_t[step] <= sc[TS_PAD_ACC_LAST_T] || !finite_below(a, 3, k_[TS_PK_ACCEL_RANGE]))
+            break;
+        if (gyro_t[step] <= sc[TS_PAD_GYRO_LAST_T] || !finite_below(w, 3, k_[TS_PK_GYRO_RANGE]))
+            break;
+        int ok = 1;
+        for (long j = 0; j < n_baro; j++) {
+            if (PRESENT(step, j)) {
+                const ts_real p = BARO_P(step, j), temp = BARO_TEMP(step, j);
+                if (BARO_T(step, j) <= M_AT(baro_state, TS_N_PAD_BARO, j, TS_PB_LAST_T)
+                    || !(isfinite(p) && isfinite(temp)) || !(k_[TS_PK_P_MIN] < p && p < k_[TS_PK_P_MAX]))
+                    ok = 0;
+            }
+        }
+        if (!ok)
+            break;
+        /* 2. lift-off (the reference loop detects it), then the calibration block of this step */
+        const ts_real count = a[0] > k_[TS_PK_LAUNCH_ACCEL] ? sc[TS_PAD_LAUNCH_COUNT] + R(1.0) : R(0.0);
+        if (count >= k_[TS_PK_LAUNCH_SAMPLES])
+            break;
+        ts_real block_start = sc[TS_PAD_BLOCK_START];
+        long n_blocks = (long)sc[TS_PAD_N_BLOCKS];
+        if (isnan(block_start) || t >= block_start + block_s) {
+            if (n_blocks >= capacity)
+                break;
+            block_start = isnan(block_start) ? t : block_start + block_s * TS_FLOOR((t - block_start) / block_s);
+            n_blocks += 1;
+        }
+        const long block = n_blocks - 1;
+        memcpy(saved_counts, counts + block * keys, (size_t)keys * sizeof(ts_real));
+        memcpy(saved_sums, sums + block * keys * 3, (size_t)(3 * keys) * sizeof(ts_real));
+        calibration_add(counts, sums, keys, block, 0, a, 3);
+        calibration_add(counts, sums, keys, block, 1, w, 3);
+        for (long j = 0; j < n_baro; j++)
+            if (PRESENT(step, j))
+                calibration_add(counts, sums, keys, block, 2 + j, &BARO_P(step, j), 2);
+        /* 3. time update, 4. zero-velocity and zero-acceleration updates */
+        ts_predict_into(n, x, P, Ad, GQG, x_u, P_u, AP);
+        for (int z = 0; z < 2; z++) {
+            if (zupt[z] < 0)
+                continue;
+            for (long i = 0; i < n; i++)
+                c_unit[i] = R(0.0);
+            c_unit[zupt[z]] = R(1.0);
+            const ts_real z_hat = ts_dot(n, c_unit, x_u);
+            const ts_real s = ts_innovation_variance(n, P_u, c_unit, k_[TS_PK_ZUPT_R], Pc);
+            ts_update_in_place(n, x_u, P_u, R(0.0) - z_hat, s, Pc);
+        }
+        /* 5. the barometers, in order */
+        ts_real ratio_height = sc[TS_PAD_RATIO_HEIGHT];
+        int rejected = 0;
+        for (long j = 0; j < n_baro; j++) {
+            if (!PRESENT(step, j))
+                continue;
+            const ts_real p0 = calibration_mean_first(counts, sums, keys, n_blocks, 2 + j);
+            const ts_real p_hat = ts_pressure_at(x_u[0], p0, k_[TS_PK_T0], k_[TS_PK_LAPSE], k_[TS_PK_PAD_ELEVATION],
+                                                 k_[TS_PK_G0], k_[TS_PK_R_AIR], k_[TS_PK_EARTH_R], &H[0]);
+            const ts_real s = ts_innovation_variance(n, P_u, H, k_[TS_PK_BARO_R], Pc);
+            const ts_real nu = BARO_P(step, j) - p_hat;
+            const ts_real nis = nu * nu / s;
+            if (nis > k_[TS_PK_GATE]) {
+                rejected = 1;
+                break;
+            }
+            ratio_height = TS_SQRT(nis / k_[TS_PK_GATE]);
+            ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+        }
+        if (rejected) {
+            memcpy(counts + block * keys, saved_counts, (size_t)keys * sizeof(ts_real));
+            memcpy(sums + block * keys * 3, saved_sums, (size_t)(3 * keys) * sizeof(ts_real));
+            break;
+        }
+        /* 6. the offset constraint */
+        if (offset_index >= 0 && TS_FABS(x_u[offset_index]) > k_[TS_PK_OFFSET_LIMIT])
+            x_u[offset_index] = x_u[offset_index] * (k_[TS_PK_OFFSET_LIMIT] / TS_FABS(x_u[offset_index]));
+        /* commit */
+        ts_real *swap = x; x = x_u; x_u = swap;
+        swap = P; P = P_u; P_u = swap;
+        sc[TS_PAD_ACC_LAST_T] = accel_t[step];
+        sc[TS_PAD_GYRO_LAST_T] = gyro_t[step];
+        sc[TS_PAD_LAUNCH_COUNT] = count;
+        sc[TS_PAD_BLOCK_START] = block_start;
+        sc[TS_PAD_N_BLOCKS] = (ts_real)n_blocks;
+        sc[TS_PAD_RATIO_HEIGHT] = ratio_height;
+        for (int i = 0; i < 3; i++) {
+            accel_last[i] = a[i];
+            gyro_last[i] = w[i];
+        }
+        ts_real *log_row = log + (row + step) * width;
+        for (long j = 0; j < n_baro; j++) {
+            log_row[2 * n + 2 + j] = R(0.0);
+            if (PRESENT(step, j)) {
+                ts_real *b = baro_state + j * TS_N_PAD_BARO;
+                b[TS_PB_LAST_T] = BARO_T(step, j);
+                b[TS_PB_USED] += R(1.0);
+                b[TS_PB_LAST_ACCEPT] = t;
+                baro_last[2 * j] = BARO_P(step, j);
+                baro_last[2 * j + 1] = BARO_TEMP(step, j);
+                log_row[2 * n + 2 + j] = R(1.0);
+            }
+        }
+        for (long i = 0; i < n; i++) {
+            log_row[i] = x[i];
+            log_row[n + i] = P[i * n + i];
+        }
+        log_row[2 * n + 1] = ratio_height;
+        log_row[c_time] = t;
+        done = step + 1;
+    }
+    memcpy(x_io, x, (size_t)n * sizeof(ts_real));
+    memcpy(P_io, P, (size_t)m * sizeof(ts_real));
+    return done;
+}
+
+long ts_layout(long which)
+{
+    static const long sizes[] = {TS_N_SCALARS, TS_N_BARO, TS_N_CONSTANTS, TS_N_PAD_SCALARS, TS_N_PAD_BARO,
+                                 TS_N_PAD_CONSTANTS, TS_MAX_STATES, TS_MAX_BARO, (long)sizeof(ts_real)};
+    if (which < 0 || which >= (long)(sizeof(sizes) / sizeof(sizes[0])))
+        return -1;
+    return sizes[which];
+}

@@ -1,0 +1,87 @@
+/* tellsim flight computer: the default estimator's steps (estimator/flight.py's FlightEstimator.step,
+ * for its common cases), in one fixed layout of state the caller owns.
+ *
+ * ts_flight_steps runs 1 ms steps in flight, ts_pad_steps steps on the pad, back to back, while each
+ * step is the plain case: one accelerometer and one gyro sample and any barometer samples, all good
+ * and within the gate. Each returns how many steps it ran and stops before the first step that needs
+ * anything else (a bad or rejected sample, lift-off on the pad): the caller's reference loop takes
+ * that step. Nothing of a step not finished is kept.
+ *
+ * Flight steps (thesis 2.6; estimator/flight.py):
+ *   1. checks: newer than the last, finite, below 0.999 of full scale, not stuck while moving faster
+ *      than stuck_min_speed (the IMU) or the pressure within [p_min, p_max] (barometers);
+ *   2. attitude: q <- q + dt/2 q (x) (0, w - w_bias), normalised;
+ *   3. time update with the phase's Ad and Gd Q Gd^T;
+ *   4. the accelerometer's vertical specific force f_up = -(row 3 of R(q)) . f, measured as
+ *      z = f_up - g0: innovation, the gate nu^2 / s <= gate_nis, the scalar update;
+ *   4b. each calibrated barometer: p = p0 (1 - L H / T0)^(g0 / (R L)) at the estimated geopotential
+ *      height H, dp/dh as its row, R deweighted above deweight_mach while the accelerometer reports;
+ *   5. the accelerometer-offset constraint; burnout after burnout_samples negative axial samples in
+ *      boost, apogee at the first negative vertical speed in coast.
+ * Pad steps: the checks, each sample into the calibration's 100 ms block, the time update, zero
+ * velocity and acceleration pseudo-measurements, the barometers against the calibration's mean so far,
+ * the offset constraint.
+ *
+ * Arrays are row-major doubles; `present` is one byte per (step, barometer). The index lists below
+ * are the state's layout: estimator/flight_layout.py reads the same numbers from this library
+ * (ts_layout) and refuses to run on a mismatch. */
+#ifndef TS_ESTIMATOR_H
+#define TS_ESTIMATOR_H
+
+#include "ts_real.h"
+
+#define TS_MAX_BARO 6
+#define TS_MAX_KEYS (2 + TS_MAX_BARO)
+
+/* flight state: q (4), the scalars (TS_N_SCALARS), the accelerometer's and the gyro's last values
+ * (3 each), one row of TS_N_BARO per barometer, the gyro bias (3) */
+enum ts_scalar { TS_ACC_LAST_T, TS_ACC_REPEATS, TS_ACC_USED, TS_ACC_LAST_ACCEPT, TS_GYRO_LAST_T, TS_GYRO_REPEATS,
+                 TS_GYRO_USED, TS_LAST_ACCEL_S, TS_BURNOUT_COUNT, TS_PHASE, TS_BURNOUT_T, TS_APOGEE_T, TS_RATIO_ACCEL,
+                 TS_ACCEL_FRESH, TS_RATIO_HEIGHT, TS_N_SCALARS };
+enum ts_baro { TS_BARO_LAST_T, TS_BARO_REPEATS, TS_BARO_USED, TS_BARO_LAST_ACCEPT, TS_BARO_LAST_P, TS_BARO_LAST_T_K,
+               TS_BARO_P0, TS_N_BARO };
+#define TS_BOOST R(1.0)
+#define TS_COAST R(2.0)
+/* the flight constants: these scalars, then Ad_boost, GQG_boost, Ad_coast, GQG_coast (n x n each) and
+ * the accelerometer's C row (n) */
+enum ts_constant { TS_K_DT, TS_K_R_ACCEL_BOOST, TS_K_R_ACCEL_COAST, TS_K_G0, TS_K_GATE_NIS, TS_K_ACCEL_RANGE,
+                   TS_K_GYRO_RANGE, TS_K_STUCK_MIN_SPEED, TS_K_ACCEL_STUCK_SAMPLES, TS_K_GYRO_STUCK_SAMPLES,
+                   TS_K_ACCEL_STALE_S, TS_K_OFFSET_INDEX, TS_K_OFFSET_LIMIT, TS_K_BURNOUT_SAMPLES, TS_K_BARO_R_BOOST,
+                   TS_K_BARO_R_COAST, TS_K_T0_K, TS_K_LAPSE, TS_K_PAD_ELEVATION_M, TS_K_R_AIR, TS_K_EARTH_RADIUS_M,
+                   TS_K_DEWEIGHT_MACH, TS_K_DEWEIGHT_FACTOR, TS_K_P_MIN, TS_K_P_MAX, TS_K_BARO_STUCK_SAMPLES,
+                   TS_N_CONSTANTS };
+
+/* pad state: the scalars (TS_N_PAD_SCALARS), the accelerometer's and the gyro's last values (3 each),
+ * each barometer's last (pressure, temperature), one row of TS_N_PAD_BARO per barometer, the
+ * calibration's counts (capacity x keys) and sums (capacity x keys x 3); keys: 0 the accelerometer,
+ * 1 the gyro, 2 + j barometer j */
+enum ts_pad_scalar { TS_PAD_ACC_LAST_T, TS_PAD_GYRO_LAST_T, TS_PAD_LAUNCH_COUNT, TS_PAD_BLOCK_START, TS_PAD_N_BLOCKS,
+                     TS_PAD_RATIO_HEIGHT, TS_N_PAD_SCALARS };
+enum ts_pad_baro { TS_PB_LAST_T, TS_PB_USED, TS_PB_LAST_ACCEPT, TS_N_PAD_BARO };
+/* the pad constants: these, the calibration's block capacity, then the pad's Ad and GQG (n x n each) */
+enum ts_pad_constant { TS_PK_DT_BLOCK, TS_PK_LAUNCH_ACCEL, TS_PK_LAUNCH_SAMPLES, TS_PK_ACCEL_RANGE, TS_PK_GYRO_RANGE,
+                       TS_PK_P_MIN, TS_PK_P_MAX, TS_PK_ZUPT_R, TS_PK_V_INDEX, TS_PK_A_INDEX, TS_PK_BARO_R, TS_PK_GATE,
+                       TS_PK_T0, TS_PK_LAPSE, TS_PK_PAD_ELEVATION, TS_PK_G0, TS_PK_R_AIR, TS_PK_EARTH_R,
+                       TS_PK_OFFSET_INDEX, TS_PK_OFFSET_LIMIT, TS_PK_CAPACITY, TS_N_PAD_CONSTANTS };
+
+/* the log: row + k gets step k: x (n), P's diagonal (n), the accelerometer's and the height's test
+ * ratios, a used flag per barometer, the step's time, the accelerometer's and the gyro's used flags */
+#define TS_LOG_WIDTH(n, n_baro) (2 * (n) + 2 + (n_baro) + 3)
+
+long ts_flight_steps(long n_steps, long n, long n_baro, const ts_real *times, const ts_real *accel,
+                     const ts_real *accel_t, const ts_real *gyro, const ts_real *gyro_t, const ts_real *baro,
+                     const ts_real *baro_t, const unsigned char *present, ts_real *x, ts_real *P, ts_real *memory,
+                     const ts_real *constants, ts_real *log, long row);
+long ts_pad_steps(long n_steps, long n, long n_baro, const ts_real *times, const ts_real *accel,
+                  const ts_real *accel_t, const ts_real *gyro, const ts_real *gyro_t, const ts_real *baro,
+                  const ts_real *baro_t, const unsigned char *present, ts_real *x, ts_real *P, ts_real *memory,
+                  const ts_real *constants, ts_real *log, long row);
+
+/* the barometric formula at the estimated height h above the pad: the pressure, and dp/dh into *dp_dh */
+ts_real ts_pressure_at(ts_real h, ts_real p0, ts_real t0_k, ts_real lapse, ts_real pad_elevation_m, ts_real g0,
+                       ts_real r_air, ts_real earth_radius_m, ts_real *dp_dh);
+
+/* the layout's sizes, for the caller's check: which 0..; -1 past the last */
+long ts_layout(long which);
+
+#endif
