@@ -11,8 +11,10 @@ DEFAULT_SOURCE = Path(__file__).resolve().parent.parent / "airbrake" / "c" / "ex
 
 def add_command(sub) -> None:
     tb = sub.add_parser("target-bench", help="instructions and cycles per 1 ms step on a Cortex-M4F (emulated)")
-    tb.add_argument("--flight-code", type=Path, default=DEFAULT_SOURCE, metavar="SRC.c",
-                    help="flight code source implementing airbrake/c/tellsim_flight.h (default: the example)")
+    tb.add_argument("--flight-code", type=Path, default=None, metavar="SRC.c",
+                    help="a flight code source implementing airbrake/c/tellsim_flight.h, e.g. "
+                         f"{DEFAULT_SOURCE.relative_to(DEFAULT_SOURCE.parents[3])} (default: tellsim's own "
+                         "flight code, estimator/c and airbrake/c)")
     tb.add_argument("--flight-code-config", default="", metavar="TEXT")
     tb.add_argument("--precision", default="float,double", help="builds to measure: float, double or both")
     tb.add_argument("--seconds", type=float, default=None, metavar="S",
@@ -40,6 +42,9 @@ def run_target_bench(args) -> int:
     precisions = [p.strip() for p in args.precision.split(",") if p.strip()]
     if not precisions or any(p not in ("float", "double") for p in precisions):
         raise TellsimError(f"--precision takes float, double or both, got {args.precision!r}")
+    if args.flight_code is None:
+        cross_compiler()
+        return _run_computer_bench(args, precisions)
     if args.flight_code.suffix != ".c":
         raise TellsimError("target-bench needs the flight code's C source (it is cross-compiled)")
     cross_compiler()
@@ -76,5 +81,53 @@ def run_target_bench(args) -> int:
         print(f"  {r['real']:<7} {r['instructions_mean']:10.0f} {r['instructions_worst']:11.0f} "
               f"{r['cycles_mean']:11.0f} {r['cycles_worst']:12.0f} {100 * r['budget_fraction_worst']:16.2f}% "
               f"{r['code_bytes']:7d} {r['ram_bytes']:6d} {r['commands_differing_from_host']:17d}")
+    print(f"  wrote       {args.out}/target_bench.json")
+    return 0
+
+
+def _run_computer_bench(args, precisions: list[str]) -> int:
+    """tellsim's own flight code: its calls recorded in a closed-loop flight, replayed on the target."""
+    from airbrake.controllers import ControllerConfig
+    from sim.closed_loop import closed_loop_flights
+    from sim.flight_computer import estimator_configuration, site_lapse_rate_k_per_m, vehicle_model
+    from sim.loop import FlightComputerSetup
+    from sim.model_files import DEFAULT_ROCKET
+    from sim.results import staged_output
+    from sim.rocket import load_rocket
+    from sim.scenario import truth_scenario
+    from sim.sensors.suite import DEFAULT_SUITE, load_suite
+    from sim.target_bench import BUDGET_CYCLES, CORE_HZ
+    from sim.target_bench_computer import cross_compile_computer, recording, replay
+
+    rocket = load_rocket(DEFAULT_ROCKET)
+    scenario = truth_scenario(rocket)
+    suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
+    estimator = estimator_configuration(None, None, rocket.launch.elevation_m, site_lapse_rate_k_per_m())
+    setup = FlightComputerSetup(estimator, ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
+                                vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
+    with recording() as rec:
+        closed_loop_flights(rocket, scenario, suite, args.seed, setup, "closed", compare=False)
+    if args.seconds is not None:
+        end = next((i for i, (kind, inputs, _) in enumerate(rec.calls)
+                    if kind != "decision" and inputs[0][0] > args.seconds), len(rec.calls))
+        rec.calls = rec.calls[:end]
+    names = frozenset({"target_bench.json", *(f"tellsim_computer-{p}.elf" for p in ("float", "double"))})
+    results = []
+    with staged_output(args.out, names) as staging:
+        for real in precisions:
+            results.append(replay(cross_compile_computer(real, staging), rec))
+        (staging / "target_bench.json").write_text(json.dumps({"source": "estimator/c, airbrake/c",
+                                                               "budget_cycles": BUDGET_CYCLES, "core_hz": CORE_HZ,
+                                                               "seed": args.seed, "builds": results}, indent=2) + "\n")
+    print(f"target-bench: tellsim's flight code (estimator/c, airbrake/c) on a Cortex-M4F at {CORE_HZ / 1e6:.0f} MHz "
+          f"(emulated), the calls of one closed-loop flight")
+    print(f"  {'build':<7} {'steps':>6} {'cycles/step mean':>16} {'worst':>9} {'estimator step mean':>19} "
+          f"{'worst':>7} {'decision median':>15} {'worst':>9} {'worst % of 84k':>14} {'code B':>7} {'calls != host':>14}")
+    for r in results:
+        unlike = sum(r["calls_unlike_host"].values())
+        print(f"  {r['real']:<7} {r['flight_steps']:6d} {r['cycles_mean']:16.0f} {r['cycles_worst']:9.0f} "
+              f"{r['estimator_step_cycles_mean']:19.0f} {r['estimator_step_cycles_worst']:7.0f} "
+              f"{r['decision_cycles_median']:15.0f} {r['decision_cycles_worst']:9.0f} "
+              f"{100 * r['budget_fraction_worst']:13.1f}% {r['code_bytes']:7d} {unlike:14d}")
     print(f"  wrote       {args.out}/target_bench.json")
     return 0

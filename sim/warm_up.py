@@ -1,4 +1,8 @@
-"""Compile the flight kernels once, at install time (`./tellsim` runs this after pip install).
+"""Build the C flight code and compile the flight kernels once, at install time (`./tellsim` runs
+this after pip install).
+
+The flight computer is C (estimator/c/, airbrake/c/): the first import of its calls builds it with the
+machine's C compiler into .flight_code_cache/ (about a second; estimator.c_library).
 
 The JIT compiler compiles a kernel the first time it runs and caches it on disk (the kernel cache at the repository root);
 on a fresh clone that made the first `tellsim fly` spend over a minute compiling before a newcomer saw
@@ -12,6 +16,9 @@ from __future__ import annotations
 
 
 def warm_up() -> None:
+    from estimator import c_library
+
+    c_library.load()         # the C flight code first: a missing compiler is said before anything else
     from sim.closed_loop import closed_loop_flights
     from sim.flight_computer import estimator_configuration, site_lapse_rate_k_per_m, vehicle_model
     from sim.loop import FlightComputerSetup

@@ -1,0 +1,240 @@
+"""tellsim's own flight code measured on the target: the C estimator steps and the predictive decision
+(estimator/c/, airbrake/c/) cross-compiled for the Cortex-M4F and run on the emulator of
+sim.target_bench, call by call, on the inputs they had in a closed-loop flight on the host.
+
+1. Record: one closed-loop flight flies with its periods from Python (the same flight, bit for bit:
+   tests/test_compiled_periods.py), and every call into the C flight code (the pad steps, the flight
+   steps, the decisions) is recorded with its inputs and its results.
+2. Replay on the target: before each recorded call the target's state is set to the host's (x, P, the
+   flight or pad state), converted to the build's precision; then each of its 1 ms steps runs as one
+   call, and each decision as one call, counted by the emulator (instructions, cycles: the cycle model
+   of sim.target_bench).
+3. Check: the double build's results must be the host's bit for bit (the emulation, the calling
+   convention and the build are right); the float build's differences are reported.
+
+A step's cost is its estimator step plus, at the end of a controller period, the decision. Steps the
+host ran in Python (a GPS fix in the period, a sample that failed its checks) are not measured: they
+are counted.
+"""
+
+from __future__ import annotations
+
+import math
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from sim.errors import TellsimError
+from sim.target_bench import BUDGET_CYCLES, CROSS_FLAGS, STACK_TOP, STOP, Emulator, TargetBuild, cross_compiler
+
+FUNCTIONS = ("ts_flight_steps", "ts_pad_steps", "ts_predictive_decision")
+DATA = 0x3010_0000          # where the replay's arrays live in the emulator
+DATA_SIZE = 0x0020_0000
+
+
+@dataclass
+class Recording:
+    """The flight's calls into the C flight code, in order: ("pad" | "flight", inputs, outputs) with
+    inputs (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants) and
+    outputs (done, x, P, memory); ("decision", (state, inputs, tables), (code, out, state))."""
+
+    calls: list = field(default_factory=list)
+
+
+@contextmanager
+def recording():
+    """Fly inside this to record the calls (periods from Python, the estimator's calls wrapped)."""
+    import airbrake.c_calls as ac
+    import sim.sensor_feed as feed
+    from sim.compiled_periods import CompiledPeriods
+
+    rec = Recording()
+
+    def steps_recorder(kind, function):
+        def recorded(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
+            inputs = tuple(np.array(a) for a in (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
+                                                 memory, constants))
+            done, x_out, P_out = function(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory,
+                                          constants, log, row)
+            rec.calls.append((kind, inputs, (done, x_out.copy(), P_out.copy(), memory.copy())))
+            return done, x_out, P_out
+        return recorded
+
+    decide = ac.predictive_decision
+
+    def decision_recorder(state, inputs, tables, out):
+        before = (state.copy(), inputs.copy(), tables)
+        code = decide(state, inputs, tables, out)
+        rec.calls.append(("decision", before, (code, out.copy(), state.copy())))
+        return code
+
+    saved = (CompiledPeriods.enabled, feed._period_kernel, feed.flight_steps, feed.pad_steps, ac.predictive_decision)
+    CompiledPeriods.enabled = False
+    feed._period_kernel = feed._period_kernel.py_func       # the same kernel as Python: its calls go through ours
+    feed.flight_steps = steps_recorder("flight", feed.flight_steps)
+    feed.pad_steps = steps_recorder("pad", feed.pad_steps)
+    ac.predictive_decision = decision_recorder
+    try:
+        yield rec
+    finally:
+        (CompiledPeriods.enabled, feed._period_kernel, feed.flight_steps, feed.pad_steps,
+         ac.predictive_decision) = saved
+
+
+def cross_compile_computer(real: str, out_dir: Path) -> TargetBuild:
+    """estimator/c and airbrake/c as one Cortex-M4F ELF keeping FUNCTIONS (no start-up files)."""
+    import subprocess
+
+    from elftools.elf.elffile import ELFFile
+
+    from estimator import c_library
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    elf = out_dir / f"tellsim_computer-{real}.elf"
+    includes = [f"-I{d}" for d in sorted({h.parent for h in c_library.HEADERS})]
+    command = [cross_compiler(), *CROSS_FLAGS, *(["-DTS_REAL_FLOAT"] if real == "float" else []), *includes,
+               "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion", "-ffp-contract=off", "-ffunction-sections",
+               "-fdata-sections", "-nostartfiles", "--specs=nosys.specs", "-Wl,--gc-sections",
+               *(f"-Wl,-u,{f}" for f in FUNCTIONS), f"-Wl,-e,{FUNCTIONS[0]}", "-o", str(elf),
+               *map(str, c_library.SOURCES), "-lm"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        first = next((line for line in result.stderr.splitlines() if "error" in line), result.stderr.strip()[:200])
+        raise TellsimError(f"tellsim's flight code does not cross-compile for the Cortex-M4F: {first}")
+    sizes = {"text": 0, "rodata": 0, "data": 0, "bss": 0}
+    symbols = {}
+    with elf.open("rb") as handle:
+        f = ELFFile(handle)
+        for section in f.iter_sections():
+            for key in sizes:
+                if section.name == f".{key}" or section.name.startswith(f".{key}."):
+                    sizes[key] += section["sh_size"]
+        for symbol in f.get_section_by_name(".symtab").iter_symbols():
+            if symbol.name in FUNCTIONS:
+                symbols[symbol.name] = symbol["st_value"] & ~1
+    return TargetBuild(elf, real, sizes, symbols)
+
+
+class _Target:
+    """The build in the emulator, with a bump allocator for the replay's arrays and calls of any
+    number of word arguments (AAPCS: r0-r3, then the stack)."""
+
+    def __init__(self, build: TargetBuild):
+        self.emu = Emulator(build)
+        self.emu._map(DATA, DATA_SIZE)
+        self.dtype = np.dtype("<f4") if build.real == "float" else np.dtype("<f8")
+        self.top = DATA
+
+    def reset(self) -> None:
+        self.top = DATA
+
+    def put(self, array, dtype=None) -> int:
+        data = np.ascontiguousarray(array, dtype=dtype or self.dtype).tobytes()
+        address = self.top
+        self.top = (self.top + len(data) + 15) & ~15
+        if self.top > DATA + DATA_SIZE:
+            raise TellsimError("target-bench: the replay's arrays do not fit the emulator's data region")
+        self.emu.write_bytes(address, data)
+        return address
+
+    def get(self, address: int, count: int) -> np.ndarray:
+        return np.frombuffer(bytes(self.emu.uc.mem_read(address, count * self.dtype.itemsize)),
+                             dtype=self.dtype).astype(float)
+
+    def call(self, name: str, words) -> tuple[int, int, int]:
+        """(r0, instructions, cycles) of one call."""
+        from unicorn.arm_const import UC_ARM_REG_LR, UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2, UC_ARM_REG_R3, UC_ARM_REG_SP
+
+        words = [int(w) & 0xFFFFFFFF for w in words]
+        for reg, value in zip((UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2, UC_ARM_REG_R3), words):
+            self.emu.uc.reg_write(reg, value)
+        stacked = words[4:]
+        sp = (STACK_TOP - 64 - 4 * len(stacked)) & ~7
+        if stacked:
+            self.emu.uc.mem_write(sp, np.array(stacked, dtype="<u4").tobytes())
+        self.emu.uc.reg_write(UC_ARM_REG_SP, sp)
+        self.emu.uc.reg_write(UC_ARM_REG_LR, STOP | 1)
+        self.emu.instructions = self.emu.cycles = 0
+        self.emu.uc.emu_start(self.emu.build.symbols[name] | 1, STOP, count=50_000_000)
+        r0 = self.emu.uc.reg_read(UC_ARM_REG_R0)
+        return (r0 - (1 << 32) if r0 & 0x8000_0000 else r0), self.emu.instructions, self.emu.cycles
+
+
+def replay(build: TargetBuild, rec: Recording) -> dict:
+    """Per-step instructions and cycles of the recorded calls on the target, and how its results
+    compare with the host's (module docstring)."""
+    target = _Target(build)
+    step_instructions, step_cycles, step_kind = [], [], []
+    decision_cycles, step_only_cycles = [], []
+    differing = {"pad": 0, "flight": 0, "decision": 0}
+    compared = {"pad": 0, "flight": 0, "decision": 0}
+    worst_state_error = worst_command_error = 0.0
+    for kind, inputs, outputs in rec.calls:
+        target.reset()
+        if kind == "decision":
+            state, d_in, tables = inputs
+            code_host, out_host, state_host = outputs
+            tables_address = target.put(tables)
+            a_state, a_in, a_out = target.put(state), target.put(d_in), target.put(np.zeros(2))
+            code, n_insn, n_cyc = target.call("ts_predictive_decision", (a_state, a_in, tables_address, a_out))
+            out = target.get(a_out, 2)
+            compared["decision"] += 1
+            same = code == code_host and np.array_equal(out, out_host, equal_nan=True)
+            differing["decision"] += 0 if same else 1
+            worst_command_error = max(worst_command_error, abs(float(out[0]) - float(out_host[0])))
+            decision_cycles.append(n_cyc)
+            if step_cycles:                         # a period's decision comes after its last step
+                step_instructions[-1] += n_insn
+                step_cycles[-1] += n_cyc
+            continue
+        times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants = inputs
+        done_host, x_host, P_host, memory_host = outputs
+        n, n_baro = len(x), baro.shape[1]
+        a_x, a_P, a_mem, a_k = target.put(x), target.put(P), target.put(memory), target.put(constants)
+        width = 2 * n + 2 + n_baro + 3
+        a_log = target.put(np.zeros(width))
+        function = "ts_flight_steps" if kind == "flight" else "ts_pad_steps"
+        done = 0
+        for k in range(done_host):
+            start = target.top
+            args = [target.put(times[k:k + 1]), target.put(accel[k:k + 1]), target.put(accel_t[k:k + 1]),
+                    target.put(gyro[k:k + 1]), target.put(gyro_t[k:k + 1]), target.put(baro[k:k + 1]),
+                    target.put(baro_t[k:k + 1]), target.put(present[k:k + 1], dtype=np.uint8)]
+            ran, n_insn, n_cyc = target.call(function, (1, n, n_baro, *args, a_x, a_P, a_mem, a_k, a_log, 0))
+            target.top = start
+            done += ran
+            step_instructions.append(n_insn)
+            step_cycles.append(n_cyc)
+            step_only_cycles.append(n_cyc)
+            step_kind.append(kind)
+        compared[kind] += 1
+        x_t, P_t = target.get(a_x, n), target.get(a_P, n * n)
+        mem_t = target.get(a_mem, len(memory))
+        same = (done == done_host and np.array_equal(x_t, x_host) and np.array_equal(P_t, P_host.ravel())
+                and np.array_equal(mem_t, memory_host, equal_nan=True))
+        differing[kind] += 0 if same else 1
+        if done_host:
+            worst_state_error = max(worst_state_error, float(abs(x_t[0] - x_host[0])))
+    instructions, cycles = np.array(step_instructions, dtype=float), np.array(step_cycles, dtype=float)
+    estimator, decisions = np.array(step_only_cycles, dtype=float), np.array(decision_cycles, dtype=float)
+    flying = np.array([k == "flight" for k in step_kind])
+    if not flying.any() or not len(decisions):
+        raise TellsimError("target-bench: the recorded calls hold no flight step or no decision")
+    return {"real": build.real, "steps_measured": int(len(cycles)), "flight_steps": int(flying.sum()),
+            "decisions": int(len(decisions)),
+            "instructions_mean": float(instructions[flying].mean()), "instructions_worst": float(instructions.max()),
+            "cycles_mean": float(cycles[flying].mean()), "cycles_worst": float(cycles.max()),
+            "estimator_step_cycles_mean": float(estimator[flying].mean()),
+            "estimator_step_cycles_worst": float(estimator.max()),
+            "pad_step_cycles_mean": float(estimator[~flying].mean()) if (~flying).any() else None,
+            "decision_cycles_median": float(np.median(decisions)), "decision_cycles_worst": float(decisions.max()),
+            "decisions_over_budget": int(np.count_nonzero(decisions > BUDGET_CYCLES)),
+            "budget_fraction_mean": float(cycles[flying].mean() / BUDGET_CYCLES),
+            "budget_fraction_worst": float(cycles.max() / BUDGET_CYCLES),
+            "code_bytes": build.sizes["text"] + build.sizes["rodata"],
+            "ram_bytes": build.sizes["data"] + build.sizes["bss"], "sizes": build.sizes,
+            "calls_compared": compared, "calls_unlike_host": differing,
+            "worst_height_error_m": worst_state_error if math.isfinite(worst_state_error) else None,
+            "worst_command_error": worst_command_error}
