@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit, types
 
 from estimator import c_library
-from estimator.c_calls import data
+from estimator.c_calls import REAL, data, real, widened
 
 _LAYOUT = c_library.enums(c_library.PREDICT_HEADER)
 MAX_GRID = _LAYOUT["TS_MAX_GRID"]
@@ -32,7 +32,7 @@ N_FIRST = _LAYOUT["TS_N_FIRST"]
 S_OFF, S_BOOST, S_MACH_LIMIT = _LAYOUT["TS_S_OFF"], _LAYOUT["TS_S_BOOST"], _LAYOUT["TS_S_MACH_LIMIT"]
 S_CONTROL, S_RETRACT, S_NO_DATA = _LAYOUT["TS_S_CONTROL"], _LAYOUT["TS_S_RETRACT"], _LAYOUT["TS_S_NO_DATA"]
 
-_F, _L, _P = types.float64, types.int64, types.voidptr
+_F, _L, _P = REAL, types.int64, types.voidptr
 _ts_apogee_rk4 = types.ExternalFunction("ts_apogee_rk4", _F(_F, _F, _F, _L, _P, _P, _L, _F, _F, _F, _F, _F))
 _ts_closed_form_apogee = types.ExternalFunction("ts_closed_form_apogee", _F(_F, _P, _P, _P))
 _ts_closed_form_deployment = types.ExternalFunction("ts_closed_form_deployment", _F(_F, _L, _P, _P, _P))
@@ -54,25 +54,30 @@ def pack_tables(mach, cd, deployment, brake_mach, brake_rows, grid, clean, grid_
 @njit(cache=True)
 def apogee_rk4(h, vz, vh, steps, mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad):
     """Height where v_z reaches 0, from (h, v_z, v_h) (ts_apogee_rk4; airbrake.predictor.apogee_rk4)."""
-    mach_grid, cd_grid = np.ascontiguousarray(mach_grid), np.ascontiguousarray(cd_grid)
-    return _ts_apogee_rk4(h, vz, vh, steps, data(mach_grid), data(cd_grid), len(mach_grid), area_over_2m, p0, t0,
-                          lapse, g_pad)
+    mach_grid, cd_grid = real(mach_grid), real(cd_grid)
+    return np.float64(_ts_apogee_rk4(REAL(h), REAL(vz), REAL(vh), steps, data(mach_grid), data(cd_grid), len(mach_grid),
+                                     REAL(area_over_2m), REAL(p0), REAL(t0), REAL(lapse), REAL(g_pad)))
 
 
 @njit(cache=True)
 def closed_form_apogee(deployment, first, tables, air):
     """The closed form's second iteration at `deployment` from its first point (ts_closed_form_apogee)."""
-    return _ts_closed_form_apogee(deployment, data(first), data(tables), data(air))
+    first, tables, air = real(first), real(tables), real(air)
+    return np.float64(_ts_closed_form_apogee(REAL(deployment), data(first), data(tables), data(air)))
 
 
 @njit(cache=True)
 def closed_form_deployment(goal, bisections, first, tables, air):
     """The deployment in [0, 1] whose closed-form apogee is `goal` (ts_closed_form_deployment)."""
-    return _ts_closed_form_deployment(goal, bisections, data(first), data(tables), data(air))
+    first, tables, air = real(first), real(tables), real(air)
+    return np.float64(_ts_closed_form_deployment(REAL(goal), bisections, data(first), data(tables), data(air)))
 
 
 @njit(cache=True)
 def predictive_decision(state, inputs, tables, out):
     """One predictive decision (ts_predictive_decision): state updated in place, out[0] the command,
     out[1] the predicted apogee; returns the state code."""
-    return _ts_predictive_decision(data(state), data(inputs), data(tables), data(out))
+    state_c, inputs_c, tables_c, out_c = real(state), real(inputs), real(tables), real(out)
+    code = _ts_predictive_decision(data(state_c), data(inputs_c), data(tables_c), data(out_c))
+    state[:], out[:] = widened(state_c), widened(out_c)      # no-ops in the double build
+    return code

@@ -2,9 +2,13 @@
 
 Each wrapper is a numba function around one C function of the host library (estimator.c_library):
 numba resolves the C symbol by name once the library is loaded, so a cached loop stays valid in
-every process, and a call costs what a compiled call costs. Arrays travel as pointers to their data:
-every array handed over must be C-contiguous float64 (bool for `present`), which the callers'
-arrays are (np.ascontiguousarray makes sure where it costs nothing).
+every process, and a call costs what a compiled call costs. Arrays travel as pointers to their data.
+
+The library computes in the precision it was built in (TELLSIM_FLIGHT_REAL, estimator.c_library):
+double, the default, takes the callers' float64 arrays as they are; the float build (IEEE single,
+as the Cortex-M4F's FPU) gets float32 copies, and its results are widened back. Every number the
+float build keeps is then a float held exactly in a double, so a flight computer whose every step
+is the C's carries its state in single precision from one call to the next.
 """
 
 from __future__ import annotations
@@ -14,27 +18,29 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from estimator import c_library
+from estimator import c_library, numba_cache
 
 c_library.load()          # before any loop that calls it is compiled or read from the cache
+numba_cache.ensure_precision(c_library.REAL)      # and those loops from this precision's cache
 
+FLOAT_BUILD = c_library.REAL == "float"
+REAL = types.float32 if FLOAT_BUILD else types.float64      # C's ts_real
 _P = types.voidptr
 _L = types.int64          # C long on the LP64 hosts tellsim runs on
 _ts_flight_steps = types.ExternalFunction("ts_flight_steps", _L(_L, _L, _L, *[_P] * 13, _L))
 _ts_pad_steps = types.ExternalFunction("ts_pad_steps", _L(_L, _L, _L, *[_P] * 13, _L))
 _ts_predict = types.ExternalFunction("ts_predict", types.void(_L, _L, *[_P] * 9))
-_ts_innovation_variance = types.ExternalFunction("ts_innovation_variance", types.float64(_L, _P, _P, types.float64, _P))
-_ts_dot = types.ExternalFunction("ts_dot", types.float64(_L, _P, _P))
-_ts_update = types.ExternalFunction("ts_update", types.void(_L, _P, _P, types.float64, types.float64, *[_P] * 4))
+_ts_innovation_variance = types.ExternalFunction("ts_innovation_variance", REAL(_L, _P, _P, REAL, _P))
+_ts_dot = types.ExternalFunction("ts_dot", REAL(_L, _P, _P))
+_ts_update = types.ExternalFunction("ts_update", types.void(_L, _P, _P, REAL, REAL, *[_P] * 4))
 
 
 @intrinsic
 def data(typingctx, array):
-    """The address of a C-contiguous float64 (or bool) array's first element, as C's void*; any
-    other array is a typing error when the caller compiles (C would read its bytes as doubles)."""
-    if not (isinstance(array, types.Array) and array.layout == "C"
-            and array.dtype in (types.float64, types.boolean)):
-        raise TypeError(f"the flight code takes C-contiguous float64 arrays, not {array}")
+    """The address of a C-contiguous array of C's ts_real (or of bytes: bool) as C's void*; any
+    other array is a typing error when the caller compiles (C would misread its bytes)."""
+    if not (isinstance(array, types.Array) and array.layout == "C" and array.dtype in (REAL, types.boolean)):
+        raise TypeError(f"the flight code takes C-contiguous {REAL} arrays, not {array}")
 
     def codegen(context, builder, signature, args):
         ary = context.make_array(signature.args[0])(context, builder, args[0])
@@ -43,59 +49,101 @@ def data(typingctx, array):
     return types.voidptr(array), codegen
 
 
+@njit(cache=True, inline="always")
+def real(array):
+    """The array as C's ts_real, C-contiguous: itself in the double build, a float32 copy in float."""
+    if FLOAT_BUILD:
+        return np.ascontiguousarray(array).astype(np.float32)
+    return np.ascontiguousarray(array)
+
+
+@njit(cache=True, inline="always")
+def real_copy(array):
+    """A copy the C may change: of the array itself (double build) or its float32 copy."""
+    if FLOAT_BUILD:
+        return np.ascontiguousarray(array).astype(np.float32)
+    return np.ascontiguousarray(array).copy()
+
+
+@njit(cache=True, inline="always")
+def widened(array):
+    """A C result as float64 (a copy in the float build, the array itself in double)."""
+    if FLOAT_BUILD:
+        return array.astype(np.float64)
+    return array
+
+
+@njit(cache=True, inline="always")
+def _steps(function, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
+    x_c, P_c = real_copy(x), real_copy(P)
+    times_c, accel_c, accel_t_c, gyro_c = real(times), real(accel), real(accel_t), real(gyro)
+    gyro_t_c, baro_c, baro_t_c, present_c = real(gyro_t), real(baro), real(baro_t), np.ascontiguousarray(present)
+    n, n_baro = len(x), baro.shape[1]
+    if FLOAT_BUILD:          # the state, the constants and the steps' log rows as float32, written back after
+        memory_c, constants_c = memory.astype(np.float32), constants.astype(np.float32)
+        log_c = np.zeros((len(times), log.shape[1]), dtype=np.float32)
+        log_row = 0
+    else:
+        memory_c, constants_c, log_c, log_row = memory, constants, log, row
+    if function == 0:
+        done = _ts_flight_steps(len(times), n, n_baro, data(times_c), data(accel_c), data(accel_t_c), data(gyro_c),
+                                data(gyro_t_c), data(baro_c), data(baro_t_c), data(present_c), data(x_c), data(P_c),
+                                data(memory_c), data(constants_c), data(log_c), log_row)
+    else:
+        done = _ts_pad_steps(len(times), n, n_baro, data(times_c), data(accel_c), data(accel_t_c), data(gyro_c),
+                             data(gyro_t_c), data(baro_c), data(baro_t_c), data(present_c), data(x_c), data(P_c),
+                             data(memory_c), data(constants_c), data(log_c), log_row)
+    if FLOAT_BUILD:
+        memory[:] = memory_c.astype(np.float64)
+        for k in range(done):
+            for j in range(log.shape[1]):
+                log[row + k, j] = np.float64(log_c[k, j])
+    return done, widened(x_c), widened(P_c)
+
+
 @njit(cache=True)
 def flight_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
     """ts_flight_steps over these steps: returns (steps run, x, P), x and P new arrays (the inputs are
     not changed); memory (the flight state) and log rows row... are updated in place."""
-    x, P = x.copy(), P.copy()
-    times, accel, accel_t = np.ascontiguousarray(times), np.ascontiguousarray(accel), np.ascontiguousarray(accel_t)
-    gyro, gyro_t, baro = np.ascontiguousarray(gyro), np.ascontiguousarray(gyro_t), np.ascontiguousarray(baro)
-    baro_t, present = np.ascontiguousarray(baro_t), np.ascontiguousarray(present)
-    done = _ts_flight_steps(len(times), len(x), baro.shape[1], data(times), data(accel), data(accel_t), data(gyro),
-                            data(gyro_t), data(baro), data(baro_t), data(present), data(x), data(P), data(memory),
-                            data(constants), data(log), row)
-    return done, x, P
+    return _steps(0, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row)
 
 
 @njit(cache=True)
 def pad_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
     """ts_pad_steps over these steps, as flight_steps."""
-    x, P = x.copy(), P.copy()
-    times, accel, accel_t = np.ascontiguousarray(times), np.ascontiguousarray(accel), np.ascontiguousarray(accel_t)
-    gyro, gyro_t, baro = np.ascontiguousarray(gyro), np.ascontiguousarray(gyro_t), np.ascontiguousarray(baro)
-    baro_t, present = np.ascontiguousarray(baro_t), np.ascontiguousarray(present)
-    done = _ts_pad_steps(len(times), len(x), baro.shape[1], data(times), data(accel), data(accel_t), data(gyro),
-                         data(gyro_t), data(baro), data(baro_t), data(present), data(x), data(P), data(memory),
-                         data(constants), data(log), row)
-    return done, x, P
+    return _steps(1, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row)
 
 
 @njit(cache=True)
 def predict(x, P, Ad, GQG, Bd, u):
     """(P1)-(P2) (ts_predict); Bd and u of size 0 mean no input. Returns new (x, P)."""
     n = len(x)
-    x, P = np.ascontiguousarray(x), np.ascontiguousarray(P)
-    Ad, GQG, Bd, u = np.ascontiguousarray(Ad), np.ascontiguousarray(GQG), np.ascontiguousarray(Bd), np.ascontiguousarray(u)
-    x_out, P_out, AP = np.empty(n), np.empty((n, n)), np.empty((n, n))
-    _ts_predict(n, len(u), data(x), data(P), data(Ad), data(GQG), data(Bd), data(u), data(x_out), data(P_out), data(AP))
-    return x_out, P_out
+    x_c, P_c, Ad_c, GQG_c, Bd_c, u_c = real(x), real(P), real(Ad), real(GQG), real(Bd), real(u)
+    x_out, P_out, AP = np.empty(n, dtype=x_c.dtype), np.empty((n, n), dtype=x_c.dtype), np.empty((n, n), dtype=x_c.dtype)
+    _ts_predict(n, len(u), data(x_c), data(P_c), data(Ad_c), data(GQG_c), data(Bd_c), data(u_c), data(x_out),
+                data(P_out), data(AP))
+    return widened(x_out), widened(P_out)
 
 
 @njit(cache=True)
 def innovation_scalar(x, P, y, c, r, predicted, use_predicted):
     """(nu, s, P c) for one scalar measurement; nu = y - c^T x, or y - predicted (an EKF's h(x))."""
-    x, P, c = np.ascontiguousarray(x), np.ascontiguousarray(P), np.ascontiguousarray(c)
-    Pc = np.empty(len(x))
-    s = _ts_innovation_variance(len(x), data(P), data(c), r, data(Pc))
-    nu = y - (predicted if use_predicted else _ts_dot(len(x), data(c), data(x)))
-    return nu, s, Pc
+    x_c, P_c, c_c = real(x), real(P), real(c)
+    Pc = np.empty(len(x), dtype=x_c.dtype)
+    s = _ts_innovation_variance(len(x), data(P_c), data(c_c), REAL(r), data(Pc))
+    if FLOAT_BUILD:
+        nu = np.float64(np.float32(y) - (np.float32(predicted) if use_predicted else _ts_dot(len(x), data(c_c),
+                                                                                           data(x_c))))
+    else:
+        nu = y - (predicted if use_predicted else _ts_dot(len(x), data(c_c), data(x_c)))
+    return nu, np.float64(s), widened(Pc)
 
 
 @njit(cache=True)
 def update_scalar(x, P, nu, s, Pc):
     """(C1')-(C3'): returns new (x, P, k)."""
     n = len(x)
-    x, P, Pc = np.ascontiguousarray(x), np.ascontiguousarray(P), np.ascontiguousarray(Pc)
-    x_out, P_out, k = np.empty(n), np.empty((n, n)), np.empty(n)
-    _ts_update(n, data(x), data(P), nu, s, data(Pc), data(x_out), data(P_out), data(k))
-    return x_out, P_out, k
+    x_c, P_c, Pc_c = real(x), real(P), real(Pc)
+    x_out, P_out, k = np.empty(n, dtype=x_c.dtype), np.empty((n, n), dtype=x_c.dtype), np.empty(n, dtype=x_c.dtype)
+    _ts_update(n, data(x_c), data(P_c), REAL(nu), REAL(s), data(Pc_c), data(x_out), data(P_out), data(k))
+    return widened(x_out), widened(P_out), widened(k)

@@ -30,6 +30,9 @@ HEADERS = (ROOT / "estimator/c/ts_real.h", ROOT / "estimator/c/ts_kalman.h", ROO
            ROOT / "airbrake/c/ts_predict.h")
 ESTIMATOR_HEADERS, PREDICT_HEADER = HEADERS[1:3], HEADERS[3]
 CACHE = ROOT / ".flight_code_cache"
+PRECISION_VARIABLE = "TELLSIM_FLIGHT_REAL"
+PRECISIONS = ("double", "float")
+REAL = os.environ.get(PRECISION_VARIABLE, "double") or "double"   # the host build's ts_real (read once)
 # strict C99, every warning an error, and no fused multiply-add: the same bits as the Python reference
 FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fPIC", "-shared")
 # ts_layout(which), in its order (estimator/c/ts_estimator.c)
@@ -70,13 +73,20 @@ def compiler() -> str:
     return cc
 
 
+def _command() -> list[str]:
+    if REAL not in PRECISIONS:
+        raise FlightCodeBuildError(f"{PRECISION_VARIABLE}={REAL!r}: expected float or double")
+    precision = ["-DTS_REAL_FLOAT"] if REAL == "float" else []
+    return [compiler(), *FLAGS, *precision, *(f"-I{d}" for d in sorted({h.parent for h in HEADERS}))]
+
+
 def library_path() -> Path:
     """Where the host build of this tree lives (not necessarily built yet)."""
-    command = [compiler(), *FLAGS, *(f"-I{d}" for d in sorted({h.parent for h in HEADERS}))]
+    command = _command()
     digest = hashlib.sha256(" ".join(command).encode())
     for path in (*SOURCES, *HEADERS):
         digest.update(path.read_bytes())
-    return CACHE / f"libtellsim_computer-{digest.hexdigest()[:16]}.so"
+    return CACHE / f"libtellsim_computer-{REAL}-{digest.hexdigest()[:16]}.so"
 
 
 def build() -> Path:
@@ -86,14 +96,14 @@ def build() -> Path:
         return target
     CACHE.mkdir(exist_ok=True)
     partial = target.with_name(f"{target.name}.partial-{os.getpid()}")
-    command = [compiler(), *FLAGS, *(f"-I{d}" for d in sorted({h.parent for h in HEADERS}))]
+    command = _command()
     result = subprocess.run([*command, "-o", str(partial), *map(str, SOURCES), "-lm"], capture_output=True, text=True)
     if result.returncode != 0:
         partial.unlink(missing_ok=True)
         first = next((line for line in result.stderr.splitlines() if "error:" in line), result.stderr.strip()[:300])
         raise FlightCodeBuildError(f"tellsim's flight code does not compile: {first}")
     os.replace(partial, target)          # atomic: parallel builders (test workers) do not collide
-    for old in CACHE.glob("libtellsim_computer-*.so"):
+    for old in CACHE.glob(f"libtellsim_computer-{REAL}-*.so"):
         if old != target:
             old.unlink(missing_ok=True)
     return target
@@ -113,7 +123,7 @@ def load() -> ctypes.CDLL:
     for which, name in enumerate(LAYOUT_QUERIES):
         if lib.ts_layout(which) != layout[name]:
             raise FlightCodeBuildError(f"{path.name}: {name} is {lib.ts_layout(which)}, its header says {layout[name]}")
-    if lib.ts_layout(len(LAYOUT_QUERIES)) != 8:
-        raise FlightCodeBuildError(f"{path.name}: not a double-precision build")
+    if lib.ts_layout(len(LAYOUT_QUERIES)) != (4 if REAL == "float" else 8):
+        raise FlightCodeBuildError(f"{path.name}: not a {REAL}-precision build")
     _loaded = lib
     return lib

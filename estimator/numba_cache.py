@@ -23,6 +23,14 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("estimator", "airbrake", "sim")
 CACHE_ROOT = ROOT / ".numba_cache"
 _configured: str | None = None
+_configured_precision: str | None = None
+
+
+def ensure_precision(precision: str) -> None:
+    """Before the first kernel that calls the C flight code exists: the cache directory must be
+    the one of this precision (its kernels pass ts_real arrays of that width)."""
+    if _configured_precision != precision:
+        configure(again=True)
 
 
 def kernel_files() -> list[Path]:
@@ -41,18 +49,23 @@ def kernel_files() -> list[Path]:
 
 def source_digest() -> str:
     digest = hashlib.sha256()
+    # the C flight code's precision is compiled into the kernels that call it (estimator.c_calls)
+    digest.update(os.environ.get("TELLSIM_FLIGHT_REAL", "double").encode())
     for path in kernel_files():
         digest.update(path.relative_to(ROOT).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 
-def configure() -> str:
-    """Point numba's cache at .numba_cache/<digest of the kernel sources>; returns that directory."""
+def configure(again: bool = False) -> str:
+    """Point numba's cache at .numba_cache/<digest of the kernel sources>; returns that directory.
+    `again`: recompute it (the flight code's precision was chosen after the first call)."""
     global _configured
-    if _configured is not None:
+    if _configured is not None and not again:
         return _configured
     directory = CACHE_ROOT / source_digest()
+    global _configured_precision
+    _configured_precision = os.environ.get("TELLSIM_FLIGHT_REAL", "double")
     if os.environ.get("NUMBA_CACHE_DIR") not in (None, "", str(directory)) and not os.environ.get(
             "TELLSIM_NUMBA_CACHE_SET"):
         _configured = os.environ["NUMBA_CACHE_DIR"]      # the user chose a cache: theirs to manage
@@ -62,9 +75,34 @@ def configure() -> str:
     config = sys.modules.get("numba.core.config")      # numba reads the variable when it loads;
     if config is not None:                              # if it already has, tell it (importing numba
         config.CACHE_DIR = str(directory)               # here would cost every command 0.5 s)
-    if CACHE_ROOT.is_dir():
+    if CACHE_ROOT.is_dir():            # older trees' kernels go; the other precision's stay (one each)
         for old in CACHE_ROOT.iterdir():
-            if old.is_dir() and old.name != directory.name:
+            if old.is_dir() and old.name != directory.name and old.name not in _keep():
                 shutil.rmtree(old, ignore_errors=True)
+        _remember(directory.name)
     _configured = str(directory)
     return _configured
+
+
+def _keep() -> set[str]:
+    """The cache directories of this tree in each precision (.numba_cache/current)."""
+    try:
+        return set((CACHE_ROOT / "current").read_text().split())
+    except OSError:
+        return set()
+
+
+def _remember(name: str) -> None:
+    precision = os.environ.get("TELLSIM_FLIGHT_REAL", "double")
+    lines = {}
+    try:
+        for line in (CACHE_ROOT / "current").read_text().splitlines():
+            key, _, value = line.partition(" ")
+            lines[key] = value
+    except OSError:
+        pass
+    lines[precision] = name
+    try:
+        (CACHE_ROOT / "current").write_text("".join(f"{k} {v}\n" for k, v in lines.items()))
+    except OSError:
+        pass

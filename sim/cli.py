@@ -574,6 +574,7 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
                     "ground_temperature_k": scenario.atmosphere.ground_temperature_k,
                     "ground_pressure_pa": scenario.atmosphere.ground_pressure_pa,
                     "lapse_rate_k_per_m": scenario.atmosphere.lapse_rate_k_per_m,
+                    "flight_precision": os.environ.get("TELLSIM_FLIGHT_REAL") or "double",
                     "wall_time_s": wall_s})
     main = results[args.mode]
     title = (f"{rocket.description} - {args.mode}, {args.controller}, estimator {estimator_config.name}"
@@ -894,6 +895,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"tellsim: error: {exc}", file=sys.stderr)
             return EXIT_BAD_INPUT
     args = parser.parse_args(argv)
+    if getattr(args, "flight_precision", None):       # before the flight code loads (estimator.c_library)
+        os.environ["TELLSIM_FLIGHT_REAL"] = args.flight_precision
     if getattr(args, "print_config", False):
         _print_config(args)
         return 0

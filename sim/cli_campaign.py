@@ -40,6 +40,9 @@ def add_commands(sub, helpers) -> None:
 
 def add_tune_command(sub, helpers) -> None:
     tn = sub.add_parser("tune", help="co-tune estimator noise and controller for mean points (held-out check)")
+    from sim.cli_flight_code import add_precision_argument
+
+    add_precision_argument(tn)
     tn.add_argument("--train", type=helpers["positive_int"], default=100, help="training flights (default 100)")
     tn.add_argument("--holdout", type=helpers["positive_int"], default=100, help="held-out flights (default 100)")
     tn.add_argument("--max-evaluations", type=helpers["positive_int"], default=30)
@@ -271,7 +274,15 @@ def campaign_configuration(spec, args) -> dict:
         config[key.replace("_path", "") + "_sha256"] = file_digest(config[key])
     config["dispersions_sha256"] = file_digest(args.dispersions) if args.dispersions else None
     config["runs"], config["workers"] = args.runs, args.workers
+    config["flight_precision"] = flight_precision()
     return _json_safe(config)
+
+
+def flight_precision() -> str:
+    """The precision of the C flight code this process flies (estimator.c_library.REAL)."""
+    import os
+
+    return os.environ.get("TELLSIM_FLIGHT_REAL") or "double"
 
 
 def _json_safe(value):

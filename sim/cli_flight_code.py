@@ -6,7 +6,14 @@ import time
 from pathlib import Path
 
 
+def add_precision_argument(parser) -> None:
+    parser.add_argument("--flight-precision", choices=("double", "float"), default=None,
+                        help="the precision tellsim's C flight code is built in: double (default) or float, IEEE "
+                             "single as on the Cortex-M4F's FPU (sets TELLSIM_FLIGHT_REAL)")
+
+
 def add_arguments(fly) -> None:
+    add_precision_argument(fly)
     fly.add_argument("--flight-code", type=Path, default=None, metavar="LIB.so|SRC.c",
                      help="fly this flight computer (the C ABI of airbrake/c/tellsim_flight.h) instead of tellsim's; "
                           "a .c file is compiled with the machine's C compiler")

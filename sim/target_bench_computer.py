@@ -171,6 +171,7 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
     differing = {"pad": 0, "flight": 0, "decision": 0}
     compared = {"pad": 0, "flight": 0, "decision": 0}
     worst_state_error = worst_command_error = 0.0
+    decided = False
     for kind, inputs, outputs in rec.calls:
         target.reset()
         if kind == "decision":
@@ -185,10 +186,12 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
             differing["decision"] += 0 if same else 1
             worst_command_error = max(worst_command_error, abs(float(out[0]) - float(out_host[0])))
             decision_cycles.append(n_cyc)
-            if step_cycles:                         # a period's decision comes after its last step
+            if step_cycles and not decided:         # a period's decision comes after its last step
                 step_instructions[-1] += n_insn
                 step_cycles[-1] += n_cyc
+            decided = True                          # (a period flown in Python has no measured step)
             continue
+        decided = False
         times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants = inputs
         done_host, x_host, P_host, memory_host = outputs
         n, n_baro = len(x), baro.shape[1]

@@ -2,6 +2,21 @@
  * airbrake/predictor.py's and airbrake/computer.py's. */
 #include "ts_predict.h"
 
+/* bisect_right(xs, x) - 1 for sorted xs with xs[0] < x < xs[n - 1]: the i with xs[i] <= x < xs[i + 1],
+ * by halving (log2 n comparisons: the drag tables have hundreds of points) */
+static long bracket(const ts_real *xs, long n, ts_real x)
+{
+    long lo = 0, hi = n - 1;
+    while (hi - lo > 1) {
+        const long mid = lo + (hi - lo) / 2;
+        if (xs[mid] <= x)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
 ts_real ts_interp(ts_real x, const ts_real *xs, const ts_real *ys, long n)
 {
     /* clamped at both ends, linear in between (airbrake.model.interp) */
@@ -9,9 +24,7 @@ ts_real ts_interp(ts_real x, const ts_real *xs, const ts_real *ys, long n)
         return ys[0];
     if (x >= xs[n - 1])
         return ys[n - 1];
-    long i = 0;
-    while (xs[i + 1] <= x)          /* bisect_right(xs, x) - 1 */
-        i++;
+    const long i = bracket(xs, n, x);
     const ts_real f = (x - xs[i]) / (xs[i + 1] - xs[i]);
     return ys[i] + f * (ys[i + 1] - ys[i]);
 }
@@ -91,9 +104,7 @@ static ts_real cd_total(ts_real mach, ts_real deployment, const ts_real *tables)
         return clean + ts_interp(mach, brake_mach, rows, n_bm);
     if (deployment >= dep[n_dep - 1])
         return clean + ts_interp(mach, brake_mach, rows + (n_dep - 1) * n_bm, n_bm);
-    long i = 0;
-    while (dep[i + 1] <= deployment)
-        i++;
+    const long i = bracket(dep, n_dep, deployment);
     const ts_real below = ts_interp(mach, brake_mach, rows + i * n_bm, n_bm);
     const ts_real above = ts_interp(mach, brake_mach, rows + (i + 1) * n_bm, n_bm);
     return clean + (below + (deployment - dep[i]) / (dep[i + 1] - dep[i]) * (above - below));
@@ -179,9 +190,7 @@ static ts_real refreshed(ts_real deployment, ts_real *calls, ts_real *bias, long
             for (long j = 0; j < n_grid; j++)
                 cd_grid[j] = clean[j] + rows[(n_dep - 1) * n_grid + j];
         } else {
-            long i = 0;
-            while (dep[i + 1] <= deployment)
-                i++;
+            const long i = bracket(dep, n_dep, deployment);
             const ts_real f = (deployment - dep[i]) / (dep[i + 1] - dep[i]);
             for (long j = 0; j < n_grid; j++)
                 cd_grid[j] = clean[j] + (rows[i * n_grid + j] + f * (rows[(i + 1) * n_grid + j] - rows[i * n_grid + j]));
