@@ -6,9 +6,10 @@ every process, and a call costs what a compiled call costs. Arrays travel as poi
 
 The library computes in the precision it was built in (TELLSIM_FLIGHT_REAL, estimator.c_library):
 double, the default, takes the callers' float64 arrays as they are; the float build (IEEE single,
-as the Cortex-M4F's FPU) gets float32 copies, and its results are widened back. Every number the
-float build keeps is then a float held exactly in a double, so a flight computer whose every step
-is the C's carries its state in single precision from one call to the next.
+as the Cortex-M4F's FPU) gets float32 copies of the estimate and the samples, and its results are
+widened back. Its bookkeeping (times, the flight and pad state, the log) is double in both builds,
+the times exact as a chip's integer ticks, its values floats held exactly: a flight computer whose
+every step is the C's carries its estimate in single precision from one call to the next.
 """
 
 from __future__ import annotations
@@ -49,6 +50,19 @@ def data(typingctx, array):
     return types.voidptr(array), codegen
 
 
+@intrinsic
+def double(typingctx, array):
+    """The address of a C-contiguous float64 array's first element, as C's double* (void*)."""
+    if not (isinstance(array, types.Array) and array.layout == "C" and array.dtype == types.float64):
+        raise TypeError(f"the flight code's times, state and log are C-contiguous float64 arrays, not {array}")
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        return builder.bitcast(ary.data, ir.IntType(8).as_pointer())
+
+    return types.voidptr(array), codegen
+
+
 @njit(cache=True, inline="always")
 def real(array):
     """The array as C's ts_real, C-contiguous: itself in the double build, a float32 copy in float."""
@@ -75,29 +89,21 @@ def widened(array):
 
 @njit(cache=True, inline="always")
 def _steps(function, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
+    """The estimate and the samples' values in the build's precision; the times, the state memory,
+    the constants and the log are double in every build (estimator/c/ts_estimator.h)."""
     x_c, P_c = real_copy(x), real_copy(P)
-    times_c, accel_c, accel_t_c, gyro_c = real(times), real(accel), real(accel_t), real(gyro)
-    gyro_t_c, baro_c, baro_t_c, present_c = real(gyro_t), real(baro), real(baro_t), np.ascontiguousarray(present)
+    accel_c, gyro_c, baro_c = real(accel), real(gyro), real(baro)
+    times_c, accel_t_c, gyro_t_c = np.ascontiguousarray(times), np.ascontiguousarray(accel_t), np.ascontiguousarray(gyro_t)
+    baro_t_c, present_c = np.ascontiguousarray(baro_t), np.ascontiguousarray(present)
     n, n_baro = len(x), baro.shape[1]
-    if FLOAT_BUILD:          # the state, the constants and the steps' log rows as float32, written back after
-        memory_c, constants_c = memory.astype(np.float32), constants.astype(np.float32)
-        log_c = np.zeros((len(times), log.shape[1]), dtype=np.float32)
-        log_row = 0
-    else:
-        memory_c, constants_c, log_c, log_row = memory, constants, log, row
     if function == 0:
-        done = _ts_flight_steps(len(times), n, n_baro, data(times_c), data(accel_c), data(accel_t_c), data(gyro_c),
-                                data(gyro_t_c), data(baro_c), data(baro_t_c), data(present_c), data(x_c), data(P_c),
-                                data(memory_c), data(constants_c), data(log_c), log_row)
+        done = _ts_flight_steps(len(times), n, n_baro, double(times_c), data(accel_c), double(accel_t_c),
+                                data(gyro_c), double(gyro_t_c), data(baro_c), double(baro_t_c), data(present_c),
+                                data(x_c), data(P_c), double(memory), double(constants), double(log), row)
     else:
-        done = _ts_pad_steps(len(times), n, n_baro, data(times_c), data(accel_c), data(accel_t_c), data(gyro_c),
-                             data(gyro_t_c), data(baro_c), data(baro_t_c), data(present_c), data(x_c), data(P_c),
-                             data(memory_c), data(constants_c), data(log_c), log_row)
-    if FLOAT_BUILD:
-        memory[:] = memory_c.astype(np.float64)
-        for k in range(done):
-            for j in range(log.shape[1]):
-                log[row + k, j] = np.float64(log_c[k, j])
+        done = _ts_pad_steps(len(times), n, n_baro, double(times_c), data(accel_c), double(accel_t_c),
+                             data(gyro_c), double(gyro_t_c), data(baro_c), double(baro_t_c), data(present_c),
+                             data(x_c), data(P_c), double(memory), double(constants), double(log), row)
     return done, widened(x_c), widened(P_c)
 
 

@@ -139,9 +139,9 @@ class _Target:
         self.emu.write_bytes(address, data)
         return address
 
-    def get(self, address: int, count: int) -> np.ndarray:
-        return np.frombuffer(bytes(self.emu.uc.mem_read(address, count * self.dtype.itemsize)),
-                             dtype=self.dtype).astype(float)
+    def get(self, address: int, count: int, dtype=None) -> np.ndarray:
+        dtype = np.dtype(dtype or self.dtype)
+        return np.frombuffer(bytes(self.emu.uc.mem_read(address, count * dtype.itemsize)), dtype=dtype).astype(float)
 
     def call(self, name: str, words) -> tuple[int, int, int]:
         """(r0, instructions, cycles) of one call."""
@@ -191,20 +191,21 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
                 step_cycles[-1] += n_cyc
             decided = True                          # (a period flown in Python has no measured step)
             continue
-        decided = False
         times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants = inputs
         done_host, x_host, P_host, memory_host = outputs
         n, n_baro = len(x), baro.shape[1]
-        a_x, a_P, a_mem, a_k = target.put(x), target.put(P), target.put(memory), target.put(constants)
+        f8 = "<f8"      # the times, the state memory, the constants and the log are double in both builds
+        a_x, a_P, a_mem, a_k = target.put(x), target.put(P), target.put(memory, f8), target.put(constants, f8)
         width = 2 * n + 2 + n_baro + 3
-        a_log = target.put(np.zeros(width))
+        a_log = target.put(np.zeros(width), f8)
         function = "ts_flight_steps" if kind == "flight" else "ts_pad_steps"
         done = 0
+        decided = decided and done_host == 0       # the next decision ends a period with a measured step
         for k in range(done_host):
             start = target.top
-            args = [target.put(times[k:k + 1]), target.put(accel[k:k + 1]), target.put(accel_t[k:k + 1]),
-                    target.put(gyro[k:k + 1]), target.put(gyro_t[k:k + 1]), target.put(baro[k:k + 1]),
-                    target.put(baro_t[k:k + 1]), target.put(present[k:k + 1], dtype=np.uint8)]
+            args = [target.put(times[k:k + 1], f8), target.put(accel[k:k + 1]), target.put(accel_t[k:k + 1], f8),
+                    target.put(gyro[k:k + 1]), target.put(gyro_t[k:k + 1], f8), target.put(baro[k:k + 1]),
+                    target.put(baro_t[k:k + 1], f8), target.put(present[k:k + 1], dtype=np.uint8)]
             ran, n_insn, n_cyc = target.call(function, (1, n, n_baro, *args, a_x, a_P, a_mem, a_k, a_log, 0))
             target.top = start
             done += ran
@@ -214,7 +215,7 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
             step_kind.append(kind)
         compared[kind] += 1
         x_t, P_t = target.get(a_x, n), target.get(a_P, n * n)
-        mem_t = target.get(a_mem, len(memory))
+        mem_t = target.get(a_mem, len(memory), f8)
         same = (done == done_host and np.array_equal(x_t, x_host) and np.array_equal(P_t, P_host.ravel())
                 and np.array_equal(mem_t, memory_host, equal_nan=True))
         differing[kind] += 0 if same else 1

@@ -1,14 +1,18 @@
 /* The default estimator's flight and pad steps: see ts_estimator.h. The arithmetic and its order are
- * estimator/flight.py's (the Python reference), so both give the same bits. */
+ * estimator/flight.py's (the Python reference), so the double build gives the same bits.
+ *
+ * Values are computed in ts_real; V(a) reads a value from the double bookkeeping into it, D(v) stores
+ * one back (exactly: a float is a double). Times stay double throughout. */
 #include "ts_estimator.h"
 #include "ts_kalman.h"
 
 #include <string.h>
 
-#define M_AT(A, cols, i, j) ((A)[(i) * (cols) + (j)])
+#define V(a) ((ts_real)(a))
+#define D(v) ((double)(v))
 
 /* One IMU sample's checks (FlightEstimator._valid): 1 if good; *repeats is the stuck count after it. */
-static int imu_sample_ok(const ts_real *v, const ts_real *last, ts_real t, ts_real last_t, ts_real full_scale,
+static int imu_sample_ok(const ts_real *v, const double *last, double t, double last_t, ts_real full_scale,
                          int moving, long stuck_samples, long *repeats)
 {
     if (t <= last_t)
@@ -21,13 +25,13 @@ static int imu_sample_ok(const ts_real *v, const ts_real *last, ts_real t, ts_re
     }
     if (worst >= R(0.999) * full_scale)
         return 0;
-    int same = moving && v[0] == last[0] && v[1] == last[1] && v[2] == last[2];
+    int same = moving && v[0] == V(last[0]) && v[1] == V(last[1]) && v[2] == V(last[2]);
     *repeats = same ? *repeats + 1 : 0;
     return *repeats < stuck_samples;
 }
 
 /* One barometer sample's checks (pressure, temperature). */
-static int baro_sample_ok(ts_real p, ts_real temp, ts_real last_p, ts_real last_temp, ts_real t, ts_real last_t,
+static int baro_sample_ok(ts_real p, ts_real temp, ts_real last_p, ts_real last_temp, double t, double last_t,
                           ts_real p_min, ts_real p_max, int moving, long stuck_samples, long *repeats)
 {
     if (t <= last_t || !(isfinite(p) && isfinite(temp)) || !(p_min < p && p < p_max))
@@ -53,22 +57,35 @@ ts_real ts_pressure_at(ts_real h, ts_real p0, ts_real t0_k, ts_real lapse, ts_re
 #define BARO_T(k, j) baro_t[(k) * n_baro + (j)]
 #define PRESENT(k, j) present[(k) * n_baro + (j)]
 
-long ts_flight_steps(long n_steps, long n, long n_baro, const ts_real *times, const ts_real *accel,
-                     const ts_real *accel_t, const ts_real *gyro, const ts_real *gyro_t, const ts_real *baro,
-                     const ts_real *baro_t, const unsigned char *present, ts_real *x_io, ts_real *P_io,
-                     ts_real *memory, const ts_real *constants, ts_real *log, long row)
+long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
+                     const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
+                     const double *baro_t, const unsigned char *present, ts_real *x_io, ts_real *P_io,
+                     double *memory, const double *constants, double *log, long row)
 {
     if (n > TS_MAX_STATES || n_baro > TS_MAX_BARO)
         return 0;
-    const ts_real *k_ = constants;
+    const double *k_ = constants;
     const long m = n * n;
-    const ts_real *Ad_boost = constants + TS_N_CONSTANTS, *GQG_boost = Ad_boost + m;
-    const ts_real *Ad_coast = GQG_boost + m, *GQG_coast = Ad_coast + m, *c_accel = GQG_coast + m;
+    /* the constants in the build's precision (the matrices at most TS_MAX_STATES^2 each) */
+    ts_real Ad_boost[TS_MAX_STATES * TS_MAX_STATES], GQG_boost[TS_MAX_STATES * TS_MAX_STATES];
+    ts_real Ad_coast[TS_MAX_STATES * TS_MAX_STATES], GQG_coast[TS_MAX_STATES * TS_MAX_STATES];
+    ts_real c_accel[TS_MAX_STATES];
+    const double *mats = constants + TS_N_CONSTANTS;
+    for (long i = 0; i < m; i++) {
+        Ad_boost[i] = V(mats[i]), GQG_boost[i] = V(mats[m + i]);
+        Ad_coast[i] = V(mats[2 * m + i]), GQG_coast[i] = V(mats[3 * m + i]);
+    }
+    for (long i = 0; i < n; i++)
+        c_accel[i] = V(mats[4 * m + i]);
+    const ts_real dt = V(k_[TS_K_DT]), g0 = V(k_[TS_K_G0]), gate = V(k_[TS_K_GATE_NIS]);
+    const ts_real t0_k = V(k_[TS_K_T0_K]), lapse = V(k_[TS_K_LAPSE]), r_air = V(k_[TS_K_R_AIR]);
+    const ts_real pad_elevation = V(k_[TS_K_PAD_ELEVATION_M]), earth_radius = V(k_[TS_K_EARTH_RADIUS_M]);
+    const ts_real offset_limit = V(k_[TS_K_OFFSET_LIMIT]), stuck_min_speed = V(k_[TS_K_STUCK_MIN_SPEED]);
     const long accel_stuck = (long)k_[TS_K_ACCEL_STUCK_SAMPLES], gyro_stuck = (long)k_[TS_K_GYRO_STUCK_SAMPLES];
     const long baro_stuck = (long)k_[TS_K_BARO_STUCK_SAMPLES], offset_index = (long)k_[TS_K_OFFSET_INDEX];
     const long burnout_samples = (long)k_[TS_K_BURNOUT_SAMPLES];
-    ts_real *q = memory, *sc = memory + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
-    ts_real *baro_state = gyro_last + 3, *gyro_bias = baro_state + n_baro * TS_N_BARO;
+    double *q = memory, *sc = memory + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
+    double *baro_state = gyro_last + 3, *gyro_bias = baro_state + n_baro * TS_N_BARO;
     const long width = TS_LOG_WIDTH(n, n_baro), c_time = 2 * n + 2 + n_baro;
 
     /* the committed estimate (x, P) and the step's (x_u, P_u): the buffers swap on commit */
@@ -81,34 +98,34 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const ts_real *times, co
     memcpy(P, P_io, (size_t)m * sizeof(ts_real));
     long done = 0;
     for (long k = 0; k < n_steps; k++) {
-        const ts_real t = times[k];
+        const double t = times[k];
         const ts_real *a = accel + 3 * k, *w = gyro + 3 * k;
         /* 1. checks, on the estimate before this step */
-        const int moving = TS_FABS(x[1]) > k_[TS_K_STUCK_MIN_SPEED];
+        const int moving = TS_FABS(x[1]) > stuck_min_speed;
         long rep_a = (long)sc[TS_ACC_REPEATS], rep_g = (long)sc[TS_GYRO_REPEATS];
-        int ok_a = imu_sample_ok(a, accel_last, accel_t[k], sc[TS_ACC_LAST_T], k_[TS_K_ACCEL_RANGE], moving,
+        int ok_a = imu_sample_ok(a, accel_last, accel_t[k], sc[TS_ACC_LAST_T], V(k_[TS_K_ACCEL_RANGE]), moving,
                                  accel_stuck, &rep_a);
-        int ok_g = imu_sample_ok(w, gyro_last, gyro_t[k], sc[TS_GYRO_LAST_T], k_[TS_K_GYRO_RANGE], moving,
+        int ok_g = imu_sample_ok(w, gyro_last, gyro_t[k], sc[TS_GYRO_LAST_T], V(k_[TS_K_GYRO_RANGE]), moving,
                                  gyro_stuck, &rep_g);
         if (!(ok_a && ok_g))
             break;
         int ok_b = 1;
         for (long j = 0; j < n_baro; j++) {
-            baro_repeats[j] = (long)M_AT(baro_state, TS_N_BARO, j, TS_BARO_REPEATS);
+            const double *b = baro_state + j * TS_N_BARO;
+            baro_repeats[j] = (long)b[TS_BARO_REPEATS];
             if (PRESENT(k, j)) {
-                int ok = baro_sample_ok(BARO_P(k, j), BARO_TEMP(k, j), M_AT(baro_state, TS_N_BARO, j, TS_BARO_LAST_P),
-                                        M_AT(baro_state, TS_N_BARO, j, TS_BARO_LAST_T_K), BARO_T(k, j),
-                                        M_AT(baro_state, TS_N_BARO, j, TS_BARO_LAST_T), k_[TS_K_P_MIN],
-                                        k_[TS_K_P_MAX], moving, baro_stuck, &baro_repeats[j]);
+                int ok = baro_sample_ok(BARO_P(k, j), BARO_TEMP(k, j), V(b[TS_BARO_LAST_P]), V(b[TS_BARO_LAST_T_K]),
+                                        BARO_T(k, j), b[TS_BARO_LAST_T], V(k_[TS_K_P_MIN]), V(k_[TS_K_P_MAX]),
+                                        moving, baro_stuck, &baro_repeats[j]);
                 ok_b = ok_b && ok;
             }
         }
         if (!ok_b)
             break;
         /* 2. attitude */
-        const ts_real wx = w[0] - gyro_bias[0], wy = w[1] - gyro_bias[1], wz = w[2] - gyro_bias[2];
-        ts_real qw = q[0], qx = q[1], qy = q[2], qz = q[3];
-        const ts_real h = R(0.5) * k_[TS_K_DT];
+        const ts_real wx = w[0] - V(gyro_bias[0]), wy = w[1] - V(gyro_bias[1]), wz = w[2] - V(gyro_bias[2]);
+        ts_real qw = V(q[0]), qx = V(q[1]), qy = V(q[2]), qz = V(q[3]);
+        const ts_real h = R(0.5) * dt;
         const ts_real nw = qw + h * (-qx * wx - qy * wy - qz * wz);
         const ts_real nx = qx + h * (qw * wx + qy * wz - qz * wy);
         const ts_real ny = qy + h * (qw * wy - qx * wz + qz * wx);
@@ -117,7 +134,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const ts_real *times, co
         qw = nw * inv, qx = nx * inv, qy = ny * inv, qz = nz * inv;
         /* 3. time update */
         const int accel_fresh = t - sc[TS_LAST_ACCEL_S] <= k_[TS_K_ACCEL_STALE_S];
-        const int boost = sc[TS_PHASE] == TS_BOOST;
+        const int boost = sc[TS_PHASE] == D(TS_BOOST);
         if (boost)
             ts_predict_into(n, x, P, Ad_boost, GQG_boost, x_u, P_u, AP);
         else
@@ -129,38 +146,38 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const ts_real *times, co
         const ts_real r22 = qw * qw - qx * qx - qy * qy + qz * qz;
         const ts_real f_up = -(r20 * f0 + r21 * f1 + r22 * f2);
         const ts_real predicted = ts_dot(n, c_accel, x_u);
-        const ts_real r_accel = boost ? k_[TS_K_R_ACCEL_BOOST] : k_[TS_K_R_ACCEL_COAST];
+        const ts_real r_accel = boost ? V(k_[TS_K_R_ACCEL_BOOST]) : V(k_[TS_K_R_ACCEL_COAST]);
         ts_real s = ts_innovation_variance(n, P_u, c_accel, r_accel, Pc);
-        ts_real nu = f_up - k_[TS_K_G0] - predicted;
+        ts_real nu = f_up - g0 - predicted;
         ts_real nis = nu * nu / s;
-        if (nis > k_[TS_K_GATE_NIS])
+        if (nis > gate)
             break;
-        const ts_real ratio_accel = TS_SQRT(nis / k_[TS_K_GATE_NIS]);
+        const ts_real ratio_accel = TS_SQRT(nis / gate);
         ts_update_in_place(n, x_u, P_u, nu, s, Pc);
         /* 4b. the barometers, in order */
-        ts_real ratio_height = sc[TS_RATIO_HEIGHT];
+        ts_real ratio_height = V(sc[TS_RATIO_HEIGHT]);
         int rejected = 0;
         for (long j = 0; j < n_baro; j++) {
-            const ts_real p0 = M_AT(baro_state, TS_N_BARO, j, TS_BARO_P0);
-            if (!PRESENT(k, j) || isnan(p0))
+            const double p0_stored = baro_state[j * TS_N_BARO + TS_BARO_P0];
+            if (!PRESENT(k, j) || isnan(p0_stored))
                 continue;                          /* no sample, or never calibrated */
-            const ts_real t_est = ts_max(k_[TS_K_T0_K] - k_[TS_K_LAPSE] * x_u[0], R(150.0));
-            ts_real r_p = boost ? k_[TS_K_BARO_R_BOOST] : k_[TS_K_BARO_R_COAST];
+            const ts_real t_est = ts_max(t0_k - lapse * x_u[0], R(150.0));
+            ts_real r_p = boost ? V(k_[TS_K_BARO_R_BOOST]) : V(k_[TS_K_BARO_R_COAST]);
             if (accel_fresh) {
-                const ts_real speed_of_sound = TS_SQRT(R(1.4) * k_[TS_K_R_AIR] * t_est);
-                if (TS_FABS(x_u[1]) > k_[TS_K_DEWEIGHT_MACH] * speed_of_sound)
-                    r_p = r_p * k_[TS_K_DEWEIGHT_FACTOR];
+                const ts_real speed_of_sound = TS_SQRT(R(1.4) * r_air * t_est);
+                if (TS_FABS(x_u[1]) > V(k_[TS_K_DEWEIGHT_MACH]) * speed_of_sound)
+                    r_p = r_p * V(k_[TS_K_DEWEIGHT_FACTOR]);
             }
-            const ts_real p_hat = ts_pressure_at(x_u[0], p0, k_[TS_K_T0_K], k_[TS_K_LAPSE], k_[TS_K_PAD_ELEVATION_M],
-                                                 k_[TS_K_G0], k_[TS_K_R_AIR], k_[TS_K_EARTH_RADIUS_M], &H[0]);
+            const ts_real p_hat = ts_pressure_at(x_u[0], V(p0_stored), t0_k, lapse, pad_elevation, g0, r_air,
+                                                 earth_radius, &H[0]);
             s = ts_innovation_variance(n, P_u, H, r_p, Pc);
             nu = BARO_P(k, j) - p_hat;
             nis = nu * nu / s;
-            if (nis > k_[TS_K_GATE_NIS]) {
+            if (nis > gate) {
                 rejected = 1;
                 break;
             }
-            ratio_height = TS_SQRT(nis / k_[TS_K_GATE_NIS]);
+            ratio_height = TS_SQRT(nis / gate);
             ts_update_in_place(n, x_u, P_u, nu, s, Pc);
         }
         if (rejected)
@@ -168,62 +185,62 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const ts_real *times, co
         /* 5. the offset constraint */
         if (offset_index >= 0) {
             const ts_real value = x_u[offset_index];
-            if (TS_FABS(value) > k_[TS_K_OFFSET_LIMIT])
-                x_u[offset_index] = x_u[offset_index] * (k_[TS_K_OFFSET_LIMIT] / TS_FABS(value));
+            if (TS_FABS(value) > offset_limit)
+                x_u[offset_index] = x_u[offset_index] * (offset_limit / TS_FABS(value));
         }
         /* commit the step */
         ts_real *swap = x; x = x_u; x_u = swap;
         swap = P; P = P_u; P_u = swap;
-        q[0] = qw, q[1] = qx, q[2] = qy, q[3] = qz;
+        q[0] = D(qw), q[1] = D(qx), q[2] = D(qy), q[3] = D(qz);
         for (int i = 0; i < 3; i++) {
-            accel_last[i] = a[i];
-            gyro_last[i] = w[i];
+            accel_last[i] = D(a[i]);
+            gyro_last[i] = D(w[i]);
         }
         sc[TS_ACC_LAST_T] = accel_t[k];
-        sc[TS_ACC_REPEATS] = (ts_real)rep_a;
+        sc[TS_ACC_REPEATS] = (double)rep_a;
         sc[TS_GYRO_LAST_T] = gyro_t[k];
-        sc[TS_GYRO_REPEATS] = (ts_real)rep_g;
-        sc[TS_GYRO_USED] += R(1.0);
-        sc[TS_ACC_USED] += R(1.0);
+        sc[TS_GYRO_REPEATS] = (double)rep_g;
+        sc[TS_GYRO_USED] += 1.0;
+        sc[TS_ACC_USED] += 1.0;
         sc[TS_ACC_LAST_ACCEPT] = t;
         sc[TS_LAST_ACCEL_S] = accel_t[k];
-        sc[TS_ACCEL_FRESH] = accel_fresh ? R(1.0) : R(0.0);
-        sc[TS_RATIO_ACCEL] = ratio_accel;
-        sc[TS_RATIO_HEIGHT] = ratio_height;
-        ts_real *log_row = log + (row + k) * width;
+        sc[TS_ACCEL_FRESH] = accel_fresh ? 1.0 : 0.0;
+        sc[TS_RATIO_ACCEL] = D(ratio_accel);
+        sc[TS_RATIO_HEIGHT] = D(ratio_height);
+        double *log_row = log + (row + k) * width;
         for (long j = 0; j < n_baro; j++) {
-            ts_real *b = baro_state + j * TS_N_BARO;
-            log_row[2 * n + 2 + j] = R(0.0);
+            double *b = baro_state + j * TS_N_BARO;
+            log_row[2 * n + 2 + j] = 0.0;
             if (PRESENT(k, j)) {
                 b[TS_BARO_LAST_T] = BARO_T(k, j);
-                b[TS_BARO_REPEATS] = (ts_real)baro_repeats[j];
-                b[TS_BARO_LAST_P] = BARO_P(k, j);
-                b[TS_BARO_LAST_T_K] = BARO_TEMP(k, j);
+                b[TS_BARO_REPEATS] = (double)baro_repeats[j];
+                b[TS_BARO_LAST_P] = D(BARO_P(k, j));
+                b[TS_BARO_LAST_T_K] = D(BARO_TEMP(k, j));
                 if (!isnan(b[TS_BARO_P0])) {
-                    b[TS_BARO_USED] += R(1.0);
+                    b[TS_BARO_USED] += 1.0;
                     b[TS_BARO_LAST_ACCEPT] = t;
-                    log_row[2 * n + 2 + j] = R(1.0);
+                    log_row[2 * n + 2 + j] = 1.0;
                 }
             }
         }
         if (boost) {
-            sc[TS_BURNOUT_COUNT] = f0 < R(0.0) ? sc[TS_BURNOUT_COUNT] + R(1.0) : R(0.0);
-            if (sc[TS_BURNOUT_COUNT] >= (ts_real)burnout_samples) {
-                sc[TS_PHASE] = TS_COAST;
+            sc[TS_BURNOUT_COUNT] = f0 < R(0.0) ? sc[TS_BURNOUT_COUNT] + 1.0 : 0.0;
+            if (sc[TS_BURNOUT_COUNT] >= (double)burnout_samples) {
+                sc[TS_PHASE] = D(TS_COAST);
                 sc[TS_BURNOUT_T] = t;
             }
         } else if (isnan(sc[TS_APOGEE_T]) && x[1] < R(0.0)) {
             sc[TS_APOGEE_T] = t;
         }
         for (long i = 0; i < n; i++) {
-            log_row[i] = x[i];
-            log_row[n + i] = P[i * n + i];
+            log_row[i] = D(x[i]);
+            log_row[n + i] = D(P[i * n + i]);
         }
-        log_row[2 * n] = ratio_accel;
-        log_row[2 * n + 1] = ratio_height;
+        log_row[2 * n] = D(ratio_accel);
+        log_row[2 * n + 1] = D(ratio_height);
         log_row[c_time] = t;
-        log_row[c_time + 1] = R(1.0);
-        log_row[c_time + 2] = R(1.0);
+        log_row[c_time + 1] = 1.0;
+        log_row[c_time + 2] = 1.0;
         done = k + 1;
     }
     memcpy(x_io, x, (size_t)n * sizeof(ts_real));
@@ -242,48 +259,51 @@ static int finite_below(const ts_real *v, int count, ts_real full_scale)
     return worst < R(0.999) * full_scale;
 }
 
-/* One sample into its block's sums, in the order the calibration sums them. */
-static void calibration_add(ts_real *counts, ts_real *sums, long keys, long block, long key, const ts_real *v, int count)
+/* One sample into its block's sums (in the build's precision), in the order the calibration sums them. */
+static void calibration_add(double *counts, double *sums, long keys, long block, long key, const ts_real *v, int count)
 {
-    ts_real *s = sums + (block * keys + key) * 3;
-    if (counts[block * keys + key] == R(0.0))
+    double *s = sums + (block * keys + key) * 3;
+    if (counts[block * keys + key] == 0.0)
         for (int i = 0; i < count; i++)
-            s[i] = v[i];
+            s[i] = D(v[i]);
     else
         for (int i = 0; i < count; i++)
-            s[i] = s[i] + v[i];
-    counts[block * keys + key] += R(1.0);
+            s[i] = D(V(s[i]) + v[i]);
+    counts[block * keys + key] += 1.0;
 }
 
 /* The mean of a key's first value over the blocks so far, block by block. */
-static ts_real calibration_mean_first(const ts_real *counts, const ts_real *sums, long keys, long n_blocks, long key)
+static ts_real calibration_mean_first(const double *counts, const double *sums, long keys, long n_blocks, long key)
 {
     ts_real total = R(0.0), count = R(0.0);
     int seen = 0;
     for (long b = 0; b < n_blocks; b++) {
-        if (counts[b * keys + key] == R(0.0))
+        if (counts[b * keys + key] == 0.0)
             continue;
-        total = seen ? total + sums[(b * keys + key) * 3] : sums[(b * keys + key) * 3];
+        total = seen ? total + V(sums[(b * keys + key) * 3]) : V(sums[(b * keys + key) * 3]);
         seen = 1;
-        count += counts[b * keys + key];
+        count += V(counts[b * keys + key]);
     }
     return total / count;
 }
 
-long ts_pad_steps(long n_steps, long n, long n_baro, const ts_real *times, const ts_real *accel,
-                  const ts_real *accel_t, const ts_real *gyro, const ts_real *gyro_t, const ts_real *baro,
-                  const ts_real *baro_t, const unsigned char *present, ts_real *x_io, ts_real *P_io, ts_real *memory,
-                  const ts_real *constants, ts_real *log, long row)
+long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
+                  const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
+                  const double *baro_t, const unsigned char *present, ts_real *x_io, ts_real *P_io, double *memory,
+                  const double *constants, double *log, long row)
 {
     if (n > TS_MAX_STATES || n_baro > TS_MAX_BARO)
         return 0;
-    const ts_real *k_ = constants;
+    const double *k_ = constants;
     const long m = n * n, keys = 2 + n_baro, capacity = (long)k_[TS_PK_CAPACITY];
-    const ts_real *Ad = constants + TS_N_PAD_CONSTANTS, *GQG = Ad + m;
-    const ts_real block_s = k_[TS_PK_DT_BLOCK];
-    ts_real *sc = memory, *accel_last = sc + TS_N_PAD_SCALARS, *gyro_last = accel_last + 3;
-    ts_real *baro_last = gyro_last + 3, *baro_state = baro_last + 2 * n_baro;
-    ts_real *counts = baro_state + TS_N_PAD_BARO * n_baro, *sums = counts + capacity * keys;
+    ts_real Ad[TS_MAX_STATES * TS_MAX_STATES], GQG[TS_MAX_STATES * TS_MAX_STATES];
+    for (long i = 0; i < m; i++)
+        Ad[i] = V(constants[TS_N_PAD_CONSTANTS + i]), GQG[i] = V(constants[TS_N_PAD_CONSTANTS + m + i]);
+    const double block_s = k_[TS_PK_DT_BLOCK];
+    const ts_real gate = V(k_[TS_PK_GATE]), offset_limit = V(k_[TS_PK_OFFSET_LIMIT]);
+    double *sc = memory, *accel_last = sc + TS_N_PAD_SCALARS, *gyro_last = accel_last + 3;
+    double *baro_last = gyro_last + 3, *baro_state = baro_last + 2 * n_baro;
+    double *counts = baro_state + TS_N_PAD_BARO * n_baro, *sums = counts + capacity * keys;
     const long width = TS_LOG_WIDTH(n, n_baro), c_time = 2 * n + 2 + n_baro;
     const long zupt[2] = {(long)k_[TS_PK_V_INDEX], (long)k_[TS_PK_A_INDEX]};
     const long offset_index = (long)k_[TS_PK_OFFSET_INDEX];
@@ -291,45 +311,45 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const ts_real *times, const
     ts_real xa[TS_MAX_STATES], xb[TS_MAX_STATES], Pa[TS_MAX_STATES * TS_MAX_STATES];
     ts_real Pb[TS_MAX_STATES * TS_MAX_STATES], AP[TS_MAX_STATES * TS_MAX_STATES], Pc[TS_MAX_STATES];
     ts_real H[TS_MAX_STATES] = {0}, c_unit[TS_MAX_STATES];
-    ts_real saved_counts[TS_MAX_KEYS], saved_sums[3 * TS_MAX_KEYS];
+    double saved_counts[TS_MAX_KEYS], saved_sums[3 * TS_MAX_KEYS];
     ts_real *x = xa, *x_u = xb, *P = Pa, *P_u = Pb;
     memcpy(x, x_io, (size_t)n * sizeof(ts_real));
     memcpy(P, P_io, (size_t)m * sizeof(ts_real));
     long done = 0;
     for (long step = 0; step < n_steps; step++) {
-        const ts_real t = times[step];
+        const double t = times[step];
         const ts_real *a = accel + 3 * step, *w = gyro + 3 * step;
         /* 1. checks */
-        if (accel_t[step] <= sc[TS_PAD_ACC_LAST_T] || !finite_below(a, 3, k_[TS_PK_ACCEL_RANGE]))
+        if (accel_t[step] <= sc[TS_PAD_ACC_LAST_T] || !finite_below(a, 3, V(k_[TS_PK_ACCEL_RANGE])))
             break;
-        if (gyro_t[step] <= sc[TS_PAD_GYRO_LAST_T] || !finite_below(w, 3, k_[TS_PK_GYRO_RANGE]))
+        if (gyro_t[step] <= sc[TS_PAD_GYRO_LAST_T] || !finite_below(w, 3, V(k_[TS_PK_GYRO_RANGE])))
             break;
         int ok = 1;
         for (long j = 0; j < n_baro; j++) {
             if (PRESENT(step, j)) {
                 const ts_real p = BARO_P(step, j), temp = BARO_TEMP(step, j);
-                if (BARO_T(step, j) <= M_AT(baro_state, TS_N_PAD_BARO, j, TS_PB_LAST_T)
-                    || !(isfinite(p) && isfinite(temp)) || !(k_[TS_PK_P_MIN] < p && p < k_[TS_PK_P_MAX]))
+                if (BARO_T(step, j) <= baro_state[j * TS_N_PAD_BARO + TS_PB_LAST_T]
+                    || !(isfinite(p) && isfinite(temp)) || !(V(k_[TS_PK_P_MIN]) < p && p < V(k_[TS_PK_P_MAX])))
                     ok = 0;
             }
         }
         if (!ok)
             break;
         /* 2. lift-off (the reference loop detects it), then the calibration block of this step */
-        const ts_real count = a[0] > k_[TS_PK_LAUNCH_ACCEL] ? sc[TS_PAD_LAUNCH_COUNT] + R(1.0) : R(0.0);
+        const double count = a[0] > V(k_[TS_PK_LAUNCH_ACCEL]) ? sc[TS_PAD_LAUNCH_COUNT] + 1.0 : 0.0;
         if (count >= k_[TS_PK_LAUNCH_SAMPLES])
             break;
-        ts_real block_start = sc[TS_PAD_BLOCK_START];
+        double block_start = sc[TS_PAD_BLOCK_START];
         long n_blocks = (long)sc[TS_PAD_N_BLOCKS];
         if (isnan(block_start) || t >= block_start + block_s) {
             if (n_blocks >= capacity)
                 break;
-            block_start = isnan(block_start) ? t : block_start + block_s * TS_FLOOR((t - block_start) / block_s);
+            block_start = isnan(block_start) ? t : block_start + block_s * floor((t - block_start) / block_s);
             n_blocks += 1;
         }
         const long block = n_blocks - 1;
-        memcpy(saved_counts, counts + block * keys, (size_t)keys * sizeof(ts_real));
-        memcpy(saved_sums, sums + block * keys * 3, (size_t)(3 * keys) * sizeof(ts_real));
+        memcpy(saved_counts, counts + block * keys, (size_t)keys * sizeof(double));
+        memcpy(saved_sums, sums + block * keys * 3, (size_t)(3 * keys) * sizeof(double));
         calibration_add(counts, sums, keys, block, 0, a, 3);
         calibration_add(counts, sums, keys, block, 1, w, 3);
         for (long j = 0; j < n_baro; j++)
@@ -344,36 +364,37 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const ts_real *times, const
                 c_unit[i] = R(0.0);
             c_unit[zupt[z]] = R(1.0);
             const ts_real z_hat = ts_dot(n, c_unit, x_u);
-            const ts_real s = ts_innovation_variance(n, P_u, c_unit, k_[TS_PK_ZUPT_R], Pc);
+            const ts_real s = ts_innovation_variance(n, P_u, c_unit, V(k_[TS_PK_ZUPT_R]), Pc);
             ts_update_in_place(n, x_u, P_u, R(0.0) - z_hat, s, Pc);
         }
         /* 5. the barometers, in order */
-        ts_real ratio_height = sc[TS_PAD_RATIO_HEIGHT];
+        ts_real ratio_height = V(sc[TS_PAD_RATIO_HEIGHT]);
         int rejected = 0;
         for (long j = 0; j < n_baro; j++) {
             if (!PRESENT(step, j))
                 continue;
             const ts_real p0 = calibration_mean_first(counts, sums, keys, n_blocks, 2 + j);
-            const ts_real p_hat = ts_pressure_at(x_u[0], p0, k_[TS_PK_T0], k_[TS_PK_LAPSE], k_[TS_PK_PAD_ELEVATION],
-                                                 k_[TS_PK_G0], k_[TS_PK_R_AIR], k_[TS_PK_EARTH_R], &H[0]);
-            const ts_real s = ts_innovation_variance(n, P_u, H, k_[TS_PK_BARO_R], Pc);
+            const ts_real p_hat = ts_pressure_at(x_u[0], p0, V(k_[TS_PK_T0]), V(k_[TS_PK_LAPSE]),
+                                                 V(k_[TS_PK_PAD_ELEVATION]), V(k_[TS_PK_G0]), V(k_[TS_PK_R_AIR]),
+                                                 V(k_[TS_PK_EARTH_R]), &H[0]);
+            const ts_real s = ts_innovation_variance(n, P_u, H, V(k_[TS_PK_BARO_R]), Pc);
             const ts_real nu = BARO_P(step, j) - p_hat;
             const ts_real nis = nu * nu / s;
-            if (nis > k_[TS_PK_GATE]) {
+            if (nis > gate) {
                 rejected = 1;
                 break;
             }
-            ratio_height = TS_SQRT(nis / k_[TS_PK_GATE]);
+            ratio_height = TS_SQRT(nis / gate);
             ts_update_in_place(n, x_u, P_u, nu, s, Pc);
         }
         if (rejected) {
-            memcpy(counts + block * keys, saved_counts, (size_t)keys * sizeof(ts_real));
-            memcpy(sums + block * keys * 3, saved_sums, (size_t)(3 * keys) * sizeof(ts_real));
+            memcpy(counts + block * keys, saved_counts, (size_t)keys * sizeof(double));
+            memcpy(sums + block * keys * 3, saved_sums, (size_t)(3 * keys) * sizeof(double));
             break;
         }
         /* 6. the offset constraint */
-        if (offset_index >= 0 && TS_FABS(x_u[offset_index]) > k_[TS_PK_OFFSET_LIMIT])
-            x_u[offset_index] = x_u[offset_index] * (k_[TS_PK_OFFSET_LIMIT] / TS_FABS(x_u[offset_index]));
+        if (offset_index >= 0 && TS_FABS(x_u[offset_index]) > offset_limit)
+            x_u[offset_index] = x_u[offset_index] * (offset_limit / TS_FABS(x_u[offset_index]));
         /* commit */
         ts_real *swap = x; x = x_u; x_u = swap;
         swap = P; P = P_u; P_u = swap;
@@ -381,30 +402,30 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const ts_real *times, const
         sc[TS_PAD_GYRO_LAST_T] = gyro_t[step];
         sc[TS_PAD_LAUNCH_COUNT] = count;
         sc[TS_PAD_BLOCK_START] = block_start;
-        sc[TS_PAD_N_BLOCKS] = (ts_real)n_blocks;
-        sc[TS_PAD_RATIO_HEIGHT] = ratio_height;
+        sc[TS_PAD_N_BLOCKS] = (double)n_blocks;
+        sc[TS_PAD_RATIO_HEIGHT] = D(ratio_height);
         for (int i = 0; i < 3; i++) {
-            accel_last[i] = a[i];
-            gyro_last[i] = w[i];
+            accel_last[i] = D(a[i]);
+            gyro_last[i] = D(w[i]);
         }
-        ts_real *log_row = log + (row + step) * width;
+        double *log_row = log + (row + step) * width;
         for (long j = 0; j < n_baro; j++) {
-            log_row[2 * n + 2 + j] = R(0.0);
+            log_row[2 * n + 2 + j] = 0.0;
             if (PRESENT(step, j)) {
-                ts_real *b = baro_state + j * TS_N_PAD_BARO;
+                double *b = baro_state + j * TS_N_PAD_BARO;
                 b[TS_PB_LAST_T] = BARO_T(step, j);
-                b[TS_PB_USED] += R(1.0);
+                b[TS_PB_USED] += 1.0;
                 b[TS_PB_LAST_ACCEPT] = t;
-                baro_last[2 * j] = BARO_P(step, j);
-                baro_last[2 * j + 1] = BARO_TEMP(step, j);
-                log_row[2 * n + 2 + j] = R(1.0);
+                baro_last[2 * j] = D(BARO_P(step, j));
+                baro_last[2 * j + 1] = D(BARO_TEMP(step, j));
+                log_row[2 * n + 2 + j] = 1.0;
             }
         }
         for (long i = 0; i < n; i++) {
-            log_row[i] = x[i];
-            log_row[n + i] = P[i * n + i];
+            log_row[i] = D(x[i]);
+            log_row[n + i] = D(P[i * n + i]);
         }
-        log_row[2 * n + 1] = ratio_height;
+        log_row[2 * n + 1] = D(ratio_height);
         log_row[c_time] = t;
         done = step + 1;
     }

@@ -22,9 +22,12 @@
  * velocity and acceleration pseudo-measurements, the barometers against the calibration's mean so far,
  * the offset constraint.
  *
- * Arrays are row-major doubles; `present` is one byte per (step, barometer). The index lists below
- * are the state's layout: estimator/flight_layout.py reads the same numbers from this library
- * (ts_layout) and refuses to run on a mismatch. */
+ * Types: the estimate (x, P) and the samples' values (accel, gyro, baro) are ts_real, the build's
+ * precision. The bookkeeping is double in every build: the times (exact, as a chip's integer ticks
+ * would be), the flight and pad state (`memory`: a float build's values sit in it exactly, and are
+ * computed in float), the constants and the log. Arrays are row-major; `present` is one byte per
+ * (step, barometer). The index lists below are the state's layout: estimator/flight_layout.py reads
+ * the same numbers from this header and the library's ts_layout, and refuses to run on a mismatch. */
 #ifndef TS_ESTIMATOR_H
 #define TS_ESTIMATOR_H
 
@@ -68,14 +71,14 @@ enum ts_pad_constant { TS_PK_DT_BLOCK, TS_PK_LAUNCH_ACCEL, TS_PK_LAUNCH_SAMPLES,
  * ratios, a used flag per barometer, the step's time, the accelerometer's and the gyro's used flags */
 #define TS_LOG_WIDTH(n, n_baro) (2 * (n) + 2 + (n_baro) + 3)
 
-long ts_flight_steps(long n_steps, long n, long n_baro, const ts_real *times, const ts_real *accel,
-                     const ts_real *accel_t, const ts_real *gyro, const ts_real *gyro_t, const ts_real *baro,
-                     const ts_real *baro_t, const unsigned char *present, ts_real *x, ts_real *P, ts_real *memory,
-                     const ts_real *constants, ts_real *log, long row);
-long ts_pad_steps(long n_steps, long n, long n_baro, const ts_real *times, const ts_real *accel,
-                  const ts_real *accel_t, const ts_real *gyro, const ts_real *gyro_t, const ts_real *baro,
-                  const ts_real *baro_t, const unsigned char *present, ts_real *x, ts_real *P, ts_real *memory,
-                  const ts_real *constants, ts_real *log, long row);
+long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
+                     const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
+                     const double *baro_t, const unsigned char *present, ts_real *x, ts_real *P, double *memory,
+                     const double *constants, double *log, long row);
+long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
+                  const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
+                  const double *baro_t, const unsigned char *present, ts_real *x, ts_real *P, double *memory,
+                  const double *constants, double *log, long row);
 
 /* the barometric formula at the estimated height h above the pad: the pressure, and dp/dh into *dp_dh */
 ts_real ts_pressure_at(ts_real h, ts_real p0, ts_real t0_k, ts_real lapse, ts_real pad_elevation_m, ts_real g0,
