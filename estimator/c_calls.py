@@ -6,8 +6,8 @@ every process, and a call costs what a compiled call costs. Arrays travel as poi
 
 The library computes in the precision it was built in (TELLSIM_FLIGHT_REAL, estimator.c_library):
 double, the default, takes the callers' float64 arrays as they are; the float build (IEEE single,
-as the Cortex-M4F's FPU) gets float32 copies of the estimate and the samples, and its results are
-widened back. Its bookkeeping (times, the flight and pad state, the log) is double in both builds,
+as the Cortex-M4F's FPU) gets float32 copies of the estimate, the samples and the constants, and its
+results are widened back. Its bookkeeping (times, the flight and pad state, the log) is double in both builds,
 the times exact as a chip's integer ticks, its values floats held exactly: a flight computer whose
 every step is the C's carries its estimate in single precision from one call to the next.
 """
@@ -89,21 +89,21 @@ def widened(array):
 
 @njit(cache=True, inline="always")
 def _steps(function, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
-    """The estimate and the samples' values in the build's precision; the times, the state memory,
-    the constants and the log are double in every build (estimator/c/ts_estimator.h)."""
+    """The estimate, the samples' values and the constants in the build's precision; the times, the
+    state memory and the log are double in every build (estimator/c/ts_estimator.h)."""
     x_c, P_c = real_copy(x), real_copy(P)
-    accel_c, gyro_c, baro_c = real(accel), real(gyro), real(baro)
+    accel_c, gyro_c, baro_c, constants_c = real(accel), real(gyro), real(baro), real(constants)
     times_c, accel_t_c, gyro_t_c = np.ascontiguousarray(times), np.ascontiguousarray(accel_t), np.ascontiguousarray(gyro_t)
     baro_t_c, present_c = np.ascontiguousarray(baro_t), np.ascontiguousarray(present)
     n, n_baro = len(x), baro.shape[1]
     if function == 0:
         done = _ts_flight_steps(len(times), n, n_baro, double(times_c), data(accel_c), double(accel_t_c),
                                 data(gyro_c), double(gyro_t_c), data(baro_c), double(baro_t_c), data(present_c),
-                                data(x_c), data(P_c), double(memory), double(constants), double(log), row)
+                                data(x_c), data(P_c), double(memory), data(constants_c), double(log), row)
     else:
         done = _ts_pad_steps(len(times), n, n_baro, double(times_c), data(accel_c), double(accel_t_c),
                              data(gyro_c), double(gyro_t_c), data(baro_c), double(baro_t_c), data(present_c),
-                             data(x_c), data(P_c), double(memory), double(constants), double(log), row)
+                             data(x_c), data(P_c), double(memory), data(constants_c), double(log), row)
     return done, widened(x_c), widened(P_c)
 
 

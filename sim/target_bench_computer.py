@@ -194,8 +194,8 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
         times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants = inputs
         done_host, x_host, P_host, memory_host = outputs
         n, n_baro = len(x), baro.shape[1]
-        f8 = "<f8"      # the times, the state memory, the constants and the log are double in both builds
-        a_x, a_P, a_mem, a_k = target.put(x), target.put(P), target.put(memory, f8), target.put(constants, f8)
+        f8 = "<f8"      # the times, the state memory and the log are double in both builds
+        a_x, a_P, a_mem, a_k = target.put(x), target.put(P), target.put(memory, f8), target.put(constants)
         width = 2 * n + 2 + n_baro + 3
         a_log = target.put(np.zeros(width), f8)
         function = "ts_flight_steps" if kind == "flight" else "ts_pad_steps"

@@ -60,23 +60,14 @@ ts_real ts_pressure_at(ts_real h, ts_real p0, ts_real t0_k, ts_real lapse, ts_re
 long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
                      const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
                      const double *baro_t, const unsigned char *present, ts_real *x_io, ts_real *P_io,
-                     double *memory, const double *constants, double *log, long row)
+                     double *memory, const ts_real *constants, double *log, long row)
 {
     if (n > TS_MAX_STATES || n_baro > TS_MAX_BARO)
         return 0;
-    const double *k_ = constants;
+    const ts_real *k_ = constants;
     const long m = n * n;
-    /* the constants in the build's precision (the matrices at most TS_MAX_STATES^2 each) */
-    ts_real Ad_boost[TS_MAX_STATES * TS_MAX_STATES], GQG_boost[TS_MAX_STATES * TS_MAX_STATES];
-    ts_real Ad_coast[TS_MAX_STATES * TS_MAX_STATES], GQG_coast[TS_MAX_STATES * TS_MAX_STATES];
-    ts_real c_accel[TS_MAX_STATES];
-    const double *mats = constants + TS_N_CONSTANTS;
-    for (long i = 0; i < m; i++) {
-        Ad_boost[i] = V(mats[i]), GQG_boost[i] = V(mats[m + i]);
-        Ad_coast[i] = V(mats[2 * m + i]), GQG_coast[i] = V(mats[3 * m + i]);
-    }
-    for (long i = 0; i < n; i++)
-        c_accel[i] = V(mats[4 * m + i]);
+    const ts_real *Ad_boost = constants + TS_N_CONSTANTS, *GQG_boost = Ad_boost + m;
+    const ts_real *Ad_coast = GQG_boost + m, *GQG_coast = Ad_coast + m, *c_accel = GQG_coast + m;
     const ts_real dt = V(k_[TS_K_DT]), g0 = V(k_[TS_K_G0]), gate = V(k_[TS_K_GATE_NIS]);
     const ts_real t0_k = V(k_[TS_K_T0_K]), lapse = V(k_[TS_K_LAPSE]), r_air = V(k_[TS_K_R_AIR]);
     const ts_real pad_elevation = V(k_[TS_K_PAD_ELEVATION_M]), earth_radius = V(k_[TS_K_EARTH_RADIUS_M]);
@@ -133,7 +124,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         const ts_real inv = R(1.0) / TS_SQRT(nw * nw + nx * nx + ny * ny + nz * nz);
         qw = nw * inv, qx = nx * inv, qy = ny * inv, qz = nz * inv;
         /* 3. time update */
-        const int accel_fresh = t - sc[TS_LAST_ACCEL_S] <= k_[TS_K_ACCEL_STALE_S];
+        const int accel_fresh = t - sc[TS_LAST_ACCEL_S] <= D(k_[TS_K_ACCEL_STALE_S]);
         const int boost = sc[TS_PHASE] == D(TS_BOOST);
         if (boost)
             ts_predict_into(n, x, P, Ad_boost, GQG_boost, x_u, P_u, AP);
@@ -290,16 +281,14 @@ static ts_real calibration_mean_first(const double *counts, const double *sums, 
 long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
                   const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
                   const double *baro_t, const unsigned char *present, ts_real *x_io, ts_real *P_io, double *memory,
-                  const double *constants, double *log, long row)
+                  const ts_real *constants, double *log, long row)
 {
     if (n > TS_MAX_STATES || n_baro > TS_MAX_BARO)
         return 0;
-    const double *k_ = constants;
+    const ts_real *k_ = constants;
     const long m = n * n, keys = 2 + n_baro, capacity = (long)k_[TS_PK_CAPACITY];
-    ts_real Ad[TS_MAX_STATES * TS_MAX_STATES], GQG[TS_MAX_STATES * TS_MAX_STATES];
-    for (long i = 0; i < m; i++)
-        Ad[i] = V(constants[TS_N_PAD_CONSTANTS + i]), GQG[i] = V(constants[TS_N_PAD_CONSTANTS + m + i]);
-    const double block_s = k_[TS_PK_DT_BLOCK];
+    const ts_real *Ad = constants + TS_N_PAD_CONSTANTS, *GQG = Ad + m;
+    const double block_s = D(k_[TS_PK_DT_BLOCK]);
     const ts_real gate = V(k_[TS_PK_GATE]), offset_limit = V(k_[TS_PK_OFFSET_LIMIT]);
     double *sc = memory, *accel_last = sc + TS_N_PAD_SCALARS, *gyro_last = accel_last + 3;
     double *baro_last = gyro_last + 3, *baro_state = baro_last + 2 * n_baro;
@@ -337,7 +326,7 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
             break;
         /* 2. lift-off (the reference loop detects it), then the calibration block of this step */
         const double count = a[0] > V(k_[TS_PK_LAUNCH_ACCEL]) ? sc[TS_PAD_LAUNCH_COUNT] + 1.0 : 0.0;
-        if (count >= k_[TS_PK_LAUNCH_SAMPLES])
+        if (count >= D(k_[TS_PK_LAUNCH_SAMPLES]))
             break;
         double block_start = sc[TS_PAD_BLOCK_START];
         long n_blocks = (long)sc[TS_PAD_N_BLOCKS];

@@ -23,9 +23,9 @@
  * the offset constraint.
  *
  * Types: the estimate (x, P) and the samples' values (accel, gyro, baro) are ts_real, the build's
- * precision. The bookkeeping is double in every build: the times (exact, as a chip's integer ticks
- * would be), the flight and pad state (`memory`: a float build's values sit in it exactly, and are
- * computed in float), the constants and the log. Arrays are row-major; `present` is one byte per
+ * precision, and so are the constants. The bookkeeping is double in every build: the times (exact,
+ * as a chip's integer ticks would be), the flight and pad state (`memory`: a float build's values
+ * sit in it exactly, and are computed in float) and the log. Arrays are row-major; `present` is one byte per
  * (step, barometer). The index lists below are the state's layout: estimator/flight_layout.py reads
  * the same numbers from this header and the library's ts_layout, and refuses to run on a mismatch. */
 #ifndef TS_ESTIMATOR_H
@@ -74,11 +74,11 @@ enum ts_pad_constant { TS_PK_DT_BLOCK, TS_PK_LAUNCH_ACCEL, TS_PK_LAUNCH_SAMPLES,
 long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
                      const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
                      const double *baro_t, const unsigned char *present, ts_real *x, ts_real *P, double *memory,
-                     const double *constants, double *log, long row);
+                     const ts_real *constants, double *log, long row);
 long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
                   const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
                   const double *baro_t, const unsigned char *present, ts_real *x, ts_real *P, double *memory,
-                  const double *constants, double *log, long row);
+                  const ts_real *constants, double *log, long row);
 
 /* the barometric formula at the estimated height h above the pad: the pressure, and dp/dh into *dp_dh */
 ts_real ts_pressure_at(ts_real h, ts_real p0, ts_real t0_k, ts_real lapse, ts_real pad_elevation_m, ts_real g0,
