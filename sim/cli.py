@@ -227,6 +227,8 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--fail-drogue", action="store_true",
                      help="the drogue fires but does not open (a recovery fault): the flight is not recovered")
     fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    fly.add_argument("--csv-digits", type=int, choices=range(6, 18), default=9, metavar="N",
+                     help="significant digits of every CSV number (6-17, default 9; 17 writes every bit)")
 
     fit = sub.add_parser("fit-noise", help="fit per-phase AR noise models from a real flight log")
     fit.add_argument("log_dir", type=Path,
@@ -902,6 +904,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         if args.command == "fly":
+            from sim import results
+
+            results.CSV_DIGITS = args.csv_digits
             return _fly(args)
         if args.command == "build":
             return _build(args)

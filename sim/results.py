@@ -95,11 +95,15 @@ def _finite_or_null(value):
     return value
 
 
+CSV_DIGITS = 9          # significant digits of the CSVs (`fly --csv-digits`; 17 reads back every bit)
+
+
 def write_columns_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
-    """CSV with a header of column names (units in the names) and one row per sample."""
+    """CSV with a header of column names (units in the names) and one row per sample, each number
+    with CSV_DIGITS significant digits."""
     names = list(columns)
     table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
+    np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt=f"%.{CSV_DIGITS}g")
 
 
 def read_columns_csv(path: Path) -> dict[str, np.ndarray]:
