@@ -27,22 +27,22 @@ from estimator import barometric
 AIMS = ("official", "geometric")
 
 
-def geometric_target_m(target_m: float, aim: str, p0_pa: float, t0_k: float, lapse_k_per_m: float,
-                       pad_elevation_m: float) -> float:
+def geometric_target_m(
+    target_m: float, aim: str, p0_pa: float, t0_k: float, lapse_k_per_m: float, pad_elevation_m: float
+) -> float:
     """h* above (module docstring) for the flight computer's pad calibration and atmosphere model."""
     if aim == "geometric":
         return target_m
     if aim != "official":
         raise ValueError(f"aim must be one of {', '.join(AIMS)}; got {aim!r}")
     p_target = barometric.standard_pressure_pa(barometric.standard_altitude_m(p0_pa) + target_m)
-    return barometric.geometric_above_pad(barometric.height_at(p_target, p0_pa, t0_k, lapse_k_per_m),
-                                          pad_elevation_m)
+    return barometric.geometric_above_pad(barometric.height_at(p_target, p0_pa, t0_k, lapse_k_per_m), pad_elevation_m)
 
 
-def official_reading_m(height_m: float, p0_pa: float, t0_k: float, lapse_k_per_m: float,
-                       pad_elevation_m: float) -> float:
+def official_reading_m(
+    height_m: float, p0_pa: float, t0_k: float, lapse_k_per_m: float, pad_elevation_m: float
+) -> float:
     """The official altimeter's reading at a height of the flight computer's frame: the inverse of
     geometric_target_m (what the controller's predicted apogee will read on the judges' altimeter)."""
-    p = barometric.pressure_at(barometric.geopotential_above_pad(height_m, pad_elevation_m), p0_pa, t0_k,
-                               lapse_k_per_m)
+    p = barometric.pressure_at(barometric.geopotential_above_pad(height_m, pad_elevation_m), p0_pa, t0_k, lapse_k_per_m)
     return barometric.standard_altitude_m(p) - barometric.standard_altitude_m(p0_pa)

@@ -23,9 +23,18 @@ N_DECISION_STATE = _LAYOUT["TS_N_DECISION_STATE"]
 D_H, D_VZ, D_VH, D_BURNOUT = _LAYOUT["TS_D_H"], _LAYOUT["TS_D_VZ"], _LAYOUT["TS_D_VH"], _LAYOUT["TS_D_BURNOUT"]
 D_MACH_LIMIT, D_RETRACT_S, D_TARGET = _LAYOUT["TS_D_MACH_LIMIT"], _LAYOUT["TS_D_RETRACT_S"], _LAYOUT["TS_D_TARGET"]
 D_EVERY, D_HOLD_DEADBAND = _LAYOUT["TS_D_EVERY"], _LAYOUT["TS_D_HOLD_DEADBAND"]
-D_HOLD_AUTHORITY, D_AIR, N_DECISION_IN = _LAYOUT["TS_D_HOLD_AUTHORITY"], _LAYOUT["TS_D_AIR"], _LAYOUT["TS_N_DECISION_IN"]
+D_HOLD_AUTHORITY, D_AIR, N_DECISION_IN = (
+    _LAYOUT["TS_D_HOLD_AUTHORITY"],
+    _LAYOUT["TS_D_AIR"],
+    _LAYOUT["TS_N_DECISION_IN"],
+)
 # the air and the vehicle
-A_AREA_M2, A_MASS_KG, A_P0, A_T0 = _LAYOUT["TS_A_AREA_M2"], _LAYOUT["TS_A_MASS_KG"], _LAYOUT["TS_A_P0"], _LAYOUT["TS_A_T0"]
+A_AREA_M2, A_MASS_KG, A_P0, A_T0 = (
+    _LAYOUT["TS_A_AREA_M2"],
+    _LAYOUT["TS_A_MASS_KG"],
+    _LAYOUT["TS_A_P0"],
+    _LAYOUT["TS_A_T0"],
+)
 A_LAPSE, A_G_PAD, N_AIR = _LAYOUT["TS_A_LAPSE"], _LAYOUT["TS_A_G_PAD"], _LAYOUT["TS_N_AIR"]
 N_FIRST = _LAYOUT["TS_N_FIRST"]
 # the state codes
@@ -44,19 +53,41 @@ def pack_tables(mach, cd, deployment, brake_mach, brake_rows, grid, clean, grid_
     Mach grid and dCd rows, and the same on the union grid."""
     brake_rows, grid_rows = np.asarray(brake_rows, dtype=float), np.asarray(grid_rows, dtype=float)
     if len(grid) > MAX_GRID:
-        raise ValueError(f"the drag tables' Mach grids have {len(grid)} points together; the flight code "
-                         f"has room for {MAX_GRID}")
+        raise ValueError(
+            f"the drag tables' Mach grids have {len(grid)} points together; the flight code has room for {MAX_GRID}"
+        )
     head = [len(mach), len(deployment), len(brake_mach), len(grid)]
-    return np.concatenate([np.array(head, dtype=float), *(np.ravel(np.asarray(a, dtype=float)) for a in (
-        mach, cd, deployment, brake_mach, brake_rows, grid, clean, grid_rows))])
+    return np.concatenate(
+        [
+            np.array(head, dtype=float),
+            *(
+                np.ravel(np.asarray(a, dtype=float))
+                for a in (mach, cd, deployment, brake_mach, brake_rows, grid, clean, grid_rows)
+            ),
+        ]
+    )
 
 
 @njit(cache=True)
 def apogee_rk4(h, vz, vh, steps, mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad):
     """Height where v_z reaches 0, from (h, v_z, v_h) (ts_apogee_rk4; airbrake.predictor.apogee_rk4)."""
     mach_grid, cd_grid = real(mach_grid), real(cd_grid)
-    return np.float64(_ts_apogee_rk4(REAL(h), REAL(vz), REAL(vh), steps, data(mach_grid), data(cd_grid), len(mach_grid),
-                                     REAL(area_over_2m), REAL(p0), REAL(t0), REAL(lapse), REAL(g_pad)))
+    return np.float64(
+        _ts_apogee_rk4(
+            REAL(h),
+            REAL(vz),
+            REAL(vh),
+            steps,
+            data(mach_grid),
+            data(cd_grid),
+            len(mach_grid),
+            REAL(area_over_2m),
+            REAL(p0),
+            REAL(t0),
+            REAL(lapse),
+            REAL(g_pad),
+        )
+    )
 
 
 @njit(cache=True)
@@ -79,5 +110,5 @@ def predictive_decision(state, inputs, tables, out):
     out[1] the predicted apogee; returns the state code."""
     state_c, inputs_c, tables_c, out_c = real(state), real(inputs), real(tables), real(out)
     code = _ts_predictive_decision(data(state_c), data(inputs_c), data(tables_c), data(out_c))
-    state[:], out[:] = widened(state_c), widened(out_c)      # no-ops in the double build
+    state[:], out[:] = widened(state_c), widened(out_c)  # no-ops in the double build
     return code

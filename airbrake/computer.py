@@ -25,11 +25,16 @@ from airbrake.predictor import FlightState
 class Decision(NamedTuple):
     command: float
     predicted_apogee_m: float
-    state: str            # boost, mach_limit, control, retract
+    state: str  # boost, mach_limit, control, retract
 
 
-STATE_NAMES = {flight_code.S_BOOST: "boost", flight_code.S_MACH_LIMIT: "mach_limit",
-               flight_code.S_CONTROL: "control", flight_code.S_RETRACT: "retract", flight_code.S_NO_DATA: "no_data"}
+STATE_NAMES = {
+    flight_code.S_BOOST: "boost",
+    flight_code.S_MACH_LIMIT: "mach_limit",
+    flight_code.S_CONTROL: "control",
+    flight_code.S_RETRACT: "retract",
+    flight_code.S_NO_DATA: "no_data",
+}
 
 
 class AirbrakeComputer:
@@ -42,7 +47,7 @@ class AirbrakeComputer:
     def __init__(self, config: ControllerConfig, vehicle: VehicleModel, pad_elevation_m: float = 0.0):
         self.config = config
         self.pad_elevation_m = pad_elevation_m
-        self.fixed_target_m: float | None = None    # set: aim here whatever the air (the oracle's truth)
+        self.fixed_target_m: float | None = None  # set: aim here whatever the air (the oracle's truth)
         self._targets: dict[tuple, float] = {}
         self.controller = Controller(config, vehicle)
         self.vehicle = vehicle
@@ -52,8 +57,8 @@ class AirbrakeComputer:
         if config.kind == "predictive" and self.compiled_predictive:
             fc = flight_code
             state = np.zeros(fc.N_DECISION_STATE)
-            state[fc.DS_LAST_STATE] = -1.0            # no state yet
-            inputs = np.zeros(fc.N_DECISION_IN)       # the rules and the vehicle; the flight state and the air per call
+            state[fc.DS_LAST_STATE] = -1.0  # no state yet
+            inputs = np.zeros(fc.N_DECISION_IN)  # the rules and the vehicle; the flight state and the air per call
             inputs[fc.D_MACH_LIMIT], inputs[fc.D_RETRACT_S] = config.mach_limit, config.retract_before_apogee_s
             inputs[fc.D_EVERY] = max(1, int(round(config.rk4_refresh_s * config.rate_hz)))
             inputs[fc.D_HOLD_DEADBAND], inputs[fc.D_HOLD_AUTHORITY] = config.hold_deadband_m, config.hold_authority_m
@@ -75,12 +80,13 @@ class AirbrakeComputer:
         if self.fixed_target_m is not None:
             return self.fixed_target_m
         if not (math.isfinite(p0_pa) and math.isfinite(t0_k)):
-            return math.nan        # no pad calibration yet: no target (none is needed before burnout)
+            return math.nan  # no pad calibration yet: no target (none is needed before burnout)
         key = (p0_pa, t0_k, lapse_k_per_m)
         if key not in self._targets:
             cfg = self.config
-            self._targets[key] = geometric_target_m(cfg.target_agl_m, cfg.aim, p0_pa, t0_k, lapse_k_per_m,
-                                                    self.pad_elevation_m)
+            self._targets[key] = geometric_target_m(
+                cfg.target_agl_m, cfg.aim, p0_pa, t0_k, lapse_k_per_m, self.pad_elevation_m
+            )
         return self._targets[key]
 
     def decide(self, state: FlightState, burnout_detected: bool, air: AirModel) -> Decision:
@@ -99,7 +105,7 @@ class AirbrakeComputer:
         predicted = float("nan")
         if not burnout_detected:
             return self._out(0.0, predicted, "boost")
-        speed = math.sqrt(state.vz_mps * state.vz_mps + state.vh_mps * state.vh_mps)   # as the kernel
+        speed = math.sqrt(state.vz_mps * state.vz_mps + state.vh_mps * state.vh_mps)  # as the kernel
         if speed / air.speed_of_sound(state.h_m) > cfg.mach_limit:
             return self._closed(state, air, "mach_limit")
         if state.vz_mps / air.gravity(state.h_m) < cfg.retract_before_apogee_s:

@@ -29,16 +29,16 @@ CONTROLLERS = ("bang_bang", "pid", "predictive")
 class ControllerConfig:
     kind: str = "predictive"
     rate_hz: float = 100.0
-    delay_s: float = 0.01                 # decision -> actuator command (>= one period by default)
-    target_agl_m: float = 3048.0          # on the scale of `aim`
-    aim: str = "official"                 # official: the COTS altimeter's reading (airbrake.aim); geometric
-    mach_limit: float = 0.8               # brakes stay closed above this estimated Mach
+    delay_s: float = 0.01  # decision -> actuator command (>= one period by default)
+    target_agl_m: float = 3048.0  # on the scale of `aim`
+    aim: str = "official"  # official: the COTS altimeter's reading (airbrake.aim); geometric
+    mach_limit: float = 0.8  # brakes stay closed above this estimated Mach
     retract_before_apogee_s: float = 1.0  # brakes close when the time to apogee (v_z / g) is below this
-    kp_per_m: float = 0.01                # PID gains on apogee error (deployment per metre)
+    kp_per_m: float = 0.01  # PID gains on apogee error (deployment per metre)
     ki_per_m_s: float = 0.002
     kd_per_mps: float = 0.0
-    rk4_refresh_s: float = 0.1            # predictive/PID: how often the RK4 prediction is refreshed
-    no_data_timeout_s: float = 1.5        # brakes closed after this long without an accepted sample (> GPS period)
+    rk4_refresh_s: float = 0.1  # predictive/PID: how often the RK4 prediction is refreshed
+    no_data_timeout_s: float = 1.5  # brakes closed after this long without an accepted sample (> GPS period)
     # predictive: hold the deployment (no new command) while the predicted apogee is within
     # hold_deadband_m of the target, or while the brakes' whole authority (apogee closed minus
     # apogee full, closed form) is under hold_authority_m: small errors where the brakes can do
@@ -96,7 +96,7 @@ class Controller:
         self._last_error = None
         every = max(1, int(round(config.rk4_refresh_s * config.rate_hz)))
         self._prediction = RefreshedPrediction(vehicle, every)
-        self._closed_prediction = RefreshedPrediction(vehicle, every)   # brakes held closed (reports)
+        self._closed_prediction = RefreshedPrediction(vehicle, every)  # brakes held closed (reports)
 
     def predicted_apogee(self, state: FlightState, deployment: float, air: AirModel) -> float:
         return apogee_rk4(state, deployment, self.vehicle, air)
@@ -108,8 +108,9 @@ class Controller:
             self._closed_prediction.restart()
         return self._closed_prediction(state, 0.0, air)
 
-    def command(self, state: FlightState, current: float, air: AirModel, dt_s: float,
-                target_m: float) -> tuple[float, float]:
+    def command(
+        self, state: FlightState, current: float, air: AirModel, dt_s: float, target_m: float
+    ) -> tuple[float, float]:
         """(deployment command, apogee predicted at the current deployment); target_m is the
         geometric target in the flight computer's frame (airbrake.aim)."""
         cfg = self.config

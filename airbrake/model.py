@@ -35,10 +35,10 @@ def interp(x: float, xs: tuple[float, ...], ys: tuple[float, ...]) -> float:
 @dataclass(frozen=True)
 class VehicleModel:
     mach: tuple[float, ...]
-    cd: tuple[float, ...]                       # clean rocket, motor off
+    cd: tuple[float, ...]  # clean rocket, motor off
     brake_deployment: tuple[float, ...]
     brake_mach: tuple[float, ...]
-    brake_delta_cd: tuple[tuple[float, ...], ...]   # [deployment][mach]
+    brake_delta_cd: tuple[tuple[float, ...], ...]  # [deployment][mach]
     reference_area_m2: float
     coast_mass_kg: float
     rate_limit_per_s: float = 2.0
@@ -55,14 +55,19 @@ class VehicleModel:
     @functools.cached_property
     def drag_tables(self) -> tuple[np.ndarray, ...]:
         """(mach, cd, brake_deployment, brake_mach, brake_delta_cd) as arrays, for compiled code."""
-        return (np.array(self.mach, dtype=float), np.array(self.cd, dtype=float),
-                np.array(self.brake_deployment, dtype=float), np.array(self.brake_mach, dtype=float),
-                np.array(self.brake_delta_cd, dtype=float))
+        return (
+            np.array(self.mach, dtype=float),
+            np.array(self.cd, dtype=float),
+            np.array(self.brake_deployment, dtype=float),
+            np.array(self.brake_mach, dtype=float),
+            np.array(self.brake_delta_cd, dtype=float),
+        )
 
     @functools.cached_property
     def c_tables(self) -> np.ndarray:
         """The drag tables in the C flight code's layout (airbrake/c/ts_predict.h)."""
         from airbrake.c_calls import pack_tables
+
         grid, clean, rows = self._grid_tables
         return pack_tables(*self.drag_tables, grid, clean, np.array(rows, dtype=float))
 
@@ -126,7 +131,7 @@ class AirModel:
     def gravity(self, h_m: float) -> float:
         r = 6371000.0
         ratio = r / (r + h_m)
-        return self.g_pad_mps2 * (ratio * ratio)     # not ** 2: C's pow(x, 2) may differ from x * x in the last bit
+        return self.g_pad_mps2 * (ratio * ratio)  # not ** 2: C's pow(x, 2) may differ from x * x in the last bit
 
     def temperature_k(self, h_m: float) -> float:
         return max(self.t0_k - self.lapse_k_per_m * h_m, 150.0)

@@ -53,17 +53,20 @@ class ClosedForm:
         # code (CPython's hypot is its own algorithm and can differ from the C library's in the
         # last bit); no overflow is possible at a rocket's speeds
         speed = math.sqrt(vz * vz + state.vh_mps * state.vh_mps)
-        self.slant = vz / speed if speed > 0 else 1.0          # cos(pitch)
+        self.slant = vz / speed if speed > 0 else 1.0  # cos(pitch)
         self.v_rep = REPRESENTATIVE_SPEED_FRACTION * speed
-        dh = vz * vz / (2.0 * air.gravity(state.h_m))         # the vacuum climb
+        dh = vz * vz / (2.0 * air.gravity(state.h_m))  # the vacuum climb
         h_rep = state.h_m + REPRESENTATIVE_HEIGHT_FRACTION * dh
         self.g_first = air.gravity(state.h_m + 0.5 * dh)
         self.rho_first = air.density(h_rep)
         self.mach_first = self.v_rep / air.speed_of_sound(h_rep)
-        self._first = np.array([state.h_m, vz, self.slant, self.v_rep, self.g_first, self.rho_first,
-                                self.mach_first], dtype=float)        # ts_predict.h's TS_F_* order
-        self._air = np.array([vehicle.reference_area_m2, vehicle.coast_mass_kg, air.p0_pa, air.t0_k,
-                              air.lapse_k_per_m, air.g_pad_mps2], dtype=float)   # TS_A_* order
+        self._first = np.array(
+            [state.h_m, vz, self.slant, self.v_rep, self.g_first, self.rho_first, self.mach_first], dtype=float
+        )  # ts_predict.h's TS_F_* order
+        self._air = np.array(
+            [vehicle.reference_area_m2, vehicle.coast_mass_kg, air.p0_pa, air.t0_k, air.lapse_k_per_m, air.g_pad_mps2],
+            dtype=float,
+        )  # TS_A_* order
         self._tables = vehicle.c_tables
 
     def apogee(self, deployment: float) -> float:
@@ -83,9 +86,10 @@ class ClosedForm:
     def deployment_for(self, goal_m: float, bisections: int = 12) -> float:
         """The deployment whose apogee is `goal_m`, by bisection to 2^-bisections (0 if even closed
         brakes stay under the goal, 1 if full brakes stay over it): the predictive controller's solve."""
-        if self.state.vz_mps <= 0.0:         # at or past apogee: the apogee is the height now
+        if self.state.vz_mps <= 0.0:  # at or past apogee: the apogee is the height now
             return 0.0 if self.state.h_m <= goal_m else 1.0
         return c_calls.closed_form_deployment(goal_m, bisections, self._first, self._tables, self._air)
+
 
 def apogee_closed_form(state: FlightState, deployment: float, vehicle: VehicleModel, air: AirModel) -> float:
     return ClosedForm(state, vehicle, air).apogee(deployment)
@@ -97,6 +101,16 @@ def apogee_rk4(state: FlightState, deployment: float, vehicle: VehicleModel, air
     one cut where v_z crosses 0 (v_z falls almost linearly over it: it reaches 0 after tau, having
     climbed v_z tau / 2). The integration is the flight code's (ts_apogee_rk4)."""
     mach_grid, cd_grid = vehicle.cd_curve(deployment)
-    return c_calls.apogee_rk4(state.h_m, state.vz_mps, state.vh_mps, steps, mach_grid, cd_grid,
-                                 vehicle.reference_area_m2 / (2.0 * vehicle.coast_mass_kg), air.p0_pa, air.t0_k,
-                                 air.lapse_k_per_m, air.g_pad_mps2)
+    return c_calls.apogee_rk4(
+        state.h_m,
+        state.vz_mps,
+        state.vh_mps,
+        steps,
+        mach_grid,
+        cd_grid,
+        vehicle.reference_area_m2 / (2.0 * vehicle.coast_mass_kg),
+        air.p0_pa,
+        air.t0_k,
+        air.lapse_k_per_m,
+        air.g_pad_mps2,
+    )

@@ -29,8 +29,8 @@ are (6), valid in the troposphere (below 11 km geopotential), where a 10k ft fli
 
 from __future__ import annotations
 
-G0 = 9.80665              # m/s^2
-R_AIR = 8.31446261815324 / 0.0289644   # J/(kg K): CODATA 2018 R over the ISA molar mass of air
+G0 = 9.80665  # m/s^2
+R_AIR = 8.31446261815324 / 0.0289644  # J/(kg K): CODATA 2018 R over the ISA molar mass of air
 ISA_LAPSE_K_PER_M = 0.0065
 EARTH_RADIUS_M = 6356766.0
 
@@ -38,7 +38,7 @@ EARTH_RADIUS_M = 6356766.0
 STD_T_K = 288.15
 STD_P_PA = 101325.0
 STD_LAPSE_K_PER_M = 0.0065
-STD_R_AIR = 8.31432 / 0.0289644       # the 1976 standard's gas constant over its molar mass
+STD_R_AIR = 8.31432 / 0.0289644  # the 1976 standard's gas constant over its molar mass
 
 
 def standard_altitude_m(pressure_pa):

@@ -21,13 +21,13 @@ from numba.extending import intrinsic
 
 from estimator import c_library, numba_cache
 
-c_library.load()          # before any loop that calls it is compiled or read from the cache
-numba_cache.ensure_precision(c_library.REAL)      # and those loops from this precision's cache
+c_library.load()  # before any loop that calls it is compiled or read from the cache
+numba_cache.ensure_precision(c_library.REAL)  # and those loops from this precision's cache
 
 FLOAT_BUILD = c_library.REAL == "float"
-REAL = types.float32 if FLOAT_BUILD else types.float64      # C's ts_real
+REAL = types.float32 if FLOAT_BUILD else types.float64  # C's ts_real
 _P = types.voidptr
-_L = types.int64          # C long on the LP64 hosts tellsim runs on
+_L = types.int64  # C long on the LP64 hosts tellsim runs on
 _ts_flight_steps = types.ExternalFunction("ts_flight_steps", _L(_L, _L, _L, *[_P] * 13, _L))
 _ts_pad_steps = types.ExternalFunction("ts_pad_steps", _L(_L, _L, _L, *[_P] * 13, _L))
 _ts_predict = types.ExternalFunction("ts_predict", types.void(_L, _L, *[_P] * 9))
@@ -93,17 +93,53 @@ def _steps(function, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present,
     state memory and the log are double in every build (estimator/c/ts_estimator.h)."""
     x_c, P_c = real_copy(x), real_copy(P)
     accel_c, gyro_c, baro_c, constants_c = real(accel), real(gyro), real(baro), real(constants)
-    times_c, accel_t_c, gyro_t_c = np.ascontiguousarray(times), np.ascontiguousarray(accel_t), np.ascontiguousarray(gyro_t)
+    times_c, accel_t_c, gyro_t_c = (
+        np.ascontiguousarray(times),
+        np.ascontiguousarray(accel_t),
+        np.ascontiguousarray(gyro_t),
+    )
     baro_t_c, present_c = np.ascontiguousarray(baro_t), np.ascontiguousarray(present)
     n, n_baro = len(x), baro.shape[1]
     if function == 0:
-        done = _ts_flight_steps(len(times), n, n_baro, double(times_c), data(accel_c), double(accel_t_c),
-                                data(gyro_c), double(gyro_t_c), data(baro_c), double(baro_t_c), data(present_c),
-                                data(x_c), data(P_c), double(memory), data(constants_c), double(log), row)
+        done = _ts_flight_steps(
+            len(times),
+            n,
+            n_baro,
+            double(times_c),
+            data(accel_c),
+            double(accel_t_c),
+            data(gyro_c),
+            double(gyro_t_c),
+            data(baro_c),
+            double(baro_t_c),
+            data(present_c),
+            data(x_c),
+            data(P_c),
+            double(memory),
+            data(constants_c),
+            double(log),
+            row,
+        )
     else:
-        done = _ts_pad_steps(len(times), n, n_baro, double(times_c), data(accel_c), double(accel_t_c),
-                             data(gyro_c), double(gyro_t_c), data(baro_c), double(baro_t_c), data(present_c),
-                             data(x_c), data(P_c), double(memory), data(constants_c), double(log), row)
+        done = _ts_pad_steps(
+            len(times),
+            n,
+            n_baro,
+            double(times_c),
+            data(accel_c),
+            double(accel_t_c),
+            data(gyro_c),
+            double(gyro_t_c),
+            data(baro_c),
+            double(baro_t_c),
+            data(present_c),
+            data(x_c),
+            data(P_c),
+            double(memory),
+            data(constants_c),
+            double(log),
+            row,
+        )
     return done, widened(x_c), widened(P_c)
 
 
@@ -125,9 +161,24 @@ def predict(x, P, Ad, GQG, Bd, u):
     """(P1)-(P2) (ts_predict); Bd and u of size 0 mean no input. Returns new (x, P)."""
     n = len(x)
     x_c, P_c, Ad_c, GQG_c, Bd_c, u_c = real(x), real(P), real(Ad), real(GQG), real(Bd), real(u)
-    x_out, P_out, AP = np.empty(n, dtype=x_c.dtype), np.empty((n, n), dtype=x_c.dtype), np.empty((n, n), dtype=x_c.dtype)
-    _ts_predict(n, len(u), data(x_c), data(P_c), data(Ad_c), data(GQG_c), data(Bd_c), data(u_c), data(x_out),
-                data(P_out), data(AP))
+    x_out, P_out, AP = (
+        np.empty(n, dtype=x_c.dtype),
+        np.empty((n, n), dtype=x_c.dtype),
+        np.empty((n, n), dtype=x_c.dtype),
+    )
+    _ts_predict(
+        n,
+        len(u),
+        data(x_c),
+        data(P_c),
+        data(Ad_c),
+        data(GQG_c),
+        data(Bd_c),
+        data(u_c),
+        data(x_out),
+        data(P_out),
+        data(AP),
+    )
     return widened(x_out), widened(P_out)
 
 
@@ -138,8 +189,9 @@ def innovation_scalar(x, P, y, c, r, predicted, use_predicted):
     Pc = np.empty(len(x), dtype=x_c.dtype)
     s = _ts_innovation_variance(len(x), data(P_c), data(c_c), REAL(r), data(Pc))
     if FLOAT_BUILD:
-        nu = np.float64(np.float32(y) - (np.float32(predicted) if use_predicted else _ts_dot(len(x), data(c_c),
-                                                                                           data(x_c))))
+        nu = np.float64(
+            np.float32(y) - (np.float32(predicted) if use_predicted else _ts_dot(len(x), data(c_c), data(x_c)))
+        )
     else:
         nu = y - (predicted if use_predicted else _ts_dot(len(x), data(c_c), data(x_c)))
     return nu, np.float64(s), widened(Pc)

@@ -26,18 +26,30 @@ from estimator.errors import FlightCodeBuildError
 
 ROOT = Path(__file__).resolve().parent.parent
 SOURCES = (ROOT / "estimator/c/ts_kalman.c", ROOT / "estimator/c/ts_estimator.c", ROOT / "airbrake/c/ts_predict.c")
-HEADERS = (ROOT / "estimator/c/ts_real.h", ROOT / "estimator/c/ts_kalman.h", ROOT / "estimator/c/ts_estimator.h",
-           ROOT / "airbrake/c/ts_predict.h")
+HEADERS = (
+    ROOT / "estimator/c/ts_real.h",
+    ROOT / "estimator/c/ts_kalman.h",
+    ROOT / "estimator/c/ts_estimator.h",
+    ROOT / "airbrake/c/ts_predict.h",
+)
 ESTIMATOR_HEADERS, PREDICT_HEADER = HEADERS[1:3], HEADERS[3]
 CACHE = ROOT / ".flight_code_cache"
 PRECISION_VARIABLE = "TELLSIM_FLIGHT_REAL"
 PRECISIONS = ("double", "float")
-REAL = os.environ.get(PRECISION_VARIABLE, "double") or "double"   # the host build's ts_real (read once)
+REAL = os.environ.get(PRECISION_VARIABLE, "double") or "double"  # the host build's ts_real (read once)
 # strict C99, every warning an error, and no fused multiply-add: the same bits as the Python reference
 FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fPIC", "-shared")
 # ts_layout(which), in its order (estimator/c/ts_estimator.c)
-LAYOUT_QUERIES = ("TS_N_SCALARS", "TS_N_BARO", "TS_N_CONSTANTS", "TS_N_PAD_SCALARS", "TS_N_PAD_BARO",
-                  "TS_N_PAD_CONSTANTS", "TS_MAX_STATES", "TS_MAX_BARO")
+LAYOUT_QUERIES = (
+    "TS_N_SCALARS",
+    "TS_N_BARO",
+    "TS_N_CONSTANTS",
+    "TS_N_PAD_SCALARS",
+    "TS_N_PAD_BARO",
+    "TS_N_PAD_CONSTANTS",
+    "TS_MAX_STATES",
+    "TS_MAX_BARO",
+)
 
 _ENUM = re.compile(r"enum\s+\w+\s*\{([^}]*)\}", re.S)
 _DEFINE = re.compile(r"^#define\s+(TS_\w+)\s+(?:R\()?([0-9.]+)\)?\s*$", re.M)
@@ -56,7 +68,7 @@ def enums(*headers: Path) -> dict[str, float]:
         for item in filter(None, (part.strip() for part in body.split(","))):
             name, _, expression = (p.strip() for p in item.partition("="))
             if expression:
-                nxt = eval(expression, {"__builtins__": {}}, dict(values))   # the header's own names only
+                nxt = eval(expression, {"__builtins__": {}}, dict(values))  # the header's own names only
             values[name] = nxt
             nxt += 1
     return values
@@ -68,8 +80,9 @@ def compiler() -> str:
     cc = shutil.which(chosen) if chosen else (shutil.which("cc") or shutil.which("gcc"))
     if not cc:
         where = f"CC={chosen} is not a program" if chosen else "no C compiler found"
-        raise FlightCodeBuildError(f"tellsim's flight code is C and needs a C compiler: {where} "
-                                   "(install gcc, e.g. apt install gcc, or set CC)")
+        raise FlightCodeBuildError(
+            f"tellsim's flight code is C and needs a C compiler: {where} (install gcc, e.g. apt install gcc, or set CC)"
+        )
     return cc
 
 
@@ -102,7 +115,7 @@ def build() -> Path:
         partial.unlink(missing_ok=True)
         first = next((line for line in result.stderr.splitlines() if "error:" in line), result.stderr.strip()[:300])
         raise FlightCodeBuildError(f"tellsim's flight code does not compile: {first}")
-    os.replace(partial, target)          # atomic: parallel builders (test workers) do not collide
+    os.replace(partial, target)  # atomic: parallel builders (test workers) do not collide
     for old in CACHE.glob(f"libtellsim_computer-{REAL}-*.so"):
         if old != target:
             old.unlink(missing_ok=True)
@@ -116,6 +129,7 @@ def load() -> ctypes.CDLL:
         return _loaded
     path = build()
     from llvmlite import binding
+
     binding.load_library_permanently(str(path))
     lib = ctypes.CDLL(str(path))
     lib.ts_layout.restype, lib.ts_layout.argtypes = ctypes.c_long, [ctypes.c_long]

@@ -60,44 +60,58 @@ class EstimatorConfig:
     discretization: str = "zoh"
     dt_s: float = 0.001
     process_noise: dict = field(default_factory=lambda: {p: dict(v) for p, v in DEFAULT_PROCESS_NOISE.items()})
-    process_noise_matrix: dict = field(default_factory=dict)     # phase -> q_c matrix (overrides)
+    process_noise_matrix: dict = field(default_factory=dict)  # phase -> q_c matrix (overrides)
     measurement_std: dict = field(default_factory=lambda: {p: dict(v) for p, v in DEFAULT_MEASUREMENT_STD.items()})
-    q_schedule_time_s: tuple[float, ...] = ()                     # jerk density vs time since launch
+    q_schedule_time_s: tuple[float, ...] = ()  # jerk density vs time since launch
     q_schedule_jerk: tuple[float, ...] = ()
-    gate_nis: float = 16.0                     # normalised innovation bound (chi-square 1 dof, ~4 sigma)
-    drop_after: int = 20                       # consecutive rejections before a source is dropped
-    readmit_after: int = 50                    # consecutive agreeing samples to take it back
-    baro_deweight_mach: float = 0.5            # above this estimated Mach, barometers are de-weighted
-    baro_deweight_factor: float = 1e4          # variance factor while de-weighted (100x the std)
-    launch_accel_mps2: float = 25.0            # axial specific force that means lift-off
-    launch_height_m: float = 30.0              # barometric lift-off detection without accelerometer
+    gate_nis: float = 16.0  # normalised innovation bound (chi-square 1 dof, ~4 sigma)
+    drop_after: int = 20  # consecutive rejections before a source is dropped
+    readmit_after: int = 50  # consecutive agreeing samples to take it back
+    baro_deweight_mach: float = 0.5  # above this estimated Mach, barometers are de-weighted
+    baro_deweight_factor: float = 1e4  # variance factor while de-weighted (100x the std)
+    launch_accel_mps2: float = 25.0  # axial specific force that means lift-off
+    launch_height_m: float = 30.0  # barometric lift-off detection without accelerometer
     gps_latency_s: float = 0.1
-    accel_range_mps2: float = 392.0            # full scale: samples at it are saturated and dropped
-    gyro_range_rad_s: float = 69.8             # full scale of the gyroscope (+-4000 deg/s)
+    accel_range_mps2: float = 392.0  # full scale: samples at it are saturated and dropped
+    gyro_range_rad_s: float = 69.8  # full scale of the gyroscope (+-4000 deg/s)
     pressure_range_pa: tuple[float, float] = (1000.0, 120000.0)
     lapse_rate_k_per_m: float = 0.0065
-    pad_elevation_m: float = 0.0               # launch site above sea level (geometric <-> geopotential)
-    ground_temperature_k: float = 0.0          # air temperature at the pad; 0: the barometers' mean
-    max_accel_offset_mps2: float = 2.0         # |a_off| constraint (ADXL357: +-25 mg = 0.25 m/s^2 spec)
-    hinf_theta: float = 1e-3                   # H-infinity performance bound parameter (1/gamma^2)
-    rose_gamma: float = 0.002                  # ROSE: smoothing of the measurement-noise estimate
-    rose_beta: float = 0.001                   # ROSE: smoothing of the process-noise scale
+    pad_elevation_m: float = 0.0  # launch site above sea level (geometric <-> geopotential)
+    ground_temperature_k: float = 0.0  # air temperature at the pad; 0: the barometers' mean
+    max_accel_offset_mps2: float = 2.0  # |a_off| constraint (ADXL357: +-25 mg = 0.25 m/s^2 spec)
+    hinf_theta: float = 1e-3  # H-infinity performance bound parameter (1/gamma^2)
+    rose_gamma: float = 0.002  # ROSE: smoothing of the measurement-noise estimate
+    rose_beta: float = 0.001  # ROSE: smoothing of the process-noise scale
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
             raise EstimatorConfigError(f"model must be one of {', '.join(MODELS)}; got {self.model!r}")
-        for key, value, choices in (("filter", self.filter, FILTERS), ("projection", self.projection, PROJECTIONS),
-                                    ("discretization", self.discretization, METHODS)):
+        for key, value, choices in (
+            ("filter", self.filter, FILTERS),
+            ("projection", self.projection, PROJECTIONS),
+            ("discretization", self.discretization, METHODS),
+        ):
             if value not in choices:
                 raise EstimatorConfigError(f"{key} must be one of {', '.join(choices)}; got {value!r}")
         if self.filter in ("ekf", "ukf") and self.model not in ("offset", "point_mass"):
-            raise EstimatorConfigError(f"filter {self.filter} measures pressure through h: model must be "
-                                       f"offset or point_mass, got {self.model!r}")
+            raise EstimatorConfigError(
+                f"filter {self.filter} measures pressure through h: model must be "
+                f"offset or point_mass, got {self.model!r}"
+            )
         if self.projection == "pitch" and self.model != "pitch":
             raise EstimatorConfigError("projection 'pitch' needs model 'pitch' (the pitch angle is a state)")
-        for key in ("dt_s", "gate_nis", "baro_deweight_factor", "launch_accel_mps2", "launch_height_m",
-                    "accel_range_mps2", "gyro_range_rad_s", "lapse_rate_k_per_m", "baro_deweight_mach",
-                    "max_accel_offset_mps2"):
+        for key in (
+            "dt_s",
+            "gate_nis",
+            "baro_deweight_factor",
+            "launch_accel_mps2",
+            "launch_height_m",
+            "accel_range_mps2",
+            "gyro_range_rad_s",
+            "lapse_rate_k_per_m",
+            "baro_deweight_mach",
+            "max_accel_offset_mps2",
+        ):
             value = getattr(self, key)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise EstimatorConfigError(f"{key} must be a positive number, got {value!r}")
@@ -115,7 +129,8 @@ class EstimatorConfig:
                 value = q.get(name)
                 if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                     raise EstimatorConfigError(
-                        f"process_noise.{phase}.{name} must be a positive number (Q positive definite), got {value!r}")
+                        f"process_noise.{phase}.{name} must be a positive number (Q positive definite), got {value!r}"
+                    )
             if phase in self.process_noise_matrix:
                 check_covariance(f"process_noise.{phase}.matrix", self.process_noise_matrix[phase], len(inputs))
             r = self.measurement_std.get(phase, {})
@@ -123,7 +138,8 @@ class EstimatorConfig:
                 value = r.get(name)
                 if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                     raise EstimatorConfigError(
-                        f"measurement_std.{phase}.{name} must be a positive number (R positive definite), got {value!r}")
+                        f"measurement_std.{phase}.{name} must be a positive number (R positive definite), got {value!r}"
+                    )
         if len(self.q_schedule_time_s) != len(self.q_schedule_jerk):
             raise EstimatorConfigError("q_schedule: time_s and jerk must have the same length")
         if self.q_schedule_time_s:
@@ -145,8 +161,12 @@ class EstimatorConfig:
         return float(self.measurement_std[phase][measurement])
 
 
-_TOP_KEYS = {f for f in EstimatorConfig.__dataclass_fields__} - {"process_noise", "measurement_std",
-                                                                  "process_noise_matrix", "name"}
+_TOP_KEYS = {f for f in EstimatorConfig.__dataclass_fields__} - {
+    "process_noise",
+    "measurement_std",
+    "process_noise_matrix",
+    "name",
+}
 
 
 def _merge(defaults: dict, given: dict, where: str, allowed: tuple[str, ...] | None) -> dict:
@@ -168,8 +188,9 @@ def config_from_mapping(data: dict, base: EstimatorConfig | None = None, name: s
     base = base or EstimatorConfig()
     unknown = set(data) - {"estimator", "process_noise", "measurement_std", "q_schedule"}
     if unknown:
-        raise EstimatorConfigError(f"unknown table [{sorted(unknown)[0]}] (known: estimator, process_noise, "
-                                   "measurement_std, q_schedule)")
+        raise EstimatorConfigError(
+            f"unknown table [{sorted(unknown)[0]}] (known: estimator, process_noise, measurement_std, q_schedule)"
+        )
     top = dict(data.get("estimator", {}))
     for key in top:
         if key not in _TOP_KEYS:
@@ -180,11 +201,20 @@ def config_from_mapping(data: dict, base: EstimatorConfig | None = None, name: s
     if model not in MODELS:
         raise EstimatorConfigError(f"estimator.model must be one of {', '.join(MODELS)}; got {model!r}")
     inputs = MODELS[model]().noise_inputs
-    q_given = {p: {k: v for k, v in t.items() if k != "matrix"} for p, t in data.get("process_noise", {}).items()
-               if isinstance(t, dict)}
-    matrices = {p: t["matrix"] for p, t in data.get("process_noise", {}).items() if isinstance(t, dict) and "matrix" in t}
-    process = _merge(base.process_noise, q_given, "process_noise", inputs + ("offset_drift", "pressure",
-                                                                            "pitch_rate", "accel_noise", "jerk"))
+    q_given = {
+        p: {k: v for k, v in t.items() if k != "matrix"}
+        for p, t in data.get("process_noise", {}).items()
+        if isinstance(t, dict)
+    }
+    matrices = {
+        p: t["matrix"] for p, t in data.get("process_noise", {}).items() if isinstance(t, dict) and "matrix" in t
+    }
+    process = _merge(
+        base.process_noise,
+        q_given,
+        "process_noise",
+        inputs + ("offset_drift", "pressure", "pitch_rate", "accel_noise", "jerk"),
+    )
     measurement = _merge(base.measurement_std, data.get("measurement_std", {}), "measurement_std", MEASUREMENTS)
     schedule = data.get("q_schedule", {})
     if schedule:
@@ -194,8 +224,14 @@ def config_from_mapping(data: dict, base: EstimatorConfig | None = None, name: s
         top["q_schedule_time_s"] = tuple(float(x) for x in schedule.get("time_s", ()))
         top["q_schedule_jerk"] = tuple(float(x) for x in schedule.get("jerk", ()))
     try:
-        return replace(base, name=name, process_noise=process, measurement_std=measurement,
-                       process_noise_matrix={**base.process_noise_matrix, **matrices}, **top)
+        return replace(
+            base,
+            name=name,
+            process_noise=process,
+            measurement_std=measurement,
+            process_noise_matrix={**base.process_noise_matrix, **matrices},
+            **top,
+        )
     except TypeError as exc:
         raise EstimatorConfigError(f"estimator configuration: {exc}") from None
 

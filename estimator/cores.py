@@ -36,9 +36,9 @@ from estimator.models import ModelSpec
 class Measurement(NamedTuple):
     """One scalar measurement for a core (a named tuple: several are made per 1 ms step)."""
 
-    kind: str                 # "linear" or "pressure_nl"
+    kind: str  # "linear" or "pressure_nl"
     z: float
-    r: float                  # variance
+    r: float  # variance
     c: np.ndarray | None = None
     source: str = ""
     p0_pa: float = 0.0
@@ -93,8 +93,14 @@ class KalmanCore:
     def predict(self, phase: str, u=None, q_scale: float = 1.0) -> None:
         Ad, Gd = self.transition(phase)
         Bd = self._phase_mats[phase]["Bd"] if u is not None else None
-        self.x, self.P = kalman.predict(self.x, self.P, Ad, self.process_noise(phase, Gd, q_scale), Bd,
-                                        None if u is None else np.array([u], dtype=self.x.dtype))
+        self.x, self.P = kalman.predict(
+            self.x,
+            self.P,
+            Ad,
+            self.process_noise(phase, Gd, q_scale),
+            Bd,
+            None if u is None else np.array([u], dtype=self.x.dtype),
+        )
 
     # -- measurement update -------------------------------------------------------------------
     def predicted(self, m: Measurement):
@@ -105,7 +111,7 @@ class KalmanCore:
         big_h = barometric.geopotential_above_pad(h, m.pad_elevation_m)
         p = barometric.pressure_at(big_h, m.p0_pa, m.t0_k, m.lapse)
         H = np.zeros(self.model.n, dtype=self.x.dtype)
-        H[0] = -barometric.G0 * p / (barometric.R_AIR * (m.t0_k - m.lapse * big_h))   # dp/dh (dH/dh ~ 1)
+        H[0] = -barometric.G0 * p / (barometric.R_AIR * (m.t0_k - m.lapse * big_h))  # dp/dh (dH/dh ~ 1)
         return p, H
 
     def innovation(self, m: Measurement):
@@ -155,7 +161,7 @@ class UkfCore(KalmanCore):
 
     def sigma_points(self):
         L = linalg.cholesky(self.P) * self.gamma
-        return np.vstack([self.x[None, :], self.x + L.T, self.x - L.T])   # rows: points
+        return np.vstack([self.x[None, :], self.x + L.T, self.x - L.T])  # rows: points
 
     def predict(self, phase: str, u=None, q_scale: float = 1.0) -> None:
         Ad, Gd = self.transition(phase)
@@ -283,11 +289,11 @@ class SteadyCore(KalmanCore):
 
     def __init__(self, *args, gains: dict, sensors=(), **kwargs):
         super().__init__(*args, **kwargs)
-        self.gains = gains        # (set, phase, source) -> (k, s, r); set "all" or "no_accel" (precomputed)
+        self.gains = gains  # (set, phase, source) -> (k, s, r); set "all" or "no_accel" (precomputed)
         self.phase = "pad"
         self.sensors = tuple(sensors)
         self._tables: dict[frozenset, dict] = {}
-        self._current: dict | None = None     # (phase, source) -> (k, s, r) for the working sensors
+        self._current: dict | None = None  # (phase, source) -> (k, s, r) for the working sensors
 
     def set_working(self, ids: frozenset) -> None:
         """Switch to the gain table of the sensors that work now (computed once per subset)."""
@@ -334,5 +340,11 @@ class SteadyCore(KalmanCore):
         pass
 
 
-CORES = {"kalman": KalmanCore, "ekf": EkfCore, "ukf": UkfCore, "hinf": HinfCore, "rose": RoseCore,
-         "steady_state": SteadyCore}
+CORES = {
+    "kalman": KalmanCore,
+    "ekf": EkfCore,
+    "ukf": UkfCore,
+    "hinf": HinfCore,
+    "rose": RoseCore,
+    "steady_state": SteadyCore,
+}

@@ -46,7 +46,7 @@ def discretize(A, B, G, dt_s: float, method: str = "zoh") -> DiscreteModel:
     if method not in METHODS:
         raise EstimatorConfigError(f"discretisation must be one of {', '.join(METHODS)}; got {method!r}")
     inputs = np.hstack([B, G])
-    import control      # here, not at import: python-control loads matplotlib.pyplot (over 2 s)
+    import control  # here, not at import: python-control loads matplotlib.pyplot (over 2 s)
 
     sys_d = control.c2d(control.ss(A, inputs, np.eye(n), np.zeros((n, inputs.shape[1]))), dt_s, method="zoh")
     Ad = np.asarray(sys_d.A)
@@ -54,7 +54,7 @@ def discretize(A, B, G, dt_s: float, method: str = "zoh") -> DiscreteModel:
         Bd_all = np.asarray(sys_d.B)
     else:
         Bd_all = Ad @ inputs
-    return DiscreteModel(Ad, Bd_all[:, : B.shape[1]], Bd_all[:, B.shape[1]:], dt_s)
+    return DiscreteModel(Ad, Bd_all[:, : B.shape[1]], Bd_all[:, B.shape[1] :], dt_s)
 
 
 def discrete_q(q_c: np.ndarray, dt_s: float, method: str = "zoh") -> np.ndarray:

@@ -51,15 +51,15 @@ from estimator.models import MODELS
 from estimator.samples import SENSOR_KINDS, Sample, SensorInfo
 
 G0 = barometric.G0
-COMPILED_FLIGHT, COMPILED_PAD = 1, 2     # FlightEstimator.compiled_entry: which kernel
+COMPILED_FLIGHT, COMPILED_PAD = 1, 2  # FlightEstimator.compiled_entry: which kernel
 BLOCK_S = 0.1
 LAUNCH_SAMPLES = 5
 BURNOUT_SAMPLES = 10
 STUCK_SAMPLES = {"barometer": 10, "accelerometer": 25, "gyroscope": 25, "gps": 3}
 ZUPT_STD = 0.01
 STUCK_MIN_SPEED_MPS = 20.0
-ACCEL_STALE_S = 0.02       # no accelerometer sample for this long: it is gone (for now)
-NO_ACCEL_Q_FACTOR = 1e3    # accel_input without its input: v becomes a random walk this much wider
+ACCEL_STALE_S = 0.02  # no accelerometer sample for this long: it is gone (for now)
+NO_ACCEL_Q_FACTOR = 1e3  # accel_input without its input: v becomes a random walk this much wider
 
 
 @dataclass
@@ -75,21 +75,24 @@ class SourceHealth:
     rejected: int = 0
     invalid: int = 0
     last_accept_s: float = -math.inf
-    valid_now: bool = False                   # this step's sample passed the checks
-    forced: bool = False                      # used although rejected: no other source to trust
-    last_valid_s: float = -math.inf           # time of the last sample that passed the checks
+    valid_now: bool = False  # this step's sample passed the checks
+    forced: bool = False  # used although rejected: no other source to trust
+    last_valid_s: float = -math.inf  # time of the last sample that passed the checks
 
 
 @dataclass
 class _Calibration:
-    blocks: list = field(default_factory=list)     # one dict of sums per 100 ms block
+    blocks: list = field(default_factory=list)  # one dict of sums per 100 ms block
     block_start_s: float | None = None
 
     def add(self, t_s: float, key: str, values) -> None:
         if self.block_start_s is None or t_s >= self.block_start_s + BLOCK_S:
             self.blocks.append({})
-            self.block_start_s = t_s if self.block_start_s is None else self.block_start_s + BLOCK_S * math.floor(
-                (t_s - self.block_start_s) / BLOCK_S)
+            self.block_start_s = (
+                t_s
+                if self.block_start_s is None
+                else self.block_start_s + BLOCK_S * math.floor((t_s - self.block_start_s) / BLOCK_S)
+            )
         sums = self.blocks[-1]
         entry = sums.get(key)
         values = [float(v) for v in values]
@@ -120,7 +123,7 @@ class _ImuPlan(NamedTuple):
     accel_id: str
     gyro_id: str
     baro_ids: tuple[str, ...]
-    packed: np.ndarray | None = None     # flight_layout.pack_constants(constants), once t0_k is known
+    packed: np.ndarray | None = None  # flight_layout.pack_constants(constants), once t0_k is known
 
 
 class _CompiledState:
@@ -129,16 +132,16 @@ class _CompiledState:
 
     entry_kind = COMPILED_FLIGHT
     constants: np.ndarray
-    entry_checked = False     # made through compiled_entry (the Sample path's imu_steps also makes one)
+    entry_checked = False  # made through compiled_entry (the Sample path's imu_steps also makes one)
 
     def __init__(self, q, scalars, accel_last, gyro_last, baro_state, gyro_bias):
         o_q, o_sc, o_al, o_gl, o_baro, o_bias, size = flight_layout.memory_layout(len(baro_state))
         self.memory = np.empty(size)
         m = self.memory
-        self.q, self.scalars = m[o_q:o_q + 4], m[o_sc:o_sc + flight_layout.N_SCALARS]
-        self.accel_last, self.gyro_last = m[o_al:o_al + 3], m[o_gl:o_gl + 3]
+        self.q, self.scalars = m[o_q : o_q + 4], m[o_sc : o_sc + flight_layout.N_SCALARS]
+        self.accel_last, self.gyro_last = m[o_al : o_al + 3], m[o_gl : o_gl + 3]
         self.baro_state = m[o_baro:o_bias].reshape((len(baro_state), flight_layout.N_BARO))
-        self.gyro_bias = m[o_bias:o_bias + 3]
+        self.gyro_bias = m[o_bias : o_bias + 3]
         self.q[:], self.scalars[:], self.accel_last[:], self.gyro_last[:] = q, scalars, accel_last, gyro_last
         self.baro_state[:], self.gyro_bias[:] = baro_state, gyro_bias
 
@@ -147,7 +150,7 @@ class FlightEstimator:
     """One estimator (a config) over one set of sensors (ids and kinds, as the flight computer
     knows its hardware). Read the estimate from `altitude_m`, `velocity_mps`, `x`, `P`."""
 
-    compiled_imu_steps = True     # imu_steps may run the plain IMU steps compiled (False: always `step`)
+    compiled_imu_steps = True  # imu_steps may run the plain IMU steps compiled (False: always `step`)
 
     def __init__(self, config: EstimatorConfig, sensors: list[SensorInfo], gains: dict | None = None):
         self.config = config
@@ -185,7 +188,7 @@ class FlightEstimator:
         self._t0_k = 288.15
         self._gps_h0: float | None = None
         self._gyro_bias = (0.0, 0.0, 0.0)
-        self._q = np.array([1.0, 0.0, 0.0, 0.0])     # attitude, body -> NED, scalar first
+        self._q = np.array([1.0, 0.0, 0.0, 0.0])  # attitude, body -> NED, scalar first
         self._launch_count = 0
         self._burnout_count = 0
         self._last_vertical_accel = 0.0
@@ -195,7 +198,7 @@ class FlightEstimator:
         self.used_this_step: list[str] = []
         # last test ratio sqrt(nu^2 / s / gate) per measured quantity (1 = on the gate): ESTIMATOR_STATUS
         self.innovation_ratio = {"height": 0.0, "velocity": 0.0, "accel": 0.0}
-        self._compiled: _CompiledState | None = None     # the kernel's arrays, while they hold the state
+        self._compiled: _CompiledState | None = None  # the kernel's arrays, while they hold the state
         self.has_accel = any(s.kind == "accelerometer" for s in sensors)
         self.has_gyro = any(s.kind == "gyroscope" for s in sensors)
         if config.projection in ("attitude", "pitch") and not self.has_gyro:
@@ -248,11 +251,14 @@ class FlightEstimator:
         latest = max((s.last_accept_s for s in self.sensors.values()), default=-math.inf)
         live = self._compiled
         if isinstance(live, _PadState):
-            return max(latest, self.time_s)      # on the pad the brakes stay closed anyway
+            return max(latest, self.time_s)  # on the pad the brakes stay closed anyway
         if live is not None:
             k = flight_layout
-            latest = max(latest, float(live.scalars[k.ACC_LAST_ACCEPT]),
-                         *(float(row[k.BARO_LAST_ACCEPT]) for row in live.baro_state))
+            latest = max(
+                latest,
+                float(live.scalars[k.ACC_LAST_ACCEPT]),
+                *(float(row[k.BARO_LAST_ACCEPT]) for row in live.baro_state),
+            )
         return latest
 
     def health(self) -> dict[str, SourceHealth]:
@@ -260,8 +266,7 @@ class FlightEstimator:
         return self.sensors
 
     # -- the loop, compiled for its common case -------------------------------------------------------
-    def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, log: np.ndarray,
-                  row: int) -> int:
+    def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, log: np.ndarray, row: int) -> int:
         """Steps start, start + 1, ... as `step` would run them, by the C flight code (ts_flight_steps),
         for as long as each is the plain case: in flight, one accelerometer and one gyro sample
         (first, in either order) and, with the EKF, barometer samples after them, all good and
@@ -269,8 +274,12 @@ class FlightEstimator:
         the test ratios, the used flags, the time) gets step start + i. Returns the number of
         steps run (0: hand step `start` to `step`)."""
         plan = self._imu_plan if self.compiled_imu_steps else None
-        if (plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast")
-                or self.sensors[plan.accel_id].dropped):
+        if (
+            plan is None
+            or self.launch_time_s is None
+            or self.phase not in ("boost", "coast")
+            or self.sensors[plan.accel_id].dropped
+        ):
             return 0
         column = {sid: j for j, sid in enumerate(plan.baro_ids) if not self.sensors[sid].dropped}
         stop = _plain_run_end(per_step, start, plan.accel_id, plan.gyro_id, column)
@@ -299,8 +308,11 @@ class FlightEstimator:
             # checks below still hold
             return live.entry_kind, self.core.x, self.core.P, live.memory, live.constants
         plan = self._imu_plan if self.compiled_imu_steps else None
-        if (plan is None or self.sensors[plan.accel_id].dropped
-                or any(self.sensors[sid].dropped for sid in plan.baro_ids)):
+        if (
+            plan is None
+            or self.sensors[plan.accel_id].dropped
+            or any(self.sensors[sid].dropped for sid in plan.baro_ids)
+        ):
             return None
         if self.launch_time_s is None and self.phase == "pad":
             entry = (COMPILED_PAD, *self._pad_args(plan))
@@ -311,7 +323,7 @@ class FlightEstimator:
         self._compiled.entry_checked = True
         return entry
 
-    def _pad_args(self, plan: "_ImuPlan") -> tuple:
+    def _pad_args(self, plan: _ImuPlan) -> tuple:
         """The C pad steps' arguments (ts_pad_steps), its state made from Python's on the
         first call; `_leave_compiled` hands it back."""
         live = self._compiled
@@ -320,7 +332,7 @@ class FlightEstimator:
             live = self._compiled = _PadState(self, plan)
         return self.core.x, self.core.P, live.memory, live.constants
 
-    def _compiled_args(self, plan: "_ImuPlan") -> tuple:
+    def _compiled_args(self, plan: _ImuPlan) -> tuple:
         """From the first compiled step on, the kernel's arrays (_CompiledState) hold the attitude
         and the sources' bookkeeping, across calls; the estimate, the phase and the test ratios
         are copied out after each call (compiled_exit), the rest only when Python needs it
@@ -329,7 +341,7 @@ class FlightEstimator:
         if not isinstance(live, _CompiledState):
             self._leave_compiled()
             live = self._compiled = _CompiledState(*self._imu_state(plan), np.array(self._gyro_bias, dtype=float))
-            self._q = live.q                         # the kernel turns it in place
+            self._q = live.q  # the kernel turns it in place
             live.constants = self._imu_constants(plan)
         return self.core.x, self.core.P, live.memory, live.constants
 
@@ -350,15 +362,26 @@ class FlightEstimator:
         if self.apogee_time_s is None and not math.isnan(sc[k.APOGEE_T]):
             self.apogee_time_s = float(sc[k.APOGEE_T])
 
-    def _run_flight_steps(self, plan: "_ImuPlan", times: np.ndarray, samples: "_ImuSamples", log: np.ndarray,
-                        row: int) -> int:
+    def _run_flight_steps(
+        self, plan: _ImuPlan, times: np.ndarray, samples: _ImuSamples, log: np.ndarray, row: int
+    ) -> int:
         done, x, P = c_calls.flight_steps(
-            times, samples.accel, samples.accel_t, samples.gyro, samples.gyro_t, samples.baro, samples.baro_t,
-            samples.present, *self._compiled_args(plan), log, row)
+            times,
+            samples.accel,
+            samples.accel_t,
+            samples.gyro,
+            samples.gyro_t,
+            samples.baro,
+            samples.baro_t,
+            samples.present,
+            *self._compiled_args(plan),
+            log,
+            row,
+        )
         self.compiled_exit(done, x, P, times)
         return done
 
-    def _imu_constants(self, plan: "_ImuPlan") -> np.ndarray:
+    def _imu_constants(self, plan: _ImuPlan) -> np.ndarray:
         """The kernel's constants in one array (flight_layout.pack_constants); the pad temperature is
         known from lift-off."""
         if plan.packed is None or plan.constants.t0_k != self._t0_k:
@@ -366,7 +389,7 @@ class FlightEstimator:
             self._imu_plan = plan = plan._replace(constants=constants, packed=flight_layout.pack_constants(constants))
         return plan.packed
 
-    def _imu_state(self, plan: "_ImuPlan") -> tuple:
+    def _imu_state(self, plan: _ImuPlan) -> tuple:
         """The state ts_flight_steps reads and updates in place: (q, scalars, the accelerometer's
         and the gyro's last values, baro_state); see estimator/c/ts_estimator.h for the layout."""
         acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
@@ -385,8 +408,15 @@ class FlightEstimator:
         for j, sid in enumerate(plan.baro_ids):
             src = self.sensors[sid]
             last = src.last_values if len(src.last_values) == 2 else (math.nan, math.nan)
-            baro_state[j] = (src.last_time_s, src.repeats, src.used, src.last_accept_s, last[0], last[1],
-                             self._p0.get(sid, math.nan))
+            baro_state[j] = (
+                src.last_time_s,
+                src.repeats,
+                src.used,
+                src.last_accept_s,
+                last[0],
+                last[1],
+                self._p0.get(sid, math.nan),
+            )
         accel_last = np.array(acc.last_values if len(acc.last_values) == 3 else (math.nan,) * 3)
         gyro_last = np.array(gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3)
         return np.array(self._q, dtype=float), sc, accel_last, gyro_last, baro_state
@@ -404,7 +434,7 @@ class FlightEstimator:
         sc, baro_state = live.scalars, live.baro_state
         acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
         if int(sc[k.ACC_USED]) == acc.used:
-            return                                   # no compiled step ran
+            return  # no compiled step ran
         acc.last_time_s = acc.last_valid_s = float(sc[k.ACC_LAST_T])
         acc.repeats, acc.used = int(sc[k.ACC_REPEATS]), int(sc[k.ACC_USED])
         acc.last_accept_s, acc.last_values = float(sc[k.ACC_LAST_ACCEPT]), tuple(live.accel_last.tolist())
@@ -416,7 +446,7 @@ class FlightEstimator:
         for j, sid in enumerate(plan.baro_ids):
             src, row = self.sensors[sid], baro_state[j]
             if float(row[k.BARO_LAST_T]) == src.last_time_s:
-                continue                             # no sample of it in the compiled steps
+                continue  # no sample of it in the compiled steps
             src.last_time_s = src.last_valid_s = float(row[k.BARO_LAST_T])
             src.repeats, src.used = int(row[k.BARO_REPEATS]), int(row[k.BARO_USED])
             src.last_accept_s = float(row[k.BARO_LAST_ACCEPT])
@@ -424,7 +454,7 @@ class FlightEstimator:
             src.valid_now = True
             if sid in self._p0:
                 src.rejected_in_row, src.forced = 0, False
-                if src.last_accept_s == self.time_s:      # used in the last step
+                if src.last_accept_s == self.time_s:  # used in the last step
                     used.append(sid)
         self._last_accel_s = float(sc[k.LAST_ACCEL_S])
         self._accel_fresh = bool(sc[k.ACCEL_FRESH])
@@ -438,7 +468,7 @@ class FlightEstimator:
         return list(plan.baro_ids) if plan is not None else []
 
     @functools.cached_property
-    def _imu_plan(self) -> "_ImuPlan | None":
+    def _imu_plan(self) -> _ImuPlan | None:
         """What the C flight steps need that is fixed for the flight, or None when
         this estimator is not the case it covers: the attitude
         projection, a KF or EKF core, no input, no Q schedule, no pitch state, one accelerometer
@@ -446,32 +476,60 @@ class FlightEstimator:
         cfg, model = self.config, self.model
         accels = [sid for sid, src in self.sensors.items() if src.info.kind == "accelerometer"]
         gyros = [sid for sid, src in self.sensors.items() if src.info.kind == "gyroscope"]
-        if (type(self.core) not in (KalmanCore, EkfCore) or cfg.projection != "attitude" or model.input_kind
-                or model.name == "pitch" or cfg.q_schedule_time_s or "accel" not in model.rows
-                or any("dAd" in self.core._phase_mats[phase] for phase in ("boost", "coast"))
-                or self.x.dtype != np.float64 or len(accels) != 1 or len(gyros) != 1
-                or model.n > flight_layout.MAX_STATES):
+        if (
+            type(self.core) not in (KalmanCore, EkfCore)
+            or cfg.projection != "attitude"
+            or model.input_kind
+            or model.name == "pitch"
+            or cfg.q_schedule_time_s
+            or "accel" not in model.rows
+            or any("dAd" in self.core._phase_mats[phase] for phase in ("boost", "coast"))
+            or self.x.dtype != np.float64
+            or len(accels) != 1
+            or len(gyros) != 1
+            or model.n > flight_layout.MAX_STATES
+        ):
             return None
-        baro_ids = ([sid for sid, src in self.sensors.items() if src.info.kind == "barometer"]
-                    if cfg.filter == "ekf" else [])
+        baro_ids = (
+            [sid for sid, src in self.sensors.items() if src.info.kind == "barometer"] if cfg.filter == "ekf" else []
+        )
         if len(baro_ids) > flight_layout.MAX_BARO:
             return None
         mats = self.core._phase_mats
         baro_r = [cfg.r_std(phase, "baro_pa") * cfg.r_std(phase, "baro_pa") for phase in ("boost", "coast")]
         constants = flight_layout.ImuConstants(
-            dt=cfg.dt_s, Ad_boost=mats["boost"]["Ad"], GQG_boost=mats["boost"]["GQG"], Ad_coast=mats["coast"]["Ad"],
-            GQG_coast=mats["coast"]["GQG"], c_accel=np.asarray(model.rows["accel"], dtype=float),
-            r_accel_boost=cfg.r_std("boost", "accel_mps2") ** 2, r_accel_coast=cfg.r_std("coast", "accel_mps2") ** 2,
-            g0=G0, gate_nis=float(cfg.gate_nis), accel_range=float(cfg.accel_range_mps2),
-            gyro_range=float(cfg.gyro_range_rad_s), stuck_min_speed=STUCK_MIN_SPEED_MPS,
-            accel_stuck_samples=STUCK_SAMPLES["accelerometer"], gyro_stuck_samples=STUCK_SAMPLES["gyroscope"],
-            accel_stale_s=ACCEL_STALE_S, offset_index=model.index("a_off") if "a_off" in model.states else -1,
-            offset_limit=float(cfg.max_accel_offset_mps2), burnout_samples=BURNOUT_SAMPLES,
-            baro_r_boost=baro_r[0], baro_r_coast=baro_r[1], t0_k=math.nan, lapse=float(cfg.lapse_rate_k_per_m),
-            pad_elevation_m=float(cfg.pad_elevation_m), r_air=barometric.R_AIR,
-            earth_radius_m=barometric.EARTH_RADIUS_M, deweight_mach=float(cfg.baro_deweight_mach),
-            deweight_factor=float(cfg.baro_deweight_factor), p_min=float(cfg.pressure_range_pa[0]),
-            p_max=float(cfg.pressure_range_pa[1]), baro_stuck_samples=STUCK_SAMPLES["barometer"])
+            dt=cfg.dt_s,
+            Ad_boost=mats["boost"]["Ad"],
+            GQG_boost=mats["boost"]["GQG"],
+            Ad_coast=mats["coast"]["Ad"],
+            GQG_coast=mats["coast"]["GQG"],
+            c_accel=np.asarray(model.rows["accel"], dtype=float),
+            r_accel_boost=cfg.r_std("boost", "accel_mps2") ** 2,
+            r_accel_coast=cfg.r_std("coast", "accel_mps2") ** 2,
+            g0=G0,
+            gate_nis=float(cfg.gate_nis),
+            accel_range=float(cfg.accel_range_mps2),
+            gyro_range=float(cfg.gyro_range_rad_s),
+            stuck_min_speed=STUCK_MIN_SPEED_MPS,
+            accel_stuck_samples=STUCK_SAMPLES["accelerometer"],
+            gyro_stuck_samples=STUCK_SAMPLES["gyroscope"],
+            accel_stale_s=ACCEL_STALE_S,
+            offset_index=model.index("a_off") if "a_off" in model.states else -1,
+            offset_limit=float(cfg.max_accel_offset_mps2),
+            burnout_samples=BURNOUT_SAMPLES,
+            baro_r_boost=baro_r[0],
+            baro_r_coast=baro_r[1],
+            t0_k=math.nan,
+            lapse=float(cfg.lapse_rate_k_per_m),
+            pad_elevation_m=float(cfg.pad_elevation_m),
+            r_air=barometric.R_AIR,
+            earth_radius_m=barometric.EARTH_RADIUS_M,
+            deweight_mach=float(cfg.baro_deweight_mach),
+            deweight_factor=float(cfg.baro_deweight_factor),
+            p_min=float(cfg.pressure_range_pa[0]),
+            p_max=float(cfg.pressure_range_pa[1]),
+            baro_stuck_samples=STUCK_SAMPLES["barometer"],
+        )
         return _ImuPlan(constants, accels[0], gyros[0], tuple(baro_ids))
 
     # -- the loop ------------------------------------------------------------------------------
@@ -509,7 +567,7 @@ class FlightEstimator:
             if accel_fresh or self.launch_time_s is None:
                 u = self._last_vertical_accel
             else:
-                u, q_scale = 0.0, q_scale * NO_ACCEL_Q_FACTOR   # no input: a random walk in v
+                u, q_scale = 0.0, q_scale * NO_ACCEL_Q_FACTOR  # no input: a random walk in v
         if self.config.filter == "steady_state" and self.launch_time_s is not None:
             self.core.set_working(self._working_sensors(t_s))
         self.core.predict(self.phase, u, q_scale)
@@ -540,14 +598,16 @@ class FlightEstimator:
         src.valid_now = False
         kind = src.info.kind
         if s.time_s <= src.last_time_s:
-            src.invalid += 1                      # stale: not newer than the previous sample
+            src.invalid += 1  # stale: not newer than the previous sample
             return False
-        values = tuple(map(float, s.values))      # checks are comparisons: no flops, even when counted
-        if (not all(map(math.isfinite, values))
-                or (kind == "accelerometer" and max(map(abs, values[:3])) >= 0.999 * cfg.accel_range_mps2)
-                or (kind == "gyroscope" and max(map(abs, values[:3])) >= 0.999 * cfg.gyro_range_rad_s)
-                or (kind == "barometer" and not cfg.pressure_range_pa[0] < values[0] < cfg.pressure_range_pa[1])):
-            src.invalid += 1                      # NaN or infinite, saturated, or out of range
+        values = tuple(map(float, s.values))  # checks are comparisons: no flops, even when counted
+        if (
+            not all(map(math.isfinite, values))
+            or (kind == "accelerometer" and max(map(abs, values[:3])) >= 0.999 * cfg.accel_range_mps2)
+            or (kind == "gyroscope" and max(map(abs, values[:3])) >= 0.999 * cfg.gyro_range_rad_s)
+            or (kind == "barometer" and not cfg.pressure_range_pa[0] < values[0] < cfg.pressure_range_pa[1])
+        ):
+            src.invalid += 1  # NaN or infinite, saturated, or out of range
             src.last_time_s = s.time_s
             return False
         # a repeating value means "stuck" only while the rocket moves fast enough that any working
@@ -560,7 +620,7 @@ class FlightEstimator:
         src.last_values = values
         src.last_time_s = s.time_s
         if src.repeats >= STUCK_SAMPLES.get(kind, 10):
-            src.invalid += 1                      # stuck: a flying sensor does not repeat itself
+            src.invalid += 1  # stuck: a flying sensor does not repeat itself
             return False
         src.valid_now = True
         src.last_valid_s = s.time_s
@@ -570,7 +630,7 @@ class FlightEstimator:
         nu, s, token = self.core.innovation(m)
         nis = nu * nu / s
         cfg = self.config
-        self.innovation_ratio[group] = float(fmath.sqrt(nis / cfg.gate_nis))   # counted: it runs on board
+        self.innovation_ratio[group] = float(fmath.sqrt(nis / cfg.gate_nis))  # counted: it runs on board
         if cfg.filter == "steady_state" and self.launch_time_s is not None and not self._accel_fresh:
             # fixed gains without the accelerometer: no covariance to judge by, and the barometers are
             # all there is; dropping one of them leaves gains tuned for three on one (it diverged)
@@ -588,15 +648,17 @@ class FlightEstimator:
             self._use(src, token)
             return
         if src.forced:
-            self._use(src, token)          # the only source of its quantity: follow it until it agrees
+            self._use(src, token)  # the only source of its quantity: follow it until it agrees
             return
         src.rejected += 1
         src.agreeing_in_row = 0
         src.rejected_in_row += 1
         if src.dropped or src.rejected_in_row < cfg.drop_after:
             return
-        others_agree = any(o is not src and o.last_accept_s > self.time_s - 0.25 and _group(o.info.kind) == group
-                           for o in self.sensors.values())
+        others_agree = any(
+            o is not src and o.last_accept_s > self.time_s - 0.25 and _group(o.info.kind) == group
+            for o in self.sensors.values()
+        )
         if others_agree:
             src.dropped = True
             return
@@ -652,8 +714,10 @@ class FlightEstimator:
             self._t0_k = self.config.ground_temperature_k
         elif temps and all(math.isfinite(t) for t in temps):
             self._t0_k = sum(temps) / len(temps)
-        accel = next((self._pad[s] for s, src in self.sensors.items()
-                      if src.info.kind == "accelerometer" and s in self._pad), None)
+        accel = next(
+            (self._pad[s] for s, src in self.sensors.items() if src.info.kind == "accelerometer" and s in self._pad),
+            None,
+        )
         if accel is not None:
             norm = math.sqrt(sum(a * a for a in accel[:3]))
             self._align(accel[:3], norm)
@@ -683,9 +747,15 @@ class FlightEstimator:
                     axial = float(s.values[0])
             if axial is not None:
                 self._burnout_count = self._burnout_count + 1 if axial < 0.0 else 0
-            elif not self.has_accel or t_s - max(
+            elif (
+                not self.has_accel
+                or t_s
+                - max(
                     (src.last_accept_s for src in self.sensors.values() if src.info.kind == "accelerometer"),
-                    default=-math.inf) > 0.1:
+                    default=-math.inf,
+                )
+                > 0.1
+            ):
                 ok = t_s - self.launch_time_s > 1.0 and self.acceleration_mps2 < -G0
                 self._burnout_count = self._burnout_count + 1 if ok else 0
             if self._burnout_count >= BURNOUT_SAMPLES:
@@ -696,9 +766,13 @@ class FlightEstimator:
 
     def _working_sensors(self, t_s: float) -> frozenset:
         """Measuring sensors that gave a valid sample within two of their periods (plus 50 ms)."""
-        return frozenset(sid for sid, src in self.sensors.items()
-                         if src.info.kind in ("accelerometer", "barometer", "gps")
-                         and not src.dropped and t_s - src.last_valid_s <= 2.0 / src.info.rate_hz + 0.05)
+        return frozenset(
+            sid
+            for sid, src in self.sensors.items()
+            if src.info.kind in ("accelerometer", "barometer", "gps")
+            and not src.dropped
+            and t_s - src.last_valid_s <= 2.0 / src.info.rate_hz + 0.05
+        )
 
     def _constrain_offset(self) -> None:
         """State constraint by projection (Simon 2006, 7.4): an accelerometer offset beyond what the
@@ -724,7 +798,7 @@ class FlightEstimator:
     def _align(self, f_body, norm: float) -> None:
         """Shortest rotation taking the pad's measured 'up' (f / |f|, body) onto NED up (0, 0, -1)."""
         ub = [f / norm for f in f_body]
-        w = 1.0 - ub[2]                                      # 1 + ub . (0, 0, -1)
+        w = 1.0 - ub[2]  # 1 + ub . (0, 0, -1)
         axis = (ub[1] * -1.0 - 0.0, 0.0 - ub[0] * -1.0, 0.0)  # ub x (0, 0, -1)
         q = np.array([w, axis[0], axis[1], axis[2]])
         if w < 1e-9:
@@ -735,7 +809,7 @@ class FlightEstimator:
         """q <- q + dt/2 q (x) (0, w), then normalised (first order; 1 kHz keeps it accurate)."""
         bx, by, bz = self._gyro_bias
         wx, wy, wz = gyro[0] - bx, gyro[1] - by, gyro[2] - bz
-        qw, qx, qy, qz = self._q.tolist()              # Python scalars: floats, or Counted when counting
+        qw, qx, qy, qz = self._q.tolist()  # Python scalars: floats, or Counted when counting
         h = 0.5 * dt
         nw = qw + h * (-qx * wx - qy * wy - qz * wz)
         nx = qx + h * (qw * wx + qy * wz - qz * wy)
@@ -758,8 +832,8 @@ class FlightEstimator:
 
     def _pitch_from_attitude(self):
         q = self._q
-        qw, qx, qy, qz = q.tolist() if q.dtype != object else (float(v) for v in q)   # floats, even when counting
-        cos_pitch = -2.0 * (qx * qz - qw * qy)               # body x . up
+        qw, qx, qy, qz = q.tolist() if q.dtype != object else (float(v) for v in q)  # floats, even when counting
+        cos_pitch = -2.0 * (qx * qz - qw * qy)  # body x . up
         return math.acos(max(-1.0, min(1.0, cos_pitch)))
 
     # -- measurements --------------------------------------------------------------------------
@@ -794,7 +868,7 @@ class FlightEstimator:
         p0 = self._p0.get(src.info.id)
         if p0 is None:
             if self.launch_time_s is not None:
-                return                           # never calibrated on the pad: no reference
+                return  # never calibrated on the pad: no reference
             pad = self._cal.means(drop_newest=0).get(src.info.id)
             if pad is None:
                 return
@@ -802,7 +876,7 @@ class FlightEstimator:
         p = s.values[0]
         lapse = cfg.lapse_rate_k_per_m
         h_est = self.core.x[0]
-        t_est = max(self._t0_k - lapse * h_est, 150.0)   # a wild estimate must not break the maths
+        t_est = max(self._t0_k - lapse * h_est, 150.0)  # a wild estimate must not break the maths
         std_p = cfg.r_std(self.phase, "baro_pa")
         r_p = std_p * std_p
         if self.phase != "pad" and self._accel_fresh:
@@ -819,8 +893,11 @@ class FlightEstimator:
             self.core.schedule_k = -G0 * p / (barometric.R_AIR * t_est)
             h = barometric.geometric_above_pad(barometric.height_at(p, p0, self._t0_k, lapse), cfg.pad_elevation_m)
             dpdh = G0 * p / (barometric.R_AIR * t_est)
-            self._gate(src, Measurement("linear", h, 2.0 * r_p / (dpdh * dpdh), self.model.rows["height"],
-                                        src.info.id), "height")
+            self._gate(
+                src,
+                Measurement("linear", h, 2.0 * r_p / (dpdh * dpdh), self.model.rows["height"], src.info.id),
+                "height",
+            )
             m = self._linear("p", p - (p0 - ref), 2.0 * r_p, src.info.id)
         else:
             h = barometric.geometric_above_pad(barometric.height_at(p, p0, self._t0_k, lapse), cfg.pad_elevation_m)
@@ -858,19 +935,19 @@ class _PadState:
     """The C pad steps' state (ts_pad_steps), as views of one block of memory
     (flight_layout.pad_memory_layout), made from the estimator's Python state and handed back to it."""
 
-    SPARE_BLOCKS = 64        # calibration blocks the kernel may open before Python takes over
+    SPARE_BLOCKS = 64  # calibration blocks the kernel may open before Python takes over
     entry_kind = COMPILED_PAD
     entry_checked = False
 
-    def __init__(self, est: "FlightEstimator", plan: "_ImuPlan"):
+    def __init__(self, est: FlightEstimator, plan: _ImuPlan):
         pk, cfg = flight_layout, est.config
         self.keys = [plan.accel_id, plan.gyro_id, *plan.baro_ids]
         n_baro, blocks = len(plan.baro_ids), est._cal.blocks
         self.capacity = len(blocks) + self.SPARE_BLOCKS
         o_accel, o_gyro, o_baro_last, o_baro, o_counts, o_sums, size = pk.pad_memory_layout(n_baro, self.capacity)
         self.memory = m = np.empty(size)
-        self.scalars = m[:pk.N_PAD_SCALARS]
-        self.accel_last, self.gyro_last = m[o_accel:o_accel + 3], m[o_gyro:o_gyro + 3]
+        self.scalars = m[: pk.N_PAD_SCALARS]
+        self.accel_last, self.gyro_last = m[o_accel : o_accel + 3], m[o_gyro : o_gyro + 3]
         self.baro_last = m[o_baro_last:o_baro].reshape((n_baro, 2))
         self.baro_state = m[o_baro:o_counts].reshape((n_baro, pk.N_PAD_BARO))
         self.counts = m[o_counts:o_sums].reshape((self.capacity, len(self.keys)))
@@ -895,11 +972,15 @@ class _PadState:
                 if key in block:
                     count, values = block[key]
                     self.counts[b, i] = count
-                    self.sums[b, i, :len(values)] = values
+                    self.sums[b, i, : len(values)] = values
         mats = est.core._phase_mats["pad"]
         n = est.model.n
         k = np.zeros(pk.N_PAD_CONSTANTS)
-        k[pk.PK_DT_BLOCK], k[pk.PK_LAUNCH_ACCEL], k[pk.PK_LAUNCH_SAMPLES] = BLOCK_S, cfg.launch_accel_mps2, LAUNCH_SAMPLES
+        k[pk.PK_DT_BLOCK], k[pk.PK_LAUNCH_ACCEL], k[pk.PK_LAUNCH_SAMPLES] = (
+            BLOCK_S,
+            cfg.launch_accel_mps2,
+            LAUNCH_SAMPLES,
+        )
         k[pk.PK_ACCEL_RANGE], k[pk.PK_GYRO_RANGE] = cfg.accel_range_mps2, cfg.gyro_range_rad_s
         k[pk.PK_P_MIN], k[pk.PK_P_MAX] = cfg.pressure_range_pa
         k[pk.PK_ZUPT_R] = ZUPT_STD**2
@@ -915,13 +996,16 @@ class _PadState:
         if n * n != mats["Ad"].size:
             raise EstimatorConfigError("pad kernel: Ad is not n x n")
 
-    def hand_back(self, est: "FlightEstimator") -> None:
+    def hand_back(self, est: FlightEstimator) -> None:
         """The state of the last pad step the kernel ran, into the estimator, as `step` leaves it."""
         pk, sc = flight_layout, self.scalars
         acc, gyr = est.sensors[self.keys[0]], est.sensors[self.keys[1]]
         if float(sc[pk.PAD_ACC_LAST_T]) == acc.last_time_s:
-            return                                   # no step ran
-        for src, last, t in ((acc, self.accel_last, sc[pk.PAD_ACC_LAST_T]), (gyr, self.gyro_last, sc[pk.PAD_GYRO_LAST_T])):
+            return  # no step ran
+        for src, last, t in (
+            (acc, self.accel_last, sc[pk.PAD_ACC_LAST_T]),
+            (gyr, self.gyro_last, sc[pk.PAD_GYRO_LAST_T]),
+        ):
             src.last_time_s = src.last_valid_s = float(t)
             src.last_values, src.repeats, src.valid_now = tuple(last.tolist()), 0, True
         used = []
@@ -989,12 +1073,12 @@ class _ImuSamples(NamedTuple):
     accel_t: np.ndarray
     gyro: np.ndarray
     gyro_t: np.ndarray
-    baro: np.ndarray            # (steps, barometers, (pressure, temperature))
+    baro: np.ndarray  # (steps, barometers, (pressure, temperature))
     baro_t: np.ndarray
-    present: np.ndarray         # (steps, barometers): a sample of that barometer in that step
+    present: np.ndarray  # (steps, barometers): a sample of that barometer in that step
 
     @classmethod
-    def of(cls, run: list[list[Sample]], accel_id: str, column: dict, n_baro: int) -> "_ImuSamples":
+    def of(cls, run: list[list[Sample]], accel_id: str, column: dict, n_baro: int) -> _ImuSamples:
         imu = [(s[0], s[1]) if s[0].sensor_id == accel_id else (s[1], s[0]) for s in run]
         baro, baro_t = np.zeros((len(run), n_baro, 2)), np.zeros((len(run), n_baro))
         present = np.zeros((len(run), n_baro), dtype=np.bool_)
@@ -1002,6 +1086,12 @@ class _ImuSamples(NamedTuple):
             for b in samples[2:]:
                 j = column[b.sensor_id]
                 baro[i, j], baro_t[i, j], present[i, j] = b.values[:2], b.time_s, True
-        return cls(np.array([a.values for a, _ in imu], dtype=float), np.array([a.time_s for a, _ in imu]),
-                   np.array([g.values for _, g in imu], dtype=float), np.array([g.time_s for _, g in imu]),
-                   baro, baro_t, present)
+        return cls(
+            np.array([a.values for a, _ in imu], dtype=float),
+            np.array([a.time_s for a, _ in imu]),
+            np.array([g.values for _, g in imu], dtype=float),
+            np.array([g.time_s for _, g in imu]),
+            baro,
+            baro_t,
+            present,
+        )

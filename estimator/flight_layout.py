@@ -85,19 +85,19 @@ PK_CAPACITY = _LAYOUT["TS_PK_CAPACITY"]
 # sizes the C has room for
 MAX_STATES = _LAYOUT["TS_MAX_STATES"]
 MAX_BARO = _LAYOUT["TS_MAX_BARO"]
-N_PAD_CONSTANTS = _LAYOUT["TS_N_PAD_CONSTANTS"]     # the pad constants' scalars, before Ad and GQG
+N_PAD_CONSTANTS = _LAYOUT["TS_N_PAD_CONSTANTS"]  # the pad constants' scalars, before Ad and GQG
 
 
 class ImuConstants(NamedTuple):
     """What the flight steps need that is fixed for a flight (estimator.flight.FlightEstimator._imu_plan)."""
 
     dt: float
-    Ad_boost: np.ndarray            # the phases' Ad and Gd Q Gd^T
+    Ad_boost: np.ndarray  # the phases' Ad and Gd Q Gd^T
     GQG_boost: np.ndarray
     Ad_coast: np.ndarray
     GQG_coast: np.ndarray
-    c_accel: np.ndarray             # the accelerometer's C row
-    r_accel_boost: float            # its R per phase
+    c_accel: np.ndarray  # the accelerometer's C row
+    r_accel_boost: float  # its R per phase
     r_accel_coast: float
     g0: float
     gate_nis: float
@@ -107,26 +107,28 @@ class ImuConstants(NamedTuple):
     accel_stuck_samples: int
     gyro_stuck_samples: int
     accel_stale_s: float
-    offset_index: int               # of a_off in x, -1 without one
+    offset_index: int  # of a_off in x, -1 without one
     offset_limit: float
     burnout_samples: int
-    baro_r_boost: float             # a barometer's R (Pa^2) per phase
+    baro_r_boost: float  # a barometer's R (Pa^2) per phase
     baro_r_coast: float
-    t0_k: float                     # pad temperature (from lift-off)
+    t0_k: float  # pad temperature (from lift-off)
     lapse: float
     pad_elevation_m: float
     r_air: float
     earth_radius_m: float
     deweight_mach: float
     deweight_factor: float
-    p_min: float                    # the pressure range a barometer sample must be in
+    p_min: float  # the pressure range a barometer sample must be in
     p_max: float
     baro_stuck_samples: int
 
 
 # the constants' scalars in the header's order (TS_K_DT ... as dt ...), then these matrices
-SCALAR_FIELDS = tuple(name[len("TS_K_"):].lower() for name, _ in sorted(
-    ((n, v) for n, v in _LAYOUT.items() if n.startswith("TS_K_")), key=lambda item: item[1]))
+SCALAR_FIELDS = tuple(
+    name[len("TS_K_") :].lower()
+    for name, _ in sorted(((n, v) for n, v in _LAYOUT.items() if n.startswith("TS_K_")), key=lambda item: item[1])
+)
 MATRIX_FIELDS = ("Ad_boost", "GQG_boost", "Ad_coast", "GQG_coast", "c_accel")
 assert len(SCALAR_FIELDS) == _LAYOUT["TS_N_CONSTANTS"]
 assert set(SCALAR_FIELDS) | set(MATRIX_FIELDS) == set(ImuConstants._fields), "ts_estimator.h and ImuConstants differ"
@@ -134,11 +136,13 @@ assert set(SCALAR_FIELDS) | set(MATRIX_FIELDS) == set(ImuConstants._fields), "ts
 
 def pack_constants(c: ImuConstants) -> np.ndarray:
     """The constants as one array: SCALAR_FIELDS, then each of MATRIX_FIELDS flattened."""
-    return np.concatenate([np.array([float(getattr(c, name)) for name in SCALAR_FIELDS])]
-                          + [np.ravel(getattr(c, name)).astype(float) for name in MATRIX_FIELDS])
+    return np.concatenate(
+        [np.array([float(getattr(c, name)) for name in SCALAR_FIELDS])]
+        + [np.ravel(getattr(c, name)).astype(float) for name in MATRIX_FIELDS]
+    )
 
 
-O_Q, O_SCALARS = 0, 4       # where q and the scalars start in the flight state
+O_Q, O_SCALARS = 0, 4  # where q and the scalars start in the flight state
 
 
 def memory_layout(n_baro: int) -> tuple[int, ...]:

@@ -62,23 +62,38 @@ class Counted:
 
     def _op(self, other, fn):
         if isinstance(other, np.ndarray):
-            return NotImplemented          # let numpy broadcast (it calls us element by element)
+            return NotImplemented  # let numpy broadcast (it calls us element by element)
         _tick()
         return Counted(fn(self.value, _v(other)))
 
-    def __add__(self, o): return self._op(o, lambda a, b: a + b)
-    def __radd__(self, o): return self._op(o, lambda a, b: b + a)
-    def __sub__(self, o): return self._op(o, lambda a, b: a - b)
-    def __rsub__(self, o): return self._op(o, lambda a, b: b - a)
-    def __mul__(self, o): return self._op(o, lambda a, b: a * b)
-    def __rmul__(self, o): return self._op(o, lambda a, b: b * a)
-    def __truediv__(self, o): return self._op(o, lambda a, b: a / b)
-    def __rtruediv__(self, o): return self._op(o, lambda a, b: b / a)
+    def __add__(self, o):
+        return self._op(o, lambda a, b: a + b)
+
+    def __radd__(self, o):
+        return self._op(o, lambda a, b: b + a)
+
+    def __sub__(self, o):
+        return self._op(o, lambda a, b: a - b)
+
+    def __rsub__(self, o):
+        return self._op(o, lambda a, b: b - a)
+
+    def __mul__(self, o):
+        return self._op(o, lambda a, b: a * b)
+
+    def __rmul__(self, o):
+        return self._op(o, lambda a, b: b * a)
+
+    def __truediv__(self, o):
+        return self._op(o, lambda a, b: a / b)
+
+    def __rtruediv__(self, o):
+        return self._op(o, lambda a, b: b / a)
 
     def __pow__(self, o):
         e = _v(o)
         _tick(1 if e == 2 else POW_COST)
-        return Counted(self.value ** e)
+        return Counted(self.value**e)
 
     def __rpow__(self, o):
         _tick(POW_COST)
@@ -97,13 +112,26 @@ class Counted:
         return Counted(fn(self.value))
 
     # comparisons: free, return plain bools
-    def __lt__(self, o): return self.value < _v(o)
-    def __le__(self, o): return self.value <= _v(o)
-    def __gt__(self, o): return self.value > _v(o)
-    def __ge__(self, o): return self.value >= _v(o)
-    def __eq__(self, o): return self.value == _v(o)
-    def __hash__(self): return hash(self.value)
-    def __bool__(self): return self.value != 0.0
+    def __lt__(self, o):
+        return self.value < _v(o)
+
+    def __le__(self, o):
+        return self.value <= _v(o)
+
+    def __gt__(self, o):
+        return self.value > _v(o)
+
+    def __ge__(self, o):
+        return self.value >= _v(o)
+
+    def __eq__(self, o):
+        return self.value == _v(o)
+
+    def __hash__(self):
+        return hash(self.value)
+
+    def __bool__(self):
+        return self.value != 0.0
 
 
 def as_counted(array) -> np.ndarray:

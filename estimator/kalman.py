@@ -47,20 +47,27 @@ def predict(x, P, Ad, GQG, Bd=None, u=None):
         if Bd is None or u is None:
             return flight_code.predict(x, P, Ad, GQG, _NO_INPUT_B, _NO_INPUT)
         return flight_code.predict(x, P, Ad, GQG, np.asarray(Bd, dtype=float), np.asarray(u, dtype=float))
-    x = Ad @ x                                      # (P1)
+    x = Ad @ x  # (P1)
     if Bd is not None and u is not None:
-        x = x + Bd @ u                              # (P1), input term
-    P = Ad @ P @ Ad.T + GQG                         # (P2)
+        x = x + Bd @ u  # (P1), input term
+    P = Ad @ P @ Ad.T + GQG  # (P2)
     return x, P
 
 
 def innovation_scalar(x, P, y, c, r, predicted=None):
     """Innovation and its variance for one scalar measurement: (nu, s, P c)."""
     if x.dtype == np.float64 and P.dtype == np.float64 and isinstance(y, float) and isinstance(r, float):
-        return flight_code.innovation_scalar(x, P, y, np.asarray(c, dtype=float), r,
-                                             0.0 if predicted is None else float(predicted), predicted is not None)
-    Pc = P @ c                                      # P c
-    s = c @ Pc + r                                  # (C1') s = c^T P c + r
+        return flight_code.innovation_scalar(
+            x,
+            P,
+            y,
+            np.asarray(c, dtype=float),
+            r,
+            0.0 if predicted is None else float(predicted),
+            predicted is not None,
+        )
+    Pc = P @ c  # P c
+    s = c @ Pc + r  # (C1') s = c^T P c + r
     nu = y - (c @ x if predicted is None else predicted)  # y - c^T x (or h(x) for an EKF)
     return nu, s, Pc
 
@@ -69,19 +76,19 @@ def update_scalar(x, P, nu, s, Pc):
     """(C1')-(C3') with the innovation from innovation_scalar: returns (x, P, k)."""
     if x.dtype == np.float64 and P.dtype == np.float64 and isinstance(nu, float) and isinstance(s, float):
         return flight_code.update_scalar(x, P, nu, s, Pc)
-    k = Pc / s                                      # (C1') k = P c / s
-    x = x + k * nu                                  # (C2')
-    P = P - k[:, None] * Pc[None, :]                # (C3') P = P - k (P c)^T  (outer product)
+    k = Pc / s  # (C1') k = P c / s
+    x = x + k * nu  # (C2')
+    P = P - k[:, None] * Pc[None, :]  # (C3') P = P - k (P c)^T  (outer product)
     return x, P, k
 
 
 def update(x, P, y, C, R):
     """(C1)-(C3), batch, float arrays only: returns (x, P, K, innovation, S)."""
     nu = y - C @ x
-    S = C @ P @ C.T + R                             # (C1)
-    K = np.linalg.solve(S.T, (P @ C.T).T).T         # (C1) K = P C^T S^-1
-    x = x + K @ nu                                  # (C2)
-    P = (np.eye(len(x)) - K @ C) @ P                # (C3)
+    S = C @ P @ C.T + R  # (C1)
+    K = np.linalg.solve(S.T, (P @ C.T).T).T  # (C1) K = P C^T S^-1
+    x = x + K @ nu  # (C2)
+    P = (np.eye(len(x)) - K @ C) @ P  # (C3)
     return x, P, K, nu, S
 
 

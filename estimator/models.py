@@ -30,10 +30,10 @@ class ModelSpec:
     A: np.ndarray
     B: np.ndarray
     G: np.ndarray
-    noise_inputs: tuple[str, ...]              # names of the q components (columns of G)
-    rows: dict[str, np.ndarray]                # measurement kind -> C row
-    A_scheduled: np.ndarray | None = None      # dA/dk for a scheduled parameter k (pressure model)
-    input_kind: str | None = None              # "accel" when the acceleration is the input u
+    noise_inputs: tuple[str, ...]  # names of the q components (columns of G)
+    rows: dict[str, np.ndarray]  # measurement kind -> C row
+    A_scheduled: np.ndarray | None = None  # dA/dk for a scheduled parameter k (pressure model)
+    input_kind: str | None = None  # "accel" when the acceleration is the input u
     description: str = ""
     extra: dict = field(default_factory=dict)
 
@@ -62,45 +62,89 @@ def _row(n: int, *entries: tuple[int, float]) -> np.ndarray:
 
 def point_mass() -> ModelSpec:
     n = 3
-    G = np.zeros((n, 1)); G[2, 0] = 1.0
-    return ModelSpec("point_mass", ("h", "v", "a"), _chain(n), np.zeros((n, 1)), G, ("jerk",),
-                     {"height": _row(n, (0, 1.0)), "accel": _row(n, (2, 1.0))},
-                     description="point mass h, v, a (thesis 2.4.2)")
+    G = np.zeros((n, 1))
+    G[2, 0] = 1.0
+    return ModelSpec(
+        "point_mass",
+        ("h", "v", "a"),
+        _chain(n),
+        np.zeros((n, 1)),
+        G,
+        ("jerk",),
+        {"height": _row(n, (0, 1.0)), "accel": _row(n, (2, 1.0))},
+        description="point mass h, v, a (thesis 2.4.2)",
+    )
 
 
 def offset() -> ModelSpec:
     n = 4
-    G = np.zeros((n, 2)); G[2, 0] = 1.0; G[3, 1] = 1.0
-    return ModelSpec("offset", ("h", "v", "a", "a_off"), _chain(n), np.zeros((n, 1)), G, ("jerk", "offset_drift"),
-                     {"height": _row(n, (0, 1.0)), "accel": _row(n, (2, 1.0), (3, 1.0))},
-                     description="point mass with accelerometer offset (thesis 3.2.2)")
+    G = np.zeros((n, 2))
+    G[2, 0] = 1.0
+    G[3, 1] = 1.0
+    return ModelSpec(
+        "offset",
+        ("h", "v", "a", "a_off"),
+        _chain(n),
+        np.zeros((n, 1)),
+        G,
+        ("jerk", "offset_drift"),
+        {"height": _row(n, (0, 1.0)), "accel": _row(n, (2, 1.0), (3, 1.0))},
+        description="point mass with accelerometer offset (thesis 3.2.2)",
+    )
 
 
 def pressure() -> ModelSpec:
     n = 4
-    G = np.zeros((n, 2)); G[2, 0] = 1.0; G[3, 1] = 1.0
-    dA = np.zeros((n, n)); dA[3, 1] = 1.0  # p' = (dp/dh) v
-    return ModelSpec("pressure", ("h", "v", "a", "p"), _chain(n), np.zeros((n, 1)), G, ("jerk", "pressure"),
-                     {"height": _row(n, (0, 1.0)), "accel": _row(n, (2, 1.0)), "pressure": _row(n, (3, 1.0))},
-                     A_scheduled=dA, description="point mass with pressure state, dp/dh linearised (thesis 2.4.3)")
+    G = np.zeros((n, 2))
+    G[2, 0] = 1.0
+    G[3, 1] = 1.0
+    dA = np.zeros((n, n))
+    dA[3, 1] = 1.0  # p' = (dp/dh) v
+    return ModelSpec(
+        "pressure",
+        ("h", "v", "a", "p"),
+        _chain(n),
+        np.zeros((n, 1)),
+        G,
+        ("jerk", "pressure"),
+        {"height": _row(n, (0, 1.0)), "accel": _row(n, (2, 1.0)), "pressure": _row(n, (3, 1.0))},
+        A_scheduled=dA,
+        description="point mass with pressure state, dp/dh linearised (thesis 2.4.3)",
+    )
 
 
 def pitch() -> ModelSpec:
     n = 5
-    G = np.zeros((n, 3)); G[2, 0] = 1.0; G[3, 1] = 1.0; G[4, 2] = 1.0
-    return ModelSpec("pitch", ("h", "v", "a", "a_off", "phi"), _chain(n), np.zeros((n, 1)), G,
-                     ("jerk", "offset_drift", "pitch_rate"),
-                     {"height": _row(n, (0, 1.0)), "accel": _row(n, (2, 1.0), (3, 1.0)), "pitch": _row(n, (4, 1.0))},
-                     description="point mass with offset and pitch angle (thesis 2.4.4, listing 3.2)")
+    G = np.zeros((n, 3))
+    G[2, 0] = 1.0
+    G[3, 1] = 1.0
+    G[4, 2] = 1.0
+    return ModelSpec(
+        "pitch",
+        ("h", "v", "a", "a_off", "phi"),
+        _chain(n),
+        np.zeros((n, 1)),
+        G,
+        ("jerk", "offset_drift", "pitch_rate"),
+        {"height": _row(n, (0, 1.0)), "accel": _row(n, (2, 1.0), (3, 1.0)), "pitch": _row(n, (4, 1.0))},
+        description="point mass with offset and pitch angle (thesis 2.4.4, listing 3.2)",
+    )
 
 
 def accel_input() -> ModelSpec:
     n = 2
     B = np.array([[0.0], [1.0]])
-    return ModelSpec("accel_input", ("h", "v"), _chain(n), B, B.copy(), ("accel_noise",),
-                     {"height": _row(n, (0, 1.0))}, input_kind="accel",
-                     description="h, v with the measured acceleration as input u (thesis 3.2.2)")
+    return ModelSpec(
+        "accel_input",
+        ("h", "v"),
+        _chain(n),
+        B,
+        B.copy(),
+        ("accel_noise",),
+        {"height": _row(n, (0, 1.0))},
+        input_kind="accel",
+        description="h, v with the measured acceleration as input u (thesis 3.2.2)",
+    )
 
 
-MODELS = {"point_mass": point_mass, "offset": offset, "pressure": pressure, "pitch": pitch,
-          "accel_input": accel_input}
+MODELS = {"point_mass": point_mass, "offset": offset, "pressure": pressure, "pitch": pitch, "accel_input": accel_input}

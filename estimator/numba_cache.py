@@ -67,15 +67,16 @@ def configure(again: bool = False) -> str:
     global _configured_precision
     _configured_precision = os.environ.get("TELLSIM_FLIGHT_REAL", "double")
     if os.environ.get("NUMBA_CACHE_DIR") not in (None, "", str(directory)) and not os.environ.get(
-            "TELLSIM_NUMBA_CACHE_SET"):
-        _configured = os.environ["NUMBA_CACHE_DIR"]      # the user chose a cache: theirs to manage
+        "TELLSIM_NUMBA_CACHE_SET"
+    ):
+        _configured = os.environ["NUMBA_CACHE_DIR"]  # the user chose a cache: theirs to manage
         return _configured
-    os.environ["NUMBA_CACHE_DIR"] = str(directory)      # worker processes inherit it
+    os.environ["NUMBA_CACHE_DIR"] = str(directory)  # worker processes inherit it
     os.environ["TELLSIM_NUMBA_CACHE_SET"] = "1"
-    config = sys.modules.get("numba.core.config")      # numba reads the variable when it loads;
-    if config is not None:                              # if it already has, tell it (importing numba
-        config.CACHE_DIR = str(directory)               # here would cost every command 0.5 s)
-    if CACHE_ROOT.is_dir():            # older trees' kernels go; the other precision's stay (one each)
+    config = sys.modules.get("numba.core.config")  # numba reads the variable when it loads;
+    if config is not None:  # if it already has, tell it (importing numba
+        config.CACHE_DIR = str(directory)  # here would cost every command 0.5 s)
+    if CACHE_ROOT.is_dir():  # older trees' kernels go; the other precision's stay (one each)
         for old in CACHE_ROOT.iterdir():
             if old.is_dir() and old.name != directory.name and old.name not in _keep():
                 shutil.rmtree(old, ignore_errors=True)

@@ -29,14 +29,16 @@ def _nominal_measurements(config: EstimatorConfig, model, sensor: SensorInfo, ph
     if sensor.kind == "accelerometer" and "accel" in rows:
         return [Measurement("linear", 0.0, config.r_std(phase, "accel_mps2") ** 2, rows["accel"], sensor.id)]
     if sensor.kind == "barometer":
-        dpdh = 1.1 * barometric.G0   # rho g near the ground (Pa/m)
+        dpdh = 1.1 * barometric.G0  # rho g near the ground (Pa/m)
         r = (config.r_std(phase, "baro_pa") / dpdh) ** 2
         return [Measurement("linear", 0.0, r, rows["height"], sensor.id)]
     if sensor.kind == "gps":
         c_v = np.zeros(n)
         c_v[model.index("v")] = 1.0
-        return [Measurement("linear", 0.0, config.r_std(phase, "gps_height_m") ** 2, rows["height"], sensor.id),
-                Measurement("linear", 0.0, config.r_std(phase, "gps_vz_mps") ** 2, c_v, sensor.id + "_vz")]
+        return [
+            Measurement("linear", 0.0, config.r_std(phase, "gps_height_m") ** 2, rows["height"], sensor.id),
+            Measurement("linear", 0.0, config.r_std(phase, "gps_vz_mps") ** 2, c_v, sensor.id + "_vz"),
+        ]
     return []
 
 

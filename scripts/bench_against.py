@@ -27,8 +27,13 @@ RATIO = re.compile(r"cost ratio closed loop / JSBSim\s+([0-9.]+)")
 def cost_ratio(tree: Path, runs: int) -> float:
     """One run of tree's bench_closed_loop.py with tree's packages first on the path."""
     env = dict(os.environ, PYTHONPATH=str(tree))
-    done = subprocess.run([sys.executable, str(tree / "scripts" / "bench_closed_loop.py"), "--runs", str(runs)],
-                          cwd=tree, env=env, capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, str(tree / "scripts" / "bench_closed_loop.py"), "--runs", str(runs)],
+        cwd=tree,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     match = RATIO.search(done.stdout)
     if done.returncode != 0 or match is None:
         sys.exit(f"bench_closed_loop.py failed in {tree}:\n{done.stderr[-2000:]}")
@@ -43,14 +48,19 @@ def main() -> None:
     args = parser.parse_args()
     if args.rounds < 1 or args.runs < 1:
         sys.exit("--rounds and --runs must be at least 1")
-    resolved = subprocess.run(["git", "rev-parse", "--verify", "--quiet", args.revision + "^{commit}"], cwd=REPO,
-                              capture_output=True, text=True)
+    resolved = subprocess.run(
+        ["git", "rev-parse", "--verify", "--quiet", args.revision + "^{commit}"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     if resolved.returncode != 0:
         sys.exit(f"no such git revision: {args.revision}")
     with tempfile.TemporaryDirectory(prefix="tellsim-bench-") as tmp:
         other = Path(tmp) / "tree"
-        subprocess.run(["git", "worktree", "add", "--detach", "--quiet", str(other), resolved.stdout.strip()],
-                       cwd=REPO, check=True)
+        subprocess.run(
+            ["git", "worktree", "add", "--detach", "--quiet", str(other), resolved.stdout.strip()], cwd=REPO, check=True
+        )
         try:
             theirs, ours = [], []
             for round_ in range(args.rounds):
@@ -59,9 +69,11 @@ def main() -> None:
                 print(f"round {round_ + 1}: {args.revision} {theirs[-1]:.1f}, this tree {ours[-1]:.1f}", flush=True)
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(other)], cwd=REPO, check=False)
-    print(f"closed loop / JSBSim alone, median of {args.rounds} rounds: {args.revision} "
-          f"{statistics.median(theirs):.1f}, this tree {statistics.median(ours):.1f} "
-          f"(speed-up {statistics.median(theirs) / statistics.median(ours):.2f})")
+    print(
+        f"closed loop / JSBSim alone, median of {args.rounds} rounds: {args.revision} "
+        f"{statistics.median(theirs):.1f}, this tree {statistics.median(ours):.1f} "
+        f"(speed-up {statistics.median(theirs) / statistics.median(ours):.2f})"
+    )
 
 
 if __name__ == "__main__":

@@ -25,17 +25,33 @@ def main() -> None:
     parser.add_argument("--flights", type=int, default=12)
     parser.add_argument("--mode", choices=("closed", "truth"), default="closed")
     args = parser.parse_args()
-    spec = CampaignSpec(str(REPO / "aircraft/tell/rocket.toml"), str(REPO / "sim/sensors/suites/tell2018.toml"), "ekf",
-                        None, "predictive", 100.0, 0.8, load_dispersions(), seed=2, mode=args.mode, with_oracle=False)
+    spec = CampaignSpec(
+        str(REPO / "aircraft/tell/rocket.toml"),
+        str(REPO / "sim/sensors/suites/tell2018.toml"),
+        "ekf",
+        None,
+        "predictive",
+        100.0,
+        0.8,
+        load_dispersions(),
+        seed=2,
+        mode=args.mode,
+        with_oracle=False,
+    )
     indices = list(range(args.flights))
     timings = {}
-    for label, kwargs in (("serial", dict(workers=1)), ("pool x2", dict(workers=2)),
-                          ("dask local x2", dict(workers=2, dask_local=True))):
+    for label, kwargs in (
+        ("serial", dict(workers=1)),
+        ("pool x2", dict(workers=2)),
+        ("dask local x2", dict(workers=2, dask_local=True)),
+    ):
         start = time.perf_counter()
         rows = list(run_campaign(spec, indices, **kwargs))
         timings[label] = time.perf_counter() - start
         failed = sum(r["status"] != "ok" for r in rows)
-        print(f"{label:14s} {len(rows) / timings[label] * 60:7.1f} flights/min  ({timings[label]:.1f} s, {failed} failed)")
+        print(
+            f"{label:14s} {len(rows) / timings[label] * 60:7.1f} flights/min  ({timings[label]:.1f} s, {failed} failed)"
+        )
     print(f"speed-up pool x2 / serial      {timings['serial'] / timings['pool x2']:.2f}")
     print(f"dask overhead vs pool          {timings['dask local x2'] / timings['pool x2'] - 1:+.1%}")
 

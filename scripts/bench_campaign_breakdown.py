@@ -4,6 +4,7 @@ from compiled code with its truth record, the brakes stowed) as the floor.
 
     .venv/bin/python scripts/bench_campaign_breakdown.py [--flights 30]
 """
+
 import argparse
 import collections
 import functools
@@ -54,6 +55,7 @@ wrap(tr.TruthFlight, "__init__", "JSBSim load and trim (TruthFlight)")
 wrap(ef.FlightEstimator, "__init__", "estimator set-up")
 from sim.campaign import CampaignSpec, run_campaign  # noqa: E402
 from sim.dispersions import load_dispersions  # noqa: E402
+
 wrap(oa, "official_reading", "official altimeter")
 wrap(rec, "fly_recovery", "descent and recovery")
 wrap(am, "actuator_metrics", "actuator metrics")
@@ -61,7 +63,19 @@ wrap(es, "estimate_metrics", "estimator metrics")
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--flights", type=int, default=30)
 n = parser.parse_args().flights
-spec = CampaignSpec(str(REPO / "aircraft/tell/rocket.toml"), str(REPO / "sim/sensors/suites/tell2018.toml"), "ekf", None, "predictive", 100.0, 0.8, load_dispersions(), seed=2, mode="closed", with_oracle=False)
+spec = CampaignSpec(
+    str(REPO / "aircraft/tell/rocket.toml"),
+    str(REPO / "sim/sensors/suites/tell2018.toml"),
+    "ekf",
+    None,
+    "predictive",
+    100.0,
+    0.8,
+    load_dispersions(),
+    seed=2,
+    mode="closed",
+    with_oracle=False,
+)
 
 list(run_campaign(spec, [100], workers=1))
 acc.clear()
@@ -69,10 +83,11 @@ cnt.clear()
 t0 = time.perf_counter()
 rows = list(run_campaign(spec, list(range(n)), workers=1))
 total = (time.perf_counter() - t0) / n
-print(f"per flight {total*1000:.0f} ms")
+print(f"per flight {total * 1000:.0f} ms")
 for k, v in sorted(acc.items(), key=lambda kv: -kv[1]):
-    print(f"  {k:62s} {v/n*1000:7.1f} ms  {cnt[k]/n:7.1f} calls")
-print(f"  {'(sum of the above; nested: stretches and Python periods inside loop.fly)':62s} {sum(acc.values())/n*1000:7.1f}")
+    print(f"  {k:62s} {v / n * 1000:7.1f} ms  {cnt[k] / n:7.1f} calls")
+label = "(sum of the above; nested: stretches and Python periods inside loop.fly)"
+print(f"  {label:62s} {sum(acc.values()) / n * 1000:7.1f}")
 
 from dataclasses import replace  # noqa: E402
 
@@ -81,5 +96,7 @@ list(run_campaign(truth_spec, [100], workers=1))
 t0 = time.perf_counter()
 list(run_campaign(truth_spec, list(range(n)), workers=1))
 floor = (time.perf_counter() - t0) / n
-print(f"the same flights in truth mode (JSBSim + truth record, compiled): {floor*1000:.0f} ms a flight; "
-      f"closed loop / truth {total / floor:.2f}")
+print(
+    f"the same flights in truth mode (JSBSim + truth record, compiled): {floor * 1000:.0f} ms a flight; "
+    f"closed loop / truth {total / floor:.2f}"
+)

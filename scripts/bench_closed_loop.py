@@ -28,8 +28,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 import airbrake.computer  # noqa: E402
-import sim.compiled_periods  # noqa: E402
 import estimator.flight  # noqa: E402
+import sim.compiled_periods  # noqa: E402
 import sim.estimation  # noqa: E402
 import sim.loop  # noqa: E402
 import sim.sensor_feed  # noqa: E402
@@ -45,17 +45,18 @@ from sim.rocket import load_rocket  # noqa: E402
 from sim.scenario import truth_scenario  # noqa: E402
 from sim.sensors.suite import DEFAULT_SUITE, load_suite  # noqa: E402
 
-PARTS = (("compiled stretches (JSBSim, sensors, estimator, controller)", sim.compiled_periods.CompiledPeriods,
-          "run"),
-         ("JSBSim steps + truth recording (Python periods)", sim.truth.TruthFlight, "advance"),
-         ("sensors + compiled estimator (one call a period)", sim.sensor_feed, "_period_kernel"),
-         ("other sensors (GPS, faulted)", sim.sensors.stream.SensorStream, "emit"),
-         ("truth window (GPS, oracle)", sim.truth.TruthFlight, "window"),
-         ("samples to Sample lists", sim.sensor_feed.SensorFeed, "_samples_per_step"),
-         ("estimator step (Python loop)", estimator.flight.FlightEstimator, "step"),
-         ("estimator steps (compiled, from Samples)", estimator.flight.FlightEstimator, "imu_steps"),
-         ("estimate recording", sim.estimation.EstimateRecorder, "add"),
-         ("controller", airbrake.computer.AirbrakeComputer, "decide"))
+PARTS = (
+    ("compiled stretches (JSBSim, sensors, estimator, controller)", sim.compiled_periods.CompiledPeriods, "run"),
+    ("JSBSim steps + truth recording (Python periods)", sim.truth.TruthFlight, "advance"),
+    ("sensors + compiled estimator (one call a period)", sim.sensor_feed, "_period_kernel"),
+    ("other sensors (GPS, faulted)", sim.sensors.stream.SensorStream, "emit"),
+    ("truth window (GPS, oracle)", sim.truth.TruthFlight, "window"),
+    ("samples to Sample lists", sim.sensor_feed.SensorFeed, "_samples_per_step"),
+    ("estimator step (Python loop)", estimator.flight.FlightEstimator, "step"),
+    ("estimator steps (compiled, from Samples)", estimator.flight.FlightEstimator, "imu_steps"),
+    ("estimate recording", sim.estimation.EstimateRecorder, "add"),
+    ("controller", airbrake.computer.AirbrakeComputer, "decide"),
+)
 
 
 def closed_loop(rocket, suite, setup) -> tuple[float, int]:
@@ -135,8 +136,14 @@ def python_kalman_floor(steps: int) -> float:
         p_ha2 = p_ha + dt * p_va + half_dt2 * p_aa
         p_va2 = p_va + dt * p_aa
         p_hv2 = p_hv + dt * p_vv + half_dt2 * p_va + dt * p_ha2
-        p_hh = p_hh + 2 * dt * p_hv + dt * dt * p_vv + 2 * half_dt2 * p_ha + 2 * dt * half_dt2 * p_va \
+        p_hh = (
+            p_hh
+            + 2 * dt * p_hv
+            + dt * dt * p_vv
+            + 2 * half_dt2 * p_ha
+            + 2 * dt * half_dt2 * p_va
             + half_dt2 * half_dt2 * p_aa
+        )
         p_vv = p_vv + 2 * dt * p_va + dt * dt * p_aa
         p_hv, p_ha, p_va, p_aa = p_hv2, p_ha2, p_va2, p_aa + q
         # scalar update with c = (1, 0, 0)
@@ -159,10 +166,14 @@ def main() -> None:
     args = parser.parse_args()
     rocket = load_rocket(DEFAULT_ROCKET)
     suite = load_suite(DEFAULT_SUITE)
-    setup = FlightComputerSetup(preset(DEFAULT_ESTIMATOR, pad_elevation_m=rocket.launch.elevation_m),
-                                ControllerConfig(target_agl_m=rocket.target_apogee_agl_m), vehicle_model(rocket),
-                                rocket.launch.latitude_deg, rocket.launch.elevation_m)
-    _, steps = closed_loop(rocket, suite, setup)   # warm-up; fixes the step count
+    setup = FlightComputerSetup(
+        preset(DEFAULT_ESTIMATOR, pad_elevation_m=rocket.launch.elevation_m),
+        ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
+        vehicle_model(rocket),
+        rocket.launch.latitude_deg,
+        rocket.launch.elevation_m,
+    )
+    _, steps = closed_loop(rocket, suite, setup)  # warm-up; fixes the step count
     alone, loop, reads, native_reads, kalman, shares = [], [], [], [], [], []
     for _ in range(args.runs):
         alone.append(jsbsim_alone(steps))
@@ -180,19 +191,25 @@ def main() -> None:
         shares.append({label: t / alone[-1] for label, t in seconds.items()})
     t_alone = statistics.median(alone)
     print(f"steps per flight                        {steps}")
-    print(f"JSBSim stepping alone                   {t_alone:8.3f} s  {1e6 * t_alone / steps:6.2f} us/step"
-          f"  (median of {args.runs})")
+    print(
+        f"JSBSim stepping alone                   {t_alone:8.3f} s  {1e6 * t_alone / steps:6.2f} us/step"
+        f"  (median of {args.runs})"
+    )
     print(f"closed loop                             {statistics.median(loop):8.3f} s")
-    print(f"cost ratio closed loop / JSBSim         {statistics.median(l / a for l, a in zip(loop, alone)):8.2f}"
-          "   (target <= 2)")
+    print(
+        f"cost ratio closed loop / JSBSim         {statistics.median(c / a for c, a in zip(loop, alone)):8.2f}"
+        "   (target <= 2)"
+    )
     print("\nwhere the closed loop's time goes, in units of JSBSim alone (timers, median of the runs):")
     for label in shares[0]:
         print(f"  {label:62s} {statistics.median(s[label] for s in shares):6.2f}")
     print("\nfloors, in units of JSBSim alone:")
     print(f"  JSBSim + the truth's 32 reads, Python     {statistics.median(r / a for r, a in zip(reads, alone)):6.2f}")
     if None not in native_reads:
-        print(f"  the same from compiled code               "
-              f"{statistics.median(r / a for r, a in zip(native_reads, alone)):6.2f}")
+        print(
+            f"  the same from compiled code               "
+            f"{statistics.median(r / a for r, a in zip(native_reads, alone)):6.2f}"
+        )
     print(f"  cheapest Python Kalman step (alone)       {statistics.median(k / a for k, a in zip(kalman, alone)):6.2f}")
 
 

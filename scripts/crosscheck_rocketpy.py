@@ -47,13 +47,19 @@ def fly_tellsim(rocket, atmosphere, wind, policy) -> dict:
     from sim.truth import fly_truth
 
     with model_files(rocket) as files:
-        record = fly_truth(files.jsbsim_root, files.model_name,
-                           truth_scenario(rocket, wind=wind, atmosphere=atmosphere), policy)
+        record = fly_truth(
+            files.jsbsim_root, files.model_name, truth_scenario(rocket, wind=wind, atmosphere=atmosphere), policy
+        )
     c, i = record.columns, record.apogee_index
-    return {"apogee_agl_m": float(c["altitude_agl_m"][i]), "apogee_time_s": float(c["time_s"][i]),
-            "rail_exit_speed_mps": record.events["rail_exit_speed_mps"], "max_mach": float(c["mach"].max()),
-            "apogee_east_m": float(c["east_m"][i]), "apogee_north_m": float(c["north_m"][i]),
-            "burnout_time_s": record.events["burnout_time_s"]}
+    return {
+        "apogee_agl_m": float(c["altitude_agl_m"][i]),
+        "apogee_time_s": float(c["time_s"][i]),
+        "rail_exit_speed_mps": record.events["rail_exit_speed_mps"],
+        "max_mach": float(c["mach"].max()),
+        "apogee_east_m": float(c["east_m"][i]),
+        "apogee_north_m": float(c["north_m"][i]),
+        "burnout_time_s": record.events["burnout_time_s"],
+    }
 
 
 def ideal_actuator(rocket):
@@ -61,8 +67,9 @@ def ideal_actuator(rocket):
     that does too (no torque limit, 100 /s, no lag)."""
     from dataclasses import replace
 
-    return replace(rocket, airbrakes=replace(rocket.airbrakes, servo=None, rate_limit_per_s=100.0,
-                                             lag_time_constant_s=0.0))
+    return replace(
+        rocket, airbrakes=replace(rocket.airbrakes, servo=None, rate_limit_per_s=100.0, lag_time_constant_s=0.0)
+    )
 
 
 def main() -> int:
@@ -76,8 +83,10 @@ def main() -> int:
     table = cases()
     names = args.cases.split(",") if args.cases else list(table)
     rows = []
-    print(f"{'case':<20} {'tellsim m':>10} {'RocketPy m':>11} {'diff %':>7} {'t_apo s':>15} {'rail exit m/s':>15}"
-          f" {'apogee east/north m (tellsim | RocketPy)':>44}")
+    print(
+        f"{'case':<20} {'tellsim m':>10} {'RocketPy m':>11} {'diff %':>7} {'t_apo s':>15} {'rail exit m/s':>15}"
+        f" {'apogee east/north m (tellsim | RocketPy)':>44}"
+    )
     for name in names:
         path, atmosphere, wind, policy = table[name]
         rocket = load_rocket(path)
@@ -87,11 +96,13 @@ def main() -> int:
         theirs = rocketpy_flight(rocket, atmosphere, wind, policy, burnout_time_s=ours["burnout_time_s"])
         diff = 100.0 * (ours["apogee_agl_m"] / theirs["apogee_agl_m"] - 1.0)
         rows.append({"case": name, "tellsim": ours, "rocketpy": theirs, "apogee_difference_percent": diff})
-        print(f"{name:<20} {ours['apogee_agl_m']:10.1f} {theirs['apogee_agl_m']:11.1f} {diff:+7.2f} "
-              f"{ours['apogee_time_s']:7.2f}|{theirs['apogee_time_s']:<7.2f} "
-              f"{ours['rail_exit_speed_mps']:7.1f}|{theirs['rail_exit_speed_mps']:<7.1f} "
-              f"{ours['apogee_east_m']:8.1f} {ours['apogee_north_m']:8.1f} | "
-              f"{theirs['apogee_east_m']:8.1f} {theirs['apogee_north_m']:8.1f}")
+        print(
+            f"{name:<20} {ours['apogee_agl_m']:10.1f} {theirs['apogee_agl_m']:11.1f} {diff:+7.2f} "
+            f"{ours['apogee_time_s']:7.2f}|{theirs['apogee_time_s']:<7.2f} "
+            f"{ours['rail_exit_speed_mps']:7.1f}|{theirs['rail_exit_speed_mps']:<7.1f} "
+            f"{ours['apogee_east_m']:8.1f} {ours['apogee_north_m']:8.1f} | "
+            f"{theirs['apogee_east_m']:8.1f} {theirs['apogee_north_m']:8.1f}"
+        )
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
     return 0

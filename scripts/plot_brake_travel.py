@@ -39,22 +39,36 @@ def main() -> None:
     tell = load_rocket(DEFAULT_ROCKET)
     lapse = load_dispersions().mean_day()[2]
     cases = {
-        "before: 2 /s rate limit, no hold rules": (replace(tell, airbrakes=replace(tell.airbrakes, servo=None)),
-                                                  dict(hold_deadband_m=0.0, hold_authority_m=0.0)),
+        "before: 2 /s rate limit, no hold rules": (
+            replace(tell, airbrakes=replace(tell.airbrakes, servo=None)),
+            dict(hold_deadband_m=0.0, hold_authority_m=0.0),
+        ),
         "after: servo model, hold rules": (tell, {}),
     }
     fig, axes = plt.subplots(2, 1, figsize=(11, 7.5), sharex=True)
     for (label, (rocket, holds)), colour in zip(cases.items(), ("tab:red", "tab:blue")):
-        results = closed_loop_flights(rocket, default_day(rocket), load_suite(DEFAULT_SUITE), 1,
-                                      setup_for(tell, lapse, **holds), "closed", compare=False)
+        results = closed_loop_flights(
+            rocket,
+            default_day(rocket),
+            load_suite(DEFAULT_SUITE),
+            1,
+            setup_for(tell, lapse, **holds),
+            "closed",
+            compare=False,
+        )
         main_flight = results["closed"]
         s = closed_loop_summary(results, rocket, "closed")
         m = actuator_metrics(main_flight.record, rocket)
         c = main_flight.record.columns
         shown = c["time_s"] >= 3.0
-        axes[0].plot(c["time_s"][shown], c["airbrake_pos"][shown], color=colour, lw=1.0,
-                     label=f"{label}: {m['brake_travel_strokes']:.2f} strokes, {m['brake_reversals']} reversals, "
-                           f"{s['points']:.1f} points")
+        axes[0].plot(
+            c["time_s"][shown],
+            c["airbrake_pos"][shown],
+            color=colour,
+            lw=1.0,
+            label=f"{label}: {m['brake_travel_strokes']:.2f} strokes, {m['brake_reversals']} reversals, "
+            f"{s['points']:.1f} points",
+        )
         moment = hinge_moment_nm(main_flight.record, tell)
         axes[1].plot(c["time_s"][shown], moment[shown], color=colour, lw=1.0, label=label)
     axes[1].axhline(tell.airbrakes.servo.stall_torque_nm, color="k", ls="--", lw=0.8, label="stall torque")

@@ -48,9 +48,13 @@ def fly_with(fault: str) -> tuple[str, float, float]:
 
     rocket = load_rocket(DEFAULT_ROCKET)
     suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(fault)] if fault else [])
-    setup = FlightComputerSetup(preset(DEFAULT_ESTIMATOR, pad_elevation_m=rocket.launch.elevation_m),
-                                ControllerConfig(target_agl_m=rocket.target_apogee_agl_m), vehicle_model(rocket),
-                                rocket.launch.latitude_deg, rocket.launch.elevation_m)
+    setup = FlightComputerSetup(
+        preset(DEFAULT_ESTIMATOR, pad_elevation_m=rocket.launch.elevation_m),
+        ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
+        vehicle_model(rocket),
+        rocket.launch.latitude_deg,
+        rocket.launch.elevation_m,
+    )
     result = closed_loop_flights(rocket, truth_scenario(rocket), suite, 1, setup, compare=False)["closed"]
     apogee = float(result.record.columns["altitude_agl_m"].max())
     return fault, apogee - rocket.target_apogee_agl_m, apogee_points(apogee, rocket.target_apogee_agl_m)

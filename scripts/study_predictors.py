@@ -30,8 +30,11 @@ def main() -> None:
     rocket = load_rocket(DEFAULT_ROCKET)
     vehicle = vehicle_model(rocket)
     g_pad = normal_gravity(rocket.launch.latitude_deg, rocket.launch.elevation_m)
-    for label, deployment, wind in (("stowed, calm", 0.0, 0.0), ("stowed, wind 6 m/s", 0.0, 6.0),
-                                    ("full brakes, calm", 1.0, 0.0)):
+    for label, deployment, wind in (
+        ("stowed, calm", 0.0, 0.0),
+        ("stowed, wind 6 m/s", 0.0, 6.0),
+        ("full brakes, calm", 1.0, 0.0),
+    ):
         policy = brakes_from_burnout(deployment) if deployment > 0 else None
         record = fly_truth(REPO, "tell", truth_scenario(rocket, wind=Wind(speed_mps=wind, from_deg=90.0)), policy)
         c = record.columns
@@ -39,13 +42,15 @@ def main() -> None:
         apogee = float(c["altitude_agl_m"].max())
         print(f"\n{label}: JSBSim apogee {apogee:.1f} m")
         print(f"{'t [s]':>6} {'rk4 [m]':>9} {'closed form [m]':>16}")
-        start = record.events["burnout_time_s"] + (0.6 if deployment > 0 else 0.0)   # brakes need 0.5 s to open
+        start = record.events["burnout_time_s"] + (0.6 if deployment > 0 else 0.0)  # brakes need 0.5 s to open
         for ts in np.arange(start, record.events["apogee_time_s"] - 0.5, 2.0):
             i = int(np.argmin(np.abs(c["time_s"] - ts)))
             vh = np.hypot(c["v_north_mps"][i] - c["wind_north_mps"][i], c["v_east_mps"][i] - c["wind_east_mps"][i])
             state = FlightState(float(c["altitude_agl_m"][i]), float(-c["v_down_mps"][i]), float(vh))
-            print(f"{ts:6.1f} {apogee_rk4(state, deployment, vehicle, air) - apogee:9.2f} "
-                  f"{apogee_closed_form(state, deployment, vehicle, air) - apogee:16.2f}")
+            print(
+                f"{ts:6.1f} {apogee_rk4(state, deployment, vehicle, air) - apogee:9.2f} "
+                f"{apogee_closed_form(state, deployment, vehicle, air) - apogee:16.2f}"
+            )
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from sim.sensors.suite import DEFAULT_SUITE, load_suite
 from sim.truth import fly_truth
 from sim.wind import Wind
 
-THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.75, 10.0)   # 10: never de-weight
+THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.75, 10.0)  # 10: never de-weight
 FACTORS = (400.0, 1e4)
 WINDS = (0.0, 6.0)
 SEEDS = (1, 2)
@@ -45,8 +45,12 @@ def main() -> None:
         rms, worst, vel = [], [], []
         for record, seed in itertools.product(flights, SEEDS):
             samples = sample_suite(suite, record, seed)
-            config = preset(DEFAULT_ESTIMATOR, pad_elevation_m=rocket.launch.elevation_m,
-                            baro_deweight_mach=mach, baro_deweight_factor=factor)
+            config = preset(
+                DEFAULT_ESTIMATOR,
+                pad_elevation_m=rocket.launch.elevation_m,
+                baro_deweight_mach=mach,
+                baro_deweight_factor=factor,
+            )
             m = estimate_metrics(run_estimator(config, suite, samples, record), record)
             rms.append(m["alt_rms_error_m"])
             worst.append(m["alt_max_error_m"])

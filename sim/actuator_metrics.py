@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import numpy as np
 
-MOVING = 1e-9          # a step that moves less than this does not count as motion
-STALLED = 0.95         # opening at under 5 % of the no-load rate (the hinge moment near the stall torque): stalled
+MOVING = 1e-9  # a step that moves less than this does not count as motion
+STALLED = 0.95  # opening at under 5 % of the no-load rate (the hinge moment near the stall torque): stalled
 
 
 def brake_delta_cd(airbrakes, position: np.ndarray, mach: np.ndarray) -> np.ndarray:
     """dCd(position, Mach): bilinear in the rocket description's brake table, clamped at its edges."""
-    rows = np.array([np.interp(mach, airbrakes.mach, row) for row in airbrakes.delta_cd])    # [deployment, k]
+    rows = np.array([np.interp(mach, airbrakes.mach, row) for row in airbrakes.delta_cd])  # [deployment, k]
     d = np.asarray(airbrakes.deployment)
     pos = np.clip(position, d[0], d[-1])
     i = np.clip(np.searchsorted(d, pos, side="right") - 1, 0, len(d) - 2)
@@ -40,8 +40,11 @@ def hinge_moment_nm(record, rocket) -> np.ndarray | None:
     if servo is None:
         return None
     c = record.columns
-    return servo.hinge_moment_nm(c["dynamic_pressure_pa"], brake_delta_cd(rocket.airbrakes, c["airbrake_pos"], c["mach"]),
-                                 rocket.reference_area_m2)
+    return servo.hinge_moment_nm(
+        c["dynamic_pressure_pa"],
+        brake_delta_cd(rocket.airbrakes, c["airbrake_pos"], c["mach"]),
+        rocket.reference_area_m2,
+    )
 
 
 def actuator_metrics(record, rocket) -> dict[str, float]:
@@ -52,17 +55,23 @@ def actuator_metrics(record, rocket) -> dict[str, float]:
     signs = np.sign(moves)
     brakes = rocket.airbrakes
     rate = np.full(len(steps), brakes.rate_limit_per_s)
-    out = {"brake_travel_strokes": float(np.sum(np.abs(steps))),
-           "brake_reversals": int(np.count_nonzero(signs[1:] != signs[:-1])) if len(signs) > 1 else 0}
+    out = {
+        "brake_travel_strokes": float(np.sum(np.abs(steps))),
+        "brake_reversals": int(np.count_nonzero(signs[1:] != signs[:-1])) if len(signs) > 1 else 0,
+    }
     moment = hinge_moment_nm(record, rocket)
     if moment is not None:
         servo = brakes.servo
         opening = steps > 0
-        rate[opening] = servo.opening_rate_per_s(brakes.rate_limit_per_s, moment[:-1][opening])   # FCS: last step's
+        rate[opening] = servo.opening_rate_per_s(brakes.rate_limit_per_s, moment[:-1][opening])  # FCS: last step's
         stalled = (moment >= STALLED * servo.stall_torque_nm) & (command > position + servo.backlash)
-        out.update({"brake_peak_hinge_moment_nm": float(np.max(moment)),
-                    "brake_peak_hinge_to_stall": float(np.max(moment) / servo.stall_torque_nm),
-                    "brake_stalled_s": float(np.count_nonzero(stalled) * dt)})
+        out.update(
+            {
+                "brake_peak_hinge_moment_nm": float(np.max(moment)),
+                "brake_peak_hinge_to_stall": float(np.max(moment) / servo.stall_torque_nm),
+                "brake_stalled_s": float(np.count_nonzero(stalled) * dt),
+            }
+        )
     at_limit = (np.abs(steps) > MOVING) & (np.abs(steps) >= 0.99 * rate * dt)
     out["brake_time_at_rate_limit_s"] = float(np.count_nonzero(at_limit) * dt)
     return out

@@ -26,10 +26,10 @@ class AltimeterProduct:
     description: str
     sample_rate_hz: float
     pressure_noise_std_pa: float
-    pressure_resolution_pa: float      # 0: not quantised
-    altitude_resolution_m: float       # 0: not rounded
-    ground_average_s: float            # pad samples averaged into the ground reference
-    apogee_filter: str                 # none (the largest sample) | moving_average
+    pressure_resolution_pa: float  # 0: not quantised
+    altitude_resolution_m: float  # 0: not rounded
+    ground_average_s: float  # pad samples averaged into the ground reference
+    apogee_filter: str  # none (the largest sample) | moving_average
     average_window_s: float = 0.0
     source: str = ""
 
@@ -45,8 +45,9 @@ def product_path(name_or_path: str | Path, relative_to: Path | None = None) -> P
         path = Path(text)
         return path if path.is_absolute() or relative_to is None else relative_to / path
     if text not in product_names():
-        raise TellsimError(f"unknown official altimeter {text!r} (known: {', '.join(product_names())}, "
-                           "or a product .toml file)")
+        raise TellsimError(
+            f"unknown official altimeter {text!r} (known: {', '.join(product_names())}, or a product .toml file)"
+        )
     return PRODUCTS_DIR / f"{text}.toml"
 
 
@@ -64,8 +65,9 @@ def load_product(path: Path) -> AltimeterProduct:
         altitude_resolution_m=a.number("altitude_resolution_m", minimum=0.0, maximum=100.0),
         ground_average_s=a.number("ground_average_s", positive=True, maximum=600.0),
         apogee_filter=apogee_filter,
-        average_window_s=(a.number("average_window_s", positive=True, maximum=10.0)
-                          if apogee_filter == "moving_average" else 0.0),
+        average_window_s=(
+            a.number("average_window_s", positive=True, maximum=10.0) if apogee_filter == "moving_average" else 0.0
+        ),
         source=str(path),
     )
     a.finish()

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sim.errors import TellsimError
 from sim.jsbsim_build import (
     AIR_MOLAR_MASS_KG_PER_MOL,
     EARTH_RADIUS_GEOPOTENTIAL_M,
@@ -20,7 +21,6 @@ from sim.jsbsim_build import (
     GAS_CONSTANT_J_PER_MOL_K,
     HEAT_CAPACITY_RATIO,
 )
-from sim.errors import TellsimError
 
 ISA_SEA_LEVEL_T_K = 288.15
 ISA_SEA_LEVEL_P_PA = 101325.0
@@ -63,7 +63,7 @@ class Atmosphere:
         return lapse
 
     @classmethod
-    def isa(cls, pad_elevation_m: float, temperature_offset_k: float = 0.0) -> "Atmosphere":
+    def isa(cls, pad_elevation_m: float, temperature_offset_k: float = 0.0) -> Atmosphere:
         """ISA at the pad, optionally warmer by an offset (pressure stays ISA at the pad)."""
         h = geopotential_m(pad_elevation_m)
         t = ISA_SEA_LEVEL_T_K - ISA_LAPSE_RATE_K_PER_M * h
@@ -81,8 +81,10 @@ class Atmosphere:
         return self.ground_pressure_pa * (self.temperature_k(h_msl_m) / self.ground_temperature_k) ** exponent
 
     def density_kg_m3(self, h_msl_m: float) -> float:
-        return self.pressure_pa(h_msl_m) * AIR_MOLAR_MASS_KG_PER_MOL / (
-            GAS_CONSTANT_J_PER_MOL_K * self.temperature_k(h_msl_m)
+        return (
+            self.pressure_pa(h_msl_m)
+            * AIR_MOLAR_MASS_KG_PER_MOL
+            / (GAS_CONSTANT_J_PER_MOL_K * self.temperature_k(h_msl_m))
         )
 
     def speed_of_sound_mps(self, h_msl_m: float) -> float:

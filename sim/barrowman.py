@@ -66,8 +66,9 @@ def fin_component(
     return Component("fins", cna, cp)
 
 
-def transition_component(fore_m: float, length_m: float, fore_diameter_m: float, aft_diameter_m: float,
-                         reference_diameter_m: float) -> Component:
+def transition_component(
+    fore_m: float, length_m: float, fore_diameter_m: float, aft_diameter_m: float, reference_diameter_m: float
+) -> Component:
     """A conical shoulder (aft wider) or boat tail (aft narrower) starting `fore_m` from the nose."""
     d1, d2, d = fore_diameter_m, aft_diameter_m, reference_diameter_m
     cna = 2.0 * ((d2 / d) ** 2 - (d1 / d) ** 2)

@@ -12,8 +12,18 @@ import numpy as np  # noqa: E402
 
 from sim.campaign import numeric  # noqa: E402
 
-PARAMETERS = ("wind_speed_mps", "wind_from_deg", "impulse_scale", "burn_time_scale", "mass_scale", "drag_scale",
-              "rail_elevation_deg", "ground_temperature_k", "lapse_rate_k_per_m", "turbulence")
+PARAMETERS = (
+    "wind_speed_mps",
+    "wind_from_deg",
+    "impulse_scale",
+    "burn_time_scale",
+    "mass_scale",
+    "drag_scale",
+    "rail_elevation_deg",
+    "ground_temperature_k",
+    "lapse_rate_k_per_m",
+    "turbulence",
+)
 
 
 def plot_campaign(rows: list[dict], path: Path, title: str) -> None:

@@ -80,7 +80,7 @@ class CampaignDirectory:
     def flights(self) -> Path:
         return self.out / FLIGHTS
 
-    def __enter__(self) -> "CampaignDirectory":
+    def __enter__(self) -> CampaignDirectory:
         out = self.out
         if out.exists() and not out.is_dir():
             raise TellsimError(f"--out {out} exists and is not a directory")
@@ -90,8 +90,10 @@ class CampaignDirectory:
             raise TellsimError(f"cannot create {out}: {exc.strerror or exc}") from None
         others = [name for name in FLY_RESULTS if (out / name).exists()]
         if others or ((out / "summary.json").exists() and not (out / MANIFEST).exists()):
-            raise TellsimError(f"{out} holds another command's results ({', '.join(others) or 'summary.json'}); "
-                               "give the campaign a directory of its own")
+            raise TellsimError(
+                f"{out} holds another command's results ({', '.join(others) or 'summary.json'}); "
+                "give the campaign a directory of its own"
+            )
         try:
             # a POSIX record lock, not flock: it belongs to this process alone, so the worker
             # processes it forks do not hold it on, and it goes when this process dies (kill -9)
@@ -100,8 +102,9 @@ class CampaignDirectory:
         except (BlockingIOError, PermissionError):
             self._lock.close()
             self._lock = None
-            raise TellsimError(f"another campaign is writing into {out} right now; wait for it or use another --out") \
-                from None
+            raise TellsimError(
+                f"another campaign is writing into {out} right now; wait for it or use another --out"
+            ) from None
         except OSError as exc:
             raise TellsimError(f"cannot lock {out}: {exc.strerror or exc}") from None
         try:
@@ -122,8 +125,10 @@ class CampaignDirectory:
         flights = self.flights
         if not self.resume:
             if flights.exists() or manifest.exists():
-                raise TellsimError(f"{flights if flights.exists() else manifest} exists: use --resume to continue "
-                                   "that campaign, or another --out")
+                raise TellsimError(
+                    f"{flights if flights.exists() else manifest} exists: use --resume to continue "
+                    "that campaign, or another --out"
+                )
         elif manifest.exists():
             try:
                 stored = json.loads(manifest.read_text())["configuration"]
@@ -133,15 +138,29 @@ class CampaignDirectory:
                 if key in MAY_DIFFER_ON_RESUME:
                     continue
                 if stored.get(key) != self.configuration.get(key):
-                    raise TellsimError(f"--resume with another configuration: {key} was {stored.get(key)!r}, now "
-                                       f"{self.configuration.get(key)!r} (only --runs and --workers may change; "
-                                       "use another --out)")
+                    raise TellsimError(
+                        f"--resume with another configuration: {key} was {stored.get(key)!r}, now "
+                        f"{self.configuration.get(key)!r} (only --runs and --workers may change; "
+                        "use another --out)"
+                    )
         elif flights.exists():
-            raise TellsimError(f"{flights} has no {MANIFEST} beside it (written by an older tellsim?): its "
-                               "configuration is unknown, so it cannot be resumed; use another --out")
-        write_atomically(manifest, json.dumps({"command": "score", "configuration": self.configuration,
-                                               "hash": configuration_hash(self.configuration)},
-                                              indent=2, sort_keys=True) + "\n")
+            raise TellsimError(
+                f"{flights} has no {MANIFEST} beside it (written by an older tellsim?): its "
+                "configuration is unknown, so it cannot be resumed; use another --out"
+            )
+        write_atomically(
+            manifest,
+            json.dumps(
+                {
+                    "command": "score",
+                    "configuration": self.configuration,
+                    "hash": configuration_hash(self.configuration),
+                },
+                indent=2,
+                sort_keys=True,
+            )
+            + "\n",
+        )
 
     def read_rows(self, header: tuple[str, ...]) -> list[dict]:
         """The rows flown so far; a torn last line is cut off the file (its flight flies again)."""
@@ -165,13 +184,17 @@ class CampaignDirectory:
         if not rows:
             return []
         if tuple(rows[0]) != header:
-            raise TellsimError(f"{path}: its columns are not this version's ({len(rows[0])} against {len(header)}); "
-                               "fly into a new --out")
+            raise TellsimError(
+                f"{path}: its columns are not this version's ({len(rows[0])} against {len(header)}); "
+                "fly into a new --out"
+            )
         out = []
         for line, cells in enumerate(rows[1:], start=2):
             if len(cells) != len(header) or not cells[0].isdigit():
-                raise TellsimError(f"{path} line {line} is not a flight row ({len(cells)} fields); remove it and "
-                                   "--resume, or fly into a new --out")
+                raise TellsimError(
+                    f"{path} line {line} is not a flight row ({len(cells)} fields); remove it and "
+                    "--resume, or fly into a new --out"
+                )
             out.append(dict(zip(header, cells)))
         return out
 
@@ -196,5 +219,6 @@ def append_csv_row(path: Path, header: tuple[str, ...], row: dict, fmt) -> None:
             os.fsync(handle.fileno())
     except OSError as exc:
         what = "the disk is full" if exc.errno == errno.ENOSPC else (exc.strerror or str(exc))
-        raise TellsimError(f"cannot append to {path}: {what}; the rows before this one are whole, "
-                           "--resume continues from them") from None
+        raise TellsimError(
+            f"cannot append to {path}: {what}; the rows before this one are whole, --resume continues from them"
+        ) from None

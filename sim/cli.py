@@ -13,9 +13,9 @@ Bad input ends with one line `tellsim: error: ...` on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
-import math
 import sys
 import time
 from pathlib import Path
@@ -32,7 +32,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line and exit status 2."""
 
     def error(self, message: str):  # noqa: D401 - argparse's signature
-        words = self.prog.split()        # "tellsim" or "tellsim fly"
+        words = self.prog.split()  # "tellsim" or "tellsim fly"
         hint = f"tellsim {words[-1]} --help" if len(words) > 1 else "tellsim --help"
         sys.stderr.write(f"tellsim: error: {message} (see '{hint}')\n")
         sys.exit(EXIT_BAD_INPUT)
@@ -127,122 +127,302 @@ def _parser() -> argparse.ArgumentParser:
 
     fly = sub.add_parser("fly", help="fly one flight and write its results and plots")
     parser.fly_parser = fly
-    fly.add_argument("--config", type=Path, default=None, metavar="FILE",
-                     help="run configuration TOML ([fly] table; flags override it); see sim/configs/fly.toml")
-    fly.add_argument("--print-config", action="store_true",
-                     help="print the effective configuration as TOML and exit (save it, fly it again with --config)")
-    fly.add_argument("--mode", choices=MODES, default="closed",
-                     help="closed (default): sensors -> estimator -> airbrake controller -> JSBSim; oracle: the "
-                          "controller fed the true state; open: sensors (and --estimator) without control; "
-                          "truth: JSBSim alone (brakes stowed unless --brakes)")
-    fly.add_argument("--controller", choices=("predictive", "pid", "bang_bang"), default="predictive",
-                     help="closed/oracle: airbrake controller (default predictive)")
-    fly.add_argument("--controller-rate", type=_positive_float, default=100.0, metavar="HZ",
-                     help="controller rate (default 100 Hz)")
-    fly.add_argument("--delay", type=_non_negative, default=None, metavar="S",
-                     help="decision -> actuator delay (default one controller period)")
-    fly.add_argument("--hold-deadband", type=_non_negative, default=None, metavar="M",
-                     help="predictive: hold the brakes while the predicted apogee is within M of the target "
-                          "(default: the controller's, see airbrake/controllers.py)")
-    fly.add_argument("--hold-authority", type=_non_negative, default=None, metavar="M",
-                     help="predictive: hold the brakes while full brakes would change the apogee by less than M")
-    fly.add_argument("--mach-limit", type=_positive_float, default=0.8, metavar="M",
-                     help="brakes stay closed above this estimated Mach (default 0.8)")
-    fly.add_argument("--drag-scale", type=_positive_float, default=1.0, metavar="X",
-                     help="true drag / the flight computer's (model mismatch; default 1)")
-    fly.add_argument("--impulse-scale", type=_positive_float, default=1.0, metavar="X",
-                     help="true motor impulse / nominal (default 1)")
-    fly.add_argument("--mavlink", default=None, metavar="CONNECTION",
-                     help="closed/oracle: stream MAVLink 2 telemetry after the flight is simulated, e.g. "
-                          "udpout:127.0.0.1:14550 (also writes DIR/flight.tlog)")
-    fly.add_argument("--speed", type=_speed, default=1.0, metavar="X|max",
-                     help="telemetry pacing: X times real time, or max (default 1)")
+    fly.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="run configuration TOML ([fly] table; flags override it); see sim/configs/fly.toml",
+    )
+    fly.add_argument(
+        "--print-config",
+        action="store_true",
+        help="print the effective configuration as TOML and exit (save it, fly it again with --config)",
+    )
+    fly.add_argument(
+        "--mode",
+        choices=MODES,
+        default="closed",
+        help="closed (default): sensors -> estimator -> airbrake controller -> JSBSim; oracle: the "
+        "controller fed the true state; open: sensors (and --estimator) without control; "
+        "truth: JSBSim alone (brakes stowed unless --brakes)",
+    )
+    fly.add_argument(
+        "--controller",
+        choices=("predictive", "pid", "bang_bang"),
+        default="predictive",
+        help="closed/oracle: airbrake controller (default predictive)",
+    )
+    fly.add_argument(
+        "--controller-rate", type=_positive_float, default=100.0, metavar="HZ", help="controller rate (default 100 Hz)"
+    )
+    fly.add_argument(
+        "--delay",
+        type=_non_negative,
+        default=None,
+        metavar="S",
+        help="decision -> actuator delay (default one controller period)",
+    )
+    fly.add_argument(
+        "--hold-deadband",
+        type=_non_negative,
+        default=None,
+        metavar="M",
+        help="predictive: hold the brakes while the predicted apogee is within M of the target "
+        "(default: the controller's, see airbrake/controllers.py)",
+    )
+    fly.add_argument(
+        "--hold-authority",
+        type=_non_negative,
+        default=None,
+        metavar="M",
+        help="predictive: hold the brakes while full brakes would change the apogee by less than M",
+    )
+    fly.add_argument(
+        "--mach-limit",
+        type=_positive_float,
+        default=0.8,
+        metavar="M",
+        help="brakes stay closed above this estimated Mach (default 0.8)",
+    )
+    fly.add_argument(
+        "--drag-scale",
+        type=_positive_float,
+        default=1.0,
+        metavar="X",
+        help="true drag / the flight computer's (model mismatch; default 1)",
+    )
+    fly.add_argument(
+        "--impulse-scale",
+        type=_positive_float,
+        default=1.0,
+        metavar="X",
+        help="true motor impulse / nominal (default 1)",
+    )
+    fly.add_argument(
+        "--mavlink",
+        default=None,
+        metavar="CONNECTION",
+        help="closed/oracle: stream MAVLink 2 telemetry after the flight is simulated, e.g. "
+        "udpout:127.0.0.1:14550 (also writes DIR/flight.tlog)",
+    )
+    fly.add_argument(
+        "--speed",
+        type=_speed,
+        default=1.0,
+        metavar="X|max",
+        help="telemetry pacing: X times real time, or max (default 1)",
+    )
     fly.add_argument("--tlog", type=Path, default=None, metavar="FILE", help="closed/oracle: write a MAVLink .tlog")
     fly.add_argument("--system-id", type=_system_id, default=1, help="MAVLink system id 1..255 (default 1)")
-    fly.add_argument("--telemetry-rate", type=_positive_float, default=20.0, metavar="HZ",
-                     help="rate of the position, attitude and brake messages (default 20 Hz)")
-    fly.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
-                     help="sign the telemetry (MAVLink 2) with this 32-byte key (raw or hex)")
-    fly.add_argument("--signing-passphrase", default=None, metavar="TEXT",
-                     help="sign the telemetry with SHA-256(TEXT) as the key")
-    fly.add_argument("--no-compare", action="store_true",
-                     help="closed/oracle: skip the unbraked and oracle comparison flights")
-    fly.add_argument("--fault", action="append", default=[], metavar="SENSOR:KIND@T[-T_END][=VALUE]",
-                     help="add a sensor fault (repeatable); kinds dropout, stuck, bias_step, spikes, nan, "
-                          "saturation; e.g. baro1:stuck@5, accel:bias_step@4=0.5")
-    fly.add_argument("--fail", action="append", default=[], metavar="SENSOR@TIME_S",
-                     help="the sensor stops giving samples from TIME_S (repeatable; same as SENSOR:dropout@TIME_S)")
-    fly.add_argument("--estimator", default=None, metavar="NAME",
-                     help="open mode: run this flight-computer estimator on the samples (see 'tellsim estimators "
-                          "--list'); writes estimate.csv and estimate.png")
-    fly.add_argument("--estimator-config", type=Path, default=None, metavar="FILE",
-                     help="TOML overriding the estimator's configuration (noise, gates, Q schedule)")
-    fly.add_argument("--sensors", type=Path, default=None, metavar="FILE",
-                     help="sensor suite TOML for --mode open (default: Tell 2018)")
+    fly.add_argument(
+        "--telemetry-rate",
+        type=_positive_float,
+        default=20.0,
+        metavar="HZ",
+        help="rate of the position, attitude and brake messages (default 20 Hz)",
+    )
+    fly.add_argument(
+        "--signing-key",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="sign the telemetry (MAVLink 2) with this 32-byte key (raw or hex)",
+    )
+    fly.add_argument(
+        "--signing-passphrase", default=None, metavar="TEXT", help="sign the telemetry with SHA-256(TEXT) as the key"
+    )
+    fly.add_argument(
+        "--no-compare", action="store_true", help="closed/oracle: skip the unbraked and oracle comparison flights"
+    )
+    fly.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="SENSOR:KIND@T[-T_END][=VALUE]",
+        help="add a sensor fault (repeatable); kinds dropout, stuck, bias_step, spikes, nan, "
+        "saturation; e.g. baro1:stuck@5, accel:bias_step@4=0.5",
+    )
+    fly.add_argument(
+        "--fail",
+        action="append",
+        default=[],
+        metavar="SENSOR@TIME_S",
+        help="the sensor stops giving samples from TIME_S (repeatable; same as SENSOR:dropout@TIME_S)",
+    )
+    fly.add_argument(
+        "--estimator",
+        default=None,
+        metavar="NAME",
+        help="open mode: run this flight-computer estimator on the samples (see 'tellsim estimators "
+        "--list'); writes estimate.csv and estimate.png",
+    )
+    fly.add_argument(
+        "--estimator-config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="TOML overriding the estimator's configuration (noise, gates, Q schedule)",
+    )
+    fly.add_argument(
+        "--sensors",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="sensor suite TOML for --mode open (default: Tell 2018)",
+    )
     fly.add_argument("--out", type=Path, default=Path("runs/flight"), help="output directory (default runs/flight)")
     fly.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML (default: Tell)")
-    fly.add_argument("--brakes", type=_deployment, default=None, metavar="X",
-                     help="truth mode: hold the airbrakes at deployment X (0..1) from burnout on")
+    fly.add_argument(
+        "--brakes",
+        type=_deployment,
+        default=None,
+        metavar="X",
+        help="truth mode: hold the airbrakes at deployment X (0..1) from burnout on",
+    )
     from sim import cli_flight_code
 
     cli_flight_code.add_arguments(fly)
-    fly.add_argument("--brakes-schedule", type=Path, default=None, metavar="CSV",
-                     help="truth mode: replay a deployment history, rows of time_s since ignition, deployment 0..1")
-    fly.add_argument("--wind-speed", type=_non_negative, default=0.0, metavar="M_PER_S",
-                     help="wind speed at the reference height (default 0)")
-    fly.add_argument("--wind-from", type=_finite, default=0.0, metavar="DEG",
-                     help="direction the wind blows from, degrees from north (default 0)")
-    fly.add_argument("--wind-reference-height", type=_finite, default=10.0, metavar="M",
-                     help="height of --wind-speed above ground (default 10 m)")
-    fly.add_argument("--wind-exponent", type=_non_negative, default=1.0 / 7.0, metavar="ALPHA",
-                     help="power-law wind profile exponent; 0 = uniform with height (default 1/7)")
-    fly.add_argument("--turbulence", type=int, default=0, metavar="SEVERITY",
-                     help="JSBSim Tustin turbulence severity 0 (off) .. 7")
-    fly.add_argument("--rail-elevation", type=_finite, default=None, metavar="DEG",
-                     help="rail elevation above horizontal (default: the rocket file's)")
-    fly.add_argument("--rail-azimuth", type=_finite, default=None, metavar="DEG",
-                     help="rail azimuth from north (default: the rocket file's)")
-    fly.add_argument("--ground-temperature", type=_finite, default=None, metavar="K",
-                     help="air temperature at the pad in kelvin (default: the campaign's mean launch day at "
-                          "Spaceport America, 300.1 K; sim/configs/dispersions.toml)")
-    fly.add_argument("--ground-pressure", type=_finite, default=None, metavar="PA",
-                     help="air pressure at the pad in pascal (default: ISA at the pad + 540 Pa, the mean day's)")
-    fly.add_argument("--lapse-rate", type=_finite, default=None, metavar="K_PER_M",
-                     help="temperature lapse rate, K per m, positive = cooler aloft (default: the mean day's "
-                          "0.00836; ISA is 0.0065)")
-    fly.add_argument("--isa", action="store_true",
-                     help="fly the ISA day at the pad instead (the default before the official altimeter)")
-    fly.add_argument("--scoring", choices=SCORINGS, default="official",
-                     help="official (default): points from the COTS altimeter's reading, and the flight computer "
-                          "aims at it; geometric: from the geometric apogee, aimed at it (the old behaviour)")
-    fly.add_argument("--altimeter", default=None, metavar="PRODUCT",
-                     help="the official altimeter: rrc3, altos or a product .toml (default: the rocket file's "
-                          "[official_altimeter], rrc3 for Tell)")
-    fly.add_argument("--ejection-transients", choices=("on", "off"), default=None,
-                     help="record the ejection's bay pressure transients (Juno III's) on the official altimeter "
-                          "(default: the rocket file's, off for Tell)")
-    fly.add_argument("--pad-time", type=_non_negative, default=1.0, metavar="S",
-                     help="time on the pad before ignition (default 1 s)")
+    fly.add_argument(
+        "--brakes-schedule",
+        type=Path,
+        default=None,
+        metavar="CSV",
+        help="truth mode: replay a deployment history, rows of time_s since ignition, deployment 0..1",
+    )
+    fly.add_argument(
+        "--wind-speed",
+        type=_non_negative,
+        default=0.0,
+        metavar="M_PER_S",
+        help="wind speed at the reference height (default 0)",
+    )
+    fly.add_argument(
+        "--wind-from",
+        type=_finite,
+        default=0.0,
+        metavar="DEG",
+        help="direction the wind blows from, degrees from north (default 0)",
+    )
+    fly.add_argument(
+        "--wind-reference-height",
+        type=_finite,
+        default=10.0,
+        metavar="M",
+        help="height of --wind-speed above ground (default 10 m)",
+    )
+    fly.add_argument(
+        "--wind-exponent",
+        type=_non_negative,
+        default=1.0 / 7.0,
+        metavar="ALPHA",
+        help="power-law wind profile exponent; 0 = uniform with height (default 1/7)",
+    )
+    fly.add_argument(
+        "--turbulence", type=int, default=0, metavar="SEVERITY", help="JSBSim Tustin turbulence severity 0 (off) .. 7"
+    )
+    fly.add_argument(
+        "--rail-elevation",
+        type=_finite,
+        default=None,
+        metavar="DEG",
+        help="rail elevation above horizontal (default: the rocket file's)",
+    )
+    fly.add_argument(
+        "--rail-azimuth",
+        type=_finite,
+        default=None,
+        metavar="DEG",
+        help="rail azimuth from north (default: the rocket file's)",
+    )
+    fly.add_argument(
+        "--ground-temperature",
+        type=_finite,
+        default=None,
+        metavar="K",
+        help="air temperature at the pad in kelvin (default: the campaign's mean launch day at "
+        "Spaceport America, 300.1 K; sim/configs/dispersions.toml)",
+    )
+    fly.add_argument(
+        "--ground-pressure",
+        type=_finite,
+        default=None,
+        metavar="PA",
+        help="air pressure at the pad in pascal (default: ISA at the pad + 540 Pa, the mean day's)",
+    )
+    fly.add_argument(
+        "--lapse-rate",
+        type=_finite,
+        default=None,
+        metavar="K_PER_M",
+        help="temperature lapse rate, K per m, positive = cooler aloft (default: the mean day's "
+        "0.00836; ISA is 0.0065)",
+    )
+    fly.add_argument(
+        "--isa",
+        action="store_true",
+        help="fly the ISA day at the pad instead (the default before the official altimeter)",
+    )
+    fly.add_argument(
+        "--scoring",
+        choices=SCORINGS,
+        default="official",
+        help="official (default): points from the COTS altimeter's reading, and the flight computer "
+        "aims at it; geometric: from the geometric apogee, aimed at it (the old behaviour)",
+    )
+    fly.add_argument(
+        "--altimeter",
+        default=None,
+        metavar="PRODUCT",
+        help="the official altimeter: rrc3, altos or a product .toml (default: the rocket file's "
+        "[official_altimeter], rrc3 for Tell)",
+    )
+    fly.add_argument(
+        "--ejection-transients",
+        choices=("on", "off"),
+        default=None,
+        help="record the ejection's bay pressure transients (Juno III's) on the official altimeter "
+        "(default: the rocket file's, off for Tell)",
+    )
+    fly.add_argument(
+        "--pad-time", type=_non_negative, default=1.0, metavar="S", help="time on the pad before ignition (default 1 s)"
+    )
     fly.add_argument("--seed", type=_seed, default=1, help="random seed (turbulence) (default 1)")
-    fly.add_argument("--fail-drogue", action="store_true",
-                     help="the drogue fires but does not open (a recovery fault): the flight is not recovered")
+    fly.add_argument(
+        "--fail-drogue",
+        action="store_true",
+        help="the drogue fires but does not open (a recovery fault): the flight is not recovered",
+    )
     fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    fly.add_argument("--csv-digits", type=int, choices=range(6, 18), default=9, metavar="N",
-                     help="significant digits of every CSV number (6-17, default 9; 17 writes every bit)")
+    fly.add_argument(
+        "--csv-digits",
+        type=int,
+        choices=range(6, 18),
+        default=9,
+        metavar="N",
+        help="significant digits of every CSV number (6-17, default 9; 17 writes every bit)",
+    )
 
     fit = sub.add_parser("fit-noise", help="fit per-phase AR noise models from a real flight log")
-    fit.add_argument("log_dir", type=Path,
-                     help="log directory (cats: baro.csv, imu.csv, flightInfo.csv; rrc3: cots_altimeter.csv)")
-    fit.add_argument("--format", dest="log_format", choices=("cats", "rrc3"), default="cats",
-                     help="log format (default cats)")
+    fit.add_argument(
+        "log_dir", type=Path, help="log directory (cats: baro.csv, imu.csv, flightInfo.csv; rrc3: cots_altimeter.csv)"
+    )
+    fit.add_argument(
+        "--format", dest="log_format", choices=("cats", "rrc3"), default="cats", help="log format (default cats)"
+    )
     fit.add_argument("--out", type=Path, required=True, help="noise model TOML to write")
     fit.add_argument("--source", default=None, help="provenance line for the TOML (default: the log path)")
     fit.add_argument("--max-order", type=_non_negative_int, default=12, help="highest AR order tried (default 12)")
 
     from sim import cli_estimators
 
-    helpers = {"positive_int": _positive_int, "non_negative": _non_negative, "finite": _finite,
-               "positive_float": _positive_float, "percentile": _percentile}
+    helpers = {
+        "positive_int": _positive_int,
+        "non_negative": _non_negative,
+        "finite": _finite,
+        "positive_float": _positive_float,
+        "percentile": _percentile,
+    }
     cli_estimators.add_commands(sub, helpers)
     cli_estimators.add_log_command(sub, helpers)
     from sim import cli_campaign
@@ -265,12 +445,11 @@ def _parser() -> argparse.ArgumentParser:
 
     build = sub.add_parser("build", help="write the JSBSim files of a rocket description")
     build.add_argument("--rocket", type=Path, default=DEFAULT_ROCKET, help="rocket description TOML")
-    build.add_argument("--out-dir", type=Path, default=None,
-                       help="aircraft directory to write (default: beside the TOML)")
+    build.add_argument(
+        "--out-dir", type=Path, default=None, help="aircraft directory to write (default: beside the TOML)"
+    )
     build.add_argument("--check", action="store_true", help="only report whether the files are in sync")
     return parser
-
-
 
 
 def launch_day(args, pad_elevation_m: float):
@@ -308,8 +487,11 @@ def _truth_brake_policy(args, rocket):
     """--brakes X (held from burnout) or --brakes-schedule CSV (replayed), truth mode only."""
     from sim.truth import brakes_from_burnout, load_brake_schedule
 
-    given = [flag for flag, value in (("--brakes", args.brakes), ("--brakes-schedule", args.brakes_schedule))
-             if value is not None]
+    given = [
+        flag
+        for flag, value in (("--brakes", args.brakes), ("--brakes-schedule", args.brakes_schedule))
+        if value is not None
+    ]
     if not given:
         return None
     if len(given) > 1:
@@ -325,8 +507,8 @@ def _truth_brake_policy(args, rocket):
 
 def _fly(args) -> int:
     from sim.flight_summary import truth_summary
-    from sim.official_altimeter import official_reading
     from sim.model_files import model_files
+    from sim.official_altimeter import official_reading
     from sim.results import FLY_RESULT_NAMES, staged_output, write_columns_csv, write_json
     from sim.rocket import load_rocket
     from sim.scenario import truth_scenario
@@ -336,15 +518,23 @@ def _fly(args) -> int:
     rocket = load_rocket(args.rocket)
     _note_clipped_thrust(rocket)
     wind = Wind(
-        speed_mps=args.wind_speed, from_deg=args.wind_from, reference_height_m=args.wind_reference_height,
-        profile_exponent=args.wind_exponent, turbulence_severity=args.turbulence,
+        speed_mps=args.wind_speed,
+        from_deg=args.wind_from,
+        reference_height_m=args.wind_reference_height,
+        profile_exponent=args.wind_exponent,
+        turbulence_severity=args.turbulence,
     )
     atmosphere = launch_day(args, rocket.launch.elevation_m)
     args.altimeter_product = _altimeter_product(args.altimeter)
     args.transients = None if args.ejection_transients is None else args.ejection_transients == "on"
     scenario = truth_scenario(
-        rocket, wind=wind, atmosphere=atmosphere, rail_elevation_deg=args.rail_elevation,
-        rail_azimuth_deg=args.rail_azimuth, pad_time_s=args.pad_time, turbulence_seed=args.seed,
+        rocket,
+        wind=wind,
+        atmosphere=atmosphere,
+        rail_elevation_deg=args.rail_elevation,
+        rail_azimuth_deg=args.rail_azimuth,
+        pad_time_s=args.pad_time,
+        turbulence_seed=args.seed,
     )
     policy = _truth_brake_policy(args, rocket)
     suite = None
@@ -359,8 +549,9 @@ def _fly(args) -> int:
     if args.mode in ("closed", "oracle") or args.estimator or args.estimator_config:
         from sim.flight_computer import estimator_configuration, site_lapse_rate_k_per_m
 
-        estimator_config = estimator_configuration(args.estimator, args.estimator_config, rocket.launch.elevation_m,
-                                                   site_lapse_rate_k_per_m(isa=args.isa))
+        estimator_config = estimator_configuration(
+            args.estimator, args.estimator_config, rocket.launch.elevation_m, site_lapse_rate_k_per_m(isa=args.isa)
+        )
     if estimator_config is not None and suite is not None:
         from sim.flight_computer import check_flight_computer
 
@@ -378,8 +569,10 @@ def _fly(args) -> int:
         return fly_with_flight_code(args, rocket, scenario, suite)
     if args.mode in ("closed", "oracle"):
         if not rocket.has_airbrakes:
-            raise TellsimError(f"{rocket.source} has no [airbrakes]: a closed loop has nothing to control; "
-                               "fly it with --mode truth or --mode open")
+            raise TellsimError(
+                f"{rocket.source} has no [airbrakes]: a closed loop has nothing to control; "
+                "fly it with --mode truth or --mode open"
+            )
         return _fly_closed(args, rocket, scenario, suite, estimator_config)
     if args.mavlink or args.tlog:
         raise TellsimError("--mavlink and --tlog stream closed or oracle flights")
@@ -389,20 +582,26 @@ def _fly(args) -> int:
     started = time.perf_counter()
     with model_files(rocket) as files:
         if files.stale:
-            print(f"note: JSBSim files beside {rocket.source} are out of date ({', '.join(files.stale)}); "
-                  "flying a fresh build. Run 'tellsim build' to update them.")
+            print(
+                f"note: JSBSim files beside {rocket.source} are out of date ({', '.join(files.stale)}); "
+                "flying a fresh build. Run 'tellsim build' to update them."
+            )
         record = fly_truth(files.jsbsim_root, files.model_name, scenario, policy)
     official = official_reading(record, rocket, atmosphere, args.seed, args.altimeter_product, args.transients)
     descent = recovery = None
-    if rocket.recovery is not None:       # an ideal altimeter fires the charges in these modes
+    if rocket.recovery is not None:  # an ideal altimeter fires the charges in these modes
         from types import SimpleNamespace
 
         from airbrake.model import normal_gravity
         from sim.recovery import fly_recovery
 
-        descent, recovery = fly_recovery(SimpleNamespace(record=record, estimate=None, air=None), rocket, scenario,
-                                         normal_gravity(rocket.launch.latitude_deg, rocket.launch.elevation_m),
-                                         not args.fail_drogue)
+        descent, recovery = fly_recovery(
+            SimpleNamespace(record=record, estimate=None, air=None),
+            rocket,
+            scenario,
+            normal_gravity(rocket.launch.latitude_deg, rocket.launch.elevation_m),
+            not args.fail_drogue,
+        )
     samples, faults = {}, {}
     if suite is not None:
         from sim.sensors.sampling import realised_faults, sample_suite
@@ -410,7 +609,7 @@ def _fly(args) -> int:
         samples = sample_suite(suite, record, args.seed)
         end_s = float(record.columns["time_s"][-1])
         faults = {sid: [f for f in fs if f.start_s <= end_s] for sid, fs in realised_faults(suite, args.seed).items()}
-        faults = {sid: fs for sid, fs in faults.items() if fs}        # only the faults that happened
+        faults = {sid: fs for sid, fs in faults.items() if fs}  # only the faults that happened
     estimate = None
     if estimator_config is not None:
         from sim.estimation import estimate_metrics, flops_per_step, run_estimator
@@ -418,47 +617,62 @@ def _fly(args) -> int:
         estimate = run_estimator(estimator_config, suite, samples, record)
         metrics = estimate_metrics(estimate, record)
         metrics["flops_per_step"], metrics["flops_max_per_step"] = flops_per_step(
-            estimator_config, suite, samples, record)
+            estimator_config, suite, samples, record
+        )
     wall_s = time.perf_counter() - started
 
     summary = truth_summary(record, rocket, official, args.scoring)
     if recovery is not None:
         summary["recovery"] = recovery
         summary["points_counted"] = summary["points"] if recovery["recovered"] else 0.0
-    summary.update({
-        "mode": args.mode,
-        "brakes_from_burnout": args.brakes,
-        "brake_schedule": None if args.brakes_schedule is None else str(args.brakes_schedule),
-        "wind_speed_mps": args.wind_speed,
-        "wind_from_deg": args.wind_from,
-        "wind_exponent": args.wind_exponent,
-        "turbulence_severity": args.turbulence,
-        "rail_elevation_deg": scenario.launch.rail_elevation_deg,
-        "rail_azimuth_deg": scenario.launch.rail_azimuth_deg,
-        "ground_temperature_k": atmosphere.ground_temperature_k,
-        "ground_pressure_pa": atmosphere.ground_pressure_pa,
-        "lapse_rate_k_per_m": atmosphere.lapse_rate_k_per_m,
-        "seed": args.seed,
-        "wall_time_s": wall_s,
-    })
+    summary.update(
+        {
+            "mode": args.mode,
+            "brakes_from_burnout": args.brakes,
+            "brake_schedule": None if args.brakes_schedule is None else str(args.brakes_schedule),
+            "wind_speed_mps": args.wind_speed,
+            "wind_from_deg": args.wind_from,
+            "wind_exponent": args.wind_exponent,
+            "turbulence_severity": args.turbulence,
+            "rail_elevation_deg": scenario.launch.rail_elevation_deg,
+            "rail_azimuth_deg": scenario.launch.rail_azimuth_deg,
+            "ground_temperature_k": atmosphere.ground_temperature_k,
+            "ground_pressure_pa": atmosphere.ground_pressure_pa,
+            "lapse_rate_k_per_m": atmosphere.lapse_rate_k_per_m,
+            "seed": args.seed,
+            "wall_time_s": wall_s,
+        }
+    )
     if suite is not None:
         summary["sensor_suite"] = str(suite.source)
         summary["sensor_faults"] = {
-            sid: [{"kind": f.kind, "start_s": f.start_s, "end_s": f.end_s if math.isfinite(f.end_s) else None,
-                   "value": f.value} for f in fs]
+            sid: [
+                {
+                    "kind": f.kind,
+                    "start_s": f.start_s,
+                    "end_s": f.end_s if math.isfinite(f.end_s) else None,
+                    "value": f.value,
+                }
+                for f in fs
+            ]
             for sid, fs in faults.items()
         }
     if estimate is not None:
         summary["estimator"] = {
-            "name": estimator_config.name, "model": estimator_config.model, "filter": estimator_config.filter,
+            "name": estimator_config.name,
+            "model": estimator_config.model,
+            "filter": estimator_config.filter,
             "projection": estimator_config.projection,
             **{k: (v if math.isfinite(v) else None) for k, v in metrics.items()},
-            "events": estimate.events, "sensors": estimate.health,
+            "events": estimate.events,
+            "sensors": estimate.health,
         }
-    title = (f"{rocket.description} - {args.mode}"
-             + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else "")
-             + (f", brakes replayed from {args.brakes_schedule.name}" if args.brakes_schedule is not None else "")
-             + (f", wind {args.wind_speed:g} m/s from {args.wind_from:g} deg" if args.wind_speed > 0 else ""))
+    title = (
+        f"{rocket.description} - {args.mode}"
+        + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else "")
+        + (f", brakes replayed from {args.brakes_schedule.name}" if args.brakes_schedule is not None else "")
+        + (f", wind {args.wind_speed:g} m/s from {args.wind_from:g} deg" if args.wind_speed > 0 else "")
+    )
     with staged_output(args.out, FLY_RESULT_NAMES) as staging:
         write_json(staging / "summary.json", summary)
         write_columns_csv(staging / "truth.csv", record.columns)
@@ -470,7 +684,7 @@ def _fly(args) -> int:
             for sensor_id, columns in samples.items():
                 write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
         if not args.no_plots:
-            from sim.plots import plot_ground_track, plot_truth_overview    # matplotlib: only to draw
+            from sim.plots import plot_ground_track, plot_truth_overview  # matplotlib: only to draw
 
             plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m, official)
             plot_ground_track(record, staging / "ground_track.png", title, descent)
@@ -479,19 +693,25 @@ def _fly(args) -> int:
             if estimate is not None:
                 from sim.estimate_plots import plot_estimate
 
-                plot_estimate(estimate, record, staging / "estimate.png", f"{title} - estimator {estimator_config.name}")
+                plot_estimate(
+                    estimate, record, staging / "estimate.png", f"{title} - estimator {estimator_config.name}"
+                )
         if estimate is not None:
             write_columns_csv(staging / "estimate.csv", estimate.columns)
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
 
-    print(f"{rocket.name}: {args.mode} flight"
-          + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else "")
-          + (f", brakes replayed from {args.brakes_schedule}" if args.brakes_schedule is not None else ""))
+    print(
+        f"{rocket.name}: {args.mode} flight"
+        + (f", brakes {args.brakes:g} from burnout" if args.brakes is not None else "")
+        + (f", brakes replayed from {args.brakes_schedule}" if args.brakes_schedule is not None else "")
+    )
     _print_apogee(summary)
     _print_recovery(summary)
     print(f"  rail exit   {summary['rail_exit_speed_mps']:8.1f} m/s at {summary['rail_exit_time_s']:.3f} s")
-    print(f"  burnout     {summary['burnout_time_s']:8.3f} s at {summary['burnout_altitude_agl_m']:.0f} m, "
-          f"max Mach {summary['max_mach']:.3f}")
+    print(
+        f"  burnout     {summary['burnout_time_s']:8.3f} s at {summary['burnout_altitude_agl_m']:.0f} m, "
+        f"max Mach {summary['max_mach']:.3f}"
+    )
     for sensor_id, columns in samples.items():
         print(f"  sensor      {sensor_id:8s} {len(columns['time_s']):6d} samples -> sensors/{sensor_id}.csv")
         for f in faults.get(sensor_id, []):
@@ -499,9 +719,11 @@ def _fly(args) -> int:
             print(f"    fault     {f.kind} from {f.start_s:g} s{until}" + (f", value {f.value:g}" if f.value else ""))
     if estimate is not None:
         m = summary["estimator"]
-        print(f"  estimator   {estimator_config.name}: altitude error after burnout rms {m['alt_rms_error_m']:.2f} m, "
-              f"max {m['alt_max_error_m']:.2f} m; speed rms {m['vel_rms_error_mps']:.2f} m/s; "
-              f"{m['flops_per_step']:.0f} flops/step (max {m['flops_max_per_step']})")
+        print(
+            f"  estimator   {estimator_config.name}: altitude error after burnout rms {m['alt_rms_error_m']:.2f} m, "
+            f"max {m['alt_max_error_m']:.2f} m; speed rms {m['vel_rms_error_mps']:.2f} m/s; "
+            f"{m['flops_per_step']:.0f} flops/step (max {m['flops_max_per_step']})"
+        )
     print(f"  wrote       {args.out}/ ({', '.join(written)}) in {wall_s:.2f} s")
     return 0
 
@@ -523,23 +745,31 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
 
     check_controller_rate(args.controller_rate)
     if args.telemetry_rate > args.controller_rate:
-        print(f"note: --telemetry-rate {args.telemetry_rate:g} Hz is above the controller rate; the loop produces "
-              f"one state per controller period, so telemetry goes at {args.controller_rate:g} Hz")
+        print(
+            f"note: --telemetry-rate {args.telemetry_rate:g} Hz is above the controller rate; the loop produces "
+            f"one state per controller period, so telemetry goes at {args.controller_rate:g} Hz"
+        )
         args.telemetry_rate = args.controller_rate
     try:
-        controller = ControllerConfig(kind=args.controller, rate_hz=args.controller_rate,
-                                      delay_s=args.delay if args.delay is not None else 1.0 / args.controller_rate,
-                                      target_agl_m=rocket.target_apogee_agl_m, mach_limit=args.mach_limit,
-                                      aim=args.scoring, **_hold_options(args))
+        controller = ControllerConfig(
+            kind=args.controller,
+            rate_hz=args.controller_rate,
+            delay_s=args.delay if args.delay is not None else 1.0 / args.controller_rate,
+            target_agl_m=rocket.target_apogee_agl_m,
+            mach_limit=args.mach_limit,
+            aim=args.scoring,
+            **_hold_options(args),
+        )
     except ValueError as exc:
         raise TellsimError(str(exc)) from None
-    setup = FlightComputerSetup(estimator_config, controller, vehicle_model(rocket), rocket.launch.latitude_deg,
-                                rocket.launch.elevation_m)
+    setup = FlightComputerSetup(
+        estimator_config, controller, vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m
+    )
     telemetry = _telemetry(args, rocket)
     try:
         return _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, telemetry)
     finally:
-        if telemetry:                   # the temporary tlog goes, whatever happened
+        if telemetry:  # the temporary tlog goes, whatever happened
             telemetry["path"].unlink(missing_ok=True)
 
 
@@ -551,36 +781,58 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
 
     started = time.perf_counter()
     try:
-        results = closed_loop_flights(rocket, scenario, suite, args.seed, setup, args.mode, args.impulse_scale,
-                                      args.drag_scale, compare=not args.no_compare,
-                                      observer=telemetry["observer"] if telemetry else None,
-                                      altimeter_product=args.altimeter_product, ejection_transients=args.transients,
-                                      drogue_works=not args.fail_drogue)
+        results = closed_loop_flights(
+            rocket,
+            scenario,
+            suite,
+            args.seed,
+            setup,
+            args.mode,
+            args.impulse_scale,
+            args.drag_scale,
+            compare=not args.no_compare,
+            observer=telemetry["observer"] if telemetry else None,
+            altimeter_product=args.altimeter_product,
+            ejection_transients=args.transients,
+            drogue_works=not args.fail_drogue,
+        )
         if telemetry:
             main_flight = results[args.mode]
             if main_flight.descent is not None:
                 telemetry["observer"].descent(main_flight.descent, float(main_flight.record.columns["time_s"][-1]))
-            telemetry["observer"].finish(main_flight.official,
-                                         float(np.max(main_flight.record.columns["altitude_agl_m"])),
-                                         float(main_flight.record.columns["time_s"][-1]))
+            telemetry["observer"].finish(
+                main_flight.official,
+                float(np.max(main_flight.record.columns["altitude_agl_m"])),
+                float(main_flight.record.columns["time_s"][-1]),
+            )
     finally:
         if telemetry:
             telemetry["packets"] = telemetry["tlog"].close()
             telemetry["report"] = telemetry["streamer"].close() if telemetry["streamer"] else None
     wall_s = time.perf_counter() - started
     summary = closed_loop_summary(results, rocket, args.mode, args.scoring)
-    summary.update({"mode": args.mode, "controller": args.controller, "estimator": estimator_config.name,
-                    "sensor_suite": str(suite.source), "seed": args.seed, "wind_speed_mps": args.wind_speed,
-                    "wind_from_deg": args.wind_from, "drag_scale": args.drag_scale,
-                    "impulse_scale": args.impulse_scale,
-                    "ground_temperature_k": scenario.atmosphere.ground_temperature_k,
-                    "ground_pressure_pa": scenario.atmosphere.ground_pressure_pa,
-                    "lapse_rate_k_per_m": scenario.atmosphere.lapse_rate_k_per_m,
-                    "flight_precision": os.environ.get("TELLSIM_FLIGHT_REAL") or "double",
-                    "wall_time_s": wall_s})
+    summary.update(
+        {
+            "mode": args.mode,
+            "controller": args.controller,
+            "estimator": estimator_config.name,
+            "sensor_suite": str(suite.source),
+            "seed": args.seed,
+            "wind_speed_mps": args.wind_speed,
+            "wind_from_deg": args.wind_from,
+            "drag_scale": args.drag_scale,
+            "impulse_scale": args.impulse_scale,
+            "ground_temperature_k": scenario.atmosphere.ground_temperature_k,
+            "ground_pressure_pa": scenario.atmosphere.ground_pressure_pa,
+            "lapse_rate_k_per_m": scenario.atmosphere.lapse_rate_k_per_m,
+            "flight_precision": os.environ.get("TELLSIM_FLIGHT_REAL") or "double",
+            "wall_time_s": wall_s,
+        }
+    )
     main = results[args.mode]
-    title = (f"{rocket.description} - {args.mode}, {args.controller}, estimator {estimator_config.name}"
-             + (f", wind {args.wind_speed:g} m/s" if args.wind_speed > 0 else ""))
+    title = f"{rocket.description} - {args.mode}, {args.controller}, estimator {estimator_config.name}" + (
+        f", wind {args.wind_speed:g} m/s" if args.wind_speed > 0 else ""
+    )
     with staged_output(args.out, FLY_RESULT_NAMES) as staging:
         write_json(staging / "summary.json", summary)
         write_columns_csv(staging / "truth.csv", main.record.columns)
@@ -588,17 +840,19 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
         if main.descent is not None:
             write_columns_csv(staging / "descent.csv", main.descent.columns)
         write_columns_csv(staging / "estimate.csv", main.estimate.columns)
-        write_columns_csv(staging / "control.csv", {f"{k}" if k != "state" else "state_code": v
-                                                     for k, v in main.control.items()})
+        write_columns_csv(
+            staging / "control.csv", {f"{k}" if k != "state" else "state_code": v for k, v in main.control.items()}
+        )
         (staging / "sensors").mkdir()
         for sensor_id, columns in main.samples.items():
             write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
         if not args.no_plots:
-            from sim.estimate_plots import plot_closed_loop                 # matplotlib: only to draw
+            from sim.estimate_plots import plot_closed_loop  # matplotlib: only to draw
             from sim.plots import plot_ground_track, plot_truth_overview
 
-            plot_closed_loop(results, args.mode, staging / "closed_loop.png", title, rocket.target_apogee_agl_m,
-                             args.scoring)
+            plot_closed_loop(
+                results, args.mode, staging / "closed_loop.png", title, rocket.target_apogee_agl_m, args.scoring
+            )
             plot_truth_overview(main.record, staging / "flight.png", title, rocket.target_apogee_agl_m, main.official)
             plot_ground_track(main.record, staging / "ground_track.png", title, main.descent)
         if telemetry and args.mavlink:
@@ -617,26 +871,38 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
         if f"points_{name}" not in summary:
             continue
         shown = summary[f"apogee_{name}_official_agl_m" if scale == "official" else f"apogee_{name}_agl_m"]
-        gain = (f"the airbrakes win {summary['points_won_by_airbrakes']:+.1f}" if name == "unbraked" else
-                f"lost to estimation: {summary['points_lost_to_estimation']:+.2f}")
+        gain = (
+            f"the airbrakes win {summary['points_won_by_airbrakes']:+.1f}"
+            if name == "unbraked"
+            else f"lost to estimation: {summary['points_lost_to_estimation']:+.2f}"
+        )
         print(f"  {name:11s} {shown:8.1f} m {scale}, {summary[f'points_{name}']:.1f} points ({gain})")
-    servo = (f"; peak hinge moment {summary['brake_peak_hinge_moment_nm']:.2f} N m "
-             f"({100 * summary['brake_peak_hinge_to_stall']:.0f} % of stall), stalled {summary['brake_stalled_s']:.2f} s"
-             if "brake_peak_hinge_moment_nm" in summary else "")
-    print(f"  brakes      {summary['brake_travel_strokes']:8.2f} strokes of travel, {summary['brake_reversals']} "
-          f"reversals, {summary['brake_time_at_rate_limit_s']:.2f} s at the rate limit{servo}")
+    servo = (
+        f"; peak hinge moment {summary['brake_peak_hinge_moment_nm']:.2f} N m "
+        f"({100 * summary['brake_peak_hinge_to_stall']:.0f} % of stall), stalled {summary['brake_stalled_s']:.2f} s"
+        if "brake_peak_hinge_moment_nm" in summary
+        else ""
+    )
+    print(
+        f"  brakes      {summary['brake_travel_strokes']:8.2f} strokes of travel, {summary['brake_reversals']} "
+        f"reversals, {summary['brake_time_at_rate_limit_s']:.2f} s at the rate limit{servo}"
+    )
     metrics = summary.get("estimator_metrics", {})
     if metrics:
-        print(f"  estimator   altitude error after burnout rms {metrics['alt_rms_error_m']:.2f} m, "
-              f"max {metrics['alt_max_error_m']:.2f} m")
+        print(
+            f"  estimator   altitude error after burnout rms {metrics['alt_rms_error_m']:.2f} m, "
+            f"max {metrics['alt_max_error_m']:.2f} m"
+        )
     print(f"  wrote       {args.out}/ ({', '.join(written)}) in {wall_s:.1f} s")
     if telemetry and telemetry["report"] is not None:
         report = telemetry["report"]
         if not report.connected:
             print(f"  mavlink     not connected ({report.error}); the flight and flight.tlog are unaffected")
         else:
-            print(f"  mavlink     streamed live to {args.mavlink}: sent {report.sent}, failed {report.failed}, "
-                  f"answered {report.answered} requests")
+            print(
+                f"  mavlink     streamed live to {args.mavlink}: sent {report.sent}, failed {report.failed}, "
+                f"answered {report.answered} requests"
+            )
     return 0
 
 
@@ -644,11 +910,17 @@ def _print_recovery(summary: dict) -> None:
     r = summary.get("recovery")
     if not r:
         return
-    verdict = ("recovered" if r["recovered"] else
-               f"NOT recovered: {r['recovery_problems']}; the {summary['points']:.1f} points do not count")
-    print(f"  recovery    drogue at {r['drogue_fire_s']:.2f} s ({r['drogue_fired_by']}, {r['drogue_after_apogee_s']:+.2f} s "
-          f"after apogee, {r['drogue_opening_speed_mps']:.0f} m/s), main at {r['main_fire_height_agl_m']:.0f} m "
-          f"({r['main_fired_by']}); landed {r['drift_m']:.0f} m from the pad after {r['descent_time_s']:.0f} s: {verdict}")
+    verdict = (
+        "recovered"
+        if r["recovered"]
+        else f"NOT recovered: {r['recovery_problems']}; the {summary['points']:.1f} points do not count"
+    )
+    print(
+        f"  recovery    drogue at {r['drogue_fire_s']:.2f} s ({r['drogue_fired_by']}, "
+        f"{r['drogue_after_apogee_s']:+.2f} s "
+        f"after apogee, {r['drogue_opening_speed_mps']:.0f} m/s), main at {r['main_fire_height_agl_m']:.0f} m "
+        f"({r['main_fired_by']}); landed {r['drift_m']:.0f} m from the pad after {r['descent_time_s']:.0f} s: {verdict}"
+    )
 
 
 def _check_output_file(path: Path, option: str) -> None:
@@ -671,14 +943,20 @@ def _print_apogee(summary: dict) -> None:
     """Both apogees, which one is scored, and the points (and a note when JSBSim was stepped from
     Python: the same flight at about twice the cost)."""
     if summary.get("jsbsim_stepping", "compiled") != "compiled":
-        print(f"note: JSBSim stepped from Python ({summary['jsbsim_stepping'].removeprefix('python: ')}); "
-              "the flight is the same, at about twice the cost")
+        print(
+            f"note: JSBSim stepped from Python ({summary['jsbsim_stepping'].removeprefix('python: ')}); "
+            "the flight is the same, at about twice the cost"
+        )
     official, geometric = summary["apogee_official_agl_m"], summary["apogee_agl_m"]
-    print(f"  apogee      {official:8.1f} m on the official altimeter ({summary['official_altimeter']['product']}), "
-          f"{geometric:.1f} m geometric at {summary['apogee_time_s']:.2f} s "
-          f"(official - geometric {official - geometric:+.1f} m, {100 * (official / geometric - 1):+.2f} %)")
-    print(f"  points      {summary['points']:8.1f} of 350, scored on the {summary['scoring']} apogee "
-          f"(target {summary['target_agl_m']:.0f} m, error {summary['apogee_error_m']:+.1f} m)")
+    print(
+        f"  apogee      {official:8.1f} m on the official altimeter ({summary['official_altimeter']['product']}), "
+        f"{geometric:.1f} m geometric at {summary['apogee_time_s']:.2f} s "
+        f"(official - geometric {official - geometric:+.1f} m, {100 * (official / geometric - 1):+.2f} %)"
+    )
+    print(
+        f"  points      {summary['points']:8.1f} of 350, scored on the {summary['scoring']} apogee "
+        f"(target {summary['target_agl_m']:.0f} m, error {summary['apogee_error_m']:+.1f} m)"
+    )
 
 
 def _telemetry(args, rocket) -> dict | None:
@@ -698,13 +976,19 @@ def _telemetry(args, rocket) -> dict | None:
     if args.mavlink:
         pace = "unpaced" if args.speed is None else f"at {args.speed:g}x real time"
         print(f"  mavlink     streaming to {args.mavlink} {pace} while the flight is simulated", flush=True)
-        streamer = Streamer(args.mavlink, args.speed, args.system_id, signing_key=args.signing,
-                            first_time_s=-args.pad_time)
+        streamer = Streamer(
+            args.mavlink, args.speed, args.system_id, signing_key=args.signing, first_time_s=-args.pad_time
+        )
     sinks = [tlog] + ([streamer] if streamer else [])
     from sim.telemetry.messages import TelemetryRates
 
-    observer = LiveTelemetry(sinks, rocket.launch.latitude_deg, rocket.launch.longitude_deg, rocket.launch.elevation_m,
-                             TelemetryRates(args.telemetry_rate))
+    observer = LiveTelemetry(
+        sinks,
+        rocket.launch.latitude_deg,
+        rocket.launch.longitude_deg,
+        rocket.launch.elevation_m,
+        TelemetryRates(args.telemetry_rate),
+    )
     return {"observer": observer, "tlog": tlog, "streamer": streamer, "path": Path(name)}
 
 
@@ -763,8 +1047,10 @@ def _note_clipped_thrust(rocket) -> None:
 
     curve = rocket.motor.curve
     if curve.clipped_points:
-        print(f"note: {curve.clipped_points} slightly negative thrust point(s) of {curve.source} set to zero "
-              f"(logging noise, within {100 * NEGATIVE_NOISE_FRACTION:g} % of the peak)")
+        print(
+            f"note: {curve.clipped_points} slightly negative thrust point(s) of {curve.source} set to zero "
+            f"(logging noise, within {100 * NEGATIVE_NOISE_FRACTION:g} % of the peak)"
+        )
 
 
 def _build(args) -> int:
@@ -801,7 +1087,7 @@ def _fit_noise(args) -> int:
 
 FLY_DEFAULTS = Path(__file__).resolve().parent / "configs" / "fly.toml"
 REPO_ROOT = Path(__file__).resolve().parent.parent
-_NOT_CONFIG = {"config", "print_config", "command", "signing_passphrase"}   # no secrets in printed configs
+_NOT_CONFIG = {"config", "print_config", "command", "signing_passphrase"}  # no secrets in printed configs
 
 
 def _fly_config_layer(fly, path: Path, relative_to: Path, other_tables: tuple[str, ...] = ()) -> dict:
@@ -897,7 +1183,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"tellsim: error: {exc}", file=sys.stderr)
             return EXIT_BAD_INPUT
     args = parser.parse_args(argv)
-    if getattr(args, "flight_precision", None):       # before the flight code loads (estimator.c_library)
+    if getattr(args, "flight_precision", None):  # before the flight code loads (estimator.c_library)
         os.environ["TELLSIM_FLIGHT_REAL"] = args.flight_precision
     if getattr(args, "print_config", False):
         _print_config(args)
@@ -933,12 +1219,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.command in ("estimators", "q-schedule", "estimate-log"):
             from sim import cli_estimators
 
-            return {"estimators": cli_estimators.run_estimators, "q-schedule": cli_estimators.run_q_schedule,
-                    "estimate-log": cli_estimators.run_estimate_log}[args.command](args)
+            return {
+                "estimators": cli_estimators.run_estimators,
+                "q-schedule": cli_estimators.run_q_schedule,
+                "estimate-log": cli_estimators.run_estimate_log,
+            }[args.command](args)
     except (TellsimError, FlightCodeBuildError) as exc:
         sys.stderr.write(f"tellsim: error: {_one_line(str(exc))}\n")
         return EXIT_BAD_INPUT
-    except OSError as exc:              # a full disk, a name too long, a path that cannot be written
+    except OSError as exc:  # a full disk, a name too long, a path that cannot be written
         where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
         sys.stderr.write(f"tellsim: error: {_one_line(exc.strerror or str(exc))}{where}\n")
         return EXIT_BAD_INPUT

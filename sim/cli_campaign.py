@@ -7,7 +7,6 @@ import os
 import sys
 import time
 from pathlib import Path
-
 from typing import TYPE_CHECKING
 
 from sim.errors import TellsimError
@@ -15,7 +14,7 @@ from sim.errors import TellsimError
 if TYPE_CHECKING:
     import numpy as np
 
-DEFAULT_WORKERS = os.cpu_count() or 1      # flights are independent: a process pool by default
+DEFAULT_WORKERS = os.cpu_count() or 1  # flights are independent: a process pool by default
 
 
 def add_commands(sub, helpers) -> None:
@@ -25,13 +24,23 @@ def add_commands(sub, helpers) -> None:
     sc.add_argument("--dask-local", action="store_true", help="start a Dask LocalCluster with --workers processes")
     sc.add_argument("--out", type=Path, default=Path("runs/campaign"), help="output directory")
     sc.add_argument("--resume", action="store_true", help="keep DIR/flights.csv and fly only the missing flights")
-    sc.add_argument("--mode", choices=("closed", "truth"), default="closed",
-                    help="closed (default) or truth: dispersed flights with the brakes stowed")
+    sc.add_argument(
+        "--mode",
+        choices=("closed", "truth"),
+        default="closed",
+        help="closed (default) or truth: dispersed flights with the brakes stowed",
+    )
     sc.add_argument("--no-oracle", action="store_true", help="skip the oracle twin of each flight (half the cost)")
     _add_campaign_arguments(sc, helpers)
-    sc.add_argument("--compare", nargs="+", type=Path, default=None, metavar="CONFIG.toml",
-                    help="fly each configuration ([fly] keys: estimator, estimator_config, controller, "
-                         "controller_rate, mach_limit, sensors) on the same flights; paired differences")
+    sc.add_argument(
+        "--compare",
+        nargs="+",
+        type=Path,
+        default=None,
+        metavar="CONFIG.toml",
+        help="fly each configuration ([fly] keys: estimator, estimator_config, controller, "
+        "controller_rate, mach_limit, sensors) on the same flights; paired differences",
+    )
     sc.add_argument("--no-plots", action="store_true")
     from sim.cli_flight_code import add_arguments as add_flight_code_arguments
 
@@ -46,41 +55,86 @@ def add_tune_command(sub, helpers) -> None:
     tn.add_argument("--train", type=helpers["positive_int"], default=100, help="training flights (default 100)")
     tn.add_argument("--holdout", type=helpers["positive_int"], default=100, help="held-out flights (default 100)")
     tn.add_argument("--max-evaluations", type=helpers["positive_int"], default=30)
-    tn.add_argument("--quantile", type=helpers["percentile"], default=None,
-                    help="maximise this percentile (0-100) instead of the mean")
-    tn.add_argument("--travel-weight", type=helpers["non_negative"], default=0.0, metavar="POINTS_PER_STROKE",
-                    help="subtract this many points per stroke of mean airbrake travel (the servo's wear; default 0)")
+    tn.add_argument(
+        "--quantile",
+        type=helpers["percentile"],
+        default=None,
+        help="maximise this percentile (0-100) instead of the mean",
+    )
+    tn.add_argument(
+        "--travel-weight",
+        type=helpers["non_negative"],
+        default=0.0,
+        metavar="POINTS_PER_STROKE",
+        help="subtract this many points per stroke of mean airbrake travel (the servo's wear; default 0)",
+    )
     tn.add_argument("--out", type=Path, default=Path("runs/tune"))
     _add_campaign_arguments(tn, helpers)
 
 
 def _add_campaign_arguments(parser, helpers) -> None:
     """What score and tune share: the executor, the seed, the dispersions and the flight computer."""
-    parser.add_argument("--workers", type=helpers["positive_int"], default=DEFAULT_WORKERS,
-                        help=f"local processes (default: one per core, {DEFAULT_WORKERS} here)")
+    parser.add_argument(
+        "--workers",
+        type=helpers["positive_int"],
+        default=DEFAULT_WORKERS,
+        help=f"local processes (default: one per core, {DEFAULT_WORKERS} here)",
+    )
     parser.add_argument("--seed", type=helpers["seed"], default=1, help="campaign seed (default 1)")
-    parser.add_argument("--dispersions", type=Path, default=None, metavar="FILE",
-                        help="dispersion TOML (default sim/configs/dispersions.toml)")
+    parser.add_argument(
+        "--dispersions",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="dispersion TOML (default sim/configs/dispersions.toml)",
+    )
     parser.add_argument("--rocket", type=Path, default=None)
     parser.add_argument("--sensors", type=Path, default=None)
     parser.add_argument("--estimator", default="ekf")
     parser.add_argument("--estimator-config", type=Path, default=None)
     parser.add_argument("--controller", choices=("predictive", "pid", "bang_bang"), default="predictive")
-    parser.add_argument("--controller-rate", type=helpers["positive_float"], default=100.0, metavar="HZ",
-                        help="controller rate: 1000 Hz / a whole number (default 100)")
+    parser.add_argument(
+        "--controller-rate",
+        type=helpers["positive_float"],
+        default=100.0,
+        metavar="HZ",
+        help="controller rate: 1000 Hz / a whole number (default 100)",
+    )
     parser.add_argument("--mach-limit", type=helpers["positive_float"], default=0.8, metavar="M")
-    parser.add_argument("--hold-deadband", type=helpers["non_negative"], default=None, metavar="M",
-                        help="predictive: hold the brakes within M of the target (default: the controller's)")
-    parser.add_argument("--hold-authority", type=helpers["non_negative"], default=None, metavar="M",
-                        help="predictive: hold the brakes while their authority is under M")
-    parser.add_argument("--scoring", choices=("official", "geometric"), default="official",
-                        help="score the official COTS altimeter's reading (default), or the geometric apogee as "
-                             "before; the flight computer aims at the same scale")
-    parser.add_argument("--altimeter", default=None, metavar="PRODUCT",
-                        help="official altimeter: rrc3, altos or a product .toml (default: the rocket file's)")
-    parser.add_argument("--ejection-transients", choices=("on", "off"), default=None,
-                        help="record the ejection's bay pressure transients on the official altimeter (default: "
-                             "the rocket file's, off for Tell)")
+    parser.add_argument(
+        "--hold-deadband",
+        type=helpers["non_negative"],
+        default=None,
+        metavar="M",
+        help="predictive: hold the brakes within M of the target (default: the controller's)",
+    )
+    parser.add_argument(
+        "--hold-authority",
+        type=helpers["non_negative"],
+        default=None,
+        metavar="M",
+        help="predictive: hold the brakes while their authority is under M",
+    )
+    parser.add_argument(
+        "--scoring",
+        choices=("official", "geometric"),
+        default="official",
+        help="score the official COTS altimeter's reading (default), or the geometric apogee as "
+        "before; the flight computer aims at the same scale",
+    )
+    parser.add_argument(
+        "--altimeter",
+        default=None,
+        metavar="PRODUCT",
+        help="official altimeter: rrc3, altos or a product .toml (default: the rocket file's)",
+    )
+    parser.add_argument(
+        "--ejection-transients",
+        choices=("on", "off"),
+        default=None,
+        help="record the ejection's bay pressure transients on the official altimeter (default: "
+        "the rocket file's, off for Tell)",
+    )
 
 
 def run_tune(args) -> int:
@@ -97,21 +151,37 @@ def run_tune(args) -> int:
         print(f"  evaluation {n:3d}: {score:7.2f} points  ({shown})", flush=True)
 
     print(f"tuning {spec.estimator} + {spec.controller} on {args.train} flights, held out {args.holdout}")
-    result = tune(spec, train, holdout, args.out / "work", args.workers, args.max_evaluations, args.quantile, progress,
-                  args.travel_weight)
+    result = tune(
+        spec,
+        train,
+        holdout,
+        args.out / "work",
+        args.workers,
+        args.max_evaluations,
+        args.quantile,
+        progress,
+        args.travel_weight,
+    )
     estimator_file = args.out / "estimator_tuned.toml"
     estimator_file.write_text(estimator_config_text(spec.estimator, result.parameters))
     (args.out / "tuned.toml").write_text(run_config_text(spec, estimator_file, result.parameters))
     what = f"{args.quantile:g}th percentile" if args.quantile is not None else "mean"
     if args.travel_weight:
         what += f" less {args.travel_weight:g} per stroke of mean airbrake travel"
-    report = [f"# Co-tuning: {spec.estimator} + {spec.controller}, {what} points", "",
-              f"{args.train} training flights (indices 0-{args.train - 1}), {args.holdout} held out, seed {args.seed}, "
-              f"{result.evaluations} evaluations.", "",
-              "| set | default | tuned |", "|---|---|---|",
-              f"| training | {result.train_default:.2f} | {result.train_tuned:.2f} |",
-              f"| held out | {result.holdout_default:.2f} | {result.holdout_tuned:.2f} |", "",
-              "Parameters: " + ", ".join(f"{k} = {v:.4g}" for k, v in result.parameters.items()), ""]
+    report = [
+        f"# Co-tuning: {spec.estimator} + {spec.controller}, {what} points",
+        "",
+        f"{args.train} training flights (indices 0-{args.train - 1}), {args.holdout} held out, seed {args.seed}, "
+        f"{result.evaluations} evaluations.",
+        "",
+        "| set | default | tuned |",
+        "|---|---|---|",
+        f"| training | {result.train_default:.2f} | {result.train_tuned:.2f} |",
+        f"| held out | {result.holdout_default:.2f} | {result.holdout_tuned:.2f} |",
+        "",
+        "Parameters: " + ", ".join(f"{k} = {v:.4g}" for k, v in result.parameters.items()),
+        "",
+    ]
     (args.out / "tune_report.md").write_text("\n".join(report))
     print("\n".join(report[4:8]))
     print(f"  -> {args.out}/tuned.toml (fly with --config), estimator_tuned.toml, tune_report.md")
@@ -133,19 +203,31 @@ def _spec(args, label="default", overrides=None):
         rocket_path=str(Path(args.rocket or DEFAULT_ROCKET).resolve()),
         suite_path=str(Path(o.get("sensors") or args.sensors or DEFAULT_SUITE).resolve()),
         estimator=o.get("estimator", args.estimator),
-        estimator_config_path=str(Path(o["estimator_config"]).resolve()) if o.get("estimator_config") else
-        (str(args.estimator_config.resolve()) if args.estimator_config else None),
+        estimator_config_path=str(Path(o["estimator_config"]).resolve())
+        if o.get("estimator_config")
+        else (str(args.estimator_config.resolve()) if args.estimator_config else None),
         controller=o.get("controller", args.controller),
         controller_rate_hz=float(o.get("controller_rate", args.controller_rate)),
         mach_limit=float(o.get("mach_limit", args.mach_limit)),
         dispersions=load_dispersions(args.dispersions),
-        seed=args.seed, mode=args.mode, with_oracle=not args.no_oracle and getattr(args, "flight_code", None) is None,
+        seed=args.seed,
+        mode=args.mode,
+        with_oracle=not args.no_oracle and getattr(args, "flight_code", None) is None,
         label=label,
-        scoring=args.scoring, altimeter=_altimeter_path(args.altimeter),
-        hold_deadband_m=float(o.get("hold_deadband", args.hold_deadband if args.hold_deadband is not None
-                                    else ControllerConfig.hold_deadband_m)),
-        hold_authority_m=float(o.get("hold_authority", args.hold_authority if args.hold_authority is not None
-                                     else ControllerConfig.hold_authority_m)),
+        scoring=args.scoring,
+        altimeter=_altimeter_path(args.altimeter),
+        hold_deadband_m=float(
+            o.get(
+                "hold_deadband",
+                args.hold_deadband if args.hold_deadband is not None else ControllerConfig.hold_deadband_m,
+            )
+        ),
+        hold_authority_m=float(
+            o.get(
+                "hold_authority",
+                args.hold_authority if args.hold_authority is not None else ControllerConfig.hold_authority_m,
+            )
+        ),
         ejection_transients=None if args.ejection_transients is None else args.ejection_transients == "on",
         **_flight_code_fields(args),
     )
@@ -161,11 +243,15 @@ def _flight_code_fields(args) -> dict:
 
     if args.mode != "closed":
         raise TellsimError("--flight-code flies closed-loop campaigns (--mode closed)")
-    code = flight_code_from(args.flight_code, args.flight_code_config, args.flight_code_timeout,
-                            tuple(args.flight_code_define))
-    return {"flight_code": str(code.library), "flight_code_config": code.config,
-            "flight_code_timeout_s": code.timeout_s,
-            "flight_code_source": str(code.source) if code.source is not None else None}
+    code = flight_code_from(
+        args.flight_code, args.flight_code_config, args.flight_code_timeout, tuple(args.flight_code_define)
+    )
+    return {
+        "flight_code": str(code.library),
+        "flight_code_config": code.config,
+        "flight_code_timeout_s": code.timeout_s,
+        "flight_code_source": str(code.source) if code.source is not None else None,
+    }
 
 
 def _altimeter_path(text: str | None) -> str | None:
@@ -194,12 +280,16 @@ def _check_spec(spec) -> None:
     check_controller_rate(spec.controller_rate_hz)
     rocket = load_rocket(Path(spec.rocket_path))
     if spec.mode != "truth" and not rocket.has_airbrakes:
-        raise TellsimError(f"{rocket.source} has no [airbrakes]: a closed-loop campaign has nothing to control; "
-                           "use --mode truth")
+        raise TellsimError(
+            f"{rocket.source} has no [airbrakes]: a closed-loop campaign has nothing to control; use --mode truth"
+        )
     if spec.mode != "truth":
         suite = load_suite(Path(spec.suite_path))
-        config = estimator_configuration(spec.estimator, Path(spec.estimator_config_path)
-                                         if spec.estimator_config_path else None, rocket.launch.elevation_m)
+        config = estimator_configuration(
+            spec.estimator,
+            Path(spec.estimator_config_path) if spec.estimator_config_path else None,
+            rocket.launch.elevation_m,
+        )
         check_flight_computer(config, suite)
 
 
@@ -208,12 +298,22 @@ def _compare_overrides(path: Path) -> dict:
 
     data = read_toml(path)
     table = data.get("fly", {})
-    allowed = {"estimator", "estimator_config", "controller", "controller_rate", "mach_limit", "sensors",
-               "hold_deadband", "hold_authority"}
+    allowed = {
+        "estimator",
+        "estimator_config",
+        "controller",
+        "controller_rate",
+        "mach_limit",
+        "sensors",
+        "hold_deadband",
+        "hold_authority",
+    }
     unknown = set(table) - allowed
     if unknown or set(data) - {"fly"}:
-        raise TellsimError(f"{path}: a --compare configuration has [fly] with {', '.join(sorted(allowed))}; "
-                           f"unknown: {', '.join(sorted(unknown | (set(data) - {'fly'})))}")
+        raise TellsimError(
+            f"{path}: a --compare configuration has [fly] with {', '.join(sorted(allowed))}; "
+            f"unknown: {', '.join(sorted(unknown | (set(data) - {'fly'})))}"
+        )
     out = dict(table)
     for key in ("estimator_config", "sensors"):
         if key in out:
@@ -229,8 +329,11 @@ def run_score(args) -> int:
         raise TellsimError("give --scheduler or --dask-local, not both")
     if args.scheduler:
         _check_scheduler_address(args.scheduler)
-    specs = [(_spec(args), args.out)] if not args.compare else [
-        (_spec(args, path.stem, _compare_overrides(path)), args.out / path.stem) for path in args.compare]
+    specs = (
+        [(_spec(args), args.out)]
+        if not args.compare
+        else [(_spec(args, path.stem, _compare_overrides(path)), args.out / path.stem) for path in args.compare]
+    )
     if len({label for label, _ in ((s.label, o) for s, o in specs)}) != len(specs):
         raise TellsimError("--compare configurations need different file names (they name the results)")
     all_failed = []
@@ -239,10 +342,14 @@ def run_score(args) -> int:
             done = {int(r["index"]) for r in store.read_rows(ROW_KEYS)}
             todo = [i for i in range(args.runs) if i not in done]
             workers = max(1, min(args.workers, len(todo)))
-            where = ("dask " + (args.scheduler or "local") if args.scheduler or args.dask_local
-                     else f"{workers} worker(s)")
-            print(f"campaign {spec.label}: {args.runs} flights, {len(done)} already in {store.flights}, flying "
-                  f"{len(todo)} ({where})", flush=True)
+            where = (
+                "dask " + (args.scheduler or "local") if args.scheduler or args.dask_local else f"{workers} worker(s)"
+            )
+            print(
+                f"campaign {spec.label}: {args.runs} flights, {len(done)} already in {store.flights}, flying "
+                f"{len(todo)} ({where})",
+                flush=True,
+            )
             progress = _Progress(len(todo), time.perf_counter())
             for n, row in enumerate(run_campaign(spec, todo, workers, args.scheduler, args.dask_local), 1):
                 store.append_row(ROW_KEYS, row, format_cell)
@@ -257,8 +364,10 @@ def run_score(args) -> int:
     if all_failed:
         label, rows = all_failed[0]
         error, count = _errors_by_count(rows)[0]
-        raise TellsimError(f"campaign {label}: every one of its {len(rows)} flights failed, {count} of them with "
-                           f"{error!r}; see its report.md")
+        raise TellsimError(
+            f"campaign {label}: every one of its {len(rows)} flights failed, {count} of them with "
+            f"{error!r}; see its report.md"
+        )
     return 0
 
 
@@ -336,8 +445,11 @@ def _errors_by_count(rows: list[dict]) -> list[tuple[str, int]]:
     import re
     from collections import Counter
 
-    counts = Counter(re.sub(r"[-+]?\d[\d.]*(e[-+]?\d+)?", "#", r.get("error") or "unknown").strip()
-                     for r in rows if r["status"] != "ok")
+    counts = Counter(
+        re.sub(r"[-+]?\d[\d.]*(e[-+]?\d+)?", "#", r.get("error") or "unknown").strip()
+        for r in rows
+        if r["status"] != "ok"
+    )
     return counts.most_common()
 
 
@@ -350,10 +462,15 @@ def summary_figures(rows: list[dict]) -> dict:
     points = numeric(ok, "points")
     out = {"flights": len(rows), "failed": len(rows) - len(ok)}
     if len(ok):
-        out.update({"scoring": ok[0].get("scoring", ""),
-                    "mean_points": float(np.nanmean(points)), "median_points": float(np.nanmedian(points)),
-                    "p5_points": float(np.nanpercentile(points, 5)),
-                    "mean_abs_apogee_error_m": float(np.nanmean(np.abs(numeric(ok, "apogee_error_m"))))})
+        out.update(
+            {
+                "scoring": ok[0].get("scoring", ""),
+                "mean_points": float(np.nanmean(points)),
+                "median_points": float(np.nanmedian(points)),
+                "p5_points": float(np.nanpercentile(points, 5)),
+                "mean_abs_apogee_error_m": float(np.nanmean(np.abs(numeric(ok, "apogee_error_m")))),
+            }
+        )
         lost = numeric(ok, "points_lost_to_estimation")
         if np.isfinite(lost).any():
             out["mean_points_lost_to_estimation"] = float(np.nanmean(lost))
@@ -361,9 +478,11 @@ def summary_figures(rows: list[dict]) -> dict:
         for scale in ("official", "geometric"):
             pts = numeric(ok, f"points_{scale}")
             if np.isfinite(pts).any():
-                out[f"{scale}_scoring"] = {"mean_points": float(np.nanmean(pts)),
-                                           "median_points": float(np.nanmedian(pts)),
-                                           "p5_points": float(np.nanpercentile(pts, 5))}
+                out[f"{scale}_scoring"] = {
+                    "mean_points": float(np.nanmean(pts)),
+                    "median_points": float(np.nanmedian(pts)),
+                    "p5_points": float(np.nanpercentile(pts, 5)),
+                }
         for key in ("brake_travel_strokes", "brake_reversals"):
             values = numeric(ok, key)
             if np.isfinite(values).any():
@@ -376,15 +495,21 @@ def summary_figures(rows: list[dict]) -> dict:
                 for p in filter(None, (r.get("recovery_problems") or "").split("; ")):
                     key = p.split(" at ")[0].split(" (")[0]
                     problems[key] = problems.get(key, 0) + 1
-            out["recovered"] = {"flights": sum(v == "True" for v in recovered), "of": len(ok),
-                                "drift_median_m": float(np.nanmedian(drift)),
-                                "drift_p95_m": float(np.nanpercentile(drift, 95)),
-                                "problems": sorted(problems.items(), key=lambda kv: -kv[1])}
+            out["recovered"] = {
+                "flights": sum(v == "True" for v in recovered),
+                "of": len(ok),
+                "drift_median_m": float(np.nanmedian(drift)),
+                "drift_p95_m": float(np.nanpercentile(drift, 95)),
+                "problems": sorted(problems.items(), key=lambda kv: -kv[1]),
+            }
         ratio = numeric(ok, "apogee_official_agl_m") / numeric(ok, "apogee_agl_m")
         if np.isfinite(ratio).any():
-            out["official_to_geometric_ratio"] = {"mean": float(np.nanmean(ratio)), "std": float(np.nanstd(ratio)),
-                                                  "p5": float(np.nanpercentile(ratio, 5)),
-                                                  "p95": float(np.nanpercentile(ratio, 95))}
+            out["official_to_geometric_ratio"] = {
+                "mean": float(np.nanmean(ratio)),
+                "std": float(np.nanstd(ratio)),
+                "p5": float(np.nanpercentile(ratio, 5)),
+                "p95": float(np.nanpercentile(ratio, 95)),
+            }
     return out
 
 
@@ -406,8 +531,15 @@ def points_by_fault(rows: list[dict]) -> list[tuple[str, int, float, float]]:
     if set(groups) <= {"no fault"}:
         return []
     order = ["no fault"] * ("no fault" in groups) + sorted(k for k in groups if k != "no fault")
-    return [(k, len(groups[k]), float(np.mean(numeric(groups[k], "points"))),
-             float(np.mean(numeric(groups[k], "apogee_error_m")))) for k in order]
+    return [
+        (
+            k,
+            len(groups[k]),
+            float(np.mean(numeric(groups[k], "points"))),
+            float(np.mean(numeric(groups[k], "apogee_error_m"))),
+        )
+        for k in order
+    ]
 
 
 def _report(rows: list[dict], out: Path, spec, args) -> None:
@@ -417,48 +549,88 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
     from sim.campaign_store import write_atomically
 
     figures = summary_figures(rows)
-    lines = [f"# Campaign {spec.label}: {figures['flights']} flights, seed {spec.seed}, mode {spec.mode}", "",
-             f"Estimator {spec.estimator}, controller {spec.controller} at {spec.controller_rate_hz:g} Hz "
-             f"(hold deadband {spec.hold_deadband_m:g} m, authority {spec.hold_authority_m:g} m); "
-             f"dispersions {args.dispersions or 'sim/configs/dispersions.toml'}.", ""]
-    for key in ("mean_points", "median_points", "p5_points", "mean_points_oracle", "mean_points_lost_to_estimation",
-                "mean_abs_apogee_error_m", "failed"):
+    lines = [
+        f"# Campaign {spec.label}: {figures['flights']} flights, seed {spec.seed}, mode {spec.mode}",
+        "",
+        f"Estimator {spec.estimator}, controller {spec.controller} at {spec.controller_rate_hz:g} Hz "
+        f"(hold deadband {spec.hold_deadband_m:g} m, authority {spec.hold_authority_m:g} m); "
+        f"dispersions {args.dispersions or 'sim/configs/dispersions.toml'}.",
+        "",
+    ]
+    for key in (
+        "mean_points",
+        "median_points",
+        "p5_points",
+        "mean_points_oracle",
+        "mean_points_lost_to_estimation",
+        "mean_abs_apogee_error_m",
+        "failed",
+    ):
         if key in figures:
             value = figures[key]
-            lines.append(f"- {key.replace('_', ' ')}: {value:.2f}" if isinstance(value, float) else
-                         f"- {key.replace('_', ' ')}: {value}")
+            lines.append(
+                f"- {key.replace('_', ' ')}: {value:.2f}"
+                if isinstance(value, float)
+                else f"- {key.replace('_', ' ')}: {value}"
+            )
     if "official_scoring" in figures and "geometric_scoring" in figures:
-        lines += ["", f"The same flights under both rules (the flight computer aimed at the {figures['scoring']} "
-                      "apogee; `points` above are scored by that rule):", "",
-                  "| scored by | mean points | median | 5th percentile |", "|---|---|---|---|"]
+        lines += [
+            "",
+            f"The same flights under both rules (the flight computer aimed at the {figures['scoring']} "
+            "apogee; `points` above are scored by that rule):",
+            "",
+            "| scored by | mean points | median | 5th percentile |",
+            "|---|---|---|---|",
+        ]
         for scale in ("official", "geometric"):
             s = figures[f"{scale}_scoring"]
-            lines.append(f"| {scale} apogee | {s['mean_points']:.2f} | {s['median_points']:.2f} | {s['p5_points']:.2f} |")
+            lines.append(
+                f"| {scale} apogee | {s['mean_points']:.2f} | {s['median_points']:.2f} | {s['p5_points']:.2f} |"
+            )
     if "brake_travel_strokes" in figures:
         t, r = figures["brake_travel_strokes"], figures["brake_reversals"]
-        lines += ["", f"Airbrake: travel median {t['median']:.2f} strokes (95th percentile {t['p95']:.2f}), "
-                      f"reversals median {r['median']:.0f} (95th percentile {r['p95']:.0f})."]
+        lines += [
+            "",
+            f"Airbrake: travel median {t['median']:.2f} strokes (95th percentile {t['p95']:.2f}), "
+            f"reversals median {r['median']:.0f} (95th percentile {r['p95']:.0f}).",
+        ]
     if "recovered" in figures:
         r = figures["recovered"]
-        lines += ["", f"Recovery: {r['flights']} of {r['of']} flights recovered; drift median {r['drift_median_m']:.0f} m "
-                      f"(95th percentile {r['drift_p95_m']:.0f} m); landing ellipses in landing.png and landing.kml."]
+        lines += [
+            "",
+            f"Recovery: {r['flights']} of {r['of']} flights recovered; drift median {r['drift_median_m']:.0f} m "
+            f"(95th percentile {r['drift_p95_m']:.0f} m); landing ellipses in landing.png and landing.kml.",
+        ]
         if r.get("problems"):
             lines += [f"- {n} x {p}" for p, n in r["problems"]]
     if "official_to_geometric_ratio" in figures:
         r = figures["official_to_geometric_ratio"]
-        lines += ["", f"Official reading / geometric apogee: mean {r['mean']:.4f}, std {r['std']:.4f}, "
-                      f"5th-95th percentile {r['p5']:.4f}-{r['p95']:.4f}."]
+        lines += [
+            "",
+            f"Official reading / geometric apogee: mean {r['mean']:.4f}, std {r['std']:.4f}, "
+            f"5th-95th percentile {r['p5']:.4f}-{r['p95']:.4f}.",
+        ]
     by_fault = points_by_fault(rows)
     if by_fault:
-        lines += ["", "Points by sensor fault (a flight with two faults counts in both):", "",
-                  "| fault | flights | mean points | mean apogee error [m] |", "|---|---|---|---|"]
+        lines += [
+            "",
+            "Points by sensor fault (a flight with two faults counts in both):",
+            "",
+            "| fault | flights | mean points | mean apogee error [m] |",
+            "|---|---|---|---|",
+        ]
         lines += [f"| {k} | {n} | {p:.2f} | {e:+.1f} |" for k, n, p, e in by_fault]
     failed = [r for r in rows if r["status"] != "ok"]
     if failed:
         groups = _errors_by_count(rows)
         figures["failures"] = [{"error": e, "flights": n} for e, n in groups]
-        lines += ["", f"Failed flights: {len(failed)} of {len(rows)}, by error (numbers as #):", "",
-                  "| flights | error |", "|---|---|"] + [f"| {n} | {e} |" for e, n in groups]
+        lines += [
+            "",
+            f"Failed flights: {len(failed)} of {len(rows)}, by error (numbers as #):",
+            "",
+            "| flights | error |",
+            "|---|---|",
+        ] + [f"| {n} | {e} |" for e, n in groups]
         lines += ["", "The first of them:", ""] + [f"- {r['index']}: {r['error']}" for r in failed[:20]]
     else:
         lines += ["", f"Failed flights: 0 of {len(rows)}."]
@@ -471,11 +643,16 @@ def _report(rows: list[dict], out: Path, spec, args) -> None:
     if "mean_points" not in figures:
         print(f"  {spec.label}: no flight finished; {figures['failed']} failed -> {out}/report.md")
         return
-    print(f"  {spec.label}: mean {figures['mean_points']:.1f}, median {figures['median_points']:.1f}, 5th percentile "
-          f"{figures['p5_points']:.1f} points ({figures.get('scoring', '')} scoring)"
-          + (f"; lost to estimation {figures['mean_points_lost_to_estimation']:.2f}"
-             if "mean_points_lost_to_estimation" in figures else "")
-          + f"; {figures['failed']} failed -> {out}/report.md")
+    print(
+        f"  {spec.label}: mean {figures['mean_points']:.1f}, median {figures['median_points']:.1f}, 5th percentile "
+        f"{figures['p5_points']:.1f} points ({figures.get('scoring', '')} scoring)"
+        + (
+            f"; lost to estimation {figures['mean_points_lost_to_estimation']:.2f}"
+            if "mean_points_lost_to_estimation" in figures
+            else ""
+        )
+        + f"; {figures['failed']} failed -> {out}/report.md"
+    )
 
 
 def _landing_outputs(rows: list[dict], out: Path, spec, no_plots: bool) -> None:
@@ -495,8 +672,10 @@ def _landing_outputs(rows: list[dict], out: Path, spec, no_plots: bool) -> None:
     recovered = np.array([r.get("recovered") == "True" for r in ok])
     radius = rocket.recovery.range_radius_m if rocket.recovery else None
     title = f"campaign {spec.label}: {len(ok)} landings, {recovered.sum()} recovered"
-    write_atomically(out / "landing.kml", landing_kml(north, east, rocket.launch.latitude_deg,
-                                                      rocket.launch.longitude_deg, title, radius))
+    write_atomically(
+        out / "landing.kml",
+        landing_kml(north, east, rocket.launch.latitude_deg, rocket.launch.longitude_deg, title, radius),
+    )
     if not no_plots:
         plot_landings(north, east, out / "landing.png", title, radius, recovered)
 
@@ -504,7 +683,6 @@ def _landing_outputs(rows: list[dict], out: Path, spec, no_plots: bool) -> None:
 def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float, int]:
     """Mean of b - a over the flights both finished, and its 95 % half-width (t-distribution)."""
     import numpy as np
-
     from scipy import stats
 
     d = b - a
@@ -527,8 +705,12 @@ def _compare_report(specs, args) -> None:
         tables[spec.label] = rows
     base_label = specs[0][0].label
     common = sorted(set.intersection(*(set(t) for t in tables.values())))
-    lines = [f"# Paired comparison on {len(common)} common flights (seed {args.seed})", "",
-             "| configuration | mean points | difference to " + base_label + " | 95 % CI |", "|---|---|---|---|"]
+    lines = [
+        f"# Paired comparison on {len(common)} common flights (seed {args.seed})",
+        "",
+        "| configuration | mean points | difference to " + base_label + " | 95 % CI |",
+        "|---|---|---|---|",
+    ]
     base = numeric([tables[base_label][i] for i in common], "points")
     for spec, _ in specs:
         pts = numeric([tables[spec.label][i] for i in common], "points")
@@ -539,6 +721,3 @@ def _compare_report(specs, args) -> None:
     write_atomically(args.out / "comparison.md", "\n".join(lines) + "\n")
     print("\n".join(lines[2:]))
     print(f"  -> {args.out}/comparison.md")
-
-
-

@@ -43,14 +43,16 @@ def read_log_tables(case: Path) -> list[dict]:
     specs = []
     for i, table in enumerate(tables):
         log = Section(table, "log" if len(tables) == 1 else f"log[{i}]", case, problems)
-        specs.append({
-            "file": case.parent / log.string("file"),
-            "format": log.string("format", choices=LOG_FORMATS),
-            "columns": log.string("columns", default="") or None,
-            "height": log.string("height", choices=HEIGHT_KINDS),
-            "official_apogee_agl_m": log.optional_number("official_apogee_agl_m", positive=True),
-            "source": log.string("source", default=""),
-        })
+        specs.append(
+            {
+                "file": case.parent / log.string("file"),
+                "format": log.string("format", choices=LOG_FORMATS),
+                "columns": log.string("columns", default="") or None,
+                "height": log.string("height", choices=HEIGHT_KINDS),
+                "official_apogee_agl_m": log.optional_number("official_apogee_agl_m", positive=True),
+                "source": log.string("source", default=""),
+            }
+        )
         log.finish()
     raise_problems(problems, case)
     kinds = [spec["height"] for spec in specs]
@@ -103,32 +105,52 @@ def run_compare_log(args) -> int:
         for spec, log in zip(specs, logs):
             sim_t, sim_h, sim_vz = _simulated_trace(staging / "flight", spec["height"])
             result = compare_with_log(sim_t, sim_h, sim_vz, log, summary.get("burnout_time_s"))
-            result.update({"log": str(spec["file"]), "log_height": spec["height"], "log_source": spec["source"],
-                           "official_apogee_agl_m": spec["official_apogee_agl_m"]})
+            result.update(
+                {
+                    "log": str(spec["file"]),
+                    "log_height": spec["height"],
+                    "log_source": spec["source"],
+                    "official_apogee_agl_m": spec["official_apogee_agl_m"],
+                }
+            )
             if spec["official_apogee_agl_m"] is not None and summary.get("apogee_official_agl_m") is not None:
-                result["official_error_percent"] = 100.0 * (summary["apogee_official_agl_m"]
-                                                            / spec["official_apogee_agl_m"] - 1.0)
+                result["official_error_percent"] = 100.0 * (
+                    summary["apogee_official_agl_m"] / spec["official_apogee_agl_m"] - 1.0
+                )
             results.append(result)
             if not args.no_plots:
-                title = f"{summary.get('rocket', args.case.resolve().parent.name)} against {log.name} ({spec['height']})"
-                plot_comparison(sim_t, sim_h, sim_vz, log, result, staging / f"compare_{spec['height']}.png",
-                                title, spec["height"])
-        report = {"case": str(args.case), "sim_geometric_apogee_agl_m": summary["apogee_agl_m"],
-                  "sim_official_apogee_agl_m": summary.get("apogee_official_agl_m"), "logs": results}
+                title = (
+                    f"{summary.get('rocket', args.case.resolve().parent.name)} against {log.name} ({spec['height']})"
+                )
+                plot_comparison(
+                    sim_t, sim_h, sim_vz, log, result, staging / f"compare_{spec['height']}.png", title, spec["height"]
+                )
+        report = {
+            "case": str(args.case),
+            "sim_geometric_apogee_agl_m": summary["apogee_agl_m"],
+            "sim_official_apogee_agl_m": summary.get("apogee_official_agl_m"),
+            "logs": results,
+        }
         (staging / "compare.json").write_text(json.dumps(report, indent=2) + "\n")
         written = sorted(p.name for p in staging.iterdir())
     print(f"compare-log: {args.case}")
     for r in results:
         print(f"  {r['log_height']:<10}  {r['log']}")
-        print(f"    apogee      log {r['log_apogee_agl_m']:.1f} m at {r['log_apogee_time_s']:.2f} s, tellsim "
-              f"{r['sim_apogee_agl_m']:.1f} m at {r['sim_apogee_time_s']:.2f} s: {r['apogee_error_m']:+.1f} m "
-              f"({r['apogee_error_percent']:+.2f} %)")
+        print(
+            f"    apogee      log {r['log_apogee_agl_m']:.1f} m at {r['log_apogee_time_s']:.2f} s, tellsim "
+            f"{r['sim_apogee_agl_m']:.1f} m at {r['sim_apogee_time_s']:.2f} s: {r['apogee_error_m']:+.1f} m "
+            f"({r['apogee_error_percent']:+.2f} %)"
+        )
         if "official_error_percent" in r:
-            print(f"    official    flight card {r['official_apogee_agl_m']:.1f} m, tellsim's official altimeter "
-                  f"{report['sim_official_apogee_agl_m']:.1f} m ({r['official_error_percent']:+.2f} %)")
-        print(f"    ascent RMS  {r['ascent_height_rms_m']:.1f} m as logged, {r['ascent_height_rms_shifted_m']:.1f} m "
-              f"with the log's clock shifted {r['best_time_shift_s']:+.2f} s; vertical speed "
-              f"{r['ascent_vertical_speed_rms_mps']:.1f} m/s")
+            print(
+                f"    official    flight card {r['official_apogee_agl_m']:.1f} m, tellsim's official altimeter "
+                f"{report['sim_official_apogee_agl_m']:.1f} m ({r['official_error_percent']:+.2f} %)"
+            )
+        print(
+            f"    ascent RMS  {r['ascent_height_rms_m']:.1f} m as logged, {r['ascent_height_rms_shifted_m']:.1f} m "
+            f"with the log's clock shifted {r['best_time_shift_s']:+.2f} s; vertical speed "
+            f"{r['ascent_vertical_speed_rms_mps']:.1f} m/s"
+        )
         burn_log = "" if r["log_burnout_time_s"] is None else f", log {r['log_burnout_time_s']:.2f} s"
         print(f"    burnout     tellsim {r['sim_burnout_time_s']:.2f} s{burn_log}")
     print(f"  wrote       {out}/ ({', '.join(written)})")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import math
 import os
 import time
@@ -16,10 +15,19 @@ def add_commands(sub, helpers) -> None:
     est.add_argument("--out", type=Path, default=Path("runs/estimators"), help="output directory")
     est.add_argument("--estimators", default=None, metavar="A,B,...", help="which (default: all; see --list)")
     est.add_argument("--scenarios", default=None, metavar="A,B,...", help="which (default: all; see --list)")
-    est.add_argument("--seeds", type=helpers["positive_int"], default=1, metavar="N",
-                     help="sensor-noise seeds per scenario, metrics averaged (default 1)")
-    est.add_argument("--workers", type=helpers["positive_int"], default=min(4, os.cpu_count() or 1),
-                     help="processes (default: up to 4)")
+    est.add_argument(
+        "--seeds",
+        type=helpers["positive_int"],
+        default=1,
+        metavar="N",
+        help="sensor-noise seeds per scenario, metrics averaged (default 1)",
+    )
+    est.add_argument(
+        "--workers",
+        type=helpers["positive_int"],
+        default=min(4, os.cpu_count() or 1),
+        help="processes (default: up to 4)",
+    )
     est.add_argument("--sensors", type=Path, default=None, metavar="FILE", help="sensor suite TOML (default Tell 2018)")
     est.add_argument("--wind-speed", type=helpers["non_negative"], default=0.0, metavar="M_PER_S")
     est.add_argument("--rocket", type=Path, default=None, help="rocket description TOML (default: Tell)")
@@ -59,7 +67,7 @@ def _nominal_truth(rocket_path: Path | None, wind_speed_mps: float = 0.0, seed: 
 
 def run_estimators(args) -> int:
     from estimator.presets import DEFAULT_ESTIMATOR, PRESETS
-    from sim.estimator_study import (TABLE_COLUMNS, markdown_table, offset_experiment, run_study, scenarios)
+    from sim.estimator_study import TABLE_COLUMNS, markdown_table, offset_experiment, run_study, scenarios
     from sim.results import staged_output, write_json
     from sim.sensors.suite import DEFAULT_SUITE, load_suite
 
@@ -72,33 +80,53 @@ def run_estimators(args) -> int:
     names = _csv_list(args.scenarios)
     started = time.perf_counter()
     rocket, record = _nominal_truth(args.rocket, args.wind_speed)
-    rows = run_study(suite, record, estimators, names, list(range(1, args.seeds + 1)), rocket.launch.elevation_m,
-                     workers=args.workers)
+    rows = run_study(
+        suite,
+        record,
+        estimators,
+        names,
+        list(range(1, args.seeds + 1)),
+        rocket.launch.elevation_m,
+        workers=args.workers,
+    )
     offsets = [] if args.no_offset_experiment else offset_experiment(suite, record, rocket.launch.elevation_m)
     wall = time.perf_counter() - started
     with staged_output(args.out) as staging:
         _write_rows_csv(staging / "estimators.csv", rows, TABLE_COLUMNS)
-        text = (f"# Estimators on {rocket.name}, suite {suite.name}, {args.seeds} seed(s), "
-                f"wind {args.wind_speed:g} m/s\n\nErrors from burnout to apogee; flops per 1 ms step counted "
-                "from the code (mean over 1 s of coast, and the worst step).\n\n" + markdown_table(rows, TABLE_COLUMNS))
+        text = (
+            f"# Estimators on {rocket.name}, suite {suite.name}, {args.seeds} seed(s), "
+            f"wind {args.wind_speed:g} m/s\n\nErrors from burnout to apogee; flops per 1 ms step counted "
+            "from the code (mean over 1 s of coast, and the worst step).\n\n" + markdown_table(rows, TABLE_COLUMNS)
+        )
         if offsets:
             cols = ("estimator", "offset_factor", "offset_mps2", "mean_error_m", "median_error_m")
             _write_rows_csv(staging / "offset_experiment.csv", offsets, cols)
             text += "\n## Accelerometer offset (thesis 4.1)\n\n" + markdown_table(offsets, cols)
         (staging / "estimators.md").write_text(text)
-        write_json(staging / "summary.json", {"suite": str(suite.source), "estimators": estimators,
-                                              "rows": [{k: (v if not isinstance(v, float) or math.isfinite(v)
-                                                            else None) for k, v in r.items()} for r in rows]})
+        write_json(
+            staging / "summary.json",
+            {
+                "suite": str(suite.source),
+                "estimators": estimators,
+                "rows": [
+                    {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in r.items()}
+                    for r in rows
+                ],
+            },
+        )
         if not args.no_plots:
             from sim.estimate_plots import plot_comparison, plot_offset_experiment
 
-            plot_comparison(rows, staging / "estimators.png",
-                            f"{rocket.name}, suite {suite.name}: estimators x scenarios")
+            plot_comparison(
+                rows, staging / "estimators.png", f"{rocket.name}, suite {suite.name}: estimators x scenarios"
+            )
             if offsets:
                 plot_offset_experiment(offsets, staging / "offset_experiment.png")
     print(markdown_table([r for r in rows if r["scenario"] == (names or ["nominal"])[0]], TABLE_COLUMNS), end="")
-    print(f"{len(rows)} rows ({len(estimators)} estimators x {len(rows) // max(len(estimators), 1)} scenarios) "
-          f"in {wall:.1f} s -> {args.out}/estimators.csv, estimators.md" + ("" if args.no_plots else ", estimators.png"))
+    print(
+        f"{len(rows)} rows ({len(estimators)} estimators x {len(rows) // max(len(estimators), 1)} scenarios) "
+        f"in {wall:.1f} s -> {args.out}/estimators.csv, estimators.md" + ("" if args.no_plots else ", estimators.png")
+    )
     return 0
 
 
@@ -124,36 +152,69 @@ def run_q_schedule(args) -> int:
     with staged_output(out.parent if str(out.parent) else Path(".")) as staging:
         (staging / out.name).write_text(text)
         if not args.no_plots:
-            plot_q_schedule(schedule, records, staging / (out.stem + ".png"),
-                            labels=[f"truth, wind {s:g} m/s" for s in speeds])
-    print(f"Q schedule: {len(schedule.time_s)} points over {schedule.time_s[-1]:.1f} s, jerk density "
-          f"{min(schedule.jerk):.3g} .. {max(schedule.jerk):.3g} (m/s^3)^2/Hz -> {out}")
+            plot_q_schedule(
+                schedule, records, staging / (out.stem + ".png"), labels=[f"truth, wind {s:g} m/s" for s in speeds]
+            )
+    print(
+        f"Q schedule: {len(schedule.time_s)} points over {schedule.time_s[-1]:.1f} s, jerk density "
+        f"{min(schedule.jerk):.3g} .. {max(schedule.jerk):.3g} (m/s^3)^2/Hz -> {out}"
+    )
     return 0
-
-
-
 
 
 def add_log_command(sub, helpers) -> None:
     log = sub.add_parser("estimate-log", help="run an estimator on a real flight-computer log and compare")
     log.add_argument("log", type=Path, help="log directory (cats) or CSV file (csv)")
-    log.add_argument("--format", dest="log_format", choices=("cats", "csv", "rrc3", "altos"), default="cats",
-                     help="cats (a directory), csv (with --columns), or the CSV export of an RRC3 or of AltosUI")
-    log.add_argument("--columns", default=None, metavar="MAPPING",
-                     help="csv: time=COL[:s|ms],pressure=COL[:pa|hpa|kpa],accel=COL[:mps2|g],height=COL[:m|ft]")
-    log.add_argument("--estimator", default=None, metavar="NAME", help="estimator (default: the project's default; "
-                                                                       "csv logs without gyro use 'offset')")
+    log.add_argument(
+        "--format",
+        dest="log_format",
+        choices=("cats", "csv", "rrc3", "altos"),
+        default="cats",
+        help="cats (a directory), csv (with --columns), or the CSV export of an RRC3 or of AltosUI",
+    )
+    log.add_argument(
+        "--columns",
+        default=None,
+        metavar="MAPPING",
+        help="csv: time=COL[:s|ms],pressure=COL[:pa|hpa|kpa],accel=COL[:mps2|g],height=COL[:m|ft]",
+    )
+    log.add_argument(
+        "--estimator",
+        default=None,
+        metavar="NAME",
+        help="estimator (default: the project's default; csv logs without gyro use 'offset')",
+    )
     log.add_argument("--estimator-config", type=Path, default=None, metavar="FILE")
-    log.add_argument("--pad-elevation", type=helpers["finite"], default=0.0, metavar="M",
-                     help="launch site above sea level (default 0)")
-    log.add_argument("--ground-temperature", type=helpers["finite"], default=None, metavar="K",
-                     help="air temperature at the pad (default: ISA at --pad-elevation; CATS logs "
-                          "record the board's temperature, not the air's)")
-    log.add_argument("--accel-range", type=helpers["non_negative"], default=None, metavar="MPS2",
-                     help="accelerometer full scale (default: CATS 32 g)")
-    log.add_argument("--gyro-range", type=helpers["non_negative"], default=None, metavar="RAD_S",
-                     help="gyroscope full scale; samples at it are dropped as saturated (default: the "
-                          "estimator's, 69.8 rad/s = 4000 deg/s)")
+    log.add_argument(
+        "--pad-elevation",
+        type=helpers["finite"],
+        default=0.0,
+        metavar="M",
+        help="launch site above sea level (default 0)",
+    )
+    log.add_argument(
+        "--ground-temperature",
+        type=helpers["finite"],
+        default=None,
+        metavar="K",
+        help="air temperature at the pad (default: ISA at --pad-elevation; CATS logs "
+        "record the board's temperature, not the air's)",
+    )
+    log.add_argument(
+        "--accel-range",
+        type=helpers["non_negative"],
+        default=None,
+        metavar="MPS2",
+        help="accelerometer full scale (default: CATS 32 g)",
+    )
+    log.add_argument(
+        "--gyro-range",
+        type=helpers["non_negative"],
+        default=None,
+        metavar="RAD_S",
+        help="gyroscope full scale; samples at it are dropped as saturated (default: the "
+        "estimator's, 69.8 rad/s = 4000 deg/s)",
+    )
     log.add_argument("--out", type=Path, default=Path("runs/log"), help="output directory")
     log.add_argument("--no-plots", action="store_true")
 
@@ -163,8 +224,8 @@ def run_estimate_log(args) -> int:
 
     import numpy as np
 
-    from sim.flight_computer import estimator_configuration
     from sim.estimation import estimate_over
+    from sim.flight_computer import estimator_configuration
     from sim.flight_logs import G0, parse_mapping, read_cats, read_format, read_generic_csv
     from sim.results import staged_output, write_columns_csv, write_json
 
@@ -186,9 +247,13 @@ def run_estimate_log(args) -> int:
     config = estimator_configuration(args.estimator or default_name, args.estimator_config, args.pad_elevation)
     dt = float(np.median(np.diff(log.step_times_s)))
     isa_t = 288.15 - 0.0065 * args.pad_elevation
-    config = replace(config, dt_s=dt, ground_temperature_k=args.ground_temperature or isa_t,
-                     accel_range_mps2=args.accel_range or 32 * G0,
-                     gyro_range_rad_s=args.gyro_range or config.gyro_range_rad_s)
+    config = replace(
+        config,
+        dt_s=dt,
+        ground_temperature_k=args.ground_temperature or isa_t,
+        accel_range_mps2=args.accel_range or 32 * G0,
+        gyro_range_rad_s=args.gyro_range or config.gyro_range_rad_s,
+    )
     if not any(s.kind == "gyroscope" for s in log.sensors) and config.projection != "axial":
         raise TellsimError(f"estimator {config.name} needs a gyroscope; this log has none (try --estimator offset)")
     pressure = log.samples["baro"]["pressure_pa"]
@@ -197,17 +262,31 @@ def run_estimate_log(args) -> int:
     est = estimate_over(config, log.sensors, log.samples, log.step_times_s)
     t, h = est.columns["time_s"], est.columns["h_m"]
     if est.events.get("launch_time_s") is None or not np.any(np.isfinite(h)):
-        raise TellsimError(f"{args.log}: the estimator found no lift-off in the log (no climb in its pressure "
-                           "or acceleration)")
+        raise TellsimError(
+            f"{args.log}: the estimator found no lift-off in the log (no climb in its pressure or acceleration)"
+        )
     i = int(np.argmax(h))
-    summary = {"log": str(args.log), "format": args.log_format, "estimator": config.name, "dt_s": dt,
-               "apogee_m": float(h[i]), "apogee_time_s": float(t[i]), "events": est.events, "sensors": est.health}
+    summary = {
+        "log": str(args.log),
+        "format": args.log_format,
+        "estimator": config.name,
+        "dt_s": dt,
+        "apogee_m": float(h[i]),
+        "apogee_time_s": float(t[i]),
+        "events": est.events,
+        "sensors": est.health,
+    }
     if log.log_height is not None:
         tl, hl = log.log_height
         j = int(np.nanargmax(hl))
-        summary.update({"log_apogee_m": float(hl[j]), "log_apogee_time_s": float(tl[j]),
-                        "apogee_difference_m": float(h[i] - hl[j]),
-                        "apogee_time_difference_s": float(t[i] - tl[j])})
+        summary.update(
+            {
+                "log_apogee_m": float(hl[j]),
+                "log_apogee_time_s": float(tl[j]),
+                "apogee_difference_m": float(h[i] - hl[j]),
+                "apogee_time_difference_s": float(t[i] - tl[j]),
+            }
+        )
         up = (tl >= 0) & (tl <= tl[j])
         summary["rms_difference_to_apogee_m"] = float(np.sqrt(np.mean((np.interp(tl[up], t, h) - hl[up]) ** 2)))
     with staged_output(args.out) as staging:
@@ -220,8 +299,12 @@ def run_estimate_log(args) -> int:
     print(f"{log.name}: estimator {config.name} at {1 / dt:.0f} Hz")
     print(f"  apogee      {summary['apogee_m']:8.1f} m at {summary['apogee_time_s']:.2f} s")
     if "log_apogee_m" in summary:
-        print(f"  log's own   {summary['log_apogee_m']:8.1f} m at {summary['log_apogee_time_s']:.2f} s "
-              f"(difference {summary['apogee_difference_m']:+.1f} m, {summary['apogee_time_difference_s']:+.2f} s; "
-              f"rms {summary['rms_difference_to_apogee_m']:.1f} m up to apogee)")
-    print(f"  wrote       {args.out}/ (estimate.csv, summary.json" + ("" if args.no_plots else ", estimate_log.png") + ")")
+        print(
+            f"  log's own   {summary['log_apogee_m']:8.1f} m at {summary['log_apogee_time_s']:.2f} s "
+            f"(difference {summary['apogee_difference_m']:+.1f} m, {summary['apogee_time_difference_s']:+.2f} s; "
+            f"rms {summary['rms_difference_to_apogee_m']:.1f} m up to apogee)"
+        )
+    print(
+        f"  wrote       {args.out}/ (estimate.csv, summary.json" + ("" if args.no_plots else ", estimate_log.png") + ")"
+    )
     return 0

@@ -7,21 +7,40 @@ from pathlib import Path
 
 
 def add_precision_argument(parser) -> None:
-    parser.add_argument("--flight-precision", choices=("double", "float"), default=None,
-                        help="the precision tellsim's C flight code is built in: double (default) or float, IEEE "
-                             "single as on the Cortex-M4F's FPU (sets TELLSIM_FLIGHT_REAL)")
+    parser.add_argument(
+        "--flight-precision",
+        choices=("double", "float"),
+        default=None,
+        help="the precision tellsim's C flight code is built in: double (default) or float, IEEE "
+        "single as on the Cortex-M4F's FPU (sets TELLSIM_FLIGHT_REAL)",
+    )
 
 
 def add_arguments(fly) -> None:
     add_precision_argument(fly)
-    fly.add_argument("--flight-code", type=Path, default=None, metavar="LIB.so|SRC.c",
-                     help="fly this flight computer (the C ABI of airbrake/c/tellsim_flight.h) instead of tellsim's; "
-                          "a .c file is compiled with the machine's C compiler")
+    fly.add_argument(
+        "--flight-code",
+        type=Path,
+        default=None,
+        metavar="LIB.so|SRC.c",
+        help="fly this flight computer (the C ABI of airbrake/c/tellsim_flight.h) instead of tellsim's; "
+        "a .c file is compiled with the machine's C compiler",
+    )
     fly.add_argument("--flight-code-config", default="", metavar="TEXT", help="text passed to the library's ts_init")
-    fly.add_argument("--flight-code-timeout", type=float, default=120.0, metavar="S",
-                     help="a flight-code flight that takes longer has failed (default 120 s)")
-    fly.add_argument("--flight-code-define", action="append", default=[], metavar="NAME[=VALUE]",
-                     help="a macro for compiling a .c flight code (repeatable), e.g. TS_REAL_FLOAT")
+    fly.add_argument(
+        "--flight-code-timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="a flight-code flight that takes longer has failed (default 120 s)",
+    )
+    fly.add_argument(
+        "--flight-code-define",
+        action="append",
+        default=[],
+        metavar="NAME[=VALUE]",
+        help="a macro for compiling a .c flight code (repeatable), e.g. TS_REAL_FLOAT",
+    )
 
 
 def plot_flight_code(result, path: Path, title: str, target_m: float) -> None:
@@ -81,8 +100,9 @@ def fly_with_flight_code(args, rocket, scenario, suite) -> int:
     if args.mavlink or args.tlog:
         raise TellsimError("--mavlink and --tlog stream tellsim's own flight computer, not --flight-code")
     check_controller_rate(args.controller_rate)
-    code = flight_code_from(args.flight_code, args.flight_code_config, args.flight_code_timeout,
-                            tuple(args.flight_code_define))
+    code = flight_code_from(
+        args.flight_code, args.flight_code_config, args.flight_code_timeout, tuple(args.flight_code_define)
+    )
     site = site_of(rocket, args.controller_rate)
     delay = args.delay if args.delay is not None else 1.0 / args.controller_rate
     started = time.perf_counter()
@@ -92,12 +112,22 @@ def fly_with_flight_code(args, rocket, scenario, suite) -> int:
         if not args.no_compare:
             results["unbraked"] = fly(files.jsbsim_root, files.model_name, scenario, "truth")
     for result in results.values():
-        result.official = official_reading(result.record, rocket, scenario.atmosphere, args.seed,
-                                           args.altimeter_product, args.transients, None)
+        result.official = official_reading(
+            result.record, rocket, scenario.atmosphere, args.seed, args.altimeter_product, args.transients, None
+        )
     summary = closed_loop_summary(results, rocket, "closed", args.scoring)
-    summary.update({"mode": "closed", "flight_code": str(code.library), "flight_code_config": code.config,
-                    "sensor_suite": str(suite.source), "seed": args.seed, "wind_speed_mps": args.wind_speed,
-                    "wind_from_deg": args.wind_from, "wall_time_s": time.perf_counter() - started})
+    summary.update(
+        {
+            "mode": "closed",
+            "flight_code": str(code.library),
+            "flight_code_config": code.config,
+            "sensor_suite": str(suite.source),
+            "seed": args.seed,
+            "wind_speed_mps": args.wind_speed,
+            "wind_from_deg": args.wind_from,
+            "wall_time_s": time.perf_counter() - started,
+        }
+    )
     title = f"{rocket.description} - flight code {code.name}"
     with staged_output(args.out, FLY_RESULT_NAMES) as staging:
         write_json(staging / "summary.json", summary)
@@ -119,8 +149,13 @@ def fly_with_flight_code(args, rocket, scenario, suite) -> int:
     print(f"{rocket.name}: closed loop, flight code {code.label}")
     _print_apogee(summary)
     if "points_unbraked" in summary:
-        print(f"  unbraked    {summary['apogee_unbraked_official_agl_m']:8.1f} m official, "
-              f"{summary['points_unbraked']:.1f} points (the airbrakes win {summary['points_won_by_airbrakes']:+.1f})")
-    print(f"  brakes      {summary['brake_travel_strokes']:8.2f} strokes of travel, {summary['brake_reversals']} reversals")
+        print(
+            f"  unbraked    {summary['apogee_unbraked_official_agl_m']:8.1f} m official, "
+            f"{summary['points_unbraked']:.1f} points (the airbrakes win {summary['points_won_by_airbrakes']:+.1f})"
+        )
+    print(
+        f"  brakes      {summary['brake_travel_strokes']:8.2f} strokes of travel, "
+        f"{summary['brake_reversals']} reversals"
+    )
     print(f"  wrote       {args.out}/ ({', '.join(written)}) in {summary['wall_time_s']:.2f} s")
     return 0

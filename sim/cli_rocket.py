@@ -12,18 +12,35 @@ def add_command(sub, parser_class) -> None:
     actions = rocket.add_subparsers(dest="rocket_command", required=True, parser_class=parser_class)
     check = actions.add_parser("check", help="validate a rocket TOML and print CG, CP, static margin, masses")
     check.add_argument("file", type=Path, help="rocket description TOML")
-    check.add_argument("--out", type=Path, default=None,
-                       help="write rocket.json and the drag plot drag.png here (default runs/rocket-NAME)")
+    check.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="write rocket.json and the drag plot drag.png here (default runs/rocket-NAME)",
+    )
     check.add_argument("--no-plots", action="store_true", help="print only")
 
     ork = sub.add_parser("import-ork", help="write a rocket TOML from an OpenRocket design (.ork) to stdout")
     ork.add_argument("design", type=Path, help="OpenRocket .ork file")
-    ork.add_argument("--motor", type=Path, required=True, metavar="FILE",
-                     help="the design's motor as a RASP .eng (masses from its header) or CSV thrust curve")
-    ork.add_argument("--motor-masses", default=None, metavar="PROPELLANT,TOTAL",
-                     help="motor masses in kg (needed with a CSV thrust curve)")
-    ork.add_argument("--cd", required=True, metavar="VALUE|FILE",
-                     help="drag: a constant Cd or a CSV of mach, cd rows (a .ork holds none)")
+    ork.add_argument(
+        "--motor",
+        type=Path,
+        required=True,
+        metavar="FILE",
+        help="the design's motor as a RASP .eng (masses from its header) or CSV thrust curve",
+    )
+    ork.add_argument(
+        "--motor-masses",
+        default=None,
+        metavar="PROPELLANT,TOTAL",
+        help="motor masses in kg (needed with a CSV thrust curve)",
+    )
+    ork.add_argument(
+        "--cd",
+        required=True,
+        metavar="VALUE|FILE",
+        help="drag: a constant Cd or a CSV of mach, cd rows (a .ork holds none)",
+    )
 
 
 def _cd_entry(text: str) -> str:
@@ -55,8 +72,10 @@ def run_import_ork(args) -> int:
         except ValueError:
             masses = ()
         if len(masses) != 2 or not 0 < masses[0] <= masses[1]:
-            raise TellsimError(f"--motor-masses: expected PROPELLANT,TOTAL in kg with 0 < propellant <= total, "
-                               f"got {args.motor_masses!r}")
+            raise TellsimError(
+                f"--motor-masses: expected PROPELLANT,TOTAL in kg with 0 < propellant <= total, "
+                f"got {args.motor_masses!r}"
+            )
     cd = _cd_entry(args.cd)
     design = read_design(args.design)
     text = design_to_toml(design, args.design, args.motor.resolve(), cd, masses)

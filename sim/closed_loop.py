@@ -21,19 +21,29 @@ from sim.flight_summary import truth_summary
 from sim.loop import FlightComputerSetup, LoopResult, fly
 from sim.mismatch import true_rocket
 from sim.model_files import model_files
-from sim.rocket import Rocket
 from sim.official_altimeter import official_reading
 from sim.recovery import fly_recovery
+from sim.rocket import Rocket
 from sim.scoring import DEFAULT_SCORING, apogee_points, scored_apogee_m
 from sim.sensors.suite import SensorSuite
 from sim.truth import TruthScenario
 
 
-def closed_loop_flights(rocket: Rocket, scenario: TruthScenario, suite: SensorSuite, seed: int,
-                        setup: FlightComputerSetup, mode: str = "closed", impulse_scale: float = 1.0,
-                        drag_scale: float = 1.0, compare: bool = True, observer=None,
-                        altimeter_product=None, ejection_transients: bool | None = None,
-                        drogue_works: bool = True) -> dict[str, LoopResult]:
+def closed_loop_flights(
+    rocket: Rocket,
+    scenario: TruthScenario,
+    suite: SensorSuite,
+    seed: int,
+    setup: FlightComputerSetup,
+    mode: str = "closed",
+    impulse_scale: float = 1.0,
+    drag_scale: float = 1.0,
+    compare: bool = True,
+    observer=None,
+    altimeter_product=None,
+    ejection_transients: bool | None = None,
+    drogue_works: bool = True,
+) -> dict[str, LoopResult]:
     """observer (telemetry) watches the main flight only. Each flight's official altimeter reading
     (sim.official_altimeter; `altimeter_product` and `ejection_transients` override the rocket
     file's) is in its LoopResult.official, on the same noise for all three flights."""
@@ -46,14 +56,15 @@ def closed_loop_flights(rocket: Rocket, scenario: TruthScenario, suite: SensorSu
             if mode == "closed":
                 results["oracle"] = fly(files.jsbsim_root, files.model_name, scenario, "oracle", suite, seed, setup)
     main = results[mode]
-    if rocket.recovery is not None:           # the main flight lands (sim.recovery), the twins stop at apogee
-        main.descent, main.recovery = fly_recovery(main, rocket, scenario,
-                                                   normal_gravity(rocket.launch.latitude_deg, rocket.launch.elevation_m),
-                                                   drogue_works)
-    for result in results.values():           # the main flight's ejection transients at its drogue's firing
+    if rocket.recovery is not None:  # the main flight lands (sim.recovery), the twins stop at apogee
+        main.descent, main.recovery = fly_recovery(
+            main, rocket, scenario, normal_gravity(rocket.launch.latitude_deg, rocket.launch.elevation_m), drogue_works
+        )
+    for result in results.values():  # the main flight's ejection transients at its drogue's firing
         ejection = main.recovery["drogue_fire_s"] if result is main and main.recovery else None
-        result.official = official_reading(result.record, rocket, scenario.atmosphere, seed, altimeter_product,
-                                           ejection_transients, ejection)
+        result.official = official_reading(
+            result.record, rocket, scenario.atmosphere, seed, altimeter_product, ejection_transients, ejection
+        )
     return results
 
 
@@ -72,15 +83,15 @@ def predictor_errors(result: LoopResult) -> dict[str, float]:
     err = predicted - true_apogee
     out = {"predictor_error_first_m": float(err[0]), "predictor_error_rms_m": float(np.sqrt(np.mean(err**2)))}
     retract = np.flatnonzero((c["state"] == 4) & np.isfinite(c["predicted_apogee_m"]))
-    if (len(retract) and result.official is not None and result.air is not None
-            and all(map(math.isfinite, result.air))):
+    if len(retract) and result.official is not None and result.air is not None and all(map(math.isfinite, result.air)):
         official = official_reading_m(float(c["predicted_apogee_m"][retract[0]]), *result.air)
         out["official_prediction_error_at_retract_m"] = official - result.official.apogee_agl_m
     return out
 
 
-def closed_loop_summary(results: dict[str, LoopResult], rocket: Rocket, mode: str,
-                        scoring: str = DEFAULT_SCORING) -> dict:
+def closed_loop_summary(
+    results: dict[str, LoopResult], rocket: Rocket, mode: str, scoring: str = DEFAULT_SCORING
+) -> dict:
     main = results[mode]
     summary = truth_summary(main.record, rocket, main.official, scoring)
     c = main.control
@@ -112,7 +123,17 @@ def closed_loop_summary(results: dict[str, LoopResult], rocket: Rocket, mode: st
         summary["points_won_by_airbrakes"] = summary["points"] - summary["points_unbraked"]
     end_s = float(main.record.columns["time_s"][-1])
     happened = {sid: [f for f in fs if f.start_s <= end_s] for sid, fs in main.faults.items()}
-    summary["faults"] = {sid: [{"kind": f.kind, "start_s": f.start_s,
-                                "end_s": f.end_s if math.isfinite(f.end_s) else None, "value": f.value}
-                               for f in fs] for sid, fs in happened.items() if fs}
+    summary["faults"] = {
+        sid: [
+            {
+                "kind": f.kind,
+                "start_s": f.start_s,
+                "end_s": f.end_s if math.isfinite(f.end_s) else None,
+                "value": f.value,
+            }
+            for f in fs
+        ]
+        for sid, fs in happened.items()
+        if fs
+    }
     return summary

@@ -2,8 +2,8 @@
 
 A closed-loop period is JSBSim's ten steps, the sensors' samples, the estimator's ten steps and
 one controller decision. Each part is compiled already (sim.jsbsim_native, sim.sensor_feed,
-the C flight code through estimator.c_calls and airbrake.c_calls); what was left was the Python between them, about 20 us a
-period: more than the sensors, the estimator and the controller together. `run_stretch` runs
+the C flight code through estimator.c_calls and airbrake.c_calls); what was left was the Python
+between them, about 20 us a period: more than the sensors, the estimator and the controller together. `run_stretch` runs
 period after period in one call, the same parts in the same order as sim.loop.fly's Python:
 
     for each step: the brake commands due (TruthFlight._due_command), JSBSim's step and its row
@@ -33,9 +33,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from airbrake.computer import STATE_NAMES
 from airbrake import c_calls as fc
 from airbrake.c_calls import predictive_decision
+from airbrake.computer import STATE_NAMES
 from estimator.flight import COMPILED_FLIGHT
 from estimator.flight_layout import COAST, O_Q, O_SCALARS, PHASE
 from sim.errors import TellsimError
@@ -52,26 +52,50 @@ from sim.jsbsim_adapter import (
     jsbsim_stopped,
 )
 from sim.jsbsim_native import H_GET, H_SET, _call_double, _call_set_double, run_steps
-from sim.sensors.models import G0, R_AIR
 from sim.sensor_feed import _period_kernel
+from sim.sensors.models import G0, R_AIR
 from sim.truth import _H_SL, _SIM_TIME, _U_FPS, _scan_events
 
 # statuses
 RAN_ALL, STOP, PARTIAL, FINISHED, E_STOPPED, E_NAN, E_COMMAND = range(7)
 # rows of the flight's float state (truth_f)
-(T_TIME, T_THRUST_SEEN, T_BURNT_OUT, T_APOGEE, T_BURNOUT, T_COMMAND, T_APPLIED, T_IGNITED, T_ON_RAIL, T_RAIL_EXIT,
- T_RAIL_SPEED, T_EST_TIME, N_TRUTH_F) = range(13)
+(
+    T_TIME,
+    T_THRUST_SEEN,
+    T_BURNT_OUT,
+    T_APOGEE,
+    T_BURNOUT,
+    T_COMMAND,
+    T_APPLIED,
+    T_IGNITED,
+    T_ON_RAIL,
+    T_RAIL_EXIT,
+    T_RAIL_SPEED,
+    T_EST_TIME,
+    N_TRUTH_F,
+) = range(13)
 # rows of rail_rows: the handles rows of what the rail hold and ignition set and read (RAIL_WRITES, the
 # body forces, the body velocities), and of rail_f (JsbsimRocket.rail_constants)
 (R_THROTTLE, R_MAGNITUDE, R_X, R_Y, R_Z, R_RATE_ROT, R_POSITION_ROT, R_FORCES) = range(8)
 R_UVW = R_FORCES + 9
-(F_LENGTH, F_DIR_N, F_DIR_E, F_DIR_D, F_NORTH_PER_RAD, F_EAST_PER_RAD, F_COS_LAT0, F_LAT0, F_LON0, F_H0,
- F_DT) = range(11)
+(F_LENGTH, F_DIR_N, F_DIR_E, F_DIR_D, F_NORTH_PER_RAD, F_EAST_PER_RAD, F_COS_LAT0, F_LAT0, F_LON0, F_H0, F_DT) = range(
+    11
+)
 # rows of the int state (counts)
 C_ROWS, C_LOG_ROW, C_QUEUE_HEAD, C_QUEUE_COUNT, C_CONTROL, C_DONE, C_NAN_ROW, N_COUNTS = range(8)
 # rows of the loop's constants (loop_f)
-(L_IGNITION, L_END_AFTER, L_HALF_STEP, L_DT, L_STOP_TIME, L_DELAY, L_HISTORY_ROWS, L_PERIOD_STEPS, L_BRAKE_NODE,
- N_LOOP_F) = range(10)
+(
+    L_IGNITION,
+    L_END_AFTER,
+    L_HALF_STEP,
+    L_DT,
+    L_STOP_TIME,
+    L_DELAY,
+    L_HISTORY_ROWS,
+    L_PERIOD_STEPS,
+    L_BRAKE_NODE,
+    N_LOOP_F,
+) = range(10)
 # rows of what the loop needs around the decision (decision_f): the estimator's air at the pad, the
 # pitch's source, what the estimator knows, the oracle's (the C decision's own inputs: decision_in)
 (P_P0, P_T0, P_PITCH_MODE, P_PHI_INDEX, P_BURNOUT_KNOWN, P_ORACLE, P_PAD_H, N_DECISION_F) = range(8)
@@ -94,7 +118,7 @@ def _due_command(truth_f, queue, counts, half_step):
         truth_f[T_COMMAND] = queue[1, counts[C_QUEUE_HEAD]]
         counts[C_QUEUE_HEAD] = (counts[C_QUEUE_HEAD] + 1) % cap
         counts[C_QUEUE_COUNT] -= 1
-    if truth_f[T_COMMAND] != truth_f[T_APPLIED]:      # NaN (nothing applied yet) differs from everything
+    if truth_f[T_COMMAND] != truth_f[T_APPLIED]:  # NaN (nothing applied yet) differs from everything
         truth_f[T_APPLIED] = truth_f[T_COMMAND]
         return True, truth_f[T_COMMAND]
     return False, 0.0
@@ -110,7 +134,7 @@ def _pitch_rad(x, memory, mode, decision_f, o_q):
     if pitch_mode == PITCH_ATTITUDE and mode == COMPILED_FLIGHT:
         qw, qx, qy, qz = memory[o_q], memory[o_q + 1], memory[o_q + 2], memory[o_q + 3]
         cos_pitch = -2.0 * (qx * qz - qw * qy)
-        c = 1.0 if not cos_pitch < 1.0 else cos_pitch         # Python's min(1.0, c), max(-1.0, .)
+        c = 1.0 if not cos_pitch < 1.0 else cos_pitch  # Python's min(1.0, c), max(-1.0, .)
         c = -1.0 if not c > -1.0 else c
         return math.acos(c)
     return 0.0
@@ -119,8 +143,11 @@ def _pitch_rad(x, memory, mode, decision_f, o_q):
 @njit(cache=True, inline="always")
 def _rail_force_sum(get, handles, rail_rows, first):
     """aero + prop + weight of one body axis, summed in _apply_rail_force's order."""
-    return (_call_double(get, handles[rail_rows[first]]) + _call_double(get, handles[rail_rows[first + 1]])
-            + _call_double(get, handles[rail_rows[first + 2]]))
+    return (
+        _call_double(get, handles[rail_rows[first]])
+        + _call_double(get, handles[rail_rows[first + 1]])
+        + _call_double(get, handles[rail_rows[first + 2]])
+    )
 
 
 @njit(cache=True)
@@ -158,9 +185,40 @@ def _rail_hold(handles, rail_rows, rail_f, row, truth_f):
 
 
 @njit(cache=True)
-def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_f, raw, truth_f, counts, loop_f, queue,
-                raw_columns, params, ports, bank_memory, next_index, offsets, roles, channel_rows, n_baro, mode,
-                x, P, memory, constants, log, decision_state, decision_f, decision_in, tables, control):
+def run_stretch(
+    max_periods,
+    handles,
+    nodes,
+    wind_varies,
+    wind,
+    rail_rows,
+    rail_f,
+    raw,
+    truth_f,
+    counts,
+    loop_f,
+    queue,
+    raw_columns,
+    params,
+    ports,
+    bank_memory,
+    next_index,
+    offsets,
+    roles,
+    channel_rows,
+    n_baro,
+    mode,
+    x,
+    P,
+    memory,
+    constants,
+    log,
+    decision_state,
+    decision_f,
+    decision_in,
+    tables,
+    control,
+):
     """Up to max_periods closed-loop periods (module docstring). The state arrays (truth_f,
     counts, queue, the bank's and the estimator's, decision_state, control) carry everything in
     place (decision_in: the C decision's inputs, airbrake.c_calls D_*, its rules, vehicle, target and
@@ -177,20 +235,23 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
     cap = queue.shape[1]
     for _ in range(max_periods):
         first = counts[C_ROWS]
-        if (truth_f[T_TIME] + period_steps * dt + 0.5 * dt >= loop_f[L_STOP_TIME]
-                or first + period_steps > raw.shape[0] or counts[C_QUEUE_COUNT] >= cap):
-            return STOP, x, P, columns, starts, done, steps    # Python flies it (and raises if the record is full)
+        if (
+            truth_f[T_TIME] + period_steps * dt + 0.5 * dt >= loop_f[L_STOP_TIME]
+            or first + period_steps > raw.shape[0]
+            or counts[C_QUEUE_COUNT] >= cap
+        ):
+            return STOP, x, P, columns, starts, done, steps  # Python flies it (and raises if the record is full)
         # -- JSBSim's steps, each after the commands due (TruthFlight._advance_plain)
         taken = 0
         while taken < period_steps:
-            if truth_f[T_IGNITED] == 0.0 and truth_f[T_TIME] + 0.5 * rail_f[F_DT] >= 0.0:    # TruthFlight.step
+            if truth_f[T_IGNITED] == 0.0 and truth_f[T_TIME] + 0.5 * rail_f[F_DT] >= 0.0:  # TruthFlight.step
                 _call_set_double(handles[H_SET], handles[rail_rows[R_THROTTLE]], 1.0)
                 truth_f[T_IGNITED] = 1.0
             due, command = _due_command(truth_f, queue, counts, half_step)
             if due:
                 if not math.isfinite(command):
                     return E_COMMAND, x, P, columns, starts, done, steps
-                v = 0.0 if 0.0 > command else command           # JsbsimRocket.set_brake_command
+                v = 0.0 if 0.0 > command else command  # JsbsimRocket.set_brake_command
                 v = 1.0 if 1.0 < v else v
                 _call_set_double(handles[H_SET], brake_node, v)
             if run_steps(handles, nodes, raw, first + taken, 1, wind_varies, wind) < 1:
@@ -201,9 +262,21 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
             if truth_f[T_ON_RAIL] != 0.0:
                 _rail_hold(handles, rail_rows, rail_f, row, truth_f)
         kept, nan_row, seen, burnt, burnout_s, apogee_s = _scan_events(
-            raw, first, first + taken, loop_f[L_IGNITION], N_PER_LBF, truth_f[T_THRUST_SEEN] != 0.0,
-            truth_f[T_BURNT_OUT] != 0.0, truth_f[T_APOGEE], loop_f[L_END_AFTER])
-        truth_f[T_THRUST_SEEN], truth_f[T_BURNT_OUT], truth_f[T_APOGEE] = (1.0 if seen else 0.0), (1.0 if burnt else 0.0), apogee_s
+            raw,
+            first,
+            first + taken,
+            loop_f[L_IGNITION],
+            N_PER_LBF,
+            truth_f[T_THRUST_SEEN] != 0.0,
+            truth_f[T_BURNT_OUT] != 0.0,
+            truth_f[T_APOGEE],
+            loop_f[L_END_AFTER],
+        )
+        truth_f[T_THRUST_SEEN], truth_f[T_BURNT_OUT], truth_f[T_APOGEE] = (
+            (1.0 if seen else 0.0),
+            (1.0 if burnt else 0.0),
+            apogee_s,
+        )
         if not math.isnan(burnout_s):
             truth_f[T_BURNOUT] = burnout_s
         counts[C_ROWS] = first + kept
@@ -221,9 +294,33 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
         t_now = truth_f[T_TIME]
         burnout_true = truth_f[T_BURNOUT] if not math.isnan(truth_f[T_BURNOUT]) else math.inf
         columns, starts, done, x, P = _period_kernel(
-            raw[start:n], raw_columns, loop_f[L_IGNITION], M_PER_FT, KG_PER_SLUG, N_PER_LBF, steps, t_now,
-            burnout_true, params, ports, bank_memory, next_index, offsets, roles, channel_rows, n_baro, mode, x, P,
-            memory, constants, log, counts[C_LOG_ROW], G0, R_AIR)
+            raw[start:n],
+            raw_columns,
+            loop_f[L_IGNITION],
+            M_PER_FT,
+            KG_PER_SLUG,
+            N_PER_LBF,
+            steps,
+            t_now,
+            burnout_true,
+            params,
+            ports,
+            bank_memory,
+            next_index,
+            offsets,
+            roles,
+            channel_rows,
+            n_baro,
+            mode,
+            x,
+            P,
+            memory,
+            constants,
+            log,
+            counts[C_LOG_ROW],
+            G0,
+            R_AIR,
+        )
         counts[C_LOG_ROW] += done
         counts[C_DONE] += done
         if done > 0:
@@ -239,14 +336,15 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
             de = last[_V_EAST] * M_PER_FT - last[_WIND_EAST] * M_PER_FT
             vh = math.sqrt(dn * dn + de * de)
             burnout = not math.isnan(truth_f[T_BURNOUT])
-            p0, t0 = raw[0, _PRESSURE], raw[0, _TEMPERATURE]     # the true air at the pad
+            p0, t0 = raw[0, _PRESSURE], raw[0, _TEMPERATURE]  # the true air at the pad
         else:
             h, vz = x[0], x[1]
             pitch = abs(_pitch_rad(x, memory, mode, decision_f, O_Q))
-            pitch = MAX_80_DEG if MAX_80_DEG < pitch else pitch       # Python's min(|pitch|, 80 deg)
+            pitch = MAX_80_DEG if MAX_80_DEG < pitch else pitch  # Python's min(|pitch|, 80 deg)
             vh = abs(vz) * math.tan(pitch)
-            burnout = decision_f[P_BURNOUT_KNOWN] != 0.0 or (mode == COMPILED_FLIGHT
-                                                             and memory[O_SCALARS + PHASE] == COAST)
+            burnout = decision_f[P_BURNOUT_KNOWN] != 0.0 or (
+                mode == COMPILED_FLIGHT and memory[O_SCALARS + PHASE] == COAST
+            )
             p0, t0 = decision_f[P_P0], decision_f[P_T0]
         decision_in[fc.D_H], decision_in[fc.D_VZ], decision_in[fc.D_VH] = h, vz, vh
         decision_in[fc.D_BURNOUT] = 1.0 if burnout else 0.0
@@ -264,7 +362,6 @@ def run_stretch(max_periods, handles, nodes, wind_varies, wind, rail_rows, rail_
     return RAN_ALL, x, P, columns, starts, done, steps
 
 
-
 @dataclass
 class Partial:
     """A period the compiled estimator steps left unfinished: its step times, each bank sensor's
@@ -279,15 +376,26 @@ class CompiledPeriods:
     """One closed-loop flight's stretches of compiled periods (sim.loop.fly): `for_flight` gives
     None when the flight's parts do not allow them (then every period is flown from Python)."""
 
-    enabled = True      # False: every period from Python (the reference way)
+    enabled = True  # False: every period from Python (the reference way)
 
-    def __init__(self, flight, feed, estimator, recorder, brakes, computer, period_steps: int, g_pad: float,
-                 n_periods_max: int, oracle: bool = False):
+    def __init__(
+        self,
+        flight,
+        feed,
+        estimator,
+        recorder,
+        brakes,
+        computer,
+        period_steps: int,
+        g_pad: float,
+        n_periods_max: int,
+        oracle: bool = False,
+    ):
         self.flight, self.feed, self.estimator, self.recorder, self.brakes = flight, feed, estimator, recorder, brakes
         native = flight.rocket.native
         self.native = native
         cfg = computer.controller
-        cap = int(math.ceil(cfg.delay_s * cfg.rate_hz)) + 8        # commands waiting out their delay
+        cap = int(math.ceil(cfg.delay_s * cfg.rate_hz)) + 8  # commands waiting out their delay
         self.queue = np.zeros((2, cap))
         self.counts = np.zeros(N_COUNTS, dtype=np.int64)
         self.truth_f = np.zeros(N_TRUTH_F)
@@ -298,19 +406,24 @@ class CompiledPeriods:
         dt = flight.scenario.dt_s
         loop_f[L_END_AFTER] = flight.scenario.time_after_apogee_s - 1e-9
         loop_f[L_HALF_STEP], loop_f[L_DT] = 0.5 * dt + 1e-9, dt
-        loop_f[L_DELAY], loop_f[L_HISTORY_ROWS], loop_f[L_PERIOD_STEPS] = cfg.delay_s, feed.bank_history_rows, period_steps
+        loop_f[L_DELAY], loop_f[L_HISTORY_ROWS], loop_f[L_PERIOD_STEPS] = (
+            cfg.delay_s,
+            feed.bank_history_rows,
+            period_steps,
+        )
         loop_f[L_BRAKE_NODE] = native.node_rows[flight.rocket.brake_command_property]
         rows = native.node_rows
-        self.rail_rows = np.array([rows[p] for p in (*RAIL_WRITES, *RAIL_FORCE_PROPERTIES, *BODY_VELOCITY_PROPERTIES)],
-                                  dtype=np.int64)
+        self.rail_rows = np.array(
+            [rows[p] for p in (*RAIL_WRITES, *RAIL_FORCE_PROPERTIES, *BODY_VELOCITY_PROPERTIES)], dtype=np.int64
+        )
         self.rail_f = np.array(flight.rocket.rail_constants(), dtype=float)
         self.loop_f = loop_f
         state, inputs, self.tables = brakes.compiled
         self.decision_state, self.decision_in = state, inputs.copy()
         decision_f = np.zeros(N_DECISION_F)
-        air = self.decision_in[fc.D_AIR:]
+        air = self.decision_in[fc.D_AIR :]
         air[fc.A_LAPSE], air[fc.A_G_PAD] = computer.estimator.lapse_rate_k_per_m, g_pad
-        if oracle:     # the controller fed the truth, and the true air at the pad (fly)
+        if oracle:  # the controller fed the truth, and the true air at the pad (fly)
             decision_f[P_ORACLE], decision_f[P_PAD_H] = 1.0, flight.rocket.pad_reference[2]
             air[fc.A_LAPSE] = flight.scenario.atmosphere.lapse_rate_k_per_m
         model = estimator.model
@@ -321,10 +434,25 @@ class CompiledPeriods:
         self.decision_f = decision_f
 
     @classmethod
-    def for_flight(cls, flight, feed, estimator, recorder, brakes, computer, period_steps: int, g_pad: float,
-                   n_periods_max: int, oracle: bool = False) -> "CompiledPeriods | None":
-        if (flight.rocket.native is None or brakes is None or brakes.compiled is None
-                or not feed.compiled_periods_possible):
+    def for_flight(
+        cls,
+        flight,
+        feed,
+        estimator,
+        recorder,
+        brakes,
+        computer,
+        period_steps: int,
+        g_pad: float,
+        n_periods_max: int,
+        oracle: bool = False,
+    ) -> CompiledPeriods | None:
+        if (
+            flight.rocket.native is None
+            or brakes is None
+            or brakes.compiled is None
+            or not feed.compiled_periods_possible
+        ):
             return None
         return cls(flight, feed, estimator, recorder, brakes, computer, period_steps, g_pad, n_periods_max, oracle)
 
@@ -349,18 +477,47 @@ class CompiledPeriods:
             queue[0, k], queue[1, k] = t, command
         counts[C_QUEUE_COUNT] = len(pending)
         self.loop_f[L_STOP_TIME] = stop_time_s
-        p0 = est.ground_pressure_pa             # fly's AirModel: fixed from lift-off on, unused before burnout
+        p0 = est.ground_pressure_pa  # fly's AirModel: fixed from lift-off on, unused before burnout
         self.decision_f[P_P0], self.decision_f[P_T0] = (p0 if p0 else 101325.0), est.ground_temperature_k
-        self.decision_in[fc.D_TARGET] = self.brakes.target_m(self.decision_f[P_P0], self.decision_f[P_T0],
-                                                             self.decision_in[fc.D_AIR + fc.A_LAPSE])
+        self.decision_in[fc.D_TARGET] = self.brakes.target_m(
+            self.decision_f[P_P0], self.decision_f[P_T0], self.decision_in[fc.D_AIR + fc.A_LAPSE]
+        )
         self.decision_f[P_BURNOUT_KNOWN] = est.burnout_time_s is not None
         bank = feed.bank
         status, x, P, columns, starts, done, steps = run_stretch(
-            self.control.shape[1], self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind,
-            self.rail_rows, self.rail_f, flight.raw_buffer, truth_f, counts, self.loop_f, queue, self.raw_columns, bank.params, bank.ports, bank.memory,
-            bank.next_index, bank.offsets, feed.compiled_roles, feed.compiled_channel_rows, feed.compiled_n_baro, mode,
-            x, P, memory, constants, self.recorder.log, self.decision_state, self.decision_f, self.decision_in,
-            self.tables, self.control)
+            self.control.shape[1],
+            self.native.handles,
+            self.native.nodes,
+            self.native.wind_varies,
+            self.native.wind,
+            self.rail_rows,
+            self.rail_f,
+            flight.raw_buffer,
+            truth_f,
+            counts,
+            self.loop_f,
+            queue,
+            self.raw_columns,
+            bank.params,
+            bank.ports,
+            bank.memory,
+            bank.next_index,
+            bank.offsets,
+            feed.compiled_roles,
+            feed.compiled_channel_rows,
+            feed.compiled_n_baro,
+            mode,
+            x,
+            P,
+            memory,
+            constants,
+            self.recorder.log,
+            self.decision_state,
+            self.decision_f,
+            self.decision_in,
+            self.tables,
+            self.control,
+        )
 
         flight.resume(int(counts[C_ROWS]), *truth_f[:T_EST_TIME].tolist())
         pending.clear()
@@ -389,5 +546,5 @@ class CompiledPeriods:
         if status == E_COMMAND:
             raise TellsimError(f"airbrake command must be finite, got {truth_f[T_COMMAND]}")
         if status == PARTIAL:
-            return periods + 1, Partial(columns[0][columns.shape[1] - steps:], starts, done)
+            return periods + 1, Partial(columns[0][columns.shape[1] - steps :], starts, done)
         return periods, None

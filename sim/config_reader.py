@@ -82,12 +82,12 @@ class Section:
         self._where = where
         self._source = source
         self._used: set[str] = set()
-        self._missing: dict[str, int] = {}     # missing key -> index of its problem (collecting mode)
+        self._missing: dict[str, int] = {}  # missing key -> index of its problem (collecting mode)
 
     def _fail(self, message: str, stand_in: Any) -> Any:
         if self._problems is None:
             raise TellsimError(message)
-        if not self._absent:                   # inside a missing table: reported once, as the table
+        if not self._absent:  # inside a missing table: reported once, as the table
             self._problems.append(message)
         return stand_in
 
@@ -101,10 +101,11 @@ class Section:
     def keys(self) -> list[str]:
         return list(self._data)
 
-    def item_section(self, key: str, index: int, data: Any) -> "Section":
+    def item_section(self, key: str, index: int, data: Any) -> Section:
         """A table inside a list held under `key` (e.g. one fault of `faults`)."""
-        return Section(data, f"{self._where}.{key}[{index}]" if self._where else f"{key}[{index}]", self._source,
-                       self._problems)
+        return Section(
+            data, f"{self._where}.{key}[{index}]" if self._where else f"{key}[{index}]", self._source, self._problems
+        )
 
     def has(self, key: str) -> bool:
         return key in self._data
@@ -127,10 +128,10 @@ class Section:
             return self._fail(f"{self._name(key)} is missing{hint}", _MISSING)
         return self._data[key]
 
-    def section(self, key: str) -> "Section":
+    def section(self, key: str) -> Section:
         return Section(self.raw(key), f"{self._where}.{key}" if self._where else key, self._source, self._problems)
 
-    def optional_section(self, key: str) -> "Section | None":
+    def optional_section(self, key: str) -> Section | None:
         return self.section(key) if self.has(key) else None
 
     def number(
@@ -261,7 +262,7 @@ class Section:
         unknown = sorted(set(self._data) - self._used)
         for key in unknown if self._problems is not None else unknown[:1]:
             misspelt = difflib.get_close_matches(key, list(self._missing), n=1)
-            if misspelt:             # one problem, not two: "x is missing (found unknown key y)"
+            if misspelt:  # one problem, not two: "x is missing (found unknown key y)"
                 index = self._missing.pop(misspelt[0])
                 self._problems[index] += f" (found unknown key {key!r}: misspelt?)"
                 continue
@@ -275,5 +276,5 @@ def raise_problems(problems: list[str], source: Path) -> None:
     if not problems:
         return
     prefix = f"{source}: "
-    items = [p[len(prefix):] if p.startswith(prefix) else p for p in problems]
+    items = [p[len(prefix) :] if p.startswith(prefix) else p for p in problems]
     raise TellsimError(f"{source}: {len(items)} problem{'s' if len(items) > 1 else ''}: " + "; ".join(items))

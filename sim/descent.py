@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-DT_S = 0.05                 # 20 Hz; the main's inflation (about a second) spans 20 steps
+DT_S = 0.05  # 20 Hz; the main's inflation (about a second) spans 20 steps
 MAX_DESCENT_S = 1800.0
 EARTH_RADIUS_M = 6371000.0
 GAS_R = 8.31446261815324
@@ -74,9 +74,30 @@ def _accel(h, vn, ve, vd, cds, mass, g_pad, pad_msl, t_g, p_g, lapse, w_speed, w
 
 
 @njit(cache=True)
-def descent_kernel(state, mass, g_pad, pad_msl, t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin,
-                   cds_body, drogue_s, drogue_cds, drogue_inflation_s, main_height_m, main_time_s, main_cds,
-                   main_inflation_s, dt, max_steps):
+def descent_kernel(
+    state,
+    mass,
+    g_pad,
+    pad_msl,
+    t_g,
+    p_g,
+    lapse,
+    w_speed,
+    w_ref,
+    w_alpha,
+    w_cos,
+    w_sin,
+    cds_body,
+    drogue_s,
+    drogue_cds,
+    drogue_inflation_s,
+    main_height_m,
+    main_time_s,
+    main_cds,
+    main_inflation_s,
+    dt,
+    max_steps,
+):
     """RK4 from state (t, north, east, height above pad, v_north, v_east, v_down) to touchdown.
     The main fires at the first step below main_height_m or at main_time_s (after the drogue).
     Returns (rows (N_OUT, n), main fire time or NaN)."""
@@ -104,14 +125,62 @@ def descent_kernel(state, mass, g_pad, pad_msl, t_g, p_g, lapse, w_speed, w_ref,
         c = cds + cds_body
         a1 = _accel(h, vn, ve, vd, c, mass, g_pad, pad_msl, t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin)
         h2 = h - 0.5 * dt * vd
-        a2 = _accel(h2, vn + 0.5 * dt * a1[0], ve + 0.5 * dt * a1[1], vd + 0.5 * dt * a1[2], c, mass, g_pad, pad_msl,
-                    t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin)
+        a2 = _accel(
+            h2,
+            vn + 0.5 * dt * a1[0],
+            ve + 0.5 * dt * a1[1],
+            vd + 0.5 * dt * a1[2],
+            c,
+            mass,
+            g_pad,
+            pad_msl,
+            t_g,
+            p_g,
+            lapse,
+            w_speed,
+            w_ref,
+            w_alpha,
+            w_cos,
+            w_sin,
+        )
         h3 = h - 0.5 * dt * (vd + 0.5 * dt * a1[2])
-        a3 = _accel(h3, vn + 0.5 * dt * a2[0], ve + 0.5 * dt * a2[1], vd + 0.5 * dt * a2[2], c, mass, g_pad, pad_msl,
-                    t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin)
+        a3 = _accel(
+            h3,
+            vn + 0.5 * dt * a2[0],
+            ve + 0.5 * dt * a2[1],
+            vd + 0.5 * dt * a2[2],
+            c,
+            mass,
+            g_pad,
+            pad_msl,
+            t_g,
+            p_g,
+            lapse,
+            w_speed,
+            w_ref,
+            w_alpha,
+            w_cos,
+            w_sin,
+        )
         h4 = h - dt * (vd + 0.5 * dt * a2[2])
-        a4 = _accel(h4, vn + dt * a3[0], ve + dt * a3[1], vd + dt * a3[2], c, mass, g_pad, pad_msl,
-                    t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin)
+        a4 = _accel(
+            h4,
+            vn + dt * a3[0],
+            ve + dt * a3[1],
+            vd + dt * a3[2],
+            c,
+            mass,
+            g_pad,
+            pad_msl,
+            t_g,
+            p_g,
+            lapse,
+            w_speed,
+            w_ref,
+            w_alpha,
+            w_cos,
+            w_sin,
+        )
         n += dt * (vn + dt / 6.0 * (a1[0] + a2[0] + a3[0]))
         e += dt * (ve + dt / 6.0 * (a1[1] + a2[1] + a3[1]))
         h -= dt * (vd + dt / 6.0 * (a1[2] + a2[2] + a3[2]))
@@ -120,7 +189,7 @@ def descent_kernel(state, mass, g_pad, pad_msl, t_g, p_g, lapse, w_speed, w_ref,
         vd += dt / 6.0 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2])
         t += dt
         k += 1
-    return out[:, :k + 1], main_fired
+    return out[:, : k + 1], main_fired
 
 
 @dataclass
@@ -133,37 +202,84 @@ class Descent:
     touchdown_s: float
     landing_north_m: float
     landing_east_m: float
-    drogue_opening_speed_mps: float       # air speed when the drogue fires
+    drogue_opening_speed_mps: float  # air speed when the drogue fires
     main_fire_height_m: float
     drogue_peak_load_n: float
     main_peak_load_n: float
-    drogue_rate_mps: float                # steady descent rate under the drogue (at main fire)
-    main_rate_mps: float                  # at touchdown
+    drogue_rate_mps: float  # steady descent rate under the drogue (at main fire)
+    main_rate_mps: float  # at touchdown
 
     @property
     def drift_m(self) -> float:
         return math.hypot(self.landing_north_m, self.landing_east_m)
 
 
-def fly_descent(record, atmosphere, wind, mass_kg: float, g_pad_mps2: float, cds_body_m2: float,
-                drogue_fire_s: float, drogue, main_height_m: float, main_time_s: float, main,
-                drogue_works: bool = True) -> Descent:
+def fly_descent(
+    record,
+    atmosphere,
+    wind,
+    mass_kg: float,
+    g_pad_mps2: float,
+    cds_body_m2: float,
+    drogue_fire_s: float,
+    drogue,
+    main_height_m: float,
+    main_time_s: float,
+    main,
+    drogue_works: bool = True,
+) -> Descent:
     """The descent from the truth record's last row (see the module docstring). `drogue` and
     `main` are sim.recovery.Canopy; `drogue_works` False: the drogue fires but does not open."""
     c = record.columns
-    state = np.array([c["time_s"][-1], c["north_m"][-1], c["east_m"][-1], c["altitude_agl_m"][-1],
-                      c["v_north_mps"][-1], c["v_east_mps"][-1], c["v_down_mps"][-1]], dtype=float)
+    state = np.array(
+        [
+            c["time_s"][-1],
+            c["north_m"][-1],
+            c["east_m"][-1],
+            c["altitude_agl_m"][-1],
+            c["v_north_mps"][-1],
+            c["v_east_mps"][-1],
+            c["v_down_mps"][-1],
+        ],
+        dtype=float,
+    )
     towards = math.radians(wind.from_deg) + math.pi
     w_alpha = 0.0 if wind.is_uniform else wind.profile_exponent
     rows, main_fired = descent_kernel(
-        state, float(mass_kg), float(g_pad_mps2), float(atmosphere.pad_elevation_m), float(atmosphere.ground_temperature_k),
-        float(atmosphere.ground_pressure_pa), float(atmosphere.effective_lapse_rate_k_per_m), float(wind.speed_mps),
-        float(wind.reference_height_m), float(w_alpha), math.cos(towards), math.sin(towards), float(cds_body_m2),
-        float(drogue_fire_s), float(drogue.cd_s_m2 if drogue_works else 0.0), float(drogue.inflation_s),
-        float(main_height_m), float(main_time_s), float(main.cd_s_m2), float(main.inflation_s), DT_S,
-        int(MAX_DESCENT_S / DT_S))
-    names = ("time_s", "north_m", "east_m", "altitude_agl_m", "v_north_mps", "v_east_mps", "v_down_mps", "cd_s_m2",
-             "canopy_load_n")
+        state,
+        float(mass_kg),
+        float(g_pad_mps2),
+        float(atmosphere.pad_elevation_m),
+        float(atmosphere.ground_temperature_k),
+        float(atmosphere.ground_pressure_pa),
+        float(atmosphere.effective_lapse_rate_k_per_m),
+        float(wind.speed_mps),
+        float(wind.reference_height_m),
+        float(w_alpha),
+        math.cos(towards),
+        math.sin(towards),
+        float(cds_body_m2),
+        float(drogue_fire_s),
+        float(drogue.cd_s_m2 if drogue_works else 0.0),
+        float(drogue.inflation_s),
+        float(main_height_m),
+        float(main_time_s),
+        float(main.cd_s_m2),
+        float(main.inflation_s),
+        DT_S,
+        int(MAX_DESCENT_S / DT_S),
+    )
+    names = (
+        "time_s",
+        "north_m",
+        "east_m",
+        "altitude_agl_m",
+        "v_north_mps",
+        "v_east_mps",
+        "v_down_mps",
+        "cd_s_m2",
+        "canopy_load_n",
+    )
     columns = {name: rows[i] for i, name in enumerate(names)}
     t, h, vd, load = columns["time_s"], columns["altitude_agl_m"], columns["v_down_mps"], columns["canopy_load_n"]
     # the last step ends below the ground: the touchdown by linear interpolation to h = 0
@@ -176,14 +292,20 @@ def fly_descent(record, atmosphere, wind, mass_kg: float, g_pad_mps2: float, cds
         touchdown, land_n, land_e = float(t[-1]), float(columns["north_m"][-1]), float(columns["east_m"][-1])
     under_drogue = (t >= drogue_fire_s) & (np.isnan(main_fired) | (t < main_fired))
     under_main = ~np.isnan(main_fired) & (t >= main_fired)
-    fire_k = min(int(np.searchsorted(t, drogue_fire_s)), len(t) - 1)      # the last row if it never fired
+    fire_k = min(int(np.searchsorted(t, drogue_fire_s)), len(t) - 1)  # the last row if it never fired
     wn, we = wind.velocity_ne_mps(max(float(h[fire_k]), 0.0))
-    opening = math.sqrt((columns["v_north_mps"][fire_k] - wn) ** 2 + (columns["v_east_mps"][fire_k] - we) ** 2
-                        + vd[fire_k] ** 2)
+    opening = math.sqrt(
+        (columns["v_north_mps"][fire_k] - wn) ** 2 + (columns["v_east_mps"][fire_k] - we) ** 2 + vd[fire_k] ** 2
+    )
     main_k = int(np.searchsorted(t, main_fired)) if not math.isnan(main_fired) else len(t) - 1
     return Descent(
-        columns=columns, drogue_fire_s=float(drogue_fire_s), main_fire_s=float(main_fired), touchdown_s=float(touchdown),
-        landing_north_m=float(land_n), landing_east_m=float(land_e), drogue_opening_speed_mps=float(opening),
+        columns=columns,
+        drogue_fire_s=float(drogue_fire_s),
+        main_fire_s=float(main_fired),
+        touchdown_s=float(touchdown),
+        landing_north_m=float(land_n),
+        landing_east_m=float(land_e),
+        drogue_opening_speed_mps=float(opening),
         main_fire_height_m=float(h[main_k]) if not math.isnan(main_fired) else math.nan,
         drogue_peak_load_n=float(np.max(load[under_drogue])) if under_drogue.any() else 0.0,
         main_peak_load_n=float(np.max(load[under_main])) if under_main.any() else 0.0,

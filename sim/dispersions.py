@@ -15,7 +15,7 @@ import numpy as np
 from sim.config_reader import Section, read_toml
 from sim.errors import TellsimError
 
-DRY_ADIABATIC_K_PER_M = 0.0098     # g0 / cp: a column cannot stay steeper than this for long
+DRY_ADIABATIC_K_PER_M = 0.0098  # g0 / cp: a column cannot stay steeper than this for long
 DEFAULT_DISPERSIONS = Path(__file__).resolve().parent / "configs" / "dispersions.toml"
 
 
@@ -36,7 +36,7 @@ class DispersionConfig:
     rail_elevation_std_deg: float = 0.5
     rail_azimuth_deg: float = 0.0
     rail_azimuth_std_deg: float = 3.0
-    launch_hour: tuple[float, float] = (8.0, 17.0)      # local time of launch, uniform
+    launch_hour: tuple[float, float] = (8.0, 17.0)  # local time of launch, uniform
     morning_hour: float = 8.0
     morning_temperature_k: float = 295.0
     morning_lapse_rate_k_per_m: float = 0.0065
@@ -45,7 +45,7 @@ class DispersionConfig:
     afternoon_lapse_rate_k_per_m: float = 0.0098
     temperature_std_k: float = 2.0
     lapse_rate_std_k_per_m: float = 0.0005
-    ground_pressure_anomaly_pa: float = 540.0         # pad pressure minus ISA's at the pad's elevation
+    ground_pressure_anomaly_pa: float = 540.0  # pad pressure minus ISA's at the pad's elevation
     ground_pressure_std_pa: float = 150.0
 
     def profile_at(self, hour: float) -> tuple[float, float]:
@@ -53,18 +53,20 @@ class DispersionConfig:
         afternoon profile, held before and after them."""
         span = self.afternoon_hour - self.morning_hour
         f = min(max((hour - self.morning_hour) / span, 0.0), 1.0) if span > 0 else 1.0
-        return (self.morning_temperature_k + f * (self.afternoon_temperature_k - self.morning_temperature_k),
-                self.morning_lapse_rate_k_per_m
-                + f * (self.afternoon_lapse_rate_k_per_m - self.morning_lapse_rate_k_per_m))
+        return (
+            self.morning_temperature_k + f * (self.afternoon_temperature_k - self.morning_temperature_k),
+            self.morning_lapse_rate_k_per_m + f * (self.afternoon_lapse_rate_k_per_m - self.morning_lapse_rate_k_per_m),
+        )
 
     def mean_day(self) -> tuple[float, float, float]:
         """(ground temperature, pad pressure anomaly, lapse rate) of the campaign's mean day: the
         profile at the mean launch hour and the mean anomaly (the default day of `tellsim fly`)."""
         temperature, lapse = self.profile_at(0.5 * (self.launch_hour[0] + self.launch_hour[1]))
         return temperature, self.ground_pressure_anomaly_pa, lapse
-    servo_rate_std: float = 0.05           # the servo's no-load rate / nominal, 1 sigma
-    servo_torque_std: float = 0.10         # its stall torque / nominal, 1 sigma
-    servo_backlash: tuple[float, float] = (0.002, 0.006)   # uniform
+
+    servo_rate_std: float = 0.05  # the servo's no-load rate / nominal, 1 sigma
+    servo_torque_std: float = 0.10  # its stall torque / nominal, 1 sigma
+    servo_backlash: tuple[float, float] = (0.002, 0.006)  # uniform
     failure_probability: float = 0.0
     failure_window_s: tuple[float, float] = (0.0, 20.0)
 
@@ -85,10 +87,10 @@ class FlightParameters:
     rail_azimuth_deg: float
     launch_hour: float
     ground_temperature_k: float
-    ground_pressure_anomaly_pa: float   # the pad's pressure minus ISA's at its elevation
+    ground_pressure_anomaly_pa: float  # the pad's pressure minus ISA's at its elevation
     lapse_rate_k_per_m: float
     sensor_seed: int
-    failures: str                  # "sensor@time;sensor@time" (empty: none)
+    failures: str  # "sensor@time;sensor@time" (empty: none)
     servo_rate_scale: float = 1.0
     servo_torque_scale: float = 1.0
     servo_backlash: float = 0.004
@@ -98,12 +100,20 @@ class FlightParameters:
 
 
 _MAXIMA = {"morning_lapse_rate_k_per_m": DRY_ADIABATIC_K_PER_M, "afternoon_lapse_rate_k_per_m": DRY_ADIABATIC_K_PER_M}
-_SUBTABLES = {"atmosphere": {
-    "morning": {"hour": "morning_hour", "ground_temperature_k": "morning_temperature_k",
-                "lapse_rate_k_per_m": "morning_lapse_rate_k_per_m"},
-    "afternoon": {"hour": "afternoon_hour", "ground_temperature_k": "afternoon_temperature_k",
-                  "lapse_rate_k_per_m": "afternoon_lapse_rate_k_per_m"},
-}}
+_SUBTABLES = {
+    "atmosphere": {
+        "morning": {
+            "hour": "morning_hour",
+            "ground_temperature_k": "morning_temperature_k",
+            "lapse_rate_k_per_m": "morning_lapse_rate_k_per_m",
+        },
+        "afternoon": {
+            "hour": "afternoon_hour",
+            "ground_temperature_k": "afternoon_temperature_k",
+            "lapse_rate_k_per_m": "afternoon_lapse_rate_k_per_m",
+        },
+    }
+}
 
 
 def _read_keys(sec: Section, keys: dict[str, str], d: DispersionConfig, values: dict) -> None:
@@ -117,8 +127,9 @@ def _read_keys(sec: Section, keys: dict[str, str], d: DispersionConfig, values: 
             if field_name != "turbulence" and (len(items) != 2 or items[1] < items[0]):
                 raise sec.error(key, "must be [low, high] with low <= high")
         else:
-            values[field_name] = sec.number(key, minimum=0.0 if ("std" in key or key == "probability") else None,
-                                            maximum=_MAXIMA.get(field_name))
+            values[field_name] = sec.number(
+                key, minimum=0.0 if ("std" in key or key == "probability") else None, maximum=_MAXIMA.get(field_name)
+            )
 
 
 def load_dispersions(path: Path | None = None) -> DispersionConfig:
@@ -127,18 +138,42 @@ def load_dispersions(path: Path | None = None) -> DispersionConfig:
     d = DispersionConfig()
     values = {}
     for table, keys in (
-        ("wind", {"speed_mean_mps": "wind_speed_mean_mps", "speed_std_mps": "wind_speed_std_mps",
-                  "speed_max_mps": "wind_speed_max_mps", "from_deg": "wind_from_deg", "exponent": "wind_exponent",
-                  "turbulence": "turbulence"}),
+        (
+            "wind",
+            {
+                "speed_mean_mps": "wind_speed_mean_mps",
+                "speed_std_mps": "wind_speed_std_mps",
+                "speed_max_mps": "wind_speed_max_mps",
+                "from_deg": "wind_from_deg",
+                "exponent": "wind_exponent",
+                "turbulence": "turbulence",
+            },
+        ),
         ("motor", {"impulse_std": "impulse_std", "burn_time_std": "burn_time_std"}),
         ("airframe", {"mass_std": "mass_std", "cg_std_m": "cg_std_m", "drag_std": "drag_std"}),
-        ("rail", {"elevation_deg": "rail_elevation_deg", "elevation_std_deg": "rail_elevation_std_deg",
-                  "azimuth_deg": "rail_azimuth_deg", "azimuth_std_deg": "rail_azimuth_std_deg"}),
-        ("atmosphere", {"launch_hour": "launch_hour", "temperature_std_k": "temperature_std_k",
-                        "lapse_rate_std_k_per_m": "lapse_rate_std_k_per_m", "ground_pressure_anomaly_pa": "ground_pressure_anomaly_pa",
-                        "ground_pressure_std_pa": "ground_pressure_std_pa"}),
-        ("airbrake_servo", {"rate_std": "servo_rate_std", "torque_std": "servo_torque_std",
-                            "backlash": "servo_backlash"}),
+        (
+            "rail",
+            {
+                "elevation_deg": "rail_elevation_deg",
+                "elevation_std_deg": "rail_elevation_std_deg",
+                "azimuth_deg": "rail_azimuth_deg",
+                "azimuth_std_deg": "rail_azimuth_std_deg",
+            },
+        ),
+        (
+            "atmosphere",
+            {
+                "launch_hour": "launch_hour",
+                "temperature_std_k": "temperature_std_k",
+                "lapse_rate_std_k_per_m": "lapse_rate_std_k_per_m",
+                "ground_pressure_anomaly_pa": "ground_pressure_anomaly_pa",
+                "ground_pressure_std_pa": "ground_pressure_std_pa",
+            },
+        ),
+        (
+            "airbrake_servo",
+            {"rate_std": "servo_rate_std", "torque_std": "servo_torque_std", "backlash": "servo_backlash"},
+        ),
         ("failures", {"probability": "failure_probability", "window_s": "failure_window_s"}),
     ):
         if not doc.has(table):
@@ -162,17 +197,21 @@ def load_dispersions(path: Path | None = None) -> DispersionConfig:
     return DispersionConfig(**{**asdict(d), **values})
 
 
-def day_atmosphere(ground_temperature_k: float, pressure_anomaly_pa: float, lapse_rate_k_per_m: float,
-                   pad_elevation_m: float):
+def day_atmosphere(
+    ground_temperature_k: float, pressure_anomaly_pa: float, lapse_rate_k_per_m: float, pad_elevation_m: float
+):
     """The launch day's Atmosphere at a pad: its pressure is ISA's at the pad's elevation plus the anomaly."""
     from sim.atmosphere import Atmosphere
 
     isa = Atmosphere.isa(pad_elevation_m)
-    return Atmosphere(ground_temperature_k, isa.ground_pressure_pa + pressure_anomaly_pa, lapse_rate_k_per_m,
-                      pad_elevation_m)
+    return Atmosphere(
+        ground_temperature_k, isa.ground_pressure_pa + pressure_anomaly_pa, lapse_rate_k_per_m, pad_elevation_m
+    )
 
 
-def draw_flight(config: DispersionConfig, campaign_seed: int, index: int, sensor_ids: tuple[str, ...] = ()) -> FlightParameters:
+def draw_flight(
+    config: DispersionConfig, campaign_seed: int, index: int, sensor_ids: tuple[str, ...] = ()
+) -> FlightParameters:
     rng = np.random.default_rng(np.random.SeedSequence([campaign_seed, index]))
     c = config
     speed = min(max(rng.normal(c.wind_speed_mean_mps, c.wind_speed_std_mps), 0.0), c.wind_speed_max_mps)
@@ -208,4 +247,3 @@ def draw_flight(config: DispersionConfig, campaign_seed: int, index: int, sensor
         servo_torque_scale=float(np.clip(rng.normal(1.0, c.servo_torque_std), 0.5, 2.0)),
         servo_backlash=float(rng.uniform(*c.servo_backlash)),
     )
-

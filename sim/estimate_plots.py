@@ -32,8 +32,9 @@ def plot_estimate(est: EstimateRecord, record: TruthRecord, path: Path, title: s
         (axes[2], c["v_mps"] - truth_v, c["v_var"], "m/s", None),
     ):
         sigma = np.sqrt(np.maximum(var, 0.0))
-        ax.fill_between(t[flying], -2 * sigma[flying], 2 * sigma[flying], color="tab:blue", alpha=0.2,
-                        label="estimated 2 sigma")
+        ax.fill_between(
+            t[flying], -2 * sigma[flying], 2 * sigma[flying], color="tab:blue", alpha=0.2, label="estimated 2 sigma"
+        )
         ax.plot(t[flying], err[flying], color="tab:red", lw=0.6, label="estimate - truth")
         if bound is not None:
             ax.axhline(bound, color="k", ls=":", lw=0.8, label=f"+-{bound:g} m requirement")
@@ -62,8 +63,9 @@ def plot_comparison(rows: list[dict], path: Path, title: str) -> None:
     for r in rows:
         grid[estimators.index(r["estimator"]), scenarios.index(r["scenario"])] = r["alt_rms_error_m"]
     flops = [next(r["flops_per_step"] for r in rows if r["estimator"] == e) for e in estimators]
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(15, 0.45 * len(estimators) + 3.5),
-                                   gridspec_kw={"width_ratios": [4, 1]})
+    fig, (ax1, ax2) = plt.subplots(
+        1, 2, figsize=(15, 0.45 * len(estimators) + 3.5), gridspec_kw={"width_ratios": [4, 1]}
+    )
     fig.suptitle(title, fontsize=11)
     shown = np.log10(np.clip(grid, 1e-2, 1e3))
     im = ax1.imshow(shown, aspect="auto", cmap="RdYlGn_r", vmin=-1, vmax=1.5)
@@ -137,8 +139,9 @@ def plot_log_estimate(est: EstimateRecord, log, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def plot_closed_loop(results: dict, mode: str, path: Path, title: str, target_m: float,
-                     scoring: str = "official") -> None:
+def plot_closed_loop(
+    results: dict, mode: str, path: Path, title: str, target_m: float, scoring: str = "official"
+) -> None:
     """Altitude (truth, the official altimeter's samples, the estimate), the predicted apogee on
     the scoring's scale against the target and the result, the brakes, the estimate's error."""
     from airbrake.aim import official_reading_m
@@ -155,8 +158,13 @@ def plot_closed_loop(results: dict, mode: str, path: Path, title: str, target_m:
     if official is not None:
         a = official.samples
         shown = a["time_s"] >= -0.2
-        ax.plot(a["time_s"][shown], a["altitude_agl_m"][shown], color="tab:orange", lw=0.9,
-                label=f"official altimeter ({official.product}): {official.apogee_agl_m:.1f} m")
+        ax.plot(
+            a["time_s"][shown],
+            a["altitude_agl_m"][shown],
+            color="tab:orange",
+            lw=0.9,
+            label=f"official altimeter ({official.product}): {official.apogee_agl_m:.1f} m",
+        )
     if "unbraked" in results:
         u = results["unbraked"].record.columns
         ax.plot(u["time_s"], u["altitude_agl_m"], color="tab:gray", ls=":", label="unbraked, geometric")
@@ -167,15 +175,18 @@ def plot_closed_loop(results: dict, mode: str, path: Path, title: str, target_m:
     ax.set_ylabel("altitude AGL [m]")
     ax = axes[1]
     ctl = main.control
-    on_official = scoring == "official" and official is not None and main.air is not None \
-        and all(np.isfinite(main.air))
+    on_official = scoring == "official" and official is not None and main.air is not None and all(np.isfinite(main.air))
     if len(ctl.get("time_s", [])):
         ok = np.isfinite(ctl["predicted_apogee_m"])
         predicted = ctl["predicted_apogee_m"][ok]
         if on_official:
             predicted = official_reading_m(predicted, *main.air)
-        ax.plot(ctl["time_s"][ok], predicted, color="tab:blue",
-                label="predicted apogee" + (", as the official altimeter will read it" if on_official else ""))
+        ax.plot(
+            ctl["time_s"][ok],
+            predicted,
+            color="tab:blue",
+            label="predicted apogee" + (", as the official altimeter will read it" if on_official else ""),
+        )
     ax.axhline(target_m, color="tab:green", lw=0.8, label="target")
     result = official.apogee_agl_m if on_official else float(np.max(c["altitude_agl_m"]))
     ax.axhline(result, color="k", ls="--", lw=0.8, label="official reading" if on_official else "true apogee")

@@ -37,7 +37,7 @@ CHANNEL_ORDER = {
 
 @dataclass(frozen=True)
 class EstimateRecord:
-    columns: dict[str, np.ndarray]      # time_s, each state and its variance, used_<sensor> (1 = used)
+    columns: dict[str, np.ndarray]  # time_s, each state and its variance, used_<sensor> (1 = used)
     states: tuple[str, ...]
     events: dict[str, float]
     health: dict[str, dict]
@@ -47,14 +47,15 @@ def sensor_infos(suite: SensorSuite) -> list[SensorInfo]:
     return [SensorInfo(s.spec.id, s.spec.kind, s.spec.rate_hz) for s in suite.sensors]
 
 
-def add_samples(per_step: list[list[Sample]], step_times_s: np.ndarray, sensor: SensorInfo,
-                data: dict[str, np.ndarray]) -> None:
+def add_samples(
+    per_step: list[list[Sample]], step_times_s: np.ndarray, sensor: SensorInfo, data: dict[str, np.ndarray]
+) -> None:
     """Each of one sensor's samples goes to the first step at or after its time stamp (samples after
     the last step are left out)."""
     t = data["time_s"]
     if len(t) == 0:
         return
-    values = zip(*(data[n].tolist() for n in CHANNEL_ORDER[sensor.kind]))   # one tuple of floats per sample
+    values = zip(*(data[n].tolist() for n in CHANNEL_ORDER[sensor.kind]))  # one tuple of floats per sample
     index = np.searchsorted(step_times_s, t - 1e-9)
     steps = len(per_step)
     sensor_id = sensor.id
@@ -63,8 +64,9 @@ def add_samples(per_step: list[list[Sample]], step_times_s: np.ndarray, sensor: 
             per_step[i].append(Sample(sensor_id, tk, v))
 
 
-def samples_per_step(step_times_s: np.ndarray, sensors: list[SensorInfo],
-                     samples: dict[str, dict[str, np.ndarray]]) -> list[list[Sample]]:
+def samples_per_step(
+    step_times_s: np.ndarray, sensors: list[SensorInfo], samples: dict[str, dict[str, np.ndarray]]
+) -> list[list[Sample]]:
     per_step: list[list[Sample]] = [[] for _ in step_times_s]
     for sensor in sensors:
         add_samples(per_step, step_times_s, sensor, samples[sensor.id])
@@ -83,7 +85,7 @@ class EstimateRecorder:
         self.log = np.zeros((n_max, log_width(n, len(baro_ids))))
         c_time = log_time_column(n, len(baro_ids))
         self.t = self.log[:, c_time]
-        self.x, self.var = self.log[:, :n], self.log[:, n:2 * n]
+        self.x, self.var = self.log[:, :n], self.log[:, n : 2 * n]
         self.used = {sid: np.zeros(n_max) for sid in sensor_ids}
         for j, sid in enumerate(baro_ids):
             if sid in self.used:
@@ -91,8 +93,11 @@ class EstimateRecorder:
         for j, sid in enumerate(est.compiled_imu_ids or ()):
             if sid in self.used:
                 self.used[sid] = self.log[:, c_time + 1 + j]
-        self.ratios = {"test_ratio_height": self.log[:, 2 * n + 1], "test_ratio_velocity": np.zeros(n_max),
-                       "test_ratio_accel": self.log[:, 2 * n]}
+        self.ratios = {
+            "test_ratio_height": self.log[:, 2 * n + 1],
+            "test_ratio_velocity": np.zeros(n_max),
+            "test_ratio_accel": self.log[:, 2 * n],
+        }
         self.k = 0
 
     def add(self, t_s: float) -> None:
@@ -125,18 +130,24 @@ class EstimateRecorder:
         """After `done` compiled steps logged their rows (time, state, used flags, ratios) in `log`
         from row k on: the velocity's test ratio, which only the GPS (Python steps) changes."""
         k = self.k
-        self.ratios["test_ratio_velocity"][k:k + done] = self.est.innovation_ratio["velocity"]
+        self.ratios["test_ratio_velocity"][k : k + done] = self.est.innovation_ratio["velocity"]
         self.k = k + done
 
-    def record(self) -> "EstimateRecord":
+    def record(self) -> EstimateRecord:
         k = self.k
-        return estimate_record(self.est, self.t[:k], self.x[:k], self.var[:k],
-                               {sid: f[:k] for sid, f in self.used.items()},
-                               {key: r[:k] for key, r in self.ratios.items()})
+        return estimate_record(
+            self.est,
+            self.t[:k],
+            self.x[:k],
+            self.var[:k],
+            {sid: f[:k] for sid, f in self.used.items()},
+            {key: r[:k] for key, r in self.ratios.items()},
+        )
 
 
-def estimate_over(config: EstimatorConfig, sensors: list[SensorInfo], samples, step_times_s: np.ndarray,
-                  gains: dict | None = None) -> EstimateRecord:
+def estimate_over(
+    config: EstimatorConfig, sensors: list[SensorInfo], samples, step_times_s: np.ndarray, gains: dict | None = None
+) -> EstimateRecord:
     """Run the estimator one step per entry of step_times_s (the flight computer's loop)."""
     t = np.asarray(step_times_s, dtype=float)
     per_step = samples_per_step(t, sensors, samples)
@@ -149,8 +160,14 @@ def estimate_over(config: EstimatorConfig, sensors: list[SensorInfo], samples, s
 RATIO_COLUMNS = {"test_ratio_height": "height", "test_ratio_velocity": "velocity", "test_ratio_accel": "accel"}
 
 
-def estimate_record(est: FlightEstimator, t: np.ndarray, x: np.ndarray, var: np.ndarray,
-                    used: dict[str, np.ndarray], ratios: dict[str, np.ndarray] | None = None) -> EstimateRecord:
+def estimate_record(
+    est: FlightEstimator,
+    t: np.ndarray,
+    x: np.ndarray,
+    var: np.ndarray,
+    used: dict[str, np.ndarray],
+    ratios: dict[str, np.ndarray] | None = None,
+) -> EstimateRecord:
     """The record of a finished estimator run: states, variances, used_<sensor>, events, health."""
     columns = {"time_s": t}
     for j, name in enumerate(est.model.states):
@@ -160,15 +177,25 @@ def estimate_record(est: FlightEstimator, t: np.ndarray, x: np.ndarray, var: np.
     for sid, flags in used.items():
         columns[f"used_{sid}"] = flags
     columns.update(ratios or {})
-    events = {k: v for k, v in (("launch_time_s", est.launch_time_s), ("burnout_time_s", est.burnout_time_s),
-                                ("apogee_time_s", est.apogee_time_s)) if v is not None}
-    health = {sid: {"used": h.used, "rejected": h.rejected, "invalid": h.invalid, "dropped_at_end": h.dropped}
-              for sid, h in est.health().items()}
+    events = {
+        k: v
+        for k, v in (
+            ("launch_time_s", est.launch_time_s),
+            ("burnout_time_s", est.burnout_time_s),
+            ("apogee_time_s", est.apogee_time_s),
+        )
+        if v is not None
+    }
+    health = {
+        sid: {"used": h.used, "rejected": h.rejected, "invalid": h.invalid, "dropped_at_end": h.dropped}
+        for sid, h in est.health().items()
+    }
     return EstimateRecord(columns, est.model.states, events, health)
 
 
-def run_estimator(config: EstimatorConfig, suite: SensorSuite, samples, record: TruthRecord,
-                  gains: dict | None = None) -> EstimateRecord:
+def run_estimator(
+    config: EstimatorConfig, suite: SensorSuite, samples, record: TruthRecord, gains: dict | None = None
+) -> EstimateRecord:
     """The estimator at the truth's 1 kHz steps over a simulated flight's samples."""
     return estimate_over(config, sensor_infos(suite), samples, record.columns["time_s"], gains)
 
@@ -203,8 +230,14 @@ def estimate_metrics(est: EstimateRecord, record: TruthRecord) -> dict[str, floa
     }
 
 
-def flops_per_step(config: EstimatorConfig, suite: SensorSuite, samples, record: TruthRecord,
-                   gains: dict | None = None, window_s: float = 1.0) -> tuple[float, int]:
+def flops_per_step(
+    config: EstimatorConfig,
+    suite: SensorSuite,
+    samples,
+    record: TruthRecord,
+    gains: dict | None = None,
+    window_s: float = 1.0,
+) -> tuple[float, int]:
     """(mean, max) floating-point operations per 1 ms step, counted over `window_s` of coast just
     after burnout, where every sensor reports (GPS has its fix back) and the controller needs the
     estimate. The estimator is run normally up to there, then counted step by step."""

@@ -28,11 +28,20 @@ from sim.sensors.suite import SensorSuite, with_faults
 from sim.truth import TruthRecord
 
 FAIL_TIME_S = 2.0
-BASE_OFFSET_MPS2 = 0.1          # ADXL357 0 g offset, about 1 sigma of its +-25 mg spread
+BASE_OFFSET_MPS2 = 0.1  # ADXL357 0 g offset, about 1 sigma of its +-25 mg spread
 OFFSET_FACTORS = (1, 2, 4, 6, 8)
-TABLE_COLUMNS = ("estimator", "scenario", "flops_per_step", "flops_max_per_step", "alt_rms_error_m",
-                 "alt_max_error_m", "vel_rms_error_mps", "settling_time_s", "apogee_time_error_s",
-                 "alt_error_at_apogee_m")
+TABLE_COLUMNS = (
+    "estimator",
+    "scenario",
+    "flops_per_step",
+    "flops_max_per_step",
+    "alt_rms_error_m",
+    "alt_max_error_m",
+    "vel_rms_error_mps",
+    "settling_time_s",
+    "apogee_time_error_s",
+    "alt_error_at_apogee_m",
+)
 
 
 def scenarios(suite: SensorSuite) -> dict[str, list[str]]:
@@ -96,8 +105,15 @@ def _worker(args):
     return _run_job(job, suite, record)
 
 
-def run_study(suite: SensorSuite, record: TruthRecord, estimators: list[str], scenario_names: list[str] | None,
-              seeds: list[int], pad_elevation_m: float, workers: int = 1) -> list[dict]:
+def run_study(
+    suite: SensorSuite,
+    record: TruthRecord,
+    estimators: list[str],
+    scenario_names: list[str] | None,
+    seeds: list[int],
+    pad_elevation_m: float,
+    workers: int = 1,
+) -> list[dict]:
     """One row per (estimator, scenario), metrics averaged over seeds (flops from the nominal run)."""
     unknown = [e for e in estimators if e not in PRESETS]
     if unknown:
@@ -107,8 +123,12 @@ def run_study(suite: SensorSuite, record: TruthRecord, estimators: list[str], sc
     missing = [n for n in names if n not in table]
     if missing:
         raise TellsimError(f"unknown scenario {missing[0]!r} for suite {suite.name} (known: {', '.join(table)})")
-    jobs = [StudyJob(e, n, tuple(table[n]), seed, pad_elevation_m, with_flops=(n == names[0] and seed == seeds[0]))
-            for e in estimators for n in names for seed in seeds]
+    jobs = [
+        StudyJob(e, n, tuple(table[n]), seed, pad_elevation_m, with_flops=(n == names[0] and seed == seeds[0]))
+        for e in estimators
+        for n in names
+        for seed in seeds
+    ]
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
             rows = list(pool.map(_worker, [(j, suite, record) for j in jobs], chunksize=2))
@@ -123,14 +143,20 @@ def run_study(suite: SensorSuite, record: TruthRecord, estimators: list[str], sc
             merged["flops_per_step"], merged["flops_max_per_step"] = flops[e]
             for key in TABLE_COLUMNS[4:]:
                 values = np.array([r[key] for r in group], dtype=float)
-                merged[key] = float(np.max(values)) if key in ("alt_max_error_m", "settling_time_s") else float(
-                    np.mean(values))
+                merged[key] = (
+                    float(np.max(values)) if key in ("alt_max_error_m", "settling_time_s") else float(np.mean(values))
+                )
             out.append(merged)
     return out
 
 
-def offset_experiment(suite: SensorSuite, record: TruthRecord, pad_elevation_m: float, seed: int = 1,
-                      models: tuple[str, ...] = ("point_mass", "offset")) -> list[dict]:
+def offset_experiment(
+    suite: SensorSuite,
+    record: TruthRecord,
+    pad_elevation_m: float,
+    seed: int = 1,
+    models: tuple[str, ...] = ("point_mass", "offset"),
+) -> list[dict]:
     """Thesis 4.1: accelerometer offset x1..x8 of BASE_OFFSET_MPS2 on every axis."""
     accel = [s for s in suite.sensors if s.spec.kind == "accelerometer"]
     if not accel:
@@ -150,8 +176,15 @@ def offset_experiment(suite: SensorSuite, record: TruthRecord, pad_elevation_m: 
             t = est.columns["time_s"]
             flying = (t >= 0.0) & (t <= record.events["apogee_time_s"])
             err = np.abs(est.columns["h_m"] - np.interp(t, record.columns["time_s"], record.columns["altitude_agl_m"]))
-            rows.append({"estimator": name, "offset_factor": factor, "offset_mps2": factor * BASE_OFFSET_MPS2,
-                         "mean_error_m": float(np.mean(err[flying])), "median_error_m": float(np.median(err[flying]))})
+            rows.append(
+                {
+                    "estimator": name,
+                    "offset_factor": factor,
+                    "offset_mps2": factor * BASE_OFFSET_MPS2,
+                    "mean_error_m": float(np.mean(err[flying])),
+                    "median_error_m": float(np.median(err[flying])),
+                }
+            )
     return rows
 
 
@@ -174,4 +207,3 @@ def check_estimators(names: list[str]) -> None:
             preset(n)
         except EstimatorConfigError as exc:
             raise TellsimError(str(exc)) from None
-

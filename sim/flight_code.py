@@ -39,14 +39,23 @@ DEFAULT_TIMEOUT_S = 120.0
 
 
 class _Site(ctypes.Structure):
-    _fields_ = [("latitude_deg", ctypes.c_double), ("longitude_deg", ctypes.c_double),
-                ("elevation_m", ctypes.c_double), ("target_apogee_agl_m", ctypes.c_double),
-                ("loop_rate_hz", ctypes.c_double), ("controller_rate_hz", ctypes.c_double)]
+    _fields_ = [
+        ("latitude_deg", ctypes.c_double),
+        ("longitude_deg", ctypes.c_double),
+        ("elevation_m", ctypes.c_double),
+        ("target_apogee_agl_m", ctypes.c_double),
+        ("loop_rate_hz", ctypes.c_double),
+        ("controller_rate_hz", ctypes.c_double),
+    ]
 
 
 class _Telemetry(ctypes.Structure):
-    _fields_ = [("height_agl_m", ctypes.c_double), ("vertical_speed_mps", ctypes.c_double),
-                ("predicted_apogee_agl_m", ctypes.c_double), ("phase", ctypes.c_int)]
+    _fields_ = [
+        ("height_agl_m", ctypes.c_double),
+        ("vertical_speed_mps", ctypes.c_double),
+        ("predicted_apogee_agl_m", ctypes.c_double),
+        ("phase", ctypes.c_int),
+    ]
 
 
 @dataclass(frozen=True)
@@ -56,7 +65,7 @@ class FlightCode:
     library: Path
     config: str = ""
     timeout_s: float = DEFAULT_TIMEOUT_S
-    source: Path | None = None           # the .c file it was built from, if any
+    source: Path | None = None  # the .c file it was built from, if any
 
     @property
     def name(self) -> str:
@@ -70,9 +79,13 @@ class FlightCode:
 
 def site_of(rocket, controller_rate_hz: float) -> dict:
     """What ts_init is told about the pad and the target (the ts_site of the ABI, less the loop rate)."""
-    return {"latitude_deg": rocket.launch.latitude_deg, "longitude_deg": rocket.launch.longitude_deg,
-            "elevation_m": rocket.launch.elevation_m, "target_apogee_agl_m": rocket.target_apogee_agl_m,
-            "controller_rate_hz": controller_rate_hz}
+    return {
+        "latitude_deg": rocket.launch.latitude_deg,
+        "longitude_deg": rocket.launch.longitude_deg,
+        "elevation_m": rocket.launch.elevation_m,
+        "target_apogee_agl_m": rocket.target_apogee_agl_m,
+        "controller_rate_hz": controller_rate_hz,
+    }
 
 
 def sensor_kinds_and_ids(sensors) -> tuple[list[int], list[int]]:
@@ -104,8 +117,17 @@ def build_library(source: Path, defines: tuple[str, ...] = ()) -> Path:
     bad = [d for d in defines if not DEFINE.fullmatch(d)]
     if bad:
         raise TellsimError(f"--flight-code-define {bad[0]!r}: expected NAME or NAME=VALUE")
-    command = [compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-shared", "-fPIC", f"-I{HEADER.parent}",
-               *(f"-D{d}" for d in defines)]
+    command = [
+        compiler(),
+        "-std=c99",
+        "-O2",
+        "-Wall",
+        "-Wextra",
+        "-shared",
+        "-fPIC",
+        f"-I{HEADER.parent}",
+        *(f"-D{d}" for d in defines),
+    ]
     digest = hashlib.sha256(source.read_bytes() + HEADER.read_bytes() + " ".join(command).encode()).hexdigest()[:16]
     target = CACHE / f"{source.stem}-{digest}.so"
     if target.is_file():
@@ -121,8 +143,9 @@ def build_library(source: Path, defines: tuple[str, ...] = ()) -> Path:
     return target
 
 
-def flight_code_from(path: Path, config: str = "", timeout_s: float = DEFAULT_TIMEOUT_S,
-                     defines: tuple[str, ...] = ()) -> FlightCode:
+def flight_code_from(
+    path: Path, config: str = "", timeout_s: float = DEFAULT_TIMEOUT_S, defines: tuple[str, ...] = ()
+) -> FlightCode:
     path = Path(path)
     if not path.is_file():
         raise TellsimError(f"flight code not found: {path}")
@@ -142,8 +165,9 @@ def _open(code: FlightCode):
         raise TellsimError(f"{code.label}: not a loadable shared library ({exc})") from None
     missing = [name for name in SYMBOLS if not hasattr(lib, name)]
     if missing:
-        raise TellsimError(f"{code.label}: does not implement the flight-code ABI (missing {', '.join(missing)}; "
-                           f"see {HEADER.name})")
+        raise TellsimError(
+            f"{code.label}: does not implement the flight-code ABI (missing {', '.join(missing)}; see {HEADER.name})"
+        )
     lib.ts_abi_version.restype = ctypes.c_int
     lib.ts_init.argtypes = [ctypes.POINTER(_Site), ctypes.c_char_p]
     lib.ts_init.restype = ctypes.c_int
@@ -160,8 +184,7 @@ def _open(code: FlightCode):
     return lib
 
 
-def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCode, site: dict,
-                  delay_s: float) -> dict:
+def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCode, site: dict, delay_s: float) -> dict:
     """The flight, in the child process: JSBSim, the sensor streams and the library."""
     from sim.loop import PLAN_HORIZON_S, REPLAN_MARGIN_S
     from sim.sensors.sampling import sensor_rng
@@ -172,8 +195,9 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
     dt = scenario.dt_s
     rate = site["controller_rate_hz"]
     period_steps = int(round(1.0 / (rate * dt)))
-    c_site = _Site(site["latitude_deg"], site["longitude_deg"], site["elevation_m"], site["target_apogee_agl_m"],
-                   1.0 / dt, rate)
+    c_site = _Site(
+        site["latitude_deg"], site["longitude_deg"], site["elevation_m"], site["target_apogee_agl_m"], 1.0 / dt, rate
+    )
     if lib.ts_init(ctypes.byref(c_site), code.config.encode()) != 0:
         raise TellsimError(f"{code.label}: ts_init refused the site and configuration {code.config!r}")
     flight = TruthFlight(jsbsim_root, model_name, scenario)
@@ -185,8 +209,10 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
     channels = [[ch.name for ch in s.spec.channels] for s in sensors]
     history = int(math.ceil(max(s.spec.latency_s for s in sensors) / dt)) + 2
     samples = {s.spec.id: {name: [] for name in ["time_s", *channels[i]]} for i, s in enumerate(sensors)}
-    control = {name: [] for name in ("time_s", "command", "predicted_apogee_m", "state", "phase", "height_agl_m",
-                                     "vertical_speed_mps")}
+    control = {
+        name: []
+        for name in ("time_s", "command", "predicted_apogee_m", "state", "phase", "height_agl_m", "vertical_speed_mps")
+    }
     pending: deque = deque()
     buffer = (ctypes.c_double * 8)()
     telemetry = _Telemetry()
@@ -207,7 +233,7 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
                 for name, v in zip(["time_s", *channels[i]], [float(t), *values]):
                     samples[sensors[i].spec.id][name].append(v)
         batch.sort(key=lambda item: item[0])
-        step_times = window.columns["time_s"][-(flight.rows - first_row):]
+        step_times = window.columns["time_s"][-(flight.rows - first_row) :]
         j = 0
         for t_step in step_times:
             while j < len(batch) and batch[j][0] <= t_step + 1e-9:
@@ -219,22 +245,30 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
             lib.ts_step(float(t_step))
         command = float(lib.ts_airbrake_command())
         if not math.isfinite(command) or not 0.0 <= command <= 1.0:
-            raise TellsimError(f"{code.label}: ts_airbrake_command returned {command!r} at t = {t_now:.3f} s "
-                               "(must be a number within 0..1)")
+            raise TellsimError(
+                f"{code.label}: ts_airbrake_command returned {command!r} at t = {t_now:.3f} s "
+                "(must be a number within 0..1)"
+            )
         lib.ts_telemetry(ctypes.byref(telemetry))
         pending.append((t_now + delay_s, command))
-        for name, value in (("time_s", t_now), ("command", command),
-                            ("predicted_apogee_m", telemetry.predicted_apogee_agl_m),
-                            ("state", -1),          # no tellsim controller state: the library's phase is beside it
-                            ("phase", telemetry.phase),
-                            ("height_agl_m", telemetry.height_agl_m),
-                            ("vertical_speed_mps", telemetry.vertical_speed_mps)):
+        for name, value in (
+            ("time_s", t_now),
+            ("command", command),
+            ("predicted_apogee_m", telemetry.predicted_apogee_agl_m),
+            ("state", -1),  # no tellsim controller state: the library's phase is beside it
+            ("phase", telemetry.phase),
+            ("height_agl_m", telemetry.height_agl_m),
+            ("vertical_speed_mps", telemetry.vertical_speed_mps),
+        ):
             control[name].append(float(value))
     record = check_flew(flight.record())
-    return {"columns": {k: np.asarray(record.columns[k]) for k in record.columns}, "events": dict(record.events),
-            "dt_s": record.dt_s,
-            "control": {k: np.asarray(v, dtype=float) for k, v in control.items()},
-            "samples": {sid: {k: np.asarray(v) for k, v in cols.items()} for sid, cols in samples.items()}}
+    return {
+        "columns": {k: np.asarray(record.columns[k]) for k in record.columns},
+        "events": dict(record.events),
+        "dt_s": record.dt_s,
+        "control": {k: np.asarray(v, dtype=float) for k, v in control.items()},
+        "samples": {sid: {k: np.asarray(v) for k, v in cols.items()} for sid, cols in samples.items()},
+    }
 
 
 def _child(write_fd: int, args) -> None:
@@ -242,12 +276,12 @@ def _child(write_fd: int, args) -> None:
     import faulthandler
     import pickle
 
-    faulthandler.disable()            # a crash of the library is reported by the parent, not dumped here
+    faulthandler.disable()  # a crash of the library is reported by the parent, not dumped here
     try:
         outcome = ("ok", _fly_in_child(*args))
     except TellsimError as exc:
         outcome = ("error", str(exc))
-    except BaseException as exc:      # noqa: BLE001 - a bug on tellsim's side in the child: said, not swallowed
+    except BaseException as exc:  # noqa: BLE001 - a bug on tellsim's side in the child: said, not swallowed
         outcome = ("error", f"the flight-code flight failed: {type(exc).__name__}: {exc}")
     try:
         with os.fdopen(write_fd, "wb") as out:
@@ -270,8 +304,10 @@ def _read_outcome(read_fd: int, pid: int, code: FlightCode):
             if left <= 0 or not select.select([pipe], [], [], left)[0]:
                 os.kill(pid, signal.SIGKILL)
                 os.waitpid(pid, 0)
-                raise TellsimError(f"{code.label}: the flight did not finish within {code.timeout_s:g} s "
-                                   "(a flight-code call that never returns?)")
+                raise TellsimError(
+                    f"{code.label}: the flight did not finish within {code.timeout_s:g} s "
+                    "(a flight-code call that never returns?)"
+                )
             chunk = pipe.read(1 << 20)
             if not chunk:
                 break
@@ -284,8 +320,9 @@ def _read_outcome(read_fd: int, pid: int, code: FlightCode):
     return pickle.loads(b"".join(chunks))
 
 
-def fly_flight_code(jsbsim_root, model_name: str, scenario, suite, seed: int, code: FlightCode, site: dict,
-                    delay_s: float):
+def fly_flight_code(
+    jsbsim_root, model_name: str, scenario, suite, seed: int, code: FlightCode, site: dict, delay_s: float
+):
     """One closed-loop flight with `code` as the flight computer, in a forked child process (a
     plain fork: it works inside daemonic pool and Dask workers, which may not use multiprocessing
     children); a LoopResult."""

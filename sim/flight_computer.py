@@ -25,8 +25,9 @@ def vehicle_model(rocket: Rocket, drag_scale: float = 1.0) -> VehicleModel:
     )
 
 
-def estimator_configuration(name: str | None, path: Path | None, pad_elevation_m: float,
-                            lapse_rate_k_per_m: float | None = None):
+def estimator_configuration(
+    name: str | None, path: Path | None, pad_elevation_m: float, lapse_rate_k_per_m: float | None = None
+):
     """The named preset (default: the project's default estimator) configured for its launch site
     (the pad's elevation and, if given, the lapse rate the team expects there: the campaign's
     mean launch day, DispersionConfig.mean_day), then a TOML file over it (its own lapse rate,

@@ -34,9 +34,9 @@ UNITS = {
 class FlightLog:
     name: str
     sensors: list[SensorInfo]
-    samples: dict[str, dict[str, np.ndarray]]     # sensor id -> columns (time_s + channels, SI)
-    step_times_s: np.ndarray                      # the log's own loop times
-    log_height: tuple[np.ndarray, np.ndarray] | None    # (time_s, height_m): the computer's estimate
+    samples: dict[str, dict[str, np.ndarray]]  # sensor id -> columns (time_s + channels, SI)
+    step_times_s: np.ndarray  # the log's own loop times
+    log_height: tuple[np.ndarray, np.ndarray] | None  # (time_s, height_m): the computer's estimate
     log_velocity: tuple[np.ndarray, np.ndarray] | None
 
 
@@ -59,7 +59,7 @@ def _read_csv(path: Path, header_prefix: str | None = None) -> np.ndarray:
     skip = _header_line(path, header_prefix) if header_prefix else 0
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")          # numpy warns on an empty or headless file
+            warnings.simplefilter("ignore")  # numpy warns on an empty or headless file
             data = np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding="utf-8", skip_header=skip)
     except (ValueError, UnicodeDecodeError, IndexError) as exc:
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
@@ -76,8 +76,9 @@ def increasing_times(t: np.ndarray, path: Path, column: str) -> np.ndarray:
     step = np.diff(t[finite])
     if np.any(step < 0):
         k = int(np.flatnonzero(step < 0)[0])
-        raise TellsimError(f"{path}: time column {column!r} runs backwards ({t[finite][k]:g} s, then "
-                           f"{t[finite][k + 1]:g} s)")
+        raise TellsimError(
+            f"{path}: time column {column!r} runs backwards ({t[finite][k]:g} s, then {t[finite][k + 1]:g} s)"
+        )
     keep = finite.copy()
     keep[np.flatnonzero(finite)[1:][step == 0]] = False
     if keep.sum() < 10:
@@ -123,18 +124,29 @@ def read_cats(log_dir: Path) -> FlightLog:
     M = body_axes_from_pad(acc[pad].mean(axis=0))
     acc, gyr = acc @ M.T, gyr @ M.T
     samples = {
-        "baro": {"time_s": t_b, "pressure_pa": _col(baro, "P", log_dir / "baro.csv"),
-                 "temperature_k": _col(baro, "T", log_dir / "baro.csv") + 273.15},
+        "baro": {
+            "time_s": t_b,
+            "pressure_pa": _col(baro, "P", log_dir / "baro.csv"),
+            "temperature_k": _col(baro, "T", log_dir / "baro.csv") + 273.15,
+        },
         "imu_accel": {"time_s": t_i, **{f"accel_{a}_mps2": acc[:, j] for j, a in enumerate("xyz")}},
         "imu_gyro": {"time_s": t_i, **{f"gyro_{a}_rad_s": gyr[:, j] for j, a in enumerate("xyz")}},
     }
     rate = 1.0 / float(np.median(np.diff(t_i)))
-    sensors = [SensorInfo("imu_accel", "accelerometer", rate), SensorInfo("imu_gyro", "gyroscope", rate),
-               SensorInfo("baro", "barometer", 1.0 / float(np.median(np.diff(t_b))))]
+    sensors = [
+        SensorInfo("imu_accel", "accelerometer", rate),
+        SensorInfo("imu_gyro", "gyroscope", rate),
+        SensorInfo("baro", "barometer", 1.0 / float(np.median(np.diff(t_b)))),
+    ]
     t_info = _col(info, "ts", log_dir / "flightInfo.csv")
-    return FlightLog(f"cats:{log_dir.name}", sensors, samples, np.unique(np.concatenate([t_b, t_i])),
-                     (t_info, _col(info, "height", log_dir / "flightInfo.csv")),
-                     (t_info, _col(info, "velocity", log_dir / "flightInfo.csv")))
+    return FlightLog(
+        f"cats:{log_dir.name}",
+        sensors,
+        samples,
+        np.unique(np.concatenate([t_b, t_i])),
+        (t_info, _col(info, "height", log_dir / "flightInfo.csv")),
+        (t_info, _col(info, "velocity", log_dir / "flightInfo.csv")),
+    )
 
 
 def _check_sees_gravity(pad_accel: np.ndarray, path: Path) -> None:
@@ -145,8 +157,10 @@ def _check_sees_gravity(pad_accel: np.ndarray, path: Path) -> None:
     mean = np.atleast_2d(pad_accel).mean(axis=0) if np.ndim(pad_accel) > 1 else np.array([np.mean(pad_accel)])
     magnitude = float(np.linalg.norm(mean))
     if not magnitude > 0.5 * G0:
-        raise TellsimError(f"{path}: the accelerometer reads {magnitude:.2f} m/s^2 on the pad, not 1 g: is gravity "
-                           "removed from it? (map it as accel=COLUMN:UNIT:gravity_removed)")
+        raise TellsimError(
+            f"{path}: the accelerometer reads {magnitude:.2f} m/s^2 on the pad, not 1 g: is gravity "
+            "removed from it? (map it as accel=COLUMN:UNIT:gravity_removed)"
+        )
 
 
 def parse_mapping(text: str) -> dict[str, tuple[str, str]]:
@@ -154,8 +168,9 @@ def parse_mapping(text: str) -> dict[str, tuple[str, str]]:
     return parse_column_mapping(text, UNITS, ("time", "pressure"))
 
 
-def parse_column_mapping(text: str, units: dict[str, dict[str, float]],
-                         required: tuple[str, ...]) -> dict[str, tuple[str, str]]:
+def parse_column_mapping(
+    text: str, units: dict[str, dict[str, float]], required: tuple[str, ...]
+) -> dict[str, tuple[str, str]]:
     """`ROLE=COLUMN[:UNIT],...` -> {role: (column, unit)}, roles and units from `units`. An
     accelerometer column without gravity (AltOS's `acceleration`) is `accel=a:mps2:gravity_removed`
     (its unit then reads `mps2+g`: gravity is added back where the reader needs it)."""
@@ -210,8 +225,9 @@ def read_generic_csv(path: Path, mapping: dict[str, tuple[str, str]], header_pre
     if not np.any(np.isfinite(pressure) & (pressure > 0)):
         raise TellsimError(f"{path}: column {mapping['pressure'][0]!r} holds no valid pressure")
     rate = 1.0 / float(np.median(np.diff(t[good])))
-    samples = {"baro": {"time_s": t[good], "pressure_pa": pressure,
-                        "temperature_k": np.full(good.sum(), 288.15)}}   # no sensor: see --ground-temperature
+    samples = {
+        "baro": {"time_s": t[good], "pressure_pa": pressure, "temperature_k": np.full(good.sum(), 288.15)}
+    }  # no sensor: see --ground-temperature
     sensors = [SensorInfo("baro", "barometer", rate)]
     if "accel" in mapping:
         a = get("accel")[good]

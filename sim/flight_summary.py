@@ -17,10 +17,13 @@ def official_summary(official, geometric_m: float) -> dict:
         "apogee_official_agl_m": official.apogee_agl_m,
         "official_minus_geometric_m": official.apogee_agl_m - geometric_m,
         "official_to_geometric_ratio": official.apogee_agl_m / geometric_m if geometric_m > 0 else None,
-        "official_altimeter": {"product": official.product, "apogee_time_s": official.apogee_time_s,
-                               "ground_pressure_pa": official.ground_pressure_pa,
-                               "ejection_transients": official.transients,
-                               "ejection_time_s": official.ejection_time_s},
+        "official_altimeter": {
+            "product": official.product,
+            "apogee_time_s": official.apogee_time_s,
+            "ground_pressure_pa": official.ground_pressure_pa,
+            "ejection_transients": official.transients,
+            "ejection_time_s": official.ejection_time_s,
+        },
     }
 
 
@@ -49,7 +52,9 @@ def truth_summary(record: TruthRecord, rocket: Rocket, official, scoring: str = 
         "rail_exit_time_s": ev.get("rail_exit_time_s"),
         "rail_exit_speed_mps": ev.get("rail_exit_speed_mps"),
         "burnout_time_s": ev.get("burnout_time_s"),
-        "burnout_altitude_agl_m": record.at_event("altitude_agl_m", "burnout_time_s") if "burnout_time_s" in ev else None,
+        "burnout_altitude_agl_m": record.at_event("altitude_agl_m", "burnout_time_s")
+        if "burnout_time_s" in ev
+        else None,
         "burnout_mass_kg": record.at_event("mass_kg", "burnout_time_s") if "burnout_time_s" in ev else None,
         "liftoff_mass_kg": float(c["mass_kg"][0]),
         "max_mach": float(np.max(c["mach"])),

@@ -85,12 +85,20 @@ READ_PROPERTIES = (
     "attitude/theta-rad",
     "attitude/psi-rad",
 )
-RAIL_FORCE_PROPERTIES = tuple(f"forces/fb{a}-{kind}-lbs" for a in ("x", "y", "z") for kind in ("aero", "prop", "weight"))
+RAIL_FORCE_PROPERTIES = tuple(
+    f"forces/fb{a}-{kind}-lbs" for a in ("x", "y", "z") for kind in ("aero", "prop", "weight")
+)
 BODY_VELOCITY_PROPERTIES = tuple(f"velocities/{a}-fps" for a in ("u", "v", "w"))
 # what the rail hold sets (JsbsimRocket._apply_rail_force, _release_rail) and ignition
-RAIL_WRITES = ("fcs/throttle-cmd-norm", "external_reactions/rail/magnitude", "external_reactions/rail/x",
-               "external_reactions/rail/y", "external_reactions/rail/z", "simulation/integrator/rate/rotational",
-               "simulation/integrator/position/rotational")
+RAIL_WRITES = (
+    "fcs/throttle-cmd-norm",
+    "external_reactions/rail/magnitude",
+    "external_reactions/rail/x",
+    "external_reactions/rail/y",
+    "external_reactions/rail/z",
+    "simulation/integrator/rate/rotational",
+    "simulation/integrator/position/rotational",
+)
 WRITE_PROPERTIES = (
     "fcs/throttle-cmd-norm",
     PROP_BRAKE_CMD,
@@ -189,8 +197,8 @@ class JsbsimRocket:
         self.dt_s = dt_s
         self.launch = launch
         self.wind = wind
-        self._wind_varies = not wind.is_uniform     # a height profile: written every step
-        towards = math.radians(wind.from_deg) + math.pi   # the direction the air moves, from north
+        self._wind_varies = not wind.is_uniform  # a height profile: written every step
+        towards = math.radians(wind.from_deg) + math.pi  # the direction the air moves, from north
         self._wind_north_east = (math.cos(towards), math.sin(towards))
         self._fdm = jsbsim.FGFDMExec(str(Path(jsbsim_root).resolve()))
         self._fdm.set_dt(dt_s)  # before load: FCS components cache dt at construction
@@ -263,17 +271,33 @@ class JsbsimRocket:
 
     def _native_stepper(self) -> tuple[NativeStepper | None, str]:
         """JSBSim stepped from compiled code (sim.jsbsim_native), or (None, why not)."""
-        writes = {PROP_BRAKE_CMD: self._nodes[PROP_BRAKE_CMD], **{path: self._nodes[path] for path in RAIL_WRITES},
-                  **self._rail_force_nodes, **self._uvw_nodes}
+        writes = {
+            PROP_BRAKE_CMD: self._nodes[PROP_BRAKE_CMD],
+            **{path: self._nodes[path] for path in RAIL_WRITES},
+            **self._rail_force_nodes,
+            **self._uvw_nodes,
+        }
         if not self._wind_varies:
             return native_stepper(self._fdm, self._read_nodes, other_nodes=writes)
         wind = self.wind
-        rows = [wind.speed_mps, wind.reference_height_m, wind.profile_exponent, PROFILE_FLOOR_M,
-                *self._wind_north_east, self._h0, self.launch.pad_cg_height_m, M_PER_FT]
-        return native_stepper(self._fdm, self._read_nodes,
-                              (self._nodes["atmosphere/wind-north-fps"], self._nodes["atmosphere/wind-east-fps"]),
-                              self._read_nodes[READ_PROPERTIES.index("position/h-sl-meters")], np.array(rows),
-                              other_nodes=writes)
+        rows = [
+            wind.speed_mps,
+            wind.reference_height_m,
+            wind.profile_exponent,
+            PROFILE_FLOOR_M,
+            *self._wind_north_east,
+            self._h0,
+            self.launch.pad_cg_height_m,
+            M_PER_FT,
+        ]
+        return native_stepper(
+            self._fdm,
+            self._read_nodes,
+            (self._nodes["atmosphere/wind-north-fps"], self._nodes["atmosphere/wind-east-fps"]),
+            self._read_nodes[READ_PROPERTIES.index("position/h-sl-meters")],
+            np.array(rows),
+            other_nodes=writes,
+        )
 
     # -- commands ---------------------------------------------------------------------------
     def ignite(self) -> None:
@@ -302,8 +326,15 @@ class JsbsimRocket:
         """What the rail hold computes with, for compiled callers (sim.compiled_periods): rail
         length, the rail direction (NED), ned_factors, the pad's latitude, longitude and height,
         and dt."""
-        return (self.launch.rail_length_m, *self._rail_dir_floats, *self._ned_factors, self._lat0, self._lon0,
-                self._h0, self.dt_s)
+        return (
+            self.launch.rail_length_m,
+            *self._rail_dir_floats,
+            *self._ned_factors,
+            self._lat0,
+            self._lon0,
+            self._h0,
+            self.dt_s,
+        )
 
     def _apply_rail_force(self, travel: float) -> None:
         f = [g() for g in self._rail_forces]

@@ -79,7 +79,7 @@ def _header(rocket: Rocket, what: str, reference: str) -> str:
 def _table1(prop: str, xs, ys, indent: str) -> str:
     rows = "\n".join(f"{indent}    {_f(x, 4)} {_f(y, 5)}" for x, y in zip(xs, ys))
     return (
-        f"{indent}<table>\n{indent}  <independentVar lookup=\"row\">{prop}</independentVar>\n"
+        f'{indent}<table>\n{indent}  <independentVar lookup="row">{prop}</independentVar>\n'
         f"{indent}  <tableData>\n{rows}\n{indent}  </tableData>\n{indent}</table>"
     )
 
@@ -88,14 +88,13 @@ def _brake_table(rocket: Rocket, indent: str) -> str:
     ab = rocket.airbrakes
     head = indent + "      " + "  ".join(f"{m:7.3f}" for m in ab.mach)
     rows = [head] + [
-        indent + f"    {d:5.3f} " + "  ".join(f"{v:7.4f}" for v in row)
-        for d, row in zip(ab.deployment, ab.delta_cd)
+        indent + f"    {d:5.3f} " + "  ".join(f"{v:7.4f}" for v in row) for d, row in zip(ab.deployment, ab.delta_cd)
     ]
     body = "\n".join(rows)
     return (
         f"{indent}<table>\n"
-        f"{indent}  <independentVar lookup=\"row\">{PROP_BRAKE_POS}</independentVar>\n"
-        f"{indent}  <independentVar lookup=\"column\">{PROP_MACH}</independentVar>\n"
+        f'{indent}  <independentVar lookup="row">{PROP_BRAKE_POS}</independentVar>\n'
+        f'{indent}  <independentVar lookup="column">{PROP_MACH}</independentVar>\n'
         f"{indent}  <tableData>\n{body}\n{indent}  </tableData>\n{indent}</table>"
     )
 
@@ -340,8 +339,7 @@ def engine_xml(rocket: Rocket) -> str:
     m = rocket.motor
     table = jsbsim_thrust_table(m.curve, m.propellant_mass_kg, m.buildup_time_s)
     rows = "\n".join(
-        f"      {kg * KG_TO_LB:.8f} {n * N_TO_LBF:.5f}"
-        for kg, n in zip(table.propellant_burned_kg, table.thrust_n)
+        f"      {kg * KG_TO_LB:.8f} {n * N_TO_LBF:.5f}" for kg, n in zip(table.propellant_burned_kg, table.thrust_n)
     )
     return f"""<?xml version="1.0"?>
 <!-- {GENERATED_NOTE} -->
@@ -415,8 +413,10 @@ def airbrake_xml(rocket: Rocket) -> str:
         </product>
       </function>
     </fcs_function>"""
-        rate = (f"\n      <rate_limit sense=\"incr\"> {PROP_OPENING_RATE} </rate_limit>"
-                f"\n      <rate_limit sense=\"decr\"> {ab.rate_limit_per_s} </rate_limit>")
+        rate = (
+            f'\n      <rate_limit sense="incr"> {PROP_OPENING_RATE} </rate_limit>'
+            f'\n      <rate_limit sense="decr"> {ab.rate_limit_per_s} </rate_limit>'
+        )
         backlash = f"\n      <hysteresis_width> {servo.backlash!r} </hysteresis_width>" if servo.backlash > 0 else ""
     return f"""<?xml version="1.0"?>
 <!-- {GENERATED_NOTE} -->

@@ -39,10 +39,12 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-LAYOUT_VERSION = "1.3.3"       # the jsbsim release whose Cython object layout this reads
-SYMBOLS = {"run": "_ZN6JSBSim9FGFDMExec3RunEv",                  # bool FGFDMExec::Run()
-           "get": "_ZNK14SGPropertyNode14getDoubleValueEv",      # double SGPropertyNode::getDoubleValue() const
-           "set": "_ZN14SGPropertyNode14setDoubleValueEd"}       # bool SGPropertyNode::setDoubleValue(double)
+LAYOUT_VERSION = "1.3.3"  # the jsbsim release whose Cython object layout this reads
+SYMBOLS = {
+    "run": "_ZN6JSBSim9FGFDMExec3RunEv",  # bool FGFDMExec::Run()
+    "get": "_ZNK14SGPropertyNode14getDoubleValueEv",  # double SGPropertyNode::getDoubleValue() const
+    "set": "_ZN14SGPropertyNode14setDoubleValueEd",
+}  # bool SGPropertyNode::setDoubleValue(double)
 FDM_OBJECT_BYTES, NODE_OBJECT_BYTES = 40, 32
 ENV_SWITCH = "TELLSIM_JSBSIM_NATIVE"
 
@@ -57,33 +59,40 @@ _BYTE_PTR = ir.IntType(8).as_pointer()
 @intrinsic
 def _call_bool(typingctx, function, instance):
     """bool function(instance*): a C++ member function returning bool, at a runtime address."""
+
     def codegen(context, builder, signature, args):
         fn_type = ir.FunctionType(ir.IntType(8), [_BYTE_PTR])
         fn = builder.inttoptr(args[0], fn_type.as_pointer())
         result = builder.call(fn, [builder.inttoptr(args[1], _BYTE_PTR)])
-        return builder.icmp_unsigned("!=", builder.and_(result, ir.Constant(ir.IntType(8), 1)),
-                                     ir.Constant(ir.IntType(8), 0))
+        return builder.icmp_unsigned(
+            "!=", builder.and_(result, ir.Constant(ir.IntType(8), 1)), ir.Constant(ir.IntType(8), 0)
+        )
+
     return types.boolean(types.uint64, types.uint64), codegen
 
 
 @intrinsic
 def _call_double(typingctx, function, instance):
     """double function(instance*)."""
+
     def codegen(context, builder, signature, args):
         fn_type = ir.FunctionType(ir.DoubleType(), [_BYTE_PTR])
         fn = builder.inttoptr(args[0], fn_type.as_pointer())
         return builder.call(fn, [builder.inttoptr(args[1], _BYTE_PTR)])
+
     return types.float64(types.uint64, types.uint64), codegen
 
 
 @intrinsic
 def _call_set_double(typingctx, function, instance, value):
     """bool function(instance*, double), its result ignored (SGPropertyNode::setDoubleValue)."""
+
     def codegen(context, builder, signature, args):
         fn_type = ir.FunctionType(ir.IntType(8), [_BYTE_PTR, ir.DoubleType()])
         fn = builder.inttoptr(args[0], fn_type.as_pointer())
         builder.call(fn, [builder.inttoptr(args[1], _BYTE_PTR), args[2]])
         return context.get_dummy_value()
+
     return types.none(types.uint64, types.uint64, types.float64), codegen
 
 
@@ -120,7 +129,7 @@ class NativeStepper:
     wind_varies: bool
     wind: np.ndarray
     keep: tuple
-    node_rows: dict        # property path -> row of `handles` holding its node (other_nodes)
+    node_rows: dict  # property path -> row of `handles` holding its node (other_nodes)
 
     def run(self, raw: np.ndarray, first_row: int, steps: int) -> int:
         return run_steps(self.handles, self.nodes, raw, first_row, steps, self.wind_varies, self.wind)
@@ -136,10 +145,10 @@ def _same_bits(a: float, b: float) -> bool:
 
 
 SAFE_RUN_SOURCE = Path(__file__).resolve().parent / "native" / "safe_run.cpp"
-_safe_run: "ctypes.CDLL | str | None" = None       # the loaded shim, or why it could not be built
+_safe_run: ctypes.CDLL | str | None = None  # the loaded shim, or why it could not be built
 
 
-def safe_run_library() -> "ctypes.CDLL | str":
+def safe_run_library() -> ctypes.CDLL | str:
     """sim/native/safe_run.cpp built and loaded (once per process): FGFDMExec::Run() with its C++
     exceptions caught, for numba to call instead of Run(). A string says why it is unavailable (no
     C++ compiler): then the flight steps JSBSim from Python."""
@@ -154,7 +163,7 @@ def safe_run_library() -> "ctypes.CDLL | str":
     from estimator.numba_cache import configure
 
     source = SAFE_RUN_SOURCE.read_bytes()
-    target = Path(configure()) / f"safe_run_{hashlib.sha256(source).hexdigest()[:12]}.so"   # beside the kernels
+    target = Path(configure()) / f"safe_run_{hashlib.sha256(source).hexdigest()[:12]}.so"  # beside the kernels
     if not target.is_file():
         compiler = shutil.which(os.environ.get("CXX", "c++")) or shutil.which("g++")
         if compiler is None:
@@ -163,13 +172,14 @@ def safe_run_library() -> "ctypes.CDLL | str":
         target.parent.mkdir(parents=True, exist_ok=True)
         handle, temporary = tempfile.mkstemp(suffix=".so", dir=target.parent)
         os.close(handle)
-        result = subprocess.run([compiler, "-O2", "-shared", "-fPIC", "-o", temporary, str(SAFE_RUN_SOURCE)],
-                                capture_output=True, text=True)
+        result = subprocess.run(
+            [compiler, "-O2", "-shared", "-fPIC", "-o", temporary, str(SAFE_RUN_SOURCE)], capture_output=True, text=True
+        )
         if result.returncode != 0:
             os.unlink(temporary)
             _safe_run = f"building sim/native/safe_run.cpp failed: {result.stderr.strip()[:200]}"
             return _safe_run
-        os.replace(temporary, target)                # atomic: another process may build it at once
+        os.replace(temporary, target)  # atomic: another process may build it at once
     library = ctypes.CDLL(str(target))
     library.tellsim_set_run.argtypes = [ctypes.c_void_p]
     library.tellsim_last_error.restype = ctypes.c_char_p
@@ -187,8 +197,14 @@ def last_jsbsim_error() -> str:
     return message
 
 
-def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, height_node=None,
-                   wind: np.ndarray | None = None, other_nodes: dict | None = None) -> tuple[NativeStepper | None, str]:
+def native_stepper(
+    fdm,
+    read_nodes: list,
+    wind_nodes: tuple | None = None,
+    height_node=None,
+    wind: np.ndarray | None = None,
+    other_nodes: dict | None = None,
+) -> tuple[NativeStepper | None, str]:
     """(stepper, "") when every check passes, else (None, why). read_nodes are the jsbsim
     FGPropertyNode objects read each step, in raw-row order; wind_nodes (north, east), height_node
     and wind (the W_* rows) only when the wind is written each step; other_nodes ({path: node})
@@ -204,15 +220,16 @@ def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, heigh
         return None, "not a 64-bit jsbsim extension module"
     try:
         library = ctypes.CDLL(jsbsim._jsbsim.__file__)
-        addresses = {name: ctypes.cast(getattr(library, symbol), ctypes.c_void_p).value
-                     for name, symbol in SYMBOLS.items()}
+        addresses = {
+            name: ctypes.cast(getattr(library, symbol), ctypes.c_void_p).value for name, symbol in SYMBOLS.items()
+        }
     except (OSError, AttributeError) as error:
         return None, f"jsbsim's C++ symbols are not reachable: {error}"
     shim = safe_run_library()
     if isinstance(shim, str):
         return None, shim
     shim.tellsim_set_run(addresses["run"])
-    addresses["run"] = ctypes.cast(shim.tellsim_safe_run, ctypes.c_void_p).value   # Run() inside a try/catch
+    addresses["run"] = ctypes.cast(shim.tellsim_safe_run, ctypes.c_void_p).value  # Run() inside a try/catch
 
     if type(fdm).__basicsize__ != FDM_OBJECT_BYTES:
         return None, "unexpected FGFDMExec object size"
@@ -226,8 +243,11 @@ def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, heigh
         return None, "unexpected FGPropertyNode object size"
     words = [_words(node, 4) for node in all_nodes]
     distinct_properties = len({node.get_fully_qualified_name() for node in all_nodes})
-    if (len({w[2] for w in words}) != 1 or any(w[3] == 0 for w in words)
-            or len({w[3] for w in words}) != distinct_properties):
+    if (
+        len({w[2] for w in words}) != 1
+        or any(w[3] == 0 for w in words)
+        or len({w[3] for w in words}) != distinct_properties
+    ):
         return None, "FGPropertyNode objects do not hold one vtable and a node each"
 
     get = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p)(addresses["get"])
@@ -237,8 +257,12 @@ def native_stepper(fdm, read_nodes: list, wind_nodes: tuple | None = None, heigh
 
     pointers = [w[3] for w in words]
     handles = np.zeros(N_FIXED_HANDLES + len(others), dtype=np.uint64)
-    handles[H_RUN], handles[H_GET], handles[H_SET], handles[H_FDM] = (addresses["run"], addresses["get"],
-                                                                      addresses["set"], this_ptr)
+    handles[H_RUN], handles[H_GET], handles[H_SET], handles[H_FDM] = (
+        addresses["run"],
+        addresses["get"],
+        addresses["set"],
+        this_ptr,
+    )
     wind_varies = wind_nodes is not None
     if wind_varies:
         n = len(read_nodes)

@@ -35,8 +35,12 @@ from sim.errors import TellsimError
 from sim.flight_logs import UNITS, parse_column_mapping
 
 FT_M = UNITS["height"]["ft"]
-LOG_UNITS = {"time": UNITS["time"], "height": UNITS["height"], "velocity": {"mps": 1.0, "fps": FT_M},
-             "accel": UNITS["accel"]}
+LOG_UNITS = {
+    "time": UNITS["time"],
+    "height": UNITS["height"],
+    "velocity": {"mps": 1.0, "fps": FT_M},
+    "accel": UNITS["accel"],
+}
 LOG_FORMATS = ("csv", "rrc3", "altos", "altos_gps", "gnss_ft_msl")
 HEIGHT_KINDS = ("barometric", "geometric")
 MAX_SHIFT_S = 3.0
@@ -131,7 +135,7 @@ def read_height_log(path: Path, log_format: str, mapping: str | None = None) -> 
     path = Path(path)
     if log_format == "csv":
         if not mapping:
-            raise TellsimError("a csv log needs its column mapping, e.g. columns = \"time=ts,height=alt_m\"")
+            raise TellsimError('a csv log needs its column mapping, e.g. columns = "time=ts,height=alt_m"')
         roles = parse_log_mapping(mapping)
         columns = _columns(path, {role: column for role, (column, _) in roles.items()})
         # an acceleration "with gravity removed" is what the burnout rule reads: kinematic, as logged
@@ -139,18 +143,21 @@ def read_height_log(path: Path, log_format: str, mapping: str | None = None) -> 
     elif log_format == "rrc3":
         columns = _columns(path, {"time": "time", "height": "altitude", "velocity": "velocity"})
     elif log_format == "altos":
-        columns = _columns(path, {"time": "time", "height": "height", "velocity": "baro_speed",
-                                  "accel": "acceleration"}, header_prefix="#version")
+        columns = _columns(
+            path,
+            {"time": "time", "height": "height", "velocity": "baro_speed", "accel": "acceleration"},
+            header_prefix="#version",
+        )
     elif log_format == "altos_gps":
-        columns = _columns(path, {"time": "time", "height": "altitude_2", "locked": "locked"},
-                           header_prefix="#version")
+        columns = _columns(path, {"time": "time", "height": "altitude_2", "locked": "locked"}, header_prefix="#version")
         fixed = columns.pop("locked") > 0.5
         columns = {k: v[fixed] for k, v in columns.items()}
         if len(columns["time"]) < 10:
             raise TellsimError(f"{path}: fewer than 10 rows with a GPS lock")
         pad = columns["time"] <= 0.0
-        columns["height"] = columns["height"] - float(np.median(columns["height"][pad] if np.any(pad)
-                                                                else columns["height"][:5]))
+        columns["height"] = columns["height"] - float(
+            np.median(columns["height"][pad] if np.any(pad) else columns["height"][:5])
+        )
     elif log_format == "gnss_ft_msl":
         columns = _columns(path, {"time": "time", "height": "ALT", "velocity": "VERTV"})
         columns = {k: v * (FT_M if k != "time" else 1.0) for k, v in columns.items()}
@@ -179,7 +186,7 @@ def vertical_speed(time_s: np.ndarray, height_m: np.ndarray, window_s: float = 0
         j = min(k, i, n - 1 - i)
         if j == 0:
             continue
-        t, h = time_s[i - j:i + j + 1], height_m[i - j:i + j + 1]
+        t, h = time_s[i - j : i + j + 1], height_m[i - j : i + j + 1]
         tc = t - t.mean()
         out[i] = float(np.dot(tc, h - h.mean()) / np.dot(tc, tc))
     return out
@@ -194,7 +201,7 @@ def best_time_shift(sim_t, sim_h, log_t, log_h) -> tuple[float, float]:
     grid = np.arange(-MAX_SHIFT_S, MAX_SHIFT_S + 1e-9, 0.01)
     rms = np.array([_rms(sim_t, sim_h, log_t, log_h, s) for s in grid])
     i = int(np.clip(np.argmin(rms), 1, len(grid) - 2))
-    y0, y1, y2 = rms[i - 1:i + 2]
+    y0, y1, y2 = rms[i - 1 : i + 2]
     curvature = y0 - 2 * y1 + y2
     tau = grid[i] + (0.5 * 0.01 * (y0 - y2) / curvature if curvature > 0 else 0.0)
     return float(tau), _rms(sim_t, sim_h, log_t, log_h, tau)
@@ -217,8 +224,9 @@ def compare_with_log(sim_t, sim_h, sim_vz, log: HeightLog, burnout_sim_s: float 
     log_t, log_h = log.time_s[ascent], log.height_agl_m[ascent]
     tau, rms_shifted = best_time_shift(sim_t, sim_h, log_t, log_h)
     sim_apogee_i = int(np.argmax(sim_h))
-    log_vz = log.vertical_speed_mps if log.vertical_speed_mps is not None else \
-        vertical_speed(log.time_s, log.height_agl_m)
+    log_vz = (
+        log.vertical_speed_mps if log.vertical_speed_mps is not None else vertical_speed(log.time_s, log.height_agl_m)
+    )
     vz_diff = np.interp(log_t, sim_t, sim_vz) - log_vz[ascent]
     return {
         "log_apogee_agl_m": float(log.height_agl_m[apogee_i]),
@@ -230,15 +238,14 @@ def compare_with_log(sim_t, sim_h, sim_vz, log: HeightLog, burnout_sim_s: float 
         "ascent_height_rms_m": _rms(sim_t, sim_h, log_t, log_h, 0.0),
         "best_time_shift_s": tau,
         "ascent_height_rms_shifted_m": rms_shifted,
-        "ascent_vertical_speed_rms_mps": float(np.sqrt(np.nanmean(vz_diff ** 2))),
+        "ascent_vertical_speed_rms_mps": float(np.sqrt(np.nanmean(vz_diff**2))),
         "sim_burnout_time_s": burnout_sim_s,
         "log_burnout_time_s": log_burnout_time_s(log),
         "ascent_samples": int(ascent.sum()),
     }
 
 
-def plot_comparison(sim_t, sim_h, sim_vz, log: HeightLog, result: dict, path: Path, title: str,
-                    kind: str) -> None:
+def plot_comparison(sim_t, sim_h, sim_vz, log: HeightLog, result: dict, path: Path, title: str, kind: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -247,33 +254,49 @@ def plot_comparison(sim_t, sim_h, sim_vz, log: HeightLog, result: dict, path: Pa
     end = result["log_apogee_time_s"] + 5.0
     in_log = log.time_s <= end
     lt, lh = log.time_s[in_log], log.height_agl_m[in_log]
-    log_vz = (log.vertical_speed_mps if log.vertical_speed_mps is not None
-              else vertical_speed(log.time_s, log.height_agl_m))[in_log]
+    log_vz = (
+        log.vertical_speed_mps if log.vertical_speed_mps is not None else vertical_speed(log.time_s, log.height_agl_m)
+    )[in_log]
     tau = result["best_time_shift_s"]
     sim_label = "tellsim, official altimeter" if kind == "barometric" else "tellsim, geometric"
     fig, axes = plt.subplots(2, 2, figsize=(13, 8), sharex=True, gridspec_kw={"height_ratios": [3, 1.4]})
     (ah, av), (dh, dv) = axes
     ah.plot(lt, lh, color="k", lw=1.6, label=f"log ({log.name})")
     ah.plot(sim_t[sim_t <= end], sim_h[sim_t <= end], color="tab:blue", lw=1.3, label=sim_label)
-    ah.plot(sim_t[sim_t <= end] + tau, sim_h[sim_t <= end], color="tab:blue", lw=0.9, ls="--",
-            label=f"tellsim shifted {tau:+.2f} s")
+    ah.plot(
+        sim_t[sim_t <= end] + tau,
+        sim_h[sim_t <= end],
+        color="tab:blue",
+        lw=0.9,
+        ls="--",
+        label=f"tellsim shifted {tau:+.2f} s",
+    )
     ah.plot([result["log_apogee_time_s"]], [result["log_apogee_agl_m"]], "ko")
     ah.plot([result["sim_apogee_time_s"]], [result["sim_apogee_agl_m"]], "o", color="tab:blue")
-    ah.annotate(f"log {result['log_apogee_agl_m']:.1f} m\ntellsim {result['sim_apogee_agl_m']:.1f} m "
-                f"({result['apogee_error_percent']:+.2f} %)", (result["log_apogee_time_s"], result["log_apogee_agl_m"]),
-                xytext=(-40, -170), textcoords="offset points", arrowprops=dict(arrowstyle="-", lw=0.6))
+    ah.annotate(
+        f"log {result['log_apogee_agl_m']:.1f} m\ntellsim {result['sim_apogee_agl_m']:.1f} m "
+        f"({result['apogee_error_percent']:+.2f} %)",
+        (result["log_apogee_time_s"], result["log_apogee_agl_m"]),
+        xytext=(-40, -170),
+        textcoords="offset points",
+        arrowprops=dict(arrowstyle="-", lw=0.6),
+    )
     ah.set_ylabel(f"{kind} altitude AGL [m]")
     ah.legend(loc="lower right")
-    av.plot(lt, log_vz, color="k", lw=1.2, label="log" + ("" if log.vertical_speed_mps is not None
-                                                          else " (d/dt of its height, 0.5 s fit)"))
+    av.plot(
+        lt,
+        log_vz,
+        color="k",
+        lw=1.2,
+        label="log" + ("" if log.vertical_speed_mps is not None else " (d/dt of its height, 0.5 s fit)"),
+    )
     av.plot(sim_t[sim_t <= end], sim_vz[sim_t <= end], color="tab:blue", lw=1.2, label="tellsim")
     shown = sim_vz[sim_t <= end]
-    av.set_ylim(min(-40.0, float(np.nanmin(shown)) - 20.0), 1.3 * float(np.nanmax(shown)))   # the log's
-    av.set_ylabel("vertical speed [m/s]")                          # transonic pressure jumps run off the axis
+    av.set_ylim(min(-40.0, float(np.nanmin(shown)) - 20.0), 1.3 * float(np.nanmax(shown)))  # the log's
+    av.set_ylabel("vertical speed [m/s]")  # transonic pressure jumps run off the axis
     av.legend(loc="upper right")
     dh.plot(lt, np.interp(lt, sim_t, sim_h) - lh, color="tab:red", lw=1.0, label="as logged")
-    dh.plot(lt, np.interp(lt - tau, sim_t, sim_h) - lh, color="tab:red", lw=0.8, ls="--",
-            label=f"shifted {tau:+.2f} s")
+    dh.plot(lt, np.interp(lt - tau, sim_t, sim_h) - lh, color="tab:red", lw=0.8, ls="--", label=f"shifted {tau:+.2f} s")
     dh.axhline(0.0, color="0.5", lw=0.6)
     dh.set_ylabel("tellsim - log [m]")
     dh.set_xlabel("time [s] (the log's clock)")
@@ -285,13 +308,17 @@ def plot_comparison(sim_t, sim_h, sim_vz, log: HeightLog, result: dict, path: Pa
     dv.set_xlabel("time [s] (the log's clock)")
     for ax in axes.flat:
         ax.grid(alpha=0.3)
-        for name, t_event, style in (("burnout", result["sim_burnout_time_s"], "tab:blue"),
-                                     ("log burnout", result["log_burnout_time_s"], "k")):
+        for _name, t_event, style in (
+            ("burnout", result["sim_burnout_time_s"], "tab:blue"),
+            ("log burnout", result["log_burnout_time_s"], "k"),
+        ):
             if t_event is not None and math.isfinite(t_event):
                 ax.axvline(t_event, color=style, lw=0.6, ls=":")
-    fig.suptitle(f"{title}\nascent RMS {result['ascent_height_rms_m']:.1f} m as logged, "
-                 f"{result['ascent_height_rms_shifted_m']:.1f} m shifted {tau:+.2f} s; "
-                 f"vertical speed RMS {result['ascent_vertical_speed_rms_mps']:.1f} m/s")
+    fig.suptitle(
+        f"{title}\nascent RMS {result['ascent_height_rms_m']:.1f} m as logged, "
+        f"{result['ascent_height_rms_shifted_m']:.1f} m shifted {tau:+.2f} s; "
+        f"vertical speed RMS {result['ascent_vertical_speed_rms_mps']:.1f} m/s"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

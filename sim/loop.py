@@ -38,9 +38,9 @@ from airbrake.model import AirModel, VehicleModel, normal_gravity
 from airbrake.predictor import FlightState
 from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator
+from sim.compiled_periods import CompiledPeriods
 from sim.errors import TellsimError
 from sim.estimation import EstimateRecord, EstimateRecorder, sensor_infos
-from sim.compiled_periods import CompiledPeriods
 from sim.sensor_feed import SensorFeed
 from sim.sensors.sampling import sensor_rng
 from sim.sensors.stream import SensorStream
@@ -48,8 +48,8 @@ from sim.sensors.suite import SensorSuite
 from sim.truth import TruthFlight, TruthRecord, TruthScenario, check_flew
 
 MODES = ("truth", "open", "closed", "oracle")
-PLAN_HORIZON_S = 32.0       # sensor noise first drawn this far after ignition (Tell reaches apogee at ~25 s)
-REPLAN_MARGIN_S = 1.0       # planned on when the flight is this close to the horizon
+PLAN_HORIZON_S = 32.0  # sensor noise first drawn this far after ignition (Tell reaches apogee at ~25 s)
+REPLAN_MARGIN_S = 1.0  # planned on when the flight is this close to the horizon
 _STATE_CODES = {"off": 0, "boost": 1, "mach_limit": 2, "control": 3, "retract": 4, "no_data": 5}
 
 
@@ -66,15 +66,15 @@ class FlightComputerSetup:
 class LoopResult:
     record: TruthRecord
     estimate: EstimateRecord | None
-    control: dict[str, np.ndarray]                         # time_s, command, predicted_apogee_m, state
+    control: dict[str, np.ndarray]  # time_s, command, predicted_apogee_m, state
     samples: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     faults: dict[str, list] = field(default_factory=dict)
-    official: object | None = None          # sim.official_altimeter.OfficialReading, set by the caller
+    official: object | None = None  # sim.official_altimeter.OfficialReading, set by the caller
     # the flight computer's frame of the control record's heights: (p0_pa, t0_k, lapse_k_per_m,
     # pad_elevation_m) of its pad calibration and air model (the oracle's: the true air at the pad)
     air: tuple[float, float, float, float] | None = None
-    descent: object | None = None           # sim.descent.Descent, set by the caller (sim.recovery)
-    recovery: dict | None = None            # its figures (sim.recovery.fly_recovery)
+    descent: object | None = None  # sim.descent.Descent, set by the caller (sim.recovery)
+    recovery: dict | None = None  # its figures (sim.recovery.fly_recovery)
 
 
 @dataclass
@@ -100,8 +100,10 @@ def check_controller_rate(rate_hz: float, dt_s: float = 1.0 / TRUTH_RATE_HZ) -> 
         raise TellsimError(f"controller rate must be a positive number of Hz, got {rate_hz}")
     steps = 1.0 / (rate_hz * dt_s)
     if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-6 * steps:
-        raise TellsimError(f"controller rate {rate_hz:g} Hz: the loop runs whole {dt_s * 1e3:g} ms truth steps, so "
-                           f"the rate must be {1.0 / dt_s:g} Hz divided by a whole number (e.g. 100, 200, 250, 500)")
+        raise TellsimError(
+            f"controller rate {rate_hz:g} Hz: the loop runs whole {dt_s * 1e3:g} ms truth steps, so "
+            f"the rate must be {1.0 / dt_s:g} Hz divided by a whole number (e.g. 100, 200, 250, 500)"
+        )
     return int(round(steps))
 
 
@@ -111,12 +113,27 @@ def oracle_target_m(controller: ControllerConfig, scenario: TruthScenario) -> fl
     atmosphere at the pad's CG, where the truth's altitude_agl_m is zero)."""
     atmosphere = scenario.atmosphere
     pad_m = scenario.launch.elevation_m + scenario.launch.pad_cg_height_m
-    return geometric_target_m(controller.target_agl_m, controller.aim, atmosphere.pressure_pa(pad_m),
-                              atmosphere.temperature_k(pad_m), atmosphere.effective_lapse_rate_k_per_m, pad_m)
+    return geometric_target_m(
+        controller.target_agl_m,
+        controller.aim,
+        atmosphere.pressure_pa(pad_m),
+        atmosphere.temperature_k(pad_m),
+        atmosphere.effective_lapse_rate_k_per_m,
+        pad_m,
+    )
 
 
-def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite: SensorSuite | None = None,
-        seed: int = 1, computer: FlightComputerSetup | None = None, brake_policy=None, observer=None) -> LoopResult:
+def fly(
+    jsbsim_root,
+    model_name: str,
+    scenario: TruthScenario,
+    mode: str,
+    suite: SensorSuite | None = None,
+    seed: int = 1,
+    computer: FlightComputerSetup | None = None,
+    brake_policy=None,
+    observer=None,
+) -> LoopResult:
     """One flight. `observer(PeriodView)`, if given, is called after every controller period; it
     must not (and cannot, short of mutating the objects it is shown) change the flight."""
     if mode not in MODES:
@@ -143,9 +160,12 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     streams = {s.spec.id: SensorStream(s, sensor_rng(seed, s.spec.id), t_first + dt, horizon) for s in suite.sensors}
     infos = sensor_infos(suite)
     estimator = FlightEstimator(computer.estimator, infos)
-    brakes = (AirbrakeComputer(computer.controller, computer.vehicle, computer.elevation_m)
-              if mode in ("closed", "oracle") else None)
-    if mode == "oracle":        # the oracle knows the day's air: it aims at the official reading exactly
+    brakes = (
+        AirbrakeComputer(computer.controller, computer.vehicle, computer.elevation_m)
+        if mode in ("closed", "oracle")
+        else None
+    )
+    if mode == "oracle":  # the oracle knows the day's air: it aims at the official reading exactly
         brakes.fixed_target_m = oracle_target_m(computer.controller, scenario)
     g_pad = normal_gravity(computer.latitude_deg, computer.elevation_m)
 
@@ -153,8 +173,8 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     recorder = EstimateRecorder(estimator, [s.id for s in infos], n_max)
     feed = SensorFeed([streams[s.spec.id] for s in suite.sensors], infos, estimator, recorder, dt)
     control = {"time_s": [], "command": [], "predicted_apogee_m": [], "state": []}
-    pending: deque = deque()     # (time_s, command) once its computation delay has passed
-    air_cache = {}               # the flight computer's AirModel by its pad calibration; the oracle's
+    pending: deque = deque()  # (time_s, command) once its computation delay has passed
+    air_cache = {}  # the flight computer's AirModel by its pad calibration; the oracle's
 
     def decide(t_now: float, window: TruthRecord | None) -> None:
         """The period's decision from the estimate (or, for the oracle, the truth), queued with its delay."""
@@ -163,11 +183,17 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
             # the horizontal airspeed as sqrt(dn^2 + de^2), not math.hypot: compiled code gets the same bits
             dn = float(c["v_north_mps"][-1] - c["wind_north_mps"][-1])
             de = float(c["v_east_mps"][-1] - c["wind_east_mps"][-1])
-            state = FlightState(float(c["altitude_agl_m"][-1]), float(-c["v_down_mps"][-1]), math.sqrt(dn * dn + de * de))
-            if "truth" not in air_cache:     # the oracle knows the true air at the pad, once
+            state = FlightState(
+                float(c["altitude_agl_m"][-1]), float(-c["v_down_mps"][-1]), math.sqrt(dn * dn + de * de)
+            )
+            if "truth" not in air_cache:  # the oracle knows the true air at the pad, once
                 first = flight.window(0).columns
-                air_cache["truth"] = AirModel(float(first["pressure_pa"][0]), float(first["temperature_k"][0]),
-                                              scenario.atmosphere.lapse_rate_k_per_m, g_pad)
+                air_cache["truth"] = AirModel(
+                    float(first["pressure_pa"][0]),
+                    float(first["temperature_k"][0]),
+                    scenario.atmosphere.lapse_rate_k_per_m,
+                    g_pad,
+                )
             air = air_cache["truth"]
             burnout = "burnout_time_s" in flight.events
         else:
@@ -176,13 +202,17 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
             state = FlightState(estimator.altitude_m, vz, abs(vz) * math.tan(pitch))
             p0 = estimator.ground_pressure_pa
             air_key = (p0, estimator.ground_temperature_k)
-            if air_key not in air_cache:     # the pad calibration: fixed from lift-off on
-                air_cache[air_key] = AirModel(p0 if p0 else 101325.0, estimator.ground_temperature_k,
-                                              computer.estimator.lapse_rate_k_per_m, g_pad)
+            if air_key not in air_cache:  # the pad calibration: fixed from lift-off on
+                air_cache[air_key] = AirModel(
+                    p0 if p0 else 101325.0, estimator.ground_temperature_k, computer.estimator.lapse_rate_k_per_m, g_pad
+                )
             air = air_cache[air_key]
             burnout = estimator.burnout_time_s is not None
-        if (mode != "oracle" and burnout
-                and t_now - estimator.last_measurement_s > computer.controller.no_data_timeout_s):
+        if (
+            mode != "oracle"
+            and burnout
+            and t_now - estimator.last_measurement_s > computer.controller.no_data_timeout_s
+        ):
             decision = brakes.hold_closed()
         else:
             decision = brakes.decide(state, burnout, air)
@@ -192,14 +222,33 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
         control["predicted_apogee_m"].append(decision.predicted_apogee_m)
         control["state"].append(_STATE_CODES[decision.state])
         if observer is not None:
-            observer(PeriodView(t_now, window, estimator, period_samples(), decision.command,
-                                decision.predicted_apogee_m, decision.state))
+            observer(
+                PeriodView(
+                    t_now,
+                    window,
+                    estimator,
+                    period_samples(),
+                    decision.command,
+                    decision.predicted_apogee_m,
+                    decision.state,
+                )
+            )
 
     # many periods in one compiled call where nothing needs Python (sim.compiled_periods)
     stretches = None
     if mode in ("closed", "oracle") and observer is None and CompiledPeriods.enabled:
-        stretches = CompiledPeriods.for_flight(flight, feed, estimator, recorder, brakes, computer, period_steps,
-                                               g_pad, n_max // period_steps + 2, mode == "oracle")
+        stretches = CompiledPeriods.for_flight(
+            flight,
+            feed,
+            estimator,
+            recorder,
+            brakes,
+            computer,
+            period_steps,
+            g_pad,
+            n_max // period_steps + 2,
+            mode == "oracle",
+        )
     period_samples = None
     while not flight.finished:
         if stretches is not None:
@@ -218,8 +267,12 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
         flight.advance(period_steps, pending if brakes is not None else None)
         if flight.time_s > horizon - REPLAN_MARGIN_S and horizon < t_last:
             horizon = min(t_last, 2.0 * horizon)
-            feed.replan([stream.replanned(sensor_rng(seed, sid), horizon) for sid, stream in
-                         zip((s.spec.id for s in suite.sensors), feed.streams)])
+            feed.replan(
+                [
+                    stream.replanned(sensor_rng(seed, sid), horizon)
+                    for sid, stream in zip((s.spec.id for s in suite.sensors), feed.streams)
+                ]
+            )
         window, period_samples = feed.period(flight, first_row, need_window=observer is not None or mode == "oracle")
         t_now = flight.time_s
         if brakes is None:
@@ -235,10 +288,18 @@ def fly(jsbsim_root, model_name: str, scenario: TruthScenario, mode: str, suite:
     control_arrays = {key: np.asarray(v, dtype=float) for key, v in control.items()}
     if mode == "oracle":
         atmosphere, pad_m = scenario.atmosphere, scenario.launch.elevation_m + scenario.launch.pad_cg_height_m
-        air = (atmosphere.pressure_pa(pad_m), atmosphere.temperature_k(pad_m),
-               atmosphere.effective_lapse_rate_k_per_m, pad_m)
+        air = (
+            atmosphere.pressure_pa(pad_m),
+            atmosphere.temperature_k(pad_m),
+            atmosphere.effective_lapse_rate_k_per_m,
+            pad_m,
+        )
     else:
         p0 = estimator.ground_pressure_pa
-        air = (p0 if p0 else math.nan, estimator.ground_temperature_k, computer.estimator.lapse_rate_k_per_m,
-               computer.elevation_m)
+        air = (
+            p0 if p0 else math.nan,
+            estimator.ground_temperature_k,
+            computer.estimator.lapse_rate_k_per_m,
+            computer.elevation_m,
+        )
     return LoopResult(record, estimate, control_arrays, samples, faults, air=air)

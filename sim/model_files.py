@@ -11,15 +11,14 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 from sim.jsbsim_build import stale_files, write_files
-from sim.rocket import Rocket
-
 from sim.paths import DEFAULT_ROCKET  # noqa: E402,F401  (re-exported: where it always was)
+from sim.rocket import Rocket
 
 
 @dataclass(frozen=True)
@@ -43,7 +42,7 @@ def _remove_stale_model_dirs() -> None:
         return
     _stale_checked = True
     for path in Path(tempfile.gettempdir()).glob(f"{MODEL_DIR_PREFIX}*-*"):
-        pid_text = path.name[len(MODEL_DIR_PREFIX):].split("-", 1)[0]
+        pid_text = path.name[len(MODEL_DIR_PREFIX) :].split("-", 1)[0]
         if not pid_text.isdigit() or int(pid_text) == os.getpid():
             continue
         try:
@@ -51,7 +50,7 @@ def _remove_stale_model_dirs() -> None:
         except ProcessLookupError:
             shutil.rmtree(path, ignore_errors=True)
         except OSError:
-            pass                     # alive, someone else's
+            pass  # alive, someone else's
 
 
 @contextmanager

@@ -36,7 +36,7 @@ class ThrustCurve:
     time_s: np.ndarray
     thrust_n: np.ndarray
     source: str
-    clipped_points: int = 0          # small negative points (logging noise) set to zero; see load_thrust_curve
+    clipped_points: int = 0  # small negative points (logging noise) set to zero; see load_thrust_curve
 
     @property
     def total_impulse_ns(self) -> float:
@@ -87,7 +87,7 @@ def _read_pairs_eng(path: Path) -> list[tuple[float, float]]:
     return pairs
 
 
-NEGATIVE_NOISE_FRACTION = 0.02   # the Juno III static test's tail reaches -1.8 % of its peak
+NEGATIVE_NOISE_FRACTION = 0.02  # the Juno III static test's tail reaches -1.8 % of its peak
 
 
 def load_thrust_curve(path: Path) -> ThrustCurve:
@@ -111,8 +111,10 @@ def load_thrust_curve(path: Path) -> ThrustCurve:
     negative = f < 0.0
     if np.any(f < -NEGATIVE_NOISE_FRACTION * max(f.max(), 0.0)):
         i = int(np.argmin(f))
-        raise TellsimError(f"{path}: thrust {f[i]:g} N at {t[i]:g} s is negative beyond logging noise "
-                           f"({100 * NEGATIVE_NOISE_FRACTION:g} % of the peak); fix the curve")
+        raise TellsimError(
+            f"{path}: thrust {f[i]:g} N at {t[i]:g} s is negative beyond logging noise "
+            f"({100 * NEGATIVE_NOISE_FRACTION:g} % of the peak); fix the curve"
+        )
     f = np.where(negative, 0.0, f)
     if np.any(np.diff(t) <= 0):
         raise TellsimError(f"{path}: thrust curve times must be strictly increasing")
@@ -128,8 +130,9 @@ def load_thrust_curve(path: Path) -> ThrustCurve:
     return ThrustCurve(time_s=t, thrust_n=f, source=str(path), clipped_points=int(np.count_nonzero(negative)))
 
 
-def reshaped(curve: ThrustCurve, burn_time_s: float | None = None,
-             total_impulse_ns: float | None = None) -> ThrustCurve:
+def reshaped(
+    curve: ThrustCurve, burn_time_s: float | None = None, total_impulse_ns: float | None = None
+) -> ThrustCurve:
     """The curve stretched in time to `burn_time_s` and scaled in thrust to `total_impulse_ns`
     (either may be None: kept), the way teams quote a motor from a static test rescaled to its
     measured burn and impulse (RocketPy's `reshape_thrust_curve`):
@@ -138,9 +141,12 @@ def reshaped(curve: ThrustCurve, burn_time_s: float | None = None,
     """
     stretch = 1.0 if burn_time_s is None else burn_time_s / curve.burn_time_s
     impulse = curve.total_impulse_ns if total_impulse_ns is None else total_impulse_ns
-    return ThrustCurve(time_s=curve.time_s * stretch,
-                       thrust_n=curve.thrust_n * (impulse / curve.total_impulse_ns) / stretch,
-                       source=curve.source, clipped_points=curve.clipped_points)
+    return ThrustCurve(
+        time_s=curve.time_s * stretch,
+        thrust_n=curve.thrust_n * (impulse / curve.total_impulse_ns) / stretch,
+        source=curve.source,
+        clipped_points=curve.clipped_points,
+    )
 
 
 @dataclass(frozen=True)

@@ -38,15 +38,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim import standard_atmosphere
-from sim.atmosphere import Atmosphere
 from sim.altimeter_products import AltimeterProduct
+from sim.atmosphere import Atmosphere
 from sim.errors import TellsimError
+from sim.rocket import OfficialAltimeterMount
 from sim.sensors import kernels
 from sim.sensors.models import G0, R_AIR
-from sim.rocket import OfficialAltimeterMount
 from sim.truth import TruthRecord
 
-FREE_FALL_S = 3.0     # modelled past the truth's last row: the ejection transients end 1.85 s after apogee
+FREE_FALL_S = 3.0  # modelled past the truth's last row: the ejection transients end 1.85 s after apogee
 
 # The bay pressure transients of Juno III's ejection (SA Cup 2023, its RRC3 log, 20 Hz): relative
 # to the ejection, 0.075 s after the first sample at the log's maximum (24.55 s; the next, 24.60 s,
@@ -71,8 +71,14 @@ class OfficialReading:
     samples: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
 
 
-def read_altimeter(record: TruthRecord, mount: OfficialAltimeterMount, product: AltimeterProduct,
-                   atmosphere: Atmosphere, rng: np.random.Generator, ejection_s: float | None = None) -> OfficialReading:
+def read_altimeter(
+    record: TruthRecord,
+    mount: OfficialAltimeterMount,
+    product: AltimeterProduct,
+    atmosphere: Atmosphere,
+    rng: np.random.Generator,
+    ejection_s: float | None = None,
+) -> OfficialReading:
     """The official reading of one flight (module docstring, steps 1-5); `ejection_s`, the time the
     flight computer fired the drogue (sim.recovery), times the ejection transients when given,
     else they follow the altimeter's own apogee."""
@@ -80,7 +86,7 @@ def read_altimeter(record: TruthRecord, mount: OfficialAltimeterMount, product: 
     period = 1.0 / product.sample_rate_hz
     first = -product.ground_average_s - period * rng.random()
     sample_t = np.arange(first, times[-1], period)
-    ideal = np.interp(sample_t, times, port)          # before the truth's first row: the pad's pressure
+    ideal = np.interp(sample_t, times, port)  # before the truth's first row: the pad's pressure
     noise = rng.standard_normal(len(sample_t)) * product.pressure_noise_std_pa
     pressure = _quantise(ideal + noise, product.pressure_resolution_pa)
     pad = sample_t < 0.0
@@ -88,22 +94,34 @@ def read_altimeter(record: TruthRecord, mount: OfficialAltimeterMount, product: 
         raise TellsimError("official altimeter: the flight has no samples on the pad or none after launch")
     ground = float(np.mean(pressure[pad]))
     if not (ground > 0 and np.all(pressure > 0)):
-        raise TellsimError(f"official altimeter {product.name}: no positive pressure to convert "
-                           f"(ground {ground:.1f} Pa)")
+        raise TellsimError(
+            f"official altimeter {product.name}: no positive pressure to convert (ground {ground:.1f} Pa)"
+        )
     height, filtered = _heights(sample_t, pressure, ground, product)
     apogee_i = _apogee_index(sample_t, filtered)
     ejection = None
     if mount.ejection_transients:
-        ejection = (float(ejection_s) if ejection_s is not None and math.isfinite(ejection_s)
-                    else float(sample_t[apogee_i] + JUNO3_EJECTION_DELAY_S))
+        ejection = (
+            float(ejection_s)
+            if ejection_s is not None and math.isfinite(ejection_s)
+            else float(sample_t[apogee_i] + JUNO3_EJECTION_DELAY_S)
+        )
         pressure = _quantise(ideal + noise + ejection_transients(sample_t, ejection), product.pressure_resolution_pa)
         height, filtered = _heights(sample_t, pressure, ground, product)
         apogee_i = _apogee_index(sample_t, filtered)
     return OfficialReading(
-        product=product.name, apogee_agl_m=float(filtered[apogee_i]), apogee_time_s=float(sample_t[apogee_i]),
-        ground_pressure_pa=ground, ejection_time_s=ejection, transients=mount.ejection_transients,
-        samples={"time_s": sample_t, "pressure_pa": pressure, "altitude_agl_m": height,
-                 "filtered_altitude_agl_m": filtered},
+        product=product.name,
+        apogee_agl_m=float(filtered[apogee_i]),
+        apogee_time_s=float(sample_t[apogee_i]),
+        ground_pressure_pa=ground,
+        ejection_time_s=ejection,
+        transients=mount.ejection_transients,
+        samples={
+            "time_s": sample_t,
+            "pressure_pa": pressure,
+            "altitude_agl_m": height,
+            "filtered_altitude_agl_m": filtered,
+        },
     )
 
 
@@ -125,8 +143,21 @@ def _port_pressure(record: TruthRecord, mount: OfficialAltimeterMount, atmospher
         mach, qbar = c["mach"], c["dynamic_pressure_pa"]
     else:
         mach = qbar = port_mach
-    p = kernels.barometer(t, t, c["pressure_pa"], c["temperature_k"], c["pitch_from_vertical_deg"], c["cg_x_m"],
-                          float(mount.position_m), G0, R_AIR, port_mach, port_cp, mach, qbar)[0]
+    p = kernels.barometer(
+        t,
+        t,
+        c["pressure_pa"],
+        c["temperature_k"],
+        c["pitch_from_vertical_deg"],
+        c["cg_x_m"],
+        float(mount.position_m),
+        G0,
+        R_AIR,
+        port_mach,
+        port_cp,
+        mach,
+        qbar,
+    )[0]
     dt = record.dt_s
     tau = np.arange(1, int(round(FREE_FALL_S / dt)) + 1) * dt
     h_end, vz_end = float(c["altitude_msl_m"][-1]), -float(c["v_down_mps"][-1])
@@ -160,9 +191,15 @@ def _apogee_index(times: np.ndarray, filtered: np.ndarray) -> int:
     return int(after[np.argmax(filtered[after])])
 
 
-def official_reading(record: TruthRecord, rocket, atmosphere: Atmosphere, seed: int,
-                     product: AltimeterProduct | None = None, ejection_transients: bool | None = None,
-                     ejection_s: float | None = None) -> OfficialReading:
+def official_reading(
+    record: TruthRecord,
+    rocket,
+    atmosphere: Atmosphere,
+    seed: int,
+    product: AltimeterProduct | None = None,
+    ejection_transients: bool | None = None,
+    ejection_s: float | None = None,
+) -> OfficialReading:
     """The official altimeter of `rocket` (its [official_altimeter]) on one flight; `product` and
     `ejection_transients` override the rocket file's. Its noise comes from its own stream of the
     flight's seed, so a flight and its unbraked and oracle twins share it."""

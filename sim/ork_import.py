@@ -42,8 +42,16 @@ from sim.errors import TellsimError
 
 STRUCTURAL = {"bodytube", "innertube", "tubecoupler", "centeringring", "bulkhead", "engineblock", "launchlug"}
 RECOVERY = {"parachute", "streamer", "shockcord"}
-KNOWN = {"nosecone", "transition", "trapezoidfinset", "freeformfinset", "masscomponent", "railbutton",
-         *STRUCTURAL, *RECOVERY}
+KNOWN = {
+    "nosecone",
+    "transition",
+    "trapezoidfinset",
+    "freeformfinset",
+    "masscomponent",
+    "railbutton",
+    *STRUCTURAL,
+    *RECOVERY,
+}
 REFUSED = {
     "podset": "pods cannot be mapped: tellsim flies one body",
     "parallelstage": "boosters cannot be mapped: tellsim flies one stage",
@@ -51,7 +59,7 @@ REFUSED = {
     "tubefinset": "tube fins cannot be mapped",
 }
 SHELL_POINTS = 400
-OPENROCKET_PARACHUTE_CD = 0.8          # OpenRocket's parachute Cd when the design says `auto`
+OPENROCKET_PARACHUTE_CD = 0.8  # OpenRocket's parachute Cd when the design says `auto`
 
 
 @dataclass
@@ -72,12 +80,12 @@ class Design:
     nose_length_m: float = 0.0
     length_m: float = 0.0
     reference_diameter_m: float = 0.0
-    transitions: list = field(default_factory=list)      # (position, length, fore d, aft d)
-    fins: list = field(default_factory=list)             # dicts, aft-most last
+    transitions: list = field(default_factory=list)  # (position, length, fore d, aft d)
+    fins: list = field(default_factory=list)  # dicts, aft-most last
     parts: list = field(default_factory=list)
     motor: dict | None = None
     rail_button_aft_m: float | None = None
-    parachutes: list = field(default_factory=list)       # (name, CdS m^2, deploy event, deploy altitude m)
+    parachutes: list = field(default_factory=list)  # (name, CdS m^2, deploy event, deploy altitude m)
     launch: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
@@ -155,7 +163,7 @@ def _top_of(el, parent_top: float, parent_length: float, own_length: float, afte
         return parent_top + offset + 0.5 * (parent_length - own_length)
     if method == "bottom":
         return parent_top + offset + parent_length - own_length
-    return parent_top + offset                                    # top
+    return parent_top + offset  # top
 
 
 def _profile(shape: str, parameter: float, length: float, r_fore: float, r_aft: float, x: np.ndarray):
@@ -163,27 +171,31 @@ def _profile(shape: str, parameter: float, length: float, r_fore: float, r_aft: 
     s = np.clip(x / length, 0.0, 1.0)
     if shape == "conical":
         return r_fore + (r_aft - r_fore) * s
-    if r_fore != 0.0:                     # transitions: the mass of a conical one (a shape note is printed)
+    if r_fore != 0.0:  # transitions: the mass of a conical one (a shape note is printed)
         return r_fore + (r_aft - r_fore) * s
     if shape == "ogive":
-        rho = (r_aft ** 2 + length ** 2) / (2 * r_aft)
-        return np.sqrt(np.maximum(rho ** 2 - (length - x) ** 2, 0.0)) + r_aft - rho
+        rho = (r_aft**2 + length**2) / (2 * r_aft)
+        return np.sqrt(np.maximum(rho**2 - (length - x) ** 2, 0.0)) + r_aft - rho
     if shape == "haack":
         theta = np.arccos(1 - 2 * s)
-        return r_aft / math.sqrt(math.pi) * np.sqrt(np.maximum(
-            theta - np.sin(2 * theta) / 2 + parameter * np.sin(theta) ** 3, 0.0))
+        return (
+            r_aft
+            / math.sqrt(math.pi)
+            * np.sqrt(np.maximum(theta - np.sin(2 * theta) / 2 + parameter * np.sin(theta) ** 3, 0.0))
+        )
     if shape == "parabolic":
-        return r_aft * (2 * s - parameter * s ** 2) / (2 - parameter)
+        return r_aft * (2 * s - parameter * s**2) / (2 - parameter)
     raise TellsimError(f"nose shape {shape!r} is not one tellsim can take")
 
 
-def shell_of_revolution(shape: str, parameter: float, length: float, r_fore: float, r_aft: float,
-                        thickness: float | None) -> tuple[float, float]:
+def shell_of_revolution(
+    shape: str, parameter: float, length: float, r_fore: float, r_aft: float, thickness: float | None
+) -> tuple[float, float]:
     """(volume m^3, CG from the fore end m) of a shell of radial thickness t (None: filled)."""
     x = np.linspace(0.0, length, SHELL_POINTS + 1)
     r_o = _profile(shape, parameter, length, r_fore, r_aft, x)
     r_i = np.zeros_like(r_o) if thickness is None else np.maximum(r_o - thickness, 0.0)
-    area = math.pi * (r_o ** 2 - r_i ** 2)
+    area = math.pi * (r_o**2 - r_i**2)
     volume = float(np.trapezoid(area, x))
     return volume, float(np.trapezoid(area * x, x) / volume) if volume > 0 else 0.5 * length
 
@@ -244,8 +256,7 @@ class _Walker:
             raise TellsimError(f"<stage> {_label(el)}: a second stage cannot be mapped: tellsim flies one stage")
         if tag not in KNOWN:
             raise TellsimError(f"<{tag}> {_label(el)}: an OpenRocket component tellsim does not know")
-        length = _num(el, "length", 0.0) if tag not in ("trapezoidfinset", "freeformfinset", "railbutton") \
-            else 0.0
+        length = _num(el, "length", 0.0) if tag not in ("trapezoidfinset", "freeformfinset", "railbutton") else 0.0
         if tag in ("masscomponent", "parachute", "streamer", "shockcord"):
             length = _num(el, "packedlength", 0.0)
         top = _top_of(el, parent_top, parent_length, length, after)
@@ -258,8 +269,9 @@ class _Walker:
         elif tag in ("trapezoidfinset", "freeformfinset"):
             self.fins(el, parent_top, parent_length, parent_radius)
         elif tag == "masscomponent":
-            self.d.parts.append(Part(f"mass {_label(el)}", _num(el, "mass"), top + 0.5 * length,
-                                     _num(el, "packedradius", 0.0), length))
+            self.d.parts.append(
+                Part(f"mass {_label(el)}", _num(el, "mass"), top + 0.5 * length, _num(el, "packedradius", 0.0), length)
+            )
         elif tag in RECOVERY:
             self.recovery(el, top, length)
         elif tag == "railbutton":
@@ -279,13 +291,19 @@ class _Walker:
                 raise TellsimError(f"<nosecone> {_label(el)}: a second nose cone")
             if _text(el, "isflipped", "false") == "true":
                 raise TellsimError(f"<nosecone> {_label(el)}: a flipped nose cone (a tail cone) cannot be mapped")
-            tellsim_shape = {("ogive", 1.0): "ogive", ("conical", None): "cone", ("haack", 0.0): "von_karman",
-                             ("parabolic", 1.0): "parabolic"}
+            tellsim_shape = {
+                ("ogive", 1.0): "ogive",
+                ("conical", None): "cone",
+                ("haack", 0.0): "von_karman",
+                ("parabolic", 1.0): "parabolic",
+            }
             key = (shape, None if shape == "conical" else parameter)
             if key not in tellsim_shape:
-                raise TellsimError(f"<nosecone> {_label(el)}: shape {shape} (parameter {parameter:g}) cannot be "
-                                   "mapped: tellsim takes a tangent ogive, a cone, a von Karman (haack 0) or a "
-                                   "parabolic (1) nose")
+                raise TellsimError(
+                    f"<nosecone> {_label(el)}: shape {shape} (parameter {parameter:g}) cannot be "
+                    "mapped: tellsim takes a tangent ogive, a cone, a von Karman (haack 0) or a "
+                    "parabolic (1) nose"
+                )
             r_fore, r_aft = 0.0, _num(el, "aftradius")
             self.d.nose_shape, self.d.nose_length_m = tellsim_shape[key], length
         else:
@@ -306,14 +324,17 @@ class _Walker:
             if ln <= 0:
                 continue
             r, t = _num(el, f"{side}shoulderradius"), _num(el, f"{side}shoulderthickness", 0.0)
-            mass = density * math.pi * (r ** 2 - max(r - t, 0.0) ** 2) * ln
+            mass = density * math.pi * (r**2 - max(r - t, 0.0) ** 2) * ln
             centre = at - 0.5 * ln if side == "fore" else at + 0.5 * ln
             self.d.parts.append(Part(f"{side} shoulder {_label(el)}", mass, centre, r, ln))
 
     def structural(self, el, top, length, parent_radius) -> float:
         tag = el.tag
-        outer = _num(el, "radius", 0.005) if tag == "launchlug" else \
-            _num(el, "radius" if tag == "bodytube" else "outerradius", parent_radius)
+        outer = (
+            _num(el, "radius", 0.005)
+            if tag == "launchlug"
+            else _num(el, "radius" if tag == "bodytube" else "outerradius", parent_radius)
+        )
         if tag in ("bulkhead",):
             inner = 0.0
         elif tag in ("centeringring", "engineblock"):
@@ -322,8 +343,15 @@ class _Walker:
             inner = max(outer - (_thickness(el) or outer), 0.0)
         if tag == "innertube" and _text(el, "clusterconfiguration", "single") != "single":
             raise TellsimError(f"<innertube> {_label(el)}: a clustered motor mount cannot be mapped")
-        self.d.parts.append(Part(f"{tag} {_label(el)}", _density(el) * math.pi * (outer ** 2 - inner ** 2) * length,
-                                 top + 0.5 * length, outer, length))
+        self.d.parts.append(
+            Part(
+                f"{tag} {_label(el)}",
+                _density(el) * math.pi * (outer**2 - inner**2) * length,
+                top + 0.5 * length,
+                outer,
+                length,
+            )
+        )
         if tag == "bodytube":
             self.d.reference_diameter_m = max(self.d.reference_diameter_m, 2 * outer)
             self.d.length_m = max(self.d.length_m, top + length)
@@ -336,35 +364,59 @@ class _Walker:
         if abs(_num(el, "cant", 0.0)) > 1e-9:
             raise TellsimError(f"<{el.tag}> {_label(el)}: canted fins cannot be mapped (tellsim's fins are untwisted)")
         outline = _fin_outline(el)
-        trap = _equivalent_trapezoid(outline) if el.tag == "freeformfinset" else {
-            "root_chord_m": _num(el, "rootchord"), "tip_chord_m": _num(el, "tipchord"),
-            "span_m": _num(el, "height"), "sweep_m": _num(el, "sweeplength")}
+        trap = (
+            _equivalent_trapezoid(outline)
+            if el.tag == "freeformfinset"
+            else {
+                "root_chord_m": _num(el, "rootchord"),
+                "tip_chord_m": _num(el, "tipchord"),
+                "span_m": _num(el, "height"),
+                "sweep_m": _num(el, "sweeplength"),
+            }
+        )
         root = trap["root_chord_m"]
         le = _top_of(el, parent_top, parent_length, root, parent_top)
         count = int(_num(el, "instancecount", _num(el, "fincount", 3)))
         area, cx, cy = polygon_area_centroid(outline)
         thickness = _num(el, "thickness")
         mass = count * area * thickness * _density(el)
-        self.d.parts.append(Part(f"{el.tag} {_label(el)}", mass, le + cx - min(x for x, _ in outline),
-                                 body_radius + cy, root))
-        self.d.fins.append({**trap, "count": count, "root_leading_edge_m": le, "thickness_m": thickness,
-                            "body_diameter_m": 2 * body_radius, "name": _label(el)})
+        self.d.parts.append(
+            Part(f"{el.tag} {_label(el)}", mass, le + cx - min(x for x, _ in outline), body_radius + cy, root)
+        )
+        self.d.fins.append(
+            {
+                **trap,
+                "count": count,
+                "root_leading_edge_m": le,
+                "thickness_m": thickness,
+                "body_diameter_m": 2 * body_radius,
+                "name": _label(el),
+            }
+        )
 
     def recovery(self, el, top, length):
         if el.tag == "parachute":
             d = _num(el, "diameter")
             cd_text = _text(el, "cd", "auto")
             cd = OPENROCKET_PARACHUTE_CD if cd_text.startswith("auto") else float(cd_text.split()[-1])
-            self.d.parachutes.append((_label(el).strip("'") or "parachute", cd * math.pi * d * d / 4,
-                                      _text(el, "deployevent", "apogee").lower(), _num(el, "deployaltitude", 0.0)))
-            mass = math.pi * d * d / 4 * _density(el) + int(_num(el, "linecount", 0)) * _num(el, "linelength", 0.0) \
-                * (_density(el, "linematerial") if el.find("linematerial") is not None else 0.0)
+            self.d.parachutes.append(
+                (
+                    _label(el).strip("'") or "parachute",
+                    cd * math.pi * d * d / 4,
+                    _text(el, "deployevent", "apogee").lower(),
+                    _num(el, "deployaltitude", 0.0),
+                )
+            )
+            mass = math.pi * d * d / 4 * _density(el) + int(_num(el, "linecount", 0)) * _num(el, "linelength", 0.0) * (
+                _density(el, "linematerial") if el.find("linematerial") is not None else 0.0
+            )
         elif el.tag == "streamer":
             mass = _num(el, "striplength") * _num(el, "stripwidth") * _density(el)
         else:
             mass = _num(el, "cordlength") * _density(el)
-        self.d.parts.append(Part(f"{el.tag} {_label(el)}", mass, top + 0.5 * length, _num(el, "packedradius", 0.0),
-                                 length))
+        self.d.parts.append(
+            Part(f"{el.tag} {_label(el)}", mass, top + 0.5 * length, _num(el, "packedradius", 0.0), length)
+        )
 
     def motor(self, el, mount, top, length, radius):
         motors = mount.findall("motor")
@@ -375,15 +427,19 @@ class _Walker:
         chosen = next((m for m in motors if m.attrib.get("configid") == self.d.launch.get("configid")), motors[0])
         motor_length = _num(chosen, "length")
         aft = top + length + _num(mount, "overhang", 0.0)
-        self.d.motor = {"designation": _text(chosen, "designation"),
-                        "manufacturer": _text(chosen, "manufacturer", ""),
-                        "diameter_m": _num(chosen, "diameter"), "length_m": motor_length, "aft_end_m": aft}
+        self.d.motor = {
+            "designation": _text(chosen, "designation"),
+            "manufacturer": _text(chosen, "manufacturer", ""),
+            "diameter_m": _num(chosen, "diameter"),
+            "length_m": motor_length,
+            "aft_end_m": aft,
+        }
 
     def overrides(self, el, first: int, top: float):
         if el.find("overridemass") is None and el.find("overridecg") is None:
             return
         whole = _text(el, "overridesubcomponentsmass", "false") == "true"
-        parts = self.d.parts[first:] if whole else self.d.parts[first:first + 1]
+        parts = self.d.parts[first:] if whole else self.d.parts[first : first + 1]
         if not parts:
             return
         mass = sum(p.mass_kg for p in parts)
@@ -392,8 +448,13 @@ class _Walker:
             mass = _num(el, "overridemass")
         if el.find("overridecg") is not None:
             cg = top + _num(el, "overridecg")
-        merged = Part(f"{el.tag} {_label(el)} (overridden)", mass, cg, max(p.radius_m for p in parts),
-                      max(p.length_m for p in parts))
+        merged = Part(
+            f"{el.tag} {_label(el)} (overridden)",
+            mass,
+            cg,
+            max(p.radius_m for p in parts),
+            max(p.length_m for p in parts),
+        )
         if whole:
             del self.d.parts[first:]
         else:
@@ -424,9 +485,14 @@ def read_design(path: Path) -> Design:
         raise TellsimError(f"{path}: no motor in any motor mount (load one in OpenRocket first)")
     sim = root.find("simulations/simulation/conditions")
     if sim is not None:
-        for key, tag in (("rail_length_m", "launchrodlength"), ("rod_angle_deg", "launchrodangle"),
-                         ("rail_azimuth_deg", "launchroddirection"), ("elevation_m", "launchaltitude"),
-                         ("latitude_deg", "launchlatitude"), ("longitude_deg", "launchlongitude")):
+        for key, tag in (
+            ("rail_length_m", "launchrodlength"),
+            ("rod_angle_deg", "launchrodangle"),
+            ("rail_azimuth_deg", "launchroddirection"),
+            ("elevation_m", "launchaltitude"),
+            ("latitude_deg", "launchlatitude"),
+            ("longitude_deg", "launchlongitude"),
+        ):
             if sim.find(tag) is not None:
                 design.launch[key] = _num(sim, tag)
     return design
@@ -438,8 +504,8 @@ def mass_properties(parts: list[Part]) -> tuple[float, float, float, float]:
     if mass <= 0:
         raise TellsimError("the design weighs nothing: give its materials or mass overrides")
     cg = sum(p.mass_kg * p.cg_m for p in parts) / mass
-    ixx = sum(p.mass_kg * p.radius_m ** 2 for p in parts)
-    iyy = sum(p.mass_kg * (p.radius_m ** 2 / 2 + p.length_m ** 2 / 12 + (p.cg_m - cg) ** 2) for p in parts)
+    ixx = sum(p.mass_kg * p.radius_m**2 for p in parts)
+    iyy = sum(p.mass_kg * (p.radius_m**2 / 2 + p.length_m**2 / 12 + (p.cg_m - cg) ** 2) for p in parts)
     return mass, cg, ixx, iyy
 
 
@@ -460,13 +526,15 @@ def _motor_file_masses(path: Path) -> tuple[float, float] | None:
 def design_to_toml(design: Design, source: Path, motor_file: Path, cd: str, motor_masses=None) -> str:
     """The rocket file, every value not from the design marked ASSUMED."""
     mass, cg, ixx, iyy = mass_properties(design.parts)
-    recovery = _recovery_lines(design)           # first: it may add a note to the header
+    recovery = _recovery_lines(design)  # first: it may add a note to the header
     fins = design.fins[-1]
     motor = design.motor
     masses = _motor_file_masses(motor_file) if motor_masses is None else motor_masses
     if masses is None:
-        raise TellsimError(f"{motor_file}: a CSV thrust curve has no masses: use a RASP .eng file "
-                           "(thrustcurve.org) or give --motor-masses PROPELLANT,TOTAL")
+        raise TellsimError(
+            f"{motor_file}: a CSV thrust curve has no masses: use a RASP .eng file "
+            "(thrustcurve.org) or give --motor-masses PROPELLANT,TOTAL"
+        )
     propellant, total = masses
     launch = design.launch
     lines = [
@@ -484,35 +552,75 @@ def design_to_toml(design: Design, source: Path, motor_file: Path, cd: str, moto
     ]
     if design.rail_button_aft_m is not None:
         lines.append(f"rail_button_aft_m = {design.rail_button_aft_m:.6g}")
-    lines += ["", "[geometry.nose]", f'shape = "{design.nose_shape}"', f"length_m = {design.nose_length_m:.6g}", "",
-              "[geometry.fins]", f"count = {fins['count']}", f"root_chord_m = {fins['root_chord_m']:.6g}",
-              f"tip_chord_m = {fins['tip_chord_m']:.6g}", f"span_m = {fins['span_m']:.6g}",
-              f"sweep_m = {fins['sweep_m']:.6g}", f"root_leading_edge_m = {fins['root_leading_edge_m']:.6g}",
-              f"thickness_m = {fins['thickness_m']:.6g}"]
+    lines += [
+        "",
+        "[geometry.nose]",
+        f'shape = "{design.nose_shape}"',
+        f"length_m = {design.nose_length_m:.6g}",
+        "",
+        "[geometry.fins]",
+        f"count = {fins['count']}",
+        f"root_chord_m = {fins['root_chord_m']:.6g}",
+        f"tip_chord_m = {fins['tip_chord_m']:.6g}",
+        f"span_m = {fins['span_m']:.6g}",
+        f"sweep_m = {fins['sweep_m']:.6g}",
+        f"root_leading_edge_m = {fins['root_leading_edge_m']:.6g}",
+        f"thickness_m = {fins['thickness_m']:.6g}",
+    ]
     if abs(fins["body_diameter_m"] - design.reference_diameter_m) > 1e-9:
         lines.append(f"body_diameter_m = {fins['body_diameter_m']:.6g}")
     for position, length, fore, aft in design.transitions:
-        lines += ["", "[[geometry.transitions]]", f"position_m = {position:.6g}", f"length_m = {length:.6g}",
-                  f"fore_diameter_m = {fore:.6g}", f"aft_diameter_m = {aft:.6g}"]
+        lines += [
+            "",
+            "[[geometry.transitions]]",
+            f"position_m = {position:.6g}",
+            f"length_m = {length:.6g}",
+            f"fore_diameter_m = {fore:.6g}",
+            f"aft_diameter_m = {aft:.6g}",
+        ]
     lines += recovery
-    lines += ["", "[mass.airframe]", "# everything but the motor",
-              f"mass_kg = {mass:.6g}", f"cg_m = {cg:.6g}", f"ixx_kgm2 = {ixx:.6g}", f"iyy_kgm2 = {iyy:.6g}", "",
-              "[motor]", f"# {motor['manufacturer']} {motor['designation']}",
-              f'thrust_curve = "{motor_file}"', f"total_mass_kg = {total:.6g}",
-              f"propellant_mass_kg = {propellant:.6g}", f"length_m = {motor['length_m']:.6g}",
-              f"diameter_m = {motor['diameter_m']:.6g}", f"aft_end_m = {motor['aft_end_m']:.6g}", "",
-              "[aerodynamics]", "# the .ork holds no drag curve (OpenRocket computes it): given to import-ork",
-              f"cd_power_off = {cd}", "",
-              "[launch]"]
-    site = {"latitude_deg": 32.94, "longitude_deg": -106.91, "elevation_m": 1401.0, "rail_length_m": 5.18,
-            "rail_azimuth_deg": 0.0}
+    lines += [
+        "",
+        "[mass.airframe]",
+        "# everything but the motor",
+        f"mass_kg = {mass:.6g}",
+        f"cg_m = {cg:.6g}",
+        f"ixx_kgm2 = {ixx:.6g}",
+        f"iyy_kgm2 = {iyy:.6g}",
+        "",
+        "[motor]",
+        f"# {motor['manufacturer']} {motor['designation']}",
+        f'thrust_curve = "{motor_file}"',
+        f"total_mass_kg = {total:.6g}",
+        f"propellant_mass_kg = {propellant:.6g}",
+        f"length_m = {motor['length_m']:.6g}",
+        f"diameter_m = {motor['diameter_m']:.6g}",
+        f"aft_end_m = {motor['aft_end_m']:.6g}",
+        "",
+        "[aerodynamics]",
+        "# the .ork holds no drag curve (OpenRocket computes it): given to import-ork",
+        f"cd_power_off = {cd}",
+        "",
+        "[launch]",
+    ]
+    site = {
+        "latitude_deg": 32.94,
+        "longitude_deg": -106.91,
+        "elevation_m": 1401.0,
+        "rail_length_m": 5.18,
+        "rail_azimuth_deg": 0.0,
+    }
     for key, default in site.items():
         value = launch.get(key)
-        lines.append(f"{key} = {default if value is None else value:.6g}" + ("   # ASSUMED: Spaceport America"
-                                                                              if value is None else ""))
+        lines.append(
+            f"{key} = {default if value is None else value:.6g}"
+            + ("   # ASSUMED: Spaceport America" if value is None else "")
+        )
     angle = launch.get("rod_angle_deg")
-    lines.append(f"rail_elevation_deg = {84.0 if angle is None else 90.0 - angle:.6g}"
-                 + ("   # ASSUMED: 84 deg" if angle is None else ""))
+    lines.append(
+        f"rail_elevation_deg = {84.0 if angle is None else 90.0 - angle:.6g}"
+        + ("   # ASSUMED: 84 deg" if angle is None else "")
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -523,20 +631,30 @@ def _recovery_lines(design: Design) -> list[str]:
     mains = [p for p in design.parachutes if p[2] == "altitude"]
     if len(drogues) != 1 or len(mains) != 1:
         if design.parachutes:
-            design.notes.append(f"{len(design.parachutes)} parachute(s), not one at apogee and one at an altitude: "
-                                "no [recovery] (flights end at apogee); add it by hand")
+            design.notes.append(
+                f"{len(design.parachutes)} parachute(s), not one at apogee and one at an altitude: "
+                "no [recovery] (flights end at apogee); add it by hand"
+            )
         return []
     (dn, dcds, _, _), (mn, mcds, _, main_alt) = drogues[0], mains[0]
-    return ["", "[recovery]", f"# drogue {dn!r} at apogee, main {mn!r} at {main_alt:g} m (from the design)",
-            f"main_deploy_agl_m = {main_alt:.6g}",
-            f"main_min_agl_m = {0.5 * main_alt:.6g}   # ASSUMED: half the main's altitude",
-            "drogue_backup_s = 60.0   # ASSUMED: set it to a few seconds after your apogee time",
-            "main_backup_s = 200.0    # ASSUMED: set it to a little more than the drogue's descent to the main",
-            "range_radius_m = 5000.0  # ASSUMED",
-            "[recovery.drogue]", f"cd_s_m2 = {dcds:.6g}",
-            "inflation_s = 0.5             # ASSUMED", "max_opening_speed_mps = 80.0  # ASSUMED",
-            "[recovery.main]", f"cd_s_m2 = {mcds:.6g}",
-            "inflation_s = 1.5             # ASSUMED", "max_opening_speed_mps = 40.0  # ASSUMED"]
+    return [
+        "",
+        "[recovery]",
+        f"# drogue {dn!r} at apogee, main {mn!r} at {main_alt:g} m (from the design)",
+        f"main_deploy_agl_m = {main_alt:.6g}",
+        f"main_min_agl_m = {0.5 * main_alt:.6g}   # ASSUMED: half the main's altitude",
+        "drogue_backup_s = 60.0   # ASSUMED: set it to a few seconds after your apogee time",
+        "main_backup_s = 200.0    # ASSUMED: set it to a little more than the drogue's descent to the main",
+        "range_radius_m = 5000.0  # ASSUMED",
+        "[recovery.drogue]",
+        f"cd_s_m2 = {dcds:.6g}",
+        "inflation_s = 0.5             # ASSUMED",
+        "max_opening_speed_mps = 80.0  # ASSUMED",
+        "[recovery.main]",
+        f"cd_s_m2 = {mcds:.6g}",
+        "inflation_s = 1.5             # ASSUMED",
+        "max_opening_speed_mps = 40.0  # ASSUMED",
+    ]
 
 
 def _identifier(name: str) -> str:

@@ -40,16 +40,31 @@ def plot_truth_overview(record: TruthRecord, path: Path, title: str, target_agl_
     if official is not None:
         a = official.samples
         shown = a["time_s"] >= -0.2
-        ax.plot(a["time_s"][shown], a["altitude_agl_m"][shown], color="tab:orange", lw=0.9,
-                label=f"official altimeter ({official.product})")
+        ax.plot(
+            a["time_s"][shown],
+            a["altitude_agl_m"][shown],
+            color="tab:orange",
+            lw=0.9,
+            label=f"official altimeter ({official.product})",
+        )
         ax.plot(official.apogee_time_s, official.apogee_agl_m, "o", color="tab:orange")
-        ax.annotate(f"official {official.apogee_agl_m:.1f} m", (official.apogee_time_s, official.apogee_agl_m),
-                    textcoords="offset points", xytext=(-120, -60), arrowprops=dict(arrowstyle="-", lw=0.5))
+        ax.annotate(
+            f"official {official.apogee_agl_m:.1f} m",
+            (official.apogee_time_s, official.apogee_agl_m),
+            textcoords="offset points",
+            xytext=(-120, -60),
+            arrowprops=dict(arrowstyle="-", lw=0.5),
+        )
     ax.axhline(target_agl_m, color="k", lw=0.8, ls=":", label=f"target {target_agl_m:.0f} m")
     i = record.apogee_index
     ax.plot(c["time_s"][i], c["altitude_agl_m"][i], "o", color="tab:green")
-    ax.annotate(f"apogee {c['altitude_agl_m'][i]:.1f} m", (c["time_s"][i], c["altitude_agl_m"][i]),
-                textcoords="offset points", xytext=(-120, -30), arrowprops=dict(arrowstyle="-", lw=0.5))
+    ax.annotate(
+        f"apogee {c['altitude_agl_m'][i]:.1f} m",
+        (c["time_s"][i], c["altitude_agl_m"][i]),
+        textcoords="offset points",
+        xytext=(-120, -30),
+        arrowprops=dict(arrowstyle="-", lw=0.5),
+    )
     ax.set_ylabel("altitude AGL [m]")
 
     ax = axes[0, 1]
@@ -59,8 +74,12 @@ def plot_truth_overview(record: TruthRecord, path: Path, title: str, target_agl_
 
     ax = axes[1, 0]
     ax.plot(t, col["specific_force_x_mps2"] / G0, label="specific force, body x (accelerometer)")
-    ax.plot(t, np.hypot(col["specific_force_y_mps2"], col["specific_force_z_mps2"]) / G0, lw=0.8,
-            label="specific force, lateral")
+    ax.plot(
+        t,
+        np.hypot(col["specific_force_y_mps2"], col["specific_force_z_mps2"]) / G0,
+        lw=0.8,
+        label="specific force, lateral",
+    )
     ax.set_ylabel("specific force [g]")
 
     ax = axes[1, 1]
@@ -105,8 +124,14 @@ def plot_ground_track(record: TruthRecord, path: Path, title: str, descent=None)
     if descent is not None:
         d = descent.columns
         ax1.plot(d["east_m"], d["north_m"], color="tab:orange", lw=1.0, label="descent")
-        ax1.plot(descent.landing_east_m, descent.landing_north_m, "X", color="tab:red", ms=9,
-                 label=f"landing, {descent.drift_m:.0f} m from the pad")
+        ax1.plot(
+            descent.landing_east_m,
+            descent.landing_north_m,
+            "X",
+            color="tab:red",
+            ms=9,
+            label=f"landing, {descent.drift_m:.0f} m from the pad",
+        )
         downrange_d = np.hypot(d["north_m"], d["east_m"])
         ax2.plot(downrange_d, d["altitude_agl_m"], color="tab:orange", lw=1.0)
         ax2.plot(np.hypot(descent.landing_north_m, descent.landing_east_m), 0.0, "X", color="tab:red", ms=9)
@@ -114,8 +139,7 @@ def plot_ground_track(record: TruthRecord, path: Path, title: str, descent=None)
     if np.hypot(wn, we) > 0.1:
         span = max(np.ptp(c["east_m"]), np.ptp(c["north_m"]), 50.0)
         scale = 0.15 * span / np.hypot(wn, we)
-        ax1.annotate("", xy=(we * scale, wn * scale), xytext=(0, 0),
-                     arrowprops=dict(arrowstyle="->", color="tab:blue"))
+        ax1.annotate("", xy=(we * scale, wn * scale), xytext=(0, 0), arrowprops=dict(arrowstyle="->", color="tab:blue"))
         ax1.text(we * scale, wn * scale, f" wind {np.hypot(wn, we):.1f} m/s (surface)", color="tab:blue", fontsize=8)
     ax1.set_xlabel("east of pad [m]")
     ax1.set_ylabel("north of pad [m]")

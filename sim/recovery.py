@@ -33,9 +33,9 @@ G0 = 9.80665
 
 @dataclass(frozen=True)
 class Canopy:
-    cd_s_m2: float                 # drag coefficient x area, m^2
-    inflation_s: float             # from firing to full CdS, linear
-    max_opening_speed_mps: float   # design limit of the air speed when it fires
+    cd_s_m2: float  # drag coefficient x area, m^2
+    inflation_s: float  # from firing to full CdS, linear
+    max_opening_speed_mps: float  # design limit of the air speed when it fires
 
 
 @dataclass(frozen=True)
@@ -44,10 +44,10 @@ class Recovery:
     main: Canopy
     main_deploy_agl_m: float
     main_min_agl_m: float
-    drogue_backup_s: float         # after lift-off
-    main_backup_s: float           # after the drogue
+    drogue_backup_s: float  # after lift-off
+    main_backup_s: float  # after the drogue
     range_radius_m: float
-    body_cd_s_m2: float | None = None      # the tumbling rocket's own drag; None: its Cd at Mach 0.1 x area
+    body_cd_s_m2: float | None = None  # the tumbling rocket's own drag; None: its Cd at Mach 0.1 x area
 
 
 def read_recovery(doc: Section) -> Recovery | None:
@@ -58,14 +58,17 @@ def read_recovery(doc: Section) -> Recovery | None:
 
     def canopy(name: str) -> Canopy:
         c = r.section(name)
-        out = Canopy(cd_s_m2=c.number("cd_s_m2", positive=True, maximum=500.0),
-                     inflation_s=c.number("inflation_s", positive=True, maximum=10.0),
-                     max_opening_speed_mps=c.number("max_opening_speed_mps", positive=True, maximum=1000.0))
+        out = Canopy(
+            cd_s_m2=c.number("cd_s_m2", positive=True, maximum=500.0),
+            inflation_s=c.number("inflation_s", positive=True, maximum=10.0),
+            max_opening_speed_mps=c.number("max_opening_speed_mps", positive=True, maximum=1000.0),
+        )
         c.finish()
         return out
 
     recovery = Recovery(
-        drogue=canopy("drogue"), main=canopy("main"),
+        drogue=canopy("drogue"),
+        main=canopy("main"),
         main_deploy_agl_m=r.number("main_deploy_agl_m", positive=True, maximum=5000.0),
         main_min_agl_m=r.number("main_min_agl_m", minimum=0.0, maximum=5000.0),
         drogue_backup_s=r.number("drogue_backup_s", positive=True, maximum=600.0),
@@ -91,7 +94,7 @@ def drogue_fire_time_s(result, recovery: Recovery) -> tuple[float, str]:
     t = cols["time_s"]
     baro = [k for k in cols if k.startswith("used_") and "baro" in k]
     launch = estimate.events.get("launch_time_s")
-    if launch is None:          # its timers start at lift-off: nothing fires, the rocket falls
+    if launch is None:  # its timers start at lift-off: nothing fires, the rocket falls
         return math.inf, "nothing (the flight computer never saw the lift-off)"
 
     def baro_confirms(at_s: float) -> bool:
@@ -128,11 +131,17 @@ def true_height_of_pressure(pressure_pa: float, atmosphere) -> float:
     """The height above the pad (geometric) where the day's air has this pressure: the inverse of
     sim.atmosphere.Atmosphere.pressure_pa, T = T_g (p / p_g)^(R L / (g0 M)), H = (T_g - T) / L."""
     from sim.atmosphere import geopotential_m
-    from sim.jsbsim_build import AIR_MOLAR_MASS_KG_PER_MOL, EARTH_RADIUS_GEOPOTENTIAL_M, G0_MPS2, GAS_CONSTANT_J_PER_MOL_K
+    from sim.jsbsim_build import (
+        AIR_MOLAR_MASS_KG_PER_MOL,
+        EARTH_RADIUS_GEOPOTENTIAL_M,
+        G0_MPS2,
+        GAS_CONSTANT_J_PER_MOL_K,
+    )
 
     lapse = atmosphere.effective_lapse_rate_k_per_m
     t = atmosphere.ground_temperature_k * (pressure_pa / atmosphere.ground_pressure_pa) ** (
-        GAS_CONSTANT_J_PER_MOL_K * lapse / (G0_MPS2 * AIR_MOLAR_MASS_KG_PER_MOL))
+        GAS_CONSTANT_J_PER_MOL_K * lapse / (G0_MPS2 * AIR_MOLAR_MASS_KG_PER_MOL)
+    )
     big_h = geopotential_m(atmosphere.pad_elevation_m) + (atmosphere.ground_temperature_k - t) / lapse
     r0 = EARTH_RADIUS_GEOPOTENTIAL_M
     return r0 * big_h / (r0 - big_h) - atmosphere.pad_elevation_m
@@ -146,8 +155,10 @@ def assess(descent, recovery: Recovery, drogue_works: bool = True) -> dict:
     elif not drogue_works:
         reasons.append("the drogue failed")
     elif descent.drogue_opening_speed_mps > recovery.drogue.max_opening_speed_mps:
-        reasons.append(f"drogue fired at {descent.drogue_opening_speed_mps:.0f} m/s "
-                       f"(limit {recovery.drogue.max_opening_speed_mps:g})")
+        reasons.append(
+            f"drogue fired at {descent.drogue_opening_speed_mps:.0f} m/s "
+            f"(limit {recovery.drogue.max_opening_speed_mps:g})"
+        )
     if math.isnan(descent.main_fire_s):
         reasons.append("the main never fired")
     else:
@@ -159,14 +170,20 @@ def assess(descent, recovery: Recovery, drogue_works: bool = True) -> dict:
     if descent.drift_m > recovery.range_radius_m:
         reasons.append(f"landed {descent.drift_m:.0f} m from the pad (range {recovery.range_radius_m:g})")
     return {
-        "recovered": not reasons, "recovery_problems": "; ".join(reasons),
-        "drogue_fire_s": descent.drogue_fire_s, "main_fire_s": descent.main_fire_s,
+        "recovered": not reasons,
+        "recovery_problems": "; ".join(reasons),
+        "drogue_fire_s": descent.drogue_fire_s,
+        "main_fire_s": descent.main_fire_s,
         "drogue_opening_speed_mps": descent.drogue_opening_speed_mps,
         "main_fire_height_agl_m": descent.main_fire_height_m,
-        "drogue_peak_load_n": descent.drogue_peak_load_n, "main_peak_load_n": descent.main_peak_load_n,
-        "drogue_descent_rate_mps": descent.drogue_rate_mps, "main_descent_rate_mps": descent.main_rate_mps,
-        "touchdown_s": descent.touchdown_s, "landing_north_m": descent.landing_north_m,
-        "landing_east_m": descent.landing_east_m, "drift_m": descent.drift_m,
+        "drogue_peak_load_n": descent.drogue_peak_load_n,
+        "main_peak_load_n": descent.main_peak_load_n,
+        "drogue_descent_rate_mps": descent.drogue_rate_mps,
+        "main_descent_rate_mps": descent.main_rate_mps,
+        "touchdown_s": descent.touchdown_s,
+        "landing_north_m": descent.landing_north_m,
+        "landing_east_m": descent.landing_east_m,
+        "drift_m": descent.drift_m,
     }
 
 
@@ -187,20 +204,38 @@ def fly_recovery(result, rocket, scenario, g_pad_mps2: float, drogue_works: bool
     drogue_s, drogue_why = drogue_fire_time_s(result, recovery)
     main_h, main_why = main_fire_height_m(result, recovery, scenario.atmosphere)
     body = recovery.body_cd_s_m2 if recovery.body_cd_s_m2 is not None else rocket.cd_at(0.1) * rocket.reference_area_m2
-    descent = fly_descent(record, scenario.atmosphere, scenario.wind, float(record.columns["mass_kg"][-1]), g_pad_mps2,
-                          body, drogue_s, recovery.drogue, main_h, drogue_s + recovery.main_backup_s, recovery.main,
-                          drogue_works)
+    descent = fly_descent(
+        record,
+        scenario.atmosphere,
+        scenario.wind,
+        float(record.columns["mass_kg"][-1]),
+        g_pad_mps2,
+        body,
+        drogue_s,
+        recovery.drogue,
+        main_h,
+        drogue_s + recovery.main_backup_s,
+        recovery.main,
+        drogue_works,
+    )
     out = assess(descent, recovery, drogue_works)
     c = descent.columns
     k = min(int(np.searchsorted(c["time_s"], drogue_s)), len(c["time_s"]) - 1)
-    out.update({
-        "drogue_fired_by": drogue_why,
-        "main_fired_by": ("" if math.isnan(descent.main_fire_s) else "backup timer"
-                          if descent.main_fire_s >= drogue_s + recovery.main_backup_s - 1e-6 else main_why),
-        "drogue_after_apogee_s": drogue_s - float(record.events["apogee_time_s"]),
-        "drogue_vertical_speed_mps": float(c["v_down_mps"][k]),
-        "drogue_horizontal_speed_mps": float(math.hypot(c["v_north_mps"][k], c["v_east_mps"][k])),
-        "main_height_error_m": descent.main_fire_height_m - recovery.main_deploy_agl_m,
-        "descent_time_s": descent.touchdown_s - float(record.columns["time_s"][-1]),
-    })
+    out.update(
+        {
+            "drogue_fired_by": drogue_why,
+            "main_fired_by": (
+                ""
+                if math.isnan(descent.main_fire_s)
+                else "backup timer"
+                if descent.main_fire_s >= drogue_s + recovery.main_backup_s - 1e-6
+                else main_why
+            ),
+            "drogue_after_apogee_s": drogue_s - float(record.events["apogee_time_s"]),
+            "drogue_vertical_speed_mps": float(c["v_down_mps"][k]),
+            "drogue_horizontal_speed_mps": float(math.hypot(c["v_north_mps"][k], c["v_east_mps"][k])),
+            "main_height_error_m": descent.main_fire_height_m - recovery.main_deploy_agl_m,
+            "descent_time_s": descent.touchdown_s - float(record.columns["time_s"][-1]),
+        }
+    )
     return descent, out

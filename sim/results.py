@@ -14,18 +14,32 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
 from sim.errors import TellsimError
 
-
 # what a `tellsim fly` result directory may hold (an earlier run is replaced whole)
-FLY_RESULT_NAMES = frozenset({"summary.json", "truth.csv", "altimeter.csv", "descent.csv", "estimate.csv", "control.csv", "sensors",
-                    "flight.png", "ground_track.png", "closed_loop.png", "estimate.png", "flight.tlog", "flight_code.png"})
+FLY_RESULT_NAMES = frozenset(
+    {
+        "summary.json",
+        "truth.csv",
+        "altimeter.csv",
+        "descent.csv",
+        "estimate.csv",
+        "control.csv",
+        "sensors",
+        "flight.png",
+        "ground_track.png",
+        "closed_loop.png",
+        "estimate.png",
+        "flight.tlog",
+        "flight_code.png",
+    }
+)
 
 
 @contextmanager
@@ -39,8 +53,10 @@ def staged_output(out_dir: Path, one_run: frozenset[str] | None = None) -> Itera
     if one_run is not None and out_dir.is_dir():
         foreign = sorted(p.name for p in out_dir.iterdir() if p.name not in one_run)
         if foreign:
-            raise TellsimError(f"{out_dir} holds files that are not a flight's results ({', '.join(foreign[:3])}"
-                               f"{', ...' if len(foreign) > 3 else ''}); give --out an empty or a new directory")
+            raise TellsimError(
+                f"{out_dir} holds files that are not a flight's results ({', '.join(foreign[:3])}"
+                f"{', ...' if len(foreign) > 3 else ''}); give --out an empty or a new directory"
+            )
     parent = out_dir.resolve().parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
@@ -66,7 +82,7 @@ def staged_output(out_dir: Path, one_run: frozenset[str] | None = None) -> Itera
             os.replace(staging, out_dir)
     except OSError as exc:
         if old is not None and (old / "run").is_dir() and not out_dir.exists():
-            os.replace(old / "run", out_dir)          # put the earlier run back
+            os.replace(old / "run", out_dir)  # put the earlier run back
         raise TellsimError(f"cannot write {out_dir}: {exc.strerror or exc}") from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -77,6 +93,7 @@ def staged_output(out_dir: Path, one_run: frozenset[str] | None = None) -> Itera
 def write_json(path: Path, data: dict) -> None:
     """JSON of a summary; a number that is not finite (a figure the flight could not give, NaN)
     is written as null: JSON has no NaN."""
+
     def default(value):
         if isinstance(value, (np.floating, np.integer)):
             return value.item()
@@ -95,7 +112,7 @@ def _finite_or_null(value):
     return value
 
 
-CSV_DIGITS = 9          # significant digits of the CSVs (`fly --csv-digits`; 17 reads back every bit)
+CSV_DIGITS = 9  # significant digits of the CSVs (`fly --csv-digits`; 17 reads back every bit)
 
 
 def write_columns_csv(path: Path, columns: dict[str, np.ndarray]) -> None:

@@ -28,7 +28,7 @@ class Fins:
     sweep_m: float
     root_leading_edge_m: float
     thickness_m: float
-    body_diameter_m: float | None = None      # the body under the fins, when not the reference diameter
+    body_diameter_m: float | None = None  # the body under the fins, when not the reference diameter
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class Motor:
     aft_end_m: float
     grain_bore_m: float
     buildup_time_s: float
-    cg_m: float | None = None        # the loaded motor's CG from the nose, when not its case's centre
+    cg_m: float | None = None  # the loaded motor's CG from the nose, when not its case's centre
 
     @property
     def case_mass_kg(self) -> float:
@@ -91,12 +91,12 @@ class Servo:
 @dataclass(frozen=True)
 class Airbrakes:
     location_m: float
-    rate_limit_per_s: float                  # the no-load rate with a servo
+    rate_limit_per_s: float  # the no-load rate with a servo
     lag_time_constant_s: float
     deployment: tuple[float, ...]
     mach: tuple[float, ...]
     delta_cd: tuple[tuple[float, ...], ...]  # [deployment][mach]
-    servo: Servo | None = None               # None: a constant rate limit
+    servo: Servo | None = None  # None: a constant rate limit
 
     def delta_cd_at(self, deployment: float, mach: float) -> float:
         """Bilinear interpolation, clamped at the table edges (as JSBSim's FGTable does)."""
@@ -124,8 +124,14 @@ class OfficialAltimeterMount:
         return product_path(self.product, relative_to)
 
 
-NO_AIRBRAKES = Airbrakes(location_m=0.0, rate_limit_per_s=2.0, lag_time_constant_s=0.0, deployment=(0.0, 1.0),
-                         mach=(0.0, 2.0), delta_cd=((0.0, 0.0), (0.0, 0.0)))   # a rocket file without [airbrakes]
+NO_AIRBRAKES = Airbrakes(
+    location_m=0.0,
+    rate_limit_per_s=2.0,
+    lag_time_constant_s=0.0,
+    deployment=(0.0, 1.0),
+    mach=(0.0, 2.0),
+    delta_cd=((0.0, 0.0), (0.0, 0.0)),
+)  # a rocket file without [airbrakes]
 
 
 @dataclass(frozen=True)
@@ -172,9 +178,9 @@ class Rocket:
     airbrakes: Airbrakes
     launch: LaunchSite
     official_altimeter: OfficialAltimeterMount
-    recovery: object | None = None           # sim.recovery.Recovery: parachutes (None: the flight ends at apogee)
+    recovery: object | None = None  # sim.recovery.Recovery: parachutes (None: the flight ends at apogee)
     transitions: tuple[Transition, ...] = ()
-    rail_button_aft_m: float | None = None   # the aft-most rail button, from the nose tip
+    rail_button_aft_m: float | None = None  # the aft-most rail button, from the nose tip
 
     @property
     def rail_guided_travel_m(self) -> float:
@@ -183,8 +189,7 @@ class Rocket:
         travel = rail length - (length - aft button position). Without it, when the CG has moved
         one rail length (an upper bound)."""
         button = self.rail_button_aft_m
-        return self.launch.rail_length_m - (self.length_m - button) if button is not None \
-            else self.launch.rail_length_m
+        return self.launch.rail_length_m - (self.length_m - button) if button is not None else self.launch.rail_length_m
 
     def barrowman_components(self) -> list:
         return barrowman_components(self.nose_shape, self.nose_length_m, self.transitions, self.fins, self.diameter_m)
@@ -217,16 +222,23 @@ class Rocket:
         return float(np.interp(mach, self.cd_mach, table))
 
 
-def barrowman_components(nose_shape: str, nose_length_m: float, transitions, fins: Fins,
-                         diameter_m: float) -> list:
+def barrowman_components(nose_shape: str, nose_length_m: float, transitions, fins: Fins, diameter_m: float) -> list:
     """Nose, transitions and fins as Barrowman components (sim/barrowman.py), reference diameter d."""
     return [
         barrowman.nose_component(nose_shape, nose_length_m),
-        *(barrowman.transition_component(t.position_m, t.length_m, t.fore_diameter_m, t.aft_diameter_m, diameter_m)
-          for t in transitions),
+        *(
+            barrowman.transition_component(t.position_m, t.length_m, t.fore_diameter_m, t.aft_diameter_m, diameter_m)
+            for t in transitions
+        ),
         barrowman.fin_component(
-            fins.count, fins.root_chord_m, fins.tip_chord_m, fins.span_m, fins.sweep_m, fins.root_leading_edge_m,
-            fins.body_diameter_m or diameter_m, diameter_m,
+            fins.count,
+            fins.root_chord_m,
+            fins.tip_chord_m,
+            fins.span_m,
+            fins.sweep_m,
+            fins.root_leading_edge_m,
+            fins.body_diameter_m or diameter_m,
+            diameter_m,
         ),
     ]
 
@@ -243,17 +255,19 @@ def _read_curve_file(path: Path, scale: float, name: str) -> tuple[list[float], 
 
 
 DEFAULT_TARGET_AGL_M = 3048.0  # the 10k ft category; a rocket file may give its own target
-GRAIN_BORE_FRACTION = 0.3      # CHOICE: a BATES core of 30 % of the motor's diameter (shapes the grain inertia only)
+GRAIN_BORE_FRACTION = 0.3  # CHOICE: a BATES core of 30 % of the motor's diameter (shapes the grain inertia only)
 DEFAULT_ROLL_DAMPING_CLP = -5.0  # CHOICE: untwisted fins; only keeps the roll bounded
 MAX_FIN_SPAN_CALIBRES = 5.0  # a fin reaching out further than five body diameters is a typo, not a design
-MAX_RAIL_M = 30.0            # the longest launch towers are about 20 m
-MIN_RAIL_TRAVEL_M = 0.5      # guided travel shorter than this is a typo, not a launcher
-MIN_PLAUSIBLE_CD = 0.05       # a whole rocket below this is a corrupt table row, not a real drag coefficient
+MAX_RAIL_M = 30.0  # the longest launch towers are about 20 m
+MIN_RAIL_TRAVEL_M = 0.5  # guided travel shorter than this is a typo, not a launcher
+MIN_PLAUSIBLE_CD = 0.05  # a whole rocket below this is a corrupt table row, not a real drag coefficient
 
 
-DRAG_CURVE_FORMS = ('either { file = "cd.csv", scale = 1.0, max_mach = 1.2 } (a CSV of mach, cd rows; scale and '
-                    'max_mach optional) or '
-                    '{ mach = [0.1, 0.5, 0.9], cd = [0.40, 0.38, 0.45] }')
+DRAG_CURVE_FORMS = (
+    'either { file = "cd.csv", scale = 1.0, max_mach = 1.2 } (a CSV of mach, cd rows; scale and '
+    "max_mach optional) or "
+    "{ mach = [0.1, 0.5, 0.9], cd = [0.40, 0.38, 0.45] }"
+)
 
 
 def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[float]]:
@@ -266,7 +280,7 @@ def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[f
         scale = sub.number("scale", positive=True, default=1.0)
         mach, cd = _read_curve_file(path, scale, f"{sec.source}: {key}")
         max_mach = sub.optional_number("max_mach", positive=True)
-        if max_mach is not None:                    # rows beyond it dropped (a table corrupt above)
+        if max_mach is not None:  # rows beyond it dropped (a table corrupt above)
             kept = [(m, c) for m, c in zip(mach, cd) if m <= max_mach]
             mach, cd = [m for m, _ in kept], [c for _, c in kept]
     else:
@@ -278,14 +292,19 @@ def _drag_curve(sec: Section, key: str, base: Path) -> tuple[list[float], list[f
         raise sec.error(key, "Mach values must be strictly increasing")
     for m, c in zip(mach, cd):
         if not c >= MIN_PLAUSIBLE_CD:
-            raise sec.error(key, f"drag coefficient {c:g} at Mach {m:g} is not drag (below {MIN_PLAUSIBLE_CD}): "
-                                 "a corrupt row? (the Juno III file's rows above Mach 1 are; drop them)")
+            raise sec.error(
+                key,
+                f"drag coefficient {c:g} at Mach {m:g} is not drag (below {MIN_PLAUSIBLE_CD}): "
+                "a corrupt row? (the Juno III file's rows above Mach 1 are; drop them)",
+            )
     if any(m < 0 for m in mach):
         raise sec.error(key, "Mach values must not be negative")
     return mach, cd
 
 
-def _official_altimeter(doc: Section, base: Path, length_m: float | None, airframe_cg_m: float) -> OfficialAltimeterMount:
+def _official_altimeter(
+    doc: Section, base: Path, length_m: float | None, airframe_cg_m: float
+) -> OfficialAltimeterMount:
     """[official_altimeter] (optional): the default is an RRC3 at the airframe's CG, no lag."""
     from sim.altimeter_products import DEFAULT_PRODUCT, load_product, product_path
 
@@ -313,7 +332,8 @@ def _official_altimeter(doc: Section, base: Path, length_m: float | None, airfra
         product=product,
         position_m=s.number("position_m", minimum=0.0, maximum=length_m, default=airframe_cg_m),
         port_lag_s=s.number("port_lag_s", minimum=0.0, maximum=5.0, default=0.0),
-        static_port_mach=tuple(mach), static_port_cp=tuple(cp),
+        static_port_mach=tuple(mach),
+        static_port_cp=tuple(cp),
         ejection_transients=s.boolean("ejection_transients", default=False),
     )
     s.finish()
@@ -340,8 +360,9 @@ def _whole_rocket_cd_table(b: Section, base: Path) -> tuple[list[float], list[fl
         raise b.error("cd_total", f"{path}: needs at least two deployments and two Mach numbers")
     missing = [(d, m) for d in deployment for m in mach if (d, m) not in cd]
     if missing:
-        raise b.error("cd_total", f"{path}: not a full grid: no row for deployment {missing[0][0]:g}, "
-                                  f"Mach {missing[0][1]:g}")
+        raise b.error(
+            "cd_total", f"{path}: not a full grid: no row for deployment {missing[0][0]:g}, Mach {missing[0][1]:g}"
+        )
     if deployment[0] != 0.0 or deployment[-1] != 1.0:
         raise b.error("cd_total", f"{path}: deployments must run from 0 (stowed) to 1 (full)")
     table = [[max(0.0, cd[(d, m)] - cd[(0.0, m)]) for m in mach] for d in deployment]
@@ -373,12 +394,14 @@ def _airbrakes(doc: Section, length: float | None, base: Path) -> Airbrakes:
     servo = None
     if b.has("servo"):
         sv = b.section("servo")
-        servo = Servo(stall_torque_nm=sv.number("stall_torque_nm", positive=True, maximum=1000.0),
-                      hinge_lever_m=sv.number("hinge_lever_m", positive=True, maximum=1.0),
-                      backlash=sv.number("backlash", minimum=0.0, maximum=0.2, default=0.0))
+        servo = Servo(
+            stall_torque_nm=sv.number("stall_torque_nm", positive=True, maximum=1000.0),
+            hinge_lever_m=sv.number("hinge_lever_m", positive=True, maximum=1.0),
+            backlash=sv.number("backlash", minimum=0.0, maximum=0.2, default=0.0),
+        )
         sv.finish()
     airbrakes = Airbrakes(
-        location_m=b.number("location_m", minimum=0.0, maximum=length, default=0.0),   # not used by the physics
+        location_m=b.number("location_m", minimum=0.0, maximum=length, default=0.0),  # not used by the physics
         rate_limit_per_s=b.number("rate_limit_per_s", positive=True),
         lag_time_constant_s=b.number("lag_time_constant_s", minimum=0.0),
         deployment=tuple(deployment),
@@ -481,9 +504,16 @@ def _read_rocket(doc: Section, path: Path) -> Rocket | None:
     )
     la.finish()
     if button is not None and length_ok and launch.rail_length_m - (length - button) < MIN_RAIL_TRAVEL_M:
-        doc.attempt(lambda: _raise(g.error("rail_button_aft_m", f"is {length - button:g} m above the tail: the "
-                                           f"rocket would leave a {launch.rail_length_m:g} m rail within "
-                                           f"{MIN_RAIL_TRAVEL_M} m")))
+        doc.attempt(
+            lambda: _raise(
+                g.error(
+                    "rail_button_aft_m",
+                    f"is {length - button:g} m above the tail: the "
+                    f"rocket would leave a {launch.rail_length_m:g} m rail within "
+                    f"{MIN_RAIL_TRAVEL_M} m",
+                )
+            )
+        )
     altimeter = doc.attempt(lambda: _official_altimeter(doc, base, length_bound, airframe_cg if mass_ok else 0.0))
     from sim.recovery import read_recovery
 
@@ -507,14 +537,33 @@ def _read_rocket(doc: Section, path: Path) -> Rocket | None:
         cmq = barrowman.pitch_damping_cmq(components, mean_cg, diameter)
     cd_mach, cd_off = drag
     rocket = Rocket(
-        name=name, description=description, source=path, target_apogee_agl_m=target,
-        length_m=length, diameter_m=diameter, nose_shape=nose_shape, nose_length_m=nose_length,
-        fins=fins, airframe_mass_kg=airframe_mass, airframe_cg_m=airframe_cg,
-        airframe_ixx_kgm2=ixx, airframe_iyy_kgm2=iyy, motor=motor,
-        cd_mach=tuple(cd_mach), cd_power_off=tuple(cd_off), cd_power_on=cd_on,
-        normal_force_slope_per_rad=cna, cp_m=cp, pitch_damping_cmq=cmq, roll_damping_clp=clp,
-        airbrakes=airbrakes, launch=launch, official_altimeter=altimeter, recovery=recovery,
-        transitions=transitions, rail_button_aft_m=button,
+        name=name,
+        description=description,
+        source=path,
+        target_apogee_agl_m=target,
+        length_m=length,
+        diameter_m=diameter,
+        nose_shape=nose_shape,
+        nose_length_m=nose_length,
+        fins=fins,
+        airframe_mass_kg=airframe_mass,
+        airframe_cg_m=airframe_cg,
+        airframe_ixx_kgm2=ixx,
+        airframe_iyy_kgm2=iyy,
+        motor=motor,
+        cd_mach=tuple(cd_mach),
+        cd_power_off=tuple(cd_off),
+        cd_power_on=cd_on,
+        normal_force_slope_per_rad=cna,
+        cp_m=cp,
+        pitch_damping_cmq=cmq,
+        roll_damping_clp=clp,
+        airbrakes=airbrakes,
+        launch=launch,
+        official_altimeter=altimeter,
+        recovery=recovery,
+        transitions=transitions,
+        rail_button_aft_m=button,
     )
     if rocket.static_margin_cal(prop_mass) <= 0:
         raise TellsimError(
@@ -555,15 +604,18 @@ def _fins(f: Section, length: float, diameter: float, length_ok: bool) -> Fins:
         span_m=span_m,
         sweep_m=_fin_sweep_m(f, span_m),
         root_leading_edge_m=f.number("root_leading_edge_m", positive=True, maximum=length if length_ok else None),
-        thickness_m=f.number("thickness_m", positive=True, default=0.005),   # not used: Barrowman ignores it
+        thickness_m=f.number("thickness_m", positive=True, default=0.005),  # not used: Barrowman ignores it
         body_diameter_m=f.optional_number("body_diameter_m", positive=True, maximum=diameter),
     )
     f.finish()
     if not length_ok or f.problem_count() != before:
         return fins
     if fins.root_leading_edge_m + fins.root_chord_m > length + 1e-9:
-        raise f.error("root_leading_edge_m", f"+ root_chord_m = {fins.root_leading_edge_m + fins.root_chord_m:g} m "
-                                             f"puts the fins past the tail ({length:g} m)")
+        raise f.error(
+            "root_leading_edge_m",
+            f"+ root_chord_m = {fins.root_leading_edge_m + fins.root_chord_m:g} m "
+            f"puts the fins past the tail ({length:g} m)",
+        )
     if fins.span_m > MAX_FIN_SPAN_CALIBRES * diameter:
         raise f.error("span_m", f"{fins.span_m:g} m is more than {MAX_FIN_SPAN_CALIBRES} body diameters: a typo?")
     if fins.sweep_m + fins.tip_chord_m > length:
@@ -593,7 +645,7 @@ def _transitions(g: Section, length: float, diameter: float, length_ok: bool) ->
         if t.problem_count() != before:
             continue
         if length_ok and transition.position_m + transition.length_m > length + 1e-9:
-            t.attempt(lambda: _raise(t.error("length_m", "puts the transition's aft end past the tail")))
+            t.attempt(lambda t=t: _raise(t.error("length_m", "puts the transition's aft end past the tail")))
             continue
         out.append(transition)
     return tuple(out)
@@ -608,7 +660,7 @@ def _motor(doc: Section, base: Path, length: float | None, diameter: float | Non
     burn_time = mo.optional_number("burn_time_s", positive=True, maximum=60.0)
     impulse = mo.optional_number("total_impulse_ns", positive=True, maximum=1e7)
     if curve is not None and (burn_time is not None or impulse is not None):
-        curve = reshaped(curve, burn_time, impulse)      # the file's curve rescaled to the stated motor
+        curve = reshaped(curve, burn_time, impulse)  # the file's curve rescaled to the stated motor
     total_mass = mo.number("total_mass_kg", positive=True)
     prop_mass = mo.number("propellant_mass_kg", positive=True)
     motor_diameter = mo.number("diameter_m", positive=True, maximum=diameter)
@@ -620,19 +672,26 @@ def _motor(doc: Section, base: Path, length: float | None, diameter: float | Non
         diameter_m=motor_diameter,
         aft_end_m=mo.number("aft_end_m", positive=True, maximum=length),
         grain_bore_m=mo.number("grain_bore_m", positive=True, default=GRAIN_BORE_FRACTION * motor_diameter),
-        buildup_time_s=mo.number("buildup_time_s", minimum=0.0, maximum=1.0,
-                                 default=_buildup_from(curve) if curve is not None else 0.05),
+        buildup_time_s=mo.number(
+            "buildup_time_s", minimum=0.0, maximum=1.0, default=_buildup_from(curve) if curve is not None else 0.05
+        ),
         cg_m=mo.optional_number("cg_m", positive=True, maximum=length),
     )
     mo.finish()
     if mo.problem_count() != before or curve is None:
         return None
     if prop_mass > total_mass:
-        raise mo.error("propellant_mass_kg", f"({prop_mass}) must not exceed total_mass_kg ({total_mass}); equal "
-                                             "means the case is counted in the airframe")
+        raise mo.error(
+            "propellant_mass_kg",
+            f"({prop_mass}) must not exceed total_mass_kg ({total_mass}); equal "
+            "means the case is counted in the airframe",
+        )
     if motor.cg_m is not None and not motor.aft_end_m - motor.length_m <= motor.cg_m <= motor.aft_end_m:
-        raise mo.error("cg_m", f"({motor.cg_m:g} m) must lie within the motor ({motor.aft_end_m - motor.length_m:g}-"
-                               f"{motor.aft_end_m:g} m from the nose)")
+        raise mo.error(
+            "cg_m",
+            f"({motor.cg_m:g} m) must lie within the motor ({motor.aft_end_m - motor.length_m:g}-"
+            f"{motor.aft_end_m:g} m from the nose)",
+        )
     if motor.grain_bore_m >= motor.diameter_m:
         raise mo.error("grain_bore_m", "must be smaller than the motor diameter")
     return motor

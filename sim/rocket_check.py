@@ -14,9 +14,10 @@ import math
 from pathlib import Path
 
 from sim.motor import G0_MPS2
+
 MOTOR_CLASSES = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
-STATIC_MARGIN_MIN_CAL = 1.0                # below this at lift-off: weathercocks poorly / unstable
-STATIC_MARGIN_HIGH_CAL = 4.0               # above this: strong weathercocking in wind
+STATIC_MARGIN_MIN_CAL = 1.0  # below this at lift-off: weathercocks poorly / unstable
+STATIC_MARGIN_HIGH_CAL = 4.0  # above this: strong weathercocking in wind
 
 
 def motor_class(total_impulse_ns: float) -> str:
@@ -67,11 +68,15 @@ def report_warnings(report: dict) -> list[str]:
     """Things a reviewer would question (not errors: the file is valid)."""
     out = []
     if report["static_margin_liftoff_cal"] < STATIC_MARGIN_MIN_CAL:
-        out.append(f"static margin at lift-off {report['static_margin_liftoff_cal']:.2f} cal is below "
-                   f"{STATIC_MARGIN_MIN_CAL:g}: marginally stable")
+        out.append(
+            f"static margin at lift-off {report['static_margin_liftoff_cal']:.2f} cal is below "
+            f"{STATIC_MARGIN_MIN_CAL:g}: marginally stable"
+        )
     if report["static_margin_burnout_cal"] > STATIC_MARGIN_HIGH_CAL:
-        out.append(f"static margin at burnout {report['static_margin_burnout_cal']:.2f} cal is above "
-                   f"{STATIC_MARGIN_HIGH_CAL:g}: it will weathercock strongly in wind")
+        out.append(
+            f"static margin at burnout {report['static_margin_burnout_cal']:.2f} cal is above "
+            f"{STATIC_MARGIN_HIGH_CAL:g}: it will weathercock strongly in wind"
+        )
     if report["liftoff_thrust_to_weight"] < 5.0:
         out.append(f"peak thrust-to-weight {report['liftoff_thrust_to_weight']:.1f} is below 5: a slow rail exit")
     return out
@@ -123,7 +128,7 @@ def plot_rocket_drag(rocket, path: Path) -> None:
     ax.set_ylabel("Cd (on the body cross-section)")
     ax.set_ylim(bottom=0.0)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")          # the curves sit above Cd 0.2: the corner below them is free
+    ax.legend(loc="lower right")  # the curves sit above Cd 0.2: the corner below them is free
     ax.set_title(f"{rocket.name}: drag coefficient (extrapolated flat beyond the table)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-GRAVITY = None           # RocketPy: None is its latitude- and height-dependent model (WGS84 Somigliana)
+GRAVITY = None  # RocketPy: None is its latitude- and height-dependent model (WGS84 Somigliana)
 ROCKETPY_NOSE_KIND = {"ogive": "tangent", "cone": "conical", "von_karman": "vonKarman", "parabolic": "parabolic"}
 
 
@@ -37,16 +37,18 @@ def _environment(rocket, atmosphere, wind):
     from rocketpy import Environment
 
     launch = rocket.launch
-    env = Environment(gravity=GRAVITY, latitude=launch.latitude_deg, longitude=launch.longitude_deg,
-                      elevation=launch.elevation_m)
+    env = Environment(
+        gravity=GRAVITY, latitude=launch.latitude_deg, longitude=launch.longitude_deg, elevation=launch.elevation_m
+    )
     heights = launch.elevation_m + np.linspace(0.0, 12000.0, 241)
     pressure = [(h, atmosphere.pressure_pa(h)) for h in heights]
     temperature = [(h, atmosphere.temperature_k(h)) for h in heights]
     north_east = [wind.velocity_ne_mps(h - launch.elevation_m) for h in heights]
-    wind_u = [(h, ne[1]) for h, ne in zip(heights, north_east)]        # RocketPy: u east, v north
+    wind_u = [(h, ne[1]) for h, ne in zip(heights, north_east)]  # RocketPy: u east, v north
     wind_v = [(h, ne[0]) for h, ne in zip(heights, north_east)]
-    env.set_atmospheric_model(type="custom_atmosphere", pressure=pressure, temperature=temperature,
-                              wind_u=wind_u, wind_v=wind_v)
+    env.set_atmospheric_model(
+        type="custom_atmosphere", pressure=pressure, temperature=temperature, wind_u=wind_u, wind_v=wind_v
+    )
     env.max_expected_height = launch.elevation_m + 12000.0
     return env
 
@@ -59,10 +61,16 @@ def _motor(rocket):
     return GenericMotor(
         thrust_source=np.column_stack([curve.time_s, curve.thrust_n]).tolist(),
         burn_time=curve.burn_time_s,
-        chamber_radius=0.5 * m.diameter_m, chamber_height=m.length_m, chamber_position=0.0,
-        propellant_initial_mass=m.propellant_mass_kg, nozzle_radius=0.35 * m.diameter_m,
-        dry_mass=m.case_mass_kg, center_of_dry_mass_position=0.0, dry_inertia=(0.0, 0.0, 0.0),
-        nozzle_position=m.aft_end_m - m.centre_m, coordinate_system_orientation="combustion_chamber_to_nozzle",
+        chamber_radius=0.5 * m.diameter_m,
+        chamber_height=m.length_m,
+        chamber_position=0.0,
+        propellant_initial_mass=m.propellant_mass_kg,
+        nozzle_radius=0.35 * m.diameter_m,
+        dry_mass=m.case_mass_kg,
+        center_of_dry_mass_position=0.0,
+        dry_inertia=(0.0, 0.0, 0.0),
+        nozzle_position=m.aft_end_m - m.centre_m,
+        coordinate_system_orientation="combustion_chamber_to_nozzle",
     )
 
 
@@ -74,26 +82,43 @@ def rocketpy_rocket(rocket, brake_policy=None, burnout_time_s: float | None = No
 
     drag_off = list(zip(rocket.cd_mach, rocket.cd_power_off))
     drag_on = list(zip(rocket.cd_mach, rocket.cd_power_on)) if rocket.cd_power_on is not None else drag_off
-    rp = RpRocket(radius=0.5 * rocket.diameter_m, mass=rocket.airframe_mass_kg,
-                  inertia=(rocket.airframe_iyy_kgm2, rocket.airframe_iyy_kgm2, rocket.airframe_ixx_kgm2),
-                  power_off_drag=drag_off, power_on_drag=drag_on,
-                  center_of_mass_without_motor=rocket.airframe_cg_m, coordinate_system_orientation="nose_to_tail")
+    rp = RpRocket(
+        radius=0.5 * rocket.diameter_m,
+        mass=rocket.airframe_mass_kg,
+        inertia=(rocket.airframe_iyy_kgm2, rocket.airframe_iyy_kgm2, rocket.airframe_ixx_kgm2),
+        power_off_drag=drag_off,
+        power_on_drag=drag_on,
+        center_of_mass_without_motor=rocket.airframe_cg_m,
+        coordinate_system_orientation="nose_to_tail",
+    )
     rp.add_motor(_motor(rocket), position=rocket.motor.centre_m)
     rp.add_nose(length=rocket.nose_length_m, kind=ROCKETPY_NOSE_KIND[rocket.nose_shape], position=0.0)
     for t in rocket.transitions:
-        rp.add_tail(top_radius=0.5 * t.fore_diameter_m, bottom_radius=0.5 * t.aft_diameter_m, length=t.length_m,
-                    position=t.position_m)
+        rp.add_tail(
+            top_radius=0.5 * t.fore_diameter_m,
+            bottom_radius=0.5 * t.aft_diameter_m,
+            length=t.length_m,
+            position=t.position_m,
+        )
     f = rocket.fins
-    rp.add_trapezoidal_fins(n=f.count, root_chord=f.root_chord_m, tip_chord=f.tip_chord_m, span=f.span_m,
-                            position=f.root_leading_edge_m, sweep_length=f.sweep_m,
-                            radius=0.5 * (f.body_diameter_m or rocket.diameter_m))
+    rp.add_trapezoidal_fins(
+        n=f.count,
+        root_chord=f.root_chord_m,
+        tip_chord=f.tip_chord_m,
+        span=f.span_m,
+        position=f.root_leading_edge_m,
+        sweep_length=f.sweep_m,
+        radius=0.5 * (f.body_diameter_m or rocket.diameter_m),
+    )
     if rocket.rail_button_aft_m is not None:
-        rp.set_rail_buttons(upper_button_position=rocket.rail_button_aft_m - 1e-3,
-                            lower_button_position=rocket.rail_button_aft_m)
+        rp.set_rail_buttons(
+            upper_button_position=rocket.rail_button_aft_m - 1e-3, lower_button_position=rocket.rail_button_aft_m
+        )
     if brake_policy is not None and rocket.has_airbrakes:
         brakes = rocket.airbrakes
-        table = [[d, m, brakes.delta_cd[i][j]] for i, d in enumerate(brakes.deployment)
-                 for j, m in enumerate(brakes.mach)]
+        table = [
+            [d, m, brakes.delta_cd[i][j]] for i, d in enumerate(brakes.deployment) for j, m in enumerate(brakes.mach)
+        ]
         burnout_s = rocket.motor.curve.burn_time_s if burnout_time_s is None else burnout_time_s
 
         def controller(t_s, rate, state, history, observed, air_brakes):
@@ -105,23 +130,33 @@ def rocketpy_rocket(rocket, brake_policy=None, burnout_time_s: float | None = No
         from rocketpy import Function
 
         curve = Function(table, inputs=["deployment", "mach"], outputs="delta_cd", interpolation="linear")
-        rp.add_air_brakes(drag_coefficient_curve=curve, controller_function=controller, sampling_rate=100,
-                          clamp=True, initial_observed_variables=(0.0, 0.0), override_rocket_drag=False)
+        rp.add_air_brakes(
+            drag_coefficient_curve=curve,
+            controller_function=controller,
+            sampling_rate=100,
+            clamp=True,
+            initial_observed_variables=(0.0, 0.0),
+            override_rocket_drag=False,
+        )
     return rp
 
 
-def rocketpy_flight(rocket, atmosphere, wind, brake_policy=None, rail_elevation_deg=None,
-                    burnout_time_s: float | None = None) -> dict:
+def rocketpy_flight(
+    rocket, atmosphere, wind, brake_policy=None, rail_elevation_deg=None, burnout_time_s: float | None = None
+) -> dict:
     """Fly to apogee in RocketPy; the figures tellsim's summary has, by the same names."""
     from rocketpy import Flight
 
     env = _environment(rocket, atmosphere, wind)
     launch = rocket.launch
-    flight = Flight(rocket=rocketpy_rocket(rocket, brake_policy, burnout_time_s), environment=env,
-                    rail_length=rocket.rail_guided_travel_m if rocket.rail_button_aft_m is None
-                    else launch.rail_length_m,
-                    inclination=launch.rail_elevation_deg if rail_elevation_deg is None else rail_elevation_deg,
-                    heading=launch.rail_azimuth_deg, terminate_on_apogee=True)
+    flight = Flight(
+        rocket=rocketpy_rocket(rocket, brake_policy, burnout_time_s),
+        environment=env,
+        rail_length=rocket.rail_guided_travel_m if rocket.rail_button_aft_m is None else launch.rail_length_m,
+        inclination=launch.rail_elevation_deg if rail_elevation_deg is None else rail_elevation_deg,
+        heading=launch.rail_azimuth_deg,
+        terminate_on_apogee=True,
+    )
     return {
         "apogee_agl_m": float(flight.apogee - launch.elevation_m),
         "apogee_time_s": float(flight.apogee_time),
@@ -131,5 +166,6 @@ def rocketpy_flight(rocket, atmosphere, wind, brake_policy=None, rail_elevation_
         "apogee_north_m": float(flight.y(flight.apogee_time)),
         "burnout_time_s": float(rocket.motor.curve.burn_time_s),
         "pitch_from_vertical_at_apogee_deg": float(90.0 - flight.path_angle(flight.apogee_time))
-        if math.isfinite(flight.path_angle(flight.apogee_time)) else float("nan"),
+        if math.isfinite(flight.path_angle(flight.apogee_time))
+        else float("nan"),
     }

@@ -20,11 +20,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from numba import njit
 
-from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD, FlightEstimator
 from estimator.c_calls import flight_steps, pad_steps
+from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD, FlightEstimator
 from estimator.samples import Sample, SensorInfo
 from sim.estimation import CHANNEL_ORDER, EstimateRecorder, add_samples
 from sim.sensors.bank import M_COLOURED, M_ERROR, M_OUT, M_TIMES, SensorBank, emit, imu_step_samples, is_plain
@@ -38,9 +37,34 @@ _NO_ROWS = np.zeros((0, 3), dtype=np.int64)
 
 
 @njit(cache=True)
-def _period_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf, steps, t_until,
-                   burnout_s, params, ports, bank_memory, next_index, offsets, roles, channel_rows, n_baro, mode,
-                   x, P, memory, constants, log, row, g0, r_air):
+def _period_kernel(
+    raw,
+    raw_columns,
+    ignition_sim_time_s,
+    m_per_ft,
+    kg_per_slug,
+    n_per_lbf,
+    steps,
+    t_until,
+    burnout_s,
+    params,
+    ports,
+    bank_memory,
+    next_index,
+    offsets,
+    roles,
+    channel_rows,
+    n_baro,
+    mode,
+    x,
+    P,
+    memory,
+    constants,
+    log,
+    row,
+    g0,
+    r_air,
+):
     """One period's sensor side in one call: the truth rows to the sensors' columns
     (sim.truth.sensor_columns_kernel), the plain sensors' samples (sim.sensors.bank.emit) and the
     compiled estimator steps over them when every step is the plain case
@@ -48,20 +72,42 @@ def _period_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug,
     (the C flight steps, estimator.c_calls.flight_steps), COMPILED_PAD (c_calls.pad_steps) or 0 (none).
     Returns the columns, each bank sensor's first new sample, the steps run, x and P."""
     columns = sensor_columns_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf)
-    step_times = columns[0, columns.shape[1] - steps:]
-    starts = emit(columns, t_until, burnout_s, params, ports, bank_memory[M_TIMES], bank_memory[M_ERROR:M_ERROR + 3],
-                  bank_memory[M_COLOURED:M_COLOURED + 9], next_index, bank_memory[M_OUT:M_OUT + 3], g0, r_air)
+    step_times = columns[0, columns.shape[1] - steps :]
+    starts = emit(
+        columns,
+        t_until,
+        burnout_s,
+        params,
+        ports,
+        bank_memory[M_TIMES],
+        bank_memory[M_ERROR : M_ERROR + 3],
+        bank_memory[M_COLOURED : M_COLOURED + 9],
+        next_index,
+        bank_memory[M_OUT : M_OUT + 3],
+        g0,
+        r_air,
+    )
     done = 0
     if mode != 0:
         ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present = imu_step_samples(
-            step_times, bank_memory[M_TIMES], bank_memory[M_OUT:M_OUT + 3], offsets, starts, next_index, roles,
-            channel_rows, n_baro)
+            step_times,
+            bank_memory[M_TIMES],
+            bank_memory[M_OUT : M_OUT + 3],
+            offsets,
+            starts,
+            next_index,
+            roles,
+            channel_rows,
+            n_baro,
+        )
         if ok and mode == COMPILED_FLIGHT:
-            done, x, P = flight_steps(step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
-                                             memory, constants, log, row)
+            done, x, P = flight_steps(
+                step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row
+            )
         elif ok and mode == COMPILED_PAD:
-            done, x, P = pad_steps(step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
-                                             memory, constants, log, row)
+            done, x, P = pad_steps(
+                step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row
+            )
     return columns, starts, done, x, P
 
 
@@ -72,10 +118,16 @@ def _history_rows(latencies_s: list[float], dt_s: float) -> int:
 class SensorFeed:
     """A flight's sensors (their SensorStreams, in the suite's order) feeding one estimator."""
 
-    arrays_to_compiled_steps = True     # False: every period as Sample lists (the reference way)
+    arrays_to_compiled_steps = True  # False: every period as Sample lists (the reference way)
 
-    def __init__(self, streams: list[SensorStream], infos: list[SensorInfo], estimator: FlightEstimator,
-                 recorder: EstimateRecorder, dt_s: float):
+    def __init__(
+        self,
+        streams: list[SensorStream],
+        infos: list[SensorInfo],
+        estimator: FlightEstimator,
+        recorder: EstimateRecorder,
+        dt_s: float,
+    ):
         self.streams = streams
         self.infos = infos
         self.recorder = recorder
@@ -85,19 +137,19 @@ class SensorFeed:
         self.history_rows = _history_rows([s.sensor.spec.latency_s for s in streams], dt_s)
         self._bank_history_rows = _history_rows([s.sensor.spec.latency_s for s, p in zip(streams, plain) if p], dt_s)
         self.bank = SensorBank([s for s, p in zip(streams, plain) if p])
-        self._slot = {}                  # suite index -> bank index, for the plain sensors
+        self._slot = {}  # suite index -> bank index, for the plain sensors
         for i, p in enumerate(plain):
             if p:
                 self._slot[i] = len(self._slot)
         self._others = [i for i, p in enumerate(plain) if not p]
         self._emitted_others: dict[int, list] = {i: [] for i in self._others}
-        self._seen_rows = {i: 0 for i in self._others}     # flight rows when each last emitted
+        self._seen_rows = {i: 0 for i in self._others}  # flight rows when each last emitted
         self._next_other_s = min((streams[i].next_time_s for i in self._others), default=math.inf)
         self.estimator = estimator
         self._roles, self._channel_rows = self._compiled_layout(estimator)
         self._n_baro = len(estimator.compiled_baro_ids)
         n = estimator.model.n
-        self._no_entry = (0, np.zeros(n), np.zeros((n, n)), np.zeros(1), np.zeros(1))   # typed stand-ins
+        self._no_entry = (0, np.zeros(n), np.zeros((n, n)), np.zeros(1), np.zeros(1))  # typed stand-ins
 
     def _compiled_layout(self, est: FlightEstimator) -> tuple[np.ndarray | None, np.ndarray | None]:
         """What each bank sensor is to the compiled steps (None: they cannot take this suite). The
@@ -122,7 +174,9 @@ class SensorFeed:
             names = [ch.name for ch in stream.sensor.spec.channels]
             order = [names.index(n) for n in CHANNEL_ORDER[kind]]
             rows.append(order + [0] * (3 - len(order)))
-        return np.array(roles, dtype=np.int64), np.array(rows, dtype=np.int64).reshape(-1, 3)   # (0, 3) with no bank sensor
+        return np.array(roles, dtype=np.int64), np.array(rows, dtype=np.int64).reshape(
+            -1, 3
+        )  # (0, 3) with no bank sensor
 
     def period(self, flight: TruthFlight, first_row: int, need_window: bool) -> tuple[TruthRecord | None, dict]:
         """Emit the samples of the steps from first_row to now and run the estimator over them.
@@ -133,17 +187,35 @@ class SensorFeed:
         t_now = flight.time_s
         other_out = self._emit_others(flight, t_now)
         entry = None
-        if (self._roles is not None and self.arrays_to_compiled_steps
-                and all(len(out["time_s"]) == 0 for out in other_out.values())):
+        if (
+            self._roles is not None
+            and self.arrays_to_compiled_steps
+            and all(len(out["time_s"]) == 0 for out in other_out.values())
+        ):
             entry = self.estimator.compiled_entry()
         raw, conversion = flight.raw_window(start_row)
         bank, recorder = self.bank, self.recorder
         columns, starts, done, x, P = _period_kernel(
-            raw, *conversion, steps, t_now, flight.events.get("burnout_time_s", math.inf), bank.params, bank.ports,
-            bank.memory, bank.next_index, bank.offsets, self._roles if self._roles is not None else _NO_ROLES,
-            self._channel_rows if self._roles is not None else _NO_ROWS, self._n_baro,
-            *(entry if entry is not None else self._no_entry), recorder.log, recorder.k, G0, R_AIR)
-        step_times = columns[0][len(columns[0]) - steps:]
+            raw,
+            *conversion,
+            steps,
+            t_now,
+            flight.events.get("burnout_time_s", math.inf),
+            bank.params,
+            bank.ports,
+            bank.memory,
+            bank.next_index,
+            bank.offsets,
+            self._roles if self._roles is not None else _NO_ROLES,
+            self._channel_rows if self._roles is not None else _NO_ROWS,
+            self._n_baro,
+            *(entry if entry is not None else self._no_entry),
+            recorder.log,
+            recorder.k,
+            G0,
+            R_AIR,
+        )
+        step_times = columns[0][len(columns[0]) - steps :]
         if done:
             self.estimator.compiled_exit(done, x, P, step_times)
             recorder.took_compiled(done)
@@ -202,7 +274,7 @@ class SensorFeed:
         for s in range(len(self.bank.ids)):
             a, n = int(old_bank.offsets[s]), int(old_bank.next_index[s])
             b = int(self.bank.offsets[s])
-            self.bank.out[:, b:b + n] = old_bank.out[:, a:a + n]
+            self.bank.out[:, b : b + n] = old_bank.out[:, a : a + n]
 
     def _emit_others(self, flight: TruthFlight, t_now: float) -> dict[int, dict[str, np.ndarray]]:
         """The other sensors that have a sample due by now, emitted from a window of the rows

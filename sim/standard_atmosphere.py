@@ -29,22 +29,24 @@ import numpy as np
 G0_MPS2 = 9.80665
 MOLAR_MASS_KG_PER_MOL = 0.0289644
 GAS_CONSTANT_1976_J_PER_MOL_K = 8.31432
-R_SPECIFIC_1976 = GAS_CONSTANT_1976_J_PER_MOL_K / MOLAR_MASS_KG_PER_MOL   # 287.0531 J/(kg K)
+R_SPECIFIC_1976 = GAS_CONSTANT_1976_J_PER_MOL_K / MOLAR_MASS_KG_PER_MOL  # 287.0531 J/(kg K)
 
 SEA_LEVEL_T_K = 288.15
 SEA_LEVEL_P_PA = 101325.0
-TROPOSPHERE_LAPSE_K_PER_M = -0.0065     # dT/dH, layer 0
+TROPOSPHERE_LAPSE_K_PER_M = -0.0065  # dT/dH, layer 0
 TROPOPAUSE_H_M = 11000.0
-TROPOPAUSE_T_K = SEA_LEVEL_T_K + TROPOSPHERE_LAPSE_K_PER_M * TROPOPAUSE_H_M   # 216.65 K
-_EXPONENT = G0_MPS2 / (R_SPECIFIC_1976 * -TROPOSPHERE_LAPSE_K_PER_M)          # 5.25588
-TROPOPAUSE_P_PA = SEA_LEVEL_P_PA * (TROPOPAUSE_T_K / SEA_LEVEL_T_K) ** _EXPONENT   # 22632.06 Pa
+TROPOPAUSE_T_K = SEA_LEVEL_T_K + TROPOSPHERE_LAPSE_K_PER_M * TROPOPAUSE_H_M  # 216.65 K
+_EXPONENT = G0_MPS2 / (R_SPECIFIC_1976 * -TROPOSPHERE_LAPSE_K_PER_M)  # 5.25588
+TROPOPAUSE_P_PA = SEA_LEVEL_P_PA * (TROPOPAUSE_T_K / SEA_LEVEL_T_K) ** _EXPONENT  # 22632.06 Pa
 _SCALE_HEIGHT_TROPOPAUSE_M = R_SPECIFIC_1976 * TROPOPAUSE_T_K / G0_MPS2
 
 
 def pressure_pa(altitude_m):
     """p(H): the standard atmosphere's pressure at geopotential altitude H (scalar or array)."""
     h = np.asarray(altitude_m, dtype=float)
-    low = SEA_LEVEL_P_PA * (1.0 + TROPOSPHERE_LAPSE_K_PER_M * np.minimum(h, TROPOPAUSE_H_M) / SEA_LEVEL_T_K) ** _EXPONENT
+    low = (
+        SEA_LEVEL_P_PA * (1.0 + TROPOSPHERE_LAPSE_K_PER_M * np.minimum(h, TROPOPAUSE_H_M) / SEA_LEVEL_T_K) ** _EXPONENT
+    )
     high = TROPOPAUSE_P_PA * np.exp(-(h - TROPOPAUSE_H_M) / _SCALE_HEIGHT_TROPOPAUSE_M)
     out = np.where(h <= TROPOPAUSE_H_M, low, high)
     return float(out) if out.ndim == 0 else out
@@ -55,8 +57,11 @@ def altitude_m(pressure):
     p = np.asarray(pressure, dtype=float)
     if np.any(~(p > 0)):
         raise ValueError("standard atmosphere: pressure must be positive")
-    low = SEA_LEVEL_T_K / -TROPOSPHERE_LAPSE_K_PER_M * (1.0 - (np.maximum(p, TROPOPAUSE_P_PA) / SEA_LEVEL_P_PA)
-                                                          ** (1.0 / _EXPONENT))
+    low = (
+        SEA_LEVEL_T_K
+        / -TROPOSPHERE_LAPSE_K_PER_M
+        * (1.0 - (np.maximum(p, TROPOPAUSE_P_PA) / SEA_LEVEL_P_PA) ** (1.0 / _EXPONENT))
+    )
     high = TROPOPAUSE_H_M - _SCALE_HEIGHT_TROPOPAUSE_M * np.log(np.minimum(p, TROPOPAUSE_P_PA) / TROPOPAUSE_P_PA)
     out = np.where(p >= TROPOPAUSE_P_PA, low, high)
     return float(out) if out.ndim == 0 else out

@@ -44,7 +44,7 @@ from sim.errors import TellsimError
 
 CROSS_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-O2", "-std=c99")
 ABI_FUNCTIONS = ("ts_abi_version", "ts_init", "ts_feed", "ts_step", "ts_airbrake_command", "ts_telemetry")
-BUDGET_CYCLES = 84_000          # the thesis's budget: half of each 1 ms loop of a 168 MHz Cortex-M4F
+BUDGET_CYCLES = 84_000  # the thesis's budget: half of each 1 ms loop of a 168 MHz Cortex-M4F
 CORE_HZ = 168e6
 STACK_TOP = 0x2010_0000
 STACK_SIZE = 0x0001_0000
@@ -56,15 +56,17 @@ STOP = 0x0F00_0000
 class TargetBuild:
     elf: Path
     real: str
-    sizes: dict[str, int]            # text, rodata, data, bss (bytes)
+    sizes: dict[str, int]  # text, rodata, data, bss (bytes)
     symbols: dict[str, int]
 
 
 def cross_compiler() -> str:
     cc = shutil.which("arm-none-eabi-gcc")
     if cc is None:
-        raise TellsimError("arm-none-eabi-gcc not found: install Debian's gcc-arm-none-eabi and "
-                           "libnewlib-arm-none-eabi (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
+        raise TellsimError(
+            "arm-none-eabi-gcc not found: install Debian's gcc-arm-none-eabi and "
+            "libnewlib-arm-none-eabi (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)"
+        )
     return cc
 
 
@@ -76,9 +78,26 @@ def cross_compile(source: Path, real: str, out_dir: Path, header_dir: Path) -> T
     elf = out_dir / f"{source.stem}-{real}.elf"
     keep = [f"-Wl,-u,{name}" for name in ABI_FUNCTIONS]
     precision = ["-DTS_REAL_FLOAT"] if real == "float" else []
-    command = [cross_compiler(), *CROSS_FLAGS, *precision, f"-I{header_dir}", "-Wall", "-Wextra", "-Wdouble-promotion",
-               "-ffunction-sections", "-fdata-sections", "-nostartfiles", "--specs=nosys.specs",
-               "-Wl,--gc-sections", *keep, "-Wl,-e,ts_step", "-o", str(elf), str(source), "-lm"]
+    command = [
+        cross_compiler(),
+        *CROSS_FLAGS,
+        *precision,
+        f"-I{header_dir}",
+        "-Wall",
+        "-Wextra",
+        "-Wdouble-promotion",
+        "-ffunction-sections",
+        "-fdata-sections",
+        "-nostartfiles",
+        "--specs=nosys.specs",
+        "-Wl,--gc-sections",
+        *keep,
+        "-Wl,-e,ts_step",
+        "-o",
+        str(elf),
+        str(source),
+        "-lm",
+    ]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         first = next((line for line in result.stderr.splitlines() if "error" in line), result.stderr.strip()[:200])
@@ -126,8 +145,9 @@ def _cycles(insn) -> int:
         return 1 + registers + (3 if m.startswith(("pop", "ldm")) and "pc" in ops else 0)
     if m.startswith(("ldr", "str")):
         return 2
-    if m in ("b", "bl", "bx", "blx", "cbz", "cbnz", "tbb", "tbh") or (m.startswith("b") and len(m) <= 3
-                                                                        and m not in ("bic", "bfi", "bfc")):
+    if m in ("b", "bl", "bx", "blx", "cbz", "cbnz", "tbb", "tbh") or (
+        m.startswith("b") and len(m) <= 3 and m not in ("bic", "bfi", "bfc")
+    ):
         return 2
     return 1
 
@@ -155,8 +175,8 @@ class Emulator:
         self._map(STACK_TOP - STACK_SIZE, STACK_SIZE)
         self._map(SCRATCH, 0x1000)
         self._map(STOP & ~0xFFF, 0x1000)
-        self.uc.reg_write(UC_ARM_REG_C1_C0_2, self.uc.reg_read(UC_ARM_REG_C1_C0_2) | (0xF << 20))   # CP10, CP11
-        self.uc.reg_write(UC_ARM_REG_FPEXC, 0x40000000)                                             # FPU on
+        self.uc.reg_write(UC_ARM_REG_C1_C0_2, self.uc.reg_read(UC_ARM_REG_C1_C0_2) | (0xF << 20))  # CP10, CP11
+        self.uc.reg_write(UC_ARM_REG_FPEXC, 0x40000000)  # FPU on
         self.cs = Cs(CS_ARCH_ARM, CS_MODE_THUMB | CS_MODE_MCLASS)
         self.blocks: dict[tuple[int, int], tuple[int, int]] = {}
         self.instructions = 0
@@ -166,11 +186,11 @@ class Emulator:
     def _map(self, start: int, size: int) -> None:
         try:
             self.uc.mem_map(start, size)
-        except Exception:               # overlapping segments of one page: already mapped
+        except Exception:  # overlapping segments of one page: already mapped
             for page in range(start, start + size, 0x1000):
                 try:
                     self.uc.mem_map(page, 0x1000)
-                except Exception:       # noqa: BLE001 - that page is mapped
+                except Exception:  # noqa: BLE001 - that page is mapped
                     pass
 
     def _on_block(self, uc, address, size, _user) -> None:
@@ -185,8 +205,15 @@ class Emulator:
         self.cycles += counted[1]
 
     def call(self, name: str, ints=(), doubles=(), returns_double: bool = False):
-        from unicorn.arm_const import (UC_ARM_REG_D0, UC_ARM_REG_LR, UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2,
-                                       UC_ARM_REG_R3, UC_ARM_REG_SP)
+        from unicorn.arm_const import (
+            UC_ARM_REG_D0,
+            UC_ARM_REG_LR,
+            UC_ARM_REG_R0,
+            UC_ARM_REG_R1,
+            UC_ARM_REG_R2,
+            UC_ARM_REG_R3,
+            UC_ARM_REG_SP,
+        )
 
         for reg, value in zip((UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2, UC_ARM_REG_R3), ints):
             self.uc.reg_write(reg, value & 0xFFFFFFFF)
@@ -227,14 +254,21 @@ def sample_stream(samples: dict, suite, step_times: np.ndarray) -> list[list[tup
     return per_step
 
 
-def bench(build: TargetBuild, site: dict, config: str, stream: list[list[tuple]], step_times: np.ndarray,
-          period_steps: int) -> dict:
+def bench(
+    build: TargetBuild, site: dict, config: str, stream: list[list[tuple]], step_times: np.ndarray, period_steps: int
+) -> dict:
     """Instructions and cycles per 1 ms step over the stream (module docstring)."""
     emu = Emulator(build)
     if emu.call("ts_abi_version") != 1:
         raise TellsimError(f"{build.elf}: ABI version is not 1")
-    site_values = [site["latitude_deg"], site["longitude_deg"], site["elevation_m"], site["target_apogee_agl_m"],
-                   1000.0, site["controller_rate_hz"]]
+    site_values = [
+        site["latitude_deg"],
+        site["longitude_deg"],
+        site["elevation_m"],
+        site["target_apogee_agl_m"],
+        1000.0,
+        site["controller_rate_hz"],
+    ]
     emu.write_doubles(SCRATCH, site_values)
     emu.write_bytes(SCRATCH + 0x200, config.encode() + b"\0")
     if emu.call("ts_init", ints=(SCRATCH, SCRATCH + 0x200)) != 0:
@@ -252,13 +286,19 @@ def bench(build: TargetBuild, site: dict, config: str, stream: list[list[tuple]]
             emu.call("ts_telemetry", ints=(SCRATCH + 0x800,))
         instructions[i], cycles[i] = emu.instructions, emu.cycles
     flying = step_times >= 0.0
-    return {"real": build.real, "steps": int(len(step_times)),
-            "instructions_mean": float(instructions[flying].mean()), "instructions_worst": float(instructions.max()),
-            "cycles_mean": float(cycles[flying].mean()), "cycles_worst": float(cycles.max()),
-            "worst_step_time_s": float(step_times[int(np.argmax(cycles))]),
-            "budget_fraction_mean": float(cycles[flying].mean() / BUDGET_CYCLES),
-            "budget_fraction_worst": float(cycles.max() / BUDGET_CYCLES),
-            "code_bytes": build.sizes["text"] + build.sizes["rodata"],
-            "ram_bytes": build.sizes["data"] + build.sizes["bss"],
-            "sizes": build.sizes, "commands": commands,
-            "max_command": float(max(commands)) if commands else math.nan}
+    return {
+        "real": build.real,
+        "steps": int(len(step_times)),
+        "instructions_mean": float(instructions[flying].mean()),
+        "instructions_worst": float(instructions.max()),
+        "cycles_mean": float(cycles[flying].mean()),
+        "cycles_worst": float(cycles.max()),
+        "worst_step_time_s": float(step_times[int(np.argmax(cycles))]),
+        "budget_fraction_mean": float(cycles[flying].mean() / BUDGET_CYCLES),
+        "budget_fraction_worst": float(cycles.max() / BUDGET_CYCLES),
+        "code_bytes": build.sizes["text"] + build.sizes["rodata"],
+        "ram_bytes": build.sizes["data"] + build.sizes["bss"],
+        "sizes": build.sizes,
+        "commands": commands,
+        "max_command": float(max(commands)) if commands else math.nan,
+    }

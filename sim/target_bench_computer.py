@@ -30,7 +30,7 @@ from sim.errors import TellsimError
 from sim.target_bench import BUDGET_CYCLES, CROSS_FLAGS, STACK_TOP, STOP, Emulator, TargetBuild, cross_compiler
 
 FUNCTIONS = ("ts_flight_steps", "ts_pad_steps", "ts_predictive_decision")
-DATA = 0x3010_0000          # where the replay's arrays live in the emulator
+DATA = 0x3010_0000  # where the replay's arrays live in the emulator
 DATA_SIZE = 0x0020_0000
 
 
@@ -54,12 +54,16 @@ def recording():
 
     def steps_recorder(kind, function):
         def recorded(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
-            inputs = tuple(np.array(a) for a in (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P,
-                                                 memory, constants))
-            done, x_out, P_out = function(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory,
-                                          constants, log, row)
+            inputs = tuple(
+                np.array(a)
+                for a in (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants)
+            )
+            done, x_out, P_out = function(
+                times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row
+            )
             rec.calls.append((kind, inputs, (done, x_out.copy(), P_out.copy(), memory.copy())))
             return done, x_out, P_out
+
         return recorded
 
     decide = ac.predictive_decision
@@ -72,15 +76,16 @@ def recording():
 
     saved = (CompiledPeriods.enabled, feed._period_kernel, feed.flight_steps, feed.pad_steps, ac.predictive_decision)
     CompiledPeriods.enabled = False
-    feed._period_kernel = feed._period_kernel.py_func       # the same kernel as Python: its calls go through ours
+    feed._period_kernel = feed._period_kernel.py_func  # the same kernel as Python: its calls go through ours
     feed.flight_steps = steps_recorder("flight", feed.flight_steps)
     feed.pad_steps = steps_recorder("pad", feed.pad_steps)
     ac.predictive_decision = decision_recorder
     try:
         yield rec
     finally:
-        (CompiledPeriods.enabled, feed._period_kernel, feed.flight_steps, feed.pad_steps,
-         ac.predictive_decision) = saved
+        (CompiledPeriods.enabled, feed._period_kernel, feed.flight_steps, feed.pad_steps, ac.predictive_decision) = (
+            saved
+        )
 
 
 def cross_compile_computer(real: str, out_dir: Path) -> TargetBuild:
@@ -94,11 +99,28 @@ def cross_compile_computer(real: str, out_dir: Path) -> TargetBuild:
     out_dir.mkdir(parents=True, exist_ok=True)
     elf = out_dir / f"tellsim_computer-{real}.elf"
     includes = [f"-I{d}" for d in sorted({h.parent for h in c_library.HEADERS})]
-    command = [cross_compiler(), *CROSS_FLAGS, *(["-DTS_REAL_FLOAT"] if real == "float" else []), *includes,
-               "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion", "-ffp-contract=off", "-ffunction-sections",
-               "-fdata-sections", "-nostartfiles", "--specs=nosys.specs", "-Wl,--gc-sections",
-               *(f"-Wl,-u,{f}" for f in FUNCTIONS), f"-Wl,-e,{FUNCTIONS[0]}", "-o", str(elf),
-               *map(str, c_library.SOURCES), "-lm"]
+    command = [
+        cross_compiler(),
+        *CROSS_FLAGS,
+        *(["-DTS_REAL_FLOAT"] if real == "float" else []),
+        *includes,
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        "-Wdouble-promotion",
+        "-ffp-contract=off",
+        "-ffunction-sections",
+        "-fdata-sections",
+        "-nostartfiles",
+        "--specs=nosys.specs",
+        "-Wl,--gc-sections",
+        *(f"-Wl,-u,{f}" for f in FUNCTIONS),
+        f"-Wl,-e,{FUNCTIONS[0]}",
+        "-o",
+        str(elf),
+        *map(str, c_library.SOURCES),
+        "-lm",
+    ]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         first = next((line for line in result.stderr.splitlines() if "error" in line), result.stderr.strip()[:200])
@@ -145,7 +167,14 @@ class _Target:
 
     def call(self, name: str, words) -> tuple[int, int, int]:
         """(r0, instructions, cycles) of one call."""
-        from unicorn.arm_const import UC_ARM_REG_LR, UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2, UC_ARM_REG_R3, UC_ARM_REG_SP
+        from unicorn.arm_const import (
+            UC_ARM_REG_LR,
+            UC_ARM_REG_R0,
+            UC_ARM_REG_R1,
+            UC_ARM_REG_R2,
+            UC_ARM_REG_R3,
+            UC_ARM_REG_SP,
+        )
 
         words = [int(w) & 0xFFFFFFFF for w in words]
         for reg, value in zip((UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2, UC_ARM_REG_R3), words):
@@ -186,26 +215,33 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
             differing["decision"] += 0 if same else 1
             worst_command_error = max(worst_command_error, abs(float(out[0]) - float(out_host[0])))
             decision_cycles.append(n_cyc)
-            if step_cycles and not decided:         # a period's decision comes after its last step
+            if step_cycles and not decided:  # a period's decision comes after its last step
                 step_instructions[-1] += n_insn
                 step_cycles[-1] += n_cyc
-            decided = True                          # (a period flown in Python has no measured step)
+            decided = True  # (a period flown in Python has no measured step)
             continue
         times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants = inputs
         done_host, x_host, P_host, memory_host = outputs
         n, n_baro = len(x), baro.shape[1]
-        f8 = "<f8"      # the times, the state memory and the log are double in both builds
+        f8 = "<f8"  # the times, the state memory and the log are double in both builds
         a_x, a_P, a_mem, a_k = target.put(x), target.put(P), target.put(memory, f8), target.put(constants)
         width = 2 * n + 2 + n_baro + 3
         a_log = target.put(np.zeros(width), f8)
         function = "ts_flight_steps" if kind == "flight" else "ts_pad_steps"
         done = 0
-        decided = decided and done_host == 0       # the next decision ends a period with a measured step
+        decided = decided and done_host == 0  # the next decision ends a period with a measured step
         for k in range(done_host):
             start = target.top
-            args = [target.put(times[k:k + 1], f8), target.put(accel[k:k + 1]), target.put(accel_t[k:k + 1], f8),
-                    target.put(gyro[k:k + 1]), target.put(gyro_t[k:k + 1], f8), target.put(baro[k:k + 1]),
-                    target.put(baro_t[k:k + 1], f8), target.put(present[k:k + 1], dtype=np.uint8)]
+            args = [
+                target.put(times[k : k + 1], f8),
+                target.put(accel[k : k + 1]),
+                target.put(accel_t[k : k + 1], f8),
+                target.put(gyro[k : k + 1]),
+                target.put(gyro_t[k : k + 1], f8),
+                target.put(baro[k : k + 1]),
+                target.put(baro_t[k : k + 1], f8),
+                target.put(present[k : k + 1], dtype=np.uint8),
+            ]
             ran, n_insn, n_cyc = target.call(function, (1, n, n_baro, *args, a_x, a_P, a_mem, a_k, a_log, 0))
             target.top = start
             done += ran
@@ -216,8 +252,12 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
         compared[kind] += 1
         x_t, P_t = target.get(a_x, n), target.get(a_P, n * n)
         mem_t = target.get(a_mem, len(memory), f8)
-        same = (done == done_host and np.array_equal(x_t, x_host) and np.array_equal(P_t, P_host.ravel())
-                and np.array_equal(mem_t, memory_host, equal_nan=True))
+        same = (
+            done == done_host
+            and np.array_equal(x_t, x_host)
+            and np.array_equal(P_t, P_host.ravel())
+            and np.array_equal(mem_t, memory_host, equal_nan=True)
+        )
         differing[kind] += 0 if same else 1
         if done_host:
             worst_state_error = max(worst_state_error, float(abs(x_t[0] - x_host[0])))
@@ -226,19 +266,28 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
     flying = np.array([k == "flight" for k in step_kind])
     if not flying.any() or not len(decisions):
         raise TellsimError("target-bench: the recorded calls hold no flight step or no decision")
-    return {"real": build.real, "steps_measured": int(len(cycles)), "flight_steps": int(flying.sum()),
-            "decisions": int(len(decisions)),
-            "instructions_mean": float(instructions[flying].mean()), "instructions_worst": float(instructions.max()),
-            "cycles_mean": float(cycles[flying].mean()), "cycles_worst": float(cycles.max()),
-            "estimator_step_cycles_mean": float(estimator[flying].mean()),
-            "estimator_step_cycles_worst": float(estimator.max()),
-            "pad_step_cycles_mean": float(estimator[~flying].mean()) if (~flying).any() else None,
-            "decision_cycles_median": float(np.median(decisions)), "decision_cycles_worst": float(decisions.max()),
-            "decisions_over_budget": int(np.count_nonzero(decisions > BUDGET_CYCLES)),
-            "budget_fraction_mean": float(cycles[flying].mean() / BUDGET_CYCLES),
-            "budget_fraction_worst": float(cycles.max() / BUDGET_CYCLES),
-            "code_bytes": build.sizes["text"] + build.sizes["rodata"],
-            "ram_bytes": build.sizes["data"] + build.sizes["bss"], "sizes": build.sizes,
-            "calls_compared": compared, "calls_unlike_host": differing,
-            "worst_height_error_m": worst_state_error if math.isfinite(worst_state_error) else None,
-            "worst_command_error": worst_command_error}
+    return {
+        "real": build.real,
+        "steps_measured": int(len(cycles)),
+        "flight_steps": int(flying.sum()),
+        "decisions": int(len(decisions)),
+        "instructions_mean": float(instructions[flying].mean()),
+        "instructions_worst": float(instructions.max()),
+        "cycles_mean": float(cycles[flying].mean()),
+        "cycles_worst": float(cycles.max()),
+        "estimator_step_cycles_mean": float(estimator[flying].mean()),
+        "estimator_step_cycles_worst": float(estimator.max()),
+        "pad_step_cycles_mean": float(estimator[~flying].mean()) if (~flying).any() else None,
+        "decision_cycles_median": float(np.median(decisions)),
+        "decision_cycles_worst": float(decisions.max()),
+        "decisions_over_budget": int(np.count_nonzero(decisions > BUDGET_CYCLES)),
+        "budget_fraction_mean": float(cycles[flying].mean() / BUDGET_CYCLES),
+        "budget_fraction_worst": float(cycles.max() / BUDGET_CYCLES),
+        "code_bytes": build.sizes["text"] + build.sizes["rodata"],
+        "ram_bytes": build.sizes["data"] + build.sizes["bss"],
+        "sizes": build.sizes,
+        "calls_compared": compared,
+        "calls_unlike_host": differing,
+        "worst_height_error_m": worst_state_error if math.isfinite(worst_state_error) else None,
+        "worst_command_error": worst_command_error,
+    }

@@ -28,10 +28,9 @@ from __future__ import annotations
 import math
 import struct
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from numba import njit
@@ -95,7 +94,9 @@ def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_
 
 
 @njit(cache=True)
-def _scan_events(raw, first, stop, ignition_sim_time_s, n_per_lbf, thrust_seen, burnt_out, apogee_s, end_after_apogee_s):
+def _scan_events(
+    raw, first, stop, ignition_sim_time_s, n_per_lbf, thrust_seen, burnt_out, apogee_s, end_after_apogee_s
+):
     """TruthFlight.step's per-step checks over rows first..stop-1 of raw, in one pass: a NaN height
     stops the scan; thrust at or above BURNOUT_THRUST_N is seen, and the first row below it after
     that is burnout; the first row after burnout with v_down >= 0 is apogee; the flight ends at
@@ -142,16 +143,47 @@ def euler_zyx_to_quaternion(phi, theta, psi):
     return out
 
 
-_FAST_COLUMNS = ("time_s", "specific_force_x_mps2", "specific_force_y_mps2", "specific_force_z_mps2",
-                 "p_rad_s", "q_rad_s", "r_rad_s", "mass_kg", "cg_x_m", "thrust_n", "pressure_pa", "temperature_k",
-                 "mach", "dynamic_pressure_pa", "pitch_from_vertical_deg")
-SENSOR_COLUMNS = _FAST_COLUMNS         # the rows sensor_columns_kernel gives
-sensor_columns_kernel = _sensor_columns   # for compiled callers (TruthFlight.raw_window gives its arguments)
-_FAST_RAW = np.array([_I[name] for name in (
-    "simulation/sim-time-sec", "forces/fbx-total-lbs", "forces/fby-total-lbs", "forces/fbz-total-lbs",
-    "inertia/mass-slugs", "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
-    "inertia/cg-x-in", "propulsion/engine/thrust-lbs", "tellsim/atmosphere/pressure-pa",
-    "tellsim/atmosphere/temperature-k", "tellsim/aero/mach", "tellsim/aero/qbar-pa", "attitude/theta-rad")])
+_FAST_COLUMNS = (
+    "time_s",
+    "specific_force_x_mps2",
+    "specific_force_y_mps2",
+    "specific_force_z_mps2",
+    "p_rad_s",
+    "q_rad_s",
+    "r_rad_s",
+    "mass_kg",
+    "cg_x_m",
+    "thrust_n",
+    "pressure_pa",
+    "temperature_k",
+    "mach",
+    "dynamic_pressure_pa",
+    "pitch_from_vertical_deg",
+)
+SENSOR_COLUMNS = _FAST_COLUMNS  # the rows sensor_columns_kernel gives
+sensor_columns_kernel = _sensor_columns  # for compiled callers (TruthFlight.raw_window gives its arguments)
+_FAST_RAW = np.array(
+    [
+        _I[name]
+        for name in (
+            "simulation/sim-time-sec",
+            "forces/fbx-total-lbs",
+            "forces/fby-total-lbs",
+            "forces/fbz-total-lbs",
+            "inertia/mass-slugs",
+            "velocities/p-rad_sec",
+            "velocities/q-rad_sec",
+            "velocities/r-rad_sec",
+            "inertia/cg-x-in",
+            "propulsion/engine/thrust-lbs",
+            "tellsim/atmosphere/pressure-pa",
+            "tellsim/atmosphere/temperature-k",
+            "tellsim/aero/mach",
+            "tellsim/aero/qbar-pa",
+            "attitude/theta-rad",
+        )
+    ]
+)
 
 
 @dataclass(frozen=True)
@@ -162,8 +194,8 @@ class TruthScenario:
     atmosphere: Atmosphere
     wind: Wind = field(default_factory=Wind)
     dt_s: float = 0.001
-    pad_time_s: float = 1.0          # time on the pad before the ignition command
-    max_time_s: float = 200.0        # after ignition; a flight that has not reached apogee fails
+    pad_time_s: float = 1.0  # time on the pad before the ignition command
+    max_time_s: float = 200.0  # after ignition; a flight that has not reached apogee fails
     time_after_apogee_s: float = 0.0
     turbulence_seed: int = 1
 
@@ -203,12 +235,14 @@ class BrakeSchedule:
         if any(b < a for a, b in zip(self.time_s, self.time_s[1:])):
             raise TellsimError(f"{self.source or 'brake schedule'}: time_s must not decrease")
         if self.time_s[0] < 0.0:
-            raise TellsimError(f"{self.source or 'brake schedule'}: time_s starts at ignition (0), got {self.time_s[0]}")
+            raise TellsimError(
+                f"{self.source or 'brake schedule'}: time_s starts at ignition (0), got {self.time_s[0]}"
+            )
         bad = [d for d in self.deployment if not 0.0 <= d <= 1.0]
         if bad:
             raise TellsimError(f"{self.source or 'brake schedule'}: deployment must be within 0..1, got {bad[0]}")
 
-    def policy(self) -> "BrakePolicy":
+    def policy(self) -> BrakePolicy:
         """Called every 1 ms step: the rows are turned into arrays once, here."""
         times, deployments = np.asarray(self.time_s), np.asarray(self.deployment)
         return lambda t_s, events: float(np.interp(t_s, times, deployments))
@@ -227,10 +261,10 @@ def load_brake_schedule(path: Path) -> BrakeSchedule:
 
 @dataclass
 class TruthRecord:
-    columns: Mapping[str, np.ndarray]     # a dict, or LazyColumns for a closed-loop window
+    columns: Mapping[str, np.ndarray]  # a dict, or LazyColumns for a closed-loop window
     events: dict[str, float]
     dt_s: float
-    jsbsim_stepping: str = "compiled"     # or "python: <why compiled stepping was unavailable>"
+    jsbsim_stepping: str = "compiled"  # or "python: <why compiled stepping was unavailable>"
 
     def __len__(self) -> int:
         return len(self.columns["time_s"])
@@ -261,8 +295,13 @@ class TruthFlight:
     def __init__(self, jsbsim_root, model_name: str, scenario: TruthScenario):
         self.scenario = scenario
         self.rocket = JsbsimRocket(
-            jsbsim_root, model_name, scenario.launch, scenario.atmosphere, scenario.wind,
-            dt_s=scenario.dt_s, turbulence_seed=scenario.turbulence_seed,
+            jsbsim_root,
+            model_name,
+            scenario.launch,
+            scenario.atmosphere,
+            scenario.wind,
+            dt_s=scenario.dt_s,
+            turbulence_seed=scenario.turbulence_seed,
         )
         n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / scenario.dt_s)) + 2
         self._raw = np.empty((n_max, N_RAW))
@@ -279,7 +318,7 @@ class TruthFlight:
         self._apogee_time_s: float | None = None
         self._ignited = False
         self._time_s = self.rocket.start_time_s - self._ignition_sim_time_s
-        self._command = 0.0              # advance(): the brake command in force, and the one JSBSim holds
+        self._command = 0.0  # advance(): the brake command in force, and the one JSBSim holds
         self._applied: float | None = None
 
     @property
@@ -323,7 +362,7 @@ class TruthFlight:
             self._apogee_time_s = t
             self.events["apogee_time_s"] = t
 
-    def advance(self, steps: int, commands: "deque | None" = None) -> int:
+    def advance(self, steps: int, commands: deque | None = None) -> int:
         """Up to `steps` steps (fewer when the flight finishes); returns how many were taken.
 
         `commands`, if given, is the airbrake command queue: (time_s, deployment) pairs in time
@@ -372,11 +411,12 @@ class TruthFlight:
                     self.rocket.set_brake_command(command)
             n = self._n
             todo = steps - done
-            if commands:     # up to the step before the next command can be due (checked then, as above)
+            if commands:  # up to the step before the next command can be due (checked then, as above)
                 todo = min(todo, _steps_before(commands[0][0] - half_step - self._time_s, dt))
             if n + todo > len(self._raw):
-                raise TellsimError(f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s "
-                                   "after ignition")
+                raise TellsimError(
+                    f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"
+                )
             if native is not None:
                 taken = native.run(self._raw, n, todo)
             else:
@@ -398,9 +438,17 @@ class TruthFlight:
     def _scan_rows(self, first: int, stop: int) -> int:
         """Take the rows first..stop-1 just stepped: the NaN check, burnout and apogee as `step`
         finds them, the end of the flight (rows past it dropped). Returns the rows kept."""
-        state = _scan_events(self._raw, first, stop, self._ignition_sim_time_s, N_PER_LBF, self._thrust_seen, self._burnt_out,
-                             math.nan if self._apogee_time_s is None else self._apogee_time_s,
-                             self.scenario.time_after_apogee_s - 1e-9)
+        state = _scan_events(
+            self._raw,
+            first,
+            stop,
+            self._ignition_sim_time_s,
+            N_PER_LBF,
+            self._thrust_seen,
+            self._burnt_out,
+            math.nan if self._apogee_time_s is None else self._apogee_time_s,
+            self.scenario.time_after_apogee_s - 1e-9,
+        )
         kept, nan_row, self._thrust_seen, self._burnt_out, burnout_s, apogee_s = state
         if nan_row >= 0:
             self._n = nan_row + 1
@@ -427,8 +475,12 @@ class TruthFlight:
     def record(self) -> TruthRecord:
         events = dict(self.events)
         why = self.rocket.native_unavailable
-        return TruthRecord(self._columns(self._raw[: self._n], events).all(), events, self.scenario.dt_s,
-                           "compiled" if self.rocket.native is not None else f"python: {why}")
+        return TruthRecord(
+            self._columns(self._raw[: self._n], events).all(),
+            events,
+            self.scenario.dt_s,
+            "compiled" if self.rocket.native is not None else f"python: {why}",
+        )
 
     @property
     def rows(self) -> int:
@@ -446,15 +498,35 @@ class TruthFlight:
         in force and the one JSBSim holds (NaN: none set yet), ignited, on the rail (1/0), the
         rail exit's time and speed (NaN until then)."""
         nan = math.nan
-        return (self._time_s, float(self._thrust_seen), float(self._burnt_out),
-                nan if self._apogee_time_s is None else self._apogee_time_s, self.events.get("burnout_time_s", nan),
-                self._command, nan if self._applied is None else self._applied, float(self._ignited),
-                float(self.rocket.on_rail), self.events.get("rail_exit_time_s", nan),
-                self.events.get("rail_exit_speed_mps", nan))
+        return (
+            self._time_s,
+            float(self._thrust_seen),
+            float(self._burnt_out),
+            nan if self._apogee_time_s is None else self._apogee_time_s,
+            self.events.get("burnout_time_s", nan),
+            self._command,
+            nan if self._applied is None else self._applied,
+            float(self._ignited),
+            float(self.rocket.on_rail),
+            self.events.get("rail_exit_time_s", nan),
+            self.events.get("rail_exit_speed_mps", nan),
+        )
 
-    def resume(self, rows: int, time_s: float, thrust_seen: float, burnt_out: float, apogee_s: float,
-               burnout_s: float, command: float, applied: float, ignited: float, on_rail: float,
-               rail_exit_s: float, rail_exit_speed_mps: float) -> None:
+    def resume(
+        self,
+        rows: int,
+        time_s: float,
+        thrust_seen: float,
+        burnt_out: float,
+        apogee_s: float,
+        burnout_s: float,
+        command: float,
+        applied: float,
+        ignited: float,
+        on_rail: float,
+        rail_exit_s: float,
+        rail_exit_speed_mps: float,
+    ) -> None:
         """Take the flight back from a compiled caller that flew it on to `rows` (loop_state's
         values; the events in the order `step` adds them)."""
         self._n, self._time_s = rows, time_s
@@ -476,7 +548,7 @@ class TruthFlight:
         (sensor_columns_kernel on raw_window's rows)."""
         start = max(0, min(start_row, self._n - 1))
         events = dict(self.events)
-        conversion = self._columns(self._raw[start: self._n], events)
+        conversion = self._columns(self._raw[start : self._n], events)
         if sensor_columns is not None:
             conversion.take_sensor_columns(sensor_columns)
         return TruthRecord(LazyColumns(conversion), events, self.scenario.dt_s)
@@ -486,9 +558,9 @@ class TruthFlight:
         SENSOR_COLUMNS: (rows, (raw indices, ignition sim time, m/ft, kg/slug, N/lbf)), the
         arguments of sensor_columns_kernel after the rows."""
         start = max(0, min(start_row, self._n - 1))
-        return self._raw[start: self._n], (_FAST_RAW, self._ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
+        return self._raw[start : self._n], (_FAST_RAW, self._ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
 
-    def _columns(self, raw: np.ndarray, events: dict) -> "_Conversion":
+    def _columns(self, raw: np.ndarray, events: dict) -> _Conversion:
         return _Conversion(raw, self.rocket.pad_reference, self._ignition_sim_time_s, events)
 
 
@@ -496,8 +568,9 @@ class _Conversion:
     """Raw JSBSim rows (READ_PROPERTIES) to the SI columns of a TruthRecord, in groups of columns
     that are computed together; `all()` gives every column in the record's order."""
 
-    def __init__(self, raw: np.ndarray, pad_reference: tuple[float, float, float], ignition_sim_time_s: float,
-                 events: dict):
+    def __init__(
+        self, raw: np.ndarray, pad_reference: tuple[float, float, float], ignition_sim_time_s: float, events: dict
+    ):
         self.raw = raw
         self.pad_reference = pad_reference
         self.ignition_sim_time_s = ignition_sim_time_s
@@ -528,16 +601,19 @@ class _Conversion:
     def position(self):
         lat0, lon0, h0 = self.pad_reference
         col = self.col
-        north, east, down = local_ned_m(lat0, lon0, h0, col("position/lat-geod-rad"), col("position/long-gc-rad"),
-                                        col("position/h-sl-meters"))
+        north, east, down = local_ned_m(
+            lat0, lon0, h0, col("position/lat-geod-rad"), col("position/long-gc-rad"), col("position/h-sl-meters")
+        )
         return {"north_m": north, "east_m": east, "up_m": -down}
 
     def geodetic(self):
         col = self.col
-        return {"altitude_agl_m": col("position/h-sl-meters") - self.pad_reference[2],
-                "latitude_deg": np.degrees(col("position/lat-geod-rad")),
-                "longitude_deg": np.degrees(col("position/long-gc-rad")),
-                "altitude_msl_m": col("position/h-sl-meters")}
+        return {
+            "altitude_agl_m": col("position/h-sl-meters") - self.pad_reference[2],
+            "latitude_deg": np.degrees(col("position/lat-geod-rad")),
+            "longitude_deg": np.degrees(col("position/long-gc-rad")),
+            "altitude_msl_m": col("position/h-sl-meters"),
+        }
 
     def velocity(self):
         return {f"v_{axis}_mps": self.col(f"velocities/v-{axis}-fps") * M_PER_FT for axis in ("north", "east", "down")}
@@ -546,8 +622,15 @@ class _Conversion:
         phi, theta, psi = self.col("attitude/phi-rad"), self.col("attitude/theta-rad"), self.col("attitude/psi-rad")
         # body -> NED is Rz(psi) Ry(theta) Rx(phi); scalar part >= 0, continuous
         q = euler_zyx_to_quaternion(np.ascontiguousarray(phi), np.ascontiguousarray(theta), np.ascontiguousarray(psi))
-        return {"q_w": q[0], "q_x": q[1], "q_y": q[2], "q_z": q[3],
-                "roll_deg": np.degrees(phi), "pitch_deg": np.degrees(theta), "yaw_deg": np.degrees(psi) % 360.0}
+        return {
+            "q_w": q[0],
+            "q_x": q[1],
+            "q_y": q[2],
+            "q_z": q[3],
+            "roll_deg": np.degrees(phi),
+            "pitch_deg": np.degrees(theta),
+            "yaw_deg": np.degrees(psi) % 360.0,
+        }
 
     def pitch_from_vertical(self):
         # angle between body x and up: 90 deg - theta (theta is within +-90 deg)
@@ -567,12 +650,16 @@ class _Conversion:
         u, v, w = (self.col(f"velocities/{a}-aero-fps") for a in ("u", "v", "w"))
         airspeed = np.sqrt(u * u + v * v + w * w) * M_PER_FT
         # Undefined without airflow: reported as 0 below 1 m/s airspeed (on the pad in calm air).
-        return {"airspeed_mps": airspeed,
-                "angle_of_attack_deg": np.where(airspeed >= 1.0, np.degrees(np.arctan2(np.hypot(v, w), u)), 0.0)}
+        return {
+            "airspeed_mps": airspeed,
+            "angle_of_attack_deg": np.where(airspeed >= 1.0, np.degrees(np.arctan2(np.hypot(v, w), u)), 0.0),
+        }
 
     def wind(self):
-        return {f"wind_{axis}_mps": self.col(f"atmosphere/total-wind-{axis}-fps") * M_PER_FT
-                for axis in ("north", "east", "down")}
+        return {
+            f"wind_{axis}_mps": self.col(f"atmosphere/total-wind-{axis}-fps") * M_PER_FT
+            for axis in ("north", "east", "down")
+        }
 
     def mass_and_motor(self):
         return self._pick("mass_kg", "cg_x_m", "thrust_n")
@@ -581,8 +668,11 @@ class _Conversion:
         on_rail = np.ones(len(self.raw))
         if "rail_exit_time_s" in self.events:
             on_rail[self.time()["time_s"] >= self.events["rail_exit_time_s"] - 1e-9] = 0.0
-        return {"airbrake_cmd": self.col("fcs/airbrake-cmd-norm").copy(),
-                "airbrake_pos": self.col("fcs/airbrake-pos-norm").copy(), "on_rail": on_rail}
+        return {
+            "airbrake_cmd": self.col("fcs/airbrake-cmd-norm").copy(),
+            "airbrake_pos": self.col("fcs/airbrake-pos-norm").copy(),
+            "on_rail": on_rail,
+        }
 
     GROUPS = (
         ("time", ("time_s",)),
@@ -621,7 +711,7 @@ class LazyColumns(Mapping):
     def __getitem__(self, name: str) -> np.ndarray:
         column = self._done.get(name)
         if column is None:
-            self._done.update(getattr(self._conversion, _GROUP_OF[name])())   # KeyError: no such column
+            self._done.update(getattr(self._conversion, _GROUP_OF[name])())  # KeyError: no such column
             column = self._done[name]
         return column
 
@@ -642,8 +732,10 @@ def check_flew(record: TruthRecord) -> TruthRecord:
     speed = ev.get("rail_exit_speed_mps")
     if ev.get("rail_exit_time_s") is None or speed is None or not math.isfinite(speed) or speed <= 0.0:
         peak = float(np.max(record.columns["altitude_agl_m"])) if len(record) else 0.0
-        raise TellsimError(f"the rocket never left the rail (highest {peak:.2f} m above the pad): is the thrust "
-                           "below the weight, or the rail too short to leave?")
+        raise TellsimError(
+            f"the rocket never left the rail (highest {peak:.2f} m above the pad): is the thrust "
+            "below the weight, or the rail too short to leave?"
+        )
     if ev.get("burnout_time_s") is None:
         raise TellsimError("the motor never burnt out before the flight ended")
     if ev.get("apogee_time_s") is None:
@@ -651,12 +743,14 @@ def check_flew(record: TruthRecord) -> TruthRecord:
     return record
 
 
-def fly_truth(jsbsim_root, model_name: str, scenario: TruthScenario, brake_policy: BrakePolicy | None = None) -> TruthRecord:
+def fly_truth(
+    jsbsim_root, model_name: str, scenario: TruthScenario, brake_policy: BrakePolicy | None = None
+) -> TruthRecord:
     """Fly from the pad to apogee (plus `time_after_apogee_s`) with an optional brake policy."""
     flight = TruthFlight(jsbsim_root, model_name, scenario)
     while not flight.finished:
         if brake_policy is None:
-            flight.advance(1000)            # the same steps, in TruthFlight's own loop
+            flight.advance(1000)  # the same steps, in TruthFlight's own loop
             continue
         flight.step(brake_policy(flight.time_s, flight.events))
     return check_flew(flight.record())

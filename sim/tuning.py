@@ -63,8 +63,13 @@ def _decode(x: np.ndarray, names: list[str]) -> dict[str, float]:
 def estimator_config_text(base_name: str, params: dict[str, float]) -> str:
     """A TOML over the named preset with the scaled noise (loads with estimator.config.load_config)."""
     base = preset(base_name)
-    lines = [f"# tuned by `tellsim tune` over preset {base_name}", "",
-             "[estimator]", f"lapse_rate_k_per_m = {params.get('lapse_rate', base.lapse_rate_k_per_m):.6g}", ""]
+    lines = [
+        f"# tuned by `tellsim tune` over preset {base_name}",
+        "",
+        "[estimator]",
+        f"lapse_rate_k_per_m = {params.get('lapse_rate', base.lapse_rate_k_per_m):.6g}",
+        "",
+    ]
     for phase in PHASES:
         lines.append(f"[measurement_std.{phase}]")
         lines.append(f"baro_pa = {base.measurement_std[phase]['baro_pa'] * params['baro_scale']:.6g}")
@@ -76,9 +81,14 @@ def estimator_config_text(base_name: str, params: dict[str, float]) -> str:
 
 
 def run_config_text(spec: CampaignSpec, estimator_file: Path, params: dict[str, float]) -> str:
-    lines = ["# tuned by `tellsim tune`: fly it with `tellsim fly --config THIS_FILE`", "[fly]",
-             f'estimator = "{spec.estimator}"', f'estimator_config = "{estimator_file.name}"',
-             f'controller = "{spec.controller}"', f"mach_limit = {params['mach_limit']:.4f}"]
+    lines = [
+        "# tuned by `tellsim tune`: fly it with `tellsim fly --config THIS_FILE`",
+        "[fly]",
+        f'estimator = "{spec.estimator}"',
+        f'estimator_config = "{estimator_file.name}"',
+        f'controller = "{spec.controller}"',
+        f"mach_limit = {params['mach_limit']:.4f}",
+    ]
     if "hold_deadband" in params:
         lines.append(f"hold_deadband = {params['hold_deadband']:.3f}")
     if "kp" in params:
@@ -86,11 +96,12 @@ def run_config_text(spec: CampaignSpec, estimator_file: Path, params: dict[str, 
     return "\n".join(lines) + "\n"
 
 
-def _score(spec: CampaignSpec, indices: list[int], workers: int, quantile: float | None,
-           travel_weight: float = 0.0) -> float:
+def _score(
+    spec: CampaignSpec, indices: list[int], workers: int, quantile: float | None, travel_weight: float = 0.0
+) -> float:
     rows = list(run_campaign(spec, indices, workers=workers))
     points = numeric(rows, "points")
-    points = np.where(np.isfinite(points), points, 0.0)      # a failed flight scores nothing
+    points = np.where(np.isfinite(points), points, 0.0)  # a failed flight scores nothing
     score = float(np.percentile(points, quantile) if quantile is not None else np.mean(points))
     if travel_weight:
         travel = numeric(rows, "brake_travel_strokes")
@@ -98,9 +109,17 @@ def _score(spec: CampaignSpec, indices: list[int], workers: int, quantile: float
     return score
 
 
-def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Path, workers: int = 1,
-         max_evaluations: int = 30, quantile: float | None = None, progress=None,
-         travel_weight: float = 0.0) -> TuneResult:
+def tune(
+    spec: CampaignSpec,
+    train: list[int],
+    holdout: list[int],
+    work_dir: Path,
+    workers: int = 1,
+    max_evaluations: int = 30,
+    quantile: float | None = None,
+    progress=None,
+    travel_weight: float = 0.0,
+) -> TuneResult:
     names = _names(spec.controller)
     extra = {"pid": [math.log(0.01), math.log(0.002)], "predictive": [spec.hold_deadband_m]}.get(spec.controller, [])
     x0 = np.array([0.0, 0.0, spec.dispersions.mean_day()[2], spec.mach_limit] + extra)
@@ -111,10 +130,16 @@ def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Pat
     def candidate(params: dict[str, float], tag: str) -> CampaignSpec:
         path = work_dir / f"estimator_{tag}.toml"
         path.write_text(estimator_config_text(spec.estimator, params))
-        return replace(spec, estimator_config_path=str(path), mach_limit=params["mach_limit"], with_oracle=False,
-                       label=f"tune-{tag}", kp_per_m=params.get("kp", spec.kp_per_m),
-                       ki_per_m_s=params.get("ki", spec.ki_per_m_s),
-                       hold_deadband_m=params.get("hold_deadband", spec.hold_deadband_m))
+        return replace(
+            spec,
+            estimator_config_path=str(path),
+            mach_limit=params["mach_limit"],
+            with_oracle=False,
+            label=f"tune-{tag}",
+            kp_per_m=params.get("kp", spec.kp_per_m),
+            ki_per_m_s=params.get("ki", spec.ki_per_m_s),
+            hold_deadband_m=params.get("hold_deadband", spec.hold_deadband_m),
+        )
 
     def objective(x: np.ndarray) -> float:
         nonlocal count
@@ -129,9 +154,12 @@ def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Pat
 
     default_params = _decode(x0, names)
     train_default = -objective(x0)
-    result = minimize(objective, x0, method="Nelder-Mead",
-                      options={"maxfev": max_evaluations, "xatol": 0.02, "fatol": 0.05,
-                               "initial_simplex": _simplex(x0)})
+    result = minimize(
+        objective,
+        x0,
+        method="Nelder-Mead",
+        options={"maxfev": max_evaluations, "xatol": 0.02, "fatol": 0.05, "initial_simplex": _simplex(x0)},
+    )
     best = _decode(result.x, names)
     train_tuned = -objective(result.x)
     if train_tuned < train_default:
@@ -144,6 +172,6 @@ def tune(spec: CampaignSpec, train: list[int], holdout: list[int], work_dir: Pat
 def _simplex(x0: np.ndarray) -> np.ndarray:
     """Steps of a factor 2 in the scales, 0.001 K/m in the lapse rate, 0.05 in the Mach limit."""
     steps = np.array([math.log(2.0), math.log(2.0), 0.001, 0.05] + [math.log(2.0)] * (len(x0) - 4))
-    if len(x0) == 5:                 # the predictive controller's hold deadband: 0.5 m
+    if len(x0) == 5:  # the predictive controller's hold deadband: 0.5 m
         steps[4] = 0.5
     return np.vstack([x0] + [x0 + np.eye(len(x0))[i] * steps[i] for i in range(len(x0))])

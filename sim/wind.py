@@ -21,11 +21,11 @@ PROFILE_FLOOR_M = 1.0
 
 @dataclass(frozen=True)
 class Wind:
-    speed_mps: float = 0.0              # at reference_height_m
+    speed_mps: float = 0.0  # at reference_height_m
     from_deg: float = 0.0
     reference_height_m: float = 10.0
     profile_exponent: float = 1.0 / 7.0
-    turbulence_severity: int = 0        # JSBSim Tustin turbulence severity 0 (off) .. 7
+    turbulence_severity: int = 0  # JSBSim Tustin turbulence severity 0 (off) .. 7
 
     def __post_init__(self) -> None:
         for name in ("speed_mps", "from_deg", "reference_height_m", "profile_exponent"):

@@ -39,15 +39,16 @@ def flights(tell):
 
     def fly(key):
         if key not in cache:
-            if key == "full_brakes_constant_rate":      # the actuator without its servo: a constant rate limit
+            if key == "full_brakes_constant_rate":  # the actuator without its servo: a constant rate limit
                 from dataclasses import replace
 
                 from sim.model_files import model_files
 
                 rocket = replace(tell, airbrakes=replace(tell.airbrakes, servo=None))
                 with model_files(rocket) as files:
-                    cache[key] = fly_truth(files.jsbsim_root, files.model_name, truth_scenario(rocket),
-                                           brakes_from_burnout(1.0))
+                    cache[key] = fly_truth(
+                        files.jsbsim_root, files.model_name, truth_scenario(rocket), brakes_from_burnout(1.0)
+                    )
                 return cache[key]
             options, policy = cases[key]
             cache[key] = fly_truth(REPO, "tell", truth_scenario(tell, **options), policy)

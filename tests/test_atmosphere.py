@@ -36,15 +36,19 @@ def test_isothermal_limit():
     assert atm.pressure_pa(h) == pytest.approx(expected, rel=1e-5)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(ground_temperature_k=float("nan")), "finite"),
-    (dict(ground_temperature_k=400.0), "temperature"),
-    (dict(ground_pressure_pa=-1.0), "pressure"),
-    (dict(lapse_rate_k_per_m=0.02), "lapse"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(ground_temperature_k=float("nan")), "finite"),
+        (dict(ground_temperature_k=400.0), "temperature"),
+        (dict(ground_pressure_pa=-1.0), "pressure"),
+        (dict(lapse_rate_k_per_m=0.02), "lapse"),
+    ],
+)
 def test_bad_atmosphere_is_an_error(kwargs, match):
-    values = dict(ground_temperature_k=290.0, ground_pressure_pa=86000.0, lapse_rate_k_per_m=0.0065,
-                  pad_elevation_m=1401.0)
+    values = dict(
+        ground_temperature_k=290.0, ground_pressure_pa=86000.0, lapse_rate_k_per_m=0.0065, pad_elevation_m=1401.0
+    )
     values.update(kwargs)
     with pytest.raises(TellsimError, match=match):
         Atmosphere(**values)

@@ -20,9 +20,18 @@ SUITE = str(REPO / "sim/sensors/suites/tell2018.toml")
 
 
 def spec(**changes):
-    base = dict(rocket_path=ROCKET, suite_path=SUITE, estimator="ekf", estimator_config_path=None,
-                controller="predictive", controller_rate_hz=100.0, mach_limit=0.8,
-                dispersions=load_dispersions(), seed=11, mode="truth")
+    base = dict(
+        rocket_path=ROCKET,
+        suite_path=SUITE,
+        estimator="ekf",
+        estimator_config_path=None,
+        controller="predictive",
+        controller_rate_hz=100.0,
+        mach_limit=0.8,
+        dispersions=load_dispersions(),
+        seed=11,
+        mode="truth",
+    )
     base.update(changes)
     return CampaignSpec(**base)
 
@@ -88,8 +97,21 @@ def _alive(pid: int) -> bool:
 
 def test_killed_campaign_resumes_to_exactly_n_rows(tmp_path):
     out = tmp_path / "camp"
-    command = [sys.executable, "-m", "sim.cli", "score", "--runs", "10", "--mode", "truth", "--seed", "3",
-               "--no-plots", "--out", str(out)]
+    command = [
+        sys.executable,
+        "-m",
+        "sim.cli",
+        "score",
+        "--runs",
+        "10",
+        "--mode",
+        "truth",
+        "--seed",
+        "3",
+        "--no-plots",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     flights = out / "flights.csv"
     deadline = time.time() + 120
@@ -139,8 +161,13 @@ def test_paired_difference_against_scipy_ttest():
 
 def test_closed_campaign_reports_points_lost_to_estimation(tmp_path):
     out = tmp_path / "closed"
-    result = subprocess.run([sys.executable, "-m", "sim.cli", "score", "--runs", "2", "--seed", "4", "--out", str(out)],
-                            cwd=REPO, capture_output=True, text=True, timeout=600)
+    result = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "score", "--runs", "2", "--seed", "4", "--out", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert result.returncode == 0, result.stderr
     text = (out / "report.md").read_text()
     for figure in ("mean points", "median points", "p5 points", "points lost to estimation"):
@@ -155,9 +182,29 @@ def test_compare_flies_every_configuration_on_the_same_flights(tmp_path):
     a.write_text('[fly]\nestimator = "ekf"\n')
     b.write_text('[fly]\nestimator = "steady_state"\ncontroller = "pid"\n')
     out = tmp_path / "cmp"
-    result = subprocess.run([sys.executable, "-m", "sim.cli", "score", "--runs", "2", "--no-oracle", "--no-plots",
-                             "--seed", "5", "--compare", str(a), str(b), "--out", str(out)],
-                            cwd=REPO, capture_output=True, text=True, timeout=600)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sim.cli",
+            "score",
+            "--runs",
+            "2",
+            "--no-oracle",
+            "--no-plots",
+            "--seed",
+            "5",
+            "--compare",
+            str(a),
+            str(b),
+            "--out",
+            str(out),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert result.returncode == 0, result.stderr
     rows_a, rows_b = read_rows(out / "ekf" / "flights.csv"), read_rows(out / "steady" / "flights.csv")
     # common random numbers: the same dispersed conditions for both
@@ -167,24 +214,62 @@ def test_compare_flies_every_configuration_on_the_same_flights(tmp_path):
     text = (out / "comparison.md").read_text()
     assert "| steady |" in text and "95 % CI" in text
     bad = tmp_path / "bad.toml"
-    bad.write_text('[fly]\nwind_speed = 3.0\n')
-    refused = subprocess.run([sys.executable, "-m", "sim.cli", "score", "--runs", "1", "--compare", str(bad),
-                              "--out", str(tmp_path / "x")], cwd=REPO, capture_output=True, text=True)
+    bad.write_text("[fly]\nwind_speed = 3.0\n")
+    refused = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "score", "--runs", "1", "--compare", str(bad), "--out", str(tmp_path / "x")],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     assert refused.returncode == 2 and "unknown: wind_speed" in refused.stderr
 
 
 @pytest.mark.slow
 def test_tune_writes_a_configuration_that_flies(tmp_path):
     out = tmp_path / "tune"
-    result = subprocess.run([sys.executable, "-m", "sim.cli", "tune", "--train", "2", "--holdout", "1",
-                             "--max-evaluations", "3", "--seed", "3", "--out", str(out)],
-                            cwd=REPO, capture_output=True, text=True, timeout=900)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sim.cli",
+            "tune",
+            "--train",
+            "2",
+            "--holdout",
+            "1",
+            "--max-evaluations",
+            "3",
+            "--seed",
+            "3",
+            "--out",
+            str(out),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert result.returncode == 0, result.stderr
     report = (out / "tune_report.md").read_text()
     assert "| training |" in report and "| held out |" in report
-    flown = subprocess.run([sys.executable, "-m", "sim.cli", "fly", "--config", str(out / "tuned.toml"), "--no-compare",
-                            "--no-plots", "--out", str(tmp_path / "f")], cwd=REPO, capture_output=True, text=True,
-                           timeout=300)
+    flown = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sim.cli",
+            "fly",
+            "--config",
+            str(out / "tuned.toml"),
+            "--no-compare",
+            "--no-plots",
+            "--out",
+            str(tmp_path / "f"),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert flown.returncode == 0, flown.stderr
 
 
@@ -199,10 +284,16 @@ def test_rows_name_the_faults_that_happened_in_the_command_line_form(tmp_path):
     marker = 'coloured = { model = "hedy_2025", scale = 0.5, phases = ["boost", "coast"] }\n\n[sensors.gyro]'
     assert marker in text
     faulty = tmp_path / "suite.toml"
-    faulty.write_text(text.replace(marker, marker.replace(
-        "\n\n[sensors.gyro]",
-        '\nfaults = [{ kind = "bias_step", value = 0.5, chance = 0.5, start_window_s = [10.0, 12.0] }]'
-        "\n\n[sensors.gyro]")))
+    faulty.write_text(
+        text.replace(
+            marker,
+            marker.replace(
+                "\n\n[sensors.gyro]",
+                '\nfaults = [{ kind = "bias_step", value = 0.5, chance = 0.5, start_window_s = [10.0, 12.0] }]'
+                "\n\n[sensors.gyro]",
+            ),
+        )
+    )
     s = spec(suite_path=str(faulty), mode="closed", with_oracle=False, seed=1)
     suite = load_suite(faulty)
     seen = set()
@@ -233,10 +324,20 @@ def test_points_by_fault_groups_flights_by_what_failed():
 
     rows = [
         {"status": "ok", "points": "340.0", "apogee_error_m": "5.0", "sensor_faults": "", "failures": ""},
-        {"status": "ok", "points": "330.0", "apogee_error_m": "-20.0",
-         "sensor_faults": "accel:bias_step@1.500=1", "failures": "gps@4.000"},
-        {"status": "ok", "points": "320.0", "apogee_error_m": "-40.0",
-         "sensor_faults": "accel:bias_step@2.100=1", "failures": ""},
+        {
+            "status": "ok",
+            "points": "330.0",
+            "apogee_error_m": "-20.0",
+            "sensor_faults": "accel:bias_step@1.500=1",
+            "failures": "gps@4.000",
+        },
+        {
+            "status": "ok",
+            "points": "320.0",
+            "apogee_error_m": "-40.0",
+            "sensor_faults": "accel:bias_step@2.100=1",
+            "failures": "",
+        },
         {"status": "failed", "points": "", "apogee_error_m": "", "sensor_faults": "", "failures": "baro1@3.0"},
     ]
     table = {name: (n, p, e) for name, n, p, e in points_by_fault(rows)}

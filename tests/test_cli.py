@@ -16,8 +16,9 @@ TELL_TOML = REPO / "aircraft/tell/rocket.toml"
 
 
 def tellsim(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "sim.cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd or REPO, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "sim.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd or REPO, timeout=300
+    )
 
 
 def test_fly_truth_writes_summary_csv_and_plots(tmp_path):
@@ -25,16 +26,24 @@ def test_fly_truth_writes_summary_csv_and_plots(tmp_path):
     result = tellsim("fly", "--mode", "truth", "--out", out)
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "summary.json").read_text())
-    for key in ("apogee_agl_m", "apogee_time_s", "burnout_time_s", "rail_exit_speed_mps", "max_mach",
-                "target_agl_m", "points"):
+    for key in (
+        "apogee_agl_m",
+        "apogee_time_s",
+        "burnout_time_s",
+        "rail_exit_speed_mps",
+        "max_mach",
+        "target_agl_m",
+        "points",
+    ):
         assert isinstance(summary[key], float), key
     truth = read_columns_csv(out / "truth.csv")
     assert summary["apogee_agl_m"] == pytest.approx(truth["altitude_agl_m"].max(), abs=1e-3)
     # scored on the official altimeter's reading by default, both apogees in the summary
     assert summary["scoring"] == "official"
     assert summary["points"] == pytest.approx(350 - 350 / (0.3 * 3048) * abs(3048 - summary["apogee_official_agl_m"]))
-    assert summary["official_minus_geometric_m"] == pytest.approx(summary["apogee_official_agl_m"]
-                                                                  - summary["apogee_agl_m"])
+    assert summary["official_minus_geometric_m"] == pytest.approx(
+        summary["apogee_official_agl_m"] - summary["apogee_agl_m"]
+    )
     altimeter = read_columns_csv(out / "altimeter.csv")
     assert np.nanmax(altimeter["altitude_agl_m"]) == pytest.approx(summary["apogee_official_agl_m"])
     assert np.all(np.diff(truth["time_s"]) > 0)
@@ -46,8 +55,20 @@ def test_fly_truth_writes_summary_csv_and_plots(tmp_path):
 
 def test_fly_with_brakes_and_wind_changes_the_flight(tmp_path):
     base = tellsim("fly", "--mode", "truth", "--no-plots", "--out", tmp_path / "a")
-    braked = tellsim("fly", "--mode", "truth", "--brakes", "0.5", "--wind-speed", "5", "--wind-from", "270",
-                     "--no-plots", "--out", tmp_path / "b")
+    braked = tellsim(
+        "fly",
+        "--mode",
+        "truth",
+        "--brakes",
+        "0.5",
+        "--wind-speed",
+        "5",
+        "--wind-from",
+        "270",
+        "--no-plots",
+        "--out",
+        tmp_path / "b",
+    )
     assert base.returncode == 0 and braked.returncode == 0, braked.stderr
     a = json.loads((tmp_path / "a/summary.json").read_text())
     b = json.loads((tmp_path / "b/summary.json").read_text())
@@ -64,15 +85,18 @@ def _bad_rocket(tmp_path, old, new):
     return path
 
 
-@pytest.mark.parametrize("case, expect", [
-    ("missing", "not found"),
-    ("malformed", "not valid TOML"),
-    ("negative_mass", "mass_kg must be positive"),
-    ("unknown_motor", "thrust curve not found"),
-    ("unknown_key", "unknown key"),
-    ("wind_nan", "finite"),
-    ("brakes_range", "within 0..1"),
-])
+@pytest.mark.parametrize(
+    "case, expect",
+    [
+        ("missing", "not found"),
+        ("malformed", "not valid TOML"),
+        ("negative_mass", "mass_kg must be positive"),
+        ("unknown_motor", "thrust curve not found"),
+        ("unknown_key", "unknown key"),
+        ("wind_nan", "finite"),
+        ("brakes_range", "within 0..1"),
+    ],
+)
 def test_bad_input_is_one_clear_line(tmp_path, case, expect):
     out = tmp_path / "out"
     args = ["fly", "--mode", "truth", "--no-plots", "--out", out]
@@ -117,11 +141,14 @@ def test_build_check_reports_sync():
 
 
 def test_open_mode_writes_one_csv_per_sensor_for_either_suite(tmp_path):
-    for suite, ids, baro_id in (("tell2018", ["accel", "baro1", "baro2", "baro3", "gps", "gyro"], "baro1"),
-                                ("cheap", ["baro", "imu_accel", "imu_gyro"], "baro")):
+    for suite, ids, baro_id in (
+        ("tell2018", ["accel", "baro1", "baro2", "baro3", "gps", "gyro"], "baro1"),
+        ("cheap", ["baro", "imu_accel", "imu_gyro"], "baro"),
+    ):
         out = tmp_path / suite
-        result = tellsim("fly", "--mode", "open", "--no-plots", "--out", out,
-                         "--sensors", REPO / f"sim/sensors/suites/{suite}.toml")
+        result = tellsim(
+            "fly", "--mode", "open", "--no-plots", "--out", out, "--sensors", REPO / f"sim/sensors/suites/{suite}.toml"
+        )
         assert result.returncode == 0, result.stderr
         assert sorted(p.stem for p in (out / "sensors").glob("*.csv")) == ids
         baro = read_columns_csv(out / "sensors" / f"{baro_id}.csv")
@@ -139,8 +166,19 @@ def test_bad_suite_file_is_one_line(tmp_path):
 
 def test_open_mode_with_command_line_faults_writes_faulty_samples_and_plots(tmp_path):
     out = tmp_path / "faulty"
-    result = tellsim("fly", "--mode", "open", "--out", out, "--fault", "baro1:stuck@5", "--fail", "baro2@8",
-                     "--fault", "accel:bias_step@6-7=2.5")
+    result = tellsim(
+        "fly",
+        "--mode",
+        "open",
+        "--out",
+        out,
+        "--fault",
+        "baro1:stuck@5",
+        "--fail",
+        "baro2@8",
+        "--fault",
+        "accel:bias_step@6-7=2.5",
+    )
     assert result.returncode == 0, result.stderr
     baro1 = read_columns_csv(out / "sensors" / "baro1.csv")
     after = baro1["time_s"] >= 5.0
@@ -154,12 +192,15 @@ def test_open_mode_with_command_line_faults_writes_faulty_samples_and_plots(tmp_
     assert all((out / "sensors" / name).stat().st_size > 20_000 for name in pngs)
 
 
-@pytest.mark.parametrize("args, expect", [
-    (["--mode", "open", "--fault", "baro9:stuck@5"], "unknown sensor 'baro9'"),
-    (["--mode", "open", "--fault", "baro1:melt@5"], "kind must be one of"),
-    (["--mode", "open", "--fail", "baro1"], "expected SENSOR@TIME_S"),
-    (["--mode", "truth", "--fail", "baro1@5"], "need a mode with sensors"),
-])
+@pytest.mark.parametrize(
+    "args, expect",
+    [
+        (["--mode", "open", "--fault", "baro9:stuck@5"], "unknown sensor 'baro9'"),
+        (["--mode", "open", "--fault", "baro1:melt@5"], "kind must be one of"),
+        (["--mode", "open", "--fail", "baro1"], "expected SENSOR@TIME_S"),
+        (["--mode", "truth", "--fail", "baro1@5"], "need a mode with sensors"),
+    ],
+)
 def test_bad_faults_are_one_line(tmp_path, args, expect):
     result = tellsim("fly", "--no-plots", "--out", tmp_path / "o", *args)
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and expect in result.stderr, result.stderr
@@ -183,16 +224,25 @@ def test_fly_open_with_estimator_writes_estimate_and_summary(tmp_path):
     assert {"time_s", "h_m", "v_mps", "h_var", "used_baro1", "used_gps"} <= set(est)
     assert est["used_gps"][est["time_s"] > 5.5].sum() == 0 and est["used_baro1"].sum() > 1000
     summary = json.loads((out / "summary.json").read_text())["estimator"]
-    for key in ("flops_per_step", "alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps", "settling_time_s",
-                "apogee_time_error_s"):
+    for key in (
+        "flops_per_step",
+        "alt_rms_error_m",
+        "alt_max_error_m",
+        "vel_rms_error_mps",
+        "settling_time_s",
+        "apogee_time_error_s",
+    ):
         assert isinstance(summary[key], (int, float)), key
     assert summary["alt_max_error_m"] < 2.0 and (out / "estimate.png").stat().st_size > 20_000
 
 
-@pytest.mark.parametrize("args, expect", [
-    (["--estimator", "kalmann"], "unknown estimator 'kalmann'"),
-    (["--estimator-config", "missing.toml"], "not found"),
-])
+@pytest.mark.parametrize(
+    "args, expect",
+    [
+        (["--estimator", "kalmann"], "unknown estimator 'kalmann'"),
+        (["--estimator-config", "missing.toml"], "not found"),
+    ],
+)
 def test_bad_estimator_on_the_command_line_is_one_line(tmp_path, args, expect):
     result = tellsim("fly", "--mode", "open", "--no-plots", "--out", tmp_path / "o", *args)
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and expect in result.stderr, result.stderr
@@ -200,17 +250,39 @@ def test_bad_estimator_on_the_command_line_is_one_line(tmp_path, args, expect):
 
 def test_estimators_table_has_the_issue_columns(tmp_path):
     out = tmp_path / "table"
-    result = tellsim("estimators", "--estimators", "ekf,point_mass", "--scenarios", "nominal,fail_accel",
-                     "--no-offset-experiment", "--workers", "1", "--out", out)
+    result = tellsim(
+        "estimators",
+        "--estimators",
+        "ekf,point_mass",
+        "--scenarios",
+        "nominal,fail_accel",
+        "--no-offset-experiment",
+        "--workers",
+        "1",
+        "--out",
+        out,
+    )
     assert result.returncode == 0, result.stderr
     lines = (out / "estimators.csv").read_text().splitlines()
     header = lines[0].split(",")
-    for column in ("estimator", "scenario", "flops_per_step", "alt_rms_error_m", "alt_max_error_m",
-                   "vel_rms_error_mps", "settling_time_s", "apogee_time_error_s"):
+    for column in (
+        "estimator",
+        "scenario",
+        "flops_per_step",
+        "alt_rms_error_m",
+        "alt_max_error_m",
+        "vel_rms_error_mps",
+        "settling_time_s",
+        "apogee_time_error_s",
+    ):
         assert column in header
     rows = [dict(zip(header, line.split(","))) for line in lines[1:]]
     assert {(r["estimator"], r["scenario"]) for r in rows} == {
-        ("ekf", "nominal"), ("ekf", "fail_accel"), ("point_mass", "nominal"), ("point_mass", "fail_accel")}
+        ("ekf", "nominal"),
+        ("ekf", "fail_accel"),
+        ("point_mass", "nominal"),
+        ("point_mass", "fail_accel"),
+    }
     assert "| ekf | nominal |" in (out / "estimators.md").read_text()
     bad = tellsim("estimators", "--scenarios", "nominal,moon", "--out", tmp_path / "bad")
     assert bad.returncode == 2 and "unknown scenario 'moon'" in bad.stderr
@@ -231,22 +303,35 @@ def test_estimate_log_on_the_hedy_flight(tmp_path):
 def test_estimate_log_generic_csv_with_a_column_mapping(tmp_path):
     log = REPO / "sim/data/flights/juno3_2023/cots_altimeter.csv"
     out = tmp_path / "juno"
-    result = tellsim("estimate-log", log, "--format", "csv", "--columns",
-                     "time=time,pressure=pressure:hpa,height=altitude", "--pad-elevation", "1480", "--out", out)
+    result = tellsim(
+        "estimate-log",
+        log,
+        "--format",
+        "csv",
+        "--columns",
+        "time=time,pressure=pressure:hpa,height=altitude",
+        "--pad-elevation",
+        "1480",
+        "--out",
+        out,
+    )
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "summary.json").read_text())
     # the RRC3's smooth peak is 3151.5 m at about 26 s (its maximum, 3213 m, is the ejection charge's
     # pressure pulse); barometer-only at 20 Hz and 0.1 hPa should land within 1 %
     assert abs(summary["apogee_m"] - 3151.5) < 32.0
     assert 25.0 < summary["apogee_time_s"] < 27.5
-    bad = tellsim("estimate-log", log, "--format", "csv", "--columns", "time=time,pressure=nope", "--out", tmp_path / "x")
+    bad = tellsim(
+        "estimate-log", log, "--format", "csv", "--columns", "time=time,pressure=nope", "--out", tmp_path / "x"
+    )
     assert bad.returncode == 2 and "column 'nope' missing" in bad.stderr
 
 
 def test_print_config_flies_again_to_the_same_result(tmp_path):
     first = tmp_path / "a"
-    printed = tellsim("fly", "--print-config", "--wind-speed", "3", "--fail", "baro2@6", "--no-compare",
-                      "--no-plots", "--out", first)
+    printed = tellsim(
+        "fly", "--print-config", "--wind-speed", "3", "--fail", "baro2@6", "--no-compare", "--no-plots", "--out", first
+    )
     assert printed.returncode == 0, printed.stderr
     config = tmp_path / "run.toml"
     config.write_text(printed.stdout)
@@ -259,12 +344,15 @@ def test_print_config_flies_again_to_the_same_result(tmp_path):
     assert a["apogee_agl_m"] == b["apogee_agl_m"] and a["wind_speed_mps"] == 3.0
 
 
-@pytest.mark.parametrize("text, expect", [
-    ("[fly]\nwind_sped = 3.0\n", "fly.wind_sped: unknown key"),
-    ("[fly]\nwind_speed = -3.0\n", "must not be negative"),
-    ("[fly]\nmode = 'warp'\n", "must be one of"),
-    ("[flight]\nmode = 'closed'\n", "unknown table [flight]"),
-])
+@pytest.mark.parametrize(
+    "text, expect",
+    [
+        ("[fly]\nwind_sped = 3.0\n", "fly.wind_sped: unknown key"),
+        ("[fly]\nwind_speed = -3.0\n", "must not be negative"),
+        ("[fly]\nmode = 'warp'\n", "must be one of"),
+        ("[flight]\nmode = 'closed'\n", "unknown table [flight]"),
+    ],
+)
 def test_bad_run_configuration_is_one_line(tmp_path, text, expect):
     config = tmp_path / "run.toml"
     config.write_text(text)
@@ -286,11 +374,14 @@ def test_closed_loop_is_the_default_and_reports_the_comparisons(tmp_path):
     assert {"time_s", "command", "predicted_apogee_m", "state_code"} <= set(control)
 
 
-@pytest.mark.parametrize("args, problem", [
-    (("--seconds", "-1"), "--seconds must be a positive number"),     # was a numpy warning and exit 1
-    (("--precision", "quad"), "--precision takes float, double or both"),
-    (("--flight-code", "lib.so"), "needs the flight code's C source"),
-])
+@pytest.mark.parametrize(
+    "args, problem",
+    [
+        (("--seconds", "-1"), "--seconds must be a positive number"),  # was a numpy warning and exit 1
+        (("--precision", "quad"), "--precision takes float, double or both"),
+        (("--flight-code", "lib.so"), "needs the flight code's C source"),
+    ],
+)
 def test_bad_target_bench_options_are_one_line(tmp_path, args, problem):
     result = tellsim("target-bench", *args, "--out", tmp_path / "tb")
     assert result.returncode == 2 and problem in result.stderr and result.stderr.count("\n") == 1

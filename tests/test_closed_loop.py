@@ -29,14 +29,20 @@ def setup_for(tell, lapse_rate_k_per_m: float | None = None, **controller):
     estimator = preset(DEFAULT_ESTIMATOR, pad_elevation_m=tell.launch.elevation_m)
     if lapse_rate_k_per_m is not None:
         estimator = replace(estimator, lapse_rate_k_per_m=lapse_rate_k_per_m)
-    return FlightComputerSetup(estimator, ControllerConfig(target_agl_m=tell.target_apogee_agl_m, **controller),
-                               vehicle_model(tell), tell.launch.latitude_deg, tell.launch.elevation_m)
+    return FlightComputerSetup(
+        estimator,
+        ControllerConfig(target_agl_m=tell.target_apogee_agl_m, **controller),
+        vehicle_model(tell),
+        tell.launch.latitude_deg,
+        tell.launch.elevation_m,
+    )
 
 
 def default_day(tell, **options):
     """A scenario on fly's default day: the campaign's mean launch day (sim.dispersions)."""
-    return truth_scenario(tell, atmosphere=day_atmosphere(*load_dispersions().mean_day(), tell.launch.elevation_m),
-                          **options)
+    return truth_scenario(
+        tell, atmosphere=day_atmosphere(*load_dispersions().mean_day(), tell.launch.elevation_m), **options
+    )
 
 
 @pytest.fixture(scope="module")
@@ -48,8 +54,12 @@ def acceptance(tell):
         "nominal": (default_day(tell), suite, 1.0, 1.0),
         # wind from the south, the rail tilted north (downwind): weathercocking straightens the flight.
         "mismatch": (default_day(tell, wind=Wind(speed_mps=5.0, from_deg=180.0)), suite, 0.97, 1.05),
-        "gps_baro1_failed": (default_day(tell), with_faults(suite, [parse_fault("gps:dropout@5"),
-                                                                    parse_fault("baro1:dropout@5")]), 1.0, 1.0),
+        "gps_baro1_failed": (
+            default_day(tell),
+            with_faults(suite, [parse_fault("gps:dropout@5"), parse_fault("baro1:dropout@5")]),
+            1.0,
+            1.0,
+        ),
     }
     setup = setup_for(tell, load_dispersions().mean_day()[2])
     out = {}
@@ -72,7 +82,7 @@ def test_nominal_flight_hits_the_target_on_the_official_altimeter(acceptance):
 def test_wind_and_model_mismatch_within_10_m(acceptance):
     _, s = acceptance["mismatch"]
     assert abs(s["apogee_official_agl_m"] - 3048.0) <= 10.0
-    assert s["apogee_unbraked_official_agl_m"] > 3048.0 + 20.0      # the flight needed the brakes
+    assert s["apogee_unbraked_official_agl_m"] > 3048.0 + 20.0  # the flight needed the brakes
 
 
 def test_gps_and_a_barometer_failed_mid_flight_within_15_m(acceptance):
@@ -112,8 +122,11 @@ def test_predictors_against_jsbsim_along_the_coast(flights, tell):
     record = flights("nominal")
     c = record.columns
     veh = vehicle_model(tell)
-    air = AirModel(float(c["pressure_pa"][0]), float(c["temperature_k"][0]),
-                   g_pad_mps2=normal_gravity(tell.launch.latitude_deg, tell.launch.elevation_m))
+    air = AirModel(
+        float(c["pressure_pa"][0]),
+        float(c["temperature_k"][0]),
+        g_pad_mps2=normal_gravity(tell.launch.latitude_deg, tell.launch.elevation_m),
+    )
     apogee = float(c["altitude_agl_m"].max())
     t = c["time_s"]
     errors = {"rk4": [], "closed_form": []}
@@ -126,11 +139,14 @@ def test_predictors_against_jsbsim_along_the_coast(flights, tell):
     assert max(abs(e) for e in errors["rk4"]) < 5.0
     assert max(abs(e) for e in errors["closed_form"]) < 40.0
     # and the RK4 prediction with brakes held open matches a flight with brakes held open
-    braked = flights("full_brakes_constant_rate")      # fully open a second after burnout
+    braked = flights("full_brakes_constant_rate")  # fully open a second after burnout
     b = braked.columns
     i = int(np.argmin(np.abs(b["time_s"] - (braked.events["burnout_time_s"] + 1.0))))
-    state = FlightState(float(b["altitude_agl_m"][i]), float(-b["v_down_mps"][i]),
-                        float(np.hypot(b["v_north_mps"][i], b["v_east_mps"][i])))
+    state = FlightState(
+        float(b["altitude_agl_m"][i]),
+        float(-b["v_down_mps"][i]),
+        float(np.hypot(b["v_north_mps"][i], b["v_east_mps"][i])),
+    )
     assert apogee_rk4(state, 1.0, veh, air) == pytest.approx(float(b["altitude_agl_m"].max()), abs=5.0)
 
 
@@ -156,8 +172,11 @@ def test_reported_apogee_with_brakes_held_closed_follows_rk4(flights, tell):
     record = flights("nominal")
     c = record.columns
     veh = vehicle_model(tell)
-    air = AirModel(float(c["pressure_pa"][0]), float(c["temperature_k"][0]),
-                   g_pad_mps2=normal_gravity(tell.launch.latitude_deg, tell.launch.elevation_m))
+    air = AirModel(
+        float(c["pressure_pa"][0]),
+        float(c["temperature_k"][0]),
+        g_pad_mps2=normal_gravity(tell.launch.latitude_deg, tell.launch.elevation_m),
+    )
     computer = AirbrakeComputer(ControllerConfig(target_agl_m=tell.target_apogee_agl_m), veh)
     t = c["time_s"]
     rows = np.nonzero((t >= record.events["burnout_time_s"]) & (t < record.events["apogee_time_s"]))[0][::10]
@@ -171,7 +190,7 @@ def test_reported_apogee_with_brakes_held_closed_follows_rk4(flights, tell):
     for rule, pairs in reports.items():
         assert len(pairs) > 20, rule
         reported, rk4 = np.array(pairs).T
-        assert reported[0] == pytest.approx(rk4[0], abs=1e-6), rule          # a stretch starts with RK4
+        assert reported[0] == pytest.approx(rk4[0], abs=1e-6), rule  # a stretch starts with RK4
         assert np.max(np.abs(reported - rk4)) < 3.0, rule
 
 
@@ -198,6 +217,7 @@ def test_rk4_predictor_agrees_with_an_adaptive_integration_of_its_model(tell, de
 
     top.terminal, top.direction = True, -1
     for state in (FlightState(400.0, 250.0, 30.0), FlightState(1500.0, 150.0, 40.0), FlightState(2600.0, 60.0, 25.0)):
-        exact = solve_ivp(rhs, (0.0, 60.0), [state.h_m, state.vz_mps, state.vh_mps], events=top,
-                          rtol=1e-10, atol=1e-8).y_events[0][0][0]
+        exact = solve_ivp(
+            rhs, (0.0, 60.0), [state.h_m, state.vz_mps, state.vh_mps], events=top, rtol=1e-10, atol=1e-8
+        ).y_events[0][0][0]
         assert apogee_rk4(state, deployment, veh, air) == pytest.approx(exact, abs=0.3)

@@ -21,8 +21,11 @@ from tests.conftest import REPO
 from tests.test_closed_loop import setup_for
 
 
-@pytest.mark.parametrize("holds", [dict(), dict(hold_deadband_m=0.0), dict(hold_deadband_m=0.3, hold_authority_m=20.0)],
-                         ids=["default_holds", "no_holds", "deadband_and_authority"])
+@pytest.mark.parametrize(
+    "holds",
+    [dict(), dict(hold_deadband_m=0.0), dict(hold_deadband_m=0.3, hold_authority_m=20.0)],
+    ids=["default_holds", "no_holds", "deadband_and_authority"],
+)
 def test_compiled_decisions_equal_the_python_ones_along_made_up_coasts(tell, monkeypatch, holds):
     """Coasts from many starts, with the rules switching (boost, Mach limit, control, retract, the
     hold rules) and the estimate jumping about, through both, decision for decision to the bit."""
@@ -42,8 +45,9 @@ def test_compiled_decisions_equal_the_python_ones_along_made_up_coasts(tell, mon
             burnout = k > 5
             a, b = compiled.decide(state, burnout, air), python.decide(state, burnout, air)
             assert (a.command, a.state) == (b.command, b.state)
-            assert a.predicted_apogee_m == b.predicted_apogee_m or (math.isnan(a.predicted_apogee_m)
-                                                                    and math.isnan(b.predicted_apogee_m))
+            assert a.predicted_apogee_m == b.predicted_apogee_m or (
+                math.isnan(a.predicted_apogee_m) and math.isnan(b.predicted_apogee_m)
+            )
             h, vz = h + 0.05 * vz + rng.normal(0, 0.5), vz - 0.5 - rng.uniform(0, 0.2)
 
 

@@ -55,7 +55,7 @@ def assert_same_flight(fast, reference) -> None:
 CASES = {
     "nominal": ((), {}, {}),
     "gps_lost_in_wind": (("gps:dropout@8",), {"wind": Wind(speed_mps=6.0, from_deg=200.0)}, {}),
-    "delay_inside_a_period": ((), {}, {"delay_s": 0.0153}),      # off the 1 ms grid, too
+    "delay_inside_a_period": ((), {}, {"delay_s": 0.0153}),  # off the 1 ms grid, too
     "no_delay": ((), {}, {"delay_s": 0.0}),
     "controller_at_50_hz": ((), {"time_after_apogee_s": 0.3}, {"rate_hz": 50.0, "delay_s": 0.02}),
     # the pad and the rail are flown in stretches too: a longer pad, a vertical rail
@@ -74,8 +74,8 @@ def test_stretches_fly_the_python_loops_flight(tell, monkeypatch, case):
     reference = fly(REPO, "tell", scenario, "closed", suite, 3, setup_for(tell, **controller))
     assert_same_flight(fast, reference)
     periods = len(reference.control["time_s"])
-    assert seen["periods"] > 0.8 * periods          # most of the flight was flown in stretches
-    assert seen["stretches"] >= (5 if faults else 20)   # broken by each GPS fix (about 1 Hz)
+    assert seen["periods"] > 0.8 * periods  # most of the flight was flown in stretches
+    assert seen["stretches"] >= (5 if faults else 20)  # broken by each GPS fix (about 1 Hz)
 
 
 def test_faulted_sensors_keep_every_period_in_python(tell, monkeypatch):
@@ -91,7 +91,7 @@ def test_faulted_sensors_keep_every_period_in_python(tell, monkeypatch):
 
 
 def test_a_short_noise_plan_ends_stretches_where_it_is_planned_on(tell, monkeypatch):
-    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault("gps:dropout@3")])   # no GPS fix after 3 s
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault("gps:dropout@3")])  # no GPS fix after 3 s
     monkeypatch.setattr(sim.loop, "PLAN_HORIZON_S", 3.0)
     seen = counted(monkeypatch)
     fast = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 5, setup_for(tell))
@@ -106,19 +106,35 @@ def test_a_dispersed_campaign_flight_flies_the_same(monkeypatch):
     from sim.dispersions import load_dispersions
     from sim.model_files import DEFAULT_ROCKET
 
-    spec = CampaignSpec(str(DEFAULT_ROCKET), str(DEFAULT_SUITE), "ekf", None, "predictive", 100.0, 0.8,
-                        load_dispersions(), seed=1, with_oracle=False)
+    spec = CampaignSpec(
+        str(DEFAULT_ROCKET),
+        str(DEFAULT_SUITE),
+        "ekf",
+        None,
+        "predictive",
+        100.0,
+        0.8,
+        load_dispersions(),
+        seed=1,
+        with_oracle=False,
+    )
     for index in (0, 4):
         seen = counted(monkeypatch)
         fast = fly_flight(spec, index)
-        if index == 4:       # 22 periods left unfinished inside stretches (samples rejected at the gate), finished in Python
+        if index == 4:  # 22 periods left unfinished inside stretches (samples rejected at the gate), finished in Python
             assert seen["unfinished"] > 5 and seen["periods"] > 1500
         monkeypatch.setattr(CompiledPeriods, "enabled", False)
         reference = fly_flight(spec, index)
         monkeypatch.setattr(CompiledPeriods, "enabled", True)
         assert fast["status"] == reference["status"] == "ok"
-        for key in ("apogee_agl_m", "apogee_official_agl_m", "points", "alt_rms_error_m", "alt_max_error_m",
-                    "vel_rms_error_mps"):
+        for key in (
+            "apogee_agl_m",
+            "apogee_official_agl_m",
+            "points",
+            "alt_rms_error_m",
+            "alt_max_error_m",
+            "vel_rms_error_mps",
+        ):
             assert fast[key] == reference[key], (index, key)
 
 
@@ -127,8 +143,7 @@ def test_a_closed_flight_too_short_for_apogee_is_a_clear_error(tell):
     from sim.errors import TellsimError
 
     with pytest.raises(TellsimError, match="did not reach apogee within max_time_s = 6.0 s"):
-        fly(REPO, "tell", truth_scenario(tell, max_time_s=6.0), "closed", load_suite(DEFAULT_SUITE), 3,
-            setup_for(tell))
+        fly(REPO, "tell", truth_scenario(tell, max_time_s=6.0), "closed", load_suite(DEFAULT_SUITE), 3, setup_for(tell))
 
 
 @pytest.mark.parametrize("wind", [None, Wind(speed_mps=7.0, from_deg=120.0)], ids=["calm", "wind"])

@@ -21,8 +21,19 @@ TOLERANCE_PERCENT = 0.5
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", ["tell_calm", "tell_wind_from_n", "tell_wind_from_e", "tell_wind_from_s",
-                                  "tell_full_brakes", "camoes_2023_flown", "juno3_2023", "ndrt_2020"])
+@pytest.mark.parametrize(
+    "case",
+    [
+        "tell_calm",
+        "tell_wind_from_n",
+        "tell_wind_from_e",
+        "tell_wind_from_s",
+        "tell_full_brakes",
+        "camoes_2023_flown",
+        "juno3_2023",
+        "ndrt_2020",
+    ],
+)
 def test_tellsim_and_rocketpy_agree_on_apogee(case):
     from crosscheck_rocketpy import cases, fly_tellsim, ideal_actuator
 
@@ -38,6 +49,8 @@ def test_tellsim_and_rocketpy_agree_on_apogee(case):
     assert ours["apogee_agl_m"] == pytest.approx(theirs["apogee_agl_m"], rel=TOLERANCE_PERCENT / 100)
     assert ours["apogee_time_s"] == pytest.approx(theirs["apogee_time_s"], abs=0.1)
     assert ours["rail_exit_speed_mps"] == pytest.approx(theirs["rail_exit_speed_mps"], rel=0.01)
-    drift = ((ours["apogee_east_m"] - theirs["apogee_east_m"]) ** 2
-             + (ours["apogee_north_m"] - theirs["apogee_north_m"]) ** 2) ** 0.5
+    drift = (
+        (ours["apogee_east_m"] - theirs["apogee_east_m"]) ** 2
+        + (ours["apogee_north_m"] - theirs["apogee_north_m"]) ** 2
+    ) ** 0.5
     assert drift < 0.03 * theirs["apogee_agl_m"]

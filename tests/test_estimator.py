@@ -21,7 +21,7 @@ from sim.sensors.sampling import sample_suite
 from sim.sensors.suite import DEFAULT_SUITE, load_suite, with_faults
 from tests.conftest import REPO
 
-PAD_M = 1401.0   # Tell's launch site (aircraft/tell/rocket.toml)
+PAD_M = 1401.0  # Tell's launch site (aircraft/tell/rocket.toml)
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +76,7 @@ def test_accelerometer_failed_degrades_but_does_not_diverge(run, flights):
     alt, vel = window_errors(est, flights("nominal"), 0.0)
     alt_nominal, _ = window_errors(nominal, flights("nominal"), 0.0)
     assert alt.max() < 30.0 and np.all(np.isfinite(est.columns["h_m"]))
-    assert alt.mean() > alt_nominal.mean()          # it does lose something
+    assert alt.mean() > alt_nominal.mean()  # it does lose something
     assert est.health["accel"]["used"] < nominal.health["accel"]["used"]
 
 
@@ -107,7 +107,7 @@ def test_h_infinity_with_theta_zero_is_the_kalman_filter(run):
     kf, *_ = run("offset_attitude", **same)
     hinf, *_ = run("hinf", hinf_theta=0.0, **same)
     # information form (one inverse per step) vs sequential scalar updates: equal up to rounding
-    assert np.allclose(hinf.columns["h_m"], kf.columns["h_m"], rtol=1e-6, atol=1e-3)   # < 1 mm
+    assert np.allclose(hinf.columns["h_m"], kf.columns["h_m"], rtol=1e-6, atol=1e-3)  # < 1 mm
     assert np.allclose(hinf.columns["h_var"], kf.columns["h_var"], rtol=1e-5, atol=1e-10)
     theta, *_ = run("hinf", **same)
     assert not np.allclose(theta.columns["h_var"], kf.columns["h_var"], rtol=1e-3)  # theta > 0 differs
@@ -142,22 +142,27 @@ def test_barometric_formula_agrees_with_the_simulators_atmosphere():
         p = atm.pressure_pa(PAD_M + h)
         big_h = barometric.height_at(p, p0, t0)
         assert barometric.geometric_above_pad(big_h, PAD_M) == pytest.approx(h, rel=1e-9)
-        assert barometric.pressure_at(barometric.geopotential_above_pad(h, PAD_M), p0, t0) == pytest.approx(p, rel=1e-12)
+        assert barometric.pressure_at(barometric.geopotential_above_pad(h, PAD_M), p0, t0) == pytest.approx(
+            p, rel=1e-12
+        )
         # and without the geopotential conversion the height would be off by metres at apogee
         if h > 3000:
             assert abs(big_h - h) > 2.0
 
 
-@pytest.mark.parametrize("mapping, match", [
-    ({"estimator": {"modle": "offset"}}, "estimator.modle: unknown key"),
-    ({"estimator": {"model": "kite"}}, "model must be one of"),
-    ({"process_noise": {"coast": {"jerk": -1.0}}}, "process_noise.coast.jerk must be a positive"),
-    ({"process_noise": {"coast": {"matrix": [[1.0, 2.0], [2.0, 1.0]]}}}, "not|positive definite"),
-    ({"process_noise": {"coast": {"matrix": [[1.0]]}}}, "must be 2x2"),
-    ({"measurement_std": {"boost": {"baro_pa": 0.0}}}, "measurement_std.boost.baro_pa must be a positive"),
-    ({"measurement_std": {"landing": {"baro_pa": 1.0}}}, "unknown phase"),
-    ({"estimator": {"filter": "ukf", "model": "pitch", "projection": "pitch"}}, "must be offset or point_mass"),
-])
+@pytest.mark.parametrize(
+    "mapping, match",
+    [
+        ({"estimator": {"modle": "offset"}}, "estimator.modle: unknown key"),
+        ({"estimator": {"model": "kite"}}, "model must be one of"),
+        ({"process_noise": {"coast": {"jerk": -1.0}}}, "process_noise.coast.jerk must be a positive"),
+        ({"process_noise": {"coast": {"matrix": [[1.0, 2.0], [2.0, 1.0]]}}}, "not|positive definite"),
+        ({"process_noise": {"coast": {"matrix": [[1.0]]}}}, "must be 2x2"),
+        ({"measurement_std": {"boost": {"baro_pa": 0.0}}}, "measurement_std.boost.baro_pa must be a positive"),
+        ({"measurement_std": {"landing": {"baro_pa": 1.0}}}, "unknown phase"),
+        ({"estimator": {"filter": "ukf", "model": "pitch", "projection": "pitch"}}, "must be offset or point_mass"),
+    ],
+)
 def test_bad_estimator_configuration_is_a_clear_error(mapping, match):
     with pytest.raises(EstimatorConfigError, match=match):
         config_from_mapping(mapping, EstimatorConfig())
@@ -194,11 +199,14 @@ def test_metrics_settling_time_is_inf_when_never_settled(run, flights):
     assert estimate_metrics(est, record)["settling_time_s"] < 1.0
 
 
-@pytest.mark.parametrize("name, faults", [
-    (DEFAULT_ESTIMATOR, ()),
-    (DEFAULT_ESTIMATOR, ("accel:spikes@2-20=5", "gyro:stuck@9-9.5", "accel:bias_step@1.5=2", "gyro:nan@12-12.2")),
-    ("offset_attitude", ("gps:dropout@5-30", "accel:saturation@3-3.1")),
-])
+@pytest.mark.parametrize(
+    "name, faults",
+    [
+        (DEFAULT_ESTIMATOR, ()),
+        (DEFAULT_ESTIMATOR, ("accel:spikes@2-20=5", "gyro:stuck@9-9.5", "accel:bias_step@1.5=2", "gyro:nan@12-12.2")),
+        ("offset_attitude", ("gps:dropout@5-30", "accel:saturation@3-3.1")),
+    ],
+)
 def test_compiled_imu_steps_give_the_python_loops_estimate_bit_for_bit(flights, monkeypatch, name, faults):
     """The C flight code (ts_flight_steps) runs the plain IMU steps; FlightEstimator.step is its reference. Both
     over the same samples, with faults that send steps back and forth between them."""

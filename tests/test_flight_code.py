@@ -15,8 +15,7 @@ import pytest
 from sim.results import read_columns_csv
 from tests.conftest import REPO
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="needs a C compiler")
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="needs a C compiler")
 EXAMPLES = REPO / "airbrake/c/examples"
 
 # Counts what it is fed and says it through the telemetry: height = barometer samples, vertical
@@ -44,8 +43,9 @@ void ts_telemetry(ts_telemetry_state *out) {
 
 
 def tellsim(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "sim.cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=REPO, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "sim.cli", *map(str, args)], capture_output=True, text=True, cwd=REPO, timeout=timeout
+    )
 
 
 def test_the_example_flies_and_its_command_acts_one_period_later(tmp_path):
@@ -53,10 +53,10 @@ def test_the_example_flies_and_its_command_acts_one_period_later(tmp_path):
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "f/summary.json").read_text())
     assert summary["flight_code"].endswith(".so") and summary["points"] > 0
-    assert summary["apogee_official_agl_m"] < summary["apogee_unbraked_official_agl_m"] - 100   # it brakes
+    assert summary["apogee_official_agl_m"] < summary["apogee_unbraked_official_agl_m"] - 100  # it brakes
     control = read_columns_csv(tmp_path / "f/control.csv")
     truth = read_columns_csv(tmp_path / "f/truth.csv")
-    assert set(control["phase"]) == {0.0, 1.0, 2.0, 3.0}      # the library's pad, boost, coast, descent
+    assert set(control["phase"]) == {0.0, 1.0, 2.0, 3.0}  # the library's pad, boost, coast, descent
     # the command decided at t acts from t + 10 ms (one 100 Hz period) in JSBSim's airbrake command
     for t, command in list(zip(control["time_s"], control["command"]))[::50]:
         later = np.searchsorted(truth["time_s"], t + 0.010 + 1e-6)
@@ -74,23 +74,36 @@ def test_every_sample_is_fed_once_and_in_time_order(tmp_path):
     control = read_columns_csv(tmp_path / "f/control.csv")
     baro = read_columns_csv(tmp_path / "f/sensors/baro1.csv")
     accel = read_columns_csv(tmp_path / "f/sensors/accel.csv")
-    assert control["predicted_apogee_m"][-1] == 0.0                       # never out of order
-    assert control["height_agl_m"][-1] == len(baro["time_s"])             # every barometer sample, once
+    assert control["predicted_apogee_m"][-1] == 0.0  # never out of order
+    assert control["height_agl_m"][-1] == len(baro["time_s"])  # every barometer sample, once
     assert control["vertical_speed_mps"][-1] == len(accel["time_s"])
     # the counts grow as the samples' times pass: at each decision, those up to its time
     for i in range(0, len(control["time_s"]), 97):
         assert control["height_agl_m"][i] == np.count_nonzero(baro["time_s"] <= control["time_s"][i] + 1e-9)
 
 
-@pytest.mark.parametrize("mode, problem", [
-    ("crash", "the flight code crashed (signal SIGSEGV)"),
-    ("nan", "ts_airbrake_command returned nan"),
-    ("hang", "did not finish within 8 s"),
-    ("refuse", "ts_init refused"),
-])
+@pytest.mark.parametrize(
+    "mode, problem",
+    [
+        ("crash", "the flight code crashed (signal SIGSEGV)"),
+        ("nan", "ts_airbrake_command returned nan"),
+        ("hang", "did not finish within 8 s"),
+        ("refuse", "ts_init refused"),
+    ],
+)
 def test_broken_flight_code_is_a_failed_flight_with_a_reason(tmp_path, mode, problem):
-    result = tellsim("fly", "--flight-code", EXAMPLES / "broken.c", "--flight-code-config", mode,
-                     "--flight-code-timeout", "8", "--no-plots", "--out", tmp_path / "f")
+    result = tellsim(
+        "fly",
+        "--flight-code",
+        EXAMPLES / "broken.c",
+        "--flight-code-config",
+        mode,
+        "--flight-code-timeout",
+        "8",
+        "--no-plots",
+        "--out",
+        tmp_path / "f",
+    )
     assert result.returncode == 2, result.stdout
     assert problem in result.stderr and result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
     assert "broken.c" in result.stderr
@@ -112,8 +125,9 @@ def test_a_library_of_another_abi_or_none_is_refused(tmp_path):
     assert result.returncode == 2 and "does not compile" in result.stderr
     result = tellsim("fly", "--mode", "truth", "--flight-code", EXAMPLES / "bang_bang.c", "--out", tmp_path / "f")
     assert result.returncode == 2
-    result = tellsim("fly", "--flight-code", EXAMPLES / "bang_bang.c", "--flight-code-define", "X;rm -rf",
-                     "--out", tmp_path / "f")
+    result = tellsim(
+        "fly", "--flight-code", EXAMPLES / "bang_bang.c", "--flight-code-define", "X;rm -rf", "--out", tmp_path / "f"
+    )
     assert result.returncode == 2 and "expected NAME or NAME=VALUE" in result.stderr
 
 
@@ -125,8 +139,13 @@ def test_the_parent_carries_on_after_a_crash(tell):
     from sim.sensors.suite import DEFAULT_SUITE, load_suite
 
     suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1000.0)
-    site = {"latitude_deg": 32.94, "longitude_deg": -106.91, "elevation_m": 1401.0, "target_apogee_agl_m": 3048.0,
-            "controller_rate_hz": 100.0}
+    site = {
+        "latitude_deg": 32.94,
+        "longitude_deg": -106.91,
+        "elevation_m": 1401.0,
+        "target_apogee_agl_m": 3048.0,
+        "controller_rate_hz": 100.0,
+    }
     scenario = truth_scenario(tell)
     with pytest.raises(TellsimError, match="crashed"):
         fly_flight_code(REPO, "tell", scenario, suite, 1, flight_code_from(EXAMPLES / "broken.c", "crash"), site, 0.01)
@@ -135,15 +154,37 @@ def test_the_parent_carries_on_after_a_crash(tell):
 
 
 def test_a_campaign_flies_flight_code_and_goes_on_past_a_crashing_one(tmp_path):
-    good = tellsim("score", "--runs", "2", "--workers", "2", "--flight-code", EXAMPLES / "bang_bang.c",
-                   "--no-plots", "--out", tmp_path / "good")
+    good = tellsim(
+        "score",
+        "--runs",
+        "2",
+        "--workers",
+        "2",
+        "--flight-code",
+        EXAMPLES / "bang_bang.c",
+        "--no-plots",
+        "--out",
+        tmp_path / "good",
+    )
     assert good.returncode == 0, good.stderr
     rows = (tmp_path / "good/flights.csv").read_text().splitlines()
     assert len(rows) == 3 and all(",ok," in row for row in rows[1:])
-    bad = tellsim("score", "--runs", "3", "--workers", "2", "--flight-code", EXAMPLES / "broken.c",
-                  "--flight-code-config", "crash", "--no-plots", "--out", tmp_path / "bad")
+    bad = tellsim(
+        "score",
+        "--runs",
+        "3",
+        "--workers",
+        "2",
+        "--flight-code",
+        EXAMPLES / "broken.c",
+        "--flight-code-config",
+        "crash",
+        "--no-plots",
+        "--out",
+        tmp_path / "bad",
+    )
     rows = (tmp_path / "bad/flights.csv").read_text().splitlines()
-    assert len(rows) == 4                                                  # every flight recorded
+    assert len(rows) == 4  # every flight recorded
     assert all("broken.c: the flight code crashed (signal SIGSEGV)" in row for row in rows[1:])
     assert bad.returncode == 2 and "every one of its 3 flights failed" in bad.stderr
 
@@ -152,14 +193,15 @@ def test_flight_code_sees_the_samples_tellsims_computer_sees(tmp_path):
     """Common random numbers: with the same seed the library is fed, sample for sample and bit for bit,
     what tellsim's own flight computer reads, until their brake commands make the flights differ."""
     builtin = tellsim("fly", "--no-plots", "--no-compare", "--out", tmp_path / "builtin")
-    code = tellsim("fly", "--flight-code", EXAMPLES / "bang_bang.c", "--no-plots", "--no-compare",
-                   "--out", tmp_path / "code")
+    code = tellsim(
+        "fly", "--flight-code", EXAMPLES / "bang_bang.c", "--no-plots", "--no-compare", "--out", tmp_path / "code"
+    )
     assert builtin.returncode == 0 and code.returncode == 0, code.stderr
     for sensor in ("accel", "gyro", "baro1", "baro2", "baro3", "gps"):
         a = read_columns_csv(tmp_path / f"builtin/sensors/{sensor}.csv")
         b = read_columns_csv(tmp_path / f"code/sensors/{sensor}.csv")
         assert list(a) == list(b)
-        before = a["time_s"] < 3.5, b["time_s"] < 3.5          # burnout at 3.58 s: no brake yet
+        before = a["time_s"] < 3.5, b["time_s"] < 3.5  # burnout at 3.58 s: no brake yet
         assert before[0].sum() == before[1].sum() > 0
         for column in a:
             assert np.array_equal(a[column][before[0]], b[column][before[1]]), (sensor, column)

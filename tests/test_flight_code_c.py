@@ -25,8 +25,11 @@ def test_the_flight_code_compiles_warning_free_as_c99(tmp_path, target, precisio
         pytest.skip(f"{cc[0]} is not installed")
     includes = [f"-I{d}" for d in sorted({h.parent for h in c_library.HEADERS})]
     for source in c_library.SOURCES:
-        result = subprocess.run([*cc, *STRICT, *precision, *includes, str(source), "-o", str(tmp_path / "x.o")],
-                                capture_output=True, text=True)
+        result = subprocess.run(
+            [*cc, *STRICT, *precision, *includes, str(source), "-o", str(tmp_path / "x.o")],
+            capture_output=True,
+            text=True,
+        )
         assert result.returncode == 0, result.stderr
 
 
@@ -39,8 +42,9 @@ def test_the_flight_code_uses_no_heap_and_no_library_beyond_math(tmp_path):
         objects.append(str(tmp_path / (source.stem + ".o")))
         subprocess.run(["gcc", *STRICT, *includes, str(source), "-o", objects[-1]], check=True)
     subprocess.run(["ld", "-r", *objects, "-o", str(tmp_path / "all.o")], check=True)
-    undefined = subprocess.run(["nm", "-u", str(tmp_path / "all.o")], capture_output=True, text=True,
-                               check=True).stdout.split()
+    undefined = subprocess.run(
+        ["nm", "-u", str(tmp_path / "all.o")], capture_output=True, text=True, check=True
+    ).stdout.split()
     names = set(undefined) - {"U"}
     assert names <= {"pow", "sqrt", "log1p", "hypot", "floor", "memcpy", "fabs"}, sorted(names)
 
@@ -53,12 +57,15 @@ def test_the_python_layout_names_are_the_headers_enumerators():
     assert flight_layout.SCALAR_FIELDS[layout["TS_K_T0_K"]] == "t0_k"
     lib = c_library.load()
     assert [lib.ts_layout(i) for i in range(len(c_library.LAYOUT_QUERIES))] == [
-        layout[name] for name in c_library.LAYOUT_QUERIES]
+        layout[name] for name in c_library.LAYOUT_QUERIES
+    ]
 
 
 def test_enums_follow_c_rules_for_counting_and_expressions(tmp_path):
     header = tmp_path / "h.h"
-    header.write_text("/* a, b */\nenum e { TS_A, TS_B = 5, TS_C, /* TS_X */ TS_D = TS_A + TS_C };\n#define TS_MAX_Q 7\n")
+    header.write_text(
+        "/* a, b */\nenum e { TS_A, TS_B = 5, TS_C, /* TS_X */ TS_D = TS_A + TS_C };\n#define TS_MAX_Q 7\n"
+    )
     assert c_library.enums(header) == {"TS_MAX_Q": 7, "TS_A": 0, "TS_B": 5, "TS_C": 6, "TS_D": 6}
 
 

@@ -18,8 +18,10 @@ def test_the_reference_flight_writes_its_golden_numbers(name, tmp_path):
     stored = json.loads((golden.GOLDEN / f"{name}.json").read_text())
     golden.run(name, tmp_path / name)
     difference = golden.first_difference(stored, golden.digest(tmp_path / name))
-    assert difference is None, (f"{name}: {difference}. If the change is meant, regenerate with "
-                                f"`python -m tests.golden.flights {name}` and say why in the commit")
+    assert difference is None, (
+        f"{name}: {difference}. If the change is meant, regenerate with "
+        f"`python -m tests.golden.flights {name}` and say why in the commit"
+    )
 
 
 def test_one_ulp_in_the_drag_table_fails_the_golden_nominal_flight_and_says_where(tmp_path):

@@ -17,8 +17,13 @@ HEAVY = ("matplotlib", "scipy.signal", "control", "numba", "numpy", "jsbsim", "s
 
 
 def modules_after(code: str) -> set[str]:
-    out = subprocess.run([sys.executable, "-c", f"import sys\n{code}\nprint(' '.join(sys.modules))"], cwd=REPO,
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", f"import sys\n{code}\nprint(' '.join(sys.modules))"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     return set(out.stdout.split())
 
@@ -29,7 +34,10 @@ def test_importing_the_cli_and_building_its_parser_imports_nothing_heavy():
 
 
 def test_a_truth_flight_without_plots_imports_no_plotting_signal_processing_or_control():
-    loaded = modules_after("import tempfile\nfrom sim.cli import main\n"
-                           "main(['fly', '--mode', 'truth', '--no-plots', '--out', tempfile.mkdtemp() + '/run'])")
-    assert not loaded & {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial"}, \
-        sorted(loaded & {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial"})
+    loaded = modules_after(
+        "import tempfile\nfrom sim.cli import main\n"
+        "main(['fly', '--mode', 'truth', '--no-plots', '--out', tempfile.mkdtemp() + '/run'])"
+    )
+    assert not loaded & {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial"}, sorted(
+        loaded & {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial"}
+    )

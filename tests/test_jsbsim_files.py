@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import re
-
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -58,8 +57,9 @@ STOCK_SCRIPT = textwrap.dedent("""
 def test_stock_jsbsim_loads_and_flies_the_files(tell):
     """Plain jsbsim in a fresh interpreter, no tellsim code: the model ignites, burns and climbs."""
     env = dict(os.environ, PYTHONPATH="")
-    out = subprocess.run([sys.executable, "-c", STOCK_SCRIPT, str(REPO)], capture_output=True, text=True,
-                         timeout=120, env=env, cwd="/")
+    out = subprocess.run(
+        [sys.executable, "-c", STOCK_SCRIPT, str(REPO)], capture_output=True, text=True, timeout=120, env=env, cwd="/"
+    )
     assert out.returncode == 0, out.stderr
     m0, m1, peak, height, impulse, theta = map(float, out.stdout.split()[-6:])
     assert m0 == pytest.approx(tell.liftoff_mass_kg, abs=1e-3)
@@ -84,16 +84,17 @@ K550 54 410 0 0.9 1.5 Test
 def test_another_teams_rocket_is_just_another_description(tmp_path):
     """Nothing about Tell is in Python: a different TOML (elsewhere, RASP motor) builds and flies."""
     tell_toml = (REPO / "aircraft/tell/rocket.toml").read_text()
-    tell_toml = re.sub(r'file = "data/calisto_power_off_cd.csv", scale = [0-9.]+', 'file = "drag.csv", scale = 1.0',
-                       tell_toml)
-    toml = (tell_toml
-            .replace('name = "tell"', 'name = "kestrel"')
-            .replace('thrust_curve = "data/AeroTech_M2400T.csv"', 'thrust_curve = "K550.eng"')
-            .replace("total_mass_kg = 6.451", "total_mass_kg = 1.5")
-            .replace("propellant_mass_kg = 3.69", "propellant_mass_kg = 0.9")
-            .replace("diameter_m = 0.098", "diameter_m = 0.054")
-            .replace("mass_kg = 18.05", "mass_kg = 6.0")
-            )
+    tell_toml = re.sub(
+        r'file = "data/calisto_power_off_cd.csv", scale = [0-9.]+', 'file = "drag.csv", scale = 1.0', tell_toml
+    )
+    toml = (
+        tell_toml.replace('name = "tell"', 'name = "kestrel"')
+        .replace('thrust_curve = "data/AeroTech_M2400T.csv"', 'thrust_curve = "K550.eng"')
+        .replace("total_mass_kg = 6.451", "total_mass_kg = 1.5")
+        .replace("propellant_mass_kg = 3.69", "propellant_mass_kg = 0.9")
+        .replace("diameter_m = 0.098", "diameter_m = 0.054")
+        .replace("mass_kg = 18.05", "mass_kg = 6.0")
+    )
     (tmp_path / "K550.eng").write_text(ENG)
     (tmp_path / "drag.csv").write_text("0.0,0.45\n0.5,0.44\n0.9,0.52\n1.2,0.65\n")
     (tmp_path / "kestrel.toml").write_text(toml)

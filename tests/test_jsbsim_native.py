@@ -62,9 +62,14 @@ def records_equal(a, b) -> None:
         assert np.array_equal(a.columns[name], b.columns[name], equal_nan=True), name
 
 
-@pytest.mark.parametrize("wind", [Wind(speed_mps=6.0, from_deg=250.0, profile_exponent=0.15),
-                                  Wind(speed_mps=4.0, from_deg=30.0, profile_exponent=0.0)],
-                         ids=["wind_growing_with_height", "uniform_wind"])
+@pytest.mark.parametrize(
+    "wind",
+    [
+        Wind(speed_mps=6.0, from_deg=250.0, profile_exponent=0.15),
+        Wind(speed_mps=4.0, from_deg=30.0, profile_exponent=0.0),
+    ],
+    ids=["wind_growing_with_height", "uniform_wind"],
+)
 def test_truth_flight_the_same_both_ways(tell, monkeypatch, wind):
     scenario = truth_scenario(tell, wind=wind)
     compiled = fly_truth(REPO, "tell", scenario)
@@ -77,15 +82,19 @@ def test_truth_flight_the_same_both_ways(tell, monkeypatch, wind):
 def test_closed_loop_flight_the_same_both_ways(tell, monkeypatch):
     """Brake commands set between runs, the estimator and the controller on top: every record equal."""
     suite = load_suite(DEFAULT_SUITE)
-    setup = FlightComputerSetup(preset(DEFAULT_ESTIMATOR, pad_elevation_m=tell.launch.elevation_m),
-                                ControllerConfig(target_agl_m=tell.target_apogee_agl_m), vehicle_model(tell),
-                                tell.launch.latitude_deg, tell.launch.elevation_m)
+    setup = FlightComputerSetup(
+        preset(DEFAULT_ESTIMATOR, pad_elevation_m=tell.launch.elevation_m),
+        ControllerConfig(target_agl_m=tell.target_apogee_agl_m),
+        vehicle_model(tell),
+        tell.launch.latitude_deg,
+        tell.launch.elevation_m,
+    )
     scenario = truth_scenario(tell, wind=Wind(speed_mps=3.0, from_deg=90.0))
     compiled = fly(REPO, "tell", scenario, "closed", suite, 4, setup)
     monkeypatch.setenv(native.ENV_SWITCH, "0")
     python = fly(REPO, "tell", scenario, "closed", suite, 4, setup)
     records_equal(compiled.record, python.record)
-    assert np.max(compiled.control["command"]) > 0.2          # the brakes did work
+    assert np.max(compiled.control["command"]) > 0.2  # the brakes did work
     for key in compiled.control:
         assert np.array_equal(compiled.control[key], python.control[key], equal_nan=True), key
     for name in compiled.estimate.columns:

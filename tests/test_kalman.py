@@ -10,8 +10,8 @@ from scipy.linalg import solve_discrete_are
 from scipy.signal import cont2discrete
 
 from estimator import kalman, linalg
-from estimator.cores import KalmanCore, Measurement, UkfCore
 from estimator.config import EstimatorConfig
+from estimator.cores import KalmanCore, Measurement, UkfCore
 from estimator.discretize import discrete_q, discretize
 from estimator.errors import EstimatorConfigError
 from estimator.flops import Counted, as_counted, as_float, counting
@@ -29,7 +29,7 @@ def test_zoh_of_the_point_mass_is_the_closed_form():
     ad, bd, *_ = cont2discrete((m.A, m.G, np.eye(3), np.zeros((3, 1))), DT, method="zoh")
     assert np.allclose(d.Gd, bd, rtol=1e-12, atol=1e-20)
     impulse = discretize(m.A, m.B, m.G, DT, "impulse")
-    assert np.allclose(impulse.Gd, closed @ m.G)          # the thesis's Bd = Ad B
+    assert np.allclose(impulse.Gd, closed @ m.G)  # the thesis's Bd = Ad B
     # one random-walk step adds q_c dt of variance to a, whichever the method
     for method in ("zoh", "impulse"):
         dm = discretize(m.A, m.B, m.G, DT, method)
@@ -51,7 +51,7 @@ def _test_system():
     m = MODELS["point_mass"]()
     d = discretize(m.A, m.B, m.G, DT)
     GQG = d.Gd @ discrete_q([100.0], DT) @ d.Gd.T
-    C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])   # height and acceleration every step
+    C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # height and acceleration every step
     R = np.diag([0.5**2, 0.05**2])
     return d.Ad, GQG, C, R
 
@@ -67,7 +67,7 @@ def test_kalman_reaches_the_riccati_steady_state():
             x, P, _ = kalman.update_scalar(x, P, nu, s, Pc)
     # scipy: the a priori covariance solves P = Ad P Ad^T - Ad P C^T (C P C^T + R)^-1 C P Ad^T + GQG
     P_are = solve_discrete_are(Ad.T, C.T, GQG, R)
-    assert np.allclose(P_prior, P_are, rtol=2e-5, atol=1e-14)   # 30 s of steps: converged to ~1e-5
+    assert np.allclose(P_prior, P_are, rtol=2e-5, atol=1e-14)  # 30 s of steps: converged to ~1e-5
     K_are = P_are @ C.T @ np.linalg.inv(C @ P_are @ C.T + R)
     _, _, K_batch, _, _ = kalman.update(np.zeros(3), P_prior, np.zeros(2), C, R)
     assert np.allclose(K_batch, K_are, rtol=2e-5, atol=1e-12)
@@ -134,7 +134,7 @@ def test_flop_counter_counts_what_runs():
     c = np.arange(1.0, n + 1)
     with counting() as counter:
         P @ c
-    assert counter.count == n * n + n * (n - 1)          # n^2 multiplications, n(n-1) additions
+    assert counter.count == n * n + n * (n - 1)  # n^2 multiplications, n(n-1) additions
     x = as_counted(np.zeros(n))
     with counting() as counter:
         nu, s, Pc = kalman.innovation_scalar(x, P, Counted(1.0), c, 0.5)
@@ -185,8 +185,12 @@ def test_compiled_steps_equal_the_numpy_equations():
 
     def in_index_order(A, B, transposed):
         n = len(A)
-        return np.array([[sum((A[i, k] * (B[j, k] if transposed else B[k, j]) for k in range(n)), 0.0)
-                          for j in range(n)] for i in range(n)])
+        return np.array(
+            [
+                [sum((A[i, k] * (B[j, k] if transposed else B[k, j]) for k in range(n)), 0.0) for j in range(n)]
+                for i in range(n)
+            ]
+        )
 
     rng = np.random.default_rng(7)
     for n in (2, 3, 4, 5):

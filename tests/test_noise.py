@@ -48,7 +48,6 @@ def test_stationary_variance_is_the_closed_form_of_ar1():
 # --- the shipped models against the real logs they were fitted from ---------------------------------
 import tomllib  # noqa: E402
 
-
 from sim.sensors.fit_noise import FLIGHT_LOGS_DIR, fit_log, phase_noise, read_log  # noqa: E402
 from sim.sensors.suite import NOISE_MODELS_DIR  # noqa: E402
 

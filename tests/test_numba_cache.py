@@ -8,8 +8,15 @@ from estimator import numba_cache
 
 def test_every_kernel_file_is_hashed_and_any_edit_changes_the_cache_directory(tmp_path, monkeypatch):
     files = {p.relative_to(numba_cache.ROOT).as_posix() for p in numba_cache.kernel_files()}
-    for name in ("sim/sensor_feed.py", "estimator/c_calls.py", "airbrake/c_calls.py", "sim/sensors/bank.py",
-                 "sim/truth.py", "estimator/c/ts_estimator.h", "airbrake/c/ts_predict.h"):
+    for name in (
+        "sim/sensor_feed.py",
+        "estimator/c_calls.py",
+        "airbrake/c_calls.py",
+        "sim/sensors/bank.py",
+        "sim/truth.py",
+        "estimator/c/ts_estimator.h",
+        "airbrake/c/ts_predict.h",
+    ):
         assert name in files
     for package in numba_cache.PACKAGES:
         (tmp_path / package).mkdir()
@@ -19,7 +26,7 @@ def test_every_kernel_file_is_hashed_and_any_edit_changes_the_cache_directory(tm
     (tmp_path / "sim" / "plain.py").write_text("x = 1\n")
     monkeypatch.setattr(numba_cache, "ROOT", tmp_path)
     before = numba_cache.source_digest()
-    (tmp_path / "sim" / "plain.py").write_text("x = 2\n")         # no kernel in it: same cache
+    (tmp_path / "sim" / "plain.py").write_text("x = 2\n")  # no kernel in it: same cache
     assert numba_cache.source_digest() == before
     callee.write_text("from numba import njit\nK = 2\n")
     assert numba_cache.source_digest() != before

@@ -39,15 +39,28 @@ def _std_height(p):
 
 
 def _ideal_product(rate_hz: float = 1000.0) -> AltimeterProduct:
-    return AltimeterProduct(name="ideal", description="", sample_rate_hz=rate_hz, pressure_noise_std_pa=0.0,
-                            pressure_resolution_pa=0.0, altitude_resolution_m=0.0, ground_average_s=0.5,
-                            apogee_filter="none")
+    return AltimeterProduct(
+        name="ideal",
+        description="",
+        sample_rate_hz=rate_hz,
+        pressure_noise_std_pa=0.0,
+        pressure_resolution_pa=0.0,
+        altitude_resolution_m=0.0,
+        ground_average_s=0.5,
+        apogee_filter="none",
+    )
 
 
 def test_standard_atmosphere_matches_the_1976_table():
     # U.S. Standard Atmosphere 1976, table I (geopotential altitude, pressure)
-    for h, p in ((0.0, 101325.0), (1000.0, 89874.57), (3000.0, 70108.55), (5000.0, 54019.9),
-                 (11000.0, 22632.06), (15000.0, 12044.57)):
+    for h, p in (
+        (0.0, 101325.0),
+        (1000.0, 89874.57),
+        (3000.0, 70108.55),
+        (5000.0, 54019.9),
+        (11000.0, 22632.06),
+        (15000.0, 12044.57),
+    ):
         assert sa.pressure_pa(h) == pytest.approx(p, rel=2e-6)
         assert sa.altitude_m(p) == pytest.approx(h, abs=0.05)
 
@@ -62,15 +75,15 @@ def test_the_flight_computers_standard_atmosphere_is_the_worlds():
 def _juno3_log():
     data = np.genfromtxt(JUNO3_RRC3, delimiter=",", names=True, dtype=None, encoding=None)
     t = data["time"].astype(float)
-    keep = t < 30.45          # the last two rows are corrupt (sim/data/flights/SOURCES.md)
+    keep = t < 30.45  # the last two rows are corrupt (sim/data/flights/SOURCES.md)
     return t[keep], data["altitude"].astype(float)[keep], data["pressure"].astype(float)[keep] * 100.0
 
 
 def test_rrc3_conversion_reproduces_the_juno3_logs_altitude_column():
     t, altitude, pressure = _juno3_log()
     product = load_product(product_path("rrc3"))
-    ascent = t <= 24.6        # from the pad to the log's maximum, before the ejection
-    ground = pressure[0]      # 861.7 hPa, the pad's
+    ascent = t <= 24.6  # from the pad to the log's maximum, before the ejection
+    ground = pressure[0]  # 861.7 hPa, the pad's
     converted = sa.height_above_ground_m(pressure[ascent], ground)
     error = converted - altitude[ascent]
     assert np.max(np.abs(error)) < 1.5
@@ -89,7 +102,7 @@ def test_juno3_official_reading_is_65_percent_below_its_gnss():
     gnss_climb_m = (15637 - 4583) * 0.3048
     before_ejection = altitude[t <= 24.6].max()
     assert before_ejection / gnss_climb_m == pytest.approx(0.935, abs=0.002)
-    assert altitude.max() == pytest.approx(3213.4, abs=0.1)         # the flight card's 3213 m: the transient
+    assert altitude.max() == pytest.approx(3213.4, abs=0.1)  # the flight card's 3213 m: the transient
 
 
 @pytest.fixture(scope="module")
@@ -126,9 +139,9 @@ def test_noise_free_altimeter_reads_the_standard_height_of_the_true_pressures(ca
     pad_h = float(c["altitude_msl_m"][0])
     apogee_h = float(np.max(c["altitude_msl_m"]))
     expected = float(_std_height(day_pressure(apogee_h)) - _std_height(day_pressure(pad_h)))
-    assert reading.apogee_agl_m == pytest.approx(expected, abs=0.3)     # the port sits 0.2 m off the CG at apogee
+    assert reading.apogee_agl_m == pytest.approx(expected, abs=0.3)  # the port sits 0.2 m off the CG at apogee
     geometric = float(np.max(c["altitude_agl_m"]))
-    assert 0.93 < reading.apogee_agl_m / geometric < 0.945               # a hot day reads 6-7 % low
+    assert 0.93 < reading.apogee_agl_m / geometric < 0.945  # a hot day reads 6-7 % low
 
 
 def test_free_fall_past_the_record_matches_a_flight_flown_on(calm_truth):
@@ -152,8 +165,9 @@ def test_ejection_transient_raises_the_reading_by_its_pressure_drop(calm_truth):
     record = records[0.0]
     mount = OfficialAltimeterMount("ideal", position_m=1.0)
     plain = read_altimeter(record, mount, _ideal_product(), hot, np.random.default_rng(1))
-    spiked = read_altimeter(record, replace(mount, ejection_transients=True), _ideal_product(), hot,
-                            np.random.default_rng(1))
+    spiked = read_altimeter(
+        record, replace(mount, ejection_transients=True), _ideal_product(), hot, np.random.default_rng(1)
+    )
     assert plain.ejection_time_s is None and spiked.ejection_time_s is not None
     drop = -min(d for *_, d in JUNO3_EJECTION_TRANSIENTS)
     p_top = sa.pressure_pa(sa.altitude_m(plain.ground_pressure_pa) + plain.apogee_agl_m)
@@ -182,8 +196,14 @@ def test_products_round_and_average_as_documented(calm_truth):
         if product.altitude_resolution_m:
             assert np.allclose(apogees, np.round(apogees))
     # the raw maximum of noisy samples reads high; AltOS's average much less so
-    rrc3 = np.mean([read_altimeter(record, mount, load_product(product_path("rrc3")), hot,
-                                   np.random.default_rng(s)).apogee_agl_m for s in range(8)])
+    rrc3 = np.mean(
+        [
+            read_altimeter(
+                record, mount, load_product(product_path("rrc3")), hot, np.random.default_rng(s)
+            ).apogee_agl_m
+            for s in range(8)
+        ]
+    )
     assert rrc3 > ideal
 
 
@@ -201,8 +221,9 @@ def test_an_altimeter_with_no_pressure_is_a_clear_error(calm_truth):
     record = records[0.0]
     empty = replace(record, columns={**record.columns, "pressure_pa": np.zeros_like(record.columns["pressure_pa"])})
     with pytest.raises(TellsimError, match="no positive pressure"):
-        read_altimeter(empty, OfficialAltimeterMount("ideal", position_m=1.0), _ideal_product(), hot,
-                       np.random.default_rng(1))
+        read_altimeter(
+            empty, OfficialAltimeterMount("ideal", position_m=1.0), _ideal_product(), hot, np.random.default_rng(1)
+        )
 
 
 # -- the command line -------------------------------------------------------------------------------
@@ -218,8 +239,21 @@ def test_scoring_geometric_on_the_old_design_and_day_reproduces_the_geometric_er
     controller without its hold rules (issue 21)."""
     import json
 
-    result = _tellsim("fly", "--rocket", ROOT / "tests/data/tell_geometric_era.toml", "--isa", "--scoring",
-                      "geometric", "--hold-deadband", "0", "--hold-authority", "0", "--no-plots", "--out", tmp_path / "old")
+    result = _tellsim(
+        "fly",
+        "--rocket",
+        ROOT / "tests/data/tell_geometric_era.toml",
+        "--isa",
+        "--scoring",
+        "geometric",
+        "--hold-deadband",
+        "0",
+        "--hold-authority",
+        "0",
+        "--no-plots",
+        "--out",
+        tmp_path / "old",
+    )
     assert result.returncode == 0, result.stderr
     s = json.loads((tmp_path / "old" / "summary.json").read_text())
     assert s["scoring"] == "geometric"
@@ -229,12 +263,15 @@ def test_scoring_geometric_on_the_old_design_and_day_reproduces_the_geometric_er
     assert s["points"] == pytest.approx(350 - 350 / (0.3 * 3048) * abs(3048 - s["apogee_agl_m"]))
 
 
-@pytest.mark.parametrize("args, message", [
-    (("--scoring", "nonsense"), "invalid choice: 'nonsense'"),
-    (("--altimeter", "nonsense"), "unknown official altimeter 'nonsense'"),
-    (("--altimeter", "missing.toml"), "official altimeter product file not found"),
-    (("--ejection-transients", "maybe"), "invalid choice: 'maybe'"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("--scoring", "nonsense"), "invalid choice: 'nonsense'"),
+        (("--altimeter", "nonsense"), "unknown official altimeter 'nonsense'"),
+        (("--altimeter", "missing.toml"), "official altimeter product file not found"),
+        (("--ejection-transients", "maybe"), "invalid choice: 'maybe'"),
+    ],
+)
 def test_bad_altimeter_and_scoring_options_are_one_line_errors(tmp_path, args, message):
     out = tmp_path / "run"
     result = _tellsim("fly", "--mode", "truth", "--no-plots", "--out", out, *args)
@@ -280,7 +317,7 @@ def test_a_flight_computer_with_the_wrong_air_loses_official_points_on_a_hot_day
     assert abs(summaries["right"]["apogee_official_agl_m"] - 3048.0) < 3.0
     assert summaries["right"]["points_lost_to_estimation"] < 1.0
     lost = summaries["right"]["points"] - summaries["wrong"]["points"]
-    assert lost > 4.0                                               # 8.3 points on this tree
+    assert lost > 4.0  # 8.3 points on this tree
     assert summaries["wrong"]["apogee_official_agl_m"] < 3048.0 - 10.0
     # the oracle knows the air either way: its reading is the target
     assert abs(summaries["wrong"]["apogee_oracle_official_agl_m"] - 3048.0) < 3.0
@@ -300,5 +337,5 @@ def test_the_aim_converts_the_official_target_with_the_flight_computers_air():
     for t, lapse in ((300.0, 0.0084), (305.0, 0.0098), (290.0, 0.004)):
         aim = geometric_target_m(3048.0, "official", 86130.0, t, lapse, 1401.0)
         assert official_reading_m(aim, 86130.0, t, lapse, 1401.0) == pytest.approx(3048.0, abs=1e-6)
-        assert aim > 3048.0                                     # a warm day: more metres for the same reading
+        assert aim > 3048.0  # a warm day: more metres for the same reading
     assert geometric_target_m(3048.0, "geometric", 86130.0, 300.0, 0.0084, 1401.0) == 3048.0

@@ -15,7 +15,7 @@ from sim.ork_import import read_design, shell_of_revolution
 from sim.rocket import load_rocket
 from tests.conftest import REPO
 
-MOTOR = REPO / "aircraft/ndrt_2020/data/Cesaroni_4895L1395-P.eng"      # 2.475 kg propellant, 4.323 kg total
+MOTOR = REPO / "aircraft/ndrt_2020/data/Cesaroni_4895L1395-P.eng"  # 2.475 kg propellant, 4.323 kg total
 FINS_TRAPEZOID = """<trapezoidfinset><name>Fins</name><instancecount>4</instancecount><fincount>4</fincount>
   <position type="bottom">-0.02</position><thickness>0.005</thickness><crosssection>airfoil</crosssection>
   <cant>0.0</cant><material type="bulk" density="1850.0">Fiberglass</material>
@@ -87,22 +87,34 @@ def write_ork(tmp_path, text, zipped=True):
 
 
 def import_ork(*args):
-    return subprocess.run([sys.executable, "-m", "sim.cli", "import-ork", *map(str, args)], capture_output=True,
-                          text=True, cwd=REPO, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "sim.cli", "import-ork", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
 
 
 def hand_mass_and_cg():
     """Every part by hand, the nose from its override."""
-    tube = 1850 * math.pi * (0.075 ** 2 - 0.072 ** 2) * 1.85
+    tube = 1850 * math.pi * (0.075**2 - 0.072**2) * 1.85
     fin_area = 0.5 * (0.26 + 0.10) * 0.13
     fins = 4 * fin_area * 0.005 * 1850
     # planform centroid of the trapezoid (0,0) (0.16,0.13) (0.26,0.13) (0.26,0) along the chord, from the root LE
-    x_c = (0.26 ** 2 + 0.26 * 0.10 + 0.10 ** 2 + 0.16 * (0.26 + 2 * 0.10)) / (3 * (0.26 + 0.10))
-    mount = 1850 * math.pi * (0.0505 ** 2 - 0.0485 ** 2) * 0.6
+    x_c = (0.26**2 + 0.26 * 0.10 + 0.10**2 + 0.16 * (0.26 + 2 * 0.10)) / (3 * (0.26 + 0.10))
+    mount = 1850 * math.pi * (0.0505**2 - 0.0485**2) * 0.6
     chute = math.pi / 4 * 0.067 + 8 * 1.0 * 0.0013
     drogue = math.pi * 0.36 / 4 * 0.067 + 4 * 0.6 * 0.0013
-    parts = [(1.5, 0.40), (tube, 0.6 + 1.85 / 2), (fins, 2.17 + x_c), (mount, 2.45 - 0.3), (3.0, 0.95),
-             (chute, 0.6 + 0.5 + 0.075), (drogue, 0.6 + 0.7 + 0.05)]
+    parts = [
+        (1.5, 0.40),
+        (tube, 0.6 + 1.85 / 2),
+        (fins, 2.17 + x_c),
+        (mount, 2.45 - 0.3),
+        (3.0, 0.95),
+        (chute, 0.6 + 0.5 + 0.075),
+        (drogue, 0.6 + 0.7 + 0.05),
+    ]
     mass = sum(m for m, _ in parts)
     return mass, sum(m * x for m, x in parts) / mass
 
@@ -120,8 +132,12 @@ def test_an_ork_round_trip_gives_the_hand_calculated_mass_cg_and_barrowman_cp(tm
     assert rocket.airframe_cg_m == pytest.approx(cg, rel=1e-4)
     assert rocket.length_m == pytest.approx(2.45) and rocket.diameter_m == pytest.approx(0.15)
     assert rocket.fins.root_leading_edge_m == pytest.approx(2.17)
-    assert (rocket.fins.root_chord_m, rocket.fins.tip_chord_m, rocket.fins.span_m, rocket.fins.sweep_m) == \
-        pytest.approx((0.26, 0.10, 0.13, 0.16))
+    assert (
+        rocket.fins.root_chord_m,
+        rocket.fins.tip_chord_m,
+        rocket.fins.span_m,
+        rocket.fins.sweep_m,
+    ) == pytest.approx((0.26, 0.10, 0.13, 0.16))
     # Barrowman by hand: nose 2 /rad at 0.466 L; fins (1 + r/(s+r)) 4N (s/d)^2 / (1 + sqrt(1 + (2 l_f/(a+b))^2))
     lf = math.hypot(0.13, 0.16 + 0.05 - 0.13)
     cna_f = (1 + 0.075 / 0.205) * 16 * (0.13 / 0.15) ** 2 / (1 + math.sqrt(1 + (2 * lf / 0.36) ** 2))
@@ -136,8 +152,13 @@ def test_an_ork_round_trip_gives_the_hand_calculated_mass_cg_and_barrowman_cp(tm
     assert rocket.recovery.drogue.cd_s_m2 == pytest.approx(1.5 * math.pi * 0.36 / 4)
     assert rocket.recovery.main.cd_s_m2 == pytest.approx(0.8 * math.pi / 4)
     assert rocket.recovery.main_deploy_agl_m == 300.0
-    check = subprocess.run([sys.executable, "-m", "sim.cli", "rocket", "check", toml, "--no-plots",
-                            "--out", tmp_path / "check"], capture_output=True, text=True, cwd=REPO, timeout=120)
+    check = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "rocket", "check", toml, "--no-plots", "--out", tmp_path / "check"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
     assert check.returncode == 0, check.stderr
 
 
@@ -148,12 +169,15 @@ def test_a_plain_xml_ork_reads_like_a_zipped_one(tmp_path):
     assert [p.mass_kg for p in zipped.parts] == [p.mass_kg for p in plain.parts]
 
 
-@pytest.mark.parametrize("extra, nose, problem", [
-    ("<podset><name>Boosters</name></podset>", NOSE, "<podset> 'Boosters': pods cannot be mapped"),
-    ("<ellipticalfinset><name>Canards</name></ellipticalfinset>", NOSE, "elliptical fins cannot be mapped"),
-    ("", NOSE.replace("<shape>ogive</shape>", "<shape>ellipsoid</shape>"), "shape ellipsoid"),
-    ("<gizmo><name>X</name></gizmo>", NOSE, "<gizmo> 'X': an OpenRocket component tellsim does not know"),
-])
+@pytest.mark.parametrize(
+    "extra, nose, problem",
+    [
+        ("<podset><name>Boosters</name></podset>", NOSE, "<podset> 'Boosters': pods cannot be mapped"),
+        ("<ellipticalfinset><name>Canards</name></ellipticalfinset>", NOSE, "elliptical fins cannot be mapped"),
+        ("", NOSE.replace("<shape>ogive</shape>", "<shape>ellipsoid</shape>"), "shape ellipsoid"),
+        ("<gizmo><name>X</name></gizmo>", NOSE, "<gizmo> 'X': an OpenRocket component tellsim does not know"),
+    ],
+)
 def test_an_unsupported_component_is_a_clear_one_line_error(tmp_path, extra, nose, problem):
     ork = write_ork(tmp_path, ork_text(nose=nose, extra=extra))
     result = import_ork(ork, "--motor", MOTOR, "--cd", "0.45")
@@ -163,9 +187,11 @@ def test_an_unsupported_component_is_a_clear_one_line_error(tmp_path, extra, nos
 
 def test_bad_import_options_are_one_line(tmp_path):
     ork = write_ork(tmp_path, ork_text())
-    for args, problem in (((ork, "--motor", tmp_path / "none.eng", "--cd", "0.45"), "thrust curve not found"),
-                          ((ork, "--motor", MOTOR, "--cd", "fast"), "neither a number nor a file"),
-                          ((tmp_path / "nope.ork", "--motor", MOTOR, "--cd", "0.4"), "design not found")):
+    for args, problem in (
+        ((ork, "--motor", tmp_path / "none.eng", "--cd", "0.45"), "thrust curve not found"),
+        ((ork, "--motor", MOTOR, "--cd", "fast"), "neither a number nor a file"),
+        ((tmp_path / "nope.ork", "--motor", MOTOR, "--cd", "0.4"), "design not found"),
+    ):
         result = import_ork(*args)
         assert result.returncode == 2 and problem in result.stderr, result.stderr
     (tmp_path / "junk.ork").write_bytes(b"PK\x03\x04 not a zip")
@@ -175,7 +201,7 @@ def test_bad_import_options_are_one_line(tmp_path):
 def test_a_filled_cone_shell_is_a_cone():
     # V = pi R^2 L / 3, CG at 3L/4 from the tip
     volume, cg = shell_of_revolution("conical", 0.0, 0.6, 0.0, 0.075, None)
-    assert volume == pytest.approx(math.pi * 0.075 ** 2 * 0.6 / 3, rel=1e-5)
+    assert volume == pytest.approx(math.pi * 0.075**2 * 0.6 / 3, rel=1e-5)
     assert cg == pytest.approx(0.45, rel=1e-5)
     with pytest.raises(TellsimError):
         shell_of_revolution("power", 0.5, 0.6, 0.0, 0.075, 0.002)
@@ -186,13 +212,32 @@ def test_an_imported_dual_deployment_design_flies_to_the_ground_and_a_single_one
     result = import_ork(ork, "--motor", MOTOR, "--cd", "0.45")
     toml = tmp_path / "rocket.toml"
     toml.write_text(result.stdout)
-    fly = subprocess.run([sys.executable, "-m", "sim.cli", "fly", "--rocket", toml, "--mode", "truth", "--no-plots",
-                          "--out", tmp_path / "f"], capture_output=True, text=True, cwd=REPO, timeout=300)
+    fly = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sim.cli",
+            "fly",
+            "--rocket",
+            toml,
+            "--mode",
+            "truth",
+            "--no-plots",
+            "--out",
+            tmp_path / "f",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=300,
+    )
     assert fly.returncode == 0, fly.stderr
     assert (tmp_path / "f/descent.csv").is_file() and "landed" in fly.stdout
     (tmp_path / "single").mkdir()
-    single = write_ork(tmp_path / "single", ork_text().replace("<deployevent>apogee</deployevent>",
-                                                               "<deployevent>altitude</deployevent>"))
+    single = write_ork(
+        tmp_path / "single",
+        ork_text().replace("<deployevent>apogee</deployevent>", "<deployevent>altitude</deployevent>"),
+    )
     result = import_ork(single, "--motor", MOTOR, "--cd", "0.45")
-    assert result.returncode == 0 and "\n[recovery]" not in result.stdout                # no table
-    assert "no [recovery]" in result.stderr and "no [recovery]" in result.stdout      # a note, in both places
+    assert result.returncode == 0 and "\n[recovery]" not in result.stdout  # no table
+    assert "no [recovery]" in result.stderr and "no [recovery]" in result.stdout  # a note, in both places

@@ -21,8 +21,15 @@ def nominal(tell):
     from tests.test_closed_loop import default_day, setup_for
 
     scenario = default_day(tell)
-    results = closed_loop_flights(tell, scenario, load_suite(DEFAULT_SUITE), 1,
-                                  setup_for(tell, load_dispersions().mean_day()[2]), "closed", compare=False)
+    results = closed_loop_flights(
+        tell,
+        scenario,
+        load_suite(DEFAULT_SUITE),
+        1,
+        setup_for(tell, load_dispersions().mean_day()[2]),
+        "closed",
+        compare=False,
+    )
     return results["closed"], scenario
 
 
@@ -33,7 +40,8 @@ def _rho(h_agl, atmosphere):
     dh = r0 * (pad + h_agl) / (r0 + pad + h_agl) - r0 * pad / (r0 + pad)
     t = atmosphere.ground_temperature_k - atmosphere.lapse_rate_k_per_m * dh
     p = atmosphere.ground_pressure_pa * (t / atmosphere.ground_temperature_k) ** (
-        g * m_air / (r_gas * atmosphere.lapse_rate_k_per_m))
+        g * m_air / (r_gas * atmosphere.lapse_rate_k_per_m)
+    )
     return p * m_air / (r_gas * t)
 
 
@@ -46,8 +54,9 @@ def test_the_descent_rates_are_the_closed_form_terminal_velocities(tell, nominal
     for canopy, low, high in ((tell.recovery.drogue, 1500.0, 2500.0), (tell.recovery.main, 20.0, 150.0)):
         steady = (d["altitude_agl_m"] > low) & (d["altitude_agl_m"] < high) & (d["cd_s_m2"] == canopy.cd_s_m2)
         assert steady.sum() > 20
-        terminal = np.sqrt(2 * mass * g[steady] / (_rho(d["altitude_agl_m"][steady], scenario.atmosphere)
-                                                   * (canopy.cd_s_m2 + body)))
+        terminal = np.sqrt(
+            2 * mass * g[steady] / (_rho(d["altitude_agl_m"][steady], scenario.atmosphere) * (canopy.cd_s_m2 + body))
+        )
         assert np.max(np.abs(d["v_down_mps"][steady] / terminal - 1.0)) < 0.02
 
 
@@ -64,11 +73,12 @@ def test_the_nominal_flight_lands_and_is_recovered(tell, nominal):
 
 def test_barometers_failed_at_apogee_fire_the_backup_timers(tmp_path):
     out = tmp_path / "f"
-    assert run("fly", "--fail", "baro1@24", "--fail", "baro2@24", "--fail", "baro3@24", "--no-compare",
-               "--out", out) == 0
+    assert (
+        run("fly", "--fail", "baro1@24", "--fail", "baro2@24", "--fail", "baro3@24", "--no-compare", "--out", out) == 0
+    )
     r = json.loads((out / "summary.json").read_text())["recovery"]
     assert r["drogue_fired_by"].startswith("backup timer") and r["main_fired_by"] == "backup timer"
-    assert r["drogue_after_apogee_s"] > 3.0                 # 30 s after lift-off, apogee at about 25 s
+    assert r["drogue_after_apogee_s"] > 3.0  # 30 s after lift-off, apogee at about 25 s
     assert (out / "ground_track.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -77,7 +87,7 @@ def test_a_flight_whose_drogue_fails_is_not_recovered(tmp_path, capsys):
     assert run("fly", "--fail-drogue", "--no-compare", "--no-plots", "--out", out) == 0
     r = json.loads((out / "summary.json").read_text())["recovery"]
     assert not r["recovered"] and "the drogue failed" in r["recovery_problems"]
-    assert "main fired at" in r["recovery_problems"]             # at over 100 m/s: beyond its limit
+    assert "main fired at" in r["recovery_problems"]  # at over 100 m/s: beyond its limit
     assert "NOT recovered" in capsys.readouterr().out
 
 
@@ -114,8 +124,9 @@ def test_the_ejection_transients_follow_the_flight_computers_drogue(tell, nomina
     result, scenario = nominal
     drogue = result.recovery["drogue_fire_s"]
     for fired in (drogue, drogue + 0.5):
-        reading = official_reading(result.record, tell, scenario.atmosphere, 1, ejection_transients=True,
-                                   ejection_s=fired)
+        reading = official_reading(
+            result.record, tell, scenario.atmosphere, 1, ejection_transients=True, ejection_s=fired
+        )
         assert reading.ejection_time_s == pytest.approx(fired)
-        spike = max(JUNO3_EJECTION_TRANSIENTS, key=lambda tr: -tr[3])       # the pressure drop
+        spike = max(JUNO3_EJECTION_TRANSIENTS, key=lambda tr: -tr[3])  # the pressure drop
         assert reading.apogee_time_s == pytest.approx(fired + spike[1], abs=0.1)

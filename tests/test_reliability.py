@@ -58,8 +58,9 @@ def one_line_error(capsys, rc: int, *fragments: str) -> str:
 
 
 def truth_campaign(out: Path, runs: int, *extra) -> int:
-    return run("score", "--runs", runs, "--mode", "truth", "--workers", 1, "--seed", 11, "--no-plots", "--out", out,
-               *extra)
+    return run(
+        "score", "--runs", runs, "--mode", "truth", "--workers", 1, "--seed", 11, "--no-plots", "--out", out, *extra
+    )
 
 
 # -- 1. a torn last row ---------------------------------------------------------------------------
@@ -68,7 +69,7 @@ def test_a_torn_last_row_is_cut_off_and_its_flight_flown_again(tmp_path):
     assert truth_campaign(out, 3) == 0
     whole = (out / "flights.csv").read_text()
     lines = whole.splitlines(keepends=True)
-    torn = "".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2]          # a full disk mid-row
+    torn = "".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2]  # a full disk mid-row
     (out / "flights.csv").write_text(torn)
     assert truth_campaign(out, 3, "--resume") == 0
     rows = read_rows(out / "flights.csv")
@@ -95,7 +96,7 @@ def test_reports_are_written_whole_or_not_at_all(tmp_path, monkeypatch):
     with pytest.raises(TellsimError, match="No space left"):
         campaign_store.write_atomically(target, '{"after": true}\n')
     assert target.read_text() == '{"before": true}\n'
-    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]          # no temporary file left
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]  # no temporary file left
 
 
 # -- 2. resume with other options --------------------------------------------------------------------
@@ -103,12 +104,32 @@ def test_resume_with_another_configuration_is_refused_naming_the_option(tmp_path
     out = tmp_path / "camp"
     assert truth_campaign(out, 2) == 0
     capsys.readouterr()
-    one_line_error(capsys, truth_campaign(out, 3, "--resume", "--seed", 7), "--resume with another configuration",
-                   "seed")
-    one_line_error(capsys, run("score", "--runs", 3, "--resume", "--mode", "closed", "--controller", "bang_bang",
-                               "--seed", 11, "--no-plots", "--out", out, "--workers", 1), "another configuration")
-    assert len(read_rows(out / "flights.csv")) == 2                       # nothing was flown or written
-    assert truth_campaign(out, 3, "--resume", "--workers", 2) == 0       # more flights and workers may change
+    one_line_error(
+        capsys, truth_campaign(out, 3, "--resume", "--seed", 7), "--resume with another configuration", "seed"
+    )
+    one_line_error(
+        capsys,
+        run(
+            "score",
+            "--runs",
+            3,
+            "--resume",
+            "--mode",
+            "closed",
+            "--controller",
+            "bang_bang",
+            "--seed",
+            11,
+            "--no-plots",
+            "--out",
+            out,
+            "--workers",
+            1,
+        ),
+        "another configuration",
+    )
+    assert len(read_rows(out / "flights.csv")) == 2  # nothing was flown or written
+    assert truth_campaign(out, 3, "--resume", "--workers", 2) == 0  # more flights and workers may change
     assert len(read_rows(out / "flights.csv")) == 3
     manifest = json.loads((out / "campaign.json").read_text())
     assert manifest["configuration"]["seed"] == 11 and len(manifest["hash"]) == 16
@@ -128,9 +149,17 @@ def test_a_second_campaign_on_the_same_directory_is_refused(tmp_path, capsys):
     """The lock is a process's: another process holds it here, as a running campaign would."""
     out = tmp_path / "camp"
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time\nfrom sim.campaign_store import CampaignDirectory\n"
-         f"with CampaignDirectory({str(out)!r}, {{}}, resume=False):\n    print('held', flush=True)\n"
-         "    time.sleep(60)\n"], cwd=REPO, stdout=subprocess.PIPE, text=True)
+        [
+            sys.executable,
+            "-c",
+            "import sys, time\nfrom sim.campaign_store import CampaignDirectory\n"
+            f"with CampaignDirectory({str(out)!r}, {{}}, resume=False):\n    print('held', flush=True)\n"
+            "    time.sleep(60)\n",
+        ],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
         one_line_error(capsys, truth_campaign(out, 2, "--resume"), "another campaign is writing into")
@@ -143,7 +172,7 @@ def test_a_second_campaign_on_the_same_directory_is_refused(tmp_path, capsys):
 # -- 4. every flight failed --------------------------------------------------------------------------
 def test_a_campaign_in_which_every_flight_failed_exits_non_zero_with_its_errors(tmp_path, capsys):
     dispersions = tmp_path / "wide.toml"
-    dispersions.write_text("[airframe]\ndrag_std = 1000.0\n")                # every drag scale out of range
+    dispersions.write_text("[airframe]\ndrag_std = 1000.0\n")  # every drag scale out of range
     out = tmp_path / "camp"
     rc = truth_campaign(out, 3, "--dispersions", dispersions)
     one_line_error(capsys, rc, "every one of its 3 flights failed")
@@ -153,8 +182,10 @@ def test_a_campaign_in_which_every_flight_failed_exits_non_zero_with_its_errors(
     assert figures["failed"] == 3 and figures["failures"][0]["flights"] == 3
 
 
-@pytest.mark.parametrize("option", [("--mach-limit", "nan"), ("--controller-rate", "nan"),
-                                    ("--controller-rate", "1e6"), ("--controller-rate", "300")])
+@pytest.mark.parametrize(
+    "option",
+    [("--mach-limit", "nan"), ("--controller-rate", "nan"), ("--controller-rate", "1e6"), ("--controller-rate", "300")],
+)
 def test_score_validates_its_options_as_fly_does(tmp_path, capsys, option):
     rc = run("score", "--runs", 2, "--out", tmp_path / "camp", *option)
     one_line_error(capsys, rc)
@@ -165,7 +196,7 @@ def test_a_suite_the_estimator_cannot_fly_on_is_refused_before_flying(tmp_path, 
     suite = tmp_path / "no_gyro.toml"
     text = (REPO / "sim/sensors/suites/tell2018.toml").read_text()
     start = text.index("[sensors.gyro]")
-    suite.write_text(text[:start] + text[text.index("[sensors.baro1]"):])
+    suite.write_text(text[:start] + text[text.index("[sensors.baro1]") :])
     one_line_error(capsys, run("score", "--runs", 2, "--sensors", suite, "--out", tmp_path / "camp"), "gyroscope")
     one_line_error(capsys, run("fly", "--sensors", suite, "--no-plots", "--out", tmp_path / "fly"), "gyroscope")
 
@@ -202,10 +233,10 @@ def test_every_sensor_failed_keeps_the_brakes_closed_and_the_flight_scores(tell,
     assert np.isfinite(summary["points"]) and np.isfinite(summary["apogee_official_agl_m"])
     c = results[mode].control
     if mode == "closed":
-        late = c["time_s"] > at_s + 1.6                     # the no-data rule: 1.5 s without a sample
+        late = c["time_s"] > at_s + 1.6  # the no-data rule: 1.5 s without a sample
         assert np.all(c["command"][late] == 0.0)
         if at_s > 0:
-            assert np.all(c["state"][late & (c["time_s"] > 4.0)] == 5)      # "no_data"
+            assert np.all(c["state"][late & (c["time_s"] > 4.0)] == 5)  # "no_data"
 
 
 # -- 7. a non-flight must not score ---------------------------------------------------------------------
@@ -234,27 +265,33 @@ def test_a_campaign_row_of_a_rocket_that_stays_on_the_rail_is_failed(tmp_path, m
 # -- 8. rates the loop cannot honour ----------------------------------------------------------------------
 @pytest.mark.parametrize("rate", ["1e6", "300", "0.3"])
 def test_a_controller_rate_the_loop_cannot_honour_is_refused(tmp_path, capsys, rate):
-    one_line_error(capsys, run("fly", "--controller-rate", rate, "--no-plots", "--out", tmp_path / "f"),
-                   "controller rate")
+    one_line_error(
+        capsys, run("fly", "--controller-rate", rate, "--no-plots", "--out", tmp_path / "f"), "controller rate"
+    )
 
 
 def test_a_telemetry_rate_above_the_loops_is_capped(tmp_path, capsys):
     tlog = tmp_path / "f.tlog"
-    assert run("fly", "--telemetry-rate", "1e6", "--tlog", tlog, "--no-compare", "--no-plots", "--out",
-               tmp_path / "f") == 0
+    assert (
+        run("fly", "--telemetry-rate", "1e6", "--tlog", tlog, "--no-compare", "--no-plots", "--out", tmp_path / "f")
+        == 0
+    )
     assert "so telemetry goes at 100 Hz" in capsys.readouterr().out
     assert tlog.stat().st_size < 20e6
 
 
 # -- 9-10. bad data refused ------------------------------------------------------------------------------
-@pytest.mark.parametrize("row, message", [("0.5,nan", "not finite"), ("0.5,inf", "not finite"),
-                                          ("1.1,0.001", "is not drag")])
+@pytest.mark.parametrize(
+    "row, message", [("0.5,nan", "not finite"), ("0.5,inf", "not finite"), ("1.1,0.001", "is not drag")]
+)
 def test_a_drag_table_with_nan_inf_or_a_corrupt_row_is_refused(tmp_path, capsys, row, message):
     from sim.rocket import load_rocket
 
     (tmp_path / "cd.csv").write_text(f"0.1,0.40\n{row}\n1.5,0.45\n")
-    rocket = rocket_file(tmp_path, (f'file = "{REPO}/aircraft/tell/data/calisto_power_off_cd.csv", scale = 0.80',
-                                    'file = "cd.csv", scale = 1.0'))
+    rocket = rocket_file(
+        tmp_path,
+        (f'file = "{REPO}/aircraft/tell/data/calisto_power_off_cd.csv", scale = 0.80', 'file = "cd.csv", scale = 1.0'),
+    )
     with pytest.raises(TellsimError, match=message):
         load_rocket(rocket)
     one_line_error(capsys, run("build", "--rocket", rocket), message)
@@ -276,8 +313,11 @@ def test_a_reversed_barometer_range_is_refused(tmp_path):
     from sim.sensors.suite import load_suite
 
     suite = tmp_path / "s.toml"
-    suite.write_text((REPO / "sim/sensors/suites/tell2018.toml").read_text()
-                     .replace("range = [30000.0, 110000.0]", "range = [110000.0, 30000.0]", 1))
+    suite.write_text(
+        (REPO / "sim/sensors/suites/tell2018.toml")
+        .read_text()
+        .replace("range = [30000.0, 110000.0]", "range = [110000.0, 30000.0]", 1)
+    )
     with pytest.raises(TellsimError, match="range must be"):
         load_suite(suite)
 
@@ -290,7 +330,7 @@ def _csv_log(path: Path, accel_offset: float, repeat: bool = False) -> Path:
     a = np.where(t < 0, 9.81, np.where(t < 3, 110.0, -2.0)) - accel_offset
     rows = [f"{x:.3f},{y:.2f},{z:.3f}" for x, y, z in zip(t, p, a)]
     if repeat:
-        rows = [r for row in rows for r in (row, row)]            # every time stamp twice, as AltOS exports
+        rows = [r for row in rows for r in (row, row)]  # every time stamp twice, as AltOS exports
     path.write_text("time,pressure,accel\n" + "\n".join(rows) + "\n")
     return path
 
@@ -298,17 +338,27 @@ def _csv_log(path: Path, accel_offset: float, repeat: bool = False) -> Path:
 def test_estimate_log_without_valid_pressure_is_an_error(tmp_path, capsys):
     log = tmp_path / "nopressure.csv"
     log.write_text("time,pressure\n" + "\n".join(f"{0.01 * i:.2f},nan" for i in range(100)) + "\n")
-    one_line_error(capsys, run("estimate-log", log, "--format", "csv", "--columns", "time=time,pressure=pressure",
-                               "--out", tmp_path / "e"), "no valid pressure")
+    one_line_error(
+        capsys,
+        run(
+            "estimate-log", log, "--format", "csv", "--columns", "time=time,pressure=pressure", "--out", tmp_path / "e"
+        ),
+        "no valid pressure",
+    )
 
 
 def test_estimate_log_with_gravity_removed_from_the_accelerometer(tmp_path, capsys):
     log = _csv_log(tmp_path / "altos.csv", accel_offset=9.81, repeat=True)
     mapping = "time=time,pressure=pressure,accel=accel:mps2"
-    one_line_error(capsys, run("estimate-log", log, "--format", "csv", "--columns", mapping, "--out",
-                               tmp_path / "e"), "gravity removed")
-    assert run("estimate-log", log, "--format", "csv", "--columns", mapping + ":gravity_removed", "--out",
-               tmp_path / "e") == 0
+    one_line_error(
+        capsys,
+        run("estimate-log", log, "--format", "csv", "--columns", mapping, "--out", tmp_path / "e"),
+        "gravity removed",
+    )
+    assert (
+        run("estimate-log", log, "--format", "csv", "--columns", mapping + ":gravity_removed", "--out", tmp_path / "e")
+        == 0
+    )
     summary = json.loads((tmp_path / "e" / "summary.json").read_text())
     assert summary["apogee_m"] > 1000.0
 
@@ -353,15 +403,18 @@ def test_one_line_errors_for_a_truncated_tlog(tmp_path, capsys):
     one_line_error(capsys, run("replay", tmp_path / "torn.tlog", "--mavlink", "udpout:127.0.0.1:9"), "truncated")
 
 
-@pytest.mark.parametrize("args, fragment", [
-    (("fly", "--system-id", "300"), "1..255"),
-    (("fly", "--tlog", "{tmp}"), "is a directory"),
-    (("fly", "--mode", "truth", "--out", "{tmp}/" + "x" * 300), "File name too long"),
-    (("score", "--runs", "2", "--out", "{tmp}/file"), "not a directory"),
-    (("score", "--runs", "2", "--out", "/proc/tellsim"), "cannot create"),
-    (("score", "--runs", "2", "--scheduler", "notaurl", "--out", "{tmp}/c"), "expected tcp://HOST:PORT"),
-    (("tune", "--quantile", "150", "--out", "{tmp}/t"), "percentile within 0..100"),
-])
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (("fly", "--system-id", "300"), "1..255"),
+        (("fly", "--tlog", "{tmp}"), "is a directory"),
+        (("fly", "--mode", "truth", "--out", "{tmp}/" + "x" * 300), "File name too long"),
+        (("score", "--runs", "2", "--out", "{tmp}/file"), "not a directory"),
+        (("score", "--runs", "2", "--out", "/proc/tellsim"), "cannot create"),
+        (("score", "--runs", "2", "--scheduler", "notaurl", "--out", "{tmp}/c"), "expected tcp://HOST:PORT"),
+        (("tune", "--quantile", "150", "--out", "{tmp}/t"), "percentile within 0..100"),
+    ],
+)
 def test_one_line_errors_for_bad_options(tmp_path, capsys, args, fragment):
     (tmp_path / "file").write_text("")
     rc = run(*(a.replace("{tmp}", str(tmp_path)) for a in args))
@@ -408,8 +461,9 @@ def test_a_failed_flight_with_a_tlog_leaves_no_temporary_tlog(tmp_path, capsys, 
         raise TellsimError("the flight failed")
 
     monkeypatch.setattr(closed_loop, "closed_loop_flights", boom)
-    one_line_error(capsys, run("fly", "--tlog", tmp_path / "f.tlog", "--no-plots", "--out", tmp_path / "f"),
-                   "the flight failed")
+    one_line_error(
+        capsys, run("fly", "--tlog", tmp_path / "f.tlog", "--no-plots", "--out", tmp_path / "f"), "the flight failed"
+    )
     assert not list(tmp_path.glob("tellsim-*.tlog"))
 
 
@@ -418,7 +472,7 @@ def test_an_interrupted_flight_leaves_no_staging_directory(tmp_path):
 
     with pytest.raises(KeyboardInterrupt), staged_output(tmp_path / "run", FLY_RESULT_NAMES) as staging:
         (staging / "summary.json").write_text("{}")
-        raise KeyboardInterrupt          # what SIGTERM becomes (sim.cli._terminate)
+        raise KeyboardInterrupt  # what SIGTERM becomes (sim.cli._terminate)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -426,8 +480,13 @@ def test_sigterm_unwinds_a_fly_like_ctrl_c(tmp_path):
     import signal
     import time
 
-    proc = subprocess.Popen([sys.executable, "-m", "sim.cli", "fly", "--out", str(tmp_path / "run")], cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sim.cli", "fly", "--out", str(tmp_path / "run")],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 60
     while time.time() < deadline and not list(tmp_path.glob(".run.partial-*")) and proc.poll() is None:
         time.sleep(0.05)
@@ -461,11 +520,14 @@ def test_a_fly_in_another_mode_leaves_only_its_own_files(tmp_path):
 
 
 # -- 17. smaller gaps ---------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("old, new, message", [
-    ("root_leading_edge_m = 2.17", "root_leading_edge_m = 2.30", "past the tail"),
-    ("span_m = 0.13", "span_m = 50.0", "body diameters"),
-    ("rail_length_m = 5.18", "rail_length_m = 5000.0", "rail_length_m must be at most"),
-])
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        ("root_leading_edge_m = 2.17", "root_leading_edge_m = 2.30", "past the tail"),
+        ("span_m = 0.13", "span_m = 50.0", "body diameters"),
+        ("rail_length_m = 5.18", "rail_length_m = 5000.0", "rail_length_m must be at most"),
+    ],
+)
 def test_implausible_geometry_is_refused(tmp_path, old, new, message):
     from sim.rocket import load_rocket
 
@@ -491,7 +553,8 @@ def test_random_edits_to_the_input_files_give_a_clean_load_or_one_line_error(tmp
     """Random TOML edits to the rocket, suite and run configuration readers (hypothesis): every
     outcome is a loaded record or a TellsimError, never another exception."""
     pytest.importorskip("hypothesis")
-    from hypothesis import given, settings, strategies as st
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
 
     from sim.cli import FLY_DEFAULTS, REPO_ROOT, _fly_config_layer, _parser
     from sim.rocket import load_rocket
@@ -502,12 +565,20 @@ def test_random_edits_to_the_input_files_give_a_clean_load_or_one_line_error(tmp
         "suite": ((REPO / "sim/sensors/suites/tell2018.toml").read_text(), lambda p: load_suite(p)),
         "run": (FLY_DEFAULTS.read_text(), lambda p: _fly_config_layer(_parser().fly_parser, p, REPO_ROOT)),
     }
-    values = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.integers(-10**9, 10**9).map(str),
-                       st.text(max_size=8).map(json.dumps), st.sampled_from(["true", "[]", "{}", "[1, 2]", '"x"', "-0.0"]))
+    values = st.one_of(
+        st.floats(allow_nan=True, allow_infinity=True).map(repr),
+        st.integers(-(10**9), 10**9).map(str),
+        st.text(max_size=8).map(json.dumps),
+        st.sampled_from(["true", "[]", "{}", "[1, 2]", '"x"', "-0.0"]),
+    )
 
     @settings(max_examples=150, deadline=None, derandomize=True)
-    @given(which=st.sampled_from(sorted(targets)), line=st.integers(0, 400), value=values,
-           action=st.sampled_from(["set", "drop", "add"]))
+    @given(
+        which=st.sampled_from(sorted(targets)),
+        line=st.integers(0, 400),
+        value=values,
+        action=st.sampled_from(["set", "drop", "add"]),
+    )
     def edit(which, line, value, action):
         text, load = targets[which]
         lines = text.splitlines()
@@ -538,14 +609,33 @@ def test_a_campaign_killed_anywhere_resumes_to_the_uninterrupted_rows(tmp_path):
     from sim.campaign import append_row
 
     rng = np.random.default_rng(5)
-    for i in range(5):                       # the uninterrupted rows, through the same CSV
+    for i in range(5):  # the uninterrupted rows, through the same CSV
         append_row(tmp_path / "reference.csv", fly_flight(spec(), i))
     reference = comparable(read_rows(tmp_path / "reference.csv"))
     for trial in range(2):
         out = tmp_path / f"camp{trial}"
-        proc = subprocess.Popen([sys.executable, "-m", "sim.cli", "score", "--runs", "5", "--mode", "truth",
-                                 "--workers", "1", "--seed", "11", "--no-plots", "--out", str(out)], cwd=REPO,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "sim.cli",
+                "score",
+                "--runs",
+                "5",
+                "--mode",
+                "truth",
+                "--workers",
+                "1",
+                "--seed",
+                "11",
+                "--no-plots",
+                "--out",
+                str(out),
+            ],
+            cwd=REPO,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         wanted = int(rng.integers(1, 4))
         deadline = time.time() + 120
         while time.time() < deadline and len(read_rows(out / "flights.csv")) < wanted:
@@ -555,7 +645,7 @@ def test_a_campaign_killed_anywhere_resumes_to_the_uninterrupted_rows(tmp_path):
         data = (out / "flights.csv").read_bytes()
         header_end = data.index(b"\n") + 1
         cut = int(rng.integers(header_end, len(data) + 1))
-        (out / "flights.csv").write_bytes(data[:cut])                  # torn anywhere after the header
+        (out / "flights.csv").write_bytes(data[:cut])  # torn anywhere after the header
         assert truth_campaign(out, 5, "--resume") == 0
         rows = read_rows(out / "flights.csv")
         assert len(rows) == 5 and comparable(rows) == reference
@@ -617,8 +707,14 @@ def test_a_cpp_exception_inside_jsbsim_is_a_clear_error_not_a_dead_process(tmp_p
     raised as a TellsimError (without the shim the process died with `terminate called`)."""
     script = tmp_path / "throwing.py"
     script.write_text(THROWING_MODEL)
-    result = subprocess.run([sys.executable, str(script), str(tmp_path / "model"), mode], cwd=REPO,
-                            capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(REPO)})
+    result = subprocess.run(
+        [sys.executable, str(script), str(tmp_path / "model"), mode],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     assert "contained: JSBSim failed during the flight" in result.stdout and "no/such-property" in result.stdout
     assert "terminate called" not in result.stderr
@@ -629,12 +725,32 @@ def test_ctrl_c_during_a_dask_campaign_prints_no_worker_tracebacks(tmp_path):
     import time
 
     out = tmp_path / "camp"
-    proc = subprocess.Popen([sys.executable, "-m", "sim.cli", "score", "--runs", "20", "--mode", "truth",
-                             "--dask-local", "--workers", "2", "--no-plots", "--out", str(out)], cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sim.cli",
+            "score",
+            "--runs",
+            "20",
+            "--mode",
+            "truth",
+            "--dask-local",
+            "--workers",
+            "2",
+            "--no-plots",
+            "--out",
+            str(out),
+        ],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     deadline = time.time() + 120
     while time.time() < deadline and len(read_rows(out / "flights.csv")) < 2:
         time.sleep(0.1)
-    os.killpg(proc.pid, signal.SIGINT)          # Ctrl-C: the whole process group, workers included
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the whole process group, workers included
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err and err.rstrip().endswith("tellsim: interrupted")

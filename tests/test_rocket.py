@@ -24,18 +24,24 @@ def edited(tmp_path, old, new):
     return path
 
 
-@pytest.mark.parametrize("old, new, match", [
-    ("mass_kg = 18.05", "mass_kg = -1", "airframe.mass_kg must be positive"),
-    ("propellant_mass_kg = 3.69", "propellant_mass_kg = 7.0", "must not exceed total_mass_kg"),
-    ("count = 4", "count = 4.5", "whole number"),
-    ('shape = "ogive"', 'shape = "banana"', "must be one of"),
-    ("cg_m = 1.17", "cg_m = 2.4", "statically unstable"),
-    ("rate_limit_per_s = 2.0", "rate_limit_per_s = nan", "finite"),
-    ("[0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000],",
-     "[0.100, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000],", "must be all zero"),
-    ('target_apogee_agl_m = 3048.0', 'target_apogee_agl_m = "high"', "must be a number"),
-    ("[launch]", "[launch]\nwind = 3", "launch.wind: unknown key"),
-])
+@pytest.mark.parametrize(
+    "old, new, match",
+    [
+        ("mass_kg = 18.05", "mass_kg = -1", "airframe.mass_kg must be positive"),
+        ("propellant_mass_kg = 3.69", "propellant_mass_kg = 7.0", "must not exceed total_mass_kg"),
+        ("count = 4", "count = 4.5", "whole number"),
+        ('shape = "ogive"', 'shape = "banana"', "must be one of"),
+        ("cg_m = 1.17", "cg_m = 2.4", "statically unstable"),
+        ("rate_limit_per_s = 2.0", "rate_limit_per_s = nan", "finite"),
+        (
+            "[0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000],",
+            "[0.100, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000],",
+            "must be all zero",
+        ),
+        ("target_apogee_agl_m = 3048.0", 'target_apogee_agl_m = "high"', "must be a number"),
+        ("[launch]", "[launch]\nwind = 3", "launch.wind: unknown key"),
+    ],
+)
 def test_bad_descriptions_name_the_key(tmp_path, old, new, match):
     with pytest.raises(TellsimError, match=match):
         load_rocket(edited(tmp_path, old, new))
@@ -61,7 +67,8 @@ def test_barrowman_fins_by_hand():
     cna_total, cp_total = barrowman.combine([nose, fin])
     assert cp_total == pytest.approx((2 * 0.4 + cna * xf) / (2 + cna))
     assert barrowman.pitch_damping_cmq([nose, fin], 1.4, 0.15) == pytest.approx(
-        -2 * (2 * ((0.4 - 1.4) / 0.15) ** 2 + cna * ((xf - 1.4) / 0.15) ** 2))
+        -2 * (2 * ((0.4 - 1.4) / 0.15) ** 2 + cna * ((xf - 1.4) / 0.15) ** 2)
+    )
 
 
 def test_tell_static_margin_is_that_of_a_competition_rocket(tell):
@@ -101,7 +108,8 @@ def test_thrust_table_burns_exactly_the_propellant(tell):
     t_check = np.array([0.5, 1.5, 2.5, 3.1])
     burned = 3.69 * curve.impulse_at(t_check) / curve.total_impulse_ns
     assert np.interp(burned, table.propellant_burned_kg, table.thrust_n) == pytest.approx(
-        np.interp(t_check, curve.time_s, curve.thrust_n), rel=2e-3)
+        np.interp(t_check, curve.time_s, curve.thrust_n), rel=2e-3
+    )
 
 
 def test_barrowman_boat_tail_and_fins_on_a_smaller_body_by_hand():
@@ -120,8 +128,10 @@ def test_barrowman_boat_tail_and_fins_on_a_smaller_body_by_hand():
 
 def test_a_boat_tail_in_the_rocket_file_moves_the_cp_forward(tmp_path):
     text = TELL_TOML.read_text().replace('"data/', f'"{REPO}/aircraft/tell/data/')
-    text = text.replace("[mass.airframe]", "[[geometry.transitions]]\nposition_m = 2.40\nlength_m = 0.05\n"
-                                           "aft_diameter_m = 0.12\n\n[mass.airframe]")
+    text = text.replace(
+        "[mass.airframe]",
+        "[[geometry.transitions]]\nposition_m = 2.40\nlength_m = 0.05\naft_diameter_m = 0.12\n\n[mass.airframe]",
+    )
     path = tmp_path / "r.toml"
     path.write_text(text)
     tailed, plain = load_rocket(path), load_rocket(TELL_TOML)

@@ -37,16 +37,16 @@ def _drop_section(text: str, name: str) -> str:
 def _plain_tell(tmp_path) -> object:
     """Tell without its airbrakes and without any optional key: the file a team writes first."""
     text = _drop_section(_tell_text(), "airbrakes")
-    text = "".join(line for line in text.splitlines(keepends=True)
-                   if not line.strip().startswith(OPTIONAL_LINES))
+    text = "".join(line for line in text.splitlines(keepends=True) if not line.strip().startswith(OPTIONAL_LINES))
     path = tmp_path / "plain.toml"
     path.write_text(text)
     return path
 
 
 def tellsim(*args):
-    return subprocess.run([sys.executable, "-m", "sim.cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=REPO, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "sim.cli", *map(str, args)], capture_output=True, text=True, cwd=REPO, timeout=300
+    )
 
 
 def test_a_rocket_file_needs_no_airbrakes_and_no_optional_key(tmp_path):
@@ -55,11 +55,12 @@ def test_a_rocket_file_needs_no_airbrakes_and_no_optional_key(tmp_path):
         assert key not in path.read_text()
     plain, tell = load_rocket(path), load_rocket(TELL_TOML)
     assert not plain.has_airbrakes and tell.has_airbrakes
-    assert plain.target_apogee_agl_m == 3048.0                       # the 10k ft category by default
+    assert plain.target_apogee_agl_m == 3048.0  # the 10k ft category by default
     assert plain.motor.grain_bore_m == pytest.approx(0.3 * plain.motor.diameter_m)
-    assert plain.motor.buildup_time_s == pytest.approx(0.07)          # the curve's first knot
+    assert plain.motor.buildup_time_s == pytest.approx(0.07)  # the curve's first knot
     assert plain.static_margin_cal(plain.motor.propellant_mass_kg) == pytest.approx(
-        tell.static_margin_cal(tell.motor.propellant_mass_kg))
+        tell.static_margin_cal(tell.motor.propellant_mass_kg)
+    )
 
 
 def test_a_rocket_without_airbrakes_flies_truth_and_refuses_a_closed_loop(tmp_path):
@@ -75,8 +76,9 @@ def test_a_rocket_without_airbrakes_flies_truth_and_refuses_a_closed_loop(tmp_pa
     assert closed.returncode == 2
     assert closed.stderr.count("\n") == 1 and "no [airbrakes]" in closed.stderr and "Traceback" not in closed.stderr
     assert not (tmp_path / "closed").exists()
-    brakes = tellsim("fly", "--rocket", path, "--mode", "truth", "--brakes", "0.5", "--no-plots",
-                     "--out", tmp_path / "b")
+    brakes = tellsim(
+        "fly", "--rocket", path, "--mode", "truth", "--brakes", "0.5", "--no-plots", "--out", tmp_path / "b"
+    )
     assert brakes.returncode == 2 and "no [airbrakes]" in brakes.stderr
 
 
@@ -105,7 +107,7 @@ def test_five_mistakes_are_reported_together_in_one_line(tmp_path):
     assert "mass.airframe.mass_kg must be positive" in message
     assert "motor.total_mass_kg is missing" in message
     assert "launch.rail_lenght: unknown key (did you mean 'rail_length_m'?)" in message
-    assert message.count("lenght_m") == 1                # the misspelling is named once, beside its key
+    assert message.count("lenght_m") == 1  # the misspelling is named once, beside its key
     result = tellsim("rocket", "check", path)
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and "5 problems" in result.stderr
 
@@ -142,7 +144,7 @@ def test_rocket_check_prints_the_stability_a_hand_calculation_gives(tmp_path):
     assert report["cg_liftoff_m"] == pytest.approx(cg_liftoff)
     assert report["cg_burnout_m"] == pytest.approx(cg_burnout)
     assert report["static_margin_liftoff_cal"] == pytest.approx((report["cp_m"] - cg_liftoff) / 0.15)
-    assert report["motor_class"] == "M"                          # 5120 < 7627 N s <= 10240
+    assert report["motor_class"] == "M"  # 5120 < 7627 N s <= 10240
     assert "static margin" in result.stdout and "M class" in result.stdout
     assert (tmp_path / "check/drag.png").read_bytes()[:4] == b"\x89PNG"
 
@@ -167,11 +169,14 @@ def test_a_brake_schedule_is_replayed_as_the_command(tmp_path):
     assert truth["airbrake_pos"][at_45] < 0.9
 
 
-@pytest.mark.parametrize("rows, problem", [
-    ("0,0\n4,1.5\n", "deployment must be within 0..1"),
-    ("0,0\n5,1\n4,0\n", "time_s must not decrease"),
-    ("time_s,deployment\n", "needs rows"),
-])
+@pytest.mark.parametrize(
+    "rows, problem",
+    [
+        ("0,0\n4,1.5\n", "deployment must be within 0..1"),
+        ("0,0\n5,1\n4,0\n", "time_s must not decrease"),
+        ("time_s,deployment\n", "needs rows"),
+    ],
+)
 def test_a_bad_brake_schedule_is_one_line(tmp_path, rows, problem):
     schedule = tmp_path / "schedule.csv"
     schedule.write_text(rows)
@@ -198,26 +203,32 @@ def test_rail_exit_is_when_the_aft_rail_button_leaves(tmp_path):
     plain = read_columns_csv(tmp_path / "plain/truth.csv")
     buttons = json.loads((tmp_path / "buttons/summary.json").read_text())
     plain_summary = json.loads((tmp_path / "plain/summary.json").read_text())
-    along = np.hypot(plain["north_m"], plain["up_m"] - plain["up_m"][0])       # rail points north
+    along = np.hypot(plain["north_m"], plain["up_m"] - plain["up_m"][0])  # rail points north
     speed = np.sqrt(plain["v_north_mps"] ** 2 + plain["v_east_mps"] ** 2 + plain["v_down_mps"] ** 2)
     on_rail = plain["time_s"] <= plain_summary["rail_exit_time_s"]
     expected = np.interp(4.68, along[on_rail], speed[on_rail])
     assert buttons["rail_exit_speed_mps"] == pytest.approx(expected, abs=0.05)
     assert buttons["rail_exit_speed_mps"] < plain_summary["rail_exit_speed_mps"] - 0.5
-    path.write_text(text.replace("rail_button_aft_m = 1.95", "rail_button_aft_m = 0.2")
-                    .replace("rail_length_m = 5.18", "rail_length_m = 2.0"))
+    path.write_text(
+        text.replace("rail_button_aft_m = 1.95", "rail_button_aft_m = 0.2").replace(
+            "rail_length_m = 5.18", "rail_length_m = 2.0"
+        )
+    )
     with pytest.raises(TellsimError, match="rail_button_aft_m is 2.25 m above the tail: the rocket would leave"):
         load_rocket(path)
 
 
 def test_a_motor_case_counted_in_the_airframe_and_a_motor_cg_given(tmp_path):
-    text = _tell_text().replace("total_mass_kg = 6.451", "total_mass_kg = 3.69\ncg_m = 2.20") \
+    text = (
+        _tell_text()
+        .replace("total_mass_kg = 6.451", "total_mass_kg = 3.69\ncg_m = 2.20")
         .replace("mass_kg = 18.05", "mass_kg = 20.811")
+    )
     path = tmp_path / "r.toml"
     path.write_text(text)
     rocket = load_rocket(path)
     assert rocket.motor.case_mass_kg == 0.0
-    assert rocket.cg_m(0.0) == pytest.approx(1.17)                                  # the airframe alone
+    assert rocket.cg_m(0.0) == pytest.approx(1.17)  # the airframe alone
     assert rocket.cg_m(3.69) == pytest.approx((20.811 * 1.17 + 3.69 * 2.20) / 24.501)
     result = tellsim("fly", "--rocket", path, "--mode", "truth", "--no-plots", "--out", tmp_path / "f")
     assert result.returncode == 0, result.stderr
@@ -229,14 +240,20 @@ def test_a_motor_case_counted_in_the_airframe_and_a_motor_cg_given(tmp_path):
 def test_an_airbrake_table_given_as_whole_rocket_cd(tmp_path):
     tell = load_rocket(TELL_TOML)
     brakes = tell.airbrakes
-    clean = {m: 0.37 + 0.1 * m for m in brakes.mach}             # any clean curve: it cancels
+    clean = {m: 0.37 + 0.1 * m for m in brakes.mach}  # any clean curve: it cancels
     rows = ["deployment_level, mach, cd"] + [
         f"{d}, {m}, {clean[m] + brakes.delta_cd[i][j]!r}"
-        for i, d in enumerate(brakes.deployment) for j, m in enumerate(brakes.mach)]
+        for i, d in enumerate(brakes.deployment)
+        for j, m in enumerate(brakes.mach)
+    ]
     (tmp_path / "whole.csv").write_text("\n".join(rows) + "\n")
     text = _tell_text()
-    text = re.sub(r"deployment = \[.*?\]\nmach = \[.*?\]\ndelta_cd = \[.*?\n\]\n",
-                  f'cd_total = {{ file = "{tmp_path}/whole.csv" }}\n', text, flags=re.S)
+    text = re.sub(
+        r"deployment = \[.*?\]\nmach = \[.*?\]\ndelta_cd = \[.*?\n\]\n",
+        f'cd_total = {{ file = "{tmp_path}/whole.csv" }}\n',
+        text,
+        flags=re.S,
+    )
     assert "cd_total" in text and "delta_cd" not in text
     path = tmp_path / "r.toml"
     path.write_text(text)
@@ -260,8 +277,9 @@ def test_a_static_test_curve_with_a_drifting_tail_loads_and_reshapes_to_the_stat
     assert raw.clipped_points > 0 and raw.thrust_n.min() == 0.0
     motor = reshaped(raw, 5.8, 8800.0)
     assert motor.burn_time_s == pytest.approx(5.8) and motor.total_impulse_ns == pytest.approx(8800.0)
-    assert motor.thrust_n.max() == pytest.approx(raw.thrust_n.max() * 8800.0 / raw.total_impulse_ns
-                                                 * raw.burn_time_s / 5.8)
+    assert motor.thrust_n.max() == pytest.approx(
+        raw.thrust_n.max() * 8800.0 / raw.total_impulse_ns * raw.burn_time_s / 5.8
+    )
     rocket = load_rocket(REPO / "aircraft/juno3_2023/rocket.toml")
     assert rocket.motor.curve.total_impulse_ns == pytest.approx(8800.0)
-    assert max(rocket.cd_mach) <= 1.0                                    # the corrupt rows dropped
+    assert max(rocket.cd_mach) <= 1.0  # the corrupt rows dropped

@@ -21,12 +21,15 @@ from tests.conftest import REPO
 from tests.test_closed_loop import setup_for
 
 
-@pytest.mark.parametrize("faults, wind, pad_time_s", [
-    ((), None, 1.0),
-    (("accel:spikes@2-20=5", "baro1:dropout@5", "gps:dropout@8"), Wind(speed_mps=6.0, from_deg=200.0), 1.0),
-    # 8 s on the pad: 80 calibration blocks, more than the pad kernel's state holds at once
-    ((), None, 8.0),
-])
+@pytest.mark.parametrize(
+    "faults, wind, pad_time_s",
+    [
+        ((), None, 1.0),
+        (("accel:spikes@2-20=5", "baro1:dropout@5", "gps:dropout@8"), Wind(speed_mps=6.0, from_deg=200.0), 1.0),
+        # 8 s on the pad: 80 calibration blocks, more than the pad kernel's state holds at once
+        ((), None, 8.0),
+    ],
+)
 def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeypatch, faults, wind, pad_time_s):
     """The compiled pad and flight steps (the C flight code: ts_pad_steps, ts_flight_steps) against the
     Python loop (FlightEstimator.step) fed Sample lists."""
@@ -75,8 +78,18 @@ def test_a_dispersed_flight_whose_gate_drops_a_barometer_flies_the_same(monkeypa
     from sim.dispersions import load_dispersions
     from sim.model_files import DEFAULT_ROCKET
 
-    spec = CampaignSpec(str(DEFAULT_ROCKET), str(DEFAULT_SUITE), "ekf", None, "predictive", 100.0, 0.8,
-                        load_dispersions(), seed=1, with_oracle=False)
+    spec = CampaignSpec(
+        str(DEFAULT_ROCKET),
+        str(DEFAULT_SUITE),
+        "ekf",
+        None,
+        "predictive",
+        100.0,
+        0.8,
+        load_dispersions(),
+        seed=1,
+        with_oracle=False,
+    )
     fast = fly_flight(spec, 3)
     monkeypatch.setattr(SensorFeed, "arrays_to_compiled_steps", False)
     reference = fly_flight(spec, 3)

@@ -73,7 +73,7 @@ def test_barometers_sample_at_their_rates_and_give_back_the_altitude(flights):
     # below Mach 0.5 the static-port error is zero (the suite's cp curve); 1.3 Pa of white noise
     # is ~0.12 m near the ground, ~0.17 m at 3 km
     subsonic = at("mach") < 0.5
-    assert subsonic.sum() > 400   # of 667 samples at 25 Hz
+    assert subsonic.sum() > 400  # of 667 samples at 25 Hz
     assert abs(np.mean(err[subsonic])) < 0.05
     assert np.std(err[subsonic]) < 0.25
 
@@ -96,9 +96,9 @@ static_port = { mach = [0.0, 0.6, 1.0], cp = [0.0, 0.0, -0.02] }
     c = record.columns
     mach = np.interp(a["time_s"], c["time_s"], c["mach"])
     qbar = np.interp(a["time_s"], c["time_s"], c["dynamic_pressure_pa"])
-    cp = np.where(mach > 0.6, -0.02 * (mach - 0.6) / 0.4, 0.0)   # the same table, written out
+    cp = np.where(mach > 0.6, -0.02 * (mach - 0.6) / 0.4, 0.0)  # the same table, written out
     assert np.allclose(a["pressure_pa"] - b["pressure_pa"], cp * qbar, atol=1e-6)
-    assert (a["pressure_pa"] - b["pressure_pa"]).min() < -100.0     # Tell reaches Mach 0.87
+    assert (a["pressure_pa"] - b["pressure_pa"]).min() < -100.0  # Tell reaches Mach 0.87
 
 
 def test_same_seed_same_samples_and_independent_streams(flights):
@@ -135,9 +135,11 @@ def test_every_fault_shows_exactly_from_its_start(kind):
         assert out["time_s"].max() < 5.0 and not np.any(after)
         return
     x = out["x"][after]
-    expected = {"stuck": np.full(after.sum(), clean["x"][t < 5.0 - 1e-9][-1]),
-                "bias_step": clean["x"][after] + 3.0,
-                "saturation": np.full(after.sum(), 2.0)}
+    expected = {
+        "stuck": np.full(after.sum(), clean["x"][t < 5.0 - 1e-9][-1]),
+        "bias_step": clean["x"][after] + 3.0,
+        "saturation": np.full(after.sum(), 2.0),
+    }
     if kind == "nan":
         assert np.all(np.isnan(x))
     elif kind == "spikes":
@@ -154,13 +156,16 @@ def test_dropout_from_the_suite_file_yields_no_samples(tmp_path, flights):
     assert np.any(s["time_s"] >= 12.0) and np.all(np.isfinite(s["accel_x_mps2"]))
 
 
-@pytest.mark.parametrize("edit, match", [
-    (("range = 392.0", "range = 392.0\nrnage = 1"), "unknown key"),
-    (("rate_hz = 1000.0", "rate_hz = -5.0"), "rate_hz must be positive"),
-    (("rate_hz = 1000.0", "rate_hz = 2000.0"), "above the truth rate"),
-    (("noise_density_per_rthz = 7.355e-4\n", ""), "noise_std is missing"),
-    (('kind = "accelerometer"', 'kind = "lidar"'), "must be one of"),
-])
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (("range = 392.0", "range = 392.0\nrnage = 1"), "unknown key"),
+        (("rate_hz = 1000.0", "rate_hz = -5.0"), "rate_hz must be positive"),
+        (("rate_hz = 1000.0", "rate_hz = 2000.0"), "above the truth rate"),
+        (("noise_density_per_rthz = 7.355e-4\n", ""), "noise_std is missing"),
+        (('kind = "accelerometer"', 'kind = "lidar"'), "must be one of"),
+    ],
+)
 def test_malformed_suite_names_file_key_and_problem(tmp_path, edit, match):
     path = write_suite(tmp_path, WHITE_ACCEL.replace(*edit))
     with pytest.raises(TellsimError, match=match) as err:
@@ -193,12 +198,15 @@ def test_random_fault_happens_with_its_chance_and_in_its_window(tmp_path, flight
     assert np.all(np.isnan(s["accel_x_mps2"][in_fault])) and np.all(np.isfinite(s["accel_x_mps2"][~in_fault]))
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("baro1:stuck@5", ("baro1", "stuck", 5.0, math.inf, 0.0)),
-    ("accel:bias_step@4.5=0.5", ("accel", "bias_step", 4.5, math.inf, 0.5)),
-    ("gps:dropout@10-20", ("gps", "dropout", 10.0, 20.0, 0.0)),
-    ("baro2:spikes@3=-200", ("baro2", "spikes", 3.0, math.inf, -200.0)),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("baro1:stuck@5", ("baro1", "stuck", 5.0, math.inf, 0.0)),
+        ("accel:bias_step@4.5=0.5", ("accel", "bias_step", 4.5, math.inf, 0.5)),
+        ("gps:dropout@10-20", ("gps", "dropout", 10.0, 20.0, 0.0)),
+        ("baro2:spikes@3=-200", ("baro2", "spikes", 3.0, math.inf, -200.0)),
+    ],
+)
 def test_command_line_fault_parsing(text, expected):
     sensor, f = parse_fault(text)
     assert (sensor, f.kind, f.start_s, f.end_s, f.value) == expected
@@ -254,11 +262,16 @@ def test_streaming_in_windows_gives_the_same_samples_as_the_whole_record(flights
     from sim.truth import TruthRecord
 
     record = flights("nominal")
-    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in (
-        "baro1:stuck@5", "accel:spikes@2=30", "gps:dropout@9-12", "baro2:nan@6-7", "gyro:bias_step@3=0.1")])
+    suite = with_faults(
+        load_suite(DEFAULT_SUITE),
+        [
+            parse_fault(f)
+            for f in ("baro1:stuck@5", "accel:spikes@2=30", "gps:dropout@9-12", "baro2:nan@6-7", "gyro:bias_step@3=0.1")
+        ],
+    )
     t = record.columns["time_s"]
     whole = sample_suite(suite, record, seed=7)
-    history = 150   # rows kept before each window: more than the GPS latency (0.1 s)
+    history = 150  # rows kept before each window: more than the GPS latency (0.1 s)
     for sensor in suite.sensors:
         # planned for a longer flight than this one, as the closed loop must (it cannot know the end)
         stream = SensorStream(sensor, sensor_rng(7, sensor.spec.id), float(t[0]), float(t[-1]) + 30.0)
@@ -302,7 +315,7 @@ def test_accelerometer_off_the_cg_adds_the_lever_arm_terms(tmp_path, flights):
     got = acc.ideal(record, t[rows])
     for i, axis in enumerate("xyz"):
         assert np.allclose(got[f"accel_{axis}_mps2"], expected[rows, i], rtol=0, atol=1e-9)
-    assert np.abs(expected[rows] - f_cg[rows]).max() > 1e-4      # the lever arm matters in this flight
+    assert np.abs(expected[rows] - f_cg[rows]).max() > 1e-4  # the lever arm matters in this flight
 
 
 def test_coloured_noise_phases_must_be_flight_phases(tmp_path):

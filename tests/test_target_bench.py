@@ -18,10 +18,22 @@ pytest.importorskip("elftools")
 pytestmark = pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None, reason="needs gcc-arm-none-eabi")
 
 CYCLES = [  # (Thumb-2 / FPv4 instruction, cycles by the model in sim/target_bench.py)
-    ("adds r0, r1, r2", 1), ("mul r0, r1, r2", 1), ("mla r0, r1, r2, r3", 2), ("sdiv r0, r1, r2", 12),
-    ("ldr r0, [r1]", 2), ("str r0, [r1, #4]", 2), ("ldrd r0, r1, [r2]", 3), ("push {r4, r5, lr}", 4),
-    ("pop {r4, pc}", 6), ("vadd.f32 s0, s1, s2", 1), ("vmul.f32 s0, s1, s2", 1), ("vmla.f32 s0, s1, s2", 3),
-    ("vdiv.f32 s0, s1, s2", 14), ("vsqrt.f32 s0, s1", 14), ("vldr s0, [r0]", 2), ("vpush {s16, s17}", 3),
+    ("adds r0, r1, r2", 1),
+    ("mul r0, r1, r2", 1),
+    ("mla r0, r1, r2, r3", 2),
+    ("sdiv r0, r1, r2", 12),
+    ("ldr r0, [r1]", 2),
+    ("str r0, [r1, #4]", 2),
+    ("ldrd r0, r1, [r2]", 3),
+    ("push {r4, r5, lr}", 4),
+    ("pop {r4, pc}", 6),
+    ("vadd.f32 s0, s1, s2", 1),
+    ("vmul.f32 s0, s1, s2", 1),
+    ("vmla.f32 s0, s1, s2", 3),
+    ("vdiv.f32 s0, s1, s2", 14),
+    ("vsqrt.f32 s0, s1", 14),
+    ("vldr s0, [r0]", 2),
+    ("vpush {s16, s17}", 3),
     ("bl 0", 2),
 ]
 
@@ -44,12 +56,17 @@ def test_the_cycle_model_by_instruction_class(tmp_path):
 
 def test_the_emulated_double_build_decides_as_the_host_build(tmp_path):
     out = tmp_path / "tb"
-    result = subprocess.run([sys.executable, "-m", "sim.cli", "target-bench", "--seconds", "7", "--out", out],
-                            capture_output=True, text=True, cwd=REPO, timeout=600)
+    result = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "target-bench", "--seconds", "7", "--out", out],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=600,
+    )
     assert result.returncode == 0, result.stderr
     builds = {b["real"]: b for b in json.loads((out / "target_bench.json").read_text())["builds"]}
-    assert builds["double"]["commands_differing_from_host"] == 0           # bit for bit, emulated
-    assert builds["float"]["cycles_mean"] < builds["double"]["cycles_mean"] / 3   # no software doubles
+    assert builds["double"]["commands_differing_from_host"] == 0  # bit for bit, emulated
+    assert builds["float"]["cycles_mean"] < builds["double"]["cycles_mean"] / 3  # no software doubles
     assert builds["float"]["code_bytes"] < builds["double"]["code_bytes"]
     assert 0 < builds["float"]["budget_fraction_worst"] < 0.1
     assert "instr mean" in result.stdout and (out / "bang_bang-float.elf").is_file()

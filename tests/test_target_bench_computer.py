@@ -30,8 +30,13 @@ def recorded():
     scenario = truth_scenario(rocket)
     suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
     est = estimator_configuration(None, None, rocket.launch.elevation_m, site_lapse_rate_k_per_m())
-    setup = FlightComputerSetup(est, ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
-                                vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
+    setup = FlightComputerSetup(
+        est,
+        ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
+        vehicle_model(rocket),
+        rocket.launch.latitude_deg,
+        rocket.launch.elevation_m,
+    )
     with recording() as rec:
         result = closed_loop_flights(rocket, scenario, suite, 1, setup, "closed", compare=False)["closed"]
     return rec, result
@@ -70,8 +75,13 @@ def _closed_loop_apogee() -> float:
     scenario = truth_scenario(rocket)
     suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
     est = estimator_configuration(None, None, rocket.launch.elevation_m, site_lapse_rate_k_per_m())
-    setup = FlightComputerSetup(est, ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
-                                vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m)
+    setup = FlightComputerSetup(
+        est,
+        ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
+        vehicle_model(rocket),
+        rocket.launch.latitude_deg,
+        rocket.launch.elevation_m,
+    )
     result = closed_loop_flights(rocket, scenario, suite, 1, setup, "closed", compare=False)["closed"]
     return float(result.record.columns["altitude_agl_m"].max())
 

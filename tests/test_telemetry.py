@@ -28,7 +28,11 @@ def streamed(tmp_path_factory):
         port = s.getsockname()[1]
     run = lambda *extra, out: subprocess.run(  # noqa: E731
         [sys.executable, "-m", "sim.cli", "fly", "--no-compare", "--no-plots", "--out", str(base / out), *extra],
-        cwd=REPO, capture_output=True, text=True, timeout=600)
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     with_link = run("--mavlink", f"udpout:127.0.0.1:{port}", "--speed", "max", out="link")
     without = run(out="plain")
     assert with_link.returncode == 0, with_link.stderr
@@ -52,8 +56,12 @@ def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
         theirs.append(msg)
     assert len(theirs) == len(ours) > 1000
     # and pymavlink's own mavlogdump.py prints the same ALTITUDE messages
-    dump = subprocess.run([sys.executable, str(REPO / ".venv" / "bin" / "mavlogdump.py"), "--types", "ALTITUDE",
-                           str(tlog)], capture_output=True, text=True, timeout=120)
+    dump = subprocess.run(
+        [sys.executable, str(REPO / ".venv" / "bin" / "mavlogdump.py"), "--types", "ALTITUDE", str(tlog)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert dump.returncode == 0, dump.stderr
     assert dump.stdout.count("ALTITUDE") == sum(1 for _, m in ours if m.get_type() == "ALTITUDE")
     assert [m.get_type() for m in theirs] == [m.get_type() for _, m in ours]
@@ -76,7 +84,7 @@ def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
     gps = [m.fix_type for m in theirs if m.get_type() == "GPS_RAW_INT"]
     assert 1 in gps and 3 in gps
     ratios = [m.pos_vert_ratio for m in theirs if m.get_type() == "ESTIMATOR_STATUS"]
-    assert max(ratios) > 0.0 and np.median(ratios) < 1.0      # height innovations mostly inside the gate
+    assert max(ratios) > 0.0 and np.median(ratios) < 1.0  # height innovations mostly inside the gate
     texts = [m.text for m in theirs if m.get_type() == "STATUSTEXT"]
     assert any(t.startswith("apogee") for t in texts) and "burnout detected" in texts
     # the official altimeter's reading, the apogee the judges score, once at the end (float32)
@@ -117,8 +125,12 @@ def test_bad_connection_strings_are_clear_errors(text):
 def test_unreadable_tlog_is_one_line(tmp_path):
     bad = tmp_path / "bad.tlog"
     bad.write_bytes(b"\x00" * 8 + b"not mavlink at all")
-    result = subprocess.run([sys.executable, "-m", "sim.cli", "replay", str(bad), "--mavlink", "udpout:127.0.0.1:14550"],
-                            cwd=REPO, capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "replay", str(bad), "--mavlink", "udpout:127.0.0.1:14550"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and "not a MAVLink tlog" in result.stderr
 
 
@@ -135,7 +147,7 @@ def test_signed_stream_is_accepted_with_the_right_key_only(receiver_key, expecte
     def receive():
         import time
 
-        deadline = time.monotonic() + 5.0      # the wrong key waits this long for nothing
+        deadline = time.monotonic() + 5.0  # the wrong key waits this long for nothing
         while len(received) < 30 and time.monotonic() < deadline:
             try:
                 msg = listener.recv_match(blocking=True, timeout=0.1)
@@ -178,14 +190,43 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     log = tmp_path / "mavproxy.tlog"
-    proc = subprocess.Popen([sys.executable, mavproxy, f"--master=udpin:127.0.0.1:{port}", "--daemon",
-                             "--non-interactive", "--default-modules=log", f"--state-basedir={tmp_path}",
-                             f"--logfile={log}"], cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            mavproxy,
+            f"--master=udpin:127.0.0.1:{port}",
+            "--daemon",
+            "--non-interactive",
+            "--default-modules=log",
+            f"--state-basedir={tmp_path}",
+            f"--logfile={log}",
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         time.sleep(3.0)
-        live = subprocess.run([sys.executable, "-m", "sim.cli", "fly", "--no-compare", "--no-plots", "--out",
-                               str(tmp_path / "live"), "--mavlink", f"udpout:127.0.0.1:{port}", "--speed", "5"],
-                              cwd=REPO, capture_output=True, text=True, timeout=300)
+        live = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "sim.cli",
+                "fly",
+                "--no-compare",
+                "--no-plots",
+                "--out",
+                str(tmp_path / "live"),
+                "--mavlink",
+                f"udpout:127.0.0.1:{port}",
+                "--speed",
+                "5",
+            ],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert live.returncode == 0, live.stderr
         time.sleep(1.5)
     finally:
@@ -202,7 +243,7 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
     descent = read_columns_csv(tmp_path / "live" / "descent.csv")
     duration = descent["time_s"][-1] - truth["time_s"][0]
     assert abs(len(heartbeats) - duration) <= 3.0
-    assert heartbeats[-1].custom_mode == 4                      # landed
+    assert heartbeats[-1].custom_mode == 4  # landed
     estimate = read_columns_csv(tmp_path / "live" / "estimate.csv")
     peak = max(m.altitude_relative for m in got if m.get_type() == "ALTITUDE")
     assert peak == pytest.approx(estimate["h_m"].max(), abs=0.5)
@@ -231,9 +272,23 @@ def test_replay_re_streams_a_recorded_flight(streamed):
     thread = threading.Thread(target=receive)
     thread.start()
     # 10x real time: unpaced, 10 k datagrams in a burst can overrun a loaded machine's socket buffer
-    result = subprocess.run([sys.executable, "-m", "sim.cli", "replay", str(streamed / "link" / "flight.tlog"),
-                             "--mavlink", f"udpout:127.0.0.1:{port}", "--speed", "10"],
-                            cwd=REPO, capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sim.cli",
+            "replay",
+            str(streamed / "link" / "flight.tlog"),
+            "--mavlink",
+            f"udpout:127.0.0.1:{port}",
+            "--speed",
+            "10",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     thread.join(70)
     assert result.returncode == 0, result.stderr
     assert "lift-off detected" in heartbeats and any(t.startswith("apogee") for t in heartbeats)

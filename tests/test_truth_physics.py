@@ -131,7 +131,9 @@ def test_burnout_time_and_mass_match_motor_file(tell, flights):
     assert record.events["burnout_time_s"] == pytest.approx(t_threshold, abs=0.01)
     liftoff = tell.airframe_mass_kg + tell.motor.total_mass_kg
     assert record.columns["mass_kg"][0] == pytest.approx(liftoff, abs=1e-3)
-    assert record.at_event("mass_kg", "burnout_time_s") == pytest.approx(liftoff - tell.motor.propellant_mass_kg, abs=2e-3)
+    assert record.at_event("mass_kg", "burnout_time_s") == pytest.approx(
+        liftoff - tell.motor.propellant_mass_kg, abs=2e-3
+    )
 
 
 def test_accelerometer_truth_on_pad_reads_plus_one_g_along_the_rail(tell, flights):
@@ -159,8 +161,12 @@ def test_coast_specific_force_is_drag_over_mass(tell, flights):
 
 
 def test_air_data_follow_the_barometric_formula_with_custom_lapse_rate(tell):
-    atmosphere = Atmosphere(ground_temperature_k=305.0, ground_pressure_pa=86500.0, lapse_rate_k_per_m=0.0085,
-                            pad_elevation_m=tell.launch.elevation_m)
+    atmosphere = Atmosphere(
+        ground_temperature_k=305.0,
+        ground_pressure_pa=86500.0,
+        lapse_rate_k_per_m=0.0085,
+        pad_elevation_m=tell.launch.elevation_m,
+    )
     record = fly_truth(REPO, "tell", truth_scenario(tell, atmosphere=atmosphere))
     c = record.columns
     temperature, pressure = barometric(c["altitude_msl_m"], 305.0, 86500.0, 0.0085, tell.launch.elevation_m)
@@ -206,7 +212,8 @@ def test_airbrake_actuator_never_exceeds_its_rate_limit(tell, flights):
     assert rate.max() >= 0.99 * tell.airbrakes.rate_limit_per_s
     t_full = c["time_s"][np.argmax(c["airbrake_pos"] >= 0.999)]
     assert t_full - record.events["burnout_time_s"] == pytest.approx(
-        1.0 / tell.airbrakes.rate_limit_per_s + tell.airbrakes.lag_time_constant_s, abs=0.06)
+        1.0 / tell.airbrakes.rate_limit_per_s + tell.airbrakes.lag_time_constant_s, abs=0.06
+    )
     assert np.all(c["airbrake_pos"][c["time_s"] < record.events["burnout_time_s"]] == 0.0)
 
 
@@ -272,7 +279,7 @@ def test_quaternion_from_euler_angles_agrees_with_scipy():
     rng = np.random.default_rng(7)
     phi, theta, psi = rng.uniform(-math.pi, math.pi, 5000), rng.uniform(-1.57, 1.57, 5000), rng.uniform(0, 6.28, 5000)
     q = euler_zyx_to_quaternion(phi, theta, psi)
-    reference = Rotation.from_euler("ZYX", np.column_stack([psi, theta, phi])).as_quat()     # x, y, z, w
+    reference = Rotation.from_euler("ZYX", np.column_stack([psi, theta, phi])).as_quat()  # x, y, z, w
     reference *= np.where(reference[:, 3:4] < 0, -1.0, 1.0)
     assert np.allclose(q.T, reference[:, [3, 0, 1, 2]], rtol=0.0, atol=1e-15)
     assert np.all(q[0] >= 0.0)
@@ -284,7 +291,7 @@ def test_window_columns_converted_on_read_equal_the_whole_records(tell):
     from sim.truth import TruthFlight
 
     flight = TruthFlight(REPO, "tell", truth_scenario(tell))
-    while flight.time_s < 1.5:        # past ignition and rail exit, so on_rail changes inside
+    while flight.time_s < 1.5:  # past ignition and rail exit, so on_rail changes inside
         flight.step()
     start = flight.rows - 1600
     assert 0 < start

@@ -27,8 +27,9 @@ def brake_commands(dt_s: float) -> list[tuple[float, float]]:
     return [(4.0 + 7 * k * dt_s, 0.5 + 0.5 * math.sin(0.05 * k)) for k in range(1500)]
 
 
-@pytest.mark.parametrize("wind", [None, Wind(speed_mps=6.0, from_deg=250.0, profile_exponent=0.15)],
-                         ids=["calm", "wind_growing_with_height"])
+@pytest.mark.parametrize(
+    "wind", [None, Wind(speed_mps=6.0, from_deg=250.0, profile_exponent=0.15)], ids=["calm", "wind_growing_with_height"]
+)
 def test_advance_in_runs_equals_stepping_one_step_at_a_time(tell, wind):
     """advance() writes the height-dependent wind before each run() as step() does."""
     scenario = truth_scenario(tell, wind=wind, time_after_apogee_s=0.0123)
@@ -56,9 +57,11 @@ def test_advance_in_runs_equals_stepping_one_step_at_a_time(tell, wind):
     a, b = by_runs.record(), by_steps.record()
     assert a.events == b.events
     assert set(a.events) >= {"burnout_time_s", "apogee_time_s", "rail_exit_time_s"}
-    assert a.events["apogee_time_s"] + 0.0123 - 1e-9 <= a.columns["time_s"][-1] < a.events["apogee_time_s"] + 0.0123 + dt
-    assert np.max(a.columns["airbrake_cmd"]) > 0.9      # the commands did reach JSBSim
-    if wind is not None:     # and so did the wind: stronger aloft than at 10 m
+    assert (
+        a.events["apogee_time_s"] + 0.0123 - 1e-9 <= a.columns["time_s"][-1] < a.events["apogee_time_s"] + 0.0123 + dt
+    )
+    assert np.max(a.columns["airbrake_cmd"]) > 0.9  # the commands did reach JSBSim
+    if wind is not None:  # and so did the wind: stronger aloft than at 10 m
         assert np.hypot(a.columns["wind_north_mps"][-1], a.columns["wind_east_mps"][-1]) > 1.5 * wind.speed_mps
     for name in a.columns:
         assert np.array_equal(a.columns[name], b.columns[name], equal_nan=True), name
@@ -80,13 +83,14 @@ def test_event_rules_on_made_up_rows():
     v_down = [0.0, 0.0, -1.0, -50.0, -40.0, -3.0, -1.0, 0.5, 1.0, 2.0]
     raw = rows(thrust, v_down)
     # all at once: burnout at row 5 (first below 1 N after thrust was seen), apogee at row 7
-    kept, nan_row, seen, burnt, burnout_s, apogee_s = _scan_events(raw, 0, 10, 10.0, N_PER_LBF, False, False,
-                                                                   math.nan, 0.0015)
+    kept, nan_row, seen, burnt, burnout_s, apogee_s = _scan_events(
+        raw, 0, 10, 10.0, N_PER_LBF, False, False, math.nan, 0.0015
+    )
     assert (nan_row, seen, burnt) == (-1, True, True)
     assert burnout_s == pytest.approx(0.006) and apogee_s == pytest.approx(0.008)
-    assert kept == 10     # the flight ends at t >= apogee + 1.5 ms: row 9 (t = 10 ms)
+    assert kept == 10  # the flight ends at t >= apogee + 1.5 ms: row 9 (t = 10 ms)
     kept_short = _scan_events(raw, 0, 10, 10.0, N_PER_LBF, False, False, math.nan, 0.0)[0]
-    assert kept_short == 8   # ends on the apogee row itself
+    assert kept_short == 8  # ends on the apogee row itself
 
     # in two pieces, the state carried over, the same events
     first = _scan_events(raw, 0, 4, 10.0, N_PER_LBF, False, False, math.nan, 0.0)
@@ -109,5 +113,5 @@ def test_a_flight_too_short_to_reach_apogee_is_a_clear_error(tell):
     with pytest.raises(TellsimError, match="did not reach apogee within max_time_s = 5.0 s"):
         while not flight.finished:
             flight.advance(10)
-    assert 4.9 < flight.time_s <= 5.0 + 1e-9        # every row it could hold was flown and kept
+    assert 4.9 < flight.time_s <= 5.0 + 1e-9  # every row it could hold was flown and kept
     assert len(flight.record()) == flight.rows

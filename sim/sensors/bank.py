@@ -31,9 +31,24 @@ from sim.truth import SENSOR_COLUMNS
 ACCEL, GYRO, BARO = 0, 1, 2
 _KIND = {Accelerometer: ACCEL, Gyroscope: GYRO, Barometer: BARO}
 # the rows of sim.truth.sensor_columns_kernel the kernels read
-(_T, _FX, _FY, _FZ, _P, _Q, _R, _CG, _PRESSURE, _TEMPERATURE, _MACH, _QBAR, _PITCH) = (SENSOR_COLUMNS.index(name) for name in (
-    "time_s", "specific_force_x_mps2", "specific_force_y_mps2", "specific_force_z_mps2", "p_rad_s", "q_rad_s",
-    "r_rad_s", "cg_x_m", "pressure_pa", "temperature_k", "mach", "dynamic_pressure_pa", "pitch_from_vertical_deg"))
+(_T, _FX, _FY, _FZ, _P, _Q, _R, _CG, _PRESSURE, _TEMPERATURE, _MACH, _QBAR, _PITCH) = (
+    SENSOR_COLUMNS.index(name)
+    for name in (
+        "time_s",
+        "specific_force_x_mps2",
+        "specific_force_y_mps2",
+        "specific_force_z_mps2",
+        "p_rad_s",
+        "q_rad_s",
+        "r_rad_s",
+        "cg_x_m",
+        "pressure_pa",
+        "temperature_k",
+        "mach",
+        "dynamic_pressure_pa",
+        "pitch_from_vertical_deg",
+    )
+)
 
 
 def is_plain(stream: SensorStream) -> bool:
@@ -42,9 +57,24 @@ def is_plain(stream: SensorStream) -> bool:
 
 
 # columns of SensorBank.params, one row per sensor
-(P_KIND, P_LATENCY, P_MOUNT_X, P_MOUNT_Y, P_MOUNT_Z, P_CHANNELS, P_OFFSET, P_SAMPLES, P_HAS_COLOURED,
- P_RANGE_MIN, P_RANGE_MAX, P_QUANTISED, P_RESOLUTION, P_PORT_OFFSET, P_PORT_LEN, N_PARAMS) = (
-    0, 1, 2, 3, 4, 5, 6, 7, 8, 11, 14, 17, 20, 23, 24, 25)       # the 3-wide ones: a value per channel/phase
+(
+    P_KIND,
+    P_LATENCY,
+    P_MOUNT_X,
+    P_MOUNT_Y,
+    P_MOUNT_Z,
+    P_CHANNELS,
+    P_OFFSET,
+    P_SAMPLES,
+    P_HAS_COLOURED,
+    P_RANGE_MIN,
+    P_RANGE_MAX,
+    P_QUANTISED,
+    P_RESOLUTION,
+    P_PORT_OFFSET,
+    P_PORT_LEN,
+    N_PARAMS,
+) = (0, 1, 2, 3, 4, 5, 6, 7, 8, 11, 14, 17, 20, 23, 24, 25)  # the 3-wide ones: a value per channel/phase
 
 
 @njit(cache=True, inline="always")
@@ -146,7 +176,7 @@ def emit(columns, t_until, burnout_s, params, ports, times, error, coloured, nex
         next_index[s] = stop
         kind = int(p[P_KIND])
         po, pn = int(p[P_PORT_OFFSET]), int(p[P_PORT_LEN])
-        port_mach, port_cp = ports[0, po: po + pn], ports[1, po: po + pn]
+        port_mach, port_cp = ports[0, po : po + pn], ports[1, po : po + pn]
         j = 0
         for k in range(start, stop):
             tt = max(times[off + k] - p[P_LATENCY], t_first)
@@ -154,10 +184,16 @@ def emit(columns, t_until, burnout_s, params, ports, times, error, coloured, nex
             if kind == ACCEL:
                 r1, r2 = p[P_MOUNT_Y], -p[P_MOUNT_Z]
                 rk = _lerp(tt, t, cg, j, case) - p[P_MOUNT_X]
-                w0, w1, w2 = (_lerp(tt, t, rate_p, j, case), _lerp(tt, t, rate_q, j, case),
-                              _lerp(tt, t, rate_r, j, case))
-                a0, a1, a2 = (_lerp_rate(tt, t, rate_p, j, case), _lerp_rate(tt, t, rate_q, j, case),
-                              _lerp_rate(tt, t, rate_r, j, case))
+                w0, w1, w2 = (
+                    _lerp(tt, t, rate_p, j, case),
+                    _lerp(tt, t, rate_q, j, case),
+                    _lerp(tt, t, rate_r, j, case),
+                )
+                a0, a1, a2 = (
+                    _lerp_rate(tt, t, rate_p, j, case),
+                    _lerp_rate(tt, t, rate_q, j, case),
+                    _lerp_rate(tt, t, rate_r, j, case),
+                )
                 t0, t1, t2 = a1 * r2 - a2 * r1, a2 * rk - a0 * r2, a0 * r1 - a1 * rk
                 c0, c1, c2 = w1 * r2 - w2 * r1, w2 * rk - w0 * r2, w0 * r1 - w1 * rk
                 ideal[0] = _lerp(tt, t, fx, j, case) + t0 + (w1 * c2 - w2 * c1)
@@ -200,8 +236,9 @@ def imu_step_samples(step_times, times, out, offsets, starts, stops, roles, chan
     sim.estimation.add_samples): (ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present).
     roles[s] is -1 for the accelerometer, -2 for the gyro, j >= 0 for barometer column j, and
     -3 for a sensor the compiled steps cannot take (of n_baro barometer columns); channel_rows[s]
-    are the rows of sensor s's samples in out in the estimator's channel order. ok is False unless every step has exactly one accelerometer
-    and one gyro sample, at most one of each barometer and nothing else."""
+    are the rows of sensor s's samples in out in the estimator's channel order. ok is False unless
+    every step has exactly one accelerometer and one gyro sample, at most one of each barometer and
+    nothing else."""
     n = len(step_times)
     accel, accel_t = np.empty((n, 3)), np.empty(n)
     gyro, gyro_t = np.empty((n, 3)), np.empty(n)
@@ -271,9 +308,9 @@ class SensorBank:
         total = int(self.offsets[-1])
         self.memory = np.zeros((N_MEMORY_ROWS, total))
         self.times = self.memory[M_TIMES]
-        self.error = self.memory[M_ERROR:M_ERROR + 3]
-        self.coloured = self.memory[M_COLOURED:M_COLOURED + 9]
-        self.out = self.memory[M_OUT:M_OUT + 3]
+        self.error = self.memory[M_ERROR : M_ERROR + 3]
+        self.coloured = self.memory[M_COLOURED : M_COLOURED + 9]
+        self.out = self.memory[M_OUT : M_OUT + 3]
         self.params = np.zeros((len(streams), N_PARAMS))
         port_mach, port_cp = [], []
         for s, stream in enumerate(streams):
@@ -281,25 +318,24 @@ class SensorBank:
             ch = len(self.channels[s])
             p = self.params[s]
             p[P_KIND], p[P_LATENCY] = _KIND[type(stream.sensor)], spec.latency_s
-            p[P_MOUNT_X: P_MOUNT_Z + 1] = [float(v) for v in spec.position_m]
+            p[P_MOUNT_X : P_MOUNT_Z + 1] = [float(v) for v in spec.position_m]
             p[P_CHANNELS], p[P_OFFSET], p[P_SAMPLES] = ch, off, n
-            self.times[off: off + n] = stream.times
-            self.error[:ch, off: off + n] = stream._error_rows
+            self.times[off : off + n] = stream.times
+            self.error[:ch, off : off + n] = stream._error_rows
             for phase, rows in enumerate(stream._coloured_by_phase):
                 if rows.shape[0] > 0:
                     p[P_HAS_COLOURED + phase] = 1.0
-                    self.coloured[3 * phase: 3 * phase + ch, off: off + n] = rows
-            p[P_RANGE_MIN: P_RANGE_MIN + ch] = stream._range_min
-            p[P_RANGE_MAX: P_RANGE_MAX + ch] = stream._range_max
-            p[P_QUANTISED: P_QUANTISED + ch] = stream._quantised
-            p[P_RESOLUTION: P_RESOLUTION + ch] = stream._resolution
+                    self.coloured[3 * phase : 3 * phase + ch, off : off + n] = rows
+            p[P_RANGE_MIN : P_RANGE_MIN + ch] = stream._range_min
+            p[P_RANGE_MAX : P_RANGE_MAX + ch] = stream._range_max
+            p[P_QUANTISED : P_QUANTISED + ch] = stream._quantised
+            p[P_RESOLUTION : P_RESOLUTION + ch] = stream._resolution
             port = spec.options.get("static_port") if p[P_KIND] == BARO else None
             if port is not None:
                 p[P_PORT_OFFSET], p[P_PORT_LEN] = sum(len(m) for m in port_mach), len(port["mach"])
                 port_mach.append(np.asarray(port["mach"], dtype=float))
                 port_cp.append(np.asarray(port["cp"], dtype=float))
-        self.ports = (np.array([np.concatenate(port_mach), np.concatenate(port_cp)]) if port_mach
-                      else np.zeros((2, 0)))
+        self.ports = np.array([np.concatenate(port_mach), np.concatenate(port_cp)]) if port_mach else np.zeros((2, 0))
         self.next_index = np.zeros(len(streams), dtype=np.int64)
 
     def window(self, s: int, start: int) -> dict[str, np.ndarray]:

@@ -42,8 +42,8 @@ class Fault:
     start_s: float
     end_s: float = math.inf
     value: float = 0.0
-    probability: float = 0.0                         # spikes: chance per sample
-    chance: float = 1.0                              # chance that the fault happens in a flight
+    probability: float = 0.0  # spikes: chance per sample
+    chance: float = 1.0  # chance that the fault happens in a flight
     start_window_s: tuple[float, float] | None = None  # random start, uniform in this window
 
     def __post_init__(self) -> None:
@@ -64,7 +64,7 @@ class Fault:
     def is_random(self) -> bool:
         return self.chance < 1.0 or self.start_window_s is not None
 
-    def realise(self, rng: np.random.Generator) -> "Fault | None":
+    def realise(self, rng: np.random.Generator) -> Fault | None:
         """This flight's fault: None if it does not happen, else a scheduled copy."""
         if not self.is_random:
             return self
@@ -80,8 +80,9 @@ def parse_fault(text: str) -> tuple[str, Fault]:
     """`SENSOR:KIND@START_S[-END_S][=VALUE]` -> (sensor id, scheduled fault)."""
     match = _CLI_FAULT.match(text.strip())
     if match is None:
-        raise TellsimError(f"fault {text!r}: expected SENSOR:KIND@START_S[-END_S][=VALUE], "
-                           "e.g. baro1:stuck@5 or accel:bias_step@4=0.5")
+        raise TellsimError(
+            f"fault {text!r}: expected SENSOR:KIND@START_S[-END_S][=VALUE], e.g. baro1:stuck@5 or accel:bias_step@4=0.5"
+        )
     kind = match["kind"]
     if kind not in FAULT_KINDS:
         raise TellsimError(f"fault {text!r}: kind must be one of {', '.join(FAULT_KINDS)}")
@@ -107,8 +108,13 @@ def fault_text(sensor_id: str, fault: Fault) -> str:
     return text
 
 
-def apply_faults(out: dict[str, np.ndarray], faults, ranges: dict[str, tuple[float, float]],
-                 spike_draws: dict, held: dict[str, float]) -> np.ndarray:
+def apply_faults(
+    out: dict[str, np.ndarray],
+    faults,
+    ranges: dict[str, tuple[float, float]],
+    spike_draws: dict,
+    held: dict[str, float],
+) -> np.ndarray:
     """Apply scheduled faults in place to one window of samples `out` (time_s + channels).
 
     spike_draws: id(fault) -> (uniform draws, signs) for the window's samples (planned up front);

@@ -61,7 +61,7 @@ class FittedNoise:
 def _read(path: Path) -> np.ndarray:
     from sim.flight_logs import _read_csv
 
-    return _read_csv(path)          # one reader of log CSVs: empty, truncated and non-UTF-8 files refused
+    return _read_csv(path)  # one reader of log CSVs: empty, truncated and non-UTF-8 files refused
 
 
 def _column(table: np.ndarray, name: str, path: Path) -> np.ndarray:

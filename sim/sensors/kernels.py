@@ -111,8 +111,9 @@ def gyroscope(times, t, p, q, r) -> np.ndarray:
 
 
 @njit(cache=True)
-def barometer(times, t, pressure, temperature, pitch_from_vertical_deg, cg_x, mount_x, g0, r_air,
-              port_mach, port_cp, mach, qbar) -> np.ndarray:
+def barometer(
+    times, t, pressure, temperature, pitch_from_vertical_deg, cg_x, mount_x, g0, r_air, port_mach, port_cp, mach, qbar
+) -> np.ndarray:
     """Rows (pressure, temperature) at the sensor: p_cg exp(-g0 dh / (R T)) with dh the mounting
     offset's height above the CG, plus cp(Mach) q when a static-port table is given (len > 0)."""
     temp = interp(times, t, temperature)
@@ -128,8 +129,20 @@ def barometer(times, t, pressure, temperature, pitch_from_vertical_deg, cg_x, mo
 
 
 @njit(cache=True)
-def add_planned_error(ideal, error_rows, start, truth_times, burnout_s, coloured_pad, coloured_boost,
-                      coloured_coast, range_min, range_max, quantised, resolution) -> np.ndarray:
+def add_planned_error(
+    ideal,
+    error_rows,
+    start,
+    truth_times,
+    burnout_s,
+    coloured_pad,
+    coloured_boost,
+    coloured_coast,
+    range_min,
+    range_max,
+    quantised,
+    resolution,
+) -> np.ndarray:
     """y = ideal + error[:, start + k] + coloured noise of the sample's flight phase (pad before
     ignition, t < 0; boost until burnout; then coast; a coloured array with no rows: no model for
     that phase), clipped to [range_min, range_max] per channel and
@@ -144,7 +157,7 @@ def add_planned_error(ideal, error_rows, start, truth_times, burnout_s, coloured
             v = ideal[i, k] + error_rows[i, start + k]
             if coloured.shape[0] > 0:
                 v = v + coloured[i, start + k]
-            if not math.isnan(v):                 # np.clip keeps NaN
+            if not math.isnan(v):  # np.clip keeps NaN
                 v = min(max(v, range_min[i]), range_max[i])
             if quantised[i]:
                 v = np.rint(v / resolution[i]) * resolution[i]

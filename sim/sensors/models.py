@@ -40,17 +40,17 @@ M_PER_DEG_LAT = 111320.0  # metres per degree of latitude (spherical approximati
 class Channel:
     """One measured quantity: truth column or computed ideal, noise, range, resolution."""
 
-    name: str                      # output column name with unit, e.g. accel_x_mps2
+    name: str  # output column name with unit, e.g. accel_x_mps2
     white_std: float = 0.0
     bias: float = 0.0
-    bias_std: float = 0.0          # random per-flight offset, drawn from the sensor's rng
+    bias_std: float = 0.0  # random per-flight offset, drawn from the sensor's rng
     bias_walk_per_rts: float = 0.0  # random-walk drift density (unit per sqrt(s))
     range_min: float = -math.inf
     range_max: float = math.inf
     resolution: float = 0.0
     coloured: dict[str, ARModel] = field(default_factory=dict)  # phase -> AR model (already scaled)
-    coloured_source: str = ""      # noise model name the AR models came from (noise_models/<name>.toml)
-    coloured_scale: float = 1.0    # amplitude scale applied to them
+    coloured_source: str = ""  # noise model name the AR models came from (noise_models/<name>.toml)
+    coloured_scale: float = 1.0  # amplitude scale applied to them
 
 
 @dataclass(frozen=True)
@@ -83,8 +83,9 @@ class Sensor:
         rows = self.ideal_rows(record, times)
         return {ch.name: rows[i] for i, ch in enumerate(self.spec.channels)}
 
-    def ideal_rows(self, record: TruthRecord, times: np.ndarray, extra: dict | None = None,
-                   window: slice | None = None) -> np.ndarray:
+    def ideal_rows(
+        self, record: TruthRecord, times: np.ndarray, extra: dict | None = None, window: slice | None = None
+    ) -> np.ndarray:
         """The ideal readings as channels x samples (channel order of the spec), with the kind's
         planned extra error (`plan_extra`) of samples `window` added when given."""
         if type(self).ideal is Sensor.ideal:
@@ -106,8 +107,9 @@ class Sensor:
         from sim.sensors.stream import SensorStream
 
         if self.spec.rate_hz > 1.0 / record.dt_s + 1e-9:
-            raise TellsimError(f"sensor {self.spec.id}: rate {self.spec.rate_hz} Hz is above the truth rate "
-                               f"{1 / record.dt_s:g} Hz")
+            raise TellsimError(
+                f"sensor {self.spec.id}: rate {self.spec.rate_hz} Hz is above the truth rate {1 / record.dt_s:g} Hz"
+            )
         t = record.columns["time_s"]
         stream = SensorStream(self, rng, float(t[0]), float(t[-1]))
         return stream.emit(record, float(t[-1]))
@@ -135,9 +137,20 @@ class Accelerometer(Sensor):
     def ideal_rows(self, record, times, extra=None, window=None):
         c = record.columns
         x, y, z = self.spec.position_m
-        return kernels.accelerometer(times, c["time_s"], c["specific_force_x_mps2"], c["specific_force_y_mps2"],
-                                     c["specific_force_z_mps2"], c["p_rad_s"], c["q_rad_s"], c["r_rad_s"],
-                                     c["cg_x_m"], float(x), float(y), float(z))
+        return kernels.accelerometer(
+            times,
+            c["time_s"],
+            c["specific_force_x_mps2"],
+            c["specific_force_y_mps2"],
+            c["specific_force_z_mps2"],
+            c["p_rad_s"],
+            c["q_rad_s"],
+            c["r_rad_s"],
+            c["cg_x_m"],
+            float(x),
+            float(y),
+            float(z),
+        )
 
 
 class Gyroscope(Sensor):
@@ -161,9 +174,21 @@ class Barometer(Sensor):
             mach, qbar = c["mach"], c["dynamic_pressure_pa"]
         else:
             port_mach = port_cp = mach = qbar = self._NO_PORT
-        return kernels.barometer(times, c["time_s"], c["pressure_pa"], c["temperature_k"],
-                                 c["pitch_from_vertical_deg"], c["cg_x_m"], float(self.spec.position_m[0]), G0,
-                                 R_AIR, port_mach, port_cp, mach, qbar)
+        return kernels.barometer(
+            times,
+            c["time_s"],
+            c["pressure_pa"],
+            c["temperature_k"],
+            c["pitch_from_vertical_deg"],
+            c["cg_x_m"],
+            float(self.spec.position_m[0]),
+            G0,
+            R_AIR,
+            port_mach,
+            port_cp,
+            mach,
+            qbar,
+        )
 
 
 class Magnetometer(Sensor):
@@ -172,7 +197,7 @@ class Magnetometer(Sensor):
     def ideal(self, record, times):
         q = np.column_stack([_interp(record, f"q_{a}", times) for a in "xyzw"])  # scipy: scalar last
         field_ned = np.asarray(self.spec.options["field_ned_t"], dtype=float)
-        from scipy.spatial.transform import Rotation      # here: scipy.spatial costs 0.4 s to import
+        from scipy.spatial.transform import Rotation  # here: scipy.spatial costs 0.4 s to import
 
         b = Rotation.from_quat(q).inv().apply(field_ned)
         return {"mag_x_t": b[:, 0], "mag_y_t": b[:, 1], "mag_z_t": b[:, 2]}
@@ -194,9 +219,16 @@ class Gps(Sensor):
         c = record.columns
         t = c["time_s"]
         limit = self.spec.options.get("max_acceleration_g", 4.0) * G0
-        stream.over_limit_times.extend(kernels.over_limit_times(
-            t, c["specific_force_x_mps2"], c["specific_force_y_mps2"], c["specific_force_z_mps2"],
-            stream._rows_seen_until, limit).tolist())
+        stream.over_limit_times.extend(
+            kernels.over_limit_times(
+                t,
+                c["specific_force_x_mps2"],
+                c["specific_force_y_mps2"],
+                c["specific_force_z_mps2"],
+                stream._rows_seen_until,
+                limit,
+            ).tolist()
+        )
         if len(t):
             stream._rows_seen_until = max(stream._rows_seen_until, float(t[-1]))
 
@@ -238,5 +270,10 @@ class Gps(Sensor):
         return out
 
 
-KINDS = {"accelerometer": Accelerometer, "gyroscope": Gyroscope, "barometer": Barometer, "gps": Gps,
-         "magnetometer": Magnetometer}
+KINDS = {
+    "accelerometer": Accelerometer,
+    "gyroscope": Gyroscope,
+    "barometer": Barometer,
+    "gps": Gps,
+    "magnetometer": Magnetometer,
+}

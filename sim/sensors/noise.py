@@ -53,12 +53,12 @@ class ARModel:
 
     def generate(self, n: int, rng: np.random.Generator, burn_in: int = 2000) -> np.ndarray:
         w = rng.normal(0.0, np.sqrt(self.innovation_variance), n + burn_in)
-        from scipy.signal import lfilter       # here: scipy.signal costs 1.9 s to import
+        from scipy.signal import lfilter  # here: scipy.signal costs 1.9 s to import
 
         y = lfilter([1.0], np.concatenate([[1.0], self.a]), w)
         return y[burn_in:]
 
-    def scaled_to_std(self, std: float) -> "ARModel":
+    def scaled_to_std(self, std: float) -> ARModel:
         """Same spectrum shape, stationary standard deviation `std`."""
         return ARModel(self.a, std**2 / _power_gain(np.asarray(self.a)), self.sample_rate_hz)
 

@@ -51,8 +51,9 @@ def plot_sensor(sensor: Sensor, samples: dict[str, np.ndarray], record: TruthRec
     cols = min(CHANNELS_PER_ROW, len(channels))
     blocks = (len(channels) + cols - 1) // cols
     fig, axes = plt.subplots(2 * blocks, cols, figsize=(4.4 * cols, 3.2 * 2 * blocks), squeeze=False)
-    fig.suptitle(f"sensor {spec.id}: {spec.kind}, {spec.part or 'generic'}, {spec.rate_hz:g} Hz "
-                 f"({len(t)} samples)", fontsize=11)
+    fig.suptitle(
+        f"sensor {spec.id}: {spec.kind}, {spec.part or 'generic'}, {spec.rate_hz:g} Hz ({len(t)} samples)", fontsize=11
+    )
     t_truth = np.clip(t - spec.latency_s, record.columns["time_s"][0], None)
     ideal = sensor.ideal(record, t_truth) if len(t) else {name: np.array([]) for name in channels}
     dense_t = record.columns["time_s"][:: max(1, int(round(1.0 / (record.dt_s * 200))))]
@@ -118,8 +119,7 @@ def plot_noise_psd(suite: SensorSuite, path: Path, rng: np.random.Generator) -> 
     cols = min(4, n)
     rows = (n + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False)
-    fig.suptitle(f"suite {suite.name}: coloured noise, source log vs regenerated from the fitted AR model",
-                 fontsize=11)
+    fig.suptitle(f"suite {suite.name}: coloured noise, source log vs regenerated from the fitted AR model", fontsize=11)
     for ax, ((source, channel, phase), (scale, model, sensor_ids)) in zip(axes.flat, sorted(seen.items())):
         with (NOISE_MODELS_DIR / f"{source}.toml").open("rb") as handle:
             doc = tomllib.load(handle)

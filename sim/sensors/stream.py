@@ -28,7 +28,7 @@ class SensorStream:
     def __init__(self, sensor, rng: np.random.Generator, t_first_s: float, t_max_s: float):
         spec = sensor.spec
         self.sensor = sensor
-        self.faults: list[Fault] = sensor.faults_for_flight(rng)    # first draw: faults depend on the seed
+        self.faults: list[Fault] = sensor.faults_for_flight(rng)  # first draw: faults depend on the seed
         n = int(math.floor((t_max_s - t_first_s) * spec.rate_hz + 1e-9)) + 1
         self.times = t_first_s + np.arange(n) / spec.rate_hz
         dt = 1.0 / spec.rate_hz
@@ -48,8 +48,9 @@ class SensorStream:
             if ch.white_std > 0:
                 e += white_rng.normal(0.0, ch.white_std, n)
             for phase, model in ch.coloured.items():
-                coloured.setdefault(phase, np.zeros((len(spec.channels), n)))[i] = _coloured(model, self.times,
-                                                                                              _child(rng))
+                coloured.setdefault(phase, np.zeros((len(spec.channels), n)))[i] = _coloured(
+                    model, self.times, _child(rng)
+                )
         no_model = np.empty((0, n))
         self._coloured_by_phase = tuple(coloured.get(phase, no_model) for phase in ("pad", "boost", "coast"))
         self._range_min = np.array([ch.range_min for ch in spec.channels], dtype=float)
@@ -61,18 +62,18 @@ class SensorStream:
             if f.kind == "spikes":
                 draw_rng, sign_rng = _child(rng), _child(rng)
                 self.spike_draws[id(f)] = (draw_rng.random(n), sign_rng.choice([-1.0, 1.0], n))
-        self.extra = sensor.plan_extra(self.times, _child(rng))      # kind-specific (GPS)
+        self.extra = sensor.plan_extra(self.times, _child(rng))  # kind-specific (GPS)
         self.next_index = 0
         self._names = ("time_s", *(ch.name for ch in spec.channels))
         self.last_value: dict[str, float] = {}
         self.over_limit_times: list[float] = []
         self._rows_seen_until = -math.inf
 
-    def replanned(self, rng: np.random.Generator, t_max_s: float) -> "SensorStream":
+    def replanned(self, rng: np.random.Generator, t_max_s: float) -> SensorStream:
         """This stream planned on to t_max_s: `rng` must be a fresh generator of the same seed
         (a longer plan starts with the same numbers), and what was emitted so far carries over."""
         longer = SensorStream(self.sensor, rng, float(self.times[0]), t_max_s)
-        if len(longer.times) < len(self.times) or not np.array_equal(longer.times[:len(self.times)], self.times):
+        if len(longer.times) < len(self.times) or not np.array_equal(longer.times[: len(self.times)], self.times):
             raise ValueError("replanned() needs a later t_max_s and the stream's first sample time")
         longer.next_index = self.next_index
         longer.last_value = dict(self.last_value)
@@ -92,16 +93,25 @@ class SensorStream:
         self.sensor.observe_rows(self, record)
         start = self.next_index
         if start >= len(self.times) or self.times[start] > t_until_s + 1e-9:
-            return {name: np.empty(0) for name in self._names}      # nothing due (most periods at low rates)
+            return {name: np.empty(0) for name in self._names}  # nothing due (most periods at low rates)
         stop = int(np.searchsorted(self.times, t_until_s + 1e-9, side="right"))
         self.next_index = max(stop, start)
         times = self.times[start:stop]
         out: dict[str, np.ndarray] = {"time_s": times}
         truth_times = np.clip(times - spec.latency_s, record.columns["time_s"][0], None)
         ideal = self.sensor.ideal_rows(record, truth_times, self.extra, slice(start, stop))
-        y = kernels.add_planned_error(ideal, self._error_rows, start, truth_times,
-                                      record.events.get("burnout_time_s", math.inf), *self._coloured_by_phase,
-                                      self._range_min, self._range_max, self._quantised, self._resolution)
+        y = kernels.add_planned_error(
+            ideal,
+            self._error_rows,
+            start,
+            truth_times,
+            record.events.get("burnout_time_s", math.inf),
+            *self._coloured_by_phase,
+            self._range_min,
+            self._range_max,
+            self._quantised,
+            self._resolution,
+        )
         for i, ch in enumerate(spec.channels):
             out[ch.name] = y[i]
         keep = self.sensor.valid_now(self, truth_times)
@@ -118,8 +128,13 @@ class SensorStream:
         spec = self.sensor.spec
         raw = {ch.name: out[ch.name].copy() for ch in spec.channels}
         window_draws = {key: (d[start:stop], sg[start:stop]) for key, (d, sg) in self.spike_draws.items()}
-        keep = apply_faults(out, self.faults, {ch.name: (ch.range_min, ch.range_max) for ch in spec.channels},
-                            window_draws, self.last_value)
+        keep = apply_faults(
+            out,
+            self.faults,
+            {ch.name: (ch.range_min, ch.range_max) for ch in spec.channels},
+            window_draws,
+            self.last_value,
+        )
         unfaulted = np.ones(len(times), dtype=bool)
         for fault in self.faults:
             if fault.kind in ("stuck", "dropout"):
@@ -127,7 +142,9 @@ class SensorStream:
         if unfaulted.any():
             last = np.nonzero(unfaulted)[0][-1]
             for ch in spec.channels:
-                self.last_value[ch.name] = out[ch.name][last] if not np.isnan(out[ch.name][last]) else raw[ch.name][last]
+                self.last_value[ch.name] = (
+                    out[ch.name][last] if not np.isnan(out[ch.name][last]) else raw[ch.name][last]
+                )
         return keep
 
 

@@ -109,16 +109,19 @@ def _faults(sec: Section) -> tuple[Fault, ...]:
         if window is None and not f.has("start_s"):
             raise f.error("start_s", "is missing (give start_s, or start_window_s for a random start)")
         start = f.number("start_s") if f.has("start_s") else window[0]
-        out.append(Fault(
-            kind=f.string("kind", choices=FAULT_KINDS),
-            start_s=start,
-            end_s=start + f.number("duration_s", positive=True) if f.has("duration_s")
-            else (f.number("end_s") if f.has("end_s") else math.inf),
-            value=f.number("value", default=0.0),
-            probability=f.number("probability", minimum=0.0, maximum=1.0) if f.has("probability") else 0.0,
-            chance=f.number("chance", minimum=0.0, maximum=1.0, default=1.0),
-            start_window_s=window,
-        ))
+        out.append(
+            Fault(
+                kind=f.string("kind", choices=FAULT_KINDS),
+                start_s=start,
+                end_s=start + f.number("duration_s", positive=True)
+                if f.has("duration_s")
+                else (f.number("end_s") if f.has("end_s") else math.inf),
+                value=f.number("value", default=0.0),
+                probability=f.number("probability", minimum=0.0, maximum=1.0) if f.has("probability") else 0.0,
+                chance=f.number("chance", minimum=0.0, maximum=1.0, default=1.0),
+                start_window_s=window,
+            )
+        )
         f.finish()
     return tuple(out)
 
@@ -144,7 +147,7 @@ def _sensor(sec: Section, sensor_id: str, truth_rate_hz: float) -> Sensor:
         }
         latency = sec.number("latency_s", minimum=0.0, default=0.0)
         channels = (
-            Channel("latitude_deg"),   # horizontal noise is added in metres by Gps.sample
+            Channel("latitude_deg"),  # horizontal noise is added in metres by Gps.sample
             Channel("longitude_deg"),
             Channel("height_msl_m", white_std=sec.number("height_white_std_m", minimum=0.0, default=0.0)),
             Channel("v_north_mps", white_std=velocity),
@@ -165,18 +168,30 @@ def _sensor(sec: Section, sensor_id: str, truth_rate_hz: float) -> Sensor:
         if kind == "barometer":
             lo, hi = sec.number_list("range", min_length=2)[:2]
             if not 0.0 <= lo < hi:
-                raise sec.error("range", f"must be [lowest, highest] pressure with 0 <= lowest < highest, got "
-                                         f"[{lo:g}, {hi:g}]")
+                raise sec.error(
+                    "range", f"must be [lowest, highest] pressure with 0 <= lowest < highest, got [{lo:g}, {hi:g}]"
+                )
         else:
             hi = sec.number("range", positive=True)
             lo = -hi
         channels = []
         for name in CHANNELS[kind]:
             coloured, source, scale = _coloured(sec, name)
-            channels.append(Channel(
-                name, white_std=white, bias=bias, bias_std=bias_std, bias_walk_per_rts=walk, range_min=lo,
-                range_max=hi, resolution=resolution, coloured=coloured, coloured_source=source, coloured_scale=scale,
-            ))
+            channels.append(
+                Channel(
+                    name,
+                    white_std=white,
+                    bias=bias,
+                    bias_std=bias_std,
+                    bias_walk_per_rts=walk,
+                    range_min=lo,
+                    range_max=hi,
+                    resolution=resolution,
+                    coloured=coloured,
+                    coloured_source=source,
+                    coloured_scale=scale,
+                )
+            )
         channels = tuple(channels)
         if kind == "barometer" and sec.has("static_port"):
             port = sec.section("static_port")
@@ -187,12 +202,15 @@ def _sensor(sec: Section, sensor_id: str, truth_rate_hz: float) -> Sensor:
                 raise sec.error("static_port", "needs increasing mach and as many cp values")
             options = {"static_port": {"mach": tuple(mach), "cp": tuple(cp)}}
         if kind == "barometer":
-            channels += (Channel(
-                "temperature_k",
-                white_std=sec.number("temperature_noise_std_k", minimum=0.0),
-                resolution=sec.number("temperature_resolution_k", minimum=0.0, default=0.0),
-                range_min=200.0, range_max=360.0,
-            ),)
+            channels += (
+                Channel(
+                    "temperature_k",
+                    white_std=sec.number("temperature_noise_std_k", minimum=0.0),
+                    resolution=sec.number("temperature_resolution_k", minimum=0.0, default=0.0),
+                    range_min=200.0,
+                    range_max=360.0,
+                ),
+            )
     spec = SensorSpec(sensor_id, kind, part, rate, channels, position, _faults(sec), latency, options)
     sec.finish()
     return KINDS[kind](spec)
@@ -203,7 +221,9 @@ def with_faults(suite: SensorSuite, extra: list[tuple[str, Fault]]) -> SensorSui
     ids = {s.spec.id for s in suite.sensors}
     for sensor_id, _ in extra:
         if sensor_id not in ids:
-            raise TellsimError(f"fault for unknown sensor {sensor_id!r}: suite {suite.name} has {', '.join(sorted(ids))}")
+            raise TellsimError(
+                f"fault for unknown sensor {sensor_id!r}: suite {suite.name} has {', '.join(sorted(ids))}"
+            )
     sensors = []
     for sensor in suite.sensors:
         added = tuple(f for sid, f in extra if sid == sensor.spec.id)

@@ -34,8 +34,10 @@ def check_connection(text: str) -> str:
         return text
     if _SERIAL.match(text):
         return text
-    raise TellsimError(f"--mavlink {text!r}: expected udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, "
-                       "tcpin:HOST:PORT or a serial device like /dev/ttyUSB0,57600")
+    raise TellsimError(
+        f"--mavlink {text!r}: expected udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, "
+        "tcpin:HOST:PORT or a serial device like /dev/ttyUSB0,57600"
+    )
 
 
 @dataclass
@@ -51,16 +53,29 @@ class Streamer:
     """An open link: send(ts, message) paces to `speed` x real time (None: unpaced) from the first
     message's time, counts failures instead of raising, and answers requests without blocking."""
 
-    def __init__(self, connection: str, speed: float | None = 1.0, system_id: int = 1, component_id: int = 1,
-                 signing_key: bytes | None = None, clock=time.monotonic, sleep=time.sleep, first_time_s: float = 0.0):
+    def __init__(
+        self,
+        connection: str,
+        speed: float | None = 1.0,
+        system_id: int = 1,
+        component_id: int = 1,
+        signing_key: bytes | None = None,
+        clock=time.monotonic,
+        sleep=time.sleep,
+        first_time_s: float = 0.0,
+    ):
         self.report = StreamReport()
         self.speed, self.clock, self.sleep = speed, clock, sleep
         self._t_first: float | None = None
         self._wall_first = 0.0
         try:
-            self.link = mavutil.mavlink_connection(check_connection(connection), source_system=system_id,
-                                                   source_component=component_id, dialect="common",
-                                                   autoreconnect=False)
+            self.link = mavutil.mavlink_connection(
+                check_connection(connection),
+                source_system=system_id,
+                source_component=component_id,
+                dialect="common",
+                autoreconnect=False,
+            )
         except TellsimError:
             raise
         except Exception as exc:  # noqa: BLE001 - a refused TCP port must not break the run
@@ -97,12 +112,21 @@ class Streamer:
         return self.report
 
 
-def stream(messages, connection: str, speed: float | None = 1.0, system_id: int = 1, component_id: int = 1,
-           clock=time.monotonic, sleep=time.sleep, signing_key: bytes | None = None) -> StreamReport:
+def stream(
+    messages,
+    connection: str,
+    speed: float | None = 1.0,
+    system_id: int = 1,
+    component_id: int = 1,
+    clock=time.monotonic,
+    sleep=time.sleep,
+    signing_key: bytes | None = None,
+) -> StreamReport:
     """Send [(sim time s, message)] paced at `speed` x real time (None: as fast as possible),
     signed with `signing_key` (MAVLink 2 signing) if given."""
-    streamer = Streamer(connection, speed, system_id, component_id, signing_key, clock, sleep,
-                        messages[0][0] if messages else 0.0)
+    streamer = Streamer(
+        connection, speed, system_id, component_id, signing_key, clock, sleep, messages[0][0] if messages else 0.0
+    )
     for ts, message in messages:
         streamer.send(ts, message)
     return streamer.close()

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-EPOCH_UNIX_S = 1528977600.0      # 2018-06-14 12:00 UTC: Tell's Spaceport America Cup
+EPOCH_UNIX_S = 1528977600.0  # 2018-06-14 12:00 UTC: Tell's Spaceport America Cup
 PHASES = {"pad": 0, "boost": 1, "coast": 2, "descent": 3, "landed": 4}
 
 
@@ -42,6 +42,13 @@ def _clamp(value: float, lo: int, hi: int) -> int:
     return int(max(lo, min(hi, round(value))))
 
 
-def _i16(v): return _clamp(v, -32768, 32767)
-def _u16(v): return _clamp(v, 0, 65535)
-def _i32(v): return _clamp(v, -2**31, 2**31 - 1)
+def _i16(v):
+    return _clamp(v, -32768, 32767)
+
+
+def _u16(v):
+    return _clamp(v, 0, 65535)
+
+
+def _i32(v):
+    return _clamp(v, -(2**31), 2**31 - 1)

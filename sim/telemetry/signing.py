@@ -15,7 +15,7 @@ from pathlib import Path
 
 from sim.errors import TellsimError
 
-MAVLINK_SIGNING_EPOCH_UNIX_S = 1420070400.0     # 2015-01-01 00:00 UTC
+MAVLINK_SIGNING_EPOCH_UNIX_S = 1420070400.0  # 2015-01-01 00:00 UTC
 
 
 def key_from_passphrase(passphrase: str) -> bytes:

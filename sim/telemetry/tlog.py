@@ -12,14 +12,15 @@ from sim.errors import TellsimError
 from sim.telemetry.messages import EPOCH_UNIX_S
 
 
-def packer(system_id: int = 1, component_id: int = 1) -> "mav.MAVLink":
+def packer(system_id: int = 1, component_id: int = 1) -> mav.MAVLink:
     link = mav.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
     link.robust_parsing = True
     return link
 
 
-def write_tlog(path: Path, messages, system_id: int = 1, component_id: int = 1,
-               signing_key: bytes | None = None) -> int:
+def write_tlog(
+    path: Path, messages, system_id: int = 1, component_id: int = 1, signing_key: bytes | None = None
+) -> int:
     """Write [(sim time s, message)] as a tlog (signed if a key is given); returns the packets."""
     link = packer(system_id, component_id)
     if signing_key is not None:
@@ -45,7 +46,7 @@ def read_tlog(path: Path) -> list[tuple[float, object]]:
     out = []
     i = 0
     while i + 8 < len(data):
-        stamp = struct.unpack(">Q", data[i:i + 8])[0]
+        stamp = struct.unpack(">Q", data[i : i + 8])[0]
         i += 8
         start = i
         if data[i] not in (0xFD, 0xFE):
@@ -54,11 +55,13 @@ def read_tlog(path: Path) -> list[tuple[float, object]]:
             raise TellsimError(f"{path}: truncated at byte {start}, after {len(out)} messages")
         length = data[i + 1] + (12 if data[i] == 0xFD else 8)
         if data[i] == 0xFD and data[i + 2] & 0x01:
-            length += 13          # signature
-        packet = data[i:i + length]
+            length += 13  # signature
+        packet = data[i : i + length]
         if len(packet) < length:
-            raise TellsimError(f"{path}: truncated at byte {start} (a packet of {length} bytes has {len(packet)}), "
-                               f"after {len(out)} messages")
+            raise TellsimError(
+                f"{path}: truncated at byte {start} (a packet of {length} bytes has {len(packet)}), "
+                f"after {len(out)} messages"
+            )
         i += length
         try:
             messages = link.parse_buffer(packet) or []

@@ -35,12 +35,12 @@ FLIGHTS = {
     "campaign": ["score", "--runs", "4", "--workers", "1", "--seed", "3"],
 }
 HEADLINES = ("apogee_agl_m", "apogee_official_agl_m", "points", "points_unbraked", "points_oracle")
-VARYING = {"wall_time_s"}       # columns that are the machine's, not the flight's
+VARYING = {"wall_time_s"}  # columns that are the machine's, not the flight's
 
 
 def run(name: str, out: Path) -> None:
     """Fly reference flight `name` into `out` (no plots)."""
-    exact = ["--csv-digits", "17"] if FLIGHTS[name][0] == "fly" else []      # every bit (a campaign's rows are)
+    exact = ["--csv-digits", "17"] if FLIGHTS[name][0] == "fly" else []  # every bit (a campaign's rows are)
     command = [sys.executable, "-m", "sim.cli", *FLIGHTS[name], *exact, "--no-plots", "--out", str(out)]
     result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=600)
     if result.returncode != 0:
@@ -61,13 +61,13 @@ def digest(out: Path) -> dict:
                 continue
             blocks = []
             for start in range(0, len(body), BLOCK_ROWS):
-                chunk = "\n".join(row[j] if j < len(row) else "" for row in body[start:start + BLOCK_ROWS])
+                chunk = "\n".join(row[j] if j < len(row) else "" for row in body[start : start + BLOCK_ROWS])
                 blocks.append(hashlib.sha256(chunk.encode()).hexdigest()[:16])
             columns[name] = blocks
-        times = ([body[start][time_column] for start in range(0, len(body), BLOCK_ROWS)]
-                 if time_column is not None else [])
-        files[path.relative_to(out).as_posix()] = {"rows": len(body), "block_start_times_s": times,
-                                                   "columns": columns}
+        times = (
+            [body[start][time_column] for start in range(0, len(body), BLOCK_ROWS)] if time_column is not None else []
+        )
+        files[path.relative_to(out).as_posix()] = {"rows": len(body), "block_start_times_s": times, "columns": columns}
     summary = {}
     if (out / "summary.json").is_file():
         data = json.loads((out / "summary.json").read_text())
@@ -97,9 +97,11 @@ def _first_file_difference(golden: dict, now: dict) -> str | None:
             for b, (a, c) in enumerate(zip(blocks, n["columns"][column])):
                 if a != c:
                     times = g["block_start_times_s"]
-                    span = (f" (from t = {float(times[b]):.3f} s)" if b < len(times) else "")
-                    return f"{name}: column {column} differs in rows {b * golden['block_rows'] + 1}-" \
-                           f"{min((b + 1) * golden['block_rows'], g['rows'])}{span}"
+                    span = f" (from t = {float(times[b]):.3f} s)" if b < len(times) else ""
+                    return (
+                        f"{name}: column {column} differs in rows {b * golden['block_rows'] + 1}-"
+                        f"{min((b + 1) * golden['block_rows'], g['rows'])}{span}"
+                    )
     extra = sorted(set(now["files"]) - set(golden["files"]))
     if extra:
         return f"new output {extra[0]} (not in the golden file)"
