@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-G0 = 9.80665
-R_AIR = 8.31446261815324 / 0.0289644
-GAMMA = 1.4
+from estimator.constants import G0_MPS2 as G0
+from estimator.constants import GAMMA_AIR as GAMMA
+from estimator.constants import R_AIR_J_PER_KG_K as R_AIR
 
 
 def interp(x: float, xs: tuple[float, ...], ys: tuple[float, ...]) -> float:

@@ -29,10 +29,11 @@ are (6), valid in the troposphere (below 11 km geopotential), where a 10k ft fli
 
 from __future__ import annotations
 
-G0 = 9.80665  # m/s^2
-R_AIR = 8.31446261815324 / 0.0289644  # J/(kg K): CODATA 2018 R over the ISA molar mass of air
+from estimator.constants import EARTH_RADIUS_GEOPOTENTIAL_M as EARTH_RADIUS_M
+from estimator.constants import G0_MPS2 as G0
+from estimator.constants import R_AIR_J_PER_KG_K as R_AIR
+
 ISA_LAPSE_K_PER_M = 0.0065
-EARTH_RADIUS_M = 6356766.0
 
 
 STD_T_K = 288.15

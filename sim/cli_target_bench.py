@@ -31,6 +31,7 @@ def add_command(sub) -> None:
     )
     tb.add_argument("--seed", type=int, default=1)
     tb.add_argument("--out", type=Path, default=Path("runs/target-bench"))
+    tb.add_argument("--no-plots", action="store_true", help="tellsim's own code: skip target_bench.png")
 
 
 def run_target_bench(args) -> int:
@@ -125,7 +126,7 @@ def _run_computer_bench(args, precisions: list[str]) -> int:
     from sim.scenario import truth_scenario
     from sim.sensors.suite import DEFAULT_SUITE, load_suite
     from sim.target_bench import BUDGET_CYCLES, CORE_HZ
-    from sim.target_bench_computer import cross_compile_computer, recording, replay
+    from sim.target_bench_computer import cross_compile_computer, plot_cycles, recording, replay
 
     rocket = load_rocket(DEFAULT_ROCKET)
     scenario = truth_scenario(rocket)
@@ -146,11 +147,15 @@ def _run_computer_bench(args, precisions: list[str]) -> int:
             len(rec.calls),
         )
         rec.calls = rec.calls[:end]
-    names = frozenset({"target_bench.json", *(f"tellsim_computer-{p}.elf" for p in ("float", "double"))})
+    names = frozenset(
+        {"target_bench.json", "target_bench.png", *(f"tellsim_computer-{p}.elf" for p in ("float", "double"))}
+    )
     results = []
     with staged_output(args.out, names) as staging:
         for real in precisions:
             results.append(replay(cross_compile_computer(real, staging), rec))
+        if not args.no_plots:
+            plot_cycles(results, staging / "target_bench.png")
         (staging / "target_bench.json").write_text(
             json.dumps(
                 {
@@ -158,7 +163,7 @@ def _run_computer_bench(args, precisions: list[str]) -> int:
                     "budget_cycles": BUDGET_CYCLES,
                     "core_hz": CORE_HZ,
                     "seed": args.seed,
-                    "builds": results,
+                    "builds": [{k: v for k, v in r.items() if k != "per_step"} for r in results],
                 },
                 indent=2,
             )
@@ -180,5 +185,5 @@ def _run_computer_bench(args, precisions: list[str]) -> int:
             f"{r['decision_cycles_median']:15.0f} {r['decision_cycles_worst']:9.0f} "
             f"{100 * r['budget_fraction_worst']:13.1f}% {r['code_bytes']:7d} {unlike:14d}"
         )
-    print(f"  wrote       {args.out}/target_bench.json")
+    print(f"  wrote       {args.out}/target_bench.json" + ("" if args.no_plots else " and target_bench.png"))
     return 0

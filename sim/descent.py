@@ -31,13 +31,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from estimator.constants import EARTH_MEAN_RADIUS_M, EARTH_RADIUS_GEOPOTENTIAL_M, G0_MPS2
+
 DT_S = 0.05  # 20 Hz; the main's inflation (about a second) spans 20 steps
 MAX_DESCENT_S = 1800.0
-EARTH_RADIUS_M = 6371000.0
+EARTH_RADIUS_M = EARTH_MEAN_RADIUS_M
 GAS_R = 8.31446261815324
 AIR_M = 0.0289644
-G0 = 9.80665
-R_GEOPOTENTIAL_M = 6356766.0
+G0 = G0_MPS2
+R_GEOPOTENTIAL_M = EARTH_RADIUS_GEOPOTENTIAL_M
 
 # rows of the descent kernel's output, per step
 (O_T, O_N, O_E, O_H, O_VN, O_VE, O_VD, O_CDS, O_LOAD, N_OUT) = range(10)

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator.constants import G0_MPS2 as G0
 from estimator.samples import SensorInfo
 from sim.errors import TellsimError
 
-G0 = 9.80665
 UNITS = {
     "pressure": {"pa": 1.0, "hpa": 100.0, "mbar": 100.0, "kpa": 1000.0},
     "accel": {"mps2": 1.0, "g": G0},

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from estimator.constants import G0_MPS2
 from sim.rocket import Rocket
 from sim.scoring import DEFAULT_SCORING, apogee_points, scored_apogee_m
 from sim.truth import TruthRecord
-
-G0_MPS2 = 9.80665
 
 
 def official_summary(official, geometric_m: float) -> dict:

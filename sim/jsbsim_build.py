@@ -31,6 +31,7 @@ import math
 from pathlib import Path
 from xml.sax.saxutils import escape
 
+from estimator.constants import G0_MPS2
 from sim.motor import jsbsim_thrust_table
 from sim.rocket import Rocket
 
@@ -40,7 +41,6 @@ EARTH_RADIUS_GEOPOTENTIAL_M = 6356766.0  # US Standard Atmosphere 1976
 GAS_CONSTANT_J_PER_MOL_K = 8.31446261815324
 AIR_MOLAR_MASS_KG_PER_MOL = 0.0289644
 HEAT_CAPACITY_RATIO = 1.4
-G0_MPS2 = 9.80665
 PA_PER_PSF = 47.88025898033584
 FT_PER_M = 1.0 / 0.3048
 

@@ -23,10 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator.constants import G0_MPS2
 from sim.config_reader import read_number_pairs
 from sim.errors import TellsimError
-
-G0_MPS2 = 9.80665
 
 
 @dataclass(frozen=True)

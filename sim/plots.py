@@ -6,13 +6,14 @@ from pathlib import Path
 
 import matplotlib
 
+from estimator.constants import G0_MPS2 as G0
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from sim.truth import TruthRecord  # noqa: E402
 
-G0 = 9.80665
 EVENT_STYLE = {
     "rail_exit_time_s": ("rail exit", "tab:gray"),
     "burnout_time_s": ("burnout", "tab:red"),

@@ -25,10 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from estimator.constants import G0_MPS2 as G0
 from sim.config_reader import Section
 
 BARO_CONFIRM_S = 0.5
-G0 = 9.80665
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,8 @@ import math
 
 import numpy as np
 
-G0_MPS2 = 9.80665
+from estimator.constants import G0_MPS2
+
 MOLAR_MASS_KG_PER_MOL = 0.0289644
 GAS_CONSTANT_1976_J_PER_MOL_K = 8.31432
 R_SPECIFIC_1976 = GAS_CONSTANT_1976_J_PER_MOL_K / MOLAR_MASS_KG_PER_MOL  # 287.0531 J/(kg K)

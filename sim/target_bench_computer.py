@@ -195,7 +195,7 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
     """Per-step instructions and cycles of the recorded calls on the target, and how its results
     compare with the host's (module docstring)."""
     target = _Target(build)
-    step_instructions, step_cycles, step_kind = [], [], []
+    step_instructions, step_cycles, step_kind, step_times = [], [], [], []
     decision_cycles, step_only_cycles = [], []
     differing = {"pad": 0, "flight": 0, "decision": 0}
     compared = {"pad": 0, "flight": 0, "decision": 0}
@@ -249,6 +249,7 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
             step_cycles.append(n_cyc)
             step_only_cycles.append(n_cyc)
             step_kind.append(kind)
+            step_times.append(float(times[k]))
         compared[kind] += 1
         x_t, P_t = target.get(a_x, n), target.get(a_P, n * n)
         mem_t = target.get(a_mem, len(memory), f8)
@@ -290,4 +291,42 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
         "calls_unlike_host": differing,
         "worst_height_error_m": worst_state_error if math.isfinite(worst_state_error) else None,
         "worst_command_error": worst_command_error,
+        # per measured step, for the plot (not written to the JSON)
+        "per_step": {"time_s": np.array(step_times), "cycles": cycles},
     }
+
+
+def plot_cycles(results: list[dict], path: Path) -> None:
+    """Cycles per 1 ms step over the flight, per build, against the budget."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(10, 5))
+    colours = {"float": "tab:blue", "double": "tab:red"}
+    for r in results:
+        t, c = r["per_step"]["time_s"], r["per_step"]["cycles"]
+        ax.plot(
+            t,
+            c,
+            ".",
+            ms=1.5,
+            color=colours.get(r["real"], "k"),
+            label=f"{r['real']}: mean {r['cycles_mean']:,.0f}, worst {r['cycles_worst']:,.0f}",
+        )
+    budget = f"budget {BUDGET_CYCLES:,} cycles (half of 1 ms at 168 MHz)"
+    ax.axhline(BUDGET_CYCLES, color="k", lw=1.0, ls="--", label=budget)
+    ax.set_yscale("log")
+    ax.set_xlabel("time since ignition [s] (negative: on the pad)")
+    ax.set_ylabel("cycles per 1 ms step (estimator step + decision)")
+    ax.set_title(
+        "tellsim's C flight code on an emulated Cortex-M4F: cycles per 1 ms step\n"
+        "(peaks: the RK4 refresh of the prediction; gaps: steps the host flew in Python, e.g. around a GPS fix)",
+        fontsize=10,
+    )
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="upper right", fontsize=8, markerscale=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -92,3 +92,21 @@ def test_an_array_c_cannot_read_as_doubles_is_refused_when_compiling():
     x, P = np.zeros(2, dtype=np.float32), np.eye(2)
     with pytest.raises(Exception, match="C-contiguous float64"):
         c_calls.predict(x, P, P, P, np.zeros((0, 0)), np.zeros(0))
+
+
+def test_the_c_flight_codes_physical_constants_are_the_projects():
+    """airbrake/c/ts_predict.h repeats g0, R, gamma and the Earth's radius: they must be
+    estimator.constants' to the last bit (the header's expressions evaluated as C would, in double)."""
+    import re
+
+    from estimator import constants
+
+    text = c_library.PREDICT_HEADER.read_text()
+    defined = dict(re.findall(r"^#define\s+(TS_PRED_\w+)\s+R\((.+?)\)\s*(?:/\*.*)?$", text, re.M))
+    values = {name: eval(expression, {"__builtins__": {}}) for name, expression in defined.items()}
+    assert values == {
+        "TS_PRED_G0": constants.G0_MPS2,
+        "TS_PRED_R_AIR": constants.R_AIR_J_PER_KG_K,
+        "TS_PRED_GAMMA": constants.GAMMA_AIR,
+        "TS_PRED_EARTH_RADIUS_M": constants.EARTH_MEAN_RADIUS_M,
+    }
