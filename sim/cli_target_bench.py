@@ -116,29 +116,13 @@ def run_target_bench(args) -> int:
 
 def _run_computer_bench(args, precisions: list[str]) -> int:
     """tellsim's own flight code: its calls recorded in a closed-loop flight, replayed on the target."""
-    from airbrake.controllers import ControllerConfig
     from sim.closed_loop import closed_loop_flights
-    from sim.flight_computer import estimator_configuration, site_lapse_rate_k_per_m, vehicle_model
-    from sim.loop import FlightComputerSetup
-    from sim.model_files import DEFAULT_ROCKET
+    from sim.flight_computer import default_flight
     from sim.results import staged_output
-    from sim.rocket import load_rocket
-    from sim.scenario import truth_scenario
-    from sim.sensors.suite import DEFAULT_SUITE, load_suite
     from sim.target_bench import BUDGET_CYCLES, CORE_HZ
     from sim.target_bench_computer import cross_compile_computer, plot_cycles, recording, replay
 
-    rocket = load_rocket(DEFAULT_ROCKET)
-    scenario = truth_scenario(rocket)
-    suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
-    estimator = estimator_configuration(None, None, rocket.launch.elevation_m, site_lapse_rate_k_per_m())
-    setup = FlightComputerSetup(
-        estimator,
-        ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
-        vehicle_model(rocket),
-        rocket.launch.latitude_deg,
-        rocket.launch.elevation_m,
-    )
+    rocket, scenario, suite, setup = default_flight()
     with recording() as rec:
         closed_loop_flights(rocket, scenario, suite, args.seed, setup, "closed", compare=False)
     if args.seconds is not None:

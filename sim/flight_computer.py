@@ -70,3 +70,27 @@ def check_flight_computer(config, suite) -> None:
         FlightEstimator(config, sensor_infos(suite))
     except EstimatorConfigError as exc:
         raise TellsimError(f"estimator {config.name} on the sensor suite {suite.source}: {exc}") from None
+
+
+def default_flight():
+    """Tell's default closed-loop flight as `tellsim fly` flies it with no options but the day (ISA
+    lapse at the site's mean day): (rocket, scenario, suite, flight computer setup)."""
+    from airbrake.controllers import ControllerConfig
+    from sim.loop import FlightComputerSetup
+    from sim.model_files import DEFAULT_ROCKET
+    from sim.rocket import load_rocket
+    from sim.scenario import truth_scenario
+    from sim.sensors.suite import DEFAULT_SUITE, load_suite
+
+    rocket = load_rocket(DEFAULT_ROCKET)
+    scenario = truth_scenario(rocket)
+    suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
+    estimator = estimator_configuration(None, None, rocket.launch.elevation_m, site_lapse_rate_k_per_m())
+    setup = FlightComputerSetup(
+        estimator,
+        ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
+        vehicle_model(rocket),
+        rocket.launch.latitude_deg,
+        rocket.launch.elevation_m,
+    )
+    return rocket, scenario, suite, setup

@@ -71,37 +71,30 @@ def cross_compiler() -> str:
 
 
 def cross_compile(source: Path, real: str, out_dir: Path, header_dir: Path) -> TargetBuild:
-    """The flight code as a Cortex-M4F ELF, without start-up files (the emulator calls the ABI)."""
+    """A team's flight code (one source implementing the ABI) as a Cortex-M4F ELF."""
+    return link_for_target(
+        [source], real, out_dir / f"{source.stem}-{real}.elf", [header_dir], ABI_FUNCTIONS, str(source)
+    )
+
+
+def link_for_target(sources, real: str, elf: Path, include_dirs, functions, what: str, extra_flags=()) -> TargetBuild:
+    """Sources compiled and linked as one Cortex-M4F ELF without start-up files (the emulator calls
+    `functions`, which the link keeps), in float (-DTS_REAL_FLOAT) or double; `what` names the code
+    in errors."""
     from elftools.elf.elffile import ELFFile
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    elf = out_dir / f"{source.stem}-{real}.elf"
-    keep = [f"-Wl,-u,{name}" for name in ABI_FUNCTIONS]
-    precision = ["-DTS_REAL_FLOAT"] if real == "float" else []
+    elf.parent.mkdir(parents=True, exist_ok=True)
     command = [
-        cross_compiler(),
-        *CROSS_FLAGS,
-        *precision,
-        f"-I{header_dir}",
-        "-Wall",
-        "-Wextra",
-        "-Wdouble-promotion",
-        "-ffunction-sections",
-        "-fdata-sections",
-        "-nostartfiles",
-        "--specs=nosys.specs",
-        "-Wl,--gc-sections",
-        *keep,
-        "-Wl,-e,ts_step",
-        "-o",
-        str(elf),
-        str(source),
-        "-lm",
-    ]
+        cross_compiler(), *CROSS_FLAGS, *(["-DTS_REAL_FLOAT"] if real == "float" else []),
+        *(f"-I{d}" for d in include_dirs), "-Wall", "-Wextra", "-Wdouble-promotion", *extra_flags,
+        "-ffunction-sections", "-fdata-sections", "-nostartfiles", "--specs=nosys.specs", "-Wl,--gc-sections",
+        *(f"-Wl,-u,{name}" for name in functions), f"-Wl,-e,{functions[0]}",
+        "-o", str(elf), *map(str, sources), "-lm",
+    ]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         first = next((line for line in result.stderr.splitlines() if "error" in line), result.stderr.strip()[:200])
-        raise TellsimError(f"{source}: does not cross-compile for the Cortex-M4F: {first}")
+        raise TellsimError(f"{what}: does not cross-compile for the Cortex-M4F: {first}")
     sizes = {"text": 0, "rodata": 0, "data": 0, "bss": 0}
     symbols = {}
     with elf.open("rb") as handle:
@@ -111,13 +104,12 @@ def cross_compile(source: Path, real: str, out_dir: Path, header_dir: Path) -> T
             for key in sizes:
                 if name == f".{key}" or name.startswith(f".{key}."):
                     sizes[key] += section["sh_size"]
-        table = f.get_section_by_name(".symtab")
-        for symbol in table.iter_symbols():
-            if symbol.name in ABI_FUNCTIONS:
+        for symbol in f.get_section_by_name(".symtab").iter_symbols():
+            if symbol.name in functions:
                 symbols[symbol.name] = symbol["st_value"] & ~1
-    missing = [name for name in ABI_FUNCTIONS if name not in symbols]
+    missing = [name for name in functions if name not in symbols]
     if missing:
-        raise TellsimError(f"{source}: the target build lacks {', '.join(missing)}")
+        raise TellsimError(f"{what}: the target build lacks {', '.join(missing)}")
     return TargetBuild(elf, real, sizes, symbols)
 
 

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.errors import TellsimError
-from sim.target_bench import BUDGET_CYCLES, CROSS_FLAGS, STACK_TOP, STOP, Emulator, TargetBuild, cross_compiler
+from sim.target_bench import BUDGET_CYCLES, STACK_TOP, STOP, Emulator, TargetBuild, link_for_target
 
 FUNCTIONS = ("ts_flight_steps", "ts_pad_steps", "ts_predictive_decision")
 DATA = 0x3010_0000  # where the replay's arrays live in the emulator
@@ -89,54 +89,18 @@ def recording():
 
 
 def cross_compile_computer(real: str, out_dir: Path) -> TargetBuild:
-    """estimator/c and airbrake/c as one Cortex-M4F ELF keeping FUNCTIONS (no start-up files)."""
-    import subprocess
-
-    from elftools.elf.elffile import ELFFile
-
+    """estimator/c and airbrake/c as one Cortex-M4F ELF keeping FUNCTIONS, built as strictly as the host's."""
     from estimator import c_library
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    elf = out_dir / f"tellsim_computer-{real}.elf"
-    includes = [f"-I{d}" for d in sorted({h.parent for h in c_library.HEADERS})]
-    command = [
-        cross_compiler(),
-        *CROSS_FLAGS,
-        *(["-DTS_REAL_FLOAT"] if real == "float" else []),
-        *includes,
-        "-Wall",
-        "-Wextra",
-        "-Werror",
-        "-Wdouble-promotion",
-        "-ffp-contract=off",
-        "-ffunction-sections",
-        "-fdata-sections",
-        "-nostartfiles",
-        "--specs=nosys.specs",
-        "-Wl,--gc-sections",
-        *(f"-Wl,-u,{f}" for f in FUNCTIONS),
-        f"-Wl,-e,{FUNCTIONS[0]}",
-        "-o",
-        str(elf),
-        *map(str, c_library.SOURCES),
-        "-lm",
-    ]
-    result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode != 0:
-        first = next((line for line in result.stderr.splitlines() if "error" in line), result.stderr.strip()[:200])
-        raise TellsimError(f"tellsim's flight code does not cross-compile for the Cortex-M4F: {first}")
-    sizes = {"text": 0, "rodata": 0, "data": 0, "bss": 0}
-    symbols = {}
-    with elf.open("rb") as handle:
-        f = ELFFile(handle)
-        for section in f.iter_sections():
-            for key in sizes:
-                if section.name == f".{key}" or section.name.startswith(f".{key}."):
-                    sizes[key] += section["sh_size"]
-        for symbol in f.get_section_by_name(".symtab").iter_symbols():
-            if symbol.name in FUNCTIONS:
-                symbols[symbol.name] = symbol["st_value"] & ~1
-    return TargetBuild(elf, real, sizes, symbols)
+    return link_for_target(
+        c_library.SOURCES,
+        real,
+        out_dir / f"tellsim_computer-{real}.elf",
+        sorted({h.parent for h in c_library.HEADERS}),
+        FUNCTIONS,
+        "tellsim's flight code",
+        ("-Werror", "-ffp-contract=off"),
+    )
 
 
 class _Target:

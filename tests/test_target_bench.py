@@ -57,7 +57,18 @@ def test_the_cycle_model_by_instruction_class(tmp_path):
 def test_the_emulated_double_build_decides_as_the_host_build(tmp_path):
     out = tmp_path / "tb"
     result = subprocess.run(
-        [sys.executable, "-m", "sim.cli", "target-bench", "--seconds", "7", "--out", out],
+        [
+            sys.executable,
+            "-m",
+            "sim.cli",
+            "target-bench",
+            "--flight-code",
+            "airbrake/c/examples/bang_bang.c",
+            "--seconds",
+            "7",
+            "--out",
+            out,
+        ],
         capture_output=True,
         text=True,
         cwd=REPO,

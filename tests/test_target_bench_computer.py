@@ -16,27 +16,11 @@ pytestmark = pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None, reaso
 
 @pytest.fixture(scope="module")
 def recorded():
-    from airbrake.controllers import ControllerConfig
     from sim.closed_loop import closed_loop_flights
-    from sim.flight_computer import estimator_configuration, site_lapse_rate_k_per_m, vehicle_model
-    from sim.loop import FlightComputerSetup
-    from sim.model_files import DEFAULT_ROCKET
-    from sim.rocket import load_rocket
-    from sim.scenario import truth_scenario
-    from sim.sensors.suite import DEFAULT_SUITE, load_suite
+    from sim.flight_computer import default_flight
     from sim.target_bench_computer import recording
 
-    rocket = load_rocket(DEFAULT_ROCKET)
-    scenario = truth_scenario(rocket)
-    suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
-    est = estimator_configuration(None, None, rocket.launch.elevation_m, site_lapse_rate_k_per_m())
-    setup = FlightComputerSetup(
-        est,
-        ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
-        vehicle_model(rocket),
-        rocket.launch.latitude_deg,
-        rocket.launch.elevation_m,
-    )
+    rocket, scenario, suite, setup = default_flight()
     with recording() as rec:
         result = closed_loop_flights(rocket, scenario, suite, 1, setup, "closed", compare=False)["closed"]
     return rec, result
@@ -62,26 +46,10 @@ def test_recording_does_not_change_the_flight(recorded):
 
 
 def _closed_loop_apogee() -> float:
-    from airbrake.controllers import ControllerConfig
     from sim.closed_loop import closed_loop_flights
-    from sim.flight_computer import estimator_configuration, site_lapse_rate_k_per_m, vehicle_model
-    from sim.loop import FlightComputerSetup
-    from sim.model_files import DEFAULT_ROCKET
-    from sim.rocket import load_rocket
-    from sim.scenario import truth_scenario
-    from sim.sensors.suite import DEFAULT_SUITE, load_suite
+    from sim.flight_computer import default_flight
 
-    rocket = load_rocket(DEFAULT_ROCKET)
-    scenario = truth_scenario(rocket)
-    suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
-    est = estimator_configuration(None, None, rocket.launch.elevation_m, site_lapse_rate_k_per_m())
-    setup = FlightComputerSetup(
-        est,
-        ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
-        vehicle_model(rocket),
-        rocket.launch.latitude_deg,
-        rocket.launch.elevation_m,
-    )
+    rocket, scenario, suite, setup = default_flight()
     result = closed_loop_flights(rocket, scenario, suite, 1, setup, "closed", compare=False)["closed"]
     return float(result.record.columns["altitude_agl_m"].max())
 
