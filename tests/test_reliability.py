@@ -732,7 +732,7 @@ def test_ctrl_c_during_a_dask_campaign_prints_no_worker_tracebacks(tmp_path):
             "sim.cli",
             "score",
             "--runs",
-            "20",
+            "400",  # enough that the campaign cannot end between the second row and the Ctrl-C
             "--mode",
             "truth",
             "--dask-local",
