@@ -2,10 +2,12 @@
 loaded once per process, and its state layouts read from its headers.
 
 The C is the flight build: the code that flies on the rocket's Cortex-M4 is the code the simulation
-scores. It is compiled here for the host in double precision into .flight_code_cache/, named by a
+scores. It is compiled here for the host, in double precision unless TELLSIM_FLIGHT_REAL=float (read
+once, when this module loads; `--flight-precision` sets it), into .flight_code_cache/, named by a
 hash of the sources, the headers and the command, so an unchanged tree is not compiled again (the
 install compiles it once: sim/warm_up.py). The compiled loops call it by symbol (llvmlite resolves
-the names once the library is loaded permanently), Python through ctypes.
+the names once the library is loaded permanently: estimator.c_calls), the layout check through
+ctypes.
 
 The index layouts of the state arrays (which slot of the flight state holds what) are written once,
 as enums in the headers; `enums` reads them for Python, and `load` refuses a library whose

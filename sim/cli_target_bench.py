@@ -27,7 +27,8 @@ def add_command(sub) -> None:
         type=float,
         default=None,
         metavar="S",
-        help="measure the first S seconds after ignition only (default: the whole flight)",
+        help="measure the first S seconds after ignition only (default: the whole flight; tellsim's own code "
+        "in double takes about 6 minutes of emulation for it, in float about one)",
     )
     tb.add_argument("--seed", type=int, default=1)
     tb.add_argument("--out", type=Path, default=Path("runs/target-bench"))

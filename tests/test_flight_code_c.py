@@ -110,3 +110,25 @@ def test_the_c_flight_codes_physical_constants_are_the_projects():
         "TS_PRED_GAMMA": constants.GAMMA_AIR,
         "TS_PRED_EARTH_RADIUS_M": constants.EARTH_MEAN_RADIUS_M,
     }
+
+
+def test_an_unknown_flight_precision_is_a_one_line_error(tmp_path):
+    import os
+    import sys
+
+    from tests.conftest import REPO
+
+    env = dict(os.environ, TELLSIM_FLIGHT_REAL="single")
+    result = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "fly", "--no-plots", "--out", str(tmp_path / "f")],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "tellsim: error: TELLSIM_FLIGHT_REAL='single': expected float or double"
+    ]
+    assert not (tmp_path / "f").exists()
