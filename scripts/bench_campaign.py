@@ -2,13 +2,16 @@
 
 Flies the same dispersed flights (closed loop, no oracle twin) three ways and prints flights per
 minute: serial, a process pool of 2, a Dask LocalCluster of 2 worker processes. Flights are
-independent, so 2 workers on 2 cores should give close to 2x:
+independent, so 2 workers on 2 cores should give close to 2x. In the same run, JSBSim stepping Tell
+alone (bare fdm.run(), the nominal flight's number of steps, median of three) gives the serial
+campaign flight's cost as a multiple of JSBSim alone:
     .venv/bin/python scripts/bench_campaign.py [--flights 12] [--mode closed|truth]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -52,6 +55,17 @@ def main() -> None:
         print(
             f"{label:14s} {len(rows) / timings[label] * 60:7.1f} flights/min  ({timings[label]:.1f} s, {failed} failed)"
         )
+    from scripts.bench_truth import jsbsim_alone, truth_recording
+    from sim.model_files import DEFAULT_ROCKET
+    from sim.rocket import load_rocket
+
+    _, steps = truth_recording(load_rocket(DEFAULT_ROCKET))
+    alone = statistics.median(jsbsim_alone(steps) for _ in range(3))
+    per_flight = timings["serial"] / len(indices)
+    print(
+        f"JSBSim alone, {steps} steps       {alone:.3f} s; a serial campaign flight {per_flight:.3f} s: "
+        f"{per_flight / alone:.2f} times JSBSim alone"
+    )
     print(f"speed-up pool x2 / serial      {timings['serial'] / timings['pool x2']:.2f}")
     print(f"dask overhead vs pool          {timings['dask local x2'] / timings['pool x2'] - 1:+.1%}")
 

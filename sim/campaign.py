@@ -165,15 +165,14 @@ def fly_flight(spec: CampaignSpec, index: int) -> dict:
 
 
 def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
-    from airbrake.controllers import ControllerConfig
     from airbrake.model import normal_gravity
     from sim.actuator_metrics import actuator_metrics
     from sim.altimeter_products import load_product, product_path
     from sim.closed_loop import predictor_errors
     from sim.dispersions import day_atmosphere
     from sim.estimation import estimate_metrics
-    from sim.flight_computer import estimator_configuration, vehicle_model
-    from sim.loop import FlightComputerSetup, fly
+    from sim.flight_computer import estimator_configuration, flight_computer
+    from sim.loop import fly
     from sim.mismatch import true_rocket
     from sim.model_files import model_files
     from sim.official_altimeter import official_reading
@@ -247,23 +246,17 @@ def _fly(spec: CampaignSpec, rocket, suite, p) -> dict:
             rocket.launch.elevation_m,
             spec.dispersions.mean_day()[2],
         )
-        setup = FlightComputerSetup(
+        setup = flight_computer(
+            rocket,
             estimator,
-            ControllerConfig(
-                kind=spec.controller,
-                rate_hz=spec.controller_rate_hz,
-                delay_s=1.0 / spec.controller_rate_hz,
-                target_agl_m=target,
-                mach_limit=spec.mach_limit,
-                kp_per_m=spec.kp_per_m,
-                ki_per_m_s=spec.ki_per_m_s,
-                hold_deadband_m=spec.hold_deadband_m,
-                hold_authority_m=spec.hold_authority_m,
-                aim=spec.scoring,
-            ),
-            vehicle_model(rocket),
-            rocket.launch.latitude_deg,
-            rocket.launch.elevation_m,
+            kind=spec.controller,
+            rate_hz=spec.controller_rate_hz,
+            mach_limit=spec.mach_limit,
+            kp_per_m=spec.kp_per_m,
+            ki_per_m_s=spec.ki_per_m_s,
+            hold_deadband_m=spec.hold_deadband_m,
+            hold_authority_m=spec.hold_authority_m,
+            aim=spec.scoring,
         )
         if spec.flight_code is not None:
             result = _fly_flight_code(spec, rocket, files, scenario, suite, p.sensor_seed)

@@ -739,9 +739,8 @@ def _hold_options(args) -> dict:
 
 
 def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
-    from airbrake.controllers import ControllerConfig
-    from sim.flight_computer import vehicle_model
-    from sim.loop import FlightComputerSetup, check_controller_rate
+    from sim.flight_computer import flight_computer
+    from sim.loop import check_controller_rate
 
     check_controller_rate(args.controller_rate)
     if args.telemetry_rate > args.controller_rate:
@@ -750,20 +749,15 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
             f"one state per controller period, so telemetry goes at {args.controller_rate:g} Hz"
         )
         args.telemetry_rate = args.controller_rate
-    try:
-        controller = ControllerConfig(
-            kind=args.controller,
-            rate_hz=args.controller_rate,
-            delay_s=args.delay if args.delay is not None else 1.0 / args.controller_rate,
-            target_agl_m=rocket.target_apogee_agl_m,
-            mach_limit=args.mach_limit,
-            aim=args.scoring,
-            **_hold_options(args),
-        )
-    except ValueError as exc:
-        raise TellsimError(str(exc)) from None
-    setup = FlightComputerSetup(
-        estimator_config, controller, vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m
+    setup = flight_computer(
+        rocket,
+        estimator_config,
+        kind=args.controller,
+        rate_hz=args.controller_rate,
+        delay_s=args.delay,
+        mach_limit=args.mach_limit,
+        aim=args.scoring,
+        **_hold_options(args),
     )
     telemetry = _telemetry(args, rocket)
     try:

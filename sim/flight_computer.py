@@ -72,11 +72,34 @@ def check_flight_computer(config, suite) -> None:
         raise TellsimError(f"estimator {config.name} on the sensor suite {suite.source}: {exc}") from None
 
 
+def flight_computer(rocket: Rocket, estimator, **controller):
+    """The flight computer of a closed-loop flight (sim.loop.FlightComputerSetup): `estimator` (an
+    EstimatorConfig), the controller from ControllerConfig's fields in `controller` (its defaults
+    otherwise; the delay one controller period unless given, the target the rocket file's), the
+    vehicle model and the site. One builder for fly, score, tune and the tools; a bad controller
+    value is a TellsimError."""
+    from airbrake.controllers import ControllerConfig
+    from sim.loop import FlightComputerSetup
+
+    rate_hz = controller.pop("rate_hz", 100.0)
+    delay_s = controller.pop("delay_s", None)
+    try:
+        config = ControllerConfig(
+            rate_hz=rate_hz,
+            delay_s=delay_s if delay_s is not None else 1.0 / rate_hz,
+            target_agl_m=rocket.target_apogee_agl_m,
+            **controller,
+        )
+    except (TypeError, ValueError) as exc:
+        raise TellsimError(str(exc)) from None
+    return FlightComputerSetup(
+        estimator, config, vehicle_model(rocket), rocket.launch.latitude_deg, rocket.launch.elevation_m
+    )
+
+
 def default_flight():
     """Tell's default closed-loop flight as `tellsim fly` flies it with no options but the day (ISA
     lapse at the site's mean day): (rocket, scenario, suite, flight computer setup)."""
-    from airbrake.controllers import ControllerConfig
-    from sim.loop import FlightComputerSetup
     from sim.model_files import DEFAULT_ROCKET
     from sim.rocket import load_rocket
     from sim.scenario import truth_scenario
@@ -86,11 +109,4 @@ def default_flight():
     scenario = truth_scenario(rocket)
     suite = load_suite(DEFAULT_SUITE, truth_rate_hz=1.0 / scenario.dt_s)
     estimator = estimator_configuration(None, None, rocket.launch.elevation_m, site_lapse_rate_k_per_m())
-    setup = FlightComputerSetup(
-        estimator,
-        ControllerConfig(target_agl_m=rocket.target_apogee_agl_m),
-        vehicle_model(rocket),
-        rocket.launch.latitude_deg,
-        rocket.launch.elevation_m,
-    )
-    return rocket, scenario, suite, setup
+    return rocket, scenario, suite, flight_computer(rocket, estimator)
