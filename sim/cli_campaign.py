@@ -172,7 +172,7 @@ def run_tune(args) -> int:
         f"# Co-tuning: {spec.estimator} + {spec.controller}, {what} points",
         "",
         f"{args.train} training flights (indices 0-{args.train - 1}), {args.holdout} held out, seed {args.seed}, "
-        f"{result.evaluations} evaluations.",
+        f"{result.evaluations} evaluations; the C flight code in {flight_precision()} precision.",
         "",
         "| set | default | tuned |",
         "|---|---|---|",

@@ -20,6 +20,7 @@ other flight indices, next to the untuned default.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -93,6 +94,8 @@ def run_config_text(spec: CampaignSpec, estimator_file: Path, params: dict[str, 
         lines.append(f"hold_deadband = {params['hold_deadband']:.3f}")
     if "kp" in params:
         lines += [f"# PID gains: kp = {params['kp']:.6g} /m, ki = {params['ki']:.6g} /(m s) (campaign option)"]
+    if os.environ.get("TELLSIM_FLIGHT_REAL") == "float":  # tuned on the float build: fly it
+        lines.append('flight_precision = "float"')
     return "\n".join(lines) + "\n"
 
 
