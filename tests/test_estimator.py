@@ -113,16 +113,18 @@ def test_h_infinity_with_theta_zero_is_the_kalman_filter(run):
     assert not np.allclose(theta.columns["h_var"], kf.columns["h_var"], rtol=1e-3)  # theta > 0 differs
 
 
-def test_every_preset_flies_within_budget(run, flights):
-    record = flights("nominal")
-    for name in PRESETS:
-        est, suite, samples, config = run(name)
-        alt, _ = window_errors(est, record, 0.0)
-        # a sanity bound, not a requirement: the thesis's simpler variants (axial projection, no
-        # offset) are meant to be worse; none may diverge
-        assert alt.max() < 20.0, name
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_every_preset_flies_within_bounds(run, flights, name):
+    est, suite, samples, config = run(name)
+    alt, _ = window_errors(est, flights("nominal"), 0.0)
+    # a sanity bound, not a requirement: the thesis's simpler variants (axial projection, no
+    # offset) are meant to be worse; none may diverge
+    assert alt.max() < 20.0, name
+
+
+def test_the_costliest_preset_stays_within_the_flop_budget(run, flights):
     _, suite, samples, config = run("ukf")
-    assert flops_per_step(config, suite, samples, record)[1] < 5000
+    assert flops_per_step(config, suite, samples, flights("nominal"))[1] < 5000
 
 
 def test_offset_experiment_shows_the_point_mass_degrading_and_the_offset_model_holding(flights):
