@@ -9,12 +9,14 @@ sim.target_bench, call by call, on the inputs they had in a closed-loop flight o
    flight or pad state), converted to the build's precision; then each of its 1 ms steps runs as one
    call, and each decision as one call, counted by the emulator (instructions, cycles: the cycle model
    of sim.target_bench).
-3. Check: the double build's results must be the host's bit for bit (the emulation, the calling
-   convention and the build are right); the float build's differences are reported.
+3. Check: the double build's results are compared with the host's: they agree except in the last
+   bits where newlib's pow differs from glibc's (the emulation, the calling convention and the build
+   are right; tests/test_target_bench_computer.py); the float build's differences are reported.
 
 A step's cost is its estimator step plus, at the end of a controller period, the decision. Steps the
-host ran in Python (a GPS fix in the period, a sample that failed its checks) are not measured: they
-are counted.
+host ran in Python (a GPS fix in the period, a sample that failed its checks) are not measured, and
+neither are the decisions of periods flown wholly in Python; the counts of what was measured are in
+the result.
 """
 
 from __future__ import annotations
