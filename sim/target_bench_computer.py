@@ -14,9 +14,9 @@ sim.target_bench, call by call, on the inputs they had in a closed-loop flight o
    are right; tests/test_target_bench_computer.py); the float build's differences are reported.
 
 A step's cost is its estimator step plus, at the end of a controller period, the decision. Steps the
-host ran in Python (a GPS fix in the period, a sample that failed its checks) are not measured, and
-neither are the decisions of periods flown wholly in Python; the counts of what was measured are in
-the result.
+host ran in Python (a GPS fix in the period, a sample that failed its checks) are not measured; the
+decision of a period whose steps all ran in Python is measured but added to no step. The counts of
+what was measured are in the result.
 """
 
 from __future__ import annotations
