@@ -34,6 +34,14 @@ def add_commands(sub, helpers) -> None:
     est.add_argument("--no-offset-experiment", action="store_true", help="skip the thesis 4.1 offset experiment")
     est.add_argument("--no-plots", action="store_true")
     est.add_argument("--list", action="store_true", help="list estimators and scenarios and exit")
+    est.add_argument(
+        "--cycles",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="target_bench.json of `tellsim target-bench` (tellsim's own code): adds the C estimator's measured "
+        "Cortex-M4F cycles per step beside its counted flops",
+    )
 
     qs = sub.add_parser("q-schedule", help="derive a time-varying process noise Q from truth flights (thesis 3.2.4)")
     qs.add_argument("--out", type=Path, required=True, help="estimator configuration TOML to write ([q_schedule])")
@@ -65,12 +73,35 @@ def _nominal_truth(rocket_path: Path | None, wind_speed_mps: float = 0.0, seed: 
     return rocket, record
 
 
+MEASURED_COLUMNS = ("m4f_float_cycles_per_step", "m4f_float_cycles_max_per_step")
+
+
+def measured_cycles(path: Path) -> tuple[float, float]:
+    """(mean, worst) float-build cycles per estimator step from a target_bench.json of tellsim's own
+    flight code; a file that is not one is a TellsimError."""
+    import json
+
+    try:
+        data = json.loads(path.read_text())
+        build = next(b for b in data["builds"] if b["real"] == "float")
+        mean, worst = float(build["estimator_step_cycles_mean"]), float(build["estimator_step_cycles_worst"])
+    except OSError as exc:
+        raise TellsimError(f"--cycles {path}: {exc.strerror or exc}") from None
+    except (ValueError, KeyError, TypeError, StopIteration):
+        raise TellsimError(
+            f"--cycles {path}: not the target_bench.json of `tellsim target-bench` for tellsim's own code "
+            "with a float build"
+        ) from None
+    return mean, worst
+
+
 def run_estimators(args) -> int:
     from estimator.presets import DEFAULT_ESTIMATOR, PRESETS
     from sim.estimator_study import TABLE_COLUMNS, markdown_table, offset_experiment, run_study, scenarios
     from sim.results import staged_output, write_json
     from sim.sensors.suite import DEFAULT_SUITE, load_suite
 
+    cycles = measured_cycles(args.cycles) if getattr(args, "cycles", None) is not None else None
     suite = load_suite(args.sensors or DEFAULT_SUITE)
     if args.list:
         print("estimators: " + ", ".join(PRESETS) + f" (default {DEFAULT_ESTIMATOR})")
@@ -89,14 +120,29 @@ def run_estimators(args) -> int:
         rocket.launch.elevation_m,
         workers=args.workers,
     )
+    columns = TABLE_COLUMNS
+    if cycles is not None:  # the C flight build is the default estimator's: the others have no measurement
+        columns = (*TABLE_COLUMNS[:4], *MEASURED_COLUMNS, *TABLE_COLUMNS[4:])
+        for row in rows:
+            measured = cycles if row["estimator"] == DEFAULT_ESTIMATOR else (math.nan, math.nan)
+            row.update(zip(MEASURED_COLUMNS, measured))
     offsets = [] if args.no_offset_experiment else offset_experiment(suite, record, rocket.launch.elevation_m)
     wall = time.perf_counter() - started
     with staged_output(args.out) as staging:
-        _write_rows_csv(staging / "estimators.csv", rows, TABLE_COLUMNS)
+        _write_rows_csv(staging / "estimators.csv", rows, columns)
+        measured_note = (
+            f" Cycles per step measured on the emulated Cortex-M4F (float build of the C flight code, "
+            f"{args.cycles}) for {DEFAULT_ESTIMATOR}, the estimator in C."
+            if cycles is not None
+            else ""
+        )
         text = (
             f"# Estimators on {rocket.name}, suite {suite.name}, {args.seeds} seed(s), "
             f"wind {args.wind_speed:g} m/s\n\nErrors from burnout to apogee; flops per 1 ms step counted "
-            "from the code (mean over 1 s of coast, and the worst step).\n\n" + markdown_table(rows, TABLE_COLUMNS)
+            "from the code (mean over 1 s of coast, and the worst step)."
+            + measured_note
+            + "\n\n"
+            + markdown_table(rows, columns)
         )
         if offsets:
             cols = ("estimator", "offset_factor", "offset_mps2", "mean_error_m", "median_error_m")
@@ -122,7 +168,7 @@ def run_estimators(args) -> int:
             )
             if offsets:
                 plot_offset_experiment(offsets, staging / "offset_experiment.png")
-    print(markdown_table([r for r in rows if r["scenario"] == (names or ["nominal"])[0]], TABLE_COLUMNS), end="")
+    print(markdown_table([r for r in rows if r["scenario"] == (names or ["nominal"])[0]], columns), end="")
     print(
         f"{len(rows)} rows ({len(estimators)} estimators x {len(rows) // max(len(estimators), 1)} scenarios) "
         f"in {wall:.1f} s -> {args.out}/estimators.csv, estimators.md" + ("" if args.no_plots else ", estimators.png")

@@ -191,6 +191,8 @@ def offset_experiment(
 def markdown_table(rows: list[dict], columns: tuple[str, ...]) -> str:
     def fmt(v):
         if isinstance(v, float):
+            if math.isnan(v):
+                return "-"  # not measured
             if math.isinf(v):
                 return "inf"
             return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"

@@ -386,3 +386,30 @@ def test_bad_target_bench_options_are_one_line(tmp_path, args, problem):
     result = tellsim("target-bench", *args, "--out", tmp_path / "tb")
     assert result.returncode == 2 and problem in result.stderr and result.stderr.count("\n") == 1
     assert not (tmp_path / "tb").exists()
+
+
+def test_estimators_table_takes_the_measured_cycles_of_the_c_estimator(tmp_path):
+    """--cycles puts target-bench's measured float cycles beside the default estimator's counted flops
+    (the only estimator in C), '-' for the others; a file that is not target-bench's is one line."""
+    import json
+
+    bench = tmp_path / "target_bench.json"
+    bench.write_text(json.dumps({"builds": [
+        {"real": "float", "estimator_step_cycles_mean": 6341.0, "estimator_step_cycles_worst": 15854.0},
+        {"real": "double", "estimator_step_cycles_mean": 44795.0, "estimator_step_cycles_worst": 118510.0},
+    ]}))  # fmt: skip
+    out = tmp_path / "table"
+    options = ["--no-offset-experiment", "--no-plots", "--workers", "1", "--cycles", bench, "--out", out]
+    result = tellsim("estimators", "--estimators", "ekf,point_mass", "--scenarios", "nominal", *options)
+    assert result.returncode == 0, result.stderr
+    lines = [line.split(" | ") for line in (out / "estimators.md").read_text().splitlines() if line.startswith("| ")]
+    header = lines[0]
+    rows = {cells[0].strip("| "): dict(zip(header, cells)) for cells in lines[1:]}
+    assert (
+        rows["ekf"]["m4f_float_cycles_per_step"] == "6341" and rows["ekf"]["m4f_float_cycles_max_per_step"] == "15854"
+    )
+    assert rows["point_mass"]["m4f_float_cycles_per_step"] == "-"
+    bench.write_text("{}")
+    bad = tellsim("estimators", "--cycles", bench, "--out", tmp_path / "bad")
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--cycles" in bad.stderr
+    assert not (tmp_path / "bad").exists()
