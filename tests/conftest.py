@@ -55,3 +55,26 @@ def flights(tell):
         return cache[key]
 
     return fly
+
+
+# The longest tests first: pytest-xdist hands tests out in collection order, and a 40 s test that
+# starts last leaves the other worker idle at the end of the run (the durations of
+# `pytest --durations=30`; a name that is no longer there is simply not moved).
+LONG_FIRST = (
+    "test_telemetry.py::test_mavproxy_records_the_flight_as_a_ground_station_would",
+    "test_estimator.py::test_nan_spikes_and_saturation_never_reach_the_state",
+    "test_telemetry.py::test_replay_re_streams_a_recorded_flight",
+    "test_cli.py::test_fly_open_with_estimator_writes_estimate_and_summary",
+    "test_cli.py::test_open_mode_with_command_line_faults_writes_faulty_samples_and_plots",
+    "test_estimator.py::test_h_infinity_with_theta_zero_is_the_kalman_filter",
+    "test_cli.py::test_print_config_flies_again_to_the_same_result",
+    "test_estimator.py::test_offset_experiment_shows_the_point_mass_degrading_and_the_offset_model_holding",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    def rank(item) -> int:
+        name = item.nodeid.split("/")[-1].split("[")[0]
+        return LONG_FIRST.index(name) if name in LONG_FIRST else len(LONG_FIRST)
+
+    items.sort(key=rank)  # stable: every other test keeps its order
