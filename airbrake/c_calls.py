@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit, types
 
 from estimator import c_library
-from estimator.c_calls import REAL, data, real, widened
+from estimator.c_calls import FLOAT_BUILD, REAL, data, real, widened
 
 _LAYOUT = c_library.enums(c_library.PREDICT_HEADER)
 MAX_GRID = _LAYOUT["TS_MAX_GRID"]
@@ -35,10 +35,9 @@ A_AREA_M2, A_MASS_KG, A_P0, A_T0 = (
     _LAYOUT["TS_A_P0"],
     _LAYOUT["TS_A_T0"],
 )
-A_LAPSE, A_G_PAD, N_AIR = _LAYOUT["TS_A_LAPSE"], _LAYOUT["TS_A_G_PAD"], _LAYOUT["TS_N_AIR"]
-N_FIRST = _LAYOUT["TS_N_FIRST"]
+A_LAPSE, A_G_PAD = _LAYOUT["TS_A_LAPSE"], _LAYOUT["TS_A_G_PAD"]
 # the state codes
-S_OFF, S_BOOST, S_MACH_LIMIT = _LAYOUT["TS_S_OFF"], _LAYOUT["TS_S_BOOST"], _LAYOUT["TS_S_MACH_LIMIT"]
+S_BOOST, S_MACH_LIMIT = _LAYOUT["TS_S_BOOST"], _LAYOUT["TS_S_MACH_LIMIT"]
 S_CONTROL, S_RETRACT, S_NO_DATA = _LAYOUT["TS_S_CONTROL"], _LAYOUT["TS_S_RETRACT"], _LAYOUT["TS_S_NO_DATA"]
 
 _F, _L, _P = REAL, types.int64, types.voidptr
@@ -110,5 +109,6 @@ def predictive_decision(state, inputs, tables, out):
     out[1] the predicted apogee; returns the state code."""
     state_c, inputs_c, tables_c, out_c = real(state), real(inputs), real(tables), real(out)
     code = _ts_predictive_decision(data(state_c), data(inputs_c), data(tables_c), data(out_c))
-    state[:], out[:] = widened(state_c), widened(out_c)  # no-ops in the double build
+    if FLOAT_BUILD:  # the double build worked on the arrays themselves
+        state[:], out[:] = widened(state_c), widened(out_c)
     return code

@@ -99,47 +99,10 @@ def _steps(function, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present,
         np.ascontiguousarray(gyro_t),
     )
     baro_t_c, present_c = np.ascontiguousarray(baro_t), np.ascontiguousarray(present)
-    n, n_baro = len(x), baro.shape[1]
-    if function == 0:
-        done = _ts_flight_steps(
-            len(times),
-            n,
-            n_baro,
-            double(times_c),
-            data(accel_c),
-            double(accel_t_c),
-            data(gyro_c),
-            double(gyro_t_c),
-            data(baro_c),
-            double(baro_t_c),
-            data(present_c),
-            data(x_c),
-            data(P_c),
-            double(memory),
-            data(constants_c),
-            double(log),
-            row,
-        )
-    else:
-        done = _ts_pad_steps(
-            len(times),
-            n,
-            n_baro,
-            double(times_c),
-            data(accel_c),
-            double(accel_t_c),
-            data(gyro_c),
-            double(gyro_t_c),
-            data(baro_c),
-            double(baro_t_c),
-            data(present_c),
-            data(x_c),
-            data(P_c),
-            double(memory),
-            data(constants_c),
-            double(log),
-            row,
-        )
+    arguments = (len(times), len(x), baro.shape[1], double(times_c), data(accel_c), double(accel_t_c), data(gyro_c),
+                 double(gyro_t_c), data(baro_c), double(baro_t_c), data(present_c), data(x_c), data(P_c),
+                 double(memory), data(constants_c), double(log), row)  # fmt: skip
+    done = _ts_flight_steps(*arguments) if function == 0 else _ts_pad_steps(*arguments)
     return done, widened(x_c), widened(P_c)
 
 

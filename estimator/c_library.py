@@ -24,6 +24,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from estimator import precision
 from estimator.errors import FlightCodeBuildError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,9 +37,7 @@ HEADERS = (
 )
 ESTIMATOR_HEADERS, PREDICT_HEADER = HEADERS[1:3], HEADERS[3]
 CACHE = ROOT / ".flight_code_cache"
-PRECISION_VARIABLE = "TELLSIM_FLIGHT_REAL"
-PRECISIONS = ("double", "float")
-REAL = os.environ.get(PRECISION_VARIABLE, "double") or "double"  # the host build's ts_real (read once)
+REAL = precision.requested()  # the host build's ts_real, read once: the library loads once
 # strict C99, every warning an error, and no fused multiply-add: the same bits as the Python reference
 FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fPIC", "-shared")
 # ts_layout(which), in its order (estimator/c/ts_estimator.c)
@@ -89,10 +88,10 @@ def compiler() -> str:
 
 
 def _command() -> list[str]:
-    if REAL not in PRECISIONS:
-        raise FlightCodeBuildError(f"{PRECISION_VARIABLE}={REAL!r}: expected float or double")
-    precision = ["-DTS_REAL_FLOAT"] if REAL == "float" else []
-    return [compiler(), *FLAGS, *precision, *(f"-I{d}" for d in sorted({h.parent for h in HEADERS}))]
+    if REAL not in precision.PRECISIONS:
+        raise FlightCodeBuildError(f"{precision.VARIABLE}={REAL!r}: expected float or double")
+    single = ["-DTS_REAL_FLOAT"] if REAL == "float" else []
+    return [compiler(), *FLAGS, *single, *(f"-I{d}" for d in sorted({h.parent for h in HEADERS}))]
 
 
 def library_path() -> Path:

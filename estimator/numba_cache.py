@@ -19,6 +19,8 @@ import shutil
 import sys
 from pathlib import Path
 
+from estimator import precision
+
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("estimator", "airbrake", "sim")
 CACHE_ROOT = ROOT / ".numba_cache"
@@ -26,10 +28,10 @@ _configured: str | None = None
 _configured_precision: str | None = None
 
 
-def ensure_precision(precision: str) -> None:
+def ensure_precision(wanted: str) -> None:
     """Before the first kernel that calls the C flight code exists: the cache directory must be
     the one of this precision (its kernels pass ts_real arrays of that width)."""
-    if _configured_precision != precision:
+    if _configured_precision != wanted:
         configure(again=True)
 
 
@@ -49,8 +51,6 @@ def kernel_files() -> list[Path]:
 
 def source_digest() -> str:
     digest = hashlib.sha256()
-    # the C flight code's precision is compiled into the kernels that call it (estimator.c_calls)
-    digest.update(os.environ.get("TELLSIM_FLIGHT_REAL", "double").encode())
     for path in kernel_files():
         digest.update(path.relative_to(ROOT).as_posix().encode())
         digest.update(path.read_bytes())
@@ -58,14 +58,15 @@ def source_digest() -> str:
 
 
 def configure(again: bool = False) -> str:
-    """Point numba's cache at .numba_cache/<digest of the kernel sources>; returns that directory.
-    `again`: recompute it (the flight code's precision was chosen after the first call)."""
-    global _configured
+    """Point numba's cache at .numba_cache/<precision>-<digest of the kernel sources>; returns that
+    directory. The C flight code's precision is compiled into the kernels that call it
+    (estimator.c_calls), so each precision has its own directory; an older tree's directory of the
+    same precision is removed. `again`: recompute it (the precision was chosen after the first call)."""
+    global _configured, _configured_precision
     if _configured is not None and not again:
         return _configured
-    directory = CACHE_ROOT / source_digest()
-    global _configured_precision
-    _configured_precision = os.environ.get("TELLSIM_FLIGHT_REAL", "double")
+    _configured_precision = precision.requested()
+    directory = CACHE_ROOT / f"{_configured_precision}-{source_digest()}"
     if os.environ.get("NUMBA_CACHE_DIR") not in (None, "", str(directory)) and not os.environ.get(
         "TELLSIM_NUMBA_CACHE_SET"
     ):
@@ -76,34 +77,12 @@ def configure(again: bool = False) -> str:
     config = sys.modules.get("numba.core.config")  # numba reads the variable when it loads;
     if config is not None:  # if it already has, tell it (importing numba
         config.CACHE_DIR = str(directory)  # here would cost every command 0.5 s)
-    if CACHE_ROOT.is_dir():  # older trees' kernels go; the other precision's stay (one each)
+    if CACHE_ROOT.is_dir():
         for old in CACHE_ROOT.iterdir():
-            if old.is_dir() and old.name != directory.name and old.name not in _keep():
+            kept_apart = old.name.partition("-")[0] in precision.PRECISIONS and not old.name.startswith(
+                f"{_configured_precision}-"
+            )  # the other precision's kernels
+            if old.is_dir() and old.name != directory.name and not kept_apart:
                 shutil.rmtree(old, ignore_errors=True)
-        _remember(directory.name)
     _configured = str(directory)
     return _configured
-
-
-def _keep() -> set[str]:
-    """The cache directories of this tree in each precision (.numba_cache/current)."""
-    try:
-        return set((CACHE_ROOT / "current").read_text().split())
-    except OSError:
-        return set()
-
-
-def _remember(name: str) -> None:
-    precision = os.environ.get("TELLSIM_FLIGHT_REAL", "double")
-    lines = {}
-    try:
-        for line in (CACHE_ROOT / "current").read_text().splitlines():
-            key, _, value = line.partition(" ")
-            lines[key] = value
-    except OSError:
-        pass
-    lines[precision] = name
-    try:
-        (CACHE_ROOT / "current").write_text("".join(f"{k} {v}\n" for k, v in lines.items()))
-    except OSError:
-        pass

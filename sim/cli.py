@@ -20,6 +20,7 @@ import sys
 import time
 from pathlib import Path
 
+from estimator import precision
 from estimator.errors import FlightCodeBuildError
 from sim.errors import TellsimError
 
@@ -819,7 +820,7 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
             "ground_temperature_k": scenario.atmosphere.ground_temperature_k,
             "ground_pressure_pa": scenario.atmosphere.ground_pressure_pa,
             "lapse_rate_k_per_m": scenario.atmosphere.lapse_rate_k_per_m,
-            "flight_precision": os.environ.get("TELLSIM_FLIGHT_REAL") or "double",
+            "flight_precision": precision.requested(),
             "wall_time_s": wall_s,
         }
     )
@@ -1178,7 +1179,7 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_BAD_INPUT
     args = parser.parse_args(argv)
     if getattr(args, "flight_precision", None):  # before the flight code loads (estimator.c_library)
-        os.environ["TELLSIM_FLIGHT_REAL"] = args.flight_precision
+        os.environ[precision.VARIABLE] = args.flight_precision
     if getattr(args, "print_config", False):
         _print_config(args)
         return 0

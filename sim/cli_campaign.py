@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from estimator import precision
 from sim.errors import TellsimError
 
 if TYPE_CHECKING:
@@ -172,7 +173,7 @@ def run_tune(args) -> int:
         f"# Co-tuning: {spec.estimator} + {spec.controller}, {what} points",
         "",
         f"{args.train} training flights (indices 0-{args.train - 1}), {args.holdout} held out, seed {args.seed}, "
-        f"{result.evaluations} evaluations; the C flight code in {flight_precision()} precision.",
+        f"{result.evaluations} evaluations; the C flight code in {precision.requested()} precision.",
         "",
         "| set | default | tuned |",
         "|---|---|---|",
@@ -383,15 +384,8 @@ def campaign_configuration(spec, args) -> dict:
         config[key.replace("_path", "") + "_sha256"] = file_digest(config[key])
     config["dispersions_sha256"] = file_digest(args.dispersions) if args.dispersions else None
     config["runs"], config["workers"] = args.runs, args.workers
-    config["flight_precision"] = flight_precision()
+    config["flight_precision"] = precision.requested()
     return _json_safe(config)
-
-
-def flight_precision() -> str:
-    """The precision of the C flight code this process flies (estimator.c_library.REAL)."""
-    import os
-
-    return os.environ.get("TELLSIM_FLIGHT_REAL") or "double"
 
 
 def _json_safe(value):

@@ -20,13 +20,13 @@ other flight indices, next to the untuned default.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
 
+from estimator import precision
 from estimator.config import PHASES
 from estimator.presets import preset
 from sim.campaign import CampaignSpec, numeric, run_campaign
@@ -94,7 +94,7 @@ def run_config_text(spec: CampaignSpec, estimator_file: Path, params: dict[str, 
         lines.append(f"hold_deadband = {params['hold_deadband']:.3f}")
     if "kp" in params:
         lines += [f"# PID gains: kp = {params['kp']:.6g} /m, ki = {params['ki']:.6g} /(m s) (campaign option)"]
-    if os.environ.get("TELLSIM_FLIGHT_REAL") == "float":  # tuned on the float build: fly it
+    if precision.requested() == "float":  # tuned on the float build: fly it
         lines.append('flight_precision = "float"')
     return "\n".join(lines) + "\n"
 

@@ -38,3 +38,21 @@ def test_numba_uses_the_directory_of_this_source():
     directory = numba_cache.configure()
     assert numba.core.config.CACHE_DIR == directory
     assert directory.endswith(numba_cache.source_digest())
+
+
+def test_each_precision_keeps_its_own_kernels_and_only_those(tmp_path, monkeypatch):
+    """Configuring the double build removes an older double directory and strays, not the float
+    build's kernels (they are compiled for float32 arrays; flying float again would recompile)."""
+    import numba.core.config
+
+    for name in ("double-0ld", "float-0ther", "single-bad", "0123456789abcdef"):
+        (tmp_path / name).mkdir()
+    monkeypatch.setattr(numba_cache, "CACHE_ROOT", tmp_path)
+    monkeypatch.setattr(numba_cache, "_configured", None)
+    monkeypatch.setattr(numba.core.config, "CACHE_DIR", numba.core.config.CACHE_DIR)
+    monkeypatch.delenv("TELLSIM_FLIGHT_REAL", raising=False)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "")
+    monkeypatch.setenv("TELLSIM_NUMBA_CACHE_SET", "1")
+    directory = numba_cache.configure()
+    assert directory == str(tmp_path / f"double-{numba_cache.source_digest()}")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["float-0ther"]
