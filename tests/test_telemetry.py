@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from pymavlink import mavutil
 from sim.errors import TellsimError
 from sim.results import read_columns_csv
 from sim.telemetry.link import check_connection, stream
+from sim.telemetry.live import LANDED_BEACON_S
 from sim.telemetry.tlog import read_tlog
 from tests.conftest import REPO
 
@@ -70,6 +72,10 @@ def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
     # about 1 Hz of simulation time
     times = np.array([m._timestamp for m in heartbeats])
     assert np.allclose(np.diff(times), 1.0, atol=1e-3)
+    # after touchdown the landing is repeated at 1 Hz (a lost datagram must not hide it): the
+    # last heartbeats are all landed, one a second over the beacon's time
+    landed = [m for m in heartbeats if m.custom_mode == 4]
+    assert heartbeats[-len(landed) :] == landed and len(landed) >= LANDED_BEACON_S
     # ALTITUDE peaks at the estimate's highest altitude (float32 in the message)
     estimate = read_columns_csv(streamed / "link" / "estimate.csv")
     peak = max(m.altitude_relative for m in theirs if m.get_type() == "ALTITUDE")
@@ -176,6 +182,18 @@ def test_signing_keys_from_file_and_passphrase(tmp_path):
         key_from_file(short)
 
 
+def _read_tlog(path) -> list:
+    """Every message in a tlog (possibly still being written); [] while it does not exist."""
+    if not Path(path).exists():
+        return []
+    reader = mavutil.mavlink_connection(str(path), dialect="common")
+    got = []
+    while (msg := reader.recv_match()) is not None:
+        got.append(msg)
+    reader.close()
+    return got
+
+
 def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_path):
     """MAVProxy headless on a loopback port receives a flight streamed live at --speed 5, and a
     replay of its tlog at 10x; both land in MAVProxy's own log. (Faster, some 7000 messages a
@@ -228,21 +246,24 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
             timeout=300,
         )
         assert live.returncode == 0, live.stderr
-        time.sleep(1.5)
+        # MAVProxy writes its log from a thread: wait until the stream's last message (the
+        # geometric apogee) is in it, rather than a fixed pause that a loaded machine outlasts
+        deadline = time.monotonic() + 30.0
+        while not any(m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "apo_geo" for m in _read_tlog(log)):
+            if time.monotonic() > deadline:
+                break
+            time.sleep(0.5)
     finally:
         proc.terminate()
         proc.wait(10)
-    reader = mavutil.mavlink_connection(str(log), dialect="common")
-    got = []
-    while (msg := reader.recv_match()) is not None:
-        got.append(msg)
+    got = _read_tlog(log)
     heartbeats = [m for m in got if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1]
     assert heartbeats and all(m.type == mavutil.mavlink.MAV_TYPE_ROCKET for m in heartbeats)
     # about 1 Hz of simulation time: as many heartbeats as the flight lasted in seconds, to touchdown
     truth = read_columns_csv(tmp_path / "live" / "truth.csv")
     descent = read_columns_csv(tmp_path / "live" / "descent.csv")
     duration = descent["time_s"][-1] - truth["time_s"][0]
-    assert abs(len(heartbeats) - duration) <= 3.0
+    assert abs(len(heartbeats) - (duration + LANDED_BEACON_S)) <= 3.0
     assert heartbeats[-1].custom_mode == 4  # landed
     estimate = read_columns_csv(tmp_path / "live" / "estimate.csv")
     peak = max(m.altitude_relative for m in got if m.get_type() == "ALTITUDE")

@@ -17,6 +17,11 @@ from pymavlink.dialects.v20 import common as mav
 from sim.telemetry.messages import EPOCH_UNIX_S, PHASES, TelemetryRates, _clamp, _i16, _i32, _u16
 from sim.telemetry.tlog import packer
 
+LANDED_BEACON_S = 5.0
+"""After touchdown the stream goes on at 1 Hz for this long (HEARTBEAT landed, the landing
+position), as a flight computer beacons for its recovery crew: a ground station that loses one
+datagram still sees the landing and where it was."""
+
 
 class TlogSink:
     def __init__(self, path, system_id: int = 1, component_id: int = 1, signing_key: bytes | None = None):
@@ -207,7 +212,8 @@ class LiveTelemetry:
     def descent(self, descent, t_s: float) -> None:
         """The descent to the landing (sim.descent.Descent): at 1 Hz a HEARTBEAT (phase descent,
         then landed), GLOBAL_POSITION_INT and GPS_RAW_INT of the position (a GPS fix under
-        canopy), ALTITUDE; a STATUSTEXT at each deployment and at touchdown."""
+        canopy), ALTITUDE; a STATUSTEXT at each deployment and at touchdown; then the landed
+        beacon for LANDED_BEACON_S."""
         if self.t0 is None:
             return
         from sim.landing import to_lat_lon
@@ -220,7 +226,7 @@ class LiveTelemetry:
         ]
         said = set()
         ts = self.next_slow  # on the heartbeat's 1 Hz grid, where the flight left it
-        while ts <= descent.touchdown_s + 1.0:
+        while ts <= descent.touchdown_s + LANDED_BEACON_S:
             k = min(int(np.searchsorted(c["time_s"], ts)), len(c["time_s"]) - 1)
             for when, text in events:
                 if math.isfinite(when) and when <= ts and text not in said:

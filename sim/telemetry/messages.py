@@ -19,7 +19,7 @@ in boost).
 | NAMED_VALUE_FLOAT    | `rate_hz`       | brake_cmd, brake_pos, apo_pred                               |
 | NAMED_VALUE_FLOAT    | once, at the end | apo_offic (the official altimeter's apogee), apo_geo (geometric) |
 | STATUSTEXT           | on each event   | lift-off, rail exit, burnout, brakes enabled, apogee (with its altitude) |
-| descent (1 Hz)       | after apogee    | HEARTBEAT (descent, landed), GLOBAL_POSITION_INT, GPS_RAW_INT, ALTITUDE; STATUSTEXT at the drogue, the main, touchdown |
+| descent (1 Hz)       | after apogee    | HEARTBEAT (descent, landed), GLOBAL_POSITION_INT, GPS_RAW_INT, ALTITUDE; STATUSTEXT at the drogue, the main, touchdown; 5 s of landed beacon after it |
 """
 
 from __future__ import annotations
