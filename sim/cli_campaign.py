@@ -71,6 +71,17 @@ def add_tune_command(sub, helpers) -> None:
     )
     tn.add_argument("--out", type=Path, default=Path("runs/tune"))
     _add_campaign_arguments(tn, helpers)
+    from sim.cli_flight_code import add_code_arguments
+
+    add_code_arguments(tn)
+    tn.add_argument(
+        "--tune-param",
+        action="append",
+        default=[],
+        metavar="NAME=LOW:HIGH[:START]",
+        help="with --flight-code: tune this number of the library's config text (KEY=VALUE words) "
+        "within LOW..HIGH from START (default the middle); repeatable",
+    )
 
 
 def _add_campaign_arguments(parser, helpers) -> None:
@@ -142,6 +153,10 @@ def run_tune(args) -> int:
     from sim.tuning import estimator_config_text, run_config_text, tune
 
     args.mode, args.no_oracle = "closed", True
+    if args.tune_param and args.flight_code is None:
+        raise TellsimError("--tune-param tunes a flight code's config: give --flight-code LIB.so|SRC.c")
+    if args.flight_code is not None:
+        return _run_tune_flight_code(args)
     spec = _spec(args, "tune")
     train = list(range(args.train))
     holdout = list(range(args.train, args.train + args.holdout))
@@ -187,6 +202,76 @@ def run_tune(args) -> int:
     print("\n".join(report[4:8]))
     print(f"  -> {args.out}/tuned.toml (fly with --config), estimator_tuned.toml, tune_report.md")
     return 0
+
+
+def _run_tune_flight_code(args) -> int:
+    """`tune --flight-code LIB --tune-param NAME=LOW:HIGH`: a team's config numbers for points."""
+    from sim.tuning import config_with, parse_config_parameters, tune_flight_code
+
+    if not args.tune_param:
+        raise TellsimError("tune --flight-code: name what to tune with --tune-param NAME=LOW:HIGH[:START]")
+    parameters = parse_config_parameters(args.tune_param)
+    spec = _spec(args, "tune")
+    train = list(range(args.train))
+    holdout = list(range(args.train, args.train + args.holdout))
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    def progress(n, values, score):
+        shown = ", ".join(f"{k} {v:.4g}" for k, v in values.items())
+        print(f"  evaluation {n:3d}: {score:7.2f} points  ({shown})", flush=True)
+
+    label = spec.flight_code_source or spec.flight_code
+    print(
+        f"tuning {Path(label).name} ({', '.join(p.name for p in parameters)}) on {args.train} flights, "
+        f"held out {args.holdout}"
+    )
+    result = tune_flight_code(
+        spec,
+        parameters,
+        train,
+        holdout,
+        args.workers,
+        args.max_evaluations,
+        args.quantile,
+        progress,
+        args.travel_weight,
+    )
+    tuned_config = config_with(spec.flight_code_config, result.parameters)
+    default_config = config_with(spec.flight_code_config, {p.name: p.start for p in parameters})
+    (args.out / "tuned.toml").write_text(
+        "# tuned by `tellsim tune --flight-code`: fly it with `tellsim fly --config THIS_FILE`\n[fly]\n"
+        f"flight_code = {_toml_string(label)}\nflight_code_config = {_toml_string(tuned_config)}\n"
+        + (
+            f"flight_code_define = [{', '.join(map(_toml_string, args.flight_code_define))}]\n"
+            if args.flight_code_define
+            else ""
+        )
+    )
+    what = f"{args.quantile:g}th percentile" if args.quantile is not None else "mean"
+    if args.travel_weight:
+        what += f" less {args.travel_weight:g} per stroke of mean airbrake travel"
+    report = [
+        f"# Tuning a flight code's config: {Path(label).name}, {what} points",
+        "",
+        f"{args.train} training flights (indices 0-{args.train - 1}), {args.holdout} held out, seed {args.seed}, "
+        f"{result.evaluations} evaluations.",
+        "",
+        "| set | default | tuned |",
+        "|---|---|---|",
+        f"| training | {result.train_default:.2f} | {result.train_tuned:.2f} |",
+        f"| held out | {result.holdout_default:.2f} | {result.holdout_tuned:.2f} |",
+        "",
+        f"Default config: `{default_config}`; tuned: `{tuned_config}`",
+        "",
+    ]
+    (args.out / "tune_report.md").write_text("\n".join(report))
+    print("\n".join(report[4:10]))
+    print(f"  -> {args.out}/tuned.toml (fly with --config), tune_report.md")
+    return 0
+
+
+def _toml_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 def _spec(args, label="default", overrides=None):

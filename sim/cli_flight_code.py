@@ -18,6 +18,11 @@ def add_precision_argument(parser) -> None:
 
 def add_arguments(fly) -> None:
     add_precision_argument(fly)
+    add_code_arguments(fly)
+
+
+def add_code_arguments(fly) -> None:
+    """--flight-code and its options (fly, score, tune)."""
     fly.add_argument(
         "--flight-code",
         type=Path,

@@ -9,6 +9,11 @@ Parameters (a vector, searched in log space where they are scales):
     hold_deadband   the predictive controller's hold deadband (m)            (controller)
     kp, ki          PID gains, when the controller is the PID                (controller)
 
+With `--flight-code` (a team's library, sim/flight_code.py) the parameters are instead numbers in
+the library's config text, KEY=VALUE words (`--tune-param NAME=LOW:HIGH[:START]`): each candidate
+is flown with the base `--flight-code-config` and its values in place of the same keys, searched
+in [LOW, HIGH] scaled to [0, 1] (tune_flight_code).
+
 Objective: the mean points (or a quantile), less `travel_weight` points per stroke of the
 airbrake's mean travel (the servo's wear, at a weight the team states), over a fixed training
 set of dispersed flights:
@@ -20,6 +25,7 @@ other flight indices, next to the untuned default.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -30,6 +36,7 @@ from estimator import precision
 from estimator.config import PHASES
 from estimator.presets import preset
 from sim.campaign import CampaignSpec, numeric, run_campaign
+from sim.errors import TellsimError
 
 
 @dataclass(frozen=True)
@@ -178,3 +185,117 @@ def _simplex(x0: np.ndarray) -> np.ndarray:
     if len(x0) == 5:  # the predictive controller's hold deadband: 0.5 m
         steps[4] = 0.5
     return np.vstack([x0] + [x0 + np.eye(len(x0))[i] * steps[i] for i in range(len(x0))])
+
+
+@dataclass(frozen=True)
+class ConfigParameter:
+    """A number in a flight code's config text, `name=value`, searched within [low, high]."""
+
+    name: str
+    low: float
+    high: float
+    start: float
+
+    def value(self, u: float) -> float:
+        return self.low + (self.high - self.low) * float(np.clip(u, 0.0, 1.0))
+
+    def unit(self) -> float:
+        return (self.start - self.low) / (self.high - self.low)
+
+
+_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_.]*")
+
+
+def parse_config_parameter(text: str) -> ConfigParameter:
+    """`NAME=LOW:HIGH[:START]` (START defaults to the middle); a bad one is a TellsimError."""
+    usage = f"--tune-param {text!r}: expected NAME=LOW:HIGH[:START], e.g. target=2900:3200"
+    name, sep, span = text.partition("=")
+    if not sep or not _KEY.fullmatch(name):
+        raise TellsimError(usage)
+    try:
+        numbers = [float(v) for v in span.split(":")]
+    except ValueError:
+        raise TellsimError(usage) from None
+    if len(numbers) not in (2, 3) or not all(math.isfinite(v) for v in numbers):
+        raise TellsimError(usage)
+    low, high = numbers[0], numbers[1]
+    start = numbers[2] if len(numbers) == 3 else 0.5 * (low + high)
+    if not low < high:
+        raise TellsimError(f"--tune-param {name}: LOW must be below HIGH, got {low:g}:{high:g}")
+    if not low <= start <= high:
+        raise TellsimError(f"--tune-param {name}: START {start:g} is outside {low:g}:{high:g}")
+    return ConfigParameter(name, low, high, start)
+
+
+def parse_config_parameters(texts: list[str]) -> list[ConfigParameter]:
+    """Each `--tune-param`, checked, and no key twice."""
+    parameters = [parse_config_parameter(text) for text in texts]
+    names = [p.name for p in parameters]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise TellsimError(f"--tune-param names {', '.join(twice)} more than once")
+    return parameters
+
+
+def config_with(base: str, values: dict[str, float]) -> str:
+    """The config text `base` with each `name=value` of `values` in place of the word setting the
+    same key (words are separated by spaces or commas), or added after it."""
+    words = [w for w in re.split(r"[\s,]+", base.strip()) if w]
+    kept = [w for w in words if w.partition("=")[0] not in values]
+    return " ".join(kept + [f"{name}={value:.6g}" for name, value in values.items()])
+
+
+def tune_flight_code(
+    spec: CampaignSpec,
+    parameters: list[ConfigParameter],
+    train: list[int],
+    holdout: list[int],
+    workers: int = 1,
+    max_evaluations: int = 30,
+    quantile: float | None = None,
+    progress=None,
+    travel_weight: float = 0.0,
+) -> TuneResult:
+    """Nelder-Mead over a team's flight-code config numbers (module docstring); the default is the
+    base config with each parameter at its START."""
+    if spec.flight_code is None:
+        raise TellsimError("--tune-param tunes a flight code's config: give --flight-code")
+    cache: dict[tuple, float] = {}
+    count = 0
+
+    def decode(u: np.ndarray) -> dict[str, float]:
+        return {p.name: p.value(v) for p, v in zip(parameters, u)}
+
+    def candidate(values: dict[str, float], tag: str) -> CampaignSpec:
+        return replace(
+            spec, flight_code_config=config_with(spec.flight_code_config, values), with_oracle=False, label=tag
+        )
+
+    def objective(u: np.ndarray) -> float:
+        nonlocal count
+        values = decode(u)
+        key = tuple(round(v, 9) for v in values.values())
+        if key not in cache:
+            count += 1
+            cache[key] = _score(candidate(values, "tune-trial"), train, workers, quantile, travel_weight)
+            if progress is not None:
+                progress(count, values, cache[key])
+        return -cache[key]
+
+    u0 = np.array([p.unit() for p in parameters])
+    # a quarter of each range, inwards from the start
+    simplex = np.vstack([u0] + [u0 + np.eye(len(u0))[i] * (0.25 if u0[i] <= 0.75 else -0.25) for i in range(len(u0))])
+    default = decode(u0)
+    train_default = -objective(u0)
+    result = minimize(
+        objective,
+        u0,
+        method="Nelder-Mead",
+        options={"maxfev": max_evaluations, "xatol": 1e-3, "fatol": 0.05, "initial_simplex": simplex},
+    )
+    best, train_tuned = decode(result.x), -objective(result.x)
+    if train_tuned < train_default:
+        best, train_tuned = default, train_default
+    holdout_default = _score(candidate(default, "tune-default"), holdout, workers, quantile, travel_weight)
+    holdout_tuned = _score(candidate(best, "tune-tuned"), holdout, workers, quantile, travel_weight)
+    return TuneResult(best, train_default, train_tuned, holdout_default, holdout_tuned, count)

@@ -205,3 +205,83 @@ def test_flight_code_sees_the_samples_tellsims_computer_sees(tmp_path):
         assert before[0].sum() == before[1].sum() > 0
         for column in a:
             assert np.array_equal(a[column][before[0]], b[column][before[1]]), (sensor, column)
+
+
+def test_tune_finds_a_better_target_for_a_badly_set_flight_code(tmp_path):
+    """The example aimed 450 m low (target=2600): tuning its config's `target` over 2600..3600 must
+    move it up and win points on the training and on the held-out flights; tuned.toml flies it."""
+    out = tmp_path / "tune"
+    result = tellsim(
+        "tune",
+        "--flight-code",
+        EXAMPLES / "bang_bang.c",
+        "--flight-code-config",
+        "target=2600 hold=0.5",
+        "--tune-param",
+        "target=2600:3600:2600",
+        "--train",
+        "3",
+        "--holdout",
+        "3",
+        "--max-evaluations",
+        "5",
+        "--workers",
+        "2",
+        "--out",
+        out,
+    )
+    assert result.returncode == 0, result.stderr
+    report = (out / "tune_report.md").read_text()
+    train = [float(v) for v in report.split("| training |")[1].split("\n")[0].strip(" |").split("|")]
+    held = [float(v) for v in report.split("| held out |")[1].split("\n")[0].strip(" |").split("|")]
+    assert train[1] > train[0] + 50.0 and held[1] > held[0] + 50.0
+    tuned = (out / "tuned.toml").read_text()
+    config = tuned.split('flight_code_config = "')[1].split('"')[0]
+    words = dict(w.split("=") for w in config.split())
+    assert set(words) == {"target", "hold"} and words["hold"] == "0.5" and float(words["target"]) > 3000.0
+    fly = tellsim("fly", "--config", out / "tuned.toml", "--no-plots", "--out", tmp_path / "f")
+    assert fly.returncode == 0, fly.stderr
+    assert json.loads((tmp_path / "f/summary.json").read_text())["flight_code_config"] == config
+
+
+def test_config_with_sets_each_key_once():
+    from sim.tuning import config_with
+
+    assert config_with("target=2600, alpha=0.02 verbose", {"target": 3100.0}) == "alpha=0.02 verbose target=3100"
+    assert config_with("", {"a": 1.5, "b": 2e-4}) == "a=1.5 b=0.0002"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--tune-param", "target=1:2"], "--tune-param tunes a flight code's config: give --flight-code"),
+        (["--flight-code", EXAMPLES / "bang_bang.c"], "name what to tune with --tune-param"),
+        (["--flight-code", EXAMPLES / "bang_bang.c", "--tune-param", "target"], "expected NAME=LOW:HIGH[:START]"),
+        (["--flight-code", EXAMPLES / "bang_bang.c", "--tune-param", "target=3:2"], "LOW must be below HIGH"),
+        (["--flight-code", EXAMPLES / "bang_bang.c", "--tune-param", "target=1:5:9"], "START 9 is outside 1:5"),
+        (
+            ["--flight-code", EXAMPLES / "bang_bang.c", "--tune-param", "a=1:2", "--tune-param", "a=0:1"],
+            "names a more than once",
+        ),
+    ],
+)
+def test_bad_tune_params_are_one_line_errors(args, message, tmp_path):
+    result = tellsim("tune", *args, "--out", tmp_path / "t", timeout=60)
+    assert result.returncode == 2 and message in result.stderr
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert not (tmp_path / "t").exists()
+
+
+def test_the_examples_config_reads_whole_words_only(tmp_path):
+    """`alpha=2` is refused by the example's ts_init (a gain must be below 1); `xalpha=2` is
+    another key and leaves the default."""
+    import ctypes
+
+    from sim.flight_code import _Site, build_library
+
+    lib = ctypes.CDLL(str(build_library(EXAMPLES / "bang_bang.c", ())))
+    lib.ts_init.argtypes = [ctypes.POINTER(_Site), ctypes.c_char_p]
+    site = _Site(32.99, -106.97, 1401.0, 3048.0, 1000.0, 100.0)
+    assert lib.ts_init(ctypes.byref(site), b"alpha=2") != 0
+    assert lib.ts_init(ctypes.byref(site), b"xalpha=2, target=3100") == 0
+    assert lib.ts_init(ctypes.byref(site), b"target=3100,alpha=0.5") == 0

@@ -11,7 +11,9 @@
  *     h_apogee = h + ln(1 + k v^2 / g) / (2 k)
  * Rule: in the coast, above 60 m/s below MAX_SPEED, open fully while the predicted apogee is over
  * the target, close otherwise, each decision held at least HOLD_S.
- * config: "target=3048" overrides the site's target (the height the barometer should read).
+ * config: KEY=VALUE words, each optional: target (m, the height the barometer should read; default
+ * the site's target), alpha and beta (the filter's gains, 0.02 and 0.0005) and hold (s, 0.5); e.g.
+ * "target=3100 alpha=0.03". `tellsim tune --flight-code` searches them.
  * The arithmetic type is a build choice: -DTS_REAL_FLOAT for float (the Cortex-M4F's FPU is single
  * precision only), double by default.
  */
@@ -42,21 +44,27 @@ static struct {
     real target, p0_sum, t0_sum, p0, t0;
     int pad_samples, phase;
     real h, v, ax, last_t, k, command, decided_at;
+    real alpha, beta, hold;
 } s;
 
 int ts_abi_version(void) { return TS_ABI_VERSION; }
 
-static double parse_target(const char *config, double fallback) {
-    const char *p = config;
-    if (p == NULL) return fallback;
-    for (; *p; p++) {
-        if (p[0] == 't' && p[1] == 'a' && p[2] == 'r' && p[3] == 'g' && p[4] == 'e' && p[5] == 't' && p[6] == '=') {
+/* the number after `name=` in config, a word of its own (at the start or after a space or comma), or
+ * fallback: "target=3100 alpha=0.03" */
+static double config_number(const char *config, const char *name, double fallback) {
+    const char *p;
+    if (config == NULL) return fallback;
+    for (p = config; *p; p++) {
+        const char *q = p, *n = name;
+        if (p != config && p[-1] != ' ' && p[-1] != ',') continue;
+        while (*n && *q == *n) q++, n++;
+        if (*n == '\0' && *q == '=') {
             double value = 0.0, scale = 0.0;
-            for (p += 7; *p; p++) {
-                if (*p >= '0' && *p <= '9') {
-                    value = value * 10.0 + (*p - '0');
+            for (q++; *q; q++) {
+                if (*q >= '0' && *q <= '9') {
+                    value = value * 10.0 + (*q - '0');
                     if (scale > 0.0) scale *= 10.0;
-                } else if (*p == '.' && scale == 0.0) {
+                } else if (*q == '.' && scale == 0.0) {
                     scale = 1.0;
                 } else {
                     break;
@@ -69,14 +77,17 @@ static double parse_target(const char *config, double fallback) {
 }
 
 int ts_init(const ts_site *site, const char *config) {
-    s.target = (real)parse_target(config, site->target_apogee_agl_m);
+    s.target = (real)config_number(config, "target", site->target_apogee_agl_m);
+    s.alpha = (real)config_number(config, "alpha", (double)ALPHA);
+    s.beta = (real)config_number(config, "beta", (double)BETA);
+    s.hold = (real)config_number(config, "hold", (double)HOLD_S);
     s.p0_sum = s.t0_sum = 0.0;
     s.pad_samples = 0;
     s.phase = TS_PAD;
     s.h = s.v = s.ax = s.k = s.command = R(0.0);
     s.last_t = R(NAN);
     s.decided_at = R(-1e9);
-    return s.target > R(0.0) ? 0 : 1;
+    return s.target > R(0.0) && s.alpha > R(0.0) && s.alpha < R(1.0) && s.beta >= R(0.0) ? 0 : 1;
 }
 
 static real baro_height(real p) {
@@ -98,8 +109,8 @@ void ts_feed(double t_s, int kind, int id, const double *values, int n_values) {
             }
             if (s.p0 > R(0.0)) {
                 real r = baro_height((real)values[0]) - s.h;
-                s.h += ALPHA * r;
-                s.v += BETA * r / R(0.001);
+                s.h += s.alpha * r;
+                s.v += s.beta * r / R(0.001);
             }
         }
     }
@@ -128,7 +139,7 @@ double ts_airbrake_command(void) {
     real apogee = predicted_apogee();
     if (s.phase != TS_COAST || isnan(apogee) || s.v > MAX_SPEED || s.v < R(60.0)) {
         s.command = R(0.0);
-    } else if (s.last_t - s.decided_at >= HOLD_S) {
+    } else if (s.last_t - s.decided_at >= s.hold) {
         real wanted = apogee > s.target ? R(1.0) : R(0.0);
         if (wanted != s.command) {
             s.command = wanted;
