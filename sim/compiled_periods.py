@@ -38,6 +38,7 @@ from airbrake.c_calls import predictive_decision
 from airbrake.computer import STATE_NAMES
 from estimator.flight import COMPILED_FLIGHT
 from estimator.flight_layout import COAST, O_Q, O_SCALARS, PHASE
+from sim import flight_rules
 from sim.errors import TellsimError
 from sim.jsbsim_adapter import (
     BODY_VELOCITY_PROPERTIES,
@@ -106,6 +107,11 @@ _V_NORTH, _V_EAST, _V_DOWN = (READ_PROPERTIES.index(f"velocities/v-{axis}-fps") 
 _WIND_NORTH, _WIND_EAST = (READ_PROPERTIES.index(f"atmosphere/total-wind-{axis}-fps") for axis in ("north", "east"))
 _PRESSURE, _TEMPERATURE = READ_PROPERTIES.index(PROP_P), READ_PROPERTIES.index(PROP_T)
 MAX_80_DEG = math.radians(80.0)
+# the rules the Python stepping shares (sim.flight_rules), compiled
+_ignition_due = njit(cache=True)(flight_rules.ignition_due)
+_clamp_deployment = njit(cache=True)(flight_rules.clamp_deployment)
+_rail_travel = njit(cache=True)(flight_rules.rail_travel_m)
+_rail_reaction = njit(cache=True)(flight_rules.rail_reaction)
 _NO_INTS = np.zeros(0, dtype=np.int64)
 
 
@@ -160,7 +166,7 @@ def _rail_hold(handles, rail_rows, rail_f, row, truth_f):
     north = (row[_LAT] - rail_f[F_LAT0]) * rail_f[F_NORTH_PER_RAD]
     east = (row[_LON] - rail_f[F_LON0]) * rail_f[F_EAST_PER_RAD] * rail_f[F_COS_LAT0]
     down = -(row[_H_SL] - rail_f[F_H0])
-    travel = north * rail_f[F_DIR_N] + east * rail_f[F_DIR_E] + down * rail_f[F_DIR_D]
+    travel = _rail_travel(north, east, down, rail_f[F_DIR_N], rail_f[F_DIR_E], rail_f[F_DIR_D])
     if travel >= rail_f[F_LENGTH]:
         _call_set_double(set_value, handles[rail_rows[R_MAGNITUDE]], 0.0)
         for r in (R_X, R_Y, R_Z):
@@ -174,14 +180,13 @@ def _rail_hold(handles, rail_rows, rail_f, row, truth_f):
     fx = _rail_force_sum(get, handles, rail_rows, R_FORCES)
     fy = _rail_force_sum(get, handles, rail_rows, R_FORCES + 3)
     fz = _rail_force_sum(get, handles, rail_rows, R_FORCES + 6)
-    k = row[_MASS] / rail_f[F_DT] * 0.5
     u = _call_double(get, handles[rail_rows[R_UVW]])
     v = _call_double(get, handles[rail_rows[R_UVW + 1]])
     w = _call_double(get, handles[rail_rows[R_UVW + 2]])
-    rx = (-fx - k * u) if (fx <= 0.0 and travel <= 1e-4) else 0.0
+    rx, ry, rz = _rail_reaction(fx, fy, fz, row[_MASS], rail_f[F_DT], u, v, w, travel)
     _call_set_double(set_value, handles[rail_rows[R_X]], rx)
-    _call_set_double(set_value, handles[rail_rows[R_Y]], -fy - k * v)
-    _call_set_double(set_value, handles[rail_rows[R_Z]], -fz - k * w)
+    _call_set_double(set_value, handles[rail_rows[R_Y]], ry)
+    _call_set_double(set_value, handles[rail_rows[R_Z]], rz)
 
 
 @njit(cache=True)
@@ -244,16 +249,14 @@ def run_stretch(
         # -- JSBSim's steps, each after the commands due (TruthFlight._advance_plain)
         taken = 0
         while taken < period_steps:
-            if truth_f[T_IGNITED] == 0.0 and truth_f[T_TIME] + 0.5 * rail_f[F_DT] >= 0.0:  # TruthFlight.step
+            if truth_f[T_IGNITED] == 0.0 and _ignition_due(truth_f[T_TIME], rail_f[F_DT]):  # TruthFlight.step
                 _call_set_double(handles[H_SET], handles[rail_rows[R_THROTTLE]], 1.0)
                 truth_f[T_IGNITED] = 1.0
             due, command = _due_command(truth_f, queue, counts, half_step)
             if due:
                 if not math.isfinite(command):
                     return E_COMMAND, x, P, columns, starts, done, steps
-                v = 0.0 if 0.0 > command else command  # JsbsimRocket.set_brake_command
-                v = 1.0 if 1.0 < v else v
-                _call_set_double(handles[H_SET], brake_node, v)
+                _call_set_double(handles[H_SET], brake_node, _clamp_deployment(command))
             if run_steps(handles, nodes, raw, first + taken, 1, wind_varies, wind) < 1:
                 break
             row = raw[first + taken]

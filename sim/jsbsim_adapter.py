@@ -24,6 +24,7 @@ import numpy as np
 
 from sim.atmosphere import Atmosphere, geopotential_m
 from sim.errors import TellsimError
+from sim.flight_rules import clamp_deployment, rail_reaction, rail_travel_m
 from sim.jsbsim_build import (
     PROP_BRAKE_CMD,
     PROP_BRAKE_POS,
@@ -308,7 +309,7 @@ class JsbsimRocket:
     def set_brake_command(self, deployment: float) -> None:
         if not math.isfinite(deployment):
             raise TellsimError(f"airbrake command must be finite, got {deployment}")
-        self._set[PROP_BRAKE_CMD](min(max(deployment, 0.0), 1.0))
+        self._set[PROP_BRAKE_CMD](clamp_deployment(deployment))
 
     # -- stepping ---------------------------------------------------------------------------
     def rail_travel_m(self) -> float:
@@ -319,8 +320,7 @@ class JsbsimRocket:
         north = (self._getters[1]() - lat0) * north_per_rad
         east = (self._getters[2]() - lon0) * east_per_rad * cos_lat0
         down = -(self._getters[3]() - h0)
-        d = self._rail_dir_floats
-        return north * d[0] + east * d[1] + down * d[2]
+        return rail_travel_m(north, east, down, *self._rail_dir_floats)
 
     def rail_constants(self) -> tuple[float, ...]:
         """What the rail hold computes with, for compiled callers (sim.compiled_periods): rail
@@ -339,13 +339,11 @@ class JsbsimRocket:
     def _apply_rail_force(self, travel: float) -> None:
         f = [g() for g in self._rail_forces]
         fx, fy, fz = f[0] + f[1] + f[2], f[3] + f[4] + f[5], f[6] + f[7] + f[8]
-        m_slug = self._getters[13]()
-        k = m_slug / self.dt_s * 0.5
         u, v, w = [g() for g in self._uvw]
-        rx = (-fx - k * u) if (fx <= 0.0 and travel <= 1e-4) else 0.0
+        rx, ry, rz = rail_reaction(fx, fy, fz, self._getters[13](), self.dt_s, u, v, w, travel)
         self._set["external_reactions/rail/x"](rx)
-        self._set["external_reactions/rail/y"](-fy - k * v)
-        self._set["external_reactions/rail/z"](-fz - k * w)
+        self._set["external_reactions/rail/y"](ry)
+        self._set["external_reactions/rail/z"](rz)
 
     def _release_rail(self) -> None:
         self.on_rail = False

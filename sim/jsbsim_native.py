@@ -39,6 +39,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from sim import flight_rules
+
 LAYOUT_VERSION = "1.3.3"  # the jsbsim release whose Cython object layout this reads
 SYMBOLS = {
     "run": "_ZN6JSBSim9FGFDMExec3RunEv",  # bool FGFDMExec::Run()
@@ -54,6 +56,7 @@ H_RUN, H_GET, H_SET, H_FDM, H_WIND_NORTH, H_WIND_EAST, H_HEIGHT, N_FIXED_HANDLES
 W_SPEED, W_REF_HEIGHT, W_EXPONENT, W_FLOOR, W_NORTH, W_EAST, W_H0, W_PAD_CG, W_M_PER_FT = range(9)
 
 _BYTE_PTR = ir.IntType(8).as_pointer()
+_wind_speed = njit(cache=True)(flight_rules.wind_profile_speed_mps)
 
 
 @intrinsic
@@ -101,14 +104,14 @@ def run_steps(handles, nodes, raw, first_row, steps, wind_varies, wind):
     """`steps` JSBSim steps, each row of `nodes` read into raw[first_row + k] after its run().
     With wind_varies, before each run() the wind at the CG's height is written as
     JsbsimRocket._write_wind_here does: h = h_sl - h0 + pad_cg, V = V_ref (max(h, floor) /
-    h_ref)^alpha, north/east = V cos/sin(towards) / m_per_ft. Returns the steps taken (fewer when
-    Run() returned false: JSBSim stopped)."""
+    h_ref)^alpha (sim.flight_rules.wind_profile_speed_mps), north/east = V cos/sin(towards) /
+    m_per_ft. Returns the steps taken (fewer when Run() returned false: JSBSim stopped)."""
     run, get, set_value, fdm = handles[H_RUN], handles[H_GET], handles[H_SET], handles[H_FDM]
     n_nodes = nodes.shape[0]
     for k in range(steps):
         if wind_varies:
             h = _call_double(get, handles[H_HEIGHT]) - wind[W_H0] + wind[W_PAD_CG]
-            speed = wind[W_SPEED] * (max(h, wind[W_FLOOR]) / wind[W_REF_HEIGHT]) ** wind[W_EXPONENT]
+            speed = _wind_speed(h, wind[W_SPEED], wind[W_REF_HEIGHT], wind[W_EXPONENT], wind[W_FLOOR])
             _call_set_double(set_value, handles[H_WIND_NORTH], speed * wind[W_NORTH] / wind[W_M_PER_FT])
             _call_set_double(set_value, handles[H_WIND_EAST], speed * wind[W_EAST] / wind[W_M_PER_FT])
         if not _call_bool(run, fdm):

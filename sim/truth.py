@@ -37,6 +37,7 @@ from numba import njit
 
 from sim.atmosphere import Atmosphere
 from sim.errors import TellsimError
+from sim.flight_rules import ignition_due
 from sim.jsbsim_adapter import (
     KG_PER_SLUG,
     M_PER_FT,
@@ -340,7 +341,7 @@ class TruthFlight:
 
     def step(self, brake_command: float | None = None) -> None:
         """One dt: ignition when due, the brake command if given, JSBSim, events, recording."""
-        if not self._ignited and self._time_s + 0.5 * self.scenario.dt_s >= 0.0:
+        if not self._ignited and ignition_due(self._time_s, self.scenario.dt_s):
             self.rocket.ignite()
             self._ignited = True
             self.events["ignition_time_s"] = 0.0

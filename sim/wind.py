@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 from sim.errors import TellsimError
+from sim.flight_rules import wind_profile_speed_mps
 
 PROFILE_FLOOR_M = 1.0
 
@@ -50,8 +51,9 @@ class Wind:
     def speed_at(self, height_agl_m: float) -> float:
         if self.is_uniform:
             return self.speed_mps
-        h = max(height_agl_m, PROFILE_FLOOR_M)
-        return self.speed_mps * (h / self.reference_height_m) ** self.profile_exponent
+        return wind_profile_speed_mps(
+            height_agl_m, self.speed_mps, self.reference_height_m, self.profile_exponent, PROFILE_FLOOR_M
+        )
 
     def velocity_ne_mps(self, height_agl_m: float) -> tuple[float, float]:
         """Air velocity (north, east) in m/s at a height above ground."""
