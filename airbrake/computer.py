@@ -28,13 +28,15 @@ class Decision(NamedTuple):
     state: str  # boost, mach_limit, control, retract
 
 
-STATE_NAMES = {
+STATE_NAMES = {  # the decision's state codes (airbrake/c/ts_predict.h's enum ts_code) and their names
+    flight_code.S_OFF: "off",
     flight_code.S_BOOST: "boost",
     flight_code.S_MACH_LIMIT: "mach_limit",
     flight_code.S_CONTROL: "control",
     flight_code.S_RETRACT: "retract",
     flight_code.S_NO_DATA: "no_data",
 }
+STATE_CODES = {name: code for code, name in STATE_NAMES.items()}  # control.csv's state column
 
 
 class AirbrakeComputer:

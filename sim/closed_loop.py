@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from airbrake.aim import official_reading_m
+from airbrake.computer import STATE_CODES
 from airbrake.model import normal_gravity
 from sim.actuator_metrics import actuator_metrics
 from sim.estimation import estimate_metrics
@@ -76,13 +77,13 @@ def predictor_errors(result: LoopResult) -> dict[str, float]:
     computer's last word on what the judges will read)."""
     c = result.control
     true_apogee = float(np.max(result.record.columns["altitude_agl_m"]))
-    active = (c["state"] == 3) & np.isfinite(c["predicted_apogee_m"])
+    active = (c["state"] == STATE_CODES["control"]) & np.isfinite(c["predicted_apogee_m"])
     if not active.any():
         return {}
     predicted = c["predicted_apogee_m"][active]
     err = predicted - true_apogee
     out = {"predictor_error_first_m": float(err[0]), "predictor_error_rms_m": float(np.sqrt(np.mean(err**2)))}
-    retract = np.flatnonzero((c["state"] == 4) & np.isfinite(c["predicted_apogee_m"]))
+    retract = np.flatnonzero((c["state"] == STATE_CODES["retract"]) & np.isfinite(c["predicted_apogee_m"]))
     if len(retract) and result.official is not None and result.air is not None and all(map(math.isfinite, result.air)):
         official = official_reading_m(float(c["predicted_apogee_m"][retract[0]]), *result.air)
         out["official_prediction_error_at_retract_m"] = official - result.official.apogee_agl_m

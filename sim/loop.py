@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from airbrake.aim import geometric_target_m
-from airbrake.computer import AirbrakeComputer
+from airbrake.computer import STATE_CODES, AirbrakeComputer
 from airbrake.controllers import ControllerConfig
 from airbrake.model import AirModel, VehicleModel, normal_gravity
 from airbrake.predictor import FlightState
@@ -50,7 +50,6 @@ from sim.truth import TruthFlight, TruthRecord, TruthScenario, check_flew
 MODES = ("truth", "open", "closed", "oracle")
 PLAN_HORIZON_S = 32.0  # sensor noise first drawn this far after ignition (Tell reaches apogee at ~25 s)
 REPLAN_MARGIN_S = 1.0  # planned on when the flight is this close to the horizon
-_STATE_CODES = {"off": 0, "boost": 1, "mach_limit": 2, "control": 3, "retract": 4, "no_data": 5}
 
 
 @dataclass
@@ -220,7 +219,7 @@ def fly(
         control["time_s"].append(t_now)
         control["command"].append(decision.command)
         control["predicted_apogee_m"].append(decision.predicted_apogee_m)
-        control["state"].append(_STATE_CODES[decision.state])
+        control["state"].append(STATE_CODES[decision.state])
         if observer is not None:
             observer(
                 PeriodView(
