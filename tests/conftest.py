@@ -34,6 +34,7 @@ def flights(tell):
         "vertical": (dict(rail_elevation_deg=90.0), None),
         "full_brakes": (dict(), brakes_from_burnout(1.0)),
         "crosswind_7": (dict(wind=Wind(speed_mps=7.0, from_deg=90.0, profile_exponent=0.0)), None),
+        "headwind_5": (dict(wind=Wind(speed_mps=5.0, from_deg=0.0)), None),  # the default 1/7 power law
     }
     cache = {}
 

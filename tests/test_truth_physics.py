@@ -230,6 +230,60 @@ def test_crosswind_weathercocks_the_rocket_upwind(flights):
     assert cw["altitude_agl_m"][i_windy] < calm.columns["altitude_agl_m"][i_calm]
 
 
+def _zero_crossings(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    i = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)
+    return t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+
+
+def test_the_pitch_oscillation_after_rail_exit_has_the_closed_form_short_period(tell, flights):
+    """The weathercocking in a 5 m/s headwind is the rigid body's short-period mode: each full
+    period of the pitch rate over the first 3.2 s off the rail is 2 pi / omega_d with, at its
+    middle (the truth's dynamic pressure qbar, airspeed V and mass m), the normal force at the CP
+    and the pitch damping about the CG (Etkin & Reid, Dynamics of Flight, 4th ed., 6.3):
+
+        omega_n^2 = qbar S CNa (x_cp - x_cg) / I_yy,   omega_d^2 = omega_n^2 - ((c_q + c_a) / 2)^2
+        c_q = -qbar S d^2 Cmq / (2 V I_yy) (pitch damping),  c_a = qbar S CNa / (m V) (the path's lift)
+
+    with the CG and I_yy built here from the parts (the airframe about its CG, the motor case as a
+    thin tube, the grain as a solid cylinder, each moved to the CG by the parallel-axis theorem).
+    Full periods (crossing k to k + 2): the gravity turn's mean pitch rate shifts the crossings and
+    alternates the half periods. RocketPy's periods are 5-14 % shorter on the same file (README,
+    Validation)."""
+    record = flights("headwind_5")
+    c = record.columns
+    t_exit = record.events["rail_exit_time_s"]
+    window = (c["time_s"] >= t_exit) & (c["time_s"] <= t_exit + 3.2)
+    crossings = _zero_crossings(c["time_s"][window], c["q_rad_s"][window])
+    assert len(crossings) >= 10
+    m = tell.motor
+    area, d = math.pi * tell.diameter_m**2 / 4.0, tell.diameter_m
+    ratios = []
+    for k in range(len(crossings) - 2):
+        t_mid, period = 0.5 * (crossings[k] + crossings[k + 2]), crossings[k + 2] - crossings[k]
+        qbar, speed, mass = (
+            np.interp(t_mid, c["time_s"], c[n]) for n in ("dynamic_pressure_pa", "airspeed_mps", "mass_kg")
+        )
+        grain = mass - tell.airframe_mass_kg - m.case_mass_kg
+        x_cg = (tell.airframe_mass_kg * tell.airframe_cg_m + (m.case_mass_kg + grain) * m.centre_m) / mass
+        r = 0.5 * m.diameter_m
+        inertia = (
+            tell.airframe_iyy_kgm2
+            + tell.airframe_mass_kg * (tell.airframe_cg_m - x_cg) ** 2
+            + m.case_mass_kg * (r**2 / 2.0 + m.length_m**2 / 12.0)
+            + grain * (r**2 / 4.0 + m.length_m**2 / 12.0)
+            + (m.case_mass_kg + grain) * (m.centre_m - x_cg) ** 2
+        )
+        cna = tell.normal_force_slope_per_rad
+        omega_n2 = qbar * area * cna * (tell.cp_m - x_cg) / inertia
+        c_q = -qbar * area * d * d * tell.pitch_damping_cmq / (2.0 * speed * inertia)
+        c_a = qbar * area * cna / (mass * speed)
+        omega_d = math.sqrt(omega_n2 - (0.5 * (c_q + c_a)) ** 2)
+        ratios.append(period * omega_d / (2.0 * math.pi))
+    assert len(ratios) >= 8
+    assert max(abs(x - 1.0) for x in ratios) < 0.05
+    assert abs(float(np.mean(ratios)) - 1.0) < 0.02
+
+
 def test_rail_holds_attitude_and_releases_at_rail_length(tell, flights):
     record = flights("crosswind_7")
     c = record.columns
