@@ -3,7 +3,7 @@
     x' = A x + B u + G q          ->          x[k+1] = Ad x[k] + Bd u[k] + Gd q[k]
 
     Ad = e^(A Ts)
-    Bd = int_0^Ts e^(A v) dv B     (zero-order hold, "zoh": python-control's c2d)
+    Bd = int_0^Ts e^(A v) dv B     (zero-order hold, "zoh": python-control's c2d; zero_order_hold)
     Bd = Ad B                      (impulse sampling, "impulse": the thesis's cheaper variant)
 
 Gd is discretised like Bd. Q is the covariance of q[k] per step (the thesis's Q[k]), so the
@@ -46,15 +46,26 @@ def discretize(A, B, G, dt_s: float, method: str = "zoh") -> DiscreteModel:
     if method not in METHODS:
         raise EstimatorConfigError(f"discretisation must be one of {', '.join(METHODS)}; got {method!r}")
     inputs = np.hstack([B, G])
-    import control  # here, not at import: python-control loads matplotlib.pyplot (over 2 s)
-
-    sys_d = control.c2d(control.ss(A, inputs, np.eye(n), np.zeros((n, inputs.shape[1]))), dt_s, method="zoh")
-    Ad = np.asarray(sys_d.A)
-    if method == "zoh":
-        Bd_all = np.asarray(sys_d.B)
-    else:
-        Bd_all = Ad @ inputs
+    Ad, Bd_zoh = zero_order_hold(A, inputs, dt_s)
+    Bd_all = Bd_zoh if method == "zoh" else Ad @ inputs
     return DiscreteModel(Ad, Bd_all[:, : B.shape[1]], Bd_all[:, B.shape[1] :], dt_s)
+
+
+def zero_order_hold(A: np.ndarray, B: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ad = e^(A Ts) and Bd = int_0^Ts e^(A v) dv B, both from one matrix exponential (Van Loan
+    1978, "Computing integrals involving the matrix exponential", IEEE TAC 23(3)):
+
+        exp(Ts [[A, B], [0, 0]]) = [[Ad, Bd], [0, I]]
+
+    the construction scipy.signal.cont2discrete's "zoh" uses, and so python-control's c2d, which
+    calls it (tests/test_kalman.py holds the two equal). Written here because importing
+    python-control loads scipy.signal and matplotlib.pyplot: 2.4 s of every closed-loop `fly`."""
+    from scipy.linalg import expm  # numba's own import loads scipy.linalg anyway
+
+    n, m = A.shape[0], B.shape[1]
+    em = np.vstack((np.hstack((A, B)), np.hstack((np.zeros((m, n)), np.zeros((m, m))))))
+    ms = expm(dt_s * em)[:n, :]
+    return ms[:, :n], ms[:, n:]
 
 
 def discrete_q(q_c: np.ndarray, dt_s: float, method: str = "zoh") -> np.ndarray:

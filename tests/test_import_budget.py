@@ -2,8 +2,8 @@
 
 Measured with `python -X importtime`: scipy.signal 1.9 s, python-control (which loads
 matplotlib.pyplot) 2.4-2.7 s, matplotlib.pyplot 1.1 s, numba 0.6 s, numpy 0.1 s. Each is imported
-where it is used: signal processing in fit-noise and the sensor noise, discretisation when an
-estimator model is built, matplotlib when a plot is drawn.
+where it is used: signal processing in fit-noise (the sensor noise and the discretisation need none:
+sim.sensors.ar_filter, estimator.discretize), matplotlib when a plot is drawn.
 """
 
 from __future__ import annotations
@@ -41,3 +41,14 @@ def test_a_truth_flight_without_plots_imports_no_plotting_signal_processing_or_c
     assert not loaded & {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial"}, sorted(
         loaded & {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial"}
     )
+
+
+def test_a_closed_loop_flight_without_plots_imports_no_plotting_signal_processing_or_control():
+    """The estimator's discretisation (estimator.discretize.zero_order_hold) and the sensors' noise
+    filter (sim.sensors.ar_filter) do without python-control and scipy.signal: 1.4 s of every
+    closed-loop `fly` (3.9 s to 2.5 s warm, without plots)."""
+    loaded = modules_after(
+        "import tempfile\nfrom sim.cli import main\nmain(['fly', '--no-plots', '--out', tempfile.mkdtemp() + '/run'])"
+    )
+    heavy = {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.stats"}
+    assert not loaded & heavy, sorted(loaded & heavy)

@@ -37,6 +37,19 @@ def test_zoh_of_the_point_mass_is_the_closed_form():
         assert (dm.Gd @ Q @ dm.Gd.T)[2, 2] == pytest.approx(4.0 * DT)
 
 
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_zoh_is_python_controls_c2d_bit_for_bit(name):
+    """estimator.discretize computes the zero-order hold itself (python-control costs a fly 2.4 s
+    of imports): for every model, the same Ad, Bd and Gd as control.c2d, to the last bit."""
+    m = MODELS[name]()
+    ours = discretize(m.A, m.B, m.G, DT, "zoh")
+    inputs = np.hstack([np.atleast_2d(m.B), np.atleast_2d(m.G)])
+    n = m.A.shape[0]
+    theirs = control.c2d(control.ss(m.A, inputs, np.eye(n), np.zeros((n, inputs.shape[1]))), DT, method="zoh")
+    assert np.array_equal(ours.Ad, np.asarray(theirs.A))
+    assert np.array_equal(np.hstack([ours.Bd, ours.Gd]), np.asarray(theirs.B))
+
+
 def test_pressure_model_schedule_is_exact():
     m = MODELS["pressure"]()
     k = -11.7  # dp/dh in Pa/m near the ground

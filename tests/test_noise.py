@@ -93,3 +93,18 @@ def test_hedy_models_regenerate_the_spectrum_of_their_source_noise():
             white_fails += white_db > 1.0
             cases += 1
     assert white_fails > cases / 2
+
+
+@pytest.mark.parametrize("order", [0, 1, 2, 12])
+def test_the_noise_filter_is_scipys_lfilter_bit_for_bit(order):
+    """sim.sensors.ar_filter replaces scipy.signal.lfilter (1.9 s of import) in the noise's
+    regeneration: the same output to the last bit, for stable models of several orders."""
+    from scipy.signal import lfilter
+
+    from sim.sensors.ar_filter import all_pole_filter
+
+    rng = np.random.default_rng(order)
+    poles = rng.uniform(-0.9, 0.9, order)  # a stable model from its poles
+    a = np.poly(poles)[1:] if order else np.zeros(0)
+    x = rng.normal(size=20000)
+    assert np.array_equal(all_pole_filter(a, x), lfilter([1.0], np.concatenate([[1.0], a]), x))

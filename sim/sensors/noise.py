@@ -13,7 +13,8 @@ Yule-Walker: with the biased autocovariance r[k] of the zero-mean record y,
     sigma_w^2 = r[0] + sum_k a_k r[k]                                        (2)
 
 Order N is chosen by Akaike's information criterion, AIC(N) = n ln(sigma_w^2(N)) + 2N.
-Regeneration filters white noise through 1 / (1 + a_1 z^-1 + ... + a_N z^-N) (scipy.signal.lfilter)
+Regeneration filters white noise through 1 / (1 + a_1 z^-1 + ... + a_N z^-N) (sim.sensors.ar_filter,
+scipy.signal.lfilter's arithmetic)
 after a burn-in, so the output is stationary from its first sample.
 """
 
@@ -53,10 +54,9 @@ class ARModel:
 
     def generate(self, n: int, rng: np.random.Generator, burn_in: int = 2000) -> np.ndarray:
         w = rng.normal(0.0, np.sqrt(self.innovation_variance), n + burn_in)
-        from scipy.signal import lfilter  # here: scipy.signal costs 1.9 s to import
+        from sim.sensors.ar_filter import all_pole_filter  # scipy.signal's lfilter, without its import
 
-        y = lfilter([1.0], np.concatenate([[1.0], self.a]), w)
-        return y[burn_in:]
+        return all_pole_filter(np.asarray(self.a, dtype=float), w)[burn_in:]
 
     def scaled_to_std(self, std: float) -> ARModel:
         """Same spectrum shape, stationary standard deviation `std`."""
@@ -69,9 +69,9 @@ def _power_gain(a: np.ndarray) -> float:
         return 1.0
     impulse = np.zeros(20000)
     impulse[0] = 1.0
-    from scipy.signal import lfilter
+    from sim.sensors.ar_filter import all_pole_filter
 
-    h = lfilter([1.0], np.concatenate([[1.0], a]), impulse)
+    h = all_pole_filter(np.asarray(a, dtype=float), impulse)
     return float(np.sum(h * h))
 
 
