@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from sim.estimation import PRECISION_M, EstimateRecord  # noqa: E402
-from sim.plots import _mark_events  # noqa: E402
+from sim.plots import _mark_events, every_nth  # noqa: E402
 from sim.truth import TruthRecord  # noqa: E402
 
 
@@ -149,7 +149,8 @@ def plot_closed_loop(
     main = results[mode]
     c = main.record.columns
     t = c["time_s"]
-    fly_mask = t >= -0.2
+    fly_mask = np.flatnonzero(t >= -0.2)
+    fly_mask = fly_mask[every_nth(len(fly_mask))]
     official = main.official
     fig, axes = plt.subplots(4, 1, figsize=(11, 13), sharex=True)
     fig.suptitle(title, fontsize=11)
@@ -167,10 +168,14 @@ def plot_closed_loop(
         )
     if "unbraked" in results:
         u = results["unbraked"].record.columns
-        ax.plot(u["time_s"], u["altitude_agl_m"], color="tab:gray", ls=":", label="unbraked, geometric")
+        k = every_nth(len(u["time_s"]))
+        ax.plot(u["time_s"][k], u["altitude_agl_m"][k], color="tab:gray", ls=":", label="unbraked, geometric")
     if main.estimate is not None:
         e = main.estimate.columns
-        ax.plot(e["time_s"], e["h_m"], color="tab:blue", ls="--", lw=0.8, label="estimate (flight computer's frame)")
+        k = every_nth(len(e["time_s"]))
+        ax.plot(
+            e["time_s"][k], e["h_m"][k], color="tab:blue", ls="--", lw=0.8, label="estimate (flight computer's frame)"
+        )
     ax.axhline(target_m, color="tab:green", lw=0.8, label=f"target {target_m:.0f} m ({scoring} apogee)")
     ax.set_ylabel("altitude AGL [m]")
     ax = axes[1]
@@ -202,8 +207,9 @@ def plot_closed_loop(
         e = main.estimate.columns
         err = e["h_m"] - np.interp(e["time_s"], t, c["altitude_agl_m"])
         sigma = np.sqrt(np.maximum(e["h_var"], 0.0))
-        ax.fill_between(e["time_s"], -2 * sigma, 2 * sigma, alpha=0.2, label="estimated 2 sigma")
-        ax.plot(e["time_s"], err, color="tab:red", lw=0.6, label="estimate - truth")
+        k = every_nth(len(e["time_s"]))
+        ax.fill_between(e["time_s"][k], -2 * sigma[k], 2 * sigma[k], alpha=0.2, label="estimated 2 sigma")
+        ax.plot(e["time_s"][k], err[k], color="tab:red", lw=0.6, label="estimate - truth")
         after = e["time_s"] > main.record.events.get("burnout_time_s", 0)
         span = np.max(np.abs(err[after])) if after.any() else 1.0
         ax.set_ylim(-3 * span - 0.5, 3 * span + 0.5)

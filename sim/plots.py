@@ -21,6 +21,16 @@ EVENT_STYLE = {
 }
 
 
+MAX_LINE_POINTS = 5000  # a line of a 1 kHz record drawn at most this dense: a figure is ~1400 px wide
+
+
+def every_nth(n_points: int, max_points: int = MAX_LINE_POINTS) -> slice:
+    """The stride that draws a record of n_points with at most about max_points: the figure looks
+    the same (several points per pixel column) and legend placement and layout, which scan every
+    drawn vertex, cost a fraction (1.2 s of a 1 kHz closed-loop flight's plots)."""
+    return slice(None, None, max(1, -(-n_points // max_points)))
+
+
 def _mark_events(ax, events: dict, with_labels: bool) -> None:
     for key, (label, colour) in EVENT_STYLE.items():
         if key in events:
@@ -30,7 +40,7 @@ def _mark_events(ax, events: dict, with_labels: bool) -> None:
 def plot_truth_overview(record: TruthRecord, path: Path, title: str, target_agl_m: float, official=None) -> None:
     """`official`: the flight's sim.official_altimeter.OfficialReading, drawn beside the truth."""
     c, ev = record.columns, record.events
-    flying = c["time_s"] >= -0.2
+    flying = np.flatnonzero(c["time_s"] >= -0.2)[every_nth(int(np.count_nonzero(c["time_s"] >= -0.2)))]
     t = c["time_s"][flying]
     col = {k: v[flying] for k, v in c.items()}
     fig, axes = plt.subplots(3, 2, figsize=(13, 10.5), sharex=True)
