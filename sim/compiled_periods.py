@@ -38,7 +38,7 @@ from airbrake.c_calls import predictive_decision
 from airbrake.computer import STATE_NAMES
 from estimator.flight import COMPILED_FLIGHT
 from estimator.flight_layout import COAST, O_Q, O_SCALARS, PHASE
-from sim import flight_rules
+from sim import jsbsim_adapter, truth
 from sim.errors import TellsimError
 from sim.jsbsim_adapter import (
     BODY_VELOCITY_PROPERTIES,
@@ -107,11 +107,11 @@ _V_NORTH, _V_EAST, _V_DOWN = (READ_PROPERTIES.index(f"velocities/v-{axis}-fps") 
 _WIND_NORTH, _WIND_EAST = (READ_PROPERTIES.index(f"atmosphere/total-wind-{axis}-fps") for axis in ("north", "east"))
 _PRESSURE, _TEMPERATURE = READ_PROPERTIES.index(PROP_P), READ_PROPERTIES.index(PROP_T)
 MAX_80_DEG = math.radians(80.0)
-# the rules the Python stepping shares (sim.flight_rules), compiled
-_ignition_due = njit(cache=True)(flight_rules.ignition_due)
-_clamp_deployment = njit(cache=True)(flight_rules.clamp_deployment)
-_rail_travel = njit(cache=True)(flight_rules.rail_travel_m)
-_rail_reaction = njit(cache=True)(flight_rules.rail_reaction)
+# the rules of the Python stepping (sim.truth, sim.jsbsim_adapter), compiled: one implementation each
+_ignition_due = njit(cache=True)(truth.ignition_due)
+_clamp_deployment = njit(cache=True)(jsbsim_adapter.clamp_deployment)
+_rail_travel = njit(cache=True)(jsbsim_adapter.rail_travel_m)
+_rail_reaction = njit(cache=True)(jsbsim_adapter.rail_reaction)
 _NO_INTS = np.zeros(0, dtype=np.int64)
 
 

@@ -24,7 +24,6 @@ import numpy as np
 
 from sim.atmosphere import Atmosphere, geopotential_m
 from sim.errors import TellsimError
-from sim.flight_rules import clamp_deployment, rail_reaction, rail_travel_m
 from sim.jsbsim_build import (
     PROP_BRAKE_CMD,
     PROP_BRAKE_POS,
@@ -120,6 +119,45 @@ WRITE_PROPERTIES = (
     "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps",
     "atmosphere/randomseed",
 )
+
+
+# A rule the compiled stretch compiles too (njit of this very function): one implementation.
+def clamp_deployment(command: float) -> float:
+    """An airbrake command as JSBSim's actuator takes it: within [0, 1] (a finite command; the
+    callers refuse others first)."""
+    v = 0.0 if 0.0 > command else command
+    return 1.0 if 1.0 < v else v
+
+
+# A rule the compiled stretch compiles too (njit of this very function): one implementation.
+def rail_travel_m(
+    north_m: float, east_m: float, down_m: float, rail_north: float, rail_east: float, rail_down: float
+) -> float:
+    """How far the CG has moved along the rail: its displacement from the pad (NED) on the
+    rail's unit direction."""
+    return north_m * rail_north + east_m * rail_east + down_m * rail_down
+
+
+# A rule the compiled stretch compiles too (njit of this very function): one implementation.
+def rail_reaction(
+    force_x: float,
+    force_y: float,
+    force_z: float,
+    mass_slug: float,
+    dt_s: float,
+    u_fps: float,
+    v_fps: float,
+    w_fps: float,
+    travel_m: float,
+) -> tuple[float, float, float]:
+    """The rail's reaction on the rocket in body axes (lbf), from the body forces summed (aero,
+    propulsion, weight) and the body velocities: it cancels the forces across the rail and the
+    velocity across it within half a step's worth of impulse (k = m / dt / 2), and along the rail
+    it holds the rocket on its stop while the thrust has not overcome the weight (x force not
+    positive, travel at most 0.1 mm)."""
+    k = mass_slug / dt_s * 0.5
+    rx = (-force_x - k * u_fps) if (force_x <= 0.0 and travel_m <= 1e-4) else 0.0
+    return rx, -force_y - k * v_fps, -force_z - k * w_fps
 
 
 @dataclass(frozen=True)

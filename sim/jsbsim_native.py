@@ -39,7 +39,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from sim import flight_rules
+from sim import wind as wind_profile
 
 LAYOUT_VERSION = "1.3.3"  # the jsbsim release whose Cython object layout this reads
 SYMBOLS = {
@@ -56,7 +56,7 @@ H_RUN, H_GET, H_SET, H_FDM, H_WIND_NORTH, H_WIND_EAST, H_HEIGHT, N_FIXED_HANDLES
 W_SPEED, W_REF_HEIGHT, W_EXPONENT, W_FLOOR, W_NORTH, W_EAST, W_H0, W_PAD_CG, W_M_PER_FT = range(9)
 
 _BYTE_PTR = ir.IntType(8).as_pointer()
-_wind_speed = njit(cache=True)(flight_rules.wind_profile_speed_mps)
+_wind_speed = njit(cache=True)(wind_profile.wind_profile_speed_mps)  # sim.wind's rule, compiled
 
 
 @intrinsic
@@ -104,7 +104,7 @@ def run_steps(handles, nodes, raw, first_row, steps, wind_varies, wind):
     """`steps` JSBSim steps, each row of `nodes` read into raw[first_row + k] after its run().
     With wind_varies, before each run() the wind at the CG's height is written as
     JsbsimRocket._write_wind_here does: h = h_sl - h0 + pad_cg, V = V_ref (max(h, floor) /
-    h_ref)^alpha (sim.flight_rules.wind_profile_speed_mps), north/east = V cos/sin(towards) /
+    h_ref)^alpha (sim.wind.wind_profile_speed_mps), north/east = V cos/sin(towards) /
     m_per_ft. Returns the steps taken (fewer when Run() returned false: JSBSim stopped)."""
     run, get, set_value, fdm = handles[H_RUN], handles[H_GET], handles[H_SET], handles[H_FDM]
     n_nodes = nodes.shape[0]

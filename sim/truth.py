@@ -37,7 +37,6 @@ from numba import njit
 
 from sim.atmosphere import Atmosphere
 from sim.errors import TellsimError
-from sim.flight_rules import ignition_due
 from sim.jsbsim_adapter import (
     KG_PER_SLUG,
     M_PER_FT,
@@ -61,6 +60,12 @@ BrakePolicy = Callable[[float, dict], "float | None"]
 # Burnout: thrust has fallen below this after ignition. JSBSim's table tail decays exponentially
 # (thrust is linear in propellant burned over the last row), so exact zero is never reached.
 BURNOUT_THRUST_N = 1.0
+
+
+# A rule the compiled stretch compiles too (njit of this very function): one implementation.
+def ignition_due(time_s: float, dt_s: float) -> bool:
+    """The motor is lit on the first step that starts within half a step of t = 0."""
+    return time_s + 0.5 * dt_s >= 0.0
 
 
 @njit(cache=True)

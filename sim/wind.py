@@ -15,9 +15,16 @@ import math
 from dataclasses import dataclass
 
 from sim.errors import TellsimError
-from sim.flight_rules import wind_profile_speed_mps
 
 PROFILE_FLOOR_M = 1.0
+
+
+# A rule the compiled JSBSim stepping (sim.jsbsim_native) compiles too (njit of this very function): one implementation.
+def wind_profile_speed_mps(
+    height_agl_m: float, speed_mps: float, reference_height_m: float, exponent: float, floor_m: float
+) -> float:
+    """The power-law wind profile V(h) = V_ref (max(h, floor) / h_ref)^alpha (sim.wind.Wind)."""
+    return speed_mps * (max(height_agl_m, floor_m) / reference_height_m) ** exponent
 
 
 @dataclass(frozen=True)
