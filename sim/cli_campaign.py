@@ -158,14 +158,7 @@ def run_tune(args) -> int:
     if args.flight_code is not None:
         return _run_tune_flight_code(args)
     spec = _spec(args, "tune")
-    train = list(range(args.train))
-    holdout = list(range(args.train, args.train + args.holdout))
-    args.out.mkdir(parents=True, exist_ok=True)
-
-    def progress(n, params, score):
-        shown = ", ".join(f"{k} {v:.3g}" for k, v in params.items())
-        print(f"  evaluation {n:3d}: {score:7.2f} points  ({shown})", flush=True)
-
+    train, holdout = _tune_sets(args)
     print(f"tuning {spec.estimator} + {spec.controller} on {args.train} flights, held out {args.holdout}")
     result = tune(
         spec,
@@ -175,33 +168,57 @@ def run_tune(args) -> int:
         args.workers,
         args.max_evaluations,
         args.quantile,
-        progress,
+        _tune_progress,
         args.travel_weight,
     )
     estimator_file = args.out / "estimator_tuned.toml"
     estimator_file.write_text(estimator_config_text(spec.estimator, result.parameters))
     (args.out / "tuned.toml").write_text(run_config_text(spec, estimator_file, result.parameters))
+    _tune_report(
+        args,
+        f"Co-tuning: {spec.estimator} + {spec.controller}",
+        result,
+        f"the C flight code in {precision.requested()} precision",
+        "Parameters: " + ", ".join(f"{k} = {v:.4g}" for k, v in result.parameters.items()),
+        "estimator_tuned.toml, ",
+    )
+    return 0
+
+
+def _tune_sets(args) -> tuple[list[int], list[int]]:
+    """The training and held-out flight indices; the output directory made."""
+    args.out.mkdir(parents=True, exist_ok=True)
+    return list(range(args.train)), list(range(args.train, args.train + args.holdout))
+
+
+def _tune_progress(n, values, score) -> None:
+    shown = ", ".join(f"{k} {v:.4g}" for k, v in values.items())
+    print(f"  evaluation {n:3d}: {score:7.2f} points  ({shown})", flush=True)
+
+
+def _tune_report(args, title: str, result, setting: str, parameters_line: str, also_written: str) -> None:
+    """tune_report.md (the objective, the flights, default against tuned on each set) and the console's
+    table."""
     what = f"{args.quantile:g}th percentile" if args.quantile is not None else "mean"
     if args.travel_weight:
         what += f" less {args.travel_weight:g} per stroke of mean airbrake travel"
     report = [
-        f"# Co-tuning: {spec.estimator} + {spec.controller}, {what} points",
+        f"# {title}, {what} points",
         "",
         f"{args.train} training flights (indices 0-{args.train - 1}), {args.holdout} held out, seed {args.seed}, "
-        f"{result.evaluations} evaluations; the C flight code in {precision.requested()} precision.",
+        f"{result.evaluations} evaluations; {setting}.",
         "",
         "| set | default | tuned |",
         "|---|---|---|",
         f"| training | {result.train_default:.2f} | {result.train_tuned:.2f} |",
         f"| held out | {result.holdout_default:.2f} | {result.holdout_tuned:.2f} |",
         "",
-        "Parameters: " + ", ".join(f"{k} = {v:.4g}" for k, v in result.parameters.items()),
+        parameters_line,
         "",
     ]
     (args.out / "tune_report.md").write_text("\n".join(report))
-    print("\n".join(report[4:8]))
-    print(f"  -> {args.out}/tuned.toml (fly with --config), estimator_tuned.toml, tune_report.md")
-    return 0
+    print("\n".join(report[4:10]))
+    print(f"  -> {args.out}/tuned.toml (fly with --config), {also_written}tune_report.md")
 
 
 def _run_tune_flight_code(args) -> int:
@@ -212,14 +229,7 @@ def _run_tune_flight_code(args) -> int:
         raise TellsimError("tune --flight-code: name what to tune with --tune-param NAME=LOW:HIGH[:START]")
     parameters = parse_config_parameters(args.tune_param)
     spec = _spec(args, "tune")
-    train = list(range(args.train))
-    holdout = list(range(args.train, args.train + args.holdout))
-    args.out.mkdir(parents=True, exist_ok=True)
-
-    def progress(n, values, score):
-        shown = ", ".join(f"{k} {v:.4g}" for k, v in values.items())
-        print(f"  evaluation {n:3d}: {score:7.2f} points  ({shown})", flush=True)
-
+    train, holdout = _tune_sets(args)
     label = spec.flight_code_source or spec.flight_code
     print(
         f"tuning {Path(label).name} ({', '.join(p.name for p in parameters)}) on {args.train} flights, "
@@ -233,7 +243,7 @@ def _run_tune_flight_code(args) -> int:
         args.workers,
         args.max_evaluations,
         args.quantile,
-        progress,
+        _tune_progress,
         args.travel_weight,
     )
     tuned_config = config_with(spec.flight_code_config, result.parameters)
@@ -247,26 +257,14 @@ def _run_tune_flight_code(args) -> int:
             else ""
         )
     )
-    what = f"{args.quantile:g}th percentile" if args.quantile is not None else "mean"
-    if args.travel_weight:
-        what += f" less {args.travel_weight:g} per stroke of mean airbrake travel"
-    report = [
-        f"# Tuning a flight code's config: {Path(label).name}, {what} points",
-        "",
-        f"{args.train} training flights (indices 0-{args.train - 1}), {args.holdout} held out, seed {args.seed}, "
-        f"{result.evaluations} evaluations.",
-        "",
-        "| set | default | tuned |",
-        "|---|---|---|",
-        f"| training | {result.train_default:.2f} | {result.train_tuned:.2f} |",
-        f"| held out | {result.holdout_default:.2f} | {result.holdout_tuned:.2f} |",
-        "",
+    _tune_report(
+        args,
+        f"Tuning a flight code's config: {Path(label).name}",
+        result,
+        "the library's config text, KEY=VALUE words",
         f"Default config: `{default_config}`; tuned: `{tuned_config}`",
         "",
-    ]
-    (args.out / "tune_report.md").write_text("\n".join(report))
-    print("\n".join(report[4:10]))
-    print(f"  -> {args.out}/tuned.toml (fly with --config), tune_report.md")
+    )
     return 0
 
 

@@ -134,8 +134,6 @@ def tune(
     extra = {"pid": [math.log(0.01), math.log(0.002)], "predictive": [spec.hold_deadband_m]}.get(spec.controller, [])
     x0 = np.array([0.0, 0.0, spec.dispersions.mean_day()[2], spec.mach_limit] + extra)
     work_dir.mkdir(parents=True, exist_ok=True)
-    cache: dict[tuple, float] = {}
-    count = 0
 
     def candidate(params: dict[str, float], tag: str) -> CampaignSpec:
         path = work_dir / f"estimator_{tag}.toml"
@@ -151,31 +149,45 @@ def tune(
             hold_deadband_m=params.get("hold_deadband", spec.hold_deadband_m),
         )
 
+    def score(params: dict[str, float], tag: str, indices: list[int]) -> float:
+        return _score(candidate(params, tag), indices, workers, quantile, travel_weight)
+
+    return _search(
+        score, lambda x: _decode(x, names), x0, _simplex(x0), train, holdout, max_evaluations, 0.02, 6, progress
+    )
+
+
+def _search(score, decode, x0, simplex, train, holdout, max_evaluations, xatol, key_digits, progress) -> TuneResult:
+    """Nelder-Mead over x from x0 (scipy.optimize.minimize, its first simplex given) for the best
+    score(decode(x), tag, train); a point met again is not flown again (its decoded values rounded
+    to key_digits). The default (x0) is kept if nothing beats it; both are then scored on holdout."""
+    cache: dict[tuple, float] = {}
+    count = 0
+
     def objective(x: np.ndarray) -> float:
         nonlocal count
-        params = _decode(x, names)
-        key = tuple(round(v, 6) for v in params.values())
+        params = decode(x)
+        key = tuple(round(v, key_digits) for v in params.values())
         if key not in cache:
             count += 1
-            cache[key] = _score(candidate(params, "trial"), train, workers, quantile, travel_weight)
+            cache[key] = score(params, "trial", train)
             if progress is not None:
                 progress(count, params, cache[key])
         return -cache[key]
 
-    default_params = _decode(x0, names)
+    default = decode(x0)
     train_default = -objective(x0)
     result = minimize(
         objective,
         x0,
         method="Nelder-Mead",
-        options={"maxfev": max_evaluations, "xatol": 0.02, "fatol": 0.05, "initial_simplex": _simplex(x0)},
+        options={"maxfev": max_evaluations, "xatol": xatol, "fatol": 0.05, "initial_simplex": simplex},
     )
-    best = _decode(result.x, names)
-    train_tuned = -objective(result.x)
+    best, train_tuned = decode(result.x), -objective(result.x)
     if train_tuned < train_default:
-        best, train_tuned = default_params, train_default
-    holdout_default = _score(candidate(default_params, "default"), holdout, workers, quantile, travel_weight)
-    holdout_tuned = _score(candidate(best, "tuned"), holdout, workers, quantile, travel_weight)
+        best, train_tuned = default, train_default
+    holdout_default = score(default, "default", holdout)
+    holdout_tuned = score(best, "tuned", holdout)
     return TuneResult(best, train_default, train_tuned, holdout_default, holdout_tuned, count)
 
 
@@ -260,42 +272,20 @@ def tune_flight_code(
     base config with each parameter at its START."""
     if spec.flight_code is None:
         raise TellsimError("--tune-param tunes a flight code's config: give --flight-code")
-    cache: dict[tuple, float] = {}
-    count = 0
 
     def decode(u: np.ndarray) -> dict[str, float]:
         return {p.name: p.value(v) for p, v in zip(parameters, u)}
 
-    def candidate(values: dict[str, float], tag: str) -> CampaignSpec:
-        return replace(
-            spec, flight_code_config=config_with(spec.flight_code_config, values), with_oracle=False, label=tag
+    def score(values: dict[str, float], tag: str, indices: list[int]) -> float:
+        candidate = replace(
+            spec,
+            flight_code_config=config_with(spec.flight_code_config, values),
+            with_oracle=False,
+            label=f"tune-{tag}",
         )
-
-    def objective(u: np.ndarray) -> float:
-        nonlocal count
-        values = decode(u)
-        key = tuple(round(v, 9) for v in values.values())
-        if key not in cache:
-            count += 1
-            cache[key] = _score(candidate(values, "tune-trial"), train, workers, quantile, travel_weight)
-            if progress is not None:
-                progress(count, values, cache[key])
-        return -cache[key]
+        return _score(candidate, indices, workers, quantile, travel_weight)
 
     u0 = np.array([p.unit() for p in parameters])
     # a quarter of each range, inwards from the start
     simplex = np.vstack([u0] + [u0 + np.eye(len(u0))[i] * (0.25 if u0[i] <= 0.75 else -0.25) for i in range(len(u0))])
-    default = decode(u0)
-    train_default = -objective(u0)
-    result = minimize(
-        objective,
-        u0,
-        method="Nelder-Mead",
-        options={"maxfev": max_evaluations, "xatol": 1e-3, "fatol": 0.05, "initial_simplex": simplex},
-    )
-    best, train_tuned = decode(result.x), -objective(result.x)
-    if train_tuned < train_default:
-        best, train_tuned = default, train_default
-    holdout_default = _score(candidate(default, "tune-default"), holdout, workers, quantile, travel_weight)
-    holdout_tuned = _score(candidate(best, "tune-tuned"), holdout, workers, quantile, travel_weight)
-    return TuneResult(best, train_default, train_tuned, holdout_default, holdout_tuned, count)
+    return _search(score, decode, u0, simplex, train, holdout, max_evaluations, 1e-3, 9, progress)

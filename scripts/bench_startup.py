@@ -1,0 +1,96 @@
+"""Benchmark: how long tellsim's commands take from a fresh process, this tree against another revision.
+
+Each command runs as a whole process (`python -m sim.cli ...`, the same Python, the tree's packages
+first on the path), after one warm-up run per tree (which also compiles the tree's kernels and C
+flight code into its own caches, so the counted runs are warm). Runs alternate between the trees,
+REV then this tree, `--runs` times, and the medians of the wall times are printed with the ratio.
+Without REV only this tree is timed. REV is checked out into a temporary git worktree, removed
+afterwards.
+
+    .venv/bin/python scripts/bench_startup.py [REV] [--runs 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+COMMANDS = {
+    "--help": ["--help"],
+    "fly --mode truth --no-plots": ["fly", "--mode", "truth", "--no-plots"],
+    "fly --no-plots": ["fly", "--no-plots"],
+    "fly": ["fly"],
+}
+
+
+def wall_s(tree: Path, args: list[str], out: Path) -> float:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    env.pop("NUMBA_CACHE_DIR", None)  # each tree's own kernel cache
+    env.pop("TELLSIM_NUMBA_CACHE_SET", None)
+    extra = ["--out", str(out)] if args[0] == "fly" else []
+    start = time.perf_counter()
+    done = subprocess.run(
+        [sys.executable, "-m", "sim.cli", *args, *extra], cwd=tree, env=env, capture_output=True, text=True
+    )
+    elapsed = time.perf_counter() - start
+    if done.returncode != 0:
+        sys.exit(f"`tellsim {' '.join(args)}` failed in {tree}:\n{done.stderr[-2000:]}")
+    return elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("revision", nargs="?", default=None, help="git revision to compare against")
+    parser.add_argument("--runs", type=int, default=5)
+    args = parser.parse_args()
+    if args.runs < 1:
+        sys.exit("--runs must be at least 1")
+    with tempfile.TemporaryDirectory(prefix="tellsim-startup-") as tmp:
+        trees = {"this tree": REPO}
+        if args.revision is not None:
+            resolved = subprocess.run(
+                ["git", "rev-parse", "--verify", "--quiet", args.revision + "^{commit}"],
+                cwd=REPO,
+                capture_output=True,
+                text=True,
+            )
+            if resolved.returncode != 0:
+                sys.exit(f"no such git revision: {args.revision}")
+            other = Path(tmp) / "tree"
+            subprocess.run(
+                ["git", "worktree", "add", "--detach", "--quiet", str(other), resolved.stdout.strip()],
+                cwd=REPO,
+                check=True,
+            )
+            trees = {args.revision: other, "this tree": REPO}
+        try:
+            times = {(name, label): [] for name in trees for label in COMMANDS}
+            for tree in trees.values():  # warm-up: compiles each tree's kernels once
+                for command in COMMANDS.values():
+                    wall_s(tree, command, Path(tmp) / "out")
+            for _ in range(args.runs):
+                for label, command in COMMANDS.items():
+                    for name, tree in trees.items():
+                        times[name, label].append(wall_s(tree, command, Path(tmp) / "out"))
+        finally:
+            if args.revision is not None:
+                subprocess.run(["git", "worktree", "remove", "--force", str(trees[args.revision])], cwd=REPO)
+    names = list(trees)
+    print(f"wall time of a fresh process, median of {args.runs} (warm caches)")
+    print("| command | " + " | ".join(names) + (" | ratio |" if len(names) == 2 else " |"))
+    print("|---" * (len(names) + 1 + (len(names) == 2)) + "|")
+    for label in COMMANDS:
+        medians = [statistics.median(times[name, label]) for name in names]
+        ratio = f" | {medians[1] / medians[0]:.2f}" if len(names) == 2 else ""
+        print(f"| `tellsim {label}` | " + " | ".join(f"{m:.2f} s" for m in medians) + ratio + " |")
+
+
+if __name__ == "__main__":
+    main()
