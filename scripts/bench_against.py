@@ -21,6 +21,10 @@ import tempfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from scripts.worktree import revision_tree  # noqa: E402
+
 RATIO = re.compile(r"cost ratio closed loop / JSBSim\s+([0-9.]+)")
 
 
@@ -48,27 +52,12 @@ def main() -> None:
     args = parser.parse_args()
     if args.rounds < 1 or args.runs < 1:
         sys.exit("--rounds and --runs must be at least 1")
-    resolved = subprocess.run(
-        ["git", "rev-parse", "--verify", "--quiet", args.revision + "^{commit}"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-    )
-    if resolved.returncode != 0:
-        sys.exit(f"no such git revision: {args.revision}")
-    with tempfile.TemporaryDirectory(prefix="tellsim-bench-") as tmp:
-        other = Path(tmp) / "tree"
-        subprocess.run(
-            ["git", "worktree", "add", "--detach", "--quiet", str(other), resolved.stdout.strip()], cwd=REPO, check=True
-        )
-        try:
-            theirs, ours = [], []
-            for round_ in range(args.rounds):
-                theirs.append(cost_ratio(other, args.runs))
-                ours.append(cost_ratio(REPO, args.runs))
-                print(f"round {round_ + 1}: {args.revision} {theirs[-1]:.1f}, this tree {ours[-1]:.1f}", flush=True)
-        finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(other)], cwd=REPO, check=False)
+    with tempfile.TemporaryDirectory(prefix="tellsim-bench-") as tmp, revision_tree(args.revision, Path(tmp)) as other:
+        theirs, ours = [], []
+        for round_ in range(args.rounds):
+            theirs.append(cost_ratio(other, args.runs))
+            ours.append(cost_ratio(REPO, args.runs))
+            print(f"round {round_ + 1}: {args.revision} {theirs[-1]:.1f}, this tree {ours[-1]:.1f}", flush=True)
     print(
         f"closed loop / JSBSim alone, median of {args.rounds} rounds: {args.revision} "
         f"{statistics.median(theirs):.1f}, this tree {statistics.median(ours):.1f} "

@@ -19,9 +19,14 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from scripts.worktree import revision_tree  # noqa: E402
+
 COMMANDS = {
     "--help": ["--help"],
     "fly --mode truth --no-plots": ["fly", "--mode", "truth", "--no-plots"],
@@ -52,36 +57,18 @@ def main() -> None:
     args = parser.parse_args()
     if args.runs < 1:
         sys.exit("--runs must be at least 1")
-    with tempfile.TemporaryDirectory(prefix="tellsim-startup-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="tellsim-startup-") as tmp, ExitStack() as stack:
         trees = {"this tree": REPO}
         if args.revision is not None:
-            resolved = subprocess.run(
-                ["git", "rev-parse", "--verify", "--quiet", args.revision + "^{commit}"],
-                cwd=REPO,
-                capture_output=True,
-                text=True,
-            )
-            if resolved.returncode != 0:
-                sys.exit(f"no such git revision: {args.revision}")
-            other = Path(tmp) / "tree"
-            subprocess.run(
-                ["git", "worktree", "add", "--detach", "--quiet", str(other), resolved.stdout.strip()],
-                cwd=REPO,
-                check=True,
-            )
-            trees = {args.revision: other, "this tree": REPO}
-        try:
-            times = {(name, label): [] for name in trees for label in COMMANDS}
-            for tree in trees.values():  # warm-up: compiles each tree's kernels once
-                for command in COMMANDS.values():
-                    wall_s(tree, command, Path(tmp) / "out")
-            for _ in range(args.runs):
-                for label, command in COMMANDS.items():
-                    for name, tree in trees.items():
-                        times[name, label].append(wall_s(tree, command, Path(tmp) / "out"))
-        finally:
-            if args.revision is not None:
-                subprocess.run(["git", "worktree", "remove", "--force", str(trees[args.revision])], cwd=REPO)
+            trees = {args.revision: stack.enter_context(revision_tree(args.revision, Path(tmp))), "this tree": REPO}
+        times = {(name, label): [] for name in trees for label in COMMANDS}
+        for tree in trees.values():  # warm-up: compiles each tree's kernels once
+            for command in COMMANDS.values():
+                wall_s(tree, command, Path(tmp) / "out")
+        for _ in range(args.runs):
+            for label, command in COMMANDS.items():
+                for name, tree in trees.items():
+                    times[name, label].append(wall_s(tree, command, Path(tmp) / "out"))
     names = list(trees)
     print(f"wall time of a fresh process, median of {args.runs} (warm caches)")
     print("| command | " + " | ".join(names) + (" | ratio |" if len(names) == 2 else " |"))
