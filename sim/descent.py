@@ -27,11 +27,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from estimator.constants import EARTH_MEAN_RADIUS_M, EARTH_RADIUS_GEOPOTENTIAL_M, G0_MPS2
+from sim.wind import PROFILE_FLOOR_M, wind_profile_speed_mps
 
 DT_S = 0.05  # 20 Hz; the main's inflation (about a second) spans 20 steps
 MAX_DESCENT_S = 1800.0
@@ -55,134 +57,97 @@ def _density(h_agl, pad_msl, t_g, p_g, lapse):
     return p * AIR_M / (GAS_R * t)
 
 
-@njit(cache=True, inline="always")
-def _wind_speed(h, w_speed, w_ref, w_alpha):
-    """sim.wind.Wind.speed_at: V_ref (max(h, 1 m) / h_ref)^alpha."""
-    if w_alpha != 0.0 and w_speed != 0.0:
-        return w_speed * (max(h, 1.0) / w_ref) ** w_alpha
-    return w_speed
+_wind_speed = njit(cache=True, inline="always")(wind_profile_speed_mps)  # sim.wind's rule, compiled
+
+
+class DescentAir(NamedTuple):
+    """The day's air (sim.atmosphere.Atmosphere): pad MSL height, ground temperature, pressure, lapse."""
+
+    pad_msl_m: float
+    ground_temperature_k: float
+    ground_pressure_pa: float
+    lapse_k_per_m: float
+
+
+class DescentWind(NamedTuple):
+    """The steady wind profile (sim.wind.Wind) and the cosines of where it blows towards."""
+
+    speed_mps: float
+    reference_height_m: float
+    exponent: float
+    towards_cos: float
+    towards_sin: float
+
+
+class DescentBody(NamedTuple):
+    mass_kg: float
+    g_pad_mps2: float
+    cds_body_m2: float  # the tumbling body's drag area
+
+
+class Canopies(NamedTuple):
+    """When and how each canopy opens (sim.recovery decides the firing)."""
+
+    drogue_fire_s: float
+    drogue_cds_m2: float
+    drogue_inflation_s: float
+    main_height_m: float
+    main_time_s: float
+    main_cds_m2: float
+    main_inflation_s: float
 
 
 @njit(cache=True, inline="always")
-def _accel(h, vn, ve, vd, cds, mass, g_pad, pad_msl, t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin):
+def _accel(h, vn, ve, vd, cds, body, air, wind):
     """(dvn, dve, dvd)/dt: gravity down, drag against the air-relative velocity."""
-    speed = _wind_speed(h, w_speed, w_ref, w_alpha)
-    an, ae = vn - speed * w_cos, ve - speed * w_sin
+    speed = _wind_speed(h, wind.speed_mps, wind.reference_height_m, wind.exponent, PROFILE_FLOOR_M)
+    an, ae = vn - speed * wind.towards_cos, ve - speed * wind.towards_sin
     v_air = math.sqrt(an * an + ae * ae + vd * vd)
-    rho = _density(h, pad_msl, t_g, p_g, lapse)
-    k = 0.5 * rho * v_air * cds / mass
+    rho = _density(h, air.pad_msl_m, air.ground_temperature_k, air.ground_pressure_pa, air.lapse_k_per_m)
+    k = 0.5 * rho * v_air * cds / body.mass_kg
     ratio = EARTH_RADIUS_M / (EARTH_RADIUS_M + h)
-    return -k * an, -k * ae, g_pad * ratio * ratio - k * vd
+    return -k * an, -k * ae, body.g_pad_mps2 * ratio * ratio - k * vd
 
 
 @njit(cache=True)
-def descent_kernel(
-    state,
-    mass,
-    g_pad,
-    pad_msl,
-    t_g,
-    p_g,
-    lapse,
-    w_speed,
-    w_ref,
-    w_alpha,
-    w_cos,
-    w_sin,
-    cds_body,
-    drogue_s,
-    drogue_cds,
-    drogue_inflation_s,
-    main_height_m,
-    main_time_s,
-    main_cds,
-    main_inflation_s,
-    dt,
-    max_steps,
-):
+def descent_kernel(state, body, air, wind, chutes, dt, max_steps):
     """RK4 from state (t, north, east, height above pad, v_north, v_east, v_down) to touchdown.
-    The main fires at the first step below main_height_m or at main_time_s (after the drogue).
-    Returns (rows (N_OUT, n), main fire time or NaN)."""
+    The main fires at the first step below chutes.main_height_m or at chutes.main_time_s (after
+    the drogue). Returns (rows (N_OUT, n), main fire time or NaN)."""
     out = np.empty((N_OUT, max_steps + 1))
     t, n, e, h, vn, ve, vd = state[0], state[1], state[2], state[3], state[4], state[5], state[6]
     main_fired = math.nan
     k = 0
     while True:
         # the canopy now: the drogue from its firing, the main (replacing it) from its own
-        if math.isnan(main_fired) and t >= drogue_s and (h <= main_height_m or t >= main_time_s):
+        if (
+            math.isnan(main_fired)
+            and t >= chutes.drogue_fire_s
+            and (h <= chutes.main_height_m or t >= chutes.main_time_s)
+        ):
             main_fired = t
         if not math.isnan(main_fired):
-            cds = main_cds * min(1.0, (t - main_fired) / main_inflation_s)
-        elif t >= drogue_s:
-            cds = drogue_cds * min(1.0, (t - drogue_s) / drogue_inflation_s)
+            cds = chutes.main_cds_m2 * min(1.0, (t - main_fired) / chutes.main_inflation_s)
+        elif t >= chutes.drogue_fire_s:
+            cds = chutes.drogue_cds_m2 * min(1.0, (t - chutes.drogue_fire_s) / chutes.drogue_inflation_s)
         else:
             cds = 0.0
-        wind_here = _wind_speed(h, w_speed, w_ref, w_alpha)
-        v2 = (vn - wind_here * w_cos) ** 2 + (ve - wind_here * w_sin) ** 2 + vd * vd
+        wind_here = _wind_speed(h, wind.speed_mps, wind.reference_height_m, wind.exponent, PROFILE_FLOOR_M)
+        v2 = (vn - wind_here * wind.towards_cos) ** 2 + (ve - wind_here * wind.towards_sin) ** 2 + vd * vd
         out[O_T, k], out[O_N, k], out[O_E, k], out[O_H, k] = t, n, e, h
         out[O_VN, k], out[O_VE, k], out[O_VD, k], out[O_CDS, k] = vn, ve, vd, cds
-        out[O_LOAD, k] = 0.5 * _density(h, pad_msl, t_g, p_g, lapse) * v2 * cds
+        rho = _density(h, air.pad_msl_m, air.ground_temperature_k, air.ground_pressure_pa, air.lapse_k_per_m)
+        out[O_LOAD, k] = 0.5 * rho * v2 * cds
         if h <= 0.0 or k == max_steps:
             break
-        c = cds + cds_body
-        a1 = _accel(h, vn, ve, vd, c, mass, g_pad, pad_msl, t_g, p_g, lapse, w_speed, w_ref, w_alpha, w_cos, w_sin)
+        c = cds + body.cds_body_m2
+        a1 = _accel(h, vn, ve, vd, c, body, air, wind)
         h2 = h - 0.5 * dt * vd
-        a2 = _accel(
-            h2,
-            vn + 0.5 * dt * a1[0],
-            ve + 0.5 * dt * a1[1],
-            vd + 0.5 * dt * a1[2],
-            c,
-            mass,
-            g_pad,
-            pad_msl,
-            t_g,
-            p_g,
-            lapse,
-            w_speed,
-            w_ref,
-            w_alpha,
-            w_cos,
-            w_sin,
-        )
+        a2 = _accel(h2, vn + 0.5 * dt * a1[0], ve + 0.5 * dt * a1[1], vd + 0.5 * dt * a1[2], c, body, air, wind)
         h3 = h - 0.5 * dt * (vd + 0.5 * dt * a1[2])
-        a3 = _accel(
-            h3,
-            vn + 0.5 * dt * a2[0],
-            ve + 0.5 * dt * a2[1],
-            vd + 0.5 * dt * a2[2],
-            c,
-            mass,
-            g_pad,
-            pad_msl,
-            t_g,
-            p_g,
-            lapse,
-            w_speed,
-            w_ref,
-            w_alpha,
-            w_cos,
-            w_sin,
-        )
+        a3 = _accel(h3, vn + 0.5 * dt * a2[0], ve + 0.5 * dt * a2[1], vd + 0.5 * dt * a2[2], c, body, air, wind)
         h4 = h - dt * (vd + 0.5 * dt * a2[2])
-        a4 = _accel(
-            h4,
-            vn + dt * a3[0],
-            ve + dt * a3[1],
-            vd + dt * a3[2],
-            c,
-            mass,
-            g_pad,
-            pad_msl,
-            t_g,
-            p_g,
-            lapse,
-            w_speed,
-            w_ref,
-            w_alpha,
-            w_cos,
-            w_sin,
-        )
+        a4 = _accel(h4, vn + dt * a3[0], ve + dt * a3[1], vd + dt * a3[2], c, body, air, wind)
         n += dt * (vn + dt / 6.0 * (a1[0] + a2[0] + a3[0]))
         e += dt * (ve + dt / 6.0 * (a1[1] + a2[1] + a3[1]))
         h -= dt * (vd + dt / 6.0 * (a1[2] + a2[2] + a3[2]))
@@ -249,25 +214,25 @@ def fly_descent(
     w_alpha = 0.0 if wind.is_uniform else wind.profile_exponent
     rows, main_fired = descent_kernel(
         state,
-        float(mass_kg),
-        float(g_pad_mps2),
-        float(atmosphere.pad_elevation_m),
-        float(atmosphere.ground_temperature_k),
-        float(atmosphere.ground_pressure_pa),
-        float(atmosphere.effective_lapse_rate_k_per_m),
-        float(wind.speed_mps),
-        float(wind.reference_height_m),
-        float(w_alpha),
-        math.cos(towards),
-        math.sin(towards),
-        float(cds_body_m2),
-        float(drogue_fire_s),
-        float(drogue.cd_s_m2 if drogue_works else 0.0),
-        float(drogue.inflation_s),
-        float(main_height_m),
-        float(main_time_s),
-        float(main.cd_s_m2),
-        float(main.inflation_s),
+        DescentBody(float(mass_kg), float(g_pad_mps2), float(cds_body_m2)),
+        DescentAir(
+            float(atmosphere.pad_elevation_m),
+            float(atmosphere.ground_temperature_k),
+            float(atmosphere.ground_pressure_pa),
+            float(atmosphere.effective_lapse_rate_k_per_m),
+        ),
+        DescentWind(
+            float(wind.speed_mps), float(wind.reference_height_m), float(w_alpha), math.cos(towards), math.sin(towards)
+        ),
+        Canopies(
+            float(drogue_fire_s),
+            float(drogue.cd_s_m2 if drogue_works else 0.0),
+            float(drogue.inflation_s),
+            float(main_height_m),
+            float(main_time_s),
+            float(main.cd_s_m2),
+            float(main.inflation_s),
+        ),
         DT_S,
         int(MAX_DESCENT_S / DT_S),
     )
