@@ -88,9 +88,11 @@ def widened(array):
 
 
 @njit(cache=True, inline="always")
-def _steps(function, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
+def _steps(function, samples, x, P, memory, constants, log, row):
     """The estimate, the samples' values and the constants in the build's precision; the times, the
-    state memory and the log are double in every build (estimator/c/ts_estimator.h)."""
+    state memory and the log are double in every build (estimator/c/ts_estimator.h). `samples`:
+    (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present), one row or entry per step."""
+    times, accel, accel_t, gyro, gyro_t, baro, baro_t, present = samples
     x_c, P_c = real_copy(x), real_copy(P)
     accel_c, gyro_c, baro_c, constants_c = real(accel), real(gyro), real(baro), real(constants)
     times_c, accel_t_c, gyro_t_c = (
@@ -107,16 +109,17 @@ def _steps(function, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present,
 
 
 @njit(cache=True)
-def flight_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
-    """ts_flight_steps over these steps: returns (steps run, x, P), x and P new arrays (the inputs are
-    not changed); memory (the flight state) and log rows row... are updated in place."""
-    return _steps(0, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row)
+def flight_steps(samples, x, P, memory, constants, log, row):
+    """ts_flight_steps over these steps (`samples` as _steps takes them): returns (steps run, x, P),
+    x and P new arrays (the inputs are not changed); memory (the flight state) and log rows row...
+    are updated in place."""
+    return _steps(0, samples, x, P, memory, constants, log, row)
 
 
 @njit(cache=True)
-def pad_steps(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
+def pad_steps(samples, x, P, memory, constants, log, row):
     """ts_pad_steps over these steps, as flight_steps."""
-    return _steps(1, times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row)
+    return _steps(1, samples, x, P, memory, constants, log, row)
 
 
 @njit(cache=True)

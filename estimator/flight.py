@@ -365,19 +365,8 @@ class FlightEstimator:
     def _run_flight_steps(
         self, plan: _ImuPlan, times: np.ndarray, samples: _ImuSamples, log: np.ndarray, row: int
     ) -> int:
-        done, x, P = c_calls.flight_steps(
-            times,
-            samples.accel,
-            samples.accel_t,
-            samples.gyro,
-            samples.gyro_t,
-            samples.baro,
-            samples.baro_t,
-            samples.present,
-            *self._compiled_args(plan),
-            log,
-            row,
-        )
+        arrays = (times, samples.accel, samples.accel_t, samples.gyro, samples.gyro_t, samples.baro, samples.baro_t)
+        done, x, P = c_calls.flight_steps((*arrays, samples.present), *self._compiled_args(plan), log, row)
         self.compiled_exit(done, x, P, times)
         return done
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -53,9 +54,8 @@ from sim.jsbsim_adapter import (
     jsbsim_stopped,
 )
 from sim.jsbsim_native import H_GET, H_SET, _call_double, _call_set_double, run_steps
-from sim.sensor_feed import _period_kernel
-from sim.sensors.models import G0, R_AIR
-from sim.truth import _H_SL, _SIM_TIME, _U_FPS, _scan_events
+from sim.sensor_feed import EstimatorArrays, _period_kernel
+from sim.truth import _H_SL, _SIM_TIME, _U_FPS, RawConversion, _scan_events
 
 # statuses
 RAN_ALL, STOP, PARTIAL, FINISHED, E_STOPPED, E_NAN, E_COMMAND = range(7)
@@ -189,46 +189,58 @@ def _rail_hold(handles, rail_rows, rail_f, row, truth_f):
     _call_set_double(set_value, handles[rail_rows[R_Z]], rz)
 
 
+class JsbsimArrays(NamedTuple):
+    """JSBSim from compiled code (sim.jsbsim_native.NativeStepper): the handles, the read nodes, the
+    height-dependent wind and its constants."""
+
+    handles: np.ndarray
+    nodes: np.ndarray
+    wind_varies: bool
+    wind: np.ndarray
+
+
+class RailArrays(NamedTuple):
+    """The rail hold's handle rows (R_*) and constants (F_*: JsbsimRocket.rail_constants)."""
+
+    rows: np.ndarray
+    constants: np.ndarray
+
+
+class LoopArrays(NamedTuple):
+    """The flight's record and loop state: raw JSBSim rows, truth_f (T_*), counts (C_*), loop_f
+    (L_*), the command queue (times, commands) and the raw rows' indices of the read properties."""
+
+    raw: np.ndarray
+    truth_f: np.ndarray
+    counts: np.ndarray
+    loop_f: np.ndarray
+    queue: np.ndarray
+    raw_columns: np.ndarray
+
+
+class DecisionArrays(NamedTuple):
+    """The airbrake decision's state (airbrake.c_calls DS_*), this module's P_* scalars, the C
+    decision's inputs (D_*), its tables, and the control record written per period."""
+
+    state: np.ndarray
+    f: np.ndarray
+    inputs: np.ndarray
+    tables: np.ndarray
+    control: np.ndarray
+
+
 @njit(cache=True)
-def run_stretch(
-    max_periods,
-    handles,
-    nodes,
-    wind_varies,
-    wind,
-    rail_rows,
-    rail_f,
-    raw,
-    truth_f,
-    counts,
-    loop_f,
-    queue,
-    raw_columns,
-    params,
-    ports,
-    bank_memory,
-    next_index,
-    offsets,
-    roles,
-    channel_rows,
-    n_baro,
-    mode,
-    x,
-    P,
-    memory,
-    constants,
-    log,
-    decision_state,
-    decision_f,
-    decision_in,
-    tables,
-    control,
-):
-    """Up to max_periods closed-loop periods (module docstring). The state arrays (truth_f,
-    counts, queue, the bank's and the estimator's, decision_state, control) carry everything in
-    place (decision_in: the C decision's inputs, airbrake.c_calls D_*, its rules, vehicle, target and
-    lapse rate filled in by the caller); returns (status, x, P, the last period's sensor columns, its bank starts, the
-    estimator steps it ran, its truth steps)."""
+def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision):
+    """Up to max_periods closed-loop periods (module docstring). The state arrays (the loop's
+    truth_f, counts and queue, the bank's and the estimator's, the decision's state and control)
+    carry everything in place (decision.inputs: the C decision's inputs, airbrake.c_calls D_*, its
+    rules, vehicle, target and lapse rate filled in by the caller); returns (status, x, P, the last
+    period's sensor columns, its bank starts, the estimator steps it ran, its truth steps)."""
+    handles, nodes, wind_varies, wind = jsbsim
+    rail_rows, rail_f = rail
+    raw, truth_f, counts, loop_f, queue, raw_columns = loop
+    mode, memory = estimator.mode, estimator.memory
+    decision_state, decision_f, decision_in, tables, control = decision
     half_step, dt = loop_f[L_HALF_STEP], loop_f[L_DT]
     period_steps = int(loop_f[L_PERIOD_STEPS])
     brake_node = handles[int(loop_f[L_BRAKE_NODE])]
@@ -296,33 +308,9 @@ def run_stretch(
         start = max(0, min(first - int(loop_f[L_HISTORY_ROWS]), n - 1))
         t_now = truth_f[T_TIME]
         burnout_true = truth_f[T_BURNOUT] if not math.isnan(truth_f[T_BURNOUT]) else math.inf
+        conversion = RawConversion(raw_columns, loop_f[L_IGNITION], M_PER_FT, KG_PER_SLUG, N_PER_LBF)
         columns, starts, done, x, P = _period_kernel(
-            raw[start:n],
-            raw_columns,
-            loop_f[L_IGNITION],
-            M_PER_FT,
-            KG_PER_SLUG,
-            N_PER_LBF,
-            steps,
-            t_now,
-            burnout_true,
-            params,
-            ports,
-            bank_memory,
-            next_index,
-            offsets,
-            roles,
-            channel_rows,
-            n_baro,
-            mode,
-            x,
-            P,
-            memory,
-            constants,
-            log,
-            counts[C_LOG_ROW],
-            G0,
-            R_AIR,
+            raw[start:n], conversion, steps, t_now, burnout_true, bank, estimator, x, P, counts[C_LOG_ROW]
         )
         counts[C_LOG_ROW] += done
         counts[C_DONE] += done
@@ -486,40 +474,16 @@ class CompiledPeriods:
             self.decision_f[P_P0], self.decision_f[P_T0], self.decision_in[fc.D_AIR + fc.A_LAPSE]
         )
         self.decision_f[P_BURNOUT_KNOWN] = est.burnout_time_s is not None
-        bank = feed.bank
         status, x, P, columns, starts, done, steps = run_stretch(
             self.control.shape[1],
-            self.native.handles,
-            self.native.nodes,
-            self.native.wind_varies,
-            self.native.wind,
-            self.rail_rows,
-            self.rail_f,
-            flight.raw_buffer,
-            truth_f,
-            counts,
-            self.loop_f,
-            queue,
-            self.raw_columns,
-            bank.params,
-            bank.ports,
-            bank.memory,
-            bank.next_index,
-            bank.offsets,
-            feed.compiled_roles,
-            feed.compiled_channel_rows,
-            feed.compiled_n_baro,
-            mode,
+            JsbsimArrays(self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind),
+            RailArrays(self.rail_rows, self.rail_f),
+            LoopArrays(flight.raw_buffer, truth_f, counts, self.loop_f, queue, self.raw_columns),
+            feed.bank_arrays(),
+            EstimatorArrays(mode, memory, constants, self.recorder.log),
             x,
             P,
-            memory,
-            constants,
-            self.recorder.log,
-            self.decision_state,
-            self.decision_f,
-            self.decision_in,
-            self.tables,
-            self.control,
+            DecisionArrays(self.decision_state, self.decision_f, self.decision_in, self.tables, self.control),
         )
 
         flight.resume(int(counts[C_ROWS]), *truth_f[:T_EST_TIME].tolist())

@@ -18,6 +18,7 @@ tests/test_sensor_feed.py flies both ways over the same flight and requires the 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -26,8 +27,7 @@ from estimator.c_calls import flight_steps, pad_steps
 from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD, FlightEstimator
 from estimator.samples import Sample, SensorInfo
 from sim.estimation import CHANNEL_ORDER, EstimateRecorder, add_samples
-from sim.sensors.bank import M_COLOURED, M_ERROR, M_OUT, M_TIMES, SensorBank, emit, imu_step_samples, is_plain
-from sim.sensors.models import G0, R_AIR
+from sim.sensors.bank import M_OUT, M_TIMES, BankArrays, SensorBank, emit, imu_step_samples, is_plain
 from sim.sensors.stream import SensorStream
 from sim.truth import TruthFlight, TruthRecord, sensor_columns_kernel
 
@@ -36,78 +36,48 @@ _NO_ROLES = np.zeros(0, dtype=np.int64)
 _NO_ROWS = np.zeros((0, 3), dtype=np.int64)
 
 
+class EstimatorArrays(NamedTuple):
+    """The compiled estimator steps' state besides x and P (FlightEstimator.compiled_entry): which
+    steps (COMPILED_FLIGHT, COMPILED_PAD or 0, none), their memory and constants, and the log."""
+
+    mode: int
+    memory: np.ndarray
+    constants: np.ndarray
+    log: np.ndarray
+
+
 @njit(cache=True)
-def _period_kernel(
-    raw,
-    raw_columns,
-    ignition_sim_time_s,
-    m_per_ft,
-    kg_per_slug,
-    n_per_lbf,
-    steps,
-    t_until,
-    burnout_s,
-    params,
-    ports,
-    bank_memory,
-    next_index,
-    offsets,
-    roles,
-    channel_rows,
-    n_baro,
-    mode,
-    x,
-    P,
-    memory,
-    constants,
-    log,
-    row,
-    g0,
-    r_air,
-):
+def _period_kernel(raw, conversion, steps, t_until, burnout_s, bank, estimator, x, P, row):
     """One period's sensor side in one call: the truth rows to the sensors' columns
     (sim.truth.sensor_columns_kernel), the plain sensors' samples (sim.sensors.bank.emit) and the
     compiled estimator steps over them when every step is the plain case
-    (sim.sensors.bank.imu_step_samples): `mode` is FlightEstimator.compiled_entry's, COMPILED_FLIGHT
-    (the C flight steps, estimator.c_calls.flight_steps), COMPILED_PAD (c_calls.pad_steps) or 0 (none).
-    Returns the columns, each bank sensor's first new sample, the steps run, x and P."""
-    columns = sensor_columns_kernel(raw, raw_columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf)
+    (sim.sensors.bank.imu_step_samples): `estimator.mode` is FlightEstimator.compiled_entry's,
+    COMPILED_FLIGHT (the C flight steps, estimator.c_calls.flight_steps), COMPILED_PAD
+    (c_calls.pad_steps) or 0 (none). Returns the columns, each bank sensor's first new sample, the
+    steps run, x and P."""
+    c = conversion
+    columns = sensor_columns_kernel(raw, c.raw_columns, c.ignition_sim_time_s, c.m_per_ft, c.kg_per_slug, c.n_per_lbf)
     step_times = columns[0, columns.shape[1] - steps :]
-    starts = emit(
-        columns,
-        t_until,
-        burnout_s,
-        params,
-        ports,
-        bank_memory[M_TIMES],
-        bank_memory[M_ERROR : M_ERROR + 3],
-        bank_memory[M_COLOURED : M_COLOURED + 9],
-        next_index,
-        bank_memory[M_OUT : M_OUT + 3],
-        g0,
-        r_air,
-    )
+    starts = emit(columns, t_until, burnout_s, bank)
     done = 0
+    mode = estimator.mode
     if mode != 0:
         ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present = imu_step_samples(
             step_times,
-            bank_memory[M_TIMES],
-            bank_memory[M_OUT : M_OUT + 3],
-            offsets,
+            bank.memory[M_TIMES],
+            bank.memory[M_OUT : M_OUT + 3],
+            bank.offsets,
             starts,
-            next_index,
-            roles,
-            channel_rows,
-            n_baro,
+            bank.next_index,
+            bank.roles,
+            bank.channel_rows,
+            bank.n_baro,
         )
+        samples = (step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present)
         if ok and mode == COMPILED_FLIGHT:
-            done, x, P = flight_steps(
-                step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row
-            )
+            done, x, P = flight_steps(samples, x, P, estimator.memory, estimator.constants, estimator.log, row)
         elif ok and mode == COMPILED_PAD:
-            done, x, P = pad_steps(
-                step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row
-            )
+            done, x, P = pad_steps(samples, x, P, estimator.memory, estimator.constants, estimator.log, row)
     return columns, starts, done, x, P
 
 
@@ -194,26 +164,19 @@ class SensorFeed:
         ):
             entry = self.estimator.compiled_entry()
         raw, conversion = flight.raw_window(start_row)
-        bank, recorder = self.bank, self.recorder
+        recorder = self.recorder
+        mode, x, P, memory, constants = entry if entry is not None else self._no_entry
         columns, starts, done, x, P = _period_kernel(
             raw,
-            *conversion,
+            conversion,
             steps,
             t_now,
             flight.events.get("burnout_time_s", math.inf),
-            bank.params,
-            bank.ports,
-            bank.memory,
-            bank.next_index,
-            bank.offsets,
-            self._roles if self._roles is not None else _NO_ROLES,
-            self._channel_rows if self._roles is not None else _NO_ROWS,
-            self._n_baro,
-            *(entry if entry is not None else self._no_entry),
-            recorder.log,
+            self.bank_arrays(),
+            EstimatorArrays(mode, memory, constants, recorder.log),
+            x,
+            P,
             recorder.k,
-            G0,
-            R_AIR,
         )
         step_times = columns[0][len(columns[0]) - steps :]
         if done:
@@ -233,6 +196,20 @@ class SensorFeed:
         per_step = self._samples_per_step(step_times, starts, other_out)
         self.recorder.run(step_times[done:].tolist(), per_step[done:])
 
+    def bank_arrays(self) -> BankArrays:
+        """The bank's arrays and this feed's roles of its sensors, for the compiled sensor side."""
+        bank, compiled = self.bank, self._roles is not None
+        return BankArrays(
+            bank.params,
+            bank.ports,
+            bank.memory,
+            bank.next_index,
+            bank.offsets,
+            self._roles if compiled else _NO_ROLES,
+            self._channel_rows if compiled else _NO_ROWS,
+            self._n_baro,
+        )
+
     @property
     def compiled_periods_possible(self) -> bool:
         """Whether the bank's samples may go to the compiled estimator steps (sim.compiled_periods)."""
@@ -242,18 +219,6 @@ class SensorFeed:
     def bank_measures(self) -> bool:
         """Whether a sensor of the compiled bank feeds the estimate (an accelerometer or barometer)."""
         return self._roles is not None and bool(np.any((self._roles == _ACCEL) | (self._roles >= 0)))
-
-    @property
-    def compiled_roles(self) -> np.ndarray:
-        return self._roles
-
-    @property
-    def compiled_channel_rows(self) -> np.ndarray:
-        return self._channel_rows
-
-    @property
-    def compiled_n_baro(self) -> int:
-        return self._n_baro
 
     @property
     def bank_history_rows(self) -> int:

@@ -55,14 +55,9 @@ def recording():
     rec = Recording()
 
     def steps_recorder(kind, function):
-        def recorded(times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row):
-            inputs = tuple(
-                np.array(a)
-                for a in (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants)
-            )
-            done, x_out, P_out = function(
-                times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants, log, row
-            )
+        def recorded(samples, x, P, memory, constants, log, row):
+            inputs = tuple(np.array(a) for a in (*samples, x, P, memory, constants))
+            done, x_out, P_out = function(samples, x, P, memory, constants, log, row)
             rec.calls.append((kind, inputs, (done, x_out.copy(), P_out.copy(), memory.copy())))
             return done, x_out, P_out
 

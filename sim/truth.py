@@ -31,6 +31,7 @@ from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -190,6 +191,17 @@ _FAST_RAW = np.array(
         )
     ]
 )
+
+
+class RawConversion(NamedTuple):
+    """What turns raw JSBSim rows into the SENSOR_COLUMNS (sensor_columns_kernel): the rows' indices
+    of the read properties, the ignition's simulation time and the unit factors."""
+
+    raw_columns: np.ndarray
+    ignition_sim_time_s: float
+    m_per_ft: float
+    kg_per_slug: float
+    n_per_lbf: float
 
 
 @dataclass(frozen=True)
@@ -559,12 +571,12 @@ class TruthFlight:
             conversion.take_sensor_columns(sensor_columns)
         return TruthRecord(LazyColumns(conversion), events, self.scenario.dt_s)
 
-    def raw_window(self, start_row: int) -> tuple[np.ndarray, tuple]:
+    def raw_window(self, start_row: int) -> tuple[np.ndarray, RawConversion]:
         """The raw rows from start_row to now (as `window` clips them) and what turns them into the
-        SENSOR_COLUMNS: (rows, (raw indices, ignition sim time, m/ft, kg/slug, N/lbf)), the
-        arguments of sensor_columns_kernel after the rows."""
+        SENSOR_COLUMNS (the arguments of sensor_columns_kernel after the rows)."""
         start = max(0, min(start_row, self._n - 1))
-        return self._raw[start : self._n], (_FAST_RAW, self._ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
+        conversion = RawConversion(_FAST_RAW, self._ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
+        return self._raw[start : self._n], conversion
 
     def _columns(self, raw: np.ndarray, events: dict) -> _Conversion:
         return _Conversion(raw, self.rocket.pad_reference, self._ignition_sim_time_s, events)

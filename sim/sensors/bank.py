@@ -20,11 +20,12 @@ the flight's history (the acceleration limit, what a stuck sensor holds), not ju
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from sim.sensors.models import Accelerometer, Barometer, Gyroscope
+from sim.sensors.models import G0, R_AIR, Accelerometer, Barometer, Gyroscope
 from sim.sensors.stream import SensorStream
 from sim.truth import SENSOR_COLUMNS
 
@@ -144,16 +145,34 @@ def _lerp_rate(x, t, y, j, case):
     return _at(x, t, _rate(y, t, j), _rate(y, t, j + 1), t[j], t[j + 1], case)
 
 
+class BankArrays(NamedTuple):
+    """What the compiled sensor side reads and writes of a SensorBank, with the feed's roles of its
+    sensors for the estimator's steps (sim.sensor_feed)."""
+
+    params: np.ndarray
+    ports: np.ndarray
+    memory: np.ndarray
+    next_index: np.ndarray
+    offsets: np.ndarray
+    roles: np.ndarray
+    channel_rows: np.ndarray
+    n_baro: int
+
+
 @njit(cache=True)
-def emit(columns, t_until, burnout_s, params, ports, times, error, coloured, next_index, out, g0, r_air):
-    """Every sensor's samples with time in (its previous t_until, t_until] into out[:, offset + k]
-    (sensor s's samples sit at params[s, P_OFFSET] on in times, error, coloured and out; coloured
-    row 3 phase + channel is the phase's coloured noise); next_index is advanced in place. Returns
-    each sensor's first new sample index.
+def emit(columns, t_until, burnout_s, bank):
+    """Every sensor's samples with time in (its previous t_until, t_until] into the bank's out rows
+    (BankArrays; sensor s's samples sit at params[s, P_OFFSET] on in the memory's times, error,
+    coloured and out rows; coloured row 3 phase + channel is the phase's coloured noise); next_index
+    is advanced in place. Returns each sensor's first new sample index.
 
     Sample by sample, with no arrays made: the arithmetic of sim.sensors.kernels (accelerometer,
     gyroscope, barometer, add_planned_error) on one truth time at a time, which the stream path
     (SensorStream.emit) runs on arrays; tests hold the two to the same bits."""
+    params, ports, next_index = bank.params, bank.ports, bank.next_index
+    times, error = bank.memory[M_TIMES], bank.memory[M_ERROR : M_ERROR + 3]
+    coloured, out = bank.memory[M_COLOURED : M_COLOURED + 9], bank.memory[M_OUT : M_OUT + 3]
+    g0, r_air = G0, R_AIR
     n_sensors = params.shape[0]
     starts = np.empty(n_sensors, dtype=np.int64)
     # each column's view made once (a view costs numba a reference count, about 20 ns)
