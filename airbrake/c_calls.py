@@ -68,8 +68,12 @@ def pack_tables(mach, cd, deployment, brake_mach, brake_rows, grid, clean, grid_
 
 
 @njit(cache=True)
-def apogee_rk4(h, vz, vh, steps, mach_grid, cd_grid, area_over_2m, p0, t0, lapse, g_pad):
-    """Height where v_z reaches 0, from (h, v_z, v_h) (ts_apogee_rk4; airbrake.predictor.apogee_rk4)."""
+def apogee_rk4(state, steps, drag, air):
+    """Height where v_z reaches 0 from state (h, v_z, v_h) (ts_apogee_rk4; airbrake.predictor.apogee_rk4);
+    drag (Mach grid, Cd grid, A / (2 m)), air (p0, T0, lapse rate, g at the pad)."""
+    h, vz, vh = state
+    mach_grid, cd_grid, area_over_2m = drag
+    p0, t0, lapse, g_pad = air
     mach_grid, cd_grid = real(mach_grid), real(cd_grid)
     return np.float64(
         _ts_apogee_rk4(

@@ -102,15 +102,8 @@ def apogee_rk4(state: FlightState, deployment: float, vehicle: VehicleModel, air
     climbed v_z tau / 2). The integration is the flight code's (ts_apogee_rk4)."""
     mach_grid, cd_grid = vehicle.cd_curve(deployment)
     return c_calls.apogee_rk4(
-        state.h_m,
-        state.vz_mps,
-        state.vh_mps,
+        (state.h_m, state.vz_mps, state.vh_mps),
         steps,
-        mach_grid,
-        cd_grid,
-        vehicle.reference_area_m2 / (2.0 * vehicle.coast_mass_kg),
-        air.p0_pa,
-        air.t0_k,
-        air.lapse_k_per_m,
-        air.g_pad_mps2,
+        (mach_grid, cd_grid, vehicle.reference_area_m2 / (2.0 * vehicle.coast_mass_kg)),
+        (air.p0_pa, air.t0_k, air.lapse_k_per_m, air.g_pad_mps2),
     )

@@ -146,17 +146,11 @@ def _port_pressure(record: TruthRecord, mount: OfficialAltimeterMount, atmospher
     p = kernels.barometer(
         t,
         t,
-        c["pressure_pa"],
-        c["temperature_k"],
-        c["pitch_from_vertical_deg"],
-        c["cg_x_m"],
+        (c["pressure_pa"], c["temperature_k"], mach, qbar),
+        (c["pitch_from_vertical_deg"], c["cg_x_m"]),
         float(mount.position_m),
-        G0,
-        R_AIR,
-        port_mach,
-        port_cp,
-        mach,
-        qbar,
+        (G0, R_AIR),
+        (port_mach, port_cp),
     )[0]
     dt = record.dt_s
     tau = np.arange(1, int(round(FREE_FALL_S / dt)) + 1) * dt

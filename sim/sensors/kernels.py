@@ -74,10 +74,14 @@ def _backward_difference(y: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def accelerometer(times, t, fx, fy, fz, p, q, r, cg_x, mount_x, mount_y, mount_z) -> np.ndarray:
-    """Rows (x, y, z) of specific force at the mounting point, body axes, at `times`:
+def accelerometer(times, t, force, rates, cg_x, mount) -> np.ndarray:
+    """Rows (x, y, z) of specific force at the mounting point, body axes, at `times`, from the truth's
+    columns at t of force (f_x, f_y, f_z at the CG), rates (p, q, r) and cg_x, the mount (x, y, z):
     f = f_cg + alpha x r + w x (w x r), with r = (cg_x - mount_x, mount_y, -mount_z) and alpha the
     rates' backward difference (causal: a window gives what the whole record gives)."""
+    fx, fy, fz = force
+    p, q, r = rates
+    mount_x, mount_y, mount_z = mount
     n = len(times)
     f0, f1, f2 = interp(times, t, fx), interp(times, t, fy), interp(times, t, fz)
     w0, w1, w2 = interp(times, t, p), interp(times, t, q), interp(times, t, r)
@@ -111,11 +115,15 @@ def gyroscope(times, t, p, q, r) -> np.ndarray:
 
 
 @njit(cache=True)
-def barometer(
-    times, t, pressure, temperature, pitch_from_vertical_deg, cg_x, mount_x, g0, r_air, port_mach, port_cp, mach, qbar
-) -> np.ndarray:
+def barometer(times, t, air, attitude, mount_x, gas, port) -> np.ndarray:
     """Rows (pressure, temperature) at the sensor: p_cg exp(-g0 dh / (R T)) with dh the mounting
-    offset's height above the CG, plus cp(Mach) q when a static-port table is given (len > 0)."""
+    offset's height above the CG, plus cp(Mach) q when a static-port table is given (len > 0).
+    From the truth's columns at t: air (pressure, temperature, Mach, qbar), attitude (pitch from
+    vertical in degrees, cg_x); gas (g0, R); port (Mach grid, cp)."""
+    pressure, temperature, mach, qbar = air
+    pitch_from_vertical_deg, cg_x = attitude
+    g0, r_air = gas
+    port_mach, port_cp = port
     temp = interp(times, t, temperature)
     p = interp(times, t, pressure)
     up = np.cos(np.radians(interp(times, t, pitch_from_vertical_deg)))
@@ -129,24 +137,14 @@ def barometer(
 
 
 @njit(cache=True)
-def add_planned_error(
-    ideal,
-    error_rows,
-    start,
-    truth_times,
-    burnout_s,
-    coloured_pad,
-    coloured_boost,
-    coloured_coast,
-    range_min,
-    range_max,
-    quantised,
-    resolution,
-) -> np.ndarray:
-    """y = ideal + error[:, start + k] + coloured noise of the sample's flight phase (pad before
-    ignition, t < 0; boost until burnout; then coast; a coloured array with no rows: no model for
-    that phase), clipped to [range_min, range_max] per channel and
-    rounded to `resolution` on the channels flagged in `quantised`."""
+def add_planned_error(ideal, error_rows, start, truth_times, burnout_s, coloured_by_phase, limits) -> np.ndarray:
+    """y = ideal + error[:, start + k] + coloured noise of the sample's flight phase
+    (coloured_by_phase: pad before ignition, t < 0; boost until burnout; then coast; a coloured
+    array with no rows: no model for that phase), clipped to [range_min, range_max] per channel
+    and rounded to `resolution` on the channels flagged in `quantised` (limits: range_min,
+    range_max, quantised, resolution)."""
+    coloured_pad, coloured_boost, coloured_coast = coloured_by_phase
+    range_min, range_max, quantised, resolution = limits
     channels, n = ideal.shape
     y = np.empty((channels, n))
     for k in range(n):

@@ -141,16 +141,10 @@ class Accelerometer(Sensor):
         return kernels.accelerometer(
             times,
             c["time_s"],
-            c["specific_force_x_mps2"],
-            c["specific_force_y_mps2"],
-            c["specific_force_z_mps2"],
-            c["p_rad_s"],
-            c["q_rad_s"],
-            c["r_rad_s"],
+            (c["specific_force_x_mps2"], c["specific_force_y_mps2"], c["specific_force_z_mps2"]),
+            (c["p_rad_s"], c["q_rad_s"], c["r_rad_s"]),
             c["cg_x_m"],
-            float(x),
-            float(y),
-            float(z),
+            (float(x), float(y), float(z)),
         )
 
 
@@ -178,17 +172,11 @@ class Barometer(Sensor):
         return kernels.barometer(
             times,
             c["time_s"],
-            c["pressure_pa"],
-            c["temperature_k"],
-            c["pitch_from_vertical_deg"],
-            c["cg_x_m"],
+            (c["pressure_pa"], c["temperature_k"], mach, qbar),
+            (c["pitch_from_vertical_deg"], c["cg_x_m"]),
             float(self.spec.position_m[0]),
-            G0,
-            R_AIR,
-            port_mach,
-            port_cp,
-            mach,
-            qbar,
+            (G0, R_AIR),
+            (port_mach, port_cp),
         )
 
 

@@ -106,11 +106,8 @@ class SensorStream:
             start,
             truth_times,
             record.events.get("burnout_time_s", math.inf),
-            *self._coloured_by_phase,
-            self._range_min,
-            self._range_max,
-            self._quantised,
-            self._resolution,
+            tuple(self._coloured_by_phase),
+            (self._range_min, self._range_max, self._quantised, self._resolution),
         )
         for i, ch in enumerate(spec.channels):
             out[ch.name] = y[i]
