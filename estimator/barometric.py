@@ -32,6 +32,7 @@ from __future__ import annotations
 from estimator.constants import EARTH_RADIUS_GEOPOTENTIAL_M as EARTH_RADIUS_M
 from estimator.constants import G0_MPS2 as G0
 from estimator.constants import R_AIR_J_PER_KG_K as R_AIR
+from estimator.constants import R_AIR_STANDARD_1976_J_PER_KG_K
 
 ISA_LAPSE_K_PER_M = 0.0065
 
@@ -39,7 +40,7 @@ ISA_LAPSE_K_PER_M = 0.0065
 STD_T_K = 288.15
 STD_P_PA = 101325.0
 STD_LAPSE_K_PER_M = 0.0065
-STD_R_AIR = 8.31432 / 0.0289644  # the 1976 standard's gas constant over its molar mass
+STD_R_AIR = R_AIR_STANDARD_1976_J_PER_KG_K  # the 1976 standard's gas constant over its molar mass
 
 
 def standard_altitude_m(pressure_pa):

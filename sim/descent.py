@@ -32,14 +32,20 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from estimator.constants import EARTH_MEAN_RADIUS_M, EARTH_RADIUS_GEOPOTENTIAL_M, G0_MPS2
+from estimator.constants import (
+    AIR_MOLAR_MASS_KG_PER_MOL,
+    EARTH_MEAN_RADIUS_M,
+    EARTH_RADIUS_GEOPOTENTIAL_M,
+    G0_MPS2,
+    GAS_CONSTANT_J_PER_MOL_K,
+)
 from sim.wind import PROFILE_FLOOR_M, wind_profile_speed_mps
 
 DT_S = 0.05  # 20 Hz; the main's inflation (about a second) spans 20 steps
 MAX_DESCENT_S = 1800.0
 EARTH_RADIUS_M = EARTH_MEAN_RADIUS_M
-GAS_R = 8.31446261815324
-AIR_M = 0.0289644
+GAS_R = GAS_CONSTANT_J_PER_MOL_K
+AIR_M = AIR_MOLAR_MASS_KG_PER_MOL
 G0 = G0_MPS2
 R_GEOPOTENTIAL_M = EARTH_RADIUS_GEOPOTENTIAL_M
 

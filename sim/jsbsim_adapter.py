@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator.constants import WGS84_A_M, WGS84_E2
 from sim.atmosphere import Atmosphere, geopotential_m
 from sim.errors import TellsimError
 from sim.jsbsim_build import (
@@ -44,8 +45,6 @@ M_PER_FT = 0.3048
 N_PER_LBF = 4.4482216152605
 KG_PER_SLUG = 14.59390293720636
 SETTLE_TIME_S = 0.1
-WGS84_A_M = 6378137.0
-WGS84_E2 = 6.69437999014e-3
 
 # Truth read every step, in this order (JSBSim units; converted in `TruthColumns`).
 READ_PROPERTIES = (

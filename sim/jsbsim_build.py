@@ -31,16 +31,19 @@ import math
 from pathlib import Path
 from xml.sax.saxutils import escape
 
-from estimator.constants import G0_MPS2
+from estimator.constants import (
+    AIR_MOLAR_MASS_KG_PER_MOL,
+    EARTH_RADIUS_GEOPOTENTIAL_M,
+    G0_MPS2,
+    GAMMA_AIR,
+    GAS_CONSTANT_J_PER_MOL_K,
+)
 from sim.motor import jsbsim_thrust_table
 from sim.rocket import Rocket
 
 KG_TO_LB = 1.0 / 0.45359237
 N_TO_LBF = 1.0 / 4.4482216152605
-EARTH_RADIUS_GEOPOTENTIAL_M = 6356766.0  # US Standard Atmosphere 1976
-GAS_CONSTANT_J_PER_MOL_K = 8.31446261815324
-AIR_MOLAR_MASS_KG_PER_MOL = 0.0289644
-HEAT_CAPACITY_RATIO = 1.4
+HEAT_CAPACITY_RATIO = GAMMA_AIR
 PA_PER_PSF = 47.88025898033584
 FT_PER_M = 1.0 / 0.3048
 

@@ -17,8 +17,8 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
-WGS84_A_M = 6378137.0
-WGS84_E2 = 6.69437999014e-3
+from estimator.constants import WGS84_A_M, WGS84_E2
+
 SIGMAS = (1, 2, 3)
 
 

@@ -27,10 +27,7 @@ import math
 import numpy as np
 
 from estimator.constants import G0_MPS2
-
-MOLAR_MASS_KG_PER_MOL = 0.0289644
-GAS_CONSTANT_1976_J_PER_MOL_K = 8.31432
-R_SPECIFIC_1976 = GAS_CONSTANT_1976_J_PER_MOL_K / MOLAR_MASS_KG_PER_MOL  # 287.0531 J/(kg K)
+from estimator.constants import R_AIR_STANDARD_1976_J_PER_KG_K as R_SPECIFIC_1976  # 287.0531 J/(kg K)
 
 SEA_LEVEL_T_K = 288.15
 SEA_LEVEL_P_PA = 101325.0

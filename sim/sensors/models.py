@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from estimator.constants import G0_MPS2, R_AIR_1976_J_PER_KG_K
+from estimator.constants import G0_MPS2, R_AIR_ISO_J_PER_KG_K
 from sim.errors import TellsimError
 from sim.sensors import kernels
 from sim.sensors.faults import Fault
@@ -33,7 +33,7 @@ from sim.sensors.noise import ARModel
 from sim.truth import TruthRecord
 
 G0 = G0_MPS2
-R_AIR = R_AIR_1976_J_PER_KG_K  # the world's air (the 1976 standard's R*), not the flight computer's
+R_AIR = R_AIR_ISO_J_PER_KG_K  # the world's air (ISO 2533's R), not the flight computer's
 M_PER_DEG_LAT = 111320.0  # metres per degree of latitude (spherical approximation, GPS noise only)
 
 
