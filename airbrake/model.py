@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from estimator.constants import EARTH_MEAN_RADIUS_M
 from estimator.constants import G0_MPS2 as G0
 from estimator.constants import GAMMA_AIR as GAMMA
 from estimator.constants import R_AIR_J_PER_KG_K as R_AIR
@@ -129,7 +130,7 @@ class AirModel:
     g_pad_mps2: float = G0
 
     def gravity(self, h_m: float) -> float:
-        r = 6371000.0
+        r = EARTH_MEAN_RADIUS_M
         ratio = r / (r + h_m)
         return self.g_pad_mps2 * (ratio * ratio)  # not ** 2: C's pow(x, 2) may differ from x * x in the last bit
 

@@ -29,3 +29,26 @@ def test_no_kernel_takes_more_than_ten_arguments():
                     if len(node.args.args) > 10:
                         too_many.append(f"{path.relative_to(REPO)}:{node.name} ({len(node.args.args)})")
     assert not too_many, too_many
+
+
+def test_no_module_has_its_own_copy_of_a_shared_constant():
+    """g0, the gas constants, dry air's molar mass and the Earth's radii are numbers in
+    estimator/constants.py only (issue 19): any other module imports them. Docstrings and comments
+    may quote them."""
+    import io
+    import tokenize
+
+    shared = {9.80665, 8.31446261815324, 8.31432, 0.0289644, 287.05287, 6356766.0, 6371000.0, 6378137.0}
+    shared |= {6.69437999014e-3}
+    copies = []
+    for package in ("sim", "estimator", "airbrake"):
+        for path in sorted((REPO / package).rglob("*.py")):
+            if path == REPO / "estimator" / "constants.py":
+                continue
+            for token in tokenize.generate_tokens(io.StringIO(path.read_text()).readline):
+                if token.type != tokenize.NUMBER or token.string[-1] in "jJ":
+                    continue
+                value = float(int(token.string, 0)) if token.string[:2].lower() in ("0x", "0o", "0b") else None
+                if (value if value is not None else float(token.string.replace("_", ""))) in shared:
+                    copies.append(f"{path.relative_to(REPO)}:{token.start[0]} {token.string}")
+    assert not copies, copies
