@@ -274,14 +274,9 @@ class FlightEstimator:
         the test ratios, the used flags, the time) gets step start + i. Returns the number of
         steps run (0: hand step `start` to `step`)."""
         plan = self._imu_plan if self.compiled_imu_steps else None
-        if (
-            plan is None
-            or self.launch_time_s is None
-            or self.phase not in ("boost", "coast")
-            or self.sensors[plan.accel_id].dropped
-        ):
+        if plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast"):
             return 0
-        column = {sid: j for j, sid in enumerate(plan.baro_ids) if not self.sensors[sid].dropped}
+        column = {sid: j for j, sid in enumerate(plan.baro_ids)}
         stop = _plain_run_end(per_step, start, plan.accel_id, plan.gyro_id, column)
         if stop == start:
             return 0
@@ -297,7 +292,7 @@ class FlightEstimator:
     def compiled_entry(self) -> tuple | None:
         """(x, P, memory, constants): the arguments of c_calls.flight_steps for compiled
         steps from now on, or None when the next step is not one for the kernel (before lift-off,
-        a dropped source, an estimator it does not cover). For a caller that has the samples in
+        a dropped source on the pad, an estimator it does not cover). For a caller that has the samples in
         arrays already (the closed loop's sensor bank, sim.sensor_feed): every step must have
         exactly its accelerometer and gyro sample and at most one of each barometer (in the
         columns of `compiled_baro_ids`), which is what `step` would get as [accel, gyro,
@@ -308,13 +303,12 @@ class FlightEstimator:
             # checks below still hold
             return live.entry_kind, self.core.x, self.core.P, live.memory, live.constants
         plan = self._imu_plan if self.compiled_imu_steps else None
-        if (
-            plan is None
-            or self.sensors[plan.accel_id].dropped
-            or any(self.sensors[sid].dropped for sid in plan.baro_ids)
-        ):
+        if plan is None:
             return None
         if self.launch_time_s is None and self.phase == "pad":
+            if self.sensors[plan.accel_id].dropped or any(self.sensors[sid].dropped for sid in plan.baro_ids):
+                return None  # the pad steps have no health rules
+
             entry = (COMPILED_PAD, *self._pad_args(plan))
         elif self.launch_time_s is None or self.phase not in ("boost", "coast"):
             return None
@@ -393,11 +387,15 @@ class FlightEstimator:
         sc[k.APOGEE_T] = math.nan if self.apogee_time_s is None else self.apogee_time_s
         sc[k.RATIO_ACCEL], sc[k.RATIO_HEIGHT] = self.innovation_ratio["accel"], self.innovation_ratio["height"]
         sc[k.ACCEL_FRESH] = 1.0 if self._accel_fresh else 0.0
+        sc[k.ACC_HEALTH : k.ACC_HEALTH + len(k.HEALTH_FIELDS)] = _health(acc)
+        sc[k.GPS_LAST_ACCEPT] = max(
+            (src.last_accept_s for src in self.sensors.values() if src.info.kind == "gps"), default=-math.inf
+        )
         baro_state = np.empty((len(plan.baro_ids), k.N_BARO))
         for j, sid in enumerate(plan.baro_ids):
             src = self.sensors[sid]
             last = src.last_values if len(src.last_values) == 2 else (math.nan, math.nan)
-            baro_state[j] = (
+            baro_state[j, : k.BARO_HEALTH] = (
                 src.last_time_s,
                 src.repeats,
                 src.used,
@@ -406,6 +404,7 @@ class FlightEstimator:
                 last[1],
                 self._p0.get(sid, math.nan),
             )
+            baro_state[j, k.BARO_HEALTH : k.BARO_HEALTH + len(k.HEALTH_FIELDS)] = _health(src)
         accel_last = np.array(acc.last_values if len(acc.last_values) == 3 else (math.nan,) * 3)
         gyro_last = np.array(gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3)
         return np.array(self._q, dtype=float), sc, accel_last, gyro_last, baro_state
@@ -422,16 +421,17 @@ class FlightEstimator:
         plan, k = self._imu_plan, flight_layout
         sc, baro_state = live.scalars, live.baro_state
         acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
-        if int(sc[k.ACC_USED]) == acc.used:
-            return  # no compiled step ran
+        if int(sc[k.GYRO_USED]) == gyr.used:
+            return  # no compiled step ran (each uses the gyro)
         acc.last_time_s = acc.last_valid_s = float(sc[k.ACC_LAST_T])
         acc.repeats, acc.used = int(sc[k.ACC_REPEATS]), int(sc[k.ACC_USED])
         acc.last_accept_s, acc.last_values = float(sc[k.ACC_LAST_ACCEPT]), tuple(live.accel_last.tolist())
-        acc.valid_now, acc.rejected_in_row, acc.forced = True, 0, False
+        acc.valid_now = True
+        _set_health(acc, sc[k.ACC_HEALTH :])
         gyr.last_time_s = gyr.last_valid_s = float(sc[k.GYRO_LAST_T])
         gyr.repeats, gyr.used = int(sc[k.GYRO_REPEATS]), int(sc[k.GYRO_USED])
         gyr.last_values, gyr.valid_now = tuple(live.gyro_last.tolist()), True
-        used = [plan.gyro_id, plan.accel_id]
+        used = [plan.gyro_id] + ([plan.accel_id] if acc.last_accept_s == self.time_s else [])
         for j, sid in enumerate(plan.baro_ids):
             src, row = self.sensors[sid], baro_state[j]
             if float(row[k.BARO_LAST_T]) == src.last_time_s:
@@ -441,10 +441,9 @@ class FlightEstimator:
             src.last_accept_s = float(row[k.BARO_LAST_ACCEPT])
             src.last_values = (float(row[k.BARO_LAST_P]), float(row[k.BARO_LAST_T_K]))
             src.valid_now = True
-            if sid in self._p0:
-                src.rejected_in_row, src.forced = 0, False
-                if src.last_accept_s == self.time_s:  # used in the last step
-                    used.append(sid)
+            _set_health(src, row[k.BARO_HEALTH :])
+            if sid in self._p0 and src.last_accept_s == self.time_s:  # used in the last step
+                used.append(sid)
         self._last_accel_s = float(sc[k.LAST_ACCEL_S])
         self._accel_fresh = bool(sc[k.ACCEL_FRESH])
         self._burnout_count = int(sc[k.BURNOUT_COUNT])
@@ -518,6 +517,8 @@ class FlightEstimator:
             p_min=float(cfg.pressure_range_pa[0]),
             p_max=float(cfg.pressure_range_pa[1]),
             baro_stuck_samples=STUCK_SAMPLES["barometer"],
+            drop_after=int(cfg.drop_after),
+            readmit_after=int(cfg.readmit_after),
         )
         return _ImuPlan(constants, accels[0], gyros[0], tuple(baro_ids))
 
@@ -1023,6 +1024,17 @@ class _PadState:
         est.used_this_step = used
 
 
+def _health(src: SourceHealth) -> list[float]:
+    """A source's health rules' state, as the C flight steps keep it (flight_layout.HEALTH_FIELDS)."""
+    names = {"agreeing": "agreeing_in_row"}
+    return [float(getattr(src, names.get(name, name))) for name in flight_layout.HEALTH_FIELDS]
+
+
+def _set_health(src: SourceHealth, values) -> None:
+    src.dropped, src.forced = bool(values[0]), bool(values[1])
+    src.agreeing_in_row, src.rejected_in_row, src.rejected = int(values[2]), int(values[3]), int(values[4])
+
+
 def _group(kind: str) -> str:
     return {"barometer": "height", "gps": "height", "accelerometer": "accel"}.get(kind, kind)
 
@@ -1039,7 +1051,7 @@ def _like(reference: np.ndarray, values: np.ndarray) -> np.ndarray:
 def _plain_run_end(per_step: list[list[Sample]], start: int, accel_id: str, gyro_id: str, column: dict) -> int:
     """The first step from `start` on that is not the compiled case: the accelerometer's and the
     gyro's sample first (either order), then at most one sample of each barometer in `column`
-    (id -> column, usable ones only), in column order, and nothing else."""
+    (id -> column), in column order, and nothing else."""
     imu = {accel_id, gyro_id}
     stop = start
     for samples in per_step[start:]:

@@ -34,6 +34,8 @@ APOGEE_T = _LAYOUT["TS_APOGEE_T"]
 RATIO_ACCEL = _LAYOUT["TS_RATIO_ACCEL"]
 ACCEL_FRESH = _LAYOUT["TS_ACCEL_FRESH"]
 RATIO_HEIGHT = _LAYOUT["TS_RATIO_HEIGHT"]
+ACC_HEALTH = _LAYOUT["TS_ACC_DROPPED"]  # the accelerometer's health (HEALTH_FIELDS) from here
+GPS_LAST_ACCEPT = _LAYOUT["TS_GPS_LAST_ACCEPT"]  # the last use of a GPS height (Python steps take them)
 N_SCALARS = _LAYOUT["TS_N_SCALARS"]
 # a barometer's row of the flight state
 BARO_LAST_T = _LAYOUT["TS_BARO_LAST_T"]
@@ -43,7 +45,14 @@ BARO_LAST_ACCEPT = _LAYOUT["TS_BARO_LAST_ACCEPT"]
 BARO_LAST_P = _LAYOUT["TS_BARO_LAST_P"]
 BARO_LAST_T_K = _LAYOUT["TS_BARO_LAST_T_K"]
 BARO_P0 = _LAYOUT["TS_BARO_P0"]
+BARO_HEALTH = _LAYOUT["TS_BARO_DROPPED"]  # a barometer's health (HEALTH_FIELDS) from here
 N_BARO = _LAYOUT["TS_N_BARO"]
+# a source's health as the C keeps it (enum ts_health): estimator.flight.SourceHealth's fields
+HEALTH_FIELDS = tuple(
+    name[len("TS_H_") :].lower()
+    for name, _ in sorted(((n, v) for n, v in _LAYOUT.items() if n.startswith("TS_H_")), key=lambda item: item[1])
+)
+assert HEALTH_FIELDS == ("dropped", "forced", "agreeing", "rejected_in_row", "rejected")
 # the phase codes
 BOOST = _LAYOUT["TS_BOOST"]
 COAST = _LAYOUT["TS_COAST"]
@@ -122,6 +131,8 @@ class ImuConstants(NamedTuple):
     p_min: float  # the pressure range a barometer sample must be in
     p_max: float
     baro_stuck_samples: int
+    drop_after: int  # the health rules: rejections in a row before a source is dropped or forced
+    readmit_after: int  # agreeing samples in a row before a dropped source is taken back
 
 
 # the constants' scalars in the header's order (TS_K_DT ... as dt ...), then these matrices

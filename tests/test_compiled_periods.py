@@ -121,8 +121,9 @@ def test_a_dispersed_campaign_flight_flies_the_same(monkeypatch):
     for index in (0, 4):
         seen = counted(monkeypatch)
         fast = fly_flight(spec, index)
-        if index == 4:  # 22 periods left unfinished inside stretches (samples rejected at the gate), finished in Python
-            assert seen["unfinished"] > 5 and seen["periods"] > 1500
+        if index == 4:  # periods left unfinished inside stretches (2: steps the C does not take), finished in
+            # Python; its samples rejected at the gate (22 periods' worth) are the C's health rules' now
+            assert seen["unfinished"] >= 1 and seen["periods"] > 1500
         monkeypatch.setattr(CompiledPeriods, "enabled", False)
         reference = fly_flight(spec, index)
         monkeypatch.setattr(CompiledPeriods, "enabled", True)

@@ -193,6 +193,45 @@ def test_the_flight_computer_never_imports_the_world():
             assert not re.search(r"^\s*(from|import)\s+sim\b", text, re.M), path
 
 
+@pytest.mark.parametrize(
+    "faults, suite_file, expect",
+    [
+        # baro1 off by 300 Pa (~30 m) from 6 s: rejected, then dropped (baro2 and baro3 agree); baro2 spiking
+        (("baro1:bias_step@6=300", "baro2:spikes@4-20=400"), DEFAULT_SUITE, "dropped"),
+        # the only barometer left off by 500 Pa (the others and the GPS silent from 5 s): forced
+        (("baro1:bias_step@8=500", "baro2:dropout@5", "baro3:dropout@5", "gps:dropout@5"), DEFAULT_SUITE, "forced"),
+    ],
+    ids=["drop", "force"],
+)
+def test_the_c_health_rules_are_the_python_references(flights, monkeypatch, faults, suite_file, expect):
+    """The gate's health rules (drop, readmit, force) run in the C flight steps
+    (estimator/c/ts_estimator.c's gate_rule); FlightEstimator._gate is their reference. The same
+    samples both ways give the same estimate to the bit and the same health, and the faults did
+    act: samples were rejected and a barometer was dropped or forced."""
+    from estimator.flight import FlightEstimator
+
+    suite = with_faults(load_suite(suite_file), [parse_fault(f) for f in faults])
+    record = flights("nominal")
+    samples = sample_suite(suite, record, seed=3)
+    config = preset(DEFAULT_ESTIMATOR, pad_elevation_m=PAD_M)
+    steps = []
+    real_step = FlightEstimator.step
+    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (steps.append(t), real_step(self, t, s))[1])
+    compiled = run_estimator(config, suite, samples, record)
+    python_steps = len(steps)
+    monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
+    python = run_estimator(config, suite, samples, record)
+    for key, values in python.columns.items():
+        assert np.array_equal(compiled.columns[key], values, equal_nan=True), key
+    assert compiled.events == python.events and compiled.health == python.health
+    baro = faults[0][: faults[0].index(":")]
+    assert compiled.health[baro]["rejected"] >= config.drop_after  # the rule acted
+    # dropped while the others agree; forced (followed, never dropped) when it is the only one
+    assert compiled.health[baro]["dropped_at_end"] == (expect == "dropped")
+    # the rejections were the C's: the Python steps are the pad's, the GPS fixes' and a few more
+    assert python_steps < len(steps) / 4
+
+
 def test_metrics_settling_time_is_inf_when_never_settled(run, flights):
     est, *_ = run()
     record = flights("nominal")

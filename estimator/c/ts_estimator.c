@@ -40,6 +40,53 @@ static int baro_sample_ok(ts_real p, ts_real temp, ts_real last_p, ts_real last_
     return *repeats < stuck_samples;
 }
 
+/* FlightEstimator._gate's health rules on one gated measurement (see ts_estimator.h): 0 skip it,
+ * 1 use it, 2 force it (the caller grows P along H, then uses it). `health` is the source's five
+ * TS_H_* values; `others_agree`: another source of its quantity was used within 0.25 s. */
+enum { GATE_SKIP, GATE_USE, GATE_FORCE };
+static int gate_rule(int within, double *health, long drop_after, long readmit_after, int others_agree)
+{
+    if (within) {
+        health[TS_H_REJECTED_IN_ROW] = 0.0;
+        health[TS_H_FORCED] = 0.0;
+        if (health[TS_H_DROPPED] != 0.0) {
+            health[TS_H_AGREEING] += 1.0;
+            if (health[TS_H_AGREEING] >= (double)readmit_after)
+                health[TS_H_DROPPED] = 0.0;
+            else
+                return GATE_SKIP;
+        }
+        return GATE_USE;
+    }
+    if (health[TS_H_FORCED] != 0.0)
+        return GATE_USE; /* the only source of its quantity: followed until it agrees */
+    health[TS_H_REJECTED] += 1.0;
+    health[TS_H_AGREEING] = 0.0;
+    health[TS_H_REJECTED_IN_ROW] += 1.0;
+    if (health[TS_H_DROPPED] != 0.0 || health[TS_H_REJECTED_IN_ROW] < (double)drop_after)
+        return GATE_SKIP;
+    if (others_agree) {
+        health[TS_H_DROPPED] = 1.0;
+        return GATE_SKIP;
+    }
+    health[TS_H_REJECTED_IN_ROW] = 0.0;
+    health[TS_H_FORCED] = 1.0;
+    return GATE_FORCE;
+}
+
+/* P <- P + H H^T nu^2 / max(H . H, 1e-30): the covariance opened along the measured direction
+ * (KalmanCore.inflate), for a forced measurement. */
+static void inflate_along(long n, ts_real *P, const ts_real *H, ts_real nu)
+{
+    ts_real hh = R(0.0);
+    for (long i = 0; i < n; i++)
+        hh += H[i] * H[i];
+    const ts_real extra = nu * nu / ts_max(hh, R(1e-30));
+    for (long i = 0; i < n; i++)
+        for (long j = 0; j < n; j++)
+            P[i * n + j] = P[i * n + j] + H[i] * H[j] * extra;
+}
+
 ts_real ts_pressure_at(ts_real h, ts_real p0, ts_real t0_k, ts_real lapse, ts_real pad_elevation_m, ts_real g0,
                        ts_real r_air, ts_real earth_radius_m, ts_real *dp_dh)
 {
@@ -75,6 +122,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
     const long accel_stuck = (long)k_[TS_K_ACCEL_STUCK_SAMPLES], gyro_stuck = (long)k_[TS_K_GYRO_STUCK_SAMPLES];
     const long baro_stuck = (long)k_[TS_K_BARO_STUCK_SAMPLES], offset_index = (long)k_[TS_K_OFFSET_INDEX];
     const long burnout_samples = (long)k_[TS_K_BURNOUT_SAMPLES];
+    const long drop_after = (long)k_[TS_K_DROP_AFTER], readmit_after = (long)k_[TS_K_READMIT_AFTER];
     double *q = memory, *sc = memory + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
     double *baro_state = gyro_last + 3, *gyro_bias = baro_state + n_baro * TS_N_BARO;
     const long width = TS_LOG_WIDTH(n, n_baro), c_time = 2 * n + 2 + n_baro;
@@ -141,15 +189,26 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         ts_real s = ts_innovation_variance(n, P_u, c_accel, r_accel, Pc);
         ts_real nu = f_up - g0 - predicted;
         ts_real nis = nu * nu / s;
-        if (nis > gate)
-            break;
         const ts_real ratio_accel = TS_SQRT(nis / gate);
-        ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+        /* the only accelerometer: nobody else measures its quantity */
+        int rule = gate_rule(nis <= gate, sc + TS_ACC_DROPPED, drop_after, readmit_after, 0);
+        if (rule == GATE_FORCE) {
+            inflate_along(n, P_u, c_accel, nu);
+            s = ts_innovation_variance(n, P_u, c_accel, r_accel, Pc);
+            nu = f_up - g0 - ts_dot(n, c_accel, x_u);
+        }
+        const int accel_used = rule != GATE_SKIP;
+        if (accel_used) {
+            ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+            sc[TS_ACC_USED] += 1.0;
+            sc[TS_ACC_LAST_ACCEPT] = t;
+        }
         /* 4b. the barometers, in order */
         ts_real ratio_height = V(sc[TS_RATIO_HEIGHT]);
-        int rejected = 0;
+        int baro_used[TS_MAX_BARO] = {0};
         for (long j = 0; j < n_baro; j++) {
-            const double p0_stored = baro_state[j * TS_N_BARO + TS_BARO_P0];
+            double *b = baro_state + j * TS_N_BARO;
+            const double p0_stored = b[TS_BARO_P0];
             if (!PRESENT(k, j) || isnan(p0_stored))
                 continue;                          /* no sample, or never calibrated */
             const ts_real t_est = ts_max(t0_k - lapse * x_u[0], R(150.0));
@@ -164,15 +223,22 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
             s = ts_innovation_variance(n, P_u, H, r_p, Pc);
             nu = BARO_P(k, j) - p_hat;
             nis = nu * nu / s;
-            if (nis > gate) {
-                rejected = 1;
-                break;
-            }
             ratio_height = TS_SQRT(nis / gate);
-            ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+            int others_agree = sc[TS_GPS_LAST_ACCEPT] > t - 0.25;
+            for (long i = 0; i < n_baro; i++)
+                others_agree = others_agree || (i != j && baro_state[i * TS_N_BARO + TS_BARO_LAST_ACCEPT] > t - 0.25);
+            rule = gate_rule(nis <= gate, b + TS_BARO_DROPPED, drop_after, readmit_after, others_agree);
+            if (rule == GATE_FORCE) {
+                inflate_along(n, P_u, H, nu);
+                s = ts_innovation_variance(n, P_u, H, r_p, Pc);
+            }
+            if (rule != GATE_SKIP) {
+                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+                b[TS_BARO_USED] += 1.0;
+                b[TS_BARO_LAST_ACCEPT] = t;
+                baro_used[j] = 1;
+            }
         }
-        if (rejected)
-            break;
         /* 5. the offset constraint */
         if (offset_index >= 0) {
             const ts_real value = x_u[offset_index];
@@ -192,8 +258,6 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         sc[TS_GYRO_LAST_T] = gyro_t[k];
         sc[TS_GYRO_REPEATS] = (double)rep_g;
         sc[TS_GYRO_USED] += 1.0;
-        sc[TS_ACC_USED] += 1.0;
-        sc[TS_ACC_LAST_ACCEPT] = t;
         sc[TS_LAST_ACCEL_S] = accel_t[k];
         sc[TS_ACCEL_FRESH] = accel_fresh ? 1.0 : 0.0;
         sc[TS_RATIO_ACCEL] = D(ratio_accel);
@@ -207,11 +271,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
                 b[TS_BARO_REPEATS] = (double)baro_repeats[j];
                 b[TS_BARO_LAST_P] = D(BARO_P(k, j));
                 b[TS_BARO_LAST_T_K] = D(BARO_TEMP(k, j));
-                if (!isnan(b[TS_BARO_P0])) {
-                    b[TS_BARO_USED] += 1.0;
-                    b[TS_BARO_LAST_ACCEPT] = t;
-                    log_row[2 * n + 2 + j] = 1.0;
-                }
+                log_row[2 * n + 2 + j] = baro_used[j] ? 1.0 : 0.0;
             }
         }
         if (boost) {
@@ -230,7 +290,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         log_row[2 * n] = D(ratio_accel);
         log_row[2 * n + 1] = D(ratio_height);
         log_row[c_time] = t;
-        log_row[c_time + 1] = 1.0;
+        log_row[c_time + 1] = accel_used ? 1.0 : 0.0;
         log_row[c_time + 2] = 1.0;
         done = k + 1;
     }
