@@ -391,6 +391,11 @@ class FlightEstimator:
         sc[k.GPS_LAST_ACCEPT] = max(
             (src.last_accept_s for src in self.sensors.values() if src.info.kind == "gps"), default=-math.inf
         )
+        sc[k.ACC_INVALID], sc[k.ACC_LAST_VALID] = acc.invalid, acc.last_valid_s
+        sc[k.GYRO_INVALID], sc[k.GYRO_LAST_VALID] = gyr.invalid, gyr.last_valid_s
+        sc[k.GYRO_LAST_ACCEPT] = -math.inf  # its last use in the compiled steps (for used_this_step)
+        sc[k.LAUNCH_T] = math.nan if self.launch_time_s is None else self.launch_time_s
+        sc[k.STEPS] = 0.0
         baro_state = np.empty((len(plan.baro_ids), k.N_BARO))
         for j, sid in enumerate(plan.baro_ids):
             src = self.sensors[sid]
@@ -405,6 +410,7 @@ class FlightEstimator:
                 self._p0.get(sid, math.nan),
             )
             baro_state[j, k.BARO_HEALTH : k.BARO_HEALTH + len(k.HEALTH_FIELDS)] = _health(src)
+            baro_state[j, k.BARO_INVALID], baro_state[j, k.BARO_LAST_VALID] = src.invalid, src.last_valid_s
         accel_last = np.array(acc.last_values if len(acc.last_values) == 3 else (math.nan,) * 3)
         gyro_last = np.array(gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3)
         return np.array(self._q, dtype=float), sc, accel_last, gyro_last, baro_state
@@ -421,26 +427,30 @@ class FlightEstimator:
         plan, k = self._imu_plan, flight_layout
         sc, baro_state = live.scalars, live.baro_state
         acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
-        if int(sc[k.GYRO_USED]) == gyr.used:
-            return  # no compiled step ran (each uses the gyro)
-        acc.last_time_s = acc.last_valid_s = float(sc[k.ACC_LAST_T])
-        acc.repeats, acc.used = int(sc[k.ACC_REPEATS]), int(sc[k.ACC_USED])
+        if sc[k.STEPS] == 0.0:
+            return  # no compiled step ran
+        acc.last_time_s, acc.last_valid_s = float(sc[k.ACC_LAST_T]), float(sc[k.ACC_LAST_VALID])
+        acc.repeats, acc.used, acc.invalid = int(sc[k.ACC_REPEATS]), int(sc[k.ACC_USED]), int(sc[k.ACC_INVALID])
         acc.last_accept_s, acc.last_values = float(sc[k.ACC_LAST_ACCEPT]), tuple(live.accel_last.tolist())
-        acc.valid_now = True
+        acc.valid_now = acc.last_valid_s == acc.last_time_s
         _set_health(acc, sc[k.ACC_HEALTH :])
-        gyr.last_time_s = gyr.last_valid_s = float(sc[k.GYRO_LAST_T])
-        gyr.repeats, gyr.used = int(sc[k.GYRO_REPEATS]), int(sc[k.GYRO_USED])
-        gyr.last_values, gyr.valid_now = tuple(live.gyro_last.tolist()), True
-        used = [plan.gyro_id] + ([plan.accel_id] if acc.last_accept_s == self.time_s else [])
+        gyr.last_time_s, gyr.last_valid_s = float(sc[k.GYRO_LAST_T]), float(sc[k.GYRO_LAST_VALID])
+        gyr.repeats, gyr.used, gyr.invalid = int(sc[k.GYRO_REPEATS]), int(sc[k.GYRO_USED]), int(sc[k.GYRO_INVALID])
+        gyr.last_values = tuple(live.gyro_last.tolist())  # (its use is a count: the gyro has no last_accept_s)
+        gyr.valid_now = gyr.last_valid_s == gyr.last_time_s
+        used = ([plan.gyro_id] if float(sc[k.GYRO_LAST_ACCEPT]) == self.time_s else []) + (
+            [plan.accel_id] if acc.last_accept_s == self.time_s else []
+        )
         for j, sid in enumerate(plan.baro_ids):
             src, row = self.sensors[sid], baro_state[j]
-            if float(row[k.BARO_LAST_T]) == src.last_time_s:
+            if float(row[k.BARO_LAST_T]) == src.last_time_s and int(row[k.BARO_INVALID]) == src.invalid:
                 continue  # no sample of it in the compiled steps
-            src.last_time_s = src.last_valid_s = float(row[k.BARO_LAST_T])
+            src.last_time_s, src.last_valid_s = float(row[k.BARO_LAST_T]), float(row[k.BARO_LAST_VALID])
             src.repeats, src.used = int(row[k.BARO_REPEATS]), int(row[k.BARO_USED])
+            src.invalid = int(row[k.BARO_INVALID])
             src.last_accept_s = float(row[k.BARO_LAST_ACCEPT])
             src.last_values = (float(row[k.BARO_LAST_P]), float(row[k.BARO_LAST_T_K]))
-            src.valid_now = True
+            src.valid_now = src.last_valid_s == src.last_time_s
             _set_health(src, row[k.BARO_HEALTH :])
             if sid in self._p0 and src.last_accept_s == self.time_s:  # used in the last step
                 used.append(sid)
@@ -471,6 +481,7 @@ class FlightEstimator:
             or model.name == "pitch"
             or cfg.q_schedule_time_s
             or "accel" not in model.rows
+            or "a" not in model.states
             or any("dAd" in self.core._phase_mats[phase] for phase in ("boost", "coast"))
             or self.x.dtype != np.float64
             or len(accels) != 1
@@ -519,6 +530,7 @@ class FlightEstimator:
             baro_stuck_samples=STUCK_SAMPLES["barometer"],
             drop_after=int(cfg.drop_after),
             readmit_after=int(cfg.readmit_after),
+            a_index=model.index("a"),
         )
         return _ImuPlan(constants, accels[0], gyros[0], tuple(baro_ids))
 

@@ -36,6 +36,13 @@ ACCEL_FRESH = _LAYOUT["TS_ACCEL_FRESH"]
 RATIO_HEIGHT = _LAYOUT["TS_RATIO_HEIGHT"]
 ACC_HEALTH = _LAYOUT["TS_ACC_DROPPED"]  # the accelerometer's health (HEALTH_FIELDS) from here
 GPS_LAST_ACCEPT = _LAYOUT["TS_GPS_LAST_ACCEPT"]  # the last use of a GPS height (Python steps take them)
+ACC_INVALID = _LAYOUT["TS_ACC_INVALID"]
+ACC_LAST_VALID = _LAYOUT["TS_ACC_LAST_VALID"]
+GYRO_INVALID = _LAYOUT["TS_GYRO_INVALID"]
+GYRO_LAST_VALID = _LAYOUT["TS_GYRO_LAST_VALID"]
+GYRO_LAST_ACCEPT = _LAYOUT["TS_GYRO_LAST_ACCEPT"]
+LAUNCH_T = _LAYOUT["TS_LAUNCH_T"]
+STEPS = _LAYOUT["TS_STEPS"]  # steps run since the state was made
 N_SCALARS = _LAYOUT["TS_N_SCALARS"]
 # a barometer's row of the flight state
 BARO_LAST_T = _LAYOUT["TS_BARO_LAST_T"]
@@ -46,6 +53,8 @@ BARO_LAST_P = _LAYOUT["TS_BARO_LAST_P"]
 BARO_LAST_T_K = _LAYOUT["TS_BARO_LAST_T_K"]
 BARO_P0 = _LAYOUT["TS_BARO_P0"]
 BARO_HEALTH = _LAYOUT["TS_BARO_DROPPED"]  # a barometer's health (HEALTH_FIELDS) from here
+BARO_INVALID = _LAYOUT["TS_BARO_INVALID"]
+BARO_LAST_VALID = _LAYOUT["TS_BARO_LAST_VALID"]
 N_BARO = _LAYOUT["TS_N_BARO"]
 # a source's health as the C keeps it (enum ts_health): estimator.flight.SourceHealth's fields
 HEALTH_FIELDS = tuple(
@@ -133,6 +142,7 @@ class ImuConstants(NamedTuple):
     baro_stuck_samples: int
     drop_after: int  # the health rules: rejections in a row before a source is dropped or forced
     readmit_after: int  # agreeing samples in a row before a dropped source is taken back
+    a_index: int  # of the acceleration in x (burnout without the accelerometer)
 
 
 # the constants' scalars in the header's order (TS_K_DT ... as dt ...), then these matrices

@@ -257,7 +257,14 @@ def test_compiled_imu_steps_give_the_python_loops_estimate_bit_for_bit(flights, 
     record = flights("crosswind_7")
     samples = sample_suite(suite, record, seed=4)
     config = preset(name, pad_elevation_m=PAD_M)
+    python_steps = []
+    real_step = FlightEstimator.step
+    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (python_steps.append(t), real_step(self, t, s))[1])
     compiled = run_estimator(config, suite, samples, record)
+    if name == DEFAULT_ESTIMATOR:
+        # in flight the C takes every step but the GPS fixes' and a few around them: its checks skip the
+        # bad samples (stuck, NaN, saturated) and its gate rules the rejected ones
+        assert sum(t > 0.0 for t in python_steps) < 100
     monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
     python = run_estimator(config, suite, samples, record)
     assert compiled.columns.keys() == python.columns.keys()

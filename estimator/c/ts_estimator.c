@@ -11,33 +11,45 @@
 #define V(a) ((ts_real)(a))
 #define D(v) ((double)(v))
 
-/* One IMU sample's checks (FlightEstimator._valid): 1 if good; *repeats is the stuck count after it. */
-static int imu_sample_ok(const ts_real *v, const double *last, double t, double last_t, ts_real full_scale,
-                         int moving, long stuck_samples, long *repeats)
+/* FlightEstimator._valid on one sample of `count` channels (the IMU's 3, a barometer's pressure and
+ * temperature), in flight: 1 if it passes. A stale sample (not newer than the last) is counted invalid
+ * and changes nothing else; one not finite, saturated (|v| >= 0.999 of full_scale on every channel
+ * when full_scale > 0) or out of [lo, hi] (channel 0, when lo < hi) also moves the last time; a stuck
+ * one (the same values stuck_samples times in a row while moving) the last values too. `state`:
+ * the source's last time, repeats, invalid count and last valid time, at the offsets given. */
+static int sample_valid(const ts_real *v, int count, double *last, double t, double *last_t, double *repeats,
+                        double *invalid, double *last_valid, ts_real full_scale, ts_real lo, ts_real hi, int moving,
+                        long stuck_samples)
 {
-    if (t <= last_t)
+    if (t <= *last_t) {
+        *invalid += 1.0;
         return 0;
+    }
+    int bad = 0;
     ts_real worst = R(0.0);
-    for (int i = 0; i < 3; i++) {
-        if (!isfinite(v[i]))
-            return 0;
+    for (int i = 0; i < count; i++) {
+        bad = bad || !isfinite(v[i]);
         worst = ts_max(worst, TS_FABS(v[i]));
     }
-    if (worst >= R(0.999) * full_scale)
+    bad = bad || (full_scale > R(0.0) && worst >= R(0.999) * full_scale) || (lo < hi && !(lo < v[0] && v[0] < hi));
+    if (bad) {
+        *invalid += 1.0;
+        *last_t = t;
         return 0;
-    int same = moving && v[0] == V(last[0]) && v[1] == V(last[1]) && v[2] == V(last[2]);
-    *repeats = same ? *repeats + 1 : 0;
-    return *repeats < stuck_samples;
-}
-
-/* One barometer sample's checks (pressure, temperature). */
-static int baro_sample_ok(ts_real p, ts_real temp, ts_real last_p, ts_real last_temp, double t, double last_t,
-                          ts_real p_min, ts_real p_max, int moving, long stuck_samples, long *repeats)
-{
-    if (t <= last_t || !(isfinite(p) && isfinite(temp)) || !(p_min < p && p < p_max))
+    }
+    int same = moving;
+    for (int i = 0; i < count; i++)
+        same = same && v[i] == V(last[i]);
+    *repeats = same ? *repeats + 1.0 : 0.0;
+    for (int i = 0; i < count; i++)
+        last[i] = D(v[i]);
+    *last_t = t;
+    if (*repeats >= (double)stuck_samples) {
+        *invalid += 1.0;
         return 0;
-    *repeats = (moving && p == last_p && temp == last_temp) ? *repeats + 1 : 0;
-    return *repeats < stuck_samples;
+    }
+    *last_valid = t;
+    return 1;
 }
 
 /* FlightEstimator._gate's health rules on one gated measurement (see ts_estimator.h): 0 skip it,
@@ -123,6 +135,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
     const long baro_stuck = (long)k_[TS_K_BARO_STUCK_SAMPLES], offset_index = (long)k_[TS_K_OFFSET_INDEX];
     const long burnout_samples = (long)k_[TS_K_BURNOUT_SAMPLES];
     const long drop_after = (long)k_[TS_K_DROP_AFTER], readmit_after = (long)k_[TS_K_READMIT_AFTER];
+    const long a_index = (long)k_[TS_K_A_INDEX];
     double *q = memory, *sc = memory + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
     double *baro_state = gyro_last + 3, *gyro_bias = baro_state + n_baro * TS_N_BARO;
     const long width = TS_LOG_WIDTH(n, n_baro), c_time = 2 * n + 2 + n_baro;
@@ -131,7 +144,6 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
     ts_real xa[TS_MAX_STATES], xb[TS_MAX_STATES], Pa[TS_MAX_STATES * TS_MAX_STATES];
     ts_real Pb[TS_MAX_STATES * TS_MAX_STATES], AP[TS_MAX_STATES * TS_MAX_STATES], Pc[TS_MAX_STATES];
     ts_real H[TS_MAX_STATES] = {0};
-    long baro_repeats[TS_MAX_BARO];
     ts_real *x = xa, *x_u = xb, *P = Pa, *P_u = Pb;
     memcpy(x, x_io, (size_t)n * sizeof(ts_real));
     memcpy(P, P_io, (size_t)m * sizeof(ts_real));
@@ -141,36 +153,32 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         const ts_real *a = accel + 3 * k, *w = gyro + 3 * k;
         /* 1. checks, on the estimate before this step */
         const int moving = TS_FABS(x[1]) > stuck_min_speed;
-        long rep_a = (long)sc[TS_ACC_REPEATS], rep_g = (long)sc[TS_GYRO_REPEATS];
-        int ok_a = imu_sample_ok(a, accel_last, accel_t[k], sc[TS_ACC_LAST_T], V(k_[TS_K_ACCEL_RANGE]), moving,
-                                 accel_stuck, &rep_a);
-        int ok_g = imu_sample_ok(w, gyro_last, gyro_t[k], sc[TS_GYRO_LAST_T], V(k_[TS_K_GYRO_RANGE]), moving,
-                                 gyro_stuck, &rep_g);
-        if (!(ok_a && ok_g))
-            break;
-        int ok_b = 1;
+        const int ok_a = sample_valid(a, 3, accel_last, accel_t[k], &sc[TS_ACC_LAST_T], &sc[TS_ACC_REPEATS],
+                                      &sc[TS_ACC_INVALID], &sc[TS_ACC_LAST_VALID], V(k_[TS_K_ACCEL_RANGE]), R(0.0),
+                                      R(0.0), moving, accel_stuck);
+        const int ok_g = sample_valid(w, 3, gyro_last, gyro_t[k], &sc[TS_GYRO_LAST_T], &sc[TS_GYRO_REPEATS],
+                                      &sc[TS_GYRO_INVALID], &sc[TS_GYRO_LAST_VALID], V(k_[TS_K_GYRO_RANGE]), R(0.0),
+                                      R(0.0), moving, gyro_stuck);
+        int baro_ok[TS_MAX_BARO] = {0};
         for (long j = 0; j < n_baro; j++) {
-            const double *b = baro_state + j * TS_N_BARO;
-            baro_repeats[j] = (long)b[TS_BARO_REPEATS];
-            if (PRESENT(k, j)) {
-                int ok = baro_sample_ok(BARO_P(k, j), BARO_TEMP(k, j), V(b[TS_BARO_LAST_P]), V(b[TS_BARO_LAST_T_K]),
-                                        BARO_T(k, j), b[TS_BARO_LAST_T], V(k_[TS_K_P_MIN]), V(k_[TS_K_P_MAX]),
-                                        moving, baro_stuck, &baro_repeats[j]);
-                ok_b = ok_b && ok;
-            }
+            double *b = baro_state + j * TS_N_BARO;
+            if (PRESENT(k, j))
+                baro_ok[j] = sample_valid(&BARO_P(k, j), 2, &b[TS_BARO_LAST_P], BARO_T(k, j), &b[TS_BARO_LAST_T],
+                                          &b[TS_BARO_REPEATS], &b[TS_BARO_INVALID], &b[TS_BARO_LAST_VALID], R(0.0),
+                                          V(k_[TS_K_P_MIN]), V(k_[TS_K_P_MAX]), moving, baro_stuck);
         }
-        if (!ok_b)
-            break;
-        /* 2. attitude */
-        const ts_real wx = w[0] - V(gyro_bias[0]), wy = w[1] - V(gyro_bias[1]), wz = w[2] - V(gyro_bias[2]);
+        /* 2. attitude (held without a good gyro sample) */
         ts_real qw = V(q[0]), qx = V(q[1]), qy = V(q[2]), qz = V(q[3]);
-        const ts_real h = R(0.5) * dt;
-        const ts_real nw = qw + h * (-qx * wx - qy * wy - qz * wz);
-        const ts_real nx = qx + h * (qw * wx + qy * wz - qz * wy);
-        const ts_real ny = qy + h * (qw * wy - qx * wz + qz * wx);
-        const ts_real nz = qz + h * (qw * wz + qx * wy - qy * wx);
-        const ts_real inv = R(1.0) / TS_SQRT(nw * nw + nx * nx + ny * ny + nz * nz);
-        qw = nw * inv, qx = nx * inv, qy = ny * inv, qz = nz * inv;
+        if (ok_g) {
+            const ts_real wx = w[0] - V(gyro_bias[0]), wy = w[1] - V(gyro_bias[1]), wz = w[2] - V(gyro_bias[2]);
+            const ts_real h = R(0.5) * dt;
+            const ts_real nw = qw + h * (-qx * wx - qy * wy - qz * wz);
+            const ts_real nx = qx + h * (qw * wx + qy * wz - qz * wy);
+            const ts_real ny = qy + h * (qw * wy - qx * wz + qz * wx);
+            const ts_real nz = qz + h * (qw * wz + qx * wy - qy * wx);
+            const ts_real inv = R(1.0) / TS_SQRT(nw * nw + nx * nx + ny * ny + nz * nz);
+            qw = nw * inv, qx = nx * inv, qy = ny * inv, qz = nz * inv;
+        }
         /* 3. time update */
         const int accel_fresh = t - sc[TS_LAST_ACCEL_S] <= D(k_[TS_K_ACCEL_STALE_S]);
         const int boost = sc[TS_PHASE] == D(TS_BOOST);
@@ -178,30 +186,35 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
             ts_predict_into(n, x, P, Ad_boost, GQG_boost, x_u, P_u, AP);
         else
             ts_predict_into(n, x, P, Ad_coast, GQG_coast, x_u, P_u, AP);
-        /* 4. the accelerometer */
+        /* 4. the accelerometer (a good sample) */
         const ts_real f0 = a[0], f1 = a[1], f2 = a[2];
-        const ts_real r20 = R(2.0) * (qx * qz - qw * qy);
-        const ts_real r21 = R(2.0) * (qy * qz + qw * qx);
-        const ts_real r22 = qw * qw - qx * qx - qy * qy + qz * qz;
-        const ts_real f_up = -(r20 * f0 + r21 * f1 + r22 * f2);
-        const ts_real predicted = ts_dot(n, c_accel, x_u);
-        const ts_real r_accel = boost ? V(k_[TS_K_R_ACCEL_BOOST]) : V(k_[TS_K_R_ACCEL_COAST]);
-        ts_real s = ts_innovation_variance(n, P_u, c_accel, r_accel, Pc);
-        ts_real nu = f_up - g0 - predicted;
-        ts_real nis = nu * nu / s;
-        const ts_real ratio_accel = TS_SQRT(nis / gate);
-        /* the only accelerometer: nobody else measures its quantity */
-        int rule = gate_rule(nis <= gate, sc + TS_ACC_DROPPED, drop_after, readmit_after, 0);
-        if (rule == GATE_FORCE) {
-            inflate_along(n, P_u, c_accel, nu);
+        ts_real ratio_accel = V(sc[TS_RATIO_ACCEL]), s, nu, nis;
+        int rule, accel_used = 0;
+        if (ok_a) {
+            const ts_real r20 = R(2.0) * (qx * qz - qw * qy);
+            const ts_real r21 = R(2.0) * (qy * qz + qw * qx);
+            const ts_real r22 = qw * qw - qx * qx - qy * qy + qz * qz;
+            const ts_real f_up = -(r20 * f0 + r21 * f1 + r22 * f2);
+            const ts_real predicted = ts_dot(n, c_accel, x_u);
+            const ts_real r_accel = boost ? V(k_[TS_K_R_ACCEL_BOOST]) : V(k_[TS_K_R_ACCEL_COAST]);
             s = ts_innovation_variance(n, P_u, c_accel, r_accel, Pc);
-            nu = f_up - g0 - ts_dot(n, c_accel, x_u);
-        }
-        const int accel_used = rule != GATE_SKIP;
-        if (accel_used) {
-            ts_update_in_place(n, x_u, P_u, nu, s, Pc);
-            sc[TS_ACC_USED] += 1.0;
-            sc[TS_ACC_LAST_ACCEPT] = t;
+            nu = f_up - g0 - predicted;
+            nis = nu * nu / s;
+            ratio_accel = TS_SQRT(nis / gate);
+            sc[TS_LAST_ACCEL_S] = accel_t[k];
+            /* the only accelerometer: nobody else measures its quantity */
+            rule = gate_rule(nis <= gate, sc + TS_ACC_DROPPED, drop_after, readmit_after, 0);
+            if (rule == GATE_FORCE) {
+                inflate_along(n, P_u, c_accel, nu);
+                s = ts_innovation_variance(n, P_u, c_accel, r_accel, Pc);
+                nu = f_up - g0 - ts_dot(n, c_accel, x_u);
+            }
+            accel_used = rule != GATE_SKIP;
+            if (accel_used) {
+                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+                sc[TS_ACC_USED] += 1.0;
+                sc[TS_ACC_LAST_ACCEPT] = t;
+            }
         }
         /* 4b. the barometers, in order */
         ts_real ratio_height = V(sc[TS_RATIO_HEIGHT]);
@@ -209,8 +222,8 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         for (long j = 0; j < n_baro; j++) {
             double *b = baro_state + j * TS_N_BARO;
             const double p0_stored = b[TS_BARO_P0];
-            if (!PRESENT(k, j) || isnan(p0_stored))
-                continue;                          /* no sample, or never calibrated */
+            if (!PRESENT(k, j) || !baro_ok[j] || isnan(p0_stored))
+                continue;                          /* no good sample, or never calibrated */
             const ts_real t_est = ts_max(t0_k - lapse * x_u[0], R(150.0));
             ts_real r_p = boost ? V(k_[TS_K_BARO_R_BOOST]) : V(k_[TS_K_BARO_R_COAST]);
             if (accel_fresh) {
@@ -249,33 +262,25 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         ts_real *swap = x; x = x_u; x_u = swap;
         swap = P; P = P_u; P_u = swap;
         q[0] = D(qw), q[1] = D(qx), q[2] = D(qy), q[3] = D(qz);
-        for (int i = 0; i < 3; i++) {
-            accel_last[i] = D(a[i]);
-            gyro_last[i] = D(w[i]);
+        if (ok_g) {
+            sc[TS_GYRO_USED] += 1.0;
+            sc[TS_GYRO_LAST_ACCEPT] = t;
         }
-        sc[TS_ACC_LAST_T] = accel_t[k];
-        sc[TS_ACC_REPEATS] = (double)rep_a;
-        sc[TS_GYRO_LAST_T] = gyro_t[k];
-        sc[TS_GYRO_REPEATS] = (double)rep_g;
-        sc[TS_GYRO_USED] += 1.0;
-        sc[TS_LAST_ACCEL_S] = accel_t[k];
+        sc[TS_STEPS] += 1.0;
         sc[TS_ACCEL_FRESH] = accel_fresh ? 1.0 : 0.0;
         sc[TS_RATIO_ACCEL] = D(ratio_accel);
         sc[TS_RATIO_HEIGHT] = D(ratio_height);
         double *log_row = log + (row + k) * width;
-        for (long j = 0; j < n_baro; j++) {
-            double *b = baro_state + j * TS_N_BARO;
-            log_row[2 * n + 2 + j] = 0.0;
-            if (PRESENT(k, j)) {
-                b[TS_BARO_LAST_T] = BARO_T(k, j);
-                b[TS_BARO_REPEATS] = (double)baro_repeats[j];
-                b[TS_BARO_LAST_P] = D(BARO_P(k, j));
-                b[TS_BARO_LAST_T_K] = D(BARO_TEMP(k, j));
-                log_row[2 * n + 2 + j] = baro_used[j] ? 1.0 : 0.0;
-            }
-        }
+        for (long j = 0; j < n_baro; j++)
+            log_row[2 * n + 2 + j] = baro_used[j] ? 1.0 : 0.0;
         if (boost) {
-            sc[TS_BURNOUT_COUNT] = f0 < R(0.0) ? sc[TS_BURNOUT_COUNT] + 1.0 : 0.0;
+            if (ok_a) {
+                sc[TS_BURNOUT_COUNT] = f0 < R(0.0) ? sc[TS_BURNOUT_COUNT] + 1.0 : 0.0;
+            } else if (t - sc[TS_ACC_LAST_ACCEPT] > 0.1) {
+                /* no accelerometer: burnout is the estimated acceleration below -g0, 1 s after lift-off */
+                const int below = t - sc[TS_LAUNCH_T] > 1.0 && D(x[a_index]) < -D(g0);
+                sc[TS_BURNOUT_COUNT] = below ? sc[TS_BURNOUT_COUNT] + 1.0 : 0.0;
+            }
             if (sc[TS_BURNOUT_COUNT] >= (double)burnout_samples) {
                 sc[TS_PHASE] = D(TS_COAST);
                 sc[TS_BURNOUT_T] = t;
@@ -291,7 +296,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         log_row[2 * n + 1] = D(ratio_height);
         log_row[c_time] = t;
         log_row[c_time + 1] = accel_used ? 1.0 : 0.0;
-        log_row[c_time + 2] = 1.0;
+        log_row[c_time + 2] = ok_g ? 1.0 : 0.0;
         done = k + 1;
     }
     memcpy(x_io, x, (size_t)n * sizeof(ts_real));

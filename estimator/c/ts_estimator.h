@@ -2,14 +2,17 @@
  * for its common cases), in one fixed layout of state the caller owns.
  *
  * ts_flight_steps runs 1 ms steps in flight, ts_pad_steps steps on the pad, back to back, while each
- * step is the plain case: one accelerometer and one gyro sample and any barometer samples, all good
- * (in flight the gate's health rules are the C's; on the pad a sample must be within the gate). Each
- * returns how many steps it ran and stops before the first step that needs anything else (a bad
- * sample, a rejected one on the pad, lift-off): the caller's reference loop takes that step. Nothing of a step not finished is kept.
+ * step is the plain case: one accelerometer and one gyro sample and any barometer samples (in flight
+ * the checks and the gate's health rules are the C's; on the pad a sample must pass its checks and
+ * the gate). Each returns how many steps it ran and stops before the first step that needs anything
+ * else (on the pad a bad or rejected sample, lift-off): the caller's reference loop takes that step. Nothing of a step not finished is kept.
  *
  * Flight steps (thesis 2.6; estimator/flight.py):
  *   1. checks: newer than the last, finite, below 0.999 of full scale, not stuck while moving faster
- *      than stuck_min_speed (the IMU) or the pressure within [p_min, p_max] (barometers);
+ *      than stuck_min_speed (the IMU) or the pressure within [p_min, p_max] (barometers); a sample
+ *      that fails them is counted invalid and skipped (no gyro: the attitude holds; no
+ *      accelerometer: no update, and burnout is then an estimated acceleration below -g0 more than
+ *      1 s after lift-off, once the accelerometer has not been used for 0.1 s);
  *   2. attitude: q <- q + dt/2 q (x) (0, w - w_bias), normalised;
  *   3. time update with the phase's Ad and Gd Q Gd^T;
  *   4. the accelerometer's vertical specific force f_up = -(row 3 of R(q)) . f, measured as
@@ -47,10 +50,11 @@
 enum ts_scalar { TS_ACC_LAST_T, TS_ACC_REPEATS, TS_ACC_USED, TS_ACC_LAST_ACCEPT, TS_GYRO_LAST_T, TS_GYRO_REPEATS,
                  TS_GYRO_USED, TS_LAST_ACCEL_S, TS_BURNOUT_COUNT, TS_PHASE, TS_BURNOUT_T, TS_APOGEE_T, TS_RATIO_ACCEL,
                  TS_ACCEL_FRESH, TS_RATIO_HEIGHT, TS_ACC_DROPPED, TS_ACC_FORCED, TS_ACC_AGREEING,
-                 TS_ACC_REJECTED_IN_ROW, TS_ACC_REJECTED, TS_GPS_LAST_ACCEPT, TS_N_SCALARS };
+                 TS_ACC_REJECTED_IN_ROW, TS_ACC_REJECTED, TS_GPS_LAST_ACCEPT, TS_ACC_INVALID, TS_ACC_LAST_VALID,
+                 TS_GYRO_INVALID, TS_GYRO_LAST_VALID, TS_GYRO_LAST_ACCEPT, TS_LAUNCH_T, TS_STEPS, TS_N_SCALARS };
 enum ts_baro { TS_BARO_LAST_T, TS_BARO_REPEATS, TS_BARO_USED, TS_BARO_LAST_ACCEPT, TS_BARO_LAST_P, TS_BARO_LAST_T_K,
                TS_BARO_P0, TS_BARO_DROPPED, TS_BARO_FORCED, TS_BARO_AGREEING, TS_BARO_REJECTED_IN_ROW,
-               TS_BARO_REJECTED, TS_N_BARO };
+               TS_BARO_REJECTED, TS_BARO_INVALID, TS_BARO_LAST_VALID, TS_N_BARO };
 /* a source's health, in the order the accelerometer's scalars and a barometer's row hold it from
  * TS_ACC_DROPPED and TS_BARO_DROPPED on (FlightEstimator._gate's SourceHealth fields) */
 enum ts_health { TS_H_DROPPED, TS_H_FORCED, TS_H_AGREEING, TS_H_REJECTED_IN_ROW, TS_H_REJECTED };
@@ -63,7 +67,7 @@ enum ts_constant { TS_K_DT, TS_K_R_ACCEL_BOOST, TS_K_R_ACCEL_COAST, TS_K_G0, TS_
                    TS_K_ACCEL_STALE_S, TS_K_OFFSET_INDEX, TS_K_OFFSET_LIMIT, TS_K_BURNOUT_SAMPLES, TS_K_BARO_R_BOOST,
                    TS_K_BARO_R_COAST, TS_K_T0_K, TS_K_LAPSE, TS_K_PAD_ELEVATION_M, TS_K_R_AIR, TS_K_EARTH_RADIUS_M,
                    TS_K_DEWEIGHT_MACH, TS_K_DEWEIGHT_FACTOR, TS_K_P_MIN, TS_K_P_MAX, TS_K_BARO_STUCK_SAMPLES,
-                   TS_K_DROP_AFTER, TS_K_READMIT_AFTER, TS_N_CONSTANTS };
+                   TS_K_DROP_AFTER, TS_K_READMIT_AFTER, TS_K_A_INDEX, TS_N_CONSTANTS };
 
 /* pad state: the scalars (TS_N_PAD_SCALARS), the accelerometer's and the gyro's last values (3 each),
  * each barometer's last (pressure, temperature), one row of TS_N_PAD_BARO per barometer, the
