@@ -193,6 +193,23 @@ def test_the_flight_computer_never_imports_the_world():
             assert not re.search(r"^\s*(from|import)\s+sim\b", text, re.M), path
 
 
+def _faulted_run(flights, flight: str, suite_file, faults, estimator: str, seed: int):
+    """(suite with the faults, its samples over the truth flight, the flight, the estimator's config)."""
+    suite = with_faults(load_suite(suite_file), [parse_fault(f) for f in faults])
+    record = flights(flight)
+    return suite, sample_suite(suite, record, seed=seed), record, preset(estimator, pad_elevation_m=PAD_M)
+
+
+def _python_steps(monkeypatch) -> list[float]:
+    """The times of the steps FlightEstimator.step (the Python reference) takes from now on."""
+    from estimator.flight import FlightEstimator
+
+    times = []
+    real_step = FlightEstimator.step
+    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (times.append(t), real_step(self, t, s))[1])
+    return times
+
+
 @pytest.mark.parametrize(
     "faults, suite_file, expect",
     [
@@ -210,13 +227,8 @@ def test_the_c_health_rules_are_the_python_references(flights, monkeypatch, faul
     act: samples were rejected and a barometer was dropped or forced."""
     from estimator.flight import FlightEstimator
 
-    suite = with_faults(load_suite(suite_file), [parse_fault(f) for f in faults])
-    record = flights("nominal")
-    samples = sample_suite(suite, record, seed=3)
-    config = preset(DEFAULT_ESTIMATOR, pad_elevation_m=PAD_M)
-    steps = []
-    real_step = FlightEstimator.step
-    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (steps.append(t), real_step(self, t, s))[1])
+    suite, samples, record, config = _faulted_run(flights, "nominal", suite_file, faults, DEFAULT_ESTIMATOR, 3)
+    steps = _python_steps(monkeypatch)
     compiled = run_estimator(config, suite, samples, record)
     python_steps = len(steps)
     monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
@@ -253,13 +265,8 @@ def test_compiled_imu_steps_give_the_python_loops_estimate_bit_for_bit(flights, 
     over the same samples, with faults that send steps back and forth between them."""
     from estimator.flight import FlightEstimator
 
-    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
-    record = flights("crosswind_7")
-    samples = sample_suite(suite, record, seed=4)
-    config = preset(name, pad_elevation_m=PAD_M)
-    python_steps = []
-    real_step = FlightEstimator.step
-    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (python_steps.append(t), real_step(self, t, s))[1])
+    suite, samples, record, config = _faulted_run(flights, "crosswind_7", DEFAULT_SUITE, faults, name, 4)
+    python_steps = _python_steps(monkeypatch)
     compiled = run_estimator(config, suite, samples, record)
     if name == DEFAULT_ESTIMATOR:
         # in flight the C takes every step but the GPS fixes' and a few around them: its checks skip the
