@@ -141,9 +141,12 @@ def test_unreadable_tlog_is_one_line(tmp_path):
 
 
 @pytest.mark.parametrize("receiver_key, expected", [(b"k" * 32, 30), (b"w" * 32, 0)])
-def test_signed_stream_is_accepted_with_the_right_key_only(receiver_key, expected):
+def test_signed_stream_is_accepted_with_the_right_key_only(receiver_key, expected, monkeypatch):
     from pymavlink.dialects.v20 import common as mav
 
+    # a listener opened as MAVLink 1 forgets its key when the first MAVLink 2 packet switches it (it
+    # then took the wrong key's messages, when this test ran first in its process)
+    monkeypatch.setenv("MAVLINK20", "1")
     listener = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="common")
     listener.setup_signing(receiver_key, sign_outgoing=False)
     port = listener.port.getsockname()[1]
@@ -167,6 +170,47 @@ def test_signed_stream_is_accepted_with_the_right_key_only(receiver_key, expecte
     report = stream(messages, f"udpout:127.0.0.1:{port}", speed=None, signing_key=b"k" * 32)
     thread.join(10)
     assert report.sent == 30 and len(received) == expected
+
+
+def test_a_signed_stream_stays_signed_after_the_ground_station_answers(monkeypatch):
+    """A ground station that talks back (here a heartbeat after the first messages) must not turn the
+    stream's signing off: a link opened as MAVLink 1 re-made its parser on the first MAVLink 2 packet it
+    received and sent the rest unsigned. The receiver holds the key and takes signed messages only."""
+    import time
+
+    from pymavlink.dialects.v20 import common as mav
+
+    from sim.telemetry.link import Streamer
+
+    key = b"k" * 32
+    monkeypatch.setenv("MAVLINK20", "1")
+    listener = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="common")
+    listener.setup_signing(key, sign_outgoing=True)
+    port = listener.port.getsockname()[1]
+    monkeypatch.delenv("MAVLINK20", raising=False)  # the streamer's process as a fresh one: no MAVLink 2 seen yet
+    streamer = Streamer(f"udpout:127.0.0.1:{port}", speed=None, signing_key=key)
+    received = []
+
+    def drain(seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            try:
+                msg = listener.recv_match(blocking=True, timeout=0.05)
+            except Exception:  # noqa: BLE001 - pymavlink raises on a bad or missing signature
+                continue
+            if msg is not None and msg.get_type() == "NAMED_VALUE_FLOAT":
+                received.append(msg)
+
+    for i in range(10):
+        streamer.send(0.01 * i, mav.MAVLink_named_value_float_message(i, b"apo_pred", float(i)))
+    drain(0.5)
+    listener.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)  # the GCS answers
+    time.sleep(0.2)
+    for i in range(10, 20):
+        streamer.send(0.01 * i, mav.MAVLink_named_value_float_message(i, b"apo_pred", float(i)))
+    drain(0.5)
+    streamer.close()
+    assert [m.time_boot_ms for m in received] == list(range(20))
 
 
 def test_signing_keys_from_file_and_passphrase(tmp_path):

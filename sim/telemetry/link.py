@@ -13,6 +13,7 @@ or without streaming), and pacing only makes the run take real time.
 
 from __future__ import annotations
 
+import os
 import re
 import time
 from dataclasses import dataclass
@@ -68,6 +69,10 @@ class Streamer:
         self.speed, self.clock, self.sleep = speed, clock, sleep
         self._t_first: float | None = None
         self._wall_first = 0.0
+        # MAVLink 2 from the start: a link opened as MAVLink 1 switches itself to 2 on the first MAVLink 2
+        # packet it receives (a ground station's heartbeat) by making a new parser, which drops the
+        # signing set up on the old one; every later message would go out unsigned
+        os.environ.setdefault("MAVLINK20", "1")
         try:
             self.link = mavutil.mavlink_connection(
                 check_connection(connection),
