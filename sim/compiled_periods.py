@@ -17,7 +17,7 @@ and returns to Python as soon as a period needs it (CompiledPeriods.run tells wh
 
 - the next period would reach a sample of a sensor outside the bank (the GPS, a faulted sensor)
   or the end of the sensors' noise plan (STOP: Python flies that period);
-- the estimator's kernel stopped inside the period (a rejected or bad sample, lift-off: PARTIAL,
+- the estimator's kernel stopped inside the period (lift-off, or on the pad a rejected or bad sample: PARTIAL,
   Python finishes the period's steps and decides);
 - the flight ended (FINISHED), or an error (JSBSim stopped, NaN, the record full, a command that
   is not finite), which Python turns into the error the step-by-step loop raises.

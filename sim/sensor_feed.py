@@ -8,7 +8,7 @@ Two ways, the same estimate to the bit:
   one accelerometer and one gyro sample (plus barometers): one compiled call (_period_kernel)
   emits them and runs the compiled estimator steps on them (FlightEstimator.compiled_entry),
   with no Sample objects made;
-- any other period (the pad, a GPS fix, a faulted sensor, a rejected sample, an estimator the
+- any other period (the pad, a GPS fix, a faulted sensor, a step the C does not take, an estimator the
   compiled steps do not cover): the samples as estimator.samples.Sample lists per step, in the
   suite's sensor order, through EstimateRecorder.run (which compiles what it can).
 
