@@ -20,7 +20,6 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from sim.campaign import CampaignSpec, run_campaign  # noqa: E402
-from sim.dispersions import load_dispersions  # noqa: E402
 
 
 def main() -> None:
@@ -28,19 +27,7 @@ def main() -> None:
     parser.add_argument("--flights", type=int, default=12)
     parser.add_argument("--mode", choices=("closed", "truth"), default="closed")
     args = parser.parse_args()
-    spec = CampaignSpec(
-        str(REPO / "aircraft/tell/rocket.toml"),
-        str(REPO / "sim/sensors/suites/tell2018.toml"),
-        "ekf",
-        None,
-        "predictive",
-        100.0,
-        0.8,
-        load_dispersions(),
-        seed=2,
-        mode=args.mode,
-        with_oracle=False,
-    )
+    spec = CampaignSpec.default(seed=2, mode=args.mode, with_oracle=False)
     indices = list(range(args.flights))
     timings = {}
     for label, kwargs in (

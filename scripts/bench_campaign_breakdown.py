@@ -54,7 +54,6 @@ wrap(tr.TruthFlight, "record", "truth record conversion")
 wrap(tr.TruthFlight, "__init__", "JSBSim load and trim (TruthFlight)")
 wrap(ef.FlightEstimator, "__init__", "estimator set-up")
 from sim.campaign import CampaignSpec, run_campaign  # noqa: E402
-from sim.dispersions import load_dispersions  # noqa: E402
 
 wrap(oa, "official_reading", "official altimeter")
 wrap(rec, "fly_recovery", "descent and recovery")
@@ -63,19 +62,7 @@ wrap(es, "estimate_metrics", "estimator metrics")
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--flights", type=int, default=30)
 n = parser.parse_args().flights
-spec = CampaignSpec(
-    str(REPO / "aircraft/tell/rocket.toml"),
-    str(REPO / "sim/sensors/suites/tell2018.toml"),
-    "ekf",
-    None,
-    "predictive",
-    100.0,
-    0.8,
-    load_dispersions(),
-    seed=2,
-    mode="closed",
-    with_oracle=False,
-)
+spec = CampaignSpec.default(seed=2, mode="closed", with_oracle=False)
 
 list(run_campaign(spec, [100], workers=1))
 acc.clear()

@@ -31,6 +31,20 @@ import numpy as np
 from sim.dispersions import DispersionConfig, draw_flight
 from sim.errors import TellsimError
 
+RECOVERY_KEYS = (
+    "recovered",
+    "recovery_problems",
+    "drogue_fired_by",
+    "drogue_after_apogee_s",
+    "drogue_opening_speed_mps",
+    "main_height_error_m",
+    "drogue_peak_load_n",
+    "main_peak_load_n",
+    "landing_north_m",
+    "landing_east_m",
+    "drift_m",
+    "descent_time_s",
+)
 ROW_KEYS = (
     "index",
     "status",
@@ -79,34 +93,10 @@ ROW_KEYS = (
     "brake_time_at_rate_limit_s",
     "brake_peak_hinge_to_stall",
     "brake_stalled_s",
-    "recovered",
+    RECOVERY_KEYS[0],  # recovered
     "points_counted",
-    "recovery_problems",
-    "drogue_fired_by",
-    "drogue_after_apogee_s",
-    "drogue_opening_speed_mps",
-    "main_height_error_m",
-    "drogue_peak_load_n",
-    "main_peak_load_n",
-    "landing_north_m",
-    "landing_east_m",
-    "drift_m",
-    "descent_time_s",
+    *RECOVERY_KEYS[1:],
     "wall_time_s",
-)
-RECOVERY_KEYS = (
-    "recovered",
-    "recovery_problems",
-    "drogue_fired_by",
-    "drogue_after_apogee_s",
-    "drogue_opening_speed_mps",
-    "main_height_error_m",
-    "drogue_peak_load_n",
-    "main_peak_load_n",
-    "landing_north_m",
-    "landing_east_m",
-    "drift_m",
-    "descent_time_s",
 )
 
 
@@ -135,6 +125,27 @@ class CampaignSpec:
     flight_code_config: str = ""
     flight_code_timeout_s: float = 120.0
     flight_code_source: str | None = None  # the .c file the library was built from (named in errors)
+
+    @classmethod
+    def default(cls, **changes) -> CampaignSpec:
+        """Tell with the shipped sensor suite and dispersions, the default estimator and the predictive
+        controller at 100 Hz, Mach limit 0.8, seed 1, and the spec's own defaults; `changes` replace any."""
+        from sim.dispersions import load_dispersions
+        from sim.paths import DEFAULT_ROCKET
+        from sim.sensors.suite import DEFAULT_SUITE
+
+        base = dict(
+            rocket_path=str(DEFAULT_ROCKET),
+            suite_path=str(DEFAULT_SUITE),
+            estimator="ekf",
+            estimator_config_path=None,
+            controller="predictive",
+            controller_rate_hz=100.0,
+            mach_limit=0.8,
+            dispersions=load_dispersions(),
+            seed=1,
+        )
+        return cls(**{**base, **changes})
 
 
 @functools.lru_cache(maxsize=8)

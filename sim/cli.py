@@ -646,18 +646,7 @@ def _fly(args) -> int:
     )
     if suite is not None:
         summary["sensor_suite"] = str(suite.source)
-        summary["sensor_faults"] = {
-            sid: [
-                {
-                    "kind": f.kind,
-                    "start_s": f.start_s,
-                    "end_s": f.end_s if math.isfinite(f.end_s) else None,
-                    "value": f.value,
-                }
-                for f in fs
-            ]
-            for sid, fs in faults.items()
-        }
+        summary["sensor_faults"] = {sid: [f.summary() for f in fs] for sid, fs in faults.items()}
     if estimate is not None:
         summary["estimator"] = {
             "name": estimator_config.name,

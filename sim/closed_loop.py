@@ -124,17 +124,5 @@ def closed_loop_summary(
         summary["points_won_by_airbrakes"] = summary["points"] - summary["points_unbraked"]
     end_s = float(main.record.columns["time_s"][-1])
     happened = {sid: [f for f in fs if f.start_s <= end_s] for sid, fs in main.faults.items()}
-    summary["faults"] = {
-        sid: [
-            {
-                "kind": f.kind,
-                "start_s": f.start_s,
-                "end_s": f.end_s if math.isfinite(f.end_s) else None,
-                "value": f.value,
-            }
-            for f in fs
-        ]
-        for sid, fs in happened.items()
-        if fs
-    }
+    summary["faults"] = {sid: [f.summary() for f in fs] for sid, fs in happened.items() if fs}
     return summary

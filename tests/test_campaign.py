@@ -20,20 +20,7 @@ SUITE = str(REPO / "sim/sensors/suites/tell2018.toml")
 
 
 def spec(**changes):
-    base = dict(
-        rocket_path=ROCKET,
-        suite_path=SUITE,
-        estimator="ekf",
-        estimator_config_path=None,
-        controller="predictive",
-        controller_rate_hz=100.0,
-        mach_limit=0.8,
-        dispersions=load_dispersions(),
-        seed=11,
-        mode="truth",
-    )
-    base.update(changes)
-    return CampaignSpec(**base)
+    return CampaignSpec.default(**{"rocket_path": ROCKET, "suite_path": SUITE, "seed": 11, "mode": "truth", **changes})
 
 
 def comparable(rows):

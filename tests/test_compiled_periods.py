@@ -103,21 +103,8 @@ def test_a_short_noise_plan_ends_stretches_where_it_is_planned_on(tell, monkeypa
 
 def test_a_dispersed_campaign_flight_flies_the_same(monkeypatch):
     from sim.campaign import CampaignSpec, fly_flight
-    from sim.dispersions import load_dispersions
-    from sim.model_files import DEFAULT_ROCKET
 
-    spec = CampaignSpec(
-        str(DEFAULT_ROCKET),
-        str(DEFAULT_SUITE),
-        "ekf",
-        None,
-        "predictive",
-        100.0,
-        0.8,
-        load_dispersions(),
-        seed=1,
-        with_oracle=False,
-    )
+    spec = CampaignSpec.default(with_oracle=False)
     for index in (0, 4):
         seen = counted(monkeypatch)
         fast = fly_flight(spec, index)

@@ -75,21 +75,8 @@ def test_a_dispersed_flight_whose_gate_drops_a_barometer_flies_the_same(monkeypa
     gate 41 times and dropped for a while. While it is dropped its samples must go to the Python
     steps; a compiled entry reused past the drop once fed them to the kernel (0.03 m of apogee)."""
     from sim.campaign import CampaignSpec, fly_flight
-    from sim.dispersions import load_dispersions
-    from sim.model_files import DEFAULT_ROCKET
 
-    spec = CampaignSpec(
-        str(DEFAULT_ROCKET),
-        str(DEFAULT_SUITE),
-        "ekf",
-        None,
-        "predictive",
-        100.0,
-        0.8,
-        load_dispersions(),
-        seed=1,
-        with_oracle=False,
-    )
+    spec = CampaignSpec.default(with_oracle=False)
     fast = fly_flight(spec, 3)
     monkeypatch.setattr(SensorFeed, "arrays_to_compiled_steps", False)
     reference = fly_flight(spec, 3)

@@ -60,6 +60,15 @@ class Fault:
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise TellsimError(f"fault {self.kind}: start_window_s must be [earliest, latest]")
 
+    def summary(self) -> dict:
+        """The scheduled fault as summary.json records it (an open end as null)."""
+        return {
+            "kind": self.kind,
+            "start_s": self.start_s,
+            "end_s": self.end_s if math.isfinite(self.end_s) else None,
+            "value": self.value,
+        }
+
     @property
     def is_random(self) -> bool:
         return self.chance < 1.0 or self.start_window_s is not None
