@@ -28,8 +28,8 @@ FLOAT_BUILD = c_library.REAL == "float"
 REAL = types.float32 if FLOAT_BUILD else types.float64  # C's ts_real
 _P = types.voidptr
 _L = types.int64  # C long on the LP64 hosts tellsim runs on
-_ts_flight_steps = types.ExternalFunction("ts_flight_steps", _L(_L, _L, _L, *[_P] * 13, _L))
-_ts_pad_steps = types.ExternalFunction("ts_pad_steps", _L(_L, _L, _L, *[_P] * 13, _L))
+_ts_flight_steps = types.ExternalFunction("ts_flight_steps", _L(_L, _L, _L, *[_P] * 15, _L))
+_ts_pad_steps = types.ExternalFunction("ts_pad_steps", _L(_L, _L, _L, *[_P] * 15, _L))
 _ts_predict = types.ExternalFunction("ts_predict", types.void(_L, _L, *[_P] * 9))
 _ts_innovation_variance = types.ExternalFunction("ts_innovation_variance", REAL(_L, _P, _P, REAL, _P))
 _ts_dot = types.ExternalFunction("ts_dot", REAL(_L, _P, _P))
@@ -91,8 +91,9 @@ def widened(array):
 def _steps(function, samples, x, P, memory, constants, log, row):
     """The estimate, the samples' values and the constants in the build's precision; the times, the
     state memory and the log are double in every build (estimator/c/ts_estimator.h). `samples`:
-    (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present), one row or entry per step."""
-    times, accel, accel_t, gyro, gyro_t, baro, baro_t, present = samples
+    (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t), one row or entry per step
+    (gps_t NaN: no GPS fix in that step)."""
+    times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t = samples
     x_c, P_c = real_copy(x), real_copy(P)
     accel_c, gyro_c, baro_c, constants_c = real(accel), real(gyro), real(baro), real(constants)
     times_c, accel_t_c, gyro_t_c = (
@@ -101,9 +102,10 @@ def _steps(function, samples, x, P, memory, constants, log, row):
         np.ascontiguousarray(gyro_t),
     )
     baro_t_c, present_c = np.ascontiguousarray(baro_t), np.ascontiguousarray(present)
+    gps_c, gps_t_c = real(gps), np.ascontiguousarray(gps_t)
     arguments = (len(times), len(x), baro.shape[1], double(times_c), data(accel_c), double(accel_t_c), data(gyro_c),
-                 double(gyro_t_c), data(baro_c), double(baro_t_c), data(present_c), data(x_c), data(P_c),
-                 double(memory), data(constants_c), double(log), row)  # fmt: skip
+                 double(gyro_t_c), data(baro_c), double(baro_t_c), data(present_c), data(gps_c), double(gps_t_c),
+                 data(x_c), data(P_c), double(memory), data(constants_c), double(log), row)  # fmt: skip
     done = _ts_flight_steps(*arguments) if function == 0 else _ts_pad_steps(*arguments)
     return done, widened(x_c), widened(P_c)
 

@@ -123,6 +123,7 @@ class _ImuPlan(NamedTuple):
     accel_id: str
     gyro_id: str
     baro_ids: tuple[str, ...]
+    gps_id: str | None  # the GPS (None: none, or more than one, whose fixes Python's steps take)
     packed: np.ndarray | None = None  # flight_layout.pack_constants(constants), once t0_k is known
 
 
@@ -134,16 +135,16 @@ class _CompiledState:
     constants: np.ndarray
     entry_checked = False  # made through compiled_entry (the Sample path's imu_steps also makes one)
 
-    def __init__(self, q, scalars, accel_last, gyro_last, baro_state, gyro_bias):
-        o_q, o_sc, o_al, o_gl, o_baro, o_bias, size = flight_layout.memory_layout(len(baro_state))
+    def __init__(self, q, scalars, accel_last, gyro_last, baro_state, gyro_bias, gps_last):
+        o_q, o_sc, o_al, o_gl, o_baro, o_bias, o_gps, size = flight_layout.memory_layout(len(baro_state))
         self.memory = np.empty(size)
         m = self.memory
         self.q, self.scalars = m[o_q : o_q + 4], m[o_sc : o_sc + flight_layout.N_SCALARS]
         self.accel_last, self.gyro_last = m[o_al : o_al + 3], m[o_gl : o_gl + 3]
         self.baro_state = m[o_baro:o_bias].reshape((len(baro_state), flight_layout.N_BARO))
-        self.gyro_bias = m[o_bias : o_bias + 3]
+        self.gyro_bias, self.gps_last = m[o_bias : o_bias + 3], m[o_gps : o_gps + 6]
         self.q[:], self.scalars[:], self.accel_last[:], self.gyro_last[:] = q, scalars, accel_last, gyro_last
-        self.baro_state[:], self.gyro_bias[:] = baro_state, gyro_bias
+        self.baro_state[:], self.gyro_bias[:], self.gps_last[:] = baro_state, gyro_bias, gps_last
 
 
 class FlightEstimator:
@@ -257,6 +258,7 @@ class FlightEstimator:
             latest = max(
                 latest,
                 float(live.scalars[k.ACC_LAST_ACCEPT]),
+                float(live.scalars[k.GPS_LAST_ACCEPT]),
                 *(float(row[k.BARO_LAST_ACCEPT]) for row in live.baro_state),
             )
         return latest
@@ -277,10 +279,10 @@ class FlightEstimator:
         if plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast"):
             return 0
         column = {sid: j for j, sid in enumerate(plan.baro_ids)}
-        stop = _plain_run_end(per_step, start, plan.accel_id, plan.gyro_id, column)
+        stop = _plain_run_end(per_step, start, plan.accel_id, plan.gyro_id, column, plan.gps_id)
         if stop == start:
             return 0
-        samples = _ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids))
+        samples = _ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids), plan.gps_id)
         return self._run_flight_steps(plan, np.array(times[start:stop], dtype=float), samples, log, row)
 
     @property
@@ -334,7 +336,7 @@ class FlightEstimator:
         live = self._compiled
         if not isinstance(live, _CompiledState):
             self._leave_compiled()
-            live = self._compiled = _CompiledState(*self._imu_state(plan), np.array(self._gyro_bias, dtype=float))
+            live = self._compiled = _CompiledState(*self._imu_state(plan))
             self._q = live.q  # the kernel turns it in place
             live.constants = self._imu_constants(plan)
         return self.core.x, self.core.P, live.memory, live.constants
@@ -351,6 +353,7 @@ class FlightEstimator:
         k, sc = flight_layout, self._compiled.scalars
         self.innovation_ratio["accel"] = float(sc[k.RATIO_ACCEL])
         self.innovation_ratio["height"] = float(sc[k.RATIO_HEIGHT])
+        self.innovation_ratio["velocity"] = float(sc[k.RATIO_VELOCITY])
         if sc[k.PHASE] == k.COAST and self.phase == "boost":
             self.phase, self.burnout_time_s = "coast", float(sc[k.BURNOUT_T])
         if self.apogee_time_s is None and not math.isnan(sc[k.APOGEE_T]):
@@ -359,8 +362,7 @@ class FlightEstimator:
     def _run_flight_steps(
         self, plan: _ImuPlan, times: np.ndarray, samples: _ImuSamples, log: np.ndarray, row: int
     ) -> int:
-        arrays = (times, samples.accel, samples.accel_t, samples.gyro, samples.gyro_t, samples.baro, samples.baro_t)
-        done, x, P = c_calls.flight_steps((*arrays, samples.present), *self._compiled_args(plan), log, row)
+        done, x, P = c_calls.flight_steps((times, *samples), *self._compiled_args(plan), log, row)
         self.compiled_exit(done, x, P, times)
         return done
 
@@ -374,7 +376,8 @@ class FlightEstimator:
 
     def _imu_state(self, plan: _ImuPlan) -> tuple:
         """The state ts_flight_steps reads and updates in place: (q, scalars, the accelerometer's
-        and the gyro's last values, baro_state); see estimator/c/ts_estimator.h for the layout."""
+        and the gyro's last values, baro_state, the gyro bias, the GPS's last values); see
+        estimator/c/ts_estimator.h for the layout."""
         acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
         k = flight_layout
         sc = np.empty(k.N_SCALARS)
@@ -391,6 +394,12 @@ class FlightEstimator:
         sc[k.GPS_LAST_ACCEPT] = max(
             (src.last_accept_s for src in self.sensors.values() if src.info.kind == "gps"), default=-math.inf
         )
+        gps = self.sensors[plan.gps_id] if plan.gps_id is not None else SourceHealth(SensorInfo("none", "gps", 1.0))
+        sc[k.GPS_LAST_T], sc[k.GPS_REPEATS], sc[k.GPS_USED] = gps.last_time_s, gps.repeats, gps.used
+        sc[k.GPS_INVALID], sc[k.GPS_LAST_VALID] = gps.invalid, gps.last_valid_s
+        sc[k.GPS_H0] = math.nan if self._gps_h0 is None else self._gps_h0
+        sc[k.GPS_HEALTH : k.GPS_HEALTH + len(k.HEALTH_FIELDS)] = _health(gps)
+        sc[k.RATIO_VELOCITY] = self.innovation_ratio["velocity"]
         sc[k.ACC_INVALID], sc[k.ACC_LAST_VALID] = acc.invalid, acc.last_valid_s
         sc[k.GYRO_INVALID], sc[k.GYRO_LAST_VALID] = gyr.invalid, gyr.last_valid_s
         sc[k.GYRO_LAST_ACCEPT] = -math.inf  # its last use in the compiled steps (for used_this_step)
@@ -413,7 +422,9 @@ class FlightEstimator:
             baro_state[j, k.BARO_INVALID], baro_state[j, k.BARO_LAST_VALID] = src.invalid, src.last_valid_s
         accel_last = np.array(acc.last_values if len(acc.last_values) == 3 else (math.nan,) * 3)
         gyro_last = np.array(gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3)
-        return np.array(self._q, dtype=float), sc, accel_last, gyro_last, baro_state
+        gps_last = np.array(gps.last_values if len(gps.last_values) == 6 else (math.nan,) * 6)
+        bias = np.array(self._gyro_bias, dtype=float)
+        return np.array(self._q, dtype=float), sc, accel_last, gyro_last, baro_state, bias, gps_last
 
     def _leave_compiled(self) -> None:
         """Back from the kernel's arrays into the estimator and its sources' health, as `step`
@@ -454,10 +465,28 @@ class FlightEstimator:
             _set_health(src, row[k.BARO_HEALTH :])
             if sid in self._p0 and src.last_accept_s == self.time_s:  # used in the last step
                 used.append(sid)
+        gps = self.sensors.get(plan.gps_id)
+        if gps is not None and (float(sc[k.GPS_LAST_T]) != gps.last_time_s or int(sc[k.GPS_INVALID]) != gps.invalid):
+            gps.last_time_s, gps.last_valid_s = float(sc[k.GPS_LAST_T]), float(sc[k.GPS_LAST_VALID])
+            gps.repeats, gps.used, gps.invalid = int(sc[k.GPS_REPEATS]), int(sc[k.GPS_USED]), int(sc[k.GPS_INVALID])
+            gps.last_accept_s, gps.last_values = float(sc[k.GPS_LAST_ACCEPT]), tuple(live.gps_last.tolist())
+            gps.valid_now = gps.last_valid_s == gps.last_time_s
+            _set_health(gps, sc[k.GPS_HEALTH :])
+            if gps.last_accept_s == self.time_s:
+                used.append(plan.gps_id)
+        if not math.isnan(sc[k.GPS_H0]):
+            self._gps_h0 = float(sc[k.GPS_H0])
+        self.innovation_ratio["velocity"] = float(sc[k.RATIO_VELOCITY])
         self._last_accel_s = float(sc[k.LAST_ACCEL_S])
         self._accel_fresh = bool(sc[k.ACCEL_FRESH])
         self._burnout_count = int(sc[k.BURNOUT_COUNT])
         self.used_this_step = used
+
+    @property
+    def compiled_gps_id(self) -> str | None:
+        """The GPS whose fixes the compiled steps take (its "used" column of imu_steps' log)."""
+        plan = self._imu_plan if self.compiled_imu_steps else None
+        return plan.gps_id if plan is not None else None
 
     @property
     def compiled_baro_ids(self) -> list[str]:
@@ -494,6 +523,7 @@ class FlightEstimator:
         )
         if len(baro_ids) > flight_layout.MAX_BARO:
             return None
+        gps_ids = [sid for sid, src in self.sensors.items() if src.info.kind == "gps"]
         mats = self.core._phase_mats
         baro_r = [cfg.r_std(phase, "baro_pa") * cfg.r_std(phase, "baro_pa") for phase in ("boost", "coast")]
         constants = flight_layout.ImuConstants(
@@ -531,8 +561,17 @@ class FlightEstimator:
             drop_after=int(cfg.drop_after),
             readmit_after=int(cfg.readmit_after),
             a_index=model.index("a"),
+            gps_latency_s=float(cfg.gps_latency_s),
+            gps_r_height_boost=cfg.r_std("boost", "gps_height_m") ** 2,
+            gps_r_height_coast=cfg.r_std("coast", "gps_height_m") ** 2,
+            gps_r_vz_boost=cfg.r_std("boost", "gps_vz_mps") ** 2,
+            gps_r_vz_coast=cfg.r_std("coast", "gps_vz_mps") ** 2,
+            gps_stuck_samples=STUCK_SAMPLES["gps"],
+            c_height=np.asarray(model.rows["height"], dtype=float),
+            c_velocity=np.eye(model.n)[model.index("v")],
         )
-        return _ImuPlan(constants, accels[0], gyros[0], tuple(baro_ids))
+        gps_id = gps_ids[0] if len(gps_ids) == 1 else None
+        return _ImuPlan(constants, accels[0], gyros[0], tuple(baro_ids), gps_id)
 
     # -- the loop ------------------------------------------------------------------------------
     def step(self, t_s: float, samples: list[Sample]) -> None:
@@ -961,6 +1000,7 @@ class _PadState:
         sc[pk.PAD_BLOCK_START] = math.nan if est._cal.block_start_s is None else est._cal.block_start_s
         sc[pk.PAD_N_BLOCKS] = len(blocks)
         sc[pk.PAD_RATIO_HEIGHT] = est.innovation_ratio["height"]
+        sc[pk.PAD_RATIO_VELOCITY] = est.innovation_ratio["velocity"]
         self.accel_last[:] = acc.last_values if len(acc.last_values) == 3 else (math.nan,) * 3
         self.gyro_last[:] = gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3
         for j, sid in enumerate(plan.baro_ids):
@@ -1060,18 +1100,21 @@ def _like(reference: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.asarray(values, dtype=float)
 
 
-def _plain_run_end(per_step: list[list[Sample]], start: int, accel_id: str, gyro_id: str, column: dict) -> int:
+def _plain_run_end(
+    per_step: list[list[Sample]], start: int, accel_id: str, gyro_id: str, column: dict, gps_id: str | None
+) -> int:
     """The first step from `start` on that is not the compiled case: the accelerometer's and the
     gyro's sample first (either order), then at most one sample of each barometer in `column`
-    (id -> column), in column order, and nothing else."""
+    (id -> column), in column order, then at most one of the GPS `gps_id`, and nothing else."""
     imu = {accel_id, gyro_id}
+    gps_column = len(column)  # after every barometer
     stop = start
     for samples in per_step[start:]:
         if len(samples) < 2 or {samples[0].sensor_id, samples[1].sensor_id} != imu:
             break
         previous = -1
         for extra in samples[2:]:
-            j = column.get(extra.sensor_id, -1)
+            j = gps_column if extra.sensor_id == gps_id else column.get(extra.sensor_id, -1)
             if j <= previous:
                 return stop
             previous = j
@@ -1089,14 +1132,20 @@ class _ImuSamples(NamedTuple):
     baro: np.ndarray  # (steps, barometers, (pressure, temperature))
     baro_t: np.ndarray
     present: np.ndarray  # (steps, barometers): a sample of that barometer in that step
+    gps: np.ndarray  # (steps, 6): CHANNEL_ORDER's GPS channels
+    gps_t: np.ndarray  # NaN: no GPS fix in that step
 
     @classmethod
-    def of(cls, run: list[list[Sample]], accel_id: str, column: dict, n_baro: int) -> _ImuSamples:
+    def of(cls, run: list[list[Sample]], accel_id: str, column: dict, n_baro: int, gps_id: str | None) -> _ImuSamples:
         imu = [(s[0], s[1]) if s[0].sensor_id == accel_id else (s[1], s[0]) for s in run]
         baro, baro_t = np.zeros((len(run), n_baro, 2)), np.zeros((len(run), n_baro))
         present = np.zeros((len(run), n_baro), dtype=np.bool_)
+        gps, gps_t = np.zeros((len(run), 6)), np.full(len(run), math.nan)
         for i, samples in enumerate(run):
             for b in samples[2:]:
+                if b.sensor_id == gps_id:
+                    gps[i], gps_t[i] = b.values, b.time_s
+                    continue
                 j = column[b.sensor_id]
                 baro[i, j], baro_t[i, j], present[i, j] = b.values[:2], b.time_s, True
         return cls(
@@ -1107,4 +1156,6 @@ class _ImuSamples(NamedTuple):
             baro,
             baro_t,
             present,
+            gps,
+            gps_t,
         )

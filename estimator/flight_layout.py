@@ -35,7 +35,7 @@ RATIO_ACCEL = _LAYOUT["TS_RATIO_ACCEL"]
 ACCEL_FRESH = _LAYOUT["TS_ACCEL_FRESH"]
 RATIO_HEIGHT = _LAYOUT["TS_RATIO_HEIGHT"]
 ACC_HEALTH = _LAYOUT["TS_ACC_DROPPED"]  # the accelerometer's health (HEALTH_FIELDS) from here
-GPS_LAST_ACCEPT = _LAYOUT["TS_GPS_LAST_ACCEPT"]  # the last use of a GPS height (Python steps take them)
+GPS_LAST_ACCEPT = _LAYOUT["TS_GPS_LAST_ACCEPT"]  # the last use of a GPS height
 ACC_INVALID = _LAYOUT["TS_ACC_INVALID"]
 ACC_LAST_VALID = _LAYOUT["TS_ACC_LAST_VALID"]
 GYRO_INVALID = _LAYOUT["TS_GYRO_INVALID"]
@@ -43,6 +43,14 @@ GYRO_LAST_VALID = _LAYOUT["TS_GYRO_LAST_VALID"]
 GYRO_LAST_ACCEPT = _LAYOUT["TS_GYRO_LAST_ACCEPT"]
 LAUNCH_T = _LAYOUT["TS_LAUNCH_T"]
 STEPS = _LAYOUT["TS_STEPS"]  # steps run since the state was made
+GPS_LAST_T = _LAYOUT["TS_GPS_LAST_T"]
+GPS_REPEATS = _LAYOUT["TS_GPS_REPEATS"]
+GPS_USED = _LAYOUT["TS_GPS_USED"]
+GPS_INVALID = _LAYOUT["TS_GPS_INVALID"]
+GPS_LAST_VALID = _LAYOUT["TS_GPS_LAST_VALID"]
+GPS_H0 = _LAYOUT["TS_GPS_H0"]  # the pad's GPS height (NaN until the first fix)
+GPS_HEALTH = _LAYOUT["TS_GPS_DROPPED"]  # the GPS's health (HEALTH_FIELDS) from here
+RATIO_VELOCITY = _LAYOUT["TS_RATIO_VELOCITY"]
 N_SCALARS = _LAYOUT["TS_N_SCALARS"]
 # a barometer's row of the flight state
 BARO_LAST_T = _LAYOUT["TS_BARO_LAST_T"]
@@ -72,6 +80,7 @@ PAD_LAUNCH_COUNT = _LAYOUT["TS_PAD_LAUNCH_COUNT"]
 PAD_BLOCK_START = _LAYOUT["TS_PAD_BLOCK_START"]
 PAD_N_BLOCKS = _LAYOUT["TS_PAD_N_BLOCKS"]
 PAD_RATIO_HEIGHT = _LAYOUT["TS_PAD_RATIO_HEIGHT"]
+PAD_RATIO_VELOCITY = _LAYOUT["TS_PAD_RATIO_VELOCITY"]
 N_PAD_SCALARS = _LAYOUT["TS_N_PAD_SCALARS"]
 # a barometer's row of the pad state
 PB_LAST_T = _LAYOUT["TS_PB_LAST_T"]
@@ -143,6 +152,14 @@ class ImuConstants(NamedTuple):
     drop_after: int  # the health rules: rejections in a row before a source is dropped or forced
     readmit_after: int  # agreeing samples in a row before a dropped source is taken back
     a_index: int  # of the acceleration in x (burnout without the accelerometer)
+    gps_latency_s: float  # the GPS's fix is this old when it arrives
+    gps_r_height_boost: float  # its height's and vertical speed's R per phase
+    gps_r_height_coast: float
+    gps_r_vz_boost: float
+    gps_r_vz_coast: float
+    gps_stuck_samples: int
+    c_height: np.ndarray  # the height's C row (the GPS height)
+    c_velocity: np.ndarray  # the vertical speed's (the GPS vertical speed)
 
 
 # the constants' scalars in the header's order (TS_K_DT ... as dt ...), then these matrices
@@ -150,7 +167,7 @@ SCALAR_FIELDS = tuple(
     name[len("TS_K_") :].lower()
     for name, _ in sorted(((n, v) for n, v in _LAYOUT.items() if n.startswith("TS_K_")), key=lambda item: item[1])
 )
-MATRIX_FIELDS = ("Ad_boost", "GQG_boost", "Ad_coast", "GQG_coast", "c_accel")
+MATRIX_FIELDS = ("Ad_boost", "GQG_boost", "Ad_coast", "GQG_coast", "c_accel", "c_height", "c_velocity")
 assert len(SCALAR_FIELDS) == _LAYOUT["TS_N_CONSTANTS"]
 assert set(SCALAR_FIELDS) | set(MATRIX_FIELDS) == set(ImuConstants._fields), "ts_estimator.h and ImuConstants differ"
 
@@ -168,12 +185,14 @@ O_Q, O_SCALARS = 0, 4  # where q and the scalars start in the flight state
 
 def memory_layout(n_baro: int) -> tuple[int, ...]:
     """Offsets in the flight state of q (4), the scalars, the accelerometer's and the gyro's last
-    values (3 each), the barometers' rows (n_baro x N_BARO) and the gyro bias (3), and its size."""
+    values (3 each), the barometers' rows (n_baro x N_BARO), the gyro bias (3) and the GPS's last
+    values (6), and its size."""
     o_accel_last = O_SCALARS + N_SCALARS
     o_gyro_last = o_accel_last + 3
     o_baro = o_gyro_last + 3
     o_bias = o_baro + n_baro * N_BARO
-    return O_Q, O_SCALARS, o_accel_last, o_gyro_last, o_baro, o_bias, o_bias + 3
+    o_gps_last = o_bias + 3
+    return O_Q, O_SCALARS, o_accel_last, o_gyro_last, o_baro, o_bias, o_gps_last, o_gps_last + 6
 
 
 def pad_memory_layout(n_baro: int, capacity: int) -> tuple[int, ...]:
@@ -192,9 +211,9 @@ def pad_memory_layout(n_baro: int, capacity: int) -> tuple[int, ...]:
 
 def log_width(n: int, n_baro: int) -> int:
     """Columns of the steps' log (TS_LOG_WIDTH): x (n), P's diagonal (n), the accelerometer's and
-    the height's test ratios, a used flag per barometer (n_baro), then the step's time and the
-    accelerometer's and the gyro's used flags."""
-    return 2 * n + 2 + n_baro + 3
+    the height's test ratios, a used flag per barometer (n_baro), then the step's time, the
+    accelerometer's and the gyro's used flags, the vertical speed's test ratio and the GPS's used flag."""
+    return 2 * n + 2 + n_baro + 5
 
 
 def log_time_column(n: int, n_baro: int) -> int:

@@ -93,9 +93,11 @@ class EstimateRecorder:
         for j, sid in enumerate(est.compiled_imu_ids or ()):
             if sid in self.used:
                 self.used[sid] = self.log[:, c_time + 1 + j]
+        if est.compiled_gps_id in self.used:
+            self.used[est.compiled_gps_id] = self.log[:, c_time + 4]
         self.ratios = {
             "test_ratio_height": self.log[:, 2 * n + 1],
-            "test_ratio_velocity": np.zeros(n_max),
+            "test_ratio_velocity": self.log[:, c_time + 3],
             "test_ratio_accel": self.log[:, 2 * n],
         }
         self.k = 0
@@ -128,10 +130,8 @@ class EstimateRecorder:
 
     def took_compiled(self, done: int) -> None:
         """After `done` compiled steps logged their rows (time, state, used flags, ratios) in `log`
-        from row k on: the velocity's test ratio, which only the GPS (Python steps) changes."""
-        k = self.k
-        self.ratios["test_ratio_velocity"][k : k + done] = self.est.innovation_ratio["velocity"]
-        self.k = k + done
+        from row k on."""
+        self.k += done
 
     def record(self) -> EstimateRecord:
         k = self.k

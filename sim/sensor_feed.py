@@ -62,7 +62,7 @@ def _period_kernel(raw, conversion, steps, t_until, burnout_s, bank, estimator, 
     done = 0
     mode = estimator.mode
     if mode != 0:
-        ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present = imu_step_samples(
+        ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t = imu_step_samples(
             step_times,
             bank.memory[M_TIMES],
             bank.memory[M_OUT : M_OUT + 3],
@@ -73,7 +73,7 @@ def _period_kernel(raw, conversion, steps, t_until, burnout_s, bank, estimator, 
             bank.channel_rows,
             bank.n_baro,
         )
-        samples = (step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present)
+        samples = (step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t)
         if ok and mode == COMPILED_FLIGHT:
             done, x, P = flight_steps(samples, x, P, estimator.memory, estimator.constants, estimator.log, row)
         elif ok and mode == COMPILED_PAD:

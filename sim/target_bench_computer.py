@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator import flight_layout
 from sim.errors import TellsimError
 from sim.target_bench import BUDGET_CYCLES, STACK_TOP, STOP, Emulator, TargetBuild, link_for_target
 
@@ -39,7 +40,7 @@ DATA_SIZE = 0x0020_0000
 @dataclass
 class Recording:
     """The flight's calls into the C flight code, in order: ("pad" | "flight", inputs, outputs) with
-    inputs (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants) and
+    inputs (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t, x, P, memory, constants) and
     outputs (done, x, P, memory); ("decision", (state, inputs, tables), (code, out, state))."""
 
     calls: list = field(default_factory=list)
@@ -49,6 +50,7 @@ class Recording:
 def recording():
     """Fly inside this to record the calls (periods from Python, the estimator's calls wrapped)."""
     import airbrake.c_calls as ac
+    import estimator.c_calls as ec
     import sim.sensor_feed as feed
     from sim.compiled_periods import CompiledPeriods
 
@@ -71,18 +73,31 @@ def recording():
         rec.calls.append(("decision", before, (code, out.copy(), state.copy())))
         return code
 
-    saved = (CompiledPeriods.enabled, feed._period_kernel, feed.flight_steps, feed.pad_steps, ac.predictive_decision)
+    saved = (
+        CompiledPeriods.enabled,
+        feed._period_kernel,
+        feed.flight_steps,
+        feed.pad_steps,
+        ec.flight_steps,
+        ac.predictive_decision,
+    )
     CompiledPeriods.enabled = False
     feed._period_kernel = feed._period_kernel.py_func  # the same kernel as Python: its calls go through ours
     feed.flight_steps = steps_recorder("flight", feed.flight_steps)
     feed.pad_steps = steps_recorder("pad", feed.pad_steps)
+    ec.flight_steps = steps_recorder("flight", ec.flight_steps)  # the Sample path's (a period with a GPS fix)
     ac.predictive_decision = decision_recorder
     try:
         yield rec
     finally:
-        (CompiledPeriods.enabled, feed._period_kernel, feed.flight_steps, feed.pad_steps, ac.predictive_decision) = (
-            saved
-        )
+        (
+            CompiledPeriods.enabled,
+            feed._period_kernel,
+            feed.flight_steps,
+            feed.pad_steps,
+            ec.flight_steps,
+            ac.predictive_decision,
+        ) = saved
 
 
 def cross_compile_computer(real: str, out_dir: Path) -> TargetBuild:
@@ -181,12 +196,12 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
                 step_cycles[-1] += n_cyc
             decided = True  # (a period flown in Python has no measured step)
             continue
-        times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, x, P, memory, constants = inputs
+        times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t, x, P, memory, constants = inputs
         done_host, x_host, P_host, memory_host = outputs
         n, n_baro = len(x), baro.shape[1]
         f8 = "<f8"  # the times, the state memory and the log are double in both builds
         a_x, a_P, a_mem, a_k = target.put(x), target.put(P), target.put(memory, f8), target.put(constants)
-        width = 2 * n + 2 + n_baro + 3
+        width = flight_layout.log_width(n, n_baro)
         a_log = target.put(np.zeros(width), f8)
         function = "ts_flight_steps" if kind == "flight" else "ts_pad_steps"
         done = 0
@@ -202,6 +217,8 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
                 target.put(baro[k : k + 1]),
                 target.put(baro_t[k : k + 1], f8),
                 target.put(present[k : k + 1], dtype=np.uint8),
+                target.put(gps[k : k + 1]),
+                target.put(gps_t[k : k + 1], f8),
             ]
             ran, n_insn, n_cyc = target.call(function, (1, n, n_baro, *args, a_x, a_P, a_mem, a_k, a_log, 0))
             target.top = start

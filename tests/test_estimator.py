@@ -217,8 +217,10 @@ def _python_steps(monkeypatch) -> list[float]:
         (("baro1:bias_step@6=300", "baro2:spikes@4-20=400"), DEFAULT_SUITE, "dropped"),
         # the only barometer left off by 500 Pa (the others and the GPS silent from 5 s): forced
         (("baro1:bias_step@8=500", "baro2:dropout@5", "baro3:dropout@5", "gps:dropout@5"), DEFAULT_SUITE, "forced"),
+        # the GPS off by 80 m (and 80 m/s) from 6 s: its fixes rejected, then dropped (the barometers agree)
+        (("gps:bias_step@6=80",), DEFAULT_SUITE, "dropped"),
     ],
-    ids=["drop", "force"],
+    ids=["drop", "force", "gps_drop"],
 )
 def test_the_c_health_rules_are_the_python_references(flights, monkeypatch, faults, suite_file, expect):
     """The gate's health rules (drop, readmit, force) run in the C flight steps
@@ -269,9 +271,10 @@ def test_compiled_imu_steps_give_the_python_loops_estimate_bit_for_bit(flights, 
     python_steps = _python_steps(monkeypatch)
     compiled = run_estimator(config, suite, samples, record)
     if name == DEFAULT_ESTIMATOR:
-        # in flight the C takes every step but the GPS fixes' and a few around them: its checks skip the
-        # bad samples (stuck, NaN, saturated) and its gate rules the rejected ones
-        assert sum(t > 0.0 for t in python_steps) < 100
+        # in flight the C takes every step (its checks skip the bad samples, stuck, NaN or saturated,
+        # its gate rules the rejected ones, and it takes the GPS fixes) but the lift-off
+        lift_off_step_s = compiled.events["launch_time_s"] + 4 * config.dt_s  # detected on the 5th sample
+        assert [t for t in python_steps if t > lift_off_step_s + 1e-9] == []
     monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
     python = run_estimator(config, suite, samples, record)
     assert compiled.columns.keys() == python.columns.keys()

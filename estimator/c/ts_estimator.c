@@ -118,8 +118,8 @@ ts_real ts_pressure_at(ts_real h, ts_real p0, ts_real t0_k, ts_real lapse, ts_re
 
 long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
                      const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
-                     const double *baro_t, const unsigned char *present, ts_real *x_io, ts_real *P_io,
-                     double *memory, const ts_real *constants, double *log, long row)
+                     const double *baro_t, const unsigned char *present, const ts_real *gps, const double *gps_t,
+                     ts_real *x_io, ts_real *P_io, double *memory, const ts_real *constants, double *log, long row)
 {
     if (n > TS_MAX_STATES || n_baro > TS_MAX_BARO)
         return 0;
@@ -127,6 +127,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
     const long m = n * n;
     const ts_real *Ad_boost = constants + TS_N_CONSTANTS, *GQG_boost = Ad_boost + m;
     const ts_real *Ad_coast = GQG_boost + m, *GQG_coast = Ad_coast + m, *c_accel = GQG_coast + m;
+    const ts_real *c_height = c_accel + n, *c_velocity = c_height + n;
     const ts_real dt = V(k_[TS_K_DT]), g0 = V(k_[TS_K_G0]), gate = V(k_[TS_K_GATE_NIS]);
     const ts_real t0_k = V(k_[TS_K_T0_K]), lapse = V(k_[TS_K_LAPSE]), r_air = V(k_[TS_K_R_AIR]);
     const ts_real pad_elevation = V(k_[TS_K_PAD_ELEVATION_M]), earth_radius = V(k_[TS_K_EARTH_RADIUS_M]);
@@ -135,9 +136,10 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
     const long baro_stuck = (long)k_[TS_K_BARO_STUCK_SAMPLES], offset_index = (long)k_[TS_K_OFFSET_INDEX];
     const long burnout_samples = (long)k_[TS_K_BURNOUT_SAMPLES];
     const long drop_after = (long)k_[TS_K_DROP_AFTER], readmit_after = (long)k_[TS_K_READMIT_AFTER];
-    const long a_index = (long)k_[TS_K_A_INDEX];
+    const long a_index = (long)k_[TS_K_A_INDEX], gps_stuck = (long)k_[TS_K_GPS_STUCK_SAMPLES];
+    const ts_real gps_latency = V(k_[TS_K_GPS_LATENCY_S]);
     double *q = memory, *sc = memory + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
-    double *baro_state = gyro_last + 3, *gyro_bias = baro_state + n_baro * TS_N_BARO;
+    double *baro_state = gyro_last + 3, *gyro_bias = baro_state + n_baro * TS_N_BARO, *gps_last = gyro_bias + 3;
     const long width = TS_LOG_WIDTH(n, n_baro), c_time = 2 * n + 2 + n_baro;
 
     /* the committed estimate (x, P) and the step's (x_u, P_u): the buffers swap on commit */
@@ -167,6 +169,11 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
                                           &b[TS_BARO_REPEATS], &b[TS_BARO_INVALID], &b[TS_BARO_LAST_VALID], R(0.0),
                                           V(k_[TS_K_P_MIN]), V(k_[TS_K_P_MAX]), moving, baro_stuck);
         }
+        const ts_real *g = gps + 6 * k;
+        const int ok_gps = !isnan(gps_t[k])
+                           && sample_valid(g, 6, gps_last, gps_t[k], &sc[TS_GPS_LAST_T], &sc[TS_GPS_REPEATS],
+                                           &sc[TS_GPS_INVALID], &sc[TS_GPS_LAST_VALID], R(0.0), R(0.0), R(0.0), moving,
+                                           gps_stuck);
         /* 2. attitude (held without a good gyro sample) */
         ts_real qw = V(q[0]), qx = V(q[1]), qy = V(q[2]), qz = V(q[3]);
         if (ok_g) {
@@ -252,6 +259,43 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
                 baro_used[j] = 1;
             }
         }
+        /* 4c. the GPS (a good fix): its height against the pad's, then its vertical speed, each a step
+         * of latency ahead; the first fix only sets the pad's GPS height */
+        int gps_used = 0;
+        ts_real ratio_velocity = V(sc[TS_RATIO_VELOCITY]);
+        if (ok_gps && isnan(sc[TS_GPS_H0])) {
+            sc[TS_GPS_H0] = D(g[2] - (x_u[0] - x_u[1] * gps_latency));
+        } else if (ok_gps) {
+            const ts_real z_h = g[2] - V(sc[TS_GPS_H0]) + x_u[1] * gps_latency;
+            const ts_real r_h = boost ? V(k_[TS_K_GPS_R_HEIGHT_BOOST]) : V(k_[TS_K_GPS_R_HEIGHT_COAST]);
+            s = ts_innovation_variance(n, P_u, c_height, r_h, Pc);
+            nu = z_h - ts_dot(n, c_height, x_u);
+            nis = nu * nu / s;
+            ratio_height = TS_SQRT(nis / gate);
+            int others_agree = 0;
+            for (long i = 0; i < n_baro; i++)
+                others_agree = others_agree || baro_state[i * TS_N_BARO + TS_BARO_LAST_ACCEPT] > t - 0.25;
+            rule = gate_rule(nis <= gate, sc + TS_GPS_DROPPED, drop_after, readmit_after, others_agree);
+            if (rule == GATE_FORCE) {
+                inflate_along(n, P_u, c_height, nu);
+                s = ts_innovation_variance(n, P_u, c_height, r_h, Pc);
+                nu = z_h - ts_dot(n, c_height, x_u);
+            }
+            if (rule != GATE_SKIP) {
+                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+                sc[TS_GPS_USED] += 1.0;
+                sc[TS_GPS_LAST_ACCEPT] = t;
+                gps_used = 1;
+            }
+            const ts_real z_v = -g[5] + x_u[a_index] * gps_latency;
+            const ts_real r_v = boost ? V(k_[TS_K_GPS_R_VZ_BOOST]) : V(k_[TS_K_GPS_R_VZ_COAST]);
+            s = ts_innovation_variance(n, P_u, c_velocity, r_v, Pc);
+            nu = z_v - ts_dot(n, c_velocity, x_u);
+            nis = nu * nu / s;
+            ratio_velocity = TS_SQRT(nis / gate);
+            if (nis <= gate)
+                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+        }
         /* 5. the offset constraint */
         if (offset_index >= 0) {
             const ts_real value = x_u[offset_index];
@@ -270,6 +314,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         sc[TS_ACCEL_FRESH] = accel_fresh ? 1.0 : 0.0;
         sc[TS_RATIO_ACCEL] = D(ratio_accel);
         sc[TS_RATIO_HEIGHT] = D(ratio_height);
+        sc[TS_RATIO_VELOCITY] = D(ratio_velocity);
         double *log_row = log + (row + k) * width;
         for (long j = 0; j < n_baro; j++)
             log_row[2 * n + 2 + j] = baro_used[j] ? 1.0 : 0.0;
@@ -297,6 +342,8 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         log_row[c_time] = t;
         log_row[c_time + 1] = accel_used ? 1.0 : 0.0;
         log_row[c_time + 2] = ok_g ? 1.0 : 0.0;
+        log_row[c_time + 3] = D(ratio_velocity);
+        log_row[c_time + 4] = gps_used ? 1.0 : 0.0;
         done = k + 1;
     }
     memcpy(x_io, x, (size_t)n * sizeof(ts_real));
@@ -345,9 +392,10 @@ static ts_real calibration_mean_first(const double *counts, const double *sums, 
 
 long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
                   const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
-                  const double *baro_t, const unsigned char *present, ts_real *x_io, ts_real *P_io, double *memory,
-                  const ts_real *constants, double *log, long row)
+                  const double *baro_t, const unsigned char *present, const ts_real *gps, const double *gps_t,
+                  ts_real *x_io, ts_real *P_io, double *memory, const ts_real *constants, double *log, long row)
 {
+    (void)gps; /* a GPS fix on the pad is the reference loop's step */
     if (n > TS_MAX_STATES || n_baro > TS_MAX_BARO)
         return 0;
     const ts_real *k_ = constants;
@@ -387,7 +435,7 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
                     ok = 0;
             }
         }
-        if (!ok)
+        if (!ok || !isnan(gps_t[step]))
             break;
         /* 2. lift-off (the reference loop detects it), then the calibration block of this step */
         const double count = a[0] > V(k_[TS_PK_LAUNCH_ACCEL]) ? sc[TS_PAD_LAUNCH_COUNT] + 1.0 : 0.0;
@@ -481,6 +529,7 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
         }
         log_row[2 * n + 1] = D(ratio_height);
         log_row[c_time] = t;
+        log_row[c_time + 3] = sc[TS_PAD_RATIO_VELOCITY];
         done = step + 1;
     }
     memcpy(x_io, x, (size_t)n * sizeof(ts_real));

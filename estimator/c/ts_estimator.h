@@ -1,11 +1,12 @@
 /* tellsim flight computer: the default estimator's steps (estimator/flight.py's FlightEstimator.step,
  * for its common cases), in one fixed layout of state the caller owns.
  *
- * ts_flight_steps runs 1 ms steps in flight, ts_pad_steps steps on the pad, back to back, while each
- * step is the plain case: one accelerometer and one gyro sample and any barometer samples (in flight
- * the checks and the gate's health rules are the C's; on the pad a sample must pass its checks and
- * the gate). Each returns how many steps it ran and stops before the first step that needs anything
- * else (on the pad a bad or rejected sample, lift-off): the caller's reference loop takes that step. Nothing of a step not finished is kept.
+ * ts_flight_steps runs 1 ms steps in flight, ts_pad_steps steps on the pad, back to back, each step
+ * with one accelerometer and one gyro sample, any barometer samples and at most one GPS fix (in
+ * flight the checks and the gate's health rules are the C's; on the pad a sample must pass its
+ * checks and the gate). Each returns how many steps it ran; the pad steps stop before the first step
+ * that needs anything else (a bad or rejected sample, a GPS fix, lift-off): the caller's reference
+ * loop takes that step. Nothing of a step not finished is kept.
  *
  * Flight steps (thesis 2.6; estimator/flight.py):
  *   1. checks: newer than the last, finite, below 0.999 of full scale, not stuck while moving faster
@@ -20,6 +21,8 @@
  *   4b. each calibrated barometer: p = p0 (1 - L H / T0)^(g0 / (R L)) at the estimated geopotential
  *      height H, dp/dh as its row, R deweighted above deweight_mach while the accelerometer reports;
  *      the gate and the health rules;
+ *   4c. the GPS fix: its height above the pad's GPS height (the first fix sets it) plus v times the
+ *      latency, gated with the health rules; then its vertical speed plus a times the latency, gated;
  *   5. the accelerometer-offset constraint; burnout after burnout_samples negative axial samples in
  *      boost, apogee at the first negative vertical speed in coast.
  * The gate and the health rules (FlightEstimator._gate): a measurement with nu^2 / s <= gate_nis is
@@ -46,35 +49,42 @@
 #define TS_MAX_KEYS (2 + TS_MAX_BARO)
 
 /* flight state: q (4), the scalars (TS_N_SCALARS), the accelerometer's and the gyro's last values
- * (3 each), one row of TS_N_BARO per barometer, the gyro bias (3) */
+ * (3 each), one row of TS_N_BARO per barometer, the gyro bias (3), the GPS's last values (6);
+ * TS_GPS_H0 is the GPS height of the pad (NaN until its first fix sets it) */
 enum ts_scalar { TS_ACC_LAST_T, TS_ACC_REPEATS, TS_ACC_USED, TS_ACC_LAST_ACCEPT, TS_GYRO_LAST_T, TS_GYRO_REPEATS,
                  TS_GYRO_USED, TS_LAST_ACCEL_S, TS_BURNOUT_COUNT, TS_PHASE, TS_BURNOUT_T, TS_APOGEE_T, TS_RATIO_ACCEL,
                  TS_ACCEL_FRESH, TS_RATIO_HEIGHT, TS_ACC_DROPPED, TS_ACC_FORCED, TS_ACC_AGREEING,
                  TS_ACC_REJECTED_IN_ROW, TS_ACC_REJECTED, TS_GPS_LAST_ACCEPT, TS_ACC_INVALID, TS_ACC_LAST_VALID,
-                 TS_GYRO_INVALID, TS_GYRO_LAST_VALID, TS_GYRO_LAST_ACCEPT, TS_LAUNCH_T, TS_STEPS, TS_N_SCALARS };
+                 TS_GYRO_INVALID, TS_GYRO_LAST_VALID, TS_GYRO_LAST_ACCEPT, TS_LAUNCH_T, TS_STEPS, TS_GPS_LAST_T,
+                 TS_GPS_REPEATS, TS_GPS_USED, TS_GPS_INVALID, TS_GPS_LAST_VALID, TS_GPS_H0, TS_GPS_DROPPED,
+                 TS_GPS_FORCED, TS_GPS_AGREEING, TS_GPS_REJECTED_IN_ROW, TS_GPS_REJECTED, TS_RATIO_VELOCITY,
+                 TS_N_SCALARS };
 enum ts_baro { TS_BARO_LAST_T, TS_BARO_REPEATS, TS_BARO_USED, TS_BARO_LAST_ACCEPT, TS_BARO_LAST_P, TS_BARO_LAST_T_K,
                TS_BARO_P0, TS_BARO_DROPPED, TS_BARO_FORCED, TS_BARO_AGREEING, TS_BARO_REJECTED_IN_ROW,
                TS_BARO_REJECTED, TS_BARO_INVALID, TS_BARO_LAST_VALID, TS_N_BARO };
-/* a source's health, in the order the accelerometer's scalars and a barometer's row hold it from
- * TS_ACC_DROPPED and TS_BARO_DROPPED on (FlightEstimator._gate's SourceHealth fields) */
+/* a source's health, in the order the accelerometer's and the GPS's scalars and a barometer's row
+ * hold it from TS_ACC_DROPPED, TS_GPS_DROPPED and TS_BARO_DROPPED on (FlightEstimator._gate's
+ * SourceHealth fields) */
 enum ts_health { TS_H_DROPPED, TS_H_FORCED, TS_H_AGREEING, TS_H_REJECTED_IN_ROW, TS_H_REJECTED };
 #define TS_BOOST R(1.0)
 #define TS_COAST R(2.0)
-/* the flight constants: these scalars, then Ad_boost, GQG_boost, Ad_coast, GQG_coast (n x n each) and
- * the accelerometer's C row (n) */
+/* the flight constants: these scalars, then Ad_boost, GQG_boost, Ad_coast, GQG_coast (n x n each), the
+ * accelerometer's C row, the height's and the vertical speed's (n each) */
 enum ts_constant { TS_K_DT, TS_K_R_ACCEL_BOOST, TS_K_R_ACCEL_COAST, TS_K_G0, TS_K_GATE_NIS, TS_K_ACCEL_RANGE,
                    TS_K_GYRO_RANGE, TS_K_STUCK_MIN_SPEED, TS_K_ACCEL_STUCK_SAMPLES, TS_K_GYRO_STUCK_SAMPLES,
                    TS_K_ACCEL_STALE_S, TS_K_OFFSET_INDEX, TS_K_OFFSET_LIMIT, TS_K_BURNOUT_SAMPLES, TS_K_BARO_R_BOOST,
                    TS_K_BARO_R_COAST, TS_K_T0_K, TS_K_LAPSE, TS_K_PAD_ELEVATION_M, TS_K_R_AIR, TS_K_EARTH_RADIUS_M,
                    TS_K_DEWEIGHT_MACH, TS_K_DEWEIGHT_FACTOR, TS_K_P_MIN, TS_K_P_MAX, TS_K_BARO_STUCK_SAMPLES,
-                   TS_K_DROP_AFTER, TS_K_READMIT_AFTER, TS_K_A_INDEX, TS_N_CONSTANTS };
+                   TS_K_DROP_AFTER, TS_K_READMIT_AFTER, TS_K_A_INDEX, TS_K_GPS_LATENCY_S, TS_K_GPS_R_HEIGHT_BOOST,
+                   TS_K_GPS_R_HEIGHT_COAST, TS_K_GPS_R_VZ_BOOST, TS_K_GPS_R_VZ_COAST, TS_K_GPS_STUCK_SAMPLES,
+                   TS_N_CONSTANTS };
 
 /* pad state: the scalars (TS_N_PAD_SCALARS), the accelerometer's and the gyro's last values (3 each),
  * each barometer's last (pressure, temperature), one row of TS_N_PAD_BARO per barometer, the
  * calibration's counts (capacity x keys) and sums (capacity x keys x 3); keys: 0 the accelerometer,
  * 1 the gyro, 2 + j barometer j */
 enum ts_pad_scalar { TS_PAD_ACC_LAST_T, TS_PAD_GYRO_LAST_T, TS_PAD_LAUNCH_COUNT, TS_PAD_BLOCK_START, TS_PAD_N_BLOCKS,
-                     TS_PAD_RATIO_HEIGHT, TS_N_PAD_SCALARS };
+                     TS_PAD_RATIO_HEIGHT, TS_PAD_RATIO_VELOCITY, TS_N_PAD_SCALARS };
 enum ts_pad_baro { TS_PB_LAST_T, TS_PB_USED, TS_PB_LAST_ACCEPT, TS_N_PAD_BARO };
 /* the pad constants: these, the calibration's block capacity, then the pad's Ad and GQG (n x n each) */
 enum ts_pad_constant { TS_PK_DT_BLOCK, TS_PK_LAUNCH_ACCEL, TS_PK_LAUNCH_SAMPLES, TS_PK_ACCEL_RANGE, TS_PK_GYRO_RANGE,
@@ -83,17 +93,18 @@ enum ts_pad_constant { TS_PK_DT_BLOCK, TS_PK_LAUNCH_ACCEL, TS_PK_LAUNCH_SAMPLES,
                        TS_PK_OFFSET_INDEX, TS_PK_OFFSET_LIMIT, TS_PK_CAPACITY, TS_N_PAD_CONSTANTS };
 
 /* the log: row + k gets step k: x (n), P's diagonal (n), the accelerometer's and the height's test
- * ratios, a used flag per barometer, the step's time, the accelerometer's and the gyro's used flags */
-#define TS_LOG_WIDTH(n, n_baro) (2 * (n) + 2 + (n_baro) + 3)
+ * ratios, a used flag per barometer, the step's time, the accelerometer's and the gyro's used flags,
+ * the vertical speed's test ratio and the GPS's used flag */
+#define TS_LOG_WIDTH(n, n_baro) (2 * (n) + 2 + (n_baro) + 5)
 
 long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
                      const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
-                     const double *baro_t, const unsigned char *present, ts_real *x, ts_real *P, double *memory,
-                     const ts_real *constants, double *log, long row);
+                     const double *baro_t, const unsigned char *present, const ts_real *gps, const double *gps_t,
+                     ts_real *x, ts_real *P, double *memory, const ts_real *constants, double *log, long row);
 long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
                   const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
-                  const double *baro_t, const unsigned char *present, ts_real *x, ts_real *P, double *memory,
-                  const ts_real *constants, double *log, long row);
+                  const double *baro_t, const unsigned char *present, const ts_real *gps, const double *gps_t,
+                  ts_real *x, ts_real *P, double *memory, const ts_real *constants, double *log, long row);
 
 /* the barometric formula at the estimated height h above the pad: the pressure, and dp/dh into *dp_dh */
 ts_real ts_pressure_at(ts_real h, ts_real p0, ts_real t0_k, ts_real lapse, ts_real pad_elevation_m, ts_real g0,

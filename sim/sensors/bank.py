@@ -252,7 +252,8 @@ def emit(columns, t_until, burnout_s, bank):
 @njit(cache=True)
 def imu_step_samples(step_times, times, out, offsets, starts, stops, roles, channel_rows, n_baro):
     """The period's samples per estimator step (each to the first step at or after its time, as
-    sim.estimation.add_samples): (ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present).
+    sim.estimation.add_samples): (ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t),
+    with no GPS fix (gps_t NaN: the GPS is not a bank sensor).
     roles[s] is -1 for the accelerometer, -2 for the gyro, j >= 0 for barometer column j, and
     -3 for a sensor the compiled steps cannot take (of n_baro barometer columns); channel_rows[s]
     are the rows of sensor s's samples in out in the estimator's channel order. ok is False unless
@@ -301,7 +302,7 @@ def imu_step_samples(step_times, times, out, offsets, starts, stops, roles, chan
     for i in range(n):
         if n_accel[i] != 1 or n_gyro[i] != 1:
             ok = False
-    return ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present
+    return ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, np.zeros((n, 6)), np.full(n, np.nan)
 
 
 # rows of SensorBank.memory
