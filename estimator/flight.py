@@ -124,7 +124,7 @@ class _ImuPlan(NamedTuple):
     gyro_id: str
     baro_ids: tuple[str, ...]
     gps_id: str | None  # the GPS (None: none, or more than one, whose fixes Python's steps take)
-    packed: np.ndarray | None = None  # flight_layout.pack_constants(constants), once t0_k is known
+    packed: np.ndarray | None = None  # flight_layout.pack_constants(constants), once
 
 
 class _CompiledState:
@@ -135,9 +135,9 @@ class _CompiledState:
     constants: np.ndarray
     entry_checked = False  # made through compiled_entry (the Sample path's imu_steps also makes one)
 
-    def __init__(self, q, scalars, accel_last, gyro_last, baro_state, gyro_bias, gps_last):
+    def __init__(self, q, scalars, accel_last, gyro_last, baro_state, gyro_bias, gps_last, memory=None):
         o_q, o_sc, o_al, o_gl, o_baro, o_bias, o_gps, size = flight_layout.memory_layout(len(baro_state))
-        self.memory = np.empty(size)
+        self.memory = np.empty(size) if memory is None else memory  # (memory: a view of the pad state's)
         m = self.memory
         self.q, self.scalars = m[o_q : o_q + 4], m[o_sc : o_sc + flight_layout.N_SCALARS]
         self.accel_last, self.gyro_last = m[o_al : o_al + 3], m[o_gl : o_gl + 3]
@@ -276,14 +276,24 @@ class FlightEstimator:
         the test ratios, the used flags, the time) gets step start + i. Returns the number of
         steps run (0: hand step `start` to `step`)."""
         plan = self._imu_plan if self.compiled_imu_steps else None
-        if plan is None or self.launch_time_s is None or self.phase not in ("boost", "coast"):
+        if plan is None:
+            return 0
+        on_pad = self.launch_time_s is None and self.phase == "pad"
+        if on_pad and (self.sensors[plan.accel_id].dropped or any(self.sensors[sid].dropped for sid in plan.baro_ids)):
+            return 0  # the pad steps have no health rules
+        if not on_pad and (self.launch_time_s is None or self.phase not in ("boost", "coast")):
             return 0
         column = {sid: j for j, sid in enumerate(plan.baro_ids)}
         stop = _plain_run_end(per_step, start, plan.accel_id, plan.gyro_id, column, plan.gps_id)
         if stop == start:
             return 0
         samples = _ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids), plan.gps_id)
-        return self._run_flight_steps(plan, np.array(times[start:stop], dtype=float), samples, log, row)
+        step_times = np.array(times[start:stop], dtype=float)
+        if on_pad:
+            done, x, P = c_calls.pad_steps((step_times, *samples), *self._pad_args(plan), log, row)
+            self.compiled_exit(done, x, P, step_times)
+            return done
+        return self._run_flight_steps(plan, step_times, samples, log, row)
 
     @property
     def compiled_imu_ids(self) -> tuple[str, str] | None:
@@ -348,8 +358,10 @@ class FlightEstimator:
         self.core.x, self.core.P = x, P
         self.time_s = float(times[done - 1])
         if isinstance(self._compiled, _PadState):
-            self.innovation_ratio["height"] = float(self._compiled.scalars[flight_layout.PAD_RATIO_HEIGHT])
-            return
+            if self._compiled.scalars[flight_layout.PAD_LIFTED_OFF] == 0.0:
+                self.innovation_ratio["height"] = float(self._compiled.scalars[flight_layout.PAD_RATIO_HEIGHT])
+                return
+            self._lifted_off_in_compiled(self._compiled.flight)
         k, sc = flight_layout, self._compiled.scalars
         self.innovation_ratio["accel"] = float(sc[k.RATIO_ACCEL])
         self.innovation_ratio["height"] = float(sc[k.RATIO_HEIGHT])
@@ -359,6 +371,24 @@ class FlightEstimator:
         if self.apogee_time_s is None and not math.isnan(sc[k.APOGEE_T]):
             self.apogee_time_s = float(sc[k.APOGEE_T])
 
+    def _lifted_off_in_compiled(self, flight: _CompiledState) -> None:
+        """The C pad steps lifted off (ts_estimator.c's lift_off) and flew on in `flight`: what
+        `_lift_off` leaves in Python, from it; it holds the state from now on."""
+        k, sc = flight_layout, flight.scalars
+        self.phase, self.launch_time_s = "boost", float(sc[k.LAUNCH_T])
+        plan = self._imu_plan
+        self._p0 = {
+            sid: float(row[k.BARO_P0])
+            for sid, row in zip(plan.baro_ids, flight.baro_state)
+            if not math.isnan(row[k.BARO_P0])
+        }
+        self._t0_k = float(sc[k.T0_K])
+        self._gyro_bias = tuple(flight.gyro_bias.tolist())
+        self._q = flight.q
+        self._launch_count = 0
+        flight.constants, flight.entry_checked = self._imu_constants(plan), True
+        self._compiled = flight
+
     def _run_flight_steps(
         self, plan: _ImuPlan, times: np.ndarray, samples: _ImuSamples, log: np.ndarray, row: int
     ) -> int:
@@ -367,11 +397,9 @@ class FlightEstimator:
         return done
 
     def _imu_constants(self, plan: _ImuPlan) -> np.ndarray:
-        """The kernel's constants in one array (flight_layout.pack_constants); the pad temperature is
-        known from lift-off."""
-        if plan.packed is None or plan.constants.t0_k != self._t0_k:
-            constants = plan.constants._replace(t0_k=float(self._t0_k))
-            self._imu_plan = plan = plan._replace(constants=constants, packed=flight_layout.pack_constants(constants))
+        """The kernel's constants in one array (flight_layout.pack_constants)."""
+        if plan.packed is None:
+            self._imu_plan = plan = plan._replace(packed=flight_layout.pack_constants(plan.constants))
         return plan.packed
 
     def _imu_state(self, plan: _ImuPlan) -> tuple:
@@ -400,6 +428,7 @@ class FlightEstimator:
         sc[k.GPS_H0] = math.nan if self._gps_h0 is None else self._gps_h0
         sc[k.GPS_HEALTH : k.GPS_HEALTH + len(k.HEALTH_FIELDS)] = _health(gps)
         sc[k.RATIO_VELOCITY] = self.innovation_ratio["velocity"]
+        sc[k.T0_K] = self._t0_k
         sc[k.ACC_INVALID], sc[k.ACC_LAST_VALID] = acc.invalid, acc.last_valid_s
         sc[k.GYRO_INVALID], sc[k.GYRO_LAST_VALID] = gyr.invalid, gyr.last_valid_s
         sc[k.GYRO_LAST_ACCEPT] = -math.inf  # its last use in the compiled steps (for used_this_step)
@@ -548,7 +577,6 @@ class FlightEstimator:
             burnout_samples=BURNOUT_SAMPLES,
             baro_r_boost=baro_r[0],
             baro_r_coast=baro_r[1],
-            t0_k=math.nan,
             lapse=float(cfg.lapse_rate_k_per_m),
             pad_elevation_m=float(cfg.pad_elevation_m),
             r_air=barometric.R_AIR,
@@ -749,8 +777,7 @@ class FlightEstimator:
                 temps.append(pad[1])
             elif src.info.kind == "gyroscope":
                 self._gyro_bias = tuple(pad[:3])
-            elif src.info.kind == "gps" and self._gps_h0 is None:
-                self._gps_h0 = pad[2]
+        # (the GPS's pad height is its first good fix's, on the pad: _gps_update)
         if self.config.ground_temperature_k > 0:
             self._t0_k = self.config.ground_temperature_k
         elif temps and all(math.isfinite(t) for t in temps):
@@ -773,7 +800,7 @@ class FlightEstimator:
             x[self.model.index("a_off")] = self._offset_pad
         if "phi" in self.model.states:
             x[self.model.index("phi")] = self._pitch_from_attitude()
-        P = np.diag([0.01, 0.05, 25.0, 0.0025, 1e-4][: self.model.n])
+        P = np.diag(_LIFT_OFF_P[: self.model.n])
         if self.config.model == "pressure":
             P[3, 3] = 4.0
         core.x = _like(core.x, x)
@@ -986,13 +1013,15 @@ class _PadState:
         n_baro, blocks = len(plan.baro_ids), est._cal.blocks
         self.capacity = len(blocks) + self.SPARE_BLOCKS
         o_accel, o_gyro, o_baro_last, o_baro, o_counts, o_sums, size = pk.pad_memory_layout(n_baro, self.capacity)
-        self.memory = m = np.empty(size)
+        state = est._imu_state(plan)  # the flight state the lift-off starts from, after the pad part
+        self.memory = m = np.empty(size + pk.memory_layout(n_baro)[-1])
+        self.flight = _CompiledState(*state, memory=m[size:])
         self.scalars = m[: pk.N_PAD_SCALARS]
         self.accel_last, self.gyro_last = m[o_accel : o_accel + 3], m[o_gyro : o_gyro + 3]
         self.baro_last = m[o_baro_last:o_baro].reshape((n_baro, 2))
         self.baro_state = m[o_baro:o_counts].reshape((n_baro, pk.N_PAD_BARO))
         self.counts = m[o_counts:o_sums].reshape((self.capacity, len(self.keys)))
-        self.sums = m[o_sums:].reshape((self.capacity, len(self.keys), 3))
+        self.sums = m[o_sums:size].reshape((self.capacity, len(self.keys), 3))
         acc, gyr = est.sensors[plan.accel_id], est.sensors[plan.gyro_id]
         sc = self.scalars
         sc[pk.PAD_ACC_LAST_T], sc[pk.PAD_GYRO_LAST_T] = acc.last_time_s, gyr.last_time_s
@@ -1001,6 +1030,7 @@ class _PadState:
         sc[pk.PAD_N_BLOCKS] = len(blocks)
         sc[pk.PAD_RATIO_HEIGHT] = est.innovation_ratio["height"]
         sc[pk.PAD_RATIO_VELOCITY] = est.innovation_ratio["velocity"]
+        sc[pk.PAD_DT_S], sc[pk.PAD_LIFTED_OFF] = cfg.dt_s, 0.0
         self.accel_last[:] = acc.last_values if len(acc.last_values) == 3 else (math.nan,) * 3
         self.gyro_last[:] = gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3
         for j, sid in enumerate(plan.baro_ids):
@@ -1034,7 +1064,20 @@ class _PadState:
         k[pk.PK_EARTH_R] = barometric.EARTH_RADIUS_M
         k[pk.PK_OFFSET_INDEX] = est.model.index("a_off") if "a_off" in est.model.states else -1
         k[pk.PK_OFFSET_LIMIT], k[pk.PK_CAPACITY] = cfg.max_accel_offset_mps2, self.capacity
-        self.constants = np.concatenate([k, np.ravel(mats["Ad"]), np.ravel(mats["GQG"])]).astype(float)
+        k[pk.PK_GROUND_T] = cfg.ground_temperature_k
+        ids = list(est.sensors)
+        # the C lifts off on the accelerometer's sample when it is the step's first (the reference
+        # counts the gyro's use from the sample after it), and resets the states it knows
+        # (the pad's calibration of every barometer is in the C's only when it covers them all)
+        baros = [sid for sid, src in est.sensors.items() if src.info.kind == "barometer"]
+        k[pk.PK_LIFT_OFF] = (
+            ids.index(plan.accel_id) < ids.index(plan.gyro_id)
+            and cfg.model != "pressure"
+            and baros == list(plan.baro_ids)
+        )
+        self.constants = np.concatenate(
+            [k, np.ravel(mats["Ad"]), np.ravel(mats["GQG"]), _LIFT_OFF_P[:n], est._imu_constants(plan)]
+        ).astype(float)
         if n * n != mats["Ad"].size:
             raise EstimatorConfigError("pad kernel: Ad is not n x n")
 
@@ -1074,6 +1117,9 @@ class _PadState:
                     width = 2 if i >= 2 else 3
                     cal.blocks[b][key] = [count, [float(v) for v in self.sums[b, i, :width]]]
         est.used_this_step = used
+
+
+_LIFT_OFF_P = np.array([0.01, 0.05, 25.0, 0.0025, 1e-4])  # P's diagonal at lift-off (FlightEstimator._lift_off)
 
 
 def _health(src: SourceHealth) -> list[float]:

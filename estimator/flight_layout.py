@@ -51,6 +51,7 @@ GPS_LAST_VALID = _LAYOUT["TS_GPS_LAST_VALID"]
 GPS_H0 = _LAYOUT["TS_GPS_H0"]  # the pad's GPS height (NaN until the first fix)
 GPS_HEALTH = _LAYOUT["TS_GPS_DROPPED"]  # the GPS's health (HEALTH_FIELDS) from here
 RATIO_VELOCITY = _LAYOUT["TS_RATIO_VELOCITY"]
+T0_K = _LAYOUT["TS_T0_K"]  # the pad temperature of the barometric formula (from lift-off)
 N_SCALARS = _LAYOUT["TS_N_SCALARS"]
 # a barometer's row of the flight state
 BARO_LAST_T = _LAYOUT["TS_BARO_LAST_T"]
@@ -81,6 +82,10 @@ PAD_BLOCK_START = _LAYOUT["TS_PAD_BLOCK_START"]
 PAD_N_BLOCKS = _LAYOUT["TS_PAD_N_BLOCKS"]
 PAD_RATIO_HEIGHT = _LAYOUT["TS_PAD_RATIO_HEIGHT"]
 PAD_RATIO_VELOCITY = _LAYOUT["TS_PAD_RATIO_VELOCITY"]
+PAD_DT_S = _LAYOUT["TS_PAD_DT_S"]
+PAD_LIFTED_OFF = _LAYOUT[
+    "TS_PAD_LIFTED_OFF"
+]  # the pad steps lifted off: the flight state after it holds the estimator's
 N_PAD_SCALARS = _LAYOUT["TS_N_PAD_SCALARS"]
 # a barometer's row of the pad state
 PB_LAST_T = _LAYOUT["TS_PB_LAST_T"]
@@ -109,6 +114,8 @@ PK_EARTH_R = _LAYOUT["TS_PK_EARTH_R"]
 PK_OFFSET_INDEX = _LAYOUT["TS_PK_OFFSET_INDEX"]
 PK_OFFSET_LIMIT = _LAYOUT["TS_PK_OFFSET_LIMIT"]
 PK_CAPACITY = _LAYOUT["TS_PK_CAPACITY"]
+PK_GROUND_T = _LAYOUT["TS_PK_GROUND_T"]
+PK_LIFT_OFF = _LAYOUT["TS_PK_LIFT_OFF"]
 # sizes the C has room for
 MAX_STATES = _LAYOUT["TS_MAX_STATES"]
 MAX_BARO = _LAYOUT["TS_MAX_BARO"]
@@ -139,7 +146,6 @@ class ImuConstants(NamedTuple):
     burnout_samples: int
     baro_r_boost: float  # a barometer's R (Pa^2) per phase
     baro_r_coast: float
-    t0_k: float  # pad temperature (from lift-off)
     lapse: float
     pad_elevation_m: float
     r_air: float
@@ -198,7 +204,8 @@ def memory_layout(n_baro: int) -> tuple[int, ...]:
 def pad_memory_layout(n_baro: int, capacity: int) -> tuple[int, ...]:
     """Offsets in the pad state of the accelerometer's and the gyro's last values, each
     barometer's last values (n_baro x 2), the barometers' rows (n_baro x N_PAD_BARO), the
-    calibration's counts (capacity x keys) and sums (capacity x keys x 3), and its size."""
+    calibration's counts (capacity x keys) and sums (capacity x keys x 3), and its size (the flight
+    state the lift-off hands over to follows it)."""
     keys = 2 + n_baro
     o_accel = N_PAD_SCALARS
     o_gyro = o_accel + 3

@@ -37,8 +37,8 @@ from numba import njit
 from airbrake import c_calls as fc
 from airbrake.c_calls import predictive_decision
 from airbrake.computer import STATE_NAMES
-from estimator.flight import COMPILED_FLIGHT
-from estimator.flight_layout import COAST, O_Q, O_SCALARS, PHASE
+from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD
+from estimator.flight_layout import COAST, O_Q, O_SCALARS, PAD_LIFTED_OFF, PHASE
 from sim import jsbsim_adapter, truth
 from sim.errors import TellsimError
 from sim.jsbsim_adapter import (
@@ -316,7 +316,8 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
         counts[C_DONE] += done
         if done > 0:
             truth_f[T_EST_TIME] = columns[0, columns.shape[1] - steps + done - 1]
-        if done < steps:
+        if done < steps or (mode == COMPILED_PAD and memory[PAD_LIFTED_OFF] != 0.0):
+            # (after a lift-off Python takes the estimator's new state and the period's decision)
             return PARTIAL, x, P, columns, starts, done, steps
         # -- the decision (fly): from the estimate, or for the oracle from the truth; queued with its delay
         if decision_f[P_ORACLE] != 0.0:

@@ -14,9 +14,10 @@ sim.target_bench, call by call, on the inputs they had in a closed-loop flight o
    are right; tests/test_target_bench_computer.py); the float build's differences are reported.
 
 A step's cost is its estimator step plus, at the end of a controller period, the decision. Steps the
-host ran in Python (a GPS fix in the period, a sample that failed its checks) are not measured; the
-decision of a period whose steps all ran in Python is measured but added to no step. The counts of
-what was measured are in the result.
+host ran in Python (on the pad: a GPS fix, a sample that failed its checks or its gate) are not
+measured; the decision of a period whose steps all ran in Python is measured but added to no step.
+The counts of what was measured are in the result. A pad call that lifts off goes on as flight
+steps on the flight state after the pad's (ts_estimator.h), as the host's call does.
 """
 
 from __future__ import annotations
@@ -204,6 +205,7 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
         width = flight_layout.log_width(n, n_baro)
         a_log = target.put(np.zeros(width), f8)
         function = "ts_flight_steps" if kind == "flight" else "ts_pad_steps"
+        a_state, a_constants, step_kind_now = a_mem, a_k, kind
         done = 0
         decided = decided and done_host == 0  # the next decision ends a period with a measured step
         for k in range(done_host):
@@ -220,14 +222,23 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
                 target.put(gps[k : k + 1]),
                 target.put(gps_t[k : k + 1], f8),
             ]
-            ran, n_insn, n_cyc = target.call(function, (1, n, n_baro, *args, a_x, a_P, a_mem, a_k, a_log, 0))
+            ran, n_insn, n_cyc = target.call(function, (1, n, n_baro, *args, a_x, a_P, a_state, a_constants, a_log, 0))
             target.top = start
             done += ran
             step_instructions.append(n_insn)
             step_cycles.append(n_cyc)
             step_only_cycles.append(n_cyc)
-            step_kind.append(kind)
+            step_kind.append(step_kind_now)
             step_times.append(float(times[k]))
+            if function == "ts_pad_steps" and target.get(a_mem + 8 * flight_layout.PAD_LIFTED_OFF, 1, f8)[0]:
+                # lifted off in this step: the rest of the call is flight steps on the flight state
+                # after the pad state, with the flight constants after the pad's
+                capacity = int(constants[flight_layout.PK_CAPACITY])
+                pad_size = flight_layout.pad_memory_layout(n_baro, capacity)[-1]
+                pad_constants = flight_layout.N_PAD_CONSTANTS + 2 * n * n + n
+                function, step_kind_now = "ts_flight_steps", "flight"
+                a_state, a_constants = a_mem + 8 * pad_size, a_k + target.dtype.itemsize * pad_constants
+                step_kind[-1] = "flight"
         compared[kind] += 1
         x_t, P_t = target.get(a_x, n), target.get(a_P, n * n)
         mem_t = target.get(a_mem, len(memory), f8)

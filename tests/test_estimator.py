@@ -272,7 +272,9 @@ def test_compiled_imu_steps_give_the_python_loops_estimate_bit_for_bit(flights, 
     compiled = run_estimator(config, suite, samples, record)
     if name == DEFAULT_ESTIMATOR:
         # in flight the C takes every step (its checks skip the bad samples, stuck, NaN or saturated,
-        # its gate rules the rejected ones, and it takes the GPS fixes) but the lift-off
+        # its gate rules the rejected ones, and it takes the GPS fixes); this record's pad is 20 ms,
+        # shorter than the three calibration blocks the C's lift-off needs, so the lift-off step is
+        # Python's (tests/test_sensor_feed.py has the C's)
         lift_off_step_s = compiled.events["launch_time_s"] + 4 * config.dt_s  # detected on the 5th sample
         assert [t for t in python_steps if t > lift_off_step_s + 1e-9] == []
     monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)

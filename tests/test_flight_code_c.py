@@ -54,7 +54,7 @@ def test_the_python_layout_names_are_the_headers_enumerators():
 
     layout = c_library.enums(*c_library.ESTIMATOR_HEADERS)
     assert flight_layout.PHASE == layout["TS_PHASE"] and flight_layout.N_SCALARS == layout["TS_N_SCALARS"]
-    assert flight_layout.SCALAR_FIELDS[layout["TS_K_T0_K"]] == "t0_k"
+    assert flight_layout.SCALAR_FIELDS[layout["TS_K_LAPSE"]] == "lapse"
     lib = c_library.load()
     assert [lib.ts_layout(i) for i in range(len(c_library.LAYOUT_QUERIES))] == [
         layout[name] for name in c_library.LAYOUT_QUERIES

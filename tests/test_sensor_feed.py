@@ -51,6 +51,33 @@ def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeyp
             assert np.array_equal(fast.samples[sid][name], values, equal_nan=True), (sid, name)
 
 
+def test_the_c_lift_off_is_the_python_references(tell, monkeypatch):
+    """The lift-off (the calibration's means, p0, the pad temperature, the gyro bias, the aligned
+    attitude, the state reset) is the C pad steps' (ts_estimator.c's lift_off), which fly on with
+    the flight steps; FlightEstimator._lift_off and step are its reference. The same flight both
+    ways, bit for bit, and no Python step from the launch on (the lift-off step is the fifth after
+    it; on the pad, Python takes only the GPS fixes)."""
+    from estimator.flight import FlightEstimator
+
+    scenario = truth_scenario(tell, pad_time_s=1.0)
+    python_steps = []
+    real_step = FlightEstimator.step
+    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (python_steps.append(t), real_step(self, t, s))[1])
+    fast = fly(REPO, "tell", scenario, "closed", load_suite(DEFAULT_SUITE), 2, setup_for(tell))
+    monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
+    reference = fly(REPO, "tell", scenario, "closed", load_suite(DEFAULT_SUITE), 2, setup_for(tell))
+    for name, values in reference.estimate.columns.items():
+        assert np.array_equal(fast.estimate.columns[name], values, equal_nan=True), name
+    assert fast.estimate.events == reference.estimate.events
+    assert fast.estimate.health == reference.estimate.health
+    for name, values in reference.control.items():
+        assert np.array_equal(fast.control[name], values, equal_nan=True), name
+    flown_in_python = python_steps[: len(python_steps) - len(reference.estimate.columns["time_s"])]
+    launch_s = fast.estimate.events["launch_time_s"]
+    assert [t for t in flown_in_python if t >= launch_s] == []
+    assert len(flown_in_python) <= 2  # the pad's GPS fixes (1 Hz)
+
+
 def test_noise_planned_on_in_flight_gives_the_same_flight(tell, monkeypatch):
     """The loop draws the sensors' noise for a horizon and plans on when the flight gets there;
     with a horizon of 3 s (planned on at 2, 5, 11 and 23 s) the flight is the one planned whole."""

@@ -27,8 +27,14 @@ def recorded():
 
 
 def _sample_of_calls(rec):
-    """A few pad calls, flight calls in boost and in coast with barometers, and coast decisions."""
-    pad = [c for c in rec.calls if c[0] == "pad"][:3]
+    """A few pad calls, the one that lifts off, flight calls in boost and in coast with barometers,
+    and coast decisions."""
+    from estimator.flight_layout import PAD_LIFTED_OFF
+
+    pads = [c for c in rec.calls if c[0] == "pad"]
+    lift_off = [c for c in pads if c[2][3][PAD_LIFTED_OFF] == 1.0]
+    assert len(lift_off) == 1  # the C lifted off, in one pad call that flew on
+    pad = pads[:3] + lift_off
     flight = [c for c in rec.calls if c[0] == "flight"]
     boost = [c for c in flight if 0.0 < c[1][0][0] < 2.0][:3]
     coast = [c for c in flight if 8.0 < c[1][0][0] < 12.0 and c[1][7].any()][:3]
@@ -62,6 +68,7 @@ def test_the_target_builds_replay_the_hosts_calls(recorded, tmp_path):
     double = replay(cross_compile_computer("double", tmp_path), sample)
     single = replay(cross_compile_computer("float", tmp_path), sample)
     assert double["decisions"] == single["decisions"] == 12
+    assert double["calls_compared"]["pad"] == 4
     # IEEE doubles on both: the same results, up to newlib's pow in the last bits
     assert double["worst_height_error_m"] < 1e-9 and double["worst_command_error"] < 1e-9
     # single precision: centimetres at worst over a call, the same decisions to 1e-3 of a deployment

@@ -129,7 +129,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
     const ts_real *Ad_coast = GQG_boost + m, *GQG_coast = Ad_coast + m, *c_accel = GQG_coast + m;
     const ts_real *c_height = c_accel + n, *c_velocity = c_height + n;
     const ts_real dt = V(k_[TS_K_DT]), g0 = V(k_[TS_K_G0]), gate = V(k_[TS_K_GATE_NIS]);
-    const ts_real t0_k = V(k_[TS_K_T0_K]), lapse = V(k_[TS_K_LAPSE]), r_air = V(k_[TS_K_R_AIR]);
+    const ts_real lapse = V(k_[TS_K_LAPSE]), r_air = V(k_[TS_K_R_AIR]);
     const ts_real pad_elevation = V(k_[TS_K_PAD_ELEVATION_M]), earth_radius = V(k_[TS_K_EARTH_RADIUS_M]);
     const ts_real offset_limit = V(k_[TS_K_OFFSET_LIMIT]), stuck_min_speed = V(k_[TS_K_STUCK_MIN_SPEED]);
     const long accel_stuck = (long)k_[TS_K_ACCEL_STUCK_SAMPLES], gyro_stuck = (long)k_[TS_K_GYRO_STUCK_SAMPLES];
@@ -140,6 +140,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
     const ts_real gps_latency = V(k_[TS_K_GPS_LATENCY_S]);
     double *q = memory, *sc = memory + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
     double *baro_state = gyro_last + 3, *gyro_bias = baro_state + n_baro * TS_N_BARO, *gps_last = gyro_bias + 3;
+    const ts_real t0_k = V(sc[TS_T0_K]);
     const long width = TS_LOG_WIDTH(n, n_baro), c_time = 2 * n + 2 + n_baro;
 
     /* the committed estimate (x, P) and the step's (x_u, P_u): the buffers swap on commit */
@@ -390,12 +391,121 @@ static ts_real calibration_mean_first(const double *counts, const double *sums, 
     return total / count;
 }
 
+/* The calibration's mean of a key over its first n_blocks blocks (values 0..count-1 into mean), block
+ * by block as _Calibration.means sums them; returns the samples counted (0: no mean). */
+static double calibration_mean(const double *counts, const double *sums, long keys, long n_blocks, long key,
+                               int count, ts_real *mean)
+{
+    ts_real total[3] = {R(0.0), R(0.0), R(0.0)};
+    double samples = 0.0;
+    for (long b = 0; b < n_blocks; b++) {
+        if (counts[b * keys + key] == 0.0)
+            continue;
+        for (int i = 0; i < count; i++)
+            total[i] = samples == 0.0 ? V(sums[(b * keys + key) * 3 + i]) : total[i] + V(sums[(b * keys + key) * 3 + i]);
+        samples += counts[b * keys + key];
+    }
+    for (int i = 0; i < count; i++)
+        mean[i] = samples > 0.0 ? total[i] / V(samples) : R(0.0);
+    return samples;
+}
+
+/* FlightEstimator._lift_off, from the pad state into the flight state `flight` (ts_flight_steps'
+ * layout, made by the caller on the pad): the calibration's means over its first n_blocks blocks
+ * (the newest two are dropped: the motor's first push), each barometer's ground pressure p0, the
+ * gyro bias, the pad temperature (the configuration's, or the barometers' mean), the attitude
+ * aligned with the pad's mean specific force (the shortest rotation taking its direction onto NED
+ * up), the accelerometer offset |f| - g0, the state reset (h = v = a = 0, the offset; P its lift-off
+ * diagonal) and the sources' bookkeeping of the pad steps. */
+static void lift_off(double t_launch, long n, long n_baro, const double *pad, const ts_real *k_, const double *counts,
+                     const double *sums, long n_blocks, ts_real *x, ts_real *P, double *flight)
+{
+    const long keys = 2 + n_baro, m = n * n;
+    const double *psc = pad, *p_accel_last = psc + TS_N_PAD_SCALARS, *p_gyro_last = p_accel_last + 3;
+    const double *p_baro_last = p_gyro_last + 3, *p_baro = p_baro_last + 2 * n_baro;
+    const ts_real *P_reset = k_ + TS_N_PAD_CONSTANTS + 2 * m;
+    const ts_real g0 = V(k_[TS_PK_G0]);
+    double *q = flight, *sc = flight + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
+    double *baro_state = gyro_last + 3, *gyro_bias = baro_state + n_baro * TS_N_BARO;
+    ts_real mean[3];
+    /* the barometers' ground pressures and the pad temperature */
+    ts_real temps = R(0.0);
+    long n_temps = 0;
+    int finite_temps = 1;
+    for (long j = 0; j < n_baro; j++) {
+        double *b = baro_state + j * TS_N_BARO;
+        if (calibration_mean(counts, sums, keys, n_blocks, 2 + j, 2, mean) > 0.0) {
+            b[TS_BARO_P0] = D(mean[0]);
+            temps = temps + mean[1];
+            finite_temps = finite_temps && isfinite(mean[1]);
+            n_temps += 1;
+        }
+    }
+    if (k_[TS_PK_GROUND_T] > R(0.0))
+        sc[TS_T0_K] = D(k_[TS_PK_GROUND_T]);
+    else if (n_temps > 0 && finite_temps)
+        sc[TS_T0_K] = D(temps / V((double)n_temps));
+    else
+        sc[TS_T0_K] = D(k_[TS_PK_T0]);
+    if (calibration_mean(counts, sums, keys, n_blocks, 1, 3, mean) > 0.0)
+        for (int i = 0; i < 3; i++)
+            gyro_bias[i] = D(mean[i]);
+    for (long i = 0; i < n; i++)
+        x[i] = x[i] * R(0.0);
+    if (calibration_mean(counts, sums, keys, n_blocks, 0, 3, mean) > 0.0) {
+        const ts_real norm = TS_SQRT(mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]);
+        const ts_real ub0 = mean[0] / norm, ub1 = mean[1] / norm, ub2 = mean[2] / norm;
+        /* q = (1 + ub . up, ub x up) normalised, up = (0, 0, -1) */
+        ts_real qa[4] = {R(1.0) - ub2, ub1 * R(-1.0) - R(0.0), R(0.0) - ub0 * R(-1.0), R(0.0)};
+        if (qa[0] < R(1e-9)) {
+            qa[0] = R(0.0), qa[1] = R(1.0), qa[2] = R(0.0);
+        }
+        const ts_real qn = TS_SQRT(qa[0] * qa[0] + qa[1] * qa[1] + qa[2] * qa[2] + qa[3] * qa[3]);
+        for (int i = 0; i < 4; i++)
+            q[i] = D(qa[i] / qn);
+        const long offset_index = (long)k_[TS_PK_OFFSET_INDEX];
+        if (offset_index >= 0)
+            x[offset_index] = norm - g0;
+    }
+    for (long i = 0; i < n; i++)
+        for (long j = 0; j < n; j++)
+            P[i * n + j] = i == j ? P_reset[i] : R(0.0);
+    /* the pad steps' bookkeeping: their last samples passed the checks, the barometers' the gate */
+    if (psc[TS_PAD_ACC_LAST_T] != sc[TS_ACC_LAST_T]) {
+        sc[TS_ACC_LAST_T] = sc[TS_ACC_LAST_VALID] = psc[TS_PAD_ACC_LAST_T];
+        sc[TS_ACC_REPEATS] = 0.0;
+        sc[TS_GYRO_LAST_T] = sc[TS_GYRO_LAST_VALID] = psc[TS_PAD_GYRO_LAST_T];
+        sc[TS_GYRO_REPEATS] = 0.0;
+        for (int i = 0; i < 3; i++) {
+            accel_last[i] = p_accel_last[i];
+            gyro_last[i] = p_gyro_last[i];
+        }
+    }
+    for (long j = 0; j < n_baro; j++) {
+        double *b = baro_state + j * TS_N_BARO;
+        const double *pb = p_baro + j * TS_N_PAD_BARO;
+        if (pb[TS_PB_LAST_T] == b[TS_BARO_LAST_T])
+            continue;
+        b[TS_BARO_LAST_T] = b[TS_BARO_LAST_VALID] = pb[TS_PB_LAST_T];
+        b[TS_BARO_REPEATS] = 0.0;
+        b[TS_BARO_USED] = pb[TS_PB_USED];
+        b[TS_BARO_LAST_ACCEPT] = pb[TS_PB_LAST_ACCEPT];
+        b[TS_BARO_LAST_P] = p_baro_last[2 * j];
+        b[TS_BARO_LAST_T_K] = p_baro_last[2 * j + 1];
+        b[TS_BARO_DROPPED + TS_H_REJECTED_IN_ROW] = 0.0;
+        b[TS_BARO_DROPPED + TS_H_FORCED] = 0.0;
+    }
+    sc[TS_LAUNCH_T] = t_launch;
+    sc[TS_PHASE] = D(TS_BOOST);
+    sc[TS_RATIO_HEIGHT] = psc[TS_PAD_RATIO_HEIGHT];
+    sc[TS_RATIO_VELOCITY] = psc[TS_PAD_RATIO_VELOCITY];
+}
+
 long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
                   const double *accel_t, const ts_real *gyro, const double *gyro_t, const ts_real *baro,
                   const double *baro_t, const unsigned char *present, const ts_real *gps, const double *gps_t,
                   ts_real *x_io, ts_real *P_io, double *memory, const ts_real *constants, double *log, long row)
 {
-    (void)gps; /* a GPS fix on the pad is the reference loop's step */
     if (n > TS_MAX_STATES || n_baro > TS_MAX_BARO)
         return 0;
     const ts_real *k_ = constants;
@@ -439,10 +549,28 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
             break;
         /* 2. lift-off (the reference loop detects it), then the calibration block of this step */
         const double count = a[0] > V(k_[TS_PK_LAUNCH_ACCEL]) ? sc[TS_PAD_LAUNCH_COUNT] + 1.0 : 0.0;
-        if (count >= D(k_[TS_PK_LAUNCH_SAMPLES]))
-            break;
         double block_start = sc[TS_PAD_BLOCK_START];
         long n_blocks = (long)sc[TS_PAD_N_BLOCKS];
+        if (count >= D(k_[TS_PK_LAUNCH_SAMPLES])) {
+            /* lift-off on this step's accelerometer sample (the first of the step's samples: the
+             * caller says so by TS_PK_LIFT_OFF), which would open a new block or join the newest;
+             * the two newest blocks are dropped, so at least three are needed */
+            const long n_now = n_blocks + (isnan(block_start) || t >= block_start + block_s ? 1 : 0);
+            if (k_[TS_PK_LIFT_OFF] == R(0.0) || n_now <= 2)
+                break;
+            const double t_launch = t - (D(k_[TS_PK_LAUNCH_SAMPLES]) - 1.0) * sc[TS_PAD_DT_S];
+            double *flight = sums + 3 * capacity * keys;
+            const ts_real *flight_constants = constants + TS_N_PAD_CONSTANTS + 2 * m + n;
+            lift_off(t_launch, n, n_baro, memory, k_, counts, sums, n_now - 2, x, P, flight);
+            sc[TS_PAD_LIFTED_OFF] = 1.0;
+            memcpy(x_io, x, (size_t)n * sizeof(ts_real));
+            memcpy(P_io, P, (size_t)m * sizeof(ts_real));
+            const long b = n_baro;
+            return step + ts_flight_steps(n_steps - step, n, n_baro, times + step, accel + 3 * step, accel_t + step,
+                                          gyro + 3 * step, gyro_t + step, baro + 2 * b * step, baro_t + b * step,
+                                          present + b * step, gps + 6 * step, gps_t + step, x_io, P_io, flight,
+                                          flight_constants, log, row + step);
+        }
         if (isnan(block_start) || t >= block_start + block_s) {
             if (n_blocks >= capacity)
                 break;

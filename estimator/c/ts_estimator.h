@@ -50,7 +50,8 @@
 
 /* flight state: q (4), the scalars (TS_N_SCALARS), the accelerometer's and the gyro's last values
  * (3 each), one row of TS_N_BARO per barometer, the gyro bias (3), the GPS's last values (6);
- * TS_GPS_H0 is the GPS height of the pad (NaN until its first fix sets it) */
+ * TS_GPS_H0 is the GPS height of the pad (NaN until its first fix sets it), TS_T0_K the pad
+ * temperature the barometric formula starts from (set at lift-off) */
 enum ts_scalar { TS_ACC_LAST_T, TS_ACC_REPEATS, TS_ACC_USED, TS_ACC_LAST_ACCEPT, TS_GYRO_LAST_T, TS_GYRO_REPEATS,
                  TS_GYRO_USED, TS_LAST_ACCEL_S, TS_BURNOUT_COUNT, TS_PHASE, TS_BURNOUT_T, TS_APOGEE_T, TS_RATIO_ACCEL,
                  TS_ACCEL_FRESH, TS_RATIO_HEIGHT, TS_ACC_DROPPED, TS_ACC_FORCED, TS_ACC_AGREEING,
@@ -58,7 +59,7 @@ enum ts_scalar { TS_ACC_LAST_T, TS_ACC_REPEATS, TS_ACC_USED, TS_ACC_LAST_ACCEPT,
                  TS_GYRO_INVALID, TS_GYRO_LAST_VALID, TS_GYRO_LAST_ACCEPT, TS_LAUNCH_T, TS_STEPS, TS_GPS_LAST_T,
                  TS_GPS_REPEATS, TS_GPS_USED, TS_GPS_INVALID, TS_GPS_LAST_VALID, TS_GPS_H0, TS_GPS_DROPPED,
                  TS_GPS_FORCED, TS_GPS_AGREEING, TS_GPS_REJECTED_IN_ROW, TS_GPS_REJECTED, TS_RATIO_VELOCITY,
-                 TS_N_SCALARS };
+                 TS_T0_K, TS_N_SCALARS };
 enum ts_baro { TS_BARO_LAST_T, TS_BARO_REPEATS, TS_BARO_USED, TS_BARO_LAST_ACCEPT, TS_BARO_LAST_P, TS_BARO_LAST_T_K,
                TS_BARO_P0, TS_BARO_DROPPED, TS_BARO_FORCED, TS_BARO_AGREEING, TS_BARO_REJECTED_IN_ROW,
                TS_BARO_REJECTED, TS_BARO_INVALID, TS_BARO_LAST_VALID, TS_N_BARO };
@@ -73,7 +74,7 @@ enum ts_health { TS_H_DROPPED, TS_H_FORCED, TS_H_AGREEING, TS_H_REJECTED_IN_ROW,
 enum ts_constant { TS_K_DT, TS_K_R_ACCEL_BOOST, TS_K_R_ACCEL_COAST, TS_K_G0, TS_K_GATE_NIS, TS_K_ACCEL_RANGE,
                    TS_K_GYRO_RANGE, TS_K_STUCK_MIN_SPEED, TS_K_ACCEL_STUCK_SAMPLES, TS_K_GYRO_STUCK_SAMPLES,
                    TS_K_ACCEL_STALE_S, TS_K_OFFSET_INDEX, TS_K_OFFSET_LIMIT, TS_K_BURNOUT_SAMPLES, TS_K_BARO_R_BOOST,
-                   TS_K_BARO_R_COAST, TS_K_T0_K, TS_K_LAPSE, TS_K_PAD_ELEVATION_M, TS_K_R_AIR, TS_K_EARTH_RADIUS_M,
+                   TS_K_BARO_R_COAST, TS_K_LAPSE, TS_K_PAD_ELEVATION_M, TS_K_R_AIR, TS_K_EARTH_RADIUS_M,
                    TS_K_DEWEIGHT_MACH, TS_K_DEWEIGHT_FACTOR, TS_K_P_MIN, TS_K_P_MAX, TS_K_BARO_STUCK_SAMPLES,
                    TS_K_DROP_AFTER, TS_K_READMIT_AFTER, TS_K_A_INDEX, TS_K_GPS_LATENCY_S, TS_K_GPS_R_HEIGHT_BOOST,
                    TS_K_GPS_R_HEIGHT_COAST, TS_K_GPS_R_VZ_BOOST, TS_K_GPS_R_VZ_COAST, TS_K_GPS_STUCK_SAMPLES,
@@ -82,15 +83,21 @@ enum ts_constant { TS_K_DT, TS_K_R_ACCEL_BOOST, TS_K_R_ACCEL_COAST, TS_K_G0, TS_
 /* pad state: the scalars (TS_N_PAD_SCALARS), the accelerometer's and the gyro's last values (3 each),
  * each barometer's last (pressure, temperature), one row of TS_N_PAD_BARO per barometer, the
  * calibration's counts (capacity x keys) and sums (capacity x keys x 3); keys: 0 the accelerometer,
- * 1 the gyro, 2 + j barometer j */
+ * 1 the gyro, 2 + j barometer j; then the flight state (as ts_flight_steps takes it) the lift-off
+ * hands over to. TS_PAD_DT_S is the loop's step in double (the launch time's arithmetic);
+ * TS_PAD_LIFTED_OFF is 1 once the steps lifted off (the pad state is then finished: the flight
+ * state holds the estimator's, and the caller goes on with ts_flight_steps). */
 enum ts_pad_scalar { TS_PAD_ACC_LAST_T, TS_PAD_GYRO_LAST_T, TS_PAD_LAUNCH_COUNT, TS_PAD_BLOCK_START, TS_PAD_N_BLOCKS,
-                     TS_PAD_RATIO_HEIGHT, TS_PAD_RATIO_VELOCITY, TS_N_PAD_SCALARS };
+                     TS_PAD_RATIO_HEIGHT, TS_PAD_RATIO_VELOCITY, TS_PAD_DT_S, TS_PAD_LIFTED_OFF, TS_N_PAD_SCALARS };
 enum ts_pad_baro { TS_PB_LAST_T, TS_PB_USED, TS_PB_LAST_ACCEPT, TS_N_PAD_BARO };
-/* the pad constants: these, the calibration's block capacity, then the pad's Ad and GQG (n x n each) */
+/* the pad constants: these, then the pad's Ad and GQG (n x n each), P at lift-off (its diagonal, n),
+ * then the flight constants (as ts_flight_steps takes them). TS_PK_GROUND_T: the pad temperature
+ * the configuration gives (0: the barometers' mean); TS_PK_LIFT_OFF: 1 if the lift-off is the C's
+ * (else the steps stop before it) */
 enum ts_pad_constant { TS_PK_DT_BLOCK, TS_PK_LAUNCH_ACCEL, TS_PK_LAUNCH_SAMPLES, TS_PK_ACCEL_RANGE, TS_PK_GYRO_RANGE,
                        TS_PK_P_MIN, TS_PK_P_MAX, TS_PK_ZUPT_R, TS_PK_V_INDEX, TS_PK_A_INDEX, TS_PK_BARO_R, TS_PK_GATE,
                        TS_PK_T0, TS_PK_LAPSE, TS_PK_PAD_ELEVATION, TS_PK_G0, TS_PK_R_AIR, TS_PK_EARTH_R,
-                       TS_PK_OFFSET_INDEX, TS_PK_OFFSET_LIMIT, TS_PK_CAPACITY, TS_N_PAD_CONSTANTS };
+                       TS_PK_OFFSET_INDEX, TS_PK_OFFSET_LIMIT, TS_PK_CAPACITY, TS_PK_GROUND_T, TS_PK_LIFT_OFF, TS_N_PAD_CONSTANTS };
 
 /* the log: row + k gets step k: x (n), P's diagonal (n), the accelerometer's and the height's test
  * ratios, a used flag per barometer, the step's time, the accelerometer's and the gyro's used flags,
