@@ -279,7 +279,7 @@ class FlightEstimator:
         if plan is None:
             return 0
         on_pad = self.launch_time_s is None and self.phase == "pad"
-        if on_pad and (self.sensors[plan.accel_id].dropped or any(self.sensors[sid].dropped for sid in plan.baro_ids)):
+        if on_pad and self._pad_has_dropped(plan):
             return 0  # the pad steps have no health rules
         if not on_pad and (self.launch_time_s is None or self.phase not in ("boost", "coast")):
             return 0
@@ -318,7 +318,7 @@ class FlightEstimator:
         if plan is None:
             return None
         if self.launch_time_s is None and self.phase == "pad":
-            if self.sensors[plan.accel_id].dropped or any(self.sensors[sid].dropped for sid in plan.baro_ids):
+            if self._pad_has_dropped(plan):
                 return None  # the pad steps have no health rules
 
             entry = (COMPILED_PAD, *self._pad_args(plan))
@@ -328,6 +328,11 @@ class FlightEstimator:
             entry = (COMPILED_FLIGHT, *self._compiled_args(plan))
         self._compiled.entry_checked = True
         return entry
+
+    def _pad_has_dropped(self, plan: _ImuPlan) -> bool:
+        """Whether a source the pad steps take is dropped (their gate has no health rules)."""
+        ids = [plan.accel_id, *plan.baro_ids] + ([plan.gps_id] if plan.gps_id is not None else [])
+        return any(self.sensors[sid].dropped for sid in ids)
 
     def _pad_args(self, plan: _ImuPlan) -> tuple:
         """The C pad steps' arguments (ts_pad_steps), its state made from Python's on the
@@ -1010,6 +1015,7 @@ class _PadState:
     def __init__(self, est: FlightEstimator, plan: _ImuPlan):
         pk, cfg = flight_layout, est.config
         self.keys = [plan.accel_id, plan.gyro_id, *plan.baro_ids]
+        self.gps_id = plan.gps_id
         n_baro, blocks = len(plan.baro_ids), est._cal.blocks
         self.capacity = len(blocks) + self.SPARE_BLOCKS
         o_accel, o_gyro, o_baro_last, o_baro, o_counts, o_sums, size = pk.pad_memory_layout(n_baro, self.capacity)
@@ -1065,6 +1071,8 @@ class _PadState:
         k[pk.PK_OFFSET_INDEX] = est.model.index("a_off") if "a_off" in est.model.states else -1
         k[pk.PK_OFFSET_LIMIT], k[pk.PK_CAPACITY] = cfg.max_accel_offset_mps2, self.capacity
         k[pk.PK_GROUND_T] = cfg.ground_temperature_k
+        k[pk.PK_GPS_R_HEIGHT] = cfg.r_std("pad", "gps_height_m") ** 2
+        k[pk.PK_GPS_R_VZ] = cfg.r_std("pad", "gps_vz_mps") ** 2
         ids = list(est.sensors)
         # the C lifts off on the accelerometer's sample when it is the step's first (the reference
         # counts the gyro's use from the sample after it), and resets the states it knows
@@ -1104,6 +1112,17 @@ class _PadState:
             src.last_accept_s, src.rejected_in_row, src.forced = float(row[pk.PB_LAST_ACCEPT]), 0, False
             if src.last_accept_s == est.time_s:
                 used.append(sid)
+        gps, fsc = est.sensors.get(self.gps_id), self.flight.scalars
+        if gps is not None and float(fsc[pk.GPS_LAST_T]) != gps.last_time_s:
+            gps.last_time_s = gps.last_valid_s = float(fsc[pk.GPS_LAST_T])
+            gps.last_values, gps.repeats, gps.valid_now = tuple(self.flight.gps_last.tolist()), 0, True
+            gps.used, gps.last_accept_s = int(fsc[pk.GPS_USED]), float(fsc[pk.GPS_LAST_ACCEPT])
+            gps.rejected_in_row, gps.forced = 0, False
+            if gps.last_accept_s == est.time_s:
+                used.append(self.gps_id)
+        if not math.isnan(fsc[pk.GPS_H0]):
+            est._gps_h0 = float(fsc[pk.GPS_H0])
+        est.innovation_ratio["velocity"] = float(sc[pk.PAD_RATIO_VELOCITY])
         est._launch_count = int(sc[pk.PAD_LAUNCH_COUNT])
         est.innovation_ratio["height"] = float(sc[pk.PAD_RATIO_HEIGHT])
         cal = est._cal

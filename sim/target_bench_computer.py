@@ -14,7 +14,7 @@ sim.target_bench, call by call, on the inputs they had in a closed-loop flight o
    are right; tests/test_target_bench_computer.py); the float build's differences are reported.
 
 A step's cost is its estimator step plus, at the end of a controller period, the decision. Steps the
-host ran in Python (on the pad: a GPS fix, a sample that failed its checks or its gate) are not
+host ran in Python (on the pad: a sample that failed its checks or its gate) are not
 measured; the decision of a period whose steps all ran in Python is measured but added to no step.
 The counts of what was measured are in the result. A pad call that lifts off goes on as flight
 steps on the flight state after the pad's (ts_estimator.h), as the host's call does.

@@ -55,8 +55,7 @@ def test_the_c_lift_off_is_the_python_references(tell, monkeypatch):
     """The lift-off (the calibration's means, p0, the pad temperature, the gyro bias, the aligned
     attitude, the state reset) is the C pad steps' (ts_estimator.c's lift_off), which fly on with
     the flight steps; FlightEstimator._lift_off and step are its reference. The same flight both
-    ways, bit for bit, and no Python step from the launch on (the lift-off step is the fifth after
-    it; on the pad, Python takes only the GPS fixes)."""
+    ways, bit for bit, and no Python step at all (the pad's GPS fixes are the C's too)."""
     from estimator.flight import FlightEstimator
 
     scenario = truth_scenario(tell, pad_time_s=1.0)
@@ -73,9 +72,7 @@ def test_the_c_lift_off_is_the_python_references(tell, monkeypatch):
     for name, values in reference.control.items():
         assert np.array_equal(fast.control[name], values, equal_nan=True), name
     flown_in_python = python_steps[: len(python_steps) - len(reference.estimate.columns["time_s"])]
-    launch_s = fast.estimate.events["launch_time_s"]
-    assert [t for t in flown_in_python if t >= launch_s] == []
-    assert len(flown_in_python) <= 2  # the pad's GPS fixes (1 Hz)
+    assert flown_in_python == []  # the pad's GPS fixes are the C's too
 
 
 def test_noise_planned_on_in_flight_gives_the_same_flight(tell, monkeypatch):

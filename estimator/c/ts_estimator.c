@@ -545,7 +545,17 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
                     ok = 0;
             }
         }
-        if (!ok || !isnan(gps_t[step]))
+        /* the GPS's bookkeeping is the flight state's (it does not change at lift-off) */
+        double *fsc = sums + 3 * capacity * keys + 4;
+        const ts_real *g = gps + 6 * step;
+        const int has_gps = !isnan(gps_t[step]);
+        if (has_gps) {
+            int finite = 1;
+            for (int i = 0; i < 6; i++)
+                finite = finite && isfinite(g[i]);
+            ok = ok && finite && gps_t[step] > fsc[TS_GPS_LAST_T];
+        }
+        if (!ok)
             break;
         /* 2. lift-off (the reference loop detects it), then the calibration block of this step */
         const double count = a[0] > V(k_[TS_PK_LAUNCH_ACCEL]) ? sc[TS_PAD_LAUNCH_COUNT] + 1.0 : 0.0;
@@ -617,6 +627,36 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
             ratio_height = TS_SQRT(nis / gate);
             ts_update_in_place(n, x_u, P_u, nu, s, Pc);
         }
+        /* 5b. a GPS fix: the first sets the pad's GPS height, later ones are gated (as in flight) */
+        ts_real ratio_velocity = V(sc[TS_PAD_RATIO_VELOCITY]);
+        double gps_h0 = fsc[TS_GPS_H0];
+        int gps_used = 0;
+        if (has_gps && !rejected) {
+            const ts_real *fk = constants + TS_N_PAD_CONSTANTS + 2 * m + n;
+            const ts_real *c_height = fk + TS_N_CONSTANTS + 4 * m + n, *c_velocity = c_height + n;
+            const ts_real latency = V(fk[TS_K_GPS_LATENCY_S]), r_h = V(k_[TS_PK_GPS_R_HEIGHT]);
+            if (isnan(gps_h0)) {
+                gps_h0 = D(g[2] - (x_u[0] - x_u[1] * latency));
+            } else {
+                const ts_real z_h = g[2] - V(gps_h0) + x_u[1] * latency;
+                ts_real s = ts_innovation_variance(n, P_u, c_height, r_h, Pc);
+                ts_real nu = z_h - ts_dot(n, c_height, x_u);
+                ts_real nis = nu * nu / s;
+                rejected = nis > gate;
+                if (!rejected) {
+                    ratio_height = TS_SQRT(nis / gate);
+                    ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+                    gps_used = 1;
+                    const ts_real z_v = -g[5] + x_u[zupt[1]] * latency;
+                    s = ts_innovation_variance(n, P_u, c_velocity, V(k_[TS_PK_GPS_R_VZ]), Pc);
+                    nu = z_v - ts_dot(n, c_velocity, x_u);
+                    nis = nu * nu / s;
+                    ratio_velocity = TS_SQRT(nis / gate);
+                    if (nis <= gate)
+                        ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+                }
+            }
+        }
         if (rejected) {
             memcpy(counts + block * keys, saved_counts, (size_t)keys * sizeof(double));
             memcpy(sums + block * keys * 3, saved_sums, (size_t)(3 * keys) * sizeof(double));
@@ -634,6 +674,21 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
         sc[TS_PAD_BLOCK_START] = block_start;
         sc[TS_PAD_N_BLOCKS] = (double)n_blocks;
         sc[TS_PAD_RATIO_HEIGHT] = D(ratio_height);
+        sc[TS_PAD_RATIO_VELOCITY] = D(ratio_velocity);
+        if (has_gps) {
+            double *gps_last = fsc + TS_N_SCALARS + 6 + n_baro * TS_N_BARO + 3;
+            fsc[TS_GPS_LAST_T] = fsc[TS_GPS_LAST_VALID] = gps_t[step];
+            fsc[TS_GPS_REPEATS] = 0.0;
+            fsc[TS_GPS_H0] = gps_h0;
+            for (int i = 0; i < 6; i++)
+                gps_last[i] = D(g[i]);
+            if (gps_used) {
+                fsc[TS_GPS_USED] += 1.0;
+                fsc[TS_GPS_LAST_ACCEPT] = t;
+                fsc[TS_GPS_DROPPED + TS_H_REJECTED_IN_ROW] = 0.0;
+                fsc[TS_GPS_DROPPED + TS_H_FORCED] = 0.0;
+            }
+        }
         for (int i = 0; i < 3; i++) {
             accel_last[i] = D(a[i]);
             gyro_last[i] = D(w[i]);
@@ -658,6 +713,7 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
         log_row[2 * n + 1] = D(ratio_height);
         log_row[c_time] = t;
         log_row[c_time + 3] = sc[TS_PAD_RATIO_VELOCITY];
+        log_row[c_time + 4] = gps_used ? 1.0 : 0.0;
         done = step + 1;
     }
     memcpy(x_io, x, (size_t)n * sizeof(ts_real));

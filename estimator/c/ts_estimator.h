@@ -5,7 +5,7 @@
  * with one accelerometer and one gyro sample, any barometer samples and at most one GPS fix (in
  * flight the checks and the gate's health rules are the C's; on the pad a sample must pass its
  * checks and the gate). Each returns how many steps it ran; the pad steps stop before the first step
- * that needs anything else (a bad or rejected sample, a GPS fix, lift-off): the caller's reference
+ * that needs anything else (a bad or rejected sample): the caller's reference
  * loop takes that step. Nothing of a step not finished is kept.
  *
  * Flight steps (thesis 2.6; estimator/flight.py):
@@ -32,7 +32,8 @@
  * by nu^2 / (H . H) and it is used until it agrees again.
  * Pad steps: the checks, each sample into the calibration's 100 ms block, the time update, zero
  * velocity and acceleration pseudo-measurements, the barometers against the calibration's mean so far,
- * the offset constraint.
+ * a GPS fix as in flight (its bookkeeping is the flight state's, after the pad state), the offset
+ * constraint; a sample that fails its checks or its gate ends the steps.
  *
  * Types: the estimate (x, P) and the samples' values (accel, gyro, baro) are ts_real, the build's
  * precision, and so are the constants. The bookkeeping is double in every build: the times (exact,
@@ -97,7 +98,8 @@ enum ts_pad_baro { TS_PB_LAST_T, TS_PB_USED, TS_PB_LAST_ACCEPT, TS_N_PAD_BARO };
 enum ts_pad_constant { TS_PK_DT_BLOCK, TS_PK_LAUNCH_ACCEL, TS_PK_LAUNCH_SAMPLES, TS_PK_ACCEL_RANGE, TS_PK_GYRO_RANGE,
                        TS_PK_P_MIN, TS_PK_P_MAX, TS_PK_ZUPT_R, TS_PK_V_INDEX, TS_PK_A_INDEX, TS_PK_BARO_R, TS_PK_GATE,
                        TS_PK_T0, TS_PK_LAPSE, TS_PK_PAD_ELEVATION, TS_PK_G0, TS_PK_R_AIR, TS_PK_EARTH_R,
-                       TS_PK_OFFSET_INDEX, TS_PK_OFFSET_LIMIT, TS_PK_CAPACITY, TS_PK_GROUND_T, TS_PK_LIFT_OFF, TS_N_PAD_CONSTANTS };
+                       TS_PK_OFFSET_INDEX, TS_PK_OFFSET_LIMIT, TS_PK_CAPACITY, TS_PK_GROUND_T, TS_PK_LIFT_OFF,
+                       TS_PK_GPS_R_HEIGHT, TS_PK_GPS_R_VZ, TS_N_PAD_CONSTANTS };
 
 /* the log: row + k gets step k: x (n), P's diagonal (n), the accelerometer's and the height's test
  * ratios, a used flag per barometer, the step's time, the accelerometer's and the gyro's used flags,
