@@ -238,6 +238,26 @@ def _read_tlog(path) -> list:
     return got
 
 
+def _wait_until_bound(port: int, proc, timeout_s: float = 60.0) -> None:
+    """Until a process holds UDP `port` on loopback (binding it ourselves fails), or fail."""
+    import errno
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            pytest.fail(f"MAVProxy exited with {proc.returncode} before it listened")
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError as error:
+                if error.errno == errno.EADDRINUSE:
+                    return
+                raise
+        time.sleep(0.2)
+    pytest.fail(f"MAVProxy did not listen on port {port} within {timeout_s:.0f} s")
+
+
 def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_path):
     """MAVProxy headless on a loopback port receives a flight streamed live at --speed 5, and a
     replay of its tlog at 10x; both land in MAVProxy's own log. (Faster, some 7000 messages a
@@ -268,7 +288,8 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
         stderr=subprocess.DEVNULL,
     )
     try:
-        time.sleep(3.0)
+        _wait_until_bound(port, proc)  # a loaded machine starts MAVProxy in more than a fixed pause
+        time.sleep(1.0)  # its log module
         live = subprocess.run(
             [
                 sys.executable,
