@@ -46,7 +46,6 @@ LAYOUT_QUERIES = (
     "TS_N_BARO",
     "TS_N_CONSTANTS",
     "TS_N_PAD_SCALARS",
-    "TS_N_PAD_BARO",
     "TS_N_PAD_CONSTANTS",
     "TS_MAX_STATES",
     "TS_MAX_BARO",

@@ -279,8 +279,6 @@ class FlightEstimator:
         if plan is None:
             return 0
         on_pad = self.launch_time_s is None and self.phase == "pad"
-        if on_pad and self._pad_has_dropped(plan):
-            return 0  # the pad steps have no health rules
         if not on_pad and (self.launch_time_s is None or self.phase not in ("boost", "coast")):
             return 0
         column = {sid: j for j, sid in enumerate(plan.baro_ids)}
@@ -318,9 +316,6 @@ class FlightEstimator:
         if plan is None:
             return None
         if self.launch_time_s is None and self.phase == "pad":
-            if self._pad_has_dropped(plan):
-                return None  # the pad steps have no health rules
-
             entry = (COMPILED_PAD, *self._pad_args(plan))
         elif self.launch_time_s is None or self.phase not in ("boost", "coast"):
             return None
@@ -328,11 +323,6 @@ class FlightEstimator:
             entry = (COMPILED_FLIGHT, *self._compiled_args(plan))
         self._compiled.entry_checked = True
         return entry
-
-    def _pad_has_dropped(self, plan: _ImuPlan) -> bool:
-        """Whether a source the pad steps take is dropped (their gate has no health rules)."""
-        ids = [plan.accel_id, *plan.baro_ids] + ([plan.gps_id] if plan.gps_id is not None else [])
-        return any(self.sensors[sid].dropped for sid in ids)
 
     def _pad_args(self, plan: _ImuPlan) -> tuple:
         """The C pad steps' arguments (ts_pad_steps), its state made from Python's on the
@@ -364,7 +354,9 @@ class FlightEstimator:
         self.time_s = float(times[done - 1])
         if isinstance(self._compiled, _PadState):
             if self._compiled.scalars[flight_layout.PAD_LIFTED_OFF] == 0.0:
-                self.innovation_ratio["height"] = float(self._compiled.scalars[flight_layout.PAD_RATIO_HEIGHT])
+                sc = self._compiled.flight.scalars
+                self.innovation_ratio["height"] = float(sc[flight_layout.RATIO_HEIGHT])
+                self.innovation_ratio["velocity"] = float(sc[flight_layout.RATIO_VELOCITY])
                 return
             self._lifted_off_in_compiled(self._compiled.flight)
         k, sc = flight_layout, self._compiled.scalars
@@ -469,6 +461,11 @@ class FlightEstimator:
         if isinstance(live, _PadState):
             live.hand_back(self)
             return
+        self._sync_sources(live)
+
+    def _sync_sources(self, live: _CompiledState) -> None:
+        """The sources' bookkeeping and health, the attitude's and the phase's state, from the C
+        flight state (the flight steps', or the pad steps', which keep theirs in it)."""
         plan, k = self._imu_plan, flight_layout
         sc, baro_state = live.scalars, live.baro_state
         acc, gyr = self.sensors[plan.accel_id], self.sensors[plan.gyro_id]
@@ -497,7 +494,7 @@ class FlightEstimator:
             src.last_values = (float(row[k.BARO_LAST_P]), float(row[k.BARO_LAST_T_K]))
             src.valid_now = src.last_valid_s == src.last_time_s
             _set_health(src, row[k.BARO_HEALTH :])
-            if sid in self._p0 and src.last_accept_s == self.time_s:  # used in the last step
+            if src.last_accept_s == self.time_s:  # used in the last step
                 used.append(sid)
         gps = self.sensors.get(plan.gps_id)
         if gps is not None and (float(sc[k.GPS_LAST_T]) != gps.last_time_s or int(sc[k.GPS_INVALID]) != gps.invalid):
@@ -1005,8 +1002,10 @@ class FlightEstimator:
 
 
 class _PadState:
-    """The C pad steps' state (ts_pad_steps), as views of one block of memory
-    (flight_layout.pad_memory_layout), made from the estimator's Python state and handed back to it."""
+    """The C pad steps' state (ts_pad_steps): its scalars and the calibration's blocks, then the flight
+    state whose bookkeeping and health of the sources the pad steps keep (and the lift-off hands the
+    estimate over to), as views of one block of memory (flight_layout.pad_memory_layout), made from
+    the estimator's Python state and handed back to it."""
 
     SPARE_BLOCKS = 64  # calibration blocks the kernel may open before Python takes over
     entry_kind = COMPILED_PAD
@@ -1015,34 +1014,19 @@ class _PadState:
     def __init__(self, est: FlightEstimator, plan: _ImuPlan):
         pk, cfg = flight_layout, est.config
         self.keys = [plan.accel_id, plan.gyro_id, *plan.baro_ids]
-        self.gps_id = plan.gps_id
         n_baro, blocks = len(plan.baro_ids), est._cal.blocks
         self.capacity = len(blocks) + self.SPARE_BLOCKS
-        o_accel, o_gyro, o_baro_last, o_baro, o_counts, o_sums, size = pk.pad_memory_layout(n_baro, self.capacity)
-        state = est._imu_state(plan)  # the flight state the lift-off starts from, after the pad part
+        o_counts, o_sums, size = pk.pad_memory_layout(n_baro, self.capacity)
         self.memory = m = np.empty(size + pk.memory_layout(n_baro)[-1])
-        self.flight = _CompiledState(*state, memory=m[size:])
+        self.flight = _CompiledState(*est._imu_state(plan), memory=m[size:])
         self.scalars = m[: pk.N_PAD_SCALARS]
-        self.accel_last, self.gyro_last = m[o_accel : o_accel + 3], m[o_gyro : o_gyro + 3]
-        self.baro_last = m[o_baro_last:o_baro].reshape((n_baro, 2))
-        self.baro_state = m[o_baro:o_counts].reshape((n_baro, pk.N_PAD_BARO))
         self.counts = m[o_counts:o_sums].reshape((self.capacity, len(self.keys)))
         self.sums = m[o_sums:size].reshape((self.capacity, len(self.keys), 3))
-        acc, gyr = est.sensors[plan.accel_id], est.sensors[plan.gyro_id]
         sc = self.scalars
-        sc[pk.PAD_ACC_LAST_T], sc[pk.PAD_GYRO_LAST_T] = acc.last_time_s, gyr.last_time_s
         sc[pk.PAD_LAUNCH_COUNT] = est._launch_count
         sc[pk.PAD_BLOCK_START] = math.nan if est._cal.block_start_s is None else est._cal.block_start_s
         sc[pk.PAD_N_BLOCKS] = len(blocks)
-        sc[pk.PAD_RATIO_HEIGHT] = est.innovation_ratio["height"]
-        sc[pk.PAD_RATIO_VELOCITY] = est.innovation_ratio["velocity"]
         sc[pk.PAD_DT_S], sc[pk.PAD_LIFTED_OFF] = cfg.dt_s, 0.0
-        self.accel_last[:] = acc.last_values if len(acc.last_values) == 3 else (math.nan,) * 3
-        self.gyro_last[:] = gyr.last_values if len(gyr.last_values) == 3 else (math.nan,) * 3
-        for j, sid in enumerate(plan.baro_ids):
-            src = est.sensors[sid]
-            self.baro_last[j] = src.last_values if len(src.last_values) == 2 else (math.nan, math.nan)
-            self.baro_state[j] = (src.last_time_s, src.used, src.last_accept_s)
         self.counts[:] = 0.0
         self.sums[:] = 0.0
         for b, block in enumerate(blocks):
@@ -1092,39 +1076,10 @@ class _PadState:
     def hand_back(self, est: FlightEstimator) -> None:
         """The state of the last pad step the kernel ran, into the estimator, as `step` leaves it."""
         pk, sc = flight_layout, self.scalars
-        acc, gyr = est.sensors[self.keys[0]], est.sensors[self.keys[1]]
-        if float(sc[pk.PAD_ACC_LAST_T]) == acc.last_time_s:
+        if self.flight.scalars[pk.STEPS] == 0.0:
             return  # no step ran
-        for src, last, t in (
-            (acc, self.accel_last, sc[pk.PAD_ACC_LAST_T]),
-            (gyr, self.gyro_last, sc[pk.PAD_GYRO_LAST_T]),
-        ):
-            src.last_time_s = src.last_valid_s = float(t)
-            src.last_values, src.repeats, src.valid_now = tuple(last.tolist()), 0, True
-        used = []
-        for j, sid in enumerate(self.keys[2:]):
-            src, row = est.sensors[sid], self.baro_state[j]
-            if float(row[pk.PB_LAST_T]) == src.last_time_s:
-                continue
-            src.last_time_s = src.last_valid_s = float(row[pk.PB_LAST_T])
-            src.last_values = (float(self.baro_last[j, 0]), float(self.baro_last[j, 1]))
-            src.repeats, src.valid_now, src.used = 0, True, int(row[pk.PB_USED])
-            src.last_accept_s, src.rejected_in_row, src.forced = float(row[pk.PB_LAST_ACCEPT]), 0, False
-            if src.last_accept_s == est.time_s:
-                used.append(sid)
-        gps, fsc = est.sensors.get(self.gps_id), self.flight.scalars
-        if gps is not None and float(fsc[pk.GPS_LAST_T]) != gps.last_time_s:
-            gps.last_time_s = gps.last_valid_s = float(fsc[pk.GPS_LAST_T])
-            gps.last_values, gps.repeats, gps.valid_now = tuple(self.flight.gps_last.tolist()), 0, True
-            gps.used, gps.last_accept_s = int(fsc[pk.GPS_USED]), float(fsc[pk.GPS_LAST_ACCEPT])
-            gps.rejected_in_row, gps.forced = 0, False
-            if gps.last_accept_s == est.time_s:
-                used.append(self.gps_id)
-        if not math.isnan(fsc[pk.GPS_H0]):
-            est._gps_h0 = float(fsc[pk.GPS_H0])
-        est.innovation_ratio["velocity"] = float(sc[pk.PAD_RATIO_VELOCITY])
+        est._sync_sources(self.flight)
         est._launch_count = int(sc[pk.PAD_LAUNCH_COUNT])
-        est.innovation_ratio["height"] = float(sc[pk.PAD_RATIO_HEIGHT])
         cal = est._cal
         cal.block_start_s = float(sc[pk.PAD_BLOCK_START])
         for b in range(int(sc[pk.PAD_N_BLOCKS])):
@@ -1135,7 +1090,6 @@ class _PadState:
                 if count:
                     width = 2 if i >= 2 else 3
                     cal.blocks[b][key] = [count, [float(v) for v in self.sums[b, i, :width]]]
-        est.used_this_step = used
 
 
 _LIFT_OFF_P = np.array([0.01, 0.05, 25.0, 0.0025, 1e-4])  # P's diagonal at lift-off (FlightEstimator._lift_off)

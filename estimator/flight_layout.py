@@ -75,23 +75,12 @@ assert HEALTH_FIELDS == ("dropped", "forced", "agreeing", "rejected_in_row", "re
 BOOST = _LAYOUT["TS_BOOST"]
 COAST = _LAYOUT["TS_COAST"]
 # the pad state's scalars
-PAD_ACC_LAST_T = _LAYOUT["TS_PAD_ACC_LAST_T"]
-PAD_GYRO_LAST_T = _LAYOUT["TS_PAD_GYRO_LAST_T"]
 PAD_LAUNCH_COUNT = _LAYOUT["TS_PAD_LAUNCH_COUNT"]
 PAD_BLOCK_START = _LAYOUT["TS_PAD_BLOCK_START"]
 PAD_N_BLOCKS = _LAYOUT["TS_PAD_N_BLOCKS"]
-PAD_RATIO_HEIGHT = _LAYOUT["TS_PAD_RATIO_HEIGHT"]
-PAD_RATIO_VELOCITY = _LAYOUT["TS_PAD_RATIO_VELOCITY"]
 PAD_DT_S = _LAYOUT["TS_PAD_DT_S"]
-PAD_LIFTED_OFF = _LAYOUT[
-    "TS_PAD_LIFTED_OFF"
-]  # the pad steps lifted off: the flight state after it holds the estimator's
+PAD_LIFTED_OFF = _LAYOUT["TS_PAD_LIFTED_OFF"]  # lifted off: the flight state holds the estimator's
 N_PAD_SCALARS = _LAYOUT["TS_N_PAD_SCALARS"]
-# a barometer's row of the pad state
-PB_LAST_T = _LAYOUT["TS_PB_LAST_T"]
-PB_USED = _LAYOUT["TS_PB_USED"]
-PB_LAST_ACCEPT = _LAYOUT["TS_PB_LAST_ACCEPT"]
-N_PAD_BARO = _LAYOUT["TS_N_PAD_BARO"]
 # the pad constants (then the pad's Ad and GQG)
 PK_DT_BLOCK = _LAYOUT["TS_PK_DT_BLOCK"]
 PK_LAUNCH_ACCEL = _LAYOUT["TS_PK_LAUNCH_ACCEL"]
@@ -204,18 +193,12 @@ def memory_layout(n_baro: int) -> tuple[int, ...]:
 
 
 def pad_memory_layout(n_baro: int, capacity: int) -> tuple[int, ...]:
-    """Offsets in the pad state of the accelerometer's and the gyro's last values, each
-    barometer's last values (n_baro x 2), the barometers' rows (n_baro x N_PAD_BARO), the
-    calibration's counts (capacity x keys) and sums (capacity x keys x 3), and its size (the flight
-    state the lift-off hands over to follows it)."""
+    """Offsets in the pad state of the calibration's counts (capacity x keys) and sums
+    (capacity x keys x 3), and its size (the flight state follows it: ts_estimator.h)."""
     keys = 2 + n_baro
-    o_accel = N_PAD_SCALARS
-    o_gyro = o_accel + 3
-    o_baro_last = o_gyro + 3
-    o_baro = o_baro_last + 2 * n_baro
-    o_counts = o_baro + N_PAD_BARO * n_baro
+    o_counts = N_PAD_SCALARS
     o_sums = o_counts + capacity * keys
-    return o_accel, o_gyro, o_baro_last, o_baro, o_counts, o_sums, o_sums + 3 * capacity * keys
+    return o_counts, o_sums, o_sums + 3 * capacity * keys
 
 
 def log_width(n: int, n_baro: int) -> int:

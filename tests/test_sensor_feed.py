@@ -51,28 +51,44 @@ def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeyp
             assert np.array_equal(fast.samples[sid][name], values, equal_nan=True), (sid, name)
 
 
-def test_the_c_lift_off_is_the_python_references(tell, monkeypatch):
-    """The lift-off (the calibration's means, p0, the pad temperature, the gyro bias, the aligned
-    attitude, the state reset) is the C pad steps' (ts_estimator.c's lift_off), which fly on with
-    the flight steps; FlightEstimator._lift_off and step are its reference. The same flight both
-    ways, bit for bit, and no Python step at all (the pad's GPS fixes are the C's too)."""
+@pytest.mark.parametrize(
+    "faults",
+    [
+        (),
+        # on the pad: a spiking barometer (rejected at the gate, then dropped: the others agree), a
+        # NaN accelerometer and a stale-free but saturated gyro for 0.1 s, a GPS 80 m off
+        ("baro1:spikes@-1.8-0=400", "accel:nan@-1.2--1.1", "gyro:saturation@-0.8--0.7", "gps:bias_step@-1.5=80"),
+    ],
+    ids=["clean", "pad_faults"],
+)
+def test_the_c_pad_and_lift_off_are_the_python_references(tell, monkeypatch, faults):
+    """The pad steps with their checks, gate and health rules, the GPS fixes, and the lift-off (the
+    calibration's means, p0, the pad temperature, the gyro bias, the aligned attitude, the state
+    reset) are the C's (ts_estimator.c's ts_pad_steps and lift_off), which fly on with the flight
+    steps; FlightEstimator.step and _lift_off are their reference. The same flight both ways, bit for
+    bit, and no Python step at all; with the faults, they acted on the pad."""
     from estimator.flight import FlightEstimator
 
-    scenario = truth_scenario(tell, pad_time_s=1.0)
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
+    scenario = truth_scenario(tell, pad_time_s=2.0)
     python_steps = []
     real_step = FlightEstimator.step
     monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (python_steps.append(t), real_step(self, t, s))[1])
-    fast = fly(REPO, "tell", scenario, "closed", load_suite(DEFAULT_SUITE), 2, setup_for(tell))
+    fast = fly(REPO, "tell", scenario, "closed", suite, 2, setup_for(tell))
+    flown_in_python = list(python_steps)
     monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
-    reference = fly(REPO, "tell", scenario, "closed", load_suite(DEFAULT_SUITE), 2, setup_for(tell))
+    reference = fly(REPO, "tell", scenario, "closed", suite, 2, setup_for(tell))
     for name, values in reference.estimate.columns.items():
         assert np.array_equal(fast.estimate.columns[name], values, equal_nan=True), name
     assert fast.estimate.events == reference.estimate.events
     assert fast.estimate.health == reference.estimate.health
     for name, values in reference.control.items():
         assert np.array_equal(fast.control[name], values, equal_nan=True), name
-    flown_in_python = python_steps[: len(python_steps) - len(reference.estimate.columns["time_s"])]
-    assert flown_in_python == []  # the pad's GPS fixes are the C's too
+    assert flown_in_python == []
+    if faults:
+        health = fast.estimate.health
+        assert health["baro1"]["rejected"] > 0 and health["accel"]["invalid"] > 0
+        assert health["gyro"]["invalid"] > 0 and health["gps"]["rejected"] > 0
 
 
 def test_noise_planned_on_in_flight_gives_the_same_flight(tell, monkeypatch):

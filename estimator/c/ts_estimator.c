@@ -17,14 +17,12 @@
  * when full_scale > 0) or out of [lo, hi] (channel 0, when lo < hi) also moves the last time; a stuck
  * one (the same values stuck_samples times in a row while moving) the last values too. `state`:
  * the source's last time, repeats, invalid count and last valid time, at the offsets given. */
-static int sample_valid(const ts_real *v, int count, double *last, double t, double *last_t, double *repeats,
-                        double *invalid, double *last_valid, ts_real full_scale, ts_real lo, ts_real hi, int moving,
-                        long stuck_samples)
+enum { SAMPLE_OK, SAMPLE_STALE, SAMPLE_BAD };
+static int sample_check(const ts_real *v, int count, double t, double last_t, ts_real full_scale, ts_real lo,
+                        ts_real hi)
 {
-    if (t <= *last_t) {
-        *invalid += 1.0;
-        return 0;
-    }
+    if (t <= last_t)
+        return SAMPLE_STALE;
     int bad = 0;
     ts_real worst = R(0.0);
     for (int i = 0; i < count; i++) {
@@ -32,7 +30,19 @@ static int sample_valid(const ts_real *v, int count, double *last, double t, dou
         worst = ts_max(worst, TS_FABS(v[i]));
     }
     bad = bad || (full_scale > R(0.0) && worst >= R(0.999) * full_scale) || (lo < hi && !(lo < v[0] && v[0] < hi));
-    if (bad) {
+    return bad ? SAMPLE_BAD : SAMPLE_OK;
+}
+
+static int sample_valid(const ts_real *v, int count, double *last, double t, double *last_t, double *repeats,
+                        double *invalid, double *last_valid, ts_real full_scale, ts_real lo, ts_real hi, int moving,
+                        long stuck_samples)
+{
+    const int check = sample_check(v, count, t, *last_t, full_scale, lo, hi);
+    if (check == SAMPLE_STALE) {
+        *invalid += 1.0;
+        return 0;
+    }
+    if (check == SAMPLE_BAD) {
         *invalid += 1.0;
         *last_t = t;
         return 0;
@@ -352,17 +362,6 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
     return done;
 }
 
-static int finite_below(const ts_real *v, int count, ts_real full_scale)
-{
-    ts_real worst = R(0.0);
-    for (int i = 0; i < count; i++) {
-        if (!isfinite(v[i]))
-            return 0;
-        worst = ts_max(worst, TS_FABS(v[i]));
-    }
-    return worst < R(0.999) * full_scale;
-}
-
 /* One sample into its block's sums (in the build's precision), in the order the calibration sums them. */
 static void calibration_add(double *counts, double *sums, long keys, long block, long key, const ts_real *v, int count)
 {
@@ -417,12 +416,10 @@ static double calibration_mean(const double *counts, const double *sums, long ke
  * aligned with the pad's mean specific force (the shortest rotation taking its direction onto NED
  * up), the accelerometer offset |f| - g0, the state reset (h = v = a = 0, the offset; P its lift-off
  * diagonal) and the sources' bookkeeping of the pad steps. */
-static void lift_off(double t_launch, long n, long n_baro, const double *pad, const ts_real *k_, const double *counts,
+static void lift_off(double t_launch, long n, long n_baro, const ts_real *k_, const double *counts,
                      const double *sums, long n_blocks, ts_real *x, ts_real *P, double *flight)
 {
     const long keys = 2 + n_baro, m = n * n;
-    const double *psc = pad, *p_accel_last = psc + TS_N_PAD_SCALARS, *p_gyro_last = p_accel_last + 3;
-    const double *p_baro_last = p_gyro_last + 3, *p_baro = p_baro_last + 2 * n_baro;
     const ts_real *P_reset = k_ + TS_N_PAD_CONSTANTS + 2 * m;
     const ts_real g0 = V(k_[TS_PK_G0]);
     double *q = flight, *sc = flight + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
@@ -470,35 +467,8 @@ static void lift_off(double t_launch, long n, long n_baro, const double *pad, co
     for (long i = 0; i < n; i++)
         for (long j = 0; j < n; j++)
             P[i * n + j] = i == j ? P_reset[i] : R(0.0);
-    /* the pad steps' bookkeeping: their last samples passed the checks, the barometers' the gate */
-    if (psc[TS_PAD_ACC_LAST_T] != sc[TS_ACC_LAST_T]) {
-        sc[TS_ACC_LAST_T] = sc[TS_ACC_LAST_VALID] = psc[TS_PAD_ACC_LAST_T];
-        sc[TS_ACC_REPEATS] = 0.0;
-        sc[TS_GYRO_LAST_T] = sc[TS_GYRO_LAST_VALID] = psc[TS_PAD_GYRO_LAST_T];
-        sc[TS_GYRO_REPEATS] = 0.0;
-        for (int i = 0; i < 3; i++) {
-            accel_last[i] = p_accel_last[i];
-            gyro_last[i] = p_gyro_last[i];
-        }
-    }
-    for (long j = 0; j < n_baro; j++) {
-        double *b = baro_state + j * TS_N_BARO;
-        const double *pb = p_baro + j * TS_N_PAD_BARO;
-        if (pb[TS_PB_LAST_T] == b[TS_BARO_LAST_T])
-            continue;
-        b[TS_BARO_LAST_T] = b[TS_BARO_LAST_VALID] = pb[TS_PB_LAST_T];
-        b[TS_BARO_REPEATS] = 0.0;
-        b[TS_BARO_USED] = pb[TS_PB_USED];
-        b[TS_BARO_LAST_ACCEPT] = pb[TS_PB_LAST_ACCEPT];
-        b[TS_BARO_LAST_P] = p_baro_last[2 * j];
-        b[TS_BARO_LAST_T_K] = p_baro_last[2 * j + 1];
-        b[TS_BARO_DROPPED + TS_H_REJECTED_IN_ROW] = 0.0;
-        b[TS_BARO_DROPPED + TS_H_FORCED] = 0.0;
-    }
     sc[TS_LAUNCH_T] = t_launch;
     sc[TS_PHASE] = D(TS_BOOST);
-    sc[TS_RATIO_HEIGHT] = psc[TS_PAD_RATIO_HEIGHT];
-    sc[TS_RATIO_VELOCITY] = psc[TS_PAD_RATIO_VELOCITY];
 }
 
 long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const ts_real *accel,
@@ -511,11 +481,17 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
     const ts_real *k_ = constants;
     const long m = n * n, keys = 2 + n_baro, capacity = (long)k_[TS_PK_CAPACITY];
     const ts_real *Ad = constants + TS_N_PAD_CONSTANTS, *GQG = Ad + m;
+    const ts_real *fk = GQG + m + n; /* the flight constants, after P at lift-off */
+    const ts_real *c_height = fk + TS_N_CONSTANTS + 4 * m + n, *c_velocity = c_height + n;
     const double block_s = D(k_[TS_PK_DT_BLOCK]);
     const ts_real gate = V(k_[TS_PK_GATE]), offset_limit = V(k_[TS_PK_OFFSET_LIMIT]);
-    double *sc = memory, *accel_last = sc + TS_N_PAD_SCALARS, *gyro_last = accel_last + 3;
-    double *baro_last = gyro_last + 3, *baro_state = baro_last + 2 * n_baro;
-    double *counts = baro_state + TS_N_PAD_BARO * n_baro, *sums = counts + capacity * keys;
+    const ts_real p_min = V(k_[TS_PK_P_MIN]), p_max = V(k_[TS_PK_P_MAX]);
+    const ts_real gps_latency = V(fk[TS_K_GPS_LATENCY_S]);
+    const long drop_after = (long)fk[TS_K_DROP_AFTER], readmit_after = (long)fk[TS_K_READMIT_AFTER];
+    double *sc = memory, *counts = sc + TS_N_PAD_SCALARS, *sums = counts + capacity * keys;
+    /* the sources' bookkeeping and health are the flight state's (they carry on through lift-off) */
+    double *flight = sums + 3 * capacity * keys, *fsc = flight + 4, *accel_last = fsc + TS_N_SCALARS;
+    double *gyro_last = accel_last + 3, *baro_state = gyro_last + 3, *gps_last = baro_state + n_baro * TS_N_BARO + 3;
     const long width = TS_LOG_WIDTH(n, n_baro), c_time = 2 * n + 2 + n_baro;
     const long zupt[2] = {(long)k_[TS_PK_V_INDEX], (long)k_[TS_PK_A_INDEX]};
     const long offset_index = (long)k_[TS_PK_OFFSET_INDEX];
@@ -523,79 +499,73 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
     ts_real xa[TS_MAX_STATES], xb[TS_MAX_STATES], Pa[TS_MAX_STATES * TS_MAX_STATES];
     ts_real Pb[TS_MAX_STATES * TS_MAX_STATES], AP[TS_MAX_STATES * TS_MAX_STATES], Pc[TS_MAX_STATES];
     ts_real H[TS_MAX_STATES] = {0}, c_unit[TS_MAX_STATES];
-    double saved_counts[TS_MAX_KEYS], saved_sums[3 * TS_MAX_KEYS];
     ts_real *x = xa, *x_u = xb, *P = Pa, *P_u = Pb;
     memcpy(x, x_io, (size_t)n * sizeof(ts_real));
     memcpy(P, P_io, (size_t)m * sizeof(ts_real));
     long done = 0;
     for (long step = 0; step < n_steps; step++) {
         const double t = times[step];
-        const ts_real *a = accel + 3 * step, *w = gyro + 3 * step;
-        /* 1. checks */
-        if (accel_t[step] <= sc[TS_PAD_ACC_LAST_T] || !finite_below(a, 3, V(k_[TS_PK_ACCEL_RANGE])))
-            break;
-        if (gyro_t[step] <= sc[TS_PAD_GYRO_LAST_T] || !finite_below(w, 3, V(k_[TS_PK_GYRO_RANGE])))
-            break;
-        int ok = 1;
-        for (long j = 0; j < n_baro; j++) {
-            if (PRESENT(step, j)) {
-                const ts_real p = BARO_P(step, j), temp = BARO_TEMP(step, j);
-                if (BARO_T(step, j) <= baro_state[j * TS_N_PAD_BARO + TS_PB_LAST_T]
-                    || !(isfinite(p) && isfinite(temp)) || !(V(k_[TS_PK_P_MIN]) < p && p < V(k_[TS_PK_P_MAX])))
-                    ok = 0;
-            }
-        }
-        /* the GPS's bookkeeping is the flight state's (it does not change at lift-off) */
-        double *fsc = sums + 3 * capacity * keys + 4;
-        const ts_real *g = gps + 6 * step;
-        const int has_gps = !isnan(gps_t[step]);
-        if (has_gps) {
-            int finite = 1;
-            for (int i = 0; i < 6; i++)
-                finite = finite && isfinite(g[i]);
-            ok = ok && finite && gps_t[step] > fsc[TS_GPS_LAST_T];
-        }
-        if (!ok)
-            break;
-        /* 2. lift-off (the reference loop detects it), then the calibration block of this step */
-        const double count = a[0] > V(k_[TS_PK_LAUNCH_ACCEL]) ? sc[TS_PAD_LAUNCH_COUNT] + 1.0 : 0.0;
+        const ts_real *a = accel + 3 * step, *w = gyro + 3 * step, *g = gps + 6 * step;
+        /* 1. lift-off on this step's accelerometer sample (when it passes its checks), the first of
+         * the step's samples (the caller says so by TS_PK_LIFT_OFF); the two newest calibration
+         * blocks are dropped, so at least three are needed, counting the one this step would open */
+        const int accel_ok = sample_check(a, 3, accel_t[step], fsc[TS_ACC_LAST_T], V(k_[TS_PK_ACCEL_RANGE]), R(0.0),
+                                          R(0.0)) == SAMPLE_OK;
+        const double launch_count = sc[TS_PAD_LAUNCH_COUNT];
+        const double count = !accel_ok ? launch_count : a[0] > V(k_[TS_PK_LAUNCH_ACCEL]) ? launch_count + 1.0 : 0.0;
         double block_start = sc[TS_PAD_BLOCK_START];
         long n_blocks = (long)sc[TS_PAD_N_BLOCKS];
+        const int new_block = isnan(block_start) || t >= block_start + block_s;
         if (count >= D(k_[TS_PK_LAUNCH_SAMPLES])) {
-            /* lift-off on this step's accelerometer sample (the first of the step's samples: the
-             * caller says so by TS_PK_LIFT_OFF), which would open a new block or join the newest;
-             * the two newest blocks are dropped, so at least three are needed */
-            const long n_now = n_blocks + (isnan(block_start) || t >= block_start + block_s ? 1 : 0);
-            if (k_[TS_PK_LIFT_OFF] == R(0.0) || n_now <= 2)
+            if (k_[TS_PK_LIFT_OFF] == R(0.0) || n_blocks + new_block <= 2)
                 break;
             const double t_launch = t - (D(k_[TS_PK_LAUNCH_SAMPLES]) - 1.0) * sc[TS_PAD_DT_S];
-            double *flight = sums + 3 * capacity * keys;
-            const ts_real *flight_constants = constants + TS_N_PAD_CONSTANTS + 2 * m + n;
-            lift_off(t_launch, n, n_baro, memory, k_, counts, sums, n_now - 2, x, P, flight);
+            lift_off(t_launch, n, n_baro, k_, counts, sums, n_blocks + new_block - 2, x, P, flight);
             sc[TS_PAD_LIFTED_OFF] = 1.0;
             memcpy(x_io, x, (size_t)n * sizeof(ts_real));
             memcpy(P_io, P, (size_t)m * sizeof(ts_real));
             const long b = n_baro;
             return step + ts_flight_steps(n_steps - step, n, n_baro, times + step, accel + 3 * step, accel_t + step,
                                           gyro + 3 * step, gyro_t + step, baro + 2 * b * step, baro_t + b * step,
-                                          present + b * step, gps + 6 * step, gps_t + step, x_io, P_io, flight,
-                                          flight_constants, log, row + step);
+                                          present + b * step, gps + 6 * step, gps_t + step, x_io, P_io, flight, fk,
+                                          log, row + step);
         }
-        if (isnan(block_start) || t >= block_start + block_s) {
-            if (n_blocks >= capacity)
-                break;
+        if (new_block && n_blocks >= capacity)
+            break; /* the reference loop makes room */
+        /* 2. checks (not moving: a repeat is not stuck on the pad) */
+        const int ok_a = sample_valid(a, 3, accel_last, accel_t[step], &fsc[TS_ACC_LAST_T], &fsc[TS_ACC_REPEATS],
+                                      &fsc[TS_ACC_INVALID], &fsc[TS_ACC_LAST_VALID], V(k_[TS_PK_ACCEL_RANGE]), R(0.0),
+                                      R(0.0), 0, 1);
+        const int ok_g = sample_valid(w, 3, gyro_last, gyro_t[step], &fsc[TS_GYRO_LAST_T], &fsc[TS_GYRO_REPEATS],
+                                      &fsc[TS_GYRO_INVALID], &fsc[TS_GYRO_LAST_VALID], V(k_[TS_PK_GYRO_RANGE]), R(0.0),
+                                      R(0.0), 0, 1);
+        int baro_ok[TS_MAX_BARO] = {0}, any_ok = ok_a || ok_g;
+        for (long j = 0; j < n_baro; j++) {
+            double *b = baro_state + j * TS_N_BARO;
+            if (PRESENT(step, j))
+                baro_ok[j] = sample_valid(&BARO_P(step, j), 2, &b[TS_BARO_LAST_P], BARO_T(step, j), &b[TS_BARO_LAST_T],
+                                          &b[TS_BARO_REPEATS], &b[TS_BARO_INVALID], &b[TS_BARO_LAST_VALID], R(0.0),
+                                          p_min, p_max, 0, 1);
+            any_ok = any_ok || baro_ok[j];
+        }
+        const int ok_gps = !isnan(gps_t[step])
+                           && sample_valid(g, 6, gps_last, gps_t[step], &fsc[TS_GPS_LAST_T], &fsc[TS_GPS_REPEATS],
+                                           &fsc[TS_GPS_INVALID], &fsc[TS_GPS_LAST_VALID], R(0.0), R(0.0), R(0.0), 0, 1);
+        any_ok = any_ok || ok_gps;
+        /* 3. each good sample into the calibration's block (the first opens a new one when due) */
+        if (any_ok && new_block) {
             block_start = isnan(block_start) ? t : block_start + block_s * floor((t - block_start) / block_s);
             n_blocks += 1;
         }
         const long block = n_blocks - 1;
-        memcpy(saved_counts, counts + block * keys, (size_t)keys * sizeof(double));
-        memcpy(saved_sums, sums + block * keys * 3, (size_t)(3 * keys) * sizeof(double));
-        calibration_add(counts, sums, keys, block, 0, a, 3);
-        calibration_add(counts, sums, keys, block, 1, w, 3);
+        if (ok_a)
+            calibration_add(counts, sums, keys, block, 0, a, 3);
+        if (ok_g)
+            calibration_add(counts, sums, keys, block, 1, w, 3);
         for (long j = 0; j < n_baro; j++)
-            if (PRESENT(step, j))
+            if (baro_ok[j])
                 calibration_add(counts, sums, keys, block, 2 + j, &BARO_P(step, j), 2);
-        /* 3. time update, 4. zero-velocity and zero-acceleration updates */
+        /* 4. time update, zero-velocity and zero-acceleration updates */
         ts_predict_into(n, x, P, Ad, GQG, x_u, P_u, AP);
         for (int z = 0; z < 2; z++) {
             if (zupt[z] < 0)
@@ -607,60 +577,70 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
             const ts_real s = ts_innovation_variance(n, P_u, c_unit, V(k_[TS_PK_ZUPT_R]), Pc);
             ts_update_in_place(n, x_u, P_u, R(0.0) - z_hat, s, Pc);
         }
-        /* 5. the barometers, in order */
-        ts_real ratio_height = V(sc[TS_PAD_RATIO_HEIGHT]);
-        int rejected = 0;
+        /* 5. the barometers, in order, against the calibration's mean so far; the gate and its
+         * health rules as in flight */
+        ts_real ratio_height = V(fsc[TS_RATIO_HEIGHT]), ratio_velocity = V(fsc[TS_RATIO_VELOCITY]);
+        ts_real s, nu, nis;
+        int rule, baro_used[TS_MAX_BARO] = {0}, gps_used = 0;
         for (long j = 0; j < n_baro; j++) {
-            if (!PRESENT(step, j))
+            double *b = baro_state + j * TS_N_BARO;
+            if (!baro_ok[j])
                 continue;
             const ts_real p0 = calibration_mean_first(counts, sums, keys, n_blocks, 2 + j);
             const ts_real p_hat = ts_pressure_at(x_u[0], p0, V(k_[TS_PK_T0]), V(k_[TS_PK_LAPSE]),
                                                  V(k_[TS_PK_PAD_ELEVATION]), V(k_[TS_PK_G0]), V(k_[TS_PK_R_AIR]),
                                                  V(k_[TS_PK_EARTH_R]), &H[0]);
-            const ts_real s = ts_innovation_variance(n, P_u, H, V(k_[TS_PK_BARO_R]), Pc);
-            const ts_real nu = BARO_P(step, j) - p_hat;
-            const ts_real nis = nu * nu / s;
-            if (nis > gate) {
-                rejected = 1;
-                break;
-            }
+            s = ts_innovation_variance(n, P_u, H, V(k_[TS_PK_BARO_R]), Pc);
+            nu = BARO_P(step, j) - p_hat;
+            nis = nu * nu / s;
             ratio_height = TS_SQRT(nis / gate);
-            ts_update_in_place(n, x_u, P_u, nu, s, Pc);
-        }
-        /* 5b. a GPS fix: the first sets the pad's GPS height, later ones are gated (as in flight) */
-        ts_real ratio_velocity = V(sc[TS_PAD_RATIO_VELOCITY]);
-        double gps_h0 = fsc[TS_GPS_H0];
-        int gps_used = 0;
-        if (has_gps && !rejected) {
-            const ts_real *fk = constants + TS_N_PAD_CONSTANTS + 2 * m + n;
-            const ts_real *c_height = fk + TS_N_CONSTANTS + 4 * m + n, *c_velocity = c_height + n;
-            const ts_real latency = V(fk[TS_K_GPS_LATENCY_S]), r_h = V(k_[TS_PK_GPS_R_HEIGHT]);
-            if (isnan(gps_h0)) {
-                gps_h0 = D(g[2] - (x_u[0] - x_u[1] * latency));
-            } else {
-                const ts_real z_h = g[2] - V(gps_h0) + x_u[1] * latency;
-                ts_real s = ts_innovation_variance(n, P_u, c_height, r_h, Pc);
-                ts_real nu = z_h - ts_dot(n, c_height, x_u);
-                ts_real nis = nu * nu / s;
-                rejected = nis > gate;
-                if (!rejected) {
-                    ratio_height = TS_SQRT(nis / gate);
-                    ts_update_in_place(n, x_u, P_u, nu, s, Pc);
-                    gps_used = 1;
-                    const ts_real z_v = -g[5] + x_u[zupt[1]] * latency;
-                    s = ts_innovation_variance(n, P_u, c_velocity, V(k_[TS_PK_GPS_R_VZ]), Pc);
-                    nu = z_v - ts_dot(n, c_velocity, x_u);
-                    nis = nu * nu / s;
-                    ratio_velocity = TS_SQRT(nis / gate);
-                    if (nis <= gate)
-                        ts_update_in_place(n, x_u, P_u, nu, s, Pc);
-                }
+            int others_agree = fsc[TS_GPS_LAST_ACCEPT] > t - 0.25;
+            for (long i = 0; i < n_baro; i++)
+                others_agree = others_agree || (i != j && baro_state[i * TS_N_BARO + TS_BARO_LAST_ACCEPT] > t - 0.25);
+            rule = gate_rule(nis <= gate, b + TS_BARO_DROPPED, drop_after, readmit_after, others_agree);
+            if (rule == GATE_FORCE) {
+                inflate_along(n, P_u, H, nu);
+                s = ts_innovation_variance(n, P_u, H, V(k_[TS_PK_BARO_R]), Pc);
+            }
+            if (rule != GATE_SKIP) {
+                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+                b[TS_BARO_USED] += 1.0;
+                b[TS_BARO_LAST_ACCEPT] = t;
+                baro_used[j] = 1;
             }
         }
-        if (rejected) {
-            memcpy(counts + block * keys, saved_counts, (size_t)keys * sizeof(double));
-            memcpy(sums + block * keys * 3, saved_sums, (size_t)(3 * keys) * sizeof(double));
-            break;
+        /* 5b. a GPS fix: the first sets the pad's GPS height, later ones as in flight */
+        if (ok_gps && isnan(fsc[TS_GPS_H0])) {
+            fsc[TS_GPS_H0] = D(g[2] - (x_u[0] - x_u[1] * gps_latency));
+        } else if (ok_gps) {
+            const ts_real z_h = g[2] - V(fsc[TS_GPS_H0]) + x_u[1] * gps_latency;
+            const ts_real r_h = V(k_[TS_PK_GPS_R_HEIGHT]);
+            s = ts_innovation_variance(n, P_u, c_height, r_h, Pc);
+            nu = z_h - ts_dot(n, c_height, x_u);
+            nis = nu * nu / s;
+            ratio_height = TS_SQRT(nis / gate);
+            int others_agree = 0;
+            for (long i = 0; i < n_baro; i++)
+                others_agree = others_agree || baro_state[i * TS_N_BARO + TS_BARO_LAST_ACCEPT] > t - 0.25;
+            rule = gate_rule(nis <= gate, fsc + TS_GPS_DROPPED, drop_after, readmit_after, others_agree);
+            if (rule == GATE_FORCE) {
+                inflate_along(n, P_u, c_height, nu);
+                s = ts_innovation_variance(n, P_u, c_height, r_h, Pc);
+                nu = z_h - ts_dot(n, c_height, x_u);
+            }
+            if (rule != GATE_SKIP) {
+                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
+                fsc[TS_GPS_USED] += 1.0;
+                fsc[TS_GPS_LAST_ACCEPT] = t;
+                gps_used = 1;
+            }
+            const ts_real z_v = -g[5] + x_u[zupt[1]] * gps_latency;
+            s = ts_innovation_variance(n, P_u, c_velocity, V(k_[TS_PK_GPS_R_VZ]), Pc);
+            nu = z_v - ts_dot(n, c_velocity, x_u);
+            nis = nu * nu / s;
+            ratio_velocity = TS_SQRT(nis / gate);
+            if (nis <= gate)
+                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
         }
         /* 6. the offset constraint */
         if (offset_index >= 0 && TS_FABS(x_u[offset_index]) > offset_limit)
@@ -668,51 +648,25 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
         /* commit */
         ts_real *swap = x; x = x_u; x_u = swap;
         swap = P; P = P_u; P_u = swap;
-        sc[TS_PAD_ACC_LAST_T] = accel_t[step];
-        sc[TS_PAD_GYRO_LAST_T] = gyro_t[step];
         sc[TS_PAD_LAUNCH_COUNT] = count;
         sc[TS_PAD_BLOCK_START] = block_start;
         sc[TS_PAD_N_BLOCKS] = (double)n_blocks;
-        sc[TS_PAD_RATIO_HEIGHT] = D(ratio_height);
-        sc[TS_PAD_RATIO_VELOCITY] = D(ratio_velocity);
-        if (has_gps) {
-            double *gps_last = fsc + TS_N_SCALARS + 6 + n_baro * TS_N_BARO + 3;
-            fsc[TS_GPS_LAST_T] = fsc[TS_GPS_LAST_VALID] = gps_t[step];
-            fsc[TS_GPS_REPEATS] = 0.0;
-            fsc[TS_GPS_H0] = gps_h0;
-            for (int i = 0; i < 6; i++)
-                gps_last[i] = D(g[i]);
-            if (gps_used) {
-                fsc[TS_GPS_USED] += 1.0;
-                fsc[TS_GPS_LAST_ACCEPT] = t;
-                fsc[TS_GPS_DROPPED + TS_H_REJECTED_IN_ROW] = 0.0;
-                fsc[TS_GPS_DROPPED + TS_H_FORCED] = 0.0;
-            }
-        }
-        for (int i = 0; i < 3; i++) {
-            accel_last[i] = D(a[i]);
-            gyro_last[i] = D(w[i]);
-        }
+        fsc[TS_RATIO_HEIGHT] = D(ratio_height);
+        fsc[TS_RATIO_VELOCITY] = D(ratio_velocity);
+        fsc[TS_STEPS] += 1.0;
         double *log_row = log + (row + step) * width;
-        for (long j = 0; j < n_baro; j++) {
-            log_row[2 * n + 2 + j] = 0.0;
-            if (PRESENT(step, j)) {
-                double *b = baro_state + j * TS_N_PAD_BARO;
-                b[TS_PB_LAST_T] = BARO_T(step, j);
-                b[TS_PB_USED] += 1.0;
-                b[TS_PB_LAST_ACCEPT] = t;
-                baro_last[2 * j] = D(BARO_P(step, j));
-                baro_last[2 * j + 1] = D(BARO_TEMP(step, j));
-                log_row[2 * n + 2 + j] = 1.0;
-            }
-        }
+        for (long j = 0; j < n_baro; j++)
+            log_row[2 * n + 2 + j] = baro_used[j] ? 1.0 : 0.0;
         for (long i = 0; i < n; i++) {
             log_row[i] = D(x[i]);
             log_row[n + i] = D(P[i * n + i]);
         }
+        log_row[2 * n] = fsc[TS_RATIO_ACCEL];
         log_row[2 * n + 1] = D(ratio_height);
         log_row[c_time] = t;
-        log_row[c_time + 3] = sc[TS_PAD_RATIO_VELOCITY];
+        log_row[c_time + 1] = 0.0; /* on the pad the IMU is not measured */
+        log_row[c_time + 2] = 0.0;
+        log_row[c_time + 3] = D(ratio_velocity);
         log_row[c_time + 4] = gps_used ? 1.0 : 0.0;
         done = step + 1;
     }
@@ -723,8 +677,7 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
 
 long ts_layout(long which)
 {
-    static const long sizes[] = {TS_N_SCALARS, TS_N_BARO, TS_N_CONSTANTS, TS_N_PAD_SCALARS, TS_N_PAD_BARO,
-                                 TS_N_PAD_CONSTANTS, TS_MAX_STATES, TS_MAX_BARO, (long)sizeof(ts_real)};
+    static const long sizes[] = {TS_N_SCALARS, TS_N_BARO, TS_N_CONSTANTS, TS_N_PAD_SCALARS, TS_N_PAD_CONSTANTS, TS_MAX_STATES, TS_MAX_BARO, (long)sizeof(ts_real)};
     if (which < 0 || which >= (long)(sizeof(sizes) / sizeof(sizes[0])))
         return -1;
     return sizes[which];

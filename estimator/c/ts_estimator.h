@@ -2,11 +2,11 @@
  * for its common cases), in one fixed layout of state the caller owns.
  *
  * ts_flight_steps runs 1 ms steps in flight, ts_pad_steps steps on the pad, back to back, each step
- * with one accelerometer and one gyro sample, any barometer samples and at most one GPS fix (in
- * flight the checks and the gate's health rules are the C's; on the pad a sample must pass its
- * checks and the gate). Each returns how many steps it ran; the pad steps stop before the first step
- * that needs anything else (a bad or rejected sample): the caller's reference
- * loop takes that step. Nothing of a step not finished is kept.
+ * with one accelerometer and one gyro sample, any barometer samples and at most one GPS fix (the
+ * checks and the gate's health rules are the C's, on the pad as in flight). Each returns how many steps it ran; the
+ * pad steps stop before a lift-off they cannot hand over (TS_PK_LIFT_OFF 0, or fewer than three
+ * calibration blocks) and before a block past their capacity: the caller's reference loop takes
+ * that step. Nothing of a step not finished is kept.
  *
  * Flight steps (thesis 2.6; estimator/flight.py):
  *   1. checks: newer than the last, finite, below 0.999 of full scale, not stuck while moving faster
@@ -30,10 +30,10 @@
  * and after drop_after rejections in a row its source is dropped if another source of its quantity
  * (another barometer, the GPS height) was used within 0.25 s, or else forced: P grows along its row H
  * by nu^2 / (H . H) and it is used until it agrees again.
- * Pad steps: the checks, each sample into the calibration's 100 ms block, the time update, zero
- * velocity and acceleration pseudo-measurements, the barometers against the calibration's mean so far,
- * a GPS fix as in flight (its bookkeeping is the flight state's, after the pad state), the offset
- * constraint; a sample that fails its checks or its gate ends the steps.
+ * Pad steps: the checks (as in flight, not moving), each good sample into the calibration's 100 ms
+ * block, the time update, zero velocity and acceleration pseudo-measurements, the barometers against
+ * the calibration's mean so far, a GPS fix as in flight, each gated with the health rules, the offset
+ * constraint; lift-off after launch_samples accelerometer samples above launch_accel in a row.
  *
  * Types: the estimate (x, P) and the samples' values (accel, gyro, baro) are ts_real, the build's
  * precision, and so are the constants. The bookkeeping is double in every build: the times (exact,
@@ -81,16 +81,14 @@ enum ts_constant { TS_K_DT, TS_K_R_ACCEL_BOOST, TS_K_R_ACCEL_COAST, TS_K_G0, TS_
                    TS_K_GPS_R_HEIGHT_COAST, TS_K_GPS_R_VZ_BOOST, TS_K_GPS_R_VZ_COAST, TS_K_GPS_STUCK_SAMPLES,
                    TS_N_CONSTANTS };
 
-/* pad state: the scalars (TS_N_PAD_SCALARS), the accelerometer's and the gyro's last values (3 each),
- * each barometer's last (pressure, temperature), one row of TS_N_PAD_BARO per barometer, the
- * calibration's counts (capacity x keys) and sums (capacity x keys x 3); keys: 0 the accelerometer,
- * 1 the gyro, 2 + j barometer j; then the flight state (as ts_flight_steps takes it) the lift-off
- * hands over to. TS_PAD_DT_S is the loop's step in double (the launch time's arithmetic);
- * TS_PAD_LIFTED_OFF is 1 once the steps lifted off (the pad state is then finished: the flight
- * state holds the estimator's, and the caller goes on with ts_flight_steps). */
-enum ts_pad_scalar { TS_PAD_ACC_LAST_T, TS_PAD_GYRO_LAST_T, TS_PAD_LAUNCH_COUNT, TS_PAD_BLOCK_START, TS_PAD_N_BLOCKS,
-                     TS_PAD_RATIO_HEIGHT, TS_PAD_RATIO_VELOCITY, TS_PAD_DT_S, TS_PAD_LIFTED_OFF, TS_N_PAD_SCALARS };
-enum ts_pad_baro { TS_PB_LAST_T, TS_PB_USED, TS_PB_LAST_ACCEPT, TS_N_PAD_BARO };
+/* pad state: the scalars (TS_N_PAD_SCALARS), the calibration's counts (capacity x keys) and sums
+ * (capacity x keys x 3; keys: 0 the accelerometer, 1 the gyro, 2 + j barometer j), then the flight
+ * state (as ts_flight_steps takes it): the sources' bookkeeping and health on the pad are its, and
+ * the lift-off hands the estimate over to it. TS_PAD_DT_S is the loop's step in double (the launch
+ * time's arithmetic); TS_PAD_LIFTED_OFF is 1 once the steps lifted off (the pad state is then
+ * finished: the flight state holds the estimator's, and the caller goes on with ts_flight_steps). */
+enum ts_pad_scalar { TS_PAD_LAUNCH_COUNT, TS_PAD_BLOCK_START, TS_PAD_N_BLOCKS, TS_PAD_DT_S, TS_PAD_LIFTED_OFF,
+                     TS_N_PAD_SCALARS };
 /* the pad constants: these, then the pad's Ad and GQG (n x n each), P at lift-off (its diagonal, n),
  * then the flight constants (as ts_flight_steps takes them). TS_PK_GROUND_T: the pad temperature
  * the configuration gives (0: the barometers' mean); TS_PK_LIFT_OFF: 1 if the lift-off is the C's
