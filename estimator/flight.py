@@ -55,6 +55,7 @@ COMPILED_FLIGHT, COMPILED_PAD = 1, 2  # FlightEstimator.compiled_entry: which ke
 BLOCK_S = 0.1
 LAUNCH_SAMPLES = 5
 BURNOUT_SAMPLES = 10
+CALIBRATED_KINDS = ("accelerometer", "gyroscope", "barometer")  # what the pad calibration averages
 STUCK_SAMPLES = {"barometer": 10, "accelerometer": 25, "gyroscope": 25, "gps": 3}
 ZUPT_STD = 0.01
 STUCK_MIN_SPEED_MPS = 20.0
@@ -80,38 +81,60 @@ class SourceHealth:
     last_valid_s: float = -math.inf  # time of the last sample that passed the checks
 
 
+def _fold(total: dict, block: dict) -> None:
+    """A block's sums into a running total, key by key ([count, values])."""
+    for key, (n, values) in block.items():
+        if key in total:
+            total[key] = [total[key][0] + n, [a + b for a, b in zip(total[key][1], values)]]
+        else:
+            total[key] = [n, list(values)]
+
+
 @dataclass
 class _Calibration:
-    blocks: list = field(default_factory=list)  # one dict of sums per 100 ms block
+    """The pad's sample sums in 100 ms blocks, in fixed memory as a flight computer keeps them: the
+    total of every block but the newest two (summed in block order), and those two. Its means drop
+    the two newest blocks (the motor's first push) or none."""
+
+    older: dict = field(default_factory=dict)  # key -> [count, sums]: the blocks before the newest two
+    previous: dict = field(default_factory=dict)  # the second-newest block
+    current: dict = field(default_factory=dict)  # the newest block
+    n_blocks: int = 0
     block_start_s: float | None = None
 
     def add(self, t_s: float, key: str, values) -> None:
+        """A sample's values into the newest block (None: none, but a block is opened when due)."""
         if self.block_start_s is None or t_s >= self.block_start_s + BLOCK_S:
-            self.blocks.append({})
+            _fold(self.older, self.previous)
+            self.previous, self.current = self.current, {}
+            self.n_blocks += 1
             self.block_start_s = (
                 t_s
                 if self.block_start_s is None
                 else self.block_start_s + BLOCK_S * math.floor((t_s - self.block_start_s) / BLOCK_S)
             )
-        sums = self.blocks[-1]
-        entry = sums.get(key)
+        if values is None:
+            return
+        entry = self.current.get(key)
         values = [float(v) for v in values]
         if entry is None:
-            sums[key] = [1, values]
+            self.current[key] = [1, values]
         else:
             entry[0] += 1
             entry[1] = [a + b for a, b in zip(entry[1], values)]
 
     def means(self, drop_newest: int = 2) -> dict[str, list[float]]:
-        use = self.blocks[: len(self.blocks) - drop_newest] if len(self.blocks) > drop_newest else self.blocks[:1]
+        """The mean per key over every block but the newest `drop_newest` (2 or 0; with no more
+        blocks than that, over the first block)."""
         totals: dict[str, list] = {}
-        for block in use:
-            for key, (n, values) in block.items():
-                if key in totals:
-                    totals[key][0] += n
-                    totals[key][1] = [a + b for a, b in zip(totals[key][1], values)]
-                else:
-                    totals[key] = [n, list(values)]
+        if drop_newest == 0:
+            for block in (self.older, self.previous, self.current):
+                _fold(totals, block)
+        elif drop_newest == 2:
+            first = self.current if self.n_blocks == 1 else self.previous
+            _fold(totals, self.older if self.n_blocks > 2 else first)
+        else:
+            raise ValueError("the calibration drops the two newest blocks or none")
         return {k: [v / n for v in values] for k, (n, values) in totals.items()}
 
 
@@ -279,6 +302,8 @@ class FlightEstimator:
         if plan is None:
             return 0
         on_pad = self.launch_time_s is None and self.phase == "pad"
+        if on_pad and not self._pad_compiled(plan):
+            return 0
         if not on_pad and (self.launch_time_s is None or self.phase not in ("boost", "coast")):
             return 0
         column = {sid: j for j, sid in enumerate(plan.baro_ids)}
@@ -316,6 +341,8 @@ class FlightEstimator:
         if plan is None:
             return None
         if self.launch_time_s is None and self.phase == "pad":
+            if not self._pad_compiled(plan):
+                return None
             entry = (COMPILED_PAD, *self._pad_args(plan))
         elif self.launch_time_s is None or self.phase not in ("boost", "coast"):
             return None
@@ -323,6 +350,10 @@ class FlightEstimator:
             entry = (COMPILED_FLIGHT, *self._compiled_args(plan))
         self._compiled.entry_checked = True
         return entry
+
+    def _pad_compiled(self, plan: _ImuPlan) -> bool:
+        """Whether the C pad steps may take the pad: their calibration must hold every barometer's."""
+        return [sid for sid, src in self.sensors.items() if src.info.kind == "barometer"] == list(plan.baro_ids)
 
     def _pad_args(self, plan: _ImuPlan) -> tuple:
         """The C pad steps' arguments (ts_pad_steps), its state made from Python's on the
@@ -621,7 +652,8 @@ class FlightEstimator:
                     src.used += 1
                     self.used_this_step.append(src.info.id)
             if self.phase == "pad":
-                self._cal.add(t_s, s.sensor_id, s.values)
+                # every good sample counts for the blocks' timing; the calibrated kinds' are summed
+                self._cal.add(t_s, s.sensor_id, s.values if src.info.kind in CALIBRATED_KINDS else None)
                 if src.info.kind == "accelerometer":
                     self._check_launch(t_s, s.values[0])
         if self.phase == "pad" and not self.has_accel:
@@ -1007,29 +1039,27 @@ class _PadState:
     estimate over to), as views of one block of memory (flight_layout.pad_memory_layout), made from
     the estimator's Python state and handed back to it."""
 
-    SPARE_BLOCKS = 64  # calibration blocks the kernel may open before Python takes over
     entry_kind = COMPILED_PAD
     entry_checked = False
 
     def __init__(self, est: FlightEstimator, plan: _ImuPlan):
         pk, cfg = flight_layout, est.config
         self.keys = [plan.accel_id, plan.gyro_id, *plan.baro_ids]
-        n_baro, blocks = len(plan.baro_ids), est._cal.blocks
-        self.capacity = len(blocks) + self.SPARE_BLOCKS
-        o_counts, o_sums, size = pk.pad_memory_layout(n_baro, self.capacity)
+        n_baro, cal = len(plan.baro_ids), est._cal
+        o_counts, o_sums, size = pk.pad_memory_layout(n_baro)
         self.memory = m = np.empty(size + pk.memory_layout(n_baro)[-1])
         self.flight = _CompiledState(*est._imu_state(plan), memory=m[size:])
         self.scalars = m[: pk.N_PAD_SCALARS]
-        self.counts = m[o_counts:o_sums].reshape((self.capacity, len(self.keys)))
-        self.sums = m[o_sums:size].reshape((self.capacity, len(self.keys), 3))
+        self.counts = m[o_counts:o_sums].reshape((pk.CAL_SLOTS, len(self.keys)))
+        self.sums = m[o_sums:size].reshape((pk.CAL_SLOTS, len(self.keys), 3))
         sc = self.scalars
         sc[pk.PAD_LAUNCH_COUNT] = est._launch_count
-        sc[pk.PAD_BLOCK_START] = math.nan if est._cal.block_start_s is None else est._cal.block_start_s
-        sc[pk.PAD_N_BLOCKS] = len(blocks)
+        sc[pk.PAD_BLOCK_START] = math.nan if cal.block_start_s is None else cal.block_start_s
+        sc[pk.PAD_N_BLOCKS] = cal.n_blocks
         sc[pk.PAD_DT_S], sc[pk.PAD_LIFTED_OFF] = cfg.dt_s, 0.0
         self.counts[:] = 0.0
         self.sums[:] = 0.0
-        for b, block in enumerate(blocks):
+        for b, block in enumerate((cal.older, cal.previous, cal.current)):  # the slots' order
             for i, key in enumerate(self.keys):
                 if key in block:
                     count, values = block[key]
@@ -1053,20 +1083,14 @@ class _PadState:
         k[pk.PK_PAD_ELEVATION], k[pk.PK_G0], k[pk.PK_R_AIR] = cfg.pad_elevation_m, G0, barometric.R_AIR
         k[pk.PK_EARTH_R] = barometric.EARTH_RADIUS_M
         k[pk.PK_OFFSET_INDEX] = est.model.index("a_off") if "a_off" in est.model.states else -1
-        k[pk.PK_OFFSET_LIMIT], k[pk.PK_CAPACITY] = cfg.max_accel_offset_mps2, self.capacity
+        k[pk.PK_OFFSET_LIMIT] = cfg.max_accel_offset_mps2
         k[pk.PK_GROUND_T] = cfg.ground_temperature_k
         k[pk.PK_GPS_R_HEIGHT] = cfg.r_std("pad", "gps_height_m") ** 2
         k[pk.PK_GPS_R_VZ] = cfg.r_std("pad", "gps_vz_mps") ** 2
         ids = list(est.sensors)
         # the C lifts off on the accelerometer's sample when it is the step's first (the reference
         # counts the gyro's use from the sample after it), and resets the states it knows
-        # (the pad's calibration of every barometer is in the C's only when it covers them all)
-        baros = [sid for sid, src in est.sensors.items() if src.info.kind == "barometer"]
-        k[pk.PK_LIFT_OFF] = (
-            ids.index(plan.accel_id) < ids.index(plan.gyro_id)
-            and cfg.model != "pressure"
-            and baros == list(plan.baro_ids)
-        )
+        k[pk.PK_LIFT_OFF] = ids.index(plan.accel_id) < ids.index(plan.gyro_id) and cfg.model != "pressure"
         self.constants = np.concatenate(
             [k, np.ravel(mats["Ad"]), np.ravel(mats["GQG"]), _LIFT_OFF_P[:n], est._imu_constants(plan)]
         ).astype(float)
@@ -1082,14 +1106,14 @@ class _PadState:
         est._launch_count = int(sc[pk.PAD_LAUNCH_COUNT])
         cal = est._cal
         cal.block_start_s = float(sc[pk.PAD_BLOCK_START])
-        for b in range(int(sc[pk.PAD_N_BLOCKS])):
-            if b >= len(cal.blocks):
-                cal.blocks.append({})
+        cal.n_blocks = int(sc[pk.PAD_N_BLOCKS])
+        for b, block in enumerate((cal.older, cal.previous, cal.current)):
             for i, key in enumerate(self.keys):
                 count = int(self.counts[b, i])
+                block.pop(key, None)
                 if count:
                     width = 2 if i >= 2 else 3
-                    cal.blocks[b][key] = [count, [float(v) for v in self.sums[b, i, :width]]]
+                    block[key] = [count, [float(v) for v in self.sums[b, i, :width]]]
 
 
 _LIFT_OFF_P = np.array([0.01, 0.05, 25.0, 0.0025, 1e-4])  # P's diagonal at lift-off (FlightEstimator._lift_off)

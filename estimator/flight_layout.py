@@ -81,6 +81,7 @@ PAD_N_BLOCKS = _LAYOUT["TS_PAD_N_BLOCKS"]
 PAD_DT_S = _LAYOUT["TS_PAD_DT_S"]
 PAD_LIFTED_OFF = _LAYOUT["TS_PAD_LIFTED_OFF"]  # lifted off: the flight state holds the estimator's
 N_PAD_SCALARS = _LAYOUT["TS_N_PAD_SCALARS"]
+CAL_SLOTS = _LAYOUT["TS_CAL_SLOTS"]  # the calibration's older blocks' total, the second-newest block, the newest
 # the pad constants (then the pad's Ad and GQG)
 PK_DT_BLOCK = _LAYOUT["TS_PK_DT_BLOCK"]
 PK_LAUNCH_ACCEL = _LAYOUT["TS_PK_LAUNCH_ACCEL"]
@@ -102,7 +103,6 @@ PK_R_AIR = _LAYOUT["TS_PK_R_AIR"]
 PK_EARTH_R = _LAYOUT["TS_PK_EARTH_R"]
 PK_OFFSET_INDEX = _LAYOUT["TS_PK_OFFSET_INDEX"]
 PK_OFFSET_LIMIT = _LAYOUT["TS_PK_OFFSET_LIMIT"]
-PK_CAPACITY = _LAYOUT["TS_PK_CAPACITY"]
 PK_GROUND_T = _LAYOUT["TS_PK_GROUND_T"]
 PK_LIFT_OFF = _LAYOUT["TS_PK_LIFT_OFF"]
 PK_GPS_R_HEIGHT = _LAYOUT["TS_PK_GPS_R_HEIGHT"]  # the GPS's R on the pad (the flight constants have its latency)
@@ -192,13 +192,13 @@ def memory_layout(n_baro: int) -> tuple[int, ...]:
     return O_Q, O_SCALARS, o_accel_last, o_gyro_last, o_baro, o_bias, o_gps_last, o_gps_last + 6
 
 
-def pad_memory_layout(n_baro: int, capacity: int) -> tuple[int, ...]:
-    """Offsets in the pad state of the calibration's counts (capacity x keys) and sums
-    (capacity x keys x 3), and its size (the flight state follows it: ts_estimator.h)."""
+def pad_memory_layout(n_baro: int) -> tuple[int, ...]:
+    """Offsets in the pad state of the calibration's counts (CAL_SLOTS x keys) and sums
+    (CAL_SLOTS x keys x 3), and its size (the flight state follows it: ts_estimator.h)."""
     keys = 2 + n_baro
     o_counts = N_PAD_SCALARS
-    o_sums = o_counts + capacity * keys
-    return o_counts, o_sums, o_sums + 3 * capacity * keys
+    o_sums = o_counts + CAL_SLOTS * keys
+    return o_counts, o_sums, o_sums + 3 * CAL_SLOTS * keys
 
 
 def log_width(n: int, n_baro: int) -> int:

@@ -233,8 +233,7 @@ def replay(build: TargetBuild, rec: Recording) -> dict:
             if function == "ts_pad_steps" and target.get(a_mem + 8 * flight_layout.PAD_LIFTED_OFF, 1, f8)[0]:
                 # lifted off in this step: the rest of the call is flight steps on the flight state
                 # after the pad state, with the flight constants after the pad's
-                capacity = int(constants[flight_layout.PK_CAPACITY])
-                pad_size = flight_layout.pad_memory_layout(n_baro, capacity)[-1]
+                pad_size = flight_layout.pad_memory_layout(n_baro)[-1]
                 pad_constants = flight_layout.N_PAD_CONSTANTS + 2 * n * n + n
                 function, step_kind_now = "ts_flight_steps", "flight"
                 a_state, a_constants = a_mem + 8 * pad_size, a_k + target.dtype.itemsize * pad_constants

@@ -283,3 +283,37 @@ def test_compiled_imu_steps_give_the_python_loops_estimate_bit_for_bit(flights, 
     for key, values in python.columns.items():
         assert np.array_equal(compiled.columns[key], values, equal_nan=True), key
     assert compiled.events == python.events and compiled.health == python.health
+
+
+def test_the_pad_calibration_in_fixed_memory_gives_the_block_lists_means():
+    """_Calibration keeps the total of every block but the newest two, and those two (fixed memory,
+    as the C's pad state); its means are those of all the 100 ms blocks kept as a list, summed in
+    block order, to the bit: with the two newest dropped and with none, after 1 to 40 blocks."""
+    from estimator.flight import BLOCK_S, _Calibration
+
+    rng = np.random.default_rng(7)
+    for n_blocks in (1, 2, 3, 4, 40):
+        cal, blocks = _Calibration(), []
+        t = -5.0
+        for _ in range(n_blocks):
+            blocks.append({})
+            for _ in range(int(rng.integers(1, 30))):
+                key = str(rng.choice(["accel", "gyro", "baro1"]))
+                values = [float(v) for v in rng.normal(size=3 if key != "baro1" else 2) * 1e3]
+                cal.add(t, key, values)
+                entry = blocks[-1].setdefault(key, [0, None])
+                entry[0] += 1
+                entry[1] = values if entry[1] is None else [a + b for a, b in zip(entry[1], values)]
+                t += 0.001
+            t = -5.0 + len(blocks) * BLOCK_S + 1e-6  # the next sample opens the next block
+        for drop in (2, 0):
+            use = blocks[: len(blocks) - drop] if len(blocks) > drop else blocks[:1]
+            totals = {}
+            for block in use:
+                for key, (n, values) in block.items():
+                    if key in totals:
+                        totals[key] = [totals[key][0] + n, [a + b for a, b in zip(totals[key][1], values)]]
+                    else:
+                        totals[key] = [n, list(values)]
+            expected = {key: [v / n for v in values] for key, (n, values) in totals.items()}
+            assert cal.means(drop_newest=drop) == expected, (n_blocks, drop)

@@ -26,7 +26,7 @@ from tests.test_closed_loop import setup_for
     [
         ((), None, 1.0),
         (("accel:spikes@2-20=5", "baro1:dropout@5", "gps:dropout@8"), Wind(speed_mps=6.0, from_deg=200.0), 1.0),
-        # 8 s on the pad: 80 calibration blocks, more than the pad kernel's state holds at once
+        # 8 s on the pad: 80 calibration blocks, folded into the older blocks' total as they go
         ((), None, 8.0),
     ],
 )

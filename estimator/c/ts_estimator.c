@@ -375,6 +375,30 @@ static void calibration_add(double *counts, double *sums, long keys, long block,
     counts[block * keys + key] += 1.0;
 }
 
+/* A new block: the second-newest joins the older blocks' total (in block order), the newest becomes
+ * the second-newest, and the newest is empty (_Calibration.add). */
+static void calibration_new_block(double *counts, double *sums, long keys)
+{
+    double *older = sums + TS_CAL_OLDER * keys * 3, *previous = sums + TS_CAL_PREVIOUS * keys * 3;
+    for (long key = 0; key < keys; key++) {
+        if (counts[TS_CAL_PREVIOUS * keys + key] == 0.0)
+            continue;
+        for (int i = 0; i < 3; i++)
+            older[key * 3 + i] = counts[TS_CAL_OLDER * keys + key] == 0.0
+                                     ? previous[key * 3 + i]
+                                     : D(V(older[key * 3 + i]) + V(previous[key * 3 + i]));
+        counts[TS_CAL_OLDER * keys + key] += counts[TS_CAL_PREVIOUS * keys + key];
+    }
+    for (long i = 0; i < keys; i++) {
+        counts[TS_CAL_PREVIOUS * keys + i] = counts[TS_CAL_CURRENT * keys + i];
+        counts[TS_CAL_CURRENT * keys + i] = 0.0;
+    }
+    for (long i = 0; i < 3 * keys; i++) {
+        previous[i] = sums[TS_CAL_CURRENT * keys * 3 + i];
+        sums[TS_CAL_CURRENT * keys * 3 + i] = 0.0;
+    }
+}
+
 /* The mean of a key's first value over the blocks so far, block by block. */
 static ts_real calibration_mean_first(const double *counts, const double *sums, long keys, long n_blocks, long key)
 {
@@ -479,7 +503,7 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
     if (n > TS_MAX_STATES || n_baro > TS_MAX_BARO)
         return 0;
     const ts_real *k_ = constants;
-    const long m = n * n, keys = 2 + n_baro, capacity = (long)k_[TS_PK_CAPACITY];
+    const long m = n * n, keys = 2 + n_baro;
     const ts_real *Ad = constants + TS_N_PAD_CONSTANTS, *GQG = Ad + m;
     const ts_real *fk = GQG + m + n; /* the flight constants, after P at lift-off */
     const ts_real *c_height = fk + TS_N_CONSTANTS + 4 * m + n, *c_velocity = c_height + n;
@@ -488,9 +512,9 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
     const ts_real p_min = V(k_[TS_PK_P_MIN]), p_max = V(k_[TS_PK_P_MAX]);
     const ts_real gps_latency = V(fk[TS_K_GPS_LATENCY_S]);
     const long drop_after = (long)fk[TS_K_DROP_AFTER], readmit_after = (long)fk[TS_K_READMIT_AFTER];
-    double *sc = memory, *counts = sc + TS_N_PAD_SCALARS, *sums = counts + capacity * keys;
+    double *sc = memory, *counts = sc + TS_N_PAD_SCALARS, *sums = counts + TS_CAL_SLOTS * keys;
     /* the sources' bookkeeping and health are the flight state's (they carry on through lift-off) */
-    double *flight = sums + 3 * capacity * keys, *fsc = flight + 4, *accel_last = fsc + TS_N_SCALARS;
+    double *flight = sums + 3 * TS_CAL_SLOTS * keys, *fsc = flight + 4, *accel_last = fsc + TS_N_SCALARS;
     double *gyro_last = accel_last + 3, *baro_state = gyro_last + 3, *gps_last = baro_state + n_baro * TS_N_BARO + 3;
     const long width = TS_LOG_WIDTH(n, n_baro), c_time = 2 * n + 2 + n_baro;
     const long zupt[2] = {(long)k_[TS_PK_V_INDEX], (long)k_[TS_PK_A_INDEX]};
@@ -520,7 +544,9 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
             if (k_[TS_PK_LIFT_OFF] == R(0.0) || n_blocks + new_block <= 2)
                 break;
             const double t_launch = t - (D(k_[TS_PK_LAUNCH_SAMPLES]) - 1.0) * sc[TS_PAD_DT_S];
-            lift_off(t_launch, n, n_baro, k_, counts, sums, n_blocks + new_block - 2, x, P, flight);
+            /* the means over every block but the newest two: the older ones, and the second-newest
+             * too when this step opens a block */
+            lift_off(t_launch, n, n_baro, k_, counts, sums, new_block ? 2 : 1, x, P, flight);
             sc[TS_PAD_LIFTED_OFF] = 1.0;
             memcpy(x_io, x, (size_t)n * sizeof(ts_real));
             memcpy(P_io, P, (size_t)m * sizeof(ts_real));
@@ -530,8 +556,6 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
                                           present + b * step, gps + 6 * step, gps_t + step, x_io, P_io, flight, fk,
                                           log, row + step);
         }
-        if (new_block && n_blocks >= capacity)
-            break; /* the reference loop makes room */
         /* 2. checks (not moving: a repeat is not stuck on the pad) */
         const int ok_a = sample_valid(a, 3, accel_last, accel_t[step], &fsc[TS_ACC_LAST_T], &fsc[TS_ACC_REPEATS],
                                       &fsc[TS_ACC_INVALID], &fsc[TS_ACC_LAST_VALID], V(k_[TS_PK_ACCEL_RANGE]), R(0.0),
@@ -556,8 +580,9 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
         if (any_ok && new_block) {
             block_start = isnan(block_start) ? t : block_start + block_s * floor((t - block_start) / block_s);
             n_blocks += 1;
+            calibration_new_block(counts, sums, keys);
         }
-        const long block = n_blocks - 1;
+        const long block = TS_CAL_CURRENT;
         if (ok_a)
             calibration_add(counts, sums, keys, block, 0, a, 3);
         if (ok_g)
@@ -586,7 +611,7 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
             double *b = baro_state + j * TS_N_BARO;
             if (!baro_ok[j])
                 continue;
-            const ts_real p0 = calibration_mean_first(counts, sums, keys, n_blocks, 2 + j);
+            const ts_real p0 = calibration_mean_first(counts, sums, keys, TS_CAL_SLOTS, 2 + j);
             const ts_real p_hat = ts_pressure_at(x_u[0], p0, V(k_[TS_PK_T0]), V(k_[TS_PK_LAPSE]),
                                                  V(k_[TS_PK_PAD_ELEVATION]), V(k_[TS_PK_G0]), V(k_[TS_PK_R_AIR]),
                                                  V(k_[TS_PK_EARTH_R]), &H[0]);

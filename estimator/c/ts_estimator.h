@@ -5,8 +5,8 @@
  * with one accelerometer and one gyro sample, any barometer samples and at most one GPS fix (the
  * checks and the gate's health rules are the C's, on the pad as in flight). Each returns how many steps it ran; the
  * pad steps stop before a lift-off they cannot hand over (TS_PK_LIFT_OFF 0, or fewer than three
- * calibration blocks) and before a block past their capacity: the caller's reference loop takes
- * that step. Nothing of a step not finished is kept.
+ * calibration blocks): the caller's reference loop takes that step. Nothing of a step not finished
+ * is kept.
  *
  * Flight steps (thesis 2.6; estimator/flight.py):
  *   1. checks: newer than the last, finite, below 0.999 of full scale, not stuck while moving faster
@@ -81,14 +81,17 @@ enum ts_constant { TS_K_DT, TS_K_R_ACCEL_BOOST, TS_K_R_ACCEL_COAST, TS_K_G0, TS_
                    TS_K_GPS_R_HEIGHT_COAST, TS_K_GPS_R_VZ_BOOST, TS_K_GPS_R_VZ_COAST, TS_K_GPS_STUCK_SAMPLES,
                    TS_N_CONSTANTS };
 
-/* pad state: the scalars (TS_N_PAD_SCALARS), the calibration's counts (capacity x keys) and sums
- * (capacity x keys x 3; keys: 0 the accelerometer, 1 the gyro, 2 + j barometer j), then the flight
+/* pad state: the scalars (TS_N_PAD_SCALARS), the calibration's counts (TS_CAL_SLOTS x keys) and sums
+ * (TS_CAL_SLOTS x keys x 3; keys: 0 the accelerometer, 1 the gyro, 2 + j barometer j), then the flight
  * state (as ts_flight_steps takes it): the sources' bookkeeping and health on the pad are its, and
  * the lift-off hands the estimate over to it. TS_PAD_DT_S is the loop's step in double (the launch
  * time's arithmetic); TS_PAD_LIFTED_OFF is 1 once the steps lifted off (the pad state is then
  * finished: the flight state holds the estimator's, and the caller goes on with ts_flight_steps). */
 enum ts_pad_scalar { TS_PAD_LAUNCH_COUNT, TS_PAD_BLOCK_START, TS_PAD_N_BLOCKS, TS_PAD_DT_S, TS_PAD_LIFTED_OFF,
                      TS_N_PAD_SCALARS };
+/* the calibration in fixed memory: the sums of every 100 ms block but the newest two (in block
+ * order), the second-newest block and the newest */
+enum ts_cal_slot { TS_CAL_OLDER, TS_CAL_PREVIOUS, TS_CAL_CURRENT, TS_CAL_SLOTS };
 /* the pad constants: these, then the pad's Ad and GQG (n x n each), P at lift-off (its diagonal, n),
  * then the flight constants (as ts_flight_steps takes them). TS_PK_GROUND_T: the pad temperature
  * the configuration gives (0: the barometers' mean); TS_PK_LIFT_OFF: 1 if the lift-off is the C's
@@ -96,7 +99,7 @@ enum ts_pad_scalar { TS_PAD_LAUNCH_COUNT, TS_PAD_BLOCK_START, TS_PAD_N_BLOCKS, T
 enum ts_pad_constant { TS_PK_DT_BLOCK, TS_PK_LAUNCH_ACCEL, TS_PK_LAUNCH_SAMPLES, TS_PK_ACCEL_RANGE, TS_PK_GYRO_RANGE,
                        TS_PK_P_MIN, TS_PK_P_MAX, TS_PK_ZUPT_R, TS_PK_V_INDEX, TS_PK_A_INDEX, TS_PK_BARO_R, TS_PK_GATE,
                        TS_PK_T0, TS_PK_LAPSE, TS_PK_PAD_ELEVATION, TS_PK_G0, TS_PK_R_AIR, TS_PK_EARTH_R,
-                       TS_PK_OFFSET_INDEX, TS_PK_OFFSET_LIMIT, TS_PK_CAPACITY, TS_PK_GROUND_T, TS_PK_LIFT_OFF,
+                       TS_PK_OFFSET_INDEX, TS_PK_OFFSET_LIMIT, TS_PK_GROUND_T, TS_PK_LIFT_OFF,
                        TS_PK_GPS_R_HEIGHT, TS_PK_GPS_R_VZ, TS_N_PAD_CONSTANTS };
 
 /* the log: row + k gets step k: x (n), P's diagonal (n), the accelerometer's and the height's test
