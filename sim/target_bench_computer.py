@@ -310,7 +310,7 @@ def plot_cycles(results: list[dict], path: Path) -> None:
     ax.set_ylabel("cycles per 1 ms step (estimator step + decision)")
     ax.set_title(
         "tellsim's C flight code on an emulated Cortex-M4F: cycles per 1 ms step\n"
-        "(peaks: the RK4 refresh of the prediction; gaps: steps the host flew in Python, e.g. around a GPS fix)",
+        "(peaks: the RK4 refresh of the prediction; bands: steps with and without barometers, GPS fixes, decisions)",
         fontsize=10,
     )
     ax.grid(alpha=0.3, which="both")
