@@ -59,47 +59,40 @@ from sim.truth import _H_SL, _SIM_TIME, _U_FPS, RawConversion, _scan_events
 
 # statuses
 RAN_ALL, STOP, PARTIAL, FINISHED, E_STOPPED, E_NAN, E_COMMAND = range(7)
-# rows of the flight's float state (truth_f)
-(
-    T_TIME,
-    T_THRUST_SEEN,
-    T_BURNT_OUT,
-    T_APOGEE,
-    T_BURNOUT,
-    T_COMMAND,
-    T_APPLIED,
-    T_IGNITED,
-    T_ON_RAIL,
-    T_RAIL_EXIT,
-    T_RAIL_SPEED,
-    T_EST_TIME,
-    N_TRUTH_F,
-) = range(13)
+# the stretch's state, typed: one record each (a misspelt field is a typing error when the kernels
+# compile); the Python objects own the arrays (CompiledPeriods), the kernels read and write them
+_F, _I = np.float64, np.int64
+# the flight's float state: the loop's time, its events so far, the brake command, the rail
+TRUTH_STATE = np.dtype(
+    [("time", _F), ("thrust_seen", _F), ("burnt_out", _F), ("apogee", _F), ("burnout", _F), ("command", _F),
+     ("applied", _F), ("ignited", _F), ("on_rail", _F), ("rail_exit", _F), ("rail_speed", _F), ("est_time", _F)]
+)  # fmt: skip
+# the stretch's counters: rows recorded, log rows, the command queue's head and length, periods
+# decided, estimator steps done, the row that went NaN
+COUNTS = np.dtype(
+    [("rows", _I), ("log_row", _I), ("queue_head", _I), ("queue_count", _I), ("control", _I), ("done", _I),
+     ("nan_row", _I)]
+)  # fmt: skip
+# the loop's constants
+LOOP_CONSTANTS = np.dtype(
+    [("ignition", _F), ("end_after", _F), ("half_step", _F), ("dt", _F), ("stop_time", _F), ("delay", _F),
+     ("history_rows", _F), ("period_steps", _F), ("brake_node", _F)]
+)  # fmt: skip
+# what the loop needs around the decision: the estimator's air at the pad, the pitch's source, what
+# the estimator knows, the oracle's (the C decision's own inputs: decision_in)
+DECISION_LOOP = np.dtype(
+    [("p0", _F), ("t0", _F), ("pitch_mode", _F), ("phi_index", _F), ("burnout_known", _F), ("oracle", _F),
+     ("pad_h", _F)]
+)  # fmt: skip
+# the rail's constants (JsbsimRocket.rail_constants, in its order)
+RAIL_CONSTANTS = np.dtype(
+    [("length", _F), ("dir_n", _F), ("dir_e", _F), ("dir_d", _F), ("north_per_rad", _F), ("east_per_rad", _F),
+     ("cos_lat0", _F), ("lat0", _F), ("lon0", _F), ("h0", _F), ("dt", _F)]
+)  # fmt: skip
 # rows of rail_rows: the handles rows of what the rail hold and ignition set and read (RAIL_WRITES, the
-# body forces, the body velocities), and of rail_f (JsbsimRocket.rail_constants)
+# body forces, the body velocities)
 (R_THROTTLE, R_MAGNITUDE, R_X, R_Y, R_Z, R_RATE_ROT, R_POSITION_ROT, R_FORCES) = range(8)
 R_UVW = R_FORCES + 9
-(F_LENGTH, F_DIR_N, F_DIR_E, F_DIR_D, F_NORTH_PER_RAD, F_EAST_PER_RAD, F_COS_LAT0, F_LAT0, F_LON0, F_H0, F_DT) = range(
-    11
-)
-# rows of the int state (counts)
-C_ROWS, C_LOG_ROW, C_QUEUE_HEAD, C_QUEUE_COUNT, C_CONTROL, C_DONE, C_NAN_ROW, N_COUNTS = range(8)
-# rows of the loop's constants (loop_f)
-(
-    L_IGNITION,
-    L_END_AFTER,
-    L_HALF_STEP,
-    L_DT,
-    L_STOP_TIME,
-    L_DELAY,
-    L_HISTORY_ROWS,
-    L_PERIOD_STEPS,
-    L_BRAKE_NODE,
-    N_LOOP_F,
-) = range(10)
-# rows of what the loop needs around the decision (decision_f): the estimator's air at the pad, the
-# pitch's source, what the estimator knows, the oracle's (the C decision's own inputs: decision_in)
-(P_P0, P_T0, P_PITCH_MODE, P_PHI_INDEX, P_BURNOUT_KNOWN, P_ORACLE, P_PAD_H, N_DECISION_F) = range(8)
 PITCH_NONE, PITCH_STATE, PITCH_ATTITUDE = 0, 1, 2
 _LAT, _LON = READ_PROPERTIES.index("position/lat-geod-rad"), READ_PROPERTIES.index("position/long-gc-rad")
 _MASS = READ_PROPERTIES.index("inertia/mass-slugs")
@@ -116,27 +109,28 @@ _NO_INTS = np.zeros(0, dtype=np.int64)
 
 
 @njit(cache=True)
-def _due_command(truth_f, queue, counts, half_step):
+def _due_command(tf, queue, cn, half_step):
     """TruthFlight._due_command: pop every queued (time, command) due by the step starting now;
-    returns (whether to set it, the command), not when JSBSim already holds it."""
+    returns (whether to set it, the command), not when JSBSim already holds it. tf, cn: the
+    TRUTH_STATE and COUNTS records."""
     cap = queue.shape[1]
-    while counts[C_QUEUE_COUNT] > 0 and queue[0, counts[C_QUEUE_HEAD]] <= truth_f[T_TIME] + half_step:
-        truth_f[T_COMMAND] = queue[1, counts[C_QUEUE_HEAD]]
-        counts[C_QUEUE_HEAD] = (counts[C_QUEUE_HEAD] + 1) % cap
-        counts[C_QUEUE_COUNT] -= 1
-    if truth_f[T_COMMAND] != truth_f[T_APPLIED]:  # NaN (nothing applied yet) differs from everything
-        truth_f[T_APPLIED] = truth_f[T_COMMAND]
-        return True, truth_f[T_COMMAND]
+    while cn.queue_count > 0 and queue[0, cn.queue_head] <= tf.time + half_step:
+        tf.command = queue[1, cn.queue_head]
+        cn.queue_head = (cn.queue_head + 1) % cap
+        cn.queue_count -= 1
+    if tf.command != tf.applied:  # NaN (nothing applied yet) differs from everything
+        tf.applied = tf.command
+        return True, tf.command
     return False, 0.0
 
 
 @njit(cache=True)
-def _pitch_rad(x, memory, mode, decision_f, o_q):
+def _pitch_rad(x, memory, mode, df, o_q):
     """FlightEstimator.pitch_rad: the pitch state, the gyro attitude's angle from vertical once
-    launched (the compiled flight steps), else 0."""
-    pitch_mode = decision_f[P_PITCH_MODE]
+    launched (the compiled flight steps), else 0. df: the DECISION_LOOP record."""
+    pitch_mode = df.pitch_mode
     if pitch_mode == PITCH_STATE:
-        return x[int(decision_f[P_PHI_INDEX])]
+        return x[int(df.phi_index)]
     if pitch_mode == PITCH_ATTITUDE and mode == COMPILED_FLIGHT:
         qw, qx, qy, qz = memory[o_q], memory[o_q + 1], memory[o_q + 2], memory[o_q + 3]
         cos_pitch = -2.0 * (qx * qz - qw * qy)
@@ -157,25 +151,26 @@ def _rail_force_sum(get, handles, rail_rows, first):
 
 
 @njit(cache=True)
-def _rail_hold(handles, rail_rows, rail_f, row, truth_f):
+def _rail_hold(handles, rail_rows, rf, row, tf):
     """JsbsimRocket.step's rail, after the step whose row this is: the travel along the rail
     (rail_travel_m, from the row's latitude, longitude and height); past the rail's length the
-    rail lets go (_release_rail; the rail exit's time and speed into truth_f), else it holds
-    (_apply_rail_force: cancel the forces across the rail, and along it while on the stop)."""
+    rail lets go (_release_rail; the rail exit's time and speed into tf), else it holds
+    (_apply_rail_force: cancel the forces across the rail, and along it while on the stop). rf, tf:
+    the RAIL_CONSTANTS and TRUTH_STATE records."""
     set_value, get = handles[H_SET], handles[H_GET]
-    north = (row[_LAT] - rail_f[F_LAT0]) * rail_f[F_NORTH_PER_RAD]
-    east = (row[_LON] - rail_f[F_LON0]) * rail_f[F_EAST_PER_RAD] * rail_f[F_COS_LAT0]
-    down = -(row[_H_SL] - rail_f[F_H0])
-    travel = _rail_travel(north, east, down, rail_f[F_DIR_N], rail_f[F_DIR_E], rail_f[F_DIR_D])
-    if travel >= rail_f[F_LENGTH]:
+    north = (row[_LAT] - rf.lat0) * rf.north_per_rad
+    east = (row[_LON] - rf.lon0) * rf.east_per_rad * rf.cos_lat0
+    down = -(row[_H_SL] - rf.h0)
+    travel = _rail_travel(north, east, down, rf.dir_n, rf.dir_e, rf.dir_d)
+    if travel >= rf.length:
         _call_set_double(set_value, handles[rail_rows[R_MAGNITUDE]], 0.0)
         for r in (R_X, R_Y, R_Z):
             _call_set_double(set_value, handles[rail_rows[r]], 0.0)
         _call_set_double(set_value, handles[rail_rows[R_RATE_ROT]], 1.0)
         _call_set_double(set_value, handles[rail_rows[R_POSITION_ROT]], 1.0)
-        truth_f[T_ON_RAIL] = 0.0
-        truth_f[T_RAIL_EXIT] = truth_f[T_TIME]
-        truth_f[T_RAIL_SPEED] = row[_U_FPS] * M_PER_FT
+        tf.on_rail = 0.0
+        tf.rail_exit = tf.time
+        tf.rail_speed = row[_U_FPS] * M_PER_FT
         return
     fx = _rail_force_sum(get, handles, rail_rows, R_FORCES)
     fy = _rail_force_sum(get, handles, rail_rows, R_FORCES + 3)
@@ -183,7 +178,7 @@ def _rail_hold(handles, rail_rows, rail_f, row, truth_f):
     u = _call_double(get, handles[rail_rows[R_UVW]])
     v = _call_double(get, handles[rail_rows[R_UVW + 1]])
     w = _call_double(get, handles[rail_rows[R_UVW + 2]])
-    rx, ry, rz = _rail_reaction(fx, fy, fz, row[_MASS], rail_f[F_DT], u, v, w, travel)
+    rx, ry, rz = _rail_reaction(fx, fy, fz, row[_MASS], rf.dt, u, v, w, travel)
     _call_set_double(set_value, handles[rail_rows[R_X]], rx)
     _call_set_double(set_value, handles[rail_rows[R_Y]], ry)
     _call_set_double(set_value, handles[rail_rows[R_Z]], rz)
@@ -200,15 +195,16 @@ class JsbsimArrays(NamedTuple):
 
 
 class RailArrays(NamedTuple):
-    """The rail hold's handle rows (R_*) and constants (F_*: JsbsimRocket.rail_constants)."""
+    """The rail hold's handle rows (R_*) and constants (a RAIL_CONSTANTS record array of one)."""
 
     rows: np.ndarray
     constants: np.ndarray
 
 
 class LoopArrays(NamedTuple):
-    """The flight's record and loop state: raw JSBSim rows, truth_f (T_*), counts (C_*), loop_f
-    (L_*), the command queue (times, commands) and the raw rows' indices of the read properties."""
+    """The flight's record and loop state: raw JSBSim rows, truth_f (TRUTH_STATE), counts (COUNTS),
+    loop_f (LOOP_CONSTANTS), each a record array of one, the command queue (times, commands) and
+    the raw rows' indices of the read properties."""
 
     raw: np.ndarray
     truth_f: np.ndarray
@@ -219,8 +215,9 @@ class LoopArrays(NamedTuple):
 
 
 class DecisionArrays(NamedTuple):
-    """The airbrake decision's state (airbrake.c_calls DS_*), this module's P_* scalars, the C
-    decision's inputs (D_*), its tables, and the control record written per period."""
+    """The airbrake decision's state (airbrake.c_calls DS_*), this module's DECISION_LOOP record
+    (an array of one), the C decision's inputs (D_*), its tables, and the control record written
+    per period."""
 
     state: np.ndarray
     f: np.ndarray
@@ -239,11 +236,12 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
     handles, nodes, wind_varies, wind = jsbsim
     rail_rows, rail_f = rail
     raw, truth_f, counts, loop_f, queue, raw_columns = loop
+    tf, cn, lf, rf, df = truth_f[0], counts[0], loop_f[0], rail_f[0], decision.f[0]
     mode, memory = estimator.mode, estimator.memory
     decision_state, decision_f, decision_in, tables, control = decision
-    half_step, dt = loop_f[L_HALF_STEP], loop_f[L_DT]
-    period_steps = int(loop_f[L_PERIOD_STEPS])
-    brake_node = handles[int(loop_f[L_BRAKE_NODE])]
+    half_step, dt = lf.half_step, lf.dt
+    period_steps = int(lf.period_steps)
+    brake_node = handles[int(lf.brake_node)]
     decision_out = np.zeros(2)
     columns = np.empty((0, 0))
     starts = _NO_INTS
@@ -251,20 +249,20 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
     steps = 0
     cap = queue.shape[1]
     for _ in range(max_periods):
-        first = counts[C_ROWS]
+        first = cn.rows
         if (
-            truth_f[T_TIME] + period_steps * dt + 0.5 * dt >= loop_f[L_STOP_TIME]
+            tf.time + period_steps * dt + 0.5 * dt >= lf.stop_time
             or first + period_steps > raw.shape[0]
-            or counts[C_QUEUE_COUNT] >= cap
+            or cn.queue_count >= cap
         ):
             return STOP, x, P, columns, starts, done, steps  # Python flies it (and raises if the record is full)
         # -- JSBSim's steps, each after the commands due (TruthFlight._advance_plain)
         taken = 0
         while taken < period_steps:
-            if truth_f[T_IGNITED] == 0.0 and _ignition_due(truth_f[T_TIME], rail_f[F_DT]):  # TruthFlight.step
+            if tf.ignited == 0.0 and _ignition_due(tf.time, rf.dt):  # TruthFlight.step
                 _call_set_double(handles[H_SET], handles[rail_rows[R_THROTTLE]], 1.0)
-                truth_f[T_IGNITED] = 1.0
-            due, command = _due_command(truth_f, queue, counts, half_step)
+                tf.ignited = 1.0
+            due, command = _due_command(tf, queue, cn, half_step)
             if due:
                 if not math.isfinite(command):
                     return E_COMMAND, x, P, columns, starts, done, steps
@@ -273,82 +271,80 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
                 break
             row = raw[first + taken]
             taken += 1
-            truth_f[T_TIME] = row[_SIM_TIME] - loop_f[L_IGNITION]
-            if truth_f[T_ON_RAIL] != 0.0:
-                _rail_hold(handles, rail_rows, rail_f, row, truth_f)
+            tf.time = row[_SIM_TIME] - lf.ignition
+            if tf.on_rail != 0.0:
+                _rail_hold(handles, rail_rows, rf, row, tf)
         kept, nan_row, seen, burnt, burnout_s, apogee_s = _scan_events(
             raw,
             first,
             first + taken,
-            loop_f[L_IGNITION],
+            lf.ignition,
             N_PER_LBF,
-            truth_f[T_THRUST_SEEN] != 0.0,
-            truth_f[T_BURNT_OUT] != 0.0,
-            truth_f[T_APOGEE],
-            loop_f[L_END_AFTER],
+            tf.thrust_seen != 0.0,
+            tf.burnt_out != 0.0,
+            tf.apogee,
+            lf.end_after,
         )
-        truth_f[T_THRUST_SEEN], truth_f[T_BURNT_OUT], truth_f[T_APOGEE] = (
+        tf.thrust_seen, tf.burnt_out, tf.apogee = (
             (1.0 if seen else 0.0),
             (1.0 if burnt else 0.0),
             apogee_s,
         )
         if not math.isnan(burnout_s):
-            truth_f[T_BURNOUT] = burnout_s
-        counts[C_ROWS] = first + kept
+            tf.burnout = burnout_s
+        cn.rows = first + kept
         if nan_row >= 0:
-            counts[C_NAN_ROW] = nan_row
+            cn.nan_row = nan_row
             return E_NAN, x, P, columns, starts, done, steps
-        n = counts[C_ROWS]
-        truth_f[T_TIME] = raw[n - 1, _SIM_TIME] - loop_f[L_IGNITION]
-        finished = not math.isnan(apogee_s) and truth_f[T_TIME] >= apogee_s + loop_f[L_END_AFTER]
+        n = cn.rows
+        tf.time = raw[n - 1, _SIM_TIME] - lf.ignition
+        finished = not math.isnan(apogee_s) and tf.time >= apogee_s + lf.end_after
         if taken < period_steps and not finished:
             return E_STOPPED, x, P, columns, starts, done, steps
         # -- the sensors and the estimator (SensorFeed.period)
         steps = kept
-        start = max(0, min(first - int(loop_f[L_HISTORY_ROWS]), n - 1))
-        t_now = truth_f[T_TIME]
-        burnout_true = truth_f[T_BURNOUT] if not math.isnan(truth_f[T_BURNOUT]) else math.inf
-        conversion = RawConversion(raw_columns, loop_f[L_IGNITION], M_PER_FT, KG_PER_SLUG, N_PER_LBF)
+        start = max(0, min(first - int(lf.history_rows), n - 1))
+        t_now = tf.time
+        burnout_true = tf.burnout if not math.isnan(tf.burnout) else math.inf
+        conversion = RawConversion(raw_columns, lf.ignition, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
         columns, starts, done, x, P = _period_kernel(
-            raw[start:n], conversion, steps, t_now, burnout_true, bank, estimator, x, P, counts[C_LOG_ROW]
+            raw[start:n], conversion, steps, t_now, burnout_true, bank, estimator, x, P, cn.log_row
         )
-        counts[C_LOG_ROW] += done
-        counts[C_DONE] += done
+        cn.log_row += done
+        cn.done += done
         if done > 0:
-            truth_f[T_EST_TIME] = columns[0, columns.shape[1] - steps + done - 1]
+            tf.est_time = columns[0, columns.shape[1] - steps + done - 1]
         if done < steps or (mode == COMPILED_PAD and memory[PAD_LIFTED_OFF] != 0.0):
             # (after a lift-off Python takes the estimator's new state and the period's decision)
             return PARTIAL, x, P, columns, starts, done, steps
         # -- the decision (fly): from the estimate, or for the oracle from the truth; queued with its delay
-        if decision_f[P_ORACLE] != 0.0:
+        if df.oracle != 0.0:
             last = raw[n - 1]
-            h = last[_H_SL] - decision_f[P_PAD_H]
+            h = last[_H_SL] - df.pad_h
             vz = -(last[_V_DOWN] * M_PER_FT)
             dn = last[_V_NORTH] * M_PER_FT - last[_WIND_NORTH] * M_PER_FT
             de = last[_V_EAST] * M_PER_FT - last[_WIND_EAST] * M_PER_FT
             vh = math.sqrt(dn * dn + de * de)
-            burnout = not math.isnan(truth_f[T_BURNOUT])
+            burnout = not math.isnan(tf.burnout)
             p0, t0 = raw[0, _PRESSURE], raw[0, _TEMPERATURE]  # the true air at the pad
         else:
             h, vz = x[0], x[1]
-            pitch = abs(_pitch_rad(x, memory, mode, decision_f, O_Q))
+            pitch = abs(_pitch_rad(x, memory, mode, df, O_Q))
             pitch = MAX_80_DEG if MAX_80_DEG < pitch else pitch  # Python's min(|pitch|, 80 deg)
             vh = abs(vz) * math.tan(pitch)
-            burnout = decision_f[P_BURNOUT_KNOWN] != 0.0 or (
-                mode == COMPILED_FLIGHT and memory[O_SCALARS + PHASE] == COAST
-            )
-            p0, t0 = decision_f[P_P0], decision_f[P_T0]
+            burnout = df.burnout_known != 0.0 or (mode == COMPILED_FLIGHT and memory[O_SCALARS + PHASE] == COAST)
+            p0, t0 = df.p0, df.t0
         decision_in[fc.D_H], decision_in[fc.D_VZ], decision_in[fc.D_VH] = h, vz, vh
         decision_in[fc.D_BURNOUT] = 1.0 if burnout else 0.0
         decision_in[fc.D_AIR + fc.A_P0], decision_in[fc.D_AIR + fc.A_T0] = p0, t0
         code = predictive_decision(decision_state, decision_in, tables, decision_out)
         command, predicted = decision_out[0], decision_out[1]
-        tail = (counts[C_QUEUE_HEAD] + counts[C_QUEUE_COUNT]) % cap
-        queue[0, tail], queue[1, tail] = t_now + loop_f[L_DELAY], command
-        counts[C_QUEUE_COUNT] += 1
-        k = counts[C_CONTROL]
+        tail = (cn.queue_head + cn.queue_count) % cap
+        queue[0, tail], queue[1, tail] = t_now + lf.delay, command
+        cn.queue_count += 1
+        k = cn.control
         control[0, k], control[1, k], control[2, k], control[3, k] = t_now, command, predicted, code
-        counts[C_CONTROL] = k + 1
+        cn.control = k + 1
         if finished:
             return FINISHED, x, P, columns, starts, done, steps
     return RAN_ALL, x, P, columns, starts, done, steps
@@ -389,41 +385,37 @@ class CompiledPeriods:
         cfg = computer.controller
         cap = int(math.ceil(cfg.delay_s * cfg.rate_hz)) + 8  # commands waiting out their delay
         self.queue = np.zeros((2, cap))
-        self.counts = np.zeros(N_COUNTS, dtype=np.int64)
-        self.truth_f = np.zeros(N_TRUTH_F)
+        self.counts = np.zeros(1, dtype=COUNTS)
+        self.truth_f = np.zeros(1, dtype=TRUTH_STATE)
         self.control = np.zeros((4, n_periods_max))
         self.raw_columns, ignition = flight.raw_window(0)[1][:2]
-        loop_f = np.zeros(N_LOOP_F)
-        loop_f[L_IGNITION] = ignition
         dt = flight.scenario.dt_s
-        loop_f[L_END_AFTER] = flight.scenario.time_after_apogee_s - 1e-9
-        loop_f[L_HALF_STEP], loop_f[L_DT] = 0.5 * dt + 1e-9, dt
-        loop_f[L_DELAY], loop_f[L_HISTORY_ROWS], loop_f[L_PERIOD_STEPS] = (
-            cfg.delay_s,
-            feed.bank_history_rows,
-            period_steps,
-        )
-        loop_f[L_BRAKE_NODE] = native.node_rows[flight.rocket.brake_command_property]
+        self.loop_f = np.zeros(1, dtype=LOOP_CONSTANTS)
+        lf = self.loop_f[0]  # (a structured array's element is a view of it)
+        lf["ignition"] = ignition
+        lf["end_after"] = flight.scenario.time_after_apogee_s - 1e-9
+        lf["half_step"], lf["dt"] = 0.5 * dt + 1e-9, dt
+        lf["delay"], lf["history_rows"], lf["period_steps"] = cfg.delay_s, feed.bank_history_rows, period_steps
+        lf["brake_node"] = native.node_rows[flight.rocket.brake_command_property]
         rows = native.node_rows
         self.rail_rows = np.array(
             [rows[p] for p in (*RAIL_WRITES, *RAIL_FORCE_PROPERTIES, *BODY_VELOCITY_PROPERTIES)], dtype=np.int64
         )
-        self.rail_f = np.array(flight.rocket.rail_constants(), dtype=float)
-        self.loop_f = loop_f
+        self.rail_f = np.array([tuple(flight.rocket.rail_constants())], dtype=RAIL_CONSTANTS)
         state, inputs, self.tables = brakes.compiled
         self.decision_state, self.decision_in = state, inputs.copy()
-        decision_f = np.zeros(N_DECISION_F)
+        self.decision_f = np.zeros(1, dtype=DECISION_LOOP)
+        df = self.decision_f[0]
         air = self.decision_in[fc.D_AIR :]
         air[fc.A_LAPSE], air[fc.A_G_PAD] = computer.estimator.lapse_rate_k_per_m, g_pad
         if oracle:  # the controller fed the truth, and the true air at the pad (fly)
-            decision_f[P_ORACLE], decision_f[P_PAD_H] = 1.0, flight.rocket.pad_reference[2]
+            df["oracle"], df["pad_h"] = 1.0, flight.rocket.pad_reference[2]
             air[fc.A_LAPSE] = flight.scenario.atmosphere.lapse_rate_k_per_m
         model = estimator.model
         if "phi" in model.states:
-            decision_f[P_PITCH_MODE], decision_f[P_PHI_INDEX] = PITCH_STATE, model.index("phi")
+            df["pitch_mode"], df["phi_index"] = PITCH_STATE, model.index("phi")
         elif estimator.config.projection == "attitude":
-            decision_f[P_PITCH_MODE] = PITCH_ATTITUDE
-        self.decision_f = decision_f
+            df["pitch_mode"] = PITCH_ATTITUDE
 
     @classmethod
     def for_flight(
@@ -458,28 +450,28 @@ class CompiledPeriods:
         if entry is None:
             return 0, None
         mode, x, P, memory, constants = entry
-        truth_f, counts, queue = self.truth_f, self.counts, self.queue
-        truth_f[:T_EST_TIME] = flight.loop_state()
-        truth_f[T_EST_TIME] = math.nan
-        counts[:] = 0
-        counts[C_ROWS], counts[C_LOG_ROW], counts[C_NAN_ROW] = flight.rows, self.recorder.k, -1
+        queue = self.queue
+        tf, cn, df = self.truth_f[0], self.counts[0], self.decision_f[0]  # views of the records
+        self.truth_f[0] = (*flight.loop_state(), math.nan)  # TruthFlight.loop_state: the fields before est_time
+        self.counts[:] = 0
+        cn["rows"], cn["log_row"], cn["nan_row"] = flight.rows, self.recorder.k, -1
         if len(pending) > queue.shape[1]:
             return 0, None
         for k, (t, command) in enumerate(pending):
             queue[0, k], queue[1, k] = t, command
-        counts[C_QUEUE_COUNT] = len(pending)
-        self.loop_f[L_STOP_TIME] = stop_time_s
+        cn["queue_count"] = len(pending)
+        self.loop_f[0]["stop_time"] = stop_time_s
         p0 = est.ground_pressure_pa  # fly's AirModel: fixed from lift-off on, unused before burnout
-        self.decision_f[P_P0], self.decision_f[P_T0] = (p0 if p0 else 101325.0), est.ground_temperature_k
+        df["p0"], df["t0"] = (p0 if p0 else 101325.0), est.ground_temperature_k
         self.decision_in[fc.D_TARGET] = self.brakes.target_m(
-            self.decision_f[P_P0], self.decision_f[P_T0], self.decision_in[fc.D_AIR + fc.A_LAPSE]
+            df["p0"], df["t0"], self.decision_in[fc.D_AIR + fc.A_LAPSE]
         )
-        self.decision_f[P_BURNOUT_KNOWN] = est.burnout_time_s is not None
+        df["burnout_known"] = est.burnout_time_s is not None
         status, x, P, columns, starts, done, steps = run_stretch(
             self.control.shape[1],
             JsbsimArrays(self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind),
             RailArrays(self.rail_rows, self.rail_f),
-            LoopArrays(flight.raw_buffer, truth_f, counts, self.loop_f, queue, self.raw_columns),
+            LoopArrays(flight.raw_buffer, self.truth_f, self.counts, self.loop_f, queue, self.raw_columns),
             feed.bank_arrays(),
             EstimatorArrays(mode, memory, constants, self.recorder.log),
             x,
@@ -487,13 +479,13 @@ class CompiledPeriods:
             DecisionArrays(self.decision_state, self.decision_f, self.decision_in, self.tables, self.control),
         )
 
-        flight.resume(int(counts[C_ROWS]), *truth_f[:T_EST_TIME].tolist())
+        flight.resume(int(cn["rows"]), *self.truth_f[0].item()[:-1])
         pending.clear()
-        head, cap = int(counts[C_QUEUE_HEAD]), queue.shape[1]
-        for k in range(int(counts[C_QUEUE_COUNT])):
+        head, cap = int(cn["queue_head"]), queue.shape[1]
+        for k in range(int(cn["queue_count"])):
             j = (head + k) % cap
             pending.append((float(queue[0, j]), float(queue[1, j])))
-        periods = int(counts[C_CONTROL])
+        periods = int(cn["control"])
         if periods:
             c = self.control
             control["time_s"].extend(c[0, :periods].tolist())
@@ -502,17 +494,17 @@ class CompiledPeriods:
             control["state"].extend(int(v) for v in c[3, :periods])
             self.brakes.commanded = float(self.decision_state[fc.DS_COMMANDED])
             self.brakes.last_state = STATE_NAMES[int(self.decision_state[fc.DS_LAST_STATE])]
-        total_done = int(counts[C_DONE])
+        total_done = int(cn["done"])
         if total_done:
-            est.compiled_exit(1, x, P, np.array([truth_f[T_EST_TIME]]))
+            est.compiled_exit(1, x, P, np.array([tf["est_time"]]))
             self.recorder.took_compiled(total_done)
         if status == E_NAN:
-            t = flight.raw_buffer[int(counts[C_NAN_ROW]), _SIM_TIME] - self.loop_f[L_IGNITION]
+            t = flight.raw_buffer[int(cn["nan_row"]), _SIM_TIME] - self.loop_f[0]["ignition"]
             raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
         if status == E_STOPPED:
             raise jsbsim_stopped()
         if status == E_COMMAND:
-            raise TellsimError(f"airbrake command must be finite, got {truth_f[T_COMMAND]}")
+            raise TellsimError(f"airbrake command must be finite, got {tf['command']}")
         if status == PARTIAL:
             return periods + 1, Partial(columns[0][columns.shape[1] - steps :], starts, done)
         return periods, None
