@@ -57,25 +57,25 @@ def is_plain(stream: SensorStream) -> bool:
     return type(stream.sensor) in _KIND and not stream.faults
 
 
-# columns of SensorBank.params, one row per sensor
-(
-    P_KIND,
-    P_LATENCY,
-    P_MOUNT_X,
-    P_MOUNT_Y,
-    P_MOUNT_Z,
-    P_CHANNELS,
-    P_OFFSET,
-    P_SAMPLES,
-    P_HAS_COLOURED,
-    P_RANGE_MIN,
-    P_RANGE_MAX,
-    P_QUANTISED,
-    P_RESOLUTION,
-    P_PORT_OFFSET,
-    P_PORT_LEN,
-    N_PARAMS,
-) = (0, 1, 2, 3, 4, 5, 6, 7, 8, 11, 14, 17, 20, 23, 24, 25)  # the 3-wide ones: a value per channel/phase
+# SensorBank.params: one record per sensor (a misspelt field is a typing error when the kernels compile)
+SENSOR_PARAMS = np.dtype(
+    [
+        ("kind", np.int64),  # ACCEL, GYRO, BARO
+        ("latency", np.float64),  # s
+        ("mount", np.float64, (3,)),  # position in the body, m
+        ("channels", np.int64),
+        ("offset", np.int64),  # the first of its samples in the memory's rows
+        ("samples", np.int64),
+        ("has_coloured", np.float64, (3,)),  # per phase (pad, boost, coast): 1 if it has coloured noise
+        ("range_min", np.float64, (3,)),  # per channel
+        ("range_max", np.float64, (3,)),
+        ("quantised", np.float64, (3,)),
+        ("resolution", np.float64, (3,)),
+        ("port_offset", np.int64),  # its static port's Cp(Mach) table in `ports` (barometers)
+        ("port_len", np.int64),
+    ],
+    align=True,
+)
 
 
 @njit(cache=True, inline="always")
@@ -162,7 +162,7 @@ class BankArrays(NamedTuple):
 @njit(cache=True)
 def emit(columns, t_until, burnout_s, bank):
     """Every sensor's samples with time in (its previous t_until, t_until] into the bank's out rows
-    (BankArrays; sensor s's samples sit at params[s, P_OFFSET] on in the memory's times, error,
+    (BankArrays; sensor s's samples sit at params[s].offset on in the memory's times, error,
     coloured and out rows; coloured row 3 phase + channel is the phase's coloured noise); next_index
     is advanced in place. Returns each sensor's first new sample index.
 
@@ -184,7 +184,7 @@ def emit(columns, t_until, burnout_s, bank):
     ideal = np.empty(3)
     for s in range(n_sensors):
         p = params[s]
-        off, n_s, ch = int(p[P_OFFSET]), int(p[P_SAMPLES]), int(p[P_CHANNELS])
+        off, n_s, ch = p.offset, p.samples, p.channels
         start = next_index[s]
         starts[s] = start
         stop = start
@@ -193,16 +193,16 @@ def emit(columns, t_until, burnout_s, bank):
         if stop == start:
             continue
         next_index[s] = stop
-        kind = int(p[P_KIND])
-        po, pn = int(p[P_PORT_OFFSET]), int(p[P_PORT_LEN])
+        kind = p.kind
+        po, pn = p.port_offset, p.port_len
         port_mach, port_cp = ports[0, po : po + pn], ports[1, po : po + pn]
         j = 0
         for k in range(start, stop):
-            tt = max(times[off + k] - p[P_LATENCY], t_first)
+            tt = max(times[off + k] - p.latency, t_first)
             j, case = _bracket(tt, t, j)
             if kind == ACCEL:
-                r1, r2 = p[P_MOUNT_Y], -p[P_MOUNT_Z]
-                rk = _lerp(tt, t, cg, j, case) - p[P_MOUNT_X]
+                r1, r2 = p.mount[1], -p.mount[2]
+                rk = _lerp(tt, t, cg, j, case) - p.mount[0]
                 w0, w1, w2 = (
                     _lerp(tt, t, rate_p, j, case),
                     _lerp(tt, t, rate_q, j, case),
@@ -226,7 +226,7 @@ def emit(columns, t_until, burnout_s, bank):
                 temp = _lerp(tt, t, temperature_col, j, case)
                 pressure = _lerp(tt, t, pressure_col, j, case)
                 up = np.cos(np.radians(_lerp(tt, t, pitch_col, j, case)))
-                dh = (_lerp(tt, t, cg, j, case) - p[P_MOUNT_X]) * up
+                dh = (_lerp(tt, t, cg, j, case) - p.mount[0]) * up
                 pressure = pressure * np.exp(-g0 * dh / (r_air * temp))
                 if pn > 0:
                     mach = _lerp(tt, t, mach_col, j, case)
@@ -236,15 +236,15 @@ def emit(columns, t_until, burnout_s, bank):
                 ideal[0], ideal[1] = pressure, temp
             # the planned error (kernels.add_planned_error)
             phase_row = 0 if tt < 0.0 else 3 if tt < burnout_s else 6
-            has = p[P_HAS_COLOURED + phase_row // 3] != 0.0
+            has = p.has_coloured[phase_row // 3] != 0.0
             for i in range(ch):
                 v = ideal[i] + error[i, off + k]
                 if has:
                     v = v + coloured[phase_row + i, off + k]
                 if not math.isnan(v):
-                    v = min(max(v, p[P_RANGE_MIN + i]), p[P_RANGE_MAX + i])
-                if p[P_QUANTISED + i]:
-                    v = np.rint(v / p[P_RESOLUTION + i]) * p[P_RESOLUTION + i]
+                    v = min(max(v, p.range_min[i]), p.range_max[i])
+                if p.quantised[i]:
+                    v = np.rint(v / p.resolution[i]) * p.resolution[i]
                 out[i, off + k] = v
     return starts
 
@@ -312,7 +312,7 @@ M_TIMES, M_ERROR, M_COLOURED, M_OUT, N_MEMORY_ROWS = 0, 1, 4, 13, 16
 class SensorBank:
     """The plain sensors of a flight (is_plain), from their SensorStreams' plans, laid out flat
     (a numba call costs about half a microsecond per array it is given): sensor s's samples are
-    columns params[s, P_OFFSET] on of `times`, `error`, `coloured` and `out`, which are rows of one
+    columns params[s].offset on of `times`, `error`, `coloured` and `out`, which are rows of one
     array, `memory` (M_TIMES, M_ERROR.., M_COLOURED.., M_OUT..)."""
 
     def __init__(self, streams: list[SensorStream]):
@@ -331,28 +331,28 @@ class SensorBank:
         self.error = self.memory[M_ERROR : M_ERROR + 3]
         self.coloured = self.memory[M_COLOURED : M_COLOURED + 9]
         self.out = self.memory[M_OUT : M_OUT + 3]
-        self.params = np.zeros((len(streams), N_PARAMS))
+        self.params = np.zeros(len(streams), dtype=SENSOR_PARAMS)
+        prm = self.params  # its fields are views: prm["offset"][s] is sensor s's offset
         port_mach, port_cp = [], []
         for s, stream in enumerate(streams):
             spec, off, n = stream.sensor.spec, int(self.offsets[s]), sizes[s]
             ch = len(self.channels[s])
-            p = self.params[s]
-            p[P_KIND], p[P_LATENCY] = _KIND[type(stream.sensor)], spec.latency_s
-            p[P_MOUNT_X : P_MOUNT_Z + 1] = [float(v) for v in spec.position_m]
-            p[P_CHANNELS], p[P_OFFSET], p[P_SAMPLES] = ch, off, n
+            prm["kind"][s], prm["latency"][s] = _KIND[type(stream.sensor)], spec.latency_s
+            prm["mount"][s] = [float(v) for v in spec.position_m]
+            prm["channels"][s], prm["offset"][s], prm["samples"][s] = ch, off, n
             self.times[off : off + n] = stream.times
             self.error[:ch, off : off + n] = stream._error_rows
             for phase, rows in enumerate(stream._coloured_by_phase):
                 if rows.shape[0] > 0:
-                    p[P_HAS_COLOURED + phase] = 1.0
+                    prm["has_coloured"][s, phase] = 1.0
                     self.coloured[3 * phase : 3 * phase + ch, off : off + n] = rows
-            p[P_RANGE_MIN : P_RANGE_MIN + ch] = stream._range_min
-            p[P_RANGE_MAX : P_RANGE_MAX + ch] = stream._range_max
-            p[P_QUANTISED : P_QUANTISED + ch] = stream._quantised
-            p[P_RESOLUTION : P_RESOLUTION + ch] = stream._resolution
-            port = spec.options.get("static_port") if p[P_KIND] == BARO else None
+            prm["range_min"][s, :ch] = stream._range_min
+            prm["range_max"][s, :ch] = stream._range_max
+            prm["quantised"][s, :ch] = stream._quantised
+            prm["resolution"][s, :ch] = stream._resolution
+            port = spec.options.get("static_port") if prm["kind"][s] == BARO else None
             if port is not None:
-                p[P_PORT_OFFSET], p[P_PORT_LEN] = sum(len(m) for m in port_mach), len(port["mach"])
+                prm["port_offset"][s], prm["port_len"][s] = sum(len(m) for m in port_mach), len(port["mach"])
                 port_mach.append(np.asarray(port["mach"], dtype=float))
                 port_cp.append(np.asarray(port["cp"], dtype=float))
         self.ports = np.array([np.concatenate(port_mach), np.concatenate(port_cp)]) if port_mach else np.zeros((2, 0))
