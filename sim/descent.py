@@ -50,7 +50,20 @@ G0 = G0_MPS2
 R_GEOPOTENTIAL_M = EARTH_RADIUS_GEOPOTENTIAL_M
 
 # rows of the descent kernel's output, per step
-(O_T, O_N, O_E, O_H, O_VN, O_VE, O_VD, O_CDS, O_LOAD, N_OUT) = range(10)
+# the descent's rows, in the kernel's order (descent.csv's columns)
+DESCENT_COLUMNS = (
+    "time_s",
+    "north_m",
+    "east_m",
+    "altitude_agl_m",
+    "v_north_mps",
+    "v_east_mps",
+    "v_down_mps",
+    "cd_s_m2",
+    "canopy_load_n",
+)
+O_T, O_N, O_E, O_H, O_VN, O_VE, O_VD, O_CDS, O_LOAD = range(len(DESCENT_COLUMNS))
+N_OUT = len(DESCENT_COLUMNS)
 
 
 @njit(cache=True, inline="always")
@@ -242,18 +255,7 @@ def fly_descent(
         DT_S,
         int(MAX_DESCENT_S / DT_S),
     )
-    names = (
-        "time_s",
-        "north_m",
-        "east_m",
-        "altitude_agl_m",
-        "v_north_mps",
-        "v_east_mps",
-        "v_down_mps",
-        "cd_s_m2",
-        "canopy_load_n",
-    )
-    columns = {name: rows[i] for i, name in enumerate(names)}
+    columns = {name: rows[i] for i, name in enumerate(DESCENT_COLUMNS)}
     t, h, vd, load = columns["time_s"], columns["altitude_agl_m"], columns["v_down_mps"], columns["canopy_load_n"]
     # the last step ends below the ground: the touchdown by linear interpolation to h = 0
     if len(t) > 1 and h[-1] < 0.0 <= h[-2]:

@@ -53,7 +53,20 @@ ENV_SWITCH = "TELLSIM_JSBSIM_NATIVE"
 # rows of the handles array (uint64)
 H_RUN, H_GET, H_SET, H_FDM, H_WIND_NORTH, H_WIND_EAST, H_HEIGHT, N_FIXED_HANDLES = range(8)
 # rows of the wind array (float64): Wind.speed_at and JsbsimRocket._write_wind's arithmetic
-W_SPEED, W_REF_HEIGHT, W_EXPONENT, W_FLOOR, W_NORTH, W_EAST, W_H0, W_PAD_CG, W_M_PER_FT = range(9)
+# the height-dependent wind's constants, one record (JsbsimRocket._native_stepper gives them in this order)
+WIND_CONSTANTS = np.dtype(
+    [
+        ("speed", np.float64),  # V_ref, m/s
+        ("ref_height", np.float64),  # h_ref, m
+        ("exponent", np.float64),  # alpha
+        ("floor", np.float64),  # the profile's lowest height, m
+        ("north", np.float64),  # the direction it blows towards: cos, sin
+        ("east", np.float64),
+        ("h0", np.float64),  # the pad's height above sea level, m
+        ("pad_cg", np.float64),  # the CG's height above the pad at rest, m
+        ("m_per_ft", np.float64),
+    ]
+)
 
 _BYTE_PTR = ir.IntType(8).as_pointer()
 _wind_speed = njit(cache=True)(wind_profile.wind_profile_speed_mps)  # sim.wind's rule, compiled
@@ -108,12 +121,13 @@ def run_steps(handles, nodes, raw, first_row, steps, wind_varies, wind):
     m_per_ft. Returns the steps taken (fewer when Run() returned false: JSBSim stopped)."""
     run, get, set_value, fdm = handles[H_RUN], handles[H_GET], handles[H_SET], handles[H_FDM]
     n_nodes = nodes.shape[0]
+    w = wind[0]  # the WIND_CONSTANTS record
     for k in range(steps):
         if wind_varies:
-            h = _call_double(get, handles[H_HEIGHT]) - wind[W_H0] + wind[W_PAD_CG]
-            speed = _wind_speed(h, wind[W_SPEED], wind[W_REF_HEIGHT], wind[W_EXPONENT], wind[W_FLOOR])
-            _call_set_double(set_value, handles[H_WIND_NORTH], speed * wind[W_NORTH] / wind[W_M_PER_FT])
-            _call_set_double(set_value, handles[H_WIND_EAST], speed * wind[W_EAST] / wind[W_M_PER_FT])
+            h = _call_double(get, handles[H_HEIGHT]) - w.h0 + w.pad_cg
+            speed = _wind_speed(h, w.speed, w.ref_height, w.exponent, w.floor)
+            _call_set_double(set_value, handles[H_WIND_NORTH], speed * w.north / w.m_per_ft)
+            _call_set_double(set_value, handles[H_WIND_EAST], speed * w.east / w.m_per_ft)
         if not _call_bool(run, fdm):
             return k
         row = raw[first_row + k]
@@ -210,7 +224,7 @@ def native_stepper(
 ) -> tuple[NativeStepper | None, str]:
     """(stepper, "") when every check passes, else (None, why). read_nodes are the jsbsim
     FGPropertyNode objects read each step, in raw-row order; wind_nodes (north, east), height_node
-    and wind (the W_* rows) only when the wind is written each step; other_nodes ({path: node})
+    and wind (WIND_CONSTANTS' fields, in order) only when the wind is written each step; other_nodes ({path: node})
     are nodes compiled callers read or set (sim.compiled_periods: the brake command, the rail),
     found in `handles` at the rows of `node_rows`."""
     if os.environ.get(ENV_SWITCH, "1") == "0":
@@ -275,5 +289,7 @@ def native_stepper(
         rows[path] = N_FIXED_HANDLES + k
         handles[rows[path]] = pointers[len(read_nodes) + len(wind_list) + k]
     nodes = np.array(pointers[: len(read_nodes)], dtype=np.uint64)
-    wind_rows = np.zeros(9) if wind is None else np.asarray(wind, dtype=float)
+    wind_rows = np.zeros(1, dtype=WIND_CONSTANTS)
+    if wind is not None:
+        wind_rows[0] = tuple(float(v) for v in wind)
     return NativeStepper(handles, nodes, wind_varies, wind_rows, (fdm, tuple(all_nodes)), rows), ""
