@@ -305,8 +305,12 @@ def imu_step_samples(step_times, times, out, offsets, starts, stops, roles, chan
     return ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, np.zeros((n, 6)), np.full(n, np.nan)
 
 
-# rows of SensorBank.memory
-M_TIMES, M_ERROR, M_COLOURED, M_OUT, N_MEMORY_ROWS = 0, 1, 4, 13, 16
+# the blocks of rows of SensorBank.memory, in order, and how many rows each: the sample times, the
+# planned error per channel, the coloured noise per phase and channel, the samples per channel
+MEMORY_BLOCKS = (("times", 1), ("error", 3), ("coloured", 9), ("out", 3))
+M_TIMES, M_ERROR, M_COLOURED, M_OUT, N_MEMORY_ROWS = (
+    sum(rows for _, rows in MEMORY_BLOCKS[:k]) for k in range(len(MEMORY_BLOCKS) + 1)
+)
 
 
 class SensorBank:
