@@ -109,6 +109,61 @@ static void inflate_along(long n, ts_real *P, const ts_real *H, ts_real nu)
             P[i * n + j] = P[i * n + j] + H[i] * H[j] * extra;
 }
 
+/* What the GPS update needs: the height's and the vertical speed's C rows, their R (the phase's),
+ * the fix's latency, the gate, the acceleration's index in x and the health rules' counts. */
+typedef struct {
+    const ts_real *c_height, *c_velocity;
+    ts_real r_height, r_vz, latency, gate;
+    long a_index, drop_after, readmit_after;
+} gps_rules;
+
+/* FlightEstimator._gps_update on a good fix g (latitude, longitude, height, v_north, v_east, v_down)
+ * at time t, on the step's estimate (x, P; Pc scratch), on the pad as in flight: the first fix sets
+ * the pad's GPS height (sc's TS_GPS_H0); a later one measures the height above it plus v times the
+ * latency, through the gate and its health rules (dropped when a barometer, in baro_state, was used
+ * within 0.25 s), then the vertical speed plus a times the latency, gated. sc: the flight state's
+ * scalars (the GPS's health and bookkeeping). Returns 1 if the height was used. */
+static int gps_update(const gps_rules *rules, long n, long n_baro, const ts_real *g, double t, double *sc,
+                      const double *baro_state, ts_real *x, ts_real *P, ts_real *Pc, ts_real *ratio_height,
+                      ts_real *ratio_velocity)
+{
+    const ts_real latency = rules->latency, gate = rules->gate;
+    if (isnan(sc[TS_GPS_H0])) {
+        sc[TS_GPS_H0] = D(g[2] - (x[0] - x[1] * latency));
+        return 0;
+    }
+    int used = 0;
+    const ts_real z_h = g[2] - V(sc[TS_GPS_H0]) + x[1] * latency;
+    ts_real s = ts_innovation_variance(n, P, rules->c_height, rules->r_height, Pc);
+    ts_real nu = z_h - ts_dot(n, rules->c_height, x);
+    ts_real nis = nu * nu / s;
+    *ratio_height = TS_SQRT(nis / gate);
+    int others_agree = 0;
+    for (long i = 0; i < n_baro; i++)
+        others_agree = others_agree || baro_state[i * TS_N_BARO + TS_BARO_LAST_ACCEPT] > t - 0.25;
+    const int rule = gate_rule(nis <= gate, sc + TS_GPS_DROPPED, rules->drop_after, rules->readmit_after,
+                               others_agree);
+    if (rule == GATE_FORCE) {
+        inflate_along(n, P, rules->c_height, nu);
+        s = ts_innovation_variance(n, P, rules->c_height, rules->r_height, Pc);
+        nu = z_h - ts_dot(n, rules->c_height, x);
+    }
+    if (rule != GATE_SKIP) {
+        ts_update_in_place(n, x, P, nu, s, Pc);
+        sc[TS_GPS_USED] += 1.0;
+        sc[TS_GPS_LAST_ACCEPT] = t;
+        used = 1;
+    }
+    const ts_real z_v = -g[5] + x[rules->a_index] * latency;
+    s = ts_innovation_variance(n, P, rules->c_velocity, rules->r_vz, Pc);
+    nu = z_v - ts_dot(n, rules->c_velocity, x);
+    nis = nu * nu / s;
+    *ratio_velocity = TS_SQRT(nis / gate);
+    if (nis <= gate)
+        ts_update_in_place(n, x, P, nu, s, Pc);
+    return used;
+}
+
 ts_real ts_pressure_at(ts_real h, ts_real p0, ts_real t0_k, ts_real lapse, ts_real pad_elevation_m, ts_real g0,
                        ts_real r_air, ts_real earth_radius_m, ts_real *dp_dh)
 {
@@ -147,7 +202,8 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
     const long burnout_samples = (long)k_[TS_K_BURNOUT_SAMPLES];
     const long drop_after = (long)k_[TS_K_DROP_AFTER], readmit_after = (long)k_[TS_K_READMIT_AFTER];
     const long a_index = (long)k_[TS_K_A_INDEX], gps_stuck = (long)k_[TS_K_GPS_STUCK_SAMPLES];
-    const ts_real gps_latency = V(k_[TS_K_GPS_LATENCY_S]);
+    gps_rules gps_rule = {c_height, c_velocity, R(0.0), R(0.0), V(k_[TS_K_GPS_LATENCY_S]), gate, a_index, drop_after,
+                     readmit_after};
     double *q = memory, *sc = memory + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
     double *baro_state = gyro_last + 3, *gyro_bias = baro_state + n_baro * TS_N_BARO, *gps_last = gyro_bias + 3;
     const ts_real t0_k = V(sc[TS_T0_K]);
@@ -272,41 +328,11 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
         }
         /* 4c. the GPS (a good fix): its height against the pad's, then its vertical speed, each a step
          * of latency ahead; the first fix only sets the pad's GPS height */
-        int gps_used = 0;
         ts_real ratio_velocity = V(sc[TS_RATIO_VELOCITY]);
-        if (ok_gps && isnan(sc[TS_GPS_H0])) {
-            sc[TS_GPS_H0] = D(g[2] - (x_u[0] - x_u[1] * gps_latency));
-        } else if (ok_gps) {
-            const ts_real z_h = g[2] - V(sc[TS_GPS_H0]) + x_u[1] * gps_latency;
-            const ts_real r_h = boost ? V(k_[TS_K_GPS_R_HEIGHT_BOOST]) : V(k_[TS_K_GPS_R_HEIGHT_COAST]);
-            s = ts_innovation_variance(n, P_u, c_height, r_h, Pc);
-            nu = z_h - ts_dot(n, c_height, x_u);
-            nis = nu * nu / s;
-            ratio_height = TS_SQRT(nis / gate);
-            int others_agree = 0;
-            for (long i = 0; i < n_baro; i++)
-                others_agree = others_agree || baro_state[i * TS_N_BARO + TS_BARO_LAST_ACCEPT] > t - 0.25;
-            rule = gate_rule(nis <= gate, sc + TS_GPS_DROPPED, drop_after, readmit_after, others_agree);
-            if (rule == GATE_FORCE) {
-                inflate_along(n, P_u, c_height, nu);
-                s = ts_innovation_variance(n, P_u, c_height, r_h, Pc);
-                nu = z_h - ts_dot(n, c_height, x_u);
-            }
-            if (rule != GATE_SKIP) {
-                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
-                sc[TS_GPS_USED] += 1.0;
-                sc[TS_GPS_LAST_ACCEPT] = t;
-                gps_used = 1;
-            }
-            const ts_real z_v = -g[5] + x_u[a_index] * gps_latency;
-            const ts_real r_v = boost ? V(k_[TS_K_GPS_R_VZ_BOOST]) : V(k_[TS_K_GPS_R_VZ_COAST]);
-            s = ts_innovation_variance(n, P_u, c_velocity, r_v, Pc);
-            nu = z_v - ts_dot(n, c_velocity, x_u);
-            nis = nu * nu / s;
-            ratio_velocity = TS_SQRT(nis / gate);
-            if (nis <= gate)
-                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
-        }
+        gps_rule.r_height = boost ? V(k_[TS_K_GPS_R_HEIGHT_BOOST]) : V(k_[TS_K_GPS_R_HEIGHT_COAST]);
+        gps_rule.r_vz = boost ? V(k_[TS_K_GPS_R_VZ_BOOST]) : V(k_[TS_K_GPS_R_VZ_COAST]);
+        const int gps_used = ok_gps && gps_update(&gps_rule, n, n_baro, g, t, sc, baro_state, x_u, P_u, Pc, &ratio_height,
+                                                  &ratio_velocity);
         /* 5. the offset constraint */
         if (offset_index >= 0) {
             const ts_real value = x_u[offset_index];
@@ -510,8 +536,16 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
     const double block_s = D(k_[TS_PK_DT_BLOCK]);
     const ts_real gate = V(k_[TS_PK_GATE]), offset_limit = V(k_[TS_PK_OFFSET_LIMIT]);
     const ts_real p_min = V(k_[TS_PK_P_MIN]), p_max = V(k_[TS_PK_P_MAX]);
-    const ts_real gps_latency = V(fk[TS_K_GPS_LATENCY_S]);
-    const long drop_after = (long)fk[TS_K_DROP_AFTER], readmit_after = (long)fk[TS_K_READMIT_AFTER];
+    const gps_rules gps_rule = {c_height,
+                           c_velocity,
+                           V(k_[TS_PK_GPS_R_HEIGHT]),
+                           V(k_[TS_PK_GPS_R_VZ]),
+                           V(fk[TS_K_GPS_LATENCY_S]),
+                           gate,
+                           (long)k_[TS_PK_A_INDEX],
+                           (long)fk[TS_K_DROP_AFTER],
+                           (long)fk[TS_K_READMIT_AFTER]};
+    const long drop_after = gps_rule.drop_after, readmit_after = gps_rule.readmit_after;
     double *sc = memory, *counts = sc + TS_N_PAD_SCALARS, *sums = counts + TS_CAL_SLOTS * keys;
     /* the sources' bookkeeping and health are the flight state's (they carry on through lift-off) */
     double *flight = sums + 3 * TS_CAL_SLOTS * keys, *fsc = flight + 4, *accel_last = fsc + TS_N_SCALARS;
@@ -606,7 +640,7 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
          * health rules as in flight */
         ts_real ratio_height = V(fsc[TS_RATIO_HEIGHT]), ratio_velocity = V(fsc[TS_RATIO_VELOCITY]);
         ts_real s, nu, nis;
-        int rule, baro_used[TS_MAX_BARO] = {0}, gps_used = 0;
+        int rule, baro_used[TS_MAX_BARO] = {0};
         for (long j = 0; j < n_baro; j++) {
             double *b = baro_state + j * TS_N_BARO;
             if (!baro_ok[j])
@@ -634,39 +668,9 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
                 baro_used[j] = 1;
             }
         }
-        /* 5b. a GPS fix: the first sets the pad's GPS height, later ones as in flight */
-        if (ok_gps && isnan(fsc[TS_GPS_H0])) {
-            fsc[TS_GPS_H0] = D(g[2] - (x_u[0] - x_u[1] * gps_latency));
-        } else if (ok_gps) {
-            const ts_real z_h = g[2] - V(fsc[TS_GPS_H0]) + x_u[1] * gps_latency;
-            const ts_real r_h = V(k_[TS_PK_GPS_R_HEIGHT]);
-            s = ts_innovation_variance(n, P_u, c_height, r_h, Pc);
-            nu = z_h - ts_dot(n, c_height, x_u);
-            nis = nu * nu / s;
-            ratio_height = TS_SQRT(nis / gate);
-            int others_agree = 0;
-            for (long i = 0; i < n_baro; i++)
-                others_agree = others_agree || baro_state[i * TS_N_BARO + TS_BARO_LAST_ACCEPT] > t - 0.25;
-            rule = gate_rule(nis <= gate, fsc + TS_GPS_DROPPED, drop_after, readmit_after, others_agree);
-            if (rule == GATE_FORCE) {
-                inflate_along(n, P_u, c_height, nu);
-                s = ts_innovation_variance(n, P_u, c_height, r_h, Pc);
-                nu = z_h - ts_dot(n, c_height, x_u);
-            }
-            if (rule != GATE_SKIP) {
-                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
-                fsc[TS_GPS_USED] += 1.0;
-                fsc[TS_GPS_LAST_ACCEPT] = t;
-                gps_used = 1;
-            }
-            const ts_real z_v = -g[5] + x_u[zupt[1]] * gps_latency;
-            s = ts_innovation_variance(n, P_u, c_velocity, V(k_[TS_PK_GPS_R_VZ]), Pc);
-            nu = z_v - ts_dot(n, c_velocity, x_u);
-            nis = nu * nu / s;
-            ratio_velocity = TS_SQRT(nis / gate);
-            if (nis <= gate)
-                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
-        }
+        /* 5b. a GPS fix, as in flight */
+        const int gps_used = ok_gps && gps_update(&gps_rule, n, n_baro, g, t, fsc, baro_state, x_u, P_u, Pc, &ratio_height,
+                                                  &ratio_velocity);
         /* 6. the offset constraint */
         if (offset_index >= 0 && TS_FABS(x_u[offset_index]) > offset_limit)
             x_u[offset_index] = x_u[offset_index] * (offset_limit / TS_FABS(x_u[offset_index]));
