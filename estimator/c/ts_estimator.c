@@ -109,6 +109,41 @@ static void inflate_along(long n, ts_real *P, const ts_real *H, ts_real nu)
             P[i * n + j] = P[i * n + j] + H[i] * H[j] * extra;
 }
 
+/* The gate and its health rules' counts. */
+typedef struct {
+    ts_real gate;
+    long drop_after, readmit_after;
+} health_rules;
+
+/* Barometer j's gated update (FlightEstimator._gate for a barometer), on the pad as in flight: its
+ * innovation nu with row H and variance r_p, through the gate and the health rules (dropped when
+ * another barometer or the GPS, sc's TS_GPS_LAST_ACCEPT, was used within 0.25 s; else forced, P
+ * opened along H). Returns 1 if used. */
+static int baro_gated_update(const health_rules *rules, long n, long n_baro, long j, ts_real nu, const ts_real *H,
+                             ts_real r_p, double t, const double *sc, double *baro_state, ts_real *x, ts_real *P,
+                             ts_real *Pc, ts_real *ratio_height)
+{
+    double *b = baro_state + j * TS_N_BARO;
+    ts_real s = ts_innovation_variance(n, P, H, r_p, Pc);
+    const ts_real nis = nu * nu / s;
+    *ratio_height = TS_SQRT(nis / rules->gate);
+    int others_agree = sc[TS_GPS_LAST_ACCEPT] > t - 0.25;
+    for (long i = 0; i < n_baro; i++)
+        others_agree = others_agree || (i != j && baro_state[i * TS_N_BARO + TS_BARO_LAST_ACCEPT] > t - 0.25);
+    const int rule = gate_rule(nis <= rules->gate, b + TS_BARO_DROPPED, rules->drop_after, rules->readmit_after,
+                               others_agree);
+    if (rule == GATE_FORCE) {
+        inflate_along(n, P, H, nu);
+        s = ts_innovation_variance(n, P, H, r_p, Pc);
+    }
+    if (rule == GATE_SKIP)
+        return 0;
+    ts_update_in_place(n, x, P, nu, s, Pc);
+    b[TS_BARO_USED] += 1.0;
+    b[TS_BARO_LAST_ACCEPT] = t;
+    return 1;
+}
+
 /* What the GPS update needs: the height's and the vertical speed's C rows, their R (the phase's),
  * the fix's latency, the gate, the acceleration's index in x and the health rules' counts. */
 typedef struct {
@@ -202,6 +237,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
     const long burnout_samples = (long)k_[TS_K_BURNOUT_SAMPLES];
     const long drop_after = (long)k_[TS_K_DROP_AFTER], readmit_after = (long)k_[TS_K_READMIT_AFTER];
     const long a_index = (long)k_[TS_K_A_INDEX], gps_stuck = (long)k_[TS_K_GPS_STUCK_SAMPLES];
+    const health_rules health = {gate, drop_after, readmit_after};
     gps_rules gps_rule = {c_height, c_velocity, R(0.0), R(0.0), V(k_[TS_K_GPS_LATENCY_S]), gate, a_index, drop_after,
                      readmit_after};
     double *q = memory, *sc = memory + 4, *accel_last = sc + TS_N_SCALARS, *gyro_last = accel_last + 3;
@@ -307,24 +343,8 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
             }
             const ts_real p_hat = ts_pressure_at(x_u[0], V(p0_stored), t0_k, lapse, pad_elevation, g0, r_air,
                                                  earth_radius, &H[0]);
-            s = ts_innovation_variance(n, P_u, H, r_p, Pc);
-            nu = BARO_P(k, j) - p_hat;
-            nis = nu * nu / s;
-            ratio_height = TS_SQRT(nis / gate);
-            int others_agree = sc[TS_GPS_LAST_ACCEPT] > t - 0.25;
-            for (long i = 0; i < n_baro; i++)
-                others_agree = others_agree || (i != j && baro_state[i * TS_N_BARO + TS_BARO_LAST_ACCEPT] > t - 0.25);
-            rule = gate_rule(nis <= gate, b + TS_BARO_DROPPED, drop_after, readmit_after, others_agree);
-            if (rule == GATE_FORCE) {
-                inflate_along(n, P_u, H, nu);
-                s = ts_innovation_variance(n, P_u, H, r_p, Pc);
-            }
-            if (rule != GATE_SKIP) {
-                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
-                b[TS_BARO_USED] += 1.0;
-                b[TS_BARO_LAST_ACCEPT] = t;
-                baro_used[j] = 1;
-            }
+            baro_used[j] = baro_gated_update(&health, n, n_baro, j, BARO_P(k, j) - p_hat, H, r_p, t, sc, baro_state,
+                                             x_u, P_u, Pc, &ratio_height);
         }
         /* 4c. the GPS (a good fix): its height against the pad's, then its vertical speed, each a step
          * of latency ahead; the first fix only sets the pad's GPS height */
@@ -545,7 +565,7 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
                            (long)k_[TS_PK_A_INDEX],
                            (long)fk[TS_K_DROP_AFTER],
                            (long)fk[TS_K_READMIT_AFTER]};
-    const long drop_after = gps_rule.drop_after, readmit_after = gps_rule.readmit_after;
+    const health_rules health = {gate, gps_rule.drop_after, gps_rule.readmit_after};
     double *sc = memory, *counts = sc + TS_N_PAD_SCALARS, *sums = counts + TS_CAL_SLOTS * keys;
     /* the sources' bookkeeping and health are the flight state's (they carry on through lift-off) */
     double *flight = sums + 3 * TS_CAL_SLOTS * keys, *fsc = flight + 4, *accel_last = fsc + TS_N_SCALARS;
@@ -639,34 +659,16 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
         /* 5. the barometers, in order, against the calibration's mean so far; the gate and its
          * health rules as in flight */
         ts_real ratio_height = V(fsc[TS_RATIO_HEIGHT]), ratio_velocity = V(fsc[TS_RATIO_VELOCITY]);
-        ts_real s, nu, nis;
-        int rule, baro_used[TS_MAX_BARO] = {0};
+        int baro_used[TS_MAX_BARO] = {0};
         for (long j = 0; j < n_baro; j++) {
-            double *b = baro_state + j * TS_N_BARO;
             if (!baro_ok[j])
                 continue;
             const ts_real p0 = calibration_mean_first(counts, sums, keys, TS_CAL_SLOTS, 2 + j);
             const ts_real p_hat = ts_pressure_at(x_u[0], p0, V(k_[TS_PK_T0]), V(k_[TS_PK_LAPSE]),
                                                  V(k_[TS_PK_PAD_ELEVATION]), V(k_[TS_PK_G0]), V(k_[TS_PK_R_AIR]),
                                                  V(k_[TS_PK_EARTH_R]), &H[0]);
-            s = ts_innovation_variance(n, P_u, H, V(k_[TS_PK_BARO_R]), Pc);
-            nu = BARO_P(step, j) - p_hat;
-            nis = nu * nu / s;
-            ratio_height = TS_SQRT(nis / gate);
-            int others_agree = fsc[TS_GPS_LAST_ACCEPT] > t - 0.25;
-            for (long i = 0; i < n_baro; i++)
-                others_agree = others_agree || (i != j && baro_state[i * TS_N_BARO + TS_BARO_LAST_ACCEPT] > t - 0.25);
-            rule = gate_rule(nis <= gate, b + TS_BARO_DROPPED, drop_after, readmit_after, others_agree);
-            if (rule == GATE_FORCE) {
-                inflate_along(n, P_u, H, nu);
-                s = ts_innovation_variance(n, P_u, H, V(k_[TS_PK_BARO_R]), Pc);
-            }
-            if (rule != GATE_SKIP) {
-                ts_update_in_place(n, x_u, P_u, nu, s, Pc);
-                b[TS_BARO_USED] += 1.0;
-                b[TS_BARO_LAST_ACCEPT] = t;
-                baro_used[j] = 1;
-            }
+            baro_used[j] = baro_gated_update(&health, n, n_baro, j, BARO_P(step, j) - p_hat, H, V(k_[TS_PK_BARO_R]),
+                                             t, fsc, baro_state, x_u, P_u, Pc, &ratio_height);
         }
         /* 5b. a GPS fix, as in flight */
         const int gps_used = ok_gps && gps_update(&gps_rule, n, n_baro, g, t, fsc, baro_state, x_u, P_u, Pc, &ratio_height,
