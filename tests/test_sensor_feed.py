@@ -55,9 +55,16 @@ def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeyp
     "faults",
     [
         (),
-        # on the pad: a spiking barometer (rejected at the gate, then dropped: the others agree), a
-        # NaN accelerometer and a stale-free but saturated gyro for 0.1 s, a GPS 80 m off
-        ("baro1:spikes@-1.8-0=400", "accel:nan@-1.2--1.1", "gyro:saturation@-0.8--0.7", "gps:bias_step@-1.5=80"),
+        # on the pad: a barometer 300 Pa off for 1.8 s (rejected at the gate and dropped while the others
+        # agree; its pad mean took the offset in, so it stays out), a spiking one, a NaN accelerometer
+        # and a saturated gyro for 0.1 s, a GPS 80 m off
+        (
+            "baro1:bias_step@-1.8-0=300",
+            "baro2:spikes@-1.8-0=400",
+            "accel:nan@-1.2--1.1",
+            "gyro:saturation@-0.8--0.7",
+            "gps:bias_step@-1.5=80",
+        ),
     ],
     ids=["clean", "pad_faults"],
 )
@@ -87,7 +94,8 @@ def test_the_c_pad_and_lift_off_are_the_python_references(tell, monkeypatch, fau
     assert flown_in_python == []
     if faults:
         health = fast.estimate.health
-        assert health["baro1"]["rejected"] > 0 and health["accel"]["invalid"] > 0
+        assert health["baro1"]["rejected"] >= 20 and health["baro1"]["dropped_at_end"]
+        assert health["baro2"]["rejected"] > 0 and health["accel"]["invalid"] > 0
         assert health["gyro"]["invalid"] > 0 and health["gps"]["rejected"] > 0
 
 
