@@ -23,9 +23,10 @@ steps on the flight state after the pad's (ts_estimator.h), as the host's call d
 from __future__ import annotations
 
 import math
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -74,31 +75,16 @@ def recording():
         rec.calls.append(("decision", before, (code, out.copy(), state.copy())))
         return code
 
-    saved = (
-        CompiledPeriods.enabled,
-        feed._period_kernel,
-        feed.flight_steps,
-        feed.pad_steps,
-        ec.flight_steps,
-        ac.predictive_decision,
-    )
-    CompiledPeriods.enabled = False
-    feed._period_kernel = feed._period_kernel.py_func  # the same kernel as Python: its calls go through ours
-    feed.flight_steps = steps_recorder("flight", feed.flight_steps)
-    feed.pad_steps = steps_recorder("pad", feed.pad_steps)
-    ec.flight_steps = steps_recorder("flight", ec.flight_steps)  # the Sample path's (a period with a GPS fix)
-    ac.predictive_decision = decision_recorder
-    try:
+    with ExitStack() as patches:
+        patch = patches.enter_context
+        patch(mock.patch.object(CompiledPeriods, "enabled", False))
+        # the same kernel as Python: its calls go through ours
+        patch(mock.patch.object(feed, "_period_kernel", feed._period_kernel.py_func))
+        for module in (feed, ec):  # the arrays' path, and the Sample lists' (a period with a GPS fix or a fault)
+            patch(mock.patch.object(module, "flight_steps", steps_recorder("flight", module.flight_steps)))
+            patch(mock.patch.object(module, "pad_steps", steps_recorder("pad", module.pad_steps)))
+        patch(mock.patch.object(ac, "predictive_decision", decision_recorder))
         yield rec
-    finally:
-        (
-            CompiledPeriods.enabled,
-            feed._period_kernel,
-            feed.flight_steps,
-            feed.pad_steps,
-            ec.flight_steps,
-            ac.predictive_decision,
-        ) = saved
 
 
 def cross_compile_computer(real: str, out_dir: Path) -> TargetBuild:

@@ -21,6 +21,16 @@ from tests.conftest import REPO
 from tests.test_closed_loop import setup_for
 
 
+def _assert_same_estimate_and_control(fast, reference) -> None:
+    """Two flights' estimates (columns, events, health) and control records, to the bit."""
+    for name, values in reference.estimate.columns.items():
+        assert np.array_equal(fast.estimate.columns[name], values, equal_nan=True), name
+    assert fast.estimate.events == reference.estimate.events
+    assert fast.estimate.health == reference.estimate.health
+    for name, values in reference.control.items():
+        assert np.array_equal(fast.control[name], values, equal_nan=True), name
+
+
 @pytest.mark.parametrize(
     "faults, wind, pad_time_s",
     [
@@ -38,12 +48,7 @@ def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeyp
     fast = fly(REPO, "tell", scenario, "closed", suite, 2, setup_for(tell))
     monkeypatch.setattr(SensorFeed, "arrays_to_compiled_steps", False)
     reference = fly(REPO, "tell", scenario, "closed", suite, 2, setup_for(tell))
-    for name, values in reference.estimate.columns.items():
-        assert np.array_equal(fast.estimate.columns[name], values, equal_nan=True), name
-    assert fast.estimate.events == reference.estimate.events
-    assert fast.estimate.health == reference.estimate.health
-    for name, values in reference.control.items():
-        assert np.array_equal(fast.control[name], values, equal_nan=True), name
+    _assert_same_estimate_and_control(fast, reference)
     for name, values in reference.record.columns.items():
         assert np.array_equal(fast.record.columns[name], values, equal_nan=True), name
     for sid, columns in reference.samples.items():
@@ -85,12 +90,7 @@ def test_the_c_pad_and_lift_off_are_the_python_references(tell, monkeypatch, fau
     flown_in_python = list(python_steps)
     monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
     reference = fly(REPO, "tell", scenario, "closed", suite, 2, setup_for(tell))
-    for name, values in reference.estimate.columns.items():
-        assert np.array_equal(fast.estimate.columns[name], values, equal_nan=True), name
-    assert fast.estimate.events == reference.estimate.events
-    assert fast.estimate.health == reference.estimate.health
-    for name, values in reference.control.items():
-        assert np.array_equal(fast.control[name], values, equal_nan=True), name
+    _assert_same_estimate_and_control(fast, reference)
     assert flown_in_python == []
     if faults:
         health = fast.estimate.health

@@ -33,11 +33,10 @@ static int sample_check(const ts_real *v, int count, double t, double last_t, ts
     return bad ? SAMPLE_BAD : SAMPLE_OK;
 }
 
-static int sample_valid(const ts_real *v, int count, double *last, double t, double *last_t, double *repeats,
-                        double *invalid, double *last_valid, ts_real full_scale, ts_real lo, ts_real hi, int moving,
-                        long stuck_samples)
+/* sample_valid's bookkeeping for a sample whose sample_check gave `check` (against *last_t). */
+static int sample_record(int check, const ts_real *v, int count, double *last, double t, double *last_t,
+                         double *repeats, double *invalid, double *last_valid, int moving, long stuck_samples)
 {
-    const int check = sample_check(v, count, t, *last_t, full_scale, lo, hi);
     if (check == SAMPLE_STALE) {
         *invalid += 1.0;
         return 0;
@@ -60,6 +59,14 @@ static int sample_valid(const ts_real *v, int count, double *last, double t, dou
     }
     *last_valid = t;
     return 1;
+}
+
+static int sample_valid(const ts_real *v, int count, double *last, double t, double *last_t, double *repeats,
+                        double *invalid, double *last_valid, ts_real full_scale, ts_real lo, ts_real hi, int moving,
+                        long stuck_samples)
+{
+    return sample_record(sample_check(v, count, t, *last_t, full_scale, lo, hi), v, count, last, t, last_t, repeats,
+                         invalid, last_valid, moving, stuck_samples);
 }
 
 /* FlightEstimator._gate's health rules on one gated measurement (see ts_estimator.h): 0 skip it,
@@ -587,8 +594,9 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
         /* 1. lift-off on this step's accelerometer sample (when it passes its checks), the first of
          * the step's samples (the caller says so by TS_PK_LIFT_OFF); the two newest calibration
          * blocks are dropped, so at least three are needed, counting the one this step would open */
-        const int accel_ok = sample_check(a, 3, accel_t[step], fsc[TS_ACC_LAST_T], V(k_[TS_PK_ACCEL_RANGE]), R(0.0),
-                                          R(0.0)) == SAMPLE_OK;
+        const int accel_check = sample_check(a, 3, accel_t[step], fsc[TS_ACC_LAST_T], V(k_[TS_PK_ACCEL_RANGE]),
+                                             R(0.0), R(0.0));
+        const int accel_ok = accel_check == SAMPLE_OK;
         const double launch_count = sc[TS_PAD_LAUNCH_COUNT];
         const double count = !accel_ok ? launch_count : a[0] > V(k_[TS_PK_LAUNCH_ACCEL]) ? launch_count + 1.0 : 0.0;
         double block_start = sc[TS_PAD_BLOCK_START];
@@ -611,9 +619,8 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
                                           log, row + step);
         }
         /* 2. checks (not moving: a repeat is not stuck on the pad) */
-        const int ok_a = sample_valid(a, 3, accel_last, accel_t[step], &fsc[TS_ACC_LAST_T], &fsc[TS_ACC_REPEATS],
-                                      &fsc[TS_ACC_INVALID], &fsc[TS_ACC_LAST_VALID], V(k_[TS_PK_ACCEL_RANGE]), R(0.0),
-                                      R(0.0), 0, 1);
+        const int ok_a = sample_record(accel_check, a, 3, accel_last, accel_t[step], &fsc[TS_ACC_LAST_T],
+                                       &fsc[TS_ACC_REPEATS], &fsc[TS_ACC_INVALID], &fsc[TS_ACC_LAST_VALID], 0, 1);
         const int ok_g = sample_valid(w, 3, gyro_last, gyro_t[step], &fsc[TS_GYRO_LAST_T], &fsc[TS_GYRO_REPEATS],
                                       &fsc[TS_GYRO_INVALID], &fsc[TS_GYRO_LAST_VALID], V(k_[TS_PK_GYRO_RANGE]), R(0.0),
                                       R(0.0), 0, 1);
