@@ -272,7 +272,8 @@ def fly(
                     for sid, stream in zip((s.spec.id for s in suite.sensors), feed.streams)
                 ]
             )
-        window, period_samples = feed.period(flight, first_row, need_window=observer is not None or mode == "oracle")
+        rows = flight.rows_since(feed.rows_needed_from(first_row, flight.time_s))
+        window, period_samples = feed.period(rows, first_row, need_window=observer is not None or mode == "oracle")
         t_now = flight.time_s
         if brakes is None:
             if observer is not None:

@@ -29,7 +29,7 @@ from estimator.samples import Sample, SensorInfo
 from sim.estimation import CHANNEL_ORDER, EstimateRecorder, add_samples
 from sim.sensors.bank import M_OUT, M_TIMES, BankArrays, SensorBank, emit, imu_step_samples, is_plain
 from sim.sensors.stream import SensorStream
-from sim.truth import TruthFlight, TruthRecord, sensor_columns_kernel
+from sim.truth import TruthRecord, TruthRows, sensor_columns_kernel
 
 _ACCEL, _GYRO, _NOT_COMPILED = -1, -2, -3
 _NO_ROLES = np.zeros(0, dtype=np.int64)
@@ -148,14 +148,25 @@ class SensorFeed:
             -1, 3
         )  # (0, 3) with no bank sensor
 
-    def period(self, flight: TruthFlight, first_row: int, need_window: bool) -> tuple[TruthRecord | None, dict]:
-        """Emit the samples of the steps from first_row to now and run the estimator over them.
+    def rows_needed_from(self, first_row: int, t_now: float) -> int:
+        """The first truth row this period's sensors read, for a period whose steps start at
+        first_row and end at t_now: the bank's history before first_row, and when a sensor outside
+        the bank has a sample due, every row since it last emitted (so the GPS sees every row's
+        acceleration) with its history."""
+        start = first_row - self._bank_history_rows
+        if self._next_other_s <= t_now + 1e-9:
+            due = [i for i in self._others if self.streams[i].next_time_s <= t_now + 1e-9]
+            start = min(start, min(self._seen_rows[i] for i in due) - self.history_rows)
+        return start
+
+    def period(self, rows: TruthRows, first_row: int, need_window: bool) -> tuple[TruthRecord | None, dict]:
+        """Emit the samples of the steps from first_row to now and run the estimator over them,
+        from the truth rows the loop handed over (TruthFlight.rows_since(rows_needed_from(...))).
         Returns the truth window (None unless asked for) and a function giving this period's
         samples per sensor id (for an observer)."""
-        start_row = first_row - self._bank_history_rows
-        steps = flight.rows - first_row
-        t_now = flight.time_s
-        other_out = self._emit_others(flight, t_now)
+        steps = rows.rows - first_row
+        t_now = rows.time_s
+        other_out = self._emit_others(rows)
         entry = None
         if (
             self._roles is not None
@@ -163,15 +174,14 @@ class SensorFeed:
             and all(len(out["time_s"]) == 0 for out in other_out.values())
         ):
             entry = self.estimator.compiled_entry()
-        raw, conversion = flight.raw_window(start_row)
         recorder = self.recorder
         mode, x, P, memory, constants = entry if entry is not None else self._no_entry
         columns, starts, done, x, P = _period_kernel(
-            raw,
-            conversion,
+            rows.raw,
+            rows.conversion,
             steps,
             t_now,
-            flight.events.get("burnout_time_s", math.inf),
+            rows.burnout_s,
             self.bank_arrays(),
             EstimatorArrays(mode, memory, constants, recorder.log),
             x,
@@ -184,7 +194,10 @@ class SensorFeed:
             recorder.took_compiled(done)
         if done < steps:
             self.finish_period(step_times, starts, done, other_out)
-        window = flight.window(start_row, columns) if need_window else None
+        window = None
+        if need_window:
+            rows.record.columns.take_sensor_columns(columns)
+            window = rows.record
 
         def period_samples() -> dict[str, dict[str, np.ndarray]]:
             return {self.infos[i].id: self._period_out(i, starts, other_out) for i in range(len(self.streams))}
@@ -241,18 +254,18 @@ class SensorFeed:
             b = int(self.bank.offsets[s])
             self.bank.out[:, b : b + n] = old_bank.out[:, a : a + n]
 
-    def _emit_others(self, flight: TruthFlight, t_now: float) -> dict[int, dict[str, np.ndarray]]:
-        """The other sensors that have a sample due by now, emitted from a window of the rows
-        since each last emitted (so the GPS sees every row's acceleration): {suite index: samples}."""
+    def _emit_others(self, rows: TruthRows) -> dict[int, dict[str, np.ndarray]]:
+        """The other sensors that have a sample due by now, emitted from the rows handed over
+        (rows_needed_from made them reach back to where each last emitted): {suite index: samples}."""
+        t_now = rows.time_s
         if self._next_other_s > t_now + 1e-9:
             return {}
         due = [i for i in self._others if self.streams[i].next_time_s <= t_now + 1e-9]
-        window = flight.window(min(self._seen_rows[i] for i in due) - self.history_rows)
         out = {}
         for i in due:
-            out[i] = self.streams[i].emit(window, t_now)
+            out[i] = self.streams[i].emit(rows.record, t_now)
             self._emitted_others[i].append(out[i])
-            self._seen_rows[i] = flight.rows
+            self._seen_rows[i] = rows.rows
         self._next_other_s = min((self.streams[i].next_time_s for i in self._others), default=math.inf)
         return out
 

@@ -204,6 +204,22 @@ class RawConversion(NamedTuple):
     n_per_lbf: float
 
 
+class TruthRows(NamedTuple):
+    """One controller period's truth as the loop hands it to the sensor side (TruthFlight.rows_since),
+    so the sensors read the rows and never call back: raw JSBSim rows first_row..rows-1, what
+    turns them into the SENSOR_COLUMNS (sensor_columns_kernel), the flight's time and true burnout
+    time (inf before it) at the last row, and the same rows as a TruthRecord whose columns are
+    converted when first read (LazyColumns.take_sensor_columns saves converting those twice)."""
+
+    raw: np.ndarray
+    conversion: RawConversion
+    first_row: int
+    rows: int
+    time_s: float
+    burnout_s: float
+    record: TruthRecord
+
+
 @dataclass(frozen=True)
 class TruthScenario:
     """Everything about one truth flight that is not the rocket itself."""
@@ -571,6 +587,15 @@ class TruthFlight:
             conversion.take_sensor_columns(sensor_columns)
         return TruthRecord(LazyColumns(conversion), events, self.scenario.dt_s)
 
+    def rows_since(self, start_row: int) -> TruthRows:
+        """The rows from start_row to now (clipped as `window` clips them), for the sensor side of
+        a controller period: raw, with what converts them, and as a TruthRecord."""
+        start = max(0, min(start_row, self._n - 1))
+        raw, conversion = self.raw_window(start)
+        events = dict(self.events)
+        record = TruthRecord(LazyColumns(self._columns(raw, events)), events, self.scenario.dt_s)
+        return TruthRows(raw, conversion, start, self._n, self._time_s, events.get("burnout_time_s", math.inf), record)
+
     def raw_window(self, start_row: int) -> tuple[np.ndarray, RawConversion]:
         """The raw rows from start_row to now (as `window` clips them) and what turns them into the
         SENSOR_COLUMNS (the arguments of sensor_columns_kernel after the rows)."""
@@ -732,6 +757,10 @@ class LazyColumns(Mapping):
             self._done.update(getattr(self._conversion, _GROUP_OF[name])())  # KeyError: no such column
             column = self._done[name]
         return column
+
+    def take_sensor_columns(self, rows: np.ndarray) -> None:
+        """Use the SENSOR_COLUMNS of these rows already computed (sensor_columns_kernel)."""
+        self._conversion.take_sensor_columns(rows)
 
     def __contains__(self, name) -> bool:
         return name in _GROUP_OF
