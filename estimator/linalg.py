@@ -1,6 +1,6 @@
 """Small dense linear algebra written out, for filters that need an inverse or a Cholesky factor
 on the flight computer (no LAPACK on a Cortex-M4) and so that estimator.flops can count it.
-Checked against numpy.linalg in tests/test_estimator_linalg.py."""
+Checked against numpy.linalg in tests/test_kalman.py."""
 
 from __future__ import annotations
 

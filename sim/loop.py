@@ -19,8 +19,8 @@ Commands never act on the period that produced them.
 
 A closed-loop or oracle flight with the predictive controller flies most of its periods in compiled
 stretches (sim.compiled_periods: the same steps in the same order, many periods per call) and
-comes back to the Python below for the periods that need it: a GPS fix, a faulted sensor, the
-end of the noise plan, an estimator step the kernels do not take.
+comes back to the Python below for the periods that need it: a GPS fix, the end of the noise
+plan, an estimator step the kernels do not take (one whose accelerometer sample a fault dropped).
 """
 
 from __future__ import annotations
@@ -253,7 +253,7 @@ def fly(
         if stretches is not None:
             stop = min(feed.next_other_time_s, horizon - REPLAN_MARGIN_S if horizon < t_last else math.inf)
             if not feed.bank_measures and mode != "oracle":
-                # no sensor of the bank measures (all of them faulted): stop where the flight
+                # every measuring sensor of the bank has faults planned: stop where the flight
                 # computer's no-data rule would close the brakes, so Python applies it
                 stop = min(stop, estimator.last_measurement_s + computer.controller.no_data_timeout_s)
             flown, partial = stretches.run(pending, control, stop)

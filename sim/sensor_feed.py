@@ -4,13 +4,14 @@ Each period, every sensor emits its samples with time up to now, and the estimat
 per truth step with the samples that arrived (each at the first step at or after its time stamp).
 Two ways, the same estimate to the bit:
 
-- the common period: only the plain sensors (sim.sensors.bank) have samples and each step has
+- the common period: only the bank's sensors (sim.sensors.bank) have samples and each step has
   one accelerometer and one gyro sample (plus barometers): one compiled call (_period_kernel)
   emits them and runs the compiled estimator steps on them (FlightEstimator.compiled_entry),
   with no Sample objects made;
-- any other period (the pad, a GPS fix, a faulted sensor, a step the C does not take, an estimator the
-  compiled steps do not cover): the samples as estimator.samples.Sample lists per step, in the
-  suite's sensor order, through EstimateRecorder.run (which compiles what it can).
+- any other period (a GPS fix; a step the C does not take, e.g. one whose accelerometer sample a
+  fault dropped; an estimator the compiled steps do not cover): the samples as
+  estimator.samples.Sample lists per step, in the suite's sensor order, through
+  EstimateRecorder.run (which compiles what it can).
 
 tests/test_sensor_feed.py flies both ways over the same flight and requires the same estimate.
 """
@@ -27,7 +28,7 @@ from estimator.c_calls import flight_steps, pad_steps
 from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD, FlightEstimator
 from estimator.samples import Sample, SensorInfo
 from sim.estimation import CHANNEL_ORDER, EstimateRecorder, add_samples
-from sim.sensors.bank import M_OUT, M_TIMES, BankArrays, SensorBank, emit, imu_step_samples, is_plain
+from sim.sensors.bank import M_EXISTS, M_OUT, M_TIMES, BankArrays, SensorBank, bank_takes, emit, imu_step_samples
 from sim.sensors.stream import SensorStream
 from sim.truth import TruthRecord, TruthRows, sensor_columns_kernel
 
@@ -49,8 +50,8 @@ class EstimatorArrays(NamedTuple):
 @njit(cache=True)
 def _period_kernel(raw, conversion, steps, t_until, burnout_s, bank, estimator, x, P, row):
     """One period's sensor side in one call: the truth rows to the sensors' columns
-    (sim.truth.sensor_columns_kernel), the plain sensors' samples (sim.sensors.bank.emit) and the
-    compiled estimator steps over them when every step is the plain case
+    (sim.truth.sensor_columns_kernel), the bank's samples (sim.sensors.bank.emit) and the
+    compiled estimator steps over them when every step is the common case
     (sim.sensors.bank.imu_step_samples): `estimator.mode` is FlightEstimator.compiled_entry's,
     COMPILED_FLIGHT (the C flight steps, estimator.c_calls.flight_steps), COMPILED_PAD
     (c_calls.pad_steps) or 0 (none). Returns the columns, each bank sensor's first new sample, the
@@ -66,6 +67,7 @@ def _period_kernel(raw, conversion, steps, t_until, burnout_s, bank, estimator, 
             step_times,
             bank.memory[M_TIMES],
             bank.memory[M_OUT : M_OUT + 3],
+            bank.memory[M_EXISTS],
             bank.offsets,
             starts,
             bank.next_index,
@@ -103,15 +105,15 @@ class SensorFeed:
         self.recorder = recorder
         # rows before a period's first that a window needs: the sensor's latency, plus the bracket
         # of the first sample and the accelerometer's backward difference
-        plain = [is_plain(s) for s in streams]
+        in_bank = [bank_takes(s) for s in streams]  # the others: the GPS, a magnetometer
         self.history_rows = _history_rows([s.sensor.spec.latency_s for s in streams], dt_s)
-        self._bank_history_rows = _history_rows([s.sensor.spec.latency_s for s, p in zip(streams, plain) if p], dt_s)
-        self.bank = SensorBank([s for s, p in zip(streams, plain) if p])
-        self._slot = {}  # suite index -> bank index, for the plain sensors
-        for i, p in enumerate(plain):
-            if p:
+        self._bank_history_rows = _history_rows([s.sensor.spec.latency_s for s, b in zip(streams, in_bank) if b], dt_s)
+        self.bank = SensorBank([s for s, b in zip(streams, in_bank) if b])
+        self._slot = {}  # suite index -> bank index, for the bank's sensors
+        for i, b in enumerate(in_bank):
+            if b:
                 self._slot[i] = len(self._slot)
-        self._others = [i for i, p in enumerate(plain) if not p]
+        self._others = [i for i, b in enumerate(in_bank) if not b]
         self._emitted_others: dict[int, list] = {i: [] for i in self._others}
         self._seen_rows = {i: 0 for i in self._others}  # flight rows when each last emitted
         self._next_other_s = min((streams[i].next_time_s for i in self._others), default=math.inf)
@@ -221,6 +223,9 @@ class SensorFeed:
             self._roles if compiled else _NO_ROLES,
             self._channel_rows if compiled else _NO_ROWS,
             self._n_baro,
+            bank.faults,
+            bank.spikes,
+            bank.held,
         )
 
     @property
@@ -230,8 +235,10 @@ class SensorFeed:
 
     @property
     def bank_measures(self) -> bool:
-        """Whether a sensor of the compiled bank feeds the estimate (an accelerometer or barometer)."""
-        return self._roles is not None and bool(np.any((self._roles == _ACCEL) | (self._roles >= 0)))
+        """Whether a sensor of the compiled bank that no fault can silence feeds the estimate (an
+        accelerometer or barometer with no faults planned)."""
+        measuring = (self._roles == _ACCEL) | (self._roles >= 0)
+        return self._roles is not None and bool(np.any(measuring & (self.bank.params["fault_count"] == 0)))
 
     @property
     def bank_history_rows(self) -> int:
@@ -239,7 +246,7 @@ class SensorFeed:
 
     @property
     def next_other_time_s(self) -> float:
-        """When the next sensor outside the bank (GPS, faulted sensors) has a sample due."""
+        """When the next sensor outside the bank (the GPS, a magnetometer) has a sample due."""
         return self._next_other_s
 
     def replan(self, streams: list[SensorStream]) -> None:
@@ -249,10 +256,12 @@ class SensorFeed:
         self._next_other_s = min((streams[i].next_time_s for i in self._others), default=math.inf)
         self.bank = SensorBank([s for i, s in enumerate(streams) if i in self._slot])
         self.bank.next_index[:] = old_bank.next_index
+        self.bank.held[:] = old_bank.held
         for s in range(len(self.bank.ids)):
             a, n = int(old_bank.offsets[s]), int(old_bank.next_index[s])
             b = int(self.bank.offsets[s])
             self.bank.out[:, b : b + n] = old_bank.out[:, a : a + n]
+            self.bank.memory[M_EXISTS, b : b + n] = old_bank.memory[M_EXISTS, a : a + n]
 
     def _emit_others(self, rows: TruthRows) -> dict[int, dict[str, np.ndarray]]:
         """The other sensors that have a sample due by now, emitted from the rows handed over

@@ -150,11 +150,30 @@ def test_predictors_against_jsbsim_along_the_coast(flights, tell):
     assert apogee_rk4(state, 1.0, veh, air) == pytest.approx(float(b["altitude_agl_m"].max()), abs=5.0)
 
 
-@pytest.mark.parametrize("suite_file", [DEFAULT_SUITE, DEFAULT_SUITE.parent / "cheap.toml"])
-def test_the_loop_in_open_mode_gives_the_post_hoc_samples(tell, suite_file):
-    """The loop's samples (the plain sensors emitted sample by sample, sim.sensors.bank) are the
-    stream's (sim.sensors.stream, on arrays, over the whole record), bit for bit."""
-    suite = load_suite(suite_file)
+FAULTS_OF_EVERY_KIND = (
+    "accel:dropout@6-6.5",
+    "accel:stuck@8-9",
+    "gyro:spikes@2-20=0.5",
+    "gyro:bias_step@3=0.01",
+    "baro1:nan@10-12",
+    "baro1:stuck@11-13",
+    "baro2:saturation@14-14.2",
+    "baro3:dropout@4-5",
+    "baro3:stuck@4.5-7",
+    "gps:dropout@8-12",
+)
+
+
+@pytest.mark.parametrize(
+    "suite_file, faults",
+    [(DEFAULT_SUITE, ()), (DEFAULT_SUITE.parent / "cheap.toml", ()), (DEFAULT_SUITE, FAULTS_OF_EVERY_KIND)],
+    ids=["default", "cheap", "faults"],
+)
+def test_the_loop_in_open_mode_gives_the_post_hoc_samples(tell, suite_file, faults):
+    """The loop's samples (the IMUs and barometers emitted sample by sample with their faults,
+    sim.sensors.bank) are the stream's (sim.sensors.stream, on arrays, over the whole record), bit
+    for bit; faults overlap (a stuck sensor under NaN, a stuck one after a dropout)."""
+    suite = with_faults(load_suite(suite_file), [parse_fault(f) for f in faults])
     result = fly(REPO, "tell", truth_scenario(tell), "open", suite, 3, setup_for(tell))
     post_hoc = sample_suite(suite, result.record, 3)
     for sid, columns in post_hoc.items():

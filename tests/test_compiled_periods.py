@@ -78,16 +78,17 @@ def test_stretches_fly_the_python_loops_flight(tell, monkeypatch, case):
     assert seen["stretches"] >= (5 if faults else 20)  # broken by each GPS fix (about 1 Hz)
 
 
-def test_faulted_sensors_keep_every_period_in_python(tell, monkeypatch):
-    """A faulted sensor is emitted by its own stream every sample, outside the bank: no stretch
-    may start, and the flight is the Python loop's."""
+def test_faulted_sensors_fly_in_the_stretches_as_in_the_python_loop(tell, monkeypatch):
+    """Faults are planned data inside the bank (sim.sensors.fault_plan): a spiking accelerometer and
+    a barometer that drops out fly in the compiled stretches (before, each of their samples was a
+    Python period), and the flight is the Python loop's to the bit."""
     suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in ("accel:spikes@2-20=5", "baro1:dropout@5")])
     seen = counted(monkeypatch)
     fast = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
     monkeypatch.setattr(CompiledPeriods, "enabled", False)
     reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
     assert_same_flight(fast, reference)
-    assert seen["periods"] == 0
+    assert seen["periods"] > 0.8 * len(reference.control["time_s"])
 
 
 def test_a_short_noise_plan_ends_stretches_where_it_is_planned_on(tell, monkeypatch):

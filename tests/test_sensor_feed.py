@@ -38,6 +38,19 @@ def _assert_same_estimate_and_control(fast, reference) -> None:
         (("accel:spikes@2-20=5", "baro1:dropout@5", "gps:dropout@8"), Wind(speed_mps=6.0, from_deg=200.0), 1.0),
         # 8 s on the pad: 80 calibration blocks, folded into the older blocks' total as they go
         ((), None, 8.0),
+        # faults of every kind in the bank: a dropped accelerometer takes its steps out of the compiled
+        # periods; a stuck, a NaN and a saturated barometer and a biased gyro stay in them
+        (
+            (
+                "accel:dropout@6-6.05",
+                "baro2:stuck@7-9",
+                "baro3:nan@10-12",
+                "baro1:saturation@14-14.2",
+                "gyro:bias_step@3=0.01",
+            ),
+            None,
+            1.0,
+        ),
     ],
 )
 def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeypatch, faults, wind, pad_time_s):

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from sim.errors import TellsimError
-from sim.sensors.faults import Fault, apply_faults, parse_fault
+from sim.sensors.fault_plan import apply_fault_plan, plan_faults
+from sim.sensors.faults import Fault, parse_fault
 from sim.sensors.models import KINDS
 from sim.sensors.sampling import realised_faults, sample_suite, sensor_rng
 from sim.sensors.suite import DEFAULT_SUITE, SUITES_DIR, load_suite, with_faults
@@ -124,10 +125,11 @@ def test_every_fault_shows_exactly_from_its_start(kind):
     t = np.arange(0, 10, 0.1)
     clean = {"time_s": t, "x": np.sin(t)}
     fault = Fault(kind, start_s=5.0, value=3.0, probability=1.0)
-    out = {k: v.copy() for k, v in clean.items()}
-    draws = {id(fault): (np.zeros(len(t)), np.where(np.arange(len(t)) % 2, 1.0, -1.0))}
-    keep = apply_faults(out, [fault], {"x": (-2.0, 2.0)}, draws, {})
-    out = {k: v[keep] for k, v in out.items()}
+    draws = [(np.zeros(len(t)), np.where(np.arange(len(t)) % 2, 1.0, -1.0))] if kind == "spikes" else []
+    plan, spikes = plan_faults([fault], draws, len(t))
+    y = clean["x"].copy()[None, :]
+    keep = apply_fault_plan(t, y, 0, plan, spikes, np.full(1, np.nan), np.array([2.0]))
+    out = {"time_s": t[keep], "x": y[0][keep]}
     before = out["time_s"] < 5.0 - 1e-9
     assert np.array_equal(out["x"][before], clean["x"][t < 5.0 - 1e-9])
     after = ~before
@@ -146,6 +148,27 @@ def test_every_fault_shows_exactly_from_its_start(kind):
         assert np.allclose(np.abs(x - clean["x"][after]), 3.0)
     else:
         assert np.allclose(x, expected[kind])
+
+
+def test_overlapping_faults_hold_the_last_sample_neither_dropped_nor_stuck():
+    """The rule in sim.sensors.faults, worked by hand on x = t at 1 Hz: a dropout (2-4 s) then a
+    stuck (3-6 s) hold the 1 s sample; a NaN (7-9 s) then a stuck (8-9.5 s, after it in the list)
+    hold what was beneath the NaN at 7 s; in one window or sample by sample, the same."""
+    t = np.arange(0.0, 11.0)
+    faults = [Fault("dropout", 2.0, 4.0), Fault("stuck", 3.0, 6.0), Fault("nan", 7.0, 9.0), Fault("stuck", 8.0, 9.5)]
+    plan, spikes = plan_faults(faults, [], len(t))
+    expected = {0: 0.0, 1: 1.0, 4: 1.0, 5: 1.0, 6: 6.0, 7: np.nan, 8: 7.0, 9: 7.0, 10: 10.0}
+    y = t.copy()[None, :]
+    keep = apply_fault_plan(t, y, 0, plan, spikes, np.full(1, np.nan), np.array([np.inf]))
+    assert t[keep].tolist() == sorted(expected)
+    assert np.array_equal(y[0][keep], np.array([expected[k] for k in sorted(expected)]), equal_nan=True)
+    held = np.full(1, np.nan)  # the same, one sample per call (as the closed loop's periods emit them)
+    for k in range(len(t)):
+        one = t[k : k + 1].copy()[None, :]
+        kept = apply_fault_plan(t[k : k + 1], one, k, plan, spikes, held, np.array([np.inf]))
+        assert bool(kept[0]) == (k in expected)
+        if kept[0]:
+            assert np.array_equal(one[0], [expected[k]], equal_nan=True)
 
 
 def test_dropout_from_the_suite_file_yields_no_samples(tmp_path, flights):

@@ -1,20 +1,23 @@
-"""The closed loop's plain sensors, emitted together: one compiled call per controller period.
+"""The closed loop's IMUs and barometers, emitted together: one compiled call per controller period.
 
-A *plain* sensor is an accelerometer, gyroscope or barometer with no faults planned for the
-flight: what it emits depends only on the truth rows and on the error its SensorStream drew up
-front. SensorStream.emit does that one sensor at a time in some twenty numpy and numba calls; at
-five sensors and 100 periods a second, the calls, not the arithmetic, were a fifth of the closed
-loop's cost. `emit` runs the same kernels (sim.sensors.kernels, in the same order on
-the same inputs) for all of them in one compiled function, so every sample is the same to the
-last bit as the stream's (tests/test_sensor_bank.py holds both to that):
+What an accelerometer, gyroscope or barometer emits depends only on the truth rows, on the error
+its SensorStream drew up front and on its faults, planned up front as data
+(sim.sensors.fault_plan). SensorStream.emit does that one sensor at a time in some twenty numpy
+and numba calls; at five sensors and 100 periods a second, the calls, not the arithmetic, were a
+fifth of the closed loop's cost. `emit` runs the same arithmetic (sim.sensors.kernels, in the same
+order on the same inputs, and the same fault rule, fault_plan.fault_sample) for all of them in one
+compiled function, so every sample is the same to the last bit as the stream's
+(tests/test_closed_loop.py::test_the_loop_in_open_mode_gives_the_post_hoc_samples holds both to
+that, with and without faults):
 
     t_k in (previous t_until, t_until]          the sample times the stream planned
     truth time  t_k - latency (not before the window's first row)
     y = add_planned_error(ideal(truth rows at the truth time), the stream's plan)
+    the faults active at t_k (fault_plan.fault_sample); a dropped sample is marked as not existing
 
 The samples go into one preallocated (channels x samples) array shared by all of them, which is
-also the flight's sample record (`samples()`). The GPS and faulted sensors stay SensorStreams: they need
-the flight's history (the acceleration limit, what a stuck sensor holds), not just its rows.
+also the flight's sample record (`samples()`). The GPS (and a magnetometer) stay SensorStreams:
+the GPS needs the flight's history (its acceleration limit), not just its rows.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from sim.sensors.fault_plan import FAULT_PLAN, fault_sample
 from sim.sensors.models import G0, R_AIR, Accelerometer, Barometer, Gyroscope
 from sim.sensors.stream import SensorStream
 from sim.truth import SENSOR_COLUMNS
@@ -52,9 +56,9 @@ _KIND = {Accelerometer: ACCEL, Gyroscope: GYRO, Barometer: BARO}
 )
 
 
-def is_plain(stream: SensorStream) -> bool:
-    """A sensor the bank can emit: an IMU or a barometer with no faults planned."""
-    return type(stream.sensor) in _KIND and not stream.faults
+def bank_takes(stream: SensorStream) -> bool:
+    """A sensor the bank can emit: an IMU or a barometer (with its faults planned, or none)."""
+    return type(stream.sensor) in _KIND
 
 
 # SensorBank.params: one record per sensor (a misspelt field is a typing error when the kernels compile)
@@ -73,6 +77,8 @@ SENSOR_PARAMS = np.dtype(
         ("resolution", np.float64, (3,)),
         ("port_offset", np.int64),  # its static port's Cp(Mach) table in `ports` (barometers)
         ("port_len", np.int64),
+        ("fault_offset", np.int64),  # its FAULT_PLAN records in `faults`
+        ("fault_count", np.int64),
     ],
     align=True,
 )
@@ -157,6 +163,9 @@ class BankArrays(NamedTuple):
     roles: np.ndarray
     channel_rows: np.ndarray
     n_baro: int
+    faults: np.ndarray  # FAULT_PLAN records, sensor s's at params[s].fault_offset
+    spikes: np.ndarray  # the spikes faults' rows (sim.sensors.fault_plan), columns as the memory's
+    held: np.ndarray  # per sensor and channel: what "stuck" holds
 
 
 @njit(cache=True)
@@ -172,6 +181,8 @@ def emit(columns, t_until, burnout_s, bank):
     params, ports, next_index = bank.params, bank.ports, bank.next_index
     times, error = bank.memory[M_TIMES], bank.memory[M_ERROR : M_ERROR + 3]
     coloured, out = bank.memory[M_COLOURED : M_COLOURED + 9], bank.memory[M_OUT : M_OUT + 3]
+    exists = bank.memory[M_EXISTS]
+    faults, spikes, held = bank.faults, bank.spikes, bank.held
     g0, r_air = G0, R_AIR
     n_sensors = params.shape[0]
     starts = np.empty(n_sensors, dtype=np.int64)
@@ -181,7 +192,7 @@ def emit(columns, t_until, burnout_s, bank):
     pressure_col, temperature_col, pitch_col = columns[_PRESSURE], columns[_TEMPERATURE], columns[_PITCH]
     mach_col, qbar_col = columns[_MACH], columns[_QBAR]
     t_first = t[0]
-    ideal = np.empty(3)
+    ideal, y = np.empty(3), np.empty(3)
     for s in range(n_sensors):
         p = params[s]
         off, n_s, ch = p.offset, p.samples, p.channels
@@ -196,6 +207,7 @@ def emit(columns, t_until, burnout_s, bank):
         kind = p.kind
         po, pn = p.port_offset, p.port_len
         port_mach, port_cp = ports[0, po : po + pn], ports[1, po : po + pn]
+        plan = faults[p.fault_offset : p.fault_offset + p.fault_count]
         j = 0
         for k in range(start, stop):
             tt = max(times[off + k] - p.latency, t_first)
@@ -245,12 +257,19 @@ def emit(columns, t_until, burnout_s, bank):
                     v = min(max(v, p.range_min[i]), p.range_max[i])
                 if p.quantised[i]:
                     v = np.rint(v / p.resolution[i]) * p.resolution[i]
-                out[i, off + k] = v
+                y[i] = v
+            # the faults (sim.sensors.fault_plan), sample by sample
+            here = True
+            if plan.shape[0] > 0:
+                here = fault_sample(times[off + k], y, ch, plan, spikes, off + k, held[s], p.range_max)
+            for i in range(ch):
+                out[i, off + k] = y[i]
+            exists[off + k] = 1.0 if here else 0.0
     return starts
 
 
 @njit(cache=True)
-def imu_step_samples(step_times, times, out, offsets, starts, stops, roles, channel_rows, n_baro):
+def imu_step_samples(step_times, times, out, exists, offsets, starts, stops, roles, channel_rows, n_baro):
     """The period's samples per estimator step (each to the first step at or after its time, as
     sim.estimation.add_samples): (ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t),
     with no GPS fix (gps_t NaN: the GPS is not a bank sensor).
@@ -272,6 +291,8 @@ def imu_step_samples(step_times, times, out, offsets, starts, stops, roles, chan
         i = 0
         off = offsets[s]
         for k in range(starts[s], stops[s]):
+            if exists[off + k] == 0.0:
+                continue  # dropped (a fault)
             t = times[off + k]
             while i < n and step_times[i] < t - 1e-9:
                 i += 1
@@ -306,22 +327,23 @@ def imu_step_samples(step_times, times, out, offsets, starts, stops, roles, chan
 
 
 # the blocks of rows of SensorBank.memory, in order, and how many rows each: the sample times, the
-# planned error per channel, the coloured noise per phase and channel, the samples per channel
-MEMORY_BLOCKS = (("times", 1), ("error", 3), ("coloured", 9), ("out", 3))
-M_TIMES, M_ERROR, M_COLOURED, M_OUT, N_MEMORY_ROWS = (
+# planned error per channel, the coloured noise per phase and channel, the samples per channel, and
+# whether each sample exists (1) or a fault dropped it (0)
+MEMORY_BLOCKS = (("times", 1), ("error", 3), ("coloured", 9), ("out", 3), ("exists", 1))
+M_TIMES, M_ERROR, M_COLOURED, M_OUT, M_EXISTS, N_MEMORY_ROWS = (
     sum(rows for _, rows in MEMORY_BLOCKS[:k]) for k in range(len(MEMORY_BLOCKS) + 1)
 )
 
 
 class SensorBank:
-    """The plain sensors of a flight (is_plain), from their SensorStreams' plans, laid out flat
+    """The IMUs and barometers of a flight (bank_takes), from their SensorStreams' plans, laid out flat
     (a numba call costs about half a microsecond per array it is given): sensor s's samples are
     columns params[s].offset on of `times`, `error`, `coloured` and `out`, which are rows of one
     array, `memory` (M_TIMES, M_ERROR.., M_COLOURED.., M_OUT..)."""
 
     def __init__(self, streams: list[SensorStream]):
-        if not all(is_plain(s) for s in streams):
-            raise ValueError("SensorBank takes plain sensors only (sim.sensors.bank.is_plain)")
+        if not all(bank_takes(s) for s in streams):
+            raise ValueError("SensorBank takes IMUs and barometers only (sim.sensors.bank.bank_takes)")
         self.streams = list(streams)
         self.ids = [s.sensor.spec.id for s in streams]
         self.channels = [tuple(ch.name for ch in s.sensor.spec.channels) for s in streams]
@@ -338,6 +360,7 @@ class SensorBank:
         self.params = np.zeros(len(streams), dtype=SENSOR_PARAMS)
         prm = self.params  # its fields are views: prm["offset"][s] is sensor s's offset
         port_mach, port_cp = [], []
+        plans, spike_rows = [], []
         for s, stream in enumerate(streams):
             spec, off, n = stream.sensor.spec, int(self.offsets[s]), sizes[s]
             ch = len(self.channels[s])
@@ -359,8 +382,20 @@ class SensorBank:
                 prm["port_offset"][s], prm["port_len"][s] = sum(len(m) for m in port_mach), len(port["mach"])
                 port_mach.append(np.asarray(port["mach"], dtype=float))
                 port_cp.append(np.asarray(port["cp"], dtype=float))
+            plan = stream.fault_plan.copy()
+            plan["spike_row"][plan["spike_row"] >= 0] += sum(len(rows) for rows in spike_rows)
+            prm["fault_offset"][s], prm["fault_count"][s] = sum(len(p) for p in plans), len(plan)
+            plans.append(plan)
+            rows = np.zeros((len(stream.spike_rows), total))
+            rows[:, off : off + n] = stream.spike_rows
+            spike_rows.append(rows)
         self.ports = np.array([np.concatenate(port_mach), np.concatenate(port_cp)]) if port_mach else np.zeros((2, 0))
         self.next_index = np.zeros(len(streams), dtype=np.int64)
+        self.faults = np.concatenate(plans) if plans else np.zeros(0, dtype=FAULT_PLAN)
+        self.spikes = np.concatenate(spike_rows) if spike_rows else np.zeros((0, total))
+        self.held = np.full((len(streams), 3), np.nan)
+        for s, stream in enumerate(streams):
+            self.held[s, : len(stream.held)] = stream.held
 
     def window(self, s: int, start: int) -> dict[str, np.ndarray]:
         """Sensor s's samples from index `start` to the last emitted, as SensorStream.emit gives them."""
@@ -369,7 +404,10 @@ class SensorBank:
         out = {"time_s": self.times[a:b]}
         for i, name in enumerate(self.channels[s]):
             out[name] = self.out[i, a:b]
-        return out
+        if self.params["fault_count"][s] == 0:
+            return out
+        exists = self.memory[M_EXISTS, a:b] != 0.0  # without the samples a fault dropped
+        return {name: v[exists] for name, v in out.items()}
 
     def samples(self) -> dict[str, dict[str, np.ndarray]]:
         """Every sensor's samples so far: the flight's sample record."""

@@ -3,7 +3,7 @@
 | kind       | effect on the samples from start_s on                                      |
 |------------|-----------------------------------------------------------------------------|
 | dropout    | no samples at all (not zeros)                                               |
-| stuck      | every channel holds its last value before start_s                           |
+| stuck      | every channel holds the last value of a sample neither dropped nor stuck    |
 | bias_step  | `value` added to every channel                                              |
 | spikes     | with probability `probability` per sample, +-`value` added                  |
 | nan        | every channel reads NaN                                                     |
@@ -12,6 +12,8 @@
 A random fault has `chance` < 1 (the probability that it happens in a flight) and/or a start
 window `start_window_s = (earliest, latest)`; `realise(rng)` draws whether and when it happens,
 giving a scheduled fault or None. A duration, if given, keeps its length from the drawn start.
+A flight's faults act through their plan (sim.sensors.fault_plan: the one implementation, for the
+sensor bank and the streams alike).
 
 On the command line a fault is `SENSOR:KIND@START_S[-END_S][=VALUE]` (see `parse_fault`), e.g.
 `baro1:stuck@5`, `accel:bias_step@4=0.5`, `gps:dropout@10-20`, `baro2:spikes@3=200`.
@@ -115,43 +117,3 @@ def fault_text(sensor_id: str, fault: Fault) -> str:
     if fault.kind in ("bias_step", "spikes"):
         text += f"={fault.value:g}"
     return text
-
-
-def apply_faults(
-    out: dict[str, np.ndarray],
-    faults,
-    ranges: dict[str, tuple[float, float]],
-    spike_draws: dict,
-    held: dict[str, float],
-) -> np.ndarray:
-    """Apply scheduled faults in place to one window of samples `out` (time_s + channels).
-
-    spike_draws: id(fault) -> (uniform draws, signs) for the window's samples (planned up front);
-    held: channel -> the last value before the window (what "stuck" holds if the fault began
-    earlier). Returns the mask of samples that exist (dropout removes samples, not values)."""
-    times = out["time_s"]
-    keep = np.ones(len(times), dtype=bool)
-    channels = [k for k in out if k != "time_s"]
-    for fault in faults:
-        active = (times >= fault.start_s) & (times < fault.end_s)
-        if not active.any():
-            continue
-        if fault.kind == "dropout":
-            keep &= ~active
-            continue
-        for ch in channels:
-            y = out[ch]
-            if fault.kind == "stuck":
-                before = np.nonzero(times < fault.start_s)[0]
-                y[active] = y[before[-1]] if len(before) else held.get(ch, np.nan)
-            elif fault.kind == "bias_step":
-                y[active] += fault.value
-            elif fault.kind == "spikes":
-                draw, sign = spike_draws[id(fault)]
-                hit = active & (draw < fault.probability)
-                y[hit] += fault.value * sign[hit]
-            elif fault.kind == "nan":
-                y[active] = np.nan
-            elif fault.kind == "saturation":
-                y[active] = ranges.get(ch, (-np.inf, np.inf))[1]
-    return keep

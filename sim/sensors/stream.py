@@ -9,8 +9,9 @@ from the truth rows at hand and adds the planned error, so
     stream.emit(whole record)  ==  emit(window 1) + emit(window 2) + ...
 
 to the last bit, and `Sensor.sample(record, rng)` (open loop) is the one-window case. Everything
-that depends on the flight is causal: faults from their start time, "stuck" holds the last value
-emitted, the GPS has no fix while an over-limit acceleration is less than `reacquire_s` old.
+that depends on the flight is causal: faults from their start time (planned as data,
+sim.sensors.fault_plan), "stuck" holds the last value emitted, the GPS has no fix while an
+over-limit acceleration is less than `reacquire_s` old.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ import math
 import numpy as np
 
 from sim.sensors import kernels
-from sim.sensors.faults import Fault, apply_faults
+from sim.sensors.fault_plan import apply_fault_plan, plan_faults
+from sim.sensors.faults import Fault
 from sim.truth import TruthRecord
 
 
@@ -57,15 +59,16 @@ class SensorStream:
         self._range_max = np.array([ch.range_max for ch in spec.channels], dtype=float)
         self._quantised = np.array([ch.resolution > 0 for ch in spec.channels])
         self._resolution = np.array([ch.resolution for ch in spec.channels], dtype=float)
-        self.spike_draws = {}
+        spike_draws = []  # each spikes fault's uniform draw and sign per planned sample
         for f in self.faults:
             if f.kind == "spikes":
                 draw_rng, sign_rng = _child(rng), _child(rng)
-                self.spike_draws[id(f)] = (draw_rng.random(n), sign_rng.choice([-1.0, 1.0], n))
+                spike_draws.append((draw_rng.random(n), sign_rng.choice([-1.0, 1.0], n)))
+        self.fault_plan, self.spike_rows = plan_faults(self.faults, spike_draws, n)
         self.extra = sensor.plan_extra(self.times, _child(rng))  # kind-specific (GPS)
         self.next_index = 0
         self._names = ("time_s", *(ch.name for ch in spec.channels))
-        self.last_value: dict[str, float] = {}
+        self.held = np.full(len(spec.channels), np.nan)  # what "stuck" holds (sim.sensors.fault_plan)
         self.over_limit_times: list[float] = []
         self._rows_seen_until = -math.inf
 
@@ -76,7 +79,7 @@ class SensorStream:
         if len(longer.times) < len(self.times) or not np.array_equal(longer.times[: len(self.times)], self.times):
             raise ValueError("replanned() needs a later t_max_s and the stream's first sample time")
         longer.next_index = self.next_index
-        longer.last_value = dict(self.last_value)
+        longer.held = self.held.copy()
         longer.over_limit_times = list(self.over_limit_times)
         longer._rows_seen_until = self._rows_seen_until
         return longer
@@ -109,40 +112,15 @@ class SensorStream:
             tuple(self._coloured_by_phase),
             (self._range_min, self._range_max, self._quantised, self._resolution),
         )
-        for i, ch in enumerate(spec.channels):
-            out[ch.name] = y[i]
         keep = self.sensor.valid_now(self, truth_times)
         if self.faults:
-            exists = self._apply_faults(out, times, start, stop)
+            exists = apply_fault_plan(times, y, start, self.fault_plan, self.spike_rows, self.held, self._range_max)
             keep = exists if keep is None else keep & exists
+        for i, ch in enumerate(spec.channels):
+            out[ch.name] = y[i]
         if keep is None:
             return out
         return {k: v[keep] for k, v in out.items()}
-
-    def _apply_faults(self, out: dict[str, np.ndarray], times: np.ndarray, start: int, stop: int) -> np.ndarray:
-        """Faults on one window in place; remembers what "stuck" holds on to (the last value the
-        sensor produced before the fault). Returns the mask of samples that exist."""
-        spec = self.sensor.spec
-        raw = {ch.name: out[ch.name].copy() for ch in spec.channels}
-        window_draws = {key: (d[start:stop], sg[start:stop]) for key, (d, sg) in self.spike_draws.items()}
-        keep = apply_faults(
-            out,
-            self.faults,
-            {ch.name: (ch.range_min, ch.range_max) for ch in spec.channels},
-            window_draws,
-            self.last_value,
-        )
-        unfaulted = np.ones(len(times), dtype=bool)
-        for fault in self.faults:
-            if fault.kind in ("stuck", "dropout"):
-                unfaulted &= ~((times >= fault.start_s) & (times < fault.end_s))
-        if unfaulted.any():
-            last = np.nonzero(unfaulted)[0][-1]
-            for ch in spec.channels:
-                self.last_value[ch.name] = (
-                    out[ch.name][last] if not np.isnan(out[ch.name][last]) else raw[ch.name][last]
-                )
-        return keep
 
 
 def _child(rng: np.random.Generator) -> np.random.Generator:

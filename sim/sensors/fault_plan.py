@@ -1,0 +1,119 @@
+"""A sensor's faults as seeded data, applied sample by sample: the one implementation of the
+fault rules (sim.sensors.faults lists them), for the sensor bank's compiled emission
+(sim.sensors.bank.emit) and for a SensorStream (the GPS, the magnetometer, the open loop).
+
+A flight's faults are planned when its stream is made (SensorStream): one FAULT_PLAN record per
+fault, and for each `spikes` fault one row of what its spike adds to every planned sample
+(value * sign where the sample's uniform draw is below the probability, 0 elsewhere). Then, for a
+sample at time t with the readings y (after range and quantisation), the faults act in their
+order, each only while start_s <= t < end_s:
+
+    dropout     the sample does not exist (its values are left as they are)
+    stuck       y = held, the last readings of a sample that was neither dropped nor stuck
+    bias_step   y = y + value
+    spikes      y = y + spike (its planned row)
+    nan         y = NaN
+    saturation  y = range_max (per channel)
+
+and a sample that is neither dropped nor stuck becomes the held one (its readings; where a
+reading is NaN, the one beneath the faults). Before any such sample, `held` is NaN.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from sim.sensors.faults import FAULT_KINDS, Fault
+
+DROPOUT, STUCK, BIAS_STEP, SPIKES, NAN, SATURATION = (
+    FAULT_KINDS.index(kind) for kind in ("dropout", "stuck", "bias_step", "spikes", "nan", "saturation")
+)
+
+FAULT_PLAN = np.dtype(
+    [
+        ("kind", np.int64),  # FAULT_KINDS.index
+        ("start", np.float64),  # s, the sample's own time
+        ("end", np.float64),  # s (inf: to the end)
+        ("value", np.float64),  # bias_step's offset
+        ("spike_row", np.int64),  # spikes: its row of the spike plan (-1 for the other kinds)
+    ],
+    align=True,
+)
+
+
+def plan_faults(
+    faults: list[Fault], spike_draws: list[tuple[np.ndarray, np.ndarray]], n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The FAULT_PLAN records of a flight's faults and their spike rows (spikes faults x n planned
+    samples), from each spikes fault's uniform draws and signs (in the order of the faults)."""
+    plan = np.zeros(len(faults), dtype=FAULT_PLAN)
+    spikes = np.zeros((len(spike_draws), n))
+    draws = iter(spike_draws)
+    for i, fault in enumerate(faults):
+        plan[i] = (FAULT_KINDS.index(fault.kind), fault.start_s, fault.end_s, fault.value, -1)
+        if fault.kind == "spikes":
+            row = len([f for f in faults[:i] if f.kind == "spikes"])
+            draw, sign = next(draws)
+            plan["spike_row"][i] = row
+            hit = draw < fault.probability
+            spikes[row, hit] = fault.value * sign[hit]
+    return plan, spikes
+
+
+@njit(cache=True, inline="always")
+def fault_sample(t, y, channels, plan, spikes, column, held, range_max):
+    """One sample at time t, readings y[:channels] changed in place by the faults of `plan`
+    (spikes[row, column] is this sample's spike), `held` updated. Returns whether it exists."""
+    exists = True
+    frozen = False
+    beneath = np.empty(channels)
+    for i in range(channels):
+        beneath[i] = y[i]
+    for f in range(plan.shape[0]):
+        fault = plan[f]
+        if t < fault.start or t >= fault.end:
+            continue
+        kind = fault.kind
+        if kind == DROPOUT:
+            exists = False
+            frozen = True
+            continue
+        if kind == STUCK:
+            frozen = True
+        spike = spikes[fault.spike_row, column] if kind == SPIKES else 0.0
+        for i in range(channels):
+            if kind == STUCK:
+                y[i] = held[i]
+            elif kind == BIAS_STEP:
+                y[i] += fault.value
+            elif kind == SPIKES:
+                if spike != 0.0:
+                    y[i] += spike
+            elif kind == NAN:
+                y[i] = math.nan
+            elif kind == SATURATION:
+                y[i] = range_max[i]
+    if not frozen:
+        for i in range(channels):
+            held[i] = beneath[i] if math.isnan(y[i]) else y[i]
+    return exists
+
+
+@njit(cache=True)
+def apply_fault_plan(times, y, start, plan, spikes, held, range_max):
+    """The faults on a window of samples: times and y (channels x samples, changed in place) are
+    planned samples start.. of the stream. Returns the mask of the samples that exist."""
+    n = len(times)
+    keep = np.ones(n, dtype=np.bool_)
+    channels = y.shape[0]
+    values = np.empty(channels)
+    for k in range(n):
+        for i in range(channels):
+            values[i] = y[i, k]
+        keep[k] = fault_sample(times[k], values, channels, plan, spikes, start + k, held, range_max)
+        for i in range(channels):
+            y[i, k] = values[i]
+    return keep
