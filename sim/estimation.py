@@ -22,17 +22,11 @@ from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator
 from estimator.flight_layout import log_time_column, log_width
 from estimator.samples import Sample, SensorInfo
+from sim.sensors.models import CHANNEL_ORDER
 from sim.sensors.suite import SensorSuite
 from sim.truth import TruthRecord
 
 PRECISION_M = 2.0
-CHANNEL_ORDER = {
-    "accelerometer": ("accel_x_mps2", "accel_y_mps2", "accel_z_mps2"),
-    "gyroscope": ("gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s"),
-    "barometer": ("pressure_pa", "temperature_k"),
-    "gps": ("latitude_deg", "longitude_deg", "height_msl_m", "v_north_mps", "v_east_mps", "v_down_mps"),
-    "magnetometer": ("mag_x_t", "mag_y_t", "mag_z_t"),
-}
 
 
 @dataclass(frozen=True)

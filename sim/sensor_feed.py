@@ -28,13 +28,23 @@ from estimator.c_calls import flight_steps, pad_steps
 from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD, FlightEstimator
 from estimator.samples import Sample, SensorInfo
 from sim.estimation import CHANNEL_ORDER, EstimateRecorder, add_samples
-from sim.sensors.bank import M_EXISTS, M_OUT, M_TIMES, BankArrays, SensorBank, bank_takes, emit, imu_step_samples
+from sim.sensors.bank import (
+    M_EXISTS,
+    M_OUT,
+    M_TIMES,
+    MAX_CHANNELS,
+    BankArrays,
+    SensorBank,
+    bank_takes,
+    emit,
+    imu_step_samples,
+)
 from sim.sensors.stream import SensorStream
 from sim.truth import TruthRecord, TruthRows, sensor_columns_kernel
 
-_ACCEL, _GYRO, _NOT_COMPILED = -1, -2, -3
+_ACCEL, _GYRO, _NOT_COMPILED, _GPS = -1, -2, -3, -4
 _NO_ROLES = np.zeros(0, dtype=np.int64)
-_NO_ROWS = np.zeros((0, 3), dtype=np.int64)
+_NO_ROWS = np.zeros((0, MAX_CHANNELS), dtype=np.int64)
 
 
 class EstimatorArrays(NamedTuple):
@@ -66,7 +76,7 @@ def _period_kernel(raw, conversion, steps, t_until, burnout_s, bank, estimator, 
         ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t = imu_step_samples(
             step_times,
             bank.memory[M_TIMES],
-            bank.memory[M_OUT : M_OUT + 3],
+            bank.memory[M_OUT : M_OUT + MAX_CHANNELS],
             bank.memory[M_EXISTS],
             bank.offsets,
             starts,
@@ -105,7 +115,7 @@ class SensorFeed:
         self.recorder = recorder
         # rows before a period's first that a window needs: the sensor's latency, plus the bracket
         # of the first sample and the accelerometer's backward difference
-        in_bank = [bank_takes(s) for s in streams]  # the others: the GPS, a magnetometer
+        in_bank = [bank_takes(s) for s in streams]  # the others: a magnetometer
         self.history_rows = _history_rows([s.sensor.spec.latency_s for s in streams], dt_s)
         self._bank_history_rows = _history_rows([s.sensor.spec.latency_s for s, b in zip(streams, in_bank) if b], dt_s)
         self.bank = SensorBank([s for s, b in zip(streams, in_bank) if b])
@@ -126,29 +136,34 @@ class SensorFeed:
     def _compiled_layout(self, est: FlightEstimator) -> tuple[np.ndarray | None, np.ndarray | None]:
         """What each bank sensor is to the compiled steps (None: they cannot take this suite). The
         Python loop gets a step's samples in suite order and compiles the step only if the
-        accelerometer and the gyro come first, so the arrays may stand in only when the suite
-        lists both before every barometer."""
+        accelerometer and the gyro come first and the GPS after every barometer, so the arrays may
+        stand in only when the suite lists the sensors so."""
         ids = est.compiled_imu_ids
         if ids is None:
             return None, None
         baro_column = {sid: j for j, sid in enumerate(est.compiled_baro_ids)}
         roles, rows = [], []
-        imu_seen = 0
+        imu_seen, gps_seen = 0, False
         for i, stream in enumerate(self.streams):
             sid, kind = stream.sensor.spec.id, stream.sensor.spec.kind
             if sid in ids:
                 imu_seen += 1
-            elif kind == "barometer" and imu_seen < 2:
+            elif kind in ("barometer", "gps") and (imu_seen < 2 or gps_seen):
                 return None, None
+            gps_seen = gps_seen or kind == "gps"
             if i not in self._slot:
                 continue
-            roles.append(_ACCEL if sid == ids[0] else _GYRO if sid == ids[1] else baro_column.get(sid, _NOT_COMPILED))
+            if kind == "gps":
+                role = _GPS if sid == est.compiled_gps_id else _NOT_COMPILED
+            else:
+                role = _ACCEL if sid == ids[0] else _GYRO if sid == ids[1] else baro_column.get(sid, _NOT_COMPILED)
+            roles.append(role)
             names = [ch.name for ch in stream.sensor.spec.channels]
             order = [names.index(n) for n in CHANNEL_ORDER[kind]]
-            rows.append(order + [0] * (3 - len(order)))
+            rows.append(order + [0] * (MAX_CHANNELS - len(order)))
         return np.array(roles, dtype=np.int64), np.array(rows, dtype=np.int64).reshape(
-            -1, 3
-        )  # (0, 3) with no bank sensor
+            -1, MAX_CHANNELS
+        )  # (0, MAX_CHANNELS) with no bank sensor
 
     def rows_needed_from(self, first_row: int, t_now: float) -> int:
         """The first truth row this period's sensors read, for a period whose steps start at
@@ -226,6 +241,7 @@ class SensorFeed:
             bank.faults,
             bank.spikes,
             bank.held,
+            bank.fix,
         )
 
     @property
@@ -256,7 +272,7 @@ class SensorFeed:
         self._next_other_s = min((streams[i].next_time_s for i in self._others), default=math.inf)
         self.bank = SensorBank([s for i, s in enumerate(streams) if i in self._slot])
         self.bank.next_index[:] = old_bank.next_index
-        self.bank.held[:] = old_bank.held
+        self.bank.held[:], self.bank.fix[:] = old_bank.held, old_bank.fix
         for s in range(len(self.bank.ids)):
             a, n = int(old_bank.offsets[s]), int(old_bank.next_index[s])
             b = int(self.bank.offsets[s])

@@ -74,11 +74,14 @@ def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_
     """The columns every sensor reads each controller period, from raw JSBSim rows in one pass
     (the closed loop converts a window per period; numpy took a call per column). `columns` are
     the raw indices of sim time, fbx, fby, fbz, mass, p, q, r, cg x, thrust, pressure,
-    temperature, Mach, qbar and theta; the rows out, in _FAST_COLUMNS order, are what the
-    _Conversion groups compute: f / m * m_per_ft, m * kg_per_slug, 90 - degrees(theta), ..."""
+    temperature, Mach, qbar, theta, latitude, longitude, height above sea level and the NED
+    velocity; the rows out, in _FAST_COLUMNS order, are the columns of a TruthRecord (the
+    _Conversion groups take them from here): f / m * m_per_ft, m * kg_per_slug,
+    90 - degrees(theta), degrees(latitude), ..."""
     n = raw.shape[0]
-    out = np.empty((15, n))
+    out = np.empty((21, n))
     cg_scale = m_per_ft / 12.0
+    degrees = 180.0 / math.pi  # numpy.degrees(x) is x * (180 / pi)
     for k in range(n):
         row = raw[k]
         mass_slug = row[columns[4]]
@@ -97,6 +100,12 @@ def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_
         out[12, k] = row[columns[12]]
         out[13, k] = row[columns[13]]
         out[14, k] = 90.0 - row[columns[14]] * (180.0 / math.pi)
+        out[15, k] = row[columns[15]] * degrees
+        out[16, k] = row[columns[16]] * degrees
+        out[17, k] = row[columns[17]]
+        out[18, k] = row[columns[18]] * m_per_ft
+        out[19, k] = row[columns[19]] * m_per_ft
+        out[20, k] = row[columns[20]] * m_per_ft
     return out
 
 
@@ -166,6 +175,12 @@ _FAST_COLUMNS = (
     "mach",
     "dynamic_pressure_pa",
     "pitch_from_vertical_deg",
+    "latitude_deg",
+    "longitude_deg",
+    "altitude_msl_m",
+    "v_north_mps",
+    "v_east_mps",
+    "v_down_mps",
 )
 SENSOR_COLUMNS = _FAST_COLUMNS  # the rows sensor_columns_kernel gives
 sensor_columns_kernel = _sensor_columns  # for compiled callers (TruthFlight.raw_window gives its arguments)
@@ -188,6 +203,12 @@ _FAST_RAW = np.array(
             "tellsim/aero/mach",
             "tellsim/aero/qbar-pa",
             "attitude/theta-rad",
+            "position/lat-geod-rad",
+            "position/long-gc-rad",
+            "position/h-sl-meters",
+            "velocities/v-north-fps",
+            "velocities/v-east-fps",
+            "velocities/v-down-fps",
         )
     ]
 )
@@ -650,16 +671,13 @@ class _Conversion:
         return {"north_m": north, "east_m": east, "up_m": -down}
 
     def geodetic(self):
-        col = self.col
         return {
-            "altitude_agl_m": col("position/h-sl-meters") - self.pad_reference[2],
-            "latitude_deg": np.degrees(col("position/lat-geod-rad")),
-            "longitude_deg": np.degrees(col("position/long-gc-rad")),
-            "altitude_msl_m": col("position/h-sl-meters"),
+            "altitude_agl_m": self.col("position/h-sl-meters") - self.pad_reference[2],
+            **self._pick("latitude_deg", "longitude_deg", "altitude_msl_m"),
         }
 
     def velocity(self):
-        return {f"v_{axis}_mps": self.col(f"velocities/v-{axis}-fps") * M_PER_FT for axis in ("north", "east", "down")}
+        return self._pick("v_north_mps", "v_east_mps", "v_down_mps")
 
     def attitude(self):
         phi, theta, psi = self.col("attitude/phi-rad"), self.col("attitude/theta-rad"), self.col("attitude/psi-rad")

@@ -74,8 +74,11 @@ def test_stretches_fly_the_python_loops_flight(tell, monkeypatch, case):
     reference = fly(REPO, "tell", scenario, "closed", suite, 3, setup_for(tell, **controller))
     assert_same_flight(fast, reference)
     periods = len(reference.control["time_s"])
-    assert seen["periods"] > 0.8 * periods  # most of the flight was flown in stretches
-    assert seen["stretches"] >= (5 if faults else 20)  # broken by each GPS fix (about 1 Hz)
+    assert seen["periods"] > 0.95 * periods  # nearly all the flight was flown in stretches
+    # the GPS is a bank sensor: its fixes (about 1 Hz, taken by the estimate) no longer end a
+    # stretch; the lift-off does (Python takes the estimator's new state)
+    assert seen["stretches"] <= 3
+    assert fast.estimate.columns["used_gps"].sum() >= (3 if faults else 10)
 
 
 def test_faulted_sensors_fly_in_the_stretches_as_in_the_python_loop(tell, monkeypatch):

@@ -29,12 +29,13 @@ import numpy as np
 from numba import njit
 
 from sim.sensors.fault_plan import FAULT_PLAN, fault_sample
-from sim.sensors.models import G0, R_AIR, Accelerometer, Barometer, Gyroscope
+from sim.sensors.models import CHANNEL_ORDER, G0, M_PER_DEG_LAT, R_AIR, Accelerometer, Barometer, Gps, Gyroscope
 from sim.sensors.stream import SensorStream
 from sim.truth import SENSOR_COLUMNS
 
-ACCEL, GYRO, BARO = 0, 1, 2
-_KIND = {Accelerometer: ACCEL, Gyroscope: GYRO, Barometer: BARO}
+ACCEL, GYRO, BARO, GPS = 0, 1, 2, 3
+_KIND = {Accelerometer: ACCEL, Gyroscope: GYRO, Barometer: BARO, Gps: GPS}
+MAX_CHANNELS = 6  # the GPS's
 # the rows of sim.truth.sensor_columns_kernel the kernels read
 (_T, _FX, _FY, _FZ, _P, _Q, _R, _CG, _PRESSURE, _TEMPERATURE, _MACH, _QBAR, _PITCH) = (
     SENSOR_COLUMNS.index(name)
@@ -54,31 +55,41 @@ _KIND = {Accelerometer: ACCEL, Gyroscope: GYRO, Barometer: BARO}
         "pitch_from_vertical_deg",
     )
 )
+_LAT, _LON, _H_MSL, _V_NORTH, _V_EAST, _V_DOWN = (
+    SENSOR_COLUMNS.index(name)
+    for name in ("latitude_deg", "longitude_deg", "altitude_msl_m", "v_north_mps", "v_east_mps", "v_down_mps")
+)
 
 
 def bank_takes(stream: SensorStream) -> bool:
-    """A sensor the bank can emit: an IMU or a barometer (with its faults planned, or none)."""
-    return type(stream.sensor) in _KIND
+    """A sensor the bank can emit: an IMU, a barometer or a GPS (with its faults planned, or none),
+    of at most MAX_CHANNELS channels (a GPS's in the estimator's order, CHANNEL_ORDER)."""
+    spec = stream.sensor.spec
+    if type(stream.sensor) not in _KIND or len(spec.channels) > MAX_CHANNELS:
+        return False
+    return _KIND[type(stream.sensor)] != GPS or tuple(ch.name for ch in spec.channels) == CHANNEL_ORDER["gps"]
 
 
 # SensorBank.params: one record per sensor (a misspelt field is a typing error when the kernels compile)
 SENSOR_PARAMS = np.dtype(
     [
-        ("kind", np.int64),  # ACCEL, GYRO, BARO
+        ("kind", np.int64),  # ACCEL, GYRO, BARO, GPS
         ("latency", np.float64),  # s
         ("mount", np.float64, (3,)),  # position in the body, m
         ("channels", np.int64),
         ("offset", np.int64),  # the first of its samples in the memory's rows
         ("samples", np.int64),
         ("has_coloured", np.float64, (3,)),  # per phase (pad, boost, coast): 1 if it has coloured noise
-        ("range_min", np.float64, (3,)),  # per channel
-        ("range_max", np.float64, (3,)),
-        ("quantised", np.float64, (3,)),
-        ("resolution", np.float64, (3,)),
+        ("range_min", np.float64, (MAX_CHANNELS,)),  # per channel
+        ("range_max", np.float64, (MAX_CHANNELS,)),
+        ("quantised", np.float64, (MAX_CHANNELS,)),
+        ("resolution", np.float64, (MAX_CHANNELS,)),
         ("port_offset", np.int64),  # its static port's Cp(Mach) table in `ports` (barometers)
         ("port_len", np.int64),
         ("fault_offset", np.int64),  # its FAULT_PLAN records in `faults`
         ("fault_count", np.int64),
+        ("limit", np.float64),  # GPS: no fix above this specific force, m/s^2 (models.Gps)
+        ("reacquire", np.float64),  # GPS: nor for this long after it, s
     ],
     align=True,
 )
@@ -166,23 +177,41 @@ class BankArrays(NamedTuple):
     faults: np.ndarray  # FAULT_PLAN records, sensor s's at params[s].fault_offset
     spikes: np.ndarray  # the spikes faults' rows (sim.sensors.fault_plan), columns as the memory's
     held: np.ndarray  # per sensor and channel: what "stuck" holds
+    fix: np.ndarray  # per sensor (a GPS's): the last time over its limit, and the rows scanned up to (s)
+
+
+@njit(cache=True, inline="always")
+def _scan_limit(t, fx, fy, fz, r, upto, limit, fix):
+    """The window's rows from r on with time up to `upto`, not scanned before (time after fix[1]):
+    fix[0] becomes the last time the specific force |f| = sqrt(fx^2 + fy^2 + fz^2) was over
+    `limit` (kernels.over_limit_times' rule). Returns the next row."""
+    while r < len(t) and t[r] <= upto:
+        if t[r] > fix[1]:
+            if math.sqrt(fx[r] * fx[r] + fy[r] * fy[r] + fz[r] * fz[r]) > limit:
+                fix[0] = t[r]
+            fix[1] = t[r]
+        r += 1
+    return r
 
 
 @njit(cache=True)
 def emit(columns, t_until, burnout_s, bank):
     """Every sensor's samples with time in (its previous t_until, t_until] into the bank's out rows
     (BankArrays; sensor s's samples sit at params[s].offset on in the memory's times, error,
-    coloured and out rows; coloured row 3 phase + channel is the phase's coloured noise); next_index
-    is advanced in place. Returns each sensor's first new sample index.
+    coloured, out, extra and exists rows; coloured row MAX_CHANNELS phase + channel is the phase's
+    coloured noise); next_index is advanced in place. Returns each sensor's first new sample index.
 
     Sample by sample, with no arrays made: the arithmetic of sim.sensors.kernels (accelerometer,
-    gyroscope, barometer, add_planned_error) on one truth time at a time, which the stream path
-    (SensorStream.emit) runs on arrays; tests hold the two to the same bits."""
+    gyroscope, barometer, add_planned_error) and of sim.sensors.models.Gps (the interpolated
+    position and velocity, its planned height error and horizontal noise, no fix while an
+    over-limit acceleration is less than reacquire_s old) on one truth time at a time, which the
+    stream path (SensorStream.emit) runs on arrays; tests hold the two to the same bits."""
     params, ports, next_index = bank.params, bank.ports, bank.next_index
-    times, error = bank.memory[M_TIMES], bank.memory[M_ERROR : M_ERROR + 3]
-    coloured, out = bank.memory[M_COLOURED : M_COLOURED + 9], bank.memory[M_OUT : M_OUT + 3]
+    times, error = bank.memory[M_TIMES], bank.memory[M_ERROR : M_ERROR + MAX_CHANNELS]
+    coloured = bank.memory[M_COLOURED : M_COLOURED + 3 * MAX_CHANNELS]
+    out, extra = bank.memory[M_OUT : M_OUT + MAX_CHANNELS], bank.memory[M_EXTRA : M_EXTRA + 3]
     exists = bank.memory[M_EXISTS]
-    faults, spikes, held = bank.faults, bank.spikes, bank.held
+    faults, spikes, held, fix = bank.faults, bank.spikes, bank.held, bank.fix
     g0, r_air = G0, R_AIR
     n_sensors = params.shape[0]
     starts = np.empty(n_sensors, dtype=np.int64)
@@ -191,8 +220,10 @@ def emit(columns, t_until, burnout_s, bank):
     rate_p, rate_q, rate_r, cg = columns[_P], columns[_Q], columns[_R], columns[_CG]
     pressure_col, temperature_col, pitch_col = columns[_PRESSURE], columns[_TEMPERATURE], columns[_PITCH]
     mach_col, qbar_col = columns[_MACH], columns[_QBAR]
+    lat_col, lon_col, h_col = columns[_LAT], columns[_LON], columns[_H_MSL]
+    vn_col, ve_col, vd_col = columns[_V_NORTH], columns[_V_EAST], columns[_V_DOWN]
     t_first = t[0]
-    ideal, y = np.empty(3), np.empty(3)
+    ideal, y = np.empty(MAX_CHANNELS), np.empty(MAX_CHANNELS)
     for s in range(n_sensors):
         p = params[s]
         off, n_s, ch = p.offset, p.samples, p.channels
@@ -201,18 +232,32 @@ def emit(columns, t_until, burnout_s, bank):
         stop = start
         while stop < n_s and times[off + stop] <= t_until + 1e-9:
             stop += 1
-        if stop == start:
+        kind = p.kind
+        if stop == start and kind != GPS:
             continue
         next_index[s] = stop
-        kind = p.kind
         po, pn = p.port_offset, p.port_len
         port_mach, port_cp = ports[0, po : po + pn], ports[1, po : po + pn]
         plan = faults[p.fault_offset : p.fault_offset + p.fault_count]
         j = 0
+        r = 0  # a GPS's next row to scan for its acceleration limit
         for k in range(start, stop):
             tt = max(times[off + k] - p.latency, t_first)
             j, case = _bracket(tt, t, j)
-            if kind == ACCEL:
+            valid = True
+            if kind == GPS:
+                r = _scan_limit(t, fx, fy, fz, r, tt, p.limit, fix[s])
+                valid = not (fix[s, 0] > -math.inf and tt - fix[s, 0] < p.reacquire)
+                lat = _lerp(tt, t, lat_col, j, case)
+                ideal[0] = lat + extra[1, off + k] / M_PER_DEG_LAT
+                ideal[1] = _lerp(tt, t, lon_col, j, case) + extra[2, off + k] / (
+                    M_PER_DEG_LAT * math.cos(lat * (math.pi / 180.0))  # numpy.radians(x) is x * (pi / 180)
+                )
+                ideal[2] = _lerp(tt, t, h_col, j, case) + extra[0, off + k]
+                ideal[3] = _lerp(tt, t, vn_col, j, case)
+                ideal[4] = _lerp(tt, t, ve_col, j, case)
+                ideal[5] = _lerp(tt, t, vd_col, j, case)
+            elif kind == ACCEL:
                 r1, r2 = p.mount[1], -p.mount[2]
                 rk = _lerp(tt, t, cg, j, case) - p.mount[0]
                 w0, w1, w2 = (
@@ -234,7 +279,7 @@ def emit(columns, t_until, burnout_s, bank):
                 ideal[0] = _lerp(tt, t, rate_p, j, case)
                 ideal[1] = _lerp(tt, t, rate_q, j, case)
                 ideal[2] = _lerp(tt, t, rate_r, j, case)
-            else:
+            else:  # BARO
                 temp = _lerp(tt, t, temperature_col, j, case)
                 pressure = _lerp(tt, t, pressure_col, j, case)
                 up = np.cos(np.radians(_lerp(tt, t, pitch_col, j, case)))
@@ -247,8 +292,9 @@ def emit(columns, t_until, burnout_s, bank):
                     pressure = pressure + cp * _lerp(tt, t, qbar_col, j, case)
                 ideal[0], ideal[1] = pressure, temp
             # the planned error (kernels.add_planned_error)
-            phase_row = 0 if tt < 0.0 else 3 if tt < burnout_s else 6
-            has = p.has_coloured[phase_row // 3] != 0.0
+            phase = 0 if tt < 0.0 else 1 if tt < burnout_s else 2
+            phase_row = MAX_CHANNELS * phase
+            has = p.has_coloured[phase] != 0.0
             for i in range(ch):
                 v = ideal[i] + error[i, off + k]
                 if has:
@@ -264,7 +310,10 @@ def emit(columns, t_until, burnout_s, bank):
                 here = fault_sample(times[off + k], y, ch, plan, spikes, off + k, held[s], p.range_max)
             for i in range(ch):
                 out[i, off + k] = y[i]
-            exists[off + k] = 1.0 if here else 0.0
+            exists[off + k] = 1.0 if here and valid else 0.0
+        if kind == GPS:  # the rest of the rows, up to where the next sample's truth time can be
+            upto = t_until if stop >= n_s else min(t_until, times[off + stop] - p.latency)
+            _scan_limit(t, fx, fy, fz, r, upto, p.limit, fix[s])
     return starts
 
 
@@ -272,17 +321,18 @@ def emit(columns, t_until, burnout_s, bank):
 def imu_step_samples(step_times, times, out, exists, offsets, starts, stops, roles, channel_rows, n_baro):
     """The period's samples per estimator step (each to the first step at or after its time, as
     sim.estimation.add_samples): (ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t),
-    with no GPS fix (gps_t NaN: the GPS is not a bank sensor).
-    roles[s] is -1 for the accelerometer, -2 for the gyro, j >= 0 for barometer column j, and
-    -3 for a sensor the compiled steps cannot take (of n_baro barometer columns); channel_rows[s]
-    are the rows of sensor s's samples in out in the estimator's channel order. ok is False unless
-    every step has exactly one accelerometer and one gyro sample, at most one of each barometer and
-    nothing else."""
+    gps_t NaN in a step with no GPS fix; samples a fault dropped (or a GPS without a fix) are not there.
+    roles[s] is -1 for the accelerometer, -2 for the gyro, -4 for the GPS, j >= 0 for barometer
+    column j, and -3 for a sensor the compiled steps cannot take (of n_baro barometer columns);
+    channel_rows[s] are the rows of sensor s's samples in out in the estimator's channel order. ok
+    is False unless every step has exactly one accelerometer and one gyro sample, at most one of
+    each barometer and of the GPS, and nothing else."""
     n = len(step_times)
     accel, accel_t = np.empty((n, 3)), np.empty(n)
     gyro, gyro_t = np.empty((n, 3)), np.empty(n)
     baro, baro_t = np.zeros((n, n_baro, 2)), np.zeros((n, n_baro))
     present = np.zeros((n, n_baro), dtype=np.bool_)
+    gps, gps_t = np.zeros((n, 6)), np.full(n, np.nan)
     n_accel = np.zeros(n, dtype=np.int64)
     n_gyro = np.zeros(n, dtype=np.int64)
     ok = True
@@ -310,6 +360,13 @@ def imu_step_samples(step_times, times, out, exists, offsets, starts, stops, rol
                 gyro_t[i] = t
                 for c in range(3):
                     gyro[i, c] = out[rows[c], off + k]
+            elif role == -4:
+                if not math.isnan(gps_t[i]):
+                    ok = False
+                    break
+                gps_t[i] = t
+                for c in range(6):
+                    gps[i, c] = out[rows[c], off + k]
             else:
                 if present[i, role]:
                     ok = False
@@ -323,40 +380,49 @@ def imu_step_samples(step_times, times, out, exists, offsets, starts, stops, rol
     for i in range(n):
         if n_accel[i] != 1 or n_gyro[i] != 1:
             ok = False
-    return ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, np.zeros((n, 6)), np.full(n, np.nan)
+    return ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t
 
 
 # the blocks of rows of SensorBank.memory, in order, and how many rows each: the sample times, the
-# planned error per channel, the coloured noise per phase and channel, the samples per channel, and
-# whether each sample exists (1) or a fault dropped it (0)
-MEMORY_BLOCKS = (("times", 1), ("error", 3), ("coloured", 9), ("out", 3), ("exists", 1))
-M_TIMES, M_ERROR, M_COLOURED, M_OUT, M_EXISTS, N_MEMORY_ROWS = (
+# planned error per channel, the coloured noise per phase and channel, the samples per channel, a
+# GPS's planned height error and north and east noise (models.Gps.plan_extra), and whether each
+# sample exists (1) or a fault dropped it or the GPS had no fix (0)
+MEMORY_BLOCKS = (
+    ("times", 1),
+    ("error", MAX_CHANNELS),
+    ("coloured", 3 * MAX_CHANNELS),
+    ("out", MAX_CHANNELS),
+    ("extra", 3),
+    ("exists", 1),
+)
+M_TIMES, M_ERROR, M_COLOURED, M_OUT, M_EXTRA, M_EXISTS, N_MEMORY_ROWS = (
     sum(rows for _, rows in MEMORY_BLOCKS[:k]) for k in range(len(MEMORY_BLOCKS) + 1)
 )
 
 
 class SensorBank:
-    """The IMUs and barometers of a flight (bank_takes), from their SensorStreams' plans, laid out flat
-    (a numba call costs about half a microsecond per array it is given): sensor s's samples are
-    columns params[s].offset on of `times`, `error`, `coloured` and `out`, which are rows of one
-    array, `memory` (M_TIMES, M_ERROR.., M_COLOURED.., M_OUT..)."""
+    """The IMUs, barometers and GPS of a flight (bank_takes), from their SensorStreams' plans, laid
+    out flat (a numba call costs about half a microsecond per array it is given): sensor s's
+    samples are columns params[s].offset on of `times`, `error`, `coloured`, `out`, `extra` and
+    `exists`, which are rows of one array, `memory` (M_TIMES, M_ERROR.., M_COLOURED.., M_OUT..,
+    M_EXTRA.., M_EXISTS)."""
 
     def __init__(self, streams: list[SensorStream]):
         if not all(bank_takes(s) for s in streams):
-            raise ValueError("SensorBank takes IMUs and barometers only (sim.sensors.bank.bank_takes)")
+            raise ValueError("SensorBank takes IMUs, barometers and GPS only (sim.sensors.bank.bank_takes)")
         self.streams = list(streams)
         self.ids = [s.sensor.spec.id for s in streams]
         self.channels = [tuple(ch.name for ch in s.sensor.spec.channels) for s in streams]
-        if any(len(ch) > 3 for ch in self.channels):
-            raise ValueError("SensorBank takes sensors of at most three channels")
         sizes = [len(s.times) for s in streams]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         total = int(self.offsets[-1])
         self.memory = np.zeros((N_MEMORY_ROWS, total))
         self.times = self.memory[M_TIMES]
-        self.error = self.memory[M_ERROR : M_ERROR + 3]
-        self.coloured = self.memory[M_COLOURED : M_COLOURED + 9]
-        self.out = self.memory[M_OUT : M_OUT + 3]
+        self.error = self.memory[M_ERROR : M_ERROR + MAX_CHANNELS]
+        self.coloured = self.memory[M_COLOURED : M_COLOURED + 3 * MAX_CHANNELS]
+        self.out = self.memory[M_OUT : M_OUT + MAX_CHANNELS]
+        extra = self.memory[M_EXTRA : M_EXTRA + 3]
+        self.fix = np.full((len(streams), 2), -np.inf)  # a GPS's last time over its limit, rows scanned to
         self.params = np.zeros(len(streams), dtype=SENSOR_PARAMS)
         prm = self.params  # its fields are views: prm["offset"][s] is sensor s's offset
         port_mach, port_cp = [], []
@@ -372,11 +438,19 @@ class SensorBank:
             for phase, rows in enumerate(stream._coloured_by_phase):
                 if rows.shape[0] > 0:
                     prm["has_coloured"][s, phase] = 1.0
-                    self.coloured[3 * phase : 3 * phase + ch, off : off + n] = rows
+                    self.coloured[MAX_CHANNELS * phase : MAX_CHANNELS * phase + ch, off : off + n] = rows
             prm["range_min"][s, :ch] = stream._range_min
             prm["range_max"][s, :ch] = stream._range_max
             prm["quantised"][s, :ch] = stream._quantised
             prm["resolution"][s, :ch] = stream._resolution
+            if prm["kind"][s] == GPS:
+                prm["limit"][s] = spec.options.get("max_acceleration_g", 4.0) * G0
+                prm["reacquire"][s] = spec.options.get("reacquire_s", 1.0)
+                for row, name in enumerate(("height_m", "north_m", "east_m")):
+                    extra[row, off : off + n] = stream.extra[name]
+                if stream.over_limit_times:
+                    self.fix[s, 0] = stream.over_limit_times[-1]
+                self.fix[s, 1] = stream._rows_seen_until
             port = spec.options.get("static_port") if prm["kind"][s] == BARO else None
             if port is not None:
                 prm["port_offset"][s], prm["port_len"][s] = sum(len(m) for m in port_mach), len(port["mach"])
@@ -393,7 +467,7 @@ class SensorBank:
         self.next_index = np.zeros(len(streams), dtype=np.int64)
         self.faults = np.concatenate(plans) if plans else np.zeros(0, dtype=FAULT_PLAN)
         self.spikes = np.concatenate(spike_rows) if spike_rows else np.zeros((0, total))
-        self.held = np.full((len(streams), 3), np.nan)
+        self.held = np.full((len(streams), MAX_CHANNELS), np.nan)
         for s, stream in enumerate(streams):
             self.held[s, : len(stream.held)] = stream.held
 
@@ -404,9 +478,9 @@ class SensorBank:
         out = {"time_s": self.times[a:b]}
         for i, name in enumerate(self.channels[s]):
             out[name] = self.out[i, a:b]
-        if self.params["fault_count"][s] == 0:
+        if self.params["fault_count"][s] == 0 and self.params["kind"][s] != GPS:
             return out
-        exists = self.memory[M_EXISTS, a:b] != 0.0  # without the samples a fault dropped
+        exists = self.memory[M_EXISTS, a:b] != 0.0  # without the samples a fault dropped (or with no fix)
         return {name: v[exists] for name, v in out.items()}
 
     def samples(self) -> dict[str, dict[str, np.ndarray]]:

@@ -35,6 +35,14 @@ from sim.truth import TruthRecord
 G0 = G0_MPS2
 R_AIR = R_AIR_ISO_J_PER_KG_K  # the world's air (ISO 2533's R), not the flight computer's
 M_PER_DEG_LAT = 111320.0  # metres per degree of latitude (spherical approximation, GPS noise only)
+# each kind's channels in the order the flight computer takes them (estimator.samples)
+CHANNEL_ORDER = {
+    "accelerometer": ("accel_x_mps2", "accel_y_mps2", "accel_z_mps2"),
+    "gyroscope": ("gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s"),
+    "barometer": ("pressure_pa", "temperature_k"),
+    "gps": ("latitude_deg", "longitude_deg", "height_msl_m", "v_north_mps", "v_east_mps", "v_down_mps"),
+    "magnetometer": ("mag_x_t", "mag_y_t", "mag_z_t"),
+}
 
 
 @dataclass(frozen=True)
