@@ -55,7 +55,7 @@ from sim.jsbsim_adapter import (
 )
 from sim.jsbsim_native import H_GET, H_SET, _call_double, _call_set_double, run_steps
 from sim.sensor_feed import EstimatorArrays, _period_kernel
-from sim.truth import _H_SL, _SIM_TIME, _U_FPS, RawConversion, _scan_events
+from sim.truth import _H_SL, _SIM_TIME, _U_FPS, _scan_events, sensor_columns_into
 
 # statuses
 RAN_ALL, STOP, PARTIAL, FINISHED, E_STOPPED, E_NAN, E_COMMAND = range(7)
@@ -203,8 +203,9 @@ class RailArrays(NamedTuple):
 
 class LoopArrays(NamedTuple):
     """The flight's record and loop state: raw JSBSim rows, truth_f (TRUTH_STATE), counts (COUNTS),
-    loop_f (LOOP_CONSTANTS), each a record array of one, the command queue (times, commands) and
-    the raw rows' indices of the read properties."""
+    loop_f (LOOP_CONSTANTS), each a record array of one, the command queue (times, commands), the
+    raw rows' indices of the read properties, and the rows' SENSOR_COLUMNS with how many rows are
+    converted (TruthFlight.sensor_buffer, .converted: each row converted once)."""
 
     raw: np.ndarray
     truth_f: np.ndarray
@@ -212,6 +213,8 @@ class LoopArrays(NamedTuple):
     loop_f: np.ndarray
     queue: np.ndarray
     raw_columns: np.ndarray
+    sensor_columns: np.ndarray
+    converted: np.ndarray
 
 
 class DecisionArrays(NamedTuple):
@@ -235,7 +238,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
     period's sensor columns, its bank starts, the estimator steps it ran, its truth steps)."""
     handles, nodes, wind_varies, wind = jsbsim
     rail_rows, rail_f = rail
-    raw, truth_f, counts, loop_f, queue, raw_columns = loop
+    raw, truth_f, counts, loop_f, queue, raw_columns, sensor_columns, converted = loop
     tf, cn, lf, rf, df = truth_f[0], counts[0], loop_f[0], rail_f[0], decision.f[0]
     mode, memory = estimator.mode, estimator.memory
     decision_state, decision_f, decision_in, tables, control = decision
@@ -306,9 +309,13 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
         start = max(0, min(first - int(lf.history_rows), n - 1))
         t_now = tf.time
         burnout_true = tf.burnout if not math.isnan(tf.burnout) else math.inf
-        conversion = RawConversion(raw_columns, lf.ignition, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
+        if converted[0] < n:
+            sensor_columns_into(
+                raw, converted[0], n, sensor_columns, raw_columns, lf.ignition, M_PER_FT, KG_PER_SLUG, N_PER_LBF
+            )
+            converted[0] = n
         columns, starts, done, x, P = _period_kernel(
-            raw[start:n], conversion, steps, t_now, burnout_true, bank, estimator, x, P, cn.log_row
+            sensor_columns[:, start:n], steps, t_now, burnout_true, bank, estimator, x, P, cn.log_row
         )
         cn.log_row += done
         cn.done += done
@@ -388,7 +395,7 @@ class CompiledPeriods:
         self.counts = np.zeros(1, dtype=COUNTS)
         self.truth_f = np.zeros(1, dtype=TRUTH_STATE)
         self.control = np.zeros((4, n_periods_max))
-        self.raw_columns, ignition = flight.raw_window(0)[1][:2]
+        self.raw_columns, ignition = flight.sensor_conversion[:2]
         dt = flight.scenario.dt_s
         self.loop_f = np.zeros(1, dtype=LOOP_CONSTANTS)
         lf = self.loop_f[0]  # (a structured array's element is a view of it)
@@ -471,7 +478,16 @@ class CompiledPeriods:
             self.control.shape[1],
             JsbsimArrays(self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind),
             RailArrays(self.rail_rows, self.rail_f),
-            LoopArrays(flight.raw_buffer, self.truth_f, self.counts, self.loop_f, queue, self.raw_columns),
+            LoopArrays(
+                flight.raw_buffer,
+                self.truth_f,
+                self.counts,
+                self.loop_f,
+                queue,
+                self.raw_columns,
+                flight.sensor_buffer,
+                flight.converted,
+            ),
             feed.bank_arrays(),
             EstimatorArrays(mode, memory, constants, self.recorder.log),
             x,

@@ -40,7 +40,7 @@ from sim.sensors.bank import (
     imu_step_samples,
 )
 from sim.sensors.stream import SensorStream
-from sim.truth import TruthRecord, TruthRows, sensor_columns_kernel
+from sim.truth import TruthRecord, TruthRows
 
 _ACCEL, _GYRO, _NOT_COMPILED, _GPS = -1, -2, -3, -4
 _NO_ROLES = np.zeros(0, dtype=np.int64)
@@ -58,16 +58,13 @@ class EstimatorArrays(NamedTuple):
 
 
 @njit(cache=True)
-def _period_kernel(raw, conversion, steps, t_until, burnout_s, bank, estimator, x, P, row):
-    """One period's sensor side in one call: the truth rows to the sensors' columns
-    (sim.truth.sensor_columns_kernel), the bank's samples (sim.sensors.bank.emit) and the
-    compiled estimator steps over them when every step is the common case
-    (sim.sensors.bank.imu_step_samples): `estimator.mode` is FlightEstimator.compiled_entry's,
+def _period_kernel(columns, steps, t_until, burnout_s, bank, estimator, x, P, row):
+    """One period's sensor side in one call, from the truth rows' SENSOR_COLUMNS (sim.truth): the
+    bank's samples (sim.sensors.bank.emit) and the compiled estimator steps over them when every
+    step is the common case (sim.sensors.bank.imu_step_samples): `estimator.mode` is FlightEstimator.compiled_entry's,
     COMPILED_FLIGHT (the C flight steps, estimator.c_calls.flight_steps), COMPILED_PAD
     (c_calls.pad_steps) or 0 (none). Returns the columns, each bank sensor's first new sample, the
     steps run, x and P."""
-    c = conversion
-    columns = sensor_columns_kernel(raw, c.raw_columns, c.ignition_sim_time_s, c.m_per_ft, c.kg_per_slug, c.n_per_lbf)
     step_times = columns[0, columns.shape[1] - steps :]
     starts = emit(columns, t_until, burnout_s, bank)
     done = 0
@@ -194,8 +191,7 @@ class SensorFeed:
         recorder = self.recorder
         mode, x, P, memory, constants = entry if entry is not None else self._no_entry
         columns, starts, done, x, P = _period_kernel(
-            rows.raw,
-            rows.conversion,
+            rows.columns,
             steps,
             t_now,
             rows.burnout_s,
@@ -211,10 +207,7 @@ class SensorFeed:
             recorder.took_compiled(done)
         if done < steps:
             self.finish_period(step_times, starts, done, other_out)
-        window = None
-        if need_window:
-            rows.record.columns.take_sensor_columns(columns)
-            window = rows.record
+        window = rows.record if need_window else None
 
         def period_samples() -> dict[str, dict[str, np.ndarray]]:
             return {self.infos[i].id: self._period_out(i, starts, other_out) for i in range(len(self.streams))}

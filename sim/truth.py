@@ -70,19 +70,18 @@ def ignition_due(time_s: float, dt_s: float) -> bool:
 
 
 @njit(cache=True)
-def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf):
-    """The columns every sensor reads each controller period, from raw JSBSim rows in one pass
-    (the closed loop converts a window per period; numpy took a call per column). `columns` are
+def sensor_columns_into(raw, first, stop, out, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf):
+    """The columns every sensor reads, from raw JSBSim rows first..stop-1 into out[:, first:stop],
+    in one pass (numpy took a call per column; the closed loop converts each row once, as it is
+    flown: TruthFlight.sensor_columns). `columns` are
     the raw indices of sim time, fbx, fby, fbz, mass, p, q, r, cg x, thrust, pressure,
     temperature, Mach, qbar, theta, latitude, longitude, height above sea level and the NED
     velocity; the rows out, in _FAST_COLUMNS order, are the columns of a TruthRecord (the
     _Conversion groups take them from here): f / m * m_per_ft, m * kg_per_slug,
     90 - degrees(theta), degrees(latitude), ..."""
-    n = raw.shape[0]
-    out = np.empty((21, n))
     cg_scale = m_per_ft / 12.0
     degrees = 180.0 / math.pi  # numpy.degrees(x) is x * (180 / pi)
-    for k in range(n):
+    for k in range(first, stop):
         row = raw[k]
         mass_slug = row[columns[4]]
         out[0, k] = row[columns[0]] - ignition_sim_time_s
@@ -107,6 +106,15 @@ def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_
         out[19, k] = row[columns[19]] * m_per_ft
         out[20, k] = row[columns[20]] * m_per_ft
     return out
+
+
+@njit(cache=True)
+def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf):
+    """sensor_columns_into for all of `raw`'s rows, into a new (SENSOR_COLUMNS x rows) array."""
+    out = np.empty((21, raw.shape[0]))
+    return sensor_columns_into(
+        raw, 0, raw.shape[0], out, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf
+    )
 
 
 @njit(cache=True)
@@ -182,8 +190,7 @@ _FAST_COLUMNS = (
     "v_east_mps",
     "v_down_mps",
 )
-SENSOR_COLUMNS = _FAST_COLUMNS  # the rows sensor_columns_kernel gives
-sensor_columns_kernel = _sensor_columns  # for compiled callers (TruthFlight.raw_window gives its arguments)
+SENSOR_COLUMNS = _FAST_COLUMNS  # the rows sensor_columns_into gives
 _FAST_RAW = np.array(
     [
         _I[name]
@@ -215,7 +222,7 @@ _FAST_RAW = np.array(
 
 
 class RawConversion(NamedTuple):
-    """What turns raw JSBSim rows into the SENSOR_COLUMNS (sensor_columns_kernel): the rows' indices
+    """What turns raw JSBSim rows into the SENSOR_COLUMNS (sensor_columns_into): the rows' indices
     of the read properties, the ignition's simulation time and the unit factors."""
 
     raw_columns: np.ndarray
@@ -227,13 +234,12 @@ class RawConversion(NamedTuple):
 
 class TruthRows(NamedTuple):
     """One controller period's truth as the loop hands it to the sensor side (TruthFlight.rows_since),
-    so the sensors read the rows and never call back: raw JSBSim rows first_row..rows-1, what
-    turns them into the SENSOR_COLUMNS (sensor_columns_kernel), the flight's time and true burnout
-    time (inf before it) at the last row, and the same rows as a TruthRecord whose columns are
-    converted when first read (LazyColumns.take_sensor_columns saves converting those twice)."""
+    so the sensors read the rows and never call back: the SENSOR_COLUMNS of rows first_row..rows-1
+    (a view of the flight's, each row converted once), the flight's time and true burnout time (inf
+    before it) at the last row, and the same rows as a TruthRecord (its other columns converted
+    when first read)."""
 
-    raw: np.ndarray
-    conversion: RawConversion
+    columns: np.ndarray
     first_row: int
     rows: int
     time_s: float
@@ -366,6 +372,10 @@ class TruthFlight:
         self._pack_row = struct.Struct(f"{N_RAW}d").pack_into
         self._row_bytes = 8 * N_RAW
         self._n = 0
+        # the SENSOR_COLUMNS of the rows flown, each row converted once (sensor_columns); `converted`
+        # rows so far (an array: a compiled caller converts on, sim.compiled_periods)
+        self._sensor_buffer = np.empty((len(SENSOR_COLUMNS), n_max))
+        self.converted = np.zeros(1, dtype=np.int64)
         self._ignition_sim_time_s = self.rocket.start_time_s + scenario.pad_time_s
         self.events: dict[str, float] = {}
         self._thrust_seen = False
@@ -530,8 +540,10 @@ class TruthFlight:
     def record(self) -> TruthRecord:
         events = dict(self.events)
         why = self.rocket.native_unavailable
+        conversion = self._columns(self._raw[: self._n], events)
+        conversion.take_sensor_columns(self.sensor_columns(0))
         return TruthRecord(
-            self._columns(self._raw[: self._n], events).all(),
+            conversion.all(),
             events,
             self.scenario.dt_s,
             "compiled" if self.rocket.native is not None else f"python: {why}",
@@ -596,33 +608,53 @@ class TruthFlight:
         self._take_events(burnout_s, apogee_s)
         self._command, self._applied = command, (None if math.isnan(applied) else applied)
 
-    def window(self, start_row: int, sensor_columns: np.ndarray | None = None) -> TruthRecord:
-        """The rows from start_row to now as a TruthRecord (what the closed loop's sensors read).
-        Its columns are converted when first read: a window's readers need about half of them.
-        `sensor_columns`, if given, are these rows' SENSOR_COLUMNS, already computed
-        (sensor_columns_kernel on raw_window's rows)."""
-        start = max(0, min(start_row, self._n - 1))
-        events = dict(self.events)
-        conversion = self._columns(self._raw[start : self._n], events)
-        if sensor_columns is not None:
-            conversion.take_sensor_columns(sensor_columns)
-        return TruthRecord(LazyColumns(conversion), events, self.scenario.dt_s)
+    def window(self, start_row: int) -> TruthRecord:
+        """The rows from start_row to now as a TruthRecord (rows_since's): its columns are
+        converted when first read (a window's readers need about half of them)."""
+        return self.rows_since(start_row).record
+
+    def sensor_columns(self, start_row: int = 0) -> np.ndarray:
+        """The SENSOR_COLUMNS of the rows from start_row to now, a view (rows not yet converted are
+        converted now, once)."""
+        n = self._n
+        done = int(self.converted[0])
+        if done < n:
+            sensor_columns_into(
+                self._raw,
+                done,
+                n,
+                self._sensor_buffer,
+                _FAST_RAW,
+                self._ignition_sim_time_s,
+                M_PER_FT,
+                KG_PER_SLUG,
+                N_PER_LBF,
+            )
+            self.converted[0] = n
+        return self._sensor_buffer[:, start_row:n]
+
+    @property
+    def sensor_buffer(self) -> np.ndarray:
+        """Every row's SENSOR_COLUMNS, those beyond `converted` not yet converted (for compiled
+        callers that fly the flight on and convert as they go: sim.compiled_periods)."""
+        return self._sensor_buffer
 
     def rows_since(self, start_row: int) -> TruthRows:
         """The rows from start_row to now (clipped as `window` clips them), for the sensor side of
-        a controller period: raw, with what converts them, and as a TruthRecord."""
+        a controller period: their SENSOR_COLUMNS, and as a TruthRecord."""
         start = max(0, min(start_row, self._n - 1))
-        raw, conversion = self.raw_window(start)
+        columns = self.sensor_columns(start)
         events = dict(self.events)
-        record = TruthRecord(LazyColumns(self._columns(raw, events)), events, self.scenario.dt_s)
-        return TruthRows(raw, conversion, start, self._n, self._time_s, events.get("burnout_time_s", math.inf), record)
+        conversion = self._columns(self._raw[start : self._n], events)
+        conversion.take_sensor_columns(columns)
+        record = TruthRecord(LazyColumns(conversion), events, self.scenario.dt_s)
+        return TruthRows(columns, start, self._n, self._time_s, events.get("burnout_time_s", math.inf), record)
 
-    def raw_window(self, start_row: int) -> tuple[np.ndarray, RawConversion]:
-        """The raw rows from start_row to now (as `window` clips them) and what turns them into the
-        SENSOR_COLUMNS (the arguments of sensor_columns_kernel after the rows)."""
-        start = max(0, min(start_row, self._n - 1))
-        conversion = RawConversion(_FAST_RAW, self._ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
-        return self._raw[start : self._n], conversion
+    @property
+    def sensor_conversion(self) -> RawConversion:
+        """What turns this flight's raw rows into the SENSOR_COLUMNS (for compiled callers that
+        convert rows as they fly them: sim.compiled_periods)."""
+        return RawConversion(_FAST_RAW, self._ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
 
     def _columns(self, raw: np.ndarray, events: dict) -> _Conversion:
         return _Conversion(raw, self.rocket.pad_reference, self._ignition_sim_time_s, events)
@@ -652,7 +684,7 @@ class _Conversion:
         return self._fast_columns
 
     def take_sensor_columns(self, rows: np.ndarray) -> None:
-        """Use rows already computed by _sensor_columns for these raw rows."""
+        """Use rows already computed (sensor_columns_into) for these raw rows."""
         self._fast_columns = {name: rows[i] for i, name in enumerate(_FAST_COLUMNS)}
 
     def _pick(self, *names: str) -> dict[str, np.ndarray]:
@@ -775,10 +807,6 @@ class LazyColumns(Mapping):
             self._done.update(getattr(self._conversion, _GROUP_OF[name])())  # KeyError: no such column
             column = self._done[name]
         return column
-
-    def take_sensor_columns(self, rows: np.ndarray) -> None:
-        """Use the SENSOR_COLUMNS of these rows already computed (sensor_columns_kernel)."""
-        self._conversion.take_sensor_columns(rows)
 
     def __contains__(self, name) -> bool:
         return name in _GROUP_OF

@@ -36,7 +36,7 @@ from sim.truth import SENSOR_COLUMNS
 ACCEL, GYRO, BARO, GPS = 0, 1, 2, 3
 _KIND = {Accelerometer: ACCEL, Gyroscope: GYRO, Barometer: BARO, Gps: GPS}
 MAX_CHANNELS = 6  # the GPS's
-# the rows of sim.truth.sensor_columns_kernel the kernels read
+# the rows of sim.truth.SENSOR_COLUMNS the kernels read
 (_T, _FX, _FY, _FZ, _P, _Q, _R, _CG, _PRESSURE, _TEMPERATURE, _MACH, _QBAR, _PITCH) = (
     SENSOR_COLUMNS.index(name)
     for name in (
