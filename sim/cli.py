@@ -510,7 +510,7 @@ def _fly(args) -> int:
     from sim.flight_summary import truth_summary
     from sim.model_files import model_files
     from sim.official_altimeter import official_reading
-    from sim.results import FLY_RESULT_NAMES, staged_output, write_columns_csv, write_json
+    from sim.results import FLY_RESULT_NAMES, side_by_side, staged_output, write_columns_csv, write_json
     from sim.rocket import load_rocket
     from sim.scenario import truth_scenario
     from sim.truth import fly_truth
@@ -665,29 +665,39 @@ def _fly(args) -> int:
     )
     with staged_output(args.out, FLY_RESULT_NAMES) as staging:
         write_json(staging / "summary.json", summary)
-        write_columns_csv(staging / "truth.csv", record.columns)
-        write_columns_csv(staging / "altimeter.csv", official.samples)
-        if descent is not None:
-            write_columns_csv(staging / "descent.csv", descent.columns)
         if samples:
             (staging / "sensors").mkdir()
+
+        def tables() -> None:
+            write_columns_csv(staging / "truth.csv", record.columns)
+            write_columns_csv(staging / "altimeter.csv", official.samples)
+            if descent is not None:
+                write_columns_csv(staging / "descent.csv", descent.columns)
             for sensor_id, columns in samples.items():
                 write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
+            if estimate is not None:
+                write_columns_csv(staging / "estimate.csv", estimate.columns)
+
+        figures = []
         if not args.no_plots:
             from sim.plots import plot_ground_track, plot_truth_overview  # matplotlib: only to draw
 
-            plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m, official)
-            plot_ground_track(record, staging / "ground_track.png", title, descent)
-            if suite is not None:
-                _plot_sensors(suite, samples, record, staging / "sensors", args.seed)
-            if estimate is not None:
-                from sim.estimate_plots import plot_estimate
+            def flight_figures() -> None:
+                plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m, official)
+                plot_ground_track(record, staging / "ground_track.png", title, descent)
 
-                plot_estimate(
-                    estimate, record, staging / "estimate.png", f"{title} - estimator {estimator_config.name}"
-                )
-        if estimate is not None:
-            write_columns_csv(staging / "estimate.csv", estimate.columns)
+            def estimate_figures() -> None:
+                if suite is not None:
+                    _plot_sensors(suite, samples, record, staging / "sensors", args.seed)
+                if estimate is not None:
+                    from sim.estimate_plots import plot_estimate
+
+                    plot_estimate(
+                        estimate, record, staging / "estimate.png", f"{title} - estimator {estimator_config.name}"
+                    )
+
+            figures = [flight_figures, estimate_figures if suite is not None or estimate is not None else None]
+        side_by_side([*figures, tables])  # the figures and the tables at once, on a machine of several cores
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
 
     print(
@@ -761,7 +771,7 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
     import numpy as np
 
     from sim.closed_loop import closed_loop_flights, closed_loop_summary
-    from sim.results import FLY_RESULT_NAMES, staged_output, write_columns_csv, write_json
+    from sim.results import FLY_RESULT_NAMES, side_by_side, staged_output, write_columns_csv, write_json
 
     started = time.perf_counter()
     try:
@@ -819,26 +829,33 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
     )
     with staged_output(args.out, FLY_RESULT_NAMES) as staging:
         write_json(staging / "summary.json", summary)
-        write_columns_csv(staging / "truth.csv", main.record.columns)
-        write_columns_csv(staging / "altimeter.csv", main.official.samples)
-        if main.descent is not None:
-            write_columns_csv(staging / "descent.csv", main.descent.columns)
-        write_columns_csv(staging / "estimate.csv", main.estimate.columns)
-        write_columns_csv(
-            staging / "control.csv", {f"{k}" if k != "state" else "state_code": v for k, v in main.control.items()}
-        )
-        (staging / "sensors").mkdir()
-        for sensor_id, columns in main.samples.items():
-            write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
+
+        def tables() -> None:
+            write_columns_csv(staging / "truth.csv", main.record.columns)
+            write_columns_csv(staging / "altimeter.csv", main.official.samples)
+            if main.descent is not None:
+                write_columns_csv(staging / "descent.csv", main.descent.columns)
+            write_columns_csv(staging / "estimate.csv", main.estimate.columns)
+            control = {f"{k}" if k != "state" else "state_code": v for k, v in main.control.items()}
+            write_columns_csv(staging / "control.csv", control)
+            (staging / "sensors").mkdir()
+            for sensor_id, columns in main.samples.items():
+                write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
+
+        figures = []
         if not args.no_plots:
             from sim.estimate_plots import plot_closed_loop  # matplotlib: only to draw
             from sim.plots import plot_ground_track, plot_truth_overview
 
-            plot_closed_loop(
-                results, args.mode, staging / "closed_loop.png", title, rocket.target_apogee_agl_m, args.scoring
-            )
-            plot_truth_overview(main.record, staging / "flight.png", title, rocket.target_apogee_agl_m, main.official)
-            plot_ground_track(main.record, staging / "ground_track.png", title, main.descent)
+            target = rocket.target_apogee_agl_m
+            figures = [
+                lambda: plot_closed_loop(results, args.mode, staging / "closed_loop.png", title, target, args.scoring),
+                lambda: (
+                    plot_truth_overview(main.record, staging / "flight.png", title, target, main.official),
+                    plot_ground_track(main.record, staging / "ground_track.png", title, main.descent),
+                ),
+            ]
+        side_by_side([*figures, tables])  # the figures and the tables at once, on a machine of several cores
         if telemetry and args.mavlink:
             shutil.copyfile(telemetry["path"], staging / "flight.tlog")
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -40,6 +41,60 @@ FLY_RESULT_NAMES = frozenset(
         "flight_code.png",
     }
 )
+
+
+def side_by_side(tasks: list) -> None:
+    """Run independent zero-argument tasks (the files and figures of one result) at once: each in
+    a forked child process where the machine has more than one core and fork (POSIX), else one
+    after the other here. Every task runs to its end; the first one that failed raises its error
+    here (a TellsimError's one line; anything else as "task failed: ..."), after all have ended.
+    A child shares nothing back but its files and its exit status (and a failure's message)."""
+    tasks = [t for t in tasks if t is not None]
+    if len(tasks) < 2 or (os.cpu_count() or 1) < 2 or not hasattr(os, "fork"):
+        for task in tasks:
+            task()
+        return
+    children = []
+    for task in tasks[1:]:
+        read_end, write_end = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: run the task, report, leave without any of the parent's clean-up
+            os.close(read_end)
+            status = 0
+            try:
+                task()
+            except BaseException as exc:  # noqa: BLE001 - every failure goes back to the parent
+                message = str(exc) if isinstance(exc, TellsimError) else f"task failed: {type(exc).__name__}: {exc}"
+                os.write(write_end, message.encode()[:4000])
+                status = 1
+            os._exit(status)
+        os.close(write_end)
+        children.append((pid, read_end))
+    failure = None
+    try:
+        tasks[0]()
+    except BaseException as exc:
+        failure = exc
+    messages = []
+    try:
+        for pid, read_end in children:
+            with os.fdopen(read_end, "rb") as pipe:
+                message = pipe.read().decode(errors="replace")
+            _, status = os.waitpid(pid, 0)
+            if status != 0:
+                messages.append(message or f"task failed (exit status {status})")
+    except BaseException:  # interrupted while waiting: the children go too, before the staging does
+        for pid, _ in children:
+            try:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+            except (ProcessLookupError, ChildProcessError):
+                pass
+        raise
+    if failure is not None:
+        raise failure
+    if messages:
+        raise TellsimError(messages[0])
 
 
 @contextmanager

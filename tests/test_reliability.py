@@ -757,3 +757,42 @@ def test_ctrl_c_during_a_dask_campaign_prints_no_worker_tracebacks(tmp_path):
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the whole process group, workers included
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err and err.rstrip().endswith("tellsim: interrupted")
+
+
+def test_side_by_side_runs_every_task_and_raises_a_childs_failure_here(tmp_path):
+    """The result's files and figures are written by forked children at once (sim.results.side_by_side):
+    every task runs to its end, and a child's failure comes back as the parent's one-line error."""
+    from sim.results import side_by_side
+
+    def writes(name):
+        return lambda: (tmp_path / name).write_text(name)
+
+    side_by_side([writes("a"), writes("b"), writes("c")])
+    assert sorted(p.read_text() for p in tmp_path.iterdir()) == ["a", "b", "c"]
+
+    def fails():
+        raise TellsimError("the plot could not be drawn")
+
+    with pytest.raises(TellsimError, match="^the plot could not be drawn$"):
+        side_by_side([writes("d"), fails, writes("e")])
+    assert (tmp_path / "d").is_file() and (tmp_path / "e").is_file()  # the others ran to their end
+
+    def breaks():
+        raise ValueError("bad size")
+
+    with pytest.raises(TellsimError, match="task failed: ValueError: bad size"):
+        side_by_side([writes("f"), breaks])
+
+
+def test_a_fly_written_side_by_side_is_the_fly_written_in_turn(tmp_path, monkeypatch):
+    """The same files, byte for byte, whether the tables and figures are written at once (forked
+    children) or one after the other (one core)."""
+    assert main(["fly", "--out", str(tmp_path / "at_once")]) == 0
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    assert main(["fly", "--out", str(tmp_path / "in_turn")]) == 0
+    at_once = sorted(p.relative_to(tmp_path / "at_once") for p in (tmp_path / "at_once").rglob("*") if p.is_file())
+    in_turn = sorted(p.relative_to(tmp_path / "in_turn") for p in (tmp_path / "in_turn").rglob("*") if p.is_file())
+    assert at_once == in_turn and len(at_once) >= 10
+    for name in at_once:
+        if name.name != "summary.json":  # its wall time differs
+            assert (tmp_path / "at_once" / name).read_bytes() == (tmp_path / "in_turn" / name).read_bytes(), name
