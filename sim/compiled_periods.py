@@ -61,33 +61,33 @@ from sim.truth import _H_SL, _SIM_TIME, _U_FPS, _scan_events, sensor_columns_int
 RAN_ALL, STOP, PARTIAL, FINISHED, E_STOPPED, E_NAN, E_COMMAND = range(7)
 # the stretch's state, typed: one record each (a misspelt field is a typing error when the kernels
 # compile); the Python objects own the arrays (CompiledPeriods), the kernels read and write them
-_F, _I = np.float64, np.int64
+F64, I64 = np.float64, np.int64
 # the flight's float state: the loop's time, its events so far, the brake command, the rail
 TRUTH_STATE = np.dtype(
-    [("time", _F), ("thrust_seen", _F), ("burnt_out", _F), ("apogee", _F), ("burnout", _F), ("command", _F),
-     ("applied", _F), ("ignited", _F), ("on_rail", _F), ("rail_exit", _F), ("rail_speed", _F), ("est_time", _F)]
+    [("time", F64), ("thrust_seen", F64), ("burnt_out", F64), ("apogee", F64), ("burnout", F64), ("command", F64),
+     ("applied", F64), ("ignited", F64), ("on_rail", F64), ("rail_exit", F64), ("rail_speed", F64), ("est_time", F64)]
 )  # fmt: skip
 # the stretch's counters: rows recorded, log rows, the command queue's head and length, periods
 # decided, estimator steps done, the row that went NaN
 COUNTS = np.dtype(
-    [("rows", _I), ("log_row", _I), ("queue_head", _I), ("queue_count", _I), ("control", _I), ("done", _I),
-     ("nan_row", _I)]
+    [("rows", I64), ("log_row", I64), ("queue_head", I64), ("queue_count", I64), ("control", I64), ("done", I64),
+     ("nan_row", I64)]
 )  # fmt: skip
 # the loop's constants
 LOOP_CONSTANTS = np.dtype(
-    [("ignition", _F), ("end_after", _F), ("half_step", _F), ("dt", _F), ("stop_time", _F), ("delay", _F),
-     ("history_rows", _F), ("period_steps", _F), ("brake_node", _F)]
+    [("ignition", F64), ("end_after", F64), ("half_step", F64), ("dt", F64), ("stop_time", F64), ("delay", F64),
+     ("history_rows", F64), ("period_steps", F64), ("brake_node", F64)]
 )  # fmt: skip
 # what the loop needs around the decision: the estimator's air at the pad, the pitch's source, what
 # the estimator knows, the oracle's (the C decision's own inputs: decision_in)
 DECISION_LOOP = np.dtype(
-    [("p0", _F), ("t0", _F), ("pitch_mode", _F), ("phi_index", _F), ("burnout_known", _F), ("oracle", _F),
-     ("pad_h", _F)]
+    [("p0", F64), ("t0", F64), ("pitch_mode", F64), ("phi_index", F64), ("burnout_known", F64), ("oracle", F64),
+     ("pad_h", F64)]
 )  # fmt: skip
 # the rail's constants (JsbsimRocket.rail_constants, in its order)
 RAIL_CONSTANTS = np.dtype(
-    [("length", _F), ("dir_n", _F), ("dir_e", _F), ("dir_d", _F), ("north_per_rad", _F), ("east_per_rad", _F),
-     ("cos_lat0", _F), ("lat0", _F), ("lon0", _F), ("h0", _F), ("dt", _F)]
+    [("length", F64), ("dir_n", F64), ("dir_e", F64), ("dir_d", F64), ("north_per_rad", F64), ("east_per_rad", F64),
+     ("cos_lat0", F64), ("lat0", F64), ("lon0", F64), ("h0", F64), ("dt", F64)]
 )  # fmt: skip
 # rows of rail_rows: the handles rows of what the rail hold and ignition set and read (RAIL_WRITES, the
 # body forces, the body velocities)
@@ -202,15 +202,15 @@ class RailArrays(NamedTuple):
 
 
 class LoopArrays(NamedTuple):
-    """The flight's record and loop state: raw JSBSim rows, truth_f (TRUTH_STATE), counts (COUNTS),
-    loop_f (LOOP_CONSTANTS), each a record array of one, the command queue (times, commands), the
+    """The flight's record and loop state: raw JSBSim rows, truth_state (TRUTH_STATE), counts (COUNTS),
+    loop_constants (LOOP_CONSTANTS), each a record array of one, the command queue (times, commands), the
     raw rows' indices of the read properties, and the rows' SENSOR_COLUMNS with how many rows are
     converted (TruthFlight.sensor_buffer, .converted: each row converted once)."""
 
     raw: np.ndarray
-    truth_f: np.ndarray
+    truth_state: np.ndarray
     counts: np.ndarray
-    loop_f: np.ndarray
+    loop_constants: np.ndarray
     queue: np.ndarray
     raw_columns: np.ndarray
     sensor_columns: np.ndarray
@@ -232,16 +232,16 @@ class DecisionArrays(NamedTuple):
 @njit(cache=True)
 def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision):
     """Up to max_periods closed-loop periods (module docstring). The state arrays (the loop's
-    truth_f, counts and queue, the bank's and the estimator's, the decision's state and control)
+    truth_state, counts and queue, the bank's and the estimator's, the decision's state and control)
     carry everything in place (decision.inputs: the C decision's inputs, airbrake.c_calls D_*, its
     rules, vehicle, target and lapse rate filled in by the caller); returns (status, x, P, the last
     period's sensor columns, its bank starts, the estimator steps it ran, its truth steps)."""
     handles, nodes, wind_varies, wind = jsbsim
-    rail_rows, rail_f = rail
-    raw, truth_f, counts, loop_f, queue, raw_columns, sensor_columns, converted = loop
-    tf, cn, lf, rf, df = truth_f[0], counts[0], loop_f[0], rail_f[0], decision.f[0]
+    rail_rows, rail_constants = rail
+    raw, truth_state, counts, loop_constants, queue, raw_columns, sensor_columns, converted = loop
+    tf, cn, lf, rf, df = truth_state[0], counts[0], loop_constants[0], rail_constants[0], decision.f[0]
     mode, memory = estimator.mode, estimator.memory
-    decision_state, decision_f, decision_in, tables, control = decision
+    decision_state, decision_loop, decision_in, tables, control = decision
     half_step, dt = lf.half_step, lf.dt
     period_steps = int(lf.period_steps)
     brake_node = handles[int(lf.brake_node)]
@@ -393,12 +393,12 @@ class CompiledPeriods:
         cap = int(math.ceil(cfg.delay_s * cfg.rate_hz)) + 8  # commands waiting out their delay
         self.queue = np.zeros((2, cap))
         self.counts = np.zeros(1, dtype=COUNTS)
-        self.truth_f = np.zeros(1, dtype=TRUTH_STATE)
+        self.truth_state = np.zeros(1, dtype=TRUTH_STATE)
         self.control = np.zeros((4, n_periods_max))
         self.raw_columns, ignition = flight.sensor_conversion[:2]
         dt = flight.scenario.dt_s
-        self.loop_f = np.zeros(1, dtype=LOOP_CONSTANTS)
-        lf = self.loop_f[0]  # (a structured array's element is a view of it)
+        self.loop_constants = np.zeros(1, dtype=LOOP_CONSTANTS)
+        lf = self.loop_constants[0]  # (a structured array's element is a view of it)
         lf["ignition"] = ignition
         lf["end_after"] = flight.scenario.time_after_apogee_s - 1e-9
         lf["half_step"], lf["dt"] = 0.5 * dt + 1e-9, dt
@@ -408,11 +408,11 @@ class CompiledPeriods:
         self.rail_rows = np.array(
             [rows[p] for p in (*RAIL_WRITES, *RAIL_FORCE_PROPERTIES, *BODY_VELOCITY_PROPERTIES)], dtype=np.int64
         )
-        self.rail_f = np.array([tuple(flight.rocket.rail_constants())], dtype=RAIL_CONSTANTS)
+        self.rail_constants = np.array([tuple(flight.rocket.rail_constants())], dtype=RAIL_CONSTANTS)
         state, inputs, self.tables = brakes.compiled
         self.decision_state, self.decision_in = state, inputs.copy()
-        self.decision_f = np.zeros(1, dtype=DECISION_LOOP)
-        df = self.decision_f[0]
+        self.decision_loop = np.zeros(1, dtype=DECISION_LOOP)
+        df = self.decision_loop[0]
         air = self.decision_in[fc.D_AIR :]
         air[fc.A_LAPSE], air[fc.A_G_PAD] = computer.estimator.lapse_rate_k_per_m, g_pad
         if oracle:  # the controller fed the truth, and the true air at the pad (fly)
@@ -458,8 +458,8 @@ class CompiledPeriods:
             return 0, None
         mode, x, P, memory, constants = entry
         queue = self.queue
-        tf, cn, df = self.truth_f[0], self.counts[0], self.decision_f[0]  # views of the records
-        self.truth_f[0] = (*flight.loop_state(), math.nan)  # TruthFlight.loop_state: the fields before est_time
+        tf, cn, df = self.truth_state[0], self.counts[0], self.decision_loop[0]  # views of the records
+        self.truth_state[0] = (*flight.loop_state(), math.nan)  # TruthFlight.loop_state: the fields before est_time
         self.counts[:] = 0
         cn["rows"], cn["log_row"], cn["nan_row"] = flight.rows, self.recorder.k, -1
         if len(pending) > queue.shape[1]:
@@ -467,7 +467,7 @@ class CompiledPeriods:
         for k, (t, command) in enumerate(pending):
             queue[0, k], queue[1, k] = t, command
         cn["queue_count"] = len(pending)
-        self.loop_f[0]["stop_time"] = stop_time_s
+        self.loop_constants[0]["stop_time"] = stop_time_s
         p0 = est.ground_pressure_pa  # fly's AirModel: fixed from lift-off on, unused before burnout
         df["p0"], df["t0"] = (p0 if p0 else 101325.0), est.ground_temperature_k
         self.decision_in[fc.D_TARGET] = self.brakes.target_m(
@@ -477,12 +477,12 @@ class CompiledPeriods:
         status, x, P, columns, starts, done, steps = run_stretch(
             self.control.shape[1],
             JsbsimArrays(self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind),
-            RailArrays(self.rail_rows, self.rail_f),
+            RailArrays(self.rail_rows, self.rail_constants),
             LoopArrays(
                 flight.raw_buffer,
-                self.truth_f,
+                self.truth_state,
                 self.counts,
-                self.loop_f,
+                self.loop_constants,
                 queue,
                 self.raw_columns,
                 flight.sensor_buffer,
@@ -492,10 +492,10 @@ class CompiledPeriods:
             EstimatorArrays(mode, memory, constants, self.recorder.log),
             x,
             P,
-            DecisionArrays(self.decision_state, self.decision_f, self.decision_in, self.tables, self.control),
+            DecisionArrays(self.decision_state, self.decision_loop, self.decision_in, self.tables, self.control),
         )
 
-        flight.resume(int(cn["rows"]), *self.truth_f[0].item()[:-1])
+        flight.resume(int(cn["rows"]), *self.truth_state[0].item()[:-1])
         pending.clear()
         head, cap = int(cn["queue_head"]), queue.shape[1]
         for k in range(int(cn["queue_count"])):
@@ -515,7 +515,7 @@ class CompiledPeriods:
             est.compiled_exit(1, x, P, np.array([tf["est_time"]]))
             self.recorder.took_compiled(total_done)
         if status == E_NAN:
-            t = flight.raw_buffer[int(cn["nan_row"]), _SIM_TIME] - self.loop_f[0]["ignition"]
+            t = flight.raw_buffer[int(cn["nan_row"]), _SIM_TIME] - self.loop_constants[0]["ignition"]
             raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
         if status == E_STOPPED:
             raise jsbsim_stopped()

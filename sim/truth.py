@@ -50,9 +50,13 @@ from sim.jsbsim_adapter import (
 )
 from sim.wind import Wind
 
-_I = {name: i for i, name in enumerate(READ_PROPERTIES)}
-_SIM_TIME, _H_SL, _U_FPS = _I["simulation/sim-time-sec"], _I["position/h-sl-meters"], _I["velocities/u-fps"]
-_THRUST, _V_DOWN = _I["propulsion/engine/thrust-lbs"], _I["velocities/v-down-fps"]
+_RAW_COLUMN = {name: i for i, name in enumerate(READ_PROPERTIES)}
+_SIM_TIME, _H_SL, _U_FPS = (
+    _RAW_COLUMN["simulation/sim-time-sec"],
+    _RAW_COLUMN["position/h-sl-meters"],
+    _RAW_COLUMN["velocities/u-fps"],
+)
+_THRUST, _V_DOWN = _RAW_COLUMN["propulsion/engine/thrust-lbs"], _RAW_COLUMN["velocities/v-down-fps"]
 N_RAW = len(READ_PROPERTIES)
 
 # A brake policy gets (time since ignition, events so far) and returns a deployment or None.
@@ -193,7 +197,7 @@ _FAST_COLUMNS = (
 SENSOR_COLUMNS = _FAST_COLUMNS  # the rows sensor_columns_into gives
 _FAST_RAW = np.array(
     [
-        _I[name]
+        _RAW_COLUMN[name]
         for name in (
             "simulation/sim-time-sec",
             "forces/fbx-total-lbs",
@@ -674,7 +678,7 @@ class _Conversion:
         self._fast_columns: dict[str, np.ndarray] | None = None
 
     def col(self, name: str) -> np.ndarray:
-        return self.raw[:, _I[name]]
+        return self.raw[:, _RAW_COLUMN[name]]
 
     def _fast(self) -> dict[str, np.ndarray]:
         """The sensors' columns, converted together (_sensor_columns), once."""
