@@ -55,7 +55,7 @@ from sim.jsbsim_adapter import (
 )
 from sim.jsbsim_native import H_GET, H_SET, _call_double, _call_set_double, run_steps
 from sim.sensor_feed import EstimatorArrays, _period_kernel
-from sim.truth import _H_SL, _SIM_TIME, _U_FPS, _scan_events, sensor_columns_into
+from sim.truth import _H_SL, _SIM_TIME, _U_FPS, _scan_events, pop_due_commands, sensor_columns_into
 
 # statuses
 RAN_ALL, STOP, PARTIAL, FINISHED, E_STOPPED, E_NAN, E_COMMAND = range(7)
@@ -67,11 +67,10 @@ TRUTH_STATE = np.dtype(
     [("time", F64), ("thrust_seen", F64), ("burnt_out", F64), ("apogee", F64), ("burnout", F64), ("command", F64),
      ("applied", F64), ("ignited", F64), ("on_rail", F64), ("rail_exit", F64), ("rail_speed", F64), ("est_time", F64)]
 )  # fmt: skip
-# the stretch's counters: rows recorded, log rows, the command queue's head and length, periods
-# decided, estimator steps done, the row that went NaN
+# the stretch's counters: rows recorded, log rows, periods decided, estimator steps done, the row
+# that went NaN
 COUNTS = np.dtype(
-    [("rows", I64), ("log_row", I64), ("queue_head", I64), ("queue_count", I64), ("control", I64), ("done", I64),
-     ("nan_row", I64)]
+    [("rows", I64), ("log_row", I64), ("control", I64), ("done", I64), ("nan_row", I64)]
 )  # fmt: skip
 # the loop's constants
 LOOP_CONSTANTS = np.dtype(
@@ -109,15 +108,12 @@ _NO_INTS = np.zeros(0, dtype=np.int64)
 
 
 @njit(cache=True)
-def _due_command(tf, queue, cn, half_step):
-    """TruthFlight._due_command: pop every queued (time, command) due by the step starting now;
-    returns (whether to set it, the command), not when JSBSim already holds it. tf, cn: the
-    TRUTH_STATE and COUNTS records."""
-    cap = queue.shape[1]
-    while cn.queue_count > 0 and queue[0, cn.queue_head] <= tf.time + half_step:
-        tf.command = queue[1, cn.queue_head]
-        cn.queue_head = (cn.queue_head + 1) % cap
-        cn.queue_count -= 1
+def _due_command(tf, queue, queue_state, half_step):
+    """TruthFlight._due_command: the commands due by the step starting now (truth.pop_due_commands
+    on the CommandQueue's ring and [head, count]); returns (whether to set it, the command), not
+    when JSBSim already holds it. tf: the TRUTH_STATE record."""
+    if queue_state[1] > 0:
+        tf.command = pop_due_commands(queue, queue_state, tf.time, half_step, tf.command)
     if tf.command != tf.applied:  # NaN (nothing applied yet) differs from everything
         tf.applied = tf.command
         return True, tf.command
@@ -203,7 +199,8 @@ class RailArrays(NamedTuple):
 
 class LoopArrays(NamedTuple):
     """The flight's record and loop state: raw JSBSim rows, truth_state (TRUTH_STATE), counts (COUNTS),
-    loop_constants (LOOP_CONSTANTS), each a record array of one, the command queue (times, commands), the
+    loop_constants (LOOP_CONSTANTS), each a record array of one, the command queue (the
+    CommandQueue's ring of times and commands and its [head, count], read and appended to in place), the
     raw rows' indices of the read properties, and the rows' SENSOR_COLUMNS with how many rows are
     converted (TruthFlight.sensor_buffer, .converted: each row converted once)."""
 
@@ -212,6 +209,7 @@ class LoopArrays(NamedTuple):
     counts: np.ndarray
     loop_constants: np.ndarray
     queue: np.ndarray
+    queue_state: np.ndarray
     raw_columns: np.ndarray
     sensor_columns: np.ndarray
     converted: np.ndarray
@@ -238,7 +236,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
     period's sensor columns, its bank starts, the estimator steps it ran, its truth steps)."""
     handles, nodes, wind_varies, wind = jsbsim
     rail_rows, rail_constants = rail
-    raw, truth_state, counts, loop_constants, queue, raw_columns, sensor_columns, converted = loop
+    raw, truth_state, counts, loop_constants, queue, queue_state, raw_columns, sensor_columns, converted = loop
     tf, cn, lf, rf, df = truth_state[0], counts[0], loop_constants[0], rail_constants[0], decision.f[0]
     mode, memory = estimator.mode, estimator.memory
     decision_state, decision_loop, decision_in, tables, control = decision
@@ -256,7 +254,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
         if (
             tf.time + period_steps * dt + 0.5 * dt >= lf.stop_time
             or first + period_steps > raw.shape[0]
-            or cn.queue_count >= cap
+            or queue_state[1] >= cap
         ):
             return STOP, x, P, columns, starts, done, steps  # Python flies it (and raises if the record is full)
         # -- JSBSim's steps, each after the commands due (TruthFlight._advance_plain)
@@ -265,7 +263,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
             if tf.ignited == 0.0 and _ignition_due(tf.time, rf.dt):  # TruthFlight.step
                 _call_set_double(handles[H_SET], handles[rail_rows[R_THROTTLE]], 1.0)
                 tf.ignited = 1.0
-            due, command = _due_command(tf, queue, cn, half_step)
+            due, command = _due_command(tf, queue, queue_state, half_step)
             if due:
                 if not math.isfinite(command):
                     return E_COMMAND, x, P, columns, starts, done, steps
@@ -346,9 +344,9 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
         decision_in[fc.D_AIR + fc.A_P0], decision_in[fc.D_AIR + fc.A_T0] = p0, t0
         code = predictive_decision(decision_state, decision_in, tables, decision_out)
         command, predicted = decision_out[0], decision_out[1]
-        tail = (cn.queue_head + cn.queue_count) % cap
+        tail = (queue_state[0] + queue_state[1]) % cap
         queue[0, tail], queue[1, tail] = t_now + lf.delay, command
-        cn.queue_count += 1
+        queue_state[1] += 1
         k = cn.control
         control[0, k], control[1, k], control[2, k], control[3, k] = t_now, command, predicted, code
         cn.control = k + 1
@@ -390,8 +388,6 @@ class CompiledPeriods:
         native = flight.rocket.native
         self.native = native
         cfg = computer.controller
-        cap = int(math.ceil(cfg.delay_s * cfg.rate_hz)) + 8  # commands waiting out their delay
-        self.queue = np.zeros((2, cap))
         self.counts = np.zeros(1, dtype=COUNTS)
         self.truth_state = np.zeros(1, dtype=TRUTH_STATE)
         self.control = np.zeros((4, n_periods_max))
@@ -457,16 +453,10 @@ class CompiledPeriods:
         if entry is None:
             return 0, None
         mode, x, P, memory, constants = entry
-        queue = self.queue
         tf, cn, df = self.truth_state[0], self.counts[0], self.decision_loop[0]  # views of the records
         self.truth_state[0] = (*flight.loop_state(), math.nan)  # TruthFlight.loop_state: the fields before est_time
         self.counts[:] = 0
         cn["rows"], cn["log_row"], cn["nan_row"] = flight.rows, self.recorder.k, -1
-        if len(pending) > queue.shape[1]:
-            return 0, None
-        for k, (t, command) in enumerate(pending):
-            queue[0, k], queue[1, k] = t, command
-        cn["queue_count"] = len(pending)
         self.loop_constants[0]["stop_time"] = stop_time_s
         p0 = est.ground_pressure_pa  # fly's AirModel: fixed from lift-off on, unused before burnout
         df["p0"], df["t0"] = (p0 if p0 else 101325.0), est.ground_temperature_k
@@ -483,7 +473,8 @@ class CompiledPeriods:
                 self.truth_state,
                 self.counts,
                 self.loop_constants,
-                queue,
+                pending.ring,
+                pending.head_count,
                 self.raw_columns,
                 flight.sensor_buffer,
                 flight.converted,
@@ -496,11 +487,6 @@ class CompiledPeriods:
         )
 
         flight.resume(int(cn["rows"]), *self.truth_state[0].item()[:-1])
-        pending.clear()
-        head, cap = int(cn["queue_head"]), queue.shape[1]
-        for k in range(int(cn["queue_count"])):
-            j = (head + k) % cap
-            pending.append((float(queue[0, j]), float(queue[1, j])))
         periods = int(cn["control"])
         if periods:
             c = self.control

@@ -21,7 +21,6 @@ import re
 import shutil
 import signal
 import subprocess
-from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -189,7 +188,7 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
     from sim.loop import PLAN_HORIZON_S, REPLAN_MARGIN_S
     from sim.sensors.sampling import sensor_rng
     from sim.sensors.stream import SensorStream
-    from sim.truth import TruthFlight, check_flew
+    from sim.truth import CommandQueue, TruthFlight, check_flew
 
     lib = _open(code)
     dt = scenario.dt_s
@@ -213,7 +212,7 @@ def _fly_in_child(jsbsim_root, model_name, scenario, suite, seed, code: FlightCo
         name: []
         for name in ("time_s", "command", "predicted_apogee_m", "state", "phase", "height_agl_m", "vertical_speed_mps")
     }
-    pending: deque = deque()
+    pending = CommandQueue()
     buffer = (ctypes.c_double * 8)()
     telemetry = _Telemetry()
     while not flight.finished:

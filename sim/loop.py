@@ -26,7 +26,6 @@ plan, an estimator step the kernels do not take (one whose accelerometer sample 
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,7 +44,7 @@ from sim.sensor_feed import SensorFeed
 from sim.sensors.sampling import sensor_rng
 from sim.sensors.stream import SensorStream
 from sim.sensors.suite import SensorSuite
-from sim.truth import TruthFlight, TruthRecord, TruthScenario, check_flew
+from sim.truth import CommandQueue, TruthFlight, TruthRecord, TruthScenario, check_flew
 
 MODES = ("truth", "open", "closed", "oracle")
 PLAN_HORIZON_S = 32.0  # sensor noise first drawn this far after ignition (Tell reaches apogee at ~25 s)
@@ -172,7 +171,8 @@ def fly(
     recorder = EstimateRecorder(estimator, [s.id for s in infos], n_max)
     feed = SensorFeed([streams[s.spec.id] for s in suite.sensors], infos, estimator, recorder, dt)
     control = {"time_s": [], "command": [], "predicted_apogee_m": [], "state": []}
-    pending: deque = deque()  # (time_s, command) once its computation delay has passed
+    # (time_s, command) once its computation delay has passed; room for the commands one delay holds
+    pending = CommandQueue(int(math.ceil(computer.controller.delay_s * computer.controller.rate_hz)) + 8)
     air_cache = {}  # the flight computer's AirModel by its pad calibration; the oracle's
 
     def decide(t_now: float, window: TruthRecord | None) -> None:

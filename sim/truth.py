@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import math
 import struct
-from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -344,6 +343,60 @@ class TruthRecord:
         return float(self.columns[column][i])
 
 
+@njit(cache=True)
+def pop_due_commands(ring, head_count, time_s, half_step, command):
+    """The brake command in force for the step that starts at time_s: every queued (time,
+    command) due by time_s + half_step (a command acts from the first step that starts at or
+    after its time, within half a step) is taken off the ring, and the last one taken is in force
+    (`command`, the one before, if none is due). head_count = [head, count], changed in place.
+    The one rule for TruthFlight's stepping and the compiled stretches (sim.compiled_periods)."""
+    cap = ring.shape[1]
+    head, count = head_count[0], head_count[1]
+    while count > 0 and ring[0, head] <= time_s + half_step:
+        command = ring[1, head]
+        head = (head + 1) % cap
+        count -= 1
+    head_count[0], head_count[1] = head, count
+    return command
+
+
+class CommandQueue:
+    """The airbrake commands waiting out their computation delay, (time_s, deployment) in time
+    order: a ring of arrays that the Python loop appends to, TruthFlight takes from
+    (pop_due_commands) and the compiled stretches read and append to in place (sim.compiled_periods).
+    It grows when an append finds it full (the stretches stop before it can be)."""
+
+    def __init__(self, capacity: int = 16):
+        self.ring = np.zeros((2, max(1, capacity)))  # rows: due time, command
+        self.head_count = np.zeros(2, dtype=np.int64)  # the first's index, how many
+
+    def __len__(self) -> int:
+        return int(self.head_count[1])
+
+    def __iter__(self):
+        head, count, cap = int(self.head_count[0]), int(self.head_count[1]), self.ring.shape[1]
+        for k in range(count):
+            j = (head + k) % cap
+            yield float(self.ring[0, j]), float(self.ring[1, j])
+
+    @property
+    def next_time_s(self) -> float:
+        """When the first command is due (inf: none queued)."""
+        return float(self.ring[0, self.head_count[0]]) if self.head_count[1] else math.inf
+
+    def append(self, item: tuple[float, float]) -> None:
+        head, count, cap = int(self.head_count[0]), int(self.head_count[1]), self.ring.shape[1]
+        if count == cap:  # twice the room, the queued commands first in order
+            ordered = np.array(list(self), dtype=float).T
+            self.ring = np.zeros((2, 2 * cap))
+            self.ring[:, :count] = ordered
+            head, cap = 0, 2 * cap
+            self.head_count[0] = 0
+        tail = (head + count) % cap
+        self.ring[0, tail], self.ring[1, tail] = item
+        self.head_count[1] = count + 1
+
+
 def _steps_before(lead_s: float, dt_s: float) -> int:
     """How many steps, the first starting now, start more than `lead_s` before a command's due
     time less half a step (step i starts at now + i dt; it is not due while i < lead_s / dt). At
@@ -431,11 +484,11 @@ class TruthFlight:
             self._apogee_time_s = t
             self.events["apogee_time_s"] = t
 
-    def advance(self, steps: int, commands: deque | None = None) -> int:
+    def advance(self, steps: int, commands: CommandQueue | None = None) -> int:
         """Up to `steps` steps (fewer when the flight finishes); returns how many were taken.
 
-        `commands`, if given, is the airbrake command queue: (time_s, deployment) pairs in time
-        order, each in force from the first step that starts at or after its time (within half a
+        `commands`, if given, is the airbrake command queue (CommandQueue): (time_s, deployment)
+        pairs in time order, each in force from the first step that starts at or after its time (within half a
         step); the command in force (0 until the first) is set on JSBSim whenever it changes.
         The same steps as calling `step` (with the command when it changed), with the per-step
         work done in one loop once the rocket is off the rail (JsbsimRocket.stepper)."""
@@ -449,12 +502,14 @@ class TruthFlight:
             done += 1
         return done
 
-    def _due_command(self, commands, half_step: float) -> float | None:
+    def _due_command(self, commands: CommandQueue | None, half_step: float) -> float | None:
         """The command to set before this step (None: JSBSim already holds it)."""
         if commands is None:
             return None
-        while commands and commands[0][0] <= self._time_s + half_step:
-            self._command = commands.popleft()[1]
+        if commands.head_count[1]:
+            self._command = float(
+                pop_due_commands(commands.ring, commands.head_count, self._time_s, half_step, self._command)
+            )
         if self._command != self._applied:
             self._applied = self._command
             return self._command
@@ -481,7 +536,7 @@ class TruthFlight:
             n = self._n
             todo = steps - done
             if commands:  # up to the step before the next command can be due (checked then, as above)
-                todo = min(todo, _steps_before(commands[0][0] - half_step - self._time_s, dt))
+                todo = min(todo, _steps_before(commands.next_time_s - half_step - self._time_s, dt))
             if n + todo > len(self._raw):
                 raise TellsimError(
                     f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"

@@ -14,7 +14,7 @@ import pytest
 from sim.errors import TellsimError
 from sim.jsbsim_adapter import N_PER_LBF, READ_PROPERTIES
 from sim.scenario import truth_scenario
-from sim.truth import TruthFlight, _scan_events
+from sim.truth import CommandQueue, TruthFlight, _scan_events
 from sim.wind import Wind
 
 REPO = Path(__file__).resolve().parent.parent
@@ -37,7 +37,9 @@ def test_advance_in_runs_equals_stepping_one_step_at_a_time(tell, wind):
     commands = brake_commands(dt)
 
     by_runs = TruthFlight(REPO, "tell", scenario)
-    queue = deque(commands)
+    queue = CommandQueue(4)  # small: it grows as commands are queued faster than they fall due
+    for command in commands:
+        queue.append(command)
     while not by_runs.finished:
         by_runs.advance(10, queue)
 
@@ -115,3 +117,29 @@ def test_a_flight_too_short_to_reach_apogee_is_a_clear_error(tell):
             flight.advance(10)
     assert 4.9 < flight.time_s <= 5.0 + 1e-9  # every row it could hold was flown and kept
     assert len(flight.record()) == flight.rows
+
+
+def test_the_command_queue_takes_what_is_due_in_order_across_its_ring_and_when_it_grows():
+    """CommandQueue and pop_due_commands (the one rule for Python's stepping and the compiled
+    stretches) against a plain list: every command due within half a step is taken, the last
+    one taken is in force, the ring wraps and grows without losing the order."""
+    from sim.truth import pop_due_commands
+
+    queue, reference = CommandQueue(3), []
+    command, expected, half_step = 0.0, 0.0, 0.0005 + 1e-9
+    t_next = 0.0
+    for k in range(200):
+        for _ in range(k % 4):  # 0 to 3 appended a step: the ring of 3 wraps and must grow
+            item = (t_next, (k * 37 % 11) / 10.0)
+            queue.append(item)
+            reference.append(item)
+            t_next += 0.0007
+        time_s = 0.001 * k
+        if len(queue):
+            command = float(pop_due_commands(queue.ring, queue.head_count, time_s, half_step, command))
+        while reference and reference[0][0] <= time_s + half_step:
+            expected = reference.pop(0)[1]
+        assert command == expected
+        assert list(queue) == reference
+        assert queue.next_time_s == (reference[0][0] if reference else math.inf)
+    assert queue.ring.shape[1] > 3
