@@ -831,7 +831,6 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
         write_json(staging / "summary.json", summary)
 
         def tables() -> None:
-            write_columns_csv(staging / "truth.csv", main.record.columns)
             write_columns_csv(staging / "altimeter.csv", main.official.samples)
             if main.descent is not None:
                 write_columns_csv(staging / "descent.csv", main.descent.columns)
@@ -855,7 +854,8 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
                     plot_ground_track(main.record, staging / "ground_track.png", title, main.descent),
                 ),
             ]
-        side_by_side([*figures, tables])  # the figures and the tables at once, on a machine of several cores
+        truth_table = lambda: write_columns_csv(staging / "truth.csv", main.record.columns)  # noqa: E731 - the largest
+        side_by_side([*figures, truth_table, tables])  # at once, on a machine of several cores
         if telemetry and args.mavlink:
             shutil.copyfile(telemetry["path"], staging / "flight.tlog")
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
