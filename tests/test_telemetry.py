@@ -259,9 +259,10 @@ def _wait_until_bound(port: int, proc, timeout_s: float = 60.0) -> None:
 
 
 def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_path):
-    """MAVProxy headless on a loopback port receives a flight streamed live at --speed 5, and a
-    replay of its tlog at 10x; both land in MAVProxy's own log. (Faster, some 7000 messages a
-    second at 20x, MAVProxy no longer drains its UDP socket and drops heartbeats.)"""
+    """MAVProxy headless on a loopback port receives a flight streamed live at --speed 10 with the
+    position, attitude and brake messages at 10 Hz (as many messages a second as 20 Hz at 5x), and
+    it lands in MAVProxy's own log. (Faster, some 7000 messages a second, MAVProxy no longer
+    drains its UDP socket and drops heartbeats.)"""
     import shutil
     import time
 
@@ -303,7 +304,9 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
                 "--mavlink",
                 f"udpout:127.0.0.1:{port}",
                 "--speed",
-                "5",
+                "10",
+                "--telemetry-rate",
+                "10",
             ],
             cwd=REPO,
             capture_output=True,
@@ -311,12 +314,14 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
             timeout=300,
         )
         assert live.returncode == 0, live.stderr
-        # MAVProxy writes its log from a thread: wait until the stream's last message (the
-        # geometric apogee) is in it, rather than a fixed pause that a loaded machine outlasts
-        deadline = time.monotonic() + 30.0
-        while not any(m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "apo_geo" for m in _read_tlog(log)):
-            if time.monotonic() > deadline:
-                break
+        # MAVProxy writes its log through a buffer that it flushes when it stops: wait until the
+        # log has stopped growing (MAVProxy has taken in the stream) and stop it; its last
+        # messages (the apogees) reach the file then
+        deadline, last, steady = time.monotonic() + 30.0, -1, 0
+        while steady < 3 and time.monotonic() < deadline:
+            size = log.stat().st_size if log.exists() else 0
+            steady = steady + 1 if size == last else 0
+            last = size
             time.sleep(0.5)
     finally:
         proc.terminate()
@@ -330,6 +335,7 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
     duration = descent["time_s"][-1] - truth["time_s"][0]
     assert abs(len(heartbeats) - (duration + LANDED_BEACON_S)) <= 3.0
     assert heartbeats[-1].custom_mode == 4  # landed
+    assert {"apo_offic", "apo_geo"} <= {m.name for m in got if m.get_type() == "NAMED_VALUE_FLOAT"}
     estimate = read_columns_csv(tmp_path / "live" / "estimate.csv")
     peak = max(m.altitude_relative for m in got if m.get_type() == "ALTITUDE")
     assert peak == pytest.approx(estimate["h_m"].max(), abs=0.5)
