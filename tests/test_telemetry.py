@@ -259,10 +259,9 @@ def _wait_until_bound(port: int, proc, timeout_s: float = 60.0) -> None:
 
 
 def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_path):
-    """MAVProxy headless on a loopback port receives a flight streamed live at --speed 10 with the
-    position, attitude and brake messages at 10 Hz (as many messages a second as 20 Hz at 5x), and
-    it lands in MAVProxy's own log. (Faster, some 7000 messages a second, MAVProxy no longer
-    drains its UDP socket and drops heartbeats.)"""
+    """MAVProxy headless on a loopback port receives a flight streamed live at --speed 5, and it
+    lands in MAVProxy's own log. (Faster, at 10x with the fast messages at 10 Hz or at 20x,
+    MAVProxy no longer drains its UDP socket and drops heartbeats.)"""
     import shutil
     import time
 
@@ -304,9 +303,7 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
                 "--mavlink",
                 f"udpout:127.0.0.1:{port}",
                 "--speed",
-                "10",
-                "--telemetry-rate",
-                "10",
+                "5",
             ],
             cwd=REPO,
             capture_output=True,
@@ -318,7 +315,7 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
         # log has stopped growing (MAVProxy has taken in the stream) and stop it; its last
         # messages (the apogees) reach the file then
         deadline, last, steady = time.monotonic() + 30.0, -1, 0
-        while steady < 3 and time.monotonic() < deadline:
+        while steady < 4 and time.monotonic() < deadline:
             size = log.stat().st_size if log.exists() else 0
             steady = steady + 1 if size == last else 0
             last = size
