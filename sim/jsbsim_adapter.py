@@ -46,7 +46,7 @@ N_PER_LBF = 4.4482216152605
 KG_PER_SLUG = 14.59390293720636
 SETTLE_TIME_S = 0.1
 
-# Truth read every step, in this order (JSBSim units; converted in `TruthColumns`).
+# Truth read every step, in this order (JSBSim units; sim.truth converts them to SI columns).
 READ_PROPERTIES = (
     "simulation/sim-time-sec",
     "position/lat-geod-rad",
