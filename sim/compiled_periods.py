@@ -15,7 +15,7 @@ period after period in one call, the same parts in the same order as sim.loop.fl
 
 and returns to Python as soon as a period needs it (CompiledPeriods.run tells which):
 
-- the next period would reach a sample of a sensor outside the bank (the GPS)
+- the next period would reach a sample of a sensor outside the bank (a magnetometer)
   or the end of the sensors' noise plan (STOP: Python flies that period);
 - the estimator's kernel stopped inside the period (lift-off, or on the pad a rejected or bad sample: PARTIAL,
   Python finishes the period's steps and decides);

@@ -8,7 +8,7 @@ Two ways, the same estimate to the bit:
   one accelerometer and one gyro sample (plus barometers): one compiled call (_period_kernel)
   emits them and runs the compiled estimator steps on them (FlightEstimator.compiled_entry),
   with no Sample objects made;
-- any other period (a GPS fix; a step the C does not take, e.g. one whose accelerometer sample a
+- any other period (a magnetometer's sample; a step the C does not take, e.g. one whose accelerometer sample a
   fault dropped; an estimator the compiled steps do not cover): the samples as
   estimator.samples.Sample lists per step, in the suite's sensor order, through
   EstimateRecorder.run (which compiles what it can).
@@ -165,8 +165,8 @@ class SensorFeed:
     def rows_needed_from(self, first_row: int, t_now: float) -> int:
         """The first truth row this period's sensors read, for a period whose steps start at
         first_row and end at t_now: the bank's history before first_row, and when a sensor outside
-        the bank has a sample due, every row since it last emitted (so the GPS sees every row's
-        acceleration) with its history."""
+        the bank has a sample due, every row since it last emitted (so a GPS the bank does not
+        take sees every row's acceleration) with its history."""
         start = first_row - self._bank_history_rows
         if self._next_other_s <= t_now + 1e-9:
             due = [i for i in self._others if self.streams[i].next_time_s <= t_now + 1e-9]
@@ -255,7 +255,7 @@ class SensorFeed:
 
     @property
     def next_other_time_s(self) -> float:
-        """When the next sensor outside the bank (the GPS, a magnetometer) has a sample due."""
+        """When the next sensor outside the bank (a magnetometer) has a sample due."""
         return self._next_other_s
 
     def replan(self, streams: list[SensorStream]) -> None:

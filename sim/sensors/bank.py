@@ -1,12 +1,13 @@
-"""The closed loop's IMUs and barometers, emitted together: one compiled call per controller period.
+"""The closed loop's IMUs, barometers and GPS, emitted together: one compiled call per controller period.
 
-What an accelerometer, gyroscope or barometer emits depends only on the truth rows, on the error
-its SensorStream drew up front and on its faults, planned up front as data
-(sim.sensors.fault_plan). SensorStream.emit does that one sensor at a time in some twenty numpy
-and numba calls; at five sensors and 100 periods a second, the calls, not the arithmetic, were a
-fifth of the closed loop's cost. `emit` runs the same arithmetic (sim.sensors.kernels, in the same
-order on the same inputs, and the same fault rule, fault_plan.fault_sample) for all of them in one
-compiled function, so every sample is the same to the last bit as the stream's
+What an accelerometer, gyroscope, barometer or GPS emits depends only on the truth rows (the GPS: on
+every row since its last sample, for its acceleration limit), on the error its SensorStream drew up
+front and on its faults, planned up front as data (sim.sensors.fault_plan). SensorStream.emit does
+that one sensor at a time in some twenty numpy and numba calls; at five sensors and 100 periods a
+second, the calls, not the arithmetic, were a fifth of the closed loop's cost. `emit` runs the same
+arithmetic (sim.sensors.kernels, in the same order on the same inputs, and the same fault rule,
+fault_plan.fault_sample) for all of them in one compiled function, so every sample is the same to
+the last bit as the stream's
 (tests/test_closed_loop.py::test_the_loop_in_open_mode_gives_the_post_hoc_samples holds both to
 that, with and without faults):
 
@@ -16,8 +17,8 @@ that, with and without faults):
     the faults active at t_k (fault_plan.fault_sample); a dropped sample is marked as not existing
 
 The samples go into one preallocated (channels x samples) array shared by all of them, which is
-also the flight's sample record (`samples()`). The GPS (and a magnetometer) stay SensorStreams:
-the GPS needs the flight's history (its acceleration limit), not just its rows.
+also the flight's sample record (`samples()`). A magnetometer stays a SensorStream (sim.sensor_feed
+emits it from Python).
 """
 
 from __future__ import annotations
@@ -223,7 +224,7 @@ def emit(columns, t_until, burnout_s, bank):
     lat_col, lon_col, h_col = columns[_LAT], columns[_LON], columns[_H_MSL]
     vn_col, ve_col, vd_col = columns[_V_NORTH], columns[_V_EAST], columns[_V_DOWN]
     t_first = t[0]
-    ideal, y = np.empty(MAX_CHANNELS), np.empty(MAX_CHANNELS)
+    ideal, y, beneath = np.empty(MAX_CHANNELS), np.empty(MAX_CHANNELS), np.empty(MAX_CHANNELS)
     for s in range(n_sensors):
         p = params[s]
         off, n_s, ch = p.offset, p.samples, p.channels
@@ -307,7 +308,7 @@ def emit(columns, t_until, burnout_s, bank):
             # the faults (sim.sensors.fault_plan), sample by sample
             here = True
             if plan.shape[0] > 0:
-                here = fault_sample(times[off + k], y, ch, plan, spikes, off + k, held[s], p.range_max)
+                here = fault_sample(times[off + k], y, beneath, ch, plan, spikes, off + k, held[s], p.range_max)
             for i in range(ch):
                 out[i, off + k] = y[i]
             exists[off + k] = 1.0 if here and valid else 0.0

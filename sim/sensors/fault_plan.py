@@ -64,12 +64,12 @@ def plan_faults(
 
 
 @njit(cache=True, inline="always")
-def fault_sample(t, y, channels, plan, spikes, column, held, range_max):
+def fault_sample(t, y, beneath, channels, plan, spikes, column, held, range_max):
     """One sample at time t, readings y[:channels] changed in place by the faults of `plan`
-    (spikes[row, column] is this sample's spike), `held` updated. Returns whether it exists."""
+    (spikes[row, column] is this sample's spike), `held` updated; `beneath` is scratch room for
+    the readings before the faults (no array made per sample). Returns whether it exists."""
     exists = True
     frozen = False
-    beneath = np.empty(channels)
     for i in range(channels):
         beneath[i] = y[i]
     for f in range(plan.shape[0]):
@@ -109,11 +109,11 @@ def apply_fault_plan(times, y, start, plan, spikes, held, range_max):
     n = len(times)
     keep = np.ones(n, dtype=np.bool_)
     channels = y.shape[0]
-    values = np.empty(channels)
+    values, beneath = np.empty(channels), np.empty(channels)
     for k in range(n):
         for i in range(channels):
             values[i] = y[i, k]
-        keep[k] = fault_sample(times[k], values, channels, plan, spikes, start + k, held, range_max)
+        keep[k] = fault_sample(times[k], values, beneath, channels, plan, spikes, start + k, held, range_max)
         for i in range(channels):
             y[i, k] = values[i]
     return keep
