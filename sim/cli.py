@@ -510,7 +510,7 @@ def _fly(args) -> int:
     from sim.flight_summary import truth_summary
     from sim.model_files import model_files
     from sim.official_altimeter import official_reading
-    from sim.results import FLY_RESULT_NAMES, side_by_side, staged_output, write_columns_csv, write_json
+    from sim.results import FLY_RESULT_NAMES, csv_in_parts, side_by_side, staged_output, write_columns_csv, write_json
     from sim.rocket import load_rocket
     from sim.scenario import truth_scenario
     from sim.truth import fly_truth
@@ -668,8 +668,9 @@ def _fly(args) -> int:
         if samples:
             (staging / "sensors").mkdir()
 
+        truth_parts, join_truth_table = csv_in_parts(staging / "truth.csv", record.columns)  # the largest
+
         def tables() -> None:
-            write_columns_csv(staging / "truth.csv", record.columns)
             write_columns_csv(staging / "altimeter.csv", official.samples)
             if descent is not None:
                 write_columns_csv(staging / "descent.csv", descent.columns)
@@ -697,7 +698,8 @@ def _fly(args) -> int:
                     )
 
             figures = [flight_figures, estimate_figures if suite is not None or estimate is not None else None]
-        side_by_side([*figures, tables])  # the figures and the tables at once, on a machine of several cores
+        side_by_side([*figures, *truth_parts, tables])  # the figures and the tables at once, on several cores
+        join_truth_table()
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
 
     print(
@@ -767,11 +769,11 @@ def _fly_closed(args, rocket, scenario, suite, estimator_config) -> int:
             telemetry["path"].unlink(missing_ok=True)
 
 
-def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, telemetry) -> int:
+def _closed_loop_results(args, rocket, scenario, suite, estimator_config, setup, telemetry, on_main_flight):
+    """The closed-loop flight and its twins, its telemetry finished; their summary; the wall time."""
     import numpy as np
 
     from sim.closed_loop import closed_loop_flights, closed_loop_summary
-    from sim.results import FLY_RESULT_NAMES, side_by_side, staged_output, write_columns_csv, write_json
 
     started = time.perf_counter()
     try:
@@ -789,6 +791,7 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
             altimeter_product=args.altimeter_product,
             ejection_transients=args.transients,
             drogue_works=not args.fail_drogue,
+            on_main_flight=on_main_flight,
         )
         if telemetry:
             main_flight = results[args.mode]
@@ -823,39 +826,84 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
             "wall_time_s": wall_s,
         }
     )
-    main = results[args.mode]
+    return results, summary, wall_s
+
+
+def _main_flight_files(args, rocket, main, staging: Path, title: str):
+    """The files and figures of the main flight alone (not its twins): tasks to run side by side,
+    and the join that puts truth.csv together after them."""
+    from sim.results import csv_in_parts, write_columns_csv
+
+    def tables() -> None:
+        write_columns_csv(staging / "altimeter.csv", main.official.samples)
+        if main.descent is not None:
+            write_columns_csv(staging / "descent.csv", main.descent.columns)
+        write_columns_csv(staging / "estimate.csv", main.estimate.columns)
+        control = {f"{k}" if k != "state" else "state_code": v for k, v in main.control.items()}
+        write_columns_csv(staging / "control.csv", control)
+        (staging / "sensors").mkdir()
+        for sensor_id, columns in main.samples.items():
+            write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
+
+    truth_parts, join_truth_table = csv_in_parts(staging / "truth.csv", main.record.columns)  # the largest
+    figures = []
+    if not args.no_plots:
+        from sim.plots import plot_ground_track, plot_truth_overview  # matplotlib: only to draw
+
+        target = rocket.target_apogee_agl_m
+        figures = [
+            lambda: plot_truth_overview(main.record, staging / "flight.png", title, target, main.official),
+            lambda: plot_ground_track(main.record, staging / "ground_track.png", title, main.descent),
+        ]
+    return [*figures, *truth_parts, tables], join_truth_table
+
+
+def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, telemetry) -> int:
+    from sim.results import FLY_RESULT_NAMES, TasksInChildren, side_by_side, staged_output, write_json
+
     title = f"{rocket.description} - {args.mode}, {args.controller}, estimator {estimator_config.name}" + (
         f", wind {args.wind_speed:g} m/s" if args.wind_speed > 0 else ""
     )
     with staged_output(args.out, FLY_RESULT_NAMES) as staging:
-        write_json(staging / "summary.json", summary)
+        main_files = []  # the main flight's files and figures, written while its twins fly
+        joins = []
 
-        def tables() -> None:
-            write_columns_csv(staging / "altimeter.csv", main.official.samples)
-            if main.descent is not None:
-                write_columns_csv(staging / "descent.csv", main.descent.columns)
-            write_columns_csv(staging / "estimate.csv", main.estimate.columns)
-            control = {f"{k}" if k != "state" else "state_code": v for k, v in main.control.items()}
-            write_columns_csv(staging / "control.csv", control)
-            (staging / "sensors").mkdir()
-            for sensor_id, columns in main.samples.items():
-                write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
+        def write_main_flight(main) -> None:
+            if telemetry:  # the telemetry's threads are running: fork nothing until they end
+                return
+            tasks, join = _main_flight_files(args, rocket, main, staging, title)
+            main_files.append(TasksInChildren(tasks))
+            joins.append(join)
 
-        figures = []
-        if not args.no_plots:
-            from sim.estimate_plots import plot_closed_loop  # matplotlib: only to draw
-            from sim.plots import plot_ground_track, plot_truth_overview
+        try:
+            results, summary, wall_s = _closed_loop_results(
+                args, rocket, scenario, suite, estimator_config, setup, telemetry, write_main_flight
+            )
+            write_json(staging / "summary.json", summary)
+            main = results[args.mode]
+            figures = []
+            if not args.no_plots:
+                from sim.estimate_plots import plot_closed_loop  # matplotlib: only to draw
 
-            target = rocket.target_apogee_agl_m
-            figures = [
-                lambda: plot_closed_loop(results, args.mode, staging / "closed_loop.png", title, target, args.scoring),
-                lambda: (
-                    plot_truth_overview(main.record, staging / "flight.png", title, target, main.official),
-                    plot_ground_track(main.record, staging / "ground_track.png", title, main.descent),
-                ),
-            ]
-        truth_table = lambda: write_columns_csv(staging / "truth.csv", main.record.columns)  # noqa: E731 - the largest
-        side_by_side([*figures, truth_table, tables])  # at once, on a machine of several cores
+                target = rocket.target_apogee_agl_m
+                figures = [
+                    lambda: plot_closed_loop(
+                        results, args.mode, staging / "closed_loop.png", title, target, args.scoring
+                    )
+                ]
+            if not main_files:
+                tasks, join = _main_flight_files(args, rocket, main, staging, title)
+                figures += tasks
+                joins.append(join)
+            side_by_side(figures)
+            for running in main_files:
+                running.wait()
+        except BaseException:
+            for running in main_files:
+                running.stop()
+            raise
+        for join in joins:
+            join()
         if telemetry and args.mavlink:
             shutil.copyfile(telemetry["path"], staging / "flight.tlog")
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
@@ -1238,5 +1286,28 @@ def main(argv: list[str] | None = None) -> int:
     raise AssertionError(f"unhandled command {args.command}")
 
 
+QUICK_EXIT_COMMANDS = ("fly",)  # commands that start no worker processes, pools or clusters
+
+
+def run() -> None:
+    """The `tellsim` command: main(), then, after a `fly`, leave without the interpreter's teardown.
+    A closed-loop fly ends with about 180,000 live objects (numba's and matplotlib's registries
+    among them); Python frees them one by one at exit, 0.15-0.35 s of a 3 s command. By then
+    every file is written and closed (each in a `with` block, the output directory renamed into
+    place), so after flushing stdout and stderr the process ends at once (os._exit). Commands
+    that run worker pools, a Dask cluster or MAVProxy end the normal way, their atexit handlers
+    and finalizers run."""
+    argv = sys.argv[1:]
+    code = main(argv)
+    if argv[:1] and argv[0] in QUICK_EXIT_COMMANDS:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a reader that went away, a stream already closed
+                pass
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

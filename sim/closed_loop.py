@@ -44,28 +44,39 @@ def closed_loop_flights(
     altimeter_product=None,
     ejection_transients: bool | None = None,
     drogue_works: bool = True,
+    on_main_flight=None,
 ) -> dict[str, LoopResult]:
     """observer (telemetry) watches the main flight only. Each flight's official altimeter reading
     (sim.official_altimeter; `altimeter_product` and `ejection_transients` override the rocket
-    file's) is in its LoopResult.official, on the same noise for all three flights."""
+    file's) is in its LoopResult.official, on the same noise for all three flights.
+    on_main_flight(result), if given, is called with the main flight complete (landed, read by
+    its altimeter) before the twins fly: `fly` writes its files meanwhile."""
     truth_rocket = true_rocket(rocket, impulse_scale, drag_scale)
     results = {}
+
+    def read_official(result: LoopResult) -> None:
+        ejection = result.recovery["drogue_fire_s"] if result.recovery else None  # the main flight's drogue
+        result.official = official_reading(
+            result.record, rocket, scenario.atmosphere, seed, altimeter_product, ejection_transients, ejection
+        )
+
     with model_files(truth_rocket) as files:
-        results[mode] = fly(files.jsbsim_root, files.model_name, scenario, mode, suite, seed, setup, observer=observer)
+        main = results[mode] = fly(
+            files.jsbsim_root, files.model_name, scenario, mode, suite, seed, setup, observer=observer
+        )
+        if rocket.recovery is not None:  # the main flight lands (sim.recovery), the twins stop at apogee
+            gravity = normal_gravity(rocket.launch.latitude_deg, rocket.launch.elevation_m)
+            main.descent, main.recovery = fly_recovery(main, rocket, scenario, gravity, drogue_works)
+        read_official(main)
+        if on_main_flight is not None:
+            on_main_flight(main)
         if compare:
             results["unbraked"] = fly(files.jsbsim_root, files.model_name, scenario, "truth")
             if mode == "closed":
                 results["oracle"] = fly(files.jsbsim_root, files.model_name, scenario, "oracle", suite, seed, setup)
-    main = results[mode]
-    if rocket.recovery is not None:  # the main flight lands (sim.recovery), the twins stop at apogee
-        main.descent, main.recovery = fly_recovery(
-            main, rocket, scenario, normal_gravity(rocket.launch.latitude_deg, rocket.launch.elevation_m), drogue_works
-        )
-    for result in results.values():  # the main flight's ejection transients at its drogue's firing
-        ejection = main.recovery["drogue_fire_s"] if result is main and main.recovery else None
-        result.official = official_reading(
-            result.record, rocket, scenario.atmosphere, seed, altimeter_product, ejection_transients, ejection
-        )
+    for result in results.values():
+        if result is not main:
+            read_official(result)
     return results
 
 

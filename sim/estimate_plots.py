@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from sim.estimation import PRECISION_M, EstimateRecord  # noqa: E402
-from sim.plots import _mark_events, every_nth  # noqa: E402
+from sim.plots import _mark_events, every_nth, save_with_margins  # noqa: E402
 from sim.truth import TruthRecord  # noqa: E402
 
 
@@ -219,6 +219,4 @@ def plot_closed_loop(
         _mark_events(ax, main.record.events, with_labels=(k == 0))
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_with_margins(fig, path, dpi=100, top_in=0.5, hspace_in=0.15)

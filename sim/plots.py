@@ -31,6 +31,29 @@ def every_nth(n_points: int, max_points: int = MAX_LINE_POINTS) -> slice:
     return slice(None, None, max(1, -(-n_points // max_points)))
 
 
+def save_with_margins(
+    fig, path: Path, dpi: int, left_in=0.85, right_in=0.25, top_in=0.6, bottom_in=0.6, wspace_in=0.9, hspace_in=0.45
+) -> None:
+    """Save a figure of a regular grid of axes with margins and gaps fixed in inches, then close it.
+    Instead of tight_layout, which draws the whole figure once more to measure its labels (0.2-0.4 s
+    of each of `fly`'s figures): these figures' labels are known, so their room is too. Gaps are
+    between the axes' frames: wspace_in holds the right column's tick labels and y label."""
+    (rows, cols) = fig.axes[0].get_subplotspec().get_gridspec().get_geometry()
+    width_in, height_in = fig.get_size_inches()
+    axes_w = (width_in - left_in - right_in - (cols - 1) * wspace_in) / cols
+    axes_h = (height_in - top_in - bottom_in - (rows - 1) * hspace_in) / rows
+    fig.subplots_adjust(
+        left=left_in / width_in,
+        right=1 - right_in / width_in,
+        bottom=bottom_in / height_in,
+        top=1 - top_in / height_in,
+        wspace=wspace_in / axes_w,
+        hspace=hspace_in / axes_h,
+    )
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
 def _mark_events(ax, events: dict, with_labels: bool) -> None:
     for key, (label, colour) in EVENT_STYLE.items():
         if key in events:
@@ -117,9 +140,7 @@ def plot_truth_overview(record: TruthRecord, path: Path, title: str, target_agl_
         _mark_events(ax, ev, with_labels=(k == 0))
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_with_margins(fig, path, dpi=110, right_in=0.8, wspace_in=0.95, hspace_in=0.3)
 
 
 def plot_ground_track(record: TruthRecord, path: Path, title: str, descent=None) -> None:
@@ -165,6 +186,4 @@ def plot_ground_track(record: TruthRecord, path: Path, title: str, descent=None)
     ax2.set_ylabel("altitude AGL [m]")
     ax2.set_title("side view")
     ax2.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_with_margins(fig, path, dpi=110, top_in=0.75, wspace_in=0.95)

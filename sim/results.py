@@ -15,7 +15,7 @@ import os
 import shutil
 import signal
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -50,51 +50,86 @@ def side_by_side(tasks: list) -> None:
     here (a TellsimError's one line; anything else as "task failed: ..."), after all have ended.
     A child shares nothing back but its files and its exit status (and a failure's message)."""
     tasks = [t for t in tasks if t is not None]
-    if len(tasks) < 2 or (os.cpu_count() or 1) < 2 or not hasattr(os, "fork"):
-        for task in tasks:
-            task()
+    if not tasks:
         return
-    children = []
-    for task in tasks[1:]:
-        read_end, write_end = os.pipe()
-        pid = os.fork()
-        if pid == 0:  # the child: run the task, report, leave without any of the parent's clean-up
-            os.close(read_end)
-            status = 0
-            try:
-                task()
-            except BaseException as exc:  # noqa: BLE001 - every failure goes back to the parent
-                message = str(exc) if isinstance(exc, TellsimError) else f"task failed: {type(exc).__name__}: {exc}"
-                os.write(write_end, message.encode()[:4000])
-                status = 1
-            os._exit(status)
-        os.close(write_end)
-        children.append((pid, read_end))
+    running = TasksInChildren(tasks[1:]) if len(tasks) > 1 else None
     failure = None
     try:
         tasks[0]()
     except BaseException as exc:
         failure = exc
-    messages = []
-    try:
-        for pid, read_end in children:
-            with os.fdopen(read_end, "rb") as pipe:
-                message = pipe.read().decode(errors="replace")
-            _, status = os.waitpid(pid, 0)
-            if status != 0:
-                messages.append(message or f"task failed (exit status {status})")
-    except BaseException:  # interrupted while waiting: the children go too, before the staging does
-        for pid, _ in children:
+    if running is not None:
+        running.wait(raise_failure=failure is None)
+    if failure is not None:
+        raise failure
+
+
+def can_fork_tasks() -> bool:
+    """Whether tasks can run in forked children beside this process: fork (POSIX), two cores."""
+    return (os.cpu_count() or 1) >= 2 and hasattr(os, "fork")
+
+
+class TasksInChildren:
+    """Independent zero-argument tasks started at once, each in a forked child process, while this
+    process goes on (one after the other, here and now, where can_fork_tasks() is false).
+    `wait()` returns when all have ended and raises the first failure; `stop()` kills them (an
+    error here: the staging directory they write into is about to go). The fork copies only the
+    calling thread: start them when no other thread can hold a lock they need (an import)."""
+
+    def __init__(self, tasks: list):
+        self.children: list[tuple[int, int]] = []
+        tasks = [t for t in tasks if t is not None]
+        if not can_fork_tasks():
+            for task in tasks:
+                task()
+            return
+        for task in tasks:
+            read_end, write_end = os.pipe()
+            pid = os.fork()
+            if pid == 0:  # the child: run the task, report, leave without any of the parent's clean-up
+                os.close(read_end)
+                status = 0
+                try:
+                    task()
+                except BaseException as exc:  # noqa: BLE001 - every failure goes back to the parent
+                    message = (
+                        str(exc) if isinstance(exc, TellsimError) else f"task failed: {type(exc).__name__}: {exc}"
+                    )
+                    os.write(write_end, message.encode()[:4000])
+                    status = 1
+                os._exit(status)
+            os.close(write_end)
+            self.children.append((pid, read_end))
+
+    def wait(self, raise_failure: bool = True) -> None:
+        messages = []
+        try:
+            while self.children:
+                pid, read_end = self.children[0]
+                with os.fdopen(read_end, "rb") as pipe:
+                    message = pipe.read().decode(errors="replace")
+                _, status = os.waitpid(pid, 0)
+                self.children.pop(0)
+                if status != 0:
+                    messages.append(message or f"task failed (exit status {status})")
+        except BaseException:  # interrupted while waiting: the children go too, before the staging does
+            self.stop()
+            raise
+        if messages and raise_failure:
+            raise TellsimError(messages[0])
+
+    def stop(self) -> None:
+        for pid, read_end in self.children:
             try:
                 os.kill(pid, signal.SIGKILL)
                 os.waitpid(pid, 0)
             except (ProcessLookupError, ChildProcessError):
                 pass
-        raise
-    if failure is not None:
-        raise failure
-    if messages:
-        raise TellsimError(messages[0])
+            try:
+                os.close(read_end)
+            except OSError:
+                pass
+        self.children = []
 
 
 @contextmanager
@@ -176,6 +211,36 @@ def write_columns_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
     names = list(columns)
     table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
     np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt=f"%.{CSV_DIGITS}g")
+
+
+def csv_in_parts(path: Path, columns: dict[str, np.ndarray], parts: int = 2) -> tuple[list, Callable[[], None]]:
+    """write_columns_csv(path, columns) as `parts` tasks, each formatting one range of rows into a
+    part file beside `path` (side_by_side runs them at once: formatting is 0.3 s of a 26,000-row
+    truth table), and the join that concatenates the parts into `path` afterwards, byte for byte
+    the file write_columns_csv writes."""
+    path = Path(path)
+    names = list(columns)
+    n_rows = len(np.asarray(columns[names[0]])) if names else 0
+    bounds = [round(k * n_rows / parts) for k in range(parts + 1)]
+    part_paths = [path.with_name(f".{path.name}.part{k}") for k in range(parts)]
+
+    def part_task(k: int) -> Callable[[], None]:
+        def write_part() -> None:
+            rows = slice(bounds[k], bounds[k + 1])
+            table = np.column_stack([np.asarray(columns[n], dtype=float)[rows] for n in names])
+            header = ",".join(names) if k == 0 else ""  # savetxt writes no header line for ""
+            np.savetxt(part_paths[k], table, delimiter=",", header=header, comments="", fmt=f"%.{CSV_DIGITS}g")
+
+        return write_part
+
+    def join() -> None:
+        with path.open("wb") as whole:
+            for part in part_paths:
+                with part.open("rb") as piece:
+                    shutil.copyfileobj(piece, whole)
+                part.unlink()
+
+    return [part_task(k) for k in range(parts)], join
 
 
 def read_columns_csv(path: Path) -> dict[str, np.ndarray]:

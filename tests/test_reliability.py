@@ -10,6 +10,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -796,3 +797,69 @@ def test_a_fly_written_side_by_side_is_the_fly_written_in_turn(tmp_path, monkeyp
     for name in at_once:
         if name.name != "summary.json":  # its wall time differs
             assert (tmp_path / "at_once" / name).read_bytes() == (tmp_path / "in_turn" / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("rows", [0, 1, 2, 3, 1001])
+def test_a_csv_written_in_parts_is_the_csv_written_whole(tmp_path, rows):
+    """truth.csv is formatted by two children at once (sim.results.csv_in_parts) and joined: the
+    same bytes as write_columns_csv, for any number of rows (none, fewer than parts, odd), and no
+    part file is left behind."""
+    from sim.results import csv_in_parts, side_by_side, write_columns_csv
+
+    rng = np.random.default_rng(rows)
+    columns = {"time_s": np.arange(rows) * 1e-3, "up_m": rng.normal(0, 1e3, rows), "flag": np.ones(rows)}
+    columns["up_m"][rows // 2 :] = np.nan if rows > 2 else columns["up_m"][rows // 2 :]
+    write_columns_csv(tmp_path / "whole.csv", columns)
+    parts, join = csv_in_parts(tmp_path / "parts.csv", columns)
+    side_by_side(parts)
+    join()
+    assert (tmp_path / "parts.csv").read_bytes() == (tmp_path / "whole.csv").read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["parts.csv", "whole.csv"]
+
+
+def test_tasks_started_in_children_can_be_stopped_and_report_their_failure(tmp_path):
+    """sim.results.TasksInChildren: `fly` starts the main flight's files while its twins fly; an
+    error meanwhile stops them (kill) before the staging directory goes; a failure is raised at wait."""
+    from sim.results import TasksInChildren, can_fork_tasks
+
+    if not can_fork_tasks():
+        pytest.skip("one core or no fork: the tasks run in turn, in this process")
+    started = time.time()
+    running = TasksInChildren([lambda: time.sleep(60), lambda: (tmp_path / "done").write_text("x")])
+    running.stop()
+    assert time.time() - started < 30 and running.children == []
+
+    def fails():
+        raise TellsimError("no room for the figure")
+
+    running = TasksInChildren([fails, lambda: (tmp_path / "after").write_text("y")])
+    with pytest.raises(TellsimError, match="^no room for the figure$"):
+        running.wait()
+    assert (tmp_path / "after").read_text() == "y"
+
+
+def test_tellsim_fly_leaves_at_once_with_its_output_flushed_and_its_exit_status(tmp_path):
+    """The `tellsim` command (sim.cli.run) ends a fly with os._exit, skipping the interpreter's
+    teardown: what it printed still reaches a pipe, the files are complete, and bad input still
+    exits 2."""
+    out = tmp_path / "run"
+    done = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "fly", "--mode", "truth", "--no-plots", "--out", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "wrote" in done.stdout.splitlines()[-1]
+    truth = (out / "truth.csv").read_text().splitlines()
+    assert truth[0].startswith("time_s,") and len(truth) > 20000 and truth[-1].count(",") == truth[0].count(",")
+    json.loads((out / "summary.json").read_text())
+    bad = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "fly", "--rocket", str(tmp_path / "none.toml"), "--out", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert bad.returncode == 2 and bad.stderr.startswith("tellsim: error:") and bad.stderr.count("\n") == 1, bad.stderr
