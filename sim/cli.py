@@ -510,7 +510,15 @@ def _fly(args) -> int:
     from sim.flight_summary import truth_summary
     from sim.model_files import model_files
     from sim.official_altimeter import official_reading
-    from sim.results import FLY_RESULT_NAMES, csv_in_parts, side_by_side, staged_output, write_columns_csv, write_json
+    from sim.results import (
+        FLY_RESULT_NAMES,
+        TasksInChildren,
+        csv_in_parts,
+        side_by_side,
+        staged_output,
+        write_columns_csv,
+        write_json,
+    )
     from sim.rocket import load_rocket
     from sim.scenario import truth_scenario
     from sim.truth import fly_truth
@@ -680,6 +688,7 @@ def _fly(args) -> int:
                 write_columns_csv(staging / "estimate.csv", estimate.columns)
 
         figures = []
+        writing = TasksInChildren([*truth_parts, tables])  # first: they run while matplotlib imports here
         if not args.no_plots:
             from sim.plots import plot_ground_track, plot_truth_overview  # matplotlib: only to draw
 
@@ -698,7 +707,12 @@ def _fly(args) -> int:
                     )
 
             figures = [flight_figures, estimate_figures if suite is not None or estimate is not None else None]
-        side_by_side([*figures, *truth_parts, tables])  # the figures and the tables at once, on several cores
+        try:
+            side_by_side(figures)  # the figures and the tables at once, on several cores
+        except BaseException:
+            writing.stop()
+            raise
+        writing.wait()
         join_truth_table()
         written = sorted(p.name + ("/" if p.is_dir() else "") for p in staging.iterdir())
 
@@ -829,9 +843,9 @@ def _closed_loop_results(args, rocket, scenario, suite, estimator_config, setup,
     return results, summary, wall_s
 
 
-def _main_flight_files(args, rocket, main, staging: Path, title: str):
-    """The files and figures of the main flight alone (not its twins): tasks to run side by side,
-    and the join that puts truth.csv together after them."""
+def _main_flight_tables(main, staging: Path):
+    """The tables of the main flight alone (not its twins): tasks to run side by side, and the join
+    that puts truth.csv together after them."""
     from sim.results import csv_in_parts, write_columns_csv
 
     def tables() -> None:
@@ -846,16 +860,20 @@ def _main_flight_files(args, rocket, main, staging: Path, title: str):
             write_columns_csv(staging / "sensors" / f"{sensor_id}.csv", columns)
 
     truth_parts, join_truth_table = csv_in_parts(staging / "truth.csv", main.record.columns)  # the largest
-    figures = []
-    if not args.no_plots:
-        from sim.plots import plot_ground_track, plot_truth_overview  # matplotlib: only to draw
+    return [*truth_parts, tables], join_truth_table
 
-        target = rocket.target_apogee_agl_m
-        figures = [
-            lambda: plot_truth_overview(main.record, staging / "flight.png", title, target, main.official),
-            lambda: plot_ground_track(main.record, staging / "ground_track.png", title, main.descent),
-        ]
-    return [*figures, *truth_parts, tables], join_truth_table
+
+def _main_flight_figures(args, rocket, main, staging: Path, title: str) -> list:
+    """The figures of the main flight alone, as tasks (importing matplotlib here, 0.5 s)."""
+    if args.no_plots:
+        return []
+    from sim.plots import plot_ground_track, plot_truth_overview  # matplotlib: only to draw
+
+    target = rocket.target_apogee_agl_m
+    return [
+        lambda: plot_truth_overview(main.record, staging / "flight.png", title, target, main.official),
+        lambda: plot_ground_track(main.record, staging / "ground_track.png", title, main.descent),
+    ]
 
 
 def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, telemetry) -> int:
@@ -871,9 +889,10 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
         def write_main_flight(main) -> None:
             if telemetry:  # the telemetry's threads are running: fork nothing until they end
                 return
-            tasks, join = _main_flight_files(args, rocket, main, staging, title)
-            main_files.append(TasksInChildren(tasks))
+            tables, join = _main_flight_tables(main, staging)
+            main_files.append(TasksInChildren(tables))  # first: they run while matplotlib imports here
             joins.append(join)
+            main_files.append(TasksInChildren(_main_flight_figures(args, rocket, main, staging, title)))
 
         try:
             results, summary, wall_s = _closed_loop_results(
@@ -892,8 +911,8 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
                     )
                 ]
             if not main_files:
-                tasks, join = _main_flight_files(args, rocket, main, staging, title)
-                figures += tasks
+                tables, join = _main_flight_tables(main, staging)
+                figures += [*_main_flight_figures(args, rocket, main, staging, title), *tables]
                 joins.append(join)
             side_by_side(figures)
             for running in main_files:
