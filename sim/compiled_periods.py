@@ -62,15 +62,11 @@ RAN_ALL, STOP, PARTIAL, FINISHED, E_STOPPED, E_NAN, E_COMMAND = range(7)
 # the stretch's state, typed: one record each (a misspelt field is a typing error when the kernels
 # compile); the Python objects own the arrays (CompiledPeriods), the kernels read and write them
 F64, I64 = np.float64, np.int64
-# the flight's float state: the loop's time, its events so far, the brake command, the rail
-TRUTH_STATE = np.dtype(
-    [("time", F64), ("thrust_seen", F64), ("burnt_out", F64), ("apogee", F64), ("burnout", F64), ("command", F64),
-     ("applied", F64), ("ignited", F64), ("on_rail", F64), ("rail_exit", F64), ("rail_speed", F64), ("est_time", F64)]
-)  # fmt: skip
-# the stretch's counters: rows recorded, log rows, periods decided, estimator steps done, the row
-# that went NaN
+# the flight's state is the flight's own record (sim.truth.FLIGHT_STATE: rows, time, events, brake
+# command, rail), flown on in place. The stretch's counters: log rows, periods decided, estimator
+# steps done, the row that went NaN, and the estimator's clock at its last step
 COUNTS = np.dtype(
-    [("rows", I64), ("log_row", I64), ("control", I64), ("done", I64), ("nan_row", I64)]
+    [("log_row", I64), ("control", I64), ("done", I64), ("nan_row", I64), ("est_time", F64)]
 )  # fmt: skip
 # the loop's constants
 LOOP_CONSTANTS = np.dtype(
@@ -111,7 +107,7 @@ _NO_INTS = np.zeros(0, dtype=np.int64)
 def _due_command(tf, queue, queue_state, half_step):
     """TruthFlight._due_command: the commands due by the step starting now (truth.pop_due_commands
     on the CommandQueue's ring and [head, count]); returns (whether to set it, the command), not
-    when JSBSim already holds it. tf: the TRUTH_STATE record."""
+    when JSBSim already holds it. tf: the flight's FLIGHT_STATE record."""
     if queue_state[1] > 0:
         tf.command = pop_due_commands(queue, queue_state, tf.time, half_step, tf.command)
     if tf.command != tf.applied:  # NaN (nothing applied yet) differs from everything
@@ -152,7 +148,7 @@ def _rail_hold(handles, rail_rows, rf, row, tf):
     (rail_travel_m, from the row's latitude, longitude and height); past the rail's length the
     rail lets go (_release_rail; the rail exit's time and speed into tf), else it holds
     (_apply_rail_force: cancel the forces across the rail, and along it while on the stop). rf, tf:
-    the RAIL_CONSTANTS and TRUTH_STATE records."""
+    the RAIL_CONSTANTS and FLIGHT_STATE records."""
     set_value, get = handles[H_SET], handles[H_GET]
     north = (row[_LAT] - rf.lat0) * rf.north_per_rad
     east = (row[_LON] - rf.lon0) * rf.east_per_rad * rf.cos_lat0
@@ -198,14 +194,15 @@ class RailArrays(NamedTuple):
 
 
 class LoopArrays(NamedTuple):
-    """The flight's record and loop state: raw JSBSim rows, truth_state (TRUTH_STATE), counts (COUNTS),
+    """The flight's record and loop state: raw JSBSim rows, flight_state (the TruthFlight's own
+    state record, sim.truth.FLIGHT_STATE), counts (COUNTS),
     loop_constants (LOOP_CONSTANTS), each a record array of one, the command queue (the
     CommandQueue's ring of times and commands and its [head, count], read and appended to in place), the
     raw rows' indices of the read properties, and the rows' SENSOR_COLUMNS with how many rows are
     converted (TruthFlight.sensor_buffer, .converted: each row converted once)."""
 
     raw: np.ndarray
-    truth_state: np.ndarray
+    flight_state: np.ndarray
     counts: np.ndarray
     loop_constants: np.ndarray
     queue: np.ndarray
@@ -230,14 +227,14 @@ class DecisionArrays(NamedTuple):
 @njit(cache=True)
 def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision):
     """Up to max_periods closed-loop periods (module docstring). The state arrays (the loop's
-    truth_state, counts and queue, the bank's and the estimator's, the decision's state and control)
+    flight_state, counts and queue, the bank's and the estimator's, the decision's state and control)
     carry everything in place (decision.inputs: the C decision's inputs, airbrake.c_calls D_*, its
     rules, vehicle, target and lapse rate filled in by the caller); returns (status, x, P, the last
     period's sensor columns, its bank starts, the estimator steps it ran, its truth steps)."""
     handles, nodes, wind_varies, wind = jsbsim
     rail_rows, rail_constants = rail
-    raw, truth_state, counts, loop_constants, queue, queue_state, raw_columns, sensor_columns, converted = loop
-    tf, cn, lf, rf, df = truth_state[0], counts[0], loop_constants[0], rail_constants[0], decision.f[0]
+    raw, flight_state, counts, loop_constants, queue, queue_state, raw_columns, sensor_columns, converted = loop
+    tf, cn, lf, rf, df = flight_state[0], counts[0], loop_constants[0], rail_constants[0], decision.f[0]
     mode, memory = estimator.mode, estimator.memory
     decision_state, decision_loop, decision_in, tables, control = decision
     half_step, dt = lf.half_step, lf.dt
@@ -250,7 +247,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
     steps = 0
     cap = queue.shape[1]
     for _ in range(max_periods):
-        first = cn.rows
+        first = tf.rows
         if (
             tf.time + period_steps * dt + 0.5 * dt >= lf.stop_time
             or first + period_steps > raw.shape[0]
@@ -293,11 +290,11 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
         )
         if not math.isnan(burnout_s):
             tf.burnout = burnout_s
-        cn.rows = first + kept
+        tf.rows = first + kept
         if nan_row >= 0:
             cn.nan_row = nan_row
             return E_NAN, x, P, columns, starts, done, steps
-        n = cn.rows
+        n = tf.rows
         tf.time = raw[n - 1, _SIM_TIME] - lf.ignition
         finished = not math.isnan(apogee_s) and tf.time >= apogee_s + lf.end_after
         if taken < period_steps and not finished:
@@ -318,7 +315,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
         cn.log_row += done
         cn.done += done
         if done > 0:
-            tf.est_time = columns[0, columns.shape[1] - steps + done - 1]
+            cn.est_time = columns[0, columns.shape[1] - steps + done - 1]
         if done < steps or (mode == COMPILED_PAD and memory[PAD_LIFTED_OFF] != 0.0):
             # (after a lift-off Python takes the estimator's new state and the period's decision)
             return PARTIAL, x, P, columns, starts, done, steps
@@ -389,7 +386,6 @@ class CompiledPeriods:
         self.native = native
         cfg = computer.controller
         self.counts = np.zeros(1, dtype=COUNTS)
-        self.truth_state = np.zeros(1, dtype=TRUTH_STATE)
         self.control = np.zeros((4, n_periods_max))
         self.raw_columns, ignition = flight.sensor_conversion[:2]
         dt = flight.scenario.dt_s
@@ -453,10 +449,9 @@ class CompiledPeriods:
         if entry is None:
             return 0, None
         mode, x, P, memory, constants = entry
-        tf, cn, df = self.truth_state[0], self.counts[0], self.decision_loop[0]  # views of the records
-        self.truth_state[0] = (*flight.loop_state(), math.nan)  # TruthFlight.loop_state: the fields before est_time
+        cn, df = self.counts[0], self.decision_loop[0]  # views of the records
         self.counts[:] = 0
-        cn["rows"], cn["log_row"], cn["nan_row"] = flight.rows, self.recorder.k, -1
+        cn["log_row"], cn["nan_row"], cn["est_time"] = self.recorder.k, -1, math.nan
         self.loop_constants[0]["stop_time"] = stop_time_s
         p0 = est.ground_pressure_pa  # fly's AirModel: fixed from lift-off on, unused before burnout
         df["p0"], df["t0"] = (p0 if p0 else 101325.0), est.ground_temperature_k
@@ -470,7 +465,7 @@ class CompiledPeriods:
             RailArrays(self.rail_rows, self.rail_constants),
             LoopArrays(
                 flight.raw_buffer,
-                self.truth_state,
+                flight.state,
                 self.counts,
                 self.loop_constants,
                 pending.ring,
@@ -486,7 +481,6 @@ class CompiledPeriods:
             DecisionArrays(self.decision_state, self.decision_loop, self.decision_in, self.tables, self.control),
         )
 
-        flight.resume(int(cn["rows"]), *self.truth_state[0].item()[:-1])
         periods = int(cn["control"])
         if periods:
             c = self.control
@@ -498,7 +492,7 @@ class CompiledPeriods:
             self.brakes.last_state = STATE_NAMES[int(self.decision_state[fc.DS_LAST_STATE])]
         total_done = int(cn["done"])
         if total_done:
-            est.compiled_exit(1, x, P, np.array([tf["est_time"]]))
+            est.compiled_exit(1, x, P, np.array([cn["est_time"]]))
             self.recorder.took_compiled(total_done)
         if status == E_NAN:
             t = flight.raw_buffer[int(cn["nan_row"]), _SIM_TIME] - self.loop_constants[0]["ignition"]
@@ -506,7 +500,7 @@ class CompiledPeriods:
         if status == E_STOPPED:
             raise jsbsim_stopped()
         if status == E_COMMAND:
-            raise TellsimError(f"airbrake command must be finite, got {tf['command']}")
+            raise TellsimError(f"airbrake command must be finite, got {flight.state[0]['command']}")
         if status == PARTIAL:
             return periods + 1, Partial(columns[0][columns.shape[1] - steps :], starts, done)
         return periods, None

@@ -289,7 +289,7 @@ class JsbsimRocket:
         self._lat0 = self._getters[1]()
         self._lon0 = self._getters[2]()
         self._h0 = self._getters[3]()
-        self.on_rail = True
+        self._rail_flag = np.ones(1)  # 1.0 while on the rail (keep_rail_flag_in: the flight's state)
         self._rail_dir_floats = tuple(float(c) for c in launch.rail_direction_ned)
         self._ned_factors = ned_factors(self._lat0, self._h0)
         self._rail_force_nodes = {path: pm.get_node(path) for path in RAIL_FORCE_PROPERTIES}
@@ -381,6 +381,20 @@ class JsbsimRocket:
         self._set["external_reactions/rail/x"](rx)
         self._set["external_reactions/rail/y"](ry)
         self._set["external_reactions/rail/z"](rz)
+
+    @property
+    def on_rail(self) -> bool:
+        return self._rail_flag[0] != 0.0
+
+    @on_rail.setter
+    def on_rail(self, held: bool) -> None:
+        self._rail_flag[0] = 1.0 if held else 0.0
+
+    def keep_rail_flag_in(self, flag: np.ndarray) -> None:
+        """Keep the on-the-rail flag in `flag` (a one-element float array: the flight's state,
+        sim.truth.FLIGHT_STATE's on_rail), which compiled code that holds the rail writes too."""
+        flag[0] = self._rail_flag[0]
+        self._rail_flag = flag
 
     def _release_rail(self) -> None:
         self.on_rail = False

@@ -92,9 +92,7 @@ class TasksInChildren:
                 try:
                     task()
                 except BaseException as exc:  # noqa: BLE001 - every failure goes back to the parent
-                    message = (
-                        str(exc) if isinstance(exc, TellsimError) else f"task failed: {type(exc).__name__}: {exc}"
-                    )
+                    message = str(exc) if isinstance(exc, TellsimError) else f"task failed: {type(exc).__name__}: {exc}"
                     os.write(write_end, message.encode()[:4000])
                     status = 1
                 os._exit(status)

@@ -58,6 +58,27 @@ _SIM_TIME, _H_SL, _U_FPS = (
 _THRUST, _V_DOWN = _RAW_COLUMN["propulsion/engine/thrust-lbs"], _RAW_COLUMN["velocities/v-down-fps"]
 N_RAW = len(READ_PROPERTIES)
 
+# The flight's state, one record: TruthFlight reads and writes it (through one-element views of its
+# fields), and the compiled stretches that fly the flight on read and write the same memory in place
+# (sim.compiled_periods), so nothing is carried between them by hand. Floats 1/0 for flags, NaN for
+# times not reached yet; a misspelt field is a typing error where the kernels compile.
+FLIGHT_STATE = np.dtype(
+    [
+        ("rows", np.int64),  # raw rows recorded
+        ("time", np.float64),  # time since ignition of the last row, s
+        ("thrust_seen", np.float64),  # thrust has reached BURNOUT_THRUST_N (1/0)
+        ("burnt_out", np.float64),  # and fallen below it again (1/0)
+        ("apogee", np.float64),  # apogee time, s
+        ("burnout", np.float64),  # burnout time, s
+        ("command", np.float64),  # the brake command in force
+        ("applied", np.float64),  # the one JSBSim holds (NaN: none set yet)
+        ("ignited", np.float64),  # (1/0)
+        ("on_rail", np.float64),  # (1/0; JsbsimRocket's rail hold reads and writes it too)
+        ("rail_exit", np.float64),  # rail exit time, s
+        ("rail_speed", np.float64),  # speed along the rail at exit, m/s
+    ]
+)
+
 # A brake policy gets (time since ignition, events so far) and returns a deployment or None.
 BrakePolicy = Callable[[float, dict], "float | None"]
 
@@ -428,20 +449,76 @@ class TruthFlight:
         self._raw_bytes = memoryview(self._raw).cast("B")
         self._pack_row = struct.Struct(f"{N_RAW}d").pack_into
         self._row_bytes = 8 * N_RAW
-        self._n = 0
         # the SENSOR_COLUMNS of the rows flown, each row converted once (sensor_columns); `converted`
         # rows so far (an array: a compiled caller converts on, sim.compiled_periods)
         self._sensor_buffer = np.empty((len(SENSOR_COLUMNS), n_max))
         self.converted = np.zeros(1, dtype=np.int64)
         self._ignition_sim_time_s = self.rocket.start_time_s + scenario.pad_time_s
-        self.events: dict[str, float] = {}
-        self._thrust_seen = False
-        self._burnt_out = False
-        self._apogee_time_s: float | None = None
-        self._ignited = False
-        self._time_s = self.rocket.start_time_s - self._ignition_sim_time_s
-        self._command = 0.0  # advance(): the brake command in force, and the one JSBSim holds
-        self._applied: float | None = None
+        self.state = np.zeros(1, dtype=FLIGHT_STATE)  # FLIGHT_STATE: the one copy of the flight's state
+        nan = math.nan
+        self.state[0] = (
+            0,
+            self.rocket.start_time_s - self._ignition_sim_time_s,
+            0,
+            0,
+            nan,
+            nan,
+            0,
+            nan,
+            0,
+            1,
+            nan,
+            nan,
+        )
+        self._views = {name: self.state[name] for name in FLIGHT_STATE.names}  # fast field access from Python
+        self.rocket.keep_rail_flag_in(self._views["on_rail"])
+
+    # the state's fields as Python values (a one-element view each: 0.1 us a read)
+    @property
+    def _n(self) -> int:
+        return int(self._views["rows"][0])
+
+    @_n.setter
+    def _n(self, rows: int) -> None:
+        self._views["rows"][0] = rows
+
+    @property
+    def _time_s(self) -> float:
+        return float(self._views["time"][0])
+
+    @_time_s.setter
+    def _time_s(self, time_s: float) -> None:
+        self._views["time"][0] = time_s
+
+    @property
+    def _apogee_time_s(self) -> float | None:
+        apogee = float(self._views["apogee"][0])
+        return None if math.isnan(apogee) else apogee
+
+    @property
+    def _command(self) -> float:
+        return float(self._views["command"][0])
+
+    @property
+    def _applied(self) -> float | None:
+        applied = float(self._views["applied"][0])
+        return None if math.isnan(applied) else applied
+
+    @property
+    def events(self) -> dict[str, float]:
+        """The events so far, from the state, in the order a flight meets them (ignition, rail
+        exit and its speed, burnout, apogee), times in s since ignition."""
+        v = self._views
+        events = {"ignition_time_s": 0.0} if v["ignited"][0] != 0.0 else {}
+        rail_exit = float(v["rail_exit"][0])
+        if not math.isnan(rail_exit):
+            events["rail_exit_time_s"] = rail_exit
+            events["rail_exit_speed_mps"] = float(v["rail_speed"][0])
+        for key, field_name in (("burnout_time_s", "burnout"), ("apogee_time_s", "apogee")):
+            t = float(v[field_name][0])
+            if not math.isnan(t):
+                events[key] = t
+        return events
 
     @property
     def time_s(self) -> float:
@@ -462,27 +539,26 @@ class TruthFlight:
 
     def step(self, brake_command: float | None = None) -> None:
         """One dt: ignition when due, the brake command if given, JSBSim, events, recording."""
-        if not self._ignited and ignition_due(self._time_s, self.scenario.dt_s):
+        v = self._views
+        if v["ignited"][0] == 0.0 and ignition_due(self._time_s, self.scenario.dt_s):
             self.rocket.ignite()
-            self._ignited = True
-            self.events["ignition_time_s"] = 0.0
+            v["ignited"][0] = 1.0
         if brake_command is not None:
             self.rocket.set_brake_command(brake_command)
         left_rail = self.rocket.step()
         row = self._record_step()
         t = self._time_s
         if left_rail:
-            self.events["rail_exit_time_s"] = t
-            self.events["rail_exit_speed_mps"] = row[_U_FPS] * M_PER_FT
-        if not self._burnt_out:
+            v["rail_exit"][0] = t
+            v["rail_speed"][0] = row[_U_FPS] * M_PER_FT
+        if v["burnt_out"][0] == 0.0:
             if row[_THRUST] * N_PER_LBF >= BURNOUT_THRUST_N:
-                self._thrust_seen = True
-            elif self._thrust_seen:
-                self._burnt_out = True
-                self.events["burnout_time_s"] = t
-        if self._burnt_out and self._apogee_time_s is None and row[_V_DOWN] >= 0.0:
-            self._apogee_time_s = t
-            self.events["apogee_time_s"] = t
+                v["thrust_seen"][0] = 1.0
+            elif v["thrust_seen"][0] != 0.0:
+                v["burnt_out"][0] = 1.0
+                v["burnout"][0] = t
+        if v["burnt_out"][0] != 0.0 and math.isnan(v["apogee"][0]) and row[_V_DOWN] >= 0.0:
+            v["apogee"][0] = t
 
     def advance(self, steps: int, commands: CommandQueue | None = None) -> int:
         """Up to `steps` steps (fewer when the flight finishes); returns how many were taken.
@@ -495,7 +571,7 @@ class TruthFlight:
         half_step = 0.5 * self.scenario.dt_s + 1e-9
         done = 0
         while done < steps and not self.finished:
-            if self._ignited and self.rocket.plain_stepping:
+            if self._views["ignited"][0] != 0.0 and self.rocket.plain_stepping:
                 return done + self._advance_plain(steps - done, commands, half_step)
             command = self._due_command(commands, half_step)
             self.step(command)
@@ -506,13 +582,15 @@ class TruthFlight:
         """The command to set before this step (None: JSBSim already holds it)."""
         if commands is None:
             return None
+        v = self._views
         if commands.head_count[1]:
-            self._command = float(
-                pop_due_commands(commands.ring, commands.head_count, self._time_s, half_step, self._command)
+            v["command"][0] = pop_due_commands(
+                commands.ring, commands.head_count, self._time_s, half_step, self._command
             )
-        if self._command != self._applied:
-            self._applied = self._command
-            return self._command
+        command = float(v["command"][0])
+        if command != v["applied"][0]:  # NaN (nothing applied yet) differs from everything
+            v["applied"][0] = command
+            return command
         return None
 
     def _advance_plain(self, steps: int, commands, half_step: float) -> int:
@@ -562,34 +640,31 @@ class TruthFlight:
     def _scan_rows(self, first: int, stop: int) -> int:
         """Take the rows first..stop-1 just stepped: the NaN check, burnout and apogee as `step`
         finds them, the end of the flight (rows past it dropped). Returns the rows kept."""
+        v = self._views
         state = _scan_events(
             self._raw,
             first,
             stop,
             self._ignition_sim_time_s,
             N_PER_LBF,
-            self._thrust_seen,
-            self._burnt_out,
-            math.nan if self._apogee_time_s is None else self._apogee_time_s,
+            v["thrust_seen"][0] != 0.0,
+            v["burnt_out"][0] != 0.0,
+            float(v["apogee"][0]),
             self.scenario.time_after_apogee_s - 1e-9,
         )
-        kept, nan_row, self._thrust_seen, self._burnt_out, burnout_s, apogee_s = state
+        kept, nan_row, thrust_seen, burnt_out, burnout_s, apogee_s = state
+        v["thrust_seen"][0], v["burnt_out"][0] = float(thrust_seen), float(burnt_out)
         if nan_row >= 0:
             self._n = nan_row + 1
             t = self._raw[nan_row, _SIM_TIME] - self._ignition_sim_time_s
             raise TellsimError(f"JSBSim state became NaN at t = {t:.3f} s")
-        self._take_events(burnout_s, apogee_s)
+        if not math.isnan(burnout_s):
+            v["burnout"][0] = burnout_s
+        if math.isnan(v["apogee"][0]):
+            v["apogee"][0] = apogee_s
         self._n = first + kept
         self._time_s = self._raw[self._n - 1, _SIM_TIME] - self._ignition_sim_time_s
         return kept
-
-    def _take_events(self, burnout_s: float, apogee_s: float) -> None:
-        """Burnout and apogee times found in rows (NaN: not found there)."""
-        if not math.isnan(burnout_s):
-            self.events["burnout_time_s"] = burnout_s
-        if not math.isnan(apogee_s) and self._apogee_time_s is None:
-            self._apogee_time_s = apogee_s
-            self.events["apogee_time_s"] = apogee_s
 
     @property
     def finished(self) -> bool:
@@ -617,55 +692,6 @@ class TruthFlight:
         """The whole raw record, rows beyond `rows` not yet flown (for compiled callers that step
         the flight on: sim.compiled_periods)."""
         return self._raw
-
-    def loop_state(self) -> tuple[float, ...]:
-        """What a compiled caller carries the flight on from (sim.compiled_periods): time_s, thrust
-        seen, burnt out (1/0), apogee time, true burnout time (NaN until found), the brake command
-        in force and the one JSBSim holds (NaN: none set yet), ignited, on the rail (1/0), the
-        rail exit's time and speed (NaN until then)."""
-        nan = math.nan
-        return (
-            self._time_s,
-            float(self._thrust_seen),
-            float(self._burnt_out),
-            nan if self._apogee_time_s is None else self._apogee_time_s,
-            self.events.get("burnout_time_s", nan),
-            self._command,
-            nan if self._applied is None else self._applied,
-            float(self._ignited),
-            float(self.rocket.on_rail),
-            self.events.get("rail_exit_time_s", nan),
-            self.events.get("rail_exit_speed_mps", nan),
-        )
-
-    def resume(
-        self,
-        rows: int,
-        time_s: float,
-        thrust_seen: float,
-        burnt_out: float,
-        apogee_s: float,
-        burnout_s: float,
-        command: float,
-        applied: float,
-        ignited: float,
-        on_rail: float,
-        rail_exit_s: float,
-        rail_exit_speed_mps: float,
-    ) -> None:
-        """Take the flight back from a compiled caller that flew it on to `rows` (loop_state's
-        values; the events in the order `step` adds them)."""
-        self._n, self._time_s = rows, time_s
-        if ignited != 0.0 and not self._ignited:
-            self._ignited = True
-            self.events["ignition_time_s"] = 0.0
-        if on_rail == 0.0 and self.rocket.on_rail:
-            self.rocket.on_rail = False
-            self.events["rail_exit_time_s"] = rail_exit_s
-            self.events["rail_exit_speed_mps"] = rail_exit_speed_mps
-        self._thrust_seen, self._burnt_out = thrust_seen != 0.0, burnt_out != 0.0
-        self._take_events(burnout_s, apogee_s)
-        self._command, self._applied = command, (None if math.isnan(applied) else applied)
 
     def window(self, start_row: int) -> TruthRecord:
         """The rows from start_row to now as a TruthRecord (rows_since's): its columns are
