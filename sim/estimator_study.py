@@ -156,13 +156,14 @@ def offset_experiment(
     pad_elevation_m: float,
     seed: int = 1,
     models: tuple[str, ...] = ("point_mass", "offset"),
+    factors: tuple[float, ...] = OFFSET_FACTORS,
 ) -> list[dict]:
-    """Thesis 4.1: accelerometer offset x1..x8 of BASE_OFFSET_MPS2 on every axis."""
+    """Thesis 4.1: accelerometer offset x1..x8 (`factors`) of BASE_OFFSET_MPS2 on every axis."""
     accel = [s for s in suite.sensors if s.spec.kind == "accelerometer"]
     if not accel:
         raise TellsimError(f"suite {suite.name} has no accelerometer for the offset experiment")
     rows = []
-    for factor in OFFSET_FACTORS:
+    for factor in factors:
         sensors = []
         for s in suite.sensors:
             if s.spec.kind == "accelerometer":

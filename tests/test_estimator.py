@@ -128,7 +128,7 @@ def test_the_costliest_preset_stays_within_the_flop_budget(run, flights):
 
 
 def test_offset_experiment_shows_the_point_mass_degrading_and_the_offset_model_holding(flights):
-    rows = offset_experiment(load_suite(DEFAULT_SUITE), flights("nominal"), PAD_M)
+    rows = offset_experiment(load_suite(DEFAULT_SUITE), flights("nominal"), PAD_M, factors=(1, 8))  # the ends
     by = {(r["estimator"], r["offset_factor"]): r["mean_error_m"] for r in rows}
     assert by[("point_mass", 8)] > 3 * by[("point_mass", 1)]
     assert by[("offset", 8)] < 1.5 * by[("offset", 1)] + 0.5
