@@ -1231,11 +1231,35 @@ def _terminate(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
-def main(argv: list[str] | None = None) -> int:
+def _interrupt_again(unraisable) -> None:
+    """sys.unraisablehook: a KeyboardInterrupt (Ctrl-C, or SIGTERM through _terminate) that lands
+    while Python runs a callback from C (llvmlite's object cache, while numba loads or compiles a
+    kernel) cannot unwind through the C frames. Python would print it as "Exception ignored ...
+    Traceback" and carry on flying. It is delivered again instead, 10 ms later from a timer thread
+    (_thread.interrupt_main: here, inside the hook, it would land in the hook itself), and lands
+    in Python's own code (or, inside another callback, comes back here)."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt):
+        import _thread
+        import threading
+
+        threading.Timer(0.01, _thread.interrupt_main).start()
+        return
+    sys.__unraisablehook__(unraisable)
+
+
+def install_interrupt_handling() -> None:
+    """SIGTERM as Ctrl-C (unless someone set a handler), and an interrupt inside a C callback
+    delivered again (_interrupt_again)."""
     import signal
 
     if signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, None):
         signal.signal(signal.SIGTERM, _terminate)
+    if sys.unraisablehook is sys.__unraisablehook__:
+        sys.unraisablehook = _interrupt_again
+
+
+def main(argv: list[str] | None = None) -> int:
+    install_interrupt_handling()
     parser = _parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["fly"]:

@@ -863,3 +863,37 @@ def test_tellsim_fly_leaves_at_once_with_its_output_flushed_and_its_exit_status(
         timeout=300,
     )
     assert bad.returncode == 2 and bad.stderr.startswith("tellsim: error:") and bad.stderr.count("\n") == 1, bad.stderr
+
+
+INTERRUPT_IN_A_C_CALLBACK = """
+import ctypes, sys, time
+from sim.cli import install_interrupt_handling
+install_interrupt_handling()
+def raise_interrupt():
+    raise KeyboardInterrupt  # what Ctrl-C or SIGTERM raises in whatever Python code runs
+callback = ctypes.CFUNCTYPE(None)(raise_interrupt)  # Python called from C, as llvmlite calls numba's cache
+try:
+    callback()
+    time.sleep(5)
+    print("carried on")
+except KeyboardInterrupt:
+    print("interrupted")
+"""
+
+
+def test_an_interrupt_inside_a_callback_from_c_still_interrupts_and_prints_no_traceback(tmp_path):
+    """A SIGTERM while numba loaded its kernels (llvmlite's object-cache callback) printed
+    "Exception ignored ... Traceback" and the fly carried on (the fresh clone's run of
+    test_sigterm_unwinds_a_fly_like_ctrl_c): the interrupt cannot unwind through C. sim.cli's
+    unraisable hook delivers it again once Python runs its own code."""
+    script = tmp_path / "callback.py"
+    script.write_text(INTERRUPT_IN_A_C_CALLBACK)
+    done = subprocess.run(
+        [sys.executable, str(script)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )
+    assert done.stdout.strip() == "interrupted" and "Traceback" not in done.stderr, done.stderr
