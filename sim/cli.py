@@ -696,17 +696,15 @@ def _fly(args) -> int:
                 plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m, official)
                 plot_ground_track(record, staging / "ground_track.png", title, descent)
 
-            def estimate_figures() -> None:
-                if suite is not None:
-                    _plot_sensors(suite, samples, record, staging / "sensors", args.seed)
-                if estimate is not None:
-                    from sim.estimate_plots import plot_estimate
+            def estimate_figure() -> None:
+                from sim.estimate_plots import plot_estimate
 
-                    plot_estimate(
-                        estimate, record, staging / "estimate.png", f"{title} - estimator {estimator_config.name}"
-                    )
+                name = estimator_config.name
+                plot_estimate(estimate, record, staging / "estimate.png", f"{title} - estimator {name}")
 
-            figures = [flight_figures, estimate_figures if suite is not None or estimate is not None else None]
+            figures = [flight_figures, estimate_figure if estimate is not None else None]
+            if suite is not None:  # a figure per sensor and the noise spectra, each a task of its own
+                figures += _sensor_figures(suite, samples, record, staging / "sensors", args.seed)
         try:
             side_by_side(figures)  # the figures and the tables at once, on several cores
         except BaseException:
@@ -1072,14 +1070,20 @@ def _command_line_faults(args) -> list:
     return faults
 
 
-def _plot_sensors(suite, samples, record, directory: Path, seed: int) -> None:
+def _sensor_figures(suite, samples, record, directory: Path, seed: int) -> list:
+    """Tasks drawing each sensor's figure and the noise spectra (sim.sensors.plots, with scipy.signal,
+    imported here: once, not in each task's child)."""
     import numpy as np
 
     from sim.sensors.plots import plot_noise_psd, plot_sensor
 
-    for sensor in suite.sensors:
-        plot_sensor(sensor, samples[sensor.spec.id], record, directory / f"{sensor.spec.id}.png")
-    plot_noise_psd(suite, directory / "noise_psd.png", np.random.default_rng(seed))
+    def sensor_figure(sensor):
+        return lambda: plot_sensor(sensor, samples[sensor.spec.id], record, directory / f"{sensor.spec.id}.png")
+
+    def noise_figure() -> None:
+        plot_noise_psd(suite, directory / "noise_psd.png", np.random.default_rng(seed))
+
+    return [noise_figure, *(sensor_figure(sensor) for sensor in suite.sensors)]
 
 
 def _signing_key(args) -> bytes | None:
@@ -1339,10 +1343,12 @@ def run() -> None:
     every file is written and closed (each in a `with` block, the output directory renamed into
     place), so after flushing stdout and stderr the process ends at once (os._exit). Commands
     that run worker pools, a Dask cluster or MAVProxy end the normal way, their atexit handlers
-    and finalizers run."""
+    and finalizers run; so does a run under a profiler or a tracer (`python -m cProfile -m sim.cli
+    fly`, coverage), which writes its results at exit."""
     argv = sys.argv[1:]
     code = main(argv)
-    if argv[:1] and argv[0] in QUICK_EXIT_COMMANDS:
+    watched = sys.getprofile() is not None or sys.gettrace() is not None
+    if argv[:1] and argv[0] in QUICK_EXIT_COMMANDS and not watched:
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()

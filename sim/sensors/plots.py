@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.signal import freqz, welch  # noqa: E402
 
-from sim.plots import _mark_events  # noqa: E402
+from sim.plots import _mark_events, save_with_margins  # noqa: E402
 from sim.sensors.fit_noise import phase_noise, read_log, resolve_log  # noqa: E402
 from sim.sensors.models import Sensor  # noqa: E402
 from sim.sensors.noise import ARModel  # noqa: E402
@@ -29,6 +29,10 @@ from sim.sensors.suite import NOISE_MODELS_DIR, SensorSuite  # noqa: E402
 from sim.truth import TruthRecord  # noqa: E402
 
 WELCH_SEGMENT = 64
+# samples regenerated per model for its Welch PSD: 1,250 segments of 64, the estimate within about
+# 3 % (1/sqrt(segments)) on a log axis (scipy's Welch takes a Python call per segment: 200,000
+# samples cost 0.5 s a model)
+REGENERATED_SAMPLES = 40_000
 
 
 M_PER_DEG = 111320.0  # metres per degree of latitude (error display only)
@@ -61,9 +65,12 @@ def plot_sensor(sensor: Sensor, samples: dict[str, np.ndarray], record: TruthRec
     sparse = len(t) < 300
     for k, name in enumerate(channels):
         top, bottom = axes[2 * (k // cols), k % cols], axes[2 * (k // cols) + 1, k % cols]
-        top.plot(dense_t, dense[name], color="k", lw=0.8, label="truth")
-        top.plot(t, samples[name], "o" if sparse else ".", ms=3 if sparse else 1.5, color="tab:blue", label="sensor")
-        top.set_title(name, fontsize=9)
+        top.plot(dense_t, dense[name], color="k", lw=0.8, label="truth", zorder=3)  # over the samples
+        if sparse:
+            top.plot(t, samples[name], "o", ms=3, color="tab:blue", label="sensor")
+        else:  # thousands of samples: a thin line draws the same band as their dots, in a tenth of the time
+            top.plot(t, samples[name], "-", lw=0.5, color="tab:blue", label="sensor")
+        top.set_title(name, fontsize=9, pad=12)  # room for an axis offset (the GPS longitude)
         error, unit = _error(name, samples[name] - ideal[name], float(record.columns["latitude_deg"][0]))
         bottom.plot(t, error, ".-" if sparse else "-", lw=0.8 if sparse else 0.5, color="tab:red")
         finite = error[np.isfinite(error)]
@@ -84,9 +91,7 @@ def plot_sensor(sensor: Sensor, samples: dict[str, np.ndarray], record: TruthRec
     for k in range(len(channels), blocks * cols):
         axes[2 * (k // cols), k % cols].set_visible(False)
         axes[2 * (k // cols) + 1, k % cols].set_visible(False)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_with_margins(fig, path, dpi=100, left_in=0.8, right_in=0.2, top_in=0.75, wspace_in=0.95, hspace_in=1.0)
 
 
 def ar_psd(model: ARModel, frequencies_hz: np.ndarray) -> np.ndarray:
@@ -124,7 +129,7 @@ def plot_noise_psd(suite: SensorSuite, path: Path, rng: np.random.Generator) -> 
         with (NOISE_MODELS_DIR / f"{source}.toml").open("rb") as handle:
             doc = tomllib.load(handle)
         fs = model.sample_rate_hz
-        generated = model.generate(200_000, rng)
+        generated = model.generate(REGENERATED_SAMPLES, rng)
         f, p_gen = welch(generated, fs, nperseg=WELCH_SEGMENT)
         ax.semilogy(f[1:], p_gen[1:], color="tab:blue", label="regenerated (Welch)")
         ax.semilogy(f[1:], ar_psd(model, f[1:]), color="k", lw=0.8, ls="--", label=f"AR({model.order}) model")
@@ -144,7 +149,5 @@ def plot_noise_psd(suite: SensorSuite, path: Path, rng: np.random.Generator) -> 
         ax.legend(fontsize=7)
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_with_margins(fig, path, dpi=100, left_in=0.8, right_in=0.2, top_in=0.6, wspace_in=0.8, hspace_in=0.75)
     return True
