@@ -1244,9 +1244,14 @@ def _interrupt_again(unraisable) -> None:
     in Python's own code (or, inside another callback, comes back here)."""
     if isinstance(unraisable.exc_value, KeyboardInterrupt):
         import _thread
+        import signal
         import threading
 
-        threading.Timer(0.01, _thread.interrupt_main).start()
+        # as the signal whose Python handler raises KeyboardInterrupt: SIGTERM's (_terminate),
+        # SIGINT's when SIGTERM has another one (a process started with SIGINT ignored, as
+        # background jobs are, would not get an interrupt_main of SIGINT at all)
+        again = signal.SIGTERM if signal.getsignal(signal.SIGTERM) is _terminate else signal.SIGINT
+        threading.Timer(0.01, _thread.interrupt_main, (again,)).start()
         return
     sys.__unraisablehook__(unraisable)
 

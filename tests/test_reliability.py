@@ -881,11 +881,15 @@ except KeyboardInterrupt:
 """
 
 
-def test_an_interrupt_inside_a_callback_from_c_still_interrupts_and_prints_no_traceback(tmp_path):
+@pytest.mark.parametrize("sigint", ["handled", "ignored"])
+def test_an_interrupt_inside_a_callback_from_c_still_interrupts_and_prints_no_traceback(tmp_path, sigint):
     """A SIGTERM while numba loaded its kernels (llvmlite's object-cache callback) printed
     "Exception ignored ... Traceback" and the fly carried on (the fresh clone's run of
     test_sigterm_unwinds_a_fly_like_ctrl_c): the interrupt cannot unwind through C. sim.cli's
-    unraisable hook delivers it again once Python runs its own code."""
+    unraisable hook delivers it again once Python runs its own code, also in a process started
+    with SIGINT ignored (a background job; the next fresh clone's run: it carried on silently)."""
+    import signal
+
     script = tmp_path / "callback.py"
     script.write_text(INTERRUPT_IN_A_C_CALLBACK)
     done = subprocess.run(
@@ -895,5 +899,6 @@ def test_an_interrupt_inside_a_callback_from_c_still_interrupts_and_prints_no_tr
         text=True,
         timeout=60,
         env={**os.environ, "PYTHONPATH": str(REPO)},
+        preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint == "ignored" else None,
     )
     assert done.stdout.strip() == "interrupted" and "Traceback" not in done.stderr, done.stderr
