@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import subprocess
 import sys
@@ -361,7 +362,7 @@ def test_replay_re_streams_a_recorded_flight(streamed):
     thread = threading.Thread(target=receive)
     thread.start()
     # 10x real time: unpaced, 10 k datagrams in a burst can overrun a loaded machine's socket buffer
-    result = subprocess.run(
+    replay = subprocess.Popen(
         [
             sys.executable,
             "-m",
@@ -374,10 +375,14 @@ def test_replay_re_streams_a_recorded_flight(streamed):
             "10",
         ],
         cwd=REPO,
-        capture_output=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=120,
     )
     thread.join(70)
-    assert result.returncode == 0, result.stderr
     assert "lift-off detected" in heartbeats and any(t.startswith("apogee") for t in heartbeats)
+    # the descent after apogee would take as long again: Ctrl-C ends the replay, cleanly
+    if replay.poll() is None:
+        replay.send_signal(signal.SIGINT)
+    _, err = replay.communicate(timeout=60)
+    assert replay.returncode in (0, 130) and "Traceback" not in err, err
