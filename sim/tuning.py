@@ -160,8 +160,11 @@ def tune(
 def _search(score, decode, x0, simplex, train, holdout, max_evaluations, xatol, key_digits, progress) -> TuneResult:
     """Nelder-Mead over x from x0 (scipy.optimize.minimize, its first simplex given) for the best
     score(decode(x), tag, train); a point met again is not flown again (its decoded values rounded
-    to key_digits). The default (x0) is kept if nothing beats it; both are then scored on holdout."""
+    to key_digits). The result is the best point flown, the default (x0) if nothing beats it
+    (not minimize's x: stopped by maxfev, Nelder-Mead returns its simplex's best vertex, which
+    leaves out a better point the last evaluation found); both are then scored on holdout."""
     cache: dict[tuple, float] = {}
+    flown: dict[tuple, dict] = {}
     count = 0
 
     def objective(x: np.ndarray) -> float:
@@ -171,21 +174,21 @@ def _search(score, decode, x0, simplex, train, holdout, max_evaluations, xatol, 
         if key not in cache:
             count += 1
             cache[key] = score(params, "trial", train)
+            flown[key] = params
             if progress is not None:
                 progress(count, params, cache[key])
         return -cache[key]
 
     default = decode(x0)
     train_default = -objective(x0)
-    result = minimize(
+    minimize(
         objective,
         x0,
         method="Nelder-Mead",
         options={"maxfev": max_evaluations, "xatol": xatol, "fatol": 0.05, "initial_simplex": simplex},
     )
-    best, train_tuned = decode(result.x), -objective(result.x)
-    if train_tuned < train_default:
-        best, train_tuned = default, train_default
+    best_key = max(cache, key=cache.__getitem__)  # the first of the best: the default on a tie
+    best, train_tuned = flown[best_key], cache[best_key]
     holdout_default = score(default, "default", holdout)
     holdout_tuned = score(best, "tuned", holdout)
     return TuneResult(best, train_default, train_tuned, holdout_default, holdout_tuned, count)

@@ -224,7 +224,7 @@ def test_tune_finds_a_better_target_for_a_badly_set_flight_code(tmp_path):
         "--holdout",
         "2",
         "--max-evaluations",
-        "5",
+        "3",  # 2600, 2850, 3100: the best flown counts (test_tune_returns_the_best_point_it_flew_...)
         "--workers",
         "2",
         "--out",
@@ -285,3 +285,27 @@ def test_the_examples_config_reads_whole_words_only(tmp_path):
     assert lib.ts_init(ctypes.byref(site), b"alpha=2") != 0
     assert lib.ts_init(ctypes.byref(site), b"xalpha=2, target=3100") == 0
     assert lib.ts_init(ctypes.byref(site), b"target=3100,alpha=0.5") == 0
+
+
+def test_tune_returns_the_best_point_it_flew_when_the_evaluations_run_out():
+    """Nelder-Mead stopped by maxfev returns its simplex's best vertex, which leaves out a better
+    point its last evaluation flew: `tune --max-evaluations 3` on the bang-bang example flew
+    target 3100 (324.7 points) and reported 2850 (270.5). sim.tuning._search keeps the best point
+    flown; the score here is a closed form, peaked at 3350."""
+    from sim.tuning import _search
+
+    flown = []
+
+    def score(params, tag, flights):
+        flown.append((tag, params["target"]))
+        return -abs(params["target"] - 3350.0) / 10.0
+
+    for evaluations in (3, 4, 5):
+        flown.clear()
+        result = _search(
+            score, lambda x: {"target": float(x[0])}, np.array([2600.0]), np.array([[2600.0], [2850.0]]),
+            None, None, evaluations, 1e-3, 6, None,
+        )  # fmt: skip
+        trials = {target: -abs(target - 3350.0) / 10.0 for tag, target in flown if tag == "trial"}
+        best = max(trials, key=trials.__getitem__)
+        assert result.parameters == {"target": best} and result.train_tuned == trials[best], (evaluations, trials)
