@@ -23,6 +23,7 @@ lose authority (sim-side measurements in the README).
 from __future__ import annotations
 
 from estimator import barometric
+from estimator.jitable import jitable
 
 AIMS = ("official", "geometric")
 
@@ -35,6 +36,13 @@ def geometric_target_m(
         return target_m
     if aim != "official":
         raise ValueError(f"aim must be one of {', '.join(AIMS)}; got {aim!r}")
+    return official_target_m(target_m, p0_pa, t0_k, lapse_k_per_m, pad_elevation_m)
+
+
+@jitable
+def official_target_m(target_m: float, p0_pa: float, t0_k: float, lapse_k_per_m: float, pad_elevation_m: float):
+    """h* for an official-altimeter target (module docstring). Compiled code calls this very
+    function too (the closed loop's stretches, at the lift-off: sim.compiled_periods)."""
     p_target = barometric.standard_pressure_pa(barometric.standard_altitude_m(p0_pa) + target_m)
     return barometric.geometric_above_pad(barometric.height_at(p_target, p0_pa, t0_k, lapse_k_per_m), pad_elevation_m)
 

@@ -33,6 +33,7 @@ from estimator.constants import EARTH_RADIUS_GEOPOTENTIAL_M as EARTH_RADIUS_M
 from estimator.constants import G0_MPS2 as G0
 from estimator.constants import R_AIR_J_PER_KG_K as R_AIR
 from estimator.constants import R_AIR_STANDARD_1976_J_PER_KG_K
+from estimator.jitable import jitable
 
 ISA_LAPSE_K_PER_M = 0.0065
 
@@ -43,21 +44,25 @@ STD_LAPSE_K_PER_M = 0.0065
 STD_R_AIR = R_AIR_STANDARD_1976_J_PER_KG_K  # the 1976 standard's gas constant over its molar mass
 
 
+@jitable
 def standard_altitude_m(pressure_pa):
     """Equation (6): the standard-atmosphere altitude a COTS altimeter gives a pressure."""
     return STD_T_K / STD_LAPSE_K_PER_M * (1.0 - (pressure_pa / STD_P_PA) ** (STD_R_AIR * STD_LAPSE_K_PER_M / G0))
 
 
+@jitable
 def standard_pressure_pa(altitude_m):
     """Equation (6), inverse: the standard-atmosphere pressure at a geopotential altitude."""
     return STD_P_PA * (1.0 - STD_LAPSE_K_PER_M * altitude_m / STD_T_K) ** (G0 / (STD_R_AIR * STD_LAPSE_K_PER_M))
 
 
+@jitable
 def pressure_at(height_m, p0_pa, t0_k, lapse_k_per_m=ISA_LAPSE_K_PER_M):
     """Equation (1)."""
     return p0_pa * (1.0 - lapse_k_per_m * height_m / t0_k) ** (G0 / (R_AIR * lapse_k_per_m))
 
 
+@jitable
 def height_at(pressure_pa, p0_pa, t0_k, lapse_k_per_m=ISA_LAPSE_K_PER_M):
     """Equation (2)."""
     return t0_k / lapse_k_per_m * (1.0 - (pressure_pa / p0_pa) ** (R_AIR * lapse_k_per_m / G0))
@@ -69,12 +74,14 @@ def pressure_gradient(height_m, p0_pa, t0_k, lapse_k_per_m=ISA_LAPSE_K_PER_M):
     return -G0 * p / (R_AIR * (t0_k - lapse_k_per_m * height_m))
 
 
+@jitable
 def geopotential_above_pad(height_m, pad_elevation_m):
     """Equation (4): geopotential height above the pad of a geometric height above the pad."""
     r0, h0 = EARTH_RADIUS_M, pad_elevation_m
     return r0 * (h0 + height_m) / (r0 + h0 + height_m) - r0 * h0 / (r0 + h0)
 
 
+@jitable
 def geometric_above_pad(geopotential_m, pad_elevation_m):
     """Equation (5): the inverse of (4)."""
     r0, h0 = EARTH_RADIUS_M, pad_elevation_m

@@ -351,6 +351,19 @@ class FlightEstimator:
         self._compiled.entry_checked = True
         return entry
 
+    def compiled_flight_in_pad(self) -> tuple[int, int, int, int]:
+        """Where the C pad steps' arrays hold the flight state they hand over at lift-off (for a
+        caller that flies on through the lift-off: sim.compiled_periods): its offset in the pad
+        memory, the flight constants' offset in the pad constants, the barometers' rows' offset in
+        the flight state and how many rows."""
+        live, plan = self._compiled, self._imu_plan
+        if not isinstance(live, _PadState):
+            raise RuntimeError("compiled_flight_in_pad: the C pad steps do not hold the state")
+        n_baro = len(plan.baro_ids)
+        flight_constants = self._imu_constants(plan).shape[0]
+        o_baro = flight_layout.memory_layout(n_baro)[4]
+        return flight_layout.pad_memory_layout(n_baro)[-1], live.constants.shape[0] - flight_constants, o_baro, n_baro
+
     def _pad_compiled(self, plan: _ImuPlan) -> bool:
         """Whether the C pad steps may take the pad: their calibration must hold every barometer's."""
         return [sid for sid, src in self.sensors.items() if src.info.kind == "barometer"] == list(plan.baro_ids)

@@ -13,12 +13,15 @@ period after period in one call, the same parts in the same order as sim.loop.fl
     AirbrakeComputer.decide, compiled), or for the oracle from the truth's last row, queued with
     its delay and logged
 
-and returns to Python as soon as a period needs it (CompiledPeriods.run tells which):
+through the lift-off too: the C pad steps lift off and fly on in the flight state they hold, and
+the stretch goes on in it, with the pad air fixed at lift-off and the target made from it
+(_air_at_lift_off); Python takes the same state afterwards (FlightEstimator.compiled_exit). It
+returns to Python as soon as a period needs it (CompiledPeriods.run tells which):
 
 - the next period would reach a sample of a sensor outside the bank (a magnetometer)
   or the end of the sensors' noise plan (STOP: Python flies that period);
-- the estimator's kernel stopped inside the period (lift-off, or on the pad a rejected or bad sample: PARTIAL,
-  Python finishes the period's steps and decides);
+- the estimator's kernel stopped inside the period (a step it does not take: an accelerometer
+  sample a fault dropped; PARTIAL, Python finishes the period's steps and decides);
 - the flight ended (FINISHED), or an error (JSBSim stopped, NaN, the record full, a command that
   is not finite), which Python turns into the error the step-by-step loop raises.
 
@@ -34,11 +37,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from airbrake import aim
 from airbrake import c_calls as fc
 from airbrake.c_calls import predictive_decision
 from airbrake.computer import STATE_NAMES
+from estimator import jitable
 from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD
-from estimator.flight_layout import COAST, O_Q, O_SCALARS, PAD_LIFTED_OFF, PHASE
+from estimator.flight_layout import BARO_P0, COAST, N_BARO, O_Q, O_SCALARS, PAD_LIFTED_OFF, PHASE, T0_K
 from sim import jsbsim_adapter, truth
 from sim.errors import TellsimError
 from sim.jsbsim_adapter import (
@@ -57,6 +62,8 @@ from sim.jsbsim_native import H_GET, H_SET, _call_double, _call_set_double, run_
 from sim.sensor_feed import EstimatorArrays, _period_kernel
 from sim.truth import _H_SL, _SIM_TIME, _U_FPS, _scan_events, pop_due_commands, sensor_columns_into
 
+jitable.register_all()  # the formulas the kernels call from the flight computer's Python (airbrake.aim)
+
 # statuses
 RAN_ALL, STOP, PARTIAL, FINISHED, E_STOPPED, E_NAN, E_COMMAND = range(7)
 # the stretch's state, typed: one record each (a misspelt field is a typing error when the kernels
@@ -74,10 +81,13 @@ LOOP_CONSTANTS = np.dtype(
      ("history_rows", F64), ("period_steps", F64), ("brake_node", F64)]
 )  # fmt: skip
 # what the loop needs around the decision: the estimator's air at the pad, the pitch's source, what
-# the estimator knows, the oracle's (the C decision's own inputs: decision_in)
+# the estimator knows, the oracle's (the C decision's own inputs: decision_in); for a lift-off inside
+# the stretch, where the C pad steps' state holds the flight state (FlightEstimator.
+# compiled_flight_in_pad) and what the target is made from (AirbrakeComputer.target_m)
 DECISION_LOOP = np.dtype(
     [("p0", F64), ("t0", F64), ("pitch_mode", F64), ("phi_index", F64), ("burnout_known", F64), ("oracle", F64),
-     ("pad_h", F64)]
+     ("pad_h", F64), ("flight_memory_at", F64), ("flight_constants_at", F64), ("o_baro", F64), ("n_baro", F64),
+     ("aim_official", F64), ("target_agl", F64), ("pad_elevation", F64)]
 )  # fmt: skip
 # the rail's constants (JsbsimRocket.rail_constants, in its order)
 RAIL_CONSTANTS = np.dtype(
@@ -130,6 +140,30 @@ def _pitch_rad(x, memory, mode, df, o_q):
         c = -1.0 if not c > -1.0 else c
         return math.acos(c)
     return 0.0
+
+
+@njit(cache=True)
+def _air_at_lift_off(memory, df, decision_in):
+    """The pad air the flight computer fixes at lift-off, from the flight state the C pad steps
+    handed over (memory): the mean pad pressure of the calibrated barometers
+    (FlightEstimator.ground_pressure_pa; 101325 Pa with none, as CompiledPeriods.run takes it) and
+    T0; aiming at the official reading, the controller's target for that air (AirbrakeComputer.
+    target_m: airbrake.aim.official_target_m, this very function). df: the DECISION_LOOP record."""
+    total, count = 0.0, 0
+    o = int(df.o_baro)
+    for b in range(int(df.n_baro)):
+        p = memory[o + b * N_BARO + BARO_P0]
+        if not math.isnan(p):
+            total += p
+            count += 1
+    df.p0 = total / count if count > 0 else 101325.0
+    df.t0 = memory[O_SCALARS + T0_K]
+    if df.aim_official != 0.0:
+        if math.isfinite(df.p0) and math.isfinite(df.t0):
+            lapse = decision_in[fc.D_AIR + fc.A_LAPSE]
+            decision_in[fc.D_TARGET] = aim.official_target_m(df.target_agl, df.p0, df.t0, lapse, df.pad_elevation)
+        else:
+            decision_in[fc.D_TARGET] = math.nan
 
 
 @njit(cache=True, inline="always")
@@ -316,9 +350,16 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
         cn.done += done
         if done > 0:
             cn.est_time = columns[0, columns.shape[1] - steps + done - 1]
-        if done < steps or (mode == COMPILED_PAD and memory[PAD_LIFTED_OFF] != 0.0):
-            # (after a lift-off Python takes the estimator's new state and the period's decision)
-            return PARTIAL, x, P, columns, starts, done, steps
+        if done < steps:
+            return PARTIAL, x, P, columns, starts, done, steps  # Python steps the rest of the period
+        if mode == COMPILED_PAD and memory[PAD_LIFTED_OFF] != 0.0:
+            # the C pad steps lifted off and flew on in the flight state they hold: the stretch goes
+            # on in it, with the air fixed at lift-off (Python takes the same state after the
+            # stretch: FlightEstimator.compiled_exit)
+            memory = memory[int(df.flight_memory_at) :]
+            mode = COMPILED_FLIGHT
+            estimator = EstimatorArrays(mode, memory, estimator.constants[int(df.flight_constants_at) :], estimator.log)
+            _air_at_lift_off(memory, df, decision_in)
         # -- the decision (fly): from the estimate, or for the oracle from the truth; queued with its delay
         if df.oracle != 0.0:
             last = raw[n - 1]
@@ -410,6 +451,8 @@ class CompiledPeriods:
         if oracle:  # the controller fed the truth, and the true air at the pad (fly)
             df["oracle"], df["pad_h"] = 1.0, flight.rocket.pad_reference[2]
             air[fc.A_LAPSE] = flight.scenario.atmosphere.lapse_rate_k_per_m
+        df["aim_official"] = not oracle and brakes.fixed_target_m is None and cfg.aim == "official"
+        df["target_agl"], df["pad_elevation"] = cfg.target_agl_m, brakes.pad_elevation_m
         model = estimator.model
         if "phi" in model.states:
             df["pitch_mode"], df["phi_index"] = PITCH_STATE, model.index("phi")
@@ -459,6 +502,9 @@ class CompiledPeriods:
             df["p0"], df["t0"], self.decision_in[fc.D_AIR + fc.A_LAPSE]
         )
         df["burnout_known"] = est.burnout_time_s is not None
+        if mode == COMPILED_PAD:  # where the flight state is, for a lift-off in the stretch
+            layout = est.compiled_flight_in_pad()
+            df["flight_memory_at"], df["flight_constants_at"], df["o_baro"], df["n_baro"] = layout
         status, x, P, columns, starts, done, steps = run_stretch(
             self.control.shape[1],
             JsbsimArrays(self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind),

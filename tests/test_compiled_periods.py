@@ -76,8 +76,9 @@ def test_stretches_fly_the_python_loops_flight(tell, monkeypatch, case):
     periods = len(reference.control["time_s"])
     assert seen["periods"] > 0.95 * periods  # nearly all the flight was flown in stretches
     # the GPS is a bank sensor: its fixes (about 1 Hz, taken by the estimate) no longer end a
-    # stretch; the lift-off does (Python takes the estimator's new state)
-    assert seen["stretches"] <= 3
+    # stretch, nor does the lift-off (the stretch flies on in the flight state the C pad steps
+    # hand over): a flight is one stretch
+    assert seen["stretches"] == 1 and seen["unfinished"] == 0
     assert fast.estimate.columns["used_gps"].sum() >= (3 if faults else 10)
 
 
@@ -92,6 +93,21 @@ def test_faulted_sensors_fly_in_the_stretches_as_in_the_python_loop(tell, monkey
     reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
     assert_same_flight(fast, reference)
     assert seen["periods"] > 0.8 * len(reference.control["time_s"])
+
+
+def test_a_period_whose_accelerometer_sample_is_dropped_is_finished_in_python_as_the_python_loop_flies_it(
+    tell, monkeypatch
+):
+    """A step the C does not take (its accelerometer sample dropped by a fault) leaves the period
+    unfinished inside the stretch; Python steps the rest of it (SensorFeed.finish_period) and the
+    flight is the Python loop's to the bit."""
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault("accel:dropout@10-10.3")])
+    seen = counted(monkeypatch)
+    fast = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
+    monkeypatch.setattr(CompiledPeriods, "enabled", False)
+    reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
+    assert_same_flight(fast, reference)
+    assert seen["unfinished"] >= 10 and seen["periods"] > 0.9 * len(reference.control["time_s"])
 
 
 def test_a_short_noise_plan_ends_stretches_where_it_is_planned_on(tell, monkeypatch):
@@ -112,9 +128,8 @@ def test_a_dispersed_campaign_flight_flies_the_same(monkeypatch):
     for index in (0, 4):
         seen = counted(monkeypatch)
         fast = fly_flight(spec, index)
-        if index == 4:  # periods left unfinished inside stretches (2: steps the C does not take), finished in
-            # Python; its samples rejected at the gate (22 periods' worth) are the C's health rules' now
-            assert seen["unfinished"] >= 1 and seen["periods"] > 1500
+        if index == 4:  # its samples rejected at the gate (22 periods' worth) are the C's health rules'
+            assert seen["periods"] > 1500
         monkeypatch.setattr(CompiledPeriods, "enabled", False)
         reference = fly_flight(spec, index)
         monkeypatch.setattr(CompiledPeriods, "enabled", True)
