@@ -455,22 +455,12 @@ class TruthFlight:
         self.converted = np.zeros(1, dtype=np.int64)
         self._ignition_sim_time_s = self.rocket.start_time_s + scenario.pad_time_s
         self.state = np.zeros(1, dtype=FLIGHT_STATE)  # FLIGHT_STATE: the one copy of the flight's state
-        nan = math.nan
-        self.state[0] = (
-            0,
-            self.rocket.start_time_s - self._ignition_sim_time_s,
-            0,
-            0,
-            nan,
-            nan,
-            0,
-            nan,
-            0,
-            1,
-            nan,
-            nan,
-        )
         self._views = {name: self.state[name] for name in FLIGHT_STATE.names}  # fast field access from Python
+        v = self._views
+        v["time"][0] = self.rocket.start_time_s - self._ignition_sim_time_s
+        for not_yet in ("apogee", "burnout", "applied", "rail_exit", "rail_speed"):
+            v[not_yet][0] = math.nan
+        v["on_rail"][0] = 1.0  # (rows, flags and the command start at 0)
         self.rocket.keep_rail_flag_in(self._views["on_rail"])
 
     # the state's fields as Python values (a one-element view each: 0.1 us a read)
