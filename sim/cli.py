@@ -898,21 +898,22 @@ def _fly_closed_flights(args, rocket, scenario, suite, estimator_config, setup, 
             )
             write_json(staging / "summary.json", summary)
             main = results[args.mode]
-            figures = []
+            tasks = []  # what is left to write: the figure of all three flights (and, when the main
+            # flight's files did not start while the twins flew, those)
             if not args.no_plots:
                 from sim.estimate_plots import plot_closed_loop  # matplotlib: only to draw
 
                 target = rocket.target_apogee_agl_m
-                figures = [
+                tasks = [
                     lambda: plot_closed_loop(
                         results, args.mode, staging / "closed_loop.png", title, target, args.scoring
                     )
                 ]
             if not main_files:
                 tables, join = _main_flight_tables(main, staging)
-                figures += [*_main_flight_figures(args, rocket, main, staging, title), *tables]
+                tasks += [*_main_flight_figures(args, rocket, main, staging, title), *tables]
                 joins.append(join)
-            side_by_side(figures)
+            side_by_side(tasks)
             for running in main_files:
                 running.wait()
         except BaseException:

@@ -63,13 +63,15 @@ def flights(tell):
 # `pytest --durations=30`; a name that is no longer there is simply not moved).
 LONG_FIRST = (
     "test_telemetry.py::test_mavproxy_records_the_flight_as_a_ground_station_would",
-    "test_estimator.py::test_nan_spikes_and_saturation_never_reach_the_state",
-    "test_telemetry.py::test_replay_re_streams_a_recorded_flight",
+    "test_flight_code.py::test_tune_finds_a_better_target_for_a_badly_set_flight_code",
+    "test_estimator.py::test_h_infinity_with_theta_zero_is_the_kalman_filter",
+    "test_cli.py::test_estimators_table_has_the_issue_columns",
+    "test_campaign.py::test_compare_flies_every_configuration_on_the_same_flights",
+    "test_campaign.py::test_same_rows_serially_with_a_pool_and_with_dask",
     "test_cli.py::test_fly_open_with_estimator_writes_estimate_and_summary",
     "test_cli.py::test_open_mode_with_command_line_faults_writes_faulty_samples_and_plots",
-    "test_estimator.py::test_h_infinity_with_theta_zero_is_the_kalman_filter",
+    "test_estimator.py::test_nan_spikes_and_saturation_never_reach_the_state",
     "test_cli.py::test_print_config_flies_again_to_the_same_result",
-    "test_estimator.py::test_offset_experiment_shows_the_point_mass_degrading_and_the_offset_model_holding",
 )
 
 
