@@ -305,6 +305,7 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
                 f"udpout:127.0.0.1:{port}",
                 "--speed",
                 "5",
+                "--fail-drogue",  # it falls to the main: 65 s of descent, not 160 (at 5x, 18 s of wall time)
             ],
             cwd=REPO,
             capture_output=True,
