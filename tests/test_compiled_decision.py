@@ -60,3 +60,28 @@ def test_compiled_decisions_fly_the_python_controllers_flight(tell, monkeypatch)
     for name, values in reference.control.items():
         assert np.array_equal(fast.control[name], values, equal_nan=True), name
     assert fast.record.columns["altitude_agl_m"].max() == reference.record.columns["altitude_agl_m"].max()
+
+
+def test_the_target_made_at_a_lift_off_inside_a_stretch_is_pythons_to_the_bit():
+    """The stretches make the controller's target at the lift-off with airbrake.aim.official_target_m
+    compiled (estimator/jitable.py); Python's AirbrakeComputer.target_m runs the same function. The
+    two must agree to the bit over the days a campaign draws (pad pressure, temperature, lapse rate),
+    or a flight would aim differently in a stretch than in the Python loop."""
+    import numpy as np
+    from numba import njit
+
+    from airbrake.aim import geometric_target_m, official_target_m
+    from estimator import jitable
+
+    jitable.register_all()
+
+    @njit
+    def compiled(target, p0, t0, lapse, pad):
+        return official_target_m(target, p0, t0, lapse, pad)
+
+    rng = np.random.default_rng(7)
+    for p0, t0, lapse in zip(
+        rng.uniform(84e3, 88e3, 200), rng.uniform(285.0, 315.0, 200), rng.uniform(0.004, 0.011, 200)
+    ):
+        python = geometric_target_m(3048.0, "official", p0, t0, lapse, 1401.0)
+        assert compiled(3048.0, p0, t0, lapse, 1401.0) == python
