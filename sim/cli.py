@@ -692,9 +692,11 @@ def _fly(args) -> int:
         if not args.no_plots:
             from sim.plots import plot_ground_track, plot_truth_overview  # matplotlib: only to draw
 
-            def flight_figures() -> None:
-                plot_truth_overview(record, staging / "flight.png", title, rocket.target_apogee_agl_m, official)
-                plot_ground_track(record, staging / "ground_track.png", title, descent)
+            target = rocket.target_apogee_agl_m
+            flight_figures = [
+                lambda: plot_truth_overview(record, staging / "flight.png", title, target, official),
+                lambda: plot_ground_track(record, staging / "ground_track.png", title, descent),
+            ]
 
             def estimate_figure() -> None:
                 from sim.estimate_plots import plot_estimate
@@ -702,7 +704,7 @@ def _fly(args) -> int:
                 name = estimator_config.name
                 plot_estimate(estimate, record, staging / "estimate.png", f"{title} - estimator {name}")
 
-            figures = [flight_figures, estimate_figure if estimate is not None else None]
+            figures = [*flight_figures, estimate_figure if estimate is not None else None]
             if suite is not None:  # a figure per sensor and the noise spectra, each a task of its own
                 figures += _sensor_figures(suite, samples, record, staging / "sensors", args.seed)
         try:
