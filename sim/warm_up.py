@@ -8,12 +8,28 @@ The JIT compiler compiles a kernel the first time it runs and caches it on disk 
 the repository root); on a fresh clone that made the first `tellsim fly` spend over a minute
 compiling before a newcomer saw anything. Flying one closed-loop flight with its descent and one
 truth flight here compiles what `fly`, `score` and the tests use, so the first `fly` after the
-install runs warm.
+install runs warm. It also writes the project's bytecode (compileall): where Python is told not to
+write it (PYTHONDONTWRITEBYTECODE, as on CI machines), every command compiled tellsim's own modules
+from source again, 0.06 s of a 1.3 s truth `fly`.
 
     python -m sim.warm_up
 """
 
 from __future__ import annotations
+
+
+def write_bytecode() -> None:
+    """The project's packages compiled to __pycache__ (quietly; a tree that cannot be written is
+    left as it is, Python then compiles in memory as before)."""
+    import compileall
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    for package in ("sim", "estimator", "airbrake"):
+        try:
+            compileall.compile_dir(root / package, quiet=2)
+        except OSError:
+            pass
 
 
 def warm_up() -> None:
@@ -29,6 +45,7 @@ def warm_up() -> None:
     closed_loop_flights(rocket, scenario, suite, 1, setup, "closed", compare=False)
     with model_files(rocket) as files:
         fly_truth(files.jsbsim_root, files.model_name, scenario)
+    write_bytecode()
 
 
 if __name__ == "__main__":
