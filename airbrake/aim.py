@@ -22,6 +22,8 @@ lose authority (sim-side measurements in the README).
 
 from __future__ import annotations
 
+import math
+
 from estimator import barometric
 from estimator.jitable import jitable
 
@@ -40,9 +42,23 @@ def geometric_target_m(
 
 
 @jitable
+def air_target_m(
+    target_m: float, official: bool, p0_pa: float, t0_k: float, lapse_k_per_m: float, pad_elevation_m: float
+):
+    """The controller's geometric target for a pad calibration (p0, T0) and lapse rate: h* when
+    aiming at the official reading, target_m when aiming geometric, NaN without a calibration (no
+    target is needed before burnout). AirbrakeComputer.target_m's rule; the closed loop's compiled
+    stretches call this very function at the lift-off (sim.compiled_periods)."""
+    if not (math.isfinite(p0_pa) and math.isfinite(t0_k)):
+        return math.nan
+    if not official:
+        return target_m
+    return official_target_m(target_m, p0_pa, t0_k, lapse_k_per_m, pad_elevation_m)
+
+
+@jitable
 def official_target_m(target_m: float, p0_pa: float, t0_k: float, lapse_k_per_m: float, pad_elevation_m: float):
-    """h* for an official-altimeter target (module docstring). Compiled code calls this very
-    function too (the closed loop's stretches, at the lift-off: sim.compiled_periods)."""
+    """h* for an official-altimeter target (module docstring)."""
     p_target = barometric.standard_pressure_pa(barometric.standard_altitude_m(p0_pa) + target_m)
     return barometric.geometric_above_pad(barometric.height_at(p_target, p0_pa, t0_k, lapse_k_per_m), pad_elevation_m)
 

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from airbrake import c_calls as flight_code
-from airbrake.aim import geometric_target_m
+from airbrake.aim import air_target_m
 from airbrake.controllers import Controller, ControllerConfig
 from airbrake.model import AirModel, VehicleModel
 from airbrake.predictor import FlightState
@@ -81,13 +81,11 @@ class AirbrakeComputer:
         model (airbrake.aim; the configured target itself when aiming geometric)."""
         if self.fixed_target_m is not None:
             return self.fixed_target_m
-        if not (math.isfinite(p0_pa) and math.isfinite(t0_k)):
-            return math.nan  # no pad calibration yet: no target (none is needed before burnout)
         key = (p0_pa, t0_k, lapse_k_per_m)
         if key not in self._targets:
             cfg = self.config
-            self._targets[key] = geometric_target_m(
-                cfg.target_agl_m, cfg.aim, p0_pa, t0_k, lapse_k_per_m, self.pad_elevation_m
+            self._targets[key] = air_target_m(
+                cfg.target_agl_m, cfg.aim == "official", p0_pa, t0_k, lapse_k_per_m, self.pad_elevation_m
             )
         return self._targets[key]
 

@@ -42,6 +42,7 @@ from airbrake import c_calls as fc
 from airbrake.c_calls import predictive_decision
 from airbrake.computer import STATE_NAMES
 from estimator import jitable
+from estimator.barometric import STD_P_PA
 from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD
 from estimator.flight_layout import BARO_P0, COAST, N_BARO, O_Q, O_SCALARS, PAD_LIFTED_OFF, PHASE, T0_K
 from sim import jsbsim_adapter, truth
@@ -87,7 +88,7 @@ LOOP_CONSTANTS = np.dtype(
 DECISION_LOOP = np.dtype(
     [("p0", F64), ("t0", F64), ("pitch_mode", F64), ("phi_index", F64), ("burnout_known", F64), ("oracle", F64),
      ("pad_h", F64), ("flight_memory_at", F64), ("flight_constants_at", F64), ("o_baro", F64), ("n_baro", F64),
-     ("aim_official", F64), ("target_agl", F64), ("pad_elevation", F64)]
+     ("target_from_air", F64), ("aim_official", F64), ("target_agl", F64), ("pad_elevation", F64)]
 )  # fmt: skip
 # the rail's constants (JsbsimRocket.rail_constants, in its order)
 RAIL_CONSTANTS = np.dtype(
@@ -146,9 +147,9 @@ def _pitch_rad(x, memory, mode, df, o_q):
 def _air_at_lift_off(memory, df, decision_in):
     """The pad air the flight computer fixes at lift-off, from the flight state the C pad steps
     handed over (memory): the mean pad pressure of the calibrated barometers
-    (FlightEstimator.ground_pressure_pa; 101325 Pa with none, as CompiledPeriods.run takes it) and
-    T0; aiming at the official reading, the controller's target for that air (AirbrakeComputer.
-    target_m: airbrake.aim.official_target_m, this very function). df: the DECISION_LOOP record."""
+    (FlightEstimator.ground_pressure_pa; the standard one with none, as CompiledPeriods.run takes
+    it) and T0; unless the target is fixed (the oracle), the controller's target for that air
+    (AirbrakeComputer.target_m's rule: airbrake.aim.air_target_m). df: the DECISION_LOOP record."""
     total, count = 0.0, 0
     o = int(df.o_baro)
     for b in range(int(df.n_baro)):
@@ -156,14 +157,13 @@ def _air_at_lift_off(memory, df, decision_in):
         if not math.isnan(p):
             total += p
             count += 1
-    df.p0 = total / count if count > 0 else 101325.0
+    df.p0 = total / count if count > 0 else STD_P_PA
     df.t0 = memory[O_SCALARS + T0_K]
-    if df.aim_official != 0.0:
-        if math.isfinite(df.p0) and math.isfinite(df.t0):
-            lapse = decision_in[fc.D_AIR + fc.A_LAPSE]
-            decision_in[fc.D_TARGET] = aim.official_target_m(df.target_agl, df.p0, df.t0, lapse, df.pad_elevation)
-        else:
-            decision_in[fc.D_TARGET] = math.nan
+    if df.target_from_air != 0.0:
+        lapse = decision_in[fc.D_AIR + fc.A_LAPSE]
+        decision_in[fc.D_TARGET] = aim.air_target_m(
+            df.target_agl, df.aim_official != 0.0, df.p0, df.t0, lapse, df.pad_elevation
+        )
 
 
 @njit(cache=True, inline="always")
@@ -451,7 +451,8 @@ class CompiledPeriods:
         if oracle:  # the controller fed the truth, and the true air at the pad (fly)
             df["oracle"], df["pad_h"] = 1.0, flight.rocket.pad_reference[2]
             air[fc.A_LAPSE] = flight.scenario.atmosphere.lapse_rate_k_per_m
-        df["aim_official"] = not oracle and brakes.fixed_target_m is None and cfg.aim == "official"
+        df["target_from_air"] = not oracle and brakes.fixed_target_m is None
+        df["aim_official"] = cfg.aim == "official"
         df["target_agl"], df["pad_elevation"] = cfg.target_agl_m, brakes.pad_elevation_m
         model = estimator.model
         if "phi" in model.states:
@@ -497,7 +498,7 @@ class CompiledPeriods:
         cn["log_row"], cn["nan_row"], cn["est_time"] = self.recorder.k, -1, math.nan
         self.loop_constants[0]["stop_time"] = stop_time_s
         p0 = est.ground_pressure_pa  # fly's AirModel: fixed from lift-off on, unused before burnout
-        df["p0"], df["t0"] = (p0 if p0 else 101325.0), est.ground_temperature_k
+        df["p0"], df["t0"] = (p0 if p0 else STD_P_PA), est.ground_temperature_k  # standard: no calibration yet
         self.decision_in[fc.D_TARGET] = self.brakes.target_m(
             df["p0"], df["t0"], self.decision_in[fc.D_AIR + fc.A_LAPSE]
         )

@@ -36,6 +36,7 @@ from airbrake.computer import STATE_CODES, AirbrakeComputer
 from airbrake.controllers import ControllerConfig
 from airbrake.model import AirModel, VehicleModel, normal_gravity
 from airbrake.predictor import FlightState
+from estimator.barometric import STD_P_PA
 from estimator.config import EstimatorConfig
 from estimator.flight import FlightEstimator
 from sim.compiled_periods import CompiledPeriods
@@ -204,7 +205,7 @@ def fly(
             air_key = (p0, estimator.ground_temperature_k)
             if air_key not in air_cache:  # the pad calibration: fixed from lift-off on
                 air_cache[air_key] = AirModel(
-                    p0 if p0 else 101325.0, estimator.ground_temperature_k, computer.estimator.lapse_rate_k_per_m, g_pad
+                    p0 if p0 else STD_P_PA, estimator.ground_temperature_k, computer.estimator.lapse_rate_k_per_m, g_pad
                 )
             air = air_cache[air_key]
             burnout = estimator.burnout_time_s is not None

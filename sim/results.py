@@ -206,9 +206,15 @@ CSV_DIGITS = 9  # significant digits of the CSVs (`fly --csv-digits`; 17 reads b
 def write_columns_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
     """CSV with a header of column names (units in the names) and one row per sample, each number
     with CSV_DIGITS significant digits."""
+    _write_rows(path, columns, slice(None), header=True)
+
+
+def _write_rows(path: Path, columns: dict[str, np.ndarray], rows: slice, header: bool) -> None:
+    """The CSV lines of `rows` (CSV_DIGITS significant digits), after the header line if asked."""
     names = list(columns)
-    table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt=f"%.{CSV_DIGITS}g")
+    table = np.column_stack([np.asarray(columns[n], dtype=float)[rows] for n in names])
+    head = ",".join(names) if header else ""  # savetxt writes no header line for ""
+    np.savetxt(path, table, delimiter=",", header=head, comments="", fmt=f"%.{CSV_DIGITS}g")
 
 
 def csv_in_parts(path: Path, columns: dict[str, np.ndarray], parts: int = 2) -> tuple[list, Callable[[], None]]:
@@ -223,13 +229,7 @@ def csv_in_parts(path: Path, columns: dict[str, np.ndarray], parts: int = 2) -> 
     part_paths = [path.with_name(f".{path.name}.part{k}") for k in range(parts)]
 
     def part_task(k: int) -> Callable[[], None]:
-        def write_part() -> None:
-            rows = slice(bounds[k], bounds[k + 1])
-            table = np.column_stack([np.asarray(columns[n], dtype=float)[rows] for n in names])
-            header = ",".join(names) if k == 0 else ""  # savetxt writes no header line for ""
-            np.savetxt(part_paths[k], table, delimiter=",", header=header, comments="", fmt=f"%.{CSV_DIGITS}g")
-
-        return write_part
+        return lambda: _write_rows(part_paths[k], columns, slice(bounds[k], bounds[k + 1]), header=k == 0)
 
     def join() -> None:
         with path.open("wb") as whole:

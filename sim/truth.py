@@ -428,6 +428,20 @@ def _steps_before(lead_s: float, dt_s: float) -> int:
     return max(1, math.ceil(x) if x - whole > 1e-3 else whole)
 
 
+class _StateField:
+    """A TruthFlight attribute kept in its state record (FLIGHT_STATE), read and written through
+    the field's one-element view (0.1 us a read) as a Python value of `kind`."""
+
+    def __init__(self, field_name: str, kind: type):
+        self.field_name, self.kind = field_name, kind
+
+    def __get__(self, flight, owner=None):
+        return self if flight is None else self.kind(flight._views[self.field_name][0])
+
+    def __set__(self, flight, value) -> None:
+        flight._views[self.field_name][0] = value
+
+
 class TruthFlight:
     """Steps one JSBSim flight and records raw truth; `record()` converts it to SI columns."""
 
@@ -463,36 +477,13 @@ class TruthFlight:
         v["on_rail"][0] = 1.0  # (rows, flags and the command start at 0)
         self.rocket.keep_rail_flag_in(self._views["on_rail"])
 
-    # the state's fields as Python values (a one-element view each: 0.1 us a read)
-    @property
-    def _n(self) -> int:
-        return int(self._views["rows"][0])
-
-    @_n.setter
-    def _n(self, rows: int) -> None:
-        self._views["rows"][0] = rows
-
-    @property
-    def _time_s(self) -> float:
-        return float(self._views["time"][0])
-
-    @_time_s.setter
-    def _time_s(self, time_s: float) -> None:
-        self._views["time"][0] = time_s
+    _n = _StateField("rows", int)  # raw rows recorded
+    _time_s = _StateField("time", float)
 
     @property
     def _apogee_time_s(self) -> float | None:
         apogee = float(self._views["apogee"][0])
         return None if math.isnan(apogee) else apogee
-
-    @property
-    def _command(self) -> float:
-        return float(self._views["command"][0])
-
-    @property
-    def _applied(self) -> float | None:
-        applied = float(self._views["applied"][0])
-        return None if math.isnan(applied) else applied
 
     @property
     def events(self) -> dict[str, float]:
@@ -575,7 +566,7 @@ class TruthFlight:
         v = self._views
         if commands.head_count[1]:
             v["command"][0] = pop_due_commands(
-                commands.ring, commands.head_count, self._time_s, half_step, self._command
+                commands.ring, commands.head_count, self._time_s, half_step, float(v["command"][0])
             )
         command = float(v["command"][0])
         if command != v["applied"][0]:  # NaN (nothing applied yet) differs from everything

@@ -63,21 +63,21 @@ def test_compiled_decisions_fly_the_python_controllers_flight(tell, monkeypatch)
 
 
 def test_the_target_made_at_a_lift_off_inside_a_stretch_is_pythons_to_the_bit():
-    """The stretches make the controller's target at the lift-off with airbrake.aim.official_target_m
+    """The stretches make the controller's target at the lift-off with airbrake.aim.air_target_m
     compiled (estimator/jitable.py); Python's AirbrakeComputer.target_m runs the same function. The
     two must agree to the bit over the days a campaign draws (pad pressure, temperature, lapse rate),
     or a flight would aim differently in a stretch than in the Python loop."""
     import numpy as np
     from numba import njit
 
-    from airbrake.aim import geometric_target_m, official_target_m
+    from airbrake.aim import air_target_m, geometric_target_m
     from estimator import jitable
 
     jitable.register_all()
 
     @njit
     def compiled(target, p0, t0, lapse, pad):
-        return official_target_m(target, p0, t0, lapse, pad)
+        return air_target_m(target, True, p0, t0, lapse, pad)
 
     rng = np.random.default_rng(7)
     for p0, t0, lapse in zip(
