@@ -902,3 +902,20 @@ def test_an_interrupt_inside_a_callback_from_c_still_interrupts_and_prints_no_tr
         preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint == "ignored" else None,
     )
     assert done.stdout.strip() == "interrupted" and "Traceback" not in done.stderr, done.stderr
+
+
+def test_tellsim_fly_under_a_profiler_writes_the_profile(tmp_path):
+    """The quick exit after a fly (sim.cli.run's os._exit) skipped the profiler's exit too:
+    `python -m cProfile -o FILE -m sim.cli fly` wrote no FILE. Under a profiler or tracer the
+    command ends the normal way."""
+    profile = tmp_path / "fly.prof"
+    done = subprocess.run(
+        [sys.executable, "-m", "cProfile", "-o", str(profile), "-m", "sim.cli", "fly", "--mode", "truth",
+         "--no-plots", "--out", str(tmp_path / "run")],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert profile.is_file() and profile.stat().st_size > 1000
