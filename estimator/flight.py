@@ -293,8 +293,8 @@ class FlightEstimator:
     # -- the loop, compiled for its common case -------------------------------------------------------
     def imu_steps(self, times: list[float], per_step: list[list[Sample]], start: int, log: np.ndarray, row: int) -> int:
         """Steps start, start + 1, ... as `step` would run them, by the C flight code (ts_flight_steps),
-        for as long as each is the plain case: in flight, one accelerometer and one gyro sample
-        (first, in either order) and, with the EKF, barometer samples after them, all good and
+        for as long as each is the plain case: in flight, at most one accelerometer and one gyro
+        sample (first, in either order) and, with the EKF, barometer samples after them, all good and
         within their gates. Row `row` + i of `log` (flight_layout.log_width columns: x, P's diagonal,
         the test ratios, the used flags, the time) gets step start + i. Returns the number of
         steps run (0: hand step `start` to `step`)."""
@@ -310,7 +310,9 @@ class FlightEstimator:
         stop = _plain_run_end(per_step, start, plan.accel_id, plan.gyro_id, column, plan.gps_id)
         if stop == start:
             return 0
-        samples = _ImuSamples.of(per_step[start:stop], plan.accel_id, column, len(plan.baro_ids), plan.gps_id)
+        samples = _ImuSamples.of(
+            per_step[start:stop], plan.accel_id, plan.gyro_id, column, len(plan.baro_ids), plan.gps_id
+        )
         step_times = np.array(times[start:stop], dtype=float)
         if on_pad:
             done, x, P = c_calls.pad_steps((step_times, *samples), *self._pad_args(plan), log, row)
@@ -1159,17 +1161,21 @@ def _like(reference: np.ndarray, values: np.ndarray) -> np.ndarray:
 def _plain_run_end(
     per_step: list[list[Sample]], start: int, accel_id: str, gyro_id: str, column: dict, gps_id: str | None
 ) -> int:
-    """The first step from `start` on that is not the compiled case: the accelerometer's and the
-    gyro's sample first (either order), then at most one sample of each barometer in `column`
-    (id -> column), in column order, then at most one of the GPS `gps_id`, and nothing else."""
+    """The first step from `start` on that is not the compiled case: at most one accelerometer and one
+    gyro sample first (either order; a fault may have dropped either), then at most one sample of
+    each barometer in `column` (id -> column), in column order, then at most one of the GPS
+    `gps_id`, and nothing else."""
     imu = {accel_id, gyro_id}
     gps_column = len(column)  # after every barometer
     stop = start
     for samples in per_step[start:]:
-        if len(samples) < 2 or {samples[0].sensor_id, samples[1].sensor_id} != imu:
-            break
+        lead = 0
+        while lead < min(2, len(samples)) and samples[lead].sensor_id in imu:
+            if lead == 1 and samples[1].sensor_id == samples[0].sensor_id:
+                return stop  # two samples of one IMU sensor in a step
+            lead += 1
         previous = -1
-        for extra in samples[2:]:
+        for extra in samples[lead:]:
             j = gps_column if extra.sensor_id == gps_id else column.get(extra.sensor_id, -1)
             if j <= previous:
                 return stop
@@ -1192,23 +1198,31 @@ class _ImuSamples(NamedTuple):
     gps_t: np.ndarray  # NaN: no GPS fix in that step
 
     @classmethod
-    def of(cls, run: list[list[Sample]], accel_id: str, column: dict, n_baro: int, gps_id: str | None) -> _ImuSamples:
-        imu = [(s[0], s[1]) if s[0].sensor_id == accel_id else (s[1], s[0]) for s in run]
+    def of(
+        cls, run: list[list[Sample]], accel_id: str, gyro_id: str, column: dict, n_baro: int, gps_id: str | None
+    ) -> _ImuSamples:
+        """One row per step; a step without an accelerometer (gyro, GPS) sample has its time NaN."""
+        accel, accel_t = np.zeros((len(run), 3)), np.full(len(run), math.nan)
+        gyro, gyro_t = np.zeros((len(run), 3)), np.full(len(run), math.nan)
         baro, baro_t = np.zeros((len(run), n_baro, 2)), np.zeros((len(run), n_baro))
         present = np.zeros((len(run), n_baro), dtype=np.bool_)
         gps, gps_t = np.zeros((len(run), 6)), np.full(len(run), math.nan)
         for i, samples in enumerate(run):
-            for b in samples[2:]:
-                if b.sensor_id == gps_id:
+            for b in samples:
+                if b.sensor_id == accel_id:
+                    accel[i], accel_t[i] = b.values, b.time_s
+                elif b.sensor_id == gyro_id:
+                    gyro[i], gyro_t[i] = b.values, b.time_s
+                elif b.sensor_id == gps_id:
                     gps[i], gps_t[i] = b.values, b.time_s
-                    continue
-                j = column[b.sensor_id]
-                baro[i, j], baro_t[i, j], present[i, j] = b.values[:2], b.time_s, True
+                else:
+                    j = column[b.sensor_id]
+                    baro[i, j], baro_t[i, j], present[i, j] = b.values[:2], b.time_s, True
         return cls(
-            np.array([a.values for a, _ in imu], dtype=float),
-            np.array([a.time_s for a, _ in imu]),
-            np.array([g.values for _, g in imu], dtype=float),
-            np.array([g.time_s for _, g in imu]),
+            accel,
+            accel_t,
+            gyro,
+            gyro_t,
             baro,
             baro_t,
             present,

@@ -20,8 +20,9 @@ returns to Python as soon as a period needs it (CompiledPeriods.run tells which)
 
 - the next period would reach a sample of a sensor outside the bank (a magnetometer)
   or the end of the sensors' noise plan (STOP: Python flies that period);
-- the estimator's kernel stopped inside the period (a step it does not take: an accelerometer
-  sample a fault dropped; PARTIAL, Python finishes the period's steps and decides);
+- the estimator's kernel stopped inside the period (a step it does not take: two samples of one
+  sensor, a lift-off before the pad has three calibration blocks; PARTIAL, Python finishes the
+  period's steps and decides);
 - the flight ended (FINISHED), or an error (JSBSim stopped, NaN, the record full, a command that
   is not finite), which Python turns into the error the step-by-step loop raises.
 

@@ -20,8 +20,9 @@ Commands never act on the period that produced them.
 A closed-loop or oracle flight with the predictive controller flies most of its periods in compiled
 stretches (sim.compiled_periods: the same steps in the same order, many periods per call) and
 comes back to the Python below for the periods that need it: the end of the noise plan, a
-magnetometer's sample, an estimator step the kernels do not take (one whose accelerometer sample a
-fault dropped), an observer (live telemetry). A clean flight is one stretch, lift-off included.
+magnetometer's sample, an estimator step the kernels do not take (two samples of one sensor in a
+step), an observer (live telemetry). A clean flight is one stretch, lift-off included, and so is
+one with faults (dropped, spiking, stuck, NaN or saturated samples are planned data in the bank).
 """
 
 from __future__ import annotations

@@ -5,11 +5,11 @@ per truth step with the samples that arrived (each at the first step at or after
 Two ways, the same estimate to the bit:
 
 - the common period: only the bank's sensors (sim.sensors.bank) have samples and each step has
-  one accelerometer and one gyro sample (plus barometers): one compiled call (_period_kernel)
+  at most one sample of each (a fault may drop one): one compiled call (_period_kernel)
   emits them and runs the compiled estimator steps on them (FlightEstimator.compiled_entry),
   with no Sample objects made;
-- any other period (a magnetometer's sample; a step the C does not take, e.g. one whose accelerometer sample a
-  fault dropped; an estimator the compiled steps do not cover): the samples as
+- any other period (a magnetometer's sample; a step the C does not take, e.g. one with two samples
+  of one sensor; an estimator the compiled steps do not cover): the samples as
   estimator.samples.Sample lists per step, in the suite's sensor order, through
   EstimateRecorder.run (which compiles what it can).
 

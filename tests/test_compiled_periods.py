@@ -3,7 +3,7 @@ from Python (CompiledPeriods.enabled = False), bit for bit: the truth, the sampl
 and the control. The cases send the loop in and out of the stretches every way it can go: GPS
 fixes, a GPS that stops, the pad and the rail, a command delay that lands inside a period, no delay at all, a slower
 controller, a short noise plan, dispersed campaign flights (one with a barometer rejected at the
-gate inside stretches: unfinished periods), and faulted sensors (no stretches at all)."""
+gate inside stretches), and faulted sensors (in the stretches too)."""
 
 from __future__ import annotations
 
@@ -95,19 +95,30 @@ def test_faulted_sensors_fly_in_the_stretches_as_in_the_python_loop(tell, monkey
     assert seen["periods"] > 0.8 * len(reference.control["time_s"])
 
 
-def test_a_period_whose_accelerometer_sample_is_dropped_is_finished_in_python_as_the_python_loop_flies_it(
+def test_steps_whose_imu_samples_a_fault_dropped_fly_in_the_stretch_as_pythons_estimator_flies_them(
     tell, monkeypatch
 ):
-    """A step the C does not take (its accelerometer sample dropped by a fault) leaves the period
-    unfinished inside the stretch; Python steps the rest of it (SensorFeed.finish_period) and the
-    flight is the Python loop's to the bit."""
-    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault("accel:dropout@10-10.3")])
+    """A step without an accelerometer or a gyro sample (a fault dropped it) is the C's too
+    (ts_flight_steps: a NaN time, no sample): the flight stays one stretch, no estimator step is
+    Python's, and it is the Python reference's flight to the bit (every period flown from Python,
+    every estimator step FlightEstimator.step). Before, each such period was finished in Python."""
+    from estimator.flight import FlightEstimator
+
+    faults = ("accel:dropout@10-10.3", "gyro:dropout@12-12.05", "accel:dropout@2.0-2.01")  # boost and coast
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
     seen = counted(monkeypatch)
+    python_steps = []
+    real_step = FlightEstimator.step
+    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (python_steps.append(t), real_step(self, t, s))[1])
     fast = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
+    flown_in_python = list(python_steps)
     monkeypatch.setattr(CompiledPeriods, "enabled", False)
+    monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
     reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
     assert_same_flight(fast, reference)
-    assert seen["unfinished"] >= 10 and seen["periods"] > 0.9 * len(reference.control["time_s"])
+    assert flown_in_python == [] and seen["stretches"] == 1 and seen["unfinished"] == 0
+    dropped = (reference.estimate.columns["time_s"] > 10.0) & (reference.estimate.columns["time_s"] < 10.3)
+    assert not reference.estimate.columns["used_accel"][dropped].any()  # the steps had no accelerometer
 
 
 def test_a_short_noise_plan_ends_stretches_where_it_is_planned_on(tell, monkeypatch):

@@ -75,13 +75,16 @@ def test_arrays_to_the_compiled_steps_give_the_sample_lists_flight(tell, monkeyp
         (),
         # on the pad: a barometer 300 Pa off for 1.8 s (rejected at the gate and dropped while the others
         # agree; its pad mean took the offset in, so it stays out), a spiking one, a NaN accelerometer
-        # and a saturated gyro for 0.1 s, a GPS 80 m off
+        # and a saturated gyro for 0.1 s, a GPS 80 m off, the accelerometer's and the gyro's samples
+        # dropped for 50 ms each (steps without them)
         (
             "baro1:bias_step@-1.8-0=300",
             "baro2:spikes@-1.8-0=400",
             "accel:nan@-1.2--1.1",
             "gyro:saturation@-0.8--0.7",
             "gps:bias_step@-1.5=80",
+            "accel:dropout@-1.0--0.95",
+            "gyro:dropout@-0.6--0.55",
         ),
     ],
     ids=["clean", "pad_faults"],

@@ -17,10 +17,12 @@
  * when full_scale > 0) or out of [lo, hi] (channel 0, when lo < hi) also moves the last time; a stuck
  * one (the same values stuck_samples times in a row while moving) the last values too. `state`:
  * the source's last time, repeats, invalid count and last valid time, at the offsets given. */
-enum { SAMPLE_OK, SAMPLE_STALE, SAMPLE_BAD };
+enum { SAMPLE_OK, SAMPLE_STALE, SAMPLE_BAD, SAMPLE_ABSENT };
 static int sample_check(const ts_real *v, int count, double t, double last_t, ts_real full_scale, ts_real lo,
                         ts_real hi)
 {
+    if (isnan(t))
+        return SAMPLE_ABSENT; /* no sample this step (a fault dropped it): nothing to check or count */
     if (t <= last_t)
         return SAMPLE_STALE;
     int bad = 0;
@@ -37,6 +39,8 @@ static int sample_check(const ts_real *v, int count, double t, double last_t, ts
 static int sample_record(int check, const ts_real *v, int count, double *last, double t, double *last_t,
                          double *repeats, double *invalid, double *last_valid, int moving, long stuck_samples)
 {
+    if (check == SAMPLE_ABSENT)
+        return 0;
     if (check == SAMPLE_STALE) {
         *invalid += 1.0;
         return 0;
@@ -280,8 +284,7 @@ long ts_flight_steps(long n_steps, long n, long n_baro, const double *times, con
                                           V(k_[TS_K_P_MIN]), V(k_[TS_K_P_MAX]), moving, baro_stuck);
         }
         const ts_real *g = gps + 6 * k;
-        const int ok_gps = !isnan(gps_t[k])
-                           && sample_valid(g, 6, gps_last, gps_t[k], &sc[TS_GPS_LAST_T], &sc[TS_GPS_REPEATS],
+        const int ok_gps = sample_valid(g, 6, gps_last, gps_t[k], &sc[TS_GPS_LAST_T], &sc[TS_GPS_REPEATS],
                                            &sc[TS_GPS_INVALID], &sc[TS_GPS_LAST_VALID], R(0.0), R(0.0), R(0.0), moving,
                                            gps_stuck);
         /* 2. attitude (held without a good gyro sample) */
@@ -633,8 +636,7 @@ long ts_pad_steps(long n_steps, long n, long n_baro, const double *times, const 
                                           p_min, p_max, 0, 1);
             any_ok = any_ok || baro_ok[j];
         }
-        const int ok_gps = !isnan(gps_t[step])
-                           && sample_valid(g, 6, gps_last, gps_t[step], &fsc[TS_GPS_LAST_T], &fsc[TS_GPS_REPEATS],
+        const int ok_gps = sample_valid(g, 6, gps_last, gps_t[step], &fsc[TS_GPS_LAST_T], &fsc[TS_GPS_REPEATS],
                                            &fsc[TS_GPS_INVALID], &fsc[TS_GPS_LAST_VALID], R(0.0), R(0.0), R(0.0), 0, 1);
         any_ok = any_ok || ok_gps;
         /* 3. each good sample into the calibration's block (the first opens a new one when due) */

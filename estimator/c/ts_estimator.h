@@ -2,8 +2,9 @@
  * for its common cases), in one fixed layout of state the caller owns.
  *
  * ts_flight_steps runs 1 ms steps in flight, ts_pad_steps steps on the pad, back to back, each step
- * with one accelerometer and one gyro sample, any barometer samples and at most one GPS fix (the
- * checks and the gate's health rules are the C's, on the pad as in flight). Each returns how many steps it ran; the
+ * with at most one accelerometer and one gyro sample, any barometer samples and at most one GPS fix
+ * (a NaN time: no sample of it in that step, as a fault that drops it leaves; the checks and the
+ * gate's health rules are the C's, on the pad as in flight). Each returns how many steps it ran; the
  * pad steps stop before a lift-off they cannot hand over (TS_PK_LIFT_OFF 0, or fewer than three
  * calibration blocks): the caller's reference loop takes that step. Nothing of a step not finished
  * is kept.

@@ -322,15 +322,16 @@ def emit(columns, t_until, burnout_s, bank):
 def imu_step_samples(step_times, times, out, exists, offsets, starts, stops, roles, channel_rows, n_baro):
     """The period's samples per estimator step (each to the first step at or after its time, as
     sim.estimation.add_samples): (ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t),
-    gps_t NaN in a step with no GPS fix; samples a fault dropped (or a GPS without a fix) are not there.
+    accel_t, gyro_t and gps_t NaN in a step without a sample of it: samples a fault dropped (or a GPS
+    without a fix) are not there.
     roles[s] is -1 for the accelerometer, -2 for the gyro, -4 for the GPS, j >= 0 for barometer
     column j, and -3 for a sensor the compiled steps cannot take (of n_baro barometer columns);
     channel_rows[s] are the rows of sensor s's samples in out in the estimator's channel order. ok
-    is False unless every step has exactly one accelerometer and one gyro sample, at most one of
-    each barometer and of the GPS, and nothing else."""
+    is False unless every step has at most one sample of the accelerometer, of the gyro, of each
+    barometer and of the GPS, and nothing else."""
     n = len(step_times)
-    accel, accel_t = np.empty((n, 3)), np.empty(n)
-    gyro, gyro_t = np.empty((n, 3)), np.empty(n)
+    accel, accel_t = np.zeros((n, 3)), np.full(n, np.nan)
+    gyro, gyro_t = np.zeros((n, 3)), np.full(n, np.nan)
     baro, baro_t = np.zeros((n, n_baro, 2)), np.zeros((n, n_baro))
     present = np.zeros((n, n_baro), dtype=np.bool_)
     gps, gps_t = np.zeros((n, 6)), np.full(n, np.nan)
@@ -379,7 +380,7 @@ def imu_step_samples(step_times, times, out, exists, offsets, starts, stops, rol
         if not ok:
             break
     for i in range(n):
-        if n_accel[i] != 1 or n_gyro[i] != 1:
+        if n_accel[i] > 1 or n_gyro[i] > 1:
             ok = False
     return ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t
 
