@@ -59,6 +59,7 @@ CALIBRATED_KINDS = ("accelerometer", "gyroscope", "barometer")  # what the pad c
 STUCK_SAMPLES = {"barometer": 10, "accelerometer": 25, "gyroscope": 25, "gps": 3}
 ZUPT_STD = 0.01
 STUCK_MIN_SPEED_MPS = 20.0
+TAKEN_KINDS = ("accelerometer", "gyroscope", "barometer", "gps")  # the kinds `step` has rules for
 ACCEL_STALE_S = 0.02  # no accelerometer sample for this long: it is gone (for now)
 NO_ACCEL_Q_FACTOR = 1e3  # accel_input without its input: v becomes a random walk this much wider
 
@@ -185,7 +186,8 @@ class FlightEstimator:
         for s in sensors:
             if s.kind not in SENSOR_KINDS:
                 raise EstimatorConfigError(f"sensor {s.id}: kind must be one of {', '.join(SENSOR_KINDS)}")
-        self.sensors = {s.id: SourceHealth(s) for s in sensors}
+        # the sources it has a rule for; a magnetometer's samples are not its (recorded, not checked)
+        self.sensors = {s.id: SourceHealth(s) for s in sensors if s.kind in TAKEN_KINDS}
         n = self.model.n
         x0 = np.zeros(n)
         P0 = np.diag([1.0, 0.1, 1.0, 0.25, 0.01][:n])
@@ -319,6 +321,10 @@ class FlightEstimator:
             self.compiled_exit(done, x, P, step_times)
             return done
         return self._run_flight_steps(plan, step_times, samples, log, row)
+
+    def takes(self, sensor_id: str) -> bool:
+        """Whether samples of this sensor feed the estimate (a magnetometer's do not)."""
+        return sensor_id in self.sensors
 
     @property
     def compiled_imu_ids(self) -> tuple[str, str] | None:

@@ -18,8 +18,9 @@ the stretch goes on in it, with the pad air fixed at lift-off and the target mad
 (_air_at_lift_off); Python takes the same state afterwards (FlightEstimator.compiled_exit). It
 returns to Python as soon as a period needs it (CompiledPeriods.run tells which):
 
-- the next period would reach a sample of a sensor outside the bank (a magnetometer)
-  or the end of the sensors' noise plan (STOP: Python flies that period);
+- the next period would reach a sample of a sensor outside the bank that the estimator takes
+  (a magnetometer is not taken: it is recorded when Python next runs, SensorFeed.finish) or the
+  end of the sensors' noise plan (STOP: Python flies that period);
 - the estimator's kernel stopped inside the period (a step it does not take: two samples of one
   sensor, a lift-off before the pad has three calibration blocks; PARTIAL, Python finishes the
   period's steps and decides);

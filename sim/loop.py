@@ -19,9 +19,10 @@ Commands never act on the period that produced them.
 
 A closed-loop or oracle flight with the predictive controller flies most of its periods in compiled
 stretches (sim.compiled_periods: the same steps in the same order, many periods per call) and
-comes back to the Python below for the periods that need it: the end of the noise plan, a
-magnetometer's sample, an estimator step the kernels do not take (two samples of one sensor in a
-step), an observer (live telemetry). A clean flight is one stretch, lift-off included, and so is
+comes back to the Python below for the periods that need it: the end of the noise plan (32 s:
+past Tell's apogee), an estimator step the kernels do not take (two samples of one sensor in a
+step), an observer (live telemetry); a magnetometer, which no estimator takes, is recorded
+without (SensorFeed.finish). A clean flight is one stretch, lift-off included, and so is
 one with faults (dropped, spiking, stuck, NaN or saturated samples are planned data in the bank).
 """
 
@@ -284,6 +285,7 @@ def fly(
             continue
         decide(t_now, window)
 
+    feed.finish(flight)
     record = check_flew(flight.record())
     estimate = recorder.record()
     samples = feed.samples()

@@ -8,8 +8,9 @@ Two ways, the same estimate to the bit:
   at most one sample of each (a fault may drop one): one compiled call (_period_kernel)
   emits them and runs the compiled estimator steps on them (FlightEstimator.compiled_entry),
   with no Sample objects made;
-- any other period (a magnetometer's sample; a step the C does not take, e.g. one with two samples
-  of one sensor; an estimator the compiled steps do not cover): the samples as
+- any other period (a sample of a sensor outside the bank that the estimator takes; a step the C
+  does not take, e.g. one with two samples of one sensor; an estimator the compiled steps do not
+  cover): the samples as
   estimator.samples.Sample lists per step, in the suite's sensor order, through
   EstimateRecorder.run (which compiles what it can).
 
@@ -121,9 +122,14 @@ class SensorFeed:
             if b:
                 self._slot[i] = len(self._slot)
         self._others = [i for i, b in enumerate(in_bank) if not b]
+        # of those, the ones the estimator does not take (a magnetometer): only recorded, so a
+        # stretch need not stop for them; emitted whenever Python next runs a period and at the end
+        self._passive = {i for i in self._others if not estimator.takes(infos[i].id)}
         self._emitted_others: dict[int, list] = {i: [] for i in self._others}
         self._seen_rows = {i: 0 for i in self._others}  # flight rows when each last emitted
-        self._next_other_s = min((streams[i].next_time_s for i in self._others), default=math.inf)
+        self._next_other_s = math.inf  # the next sample due of any other sensor; of one the estimator takes:
+        self._next_taken_s = math.inf
+        self._update_next_other()
         self.estimator = estimator
         self._roles, self._channel_rows = self._compiled_layout(estimator)
         self._n_baro = len(estimator.compiled_baro_ids)
@@ -185,7 +191,7 @@ class SensorFeed:
         if (
             self._roles is not None
             and self.arrays_to_compiled_steps
-            and all(len(out["time_s"]) == 0 for out in other_out.values())
+            and all(len(out["time_s"]) == 0 for i, out in other_out.items() if i not in self._passive)
         ):
             entry = self.estimator.compiled_entry()
         recorder = self.recorder
@@ -255,14 +261,26 @@ class SensorFeed:
 
     @property
     def next_other_time_s(self) -> float:
-        """When the next sensor outside the bank (a magnetometer) has a sample due."""
-        return self._next_other_s
+        """When the next sensor outside the bank that the estimator takes has a sample due (the
+        compiled stretches stop there; a magnetometer, which it does not take, does not stop them)."""
+        return self._next_taken_s
+
+    def _update_next_other(self) -> None:
+        due = [(self.streams[i].next_time_s, i in self._passive) for i in self._others]
+        self._next_other_s = min((t for t, _ in due), default=math.inf)
+        self._next_taken_s = min((t for t, passive in due if not passive), default=math.inf)
+
+    def finish(self, flight) -> None:
+        """At the flight's end: the samples still due of the sensors outside the bank (those the
+        stretches flew past), from the rows since each last emitted (flight: the TruthFlight)."""
+        if self._next_other_s <= flight.time_s + 1e-9:
+            self._emit_others(flight.rows_since(self.rows_needed_from(flight.rows, flight.time_s)))
 
     def replan(self, streams: list[SensorStream]) -> None:
         """Carry on with longer plans of the same streams (SensorStream.replanned, same order)."""
         old_bank = self.bank
         self.streams = streams
-        self._next_other_s = min((streams[i].next_time_s for i in self._others), default=math.inf)
+        self._update_next_other()
         self.bank = SensorBank([s for i, s in enumerate(streams) if i in self._slot])
         self.bank.next_index[:] = old_bank.next_index
         self.bank.held[:], self.bank.fix[:] = old_bank.held, old_bank.fix
@@ -284,12 +302,14 @@ class SensorFeed:
             out[i] = self.streams[i].emit(rows.record, t_now)
             self._emitted_others[i].append(out[i])
             self._seen_rows[i] = rows.rows
-        self._next_other_s = min((self.streams[i].next_time_s for i in self._others), default=math.inf)
+        self._update_next_other()
         return out
 
     def _samples_per_step(self, step_times: np.ndarray, starts: np.ndarray, other_out: dict) -> list[list[Sample]]:
         per_step: list[list[Sample]] = [[] for _ in step_times]
         for i, info in enumerate(self.infos):
+            if i in self._passive:
+                continue  # not the estimator's (and they may reach back before this period)
             add_samples(per_step, step_times, info, self._period_out(i, starts, other_out))
         return per_step
 

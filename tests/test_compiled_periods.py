@@ -95,9 +95,7 @@ def test_faulted_sensors_fly_in_the_stretches_as_in_the_python_loop(tell, monkey
     assert seen["periods"] > 0.8 * len(reference.control["time_s"])
 
 
-def test_steps_whose_imu_samples_a_fault_dropped_fly_in_the_stretch_as_pythons_estimator_flies_them(
-    tell, monkeypatch
-):
+def test_steps_whose_imu_samples_a_fault_dropped_fly_in_the_stretch_as_pythons_estimator_flies_them(tell, monkeypatch):
     """A step without an accelerometer or a gyro sample (a fault dropped it) is the C's too
     (ts_flight_steps: a NaN time, no sample): the flight stays one stretch, no estimator step is
     Python's, and it is the Python reference's flight to the bit (every period flown from Python,
@@ -119,6 +117,37 @@ def test_steps_whose_imu_samples_a_fault_dropped_fly_in_the_stretch_as_pythons_e
     assert flown_in_python == [] and seen["stretches"] == 1 and seen["unfinished"] == 0
     dropped = (reference.estimate.columns["time_s"] > 10.0) & (reference.estimate.columns["time_s"] < 10.3)
     assert not reference.estimate.columns["used_accel"][dropped].any()  # the steps had no accelerometer
+
+
+def test_a_magnetometer_the_estimator_does_not_take_is_recorded_without_ending_a_stretch(tell, monkeypatch, tmp_path):
+    """The optional magnetometer is outside the bank and no estimator takes it: its samples are
+    recorded (emitted from the truth rows when Python next runs, and at the flight's end), so the
+    flight stays one stretch with no Python estimator step. Before, each of its 100 Hz samples
+    ended a stretch and its period was Python's. The flight and its samples are the reference's
+    (every period from Python, every estimator step FlightEstimator.step) to the bit."""
+    from estimator.flight import FlightEstimator
+
+    text = DEFAULT_SUITE.read_text()
+    start = text.index("[sensors.mag]")
+    enabled = text[:start] + text[start:].replace("enabled = false", "enabled = true", 1)
+    (tmp_path / "with_mag.toml").write_text(enabled)
+    suite = load_suite(tmp_path / "with_mag.toml")
+    assert "mag" in [s.spec.id for s in suite.sensors]
+    seen = counted(monkeypatch)
+    python_steps = []
+    real_step = FlightEstimator.step
+    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (python_steps.append(t), real_step(self, t, s))[1])
+    fast = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
+    flown_in_python = list(python_steps)
+    monkeypatch.setattr(CompiledPeriods, "enabled", False)
+    monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
+    reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
+    assert_same_flight(fast, reference)
+    assert flown_in_python == [] and seen["stretches"] == 1 and seen["unfinished"] == 0
+    t_mag = fast.samples["mag"]["time_s"]
+    t_end = fast.record.columns["time_s"][-1]
+    assert len(t_mag) == pytest.approx(100.0 * (t_end - t_mag[0]), abs=2)  # 100 Hz to the end
+    assert "mag" not in fast.estimate.health
 
 
 def test_a_short_noise_plan_ends_stretches_where_it_is_planned_on(tell, monkeypatch):
