@@ -20,6 +20,15 @@ from airbrake.aim import air_target_m
 from airbrake.controllers import Controller, ControllerConfig
 from airbrake.model import AirModel, VehicleModel
 from airbrake.predictor import FlightState
+from estimator.jitable import jitable
+
+
+@jitable
+def no_data_holds_closed(burnout, t_now_s, last_measurement_s, timeout_s):
+    """The no-data rule: after burnout, an estimate that has accepted no sample for longer than
+    timeout_s (every sensor failed) is not worth braking on, and the brakes stay closed
+    (AirbrakeComputer.hold_closed). sim.loop's decision and the compiled stretches both ask here."""
+    return burnout and t_now_s - last_measurement_s > timeout_s
 
 
 class Decision(NamedTuple):

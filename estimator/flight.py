@@ -47,6 +47,8 @@ from estimator import barometric, c_calls, flight_layout, fmath
 from estimator.config import EstimatorConfig
 from estimator.cores import CORES, EkfCore, KalmanCore, Measurement
 from estimator.errors import EstimatorConfigError
+from estimator.flight_layout import ACC_LAST_ACCEPT, BARO_LAST_ACCEPT, GPS_LAST_ACCEPT, N_BARO, O_SCALARS
+from estimator.jitable import jitable
 from estimator.models import MODELS
 from estimator.samples import SENSOR_KINDS, Sample, SensorInfo
 
@@ -270,22 +272,24 @@ class FlightEstimator:
         return self._t0_k
 
     @property
+    def last_accepted_outside_compiled_s(self) -> float:
+        """The sources' last accepted sample as the Python objects hold it (-inf before any); while
+        the C steps hold the state, theirs may be newer (last_measurement_s takes both)."""
+        return max((s.last_accept_s for s in self.sensors.values()), default=-math.inf)
+
+    @property
     def last_measurement_s(self) -> float:
         """When a sample was last accepted into the estimate (-inf before any): what the flight
         computer checks before it trusts the estimate. Read from the compiled steps' arrays while
         they hold the state, without leaving them."""
-        latest = max((s.last_accept_s for s in self.sensors.values()), default=-math.inf)
+        latest = self.last_accepted_outside_compiled_s
         live = self._compiled
         if isinstance(live, _PadState):
             return max(latest, self.time_s)  # on the pad the brakes stay closed anyway
         if live is not None:
-            k = flight_layout
-            latest = max(
-                latest,
-                float(live.scalars[k.ACC_LAST_ACCEPT]),
-                float(live.scalars[k.GPS_LAST_ACCEPT]),
-                *(float(row[k.BARO_LAST_ACCEPT]) for row in live.baro_state),
-            )
+            n_baro = len(live.baro_state)
+            o_baro = flight_layout.memory_layout(n_baro)[4]
+            latest = last_accepted_in_flight_state_s(latest, live.memory, o_baro, n_baro)
         return latest
 
     def health(self) -> dict[str, SourceHealth]:
@@ -1144,6 +1148,18 @@ def _health(src: SourceHealth) -> list[float]:
     """A source's health rules' state, as the C flight steps keep it (flight_layout.HEALTH_FIELDS)."""
     names = {"agreeing": "agreeing_in_row"}
     return [float(getattr(src, names.get(name, name))) for name in flight_layout.HEALTH_FIELDS]
+
+
+@jitable
+def last_accepted_in_flight_state_s(before_s, memory, o_baro, n_baro):
+    """When the C flight state (memory, barometer rows from o_baro) last accepted a measurement:
+    the accelerometer's, the GPS's and each barometer's last accepted sample, and `before_s` (the
+    sources' times outside it). FlightEstimator.last_measurement_s, and the compiled stretches'
+    no-data rule (sim.compiled_periods), read it here."""
+    latest = max(before_s, memory[O_SCALARS + ACC_LAST_ACCEPT], memory[O_SCALARS + GPS_LAST_ACCEPT])
+    for b in range(n_baro):
+        latest = max(latest, memory[o_baro + b * N_BARO + BARO_LAST_ACCEPT])
+    return latest
 
 
 def _set_health(src: SourceHealth, values) -> None:

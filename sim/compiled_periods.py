@@ -10,8 +10,9 @@ period after period in one call, the same parts in the same order as sim.loop.fl
     the events and the flight's end in the new rows (sim.truth._scan_events)
     the sensors and the estimator (sim.sensor_feed._period_kernel)
     the decision from the estimate (fly: FlightState from altitude, velocity and pitch;
-    AirbrakeComputer.decide, compiled), or for the oracle from the truth's last row, queued with
-    its delay and logged
+    AirbrakeComputer.decide, compiled; the no-data rule, airbrake.computer.no_data_holds_closed,
+    on the C state's last accepted sample), or for the oracle from the truth's last row, queued
+    with its delay and logged
 
 through the lift-off too: the C pad steps lift off and fly on in the flight state they hold, and
 the stretch goes on in it, with the pad air fixed at lift-off and the target made from it
@@ -42,11 +43,21 @@ from numba import njit
 from airbrake import aim
 from airbrake import c_calls as fc
 from airbrake.c_calls import predictive_decision
-from airbrake.computer import STATE_NAMES
+from airbrake.computer import STATE_NAMES, no_data_holds_closed
 from estimator import jitable
 from estimator.barometric import STD_P_PA
-from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD
-from estimator.flight_layout import BARO_P0, COAST, N_BARO, O_Q, O_SCALARS, PAD_LIFTED_OFF, PHASE, T0_K
+from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD, last_accepted_in_flight_state_s
+from estimator.flight_layout import (
+    BARO_P0,
+    COAST,
+    N_BARO,
+    O_Q,
+    O_SCALARS,
+    PAD_LIFTED_OFF,
+    PHASE,
+    T0_K,
+    memory_layout,
+)
 from sim import jsbsim_adapter, truth
 from sim.errors import TellsimError
 from sim.jsbsim_adapter import (
@@ -86,11 +97,13 @@ LOOP_CONSTANTS = np.dtype(
 # what the loop needs around the decision: the estimator's air at the pad, the pitch's source, what
 # the estimator knows, the oracle's (the C decision's own inputs: decision_in); for a lift-off inside
 # the stretch, where the C pad steps' state holds the flight state (FlightEstimator.
-# compiled_flight_in_pad) and what the target is made from (AirbrakeComputer.target_m)
+# compiled_flight_in_pad) and what the target is made from (AirbrakeComputer.target_m); for the
+# no-data rule, when the sources last accepted a sample outside the C state, and its timeout
 DECISION_LOOP = np.dtype(
     [("p0", F64), ("t0", F64), ("pitch_mode", F64), ("phi_index", F64), ("burnout_known", F64), ("oracle", F64),
      ("pad_h", F64), ("flight_memory_at", F64), ("flight_constants_at", F64), ("o_baro", F64), ("n_baro", F64),
-     ("target_from_air", F64), ("aim_official", F64), ("target_agl", F64), ("pad_elevation", F64)]
+     ("target_from_air", F64), ("aim_official", F64), ("target_agl", F64), ("pad_elevation", F64),
+     ("accepted_before", F64), ("no_data_timeout", F64)]
 )  # fmt: skip
 # the rail's constants (JsbsimRocket.rail_constants, in its order)
 RAIL_CONSTANTS = np.dtype(
@@ -382,8 +395,21 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
         decision_in[fc.D_H], decision_in[fc.D_VZ], decision_in[fc.D_VH] = h, vz, vh
         decision_in[fc.D_BURNOUT] = 1.0 if burnout else 0.0
         decision_in[fc.D_AIR + fc.A_P0], decision_in[fc.D_AIR + fc.A_T0] = p0, t0
-        code = predictive_decision(decision_state, decision_in, tables, decision_out)
-        command, predicted = decision_out[0], decision_out[1]
+        if (
+            df.oracle == 0.0
+            and mode == COMPILED_FLIGHT
+            and no_data_holds_closed(
+                burnout,
+                t_now,
+                last_accepted_in_flight_state_s(df.accepted_before, memory, int(df.o_baro), int(df.n_baro)),
+                df.no_data_timeout,
+            )
+        ):  # AirbrakeComputer.hold_closed
+            decision_state[fc.DS_COMMANDED], decision_state[fc.DS_LAST_STATE] = 0.0, fc.S_NO_DATA
+            command, predicted, code = 0.0, math.nan, fc.S_NO_DATA
+        else:
+            code = predictive_decision(decision_state, decision_in, tables, decision_out)
+            command, predicted = decision_out[0], decision_out[1]
         tail = (queue_state[0] + queue_state[1]) % cap
         queue[0, tail], queue[1, tail] = t_now + lf.delay, command
         queue_state[1] += 1
@@ -456,6 +482,7 @@ class CompiledPeriods:
         df["target_from_air"] = not oracle and brakes.fixed_target_m is None
         df["aim_official"] = cfg.aim == "official"
         df["target_agl"], df["pad_elevation"] = cfg.target_agl_m, brakes.pad_elevation_m
+        df["no_data_timeout"] = cfg.no_data_timeout_s
         model = estimator.model
         if "phi" in model.states:
             df["pitch_mode"], df["phi_index"] = PITCH_STATE, model.index("phi")
@@ -505,9 +532,13 @@ class CompiledPeriods:
             df["p0"], df["t0"], self.decision_in[fc.D_AIR + fc.A_LAPSE]
         )
         df["burnout_known"] = est.burnout_time_s is not None
+        df["accepted_before"] = est.last_accepted_outside_compiled_s
         if mode == COMPILED_PAD:  # where the flight state is, for a lift-off in the stretch
             layout = est.compiled_flight_in_pad()
             df["flight_memory_at"], df["flight_constants_at"], df["o_baro"], df["n_baro"] = layout
+        else:
+            df["n_baro"] = len(est.compiled_baro_ids)
+            df["o_baro"] = memory_layout(int(df["n_baro"]))[4]
         status, x, P, columns, starts, done, steps = run_stretch(
             self.control.shape[1],
             JsbsimArrays(self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind),

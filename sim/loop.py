@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from airbrake.aim import geometric_target_m
-from airbrake.computer import STATE_CODES, AirbrakeComputer
+from airbrake.computer import STATE_CODES, AirbrakeComputer, no_data_holds_closed
 from airbrake.controllers import ControllerConfig
 from airbrake.model import AirModel, VehicleModel, normal_gravity
 from airbrake.predictor import FlightState
@@ -211,10 +211,8 @@ def fly(
                 )
             air = air_cache[air_key]
             burnout = estimator.burnout_time_s is not None
-        if (
-            mode != "oracle"
-            and burnout
-            and t_now - estimator.last_measurement_s > computer.controller.no_data_timeout_s
+        if mode != "oracle" and no_data_holds_closed(
+            burnout, t_now, estimator.last_measurement_s, computer.controller.no_data_timeout_s
         ):
             decision = brakes.hold_closed()
         else:
@@ -256,10 +254,6 @@ def fly(
     while not flight.finished:
         if stretches is not None:
             stop = min(feed.next_other_time_s, horizon - REPLAN_MARGIN_S if horizon < t_last else math.inf)
-            if not feed.bank_measures and mode != "oracle":
-                # every measuring sensor of the bank has faults planned: stop where the flight
-                # computer's no-data rule would close the brakes, so Python applies it
-                stop = min(stop, estimator.last_measurement_s + computer.controller.no_data_timeout_s)
             flown, partial = stretches.run(pending, control, stop)
             if partial is not None:
                 feed.finish_period(partial.step_times, partial.starts, partial.done, {})

@@ -249,13 +249,6 @@ class SensorFeed:
         return self._roles is not None and self.arrays_to_compiled_steps
 
     @property
-    def bank_measures(self) -> bool:
-        """Whether a sensor of the compiled bank that no fault can silence feeds the estimate (an
-        accelerometer or barometer with no faults planned)."""
-        measuring = (self._roles == _ACCEL) | (self._roles >= 0)
-        return self._roles is not None and bool(np.any(measuring & (self.bank.params["fault_count"] == 0)))
-
-    @property
     def bank_history_rows(self) -> int:
         return self._bank_history_rows
 

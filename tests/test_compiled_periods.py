@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import sim.loop
+from airbrake.computer import STATE_CODES
 from sim.compiled_periods import CompiledPeriods
 from sim.loop import fly
 from sim.scenario import truth_scenario
@@ -148,6 +149,33 @@ def test_a_magnetometer_the_estimator_does_not_take_is_recorded_without_ending_a
     t_end = fast.record.columns["time_s"][-1]
     assert len(t_mag) == pytest.approx(100.0 * (t_end - t_mag[0]), abs=2)  # 100 Hz to the end
     assert "mag" not in fast.estimate.health
+
+
+def test_the_no_data_rule_is_applied_inside_the_stretch_as_the_python_loop_applies_it(tell, monkeypatch):
+    """Every sensor drops out at 5 s: 1.5 s later the no-data rule closes the brakes
+    (airbrake.computer.no_data_holds_closed, on the C state's last accepted sample). The stretch
+    applies it itself: the flight is one stretch with no Python estimator step, and the Python
+    reference's flight to the bit. Before, the stretch stopped where the rule would act and Python
+    applied it."""
+    from estimator.flight import FlightEstimator
+
+    suite = load_suite(DEFAULT_SUITE)
+    suite = with_faults(suite, [parse_fault(f"{s.spec.id}:dropout@5") for s in suite.sensors])
+    seen = counted(monkeypatch)
+    python_steps = []
+    real_step = FlightEstimator.step
+    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (python_steps.append(t), real_step(self, t, s))[1])
+    fast = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
+    flown_in_python = list(python_steps)
+    monkeypatch.setattr(CompiledPeriods, "enabled", False)
+    monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
+    reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
+    assert_same_flight(fast, reference)
+    assert flown_in_python == [] and seen["stretches"] == 1 and seen["unfinished"] == 0
+    c = reference.control
+    held = np.asarray(c["state"]) == STATE_CODES["no_data"]
+    assert held.any() and np.all(np.asarray(c["time_s"])[held] > 6.5)
+    assert np.all(np.asarray(c["command"])[held] == 0.0)
 
 
 def test_a_short_noise_plan_ends_stretches_where_it_is_planned_on(tell, monkeypatch):
