@@ -306,6 +306,8 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
                 "--speed",
                 "5",
                 "--fail-drogue",  # it falls to the main: 65 s of descent, not 160 (at 5x, 18 s of wall time)
+                "--tlog",
+                str(tmp_path / "sent.tlog"),  # what was sent, to compare with what MAVProxy logged
             ],
             cwd=REPO,
             capture_output=True,
@@ -328,11 +330,15 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
     got = _read_tlog(log)
     heartbeats = [m for m in got if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1]
     assert heartbeats and all(m.type == mavutil.mavlink.MAV_TYPE_ROCKET for m in heartbeats)
-    # about 1 Hz of simulation time: as many heartbeats as the flight lasted in seconds, to touchdown
+    # about 1 Hz of simulation time: as many heartbeats sent as the flight lasted in seconds, to
+    # touchdown; MAVProxy logged nearly all (on a loaded machine it drops some of the UDP stream:
+    # 83 of 96 once, with the whole suite running on both cores)
     truth = read_columns_csv(tmp_path / "live" / "truth.csv")
     descent = read_columns_csv(tmp_path / "live" / "descent.csv")
     duration = descent["time_s"][-1] - truth["time_s"][0]
-    assert abs(len(heartbeats) - (duration + LANDED_BEACON_S)) <= 3.0
+    sent = [m for m in _read_tlog(tmp_path / "sent.tlog") if m.get_type() == "HEARTBEAT"]
+    assert abs(len(sent) - (duration + LANDED_BEACON_S)) <= 3.0
+    assert 0.8 * len(sent) <= len(heartbeats) <= len(sent)
     assert heartbeats[-1].custom_mode == 4  # landed
     assert {"apo_offic", "apo_geo"} <= {m.name for m in got if m.get_type() == "NAMED_VALUE_FLOAT"}
     estimate = read_columns_csv(tmp_path / "live" / "estimate.csv")
