@@ -263,11 +263,11 @@ class SensorFeed:
         self._next_other_s = min((t for t, _ in due), default=math.inf)
         self._next_taken_s = min((t for t, passive in due if not passive), default=math.inf)
 
-    def finish(self, flight) -> None:
+    def finish(self, rows: TruthRows) -> None:
         """At the flight's end: the samples still due of the sensors outside the bank (those the
-        stretches flew past), from the rows since each last emitted (flight: the TruthFlight)."""
-        if self._next_other_s <= flight.time_s + 1e-9:
-            self._emit_others(flight.rows_since(self.rows_needed_from(flight.rows, flight.time_s)))
+        stretches flew past), from the rows the loop handed over (rows_needed_from: reaching back
+        to where each last emitted)."""
+        self._emit_others(rows)
 
     def replan(self, streams: list[SensorStream]) -> None:
         """Carry on with longer plans of the same streams (SensorStream.replanned, same order)."""
