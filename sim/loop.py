@@ -279,7 +279,7 @@ def fly(
             continue
         decide(t_now, window)
 
-    feed.finish(flight.rows_since(feed.rows_needed_from(flight.rows, flight.time_s)))
+    feed.finish(flight)
     record = check_flew(flight.record())
     estimate = recorder.record()
     samples = feed.samples()

@@ -127,9 +127,6 @@ class SensorFeed:
         self._passive = {i for i in self._others if not estimator.takes(infos[i].id)}
         self._emitted_others: dict[int, list] = {i: [] for i in self._others}
         self._seen_rows = {i: 0 for i in self._others}  # flight rows when each last emitted
-        self._next_other_s = math.inf  # the next sample due of any other sensor; of one the estimator takes:
-        self._next_taken_s = math.inf
-        self._update_next_other()
         self.estimator = estimator
         self._roles, self._channel_rows = self._compiled_layout(estimator)
         self._n_baro = len(estimator.compiled_baro_ids)
@@ -174,7 +171,7 @@ class SensorFeed:
         the bank has a sample due, every row since it last emitted (so a GPS the bank does not
         take sees every row's acceleration) with its history."""
         start = first_row - self._bank_history_rows
-        if self._next_other_s <= t_now + 1e-9:
+        if self._next_other_due_s() <= t_now + 1e-9:
             due = [i for i in self._others if self.streams[i].next_time_s <= t_now + 1e-9]
             start = min(start, min(self._seen_rows[i] for i in due) - self.history_rows)
         return start
@@ -256,24 +253,23 @@ class SensorFeed:
     def next_other_time_s(self) -> float:
         """When the next sensor outside the bank that the estimator takes has a sample due (the
         compiled stretches stop there; a magnetometer, which it does not take, does not stop them)."""
-        return self._next_taken_s
+        return self._next_other_due_s(taken_only=True)
 
-    def _update_next_other(self) -> None:
-        due = [(self.streams[i].next_time_s, i in self._passive) for i in self._others]
-        self._next_other_s = min((t for t, _ in due), default=math.inf)
-        self._next_taken_s = min((t for t, passive in due if not passive), default=math.inf)
+    def _next_other_due_s(self, taken_only: bool = False) -> float:
+        """When the next sample of a sensor outside the bank is due (of one the estimator takes)."""
+        others = (i for i in self._others if not (taken_only and i in self._passive))
+        return min((self.streams[i].next_time_s for i in others), default=math.inf)
 
-    def finish(self, rows: TruthRows) -> None:
-        """At the flight's end: the samples still due of the sensors outside the bank (those the
-        stretches flew past), from the rows the loop handed over (rows_needed_from: reaching back
-        to where each last emitted)."""
-        self._emit_others(rows)
+    def finish(self, flight) -> None:
+        """At the flight's end (flight: the TruthFlight): the samples still due of the sensors
+        outside the bank (those the stretches flew past), from the rows since each last emitted."""
+        if self._next_other_due_s() <= flight.time_s + 1e-9:
+            self._emit_others(flight.rows_since(self.rows_needed_from(flight.rows, flight.time_s)))
 
     def replan(self, streams: list[SensorStream]) -> None:
         """Carry on with longer plans of the same streams (SensorStream.replanned, same order)."""
         old_bank = self.bank
         self.streams = streams
-        self._update_next_other()
         self.bank = SensorBank([s for i, s in enumerate(streams) if i in self._slot])
         self.bank.next_index[:] = old_bank.next_index
         self.bank.held[:], self.bank.fix[:] = old_bank.held, old_bank.fix
@@ -287,7 +283,7 @@ class SensorFeed:
         """The other sensors that have a sample due by now, emitted from the rows handed over
         (rows_needed_from made them reach back to where each last emitted): {suite index: samples}."""
         t_now = rows.time_s
-        if self._next_other_s > t_now + 1e-9:
+        if self._next_other_due_s() > t_now + 1e-9:
             return {}
         due = [i for i in self._others if self.streams[i].next_time_s <= t_now + 1e-9]
         out = {}
@@ -295,7 +291,6 @@ class SensorFeed:
             out[i] = self.streams[i].emit(rows.record, t_now)
             self._emitted_others[i].append(out[i])
             self._seen_rows[i] = rows.rows
-        self._update_next_other()
         return out
 
     def _samples_per_step(self, step_times: np.ndarray, starts: np.ndarray, other_out: dict) -> list[list[Sample]]:
