@@ -12,7 +12,10 @@ from __future__ import annotations
 
 from numba.core.caching import UserProvidedCacheLocator
 
+from estimator.blas_check import preload_cython_blas
 from estimator.kernel_sources import dependency_digest
+
+preload_cython_blas()  # numba imports this module before its first kernel loads (and checks BLAS)
 
 
 class DependencyStampLocator(UserProvidedCacheLocator):

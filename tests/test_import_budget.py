@@ -38,9 +38,8 @@ def test_a_truth_flight_without_plots_imports_no_plotting_signal_processing_or_c
         "import tempfile\nfrom sim.cli import main\n"
         "main(['fly', '--mode', 'truth', '--no-plots', '--out', tempfile.mkdtemp() + '/run'])"
     )
-    assert not loaded & {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial"}, sorted(
-        loaded & {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial"}
-    )
+    heavy = {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.spatial", "scipy.linalg"}
+    assert not loaded & heavy, sorted(loaded & heavy)  # scipy.linalg: numba's BLAS check (estimator.blas_check)
 
 
 def test_a_closed_loop_flight_without_plots_imports_no_plotting_signal_processing_or_control():
@@ -52,3 +51,28 @@ def test_a_closed_loop_flight_without_plots_imports_no_plotting_signal_processin
     )
     heavy = {"matplotlib", "matplotlib.pyplot", "scipy.signal", "control", "scipy.stats"}
     assert not loaded & heavy, sorted(loaded & heavy)
+
+
+def test_numbas_blas_works_from_the_cython_blas_loaded_alone_and_scipy_linalg_still_imports():
+    """estimator.blas_check loads scipy.linalg.cython_blas without the scipy.linalg package (0.2 s)
+    before numba's first kernel: a compiled np.dot (BLAS dgemm and dgemv through cython_blas)
+    still gives numpy's product, scipy.linalg was not imported for it, and it imports afterwards
+    as usual (expm against the closed form of a rotation generator)."""
+    code = """
+import math
+import numpy as np
+from estimator.blas_check import preload_cython_blas
+assert preload_cython_blas()
+from numba import njit
+dot = njit(lambda a, b: np.dot(a, b))
+rng = np.random.default_rng(1)
+a, b, v = rng.normal(size=(5, 4)), rng.normal(size=(4, 3)), rng.normal(size=4)
+assert np.allclose(dot(a, b), a @ b, rtol=1e-13) and np.allclose(dot(a, v), a @ v, rtol=1e-13)
+assert "scipy.linalg" not in sys.modules
+from scipy.linalg import expm
+w = 0.7
+r = expm(np.array([[0.0, -w], [w, 0.0]]))
+assert np.allclose(r, [[math.cos(w), -math.sin(w)], [math.sin(w), math.cos(w)]], atol=1e-14)
+"""
+    loaded = modules_after(code)
+    assert "scipy.linalg" in loaded and "scipy.linalg.cython_blas" in loaded
