@@ -210,18 +210,26 @@ def write_columns_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
 
 
 def _write_rows(path: Path, columns: dict[str, np.ndarray], rows: slice, header: bool) -> None:
-    """The CSV lines of `rows` (CSV_DIGITS significant digits), after the header line if asked."""
+    """The CSV lines of `rows` (CSV_DIGITS significant digits, sim.csv_format: numpy.savetxt's
+    bytes), after the header line if asked."""
+    from sim.csv_format import csv_lines
+
     names = list(columns)
-    table = np.column_stack([np.asarray(columns[n], dtype=float)[rows] for n in names])
-    head = ",".join(names) if header else ""  # savetxt writes no header line for ""
-    np.savetxt(path, table, delimiter=",", header=head, comments="", fmt=f"%.{CSV_DIGITS}g")
+    table = np.column_stack([np.asarray(columns[n], dtype=float)[rows] for n in names]) if names else np.zeros((0, 0))
+    with Path(path).open("wb") as out:
+        if header:
+            out.write((",".join(names) + "\n").encode())
+        out.write(csv_lines(table, CSV_DIGITS))
 
 
 def csv_in_parts(path: Path, columns: dict[str, np.ndarray], parts: int = 2) -> tuple[list, Callable[[], None]]:
     """write_columns_csv(path, columns) as `parts` tasks, each formatting one range of rows into a
-    part file beside `path` (side_by_side runs them at once: formatting is 0.3 s of a 26,000-row
-    truth table), and the join that concatenates the parts into `path` afterwards, byte for byte
-    the file write_columns_csv writes."""
+    part file beside `path` (side_by_side runs them at once: formatting a 26,000-row truth table
+    took 0.3 s with numpy.savetxt, 0.1 s with sim.csv_format), and the join that concatenates the
+    parts into `path` afterwards, byte for byte the file write_columns_csv writes."""
+    from sim.csv_format import csv_lines
+
+    csv_lines(np.zeros((1, 1)), CSV_DIGITS)  # the formatter loaded here, once, not in each child
     path = Path(path)
     names = list(columns)
     n_rows = len(np.asarray(columns[names[0]])) if names else 0
