@@ -7,10 +7,10 @@ machine's C compiler into .flight_code_cache/ (about a second; estimator.c_libra
 The JIT compiler compiles a kernel the first time it runs and caches it on disk (the kernel cache at
 the repository root); on a fresh clone that made the first `tellsim fly` spend over a minute
 compiling before a newcomer saw anything. Flying one closed-loop flight with its descent and one
-truth flight here compiles what `fly`, `score` and the tests use, so the first `fly` after the
-install runs warm. It also writes the project's bytecode (compileall): where Python is told not to
-write it (PYTHONDONTWRITEBYTECODE, as on CI machines), every command compiled tellsim's own modules
-from source again, 0.06 s of a 1.3 s truth `fly`.
+truth flight here, and formatting a CSV line, compiles what `fly`, `score` and the tests use, so
+the first `fly` after the install runs warm. It also writes the project's bytecode (compileall):
+where Python is told not to write it (PYTHONDONTWRITEBYTECODE, as on CI machines), every command
+compiled tellsim's own modules from source again, 0.06 s of a 1.3 s truth `fly`.
 
     python -m sim.warm_up
 """
@@ -33,6 +33,8 @@ def write_bytecode() -> None:
 
 
 def warm_up() -> None:
+    import numpy as np
+
     from estimator import c_library
 
     c_library.load()  # the C flight code first: a missing compiler is said before anything else
@@ -45,6 +47,10 @@ def warm_up() -> None:
     closed_loop_flights(rocket, scenario, suite, 1, setup, "closed", compare=False)
     with model_files(rocket) as files:
         fly_truth(files.jsbsim_root, files.model_name, scenario)
+    from sim.csv_format import csv_lines
+    from sim.results import CSV_DIGITS
+
+    csv_lines(np.zeros((1, 1)), CSV_DIGITS)  # the results' CSV formatter
     write_bytecode()
 
 
