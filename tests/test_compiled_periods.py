@@ -96,15 +96,12 @@ def test_faulted_sensors_fly_in_the_stretches_as_in_the_python_loop(tell, monkey
     assert seen["periods"] > 0.8 * len(reference.control["time_s"])
 
 
-def test_steps_whose_imu_samples_a_fault_dropped_fly_in_the_stretch_as_pythons_estimator_flies_them(tell, monkeypatch):
-    """A step without an accelerometer or a gyro sample (a fault dropped it) is the C's too
-    (ts_flight_steps: a NaN time, no sample): the flight stays one stretch, no estimator step is
-    Python's, and it is the Python reference's flight to the bit (every period flown from Python,
-    every estimator step FlightEstimator.step). Before, each such period was finished in Python."""
+def one_stretch_against_the_python_reference(tell, monkeypatch, suite):
+    """Fly `suite` closed-loop in stretches and as the all-Python reference (every period from
+    Python, every estimator step FlightEstimator.step); require the same flight to the bit, one
+    stretch and no Python estimator step. Returns (stretches' flight, reference)."""
     from estimator.flight import FlightEstimator
 
-    faults = ("accel:dropout@10-10.3", "gyro:dropout@12-12.05", "accel:dropout@2.0-2.01")  # boost and coast
-    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
     seen = counted(monkeypatch)
     python_steps = []
     real_step = FlightEstimator.step
@@ -116,6 +113,17 @@ def test_steps_whose_imu_samples_a_fault_dropped_fly_in_the_stretch_as_pythons_e
     reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
     assert_same_flight(fast, reference)
     assert flown_in_python == [] and seen["stretches"] == 1 and seen["unfinished"] == 0
+    return fast, reference
+
+
+def test_steps_whose_imu_samples_a_fault_dropped_fly_in_the_stretch_as_pythons_estimator_flies_them(tell, monkeypatch):
+    """A step without an accelerometer or a gyro sample (a fault dropped it) is the C's too
+    (ts_flight_steps: a NaN time, no sample): the flight stays one stretch, no estimator step is
+    Python's, and it is the Python reference's flight to the bit (every period flown from Python,
+    every estimator step FlightEstimator.step). Before, each such period was finished in Python."""
+    faults = ("accel:dropout@10-10.3", "gyro:dropout@12-12.05", "accel:dropout@2.0-2.01")  # boost and coast
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
+    fast, reference = one_stretch_against_the_python_reference(tell, monkeypatch, suite)
     dropped = (reference.estimate.columns["time_s"] > 10.0) & (reference.estimate.columns["time_s"] < 10.3)
     assert not reference.estimate.columns["used_accel"][dropped].any()  # the steps had no accelerometer
 
@@ -126,25 +134,13 @@ def test_a_magnetometer_the_estimator_does_not_take_is_recorded_without_ending_a
     flight stays one stretch with no Python estimator step. Before, each of its 100 Hz samples
     ended a stretch and its period was Python's. The flight and its samples are the reference's
     (every period from Python, every estimator step FlightEstimator.step) to the bit."""
-    from estimator.flight import FlightEstimator
-
     text = DEFAULT_SUITE.read_text()
     start = text.index("[sensors.mag]")
     enabled = text[:start] + text[start:].replace("enabled = false", "enabled = true", 1)
     (tmp_path / "with_mag.toml").write_text(enabled)
     suite = load_suite(tmp_path / "with_mag.toml")
     assert "mag" in [s.spec.id for s in suite.sensors]
-    seen = counted(monkeypatch)
-    python_steps = []
-    real_step = FlightEstimator.step
-    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (python_steps.append(t), real_step(self, t, s))[1])
-    fast = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
-    flown_in_python = list(python_steps)
-    monkeypatch.setattr(CompiledPeriods, "enabled", False)
-    monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
-    reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
-    assert_same_flight(fast, reference)
-    assert flown_in_python == [] and seen["stretches"] == 1 and seen["unfinished"] == 0
+    fast, reference = one_stretch_against_the_python_reference(tell, monkeypatch, suite)
     t_mag = fast.samples["mag"]["time_s"]
     t_end = fast.record.columns["time_s"][-1]
     assert len(t_mag) == pytest.approx(100.0 * (t_end - t_mag[0]), abs=2)  # 100 Hz to the end
@@ -157,21 +153,9 @@ def test_the_no_data_rule_is_applied_inside_the_stretch_as_the_python_loop_appli
     applies it itself: the flight is one stretch with no Python estimator step, and the Python
     reference's flight to the bit. Before, the stretch stopped where the rule would act and Python
     applied it."""
-    from estimator.flight import FlightEstimator
-
     suite = load_suite(DEFAULT_SUITE)
     suite = with_faults(suite, [parse_fault(f"{s.spec.id}:dropout@5") for s in suite.sensors])
-    seen = counted(monkeypatch)
-    python_steps = []
-    real_step = FlightEstimator.step
-    monkeypatch.setattr(FlightEstimator, "step", lambda self, t, s: (python_steps.append(t), real_step(self, t, s))[1])
-    fast = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
-    flown_in_python = list(python_steps)
-    monkeypatch.setattr(CompiledPeriods, "enabled", False)
-    monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", False)
-    reference = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 3, setup_for(tell))
-    assert_same_flight(fast, reference)
-    assert flown_in_python == [] and seen["stretches"] == 1 and seen["unfinished"] == 0
+    fast, reference = one_stretch_against_the_python_reference(tell, monkeypatch, suite)
     c = reference.control
     held = np.asarray(c["state"]) == STATE_CODES["no_data"]
     assert held.any() and np.all(np.asarray(c["time_s"])[held] > 6.5)
