@@ -158,9 +158,9 @@ def _lines(table, digits, powers):
 def csv_lines(table: np.ndarray, digits: int) -> bytes:
     """numpy.savetxt(..., delimiter=",", fmt=f"%.{digits}g")'s lines of a 2-D float table."""
     table = np.ascontiguousarray(table, dtype=float)
-    if table.ndim != 2 or table.size == 0 or digits > MAX_FAST_DIGITS:
-        if table.ndim != 2 or table.size == 0:
-            return b"".join((",".join(f"%.{digits}g" % v for v in row) + "\n").encode() for row in table)
+    if table.ndim != 2:
+        raise ValueError(f"csv_lines takes a 2-D table, got {table.ndim}-D")
+    if table.size == 0 or not 1 <= digits <= MAX_FAST_DIGITS:  # Python's formatting, as savetxt
         fmt = ",".join([f"%.{digits}g"] * table.shape[1]) + "\n"
         return "".join(fmt % tuple(row) for row in table.tolist()).encode()
     lines, left_at, left_index = _lines(table, digits, _POWERS)

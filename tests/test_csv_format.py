@@ -26,7 +26,7 @@ def savetxt(table: np.ndarray, digits: int) -> bytes:
     return out.getvalue().encode()
 
 
-@pytest.mark.parametrize("digits", range(1, 18))
+@pytest.mark.parametrize("digits", range(0, 18))
 def test_the_edge_cases_are_savetxts_at_every_precision(digits):
     table = np.array(EDGES).reshape(1, -1)
     assert csv_lines(table, digits) == savetxt(table, digits)
