@@ -50,7 +50,8 @@ def save_with_margins(
         wspace=wspace_in / axes_w,
         hspace=hspace_in / axes_h,
     )
-    fig.savefig(path, dpi=dpi)
+    # PNG at zlib level 3, not 6: 0.06 s to encode a flight overview, not 0.10 s, and 8 % larger
+    fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 3})
     plt.close(fig)
 
 
