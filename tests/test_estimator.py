@@ -259,6 +259,8 @@ def test_metrics_settling_time_is_inf_when_never_settled(run, flights):
     [
         (DEFAULT_ESTIMATOR, ()),
         (DEFAULT_ESTIMATOR, ("accel:spikes@2-20=5", "gyro:stuck@9-9.5", "accel:bias_step@1.5=2", "gyro:nan@12-12.2")),
+        # steps without an accelerometer or a gyro sample (dropped): the C's too, from Sample lists
+        (DEFAULT_ESTIMATOR, ("accel:dropout@6-6.2", "gyro:dropout@7-7.1", "accel:dropout@2.5-2.52")),
         ("offset_attitude", ("gps:dropout@5-30", "accel:saturation@3-3.1")),
     ],
 )
