@@ -1,5 +1,5 @@
 """CSV lines of a table of floats, as `numpy.savetxt(fmt="%.{digits}g", delimiter=",")` writes them,
-byte for byte, about ten times faster.
+byte for byte, three to six times faster (0.1 s for a truth table, measured beside savetxt).
 
 savetxt formats every value with Python's `%` operator: 0.3 s for a truth table of 26,000 rows and
 40 columns, the largest part of a truth `fly` after the imports. Here a compiled loop writes the
@@ -11,14 +11,14 @@ digits itself, for `digits` up to MAX_FAST_DIGITS:
 exactly representable power of ten (|k| <= 22), so it is within half an ulp (under 1e-7 for
 d <= 9) of the exact product; m is then the correctly rounded significand (round half to even, as
 Python's dtoa rounds the exact binary value) unless the product's fraction is within 1e-6 of one
-half. Those values, the ones with |k| > 22 (beyond 1e-13 and 1e31 for 9 digits) and every value
+half. Those values, the ones with |k| > 22 (below about 1e-14 and from 1e31 up, for 9 digits) and every value
 when more digits are asked for, are formatted by Python's own `%` operator. The 'g' rules follow
 Python's (the format specification mini-language): the exponent of the rounded value decides;
 fixed notation for -4 <= e < d, else d.ddde+XX; trailing zeros and a bare point are dropped; NaN is
 `nan` whatever its sign, infinities `inf` and `-inf`, zeros `0` and `-0`.
 
-tests/test_csv_format.py holds it to `numpy.savetxt`'s bytes over millions of drawn values and the
-edge cases.
+tests/test_csv_format.py holds it to `numpy.savetxt`'s bytes over hundreds of thousands of drawn
+values (every size, short decimals, exact halves), hypothesis's doubles and the edge cases.
 """
 
 from __future__ import annotations
