@@ -439,7 +439,8 @@ def run_score(args) -> int:
                 store.append_row(ROW_KEYS, row, format_cell)
                 progress(n, row)
             progress.finish()
-            rows = [r for r in store.read_rows(ROW_KEYS) if int(r["index"]) < args.runs]
+            # in flight order, not the workers' completion order: the report is the same every run
+            rows = sorted((r for r in store.read_rows(ROW_KEYS) if int(r["index"]) < args.runs), key=_flight_index)
             _report(rows, out, spec, args)
             if rows and all(r["status"] != "ok" for r in rows):
                 all_failed.append((spec.label, rows))
@@ -530,11 +531,18 @@ def _errors_by_count(rows: list[dict]) -> list[tuple[str, int]]:
     return counts.most_common()
 
 
+def _flight_index(row: dict) -> int:
+    return int(row["index"])
+
+
 def summary_figures(rows: list[dict]) -> dict:
+    """The campaign's figures, over its flights in index order (a mean's last digits depend on the
+    order it sums in; the workers finish flights in any order)."""
     import numpy as np
 
     from sim.campaign import numeric
 
+    rows = sorted(rows, key=_flight_index)
     ok = [r for r in rows if r["status"] == "ok"]
     points = numeric(ok, "points")
     out = {"flights": len(rows), "failed": len(rows) - len(ok)}

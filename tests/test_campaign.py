@@ -333,3 +333,26 @@ def test_points_by_fault_groups_flights_by_what_failed():
     assert table["accel:bias_step"] == (2, pytest.approx(np.mean([330.0, 320.0])), pytest.approx(-30.0))
     assert table["gps:dropout"] == (1, 330.0, -20.0)
     assert points_by_fault(rows[:1]) == []
+
+
+def test_a_campaigns_figures_do_not_depend_on_the_order_its_flights_finished():
+    """Workers finish flights in any order and flights.csv keeps that order; the summary's means
+    are summed in flight order, so the same campaign reports the same digits every time (a mean
+    of 0.1, 0.2, 0.3 summed the other way round differs in its last bit). It did not, before."""
+    from sim.campaign import ROW_KEYS
+    from sim.cli_campaign import summary_figures
+
+    def row(index: int, points: float) -> dict:
+        r = {key: "" for key in ROW_KEYS}
+        r.update(
+            index=str(index), status="ok", points=repr(points), points_oracle=repr(points),
+            points_lost_to_estimation="0.0", apogee_error_m="1.0", scoring="official",
+        )  # fmt: skip
+        return r
+
+    values = [0.1, 0.2, 0.3]  # (0.1 + 0.2) + 0.3 is 0.6000000000000001, (0.3 + 0.2) + 0.1 is 0.6
+    rows = [row(i, v) for i, v in enumerate(values)]
+    assert float(np.mean(values)) != float(np.mean(values[::-1]))  # the order shows in the last bit
+    in_order, finished_backwards = summary_figures(rows), summary_figures(rows[::-1])
+    assert in_order == finished_backwards
+    assert in_order["mean_points"] == float(np.mean(values))
