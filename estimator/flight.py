@@ -287,9 +287,7 @@ class FlightEstimator:
         if isinstance(live, _PadState):
             return max(latest, self.time_s)  # on the pad the brakes stay closed anyway
         if live is not None:
-            n_baro = len(live.baro_state)
-            o_baro = flight_layout.memory_layout(n_baro)[4]
-            latest = last_accepted_in_flight_state_s(latest, live.memory, o_baro, n_baro)
+            latest = last_accepted_in_flight_state_s(latest, live.memory, *self.compiled_baro_rows())
         return latest
 
     def health(self) -> dict[str, SourceHealth]:
@@ -363,18 +361,21 @@ class FlightEstimator:
         self._compiled.entry_checked = True
         return entry
 
-    def compiled_flight_in_pad(self) -> tuple[int, int, int, int]:
+    def compiled_flight_in_pad(self) -> tuple[int, int]:
         """Where the C pad steps' arrays hold the flight state they hand over at lift-off (for a
         caller that flies on through the lift-off: sim.compiled_periods): its offset in the pad
-        memory, the flight constants' offset in the pad constants, the barometers' rows' offset in
-        the flight state and how many rows."""
+        memory and the flight constants' offset in the pad constants."""
         live, plan = self._compiled, self._imu_plan
         if not isinstance(live, _PadState):
             raise RuntimeError("compiled_flight_in_pad: the C pad steps do not hold the state")
-        n_baro = len(plan.baro_ids)
         flight_constants = self._imu_constants(plan).shape[0]
-        o_baro = flight_layout.memory_layout(n_baro)[4]
-        return flight_layout.pad_memory_layout(n_baro)[-1], live.constants.shape[0] - flight_constants, o_baro, n_baro
+        return flight_layout.pad_memory_layout(len(plan.baro_ids))[-1], live.constants.shape[0] - flight_constants
+
+    def compiled_baro_rows(self) -> tuple[int, int]:
+        """Where the C flight state holds its barometers' rows (flight_layout.memory_layout): their
+        offset in it, and how many."""
+        n_baro = len(self._imu_plan.baro_ids)
+        return flight_layout.memory_layout(n_baro)[4], n_baro
 
     def _pad_compiled(self, plan: _ImuPlan) -> bool:
         """Whether the C pad steps may take the pad: their calibration must hold every barometer's."""

@@ -56,7 +56,6 @@ from estimator.flight_layout import (
     PAD_LIFTED_OFF,
     PHASE,
     T0_K,
-    memory_layout,
 )
 from sim import jsbsim_adapter, truth
 from sim.errors import TellsimError
@@ -534,11 +533,8 @@ class CompiledPeriods:
         df["burnout_known"] = est.burnout_time_s is not None
         df["accepted_before"] = est.last_accepted_outside_compiled_s
         if mode == COMPILED_PAD:  # where the flight state is, for a lift-off in the stretch
-            layout = est.compiled_flight_in_pad()
-            df["flight_memory_at"], df["flight_constants_at"], df["o_baro"], df["n_baro"] = layout
-        else:
-            df["n_baro"] = len(est.compiled_baro_ids)
-            df["o_baro"] = memory_layout(int(df["n_baro"]))[4]
+            df["flight_memory_at"], df["flight_constants_at"] = est.compiled_flight_in_pad()
+        df["o_baro"], df["n_baro"] = est.compiled_baro_rows()
         status, x, P, columns, starts, done, steps = run_stretch(
             self.control.shape[1],
             JsbsimArrays(self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind),

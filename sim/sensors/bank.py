@@ -335,8 +335,6 @@ def imu_step_samples(step_times, times, out, exists, offsets, starts, stops, rol
     baro, baro_t = np.zeros((n, n_baro, 2)), np.zeros((n, n_baro))
     present = np.zeros((n, n_baro), dtype=np.bool_)
     gps, gps_t = np.zeros((n, 6)), np.full(n, np.nan)
-    n_accel = np.zeros(n, dtype=np.int64)
-    n_gyro = np.zeros(n, dtype=np.int64)
     ok = True
     for s in range(len(roles)):
         role = roles[s]
@@ -352,36 +350,26 @@ def imu_step_samples(step_times, times, out, exists, offsets, starts, stops, rol
                 ok = False
                 break
             rows = channel_rows[s]
-            if role == -1:
-                n_accel[i] += 1
-                accel_t[i] = t
-                for c in range(3):
-                    accel[i, c] = out[rows[c], off + k]
-            elif role == -2:
-                n_gyro[i] += 1
-                gyro_t[i] = t
-                for c in range(3):
-                    gyro[i, c] = out[rows[c], off + k]
-            elif role == -4:
-                if not math.isnan(gps_t[i]):
-                    ok = False
-                    break
-                gps_t[i] = t
-                for c in range(6):
-                    gps[i, c] = out[rows[c], off + k]
-            else:
+            if role >= 0:  # a barometer column
                 if present[i, role]:
-                    ok = False
+                    ok = False  # two samples of one sensor in a step
                     break
                 present[i, role] = True
                 baro_t[i, role] = t
                 baro[i, role, 0] = out[rows[0], off + k]
                 baro[i, role, 1] = out[rows[1], off + k]
+                continue
+            values, values_t, width = (
+                (accel, accel_t, 3) if role == -1 else (gyro, gyro_t, 3) if role == -2 else (gps, gps_t, 6)
+            )
+            if not math.isnan(values_t[i]):
+                ok = False  # two samples of one sensor in a step
+                break
+            values_t[i] = t
+            for c in range(width):
+                values[i, c] = out[rows[c], off + k]
         if not ok:
             break
-    for i in range(n):
-        if n_accel[i] > 1 or n_gyro[i] > 1:
-            ok = False
     return ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t
 
 
