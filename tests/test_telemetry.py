@@ -17,7 +17,7 @@ from pymavlink import mavutil
 from sim.errors import TellsimError
 from sim.results import read_columns_csv
 from sim.telemetry.link import check_connection, stream
-from sim.telemetry.live import LANDED_BEACON_S
+from sim.telemetry.live import FINAL_REPEATS, LANDED_BEACON_S
 from sim.telemetry.tlog import read_tlog
 from tests.conftest import REPO
 
@@ -94,10 +94,12 @@ def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
     assert max(ratios) > 0.0 and np.median(ratios) < 1.0  # height innovations mostly inside the gate
     texts = [m.text for m in theirs if m.get_type() == "STATUSTEXT"]
     assert any(t.startswith("apogee") for t in texts) and "burnout detected" in texts
-    # the official altimeter's reading, the apogee the judges score, once at the end (float32)
+    # the official altimeter's reading, the apogee the judges score, at the end, FINAL_REPEATS
+    # times 1 s apart (float32): one lost packet does not lose it
     summary = json.loads((streamed / "link" / "summary.json").read_text())
-    official = [m.value for m in theirs if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "apo_offic"]
-    assert official == [pytest.approx(summary["apogee_official_agl_m"], abs=1e-3)]
+    final = [m for m in theirs if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "apo_offic"]
+    assert [m.value for m in final] == [pytest.approx(summary["apogee_official_agl_m"], abs=1e-3)] * FINAL_REPEATS
+    assert np.diff([m.time_boot_ms for m in final]).tolist() == [1000] * (FINAL_REPEATS - 1)
     assert theirs[-1].get_type() == "STATUSTEXT" and theirs[-1].text.startswith("official ")
 
 

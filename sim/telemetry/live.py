@@ -18,6 +18,9 @@ from sim.telemetry.messages import EPOCH_UNIX_S, PHASES, TelemetryRates, _clamp,
 from sim.telemetry.tlog import packer
 
 LANDED_BEACON_S = 5.0
+# the official reading goes out this many times, 1 s apart: a radio (or a busy ground station's
+# UDP socket) loses packets, and a value sent once at the very end is lost with one of them
+FINAL_REPEATS = 3
 """After touchdown the stream goes on at 1 Hz for this long (HEARTBEAT landed, the landing
 position), as a flight computer beacons for its recovery crew: a ground station that loses one
 datagram still sees the landing and where it was."""
@@ -287,16 +290,18 @@ class LiveTelemetry:
 
     def finish(self, official, geometric_apogee_m: float, t_s: float) -> None:
         """After the flight: the official altimeter's reading (the apogee the judges score) and the
-        geometric apogee as NAMED_VALUE_FLOAT `apo_offic` and `apo_geo`, and a STATUSTEXT saying it.
-        The reading is known only once the altimeter's record is complete, so it comes last."""
+        geometric apogee as NAMED_VALUE_FLOAT `apo_offic` and `apo_geo`, and a STATUSTEXT saying it,
+        FINAL_REPEATS times 1 s apart. The reading is known only once the altimeter's record is
+        complete, so it comes last."""
         if self.t0 is None:
             return
-        ts = max(float(t_s), self.t0)
-        ms = self._ms(ts)
-        for name, value in (("apo_offic", official.apogee_agl_m), ("apo_geo", geometric_apogee_m)):
-            self._send(ts, mav.MAVLink_named_value_float_message(ms, name.encode(), float(value)))
         text = f"official {official.apogee_agl_m:.1f} m ({official.product}), geometric {geometric_apogee_m:.1f} m"
-        self._send(ts, mav.MAVLink_statustext_message(mav.MAV_SEVERITY_NOTICE, text.encode()[:50]))
+        for repeat in range(FINAL_REPEATS):
+            ts = max(float(t_s), self.t0) + repeat
+            ms = self._ms(ts)
+            for name, value in (("apo_offic", official.apogee_agl_m), ("apo_geo", geometric_apogee_m)):
+                self._send(ts, mav.MAVLink_named_value_float_message(ms, name.encode(), float(value)))
+            self._send(ts, mav.MAVLink_statustext_message(mav.MAV_SEVERITY_NOTICE, text.encode()[:50]))
 
     def _samples(self, view) -> None:
         makers = (

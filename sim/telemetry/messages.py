@@ -17,7 +17,7 @@ in boost).
 | GPS_RAW_INT          | the GPS rate    | fix 3 when the receiver gave a sample that second, else 1 (no fix, boost) |
 | ESTIMATOR_STATUS     | `rate_hz`       | test ratios sqrt(NIS / gate) of height (pos_vert, hagl) and GPS vertical speed (vel); vertical accuracy |
 | NAMED_VALUE_FLOAT    | `rate_hz`       | brake_cmd, brake_pos, apo_pred                               |
-| NAMED_VALUE_FLOAT    | once, at the end | apo_offic (the official altimeter's apogee), apo_geo (geometric) |
+| NAMED_VALUE_FLOAT    | at the end, 3 times 1 s apart | apo_offic (the official altimeter's apogee), apo_geo (geometric), each with a STATUSTEXT |
 | STATUSTEXT           | on each event   | lift-off, rail exit, burnout, brakes enabled, apogee (with its altitude) |
 | descent (1 Hz)       | after apogee    | HEARTBEAT (descent, landed), GLOBAL_POSITION_INT, GPS_RAW_INT, ALTITUDE; STATUSTEXT at the drogue, the main, touchdown; 5 s of landed beacon after it |
 """
