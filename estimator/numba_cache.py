@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("estimator", "airbrake", "sim")
 CACHE_ROOT = ROOT / ".numba_cache"
 LOCATOR = "estimator.numba_locator.DependencyStampLocator"
+PRECOMPILED_DIRECTORY = "precompiled"  # sim.precompiled's builds, beside the precisions' kernels
 _configured: str | None = None
 _configured_precision: str | None = None
 
@@ -69,7 +70,7 @@ def configure(again: bool = False) -> str:
         config.CACHE_DIR = str(directory)
     if CACHE_ROOT.is_dir():
         for old in CACHE_ROOT.iterdir():
-            if old.is_dir() and old.name not in precision.PRECISIONS:
+            if old.is_dir() and old.name not in (*precision.PRECISIONS, PRECOMPILED_DIRECTORY):
                 shutil.rmtree(old, ignore_errors=True)
     _configured = str(directory)
     return _configured

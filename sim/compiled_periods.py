@@ -7,7 +7,7 @@ between them, about 20 us a period: more than the sensors, the estimator and the
 period after period in one call, the same parts in the same order as sim.loop.fly's Python:
 
     for each step: the brake commands due (TruthFlight._due_command), JSBSim's step and its row
-    the events and the flight's end in the new rows (sim.truth._scan_events)
+    the events and the flight's end in the new rows (sim.truth_kernels.scan_events)
     the sensors and the estimator (sim.sensor_feed._period_kernel)
     the decision from the estimate (fly: FlightState from altitude, velocity and pitch;
     AirbrakeComputer.decide, compiled; the no-data rule, airbrake.computer.no_data_holds_closed,
@@ -71,9 +71,11 @@ from sim.jsbsim_adapter import (
     READ_PROPERTIES,
     jsbsim_stopped,
 )
-from sim.jsbsim_native import H_GET, H_SET, _call_double, _call_set_double, run_steps
+from sim.jsbsim_native import H_GET, H_SET
+from sim.jsbsim_native_kernels import _call_double, _call_set_double, run_steps
 from sim.sensor_feed import EstimatorArrays, _period_kernel
-from sim.truth import _H_SL, _SIM_TIME, _U_FPS, _scan_events, pop_due_commands, sensor_columns_into
+from sim.truth import _H_SL, _SIM_TIME, _U_FPS
+from sim.truth_kernels import pop_due_commands, scan_events, sensor_columns_into
 
 jitable.register_all()  # the formulas the kernels call from the flight computer's Python (airbrake.aim)
 
@@ -130,7 +132,7 @@ _NO_INTS = np.zeros(0, dtype=np.int64)
 
 @njit(cache=True)
 def _due_command(tf, queue, queue_state, half_step):
-    """TruthFlight._due_command: the commands due by the step starting now (truth.pop_due_commands
+    """TruthFlight._due_command: the commands due by the step starting now (truth_kernels.pop_due_commands
     on the CommandQueue's ring and [head, count]); returns (whether to set it, the command), not
     when JSBSim already holds it. tf: the flight's FLIGHT_STATE record."""
     if queue_state[1] > 0:
@@ -320,7 +322,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
             tf.time = row[_SIM_TIME] - lf.ignition
             if tf.on_rail != 0.0:
                 _rail_hold(handles, rail_rows, rf, row, tf)
-        kept, nan_row, seen, burnt, burnout_s, apogee_s = _scan_events(
+        kept, nan_row, seen, burnt, burnout_s, apogee_s = scan_events(
             raw,
             first,
             first + taken,

@@ -41,10 +41,12 @@ from sim import standard_atmosphere
 from sim.altimeter_products import AltimeterProduct
 from sim.atmosphere import Atmosphere
 from sim.errors import TellsimError
+from sim.precompiled import kernels_of
 from sim.rocket import OfficialAltimeterMount
-from sim.sensors import kernels
 from sim.sensors.models import G0, R_AIR
 from sim.truth import TruthRecord
+
+kernels = kernels_of("sim.sensors.kernels")  # compiled (sim.precompiled)
 
 FREE_FALL_S = 3.0  # modelled past the truth's last row: the ejection transients end 1.85 s after apogee
 

@@ -33,7 +33,6 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from sim.atmosphere import Atmosphere
 from sim.errors import TellsimError
@@ -47,6 +46,7 @@ from sim.jsbsim_adapter import (
     jsbsim_stopped,
     local_ned_m,
 )
+from sim.precompiled import kernels_of
 from sim.wind import Wind
 
 _RAW_COLUMN = {name: i for i, name in enumerate(READ_PROPERTIES)}
@@ -57,6 +57,7 @@ _SIM_TIME, _H_SL, _U_FPS = (
 )
 _THRUST, _V_DOWN = _RAW_COLUMN["propulsion/engine/thrust-lbs"], _RAW_COLUMN["velocities/v-down-fps"]
 N_RAW = len(READ_PROPERTIES)
+_kernels = kernels_of("sim.truth_kernels")  # sensor_columns_into, scan_events, ...: compiled
 
 # The flight's state, one record: TruthFlight reads and writes it (through one-element views of its
 # fields), and the compiled stretches that fly the flight on read and write the same memory in place
@@ -91,104 +92,6 @@ BURNOUT_THRUST_N = 1.0
 def ignition_due(time_s: float, dt_s: float) -> bool:
     """The motor is lit on the first step that starts within half a step of t = 0."""
     return time_s + 0.5 * dt_s >= 0.0
-
-
-@njit(cache=True)
-def sensor_columns_into(raw, first, stop, out, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf):
-    """The columns every sensor reads, from raw JSBSim rows first..stop-1 into out[:, first:stop],
-    in one pass (numpy took a call per column; the closed loop converts each row once, as it is
-    flown: TruthFlight.sensor_columns). `columns` are
-    the raw indices of sim time, fbx, fby, fbz, mass, p, q, r, cg x, thrust, pressure,
-    temperature, Mach, qbar, theta, latitude, longitude, height above sea level and the NED
-    velocity; the rows out, in _FAST_COLUMNS order, are the columns of a TruthRecord (the
-    _Conversion groups take them from here): f / m * m_per_ft, m * kg_per_slug,
-    90 - degrees(theta), degrees(latitude), ..."""
-    cg_scale = m_per_ft / 12.0
-    degrees = 180.0 / math.pi  # numpy.degrees(x) is x * (180 / pi)
-    for k in range(first, stop):
-        row = raw[k]
-        mass_slug = row[columns[4]]
-        out[0, k] = row[columns[0]] - ignition_sim_time_s
-        out[1, k] = row[columns[1]] / mass_slug * m_per_ft
-        out[2, k] = row[columns[2]] / mass_slug * m_per_ft
-        out[3, k] = row[columns[3]] / mass_slug * m_per_ft
-        out[4, k] = row[columns[5]]
-        out[5, k] = row[columns[6]]
-        out[6, k] = row[columns[7]]
-        out[7, k] = mass_slug * kg_per_slug
-        out[8, k] = row[columns[8]] * cg_scale
-        out[9, k] = row[columns[9]] * n_per_lbf
-        out[10, k] = row[columns[10]]
-        out[11, k] = row[columns[11]]
-        out[12, k] = row[columns[12]]
-        out[13, k] = row[columns[13]]
-        out[14, k] = 90.0 - row[columns[14]] * (180.0 / math.pi)
-        out[15, k] = row[columns[15]] * degrees
-        out[16, k] = row[columns[16]] * degrees
-        out[17, k] = row[columns[17]]
-        out[18, k] = row[columns[18]] * m_per_ft
-        out[19, k] = row[columns[19]] * m_per_ft
-        out[20, k] = row[columns[20]] * m_per_ft
-    return out
-
-
-@njit(cache=True)
-def _sensor_columns(raw, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf):
-    """sensor_columns_into for all of `raw`'s rows, into a new (SENSOR_COLUMNS x rows) array."""
-    out = np.empty((21, raw.shape[0]))
-    return sensor_columns_into(
-        raw, 0, raw.shape[0], out, columns, ignition_sim_time_s, m_per_ft, kg_per_slug, n_per_lbf
-    )
-
-
-@njit(cache=True)
-def _scan_events(
-    raw, first, stop, ignition_sim_time_s, n_per_lbf, thrust_seen, burnt_out, apogee_s, end_after_apogee_s
-):
-    """TruthFlight.step's per-step checks over rows first..stop-1 of raw, in one pass: a NaN height
-    stops the scan; thrust at or above BURNOUT_THRUST_N is seen, and the first row below it after
-    that is burnout; the first row after burnout with v_down >= 0 is apogee; the flight ends at
-    the first row with t >= apogee + end_after_apogee_s. Returns (rows kept, NaN row or -1,
-    thrust_seen, burnt_out, burnout time or NaN, apogee time or NaN)."""
-    burnout_s = math.nan
-    for k in range(first, stop):
-        row = raw[k]
-        t = row[_SIM_TIME] - ignition_sim_time_s
-        if not math.isfinite(row[_H_SL]):
-            return k + 1 - first, k, thrust_seen, burnt_out, burnout_s, apogee_s
-        if not burnt_out:
-            if row[_THRUST] * n_per_lbf >= BURNOUT_THRUST_N:
-                thrust_seen = True
-            elif thrust_seen:
-                burnt_out = True
-                burnout_s = t
-        if burnt_out and math.isnan(apogee_s) and row[_V_DOWN] >= 0.0:
-            apogee_s = t
-        if not math.isnan(apogee_s) and t >= apogee_s + end_after_apogee_s:
-            return k + 1 - first, -1, thrust_seen, burnt_out, burnout_s, apogee_s
-    return stop - first, -1, thrust_seen, burnt_out, burnout_s, apogee_s
-
-
-@njit(cache=True)
-def euler_zyx_to_quaternion(phi, theta, psi):
-    """Rows (w, x, y, z) of the attitude quaternion, body -> NED, from JSBSim's Euler angles:
-    q = qz(psi) (x) qy(theta) (x) qx(phi) with q_axis(a) = (cos a/2, sin a/2 axis), multiplied out;
-    the sign is chosen so that w >= 0. (scipy's Rotation.from_euler("ZYX") gives the same bits;
-    tests/test_truth_physics.py holds it to that. It cost more than a third of a flight.)"""
-    n = len(phi)
-    out = np.empty((4, n))
-    for k in range(n):
-        cr, sr = math.cos(0.5 * phi[k]), math.sin(0.5 * phi[k])
-        cp, sp = math.cos(0.5 * theta[k]), math.sin(0.5 * theta[k])
-        cy, sy = math.cos(0.5 * psi[k]), math.sin(0.5 * psi[k])
-        w = cy * cp * cr + sy * sp * sr
-        x = cy * cp * sr - sy * sp * cr
-        y = cy * sp * cr + sy * cp * sr
-        z = sy * cp * cr - cy * sp * sr
-        if w < 0.0:
-            w, x, y, z = -w, -x, -y, -z
-        out[0, k], out[1, k], out[2, k], out[3, k] = w, x, y, z
-    return out
 
 
 _FAST_COLUMNS = (
@@ -362,23 +265,6 @@ class TruthRecord:
         """Value of a column at the step nearest an event time."""
         i = int(np.argmin(np.abs(self.columns["time_s"] - self.events[event])))
         return float(self.columns[column][i])
-
-
-@njit(cache=True)
-def pop_due_commands(ring, head_count, time_s, half_step, command):
-    """The brake command in force for the step that starts at time_s: every queued (time,
-    command) due by time_s + half_step (a command acts from the first step that starts at or
-    after its time, within half a step) is taken off the ring, and the last one taken is in force
-    (`command`, the one before, if none is due). head_count = [head, count], changed in place.
-    The one rule for TruthFlight's stepping and the compiled stretches (sim.compiled_periods)."""
-    cap = ring.shape[1]
-    head, count = head_count[0], head_count[1]
-    while count > 0 and ring[0, head] <= time_s + half_step:
-        command = ring[1, head]
-        head = (head + 1) % cap
-        count -= 1
-    head_count[0], head_count[1] = head, count
-    return command
 
 
 class CommandQueue:
@@ -565,7 +451,7 @@ class TruthFlight:
             return None
         v = self._views
         if commands.head_count[1]:
-            v["command"][0] = pop_due_commands(
+            v["command"][0] = _kernels.pop_due_commands(
                 commands.ring, commands.head_count, self._time_s, half_step, float(v["command"][0])
             )
         command = float(v["command"][0])
@@ -622,7 +508,7 @@ class TruthFlight:
         """Take the rows first..stop-1 just stepped: the NaN check, burnout and apogee as `step`
         finds them, the end of the flight (rows past it dropped). Returns the rows kept."""
         v = self._views
-        state = _scan_events(
+        state = _kernels.scan_events(
             self._raw,
             first,
             stop,
@@ -685,7 +571,7 @@ class TruthFlight:
         n = self._n
         done = int(self.converted[0])
         if done < n:
-            sensor_columns_into(
+            _kernels.sensor_columns_into(
                 self._raw,
                 done,
                 n,
@@ -743,9 +629,20 @@ class _Conversion:
         return self.raw[:, _RAW_COLUMN[name]]
 
     def _fast(self) -> dict[str, np.ndarray]:
-        """The sensors' columns, converted together (_sensor_columns), once."""
+        """The sensors' columns, converted together (sensor_columns_into), once."""
         if self._fast_columns is None:
-            rows = _sensor_columns(self.raw, _FAST_RAW, self.ignition_sim_time_s, M_PER_FT, KG_PER_SLUG, N_PER_LBF)
+            rows = np.empty((len(SENSOR_COLUMNS), self.raw.shape[0]))
+            _kernels.sensor_columns_into(
+                self.raw,
+                0,
+                self.raw.shape[0],
+                rows,
+                _FAST_RAW,
+                self.ignition_sim_time_s,
+                M_PER_FT,
+                KG_PER_SLUG,
+                N_PER_LBF,
+            )
             self._fast_columns = {name: rows[i] for i, name in enumerate(_FAST_COLUMNS)}
         return self._fast_columns
 
@@ -780,7 +677,9 @@ class _Conversion:
     def attitude(self):
         phi, theta, psi = self.col("attitude/phi-rad"), self.col("attitude/theta-rad"), self.col("attitude/psi-rad")
         # body -> NED is Rz(psi) Ry(theta) Rx(phi); scalar part >= 0, continuous
-        q = euler_zyx_to_quaternion(np.ascontiguousarray(phi), np.ascontiguousarray(theta), np.ascontiguousarray(psi))
+        q = _kernels.euler_zyx_to_quaternion(
+            np.ascontiguousarray(phi), np.ascontiguousarray(theta), np.ascontiguousarray(psi)
+        )
         return {
             "q_w": q[0],
             "q_x": q[1],

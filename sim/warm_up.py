@@ -51,6 +51,9 @@ def warm_up() -> None:
     from sim.results import CSV_DIGITS
 
     csv_lines(np.zeros((1, 1)), CSV_DIGITS)  # the results' CSV formatter
+    from sim import precompiled
+
+    precompiled.build()  # the truth path's kernels ahead of time, for the signatures just compiled
     write_bytecode()
 
 

@@ -76,13 +76,14 @@ def test_the_project_kernels_stamps_follow_their_imports_and_the_c_headers():
         "sim/__init__.py",
     ):
         assert name in deps
-    # an import inside a function (sim.recovery's of the descent) is not followed
+    # an import inside a function (sim.recovery's of the descent) is not followed; the descent's
+    # kernel module imports it at module level
     descent_users = [
         p.relative_to(REPO).as_posix()
         for p in numba_cache.kernel_files()
         if REPO / "sim" / "descent.py" in kernel_sources.dependencies(p)
     ]
-    assert descent_users == ["sim/descent.py"]
+    assert descent_users == ["sim/descent_kernels.py"]
 
 
 def test_relative_and_parenthesised_imports_are_followed(tmp_path):

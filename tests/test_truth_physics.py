@@ -328,7 +328,7 @@ def test_quaternion_from_euler_angles_agrees_with_scipy():
     """The record's compiled Euler ZYX -> quaternion against scipy's Rotation, over all angles."""
     from scipy.spatial.transform import Rotation
 
-    from sim.truth import euler_zyx_to_quaternion
+    from sim.truth_kernels import euler_zyx_to_quaternion
 
     rng = np.random.default_rng(7)
     phi, theta, psi = rng.uniform(-math.pi, math.pi, 5000), rng.uniform(-1.57, 1.57, 5000), rng.uniform(0, 6.28, 5000)

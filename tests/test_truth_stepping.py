@@ -14,7 +14,8 @@ import pytest
 from sim.errors import TellsimError
 from sim.jsbsim_adapter import N_PER_LBF, READ_PROPERTIES
 from sim.scenario import truth_scenario
-from sim.truth import CommandQueue, TruthFlight, _scan_events
+from sim.truth import CommandQueue, TruthFlight
+from sim.truth_kernels import scan_events
 from sim.wind import Wind
 
 REPO = Path(__file__).resolve().parent.parent
@@ -85,29 +86,29 @@ def test_event_rules_on_made_up_rows():
     v_down = [0.0, 0.0, -1.0, -50.0, -40.0, -3.0, -1.0, 0.5, 1.0, 2.0]
     raw = rows(thrust, v_down)
     # all at once: burnout at row 5 (first below 1 N after thrust was seen), apogee at row 7
-    kept, nan_row, seen, burnt, burnout_s, apogee_s = _scan_events(
+    kept, nan_row, seen, burnt, burnout_s, apogee_s = scan_events(
         raw, 0, 10, 10.0, N_PER_LBF, False, False, math.nan, 0.0015
     )
     assert (nan_row, seen, burnt) == (-1, True, True)
     assert burnout_s == pytest.approx(0.006) and apogee_s == pytest.approx(0.008)
     assert kept == 10  # the flight ends at t >= apogee + 1.5 ms: row 9 (t = 10 ms)
-    kept_short = _scan_events(raw, 0, 10, 10.0, N_PER_LBF, False, False, math.nan, 0.0)[0]
+    kept_short = scan_events(raw, 0, 10, 10.0, N_PER_LBF, False, False, math.nan, 0.0)[0]
     assert kept_short == 8  # ends on the apogee row itself
 
     # in two pieces, the state carried over, the same events
-    first = _scan_events(raw, 0, 4, 10.0, N_PER_LBF, False, False, math.nan, 0.0)
+    first = scan_events(raw, 0, 4, 10.0, N_PER_LBF, False, False, math.nan, 0.0)
     assert first == (4, -1, True, False, first[4], first[5]) and math.isnan(first[4]) and math.isnan(first[5])
-    second = _scan_events(raw, 4, 10, 10.0, N_PER_LBF, True, False, math.nan, 0.0)
+    second = scan_events(raw, 4, 10, 10.0, N_PER_LBF, True, False, math.nan, 0.0)
     assert second[0] == 4 and second[4] == pytest.approx(0.006) and second[5] == pytest.approx(0.008)
 
     # ascending before any thrust: no burnout, so no apogee either
-    none = _scan_events(rows([0.0] * 5, [1.0] * 5), 0, 5, 10.0, N_PER_LBF, False, False, math.nan, 0.0)
+    none = scan_events(rows([0.0] * 5, [1.0] * 5), 0, 5, 10.0, N_PER_LBF, False, False, math.nan, 0.0)
     assert none[:4] == (5, -1, False, False) and math.isnan(none[5])
 
     # a NaN height stops the scan at its row
     h = np.full(10, 1000.0)
     h[3] = math.nan
-    assert _scan_events(rows(thrust, v_down, h), 0, 10, 10.0, N_PER_LBF, False, False, math.nan, 0.0)[:2] == (4, 3)
+    assert scan_events(rows(thrust, v_down, h), 0, 10, 10.0, N_PER_LBF, False, False, math.nan, 0.0)[:2] == (4, 3)
 
 
 def test_a_flight_too_short_to_reach_apogee_is_a_clear_error(tell):
@@ -123,7 +124,7 @@ def test_the_command_queue_takes_what_is_due_in_order_across_its_ring_and_when_i
     """CommandQueue and pop_due_commands (the one rule for Python's stepping and the compiled
     stretches) against a plain list: every command due within half a step is taken, the last
     one taken is in force, the ring wraps and grows without losing the order."""
-    from sim.truth import pop_due_commands
+    from sim.truth_kernels import pop_due_commands
 
     queue, reference = CommandQueue(3), []
     command, expected, half_step = 0.0, 0.0, 0.0005 + 1e-9

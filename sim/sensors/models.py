@@ -27,10 +27,12 @@ import numpy as np
 
 from estimator.constants import G0_MPS2, R_AIR_ISO_J_PER_KG_K
 from sim.errors import TellsimError
-from sim.sensors import kernels
+from sim.precompiled import kernels_of
 from sim.sensors.faults import Fault
 from sim.sensors.noise import ARModel
 from sim.truth import TruthRecord
+
+kernels = kernels_of("sim.sensors.kernels")  # compiled (sim.precompiled)
 
 G0 = G0_MPS2
 R_AIR = R_AIR_ISO_J_PER_KG_K  # the world's air (ISO 2533's R), not the flight computer's

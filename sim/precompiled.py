@@ -1,0 +1,319 @@
+"""The truth path's kernels compiled ahead of time, so that a truth flight need not load numba.
+
+A warm `tellsim fly --mode truth` spent about half its second on numba: its import (0.2-0.3 s) and
+the registries its first cached kernel loads (0.3 s), for eight small kernels (the compiled JSBSim
+stepping, the event scan, the record's conversion, the official altimeter's barometer and lag,
+the descent, the CSV formatter). numba's ahead-of-time compiler (`numba.pycc`) compiles those very
+functions, from the same source, into one extension module at install time (`build`, called by
+sim.warm_up); importing it takes under a millisecond and needs no numba.
+
+`kernels_of(module)` stands for a kernel module (`kernels_of("sim.truth_kernels").scan_events`).
+A call goes to the ahead-of-time code when its arguments are exactly the types it was compiled
+for, and otherwise to the module's JIT dispatcher (which imports numba), so nothing changes but
+the cost:
+- the compiled signatures are the ones the install's warm-up flight used (recorded in
+  MANIFEST_FILE beside the module); the ahead-of-time wrappers convert whatever they are given
+  without checking (a strided view, an int64 array or a read-only array would be taken as the
+  compiled layout: a silent wrong answer), so `_accepts` checks every argument against the
+  signature first: the array's type, dtype, dimensions, contiguity, writability and alignment,
+  and each scalar's exact type;
+- the module is used only when it was built from the sources of this tree (its directory is
+  named by a digest of the kernel modules and of every file they import, estimator.kernel_sources,
+  and of the numba, numpy and Python it was built with); otherwise, or with TELLSIM_PRECOMPILED=0,
+  every call is the JIT's;
+- the compiled code is the same arithmetic in the same order as the JIT's (neither contracts to
+  fused multiply-adds; both call the same libm), and tests/test_precompiled.py holds each kernel to
+  its JIT dispatcher bit for bit, and a whole truth flight's files to those flown with the JIT.
+
+Compiled code (numba) that calls these kernels imports the kernel modules themselves.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import json
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+# the kernel modules whose functions are compiled ahead of time, and the functions
+PRECOMPILED = {
+    "sim.jsbsim_native_kernels": ("run_steps",),
+    "sim.truth_kernels": ("sensor_columns_into", "scan_events", "euler_zyx_to_quaternion"),
+    "sim.sensors.kernels": ("barometer", "first_order_lag"),
+    "sim.descent_kernels": ("descent_kernel",),
+    "sim.csv_kernels": ("csv_lines_fast",),
+}
+MODULE_NAME = "tellsim_precompiled"
+MANIFEST_FILE = "signatures.json"
+ENV_SWITCH = "TELLSIM_PRECOMPILED"
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _package_stamp(name: str) -> str:
+    """Where an installed package lives and the hash of its version file, found without importing it."""
+    spec = importlib.util.find_spec(name)
+    if spec is None or spec.origin is None:
+        return f"{name}: absent"
+    folder = Path(spec.origin).parent
+    version = next((folder / f for f in ("_version.py", "version.py") if (folder / f).is_file()), None)
+    content = version.read_bytes() if version is not None else b""
+    return f"{name}: {folder} {hashlib.sha256(content).hexdigest()}"
+
+
+def source_digest() -> str:
+    """The digest that names a build: the kernel modules and what they import (their text), the
+    numba, numpy and llvmlite installs and the Python (its version and ABI)."""
+    from estimator.kernel_sources import dependency_digest
+
+    digest = hashlib.sha256()
+    for module in sorted(PRECOMPILED):
+        path = ROOT.joinpath(*module.split(".")).with_suffix(".py")
+        digest.update(f"{module} {dependency_digest(path)} {PRECOMPILED[module]}\n".encode())
+    for package in ("numba", "numpy", "llvmlite"):
+        digest.update(_package_stamp(package).encode() + b"\n")
+    digest.update(f"{sys.version} {sys.implementation.cache_tag} {sys.platform}".encode())
+    return digest.hexdigest()[:20]
+
+
+def build_directory(digest: str | None = None) -> Path:
+    from estimator.numba_cache import CACHE_ROOT, PRECOMPILED_DIRECTORY
+
+    return CACHE_ROOT / PRECOMPILED_DIRECTORY / (digest or source_digest())
+
+
+# --- argument specifications: what a compiled signature accepts, without numba at run time ---
+
+
+def _spec_of(numba_type) -> dict:
+    """The JSON description of one argument type of a compiled signature (at build time)."""
+    from numba.core import types
+    from numba.np.numpy_support import as_dtype
+
+    if isinstance(numba_type, types.Literal):  # a compiled caller's constant, compiled into the code
+        raise TypeError(f"no ahead-of-time argument for the constant {numba_type}")
+    if isinstance(numba_type, types.Array):
+        dtype = as_dtype(numba_type.dtype)
+        return {
+            "kind": "array",
+            "dtype": dtype.descr if dtype.names else dtype.str,
+            "ndim": numba_type.ndim,
+            "layout": numba_type.layout,
+            "mutable": bool(numba_type.mutable),
+            "aligned": bool(numba_type.aligned),
+        }
+    if isinstance(numba_type, types.Boolean):
+        return {"kind": "bool"}
+    if isinstance(numba_type, types.Integer):
+        if numba_type.bitwidth != 64 or not numba_type.signed:
+            raise TypeError(f"no ahead-of-time argument for {numba_type}")
+        return {"kind": "int"}
+    if isinstance(numba_type, types.Float):
+        if numba_type.bitwidth != 64:
+            raise TypeError(f"no ahead-of-time argument for {numba_type}")
+        return {"kind": "float"}
+    if isinstance(numba_type, types.BaseNamedTuple):
+        cls = numba_type.instance_class
+        return {
+            "kind": "namedtuple",
+            "class": f"{cls.__module__}:{cls.__qualname__}",
+            "items": [_spec_of(t) for t in numba_type.types],
+        }
+    if isinstance(numba_type, types.BaseTuple):
+        return {"kind": "tuple", "items": [_spec_of(t) for t in numba_type.types]}
+    raise TypeError(f"no ahead-of-time argument for {numba_type}")
+
+
+def _checker(spec: dict):
+    """A predicate: does a Python value have exactly the type `spec` describes?"""
+    kind = spec["kind"]
+    if kind == "array":
+        raw = spec["dtype"]
+        dtype = np.dtype([tuple(field) for field in raw] if isinstance(raw, list) else raw)
+        ndim, layout, mutable, aligned = spec["ndim"], spec["layout"], spec["mutable"], spec["aligned"]
+
+        def check(value) -> bool:
+            if type(value) is not np.ndarray or value.ndim != ndim or value.dtype != dtype:
+                return False
+            flags = value.flags
+            if layout == "C" and not flags.c_contiguous or layout == "F" and not flags.f_contiguous:
+                return False
+            return (flags.writeable or not mutable) and (flags.aligned or not aligned)
+
+        return check
+    if kind == "float":
+        return lambda value: type(value) is float or type(value) is np.float64
+    if kind == "int":
+        return lambda value: (type(value) is int and -(2**63) <= value < 2**63) or type(value) is np.int64
+    if kind == "bool":
+        return lambda value: type(value) is bool or type(value) is np.bool_
+    items = [_checker(item) for item in spec["items"]]
+    if kind == "tuple":
+        return lambda value: (
+            type(value) is tuple and len(value) == len(items) and all(c(v) for c, v in zip(items, value))
+        )
+    module, _, qualname = spec["class"].partition(":")
+    cls = importlib.import_module(module)
+    for part in qualname.split("."):
+        cls = getattr(cls, part)
+    return lambda value: type(value) is cls and all(c(v) for c, v in zip(items, value))
+
+
+def _accepts(checks, args: tuple) -> bool:
+    return len(args) == len(checks) and all(check(a) for check, a in zip(checks, args))
+
+
+# --- the built module, loaded once per process ---
+
+_loaded: dict | None = None  # "module:function" -> [(compiled function, argument checks)]
+
+
+def _load() -> dict:
+    global _loaded
+    if _loaded is not None:
+        return _loaded
+    _loaded = {}
+    if os.environ.get(ENV_SWITCH, "1") == "0":
+        return _loaded
+    directory = build_directory()
+    manifest = directory / MANIFEST_FILE
+    if not manifest.is_file():
+        return _loaded  # not built for this tree (or being built): the JIT's
+    exports = json.loads(manifest.read_text())
+    library = next(directory.glob(f"{MODULE_NAME}.*"), None)
+    if library is None:
+        return _loaded
+    spec = importlib.util.spec_from_file_location(MODULE_NAME, library)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for key, variants in exports.items():
+        _loaded[key] = [(getattr(module, name), [_checker(s) for s in specs]) for name, specs in variants]
+    return _loaded
+
+
+def precompiled_available() -> bool:
+    """Whether this process calls ahead-of-time code (a build of this tree's sources exists)."""
+    return bool(_load())
+
+
+class Kernel:
+    """One kernel: the ahead-of-time function for arguments of its compiled types, else the JIT's."""
+
+    __slots__ = ("module", "name", "_variants", "_of", "_jit")
+
+    def __init__(self, module: str, name: str):
+        self.module, self.name = module, name
+        self._variants, self._of = [], None  # the compiled variants, and the load they are of
+        self._jit = None
+
+    def jit(self):
+        """The module's numba dispatcher (imports numba and the kernel module)."""
+        if self._jit is None:
+            self._jit = getattr(importlib.import_module(self.module), self.name)
+        return self._jit
+
+    def variants(self) -> list:
+        """[(ahead-of-time function, argument checks)] of this kernel in the current load."""
+        loaded = _loaded if _loaded is not None else _load()
+        if self._of is not loaded:
+            self._variants, self._of = loaded.get(f"{self.module}:{self.name}", []), loaded
+        return self._variants
+
+    def __call__(self, *args):
+        for function, checks in self.variants():
+            if _accepts(checks, args):
+                return function(*args)
+        return self.jit()(*args)
+
+
+class KernelModule:
+    """A kernel module's functions as Kernels (attribute access), the module imported only if a
+    call needs its JIT dispatcher; names that are not precompiled kernels come from the module."""
+
+    def __init__(self, module: str):
+        self._module = module
+        self._kernels: dict = {}  # name -> Kernel, or the module's own object
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        found = self._kernels.get(name)
+        if found is None:
+            if name in PRECOMPILED.get(self._module, ()):
+                found = Kernel(self._module, name)
+            else:
+                found = getattr(importlib.import_module(self._module), name)
+            self._kernels[name] = found
+        return found
+
+
+def kernels_of(module: str) -> KernelModule:
+    return KernelModule(module)
+
+
+# --- the build (install time) ---
+
+
+def build(quiet: bool = True) -> Path:
+    """Compile PRECOMPILED ahead of time for the signatures their JIT dispatchers hold now (the
+    warm-up has flown a truth flight, so they hold the truth path's), into build_directory().
+    Returns the directory. Raises RuntimeError when a kernel holds no signature."""
+    import warnings
+
+    with warnings.catch_warnings():  # numba.pycc is "pending deprecation"; a replacement is not out
+        warnings.simplefilter("ignore")
+        from numba.pycc import CC
+
+    digest = source_digest()
+    target = build_directory(digest)
+    if (target / MANIFEST_FILE).is_file():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=".build-", dir=target.parent))
+    try:
+        cc = CC(MODULE_NAME)
+        cc.output_dir = str(work)
+        cc.verbose = not quiet
+        manifest: dict[str, list] = {}
+        for module_name, names in PRECOMPILED.items():
+            module = importlib.import_module(module_name)
+            for name in names:
+                dispatcher = getattr(module, name)
+                if not dispatcher.overloads:
+                    raise RuntimeError(f"{module_name}.{name} has not been compiled (no signature to export)")
+                variants = []
+                for k, (args, result) in enumerate(dispatcher.overloads.items()):
+                    try:  # the signatures Python calls; a compiled caller's (constants among them) are its own
+                        specs = [_spec_of(a) for a in args]
+                    except TypeError:
+                        continue
+                    export = f"{module_name.replace('.', '_')}__{name}__{k}"
+                    cc.export(export, result.signature.return_type(*args))(dispatcher.py_func)
+                    variants.append([export, specs])
+                if not variants:
+                    raise RuntimeError(f"{module_name}.{name} has no signature a Python caller uses")
+                manifest[f"{module_name}:{name}"] = variants
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cc.compile()
+        (work / MANIFEST_FILE).write_text(json.dumps(manifest, indent=1))
+        try:
+            os.replace(work, target)  # atomic: another process may build at once
+        except OSError:
+            if not (target / MANIFEST_FILE).is_file():
+                raise
+    finally:
+        if work.exists():
+            shutil.rmtree(work, ignore_errors=True)
+    global _loaded
+    _loaded = None  # the next call loads the new build
+    for old in target.parent.iterdir():  # earlier trees' builds
+        if old != target and not old.name.startswith(".build-"):
+            shutil.rmtree(old, ignore_errors=True)
+    return target

@@ -1,0 +1,146 @@
+"""sim.precompiled: the truth path's kernels compiled ahead of time give the JIT's bits, are used only
+for arguments of exactly their compiled types, and spare a truth flight numba's import.
+
+The reference is each kernel's own numba JIT dispatcher, compiled from the same source: a separate
+compilation (another compiler driver, another target) of the same arithmetic, so equal bits show
+that nothing (fused multiply-adds, a different libm, an argument taken in the wrong layout) changed
+a number.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sim import precompiled
+from tests.conftest import REPO
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """The ahead-of-time build of this tree (the install's warm-up makes it; built here if missing)."""
+    if not precompiled.precompiled_available():
+        from sim.cli import main
+
+        main(["fly", "--mode", "truth", "--no-plots", "--out", str(tmp_path_factory.mktemp("jit") / "run")])
+        precompiled.build()
+    assert precompiled.precompiled_available()
+    return precompiled
+
+
+def same_bits(a, b) -> bool:
+    if isinstance(a, tuple):
+        return isinstance(b, tuple) and len(a) == len(b) and all(same_bits(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    return type(a) is type(b) and np.asarray(a).tobytes() == np.asarray(b).tobytes()
+
+
+def test_every_kernel_a_truth_flight_calls_gives_the_jit_dispatchers_bits(built, tmp_path, monkeypatch):
+    """Every call a truth `fly` makes (record, event scan, conversion, quaternion, the official
+    altimeter's barometer and lag, the descent, the CSV formatter) replayed on copies of its
+    arguments: the ahead-of-time function and the JIT give the same result and leave the same
+    bits in the arrays they write. (run_steps steps JSBSim, which cannot be replayed: the whole
+    flight's files below hold it.)"""
+    calls = []
+    original = precompiled.Kernel.__call__
+
+    def recording(self, *args):
+        calls.append((self, copy.deepcopy(args)))
+        return original(self, *args)
+
+    monkeypatch.setattr(precompiled.Kernel, "__call__", recording)
+    from sim.cli import main
+
+    assert main(["fly", "--mode", "truth", "--no-plots", "--out", str(tmp_path / "run")]) == 0
+    replayed = set()
+    for kernel, args in calls:
+        if kernel.name == "run_steps":
+            continue
+        matching = [function for function, checks in kernel.variants() if precompiled._accepts(checks, args)]
+        assert matching, f"{kernel.module}.{kernel.name} was called with arguments of no compiled type"
+        aot_args, jit_args = copy.deepcopy(args), copy.deepcopy(args)
+        aot, jit = matching[0](*aot_args), kernel.jit()(*jit_args)
+        assert same_bits(aot, jit), f"{kernel.module}.{kernel.name}"
+        assert same_bits(aot_args, jit_args), f"{kernel.module}.{kernel.name} wrote other bits"
+        replayed.add(f"{kernel.module}:{kernel.name}")
+    expected = {f"{m}:{n}" for m, names in precompiled.PRECOMPILED.items() for n in names} - {
+        "sim.jsbsim_native_kernels:run_steps"
+    }
+    assert replayed == expected
+
+
+def test_a_truth_fly_writes_the_same_files_with_and_without_the_ahead_of_time_code(built, tmp_path):
+    def fly(out, switch):
+        env = dict(os.environ, TELLSIM_PRECOMPILED=switch)
+        done = subprocess.run(
+            [sys.executable, "-m", "sim.cli", "fly", "--mode", "truth", "--no-plots", "--out", str(out)],
+            cwd=REPO,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, done.stderr
+
+    fly(tmp_path / "aot", "1")
+    fly(tmp_path / "jit", "0")
+    for name in ("truth.csv", "altimeter.csv", "descent.csv"):
+        assert (tmp_path / "aot" / name).read_bytes() == (tmp_path / "jit" / name).read_bytes(), name
+    import json
+
+    summaries = [json.loads((tmp_path / run / "summary.json").read_text()) for run in ("aot", "jit")]
+    for summary in summaries:
+        summary.pop("wall_time_s", None)
+    assert summaries[0] == summaries[1]
+
+
+def test_arguments_of_another_type_go_to_the_jit_not_to_the_compiled_layout(built):
+    """The ahead-of-time wrappers take whatever they are given as the compiled layout: a strided
+    view is read as if contiguous and an int64 array as doubles (shown below on the raw function).
+    The Kernel checks each argument first and gives those calls to the JIT, whose answer they get."""
+    lag = precompiled.kernels_of("sim.sensors.kernels").first_order_lag
+    (raw_function, _), *_ = lag.variants()
+    x = np.linspace(0.0, 9.0, 10)
+    assert same_bits(lag(x, 0.5), lag.jit()(x, 0.5))  # the compiled type: the compiled code
+    strided = x[::2]
+    assert not np.array_equal(raw_function(strided, 0.5), lag.jit()(strided, 0.5))  # the hazard
+    assert same_bits(lag(strided, 0.5), lag.jit()(strided, 0.5))
+    ints = np.arange(10)
+    assert same_bits(lag(ints, 0.5), lag.jit()(ints, 0.5))
+    read_only = x.copy()
+    read_only.flags.writeable = False
+    assert same_bits(lag(read_only, 0.5), lag.jit()(read_only, 0.5))
+    assert same_bits(lag(x, 1), lag.jit()(x, 1))  # an int where the compiled code takes a float
+
+
+def test_a_build_is_used_only_by_the_sources_it_was_built_from(built, monkeypatch):
+    """The build's directory is named by a digest of the kernel modules and what they import: any
+    other text of those files finds no build, and its calls are the JIT's."""
+    import estimator.kernel_sources as kernel_sources
+
+    before = precompiled.source_digest()
+    real = kernel_sources.dependency_digest
+    monkeypatch.setattr(
+        kernel_sources,
+        "dependency_digest",
+        lambda path: real(path) + ("edited" if path.name == "descent_kernels.py" else ""),
+    )
+    assert precompiled.source_digest() != before
+    assert not (precompiled.build_directory() / precompiled.MANIFEST_FILE).is_file()
+
+
+def test_a_truth_fly_imports_no_numba_when_its_kernels_are_precompiled(built):
+    code = (
+        "import sys, tempfile\nfrom sim.cli import main\n"
+        "main(['fly', '--mode', 'truth', '--no-plots', '--out', tempfile.mkdtemp() + '/run'])\n"
+        "print('LOADED:' + ' '.join(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite')))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "LOADED:", done.stdout[-500:]
