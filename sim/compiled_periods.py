@@ -73,6 +73,7 @@ from sim.jsbsim_adapter import (
 )
 from sim.jsbsim_native import H_GET, H_SET
 from sim.jsbsim_native_kernels import _call_double, _call_set_double, run_steps
+from sim.precompiled import kernels_of
 from sim.sensor_feed import EstimatorArrays, _period_kernel
 from sim.truth import _H_SL, _SIM_TIME, _U_FPS
 from sim.truth_kernels import pop_due_commands, scan_events, sensor_columns_into
@@ -122,6 +123,7 @@ _V_NORTH, _V_EAST, _V_DOWN = (READ_PROPERTIES.index(f"velocities/v-{axis}-fps") 
 _WIND_NORTH, _WIND_EAST = (READ_PROPERTIES.index(f"atmosphere/total-wind-{axis}-fps") for axis in ("north", "east"))
 _PRESSURE, _TEMPERATURE = READ_PROPERTIES.index(PROP_P), READ_PROPERTIES.index(PROP_T)
 MAX_80_DEG = math.radians(80.0)
+_kernels = kernels_of("sim.compiled_periods")  # run_stretch from Python: ahead-of-time code (sim.precompiled)
 # the rules of the Python stepping (sim.truth, sim.jsbsim_adapter), compiled: one implementation each
 _ignition_due = njit(cache=True)(truth.ignition_due)
 _clamp_deployment = njit(cache=True)(jsbsim_adapter.clamp_deployment)
@@ -537,7 +539,7 @@ class CompiledPeriods:
         if mode == COMPILED_PAD:  # where the flight state is, for a lift-off in the stretch
             df["flight_memory_at"], df["flight_constants_at"] = est.compiled_flight_in_pad()
         df["o_baro"], df["n_baro"] = est.compiled_baro_rows()
-        status, x, P, columns, starts, done, steps = run_stretch(
+        status, x, P, columns, starts, done, steps = _kernels.run_stretch(
             self.control.shape[1],
             JsbsimArrays(self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind),
             RailArrays(self.rail_rows, self.rail_constants),

@@ -42,15 +42,25 @@ from pathlib import Path
 
 import numpy as np
 
-# the kernel modules whose functions are compiled ahead of time, and the functions
-PRECOMPILED = {
-    "sim.jsbsim_native_kernels": ("run_steps",),
-    "sim.truth_kernels": ("sensor_columns_into", "scan_events", "euler_zyx_to_quaternion"),
-    "sim.sensors.kernels": ("barometer", "first_order_lag"),
-    "sim.descent_kernels": ("descent_kernel",),
-    "sim.csv_kernels": ("csv_lines_fast",),
+# the kernel modules whose functions are compiled ahead of time, and the functions, in two builds:
+# "plain" (the truth path's, and the sensors' noise filter) and "flight_code", whose kernels call
+# the C flight code by symbol (the library of the chosen precision is loaded before the module)
+GROUPS = {
+    "plain": {
+        "sim.jsbsim_native_kernels": ("run_steps",),
+        "sim.truth_kernels": ("sensor_columns_into", "scan_events", "euler_zyx_to_quaternion"),
+        "sim.sensors.kernels": ("barometer", "first_order_lag"),
+        "sim.descent_kernels": ("descent_kernel",),
+        "sim.csv_kernels": ("csv_lines_fast",),
+        "sim.sensors.ar_filter": ("all_pole_filter",),
+    },
+    "flight_code": {
+        "sim.compiled_periods": ("run_stretch",),
+    },
 }
-MODULE_NAME = "tellsim_precompiled"
+PRECOMPILED = {module: names for group in GROUPS.values() for module, names in group.items()}
+GROUP_OF = {module: group for group, modules in GROUPS.items() for module in modules}
+MODULE_NAME = "tellsim_precompiled_{group}"
 MANIFEST_FILE = "signatures.json"
 ENV_SWITCH = "TELLSIM_PRECOMPILED"
 ROOT = Path(__file__).resolve().parent.parent
@@ -67,25 +77,31 @@ def _package_stamp(name: str) -> str:
     return f"{name}: {folder} {hashlib.sha256(content).hexdigest()}"
 
 
-def source_digest() -> str:
-    """The digest that names a build: the kernel modules and what they import (their text), the
-    numba, numpy and llvmlite installs and the Python (its version and ABI)."""
+def source_digest(group: str = "plain") -> str:
+    """The digest that names a group's build: its kernel modules and what they import (their text),
+    the numba, numpy and llvmlite installs, the Python (its version and ABI) and, for the flight
+    code's group, the precision of the C library its kernels call."""
     from estimator.kernel_sources import dependency_digest
 
-    digest = hashlib.sha256()
-    for module in sorted(PRECOMPILED):
+    digest = hashlib.sha256(group.encode())
+    modules = GROUPS[group]
+    for module in sorted(modules):
         path = ROOT.joinpath(*module.split(".")).with_suffix(".py")
-        digest.update(f"{module} {dependency_digest(path)} {PRECOMPILED[module]}\n".encode())
+        digest.update(f"{module} {dependency_digest(path)} {modules[module]}\n".encode())
     for package in ("numba", "numpy", "llvmlite"):
         digest.update(_package_stamp(package).encode() + b"\n")
     digest.update(f"{sys.version} {sys.implementation.cache_tag} {sys.platform}".encode())
-    return digest.hexdigest()[:20]
+    if group == "flight_code":
+        from estimator import precision
+
+        digest.update(f"flight code in {precision.requested()}".encode())
+    return f"{group}-{digest.hexdigest()[:20]}"
 
 
-def build_directory(digest: str | None = None) -> Path:
+def build_directory(group: str = "plain", digest: str | None = None) -> Path:
     from estimator.numba_cache import CACHE_ROOT, PRECOMPILED_DIRECTORY
 
-    return CACHE_ROOT / PRECOMPILED_DIRECTORY / (digest or source_digest())
+    return CACHE_ROOT / PRECOMPILED_DIRECTORY / (digest or source_digest(group))
 
 
 # --- argument specifications: what a compiled signature accepts, without numba at run time ---
@@ -171,35 +187,38 @@ def _accepts(checks, args: tuple) -> bool:
 
 # --- the built module, loaded once per process ---
 
-_loaded: dict | None = None  # "module:function" -> [(compiled function, argument checks)]
+_loaded: dict[str, dict] = {}  # group -> {"module:function": [(compiled function, argument checks)]}
 
 
-def _load() -> dict:
-    global _loaded
-    if _loaded is not None:
-        return _loaded
-    _loaded = {}
+def _load(group: str) -> dict:
+    found = _loaded.get(group)
+    if found is not None:
+        return found
+    found = _loaded[group] = {}
     if os.environ.get(ENV_SWITCH, "1") == "0":
-        return _loaded
-    directory = build_directory()
+        return found
+    directory = build_directory(group)
     manifest = directory / MANIFEST_FILE
-    if not manifest.is_file():
-        return _loaded  # not built for this tree (or being built): the JIT's
+    name = MODULE_NAME.format(group=group)
+    library = next(directory.glob(f"{name}.*"), None)
+    if not manifest.is_file() or library is None:
+        return found  # not built for this tree (or being built): the JIT's
+    if group == "flight_code":
+        from estimator import c_library
+
+        c_library.load()  # its symbols, globally, before the module that calls them by name loads
     exports = json.loads(manifest.read_text())
-    library = next(directory.glob(f"{MODULE_NAME}.*"), None)
-    if library is None:
-        return _loaded
-    spec = importlib.util.spec_from_file_location(MODULE_NAME, library)
+    spec = importlib.util.spec_from_file_location(name, library)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     for key, variants in exports.items():
-        _loaded[key] = [(getattr(module, name), [_checker(s) for s in specs]) for name, specs in variants]
-    return _loaded
+        found[key] = [(getattr(module, export), [_checker(s) for s in specs]) for export, specs in variants]
+    return found
 
 
-def precompiled_available() -> bool:
-    """Whether this process calls ahead-of-time code (a build of this tree's sources exists)."""
-    return bool(_load())
+def precompiled_available(group: str = "plain") -> bool:
+    """Whether this process calls the group's ahead-of-time code (a build of this tree's sources exists)."""
+    return bool(_load(group))
 
 
 class Kernel:
@@ -220,7 +239,7 @@ class Kernel:
 
     def variants(self) -> list:
         """[(ahead-of-time function, argument checks)] of this kernel in the current load."""
-        loaded = _loaded if _loaded is not None else _load()
+        loaded = _loaded.get(GROUP_OF[self.module]) or _load(GROUP_OF[self.module])
         if self._of is not loaded:
             self._variants, self._of = loaded.get(f"{self.module}:{self.name}", []), loaded
         return self._variants
@@ -260,33 +279,32 @@ def kernels_of(module: str) -> KernelModule:
 # --- the build (install time) ---
 
 
-def build(quiet: bool = True) -> Path:
-    """Compile PRECOMPILED ahead of time for the signatures their JIT dispatchers hold now (the
-    warm-up has flown a truth flight, so they hold the truth path's), into build_directory().
-    Returns the directory. Raises RuntimeError when a kernel holds no signature."""
+def build(group: str = "plain", quiet: bool = True) -> Path:
+    """Compile the group's kernels ahead of time for the signatures their JIT dispatchers hold now
+    (the warm-up has flown a closed-loop and a truth flight, so they hold what those call from
+    Python), into build_directory(group); returns it. A kernel with no signature a Python caller
+    used (or none of a type the checks describe) is left to the JIT: it is not in the manifest."""
     import warnings
 
     with warnings.catch_warnings():  # numba.pycc is "pending deprecation"; a replacement is not out
         warnings.simplefilter("ignore")
         from numba.pycc import CC
 
-    digest = source_digest()
-    target = build_directory(digest)
+    global _loaded
+    target = build_directory(group)
     if (target / MANIFEST_FILE).is_file():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".build-", dir=target.parent))
     try:
-        cc = CC(MODULE_NAME)
+        cc = CC(MODULE_NAME.format(group=group))
         cc.output_dir = str(work)
         cc.verbose = not quiet
         manifest: dict[str, list] = {}
-        for module_name, names in PRECOMPILED.items():
+        for module_name, names in GROUPS[group].items():
             module = importlib.import_module(module_name)
             for name in names:
                 dispatcher = getattr(module, name)
-                if not dispatcher.overloads:
-                    raise RuntimeError(f"{module_name}.{name} has not been compiled (no signature to export)")
                 variants = []
                 for k, (args, result) in enumerate(dispatcher.overloads.items()):
                     try:  # the signatures Python calls; a compiled caller's (constants among them) are its own
@@ -296,12 +314,12 @@ def build(quiet: bool = True) -> Path:
                     export = f"{module_name.replace('.', '_')}__{name}__{k}"
                     cc.export(export, result.signature.return_type(*args))(dispatcher.py_func)
                     variants.append([export, specs])
-                if not variants:
-                    raise RuntimeError(f"{module_name}.{name} has no signature a Python caller uses")
-                manifest[f"{module_name}:{name}"] = variants
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            cc.compile()
+                if variants:
+                    manifest[f"{module_name}:{name}"] = variants
+        if manifest:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                cc.compile()
         (work / MANIFEST_FILE).write_text(json.dumps(manifest, indent=1))
         try:
             os.replace(work, target)  # atomic: another process may build at once
@@ -311,9 +329,14 @@ def build(quiet: bool = True) -> Path:
     finally:
         if work.exists():
             shutil.rmtree(work, ignore_errors=True)
-    global _loaded
-    _loaded = None  # the next call loads the new build
-    for old in target.parent.iterdir():  # earlier trees' builds
-        if old != target and not old.name.startswith(".build-"):
+    _loaded.pop(group, None)  # the next call loads the new build
+    for old in target.parent.iterdir():  # earlier trees' builds of this group, and of no group
+        ours = old.name.startswith(f"{group}-") or not any(old.name.startswith(f"{g}-") for g in GROUPS)
+        if old != target and ours and not old.name.startswith(".build-"):
             shutil.rmtree(old, ignore_errors=True)
     return target
+
+
+def build_all(quiet: bool = True) -> list[Path]:
+    """Every group's build (sim.warm_up, after its flights)."""
+    return [build(group, quiet) for group in GROUPS]

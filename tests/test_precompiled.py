@@ -23,13 +23,16 @@ from tests.conftest import REPO
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    """The ahead-of-time build of this tree (the install's warm-up makes it; built here if missing)."""
-    if not precompiled.precompiled_available():
+    """The ahead-of-time builds of this tree (the install's warm-up makes them; built here if missing)."""
+    if not all(precompiled.precompiled_available(group) for group in precompiled.GROUPS):
         from sim.cli import main
 
-        main(["fly", "--mode", "truth", "--no-plots", "--out", str(tmp_path_factory.mktemp("jit") / "run")])
-        precompiled.build()
-    assert precompiled.precompiled_available()
+        out = tmp_path_factory.mktemp("jit")
+        main(["fly", "--no-plots", "--out", str(out / "closed")])
+        main(["fly", "--mode", "truth", "--no-plots", "--out", str(out / "truth")])
+        precompiled.build_all()
+    for group in precompiled.GROUPS:
+        assert precompiled.precompiled_available(group), group
     return precompiled
 
 
@@ -41,12 +44,12 @@ def same_bits(a, b) -> bool:
     return type(a) is type(b) and np.asarray(a).tobytes() == np.asarray(b).tobytes()
 
 
-def test_every_kernel_a_truth_flight_calls_gives_the_jit_dispatchers_bits(built, tmp_path, monkeypatch):
-    """Every call a truth `fly` makes (record, event scan, conversion, quaternion, the official
-    altimeter's barometer and lag, the descent, the CSV formatter) replayed on copies of its
-    arguments: the ahead-of-time function and the JIT give the same result and leave the same
-    bits in the arrays they write. (run_steps steps JSBSim, which cannot be replayed: the whole
-    flight's files below hold it.)"""
+def test_every_kernel_call_of_a_fly_gives_the_jit_dispatchers_bits(built, tmp_path, monkeypatch):
+    """Every call a closed-loop and a truth `fly` make from Python (the sensors' noise filter, the
+    event scan, the record's conversion, the quaternion, the official altimeter's barometer and lag,
+    the descent, the CSV formatter) replayed on copies of its arguments: the ahead-of-time function
+    and the JIT give the same result and leave the same bits in the arrays they write. (run_steps
+    and run_stretch step JSBSim, which cannot be replayed: the whole flights' files below hold them.)"""
     calls = []
     original = precompiled.Kernel.__call__
 
@@ -57,10 +60,11 @@ def test_every_kernel_a_truth_flight_calls_gives_the_jit_dispatchers_bits(built,
     monkeypatch.setattr(precompiled.Kernel, "__call__", recording)
     from sim.cli import main
 
-    assert main(["fly", "--mode", "truth", "--no-plots", "--out", str(tmp_path / "run")]) == 0
+    assert main(["fly", "--no-plots", "--out", str(tmp_path / "closed")]) == 0
+    assert main(["fly", "--mode", "truth", "--no-plots", "--out", str(tmp_path / "truth")]) == 0
     replayed = set()
     for kernel, args in calls:
-        if kernel.name == "run_steps":
+        if kernel.name in ("run_steps", "run_stretch"):
             continue
         matching = [function for function, checks in kernel.variants() if precompiled._accepts(checks, args)]
         assert matching, f"{kernel.module}.{kernel.name} was called with arguments of no compiled type"
@@ -70,16 +74,22 @@ def test_every_kernel_a_truth_flight_calls_gives_the_jit_dispatchers_bits(built,
         assert same_bits(aot_args, jit_args), f"{kernel.module}.{kernel.name} wrote other bits"
         replayed.add(f"{kernel.module}:{kernel.name}")
     expected = {f"{m}:{n}" for m, names in precompiled.PRECOMPILED.items() for n in names} - {
-        "sim.jsbsim_native_kernels:run_steps"
+        "sim.jsbsim_native_kernels:run_steps",
+        "sim.compiled_periods:run_stretch",
     }
     assert replayed == expected
 
 
-def test_a_truth_fly_writes_the_same_files_with_and_without_the_ahead_of_time_code(built, tmp_path):
+@pytest.mark.parametrize("mode", ["truth", "closed"])
+def test_a_fly_writes_the_same_files_with_and_without_the_ahead_of_time_code(built, tmp_path, mode):
+    """The closed loop's files (three flights: closed loop, unbraked, oracle; its sensors, estimate
+    and control) and the truth's, flown through the ahead-of-time stretch and kernels and through
+    the JIT."""
+
     def fly(out, switch):
         env = dict(os.environ, TELLSIM_PRECOMPILED=switch)
         done = subprocess.run(
-            [sys.executable, "-m", "sim.cli", "fly", "--mode", "truth", "--no-plots", "--out", str(out)],
+            [sys.executable, "-m", "sim.cli", "fly", "--mode", mode, "--no-plots", "--out", str(out)],
             cwd=REPO,
             env=env,
             capture_output=True,
@@ -90,7 +100,10 @@ def test_a_truth_fly_writes_the_same_files_with_and_without_the_ahead_of_time_co
 
     fly(tmp_path / "aot", "1")
     fly(tmp_path / "jit", "0")
-    for name in ("truth.csv", "altimeter.csv", "descent.csv"):
+    names = sorted(p.relative_to(tmp_path / "jit") for p in (tmp_path / "jit").rglob("*.csv"))
+    assert names == sorted(p.relative_to(tmp_path / "aot") for p in (tmp_path / "aot").rglob("*.csv"))
+    assert len(names) >= (3 if mode == "truth" else 10)
+    for name in names:
         assert (tmp_path / "aot" / name).read_bytes() == (tmp_path / "jit" / name).read_bytes(), name
     import json
 

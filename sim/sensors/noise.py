@@ -25,6 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.errors import TellsimError
+from sim.precompiled import kernels_of
+
+_ar_filter = kernels_of("sim.sensors.ar_filter")  # all_pole_filter: compiled (sim.precompiled)
 
 
 @dataclass(frozen=True)
@@ -54,9 +57,8 @@ class ARModel:
 
     def generate(self, n: int, rng: np.random.Generator, burn_in: int = 2000) -> np.ndarray:
         w = rng.normal(0.0, np.sqrt(self.innovation_variance), n + burn_in)
-        from sim.sensors.ar_filter import all_pole_filter  # scipy.signal's lfilter, without its import
 
-        return all_pole_filter(np.asarray(self.a, dtype=float), w)[burn_in:]
+        return _ar_filter.all_pole_filter(np.asarray(self.a, dtype=float), w)[burn_in:]  # lfilter's, compiled
 
     def scaled_to_std(self, std: float) -> ARModel:
         """Same spectrum shape, stationary standard deviation `std`."""
@@ -69,9 +71,8 @@ def _power_gain(a: np.ndarray) -> float:
         return 1.0
     impulse = np.zeros(20000)
     impulse[0] = 1.0
-    from sim.sensors.ar_filter import all_pole_filter
 
-    h = all_pole_filter(np.asarray(a, dtype=float), impulse)
+    h = _ar_filter.all_pole_filter(np.asarray(a, dtype=float), impulse)
     return float(np.sum(h * h))
 
 
