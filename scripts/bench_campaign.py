@@ -3,8 +3,8 @@
 Flies the same dispersed flights (closed loop, no oracle twin) three ways and prints flights per
 minute: serial, a process pool of 2, a Dask LocalCluster of 2 worker processes. Flights are
 independent, so 2 workers on 2 cores should give close to 2x. In the same run, JSBSim stepping Tell
-alone (bare fdm.run(), the nominal flight's number of steps, median of three) gives the serial
-campaign flight's cost as a multiple of JSBSim alone:
+alone (bare fdm.run(), the nominal flight's number of steps) gives the serial campaign flight's cost
+as a multiple of JSBSim alone, measured in rounds that alternate the two (the median of the rounds' ratios):
     .venv/bin/python scripts/bench_campaign.py [--flights 12] [--mode closed|truth]
 """
 
@@ -47,11 +47,24 @@ def main() -> None:
     from sim.rocket import load_rocket
 
     _, steps = truth_recording(load_rocket(DEFAULT_ROCKET))
-    alone = statistics.median(jsbsim_alone(steps) for _ in range(3))
-    per_flight = timings["serial"] / len(indices)
+    # the ratio in rounds: JSBSim alone, then a few serial campaign flights, by turns, so that the
+    # machine's drift (up to 2x within minutes on a shared machine) moves both sides of each ratio
+    ratios, alone_s, flight_s = [], [], []
+    chunk = 3
+    for start in range(0, len(indices), chunk):
+        alone = jsbsim_alone(steps)
+        part = indices[start : start + chunk]
+        began = time.perf_counter()
+        list(run_campaign(spec, part, workers=1))
+        per_flight = (time.perf_counter() - began) / len(part)
+        ratios.append(per_flight / alone)
+        alone_s.append(alone)
+        flight_s.append(per_flight)
     print(
-        f"JSBSim alone, {steps} steps       {alone:.3f} s; a serial campaign flight {per_flight:.3f} s: "
-        f"{per_flight / alone:.2f} times JSBSim alone"
+        f"JSBSim alone, {steps} steps       {statistics.median(alone_s):.3f} s; a serial campaign flight "
+        f"{statistics.median(flight_s):.3f} s: {statistics.median(ratios):.2f} times JSBSim alone "
+        f"(median of {len(ratios)} rounds of JSBSim alone and {chunk} flights; "
+        f"rounds {min(ratios):.2f}-{max(ratios):.2f})"
     )
     print(f"speed-up pool x2 / serial      {timings['serial'] / timings['pool x2']:.2f}")
     print(f"dask overhead vs pool          {timings['dask local x2'] / timings['pool x2'] - 1:+.1%}")
