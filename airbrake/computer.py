@@ -15,12 +15,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from airbrake import c_calls as flight_code
+from airbrake import c_layout as flight_code
 from airbrake.aim import air_target_m
 from airbrake.controllers import Controller, ControllerConfig
 from airbrake.model import AirModel, VehicleModel
 from airbrake.predictor import FlightState
 from estimator.jitable import jitable
+from estimator.lazy_module import lazy
+
+_c_calls = lazy("airbrake.c_calls")  # predictive_decision, when Python decides (compiled code calls it itself)
 
 
 @jitable
@@ -106,7 +109,7 @@ class AirbrakeComputer:
             inputs[fc.D_BURNOUT], inputs[fc.D_TARGET] = bool(burnout_detected), target
             inputs[fc.D_AIR + fc.A_P0], inputs[fc.D_AIR + fc.A_T0] = air.p0_pa, air.t0_k
             inputs[fc.D_AIR + fc.A_LAPSE], inputs[fc.D_AIR + fc.A_G_PAD] = air.lapse_k_per_m, air.g_pad_mps2
-            code = fc.predictive_decision(memory, inputs, tables, out)
+            code = _c_calls.predictive_decision(memory, inputs, tables, out)
             command, predicted = float(out[0]), float(out[1])
             self.commanded, self.last_state = command, STATE_NAMES[code]
             return Decision(command, predicted, self.last_state)

@@ -67,7 +67,7 @@ class VehicleModel:
     @functools.cached_property
     def c_tables(self) -> np.ndarray:
         """The drag tables in the C flight code's layout (airbrake/c/ts_predict.h)."""
-        from airbrake.c_calls import pack_tables
+        from airbrake.c_layout import pack_tables
 
         grid, clean, rows = self._grid_tables
         return pack_tables(*self.drag_tables, grid, clean, np.array(rows, dtype=float))

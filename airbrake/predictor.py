@@ -23,8 +23,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from airbrake import c_calls
 from airbrake.model import AirModel, VehicleModel
+from estimator.lazy_module import lazy
+
+c_calls = lazy("airbrake.c_calls")  # the C predictors: numba loads only when Python calls one
 
 REPRESENTATIVE_HEIGHT_FRACTION = 1.0 / 3.0
 REPRESENTATIVE_SPEED_FRACTION = 0.5

@@ -15,13 +15,14 @@ every step is the C's carries its estimate in single precision from one call to 
 from __future__ import annotations
 
 import numpy as np
-from llvmlite import ir
+from llvmlite import binding, ir
 from numba import njit, types
 from numba.extending import intrinsic
 
 from estimator import c_library, numba_cache
 
-c_library.load()  # before any loop that calls it is compiled or read from the cache
+c_library.load()  # before any loop that calls it is compiled or read from the cache,
+binding.load_library_permanently(str(c_library.library_path()))  # and its symbols known to the JIT
 numba_cache.ensure_precision(c_library.REAL)  # and those loops from this precision's cache
 
 FLOAT_BUILD = c_library.REAL == "float"

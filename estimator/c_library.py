@@ -128,10 +128,9 @@ def load() -> ctypes.CDLL:
     if _loaded is not None:
         return _loaded
     path = build()
-    from llvmlite import binding
-
-    binding.load_library_permanently(str(path))
-    lib = ctypes.CDLL(str(path))
+    # its symbols global: the ahead-of-time kernels (sim.precompiled) that call it by name resolve
+    # them when they load; the JIT's are registered with LLVM by estimator.c_calls
+    lib = ctypes.CDLL(str(path), mode=os.RTLD_GLOBAL | os.RTLD_NOW)
     lib.ts_layout.restype, lib.ts_layout.argtypes = ctypes.c_long, [ctypes.c_long]
     layout = enums(*ESTIMATOR_HEADERS)
     for which, name in enumerate(LAYOUT_QUERIES):

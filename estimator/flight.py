@@ -43,14 +43,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from estimator import barometric, c_calls, flight_layout, fmath
+from estimator import barometric, flight_layout, fmath
 from estimator.config import EstimatorConfig
 from estimator.cores import CORES, EkfCore, KalmanCore, Measurement
 from estimator.errors import EstimatorConfigError
 from estimator.flight_layout import ACC_LAST_ACCEPT, BARO_LAST_ACCEPT, GPS_LAST_ACCEPT, N_BARO, O_SCALARS
 from estimator.jitable import jitable
+from estimator.lazy_module import lazy
 from estimator.models import MODELS
 from estimator.samples import SENSOR_KINDS, Sample, SensorInfo
+
+c_calls = lazy("estimator.c_calls")  # the C steps, for the Python reference loop (compiled code calls them itself)
 
 G0 = barometric.G0
 COMPILED_FLIGHT, COMPILED_PAD = 1, 2  # FlightEstimator.compiled_entry: which kernel

@@ -35,7 +35,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimator import c_calls as flight_code
+from estimator.lazy_module import lazy
+
+flight_code = lazy("estimator.c_calls")  # the C steps: numba loads only when Python calls one
 
 _NO_INPUT = np.empty(0)
 _NO_INPUT_B = np.empty((0, 0))

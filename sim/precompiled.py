@@ -55,7 +55,7 @@ GROUPS = {
         "sim.sensors.ar_filter": ("all_pole_filter",),
     },
     "flight_code": {
-        "sim.compiled_periods": ("run_stretch",),
+        "sim.stretch_kernels": ("run_stretch",),
     },
 }
 PRECOMPILED = {module: names for group in GROUPS.values() for module, names in group.items()}
@@ -257,19 +257,19 @@ class KernelModule:
 
     def __init__(self, module: str):
         self._module = module
-        self._kernels: dict = {}  # name -> Kernel, or the module's own object
+        self._kernels: dict[str, Kernel] = {}
 
     def __getattr__(self, name: str):
         if name.startswith("_"):
             raise AttributeError(name)
         found = self._kernels.get(name)
-        if found is None:
-            if name in PRECOMPILED.get(self._module, ()):
-                found = Kernel(self._module, name)
-            else:
-                found = getattr(importlib.import_module(self._module), name)
-            self._kernels[name] = found
-        return found
+        if found is not None:
+            return found
+        if name in PRECOMPILED.get(self._module, ()):
+            found = self._kernels[name] = Kernel(self._module, name)
+            return found
+        module = sys.modules.get(self._module) or importlib.import_module(self._module)
+        return getattr(module, name)  # looked up each time: a test may patch it
 
 
 def kernels_of(module: str) -> KernelModule:

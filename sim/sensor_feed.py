@@ -5,7 +5,7 @@ per truth step with the samples that arrived (each at the first step at or after
 Two ways, the same estimate to the bit:
 
 - the common period: only the bank's sensors (sim.sensors.bank) have samples and each step has
-  at most one sample of each (a fault may drop one): one compiled call (_period_kernel)
+  at most one sample of each (a fault may drop one): one compiled call (period_kernel)
   emits them and runs the compiled estimator steps on them (FlightEstimator.compiled_entry),
   with no Sample objects made;
 - any other period (a sample of a sensor outside the bank that the estimator takes; a step the C
@@ -23,25 +23,22 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from estimator.c_calls import flight_steps, pad_steps
-from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD, FlightEstimator
+from estimator.flight import FlightEstimator
 from estimator.samples import Sample, SensorInfo
 from sim.estimation import CHANNEL_ORDER, EstimateRecorder, add_samples
+from sim.precompiled import kernels_of
 from sim.sensors.bank import (
     M_EXISTS,
-    M_OUT,
-    M_TIMES,
     MAX_CHANNELS,
     BankArrays,
     SensorBank,
     bank_takes,
-    emit,
-    imu_step_samples,
 )
 from sim.sensors.stream import SensorStream
 from sim.truth import TruthRecord, TruthRows
+
+_kernels = kernels_of("sim.sensor_feed_kernels")  # period_kernel, for the periods Python flies
 
 _ACCEL, _GYRO, _NOT_COMPILED, _GPS = -1, -2, -3, -4
 _NO_ROLES = np.zeros(0, dtype=np.int64)
@@ -56,39 +53,6 @@ class EstimatorArrays(NamedTuple):
     memory: np.ndarray
     constants: np.ndarray
     log: np.ndarray
-
-
-@njit(cache=True)
-def _period_kernel(columns, steps, t_until, burnout_s, bank, estimator, x, P, row):
-    """One period's sensor side in one call, from the truth rows' SENSOR_COLUMNS (sim.truth): the
-    bank's samples (sim.sensors.bank.emit) and the compiled estimator steps over them when every
-    step is the common case (sim.sensors.bank.imu_step_samples): `estimator.mode` is FlightEstimator.compiled_entry's,
-    COMPILED_FLIGHT (the C flight steps, estimator.c_calls.flight_steps), COMPILED_PAD
-    (c_calls.pad_steps) or 0 (none). Returns the columns, each bank sensor's first new sample, the
-    steps run, x and P."""
-    step_times = columns[0, columns.shape[1] - steps :]
-    starts = emit(columns, t_until, burnout_s, bank)
-    done = 0
-    mode = estimator.mode
-    if mode != 0:
-        ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t = imu_step_samples(
-            step_times,
-            bank.memory[M_TIMES],
-            bank.memory[M_OUT : M_OUT + MAX_CHANNELS],
-            bank.memory[M_EXISTS],
-            bank.offsets,
-            starts,
-            bank.next_index,
-            bank.roles,
-            bank.channel_rows,
-            bank.n_baro,
-        )
-        samples = (step_times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t)
-        if ok and mode == COMPILED_FLIGHT:
-            done, x, P = flight_steps(samples, x, P, estimator.memory, estimator.constants, estimator.log, row)
-        elif ok and mode == COMPILED_PAD:
-            done, x, P = pad_steps(samples, x, P, estimator.memory, estimator.constants, estimator.log, row)
-    return columns, starts, done, x, P
 
 
 def _history_rows(latencies_s: list[float], dt_s: float) -> int:
@@ -193,7 +157,7 @@ class SensorFeed:
             entry = self.estimator.compiled_entry()
         recorder = self.recorder
         mode, x, P, memory, constants = entry if entry is not None else self._no_entry
-        columns, starts, done, x, P = _period_kernel(
+        columns, starts, done, x, P = _kernels.period_kernel(
             rows.columns,
             steps,
             t_now,

@@ -53,7 +53,7 @@ def recording():
     """Fly inside this to record the calls (periods from Python, the estimator's calls wrapped)."""
     import airbrake.c_calls as ac
     import estimator.c_calls as ec
-    import sim.sensor_feed as feed
+    import sim.sensor_feed_kernels as feed
     from sim.compiled_periods import CompiledPeriods
 
     rec = Recording()
@@ -79,7 +79,7 @@ def recording():
         patch = patches.enter_context
         patch(mock.patch.object(CompiledPeriods, "enabled", False))
         # the same kernel as Python: its calls go through ours
-        patch(mock.patch.object(feed, "_period_kernel", feed._period_kernel.py_func))
+        patch(mock.patch.object(feed, "period_kernel", feed.period_kernel.py_func))
         for module in (feed, ec):  # the arrays' path, and the Sample lists' (a period with a GPS fix or a fault)
             patch(mock.patch.object(module, "flight_steps", steps_recorder("flight", module.flight_steps)))
             patch(mock.patch.object(module, "pad_steps", steps_recorder("pad", module.pad_steps)))

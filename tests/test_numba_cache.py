@@ -64,10 +64,11 @@ def test_a_kernel_is_compiled_again_when_a_file_it_imports_changes_and_only_then
 
 
 def test_the_project_kernels_stamps_follow_their_imports_and_the_c_headers():
-    deps = {p.relative_to(REPO).as_posix() for p in kernel_sources.dependencies(REPO / "sim" / "compiled_periods.py")}
+    deps = {p.relative_to(REPO).as_posix() for p in kernel_sources.dependencies(REPO / "sim" / "stretch_kernels.py")}
     for name in (
-        "sim/sensor_feed.py",
-        "sim/sensors/kernels.py",
+        "sim/sensor_feed_kernels.py",
+        "sim/sensors/bank_kernels.py",
+        "sim/sensors/fault_plan_kernels.py",
         "sim/truth.py",
         "estimator/c_calls.py",
         "airbrake/c_calls.py",

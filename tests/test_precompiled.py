@@ -75,7 +75,7 @@ def test_every_kernel_call_of_a_fly_gives_the_jit_dispatchers_bits(built, tmp_pa
         replayed.add(f"{kernel.module}:{kernel.name}")
     expected = {f"{m}:{n}" for m, names in precompiled.PRECOMPILED.items() for n in names} - {
         "sim.jsbsim_native_kernels:run_steps",
-        "sim.compiled_periods:run_stretch",
+        "sim.stretch_kernels:run_stretch",
     }
     assert replayed == expected
 
@@ -148,10 +148,14 @@ def test_a_build_is_used_only_by_the_sources_it_was_built_from(built, monkeypatc
     assert not (precompiled.build_directory() / precompiled.MANIFEST_FILE).is_file()
 
 
-def test_a_truth_fly_imports_no_numba_when_its_kernels_are_precompiled(built):
+@pytest.mark.parametrize("mode", ["truth", "closed"])
+def test_a_fly_imports_no_numba_when_its_kernels_are_precompiled(built, mode):
+    """numba's import (0.25 s), llvmlite's and numba's registries: none of it when every kernel a fly
+    calls from Python is precompiled (the modules Python holds name their kernels' modules lazily:
+    estimator.lazy_module, sim.precompiled.kernels_of)."""
     code = (
         "import sys, tempfile\nfrom sim.cli import main\n"
-        "main(['fly', '--mode', 'truth', '--no-plots', '--out', tempfile.mkdtemp() + '/run'])\n"
+        f"main(['fly', '--mode', '{mode}', '--no-plots', '--out', tempfile.mkdtemp() + '/run'])\n"
         "print('LOADED:' + ' '.join(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite')))"
     )
     done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)

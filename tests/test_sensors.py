@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from sim.errors import TellsimError
-from sim.sensors.fault_plan import apply_fault_plan, plan_faults
+from sim.sensors.fault_plan import plan_faults
+from sim.sensors.fault_plan_kernels import apply_fault_plan
 from sim.sensors.faults import Fault, parse_fault
 from sim.sensors.models import KINDS
 from sim.sensors.sampling import realised_faults, sample_suite, sensor_rng

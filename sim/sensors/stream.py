@@ -20,10 +20,13 @@ import math
 
 import numpy as np
 
-from sim.sensors import kernels
-from sim.sensors.fault_plan import apply_fault_plan, plan_faults
+from sim.precompiled import kernels_of
+from sim.sensors.fault_plan import plan_faults
 from sim.sensors.faults import Fault
 from sim.truth import TruthRecord
+
+kernels = kernels_of("sim.sensors.kernels")  # compiled (sim.precompiled)
+_fault_kernels = kernels_of("sim.sensors.fault_plan_kernels")
 
 
 class SensorStream:
@@ -114,7 +117,9 @@ class SensorStream:
         )
         keep = self.sensor.valid_now(self, truth_times)
         if self.faults:
-            exists = apply_fault_plan(times, y, start, self.fault_plan, self.spike_rows, self.held, self._range_max)
+            exists = _fault_kernels.apply_fault_plan(
+                times, y, start, self.fault_plan, self.spike_rows, self.held, self._range_max
+            )
             keep = exists if keep is None else keep & exists
         for i, ch in enumerate(spec.channels):
             out[ch.name] = y[i]
