@@ -48,7 +48,7 @@ from sim.sensors.suite import DEFAULT_SUITE, load_suite  # noqa: E402
 PARTS = (
     ("compiled stretches (JSBSim, sensors, estimator, controller)", sim.compiled_periods.CompiledPeriods, "run"),
     ("JSBSim steps + truth recording (Python periods)", sim.truth.TruthFlight, "advance"),
-    ("sensors + compiled estimator (one call a period)", sim.sensor_feed, "_period_kernel"),
+    ("sensors + compiled estimator (one call a period)", sim.sensor_feed, "period_kernel"),
     ("other sensors (GPS, magnetometer)", sim.sensors.stream.SensorStream, "emit"),
     ("truth rows (Python periods)", sim.truth.TruthFlight, "rows_since"),
     ("samples to Sample lists", sim.sensor_feed.SensorFeed, "_samples_per_step"),

@@ -3,12 +3,13 @@
 A closed-loop period is JSBSim's ten steps, the sensors' samples, the estimator's ten steps and
 one controller decision. Each part is compiled already (sim.jsbsim_native, sim.sensor_feed,
 the C flight code through estimator.c_calls and airbrake.c_calls); what was left was the Python
-between them, about 20 us a period: more than the sensors, the estimator and the controller together. `run_stretch` runs
-period after period in one call, the same parts in the same order as sim.loop.fly's Python:
+between them, about 20 us a period: more than the sensors, the estimator and the controller
+together. `run_stretch` (sim/stretch_kernels.py; from Python, ahead-of-time code: sim.precompiled)
+runs period after period in one call, the same parts in the same order as sim.loop.fly's Python:
 
     for each step: the brake commands due (TruthFlight._due_command), JSBSim's step and its row
     the events and the flight's end in the new rows (sim.truth_kernels.scan_events)
-    the sensors and the estimator (sim.sensor_feed.period_kernel)
+    the sensors and the estimator (sim.sensor_feed_kernels.period_kernel)
     the decision from the estimate (fly: FlightState from altitude, velocity and pitch;
     AirbrakeComputer.decide, compiled; the no-data rule, airbrake.computer.no_data_holds_closed,
     on the C state's last accepted sample), or for the oracle from the truth's last row, queued
@@ -28,7 +29,8 @@ returns to Python as soon as a period needs it (CompiledPeriods.run tells which)
 - the flight ended (FINISHED), or an error (JSBSim stopped, NaN, the record full, a command that
   is not finite), which Python turns into the error the step-by-step loop raises.
 
-tests/test_compiled_periods.py flies both ways and requires every record to be the same.
+tests/test_compiled_periods.py flies both ways and requires every record to be the same. This module
+holds the loop around the kernels (CompiledPeriods) and the records and constants they read.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ per truth step with the samples that arrived (each at the first step at or after
 Two ways, the same estimate to the bit:
 
 - the common period: only the bank's sensors (sim.sensors.bank) have samples and each step has
-  at most one sample of each (a fault may drop one): one compiled call (period_kernel)
+  at most one sample of each (a fault may drop one): one compiled call (sim.sensor_feed_kernels.period_kernel)
   emits them and runs the compiled estimator steps on them (FlightEstimator.compiled_entry),
   with no Sample objects made;
 - any other period (a sample of a sensor outside the bank that the estimator takes; a step the C

@@ -4,7 +4,8 @@ What an accelerometer, gyroscope, barometer or GPS emits depends only on the tru
 every row since its last sample, for its acceleration limit), on the error its SensorStream drew up
 front and on its faults, planned up front as data (sim.sensors.fault_plan). SensorStream.emit does
 that one sensor at a time in some twenty numpy and numba calls; at five sensors and 100 periods a
-second, the calls, not the arithmetic, were a fifth of the closed loop's cost. `emit` runs the same
+second, the calls, not the arithmetic, were a fifth of the closed loop's cost. `emit`
+(sim/sensors/bank_kernels.py, with the interpolation it inlines) runs the same
 arithmetic (sim.sensors.kernels, in the same order on the same inputs, and the same fault rule,
 fault_plan.fault_sample) for all of them in one compiled function, so every sample is the same to
 the last bit as the stream's

@@ -1,6 +1,8 @@
 """A sensor's faults as seeded data, applied sample by sample: the one implementation of the
 fault rules (sim.sensors.faults lists them), for the sensor bank's compiled emission
-(sim.sensors.bank.emit) and for a SensorStream (the GPS, the magnetometer, the open loop).
+(sim.sensors.bank_kernels.emit) and for a SensorStream (the GPS, the magnetometer, the open loop).
+This module plans them and holds the plan's layout; the rules are compiled in
+sim/sensors/fault_plan_kernels.py (fault_sample, apply_fault_plan).
 
 A flight's faults are planned when its stream is made (SensorStream): one FAULT_PLAN record per
 fault, and for each `spikes` fault one row of what its spike adds to every planned sample
