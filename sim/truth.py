@@ -544,7 +544,7 @@ class TruthFlight:
         conversion = self._columns(self._raw[: self._n], events)
         conversion.take_sensor_columns(self.sensor_columns(0))
         return TruthRecord(
-            conversion.all(),
+            LazyColumns(conversion),  # each group converted when first read: a campaign reads few
             events,
             self.scenario.dt_s,
             "compiled" if self.rocket.native is not None else f"python: {why}",

@@ -46,9 +46,11 @@ def warm_up() -> None:
     from sim.truth import fly_truth
 
     rocket, scenario, suite, setup = default_flight()
-    closed_loop_flights(rocket, scenario, suite, 1, setup, "closed", compare=False)
+    results = closed_loop_flights(rocket, scenario, suite, 1, setup, "closed", compare=False)
     with model_files(rocket) as files:
-        fly_truth(files.jsbsim_root, files.model_name, scenario)
+        truth = fly_truth(files.jsbsim_root, files.model_name, scenario)
+    for record in (truth, *(result.record for result in results.values())):
+        dict(record.columns)  # every column converted (a record converts a group when first read)
     from sim.csv_format import csv_lines
     from sim.results import CSV_DIGITS
 

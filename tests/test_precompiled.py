@@ -58,6 +58,9 @@ def test_every_kernel_call_of_a_fly_gives_the_jit_dispatchers_bits(built, tmp_pa
         return original(self, *args)
 
     monkeypatch.setattr(precompiled.Kernel, "__call__", recording)
+    import sim.results
+
+    monkeypatch.setattr(sim.results, "can_fork_tasks", lambda: False)  # every call in this process
     from sim.cli import main
 
     assert main(["fly", "--no-plots", "--out", str(tmp_path / "closed")]) == 0
