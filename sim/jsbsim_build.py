@@ -495,9 +495,10 @@ def build_files(rocket: Rocket) -> dict[str, str]:
     }
 
 
-def write_files(rocket: Rocket, aircraft_dir: Path) -> list[Path]:
+def write_files(rocket: Rocket, aircraft_dir: Path, files: dict[str, str] | None = None) -> list[Path]:
+    """Write build_files(rocket) (or `files`, already built from it) under `aircraft_dir`."""
     written = []
-    for rel, text in build_files(rocket).items():
+    for rel, text in (build_files(rocket) if files is None else files).items():
         path = Path(aircraft_dir) / rel
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text)
@@ -505,10 +506,11 @@ def write_files(rocket: Rocket, aircraft_dir: Path) -> list[Path]:
     return written
 
 
-def stale_files(rocket: Rocket, aircraft_dir: Path) -> list[str]:
-    """Relative paths under `aircraft_dir` that are missing or differ from what `build_files` writes."""
+def stale_files(rocket: Rocket, aircraft_dir: Path, files: dict[str, str] | None = None) -> list[str]:
+    """Relative paths under `aircraft_dir` that are missing or differ from what `build_files` writes
+    (or from `files`, already built from it)."""
     stale = []
-    for rel, text in build_files(rocket).items():
+    for rel, text in (build_files(rocket) if files is None else files).items():
         path = Path(aircraft_dir) / rel
         if not path.is_file() or path.read_text() != text:
             stale.append(rel)

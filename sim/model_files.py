@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from sim.jsbsim_build import stale_files, write_files
+from sim.jsbsim_build import build_files, stale_files, write_files
 from sim.paths import DEFAULT_ROCKET  # noqa: E402,F401  (re-exported: where it always was)
 from sim.rocket import Rocket
 
@@ -57,11 +57,12 @@ def _remove_stale_model_dirs() -> None:
 def model_files(rocket: Rocket) -> Iterator[ModelFiles]:
     aircraft_dir = rocket.source.parent
     beside = aircraft_dir.name == rocket.name and aircraft_dir.parent.name == "aircraft"
-    stale = tuple(stale_files(rocket, aircraft_dir)) if beside else ()
+    files = build_files(rocket)  # once: the comparison and the writing use the same text
+    stale = tuple(stale_files(rocket, aircraft_dir, files)) if beside else ()
     if beside and not stale:
         yield ModelFiles(aircraft_dir.parent.parent, rocket.name, False, ())
         return
     _remove_stale_model_dirs()
     with tempfile.TemporaryDirectory(prefix=f"{MODEL_DIR_PREFIX}{os.getpid()}-") as tmp:
-        write_files(rocket, Path(tmp) / "aircraft" / rocket.name)
+        write_files(rocket, Path(tmp) / "aircraft" / rocket.name, files)
         yield ModelFiles(Path(tmp), rocket.name, True, stale)
