@@ -59,8 +59,10 @@ def zero_order_hold(A: np.ndarray, B: np.ndarray, dt_s: float) -> tuple[np.ndarr
 
     the construction scipy.signal.cont2discrete's "zoh" uses, and so python-control's c2d, which
     calls it (tests/test_kalman.py holds the two equal). Written here because importing
-    python-control loads scipy.signal and matplotlib.pyplot: 2.4 s of every closed-loop `fly`."""
-    from scipy.linalg import expm  # numba's own import loads scipy.linalg anyway
+    python-control loads scipy.signal and matplotlib.pyplot: 2.4 s of every closed-loop `fly`.
+    The exponential is scipy.linalg.expm's, kept on disk between runs (estimator.expm_cache: a run
+    that finds it there does not import scipy.linalg, 0.2 s)."""
+    from estimator.expm_cache import expm
 
     n, m = A.shape[0], B.shape[1]
     em = np.vstack((np.hstack((A, B)), np.hstack((np.zeros((m, n)), np.zeros((m, m))))))

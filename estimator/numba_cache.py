@@ -27,6 +27,7 @@ PACKAGES = ("estimator", "airbrake", "sim")
 CACHE_ROOT = ROOT / ".numba_cache"
 LOCATOR = "estimator.numba_locator.DependencyStampLocator"
 PRECOMPILED_DIRECTORY = "precompiled"  # sim.precompiled's builds, beside the precisions' kernels
+EXPM_DIRECTORY = "expm"  # estimator.expm_cache's results
 _configured: str | None = None
 _configured_precision: str | None = None
 
@@ -70,7 +71,7 @@ def configure(again: bool = False) -> str:
         config.CACHE_DIR = str(directory)
     if CACHE_ROOT.is_dir():
         for old in CACHE_ROOT.iterdir():
-            if old.is_dir() and old.name not in (*precision.PRECISIONS, PRECOMPILED_DIRECTORY):
+            if old.is_dir() and old.name not in (*precision.PRECISIONS, PRECOMPILED_DIRECTORY, EXPM_DIRECTORY):
                 shutil.rmtree(old, ignore_errors=True)
     _configured = str(directory)
     return _configured

@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator.package_stamp import package_stamp
+
 # the kernel modules whose functions are compiled ahead of time, and the functions, in two builds:
 # "plain" (the truth path's, and the sensors' noise filter) and "flight_code", whose kernels call
 # the C flight code by symbol (the library of the chosen precision is loaded before the module)
@@ -66,17 +68,6 @@ ENV_SWITCH = "TELLSIM_PRECOMPILED"
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _package_stamp(name: str) -> str:
-    """Where an installed package lives and the hash of its version file, found without importing it."""
-    spec = importlib.util.find_spec(name)
-    if spec is None or spec.origin is None:
-        return f"{name}: absent"
-    folder = Path(spec.origin).parent
-    version = next((folder / f for f in ("_version.py", "version.py") if (folder / f).is_file()), None)
-    content = version.read_bytes() if version is not None else b""
-    return f"{name}: {folder} {hashlib.sha256(content).hexdigest()}"
-
-
 def source_digest(group: str = "plain") -> str:
     """The digest that names a group's build: its kernel modules and what they import (their text),
     the numba, numpy and llvmlite installs, the Python (its version and ABI) and, for the flight
@@ -89,7 +80,7 @@ def source_digest(group: str = "plain") -> str:
         path = ROOT.joinpath(*module.split(".")).with_suffix(".py")
         digest.update(f"{module} {dependency_digest(path)} {modules[module]}\n".encode())
     for package in ("numba", "numpy", "llvmlite"):
-        digest.update(_package_stamp(package).encode() + b"\n")
+        digest.update(package_stamp(package).encode() + b"\n")
     digest.update(f"{sys.version} {sys.implementation.cache_tag} {sys.platform}".encode())
     if group == "flight_code":
         from estimator import precision

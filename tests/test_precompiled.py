@@ -159,8 +159,12 @@ def test_a_fly_imports_no_numba_when_its_kernels_are_precompiled(built, mode):
     code = (
         "import sys, tempfile\nfrom sim.cli import main\n"
         f"main(['fly', '--mode', '{mode}', '--no-plots', '--out', tempfile.mkdtemp() + '/run'])\n"
-        "print('LOADED:' + ' '.join(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite')))"
+        "print('LOADED:' + ' '.join(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite')))\n"
+        "print('SCIPY:' + ' '.join(m for m in sys.modules if m.startswith('scipy.linalg')))"
     )
     done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.splitlines()[-1] == "LOADED:", done.stdout[-500:]
+    assert done.stdout.splitlines()[-2] == "LOADED:", done.stdout[-500:]
+    # the discretisation's exponentials come from estimator.expm_cache (the warm-up, or the
+    # fixture's flights, computed them), so scipy.linalg is not imported either
+    assert done.stdout.splitlines()[-1] == "SCIPY:", done.stdout[-500:]
