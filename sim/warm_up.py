@@ -19,6 +19,8 @@ compiled tellsim's own modules from source again, 0.06 s of a 1.3 s truth `fly`.
 
 from __future__ import annotations
 
+import sys
+
 
 def write_bytecode() -> None:
     """The project's packages compiled to __pycache__ (quietly; a tree that cannot be written is
@@ -34,7 +36,21 @@ def write_bytecode() -> None:
             pass
 
 
-def warm_up() -> None:
+def precompile() -> str:
+    """The ahead-of-time builds (sim.precompiled); "" or why they could not be made. Without them
+    every kernel call is the JIT's, with the same results: only a `fly`'s start is slower, so a
+    missing numba.pycc (numba marks it as pending deprecation) or a failed build does not fail
+    the install."""
+    from sim import precompiled
+
+    try:
+        precompiled.build_all()  # the kernels Python calls, for the signatures just compiled
+    except Exception as error:  # noqa: BLE001 - any failure only costs start-up time
+        return f"{type(error).__name__}: {error}"
+    return ""
+
+
+def warm_up() -> int:
     import numpy as np
 
     from estimator import c_library
@@ -55,11 +71,12 @@ def warm_up() -> None:
     from sim.results import CSV_DIGITS
 
     csv_lines(np.zeros((1, 1)), CSV_DIGITS)  # the results' CSV formatter
-    from sim import precompiled
-
-    precompiled.build_all()  # the kernels Python calls, ahead of time, for the signatures just compiled
+    why = precompile()
     write_bytecode()
+    if why:
+        print(f"tellsim: no ahead-of-time kernels ({why[:200]}); a fly loads numba instead", file=sys.stderr)
+    return 0
 
 
 if __name__ == "__main__":
-    warm_up()
+    sys.exit(warm_up())

@@ -168,3 +168,15 @@ def test_a_fly_imports_no_numba_when_its_kernels_are_precompiled(built, mode):
     # the discretisation's exponentials come from estimator.expm_cache (the warm-up, or the
     # fixture's flights, computed them), so scipy.linalg is not imported either
     assert done.stdout.splitlines()[-1] == "SCIPY:", done.stdout[-500:]
+
+
+def test_the_install_goes_on_without_the_ahead_of_time_compiler(built, tmp_path, monkeypatch):
+    """numba marks numba.pycc as pending deprecation: where it is gone (or a build fails), the
+    warm-up's precompile step says why instead of failing the install, and calls stay the JIT's."""
+    from sim import warm_up
+
+    monkeypatch.setattr(precompiled, "build_directory", lambda group="plain", digest=None: tmp_path / group)
+    monkeypatch.setitem(sys.modules, "numba.pycc", None)  # importing it raises ImportError
+    why = warm_up.precompile()
+    assert why.startswith(("ImportError", "ModuleNotFoundError")) and "numba.pycc" in why, why
+    assert not any(tmp_path.iterdir())  # nothing half-built is left
