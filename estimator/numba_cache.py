@@ -1,7 +1,7 @@
 """Where numba keeps the compiled kernels, and when it compiles them again.
 
 numba caches each compiled function on disk and checks only the file that defines it. A kernel
-that calls kernels of other files (sim.sensor_feed.period_kernel calls the sensor, estimator and
+that calls kernels of other files (sim.sensor_feed_kernels.period_kernel calls the sensor, estimator and
 pad kernels; numba compiles them into it) would be reused from its cache after one of those files
 changed, running the old code: a silent wrong answer after an edit or a `git pull`. So numba is
 given a locator of its own (estimator.numba_locator, by NUMBA_CACHE_LOCATOR_CLASSES) whose source

@@ -91,7 +91,7 @@ def timed_parts(seconds: collections.Counter):
 def truth_reads_floor(steps: int, compiled: bool = False) -> float | None:
     """Seconds for `steps` of fdm.run() plus reading every property the truth record keeps into a
     row: from Python (cached property nodes, the cheapest read there is) or, with `compiled`, from
-    compiled code (sim.jsbsim_native.run_steps, called per 10 steps; None where it is not available)."""
+    compiled code (sim.jsbsim_native_kernels.run_steps, called per 10 steps; None where it is not available)."""
     import numpy as np
 
     from sim.jsbsim_adapter import READ_PROPERTIES

@@ -1,29 +1,31 @@
-"""The truth path's kernels compiled ahead of time, so that a truth flight need not load numba.
+"""The kernels Python calls, compiled ahead of time, so that a warm `fly` need not load numba.
 
-A warm `tellsim fly --mode truth` spent about half its second on numba: its import (0.2-0.3 s) and
-the registries its first cached kernel loads (0.3 s), for eight small kernels (the compiled JSBSim
-stepping, the event scan, the record's conversion, the official altimeter's barometer and lag,
-the descent, the CSV formatter). numba's ahead-of-time compiler (`numba.pycc`) compiles those very
-functions, from the same source, into one extension module at install time (`build`, called by
-sim.warm_up); importing it takes under a millisecond and needs no numba.
+A warm `tellsim fly` spent about half a second on numba: its import (0.2-0.3 s), the registries its
+first cached kernel loads (0.3 s) and the cached code itself, for the few kernels Python calls (the
+truth path's JSBSim stepping, event scan, record conversion, official altimeter and descent, the
+CSV formatter, the sensors' noise filter, and the closed loop's stretch). numba's ahead-of-time
+compiler (`numba.pycc`) compiles those very functions, from the same source, into two extension
+modules at install time (`build_all`, called by sim.warm_up): "plain", and "flight_code", whose
+stretch calls the C flight code by symbol (estimator.c_library loads it with its symbols global
+first). Importing one takes under a millisecond and needs no numba.
 
 `kernels_of(module)` stands for a kernel module (`kernels_of("sim.truth_kernels").scan_events`).
 A call goes to the ahead-of-time code when its arguments are exactly the types it was compiled
 for, and otherwise to the module's JIT dispatcher (which imports numba), so nothing changes but
 the cost:
-- the compiled signatures are the ones the install's warm-up flight used (recorded in
-  MANIFEST_FILE beside the module); the ahead-of-time wrappers convert whatever they are given
+- the compiled signatures are the ones the install's warm-up flights used from Python (recorded
+  in MANIFEST_FILE beside the module); the ahead-of-time wrappers convert whatever they are given
   without checking (a strided view, an int64 array or a read-only array would be taken as the
   compiled layout: a silent wrong answer), so `_accepts` checks every argument against the
   signature first: the array's type, dtype, dimensions, contiguity, writability and alignment,
   and each scalar's exact type;
-- the module is used only when it was built from the sources of this tree (its directory is
-  named by a digest of the kernel modules and of every file they import, estimator.kernel_sources,
-  and of the numba, numpy and Python it was built with); otherwise, or with TELLSIM_PRECOMPILED=0,
-  every call is the JIT's;
+- a build is used only when it was made from the sources of this tree (its directory is named by
+  a digest of its kernel modules and of every file they import, estimator.kernel_sources, of the
+  numba, numpy, llvmlite and Python it was built with and, for the stretch, of the flight code's
+  precision); otherwise, or with TELLSIM_PRECOMPILED=0, every call is the JIT's;
 - the compiled code is the same arithmetic in the same order as the JIT's (neither contracts to
   fused multiply-adds; both call the same libm), and tests/test_precompiled.py holds each kernel to
-  its JIT dispatcher bit for bit, and a whole truth flight's files to those flown with the JIT.
+  its JIT dispatcher bit for bit, and whole flights' files to those flown with the JIT.
 
 Compiled code (numba) that calls these kernels imports the kernel modules themselves.
 """
@@ -42,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator.lazy_module import LazyModule
 from estimator.package_stamp import package_stamp
 
 # the kernel modules whose functions are compiled ahead of time, and the functions, in two builds:
@@ -89,10 +92,10 @@ def source_digest(group: str = "plain") -> str:
     return f"{group}-{digest.hexdigest()[:20]}"
 
 
-def build_directory(group: str = "plain", digest: str | None = None) -> Path:
+def build_directory(group: str = "plain") -> Path:
     from estimator.numba_cache import CACHE_ROOT, PRECOMPILED_DIRECTORY
 
-    return CACHE_ROOT / PRECOMPILED_DIRECTORY / (digest or source_digest(group))
+    return CACHE_ROOT / PRECOMPILED_DIRECTORY / source_digest(group)
 
 
 # --- argument specifications: what a compiled signature accepts, without numba at run time ---
@@ -230,7 +233,7 @@ class Kernel:
 
     def variants(self) -> list:
         """[(ahead-of-time function, argument checks)] of this kernel in the current load."""
-        loaded = _loaded.get(GROUP_OF[self.module]) or _load(GROUP_OF[self.module])
+        loaded = _load(GROUP_OF[self.module])
         if self._of is not loaded:
             self._variants, self._of = loaded.get(f"{self.module}:{self.name}", []), loaded
         return self._variants
@@ -242,25 +245,23 @@ class Kernel:
         return self.jit()(*args)
 
 
-class KernelModule:
-    """A kernel module's functions as Kernels (attribute access), the module imported only if a
-    call needs its JIT dispatcher; names that are not precompiled kernels come from the module."""
+class KernelModule(LazyModule):
+    """A kernel module (estimator.lazy_module: imported when a name needs it) whose precompiled
+    kernels are Kernels: the module is then imported only if a call needs its JIT dispatcher."""
+
+    __slots__ = ("_kernels",)
 
     def __init__(self, module: str):
-        self._module = module
+        super().__init__(module)
         self._kernels: dict[str, Kernel] = {}
 
     def __getattr__(self, name: str):
-        if name.startswith("_"):
-            raise AttributeError(name)
-        found = self._kernels.get(name)
-        if found is not None:
-            return found
-        if name in PRECOMPILED.get(self._module, ()):
-            found = self._kernels[name] = Kernel(self._module, name)
-            return found
-        module = sys.modules.get(self._module) or importlib.import_module(self._module)
-        return getattr(module, name)  # looked up each time: a test may patch it
+        if name not in PRECOMPILED.get(self._name, ()):
+            return super().__getattr__(name)  # looked up in the module each time: a test may patch it
+        kernel = self._kernels.get(name)
+        if kernel is None:
+            kernel = self._kernels[name] = Kernel(self._name, name)
+        return kernel
 
 
 def kernels_of(module: str) -> KernelModule:
@@ -277,14 +278,13 @@ def build(group: str = "plain", quiet: bool = True) -> Path:
     used (or none of a type the checks describe) is left to the JIT: it is not in the manifest."""
     import warnings
 
+    target = build_directory(group)
+    if (target / MANIFEST_FILE).is_file():
+        return target
     with warnings.catch_warnings():  # numba.pycc is "pending deprecation"; a replacement is not out
         warnings.simplefilter("ignore")
         from numba.pycc import CC
 
-    global _loaded
-    target = build_directory(group)
-    if (target / MANIFEST_FILE).is_file():
-        return target
     target.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".build-", dir=target.parent))
     try:

@@ -14,7 +14,7 @@ from sim.sensors.bank_kernels import emit, imu_step_samples
 @njit(cache=True)
 def period_kernel(columns, steps, t_until, burnout_s, bank, estimator, x, P, row):
     """One period's sensor side in one call, from the truth rows' SENSOR_COLUMNS (sim.truth): the
-    bank's samples (sim.sensors.bank.emit) and the compiled estimator steps over them when every
+    bank's samples (sim.sensors.bank_kernels.emit) and the compiled estimator steps over them when every
     step is the common case (sim.sensors.bank.imu_step_samples): `estimator.mode` is FlightEstimator.compiled_entry's,
     COMPILED_FLIGHT (the C flight steps, estimator.c_calls.flight_steps), COMPILED_PAD
     (c_calls.pad_steps) or 0 (none). Returns the columns, each bank sensor's first new sample, the

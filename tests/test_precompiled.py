@@ -175,7 +175,7 @@ def test_the_install_goes_on_without_the_ahead_of_time_compiler(built, tmp_path,
     warm-up's precompile step says why instead of failing the install, and calls stay the JIT's."""
     from sim import warm_up
 
-    monkeypatch.setattr(precompiled, "build_directory", lambda group="plain", digest=None: tmp_path / group)
+    monkeypatch.setattr(precompiled, "build_directory", lambda group="plain": tmp_path / group)
     monkeypatch.setitem(sys.modules, "numba.pycc", None)  # importing it raises ImportError
     why = warm_up.precompile()
     assert why.startswith(("ImportError", "ModuleNotFoundError")) and "numba.pycc" in why, why
