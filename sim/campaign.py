@@ -30,6 +30,7 @@ import numpy as np
 
 from sim.dispersions import DispersionConfig, draw_flight
 from sim.errors import TellsimError
+from sim.heap import keep_freed_memory
 
 RECOVERY_KEYS = (
     "recovered",
@@ -159,6 +160,7 @@ def _load(rocket_path: str, suite_path: str):
 def fly_flight(spec: CampaignSpec, index: int) -> dict:
     """One dispersed flight -> one row (never raises: a failure is a row with its error)."""
     started = time.perf_counter()
+    keep_freed_memory()  # a worker's later flights reuse the pages of its first (sim.heap)
     row = {key: "" for key in ROW_KEYS}
     row.update({"index": index, "status": "ok"})
     try:
