@@ -80,15 +80,13 @@ class EstimateRecorder:
         c_time = log_time_column(n, len(baro_ids))
         self.t = self.log[:, c_time]
         self.x, self.var = self.log[:, :n], self.log[:, n : 2 * n]
-        self.used = {sid: np.zeros(n_max) for sid in sensor_ids}
-        for j, sid in enumerate(baro_ids):
-            if sid in self.used:
-                self.used[sid] = self.log[:, 2 * n + 2 + j]
-        for j, sid in enumerate(est.compiled_imu_ids or ()):
-            if sid in self.used:
-                self.used[sid] = self.log[:, c_time + 1 + j]
-        if est.compiled_gps_id in self.used:
-            self.used[est.compiled_gps_id] = self.log[:, c_time + 4]
+        # each sensor's used flags: the log's column where the compiled steps log it, else an
+        # array of its own
+        in_log = {sid: 2 * n + 2 + j for j, sid in enumerate(baro_ids)}
+        in_log.update({sid: c_time + 1 + j for j, sid in enumerate(est.compiled_imu_ids or ())})
+        if est.compiled_gps_id is not None:
+            in_log[est.compiled_gps_id] = c_time + 4
+        self.used = {sid: self.log[:, in_log[sid]] if sid in in_log else np.zeros(n_max) for sid in sensor_ids}
         self.ratios = {
             "test_ratio_height": self.log[:, 2 * n + 1],
             "test_ratio_velocity": self.log[:, c_time + 3],
