@@ -47,15 +47,13 @@ from estimator.barometric import STD_P_PA
 from estimator.flight import COMPILED_PAD
 from sim.errors import TellsimError
 from sim.jsbsim_adapter import (
-    BODY_VELOCITY_PROPERTIES,
     PROP_P,
     PROP_T,
-    RAIL_FORCE_PROPERTIES,
-    RAIL_WRITES,
     READ_PROPERTIES,
     jsbsim_stopped,
 )
 from sim.precompiled import kernels_of
+from sim.rail_layout import rail_arrays
 from sim.sensor_feed import EstimatorArrays
 from sim.truth import _SIM_TIME
 
@@ -86,40 +84,12 @@ DECISION_LOOP = np.dtype(
      ("target_from_air", F64), ("aim_official", F64), ("target_agl", F64), ("pad_elevation", F64),
      ("accepted_before", F64), ("no_data_timeout", F64)]
 )  # fmt: skip
-# the rail's constants (JsbsimRocket.rail_constants, in its order)
-RAIL_CONSTANTS = np.dtype(
-    [("length", F64), ("dir_n", F64), ("dir_e", F64), ("dir_d", F64), ("north_per_rad", F64), ("east_per_rad", F64),
-     ("cos_lat0", F64), ("lat0", F64), ("lon0", F64), ("h0", F64), ("dt", F64)]
-)  # fmt: skip
-# rows of rail_rows: the handles rows of what the rail hold and ignition set and read (RAIL_WRITES, the
-# body forces, the body velocities)
-(R_THROTTLE, R_MAGNITUDE, R_X, R_Y, R_Z, R_RATE_ROT, R_POSITION_ROT, R_FORCES) = range(8)
-R_UVW = R_FORCES + 9
 PITCH_NONE, PITCH_STATE, PITCH_ATTITUDE = 0, 1, 2
-_LAT, _LON = READ_PROPERTIES.index("position/lat-geod-rad"), READ_PROPERTIES.index("position/long-gc-rad")
-_MASS = READ_PROPERTIES.index("inertia/mass-slugs")
 _V_NORTH, _V_EAST, _V_DOWN = (READ_PROPERTIES.index(f"velocities/v-{axis}-fps") for axis in ("north", "east", "down"))
 _WIND_NORTH, _WIND_EAST = (READ_PROPERTIES.index(f"atmosphere/total-wind-{axis}-fps") for axis in ("north", "east"))
 _PRESSURE, _TEMPERATURE = READ_PROPERTIES.index(PROP_P), READ_PROPERTIES.index(PROP_T)
 MAX_80_DEG = math.radians(80.0)
 _kernels = kernels_of("sim.stretch_kernels")  # run_stretch from Python: ahead-of-time code (sim.precompiled)
-
-
-class JsbsimArrays(NamedTuple):
-    """JSBSim from compiled code (sim.jsbsim_native.NativeStepper): the handles, the read nodes, the
-    height-dependent wind and its constants."""
-
-    handles: np.ndarray
-    nodes: np.ndarray
-    wind_varies: bool
-    wind: np.ndarray
-
-
-class RailArrays(NamedTuple):
-    """The rail hold's handle rows (R_*) and constants (a RAIL_CONSTANTS record array of one)."""
-
-    rows: np.ndarray
-    constants: np.ndarray
 
 
 class LoopArrays(NamedTuple):
@@ -197,11 +167,7 @@ class CompiledPeriods:
         lf["half_step"], lf["dt"] = 0.5 * dt + 1e-9, dt
         lf["delay"], lf["history_rows"], lf["period_steps"] = cfg.delay_s, feed.bank_history_rows, period_steps
         lf["brake_node"] = native.node_rows[flight.rocket.brake_command_property]
-        rows = native.node_rows
-        self.rail_rows = np.array(
-            [rows[p] for p in (*RAIL_WRITES, *RAIL_FORCE_PROPERTIES, *BODY_VELOCITY_PROPERTIES)], dtype=np.int64
-        )
-        self.rail_constants = np.array([tuple(flight.rocket.rail_constants())], dtype=RAIL_CONSTANTS)
+        self.rail = rail_arrays(flight.rocket)
         state, inputs, self.tables = brakes.compiled
         self.decision_state, self.decision_in = state, inputs.copy()
         self.decision_loop = np.zeros(1, dtype=DECISION_LOOP)
@@ -270,8 +236,8 @@ class CompiledPeriods:
         df["o_baro"], df["n_baro"] = est.compiled_baro_rows()
         status, x, P, columns, starts, done, steps = _kernels.run_stretch(
             self.control.shape[1],
-            JsbsimArrays(self.native.handles, self.native.nodes, self.native.wind_varies, self.native.wind),
-            RailArrays(self.rail_rows, self.rail_constants),
+            self.native.arrays(),
+            self.rail,
             LoopArrays(
                 flight.raw_buffer,
                 flight.state,

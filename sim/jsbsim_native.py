@@ -33,6 +33,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -67,6 +68,16 @@ WIND_CONSTANTS = np.dtype(
 )
 
 
+class JsbsimArrays(NamedTuple):
+    """JSBSim for compiled callers (sim.compiled_periods, sim.rail_kernels): the handles, the read
+    nodes, whether the wind varies with height, and its constants (a WIND_CONSTANTS array of one)."""
+
+    handles: np.ndarray
+    nodes: np.ndarray
+    wind_varies: bool
+    wind: np.ndarray
+
+
 @dataclass
 class NativeStepper:
     """What run_steps needs for one JSBSim instance; `keep` holds the Python wrappers that own the
@@ -81,6 +92,9 @@ class NativeStepper:
 
     def run(self, raw: np.ndarray, first_row: int, steps: int) -> int:
         return _kernels.run_steps(self.handles, self.nodes, raw, first_row, steps, self.wind_varies, self.wind)
+
+    def arrays(self) -> JsbsimArrays:
+        return JsbsimArrays(self.handles, self.nodes, self.wind_varies, self.wind)
 
 
 def _words(obj, count: int) -> list[int]:

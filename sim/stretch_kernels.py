@@ -19,11 +19,8 @@ from estimator import jitable
 from estimator.barometric import STD_P_PA
 from estimator.flight import COMPILED_FLIGHT, COMPILED_PAD, last_accepted_in_flight_state_s
 from estimator.flight_layout import BARO_P0, COAST, N_BARO, O_Q, O_SCALARS, PAD_LIFTED_OFF, PHASE, T0_K
-from sim import jsbsim_adapter, truth
+from sim import jsbsim_adapter
 from sim.compiled_periods import (
-    _LAT,
-    _LON,
-    _MASS,
     _PRESSURE,
     _TEMPERATURE,
     _V_DOWN,
@@ -39,33 +36,23 @@ from sim.compiled_periods import (
     PARTIAL,
     PITCH_ATTITUDE,
     PITCH_STATE,
-    R_FORCES,
-    R_MAGNITUDE,
-    R_POSITION_ROT,
-    R_RATE_ROT,
-    R_THROTTLE,
-    R_UVW,
-    R_X,
-    R_Y,
-    R_Z,
     RAN_ALL,
     STOP,
 )
 from sim.jsbsim_adapter import KG_PER_SLUG, M_PER_FT, N_PER_LBF
-from sim.jsbsim_native import H_GET, H_SET
-from sim.jsbsim_native_kernels import _call_double, _call_set_double, run_steps
+from sim.jsbsim_native import H_SET
+from sim.jsbsim_native_kernels import _call_set_double, run_steps
+from sim.rail_kernels import ignite_if_due, rail_hold
 from sim.sensor_feed import EstimatorArrays
 from sim.sensor_feed_kernels import period_kernel
-from sim.truth import _H_SL, _SIM_TIME, _U_FPS
+from sim.truth import _H_SL, _SIM_TIME
 from sim.truth_kernels import pop_due_commands, scan_events, sensor_columns_into
 
 jitable.register_all()  # the formulas the kernels call from the flight computer's Python (airbrake.aim)
 
-# the rules of the Python stepping (sim.truth, sim.jsbsim_adapter), compiled: one implementation each
-_ignition_due = njit(cache=True)(truth.ignition_due)
+# a rule of the Python stepping (sim.jsbsim_adapter), compiled: one implementation (the ignition
+# and the rail hold are sim.rail_kernels', shared with the truth's pad and rail steps)
 _clamp_deployment = njit(cache=True)(jsbsim_adapter.clamp_deployment)
-_rail_travel = njit(cache=True)(jsbsim_adapter.rail_travel_m)
-_rail_reaction = njit(cache=True)(jsbsim_adapter.rail_reaction)
 _NO_INTS = np.zeros(0, dtype=np.int64)
 
 
@@ -121,50 +108,6 @@ def _air_at_lift_off(memory, df, decision_in):
         )
 
 
-@njit(cache=True, inline="always")
-def _rail_force_sum(get, handles, rail_rows, first):
-    """aero + prop + weight of one body axis, summed in _apply_rail_force's order."""
-    return (
-        _call_double(get, handles[rail_rows[first]])
-        + _call_double(get, handles[rail_rows[first + 1]])
-        + _call_double(get, handles[rail_rows[first + 2]])
-    )
-
-
-@njit(cache=True)
-def _rail_hold(handles, rail_rows, rf, row, tf):
-    """JsbsimRocket.step's rail, after the step whose row this is: the travel along the rail
-    (rail_travel_m, from the row's latitude, longitude and height); past the rail's length the
-    rail lets go (_release_rail; the rail exit's time and speed into tf), else it holds
-    (_apply_rail_force: cancel the forces across the rail, and along it while on the stop). rf, tf:
-    the RAIL_CONSTANTS and FLIGHT_STATE records."""
-    set_value, get = handles[H_SET], handles[H_GET]
-    north = (row[_LAT] - rf.lat0) * rf.north_per_rad
-    east = (row[_LON] - rf.lon0) * rf.east_per_rad * rf.cos_lat0
-    down = -(row[_H_SL] - rf.h0)
-    travel = _rail_travel(north, east, down, rf.dir_n, rf.dir_e, rf.dir_d)
-    if travel >= rf.length:
-        _call_set_double(set_value, handles[rail_rows[R_MAGNITUDE]], 0.0)
-        for r in (R_X, R_Y, R_Z):
-            _call_set_double(set_value, handles[rail_rows[r]], 0.0)
-        _call_set_double(set_value, handles[rail_rows[R_RATE_ROT]], 1.0)
-        _call_set_double(set_value, handles[rail_rows[R_POSITION_ROT]], 1.0)
-        tf.on_rail = 0.0
-        tf.rail_exit = tf.time
-        tf.rail_speed = row[_U_FPS] * M_PER_FT
-        return
-    fx = _rail_force_sum(get, handles, rail_rows, R_FORCES)
-    fy = _rail_force_sum(get, handles, rail_rows, R_FORCES + 3)
-    fz = _rail_force_sum(get, handles, rail_rows, R_FORCES + 6)
-    u = _call_double(get, handles[rail_rows[R_UVW]])
-    v = _call_double(get, handles[rail_rows[R_UVW + 1]])
-    w = _call_double(get, handles[rail_rows[R_UVW + 2]])
-    rx, ry, rz = _rail_reaction(fx, fy, fz, row[_MASS], rf.dt, u, v, w, travel)
-    _call_set_double(set_value, handles[rail_rows[R_X]], rx)
-    _call_set_double(set_value, handles[rail_rows[R_Y]], ry)
-    _call_set_double(set_value, handles[rail_rows[R_Z]], rz)
-
-
 @njit(cache=True)
 def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision):
     """Up to max_periods closed-loop periods (module docstring). The state arrays (the loop's
@@ -198,9 +141,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
         # -- JSBSim's steps, each after the commands due (TruthFlight._advance_plain)
         taken = 0
         while taken < period_steps:
-            if tf.ignited == 0.0 and _ignition_due(tf.time, rf.dt):  # TruthFlight.step
-                _call_set_double(handles[H_SET], handles[rail_rows[R_THROTTLE]], 1.0)
-                tf.ignited = 1.0
+            ignite_if_due(handles, rail_rows, rf, tf)  # TruthFlight.step
             due, command = _due_command(tf, queue, queue_state, half_step)
             if due:
                 if not math.isfinite(command):
@@ -212,7 +153,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
             taken += 1
             tf.time = row[_SIM_TIME] - lf.ignition
             if tf.on_rail != 0.0:
-                _rail_hold(handles, rail_rows, rf, row, tf)
+                rail_hold(handles, rail_rows, rf, row, tf)
         kept, nan_row, seen, burnt, burnout_s, apogee_s = scan_events(
             raw,
             first,

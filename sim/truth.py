@@ -47,6 +47,7 @@ from sim.jsbsim_adapter import (
     local_ned_m,
 )
 from sim.precompiled import kernels_of
+from sim.rail_layout import rail_arrays
 from sim.wind import Wind
 
 _RAW_COLUMN = {name: i for i, name in enumerate(READ_PROPERTIES)}
@@ -58,6 +59,7 @@ _SIM_TIME, _H_SL, _U_FPS = (
 _THRUST, _V_DOWN = _RAW_COLUMN["propulsion/engine/thrust-lbs"], _RAW_COLUMN["velocities/v-down-fps"]
 N_RAW = len(READ_PROPERTIES)
 _kernels = kernels_of("sim.truth_kernels")  # sensor_columns_into, scan_events, ...: compiled
+_rail_kernels = kernels_of("sim.rail_kernels")  # rail_steps: the pad and the rail, compiled
 
 # The flight's state, one record: TruthFlight reads and writes it (through one-element views of its
 # fields), and the compiled stretches that fly the flight on read and write the same memory in place
@@ -362,6 +364,7 @@ class TruthFlight:
             v[not_yet][0] = math.nan
         v["on_rail"][0] = 1.0  # (rows, flags and the command start at 0)
         self.rocket.keep_rail_flag_in(self._views["on_rail"])
+        self._rail_arrays = None  # the rail for compiled steps (sim.rail_layout), made at first use
 
     _n = _StateField("rows", int)  # raw rows recorded
     _time_s = _StateField("time", float)
@@ -440,10 +443,34 @@ class TruthFlight:
         while done < steps and not self.finished:
             if self._views["ignited"][0] != 0.0 and self.rocket.plain_stepping:
                 return done + self._advance_plain(steps - done, commands, half_step)
+            if commands is None and self.rocket.native is not None:
+                done += self._advance_on_rail(steps - done)
+                continue
             command = self._due_command(commands, half_step)
             self.step(command)
             done += 1
         return done
+
+    def _advance_on_rail(self, steps: int) -> int:
+        """`advance` on the pad and the rail with no brake commands, in compiled code
+        (sim.rail_kernels.rail_steps: the ignition, JSBSim's step and its row, the rail hold, as
+        `step` does them), up to the step the rail lets go; the events and the NaN check are then
+        found in the rows (_scan_rows). Returns the steps kept."""
+        n = self._n
+        todo = min(steps, len(self._raw) - n)
+        if todo <= 0:
+            raise TellsimError(
+                f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"
+            )
+        if self._rail_arrays is None:
+            self._rail_arrays = rail_arrays(self.rocket)
+        taken = _rail_kernels.rail_steps(
+            self.rocket.native.arrays(), self._rail_arrays, self._raw, self.state, n, todo, self._ignition_sim_time_s
+        )
+        kept = self._scan_rows(n, n + taken) if taken else 0
+        if taken < todo and self.rocket.on_rail:
+            raise jsbsim_stopped()
+        return kept
 
     def _due_command(self, commands: CommandQueue | None, half_step: float) -> float | None:
         """The command to set before this step (None: JSBSim already holds it)."""

@@ -19,7 +19,8 @@ REPO = Path(__file__).resolve().parent.parent
 
 # A flight's pattern in small: ten 8 MB arrays made and freed, five times over. Freed all at once
 # they leave more free space at the heap's top than glibc's trim threshold, so it hands the pages
-# back and the next round touches fresh ones (about 2,000 faults per 8 MB block of 4 kB pages).
+# back and the next round touches fresh ones (about 4,700 faults a round here: the kernel maps
+# several pages a fault).
 _ROUNDS = """
 import json, resource, sys
 import numpy as np
@@ -53,7 +54,7 @@ def _rounds(keep: bool) -> dict:
 def test_later_rounds_touch_no_fresh_pages_once_freed_memory_is_kept():
     plain, kept = _rounds(False), _rounds(True)
     # without it, every round faults its 80 MB in afresh (the measure can fail)
-    assert min(plain["faults"][1:]) > 5_000
+    assert min(plain["faults"][1:]) > 1_000
     assert kept["took"] is True
     assert max(kept["faults"][1:]) < 100  # the first round's pages serve the later ones
 

@@ -44,12 +44,16 @@ def same_bits(a, b) -> bool:
     return type(a) is type(b) and np.asarray(a).tobytes() == np.asarray(b).tobytes()
 
 
+STEPS_JSBSIM = ("run_steps", "rail_steps", "run_stretch")
+
+
 def test_every_kernel_call_of_a_fly_gives_the_jit_dispatchers_bits(built, tmp_path, monkeypatch):
     """Every call a closed-loop and a truth `fly` make from Python (the sensors' noise filter, the
     event scan, the record's conversion, the quaternion, the official altimeter's barometer and lag,
     the descent, the CSV formatter) replayed on copies of its arguments: the ahead-of-time function
-    and the JIT give the same result and leave the same bits in the arrays they write. (run_steps
-    and run_stretch step JSBSim, which cannot be replayed: the whole flights' files below hold them.)"""
+    and the JIT give the same result and leave the same bits in the arrays they write. (run_steps,
+    rail_steps and run_stretch step JSBSim, which cannot be replayed: the whole flights' files below
+    hold them.)"""
     calls = []
     original = precompiled.Kernel.__call__
 
@@ -67,7 +71,7 @@ def test_every_kernel_call_of_a_fly_gives_the_jit_dispatchers_bits(built, tmp_pa
     assert main(["fly", "--mode", "truth", "--no-plots", "--out", str(tmp_path / "truth")]) == 0
     replayed = set()
     for kernel, args in calls:
-        if kernel.name in ("run_steps", "run_stretch"):
+        if kernel.name in STEPS_JSBSIM:
             continue
         matching = [function for function, checks in kernel.variants() if precompiled._accepts(checks, args)]
         assert matching, f"{kernel.module}.{kernel.name} was called with arguments of no compiled type"
@@ -76,11 +80,10 @@ def test_every_kernel_call_of_a_fly_gives_the_jit_dispatchers_bits(built, tmp_pa
         assert same_bits(aot, jit), f"{kernel.module}.{kernel.name}"
         assert same_bits(aot_args, jit_args), f"{kernel.module}.{kernel.name} wrote other bits"
         replayed.add(f"{kernel.module}:{kernel.name}")
-    expected = {f"{m}:{n}" for m, names in precompiled.PRECOMPILED.items() for n in names} - {
-        "sim.jsbsim_native_kernels:run_steps",
-        "sim.stretch_kernels:run_stretch",
-    }
+    expected = {f"{m}:{n}" for m, names in precompiled.PRECOMPILED.items() for n in names if n not in STEPS_JSBSIM}
     assert replayed == expected
+    stepped = {kernel.name for kernel, _ in calls if kernel.name in STEPS_JSBSIM}
+    assert stepped == set(STEPS_JSBSIM)  # each was called from Python (so each is compiled ahead of time)
 
 
 @pytest.mark.parametrize("mode", ["truth", "closed"])
