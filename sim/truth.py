@@ -443,7 +443,7 @@ class TruthFlight:
         while done < steps and not self.finished:
             if self._views["ignited"][0] != 0.0 and self.rocket.plain_stepping:
                 return done + self._advance_plain(steps - done, commands, half_step)
-            if commands is None and self.rocket.native is not None:
+            if commands is None and self.rocket.native is not None and self.rocket.on_rail:
                 done += self._advance_on_rail(steps - done)
                 continue
             command = self._due_command(commands, half_step)

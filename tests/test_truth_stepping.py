@@ -144,3 +144,27 @@ def test_the_command_queue_takes_what_is_due_in_order_across_its_ring_and_when_i
         assert list(queue) == reference
         assert queue.next_time_s == (reference[0][0] if reference else math.inf)
     assert queue.ring.shape[1] > 3
+
+
+def test_a_flight_off_its_rail_before_ignition_is_stepped_on_not_waited_on():
+    """The compiled pad and rail steps (sim.rail_kernels.rail_steps) stop as soon as the rail has
+    let go. A flight off its rail before the motor is lit (no real rail does that: one is at least
+    0.5 m; made so here by hand) must then be stepped from Python: advance() once took no steps
+    there and asked again, for ever. In a child process, so that a hang fails the test."""
+    import subprocess
+    import sys
+
+    code = f"""
+import sys
+sys.path.insert(0, {str(REPO)!r})
+from sim.model_files import DEFAULT_ROCKET
+from sim.rocket import load_rocket
+from sim.scenario import truth_scenario
+from sim.truth import TruthFlight
+flight = TruthFlight({str(REPO)!r}, "tell", truth_scenario(load_rocket(DEFAULT_ROCKET)))
+flight.rocket.on_rail = False
+print(flight.advance(50), flight.events.get("ignition_time_s"))
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["50", "None"]  # 50 steps on the pad, the motor not yet lit
