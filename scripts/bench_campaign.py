@@ -29,12 +29,11 @@ sys.path.insert(0, str(REPO))
 
 import sim.truth as truth_module  # noqa: E402
 from sim.campaign import CampaignSpec, run_campaign  # noqa: E402
-from sim.jsbsim_adapter import JsbsimRocket  # noqa: E402
 
 
 class SameFlightTwins:
     """While installed, every TruthFlight made also loads a bare JsbsimRocket of the same files and
-    scenario (its twin); `seconds_loading` is what those loads took, `bare_seconds()` steps each
+    scenario (its twin, truth.scenario_rocket); `seconds_loading` is what those loads took, `bare_seconds()` steps each
     twin, motor lit, for as many steps as its flight recorded and returns the total time."""
 
     def __init__(self):
@@ -46,15 +45,7 @@ class SameFlightTwins:
         def init(flight, jsbsim_root, model_name, scenario):
             twins._original(flight, jsbsim_root, model_name, scenario)
             began = time.perf_counter()
-            twin = JsbsimRocket(
-                jsbsim_root,
-                model_name,
-                scenario.launch,
-                scenario.atmosphere,
-                scenario.wind,
-                dt_s=scenario.dt_s,
-                turbulence_seed=scenario.turbulence_seed,
-            )
+            twin = truth_module.scenario_rocket(jsbsim_root, model_name, scenario)
             twins.pairs.append((flight, twin))
             twins.seconds_loading += time.perf_counter() - began
 

@@ -330,20 +330,25 @@ class _StateField:
         flight._views[self.field_name][0] = value
 
 
+def scenario_rocket(jsbsim_root, model_name: str, scenario: TruthScenario) -> JsbsimRocket:
+    """The scenario's JSBSim rocket, loaded, on its rail and settled (what a TruthFlight flies)."""
+    return JsbsimRocket(
+        jsbsim_root,
+        model_name,
+        scenario.launch,
+        scenario.atmosphere,
+        scenario.wind,
+        dt_s=scenario.dt_s,
+        turbulence_seed=scenario.turbulence_seed,
+    )
+
+
 class TruthFlight:
     """Steps one JSBSim flight and records raw truth; `record()` converts it to SI columns."""
 
     def __init__(self, jsbsim_root, model_name: str, scenario: TruthScenario):
         self.scenario = scenario
-        self.rocket = JsbsimRocket(
-            jsbsim_root,
-            model_name,
-            scenario.launch,
-            scenario.atmosphere,
-            scenario.wind,
-            dt_s=scenario.dt_s,
-            turbulence_seed=scenario.turbulence_seed,
-        )
+        self.rocket = scenario_rocket(jsbsim_root, model_name, scenario)
         n_max = int(round((scenario.pad_time_s + scenario.max_time_s) / scenario.dt_s)) + 2
         self._raw = np.empty((n_max, N_RAW))
         # each step's row goes straight into _raw: one struct.pack_into of the values read (a
