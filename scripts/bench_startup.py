@@ -1,8 +1,9 @@
 """Benchmark: how long tellsim's commands take from a fresh process, this tree against another revision.
 
 Each command runs as a whole process (`python -m sim.cli ...`, the same Python, the tree's packages
-first on the path), after one warm-up run per tree (which also compiles the tree's kernels and C
-flight code into its own caches, so the counted runs are warm). Runs alternate between the trees,
+first on the path), after each tree's warm-up (`warm_up`: its install's `python -m sim.warm_up`,
+which builds its C flight code and its ahead-of-time kernels into its own caches, then one run of
+each command, so the counted runs are warm). Runs alternate between the trees,
 REV then this tree, `--runs` times, and the medians of the wall times are printed with the ratio.
 Without REV only this tree is timed. REV is checked out into a temporary git worktree, removed
 afterwards.
@@ -35,14 +36,34 @@ COMMANDS = {
 }
 
 
-def wall_s(tree: Path, args: list[str], out: Path) -> float:
+def tree_env(tree: Path) -> dict[str, str]:
+    """The environment a tree's processes run in: its packages first, its own kernel cache."""
     env = dict(os.environ, PYTHONPATH=str(tree))
     env.pop("NUMBA_CACHE_DIR", None)  # each tree's own kernel cache
     env.pop("TELLSIM_NUMBA_CACHE_SET", None)
+    return env
+
+
+def warm_up(tree: Path, out: Path) -> None:
+    """Bring a tree's caches to what its install leaves, then run each command once: its own
+    `python -m sim.warm_up` where it has one (the C flight code and, since d265e93's round, the
+    kernels compiled ahead of time, without which that tree's `fly` runs its kernels through
+    numba's JIT: the comparison was unfair to it), else the commands' first runs compile."""
+    if (tree / "sim" / "warm_up.py").is_file():
+        done = subprocess.run(
+            [sys.executable, "-m", "sim.warm_up"], cwd=tree, env=tree_env(tree), capture_output=True, text=True
+        )
+        if done.returncode != 0:
+            sys.exit(f"`python -m sim.warm_up` failed in {tree}:\n{done.stderr[-2000:]}")
+    for command in COMMANDS.values():
+        wall_s(tree, command, out)
+
+
+def wall_s(tree: Path, args: list[str], out: Path) -> float:
     extra = ["--out", str(out)] if args[0] == "fly" else []
     start = time.perf_counter()
     done = subprocess.run(
-        [sys.executable, "-m", "sim.cli", *args, *extra], cwd=tree, env=env, capture_output=True, text=True
+        [sys.executable, "-m", "sim.cli", *args, *extra], cwd=tree, env=tree_env(tree), capture_output=True, text=True
     )
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
@@ -62,9 +83,8 @@ def main() -> None:
         if args.revision is not None:
             trees = {args.revision: stack.enter_context(revision_tree(args.revision, Path(tmp))), "this tree": REPO}
         times = {(name, label): [] for name in trees for label in COMMANDS}
-        for tree in trees.values():  # warm-up: compiles each tree's kernels once
-            for command in COMMANDS.values():
-                wall_s(tree, command, Path(tmp) / "out")
+        for tree in trees.values():
+            warm_up(tree, Path(tmp) / "out")
         for _ in range(args.runs):
             for label, command in COMMANDS.items():
                 for name, tree in trees.items():
