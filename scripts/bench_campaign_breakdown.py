@@ -53,8 +53,26 @@ wrap(ss.SensorStream, "__init__", "noise plans (SensorStream)")
 wrap(tr.TruthFlight, "record", "truth record conversion")
 wrap(tr.TruthFlight, "__init__", "JSBSim load and trim (TruthFlight)")
 wrap(ef.FlightEstimator, "__init__", "estimator set-up")
+import airbrake.computer as ac  # noqa: E402
+import sim.campaign as campaign  # noqa: E402
+import sim.closed_loop as cl  # noqa: E402
+import sim.flight_computer as fc  # noqa: E402
+import sim.mismatch as mm  # noqa: E402
+import sim.model_files as mf  # noqa: E402
+import sim.scenario as sc  # noqa: E402
 from sim.campaign import CampaignSpec, run_campaign  # noqa: E402
 
+wrap(mf, "build_files", "rocket files: built")
+wrap(mf, "write_files", "rocket files: written")
+wrap(campaign, "draw_flight", "dispersions drawn")
+wrap(mm, "true_rocket", "dispersed rocket, scenario")
+wrap(sc, "truth_scenario", "dispersed rocket, scenario")
+wrap(fc, "flight_computer", "flight computer (estimator and controller configuration)")
+wrap(fc, "estimator_configuration", "flight computer (estimator and controller configuration)")
+wrap(sf.SensorFeed, "__init__", "sensor feed and bank set-up")
+wrap(es.EstimateRecorder, "__init__", "estimate recorder set-up")
+wrap(ac.AirbrakeComputer, "__init__", "airbrake computer set-up")
+wrap(cl, "predictor_errors", "predictor errors")
 wrap(oa, "official_reading", "official altimeter")
 wrap(rec, "fly_recovery", "descent and recovery")
 wrap(am, "actuator_metrics", "actuator metrics")
@@ -73,8 +91,10 @@ total = (time.perf_counter() - t0) / n
 print(f"per flight {total * 1000:.0f} ms")
 for k, v in sorted(acc.items(), key=lambda kv: -kv[1]):
     print(f"  {k:62s} {v / n * 1000:7.1f} ms  {cnt[k] / n:7.1f} calls")
-label = "(sum of the above; nested: stretches and Python periods inside loop.fly)"
+label = "(sum of the above, none inside another)"
 print(f"  {label:62s} {sum(acc.values()) / n * 1000:7.1f}")
+label = "the rest (what no timer above covers)"
+print(f"  {label:62s} {(total - sum(acc.values()) / n) * 1000:7.1f}")
 
 from dataclasses import replace  # noqa: E402
 

@@ -76,12 +76,14 @@ class EstimateRecorder:
         n = est.model.n
         baro_ids = est.compiled_baro_ids
         # the compiled steps' log (estimator.flight_layout.log_width): most of what is recorded is its columns
-        self.log = np.zeros((n_max, log_width(n, len(baro_ids))))
+        # every row is written whole before it counts (k): by the C steps, or by add(); so it need not
+        # be zeroed (29 MB for a flight's n_max, most of it never reached)
+        self.log = np.empty((n_max, log_width(n, len(baro_ids))))
         c_time = log_time_column(n, len(baro_ids))
         self.t = self.log[:, c_time]
         self.x, self.var = self.log[:, :n], self.log[:, n : 2 * n]
         # each sensor's used flags: the log's column where the compiled steps log it, else an
-        # array of its own
+        # array of its own (zeros: the compiled steps never write it)
         in_log = {sid: 2 * n + 2 + j for j, sid in enumerate(baro_ids)}
         in_log.update({sid: c_time + 1 + j for j, sid in enumerate(est.compiled_imu_ids or ())})
         if est.compiled_gps_id is not None:
@@ -99,9 +101,9 @@ class EstimateRecorder:
         self.t[k] = t_s
         self.x[k] = est.x
         self.var[k] = est.P.diagonal()
-        for sid in est.used_this_step:
-            if sid in self.used:
-                self.used[sid][k] = 1.0
+        used_now = est.used_this_step
+        for sid, flags in self.used.items():
+            flags[k] = 1.0 if sid in used_now else 0.0
         for key, group in RATIO_COLUMNS.items():
             self.ratios[key][k] = est.innovation_ratio[group]
         self.k = k + 1

@@ -319,3 +319,29 @@ def test_the_pad_calibration_in_fixed_memory_gives_the_block_lists_means():
                         totals[key] = [n, list(values)]
             expected = {key: [v / n for v in values] for key, (n, values) in totals.items()}
             assert cal.means(drop_newest=drop) == expected, (n_blocks, drop)
+
+
+@pytest.mark.parametrize("compiled_steps", [True, False], ids=["c_steps", "python_steps"])
+def test_the_estimate_does_not_depend_on_what_the_recorders_memory_held(flights, monkeypatch, compiled_steps):
+    """EstimateRecorder's log is not zeroed when made: every row it counts is written whole, by the C
+    steps or by add() (which writes each sensor's used flag, 0 or 1). With its memory filled with
+    NaN first, the estimate is the same to the bit, the C steps' and the Python loop's alike."""
+    from estimator.flight import FlightEstimator
+    from sim.estimation import EstimateRecorder
+
+    faults = ("accel:dropout@6-6.2", "gyro:dropout@7-7.1", "baro1:bias_step@6=300")
+    suite, samples, record, config = _faulted_run(flights, "crosswind_7", DEFAULT_SUITE, faults, DEFAULT_ESTIMATOR, 4)
+    monkeypatch.setattr(FlightEstimator, "compiled_imu_steps", compiled_steps)
+    clean = run_estimator(config, suite, samples, record)
+    made = EstimateRecorder.__init__
+
+    def made_on_garbage(self, *args, **kwargs):
+        made(self, *args, **kwargs)
+        self.log.fill(np.nan)
+
+    monkeypatch.setattr(EstimateRecorder, "__init__", made_on_garbage)
+    dirty = run_estimator(config, suite, samples, record)
+    assert clean.columns.keys() == dirty.columns.keys()
+    for key, values in clean.columns.items():
+        assert np.array_equal(dirty.columns[key], values, equal_nan=True), key
+    assert any(np.any(clean.columns[key] == 0.0) for key in clean.columns if key.startswith("used_"))
