@@ -147,3 +147,23 @@ def test_a_dispersed_flight_whose_gate_drops_a_barometer_flies_the_same(monkeypa
     assert fast["status"] == reference["status"] == "ok"
     for key in ("apogee_agl_m", "points", "alt_rms_error_m", "alt_max_error_m", "vel_rms_error_mps"):
         assert fast[key] == reference[key], key
+
+
+def test_the_flight_does_not_depend_on_what_the_banks_memory_held(tell, monkeypatch):
+    """The sensor bank's memory is not zeroed when made (sim.sensors.bank.new_memory): with it
+    filled with NaN, a flight with faults in the bank, the GPS and its noise planned on in flight
+    (a 3 s horizon: new banks, the emitted samples carried over) gives the same samples, estimate
+    and control, to the bit."""
+    import sim.loop
+    import sim.sensors.bank as bank
+
+    monkeypatch.setattr(sim.loop, "PLAN_HORIZON_S", 3.0)
+    faults = ("accel:spikes@2-20=5", "baro2:stuck@7-9", "gps:dropout@8-12")
+    suite = with_faults(load_suite(DEFAULT_SUITE), [parse_fault(f) for f in faults])
+    clean = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 5, setup_for(tell))
+    monkeypatch.setattr(bank, "new_memory", lambda rows, columns: np.full((rows, columns), np.nan))
+    dirty = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 5, setup_for(tell))
+    _assert_same_estimate_and_control(dirty, clean)
+    for sid, columns in clean.samples.items():
+        for name, values in columns.items():
+            assert np.array_equal(dirty.samples[sid][name], values, equal_nan=True), (sid, name)

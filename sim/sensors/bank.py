@@ -130,6 +130,14 @@ M_TIMES, M_ERROR, M_COLOURED, M_OUT, M_EXTRA, M_EXISTS, N_MEMORY_ROWS = (
 )
 
 
+def new_memory(rows: int, columns: int) -> np.ndarray:
+    """The bank's memory, not zeroed (20 MB for a flight's six sensors): every cell a kernel or a
+    window reads is written first. A sensor's times, error and extra rows and each of its phases'
+    coloured rows are filled below for its channels (a phase without a model is flagged and not
+    read); its out and exists cells are written by emit before next_index passes them."""
+    return np.empty((rows, columns))
+
+
 class SensorBank:
     """The IMUs, barometers and GPS of a flight (bank_takes), from their SensorStreams' plans, laid
     out flat (a numba call costs about half a microsecond per array it is given): sensor s's
@@ -146,7 +154,7 @@ class SensorBank:
         sizes = [len(s.times) for s in streams]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         total = int(self.offsets[-1])
-        self.memory = np.zeros((N_MEMORY_ROWS, total))
+        self.memory = new_memory(N_MEMORY_ROWS, total)
         self.times = self.memory[M_TIMES]
         self.error = self.memory[M_ERROR : M_ERROR + MAX_CHANNELS]
         self.coloured = self.memory[M_COLOURED : M_COLOURED + 3 * MAX_CHANNELS]
