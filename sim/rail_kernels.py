@@ -78,7 +78,7 @@ def rail_hold(handles, rail_rows, rf, row, tf):
     _call_set_double(set_value, handles[rail_rows[R_Z]], rz)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # in the closed loop's 1 kHz steps
 def ignite_if_due(handles, rail_rows, rf, tf):
     """TruthFlight.step's ignition: the motor lit on the first step that starts within half a step
     of t = 0 (ignition_due), once."""

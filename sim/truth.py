@@ -399,11 +399,15 @@ class TruthFlight:
     def time_s(self) -> float:
         return self._time_s
 
+    def _record_full(self) -> TellsimError:
+        """The error for a record with no room left: the flight outlasted max_time_s."""
+        return TellsimError(
+            f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"
+        )
+
     def _record_step(self) -> list[float]:
         if self._n >= len(self._raw):
-            raise TellsimError(
-                f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"
-            )
+            raise self._record_full()
         values = self.rocket.read()
         self._pack_row(self._raw_bytes, self._n * self._row_bytes, *values)
         self._n += 1
@@ -464,9 +468,7 @@ class TruthFlight:
         n = self._n
         todo = min(steps, len(self._raw) - n)
         if todo <= 0:
-            raise TellsimError(
-                f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"
-            )
+            raise self._record_full()
         if self._rail_arrays is None:
             self._rail_arrays = rail_arrays(self.rocket)
         taken = _rail_kernels.rail_steps(
@@ -515,9 +517,7 @@ class TruthFlight:
             if commands:  # up to the step before the next command can be due (checked then, as above)
                 todo = min(todo, _steps_before(commands.next_time_s - half_step - self._time_s, dt))
             if n + todo > len(self._raw):
-                raise TellsimError(
-                    f"flight did not reach apogee within max_time_s = {self.scenario.max_time_s} s after ignition"
-                )
+                raise self._record_full()
             if native is not None:
                 taken = native.run(self._raw, n, todo)
             else:

@@ -8,9 +8,9 @@ The JIT compiler compiles a kernel the first time it runs and caches it on disk 
 the repository root); on a fresh clone that made the first `tellsim fly` spend over a minute
 compiling before a newcomer saw anything. Flying one closed-loop flight with its descent and one
 truth flight here, and formatting a CSV line, compiles what `fly`, `score` and the tests use, so
-the first `fly` after the install runs warm. The truth path's kernels, just compiled, are then
-compiled ahead of time into one extension module (sim.precompiled: a truth flight then loads no
-numba; about 18 s). It also writes the project's bytecode (compileall):
+the first `fly` after the install runs warm. The kernels Python called, just compiled, are then
+compiled ahead of time into two extension modules (sim.precompiled: the truth path's and the
+closed loop's stretch; a `fly` then loads no numba; about 18 s). It also writes the project's bytecode (compileall):
 where Python is told not to write it (PYTHONDONTWRITEBYTECODE, as on CI machines), every command
 compiled tellsim's own modules from source again, 0.06 s of a 1.3 s truth `fly`.
 
