@@ -89,13 +89,17 @@ def widened(array):
 
 
 @njit(cache=True, inline="always")
-def _steps(function, samples, x, P, memory, constants, log, row):
+def _steps(function, samples, x, P, memory, constants, log, row, in_place):
     """The estimate, the samples' values and the constants in the build's precision; the times, the
     state memory and the log are double in every build (estimator/c/ts_estimator.h). `samples`:
     (times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t), one row or entry per step
-    (gps_t NaN: no GPS fix in that step)."""
+    (gps_t NaN: no GPS fix in that step). in_place: the C steps x and P themselves (double build;
+    the float build always steps float32 copies)."""
     times, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t = samples
-    x_c, P_c = real_copy(x), real_copy(P)
+    if in_place:
+        x_c, P_c = real(x), real(P)
+    else:
+        x_c, P_c = real_copy(x), real_copy(P)
     accel_c, gyro_c, baro_c, constants_c = real(accel), real(gyro), real(baro), real(constants)
     times_c, accel_t_c, gyro_t_c = (
         np.ascontiguousarray(times),
@@ -116,13 +120,27 @@ def flight_steps(samples, x, P, memory, constants, log, row):
     """ts_flight_steps over these steps (`samples` as _steps takes them): returns (steps run, x, P),
     x and P new arrays (the inputs are not changed); memory (the flight state) and log rows row...
     are updated in place."""
-    return _steps(0, samples, x, P, memory, constants, log, row)
+    return _steps(0, samples, x, P, memory, constants, log, row, False)
+
+
+@njit(cache=True)
+def flight_steps_into(samples, x, P, memory, constants, log, row):
+    """flight_steps with x and P stepped in place (C-contiguous float64; the float build returns
+    new arrays, as flight_steps): for a loop that owns its estimate (sim.stretch_kernels), so that
+    a period makes no copies of it. Returns (steps run, x, P)."""
+    return _steps(0, samples, x, P, memory, constants, log, row, True)
 
 
 @njit(cache=True)
 def pad_steps(samples, x, P, memory, constants, log, row):
     """ts_pad_steps over these steps, as flight_steps."""
-    return _steps(1, samples, x, P, memory, constants, log, row)
+    return _steps(1, samples, x, P, memory, constants, log, row, False)
+
+
+@njit(cache=True)
+def pad_steps_into(samples, x, P, memory, constants, log, row):
+    """ts_pad_steps over these steps, as flight_steps_into."""
+    return _steps(1, samples, x, P, memory, constants, log, row, True)
 
 
 @njit(cache=True)

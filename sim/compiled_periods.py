@@ -168,6 +168,7 @@ class CompiledPeriods:
         lf["delay"], lf["history_rows"], lf["period_steps"] = cfg.delay_s, feed.bank_history_rows, period_steps
         lf["brake_node"] = native.node_rows[flight.rocket.brake_command_property]
         self.rail = rail_arrays(flight.rocket)
+        self.period_steps = period_steps
         state, inputs, self.tables = brakes.compiled
         self.decision_state, self.decision_in = state, inputs.copy()
         self.decision_loop = np.zeros(1, dtype=DECISION_LOOP)
@@ -249,7 +250,7 @@ class CompiledPeriods:
                 flight.sensor_buffer,
                 flight.converted,
             ),
-            feed.bank_arrays(),
+            feed.bank_arrays(self.period_steps),
             EstimatorArrays(mode, memory, constants, self.recorder.log),
             x,
             P,
@@ -262,7 +263,7 @@ class CompiledPeriods:
             control["time_s"].extend(c[0, :periods].tolist())
             control["command"].extend(c[1, :periods].tolist())
             control["predicted_apogee_m"].extend(c[2, :periods].tolist())
-            control["state"].extend(int(v) for v in c[3, :periods])
+            control["state"].extend(c[3, :periods].astype(np.int64).tolist())
             self.brakes.commanded = float(self.decision_state[fc.DS_COMMANDED])
             self.brakes.last_state = STATE_NAMES[int(self.decision_state[fc.DS_LAST_STATE])]
         total_done = int(cn["done"])

@@ -300,12 +300,30 @@ class JsbsimRocket:
         self._set["simulation/integrator/rate/rotational"](0)
         self._set["simulation/integrator/position/rotational"](0)
         self._apply_rail_force(0.0)
+        self.native, self.native_unavailable = self._native_stepper()
         # Let the rail reaction settle (the multistep integrator needs ~40 steps) before anyone
         # looks: the flight's record starts at `start_time_s`.
-        for _ in range(int(round(SETTLE_TIME_S / dt_s))):
-            self.step()
+        self._settle(int(round(SETTLE_TIME_S / dt_s)))
         self.start_time_s = float(self._getters[0]())
-        self.native, self.native_unavailable = self._native_stepper()
+
+    def _settle(self, steps: int) -> None:
+        """`steps` of `step` on the pad, in compiled code when JSBSim can be stepped from it
+        (sim.rail_kernels.settle_steps: the same steps, a hundred Python calls fewer a flight)."""
+        if self.native is None:
+            for _ in range(steps):
+                self.step()
+            return
+        from sim.precompiled import kernels_of
+        from sim.rail_layout import rail_arrays
+        from sim.truth import FLIGHT_STATE
+
+        state = np.zeros(1, dtype=FLIGHT_STATE)
+        state["on_rail"] = self._rail_flag[0]
+        row = np.empty((1, len(READ_PROPERTIES)))
+        taken = kernels_of("sim.rail_kernels").settle_steps(self.native.arrays(), rail_arrays(self), row, state, steps)
+        self.on_rail = state["on_rail"][0] != 0.0
+        if taken < steps:
+            raise jsbsim_stopped()
 
     def _native_stepper(self) -> tuple[NativeStepper | None, str]:
         """JSBSim stepped from compiled code (sim.jsbsim_native), or (None, why not)."""

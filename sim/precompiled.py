@@ -53,7 +53,7 @@ from estimator.package_stamp import package_stamp
 GROUPS = {
     "plain": {
         "sim.jsbsim_native_kernels": ("run_steps",),
-        "sim.rail_kernels": ("rail_steps",),
+        "sim.rail_kernels": ("rail_steps", "settle_steps"),
         "sim.truth_kernels": ("sensor_columns_into", "scan_events", "euler_zyx_to_quaternion"),
         "sim.sensors.kernels": ("barometer", "first_order_lag"),
         "sim.descent_kernels": ("descent_kernel",),

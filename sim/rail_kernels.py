@@ -1,4 +1,5 @@
-"""The pad and the rail in compiled code: `rail_hold` (JsbsimRocket.step's rail, after a step) and
+"""The pad and the rail in compiled code: `rail_hold` (JsbsimRocket.step's rail, after a step),
+`settle_steps` (JsbsimRocket's settling steps on the pad, before the record starts) and
 `rail_steps` (TruthFlight.advance's steps until the rail lets go). The closed loop's stretch
 (sim.stretch_kernels) holds the rail with the same `rail_hold`; Python reaches rail_steps through
 sim.precompiled (ahead-of-time code, no numba to load).
@@ -108,3 +109,20 @@ def rail_steps(jsbsim, rail, raw, flight_state, first_row, steps, ignition_sim_t
         tf.time = row[_SIM_TIME] - ignition_sim_time
         rail_hold(handles, rail_rows, rf, row, tf)
     return taken
+
+
+@njit(cache=True)
+def settle_steps(jsbsim, rail, row, flight_state, steps):
+    """`steps` of JsbsimRocket.step before the flight's record starts (the rail reaction settling
+    on the pad): the wind written before each run() and the row read after it (run_steps, into
+    row[0], which nobody keeps), then the rail held, or let go (rail_hold; flight_state's on_rail
+    says which). Returns the steps taken (fewer when JSBSim stopped: Run() false)."""
+    handles, nodes, wind_varies, wind = jsbsim
+    rail_rows, rail_constants = rail
+    tf, rf = flight_state[0], rail_constants[0]
+    for k in range(steps):
+        if run_steps(handles, nodes, row, 0, 1, wind_varies, wind) < 1:
+            return k
+        if tf.on_rail != 0.0:
+            rail_hold(handles, rail_rows, rf, row[0], tf)
+    return steps

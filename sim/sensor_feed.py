@@ -34,6 +34,7 @@ from sim.sensors.bank import (
     BankArrays,
     SensorBank,
     bank_takes,
+    period_work,
 )
 from sim.sensors.stream import SensorStream
 from sim.truth import TruthRecord, TruthRows
@@ -162,11 +163,12 @@ class SensorFeed:
             steps,
             t_now,
             rows.burnout_s,
-            self.bank_arrays(),
+            self.bank_arrays(steps),
             EstimatorArrays(mode, memory, constants, recorder.log),
             x,
             P,
             recorder.k,
+            False,
         )
         step_times = columns[0][len(columns[0]) - steps :]
         if done:
@@ -186,8 +188,10 @@ class SensorFeed:
         per_step = self._samples_per_step(step_times, starts, other_out)
         self.recorder.run(step_times[done:].tolist(), per_step[done:])
 
-    def bank_arrays(self) -> BankArrays:
-        """The bank's arrays and this feed's roles of its sensors, for the compiled sensor side."""
+    def bank_arrays(self, steps: int) -> BankArrays:
+        """The bank's arrays and this feed's roles of its sensors, for the compiled sensor side, with
+        new work memory for periods of up to `steps` estimator steps (a period's first samples,
+        `starts`, stay in it until the next period flown with it)."""
         bank, compiled = self.bank, self._roles is not None
         return BankArrays(
             bank.params,
@@ -202,6 +206,7 @@ class SensorFeed:
             bank.spikes,
             bank.held,
             bank.fix,
+            period_work(len(bank.ids), steps, self._n_baro),
         )
 
     @property

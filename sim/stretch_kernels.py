@@ -125,6 +125,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
     period_steps = int(lf.period_steps)
     brake_node = handles[int(lf.brake_node)]
     decision_out = np.zeros(2)
+    x, P = x.copy(), P.copy()  # the stretch's own estimate, which its periods step in place
     columns = np.empty((0, 0))
     starts = _NO_INTS
     done = 0
@@ -192,7 +193,7 @@ def run_stretch(max_periods, jsbsim, rail, loop, bank, estimator, x, P, decision
             )
             converted[0] = n
         columns, starts, done, x, P = period_kernel(
-            sensor_columns[:, start:n], steps, t_now, burnout_true, bank, estimator, x, P, cn.log_row
+            sensor_columns[:, start:n], steps, t_now, burnout_true, bank, estimator, x, P, cn.log_row, True
         )
         cn.log_row += done
         cn.done += done

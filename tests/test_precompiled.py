@@ -44,7 +44,7 @@ def same_bits(a, b) -> bool:
     return type(a) is type(b) and np.asarray(a).tobytes() == np.asarray(b).tobytes()
 
 
-STEPS_JSBSIM = ("run_steps", "rail_steps", "run_stretch")
+STEPS_JSBSIM = ("run_steps", "rail_steps", "settle_steps", "run_stretch")
 
 
 def test_every_kernel_call_of_a_fly_gives_the_jit_dispatchers_bits(built, tmp_path, monkeypatch):
@@ -52,7 +52,7 @@ def test_every_kernel_call_of_a_fly_gives_the_jit_dispatchers_bits(built, tmp_pa
     event scan, the record's conversion, the quaternion, the official altimeter's barometer and lag,
     the descent, the CSV formatter) replayed on copies of its arguments: the ahead-of-time function
     and the JIT give the same result and leave the same bits in the arrays they write. (run_steps,
-    rail_steps and run_stretch step JSBSim, which cannot be replayed: the whole flights' files below
+    rail_steps, settle_steps and run_stretch step JSBSim, which cannot be replayed: the whole flights' files below
     hold them.)"""
     calls = []
     original = precompiled.Kernel.__call__

@@ -167,3 +167,38 @@ def test_the_flight_does_not_depend_on_what_the_banks_memory_held(tell, monkeypa
     for sid, columns in clean.samples.items():
         for name, values in columns.items():
             assert np.array_equal(dirty.samples[sid][name], values, equal_nan=True), (sid, name)
+
+
+@pytest.mark.parametrize("steps_held", [None, 1], ids=["full_work_memory", "work_memory_for_one_step"])
+def test_the_flight_does_not_depend_on_what_the_periods_work_memory_held(tell, monkeypatch, steps_held):
+    """A period's compiled sensor side works in memory made once per stretch (sim.sensors.bank.
+    PeriodWork), not in arrays of its own. With that memory filled with garbage (NaN, True, -7)
+    before every stretch, or so small that each period makes its own arrays again, a flight gives
+    the same samples, estimate and control, to the bit, and Python finishes no period of it (a
+    stale sample would send a period back to Python, which flies it exactly: only the count shows
+    it). The flight without faults: this flight computer's C takes every step of it."""
+    import sim.sensor_feed
+    import sim.sensors.bank as bank
+
+    finished_in_python = []
+    finish_period = SensorFeed.finish_period
+    monkeypatch.setattr(
+        SensorFeed, "finish_period", lambda feed, *a: (finished_in_python.append(1), finish_period(feed, *a))[1]
+    )
+    suite = load_suite(DEFAULT_SUITE)
+    clean = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 5, setup_for(tell))
+    assert finished_in_python == []
+
+    def garbage_work(n_sensors, steps, n_baro):
+        work = bank.period_work(n_sensors, steps if steps_held is None else steps_held, n_baro)
+        for array in work:
+            array.fill(True if array.dtype == np.bool_ else -7 if array.dtype == np.int64 else np.nan)
+        return work
+
+    monkeypatch.setattr(sim.sensor_feed, "period_work", garbage_work)
+    dirty = fly(REPO, "tell", truth_scenario(tell), "closed", suite, 5, setup_for(tell))
+    assert finished_in_python == []
+    _assert_same_estimate_and_control(dirty, clean)
+    for sid, columns in clean.samples.items():
+        for name, values in columns.items():
+            assert np.array_equal(dirty.samples[sid][name], values, equal_nan=True), (sid, name)

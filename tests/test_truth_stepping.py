@@ -168,3 +168,47 @@ print(flight.advance(50), flight.events.get("ignition_time_s"))
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["50", "None"]  # 50 steps on the pad, the motor not yet lit
+
+
+def _settled_python(rocket, steps: int) -> None:
+    """JsbsimRocket._settle as it was: `steps` Python steps."""
+    for _ in range(steps):
+        rocket.step()
+
+
+@pytest.mark.parametrize(
+    "wind, rail_m",
+    [(None, None), (Wind(speed_mps=6.0, from_deg=250.0, profile_exponent=0.15), None), (None, 1e-12)],
+    ids=["calm", "wind_growing_with_height", "a_rail_that_lets_go_while_settling"],
+)
+def test_the_pads_settling_steps_in_compiled_code_leave_jsbsim_where_python_steps_leave_it(
+    tell, monkeypatch, wind, rail_m
+):
+    """The hundred steps that settle the rail's reaction before the record starts run in compiled
+    code (sim.rail_kernels.settle_steps): every property the truth reads, and whether the rail
+    still holds, equal the Python steps' to the bit, after the settling and 300 steps on. The
+    made-up rail (1e-12 m) lets go in the first step of the settling."""
+    from sim.jsbsim_adapter import JsbsimRocket
+
+    scenario = truth_scenario(tell, wind=wind)
+    if rail_m is not None:
+        import dataclasses
+
+        scenario = dataclasses.replace(scenario, launch=dataclasses.replace(scenario.launch, rail_length_m=rail_m))
+
+    def fly(settle) -> tuple[np.ndarray, bool]:
+        with monkeypatch.context() as m:
+            if settle is not None:
+                m.setattr(JsbsimRocket, "_settle", settle)
+            flight = TruthFlight(REPO, "tell", scenario)
+        assert flight.rocket.native is not None, flight.rocket.native_unavailable
+        rows = [flight.rocket.read()]
+        held = flight.rocket.on_rail
+        flight.advance(300)
+        rows.append(flight.rocket.read())
+        return np.array(rows), held
+
+    compiled, held_compiled = fly(None)
+    python, held_python = fly(_settled_python)
+    assert held_compiled == held_python == (rail_m is None)
+    assert np.array_equal(compiled, python, equal_nan=True)

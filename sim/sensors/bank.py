@@ -95,9 +95,45 @@ SENSOR_PARAMS = np.dtype(
 )
 
 
+class PeriodWork(NamedTuple):
+    """The memory a period's compiled sensor side works in (bank_kernels.emit, imu_step_samples),
+    made once for many periods: a period then makes no array (each cost numba an allocation and
+    its reference counts, about 16 a period). `steps` rows hold up to that many estimator steps
+    (a period with more gets arrays of its own)."""
+
+    starts: np.ndarray  # int64, per sensor: its first new sample of the period
+    channel: np.ndarray  # (3, MAX_CHANNELS): a sample's ideal reading, its value, a fault's value beneath
+    accel: np.ndarray  # (steps, 3)
+    accel_t: np.ndarray  # (steps,)
+    gyro: np.ndarray  # (steps, 3)
+    gyro_t: np.ndarray  # (steps,)
+    baro: np.ndarray  # (steps, n_baro, 2)
+    baro_t: np.ndarray  # (steps, n_baro)
+    present: np.ndarray  # (steps, n_baro), bool
+    gps: np.ndarray  # (steps, 6)
+    gps_t: np.ndarray  # (steps,)
+
+
+def period_work(n_sensors: int, steps: int, n_baro: int) -> PeriodWork:
+    """Work memory for periods of up to `steps` estimator steps (its contents are set where used)."""
+    return PeriodWork(
+        np.empty(n_sensors, dtype=np.int64),
+        np.empty((3, MAX_CHANNELS)),
+        np.empty((steps, 3)),
+        np.empty(steps),
+        np.empty((steps, 3)),
+        np.empty(steps),
+        np.empty((steps, n_baro, 2)),
+        np.empty((steps, n_baro)),
+        np.empty((steps, n_baro), dtype=np.bool_),
+        np.empty((steps, 6)),
+        np.empty(steps),
+    )
+
+
 class BankArrays(NamedTuple):
     """What the compiled sensor side reads and writes of a SensorBank, with the feed's roles of its
-    sensors for the estimator's steps (sim.sensor_feed)."""
+    sensors for the estimator's steps (sim.sensor_feed), and the memory a period works in."""
 
     params: np.ndarray
     ports: np.ndarray
@@ -111,6 +147,7 @@ class BankArrays(NamedTuple):
     spikes: np.ndarray  # the spikes faults' rows (sim.sensors.fault_plan), columns as the memory's
     held: np.ndarray  # per sensor and channel: what "stuck" holds
     fix: np.ndarray  # per sensor (a GPS's): the last time over its limit, and the rows scanned up to (s)
+    work: PeriodWork
 
 
 # the blocks of rows of SensorBank.memory, in order, and how many rows each: the sample times, the

@@ -130,7 +130,8 @@ def emit(columns, t_until, burnout_s, bank):
     """Every sensor's samples with time in (its previous t_until, t_until] into the bank's out rows
     (BankArrays; sensor s's samples sit at params[s].offset on in the memory's times, error,
     coloured, out, extra and exists rows; coloured row MAX_CHANNELS phase + channel is the phase's
-    coloured noise); next_index is advanced in place. Returns each sensor's first new sample index.
+    coloured noise); next_index is advanced in place. Returns each sensor's first new sample index
+    (in bank.work.starts, which the next emit with this work memory overwrites).
 
     Sample by sample, with no arrays made: the arithmetic of sim.sensors.kernels (accelerometer,
     gyroscope, barometer, add_planned_error) and of sim.sensors.models.Gps (the interpolated
@@ -145,7 +146,8 @@ def emit(columns, t_until, burnout_s, bank):
     faults, spikes, held, fix = bank.faults, bank.spikes, bank.held, bank.fix
     g0, r_air = G0, R_AIR
     n_sensors = params.shape[0]
-    starts = np.empty(n_sensors, dtype=np.int64)
+    work = bank.work
+    starts = work.starts
     # each column's view made once (a view costs numba a reference count, about 20 ns)
     t, fx, fy, fz = columns[_T], columns[_FX], columns[_FY], columns[_FZ]
     rate_p, rate_q, rate_r, cg = columns[_P], columns[_Q], columns[_R], columns[_CG]
@@ -154,7 +156,7 @@ def emit(columns, t_until, burnout_s, bank):
     lat_col, lon_col, h_col = columns[_LAT], columns[_LON], columns[_H_MSL]
     vn_col, ve_col, vd_col = columns[_V_NORTH], columns[_V_EAST], columns[_V_DOWN]
     t_first = t[0]
-    ideal, y, beneath = np.empty(MAX_CHANNELS), np.empty(MAX_CHANNELS), np.empty(MAX_CHANNELS)
+    ideal, y, beneath = work.channel[0], work.channel[1], work.channel[2]
     for s in range(n_sensors):
         p = params[s]
         off, n_s, ch = p.offset, p.samples, p.channels
@@ -170,15 +172,22 @@ def emit(columns, t_until, burnout_s, bank):
         po, pn = p.port_offset, p.port_len
         port_mach, port_cp = ports[0, po : po + pn], ports[1, po : po + pn]
         plan = faults[p.fault_offset : p.fault_offset + p.fault_count]
+        # the sensor's parameters read once, not at every sample (each nested field read makes an
+        # array view, which the writes below keep the compiler from hoisting)
+        latency, limit, reacquire = p.latency, p.limit, p.reacquire
+        mount, has_coloured = p.mount, p.has_coloured
+        range_min, range_max, quantised, resolution = p.range_min, p.range_max, p.quantised, p.resolution
+        mount_x, mount_y, mount_z = mount[0], mount[1], mount[2]
+        held_s, fix_s = held[s], fix[s]
         j = 0
         r = 0  # a GPS's next row to scan for its acceleration limit
         for k in range(start, stop):
-            tt = max(times[off + k] - p.latency, t_first)
+            tt = max(times[off + k] - latency, t_first)
             j, case = _bracket(tt, t, j)
             valid = True
             if kind == GPS:
-                r = _scan_limit(t, fx, fy, fz, r, tt, p.limit, fix[s])
-                valid = not (fix[s, 0] > -math.inf and tt - fix[s, 0] < p.reacquire)
+                r = _scan_limit(t, fx, fy, fz, r, tt, limit, fix_s)
+                valid = not (fix_s[0] > -math.inf and tt - fix_s[0] < reacquire)
                 lat = _lerp(tt, t, lat_col, j, case)
                 ideal[0] = lat + extra[1, off + k] / M_PER_DEG_LAT
                 ideal[1] = _lerp(tt, t, lon_col, j, case) + extra[2, off + k] / (
@@ -189,8 +198,8 @@ def emit(columns, t_until, burnout_s, bank):
                 ideal[4] = _lerp(tt, t, ve_col, j, case)
                 ideal[5] = _lerp(tt, t, vd_col, j, case)
             elif kind == ACCEL:
-                r1, r2 = p.mount[1], -p.mount[2]
-                rk = _lerp(tt, t, cg, j, case) - p.mount[0]
+                r1, r2 = mount_y, -mount_z
+                rk = _lerp(tt, t, cg, j, case) - mount_x
                 w0, w1, w2 = (
                     _lerp(tt, t, rate_p, j, case),
                     _lerp(tt, t, rate_q, j, case),
@@ -214,7 +223,7 @@ def emit(columns, t_until, burnout_s, bank):
                 temp = _lerp(tt, t, temperature_col, j, case)
                 pressure = _lerp(tt, t, pressure_col, j, case)
                 up = np.cos(np.radians(_lerp(tt, t, pitch_col, j, case)))
-                dh = (_lerp(tt, t, cg, j, case) - p.mount[0]) * up
+                dh = (_lerp(tt, t, cg, j, case) - mount_x) * up
                 pressure = pressure * np.exp(-g0 * dh / (r_air * temp))
                 if pn > 0:
                     mach = _lerp(tt, t, mach_col, j, case)
@@ -225,46 +234,61 @@ def emit(columns, t_until, burnout_s, bank):
             # the planned error (kernels.add_planned_error)
             phase = 0 if tt < 0.0 else 1 if tt < burnout_s else 2
             phase_row = MAX_CHANNELS * phase
-            has = p.has_coloured[phase] != 0.0
+            has = has_coloured[phase] != 0.0
             for i in range(ch):
                 v = ideal[i] + error[i, off + k]
                 if has:
                     v = v + coloured[phase_row + i, off + k]
                 if not math.isnan(v):
-                    v = min(max(v, p.range_min[i]), p.range_max[i])
-                if p.quantised[i]:
-                    v = np.rint(v / p.resolution[i]) * p.resolution[i]
+                    v = min(max(v, range_min[i]), range_max[i])
+                if quantised[i]:
+                    v = np.rint(v / resolution[i]) * resolution[i]
                 y[i] = v
             # the faults (sim.sensors.fault_plan), sample by sample
             here = True
             if plan.shape[0] > 0:
-                here = fault_sample(times[off + k], y, beneath, ch, plan, spikes, off + k, held[s], p.range_max)
+                here = fault_sample(times[off + k], y, beneath, ch, plan, spikes, off + k, held_s, range_max)
             for i in range(ch):
                 out[i, off + k] = y[i]
             exists[off + k] = 1.0 if here and valid else 0.0
         if kind == GPS:  # the rest of the rows, up to where the next sample's truth time can be
-            upto = t_until if stop >= n_s else min(t_until, times[off + stop] - p.latency)
-            _scan_limit(t, fx, fy, fz, r, upto, p.limit, fix[s])
+            upto = t_until if stop >= n_s else min(t_until, times[off + stop] - latency)
+            _scan_limit(t, fx, fy, fz, r, upto, limit, fix_s)
     return starts
 
 
+@njit(cache=True, inline="always")
+def _step_rows(rows, n):
+    """The first n rows of a work array (sim.sensors.bank.PeriodWork), or new ones if it has fewer."""
+    if n <= rows.shape[0]:
+        return rows[:n]
+    return np.empty((n,) + rows.shape[1:], dtype=rows.dtype)[:n]
+
+
 @njit(cache=True)
-def imu_step_samples(step_times, times, out, exists, offsets, starts, stops, roles, channel_rows, n_baro):
+def imu_step_samples(step_times, starts, bank):
     """The period's samples per estimator step (each to the first step at or after its time, as
-    sim.estimation.add_samples): (ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t),
+    sim.estimation.add_samples), of the bank's samples from each sensor's `starts` to its next
+    index (BankArrays, with the feed's roles and channel rows and the period's work memory):
+    (ok, accel, accel_t, gyro, gyro_t, baro, baro_t, present, gps, gps_t),
     accel_t, gyro_t and gps_t NaN in a step without a sample of it: samples a fault dropped (or a GPS
     without a fix) are not there.
     roles[s] is -1 for the accelerometer, -2 for the gyro, -4 for the GPS, j >= 0 for barometer
-    column j, and -3 for a sensor the compiled steps cannot take (of n_baro barometer columns);
+    column j, and -3 for a sensor the compiled steps cannot take (of the bank's n_baro barometer columns);
     channel_rows[s] are the rows of sensor s's samples in out in the estimator's channel order. ok
     is False unless every step has at most one sample of the accelerometer, of the gyro, of each
-    barometer and of the GPS, and nothing else."""
+    barometer and of the GPS, and nothing else. The arrays are rows of bank.work (PeriodWork), which
+    the next call with it overwrites."""
+    times, out, exists = bank.memory[M_TIMES], bank.memory[M_OUT : M_OUT + MAX_CHANNELS], bank.memory[M_EXISTS]
+    offsets, stops, roles, channel_rows, work = bank.offsets, bank.next_index, bank.roles, bank.channel_rows, bank.work
     n = len(step_times)
-    accel, accel_t = np.zeros((n, 3)), np.full(n, np.nan)
-    gyro, gyro_t = np.zeros((n, 3)), np.full(n, np.nan)
-    baro, baro_t = np.zeros((n, n_baro, 2)), np.zeros((n, n_baro))
-    present = np.zeros((n, n_baro), dtype=np.bool_)
-    gps, gps_t = np.zeros((n, 6)), np.full(n, np.nan)
+    accel, accel_t = _step_rows(work.accel, n), _step_rows(work.accel_t, n)
+    gyro, gyro_t = _step_rows(work.gyro, n), _step_rows(work.gyro_t, n)
+    baro, baro_t = _step_rows(work.baro, n), _step_rows(work.baro_t, n)
+    present = _step_rows(work.present, n)
+    gps, gps_t = _step_rows(work.gps, n), _step_rows(work.gps_t, n)
+    accel[:], accel_t[:], gyro[:], gyro_t[:] = 0.0, np.nan, 0.0, np.nan
+    baro[:], baro_t[:], present[:], gps[:], gps_t[:] = 0.0, 0.0, False, 0.0, np.nan
     ok = True
     for s in range(len(roles)):
         role = roles[s]
