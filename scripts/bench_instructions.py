@@ -11,8 +11,8 @@ flights, so that every module, kernel and cache is loaded, and the bare models b
   - then K bare runs of JSBSim from Python, fdm.run() for the nominal flight's steps with the
     motor lit (bench_campaign.py's floor, scripts.bench_truth.jsbsim_alone).
 The second run less the first, over N, is a flight; the third less the first, over K, is JSBSim
-alone. A table splits the flight by the shared object the instructions ran in (JSBSim and the libm
-it calls; the compiled kernels; the C flight code; Python, numpy and the C library).
+alone. A table splits both by the shared object the instructions ran in (JSBSim; the C math
+library; the compiled kernels; the C flight code; Python, numpy and the C library).
 
     .venv/bin/python scripts/bench_instructions.py [--flights 3] [--bare 2] [--tree PATH]
 
@@ -38,14 +38,15 @@ REPO = Path(__file__).resolve().parent.parent
 WARM_UP_FLIGHTS = (100, 101)  # indices outside the counted flights' 0..N-1
 # what a shared object is to a reader of the table, by the start of its file name
 PARTS = (
-    ("JSBSim (its library, the libm and libstdc++ it calls)", ("_jsbsim", "libm.so", "libstdc++")),
+    ("JSBSim (its library and the C++ library it calls)", ("_jsbsim", "libstdc++")),
+    ("libm, the C math library (JSBSim's; the flight code's)", ("libm.so",)),
     ("the compiled kernels (numba, ahead of time and JIT)", ("tellsim_precompiled", "???")),
     ("the C flight code (estimator, predictor, decision)", ("libtellsim_computer",)),
     ("Python", ("libpython", "python3")),
     ("numpy (its random numbers included)", ("_multiarray", "_generator", "_pcg64", "bit_generator", "_bounded")),
     ("the C library (malloc, memcpy, strings)", ("libc.so",)),
 )
-ANNOTATED = re.compile(r"^\s*([\d,]+)\s+\([\s\d.]+%\)\s+(.*)\[([^\]]*)\]\s*$")
+OBJECT = re.compile(r"ob=\((\d+)\)(.*)")  # a compressed name: "ob=(id) name" (or cob=), then "ob=(id)"
 
 
 def child(root: Path, flights: int, bare: int, models: int) -> None:
@@ -72,7 +73,7 @@ def child(root: Path, flights: int, bare: int, models: int) -> None:
 
 def counted(root: Path, flights: int, bare: int, models: int, out: Path) -> tuple[int, Counter, int]:
     """(total instructions, instructions by shared object, the nominal flight's steps) of one child
-    run under callgrind, from callgrind_annotate's per-function table."""
+    run under callgrind."""
     # one BLAS thread: OpenBLAS's idle threads spin, a few million instructions that vary by run
     env = dict(os.environ, PYTHONPATH=str(root), PYTHONHASHSEED="0", OPENBLAS_NUM_THREADS="1")
     done = subprocess.run(
@@ -96,24 +97,39 @@ def counted(root: Path, flights: int, bare: int, models: int, out: Path) -> tupl
     steps = re.search(r"^steps (\d+)$", done.stdout, re.MULTILINE)
     if done.returncode != 0 or steps is None:
         sys.exit(f"the counted run failed: {done.stderr.strip().splitlines()[-1:] or done.returncode}")
-    annotated = subprocess.run(
-        ["callgrind_annotate", "--threshold=100", str(out)], capture_output=True, text=True, check=True
-    ).stdout
-    total, by_object = by_shared_object(annotated)
+    with open(out) as profile:
+        total, by_object = by_shared_object(profile)
     return total, by_object, int(steps.group(1))
 
 
-def by_shared_object(annotated: str) -> tuple[int, Counter]:
-    """callgrind_annotate's text as (its PROGRAM TOTALS, instructions per shared object's file name)."""
-    total = 0
+def by_shared_object(profile) -> tuple[int, Counter]:
+    """A callgrind profile's lines (its file format, "Callgrind Format Specification" in valgrind's
+    manual) as (its total, the instructions each shared object's code executed itself, by file
+    name). A cost line counts for the object of the last `ob=` line, except the one after each
+    `calls=` line, which is that call's inclusive cost (counted in the callee already). Object ids
+    are named where first used, by `ob=` or by a call's `cob=`."""
+    names: dict[str, str] = {}
+    current, total, after_call = "???", 0, False
     by_object: Counter = Counter()
-    for line in annotated.splitlines():
-        if "PROGRAM TOTALS" in line:
-            total = int(line.split()[0].replace(",", ""))
-            continue
-        m = ANNOTATED.match(line)
-        if m:
-            by_object[Path(m.group(3).strip()).name or "???"] += int(m.group(1).replace(",", ""))
+    for line in profile:
+        if line.startswith(("ob=", "cob=")):  # a call's object may name an id first
+            m = OBJECT.match(line, line.index("=") - 2)
+            key, name = (m.group(1), m.group(2).strip()) if m else (None, line[line.index("=") + 1 :].strip())
+            if key is not None and name:
+                names[key] = name
+            if line.startswith("ob="):
+                current = Path(names.get(key, name) if key is not None else name).name or "???"
+        elif line.startswith("calls="):
+            after_call = True
+        elif line.startswith(("summary:", "totals:")):
+            total = int(line.split()[1])
+        elif line[:1].isdigit() or line[:1] in "+-*":
+            if after_call:
+                after_call = False
+                continue
+            fields = line.split()
+            if len(fields) >= 2:
+                by_object[current] += int(fields[1])
     return total, by_object
 
 
@@ -121,7 +137,7 @@ def part_of(name: str) -> str:
     for part, prefixes in PARTS:
         if name.startswith(prefixes):
             return part
-    return "the rest (other extension modules, the loader, the kernel's entry points)"
+    return "the rest (other extensions, the loader, the kernel)"
 
 
 def report(base: tuple, flights_run: tuple, bare_run: tuple, flights: int, bare: int) -> str:
@@ -154,14 +170,12 @@ def main() -> None:
     parser.add_argument("--flights", type=int, default=3)
     parser.add_argument("--bare", type=int, default=2)
     parser.add_argument("--tree", type=Path, default=REPO, help="the checkout whose code is counted")
-    parser.add_argument(
-        "--keep", type=Path, help="a directory to keep callgrind's files in (callgrind_annotate reads them)"
-    )
+    parser.add_argument("--keep", type=Path, help="a directory to keep callgrind's files in (for callgrind_annotate)")
     args = parser.parse_args()
     if args.flights < 1 or args.bare < 1:
         parser.error("--flights and --bare must be at least 1")
-    if shutil.which("valgrind") is None or shutil.which("callgrind_annotate") is None:
-        sys.exit("bench_instructions.py needs valgrind (callgrind and callgrind_annotate)")
+    if shutil.which("valgrind") is None:
+        sys.exit("bench_instructions.py needs valgrind (its callgrind tool)")
     tree = args.tree.resolve()
     if not (tree / "sim" / "campaign.py").is_file():
         sys.exit(f"not a tellsim checkout: {tree}")
