@@ -97,6 +97,7 @@ class SensorFeed:
         self._n_baro = len(estimator.compiled_baro_ids)
         n = estimator.model.n
         self._no_entry = (0, np.zeros(n), np.zeros((n, n)), np.zeros(1), np.zeros(1))  # typed stand-ins
+        self._work = None  # the work memory of the periods Python flies (bank_arrays)
 
     def _compiled_layout(self, est: FlightEstimator) -> tuple[np.ndarray | None, np.ndarray | None]:
         """What each bank sensor is to the compiled steps (None: they cannot take this suite). The
@@ -163,13 +164,14 @@ class SensorFeed:
             steps,
             t_now,
             rows.burnout_s,
-            self.bank_arrays(steps),
+            self.bank_arrays(steps, reuse=True),
             EstimatorArrays(mode, memory, constants, recorder.log),
             x,
             P,
             recorder.k,
             False,
         )
+        starts = starts.copy()  # the work memory's, which the next period overwrites
         step_times = columns[0][len(columns[0]) - steps :]
         if done:
             self.estimator.compiled_exit(done, x, P, step_times)
@@ -188,11 +190,17 @@ class SensorFeed:
         per_step = self._samples_per_step(step_times, starts, other_out)
         self.recorder.run(step_times[done:].tolist(), per_step[done:])
 
-    def bank_arrays(self, steps: int) -> BankArrays:
+    def bank_arrays(self, steps: int, reuse: bool = False) -> BankArrays:
         """The bank's arrays and this feed's roles of its sensors, for the compiled sensor side, with
-        new work memory for periods of up to `steps` estimator steps (a period's first samples,
-        `starts`, stay in it until the next period flown with it)."""
+        work memory for periods of up to `steps` estimator steps: new, or with `reuse` the feed's
+        own, kept for the periods Python flies one by one (a period's first samples, `starts`,
+        stay in it only until the next period flown with it)."""
         bank, compiled = self.bank, self._roles is not None
+        work = self._work if reuse else None
+        if work is None or work.accel.shape[0] < steps:
+            work = period_work(len(bank.ids), steps, self._n_baro)
+            if reuse:
+                self._work = work
         return BankArrays(
             bank.params,
             bank.ports,
@@ -206,7 +214,7 @@ class SensorFeed:
             bank.spikes,
             bank.held,
             bank.fix,
-            period_work(len(bank.ids), steps, self._n_baro),
+            work,
         )
 
     @property
