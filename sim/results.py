@@ -153,7 +153,11 @@ def staged_output(out_dir: Path, one_run: frozenset[str] | None = None) -> Itera
         raise TellsimError(f"cannot write to {parent}: {exc.strerror}") from None
     old = None
     try:
-        yield staging
+        yield staging  # what goes wrong in the caller's work goes out as itself (the staging removed)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    try:
         if one_run is None:
             out_dir.mkdir(parents=True, exist_ok=True)
             for path in sorted(staging.rglob("*")):

@@ -477,6 +477,28 @@ def test_an_interrupted_flight_leaves_no_staging_directory(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("one_run", [True, False], ids=["fly", "other_commands"])
+def test_a_missing_file_inside_the_work_is_not_reported_as_the_output_not_writable(tmp_path, one_run):
+    """staged_output reports "cannot write <out>" only for its own moves into place. A file the
+    work inside it could not find goes out as itself (naming that file, which the CLI prints in one
+    line): it once came out as "cannot write <out>: No such file or directory", blaming a
+    directory that was fine (a fresh clone's CI showed it once). The staging is removed and an
+    earlier run left as it was."""
+    from sim.results import FLY_RESULT_NAMES, staged_output
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text("earlier")
+    missing = tmp_path / "nowhere" / "table.csv"
+    with pytest.raises(FileNotFoundError) as raised:
+        with staged_output(out, FLY_RESULT_NAMES if one_run else None) as staging:
+            (staging / "summary.json").write_text("{}")
+            missing.read_text()
+    assert raised.value.filename == str(missing)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    assert (out / "summary.json").read_text() == "earlier"
+
+
 def test_sigterm_unwinds_a_fly_like_ctrl_c(tmp_path):
     import signal
     import time
