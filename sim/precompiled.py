@@ -202,10 +202,15 @@ def _load(group: str) -> dict:
         from estimator import c_library
 
         c_library.load()  # its symbols, globally, before the module that calls them by name loads
-    exports = json.loads(manifest.read_text())
-    spec = importlib.util.spec_from_file_location(name, library)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    try:
+        exports = json.loads(manifest.read_text())
+        spec = importlib.util.spec_from_file_location(name, library)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    except (OSError, ImportError, ValueError):
+        # gone or cut short while read: another process's build() replaced it (it removes the
+        # group's other builds) or an interrupted copy. The JIT's, the same bits, only slower
+        return found
     for key, variants in exports.items():
         found[key] = [(getattr(module, export), [_checker(s) for s in specs]) for export, specs in variants]
     return found

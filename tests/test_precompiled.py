@@ -154,6 +154,24 @@ def test_a_build_is_used_only_by_the_sources_it_was_built_from(built, monkeypatc
     assert not (precompiled.build_directory() / precompiled.MANIFEST_FILE).is_file()
 
 
+@pytest.mark.parametrize("damage", ["library_not_a_module", "manifest_cut_short"])
+def test_a_build_removed_or_damaged_while_loading_falls_back_to_the_jit(tmp_path, monkeypatch, damage):
+    """Another process's build() replaces the group's build and removes its others, so a build found
+    a moment ago may be gone, or half there, when it is read: that is not an error of the flight
+    (it once surfaced as a fly's "No such file or directory"). The calls are the JIT's, with the
+    same bits."""
+    name = precompiled.MODULE_NAME.format(group="plain")
+    (tmp_path / precompiled.MANIFEST_FILE).write_text('{"sim.descent_kernels:descent_kernel": []}')
+    (tmp_path / f"{name}.cpython-311-x86_64-linux-gnu.so").write_bytes(b"not a shared object")
+    if damage == "manifest_cut_short":
+        (tmp_path / precompiled.MANIFEST_FILE).write_text('{"sim.descent_kernels:desc')
+    monkeypatch.setattr(precompiled, "build_directory", lambda group="plain": tmp_path)
+    monkeypatch.setitem(precompiled._loaded, "plain", None)  # this process's load, given back afterwards
+    del precompiled._loaded["plain"]
+    assert precompiled._load("plain") == {}
+    assert not precompiled.precompiled_available("plain")
+
+
 @pytest.mark.parametrize("mode", ["truth", "closed"])
 def test_a_fly_imports_no_numba_when_its_kernels_are_precompiled(built, mode):
     """numba's import (0.25 s), llvmlite's and numba's registries: none of it when every kernel a fly
