@@ -100,6 +100,11 @@ def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
     final = [m for m in theirs if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "apo_offic"]
     assert [m.value for m in final] == [pytest.approx(summary["apogee_official_agl_m"], abs=1e-3)] * FINAL_REPEATS
     assert np.diff([m.time_boot_ms for m in final]).tolist() == [1000] * (FINAL_REPEATS - 1)
+    # after the landed beacon in time too, not stamped back at the flight's end (a paced link
+    # sent them in one burst, the likeliest to be lost, and the ground station saw time go back)
+    last_position = [m for m in theirs if m.get_type() == "GLOBAL_POSITION_INT"][-1]
+    assert final[0].time_boot_ms > last_position.time_boot_ms
+    assert final[0]._timestamp > heartbeats[-1]._timestamp
     assert theirs[-1].get_type() == "STATUSTEXT" and theirs[-1].text.startswith("official ")
 
 
@@ -285,6 +290,9 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
             "--default-modules=log",
             f"--state-basedir={tmp_path}",
             f"--logfile={log}",
+            # every packet written through to the file as it is logged: the file shows how far
+            # MAVProxy has got (buffered, it grows in 8 KB steps and a stop loses what was queued)
+            "--cmd=set flushlogs True",
         ],
         cwd=tmp_path,
         stdout=subprocess.DEVNULL,
@@ -317,14 +325,17 @@ def test_mavproxy_records_the_flight_as_a_ground_station_would(streamed, tmp_pat
             timeout=300,
         )
         assert live.returncode == 0, live.stderr
-        # MAVProxy writes its log through a buffer that it flushes when it stops: wait until the
-        # log has stopped growing (MAVProxy has taken in the stream) and stop it; its last
-        # messages (the apogees) reach the file then
-        deadline, last, steady = time.monotonic() + 30.0, -1, 0
-        while steady < 4 and time.monotonic() < deadline:
+        # a loaded machine's MAVProxy can be seconds behind the stream: stop it only once it has
+        # logged the last messages sent (the official reading), or once its log has stood still
+        # for 10 s
+        deadline, last, still_since = time.monotonic() + 60.0, -1, time.monotonic()
+        while time.monotonic() < deadline and time.monotonic() - still_since < 10.0:
             size = log.stat().st_size if log.exists() else 0
-            steady = steady + 1 if size == last else 0
-            last = size
+            if size != last:
+                last, still_since = size, time.monotonic()
+                names = {m.name for m in _read_tlog(log) if m.get_type() == "NAMED_VALUE_FLOAT"}
+                if {"apo_offic", "apo_geo"} <= names:
+                    break
             time.sleep(0.5)
     finally:
         proc.terminate()

@@ -292,12 +292,15 @@ class LiveTelemetry:
         """After the flight: the official altimeter's reading (the apogee the judges score) and the
         geometric apogee as NAMED_VALUE_FLOAT `apo_offic` and `apo_geo`, and a STATUSTEXT saying it,
         FINAL_REPEATS times 1 s apart. The reading is known only once the altimeter's record is
-        complete, so it comes last."""
+        complete, so it comes last: on the 1 Hz grid after everything already sent (the descent and
+        its landed beacon), never stamped back at the flight's end `t_s`, which a paced link would
+        send in one burst and a ground station would see as time running backwards."""
         if self.t0 is None:
             return
         text = f"official {official.apogee_agl_m:.1f} m ({official.product}), geometric {geometric_apogee_m:.1f} m"
+        first_s = max(float(t_s), self.t0, self.next_slow)
         for repeat in range(FINAL_REPEATS):
-            ts = max(float(t_s), self.t0) + repeat
+            ts = first_s + repeat
             ms = self._ms(ts)
             for name, value in (("apo_offic", official.apogee_agl_m), ("apo_geo", geometric_apogee_m)):
                 self._send(ts, mav.MAVLink_named_value_float_message(ms, name.encode(), float(value)))
