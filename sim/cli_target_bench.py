@@ -9,6 +9,17 @@ from pathlib import Path
 DEFAULT_SOURCE = Path(__file__).resolve().parent.parent / "airbrake" / "c" / "examples" / "bang_bang.c"
 
 
+def builds_asked(text: str) -> list[str]:
+    """--precision's builds: `float`, `double`, `both`, or a comma-separated list of the first two."""
+    from sim.errors import TellsimError
+
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    names = ["float", "double"] if names == ["both"] else names
+    if not names or any(p not in ("float", "double") for p in names):
+        raise TellsimError(f"--precision takes float, double or both, got {text!r}")
+    return names
+
+
 def add_command(sub) -> None:
     tb = sub.add_parser("target-bench", help="instructions and cycles per 1 ms step on a Cortex-M4F (emulated)")
     tb.add_argument(
@@ -21,7 +32,9 @@ def add_command(sub) -> None:
         "flight code, estimator/c and airbrake/c)",
     )
     tb.add_argument("--flight-code-config", default="", metavar="TEXT")
-    tb.add_argument("--precision", default="float,double", help="builds to measure: float, double or both")
+    tb.add_argument(
+        "--precision", default="both", help="builds to measure: float, double, or both (float,double; the default)"
+    )
     tb.add_argument(
         "--seconds",
         type=float,
@@ -51,9 +64,7 @@ def run_target_bench(args) -> int:
 
     if args.seconds is not None and not (args.seconds > 0 and math.isfinite(args.seconds)):
         raise TellsimError(f"--seconds must be a positive number of seconds, got {args.seconds}")
-    precisions = [p.strip() for p in args.precision.split(",") if p.strip()]
-    if not precisions or any(p not in ("float", "double") for p in precisions):
-        raise TellsimError(f"--precision takes float, double or both, got {args.precision!r}")
+    precisions = builds_asked(args.precision)
     if args.flight_code is None:
         cross_compiler()
         return _run_computer_bench(args, precisions)

@@ -388,6 +388,17 @@ def test_bad_target_bench_options_are_one_line(tmp_path, args, problem):
     assert not (tmp_path / "tb").exists()
 
 
+def test_target_bench_precision_both_is_both_builds():
+    """The help's 'float, double or both': `both` had been refused as not a precision."""
+    from sim.cli_target_bench import builds_asked
+    from sim.errors import TellsimError
+
+    assert builds_asked("both") == builds_asked("float,double") == ["float", "double"]
+    assert builds_asked(" double ") == ["double"]
+    with pytest.raises(TellsimError, match="--precision takes float, double or both"):
+        builds_asked("both,quad")
+
+
 def test_estimators_table_takes_the_measured_cycles_of_the_c_estimator(tmp_path):
     """--cycles puts target-bench's measured float cycles beside the default estimator's counted flops
     (the only estimator in C), '-' for the others; a file that is not target-bench's is one line."""
