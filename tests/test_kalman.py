@@ -206,7 +206,7 @@ def test_compiled_steps_equal_the_numpy_equations():
         )
 
     rng = np.random.default_rng(7)
-    for n in (2, 3, 4, 5):
+    for n in (2, 3, 4, 5, 6, 9):  # the models' sizes, which the C unrolls, and two it loops over
         Ad = np.eye(n) + 0.01 * rng.normal(size=(n, n))
         M = rng.normal(size=(n, n))
         P = M @ M.T + np.eye(n)
@@ -220,6 +220,8 @@ def test_compiled_steps_equal_the_numpy_equations():
         c = rng.normal(size=n)
         nu, s, Pc = kalman.innovation_scalar(x, P, 1.5, c, 0.2)
         assert nu == pytest.approx(1.5 - c @ x, rel=1e-13) and s == pytest.approx(c @ P @ c + 0.2, rel=1e-13)
+        Pc_in_order = np.array([sum((P[i, j] * c[j] for j in range(n)), 0.0) for i in range(n)])
+        assert np.array_equal(Pc, Pc_in_order) and s == sum((c[i] * Pc_in_order[i] for i in range(n)), 0.0) + 0.2
         assert kalman.innovation_scalar(x, P, 1.5, c, 0.2, predicted=0.25)[0] == pytest.approx(1.25, rel=1e-15)
         x2, P2, k = kalman.update_scalar(x, P, nu, s, Pc)
         assert np.allclose(k, P @ c / s, rtol=1e-13)
