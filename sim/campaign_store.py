@@ -8,7 +8,9 @@
   number of flights and the workers may change.
 - **Whole rows.** Each row is appended, flushed and fsync'ed before the next flight's; a last
   line without its newline (a full disk, a kill mid-write) is cut off on resume and that flight
-  is flown again. Any other malformed row is an error naming its line.
+  is flown again. Any other malformed row is an error naming its line. A finished campaign
+  rewrites the rows in flight order (sort_rows), so the file does not depend on which worker
+  finished first.
 - **Whole reports.** summary.json and report.md are written to a temporary file and renamed.
 - **One command per directory.** A directory holding another command's results (a `fly`'s
   truth.csv or summary.json) is refused, so nothing already written is overwritten.
@@ -200,6 +202,20 @@ class CampaignDirectory:
 
     def append_row(self, header: tuple[str, ...], row: dict, fmt) -> None:
         append_csv_row(self.flights, header, row, fmt)
+
+    def sort_rows(self, header: tuple[str, ...]) -> None:
+        """Rewrite flights.csv (whole or not at all) with its rows in flight order: appended in the
+        workers' completion order, two runs of one campaign would otherwise write the same rows in
+        different orders. The cells are written back as they were read."""
+        rows = self.read_rows(header)
+        ordered = sorted(rows, key=lambda r: int(r["index"]))
+        if ordered == rows:
+            return
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=list(header), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(ordered)
+        write_atomically(self.flights, buffer.getvalue())
 
 
 def append_csv_row(path: Path, header: tuple[str, ...], row: dict, fmt) -> None:

@@ -439,7 +439,9 @@ def run_score(args) -> int:
                 store.append_row(ROW_KEYS, row, format_cell)
                 progress(n, row)
             progress.finish()
-            # in flight order, not the workers' completion order: the report is the same every run
+            # in flight order, not the workers' completion order: the file and the report are the
+            # same every run
+            store.sort_rows(ROW_KEYS)
             rows = sorted((r for r in store.read_rows(ROW_KEYS) if int(r["index"]) < args.runs), key=_flight_index)
             _report(rows, out, spec, args)
             if rows and all(r["status"] != "ok" for r in rows):

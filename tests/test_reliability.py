@@ -78,6 +78,19 @@ def test_a_torn_last_row_is_cut_off_and_its_flight_flown_again(tmp_path):
     assert comparable(rows) == comparable(read_rows_text(whole, tmp_path))
 
 
+def test_a_finished_campaign_writes_its_rows_in_flight_order(tmp_path):
+    """Rows are appended as the workers finish them (0, 1, 3, 2 with two workers); a finished
+    campaign rewrites them in flight order, cell for cell, so two runs write the same file."""
+    out = tmp_path / "camp"
+    assert truth_campaign(out, 3) == 0
+    header, *rows = (out / "flights.csv").read_text().splitlines(keepends=True)
+    (out / "flights.csv").write_text(header + rows[2] + rows[0] + rows[1])  # completion order
+    assert truth_campaign(out, 4, "--resume") == 0
+    header_after, *after = (out / "flights.csv").read_text().splitlines(keepends=True)
+    assert header_after == header and after[:3] == rows
+    assert [int(line.split(",", 1)[0]) for line in after] == [0, 1, 2, 3]
+
+
 def read_rows_text(text: str, tmp_path: Path) -> list[dict]:
     path = tmp_path / "reference.csv"
     path.write_text(text)
