@@ -70,6 +70,9 @@ def test_tlog_reads_back_with_pymavlink_and_carries_the_flight(streamed):
     assert [m.get_type() for m in theirs] == [m.get_type() for _, m in ours]
     heartbeats = [m for m in theirs if m.get_type() == "HEARTBEAT"]
     assert heartbeats[0] is theirs[0] and all(m.type == mavutil.mavlink.MAV_TYPE_ROCKET for m in heartbeats)
+    # the stream's times never run backwards (an event found within a period, 'lift-off detected',
+    # went out 2 ms before the period's last barometer sample)
+    assert np.all(np.diff([m._timestamp for m in theirs]) >= 0.0)
     # about 1 Hz of simulation time
     times = np.array([m._timestamp for m in heartbeats])
     assert np.allclose(np.diff(times), 1.0, atol=1e-3)

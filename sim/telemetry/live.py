@@ -66,8 +66,14 @@ class LiveTelemetry:
         self.said: set[str] = set()
         self.last: dict[str, tuple] = {}
         self.gps_seen_s = -math.inf
+        self._last_sent_s = -math.inf
 
     def _send(self, ts: float, message) -> None:
+        """To every sink at `ts`, or at the last message's time if that is later: an event found
+        within a period (a STATUSTEXT at lift-off) goes out after the period's samples, and the
+        stream's times must not run backwards (a tlog replays in its times' order)."""
+        ts = max(ts, self._last_sent_s)
+        self._last_sent_s = ts
         for sink in self.sinks:
             sink.send(ts, message)
 
