@@ -1293,6 +1293,10 @@ def main(argv: list[str] | None = None) -> int:
         _print_config(args)
         return 0
     try:
+        # a precision nobody builds is refused before anything is built for it: its kernels'
+        # directory is not one the other processes keep (estimator.numba_cache.configure)
+        if precision.requested() not in precision.PRECISIONS:
+            raise TellsimError(f"{precision.VARIABLE}={precision.requested()!r}: expected float or double")
         if args.command == "fly":
             from sim import results
 

@@ -132,3 +132,7 @@ def test_an_unknown_flight_precision_is_a_one_line_error(tmp_path):
         "tellsim: error: TELLSIM_FLIGHT_REAL='single': expected float or double"
     ]
     assert not (tmp_path / "f").exists()
+    # refused before anything is built for it: the JSBSim shim had been compiled into
+    # .numba_cache/single/, which another process's start removes as no precision's (that race
+    # failed this test in two fresh-clone CI runs: 'No such file or directory: .numba_cache/single/tmp....so')
+    assert not (REPO / ".numba_cache" / "single").exists()
