@@ -87,8 +87,7 @@ def compiler() -> str:
 
 
 def _command() -> list[str]:
-    if REAL not in precision.PRECISIONS:
-        raise FlightCodeBuildError(f"{precision.VARIABLE}={REAL!r}: expected float or double")
+    precision.check(REAL)
     single = ["-DTS_REAL_FLOAT"] if REAL == "float" else []
     return [compiler(), *FLAGS, *single, *(f"-I{d}" for d in sorted({h.parent for h in HEADERS}))]
 

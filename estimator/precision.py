@@ -11,5 +11,14 @@ PRECISIONS = ("double", "float")
 
 
 def requested() -> str:
-    """The precision the environment asks for (not checked: estimator.c_library refuses a bad one)."""
+    """The precision the environment asks for (not checked: `check` refuses a bad one)."""
     return os.environ.get(VARIABLE) or "double"
+
+
+def check(value: str) -> str:
+    """`value` if it is a precision the flight code is built in, else FlightCodeBuildError (one line)."""
+    if value not in PRECISIONS:
+        from estimator.errors import FlightCodeBuildError
+
+        raise FlightCodeBuildError(f"{VARIABLE}={value!r}: expected float or double")
+    return value

@@ -1295,8 +1295,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         # a precision nobody builds is refused before anything is built for it: its kernels'
         # directory is not one the other processes keep (estimator.numba_cache.configure)
-        if precision.requested() not in precision.PRECISIONS:
-            raise TellsimError(f"{precision.VARIABLE}={precision.requested()!r}: expected float or double")
+        precision.check(precision.requested())
         if args.command == "fly":
             from sim import results
 
